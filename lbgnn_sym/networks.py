@@ -1,0 +1,550 @@
+"""GNN, GAT and DNN with one weight vector per node, built as CasADi graphs.
+
+Forward passes (Section III of the paper):
+
+* GNN, eq. ``deep-gnn-architecture``: for layers ℓ = 0 … k-1
+  φ_i^(ℓ) = [σ(W_i^(ℓ)ᵀ Σ_{m∈N̄_i} φ_m^(ℓ-1)); 1],  φ_m^(-1) = κ̄_m = [κ_m; 1],
+  and the linear output φ_i = W_i^(k)ᵀ φ_i^(k-1).
+* GAT, eqs. ``deep-gat-architecture`` and ``attention-coeff``: the aggregate is
+  Σ_{m∈N̄_i} β_{i,m}^(ℓ) φ_m^(ℓ-1) with
+  c_{i,m}^(ℓ) = a_i^(ℓ)ᵀ [W_i^(ℓ)ᵀ φ_i^(ℓ-1); W_i^(ℓ)ᵀ φ_m^(ℓ-1)] and β_{i,·}^(ℓ)
+  the softmax of c_{i,·}^(ℓ) over N̄_i (no LeakyReLU, as in the paper). The
+  softmax is evaluated as exp(c - max c) / Σ exp(c - max c), which is the same
+  function (and has the same derivatives) but cannot overflow.
+  The paper writes B_i^(j-1) in eq. ``deep-gat-architecture`` but defines
+  B_i^(j) with φ^(j-1) and β^(j); we use the latter (β of the layer being
+  computed, messages of the previous layer).
+* DNN (the paper's Lb-DNN baseline): the same layers without message
+  passing, z_i^(ℓ) = φ_i^(ℓ-1).
+
+Weight layout (public contract): column ``i`` of the ``p x N`` array ``theta``
+is θ_i = [vec(W_i^(0)); …; vec(W_i^(k))] (GNN, DNN) or
+θ_i = [vec(W_i^(0)); …; vec(W_i^(k)); a_i^(0); …; a_i^(k-1)] (GAT), vec in
+column-major order, W^(ℓ) of shape (d^(ℓ-1)+1) x d^(ℓ) with d^(-1) = d_in,
+d^(k) = d_out, its last row multiplying the appended 1. (The paper's text sets
+"d^(-1) = d^(in) + 1", which would double-count the bias row; its own counts
+p_GNN = Σ_j d^(j)(d^(j-1)+1) need d^(-1) = d_in.)
+
+Shapes: node features are columns, κ is ``d_in x N``, φ is ``d_out x N``.
+
+All derivatives are exact (CasADi algorithmic differentiation on SX graphs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from ._validation import as_float_array, check_index, check_int, check_positive
+from .activation import TANH, Activation
+from .graph import adjacency_self, as_adjacency, hop_mask
+
+__all__ = ["GNN", "GAT", "DNN", "Network", "WeightBlock", "make_network", "ARCHITECTURES"]
+
+
+@dataclass(frozen=True)
+class WeightBlock:
+    """One block of θ_i: a layer matrix W^(ℓ) or an attention vector a^(ℓ).
+
+    ``start:stop`` is its slice in θ_i; ``shape`` the matrix shape (rows, cols)
+    for W (filled column-major) or ``(2 d^(ℓ),)`` for a.
+    """
+
+    kind: str  # "W" or "a"
+    layer: int
+    start: int
+    stop: int
+    shape: tuple[int, ...]
+
+    @property
+    def name(self) -> str:
+        return f"{self.kind}^({self.layer})"
+
+    @property
+    def size(self) -> int:
+        return self.stop - self.start
+
+
+def _concat_columns(columns):
+    return ca.horzcat(*columns)
+
+
+class Network:
+    """Base class: a k-layer per-node network on a fixed graph.
+
+    Parameters
+    ----------
+    graph : networkx.Graph or array_like
+        Undirected simple graph on N nodes (adjacency without self loops).
+    d_in, d_out : int
+        Input and output feature sizes d^(in), d^(out).
+    hidden : sequence of int
+        Hidden widths d^(0), …, d^(k-1); ``k = len(hidden)`` and the output layer
+        is layer k. ``hidden=()`` gives the linear map φ_i = W_i^(0)ᵀ κ̄_i.
+    activation : Activation or callable, optional
+        Smooth bounded σ (default tanh).
+    """
+
+    arch: str = "base"
+    uses_attention: bool = False
+    uses_message_passing: bool = True
+
+    def __init__(
+        self,
+        graph,
+        d_in: int,
+        d_out: int,
+        hidden: Sequence[int] = (24, 24),
+        activation: Activation | None = None,
+    ):
+        self.adjacency = as_adjacency(graph)
+        self.n_nodes = self.adjacency.shape[0]
+        self.d_in = check_int(d_in, "d_in", minimum=1)
+        self.d_out = check_int(d_out, "d_out", minimum=1)
+        try:
+            hidden = tuple(hidden)
+        except TypeError as exc:
+            raise ValueError(f"hidden: expected a sequence of positive widths, got {hidden!r}") from exc
+        self.hidden = tuple(check_int(h, "hidden", minimum=1) for h in hidden)
+        if activation is None:
+            activation = TANH
+        elif not isinstance(activation, Activation):
+            activation = Activation(activation, getattr(activation, "__name__", "custom"))
+        self.activation = activation
+        self.depth = len(self.hidden)  # k
+        self.widths = (self.d_in, *self.hidden, self.d_out)  # d^(-1), d^(0..k-1), d^(k)
+        self.blocks = self._layout()
+        self.n_params = self.blocks[-1].stop if self.blocks else 0
+        abar = adjacency_self(self.adjacency)
+        self._members = tuple(tuple(np.flatnonzero(abar[i]).tolist()) for i in range(self.n_nodes))
+        self._cache: dict = {}
+
+    # ------------------------------------------------------------------ layout
+    def _layout(self) -> tuple[WeightBlock, ...]:
+        blocks, offset = [], 0
+        for layer in range(self.depth + 1):
+            shape = (self.widths[layer] + 1, self.widths[layer + 1])
+            size = shape[0] * shape[1]
+            blocks.append(WeightBlock("W", layer, offset, offset + size, shape))
+            offset += size
+        if self.uses_attention:
+            for layer in range(self.depth):
+                size = 2 * self.hidden[layer]
+                blocks.append(WeightBlock("a", layer, offset, offset + size, (size,)))
+                offset += size
+        return tuple(blocks)
+
+    @property
+    def n_layer_params(self) -> int:
+        """p_GNN = Σ_{j=0}^{k} d^(j)(d^(j-1)+1) (eq. ``deep-gnn-weights``)."""
+        return sum(b.size for b in self.blocks if b.kind == "W")
+
+    @property
+    def n_attention_params(self) -> int:
+        """p_ATT = Σ_{j=0}^{k-1} 2 d^(j) (0 without attention)."""
+        return sum(b.size for b in self.blocks if b.kind == "a")
+
+    @property
+    def adjacency_self(self) -> np.ndarray:
+        """Ā = A + I."""
+        return adjacency_self(self.adjacency)
+
+    def layer_shapes(self) -> list[tuple[int, int]]:
+        """Shapes of W^(0), …, W^(k)."""
+        return [b.shape for b in self.blocks if b.kind == "W"]
+
+    def unpack(self, theta_i) -> dict[str, list]:
+        """Split θ_i (length p) into ``{"W": [W^(0), …], "a": [a^(0), …]}`` (numpy or CasADi)."""
+        if isinstance(theta_i, (ca.SX, ca.MX, ca.DM)):
+            if theta_i.shape != (self.n_params, 1):
+                raise ValueError(f"theta_i: expected shape ({self.n_params}, 1), got {theta_i.shape}")
+            get = lambda b: ca.reshape(theta_i[b.start : b.stop], *b.shape) if b.kind == "W" else theta_i[b.start : b.stop]
+        else:
+            theta_i = as_float_array(theta_i, "theta_i", (self.n_params,))
+            get = lambda b: theta_i[b.start : b.stop].reshape(b.shape, order="F")
+        out: dict[str, list] = {"W": [], "a": []}
+        for b in self.blocks:
+            out[b.kind].append(get(b))
+        return out
+
+    def pack(self, W: Sequence[np.ndarray], a: Sequence[np.ndarray] = ()) -> np.ndarray:
+        """Inverse of :meth:`unpack` for numpy arrays: return θ_i of length p."""
+        W, a = list(W), list(a)
+        want_a = self.depth if self.uses_attention else 0
+        if len(W) != self.depth + 1 or len(a) != want_a:
+            raise ValueError(f"W, a: expected {self.depth + 1} layer matrices and {want_a} attention vectors")
+        parts = []
+        for b in self.blocks:
+            src = W[b.layer] if b.kind == "W" else a[b.layer]
+            arr = as_float_array(src, f"{b.kind}[{b.layer}]", b.shape)
+            parts.append(arr.reshape(-1, order="F"))
+        return np.concatenate(parts)
+
+    # ----------------------------------------------------------- validation
+    def check_kappa(self, kappa) -> np.ndarray:
+        return as_float_array(kappa, "kappa", (self.d_in, self.n_nodes))
+
+    def check_theta(self, theta) -> np.ndarray:
+        return as_float_array(theta, "theta", (self.n_params, self.n_nodes))
+
+    def _node(self, i, name="i") -> int:
+        return check_index(i, name, self.n_nodes)
+
+    # ----------------------------------------------------------- forward map
+    def _aggregate(self, layer: int, i: int, prev: list, W, a):
+        """Aggregate z_i^(ℓ) of the previous layer outputs ``prev`` (one column per node)."""
+        raise NotImplementedError
+
+    def _sigma_bar(self, x):
+        return ca.vertcat(self.activation(x), 1)
+
+    def layer_outputs(self, kappa, theta) -> list[list]:
+        """Symbolic layer outputs [[φ_i^(-1)]_i, [φ_i^(0)]_i, …, [φ_i^(k)]_i].
+
+        ``kappa`` (d_in x N) and ``theta`` (p x N) may be SX, MX or DM; the
+        result is built with the same type. φ^(-1) = κ̄.
+        """
+        N = self.n_nodes
+        params = [self.unpack(theta[:, i]) for i in range(N)]
+        prev = [ca.vertcat(kappa[:, i], 1) for i in range(N)]
+        outputs = [prev]
+        for layer in range(self.depth):
+            cur = []
+            for i in range(N):
+                W = params[i]["W"][layer]
+                a = params[i]["a"][layer] if self.uses_attention else None
+                z = self._aggregate(layer, i, prev, W, a)
+                cur.append(self._sigma_bar(ca.mtimes(W.T, z)))
+            outputs.append(cur)
+            prev = cur
+        outputs.append([ca.mtimes(params[i]["W"][self.depth].T, prev[i]) for i in range(N)])
+        return outputs
+
+    def expression(self, kappa, theta):
+        """Symbolic Φ = [φ_1 … φ_N] (``d_out x N``) for CasADi inputs ``kappa``, ``theta``."""
+        if kappa.shape != (self.d_in, self.n_nodes):
+            raise ValueError(f"kappa: expected shape ({self.d_in}, {self.n_nodes}), got {kappa.shape}")
+        if theta.shape != (self.n_params, self.n_nodes):
+            raise ValueError(f"theta: expected shape ({self.n_params}, {self.n_nodes}), got {theta.shape}")
+        return _concat_columns(self.layer_outputs(kappa, theta)[-1])
+
+    # ----------------------------------------------------------- symbols
+    @cached_property
+    def symbols(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """``(kappa, theta, phi)``: SX symbols (d_in x N, p x N) and Φ(κ, θ) (d_out x N)."""
+        kappa = ca.SX.sym("kappa", self.d_in, self.n_nodes)
+        theta = ca.SX.sym("theta", self.n_params, self.n_nodes)
+        return kappa, theta, self.expression(kappa, theta)
+
+    def _cached(self, key, build):
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
+
+    def function(self) -> ca.Function:
+        """casadi.Function ``phi(kappa[d_in x N], theta[p x N]) -> phi[d_out x N]``."""
+
+        def build():
+            kappa, theta, phi = self.symbols
+            return ca.Function(f"{self.arch}_phi", [kappa, theta], [phi], ["kappa", "theta"], ["phi"])
+
+        return self._cached("phi", build)
+
+    def jacobian_function(self, i: int, j: int) -> ca.Function:
+        """Function ``(kappa, theta) -> ∇_{θ_j} φ_i`` of shape ``d_out x p`` (exact AD)."""
+        i, j = self._node(i), self._node(j, "j")
+
+        def build():
+            kappa, theta, phi = self.symbols
+            jac = ca.jacobian(phi[:, i], theta[:, j])
+            return ca.Function(f"{self.arch}_jac_{i}_{j}", [kappa, theta], [jac], ["kappa", "theta"], ["jac"])
+
+        return self._cached(("jac", i, j), build)
+
+    def jacobian_blocks_function(self) -> ca.Function:
+        """Function ``(kappa, theta) -> ∂vec(Φ)/∂vec(θ)``, sparse ``(d_out N) x (p N)``.
+
+        Block ``(i, j)`` (rows ``i d_out : (i+1) d_out``, columns ``j p : (j+1) p``)
+        is ∇_{θ_j} φ_i; blocks with j ∉ N̄_i^{k-1} are structurally zero.
+        """
+
+        def build():
+            kappa, theta, phi = self.symbols
+            jac = ca.jacobian(ca.vec(phi), ca.vec(theta))
+            return ca.Function(f"{self.arch}_jac_all", [kappa, theta], [jac], ["kappa", "theta"], ["jac"])
+
+        return self._cached("jac_all", build)
+
+    def hvp_function(self, i: int, j: int) -> ca.Function:
+        """Function ``(kappa, theta, v[p]) -> [∇²_{θ_j}φ_{i,o} v]_o`` of shape ``p x d_out``.
+
+        Hessian-vector products by forward-over-reverse AD; cost a small
+        multiple of one forward pass.
+        """
+        i, j = self._node(i), self._node(j, "j")
+
+        def build():
+            kappa, theta, phi = self.symbols
+            tj = theta[:, j]
+            v = ca.SX.sym("v", self.n_params)
+            cols = [ca.jtimes(ca.gradient(phi[o, i], tj), tj, v) for o in range(self.d_out)]
+            return ca.Function(
+                f"{self.arch}_hvp_{i}_{j}", [kappa, theta, v], [ca.horzcat(*cols)], ["kappa", "theta", "v"], ["hvp"]
+            )
+
+        return self._cached(("hvp", i, j), build)
+
+    def hessian_function(self, i: int, j: int) -> ca.Function:
+        """Function ``(kappa, theta) -> ∇²_{θ_j} φ_i`` stacked as ``(d_out p) x p``.
+
+        Rows ``o p:(o+1) p`` hold the Hessian of output component ``o``. Built
+        from :meth:`hvp_function` mapped over the unit vectors, which is far
+        cheaper to construct than a symbolic dense Hessian for p ~ 10³.
+        """
+        i, j = self._node(i), self._node(j, "j")
+
+        def build():
+            p, d = self.n_params, self.d_out
+            kappa = ca.MX.sym("kappa", self.d_in, self.n_nodes)
+            theta = ca.MX.sym("theta", p, self.n_nodes)
+            raw = self.hvp_function(i, j).map(p, "serial")(kappa, theta, ca.MX.eye(p))  # p x (p d)
+            hess = ca.vertcat(*[raw[:, list(range(o, p * d, d))] for o in range(d)])
+            return ca.Function(f"{self.arch}_hess_{i}_{j}", [kappa, theta], [hess], ["kappa", "theta"], ["hess"])
+
+        return self._cached(("hess", i, j), build)
+
+    def jvp_function(self) -> ca.Function:
+        """Function ``(kappa, theta, v[p x N]) -> [Σ_j ∇_{θ_j}φ_i v_j]_i`` (``d_out x N``)."""
+
+        def build():
+            kappa, theta, phi = self.symbols
+            v = ca.SX.sym("v", self.n_params, self.n_nodes)
+            out = ca.reshape(ca.jtimes(ca.vec(phi), ca.vec(theta), ca.vec(v)), self.d_out, self.n_nodes)
+            return ca.Function(f"{self.arch}_jvp", [kappa, theta, v], [out], ["kappa", "theta", "v"], ["jvp"])
+
+        return self._cached("jvp", build)
+
+    def vjp_function(self) -> ca.Function:
+        """Function ``(kappa, theta, w[d_out x N]) -> [Σ_i ∇_{θ_j}φ_iᵀ w_i]_j`` (``p x N``)."""
+
+        def build():
+            kappa, theta, phi = self.symbols
+            w = ca.SX.sym("w", self.d_out, self.n_nodes)
+            out = ca.reshape(ca.jtimes(ca.vec(phi), ca.vec(theta), ca.vec(w), True), self.n_params, self.n_nodes)
+            return ca.Function(f"{self.arch}_vjp", [kappa, theta, w], [out], ["kappa", "theta", "w"], ["vjp"])
+
+        return self._cached("vjp", build)
+
+    def summed_jvp_function(self) -> ca.Function:
+        """Function ``(kappa, theta, v[p x N]) -> [(Σ_{j∈N̄_i^{k-1}} ∇_{θ_j}φ_i) v_i]_i``.
+
+        Σ_j ∇_{θ_j}φ_i is the i-th diagonal block of the paper's
+        ∇_{θ̂}Φ̂ = blkdiag(Σ_{j∈N̄_i^{k-1}} ∇_{θ̂_j}φ̂_i) (eq. ``state-est-error-ensemble``);
+        the sum may run over all j since ∇_{θ_j}φ_i = 0 outside N̄_i^{k-1}.
+        """
+
+        def build():
+            kappa, theta, phi = self.symbols
+            v = ca.SX.sym("v", self.n_params, self.n_nodes)
+            cols = []
+            for i in range(self.n_nodes):
+                direction = ca.repmat(v[:, i], 1, self.n_nodes)
+                cols.append(ca.jtimes(phi[:, i], ca.vec(theta), ca.vec(direction)))
+            out = ca.horzcat(*cols)
+            return ca.Function(f"{self.arch}_sjvp", [kappa, theta, v], [out], ["kappa", "theta", "v"], ["sjvp"])
+
+        return self._cached("sjvp", build)
+
+    def summed_vjp_function(self) -> ca.Function:
+        """Function ``(kappa, theta, w[d_out x N]) -> [(Σ_{j} ∇_{θ_j}φ_i)ᵀ w_i]_i`` (``p x N``).
+
+        This is the per-node term Σ_{j∈N̄_i^{k-1}} ∇_{θ̂_j}φ̂_iᵀ (·) of the update
+        laws, eqs. ``aleph-1-i`` and ``aleph-2-i``.
+        """
+
+        def build():
+            kappa, theta, phi = self.symbols
+            w = ca.SX.sym("w", self.d_out, self.n_nodes)
+            cols = []
+            for i in range(self.n_nodes):
+                g = ca.reshape(ca.jtimes(phi[:, i], ca.vec(theta), w[:, i], True), self.n_params, self.n_nodes)
+                cols.append(ca.sum2(g))
+            out = ca.horzcat(*cols)
+            return ca.Function(f"{self.arch}_svjp", [kappa, theta, w], [out], ["kappa", "theta", "w"], ["svjp"])
+
+        return self._cached("svjp", build)
+
+    # ----------------------------------------------------------- numerics
+    @staticmethod
+    def _np(x) -> np.ndarray:
+        return np.asarray(ca.DM(x), dtype=float)
+
+    def forward(self, kappa, theta) -> np.ndarray:
+        """Φ(κ, θ) as a ``d_out x N`` numpy array."""
+        return self._np(self.function()(self.check_kappa(kappa), self.check_theta(theta)))
+
+    def jacobian(self, kappa, theta, i: int, j: int) -> np.ndarray:
+        """∇_{θ_j} φ_i, ``d_out x p``, exact."""
+        return self._np(self.jacobian_function(i, j)(self.check_kappa(kappa), self.check_theta(theta)))
+
+    def hessian(self, kappa, theta, i: int, j: int) -> np.ndarray:
+        """∇²_{θ_j} φ_i, ``d_out x p x p``, exact."""
+        flat = self._np(self.hessian_function(i, j)(self.check_kappa(kappa), self.check_theta(theta)))
+        return flat.reshape(self.d_out, self.n_params, self.n_params)
+
+    def all_jacobians(self, kappa, theta) -> np.ndarray:
+        """Every ∇_{θ_j} φ_i at once: array ``(N, N, d_out, p)`` indexed ``[i, j]``."""
+        full = self._np(self.jacobian_blocks_function()(self.check_kappa(kappa), self.check_theta(theta)))
+        N, d, p = self.n_nodes, self.d_out, self.n_params
+        return full.reshape(N, d, N, p).transpose(0, 2, 1, 3)
+
+    def summed_jacobian(self, kappa, theta, i: int) -> np.ndarray:
+        """Σ_{j∈N̄_i^{k-1}} ∇_{θ_j} φ_i, ``d_out x p`` (the i-th block of ∇_{θ̂}Φ̂)."""
+        i = self._node(i)
+        kappa, theta = self.check_kappa(kappa), self.check_theta(theta)
+        return sum(self.jacobian(kappa, theta, i, j) for j in self.weight_neighbourhood(i))
+
+    def jvp(self, kappa, theta, v) -> np.ndarray:
+        v = as_float_array(v, "v", (self.n_params, self.n_nodes))
+        return self._np(self.jvp_function()(self.check_kappa(kappa), self.check_theta(theta), v))
+
+    def vjp(self, kappa, theta, w) -> np.ndarray:
+        w = as_float_array(w, "w", (self.d_out, self.n_nodes))
+        return self._np(self.vjp_function()(self.check_kappa(kappa), self.check_theta(theta), w))
+
+    def summed_jvp(self, kappa, theta, v) -> np.ndarray:
+        v = as_float_array(v, "v", (self.n_params, self.n_nodes))
+        return self._np(self.summed_jvp_function()(self.check_kappa(kappa), self.check_theta(theta), v))
+
+    def summed_vjp(self, kappa, theta, w) -> np.ndarray:
+        w = as_float_array(w, "w", (self.d_out, self.n_nodes))
+        return self._np(self.summed_vjp_function()(self.check_kappa(kappa), self.check_theta(theta), w))
+
+    def paper_jacobian(self, kappa, theta, i: int, j: int) -> np.ndarray:
+        """∇_{θ_j} φ_i by the paper's closed form (Tables I and II), ``d_out x p``.
+
+        See :mod:`lbgnn_sym.closed_form` for the recursions and for what was
+        changed where the printed formulas are ambiguous or wrong.
+        """
+        from .closed_form import paper_jacobian
+
+        return paper_jacobian(self, self.check_kappa(kappa), self.check_theta(theta), self._node(i), self._node(j, "j"))
+
+    # ----------------------------------------------------------- structure
+    def input_neighbourhood(self, i: int) -> list[int]:
+        """Nodes m whose input κ_m can influence φ_i: N̄_i^k (N̄_i^0 = {i} for the DNN)."""
+        i = self._node(i)
+        hops = self.depth if self.uses_message_passing else 0
+        return np.flatnonzero(hop_mask(self.adjacency, hops)[i]).tolist()
+
+    def weight_neighbourhood(self, i: int) -> list[int]:
+        """Nodes j whose weights θ_j can influence φ_i: N̄_i^{k-1} ({i} for the DNN)."""
+        i = self._node(i)
+        hops = max(self.depth - 1, 0) if self.uses_message_passing else 0
+        return np.flatnonzero(hop_mask(self.adjacency, hops)[i]).tolist()
+
+    # ----------------------------------------------------------- weights
+    def init_theta(
+        self,
+        seed: int,
+        std: float = 0.03,
+        attention_std: float | None = None,
+        shared: bool = True,
+    ) -> np.ndarray:
+        """Gaussian initial weights, ``p x N``, as in the simulation section.
+
+        Layer weights ~ N(0, std²), attention weights ~ N(0, attention_std²)
+        (default ``std``). With ``shared=True`` every node starts from the same
+        draw ("each agent was initialized using the same set of weights").
+        ``seed`` is required: there is no hidden global random state.
+        """
+        seed = check_int(seed, "seed", minimum=0)
+        std = check_positive(std, "std")
+        attention_std = std if attention_std is None else check_positive(attention_std, "attention_std")
+        rng = np.random.default_rng(seed)
+        scale = np.array([std if b.kind == "W" else attention_std for b in self.blocks for _ in range(b.size)])
+        cols = 1 if shared else self.n_nodes
+        theta = rng.standard_normal((self.n_params, cols)) * scale[:, None]
+        return np.repeat(theta, self.n_nodes, axis=1) if shared else theta
+
+    def describe(self) -> dict:
+        """Architecture summary (used by ``lbgnn info``)."""
+        return {
+            "arch": self.arch,
+            "n_nodes": self.n_nodes,
+            "d_in": self.d_in,
+            "d_out": self.d_out,
+            "hidden": list(self.hidden),
+            "k": self.depth,
+            "activation": self.activation.name,
+            "n_params": self.n_params,
+            "p_layers": self.n_layer_params,
+            "p_attention": self.n_attention_params,
+            "blocks": [{"name": b.name, "slice": [b.start, b.stop], "shape": list(b.shape)} for b in self.blocks],
+        }
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(N={self.n_nodes}, d_in={self.d_in}, d_out={self.d_out}, hidden={self.hidden})"
+
+
+class GNN(Network):
+    """Message-passing GNN, eq. ``deep-gnn-architecture`` (sum aggregation over N̄_i)."""
+
+    arch = "gnn"
+
+    def _aggregate(self, layer, i, prev, W, a):
+        members = self._members[i]
+        z = prev[members[0]]
+        for m in members[1:]:
+            z = z + prev[m]
+        return z
+
+
+class GAT(Network):
+    """Graph attention network, eqs. ``deep-gat-architecture`` and ``attention-coeff``."""
+
+    arch = "gat"
+    uses_attention = True
+
+    def attention(self, layer: int, i: int, prev: list, W, a):
+        """Symbolic softmax weights β_{i,m}^(ℓ) for m ∈ N̄_i (returned with the members)."""
+        members = self._members[i]
+        d = W.shape[1]
+        own = ca.mtimes(a[:d].T, ca.mtimes(W.T, prev[i]))
+        c = ca.vertcat(*[own + ca.mtimes(a[d:].T, ca.mtimes(W.T, prev[m])) for m in members])
+        shift = c[0]
+        for r in range(1, c.shape[0]):
+            shift = ca.fmax(shift, c[r])
+        e = ca.exp(c - shift)
+        return members, e / ca.sum1(e)
+
+    def _aggregate(self, layer, i, prev, W, a):
+        members, beta = self.attention(layer, i, prev, W, a)
+        z = beta[0] * prev[members[0]]
+        for r, m in enumerate(members[1:], start=1):
+            z = z + beta[r] * prev[m]
+        return z
+
+
+class DNN(Network):
+    """Per-node deep network without message passing (the paper's Lb-DNN baseline)."""
+
+    arch = "dnn"
+    uses_message_passing = False
+
+    def _aggregate(self, layer, i, prev, W, a):
+        return prev[i]
+
+
+ARCHITECTURES = {"gnn": GNN, "gat": GAT, "dnn": DNN}
+
+
+def make_network(arch: str, graph, d_in: int, d_out: int, hidden=(24, 24), activation=None) -> Network:
+    """Build a network by name (``"gnn"``, ``"gat"`` or ``"dnn"``)."""
+    if not isinstance(arch, str) or arch.lower() not in ARCHITECTURES:
+        raise ValueError(f"arch: expected one of {', '.join(ARCHITECTURES)}, got {arch!r}")
+    return ARCHITECTURES[arch.lower()](graph, d_in, d_out, hidden, activation)
