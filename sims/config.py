@@ -1,0 +1,233 @@
+"""Configuration of one closed-loop run, validated in one place.
+
+Defaults are the paper's simulation study (Section VI) where it gives them;
+where it does not (θ̄, the projection's boundary layer, the hexagon's phase,
+the acyclic tree, the pinned sets) the choice is documented here and in the
+README.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+
+from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
+from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
+from lbgnn_sym.networks import ARCHITECTURES
+
+__all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS"]
+
+INTERACTIONS = ("regularized", "paper")
+
+
+def default_pinned(topology: str, n_agents: int) -> tuple[int, ...]:
+    """Half the agents pinned (b_i = 1), as in the paper's study.
+
+    * path, ring, complete, tree: the even-numbered agents 0, 2, 4, … (on the
+      path this pins an end agent and every second one);
+    * star: the centre 0 and the leaves 2, 4, … (the paper: "all agents are
+      connected to a pinned agent").
+    For N = 6 every topology pins {0, 2, 4}.
+    """
+    if topology not in NAMED_GRAPHS:
+        raise ValueError(f"topology: expected one of {', '.join(NAMED_GRAPHS)}, got {topology!r}")
+    n = check_int(n_agents, "n_agents", minimum=1)
+    return tuple(range(0, n, 2))
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of the observer, controller and update laws (Section VI defaults)."""
+
+    alpha1: float = 0.85
+    alpha2: float = 2.45
+    k1: float = 6.5
+    k2: float = 3.85
+    k3: float = 0.01
+    k4: float = 0.08
+    gamma1: float = 0.875  # Γ1 = gamma1 · I_p
+    gamma2: float = 0.875  # Γ2 = gamma2 · I_p
+
+    def __post_init__(self):
+        for f in fields(self):
+            check_positive(getattr(self, f.name), f.name)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that defines one run; ``SimConfig()`` is the paper's GAT+GNN path run.
+
+    Attributes (units: metres, seconds)
+    ----------
+    topology, n_agents, pinned
+        Graph (see :func:`lbgnn_sym.graph.named_graph`) and pinned agents
+        (b_i = 1); ``pinned=None`` means :func:`default_pinned`.
+    phi1, phi2
+        Architectures of Φ1 (observer, input Q̂0,i ∈ R^{2n}) and Φ2 (controller,
+        input R_i ∈ R^{2nN}): ``"gnn"``, ``"gat"`` or ``"dnn"``.
+    hidden_gnn, hidden_dnn
+        Hidden widths for GNN/GAT (paper: 2 × 24) and for the DNN (6 × 24).
+    weight_std, gat_weight_std
+        Std of the initial weights: 0.03 for DNN/GNN, 0.3 for GAT layer and
+        attention weights; every agent starts from the same draw.
+    seed
+        Seed of the weight draw (explicit; there is no global random state).
+    theta_bar
+        Radius θ̄ of the projection ball ‖θ_i‖ ≤ θ̄. The paper gives no value;
+        the default 50 lies well outside the initial weights (‖θ_i(0)‖ ≈ 0.9
+        for the GNN, ≈ 9 for the GAT) so that the projection only acts if the
+        weights drift far.
+    projection_margin
+        Width ε of the Lavretsky–Gibson boundary layer, as a fraction of θ̄²:
+        the projection starts acting at ‖θ‖² = θ̄²/(1+ε) and is fully active
+        at ‖θ‖ = θ̄.
+    interaction
+        ``"regularized"`` (default): 1/(20000 (y_i − y_j)² + 1);
+        ``"paper"``: the printed 1/(20000 (y_i − y_j)²), singular when two
+        neighbours are level.
+    t_final, dt_out
+        Horizon and output grid.
+    radius, hexagon_phase_deg
+        Agents start at rest on a regular N-gon of this radius in z = 0 at
+        angles phase + 360° m / N. The default phase 15° keeps every pair of
+        agents at distinct y (any multiple of 30° puts two agents level for
+        N = 6).
+    q0, q0d
+        Target initial position and velocity.
+    method, rtol, atol, max_step
+        Integrator settings (see :mod:`sims.integrate`).
+    """
+
+    topology: str = "path"
+    n_agents: int = 6
+    pinned: tuple[int, ...] | None = None
+    phi1: str = "gat"
+    phi2: str = "gnn"
+    hidden_gnn: tuple[int, ...] = (24, 24)
+    hidden_dnn: tuple[int, ...] = (24, 24, 24, 24, 24, 24)
+    weight_std: float = 0.03
+    gat_weight_std: float = 0.3
+    seed: int = 0
+    gains: Gains = field(default_factory=Gains)
+    theta_bar: float = 50.0
+    projection_margin: float = 0.1
+    interaction: str = "regularized"
+    t_final: float = 60.0
+    dt_out: float = 0.01
+    radius: float = 10.0
+    hexagon_phase_deg: float = 15.0
+    q0: tuple[float, float, float] = (-3.0, 2.0, 10.0)
+    q0d: tuple[float, float, float] = (-1.0, 0.0, -2.0)
+    method: str = "cvodes-adams"
+    rtol: float = 1e-6
+    atol: float = 1e-8
+    max_step: float = 0.0  # 0: no limit
+
+    n_dim = 3  # the paper's f and h are 3-D
+
+    def __post_init__(self):
+        if self.topology not in NAMED_GRAPHS:
+            raise ValueError(f"topology: expected one of {', '.join(NAMED_GRAPHS)}, got {self.topology!r}")
+        check_int(self.n_agents, "n_agents", minimum=1)
+        if self.topology == "ring" and self.n_agents < 3:
+            raise ValueError(f"n_agents: a ring needs at least 3 agents, got {self.n_agents}")
+        for name in ("phi1", "phi2"):
+            if getattr(self, name) not in ARCHITECTURES:
+                raise ValueError(f"{name}: expected one of {', '.join(ARCHITECTURES)}, got {getattr(self, name)!r}")
+        if self.pinned is not None:
+            pins = tuple(sorted({check_int(p, "pinned") for p in self.pinned}))
+            if not pins:
+                raise ValueError("pinned: at least one agent must be pinned (Assumption binary: b_i = 1 for some i)")
+            if pins[0] < 0 or pins[-1] >= self.n_agents:
+                raise ValueError(f"pinned: expected agent indices in 0..{self.n_agents - 1}, got {list(pins)}")
+            object.__setattr__(self, "pinned", pins)
+        for name in ("hidden_gnn", "hidden_dnn"):
+            object.__setattr__(self, name, tuple(check_int(h, name, minimum=1) for h in getattr(self, name)))
+        if not isinstance(self.gains, Gains):
+            raise ValueError(f"gains: expected a sims.config.Gains, got {type(self.gains).__name__}")
+        for name in ("weight_std", "gat_weight_std", "theta_bar", "projection_margin", "t_final", "dt_out", "radius", "rtol", "atol"):
+            check_positive(getattr(self, name), name)
+        check_nonnegative(self.max_step, "max_step")
+        check_int(self.seed, "seed", minimum=0)
+        if self.dt_out > self.t_final:
+            raise ValueError(f"dt_out: expected at most t_final = {self.t_final}, got {self.dt_out}")
+        if self.interaction not in INTERACTIONS:
+            raise ValueError(f"interaction: expected one of {', '.join(INTERACTIONS)}, got {self.interaction!r}")
+        for name in ("q0", "q0d"):
+            vec = tuple(float(x) for x in getattr(self, name))
+            if len(vec) != 3 or not all(math.isfinite(x) for x in vec):
+                raise ValueError(f"{name}: expected 3 finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, vec)
+        if not math.isfinite(self.hexagon_phase_deg):
+            raise ValueError(f"hexagon_phase_deg: expected a finite angle, got {self.hexagon_phase_deg}")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def pinned_agents(self) -> tuple[int, ...]:
+        return self.pinned if self.pinned is not None else default_pinned(self.topology, self.n_agents)
+
+    def adjacency(self):
+        return named_graph(self.topology, self.n_agents)
+
+    def pin_vector(self):
+        import numpy as np
+
+        b = np.zeros(self.n_agents)
+        b[list(self.pinned_agents)] = 1.0
+        return b
+
+    def hidden_for(self, arch: str) -> tuple[int, ...]:
+        return self.hidden_dnn if arch == "dnn" else self.hidden_gnn
+
+    def std_for(self, arch: str) -> float:
+        return self.gat_weight_std if arch == "gat" else self.weight_std
+
+    def with_(self, **changes) -> "SimConfig":
+        """A copy with some fields changed (``gains`` may be given as a dict of gain changes)."""
+        if isinstance(changes.get("gains"), dict):
+            changes["gains"] = replace(self.gains, **changes["gains"])
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["pinned"] = list(self.pinned_agents)
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SimConfig":
+        """Build from a plain dict (e.g. a parsed TOML ``[run]`` table); unknown keys are errors."""
+        if not isinstance(data, dict):
+            raise ValueError(f"config: expected a table of settings, got {type(data).__name__}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"config: unknown settings {unknown}; known: {sorted(known)}")
+        data = dict(data)
+        if "gains" in data:
+            g = data["gains"]
+            if not isinstance(g, dict):
+                raise ValueError("gains: expected a table of gain values")
+            gknown = {f.name for f in fields(Gains)}
+            bad = sorted(set(g) - gknown)
+            if bad:
+                raise ValueError(f"gains: unknown gains {bad}; known: {sorted(gknown)}")
+            data["gains"] = Gains(**g)
+        for key in ("pinned", "hidden_gnn", "hidden_dnn", "q0", "q0d"):
+            if key in data and data[key] is not None:
+                data[key] = tuple(data[key])
+        return cls(**data)
+
+    @classmethod
+    def from_toml(cls, path) -> "SimConfig":
+        import tomllib
+
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ValueError(f"config: cannot read {path!s}: {exc}") from exc
+        return cls.from_dict(data.get("run", data))
