@@ -1,0 +1,69 @@
+"""A dependency-free progress display for long work (stderr, one updating line).
+
+Shown only when stderr is a terminal or ``LBGNN_PROGRESS=1``; silent under
+``LBGNN_PROGRESS=0``, in CI and in tests, so it never pollutes ``--json``
+output (which goes to stdout).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+__all__ = ["Progress"]
+
+
+def _enabled() -> bool:
+    flag = os.environ.get("LBGNN_PROGRESS")
+    if flag is not None:
+        return flag not in ("0", "", "false", "no")
+    return sys.stderr.isatty()
+
+
+class Progress:
+    """``with Progress(total, "integrating", unit="s") as bar: bar.update(done)``.
+
+    ``update`` takes the absolute amount done (e.g. simulated time) and
+    prints the fraction, the rate (done per wall second) and an ETA, at most
+    ``rate_limit`` times a second.
+    """
+
+    def __init__(self, total: float, label: str, unit: str = "", enabled: bool | None = None, rate_limit: float = 4.0):
+        self.total = float(total)
+        self.label = label
+        self.unit = unit
+        self.enabled = _enabled() if enabled is None else enabled
+        self._min_dt = 1.0 / rate_limit
+        self._start = time.perf_counter()
+        self._last = -1e9
+        self.done = 0.0
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def update(self, done: float, extra: str = "") -> None:
+        self.done = float(done)
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self._last < self._min_dt and done < self.total:
+            return
+        self._last = now
+        elapsed = now - self._start
+        frac = min(self.done / self.total, 1.0) if self.total > 0 else 1.0
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        msg = (
+            f"\r{self.label} [{bar}] {self.done:.4g}/{self.total:.4g}{self.unit} "
+            f"{rate:.3g}{self.unit}/s elapsed {elapsed:.1f}s eta {eta:.0f}s {extra}"
+        )
+        sys.stderr.write(msg[:160])
+        sys.stderr.flush()
+
+    def __exit__(self, *exc) -> None:
+        if self.enabled:
+            self.update(self.done)
+            sys.stderr.write("\n")
+            sys.stderr.flush()

@@ -1,0 +1,1 @@
+"""Thin command-line front ends of ``sims`` (parse, call the library, format)."""

@@ -1,0 +1,1 @@
+"""Thin command-line front ends of ``verification`` (parse, call the library, format)."""
