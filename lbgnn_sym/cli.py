@@ -105,5 +105,7 @@ def run() -> None:  # console-script entry point
     sys.exit(main())
 
 
-if __name__ == "__main__":  # pragma: no cover
-    run()
+if __name__ == "__main__":  # pragma: no cover - `python -m lbgnn_sym.cli`
+    from lbgnn_sym.cli import run as _run  # the package's classes, not __main__'s copies
+
+    _run()

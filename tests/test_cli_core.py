@@ -1,0 +1,44 @@
+"""The lbgnn dispatcher and the core subcommands."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lbgnn_sym.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_info_json(capsys):
+    assert main(["info", "--arch", "gat", "--graph", "path", "--N", "6", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["network"]["n_params"] == 939
+    assert data["network"]["p_attention"] == 96
+    assert [b["name"] for b in data["network"]["blocks"]] == ["W^(0)", "W^(1)", "W^(2)", "a^(0)", "a^(1)"]
+
+
+def test_info_text(capsys):
+    assert main(["info", "--arch", "gnn", "--d-in", "36"]) == 0
+    assert "p per node = 1563" in capsys.readouterr().out
+
+
+def test_bad_input_exits_2(capsys):
+    assert main(["info", "--graph", "nonexistent-file.txt"]) == 2
+    assert "graph" in capsys.readouterr().err
+
+
+def test_console_script_installed():
+    out = subprocess.run([sys.executable, "-m", "lbgnn_sym.cli", "--help"], capture_output=True, text=True, check=True).stdout
+    assert "info" in out and "jacobian" in out
+
+
+def test_ci_runs_the_readme_test_command():
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"pip install '\.\[test\]' && (.+)", readme)
+    assert block, "README must show the test command"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert block.group(1).strip() in ci.splitlines()
