@@ -1,0 +1,121 @@
+"""``lbgnn verify-gains`` and ``lbgnn check-algebra``: thin front ends of
+:mod:`verification.gains` and :mod:`verification.algebra`."""
+
+from __future__ import annotations
+
+import argparse
+
+from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.graph import graph_from_spec, parse_node_list
+
+__all__ = ["COMMANDS", "VERIFY_GAINS", "CHECK_ALGEBRA"]
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+
+
+def _configure_gains(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--N", type=int, default=6, help="number of agents (default 6)")
+    p.add_argument("--n", type=int, default=3, help="spatial dimension (default 3)")
+    p.add_argument("--L", type=float, default=1.0, help="Lipschitz bound of f (Assumption lipschitz; the paper gives none; default 1)")
+    for name, default in (("alpha1", 0.85), ("alpha2", 2.45), ("k1", 6.5), ("k2", 3.85), ("k3", 0.01), ("k4", 0.08)):
+        p.add_argument(f"--{name}", type=float, default=default, help=f"gain {name} (default {default}, Section VI)")
+    p.add_argument("--gamma", type=float, default=0.875, help="Γ1 = Γ2 = gamma I_p (default 0.875)")
+    p.add_argument("--gamma1", type=float, default=None, help="Γ1 = gamma1 I_p (overrides --gamma)")
+    p.add_argument("--gamma2", type=float, default=None, help="Γ2 = gamma2 I_p (overrides --gamma)")
+    for name in ("eps1", "eps2", "eps3"):
+        p.add_argument(f"--{name}", type=float, default=None, help=f"{name} (default: chosen, see verification.gains)")
+    p.add_argument("--eps-bar1", type=float, default=None, help="bound ε̄1 on the observer's approximation error")
+    p.add_argument("--eps-bar2", type=float, default=None, help="bound ε̄2 on the controller's approximation error")
+    p.add_argument("--theta-bar", type=float, default=None, help="weight bound θ̄")
+    p.add_argument("--eps4", type=float, default=None, help="ε4 of eqs. chi-lagrange-1/2")
+    p.add_argument("--lambda4", type=float, default=None, help="λ4 of eq. compact-domain")
+    p.add_argument("--rho", type=_floats, default=None, help="ρ(s) = c0 + c1 s + c2 s² + …: comma-separated c0,c1,…")
+    p.add_argument("--rho0", type=float, default=None, help="constant ρ ≡ rho0 (shortcut for --rho rho0)")
+    p.add_argument("--graph", default=None, help="centralised mode: path|ring|star|complete|tree or an edge-list file")
+    p.add_argument("--pinned", default=None, help="pinned agents, e.g. 0,2,4 (default: the even agents)")
+    p.add_argument("--algebra", action="store_true", help="also run the sympy check of the paper's algebra")
+
+
+def _run_gains(args) -> Report:
+    from verification.gains import GainInputs, verify_gains
+
+    if args.rho is not None and args.rho0 is not None:
+        raise ValueError("rho: give either --rho or --rho0, not both")
+    rho = args.rho if args.rho is not None else ((args.rho0,) if args.rho0 is not None else None)
+    inputs = GainInputs(
+        N=args.N,
+        n=args.n,
+        L=args.L,
+        alpha1=args.alpha1,
+        alpha2=args.alpha2,
+        k1=args.k1,
+        k2=args.k2,
+        k3=args.k3,
+        k4=args.k4,
+        gamma1=args.gamma if args.gamma1 is None else args.gamma1,
+        gamma2=args.gamma if args.gamma2 is None else args.gamma2,
+        eps1=args.eps1,
+        eps2=args.eps2,
+        eps3=args.eps3,
+        eps_bar1=args.eps_bar1,
+        eps_bar2=args.eps_bar2,
+        theta_bar=args.theta_bar,
+        eps4=args.eps4,
+        lambda4=args.lambda4,
+        rho=rho,
+    )
+    if args.graph is None:
+        if args.pinned is not None:
+            raise ValueError("pinned: only meaningful with --graph (centralised mode)")
+        report = verify_gains(inputs)
+    else:
+        A = graph_from_spec(args.graph, args.N)
+        pins = None if args.pinned is None else parse_node_list(args.pinned, A.shape[0])
+        report = verify_gains(inputs, A, pins, graph_spec=args.graph)
+    data = report.to_dict()
+    summary = report.summary()
+    ok = report.exit_ok
+    if args.algebra:
+        from verification.algebra import run_all
+
+        alg = run_all()
+        data["algebra"] = alg.to_dict()
+        summary += "\n\n" + alg.summary()
+    return Report(summary, data, EXIT_OK if ok else EXIT_FAILED)
+
+
+VERIFY_GAINS = Command(
+    "verify-gains",
+    "the paper's sufficient gain conditions (eqs. epsilon3…k2, lambda-3) and Theorem-1 constants for given gains",
+    _configure_gains,
+    _run_gains,
+    order=20,
+)
+
+
+def _configure_algebra(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=0, help="seed of the numeric counterexample searches (default 0)")
+    p.add_argument("--samples", type=int, default=2000, help="random samples per numeric search (default 2000)")
+
+
+def _run_algebra(args) -> Report:
+    from verification.algebra import run_all
+
+    rep = run_all(seed=args.seed, samples=args.samples)
+    return Report(rep.summary(), rep.to_dict(), EXIT_OK if rep.verdict.value == "holds" else EXIT_FAILED)
+
+
+CHECK_ALGEBRA = Command(
+    "check-algebra",
+    "sympy/numeric check of the paper's stability algebra: sufficient conditions vs λ3 terms, the bound chain, V̇",
+    _configure_algebra,
+    _run_algebra,
+    order=21,
+)
+
+COMMANDS = [VERIFY_GAINS, CHECK_ALGEBRA]

@@ -1,0 +1,739 @@
+"""Gain conditions and constants of the stability analysis (Section V of the paper).
+
+One home for each formula, each citing its equation label. Notation:
+``lam_min`` = λ̲_H = λ_min(H), ``lam_max`` = λ̄_H = λ_max(H) (H of eq.
+``graph-interaction-matrix``); the short-hands ``a = 1 + α1² λ̄_H`` and
+``c = N L λ̄_H (1 + α1)`` appear in eqs. ``epsilon1``, ``k1`` and ``lambda-3``;
+``b = 1 + α2²`` in eqs. ``epsilon2``, ``k2``.
+
+The five λ3-terms that involve gains (eq. ``lambda-3``) are
+
+* T1 = α1 − a/(2ε1) − c/(2ε3)            (coefficient of ‖q̃‖²)
+* T2 = α2 − b ε2/2                       (‖ê‖²)
+* T3 = k1 λ̲²/2 − α1 λ̄ − a ε1/2 − c ε3/2 − N L λ̄   (‖r1‖²)
+* T4 = k2/2 − α2 − b/(2ε2)               (‖r2‖²)
+* T5 = k3/2, T6 = k4/2                   (‖θ̃1‖², ‖θ̃2‖²)
+
+and ``T1 > 0 ⇔ (epsilon3) ∧ (epsilon1)``, ``T2 > 0 ⇔ (epsilon2)``,
+``T3 > 0 ⇔ (k1)``, ``T4 > 0 ⇔ (k2)`` (checked symbolically in
+:mod:`verification.algebra`), so ``λ3 > 0`` exactly when the paper's
+sufficient conditions hold.
+
+Choice of ε1, ε2, ε3 when the user gives none (documented decision)
+--------------------------------------------------------------------
+* ``k1_min``/``k2_min`` are then the *infima* over the admissible open set:
+  ``inf k1 = (2α1λ̄ + 2NLλ̄ + (a + c)²/(2α1)) / λ̲²`` (approached at
+  ε1 = ε3 = (a + c)/(2α1), on the boundary ε1 = ε1_min(ε3), so not attained),
+  ``inf k2 = 2α2 + b²/(2α2)`` (approached as ε2 ↑ 2α2/b).
+* The ε's used for the conditions and for λ3 are the maximiser of λ3 over
+  ε > 0 (closed form: ε1 = ε3 = e with s e² + 2(α1 − K) e − s = 0,
+  s = a + c, K = k1λ̲²/2 − α1λ̄ − NLλ̄; and b ε2² + (k2 − 4α2) ε2 − b = 0).
+  It lies strictly inside the admissible set exactly when k1 > inf k1
+  (resp. k2 > inf k2), so the verdict "the conditions can be met" is
+  decided without a tolerance. When the gain is too small the maximiser is
+  not admissible; then the point attaining the infimum is moved inside the
+  open set by a relative 1e-9 (ε1 = ε1_min(ε3)(1 + 1e-9), ε2 = ε2_max(1 − 1e-9))
+  and the k-condition is reported ``violated`` with the numbers.
+
+User-given ε's outside their admissible range (ε3 not above eq.
+``epsilon3``'s bound, ε1 not above eq. ``epsilon1``'s, ε2 not below eq.
+``epsilon2``'s) are bad input (``ValueError``); gains below the required minima
+are not errors but a ``violated`` verdict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
+from lbgnn_sym.graph import as_adjacency, interaction_matrix, is_connected
+from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
+
+__all__ = [
+    "Rho",
+    "GainInputs",
+    "GainReport",
+    "lambda_h_bounds",
+    "lambda_h_exact",
+    "epsilon3_min",
+    "epsilon1_min",
+    "epsilon2_max",
+    "k1_min",
+    "k2_min",
+    "k1_infimum",
+    "k2_infimum",
+    "lambda3_terms",
+    "lambda3_maximising_eps",
+    "tolerable_L",
+    "lambda1",
+    "lambda2",
+    "upsilon",
+    "final_set_radius",
+    "compact_domain_radius",
+    "initial_set_radius",
+    "verify_gains",
+    "LAMBDA3_TERM_NAMES",
+    "NUDGE",
+]
+
+#: relative step used to move a boundary point into the open admissible set
+NUDGE = 1e-9
+
+LAMBDA3_TERM_NAMES = (
+    "alpha1 - (1+alpha1^2 lam_max)/(2 eps1) - N L lam_max (1+alpha1)/(2 eps3)",
+    "alpha2 - (1+alpha2^2) eps2/2",
+    "k1 lam_min^2/2 - alpha1 lam_max - (1+alpha1^2 lam_max) eps1/2 - N L lam_max (1+alpha1) eps3/2 - N L lam_max",
+    "k2/2 - alpha2 - (1+alpha2^2)/(2 eps2)",
+    "k3/2",
+    "k4/2",
+)
+
+
+# --------------------------------------------------------------------------- ρ
+@dataclass(frozen=True)
+class Rho:
+    """ρ(s) = Σ_j c_j s^j with c_j ≥ 0 (the ρ of eqs. ``compact-domain``, ``lyap-dot-lambda-3``).
+
+    ``coefficients = (c0, c1, c2, ...)``; ρ(0) = c0 and ρ̄(s) = ρ(s) − ρ(0).
+    The paper needs ρ strictly increasing, i.e. some c_j > 0 with j ≥ 1; a
+    constant ρ is accepted (``--rho0``) and then ρ̄ ≡ 0 is not invertible:
+    :meth:`bar_inverse` returns ``inf`` for a positive argument (the bound
+    eq. ``lyap-dot-lambda-3`` then holds on the whole space).
+    """
+
+    coefficients: tuple[float, ...]
+
+    def __post_init__(self):
+        coeffs = tuple(check_nonnegative(c, f"rho[{j}]") for j, c in enumerate(self.coefficients))
+        if not coeffs:
+            raise ValueError("rho: expected at least one coefficient (c0, c1, ...)")
+        object.__setattr__(self, "coefficients", coeffs)
+
+    @property
+    def is_constant(self) -> bool:
+        return all(c == 0 for c in self.coefficients[1:])
+
+    def __call__(self, s: float) -> float:
+        return float(sum(c * s**j for j, c in enumerate(self.coefficients)))
+
+    def bar(self, s: float) -> float:
+        """ρ̄(s) = ρ(s) − ρ(0)."""
+        return float(sum(c * s**j for j, c in enumerate(self.coefficients) if j >= 1))
+
+    def bar_inverse(self, y: float) -> float:
+        """ρ̄⁻¹(y) for y ≥ 0 by bisection (ρ̄ is increasing; nan for y < 0 or NaN)."""
+        if not math.isfinite(y) or y < 0:
+            return float("nan")
+        if y == 0:
+            return 0.0
+        if self.is_constant:
+            return float("inf")
+        hi = 1.0
+        while self.bar(hi) < y:
+            hi *= 2.0
+            if hi > 1e300:
+                return float("inf")
+        lo = 0.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if self.bar(mid) < y:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-15 * max(1.0, hi):
+                break
+        return 0.5 * (lo + hi)
+
+
+# --------------------------------------------------------------------- inputs
+@dataclass(frozen=True)
+class GainInputs:
+    """Gains and constants of Theorem ``thm:stability-result``.
+
+    Required: ``N`` agents (≥ 1), spatial dimension ``n`` (≥ 1), Lipschitz
+    bound ``L`` ≥ 0 (Assumption ``lipschitz``), α1, α2, k1…k4 > 0, and the
+    update-law gains Γ1 = ``gamma1`` I_p, Γ2 = ``gamma2`` I_p (> 0; Section VI uses
+    0.875). Optional: ε1, ε2, ε3 > 0 (chosen automatically when ``None``), the
+    approximation-error bounds ε̄1, ε̄2 ≥ 0, the weight bound θ̄ ≥ 0, ε4 > 0,
+    λ4 > 0 and ρ (a :class:`Rho` or its coefficient tuple). Without the
+    optional constants λ1, λ2 are still computed; υ, the radii of 𝒰, 𝒟, 𝒮
+    and the Theorem-1 condition are reported ``inconclusive``.
+    """
+
+    N: int
+    n: int
+    L: float
+    alpha1: float
+    alpha2: float
+    k1: float
+    k2: float
+    k3: float
+    k4: float
+    gamma1: float
+    gamma2: float
+    eps1: float | None = None
+    eps2: float | None = None
+    eps3: float | None = None
+    eps_bar1: float | None = None
+    eps_bar2: float | None = None
+    theta_bar: float | None = None
+    eps4: float | None = None
+    lambda4: float | None = None
+    rho: Rho | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "N", check_int(self.N, "N", minimum=1))
+        object.__setattr__(self, "n", check_int(self.n, "n", minimum=1))
+        object.__setattr__(self, "L", check_nonnegative(self.L, "L"))
+        for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4", "gamma1", "gamma2"):
+            object.__setattr__(self, name, check_positive(getattr(self, name), name))
+        for name in ("eps1", "eps2", "eps3", "eps4", "lambda4"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check_positive(getattr(self, name), name))
+        for name in ("eps_bar1", "eps_bar2", "theta_bar"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check_nonnegative(getattr(self, name), name))
+        if self.rho is not None and not isinstance(self.rho, Rho):
+            try:
+                coeffs = tuple(self.rho)
+            except TypeError as exc:
+                raise ValueError(f"rho: expected a Rho or a tuple of coefficients, got {self.rho!r}") from exc
+            object.__setattr__(self, "rho", Rho(coeffs))
+
+    @classmethod
+    def paper(cls, **overrides) -> "GainInputs":
+        """Section VI's gains (N = 6, n = 3; L = 1 is *not* from the paper, it gives none)."""
+        base = dict(N=6, n=3, L=1.0, alpha1=0.85, alpha2=2.45, k1=6.5, k2=3.85, k3=0.01, k4=0.08, gamma1=0.875, gamma2=0.875)
+        base.update(overrides)
+        return cls(**base)
+
+
+# ---------------------------------------------------------------- eigenvalues
+def lambda_h_bounds(N: int) -> tuple[float, float]:
+    """Decentralised (λ̲_H, λ̄_H) from N alone, Lemma ``lambda-bounds``.
+
+    Returns ``(2(1 + cos(2Nπ/(2N+1))), N + 1)``: the lemma's value of the
+    minimum (a lower bound over connected graphs and pinnings) and its upper
+    bound on the maximum. Both are used in the conservative direction.
+    """
+    N = check_int(N, "N", minimum=1)
+    return 2.0 * (1.0 + math.cos(2.0 * N * math.pi / (2.0 * N + 1.0))), float(N + 1)
+
+
+def lambda_h_exact(A, b, n_dim: int = 1) -> tuple[float, float]:
+    """Centralised (λ_min(H), λ_max(H)) of H = (L_G + B) ⊗ I_n, eq. ``graph-interaction-matrix``.
+
+    ``A``: N × N adjacency; ``b``: 0/1 pinning vector of length N. Raises
+    ``ValueError`` when H is not positive definite (graph not connected or no
+    agent pinned: Assumption ``binary`` and Remark ``pos-def`` are violated).
+    """
+    A = as_adjacency(A)
+    if not is_connected(A):
+        raise ValueError("graph: expected a connected graph (Remark pos-def needs it for H > 0)")
+    b = np.asarray(b, dtype=float)
+    if b.shape == (A.shape[0],) and not np.any(b):
+        raise ValueError("pinned: expected at least one pinned agent (Assumption binary: b_i = 1 for some i)")
+    H = interaction_matrix(A, b, n_dim)
+    ev = np.linalg.eigvalsh(H)
+    return float(ev[0]), float(ev[-1])
+
+
+# ---------------------------------------------------------- sufficient conditions
+def _c(N, L, alpha1, lam_max):
+    return N * L * lam_max * (1.0 + alpha1)
+
+
+def _a(alpha1, lam_max):
+    return 1.0 + alpha1**2 * lam_max
+
+
+def epsilon3_min(N, L, alpha1, lam_max) -> float:
+    """Eq. ``epsilon3``: ε3 must exceed N L λ̄_H (1/(2α1) + 1/2)."""
+    return N * L * lam_max * (1.0 / (2.0 * alpha1) + 0.5)
+
+
+def epsilon1_min(N, L, alpha1, lam_max, eps3) -> float:
+    """Eq. ``epsilon1``: ε1 must exceed (1 + α1²λ̄_H) / (2α1 − N L λ̄_H (1+α1)/ε3).
+
+    Needs ε3 above :func:`epsilon3_min` (else the denominator is ≤ 0).
+    """
+    den = 2.0 * alpha1 - _c(N, L, alpha1, lam_max) / eps3
+    if not den > 0:
+        raise ValueError(
+            f"eps3: expected eps3 > {epsilon3_min(N, L, alpha1, lam_max):.6g} (eq. epsilon3), got {eps3:.6g}; "
+            "the denominator of eq. epsilon1 is not positive"
+        )
+    return _a(alpha1, lam_max) / den
+
+
+def epsilon2_max(alpha2) -> float:
+    """Eq. ``epsilon2``: ε2 must be below 2α2/(1 + α2²)."""
+    return 2.0 * alpha2 / (1.0 + alpha2**2)
+
+
+def k1_min(N, L, alpha1, lam_min, lam_max, eps1, eps3) -> float:
+    """Eq. ``k1``: k1 > (λ̄/λ̲²)(2α1 + α1²ε1 + NL(2 + ε3 + α1ε3)) + ε1/λ̲²."""
+    return lam_max / lam_min**2 * (2 * alpha1 + alpha1**2 * eps1 + N * L * (2 + eps3 + alpha1 * eps3)) + eps1 / lam_min**2
+
+
+def k2_min(alpha2, eps2) -> float:
+    """Eq. ``k2``: k2 > 2α2 + (1 + α2²)/ε2."""
+    return 2 * alpha2 + (1 + alpha2**2) / eps2
+
+
+def k1_infimum(N, L, alpha1, lam_min, lam_max) -> tuple[float, float, float]:
+    """inf of eq. ``k1``'s threshold over the admissible (ε1, ε3) of eqs. ``epsilon3``, ``epsilon1``.
+
+    Returns ``(inf_k1, eps1*, eps3*)`` with ε1* = ε3* = (a + c)/(2α1) and
+    inf = (2α1λ̄ + 2NLλ̄ + (a + c)²/(2α1))/λ̲². The point is on the boundary
+    ε1 = ε1_min(ε3*) (so not admissible; the infimum is not attained).
+    Derivation (checked with sympy in :mod:`verification.algebra`): the
+    threshold increases in ε1, so put ε1 = a ε3/(2α1ε3 − c); with
+    s = 2α1ε3 − c > 0 the ε-dependent part is ((a+c)² − 2ac + a²c/s + cs)/(2α1)… minimised at s = a.
+    """
+    a, c = _a(alpha1, lam_max), _c(N, L, alpha1, lam_max)
+    e = (a + c) / (2 * alpha1)
+    inf = (2 * alpha1 * lam_max + 2 * N * L * lam_max + (a + c) ** 2 / (2 * alpha1)) / lam_min**2
+    return inf, e, e
+
+
+def k2_infimum(alpha2) -> tuple[float, float]:
+    """inf over ε2 < 2α2/(1+α2²) of eq. ``k2``: 2α2 + (1+α2²)²/(2α2), approached as ε2 ↑ ε2_max."""
+    b = 1 + alpha2**2
+    return 2 * alpha2 + b**2 / (2 * alpha2), epsilon2_max(alpha2)
+
+
+def lambda3_terms(N, L, alpha1, alpha2, k1, k2, k3, k4, lam_min, lam_max, eps1, eps2, eps3) -> tuple[float, ...]:
+    """The six terms of eq. ``lambda-3`` in the paper's order; λ3 is their minimum."""
+    a, c, b = _a(alpha1, lam_max), _c(N, L, alpha1, lam_max), 1 + alpha2**2
+    return (
+        alpha1 - a / (2 * eps1) - c / (2 * eps3),
+        alpha2 - b * eps2 / 2,
+        k1 * lam_min**2 / 2 - alpha1 * lam_max - a * eps1 / 2 - c * eps3 / 2 - N * L * lam_max,
+        k2 / 2 - alpha2 - b / (2 * eps2),
+        k3 / 2,
+        k4 / 2,
+    )
+
+
+def _positive_root(s, q):
+    """Positive root of s x² + 2 q x − s = 0 (s > 0), computed without cancellation."""
+    r = math.hypot(q, s)
+    return s / (q + r) if q >= 0 else (r - q) / s
+
+
+def lambda3_maximising_eps(N, L, alpha1, alpha2, k1, k2, lam_min, lam_max) -> tuple[float, float, float]:
+    """(ε1, ε2, ε3) > 0 maximising λ3 of eq. ``lambda-3`` (closed form).
+
+    T1 increases and T3 decreases in (ε1, ε3); the KKT conditions give
+    ε1 = ε3 = e and T1 = T3, i.e. s e² + 2(α1 − K)e − s = 0 with s = a + c,
+    K = k1λ̲²/2 − α1λ̄ − NLλ̄. T2 decreases and T4 increases in ε2; T2 = T4
+    gives b ε2² + (k2 − 4α2)ε2 − b = 0.
+    """
+    a, c, b = _a(alpha1, lam_max), _c(N, L, alpha1, lam_max), 1 + alpha2**2
+    K = k1 * lam_min**2 / 2 - alpha1 * lam_max - N * L * lam_max
+    e = _positive_root(a + c, alpha1 - K)
+    eps2 = _positive_root(b, (k2 - 4 * alpha2) / 2)
+    return e, eps2, e
+
+
+def tolerable_L(N, alpha1, k1, lam_min, lam_max) -> float | None:
+    """Supremum of the L ≥ 0 for which some admissible (ε1, ε3) satisfies eq. ``k1`` with this k1.
+
+    Solves inf_k1(L) = k1 (:func:`k1_infimum` increases in L) for x = NLλ̄:
+    (1+α1)² x² + (2a(1+α1) + 4α1) x + a² + 4α1²λ̄ − 2α1 k1 λ̲² = 0.
+    Returns ``None`` when even L = 0 is not enough. Every L below the
+    returned value works; the value itself does not (strict inequalities).
+    """
+    a = _a(alpha1, lam_max)
+    A2 = (1 + alpha1) ** 2
+    B = 2 * a * (1 + alpha1) + 4 * alpha1
+    C = a**2 + 4 * alpha1**2 * lam_max - 2 * alpha1 * k1 * lam_min**2
+    if not C < 0:
+        return None
+    x = -2 * C / (B + math.sqrt(B * B - 4 * A2 * C))
+    return x / (N * lam_max)
+
+
+# ---------------------------------------------------------------- constants
+def lambda1(lam_min, gamma1_max, gamma2_max) -> float:
+    """Eq. ``lambda1``: ½ min{1, λ_min(H), 1/λ_max(Γ1), 1/λ_max(Γ2)}."""
+    return 0.5 * min(1.0, lam_min, 1.0 / gamma1_max, 1.0 / gamma2_max)
+
+
+def lambda2(lam_max, gamma1_min, gamma2_min) -> float:
+    """Eq. ``lambda2``: ½ max{1, λ_max(H), 1/λ_min(Γ1), 1/λ_min(Γ2)}."""
+    return 0.5 * max(1.0, lam_max, 1.0 / gamma1_min, 1.0 / gamma2_min)
+
+
+def upsilon(N, lam_min, lam_max, k1, k2, k3, k4, eps_bar1, eps_bar2, theta_bar, eps4) -> float:
+    """Eq. ``upsilon-ball``: λ̄²ε̄1²/(2λ̲²k1) + ε̄2²/(2k2) + (k3+k4)θ̄²/2 + N(1+λ̄)/(2ε4)."""
+    return (
+        lam_max**2 * eps_bar1**2 / (2 * lam_min**2 * k1)
+        + eps_bar2**2 / (2 * k2)
+        + (k3 / 2 + k4 / 2) * theta_bar**2
+        + N / (2 * eps4) * (1 + lam_max)
+    )
+
+
+def final_set_radius(lam1, lam2, ups, lam4) -> float:
+    """Radius of 𝒰, eq. ``final-set``: sqrt(λ2 υ/(λ1 λ4)) (the paper prints ``z ≤``; read ‖z‖ ≤)."""
+    return math.sqrt(lam2 * ups / (lam1 * lam4))
+
+
+def compact_domain_radius(lam3, lam4, rho: Rho) -> float:
+    """c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)), eq. ``compact-domain`` (nan when the argument is negative: 𝒟 empty)."""
+    return rho.bar_inverse(lam3 - lam4 - rho(0.0))
+
+
+def initial_set_radius(lam1, lam2, c_zeta, ups, lam4) -> float:
+    """Radius of 𝒮, eq. ``initial-conditions``: sqrt(λ1/λ2) c_ζ − sqrt(υ/λ4) (𝒮 empty when ≤ 0)."""
+    return math.sqrt(lam1 / lam2) * c_zeta - math.sqrt(ups / lam4)
+
+
+# ------------------------------------------------------------------- report
+@dataclass(frozen=True)
+class GainReport:
+    """Result of :func:`verify_gains`; ``to_dict()`` has the keys of ``lbgnn verify-gains --json``."""
+
+    inputs: GainInputs
+    mode: str
+    graph: dict | None
+    lambda_H_min: float
+    lambda_H_max: float
+    eps_choice: dict
+    eps3_min: float
+    eps1_min: float
+    eps2_max: float
+    k1_min: float
+    k2_min: float
+    k1_inf: float
+    k2_inf: float
+    k1_min_at_eps: float
+    k2_min_at_eps: float
+    lambda3: float
+    lambda3_terms: tuple[float, ...]
+    conditions: tuple[Check, ...]
+    theorem: tuple[Check, ...]
+    constants: dict
+    missing_inputs: tuple[str, ...]
+    L_tolerable: float | None
+    findings: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def satisfied(self) -> bool:
+        """All sufficient gain conditions (eqs. ``epsilon3``…``k2``) hold."""
+        return all(c.holds for c in self.conditions)
+
+    @property
+    def checks(self) -> tuple[Check, ...]:
+        return self.conditions + self.theorem
+
+    @property
+    def verdict(self) -> Verdict:
+        return combine(self.checks)
+
+    @property
+    def exit_ok(self) -> bool:
+        """Satisfied, and no evaluated Theorem-1 item violated (missing inputs do not fail)."""
+        return self.satisfied and not any(c.verdict is Verdict.VIOLATED for c in self.theorem)
+
+    def to_dict(self) -> dict:
+        def cond(c: Check) -> dict:
+            ev = c.evidence
+            return {
+                "name": c.name,
+                "lhs": ev.get("lhs"),
+                "relation": ev.get("relation"),
+                "rhs": ev.get("rhs"),
+                "holds": c.holds,
+                "verdict": c.verdict.value,
+                "reason": c.reason,
+            }
+
+        inp = {f.name: getattr(self.inputs, f.name) for f in fields(self.inputs)}
+        inp["rho"] = None if self.inputs.rho is None else list(self.inputs.rho.coefficients)
+        return jsonable(
+            {
+                "mode": self.mode,
+                "graph": self.graph,
+                "inputs": inp,
+                "lambda_H_min": self.lambda_H_min,
+                "lambda_H_max": self.lambda_H_max,
+                "eps_choice": self.eps_choice,
+                "eps3_min": self.eps3_min,
+                "eps1_min": self.eps1_min,
+                "eps2_max": self.eps2_max,
+                "k1_min": self.k1_min,
+                "k2_min": self.k2_min,
+                "k1_inf": self.k1_inf,
+                "k2_inf_closed_form": self.k2_inf,
+                "k1_min_at_eps": self.k1_min_at_eps,
+                "k2_min_at_eps": self.k2_min_at_eps,
+                "L_tolerable": self.L_tolerable,
+                "lambda3": self.lambda3,
+                "lambda3_terms": list(self.lambda3_terms),
+                "lambda3_term_names": list(LAMBDA3_TERM_NAMES),
+                "conditions": [cond(c) for c in self.conditions],
+                "satisfied": self.satisfied,
+                "theorem": [c.to_dict() for c in self.theorem],
+                "constants": self.constants,
+                "missing_inputs": list(self.missing_inputs),
+                "verdict": self.verdict.value,
+                "findings": list(self.findings),
+            }
+        )
+
+    def summary(self) -> str:
+        g = self.inputs
+        lines = [
+            f"verify-gains ({self.mode}{'' if not self.graph else ': ' + self.graph['spec'] + ' pinned ' + str(self.graph['pinned'])}): "
+            f"N={g.N} n={g.n} L={g.L:g} α1={g.alpha1:g} α2={g.alpha2:g} k1={g.k1:g} k2={g.k2:g} k3={g.k3:g} k4={g.k4:g}",
+            f"  λ_min(H) = {self.lambda_H_min:.6g}   λ_max(H) = {self.lambda_H_max:.6g}",
+            f"  ε choice: {self.eps_choice['how']}  ε1={self.eps_choice['eps1']:.6g} ε2={self.eps_choice['eps2']:.6g} ε3={self.eps_choice['eps3']:.6g}",
+            f"  ε3 > {self.eps3_min:.6g}   ε1 > {self.eps1_min:.6g}   ε2 < {self.eps2_max:.6g}",
+            f"  required k1 > {self.k1_min:.6g}   k2 > {self.k2_min:.6g}"
+            + ("   (infima over admissible ε)" if self.eps_choice["free"] else "   (at the given ε)"),
+            "  tolerable L (with this k1): "
+            + ("none (even L = 0 is not enough)" if self.L_tolerable is None else f"L < {self.L_tolerable:.6g}"),
+            "  λ3 = " + f"{self.lambda3:.6g}" + "  terms: " + ", ".join(f"{t:.4g}" for t in self.lambda3_terms),
+            "  conditions:",
+        ]
+        for c in self.conditions:
+            ev = c.evidence
+            lines.append(f"    [{c.verdict.value:>12}] {c.name}: {ev.get('lhs'):.6g} {ev.get('relation')} {ev.get('rhs'):.6g}")
+        lines.append("  Theorem 1:")
+        for c in self.theorem:
+            lines.append(f"    [{c.verdict.value:>12}] {c.name}: {c.reason}")
+        if self.missing_inputs:
+            lines.append("  missing inputs: " + ", ".join(self.missing_inputs))
+        for f in self.findings:
+            lines.append("  * " + f)
+        lines.append(f"sufficient conditions satisfied: {self.satisfied}; overall verdict: {self.verdict.value}")
+        return "\n".join(lines)
+
+
+def _admissible_given_eps(g: GainInputs, lam_max: float) -> None:
+    """Bad input: a user-given ε outside its admissible range (eqs. epsilon3, epsilon1, epsilon2)."""
+    if g.eps3 is not None:
+        lo = epsilon3_min(g.N, g.L, g.alpha1, lam_max)
+        if not g.eps3 > lo:
+            raise ValueError(f"eps3: expected eps3 > {lo:.6g} (eq. epsilon3: N L λ̄_H (1/(2α1) + 1/2)), got {g.eps3:.6g}")
+    if g.eps1 is not None and g.eps3 is not None:
+        lo = epsilon1_min(g.N, g.L, g.alpha1, lam_max, g.eps3)
+        if not g.eps1 > lo:
+            raise ValueError(f"eps1: expected eps1 > {lo:.6g} (eq. epsilon1 at eps3 = {g.eps3:.6g}), got {g.eps1:.6g}")
+    if g.eps2 is not None:
+        hi = epsilon2_max(g.alpha2)
+        if not g.eps2 < hi:
+            raise ValueError(f"eps2: expected 0 < eps2 < {hi:.6g} (eq. epsilon2: 2α2/(1+α2²)), got {g.eps2:.6g}")
+
+
+def _choose_eps(g: GainInputs, lam_min: float, lam_max: float) -> tuple[float, float, float, dict]:
+    k1inf, e1s, e3s = k1_infimum(g.N, g.L, g.alpha1, lam_min, lam_max)
+    k2inf, e2s = k2_infimum(g.alpha2)
+    m1, m2, m3 = lambda3_maximising_eps(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, lam_min, lam_max)
+    how = {}
+    # (ε1, ε3): given, or the λ3 maximiser when admissible, else the nudged infimum point
+    if g.eps1 is not None and g.eps3 is not None:
+        e1, e3, how["eps1_eps3"] = g.eps1, g.eps3, "given"
+    elif g.eps3 is not None:  # ε3 given, ε1 free: smallest admissible ε1 minimises k1; use the λ3-best ε1 if admissible
+        e3 = g.eps3
+        lo = epsilon1_min(g.N, g.L, g.alpha1, lam_max, e3)
+        e1, how["eps1_eps3"] = lo * (1 + NUDGE), "eps3 given; eps1 = eps1_min(eps3)(1+1e-9)"
+    elif g.eps1 is not None:
+        raise ValueError("eps1: give eps3 as well (eq. epsilon1's bound depends on eps3)")
+    else:
+        T1 = lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, m1, m2, m3)[0]
+        if T1 > 0 and m3 > epsilon3_min(g.N, g.L, g.alpha1, lam_max):
+            e1, e3, how["eps1_eps3"] = m1, m3, "lambda3-maximising (admissible)"
+        else:
+            e3 = e3s
+            e1 = epsilon1_min(g.N, g.L, g.alpha1, lam_max, e3) * (1 + NUDGE)
+            how["eps1_eps3"] = "k1 below inf: infimum point eps1 = eps3 = (a+c)/(2 alpha1), eps1 moved inside by 1e-9"
+    if g.eps2 is not None:
+        e2, how["eps2"] = g.eps2, "given"
+    elif m2 < e2s and lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, e1, m2, e3)[1] > 0:
+        e2, how["eps2"] = m2, "lambda3-maximising (admissible)"
+    else:
+        e2, how["eps2"] = e2s * (1 - NUDGE), "k2 below inf: eps2 = eps2_max (1 - 1e-9)"
+    choice = {
+        "free": g.eps1 is None and g.eps2 is None and g.eps3 is None,
+        "how": "; ".join(f"{k}: {v}" for k, v in how.items()),
+        "eps1": e1,
+        "eps2": e2,
+        "eps3": e3,
+        "k1_infimum_point": {"eps1": e1s, "eps3": e3s, "note": "boundary of the open admissible set; not attained"},
+        "k2_infimum_point": {"eps2": e2s, "note": "boundary eps2 = 2 alpha2/(1+alpha2^2); not attained"},
+        "lambda3_maximiser": {"eps1": m1, "eps2": m2, "eps3": m3},
+    }
+    return e1, e2, e3, choice
+
+
+def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str | None = None) -> GainReport:
+    """Evaluate the paper's sufficient gain conditions and Theorem-1 constants.
+
+    Parameters
+    ----------
+    inputs : GainInputs
+    graph : adjacency (N × N) or networkx graph, optional
+        Centralised mode: exact eigenvalues of H for this graph and ``pinned``.
+        Without it, decentralised mode: Lemma ``lambda-bounds`` from N alone.
+    pinned : iterable of node indices, optional
+        Pinned agents (b_i = 1); default the even agents 0, 2, 4, … (the
+        paper's study pins half the agents).
+    graph_spec : str, optional
+        Label for the report (e.g. ``"path"``).
+    """
+    if not isinstance(inputs, GainInputs):
+        raise ValueError(f"inputs: expected a GainInputs, got {type(inputs).__name__}")
+    g = inputs
+    if graph is None:
+        if pinned is not None:
+            raise ValueError("pinned: only meaningful with a graph (centralised mode)")
+        lam_min, lam_max = lambda_h_bounds(g.N)
+        mode, ginfo = "decentralised", None
+    else:
+        A = as_adjacency(graph)
+        if A.shape[0] != g.N:
+            raise ValueError(f"graph: expected {g.N} nodes (N), got {A.shape[0]}")
+        pins = list(range(0, g.N, 2)) if pinned is None else sorted({int(p) for p in pinned})
+        for p in pins:
+            if not 0 <= p < g.N:
+                raise ValueError(f"pinned: expected node indices in 0..{g.N - 1}, got {p}")
+        b = np.zeros(g.N)
+        b[pins] = 1.0
+        lam_min, lam_max = lambda_h_exact(A, b, g.n)
+        mode = "centralised"
+        ginfo = {"spec": graph_spec or "adjacency", "pinned": pins, "edges": [[int(i), int(j)] for i, j in zip(*np.nonzero(np.triu(A)))]}
+        bmin, bmax = lambda_h_bounds(g.N)
+        ginfo["lemma_bounds"] = {"lambda_min_bound": bmin, "lambda_max_bound": bmax}
+
+    _admissible_given_eps(g, lam_max)
+    e1, e2, e3, choice = _choose_eps(g, lam_min, lam_max)
+    args = (g.N, g.L, g.alpha1)
+    e3min = epsilon3_min(*args, lam_max)
+    e1min = epsilon1_min(*args, lam_max, e3) if e3 > e3min else float("inf")
+    e2max = epsilon2_max(g.alpha2)
+    k1_at = k1_min(*args, lam_min, lam_max, e1, e3)
+    k2_at = k2_min(g.alpha2, e2)
+    k1inf = k1_infimum(*args, lam_min, lam_max)[0]
+    k2inf = k2_infimum(g.alpha2)[0]
+    terms = lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, e1, e2, e3)
+    lam3 = min(terms)
+
+    conds = [
+        compare("epsilon3", e3, ">", e3min),
+        compare("epsilon1", e1, ">", e1min),
+        compare("epsilon2", e2, "<", e2max),
+        compare("k1", g.k1, ">", k1_at),
+        compare("k2", g.k2, ">", k2_at),
+    ]
+    if choice["free"]:
+        conds += [
+            compare("k1 > inf over admissible eps (exists eps)", g.k1, ">", k1inf),
+            compare("k2 > inf over admissible eps (exists eps)", g.k2, ">", k2inf),
+        ]
+    conds.append(compare("lambda-3 > 0", lam3, ">", 0.0, evidence={"terms": list(terms)}))
+
+    # ---- Theorem-1 constants
+    lam1 = lambda1(lam_min, g.gamma1, g.gamma2)
+    lam2 = lambda2(lam_max, g.gamma1, g.gamma2)
+    constants = {"lambda1": lam1, "lambda2": lam2, "Gamma1": f"{g.gamma1:g} I_p", "Gamma2": f"{g.gamma2:g} I_p"}
+    theorem: list[Check] = []
+    need_ups = {"eps_bar1": g.eps_bar1, "eps_bar2": g.eps_bar2, "theta_bar": g.theta_bar, "eps4": g.eps4}
+    missing = [k for k, v in need_ups.items() if v is None]
+    if g.lambda4 is None:
+        missing.append("lambda4")
+    if g.rho is None:
+        missing.append("rho")
+    ups = rU = cz = rS = float("nan")
+    if not any(k in missing for k in need_ups):
+        ups = upsilon(g.N, lam_min, lam_max, g.k1, g.k2, g.k3, g.k4, g.eps_bar1, g.eps_bar2, g.theta_bar, g.eps4)
+        constants["upsilon"] = ups
+    if "upsilon" in constants and g.lambda4 is not None:
+        rU = final_set_radius(lam1, lam2, ups, g.lambda4)
+        constants["radius_U"] = rU
+    if g.rho is not None and g.lambda4 is not None:
+        arg = lam3 - g.lambda4 - g.rho(0.0)
+        constants["lambda3_minus_lambda4_minus_rho0"] = arg
+        theorem.append(compare("compact-domain nonempty: lambda3 - lambda4 - rho(0) > 0", arg, ">", 0.0))
+        cz = compact_domain_radius(lam3, g.lambda4, g.rho)
+        constants["c_zeta"] = cz
+        if "upsilon" in constants:
+            rS = initial_set_radius(lam1, lam2, cz, ups, g.lambda4) if math.isfinite(cz) else (float("inf") if cz == float("inf") else float("nan"))
+            constants["radius_S"] = rS
+    reason_missing = "missing inputs: " + ", ".join(missing)
+    if math.isfinite(rU) and g.rho is not None:
+        theorem.append(compare("Theorem 1: lambda3 > lambda4 + rho(radius_U)", lam3, ">", g.lambda4 + g.rho(rU), evidence={"radius_U": rU}))
+    else:
+        theorem.append(Check("Theorem 1: lambda3 > lambda4 + rho(radius_U)", Verdict.INCONCLUSIVE, {"missing_inputs": missing}, reason=reason_missing))
+    if g.rho is not None and g.lambda4 is not None and not constants["lambda3_minus_lambda4_minus_rho0"] > 0:
+        theorem.append(
+            Check(
+                "initial-conditions: S nonempty (radius_S > 0)",
+                Verdict.VIOLATED,
+                {"lambda3_minus_lambda4_minus_rho0": constants["lambda3_minus_lambda4_minus_rho0"]},
+                reason="lambda3 - lambda4 - rho(0) <= 0: rho-bar^-1 undefined, D and hence S are empty",
+                counterexample={"lambda3": lam3, "lambda4": g.lambda4, "rho0": g.rho(0.0)},
+            )
+        )
+    elif "radius_S" in constants:
+        if rS == float("inf"):
+            theorem.append(Check("initial-conditions: S nonempty", Verdict.HOLDS, {"radius_S": rS}, reason="rho constant: the bound holds on the whole space (rho-bar not invertible; the paper wants rho strictly increasing)"))
+        else:
+            theorem.append(compare("initial-conditions: S nonempty (radius_S > 0)", rS, ">", 0.0))
+    else:
+        theorem.append(Check("initial-conditions: S nonempty (radius_S > 0)", Verdict.INCONCLUSIVE, {"missing_inputs": missing}, reason=reason_missing))
+
+    L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
+    findings = []
+    if mode == "decentralised":
+        findings.append(
+            f"lambda_H_min = {lam_min:.6g} is the lemma's value 2(1+cos(2N pi/(2N+1))) (a lower bound over graphs and pinnings); "
+            f"lambda_H_max = N+1 = {lam_max:g} is an upper bound; both are used in the conservative direction"
+        )
+    k1_ok = g.k1 > k1inf
+    if k1_ok:
+        findings.append(f"k1 = {g.k1:g} > inf k1 = {k1inf:.6g}: eq. k1 can be met")
+    else:
+        findings.append(
+            f"k1 = {g.k1:g} violates eq. k1 for every admissible eps: inf k1 = {k1inf:.6g} ({k1inf / g.k1:.3g} x the given k1)"
+        )
+    findings.append(
+        f"k2 = {g.k2:g} {'>' if g.k2 > k2inf else '<='} inf k2 = 2 alpha2 + (1+alpha2^2)^2/(2 alpha2) = {k2inf:.6g}"
+    )
+    if L_tol is None:
+        findings.append(f"no Lipschitz constant L >= 0 is tolerable with k1 = {g.k1:g} (even L = 0 needs k1 > {k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]:.6g})")
+    else:
+        findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
+    findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))
+
+    return GainReport(
+        inputs=g,
+        mode=mode,
+        graph=ginfo,
+        lambda_H_min=lam_min,
+        lambda_H_max=lam_max,
+        eps_choice=choice,
+        eps3_min=e3min,
+        eps1_min=e1min,
+        eps2_max=e2max,
+        k1_min=k1inf if choice["free"] else k1_at,
+        k2_min=k2inf if choice["free"] else k2_at,
+        k1_inf=k1inf,
+        k2_inf=k2inf,
+        k1_min_at_eps=k1_at,
+        k2_min_at_eps=k2_at,
+        lambda3=lam3,
+        lambda3_terms=terms,
+        conditions=tuple(conds),
+        theorem=tuple(theorem),
+        constants=constants,
+        missing_inputs=tuple(missing),
+        L_tolerable=L_tol,
+        findings=tuple(findings),
+    )
