@@ -72,8 +72,9 @@ change is purely numerical):
    is *not* in the paper's tables; it is filled in here.
 3. **a_m^(ℓ) in the recursive cases of ϰ and ϱ**. Printed: a_{m^(ℓ+1)}^(ℓ)
    (a column 2d^(ℓ) × 1 multiplying a 2d^(ℓ) × q matrix, undefined). Used:
-   a_m^(ℓ)ᵀ, as in the base case of ϰ and in eq. ``deep-quotient-rule-sub``'s
-   predecessor (the derivative of exp(c) in the proof).
+   a_m^(ℓ)ᵀ, as in the base case of ϰ and in the proof's derivative of
+   exp(c_{i,m}^(k-1)) just before eq. ``deep-quotient-rule-sub-1`` (eq. ``deep-rho``
+   drops the transpose again).
 4. **Inner stack of Υ and ϑ**. Printed: Ā_{m^(ℓ+1)} [(ϰ_{m^(ℓ+1),m^(ℓ)})ᵀ]_{m^(ℓ)}ᵀ, the
    stacked index shadows the outer m^(ℓ) (and eq. ``deep-quotient-rule-sub-3``
    stacks over m^(j+1) instead). Used: a dummy index m'' running over V,

@@ -38,9 +38,11 @@ def _block_errors(net, kappa, theta, variant):
     """{block name: max over (i, j) of the relative Frobenius error}, zero blocks checked exactly."""
     exact = net.all_jacobians(kappa, theta)
     worst = {b.name: 0.0 for b in net.blocks}
+    worst["nonzero_off_diagonal"] = 0  # how many (i, j ≠ i) pairs had a non-zero exact block
     for i in range(net.n_nodes):
         for j in range(net.n_nodes):
             blocks = paper_jacobian_blocks(net, kappa, theta, i, j, variant)
+            worst["nonzero_off_diagonal"] += int(i != j and np.any(exact[i, j] != 0.0))
             for b in net.blocks:
                 E, P = exact[i, j][:, b.start : b.stop], blocks[b.name]
                 assert P.shape == E.shape
@@ -59,19 +61,22 @@ def _block_errors(net, kappa, theta, variant):
 def test_corrected_closed_form_equals_exact_for_all_i_j(arch, k):
     net, kappa, theta = _setup(arch, k, seed=k)
     worst = _block_errors(net, kappa, theta, "corrected")
+    off_diagonal = worst.pop("nonzero_off_diagonal")
     print(f"\n{arch} k={k} corrected, max rel. error per block over all (i, j): "
-          + ", ".join(f"{n} {e:.1e}" for n, e in worst.items()))
+          + ", ".join(f"{n} {e:.1e}" for n, e in worst.items()) + f"; {off_diagonal} non-zero j≠i pairs")
     assert all(np.isfinite(e) for e in worst.values())
     assert max(worst.values()) < 1e-10
+    # j ≠ i is really exercised where the graph allows it (N̄_i^{k-1} ≠ {i} needs k ≥ 2)
+    assert (off_diagonal > 0) == (arch != "dnn" and k >= 2)
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
 def test_printed_gat_iota_is_wrong_in_every_hidden_W_block(k):
     """Table II's ι (unweighted Ā_m φᵀ) used in the GAT base case: the W^(ℓ<k) blocks are off by O(1)."""
     net, kappa, theta = _setup("gat", k, seed=k)
-    corrected = _block_errors(net, kappa, theta, "corrected")
-    printed = _block_errors(net, kappa, theta, "printed")
-    appendix = _block_errors(net, kappa, theta, "appendix")
+    corrected, printed, appendix = (_block_errors(net, kappa, theta, v) for v in ("corrected", "printed", "appendix"))
+    for errors in (corrected, printed, appendix):
+        errors.pop("nonzero_off_diagonal")
     print(f"\ngat k={k} printed: " + ", ".join(f"{n} {e:.2g}" for n, e in printed.items()))
     print(f"gat k={k} appendix: " + ", ".join(f"{n} {e:.2g}" for n, e in appendix.items()))
     for b in net.blocks:
