@@ -1,0 +1,610 @@
+"""Certificates: how far one closed-loop run can be trusted, item by item.
+
+Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
+``violated`` (with a replayable counterexample: the time, agent or state) or
+``inconclusive`` (with the reason) and the numbers behind it. The items:
+
+``run-completed``
+    The integration reached ``t_final`` (a stopped run is ``violated``).
+``numerical-convergence``
+    The run repeated with ``rtol`` and ``atol`` ``tighten`` = 10× smaller;
+    every Table III metric (caption quantity) may move by at most
+    ``metric_rtol`` = 1 % relative (with an absolute floor ``metric_atol``
+    for metrics near 0), and the final state (every array of the state at
+    the last sample) by at most ``state_rtol`` = 1 % of max(1, its size).
+    ``rerun=False``: ``inconclusive`` ("not run").
+``finite-states``
+    Every stored array is finite at every output time.
+``projection-bound``
+    ‖θ̂_{y,i}(t)‖ ≤ θ̄ for y = 1, 2, every agent and output time (eq.
+    ``proj`` keeps the weights in the ball), with a slack of ``1e-6·θ̄`` for
+    integration error; when the projection was active is reported.
+``singularity-distance``
+    min over neighbouring pairs and output times of |y_i − y_j|, the
+    distance to the singularity of the paper's h_x. With the literal model
+    (``interaction="paper"``) it must stay positive and the term finite; the
+    regularised model has no singularity (the item reports the distance and
+    what the literal term would have reached).
+``target-bound`` (Assumption ``target-bound``)
+    max ‖q0‖, max ‖q̇0‖ against q̄0, q̄̇0 when given. Without bounds a finite
+    run cannot establish boundedness on [t0, ∞): ``inconclusive`` — unless
+    ‖q0‖ more than doubles over the run and is still growing at the end (the
+    paper's f does this), which is reported as ``violated`` by the paper's
+    own setting, with the numbers.
+``lipschitz`` (Assumption ``lipschitz``)
+    An estimate of the Lipschitz constant of f over the visited set
+    {Q0(t)} ∪ {Q̂0,i(t)}: the largest ‖∂f/∂Q‖₂ along it (central
+    differences) and the largest difference quotient over sampled pairs —
+    both lower bounds of the true constant on that set. Compared with the L
+    used in the gain check when one is given (the paper gives none:
+    ``inconclusive``).
+``input-sets``
+    The GNN input sets 𝒴1,i (eq. ``y1-i-1``: ‖Q̂0,i‖ ≤ 2(q̄0 + q̄̇0) +
+    c_ζ(2 + α1)) and 𝒴2,i (‖R_i‖ ≤ N(q̄0 + q̄̇0 + c_ζ(3 + α1 + α2))):
+    observed maxima and the smallest c_ζ consistent with them; c_ζ is a
+    constant of the analysis the paper never evaluates → ``inconclusive``
+    unless c_ζ, q̄0 and q̄̇0 are given.
+``gain-conditions``
+    The theorem's gain conditions via :mod:`verification.gains` (imported
+    lazily), decentralised and for the run's actual graph and pinning.
+
+The overall verdict is ``holds`` only if every item holds ("certified").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
+
+__all__ = ["CertifyOptions", "Certificate", "certify", "CERTIFIED_MEANS", "ITEM_NAMES"]
+
+ITEM_NAMES = (
+    "run-completed",
+    "numerical-convergence",
+    "finite-states",
+    "projection-bound",
+    "singularity-distance",
+    "target-bound",
+    "lipschitz",
+    "input-sets",
+    "gain-conditions",
+)
+
+CERTIFIED_MEANS = (
+    "A run is certified (overall verdict 'holds') only if every item holds: it reached its horizon; its Table III "
+    "metrics and final state are stable (within the stated fractions) under 10x tighter integrator tolerances; all "
+    "states are finite and the weights stay in the projection ball at every output time; the interaction is away "
+    "from its singularity; the paper's assumptions (target bound, Lipschitz constant, input sets) hold along the "
+    "trajectory with the constants supplied; and the theorem's gain conditions hold. Checks are made at the output "
+    "samples only, and the Lipschitz numbers are sampled lower bounds, so 'holds' is evidence along this "
+    "trajectory, not a proof for all time."
+)
+
+_STATE_ARRAYS = ("q", "qd", "qhat0", "qhat0d", "q0", "q0d", "theta1", "theta2")
+_ALL_ARRAYS = _STATE_ARRAYS + ("u", "phi1", "phi2")
+
+
+@dataclass(frozen=True)
+class CertifyOptions:
+    """Thresholds and the constants the paper leaves open (``None`` = not given).
+
+    metric_rtol, metric_atol : convergence threshold on every Table III
+        metric: |m_tight − m| ≤ metric_rtol · max(|m|, metric_atol / metric_rtol).
+    state_rtol : convergence threshold on each final-state array,
+        max |x_tight − x| ≤ state_rtol · max(1, max |x|).
+    tighten : factor by which rtol and atol are reduced for the rerun.
+    q0_bar, q0d_bar : q̄0 (m), q̄̇0 (m/s) of Assumption target-bound.
+    L : Lipschitz bound of f (1/s²-ish units of m/s² per unit of Q0) used in the gain check.
+    c_zeta : c_ζ of the input sets 𝒴1, 𝒴2.
+    lipschitz_points, lipschitz_pairs, seed : sampling of the Lipschitz estimate.
+    projection_slack : allowed ‖θ‖ − θ̄ as a fraction of θ̄ (integration error).
+    """
+
+    metric_rtol: float = 0.01
+    metric_atol: float = 1e-6
+    state_rtol: float = 0.01
+    tighten: float = 10.0
+    q0_bar: float | None = None
+    q0d_bar: float | None = None
+    L: float | None = None
+    c_zeta: float | None = None
+    lipschitz_points: int = 3000
+    lipschitz_pairs: int = 4000
+    seed: int = 0
+    projection_slack: float = 1e-6
+
+    def __post_init__(self):
+        from lbgnn_sym._validation import check_int, check_positive
+
+        for name in ("metric_rtol", "metric_atol", "state_rtol", "projection_slack"):
+            check_positive(getattr(self, name), name)
+        if not self.tighten > 1:
+            raise ValueError(f"tighten: expected a factor > 1, got {self.tighten}")
+        for name in ("q0_bar", "q0d_bar", "L", "c_zeta"):
+            v = getattr(self, name)
+            if v is not None:
+                check_positive(v, name)
+        for name in ("lipschitz_points", "lipschitz_pairs", "seed"):
+            check_int(getattr(self, name), name, minimum=0)
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The items of a run's certificate and their combination."""
+
+    items: tuple
+    verdict: Verdict
+    run: dict
+    options: dict
+    meaning: str = CERTIFIED_MEANS
+
+    @property
+    def certified(self) -> bool:
+        return self.verdict is Verdict.HOLDS
+
+    def item(self, name: str) -> Check:
+        for c in self.items:
+            if c.name == name:
+                return c
+        raise ValueError(f"name: expected one of {', '.join(c.name for c in self.items)}, got {name!r}")
+
+    def to_dict(self) -> dict:
+        return jsonable(
+            {
+                "verdict": self.verdict.value,
+                "certified": self.certified,
+                "meaning": self.meaning,
+                "run": self.run,
+                "options": self.options,
+                "items": [c.to_dict() for c in self.items],
+            }
+        )
+
+    def summary(self) -> str:
+        lines = [f"certificate: {self.verdict.value}"]
+        for c in self.items:
+            lines.append(f"  {c.name:<22} {c.verdict.value:<12} {c.reason}")
+        return "\n".join(lines)
+
+    def markdown(self) -> str:
+        lines = [
+            "## Certificate",
+            "",
+            f"**Overall verdict: `{self.verdict.value}`**" + (" (certified)" if self.certified else " (not certified)"),
+            "",
+            self.meaning,
+            "",
+            "| item | verdict | reason |",
+            "|---|---|---|",
+        ]
+        for c in self.items:
+            reason = c.reason.replace("|", "\\|").replace("\n", " ")
+            lines.append(f"| {c.name} | `{c.verdict.value}` | {reason} |")
+        return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- helpers
+def _arr(result, name):
+    return np.asarray(getattr(result, name), dtype=float)
+
+
+def _fmt(x) -> str:
+    return f"{x:.4g}" if isinstance(x, (int, float, np.floating)) else str(x)
+
+
+def _time_at(t, k):
+    return float(t[k]) if 0 <= k < len(t) else math.nan
+
+
+# --------------------------------------------------------------------------- items
+def check_run_completed(result) -> Check:
+    t = _arr(result, "t")
+    t_final = float(result.config.t_final)
+    reached = float(t[-1]) if t.size else math.nan
+    ev = {"status": result.status, "t_reached": reached, "t_final": t_final, "message": getattr(result, "message", "")}
+    if result.status == "completed" and math.isfinite(reached) and reached >= t_final - 1e-9 * max(1.0, t_final):
+        return Check("run-completed", Verdict.HOLDS, ev, reason=f"integrated to t = {reached:g} s")
+    return Check(
+        "run-completed",
+        Verdict.VIOLATED,
+        ev,
+        reason=f"run {result.status} at t = {reached:g} s of {t_final:g} s: {ev['message']}",
+        counterexample={"t_stop": reached, "message": ev["message"]},
+    )
+
+
+def check_finite(result) -> Check:
+    t = _arr(result, "t")
+    first = None
+    counts = {}
+    for name in _ALL_ARRAYS:
+        a = _arr(result, name)
+        bad = ~np.isfinite(a.reshape(a.shape[0], -1)) if a.size else np.zeros((0, 0), bool)
+        n_bad = int(bad.sum())
+        counts[name] = n_bad
+        if n_bad:
+            k = int(np.flatnonzero(bad.any(axis=1))[0])
+            if first is None or k < first["index"]:
+                first = {"array": name, "index": k, "t": _time_at(t, k)}
+    ev = {"non_finite_entries": counts, "n_samples": int(t.size)}
+    if first is None:
+        return Check("finite-states", Verdict.HOLDS, ev, reason=f"all {len(_ALL_ARRAYS)} arrays finite at all {t.size} output times")
+    return Check(
+        "finite-states",
+        Verdict.VIOLATED,
+        ev,
+        reason=f"{first['array']} is non-finite from t = {first['t']:g} s (sample {first['index']})",
+        counterexample=first,
+    )
+
+
+def check_projection(result, slack: float = 1e-6) -> Check:
+    t = _arr(result, "t")
+    theta_bar = float(result.config.theta_bar)
+    ev = {"theta_bar": theta_bar, "slack": slack * theta_bar}
+    worst = None
+    for y, name in ((1, "theta1"), (2, "theta2")):
+        th = _arr(result, name)
+        norms = np.linalg.norm(th, axis=2)  # (K, N)
+        if not np.all(np.isfinite(norms)):
+            k = int(np.flatnonzero(~np.isfinite(norms).all(axis=1))[0])
+            return Check(
+                "projection-bound", Verdict.INCONCLUSIVE, ev,
+                reason=f"‖θ̂{y}‖ is non-finite at t = {_time_at(t, k):g} s: the bound cannot be checked",
+            )
+        k, i = np.unravel_index(int(np.argmax(norms)), norms.shape)
+        ev[f"max_norm_theta{y}"] = float(norms[k, i])
+        ev[f"max_norm_theta{y}_at"] = {"t": _time_at(t, int(k)), "agent": int(i)}
+        ev[f"initial_norm_theta{y}"] = float(norms[0].max())
+        if worst is None or norms[k, i] > worst["norm"]:
+            worst = {"network": y, "norm": float(norms[k, i]), "t": _time_at(t, int(k)), "agent": int(i), "index": int(k)}
+    active = getattr(result, "projection_active", None)
+    if active is not None:
+        act = np.asarray(active, bool)
+        if act.size:
+            ev["projection_active_fraction"] = [float(act[..., c].mean()) for c in range(act.shape[-1])]
+            hits = np.flatnonzero(act.reshape(act.shape[0], -1).any(axis=1))
+            ev["projection_first_active_t"] = _time_at(t, int(hits[0])) if hits.size else None
+    check = compare(
+        "projection-bound", worst["norm"], "<=", theta_bar, margin=slack * theta_bar, evidence=ev, counterexample=worst
+    )
+    if check.holds:
+        active_txt = "never active" if ev.get("projection_first_active_t") is None else f"active from t = {ev['projection_first_active_t']:g} s"
+        return replace(check, reason=f"max ‖θ̂‖ = {worst['norm']:.4g} ≤ θ̄ = {theta_bar:g} (projection {active_txt})")
+    return replace(check, reason=f"‖θ̂{worst['network']},{worst['agent']}‖ = {worst['norm']:.6g} > θ̄ = {theta_bar:g} at t = {worst['t']:g} s")
+
+
+def singularity_series(q, adjacency) -> tuple[np.ndarray, list]:
+    """|y_i − y_j| for every neighbouring pair (i < j) and sample: (K, E) and the pair list."""
+    A = np.asarray(adjacency, float)
+    pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(A, 1)))]
+    q = np.asarray(q, float)
+    if not pairs:
+        return np.full((q.shape[0], 0), np.inf), pairs
+    d = np.stack([np.abs(q[:, i, 1] - q[:, j, 1]) for i, j in pairs], axis=1)
+    return d, pairs
+
+
+def check_singularity(result) -> Check:
+    from .dynamics import INTERACTION_GAIN
+
+    t = _arr(result, "t")
+    d, pairs = singularity_series(_arr(result, "q"), result.adjacency)
+    mode = result.config.interaction
+    ev = {"interaction": mode, "n_pairs": len(pairs)}
+    if not pairs:
+        return Check("singularity-distance", Verdict.HOLDS, ev, reason="no neighbouring pairs: h_x has no singular term")
+    finite = np.isfinite(d)
+    if not finite.all():
+        k = int(np.flatnonzero(~finite.all(axis=1))[0])
+        ev["first_non_finite_t"] = _time_at(t, k)
+        return Check("singularity-distance", Verdict.INCONCLUSIVE, ev, reason=f"positions non-finite from t = {_time_at(t, k):g} s")
+    k, e = np.unravel_index(int(np.argmin(d)), d.shape)
+    dmin = float(d[k, e])
+    literal_term = math.inf if dmin == 0 else 1.0 / (INTERACTION_GAIN * dmin * dmin)
+    where = {"t": _time_at(t, int(k)), "pair": list(pairs[e]), "distance_m": dmin, "index": int(k)}
+    ev.update({"min_distance_m": dmin, "at": where, "literal_term_at_min_m_s2": literal_term,
+               "initial_min_distance_m": float(d[0].min())})
+    if mode == "regularized":
+        return Check(
+            "singularity-distance", Verdict.HOLDS, ev,
+            reason=(f"regularized h has no singularity (term ≤ 1 per neighbour); min |y_i − y_j| = {dmin:.3g} m for agents "
+                    f"{pairs[e]} at t = {where['t']:g} s, where the literal term would be {literal_term:.3g} m/s²"),
+        )
+    if dmin > 0 and result.status == "completed":
+        return Check(
+            "singularity-distance", Verdict.HOLDS, ev,
+            reason=f"min |y_i − y_j| = {dmin:.3g} m > 0 (agents {pairs[e]}, t = {where['t']:g} s); h_x ≤ {literal_term:.3g} m/s² at the samples",
+        )
+    return Check(
+        "singularity-distance", Verdict.VIOLATED, ev,
+        reason=(f"literal h_x reaches the singularity: min |y_i − y_j| = {dmin:.3g} m for agents {pairs[e]} at t = "
+                f"{where['t']:g} s (term {literal_term:.3g} m/s²), run {result.status}"),
+        counterexample=where,
+    )
+
+
+def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
+    t = _arr(result, "t")
+    nq = np.linalg.norm(_arr(result, "q0"), axis=1)
+    nv = np.linalg.norm(_arr(result, "q0d"), axis=1)
+    if not (np.all(np.isfinite(nq)) and np.all(np.isfinite(nv))) or t.size < 2:
+        return Check("target-bound", Verdict.INCONCLUSIVE, {"n_samples": int(t.size)}, reason="target state non-finite or fewer than 2 samples")
+    kq, kv = int(np.argmax(nq)), int(np.argmax(nv))
+    tail = t >= t[0] + 0.9 * (t[-1] - t[0])
+    if tail.sum() >= 2:
+        slope = float(np.polyfit(t[tail], nq[tail], 1)[0])
+    else:
+        slope = float((nq[-1] - nq[-2]) / (t[-1] - t[-2]))
+    ev = {
+        "q0_bar": q0_bar, "q0d_bar": q0d_bar,
+        "initial_norm_q0": float(nq[0]), "max_norm_q0": float(nq[kq]), "max_norm_q0_t": float(t[kq]),
+        "final_norm_q0": float(nq[-1]), "max_norm_q0d": float(nv[kv]), "max_norm_q0d_t": float(t[kv]),
+        "final_norm_q0d": float(nv[-1]), "growth_factor_q0": float(nq[kq] / nq[0]) if nq[0] > 0 else math.inf,
+        "final_slope_norm_q0_m_per_s": slope, "horizon_s": float(t[-1] - t[0]),
+        "norm_q0_every_10pct": [float(nq[int(round(f * (len(nq) - 1)))]) for f in np.linspace(0, 1, 11)],
+    }
+    if q0_bar is not None or q0d_bar is not None:
+        checks = []
+        if q0_bar is not None:
+            checks.append(compare("target-bound", float(nq[kq]), "<=", float(q0_bar), evidence=ev,
+                                  counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar}))
+        if q0d_bar is not None:
+            checks.append(compare("target-bound", float(nv[kv]), "<=", float(q0d_bar), evidence=ev,
+                                  counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar}))
+        bad = [c for c in checks if not c.holds]
+        if bad:
+            return replace(bad[0], evidence=ev, reason="on the run: " + bad[0].reason + " (max ‖q0‖, ‖q̇0‖ = "
+                           f"{nq[kq]:.4g} m, {nv[kv]:.4g} m/s)")
+        return Check("target-bound", Verdict.HOLDS, ev,
+                     reason=f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the given bounds on [0, {t[-1]:g}] s")
+    growing = nq[-1] >= 0.99 * nq[kq] and slope > 0 and nq[kq] > 2 * nq[0]
+    if growing:
+        return Check(
+            "target-bound", Verdict.VIOLATED, ev,
+            reason=(f"the target does not settle: ‖q0‖ grows from {nq[0]:.4g} m to {nq[-1]:.4g} m over "
+                    f"{t[-1] - t[0]:g} s and is still growing at {slope:.3g} m/s at the end (max ‖q̇0‖ = {nv[kv]:.4g} m/s); "
+                    f"with the paper's f and initial state this is the paper's own setting breaking Assumption "
+                    f"target-bound (a finite run cannot prove unboundedness, but no bound is in sight)"),
+            counterexample={"t": float(t[-1]), "norm_q0": float(nq[-1]), "initial_norm_q0": float(nq[0]), "slope_m_per_s": slope},
+        )
+    return Check(
+        "target-bound", Verdict.INCONCLUSIVE, ev,
+        reason=(f"no q̄0, q̄̇0 given; observed max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s on [0, {t[-1]:g}] s "
+                f"(a finite run cannot establish a bound for all t)"),
+    )
+
+
+def drift_jacobian_norms(points, drift, step: float = 1e-6) -> np.ndarray:
+    """Spectral norms of ∂f/∂Q at each row of ``points`` (M, 6) by central differences (M,)."""
+    P = np.asarray(points, float)
+    M = P.shape[0]
+    J = np.zeros((M, 3, 6))
+    for c in range(6):
+        h = step * np.maximum(1.0, np.abs(P[:, c]))
+        Pp, Pm = P.copy(), P.copy()
+        Pp[:, c] += h
+        Pm[:, c] -= h
+        J[:, :, c] = (np.asarray(drift(Pp)) - np.asarray(drift(Pm))) / (2 * h)[:, None]
+    return np.linalg.norm(J, ord=2, axis=(1, 2))
+
+
+def check_lipschitz(result, L=None, *, drift=None, n_points=3000, n_pairs=4000, seed=0) -> Check:
+    from .metrics import paper_drift
+
+    drift = drift or paper_drift
+    t = _arr(result, "t")
+    Q0 = np.concatenate([_arr(result, "q0"), _arr(result, "q0d")], axis=1)  # (K, 6)
+    Qhat = np.concatenate([_arr(result, "qhat0"), _arr(result, "qhat0d")], axis=2)  # (K, N, 6)
+    K, N = Qhat.shape[:2]
+    pts = np.concatenate([Q0, Qhat.reshape(K * N, 6)], axis=0)
+    labels = np.concatenate([np.stack([np.arange(K), -np.ones(K, int)], 1),
+                             np.stack([np.repeat(np.arange(K), N), np.tile(np.arange(N), K)], 1)])
+    ok = np.all(np.isfinite(pts), axis=1)
+    pts, labels = pts[ok], labels[ok]
+    ev = {"L_given": L, "n_visited": int(pts.shape[0])}
+    if pts.shape[0] < 2:
+        return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
+    rng = np.random.default_rng(seed)
+    sel = rng.choice(pts.shape[0], size=min(n_points, pts.shape[0]), replace=False)
+    jn = drift_jacobian_norms(pts[sel], drift)
+    kj = int(np.argmax(jn))
+    a = rng.integers(0, pts.shape[0], size=n_pairs)
+    b = rng.integers(0, pts.shape[0], size=n_pairs)
+    keep = np.linalg.norm(pts[a] - pts[b], axis=1) > 1e-9
+    a, b = a[keep], b[keep]
+    if a.size:
+        ratio = np.linalg.norm(drift(pts[a]) - drift(pts[b]), axis=1) / np.linalg.norm(pts[a] - pts[b], axis=1)
+        kp = int(np.argmax(ratio))
+        pair_max = float(ratio[kp])
+    else:
+        pair_max, kp = math.nan, None
+    # the Jacobian norm along the target's own trajectory (grows with the velocity through −ż0, −ẋ0)
+    jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)], drift)
+    worst_label = labels[sel][kj]
+    worst = {"state": pts[sel][kj].tolist(), "jacobian_norm": float(jn[kj]), "t": _time_at(t, int(worst_label[0])),
+             "agent_estimate": int(worst_label[1]) if worst_label[1] >= 0 else None}
+    estimate = float(np.nanmax([jn[kj], pair_max, jn_target.max() if jn_target.size else math.nan]))
+    ev.update({
+        "max_jacobian_norm": float(jn[kj]), "max_jacobian_at": worst, "max_pair_quotient": pair_max,
+        "n_jacobian_points": int(sel.size), "n_pairs": int(a.size), "estimate": estimate,
+        "target_jacobian_norm_initial": float(jn_target[0]) if jn_target.size else math.nan,
+        "target_jacobian_norm_max": float(jn_target.max()) if jn_target.size else math.nan,
+        "target_jacobian_norm_final": float(jn_target[-1]) if jn_target.size else math.nan,
+        "note": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the target velocity; "
+                "both numbers are sampled lower bounds of the constant on the visited set",
+    })
+    if L is None:
+        return Check("lipschitz", Verdict.INCONCLUSIVE, ev,
+                     reason=(f"the paper gives no L; estimated L over the visited set ≥ {estimate:.4g} (max ‖∂f/∂Q‖ = "
+                             f"{jn[kj]:.4g} at t = {worst['t']:g} s; along the target {ev['target_jacobian_norm_initial']:.3g} → "
+                             f"{ev['target_jacobian_norm_final']:.3g})"))
+    chk = compare("lipschitz", estimate, "<=", float(L), evidence=ev, counterexample=worst)
+    if chk.holds:
+        return replace(chk, reason=f"sampled estimate {estimate:.4g} ≤ L = {L:g} on the visited set (lower bound only: not a proof)")
+    return replace(chk, reason=f"f's Lipschitz constant on the visited set is at least {estimate:.4g} > L = {L:g} (state at t = {worst['t']:g} s)")
+
+
+def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
+    cfg = result.config
+    a1, a2 = cfg.gains.alpha1, cfg.gains.alpha2
+    t = _arr(result, "t")
+    Qhat = np.concatenate([_arr(result, "qhat0"), _arr(result, "qhat0d")], axis=2)
+    Q = np.concatenate([_arr(result, "q"), _arr(result, "qd")], axis=2)  # (K, N, 6)
+    K, N = Q.shape[:2]
+    A = np.asarray(result.adjacency, float)
+    Abar = (A + np.eye(N)) > 0
+    sq = np.sum(Q * Q, axis=2)  # (K, N)
+    nR = np.sqrt(sq @ Abar.T.astype(float))  # ‖R_i‖² = Σ_{m∈N̄_i} ‖Q_m‖²
+    nQ = np.linalg.norm(Qhat, axis=2)
+    if not (np.all(np.isfinite(nR)) and np.all(np.isfinite(nQ))):
+        return Check("input-sets", Verdict.INCONCLUSIVE, {}, reason="non-finite states: the input sets cannot be checked")
+    k1, i1 = np.unravel_index(int(np.argmax(nQ)), nQ.shape)
+    k2, i2 = np.unravel_index(int(np.argmax(nR)), nR.shape)
+    q0b_obs = float(np.linalg.norm(_arr(result, "q0"), axis=1).max())
+    q0db_obs = float(np.linalg.norm(_arr(result, "q0d"), axis=1).max())
+    qb = q0b_obs if q0_bar is None else float(q0_bar)
+    qdb = q0db_obs if q0d_bar is None else float(q0d_bar)
+    max1, max2 = float(nQ[k1, i1]), float(nR[k2, i2])
+    ev = {
+        "max_norm_Qhat0": max1, "max_norm_Qhat0_at": {"t": _time_at(t, int(k1)), "agent": int(i1)},
+        "max_norm_R": max2, "max_norm_R_at": {"t": _time_at(t, int(k2)), "agent": int(i2)},
+        "q0_bar_used": qb, "q0d_bar_used": qdb, "bounds_observed": q0_bar is None or q0d_bar is None, "c_zeta": c_zeta,
+        "c_zeta_min_Y1": max(0.0, (max1 - 2 * (qb + qdb)) / (2 + a1)),
+        "c_zeta_min_Y1_proof_form": max(0.0, (max1 - (qb + qdb)) / (2 + a1)),
+        "c_zeta_min_Y2": max(0.0, (max2 / N - (qb + qdb)) / (3 + a1 + a2)),
+        "note": "eq. y1-i-1 has 2(q̄0 + q̄̇0) + c_ζ(2 + α1) while the proof of thm:stability-result bounds ‖Q̂0,i‖ by "
+                "(α1 + 2)c_ζ + q̄0 + q̄̇0 (no factor 2); both implied minima are reported",
+    }
+    if c_zeta is None or q0_bar is None or q0d_bar is None:
+        return Check("input-sets", Verdict.INCONCLUSIVE, ev,
+                     reason=(f"c_ζ (and q̄0, q̄̇0) not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
+                             f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, {ev['c_zeta_min_Y2']:.3g}"))
+    r1 = 2 * (qb + qdb) + c_zeta * (2 + a1)
+    r2 = N * (qb + qdb + c_zeta * (3 + a1 + a2))
+    ev.update({"radius_Y1": r1, "radius_Y2": r2})
+    if max1 > r1:
+        return Check("input-sets", Verdict.VIOLATED, ev, reason=f"‖Q̂0,{i1}‖ = {max1:.4g} > radius of 𝒴1,i = {r1:.4g} at t = {t[k1]:g} s",
+                     counterexample=ev["max_norm_Qhat0_at"] | {"norm": max1, "radius": r1})
+    if max2 > r2:
+        return Check("input-sets", Verdict.VIOLATED, ev, reason=f"‖R_{i2}‖ = {max2:.4g} > radius of 𝒴2,i = {r2:.4g} at t = {t[k2]:g} s",
+                     counterexample=ev["max_norm_R_at"] | {"norm": max2, "radius": r2})
+    return Check("input-sets", Verdict.HOLDS, ev, reason=f"max ‖Q̂0,i‖ = {max1:.4g} ≤ {r1:.4g}, max ‖R_i‖ = {max2:.4g} ≤ {r2:.4g}")
+
+
+def check_gain_conditions(config, L=None) -> Check:
+    """The theorem's gain conditions via :mod:`verification.gains` (lazy import)."""
+    try:
+        from verification import gains as vg
+    except ImportError as exc:
+        return Check("gain-conditions", Verdict.INCONCLUSIVE, {"error": str(exc)}, reason="verification.gains unavailable")
+    if L is None:
+        return Check("gain-conditions", Verdict.INCONCLUSIVE, {"L": None},
+                     reason="the gain conditions need the Lipschitz bound L, which the paper does not give (pass L)")
+    g = config.gains
+    try:
+        inputs = vg.GainInputs(N=config.n_agents, n=config.n_dim, L=float(L), alpha1=g.alpha1, alpha2=g.alpha2, k1=g.k1,
+                               k2=g.k2, k3=g.k3, k4=g.k4, gamma1=g.gamma1, gamma2=g.gamma2)
+        dec = vg.verify_gains(inputs)
+        act = vg.verify_gains(inputs, graph=config.adjacency(), pinned=config.pin_vector())
+    except Exception as exc:  # a helper module under construction must not break certification
+        return Check("gain-conditions", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"verification.gains failed: {exc}")
+    ev = {"L": L, "decentralised": dec.to_dict(), "actual_graph": act.to_dict()}
+    v = combine([Verdict(getattr(dec.verdict, "value", dec.verdict)), Verdict(getattr(act.verdict, "value", act.verdict))])
+    reason = f"decentralised: {Verdict(getattr(dec.verdict, 'value', dec.verdict)).value}; actual graph: {Verdict(getattr(act.verdict, 'value', act.verdict)).value}"
+    if v is Verdict.VIOLATED:
+        return Check("gain-conditions", v, ev, reason=reason, counterexample={"L": L, "gains": jsonable(g)})
+    return Check("gain-conditions", v, ev, reason=reason if v is Verdict.HOLDS else reason + " (see evidence)")
+
+
+def _relative_change(a: float, b: float, floor: float) -> float:
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return math.nan
+    return abs(b - a) / max(abs(a), floor)
+
+
+def check_convergence(result, *, rerun=True, simulate=None, metrics=None, options=None) -> tuple[Check, object | None]:
+    """Repeat the run at ``tighten``× smaller rtol and atol and compare metrics and final state."""
+    from .metrics import compute_metrics
+
+    opt = options or CertifyOptions()
+    cfg = result.config
+    ev = {"rtol": cfg.rtol, "atol": cfg.atol, "rtol_tight": cfg.rtol / opt.tighten, "atol_tight": cfg.atol / opt.tighten,
+          "metric_rtol": opt.metric_rtol, "metric_atol": opt.metric_atol, "state_rtol": opt.state_rtol}
+    if not rerun:
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="not run (rerun disabled)"), None
+    if simulate is None:
+        from .integrate import simulate
+    try:
+        tight = simulate(cfg.with_(rtol=cfg.rtol / opt.tighten, atol=cfg.atol / opt.tighten))
+    except Exception as exc:
+        ev["error"] = repr(exc)
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason=f"the tighter rerun failed: {exc}"), None
+    m0 = metrics if metrics is not None else compute_metrics(result)
+    m1 = compute_metrics(tight)
+    floor = opt.metric_atol / opt.metric_rtol
+    changes = {k: {"run": m0.caption[k], "tight": m1.caption[k], "relative_change": _relative_change(m0.caption[k], m1.caption[k], floor)}
+               for k in m0.caption}
+    ev["metrics"] = changes
+    ev["tight_status"] = tight.status
+    ev["tight_t_reached"] = float(np.asarray(tight.t)[-1])
+    ev["tight_stats"] = getattr(tight, "stats", {})
+    t0, t1 = np.asarray(result.t, float), np.asarray(tight.t, float)
+    state = {}
+    if t0.size and t1.size and math.isclose(t0[-1], t1[-1], rel_tol=0, abs_tol=1e-9):
+        for name in _STATE_ARRAYS:
+            x0, x1 = _arr(result, name)[-1], _arr(tight, name)[-1]
+            scale = max(1.0, float(np.max(np.abs(x0)))) if np.all(np.isfinite(x0)) else math.nan
+            diff = float(np.max(np.abs(x1 - x0))) if x0.size else 0.0
+            state[name] = {"max_abs_change": diff, "scale": scale, "relative_change": diff / scale}
+    ev["final_state"] = state
+    rel = [c["relative_change"] for c in changes.values()] + [s["relative_change"] for s in state.values()]
+    if not state:
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev,
+                     reason=f"the runs end at different times ({t0[-1]:g} s vs {t1[-1]:g} s with tighter tolerances)"), tight
+    if any(not math.isfinite(r) for r in rel):
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="a metric or final state is non-finite in one of the runs"), tight
+    worst_m = max(changes, key=lambda k: changes[k]["relative_change"])
+    worst_s = max(state, key=lambda k: state[k]["relative_change"])
+    ev["max_metric_relative_change"] = changes[worst_m]["relative_change"]
+    ev["max_state_relative_change"] = state[worst_s]["relative_change"]
+    text = (f"at 10x tighter tolerances the metrics move by ≤ {100 * changes[worst_m]['relative_change']:.3g} % "
+            f"({worst_m}) and the final state by ≤ {100 * state[worst_s]['relative_change']:.3g} % ({worst_s})")
+    if changes[worst_m]["relative_change"] > opt.metric_rtol:
+        return Check("numerical-convergence", Verdict.VIOLATED, ev, reason=text + f" > {100 * opt.metric_rtol:g} %",
+                     counterexample={"metric": worst_m, **changes[worst_m], "rtol_tight": ev["rtol_tight"], "atol_tight": ev["atol_tight"]}), tight
+    if state[worst_s]["relative_change"] > opt.state_rtol:
+        return Check("numerical-convergence", Verdict.VIOLATED, ev, reason=text + f" > {100 * opt.state_rtol:g} %",
+                     counterexample={"array": worst_s, **state[worst_s], "rtol_tight": ev["rtol_tight"], "atol_tight": ev["atol_tight"]}), tight
+    return Check("numerical-convergence", Verdict.HOLDS, ev, reason=text), tight
+
+
+def certify(result, *, rerun=True, options: CertifyOptions | None = None, metrics=None, simulate=None) -> Certificate:
+    """The certificate of ``result`` (a :class:`sims.result.SimResult`).
+
+    ``rerun=False`` skips the tighter-tolerance rerun (that item is then
+    ``inconclusive``, "not run"). ``metrics`` (a :class:`sims.metrics.Metrics`
+    of ``result``) avoids recomputing them; ``simulate`` replaces
+    :func:`sims.integrate.simulate` for the rerun (tests).
+    """
+    opt = options or CertifyOptions()
+    conv, _ = check_convergence(result, rerun=rerun, simulate=simulate, metrics=metrics, options=opt)
+    items = (
+        check_run_completed(result),
+        conv,
+        check_finite(result),
+        check_projection(result, opt.projection_slack),
+        check_singularity(result),
+        check_target_bound(result, opt.q0_bar, opt.q0d_bar),
+        check_lipschitz(result, opt.L, n_points=opt.lipschitz_points, n_pairs=opt.lipschitz_pairs, seed=opt.seed),
+        check_input_sets(result, opt.q0_bar, opt.q0d_bar, opt.c_zeta),
+        check_gain_conditions(result.config, opt.L),
+    )
+    cfg = result.config
+    run = {"topology": cfg.topology, "phi1": cfg.phi1, "phi2": cfg.phi2, "seed": cfg.seed, "t_final": cfg.t_final,
+           "interaction": cfg.interaction, "status": result.status}
+    return Certificate(items, combine(items), run, jsonable(opt))

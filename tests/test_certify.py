@@ -1,0 +1,140 @@
+"""Certificates on planted violations (sims.certify): NaN or a broken bound is never 'holds'."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_metrics import synthetic  # noqa: E402
+
+import sims.certify as certify_mod  # noqa: E402
+from lbgnn_sym.verdict import Check, Verdict  # noqa: E402
+from sims.certify import CertifyOptions, certify  # noqa: E402
+
+
+def test_clean_run_items_and_overall_is_the_combination():
+    q = np.zeros((121, 6, 3))
+    q[:, :, 1] = np.arange(6) + 0.5  # distinct y, 1 m apart
+    cert = certify(synthetic(q=q), rerun=False)
+    assert cert.item("run-completed").holds
+    assert cert.item("finite-states").holds
+    assert cert.item("projection-bound").holds
+    assert cert.item("singularity-distance").evidence["min_distance_m"] == pytest.approx(1.0)
+    assert cert.item("numerical-convergence").verdict is Verdict.INCONCLUSIVE
+    assert "not run" in cert.item("numerical-convergence").reason
+    assert cert.verdict is not Verdict.HOLDS and not cert.certified
+    d = cert.to_dict()
+    assert [i["name"] for i in d["items"]] == list(certify_mod.ITEM_NAMES)
+    assert "| projection-bound | `holds` |" in cert.markdown()
+
+
+def test_theta_beyond_theta_bar_is_violated_with_time_and_agent():
+    th = np.ones((121, 6, 4))
+    th[80, 3] = 30.0  # norm 60 > θ̄ = 50
+    chk = certify(synthetic(theta2=th), rerun=False).item("projection-bound")
+    assert chk.verdict is Verdict.VIOLATED
+    assert chk.counterexample["agent"] == 3 and chk.counterexample["t"] == pytest.approx(40.0)
+    assert chk.counterexample["network"] == 2 and chk.counterexample["norm"] == pytest.approx(60.0)
+
+
+def test_nan_state_is_never_holds():
+    q = np.zeros((121, 6, 3))
+    q[:, :, 1] = np.arange(6)
+    q[100:, 1, 2] = np.nan
+    th = np.ones((121, 6, 4))
+    th[110, 0, 0] = np.nan
+    cert = certify(synthetic(q=q, theta1=th), rerun=False)
+    fin = cert.item("finite-states")
+    assert fin.verdict is Verdict.VIOLATED and fin.counterexample["t"] == pytest.approx(50.0)
+    assert cert.item("projection-bound").verdict is Verdict.INCONCLUSIVE
+    assert cert.item("input-sets").verdict is Verdict.INCONCLUSIVE
+    assert cert.verdict is Verdict.VIOLATED
+
+
+def test_stopped_run_is_violated():
+    res = synthetic(t_final=60.0)
+    res = replace(res, t=res.t[:50], **{k: getattr(res, k)[:50] for k in ("q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2", "phi1", "phi2", "projection_active")},
+                  status="stopped", message="right-hand side non-finite")
+    chk = certify(res, rerun=False).item("run-completed")
+    assert chk.verdict is Verdict.VIOLATED and chk.counterexample["t_stop"] == pytest.approx(24.5)
+
+
+def test_literal_interaction_at_level_neighbours_is_violated():
+    cert = certify(synthetic(t_final=2.0, interaction="paper"), rerun=False)  # all agents level
+    chk = cert.item("singularity-distance")
+    assert chk.verdict is Verdict.VIOLATED and chk.counterexample["distance_m"] == 0.0
+
+
+def _fake_simulate(scale):
+    def simulate(config):
+        res = synthetic(q0=np.tile([1.0, 2.0, 2.0], (121, 1)))
+        res = replace(res, config=config, q=res.q - (scale - 1.0))  # e changes by a factor
+        return res
+    return simulate
+
+
+def test_convergence_holds_when_unchanged_and_violated_when_metrics_move():
+    base = synthetic(q0=np.tile([1.0, 2.0, 2.0], (121, 1)))
+    chk = certify(base, simulate=_fake_simulate(1.0)).item("numerical-convergence")
+    assert chk.holds and chk.evidence["max_metric_relative_change"] == 0.0
+    assert chk.evidence["rtol_tight"] == pytest.approx(base.config.rtol / 10)
+    chk = certify(base, simulate=_fake_simulate(1.01)).item("numerical-convergence")
+    assert chk.verdict is Verdict.VIOLATED and chk.counterexample["metric"] == "e"
+
+    def broken(config):
+        raise RuntimeError("CVODES failed")
+    chk = certify(base, simulate=broken).item("numerical-convergence")
+    assert chk.verdict is Verdict.INCONCLUSIVE and "CVODES" in chk.reason
+
+
+def test_target_bound_with_and_without_bounds():
+    t = np.linspace(0, 60, 121)
+    growing = np.stack([t, 2 + t ** 2 / 10, 10 - t], 1)
+    chk = certify(synthetic(q0=growing), rerun=False).item("target-bound")
+    assert chk.verdict is Verdict.VIOLATED and chk.evidence["final_norm_q0"] == pytest.approx(np.linalg.norm(growing[-1]))
+    steady = np.tile([3.0, 4.0, 0.0], (121, 1))
+    assert certify(synthetic(q0=steady), rerun=False).item("target-bound").verdict is Verdict.INCONCLUSIVE
+    opt = CertifyOptions(q0_bar=5.0 + 1e-9, q0d_bar=1.0)
+    assert certify(synthetic(q0=steady), rerun=False, options=opt).item("target-bound").holds
+    opt = CertifyOptions(q0_bar=4.9, q0d_bar=1.0)
+    assert certify(synthetic(q0=steady), rerun=False, options=opt).item("target-bound").verdict is Verdict.VIOLATED
+
+
+def test_lipschitz_estimate_at_the_origin_against_hand_jacobian():
+    # f's Jacobian at Q0 = 0 written out by hand (sec:simulation), columns x, y, z, ẋ, ẏ, ż
+    J = np.array([[0, 0, 0, 0, -1, 0], [0, 1, 0, 1, -1, 1], [0, 0, 0, 0, 1, 0]], float)
+    norm = np.linalg.norm(J, 2)
+    cert = certify(synthetic(), rerun=False, options=CertifyOptions(L=norm - 0.1))
+    chk = cert.item("lipschitz")
+    assert chk.evidence["max_jacobian_norm"] == pytest.approx(norm, rel=1e-6)
+    assert chk.verdict is Verdict.VIOLATED
+    assert certify(synthetic(), rerun=False, options=CertifyOptions(L=norm + 0.1)).item("lipschitz").holds
+    assert certify(synthetic(), rerun=False).item("lipschitz").verdict is Verdict.INCONCLUSIVE
+
+
+def test_input_sets_radius_and_implied_c_zeta():
+    qhat0 = np.zeros((121, 6, 3))
+    qhat0[:, :, 0] = 10.0  # ‖Q̂0,i‖ = 10
+    opt = CertifyOptions(q0_bar=1.0, q0d_bar=1.0, c_zeta=1.0)  # radius 𝒴1 = 4 + 2.85 = 6.85 < 10
+    chk = certify(synthetic(qhat0=qhat0), rerun=False, options=opt).item("input-sets")
+    assert chk.verdict is Verdict.VIOLATED and chk.evidence["radius_Y1"] == pytest.approx(6.85)
+    chk = certify(synthetic(qhat0=qhat0), rerun=False).item("input-sets")
+    assert chk.verdict is Verdict.INCONCLUSIVE
+    assert chk.evidence["c_zeta_min_Y1"] == pytest.approx(10 / 2.85)  # observed q̄0 = q̄̇0 = 0
+
+
+def test_all_items_holding_certifies(monkeypatch):
+    monkeypatch.setattr(certify_mod, "check_gain_conditions", lambda cfg, L=None: Check("gain-conditions", Verdict.HOLDS, {}, "planted"))
+    q = np.zeros((121, 6, 3))
+    q[:, :, 1] = np.arange(6) + 1.0
+    q0 = np.tile([0.0, 3.0, 0.0], (121, 1))
+    opt = CertifyOptions(q0_bar=3.5, q0d_bar=1.0, L=10.0, c_zeta=10.0)
+    res = synthetic(q=q, q0=q0, qhat0=np.tile([0.0, 3.0, 0.0], (121, 6, 1)))
+    cert = certify(res, options=opt, simulate=lambda cfg: replace(res, config=cfg))
+    assert [c.name for c in cert.items if not c.holds] == []
+    assert cert.certified
