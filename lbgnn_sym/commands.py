@@ -9,6 +9,7 @@ import numpy as np
 
 from .cli import EXIT_FAILED, EXIT_OK, Command, Report
 from .graph import graph_from_spec
+from .closed_form import VARIANTS, paper_jacobian
 from .networks import ARCHITECTURES, make_network
 
 __all__ = ["COMMANDS", "INFO", "JACOBIAN", "add_network_arguments", "network_from_args"]
@@ -86,7 +87,7 @@ def _run_jacobian(args) -> Report:
     worst = 0.0
     for j in js:
         exact = net.jacobian(kappa, theta, i, j)
-        paper = net.paper_jacobian(kappa, theta, i, j)
+        paper = paper_jacobian(net, net.check_kappa(kappa), net.check_theta(theta), i, j, variant=args.variant)
         scale = max(np.linalg.norm(exact), 1e-300)
         rel = float(np.linalg.norm(paper - exact) / scale)
         worst = max(worst, rel) if np.isfinite(rel) else float("inf")
@@ -94,6 +95,7 @@ def _run_jacobian(args) -> Report:
     agree = worst <= args.tol
     data = {
         "arch": net.arch,
+        "variant": args.variant,
         "seed": args.seed,
         "i": i,
         "phi_i": phi[:, i],
@@ -107,7 +109,7 @@ def _run_jacobian(args) -> Report:
     lines.append(f"{'j':>3} {'‖∇θjφi‖ exact':>16} {'‖closed form‖':>16} {'rel. diff':>10}")
     for r in rows:
         lines.append(f"{r['j']:>3} {r['norm_exact']:>16.6g} {r['norm_paper']:>16.6g} {r['rel_error_paper']:>10.3g}")
-    lines.append(f"closed form vs exact AD: max relative difference {worst:.3g} (tol {args.tol:g}) -> {data['verdict']}")
+    lines.append(f"closed form ({args.variant}) vs exact AD: max relative difference {worst:.3g} (tol {args.tol:g}) -> {data['verdict']}")
     return Report("\n".join(lines), data, EXIT_OK if agree else EXIT_FAILED)
 
 
@@ -119,6 +121,12 @@ def _configure_jacobian(p):
     p.add_argument("--theta-std", type=float, default=0.3, help="std of the random weights (default 0.3)")
     p.add_argument("--kappa-scale", type=float, default=1.0, help="scale of the random inputs (default 1)")
     p.add_argument("--tol", type=float, default=1e-8, help="relative tolerance for agreement (default 1e-8)")
+    p.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="corrected",
+        help="closed form as corrected (default), as printed in Table II, or with the Appendix's eq. deep-att-deriv",
+    )
 
 
 JACOBIAN = Command(

@@ -42,3 +42,13 @@ def test_ci_runs_the_readme_test_command():
     assert block, "README must show the test command"
     ci = (ROOT / ".ci" / "run").read_text()
     assert block.group(1).strip() in ci.splitlines()
+
+
+def test_jacobian_command_printed_gat_is_flagged(capsys):
+    # the corrected closed form agrees with AD; Table II as printed does not (see lbgnn_sym.closed_form)
+    assert main(["jacobian", "--arch", "gat", "--graph", "ring", "--N", "4", "--hidden", "3,3", "--json"]) == 0
+    good = json.loads(capsys.readouterr().out)
+    assert good["verdict"] == "holds" and good["max_rel_error_paper"] < 1e-10
+    assert main(["jacobian", "--arch", "gat", "--graph", "ring", "--N", "4", "--hidden", "3,3", "--variant", "printed", "--json"]) == 1
+    bad = json.loads(capsys.readouterr().out)
+    assert bad["verdict"] == "violated" and bad["max_rel_error_paper"] > 0.1
