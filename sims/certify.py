@@ -496,29 +496,54 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
     return Check("input-sets", Verdict.HOLDS, ev, reason=f"max ‖Q̂0,i‖ = {max1:.4g} ≤ {r1:.4g}, max ‖R_i‖ = {max2:.4g} ≤ {r2:.4g}")
 
 
-def check_gain_conditions(config, L=None) -> Check:
-    """The theorem's gain conditions via :mod:`verification.gains` (lazy import)."""
+def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
+    """The theorem's sufficient gain conditions via :mod:`verification.gains` (lazy import).
+
+    Evaluated decentralised (Lemma ``lambda-bounds``, N only) and for the
+    run's graph and pinned set. With ``L`` given the verdict is that of the
+    conditions. Without it (the paper gives none) they are evaluated at
+    ``L_estimate`` (the sampled Lipschitz estimate, a lower bound of any valid
+    L; 0 when there is none): a violated "exists ε" condition is then
+    violated for every admissible L — inf k1 increases with L and inf k2 does
+    not depend on L (:mod:`verification.gains`) — otherwise ``inconclusive``.
+    The Theorem-1 constants (υ, radii) need inputs the paper does not give;
+    they are in the evidence, not in the verdict.
+    """
     try:
         from verification import gains as vg
     except ImportError as exc:
         return Check("gain-conditions", Verdict.INCONCLUSIVE, {"error": str(exc)}, reason="verification.gains unavailable")
-    if L is None:
-        return Check("gain-conditions", Verdict.INCONCLUSIVE, {"L": None},
-                     reason="the gain conditions need the Lipschitz bound L, which the paper does not give (pass L)")
     g = config.gains
+    given = L is not None
+    L_used = float(L) if given else (float(L_estimate) if L_estimate is not None and math.isfinite(L_estimate) else 0.0)
     try:
-        inputs = vg.GainInputs(N=config.n_agents, n=config.n_dim, L=float(L), alpha1=g.alpha1, alpha2=g.alpha2, k1=g.k1,
-                               k2=g.k2, k3=g.k3, k4=g.k4, gamma1=g.gamma1, gamma2=g.gamma2)
-        dec = vg.verify_gains(inputs)
-        act = vg.verify_gains(inputs, graph=config.adjacency(), pinned=config.pin_vector())
+        inputs = vg.GainInputs(N=config.n_agents, n=config.n_dim, L=L_used, alpha1=g.alpha1, alpha2=g.alpha2, k1=g.k1,
+                               k2=g.k2, k3=g.k3, k4=g.k4, gamma1=g.gamma1, gamma2=g.gamma2, theta_bar=config.theta_bar)
+        reports = {
+            "decentralised": vg.verify_gains(inputs),
+            "actual_graph": vg.verify_gains(inputs, graph=config.adjacency(), pinned=list(config.pinned_agents), graph_spec=config.topology),
+        }
     except Exception as exc:  # a helper module under construction must not break certification
         return Check("gain-conditions", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"verification.gains failed: {exc}")
-    ev = {"L": L, "decentralised": dec.to_dict(), "actual_graph": act.to_dict()}
-    v = combine([Verdict(getattr(dec.verdict, "value", dec.verdict)), Verdict(getattr(act.verdict, "value", act.verdict))])
-    reason = f"decentralised: {Verdict(getattr(dec.verdict, 'value', dec.verdict)).value}; actual graph: {Verdict(getattr(act.verdict, 'value', act.verdict)).value}"
-    if v is Verdict.VIOLATED:
-        return Check("gain-conditions", v, ev, reason=reason, counterexample={"L": L, "gains": jsonable(g)})
-    return Check("gain-conditions", v, ev, reason=reason if v is Verdict.HOLDS else reason + " (see evidence)")
+    ev = {"L_given": L, "L_used": L_used, "L_source": "given" if given else "sampled Lipschitz estimate (lower bound)"}
+    failed = {}
+    for mode, rep in reports.items():
+        ev[mode] = rep.to_dict()
+        ev[f"{mode}_L_tolerable"] = rep.L_tolerable
+        failed[mode] = [c.name for c in rep.conditions if c.verdict is Verdict.VIOLATED]
+    v = combine([c for rep in reports.values() for c in rep.conditions])
+    text = "; ".join(f"{mode}: " + ("all conditions hold" if not f else "violated " + ", ".join(f)) for mode, f in failed.items())
+    text += f" (L = {L_used:.4g}, {ev['L_source']}; tolerable L: decentralised {reports['decentralised'].L_tolerable}, graph {reports['actual_graph'].L_tolerable})"
+    cex = {"L": L_used, "gains": jsonable(g), "failed": failed}
+    if given:
+        if v is Verdict.VIOLATED:
+            return Check("gain-conditions", v, ev, reason=text, counterexample=cex)
+        return Check("gain-conditions", v, ev, reason=text if v is Verdict.HOLDS else text + " (see evidence)")
+    monotone = {m: [n for n in f if "exists eps" in n] for m, f in failed.items()}
+    if any(monotone.values()):
+        return Check("gain-conditions", Verdict.VIOLATED, ev, counterexample=cex | {"monotone_failures": monotone},
+                     reason=text + " — fails for every L ≥ this lower bound, so for any valid L")
+    return Check("gain-conditions", Verdict.INCONCLUSIVE, ev, reason="no L given; " + text)
 
 
 def _relative_change(a: float, b: float, floor: float) -> float:
@@ -593,6 +618,7 @@ def certify(result, *, rerun=True, options: CertifyOptions | None = None, metric
     """
     opt = options or CertifyOptions()
     conv, _ = check_convergence(result, rerun=rerun, simulate=simulate, metrics=metrics, options=opt)
+    lip = check_lipschitz(result, opt.L, n_points=opt.lipschitz_points, n_pairs=opt.lipschitz_pairs, seed=opt.seed)
     items = (
         check_run_completed(result),
         conv,
@@ -600,9 +626,9 @@ def certify(result, *, rerun=True, options: CertifyOptions | None = None, metric
         check_projection(result, opt.projection_slack),
         check_singularity(result),
         check_target_bound(result, opt.q0_bar, opt.q0d_bar),
-        check_lipschitz(result, opt.L, n_points=opt.lipschitz_points, n_pairs=opt.lipschitz_pairs, seed=opt.seed),
+        lip,
         check_input_sets(result, opt.q0_bar, opt.q0d_bar, opt.c_zeta),
-        check_gain_conditions(result.config, opt.L),
+        check_gain_conditions(result.config, opt.L, lip.evidence.get("estimate")),
     )
     cfg = result.config
     run = {"topology": cfg.topology, "phi1": cfg.phi1, "phi2": cfg.phi2, "seed": cfg.seed, "t_final": cfg.t_final,

@@ -129,7 +129,7 @@ def test_input_sets_radius_and_implied_c_zeta():
 
 
 def test_all_items_holding_certifies(monkeypatch):
-    monkeypatch.setattr(certify_mod, "check_gain_conditions", lambda cfg, L=None: Check("gain-conditions", Verdict.HOLDS, {}, "planted"))
+    monkeypatch.setattr(certify_mod, "check_gain_conditions", lambda cfg, L=None, L_est=None: Check("gain-conditions", Verdict.HOLDS, {}, "planted"))
     q = np.zeros((121, 6, 3))
     q[:, :, 1] = np.arange(6) + 1.0
     q0 = np.tile([0.0, 3.0, 0.0], (121, 1))
@@ -138,3 +138,16 @@ def test_all_items_holding_certifies(monkeypatch):
     cert = certify(res, options=opt, simulate=lambda cfg: replace(res, config=cfg))
     assert [c.name for c in cert.items if not c.holds] == []
     assert cert.certified
+
+
+def test_gain_conditions_from_verification():
+    from sims.config import SimConfig
+
+    pytest.importorskip("verification.gains")
+    cfg = SimConfig()
+    chk = certify_mod.check_gain_conditions(cfg, L=None, L_estimate=0.0)
+    # inf k2 = 2α2 + (1 + α2²)²/(2α2) = 4.9 + 7.0025²/4.9 ≈ 14.9 > k2 = 3.85 whatever L is
+    assert chk.verdict is Verdict.VIOLATED
+    assert any("k2" in n for n in chk.counterexample["monotone_failures"]["decentralised"])
+    chk = certify_mod.check_gain_conditions(cfg.with_(gains={"k1": 1e8, "k2": 1e3}), L=None, L_estimate=0.5)
+    assert chk.verdict is Verdict.INCONCLUSIVE  # no L: holding at a lower bound proves nothing
