@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from lbgnn_sym.verdict import Verdict
+from verification import assumptions as asm
+
+
+@pytest.fixture(scope="module")
+def traj():
+    return asm.target_trajectory(t_final=120.0)
+
+
+def test_target_grows_without_bound_on_the_papers_horizon(traj):
+    chk = asm.check_target_bound(traj)
+    assert chk.verdict is Verdict.VIOLATED
+    assert chk.evidence["max_q0_norm_within_horizon"] > 500  # the issue reports ~1e3 m
+    assert chk.counterexample["t"] == 60.0
+
+
+def test_bounded_target_is_not_called_violated():
+    # a planted bounded trajectory (constant state) must not be reported violated — nor holds
+    t = np.linspace(0, 120, 241)
+    Q = np.tile([1.0, 2.0, 3.0, 0.0, 0.0, 0.0], (t.size, 1))
+    chk = asm.check_target_bound(asm.TargetTrajectory(t, Q))
+    assert chk.verdict is Verdict.INCONCLUSIVE
+
+
+def test_nan_trajectory_is_inconclusive():
+    t = np.linspace(0, 120, 11)
+    Q = np.full((11, 6), np.nan)
+    assert asm.check_target_bound(asm.TargetTrajectory(t, Q)).verdict is Verdict.INCONCLUSIVE
+
+
+def test_drift_jacobian_matches_finite_differences():
+    from sims.dynamics import target_drift
+
+    Q = np.random.default_rng(0).standard_normal((4, 6)) + 2.0
+    J = asm.drift_jacobian(Q)
+    eps = 1e-6
+    for k in range(4):
+        fd = np.stack([(target_drift(Q[k] + eps * e) - target_drift(Q[k] - eps * e)) / (2 * eps) for e in np.eye(6)], axis=1)
+        assert np.allclose(J[k], fd, atol=1e-7)
+    # hand-computed entries: ∂z̈0/∂ẋ0 = −ż0, ∂z̈0/∂ż0 = −ẋ0, ∂ẍ0/∂ż0 = −2 sin(2 ż0)
+    assert np.isclose(J[0][2, 3], -Q[0, 5]) and np.isclose(J[0][2, 5], -Q[0, 3])
+    assert np.isclose(J[0][0, 5], -2 * np.sin(2 * Q[0, 5]))
+
+
+def test_lipschitz_against_a_given_L(traj):
+    est = asm.check_lipschitz_along_target(traj)
+    assert est.verdict is Verdict.INCONCLUSIVE
+    need = est.evidence["max_local_lipschitz"]
+    assert asm.check_lipschitz_along_target(traj, L=1.0).verdict is Verdict.VIOLATED  # the verify-gains example L
+    assert asm.check_lipschitz_along_target(traj, L=need * 1.01).verdict is Verdict.HOLDS
+
+
+def test_interaction_is_not_continuous():
+    chk = asm.check_interaction_continuity()
+    assert chk.verdict is Verdict.VIOLATED
+    assert np.isfinite(chk.evidence["h_regularized_agent0"]).all()
+
+
+def test_level_phases_and_initial_levels():
+    phases = asm.level_phases(6)
+    assert np.allclose(phases, [0.0, 30.0])  # multiples of 30° put two hexagon vertices level
+    assert asm.check_initial_levels(phase_deg=0.0).verdict is Verdict.VIOLATED
+    ok = asm.check_initial_levels(phase_deg=15.0)
+    assert ok.verdict is Verdict.HOLDS and ok.evidence["min_abs_dy_m"] > 1.0
