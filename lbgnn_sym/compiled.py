@@ -1,0 +1,302 @@
+"""Compile CasADi Functions to shared libraries, cached between runs.
+
+:func:`compile_function` turns a :class:`casadi.Function` (normally evaluated
+by CasADi's virtual machine) into C with :class:`casadi.CodeGenerator`,
+compiles it with ``gcc -shared -fPIC`` and loads it back with
+:func:`casadi.external`. The result is a drop-in ``casadi.Function`` with the
+same inputs and outputs (names, shapes, sparsity).
+
+Cache
+-----
+Artefacts live in one directory (first of):
+
+1. the ``cache_dir`` argument;
+2. ``$LBGNN_CACHE_DIR``;
+3. ``$XDG_CACHE_HOME/lbgnn-sym``, else ``~/.cache/lbgnn-sym``.
+
+The key is the SHA-256 of the generated C source, the compiler (resolved path
+and its ``-dumpfullversion`` output), the flags, the CasADi version and the
+machine architecture, so a change to any of them builds a new library and an
+unchanged configuration is never compiled twice. Per key the directory holds
+``<name>_<key>.c``, ``<name>_<key>.so`` and ``<name>_<key>.json`` (metadata
+with the library's own SHA-256). A library whose digest does not match its
+metadata (truncated, overwritten, half-written) is rebuilt, not loaded.
+
+Every file is written to a temporary file in the cache directory and moved
+into place with :func:`os.replace`, which is atomic on POSIX: two processes
+that compile the same key concurrently both succeed and one of the two
+identical libraries wins; no process ever loads a partial file.
+
+Timing
+------
+:class:`CompileInfo` records code generation (``codegen_time_s``: building the
+C source from the Function) and compilation (``compile_time_s``: the compiler
+process) separately, plus loading, and whether the library came from the
+cache. It is attached to the returned Function as ``fn.compile_info`` and
+returned by :func:`compile_info`.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import casadi as ca
+
+__all__ = ["CompileInfo", "compile_function", "compile_info", "default_cache_dir", "MODES"]
+
+MODES = ("compiled", "vm")
+CACHE_ENV = "LBGNN_CACHE_DIR"
+
+
+@dataclass(frozen=True)
+class CompileInfo:
+    """How a Function was obtained from :func:`compile_function`.
+
+    Attributes
+    ----------
+    name : str              the Function's name (symbol in the library)
+    mode : str              ``"compiled"`` or ``"vm"`` (returned unchanged)
+    cached : bool           the library was loaded from the cache (no compiler run)
+    key : str               hex SHA-256 cache key ("" in vm mode)
+    library : str           path of the shared library ("" in vm mode)
+    compiler : str          resolved compiler path ("" in vm mode)
+    flags : tuple[str, ...] compiler flags used
+    source_bytes : int      size of the generated C source
+    codegen_time_s : float  C code generation (s)
+    compile_time_s : float  compiler process (s; 0 on a cache hit)
+    load_time_s : float     dlopen via casadi.external (s)
+    rebuilt_reason : str    why an existing cache entry was not used ("" if none)
+    """
+
+    name: str
+    mode: str
+    cached: bool
+    key: str = ""
+    library: str = ""
+    compiler: str = ""
+    flags: tuple[str, ...] = ()
+    source_bytes: int = 0
+    codegen_time_s: float = 0.0
+    compile_time_s: float = 0.0
+    load_time_s: float = 0.0
+    rebuilt_reason: str = ""
+
+    @property
+    def total_time_s(self) -> float:
+        return self.codegen_time_s + self.compile_time_s + self.load_time_s
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["flags"] = list(self.flags)
+        d["total_time_s"] = self.total_time_s
+        return d
+
+
+def default_cache_dir() -> Path:
+    """``$LBGNN_CACHE_DIR``, else ``$XDG_CACHE_HOME/lbgnn-sym``, else ``~/.cache/lbgnn-sym``."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "lbgnn-sym"
+
+
+@functools.lru_cache(maxsize=16)
+def _compiler_identity(path: str, mtime_ns: int) -> str:
+    """``<path> <version>`` of a compiler (cached per path and modification time)."""
+    try:
+        out = subprocess.run([path, "-dumpfullversion"], capture_output=True, text=True, timeout=30)
+        version = (out.stdout or out.stderr).strip().splitlines()[0] if (out.stdout or out.stderr).strip() else ""
+    except (OSError, subprocess.SubprocessError):
+        version = ""
+    return f"{path} {version}"
+
+
+def _resolve_compiler(compiler: str) -> str:
+    if not isinstance(compiler, str) or not compiler:
+        raise ValueError(f"compiler: expected a compiler name or path such as 'gcc', got {compiler!r}")
+    found = shutil.which(compiler)
+    if found is None:
+        raise RuntimeError(
+            f"compiler: {compiler!r} was not found on PATH (install it, pass compiler=<path>, "
+            f"or use mode='vm' to evaluate the Function in CasADi's virtual machine)"
+        )
+    return os.path.realpath(found)
+
+
+def _check_flags(optimization, extra_flags) -> tuple[str, ...]:
+    if not isinstance(optimization, str) or not optimization.startswith("-O"):
+        raise ValueError(f"optimization: expected a flag like '-O0', '-O1', '-O2', '-O3', got {optimization!r}")
+    extra = tuple(extra_flags)
+    for fl in extra:
+        if not isinstance(fl, str):
+            raise ValueError(f"extra_flags: expected strings, got {fl!r}")
+    return (optimization, "-shared", "-fPIC", *extra)
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _cache_entry_problem(lib: Path, meta: Path) -> str:
+    """'' if ``lib`` is a complete library matching its metadata, else why not."""
+    if not lib.exists():
+        return "missing"
+    if not meta.exists():
+        return "metadata missing"
+    try:
+        recorded = json.loads(meta.read_text())["library_sha256"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "metadata unreadable"
+    if _sha256_file(lib) != recorded:
+        return "library digest does not match its metadata (corrupted)"
+    return ""
+
+
+def _generate_source(f: ca.Function) -> str:
+    cg = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
+    cg.add(f)
+    return cg.dump()
+
+
+def compile_function(
+    f: ca.Function,
+    *,
+    cache_dir=None,
+    optimization: str = "-O2",
+    compiler: str = "gcc",
+    extra_flags=(),
+    force: bool = False,
+    mode: str = "compiled",
+    timeout_s: float | None = None,
+) -> ca.Function:
+    """Compiled (and cached) equivalent of the CasADi Function ``f``.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        Any code-generatable Function (SX, MX, map, …).
+    cache_dir : path-like, optional
+        Cache directory (default :func:`default_cache_dir`); created if needed.
+    optimization : str
+        Optimisation flag passed to the compiler (``"-O0"`` … ``"-O3"``).
+    compiler : str
+        Compiler name on PATH or a path (gcc-compatible command line).
+    extra_flags : sequence of str
+        Further compiler flags (part of the cache key).
+    force : bool
+        Recompile even when a valid cached library exists.
+    mode : ``"compiled"`` or ``"vm"``
+        ``"vm"`` returns ``f`` itself (with a :class:`CompileInfo` of mode vm),
+        for machines without a compiler.
+    timeout_s : float, optional
+        Kill the compiler after this many seconds (RuntimeError).
+
+    Returns
+    -------
+    casadi.Function with the same signature as ``f``; its
+    :class:`CompileInfo` is ``result.compile_info`` (see :func:`compile_info`).
+
+    Raises
+    ------
+    ValueError for bad arguments; RuntimeError naming the compiler when it is
+    missing or fails (with its stderr).
+    """
+    if not isinstance(f, ca.Function):
+        raise ValueError(f"f: expected a casadi.Function, got {type(f).__name__}")
+    if mode not in MODES:
+        raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+    if mode == "vm":
+        f.compile_info = CompileInfo(name=f.name(), mode="vm", cached=False)
+        return f
+    flags = _check_flags(optimization, extra_flags)
+    compiler_path = _resolve_compiler(compiler)
+    root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    source = _generate_source(f)
+    codegen_time = time.perf_counter() - t0
+
+    ident = _compiler_identity(compiler_path, os.stat(compiler_path).st_mtime_ns)
+    key_material = "\n".join(
+        ["lbgnn-sym compiled v1", ident, " ".join(flags), ca.__version__, platform.machine(), f.name(), source]
+    )
+    key = hashlib.sha256(key_material.encode()).hexdigest()
+    stem = f"{f.name()}_{key[:20]}"
+    lib, meta, src = root / f"{stem}.so", root / f"{stem}.json", root / f"{stem}.c"
+
+    problem = "forced" if force else _cache_entry_problem(lib, meta)
+    compile_time = 0.0
+    if problem:
+        _atomic_write(src, source.encode())
+        fd, tmp_lib = tempfile.mkstemp(dir=root, prefix=f".{stem}.", suffix=".so.tmp")
+        os.close(fd)
+        cmd = [compiler_path, *flags, str(src), "-o", tmp_lib, "-lm"]
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+        except subprocess.TimeoutExpired as exc:
+            os.unlink(tmp_lib)
+            raise RuntimeError(f"compiler {compiler!r} timed out after {timeout_s} s on {src}") from exc
+        except OSError as exc:
+            os.unlink(tmp_lib)
+            raise RuntimeError(f"compiler {compiler!r} could not be run: {exc}") from exc
+        compile_time = time.perf_counter() - t0
+        if proc.returncode != 0:
+            os.unlink(tmp_lib)
+            raise RuntimeError(
+                f"compiler {compiler!r} failed (exit {proc.returncode}) on {src}: {proc.stderr.strip()[:2000]}"
+            )
+        digest = _sha256_file(Path(tmp_lib))
+        os.replace(tmp_lib, lib)
+        record = {
+            "name": f.name(), "key": key, "library_sha256": digest, "compiler": ident, "flags": list(flags),
+            "casadi": ca.__version__, "source_bytes": len(source), "compile_time_s": compile_time,
+        }
+        _atomic_write(meta, json.dumps(record, indent=1).encode())
+
+    t0 = time.perf_counter()
+    out = ca.external(f.name(), str(lib))
+    load_time = time.perf_counter() - t0
+    out.compile_info = CompileInfo(
+        name=f.name(), mode="compiled", cached=not problem, key=key, library=str(lib), compiler=compiler_path,
+        flags=flags, source_bytes=len(source), codegen_time_s=codegen_time, compile_time_s=compile_time,
+        load_time_s=load_time, rebuilt_reason="" if problem in ("", "missing") else problem,
+    )
+    return out
+
+
+def compile_info(fn: ca.Function) -> CompileInfo:
+    """The :class:`CompileInfo` of a Function returned by :func:`compile_function`."""
+    info = getattr(fn, "compile_info", None)
+    if not isinstance(info, CompileInfo):
+        raise ValueError("fn: expected a Function returned by compile_function (it has no compile_info)")
+    return info
