@@ -1,0 +1,275 @@
+"""``lbgnn audit``: every check of the toolkit on the paper's own setting, in one report.
+
+Sections (each runs one module of :mod:`verification` with the paper's data;
+N = 6, n = 3, the gains of Section VI, its architectures):
+
+1. Lemma ``lambda-bounds`` — :mod:`verification.eigen_bounds`
+2. Gain conditions of Theorem ``thm:stability-result`` — :mod:`verification.gains`
+3. Algebra of the stability proof — :mod:`verification.algebra`
+4. Jacobian Lemmas ``deep-jacobian``, ``deep-gat-jacobian`` — :mod:`verification.jacobian_lemma`
+5. Lagrange-remainder Lemmas — :mod:`verification.remainder`
+6. The simulation setting vs the assumptions — :mod:`verification.assumptions`
+7. The reported results (the 20.8 % / 48.1 % claims vs Table III) — :mod:`sims.table3`
+
+A section whose module fails is reported ``inconclusive`` with the error,
+never skipped. The overall verdict is :func:`lbgnn_sym.verdict.combine` of
+every check: for the paper it is expected to be ``violated`` — the report's
+point is *which* statements hold, which hold only as bounds, and which the
+checks contradict.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from lbgnn_sym.progress import Progress
+from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
+
+__all__ = ["Section", "AuditReport", "run_audit", "SECTIONS"]
+
+PAPER_TOPOLOGIES = ("path", "ring", "star", "complete", "tree")
+PAPER_PINNED = (0, 2, 4)
+
+
+@dataclass
+class Section:
+    """One part of the report: its checks, details for the JSON and a text block for Markdown."""
+
+    key: str
+    title: str
+    checks: list[Check]
+    text: str = ""
+    details: dict = field(default_factory=dict)
+    runtime_s: float = 0.0
+
+    @property
+    def verdict(self) -> Verdict:
+        return combine(self.checks)
+
+    def to_dict(self) -> dict:
+        return jsonable(
+            {
+                "key": self.key,
+                "title": self.title,
+                "verdict": self.verdict,
+                "runtime_s": self.runtime_s,
+                "checks": [c.to_dict() for c in self.checks],
+                "details": self.details,
+            }
+        )
+
+
+def _as_section(key: str, title: str, *results) -> Section:
+    checks, texts, details = [], [], {}
+    for r in results:
+        checks.extend(list(r.checks))
+        texts.append(r.summary())
+        d = r.to_dict()
+        details[d.get("title") or d.get("lemma") or f"part{len(details)}"] = d
+    return Section(key, title, checks, "\n\n".join(texts), details)
+
+
+# ----------------------------------------------------------------- sections
+def section_eigen(quick: bool) -> Section:
+    from verification import eigen_bounds as eb
+
+    parts = [eb.exhaustive_bounds(7)]
+    parts.append(eb.search_bounds((10, 20) if quick else (10, 20, 50, 100), seed=0, budget=200 if quick else 2000))
+    for top in PAPER_TOPOLOGIES:
+        parts.append(eb.spectrum_report(top, PAPER_PINNED, n_dim=3, n_agents=6))
+    parts.append(eb.lemma_proof_steps())
+    return _as_section("lambda-bounds", "Lemma lambda-bounds: eigenvalues of H = (L_G + B) ⊗ I_n", *parts)
+
+
+def section_gains(quick: bool, L: float | None) -> Section:
+    from lbgnn_sym.graph import named_graph
+    from verification.gains import GainInputs, verify_gains
+
+    inputs = GainInputs.paper(**({} if L is None else {"L": L}))
+    reports = [verify_gains(inputs)]
+    for top in PAPER_TOPOLOGIES:
+        reports.append(verify_gains(inputs, graph=named_graph(top, 6), pinned=PAPER_PINNED, graph_spec=top))
+    sec = Section("gains", "Gain conditions of Theorem 1 (eqs. epsilon3 … k2, lambda-3) with the gains of Section VI", [])
+    texts = []
+    for rep in reports:
+        tag = "decentralised" if rep.graph is None else f"{rep.graph['spec']} pinned {list(rep.graph['pinned'])}"
+        for c in rep.checks:
+            sec.checks.append(Check(f"{c.name} [{tag}]", c.verdict, c.evidence, c.reason, c.counterexample))
+        texts.append(rep.summary())
+        sec.details[tag] = rep.to_dict()
+    note = "" if L is not None else "L = 1 is assumed: the paper gives no Lipschitz constant (see section 6 for the L its own target needs).\n\n"
+    sec.text = note + "\n\n".join(texts)
+    return sec
+
+
+def section_algebra(quick: bool) -> Section:
+    from verification import algebra
+
+    return _as_section("algebra", "Algebra of the stability proof (sympy and numeric identity tests)", algebra.run_all(seed=0, samples=300 if quick else 2000))
+
+
+def section_jacobians(quick: bool) -> Section:
+    from verification import jacobian_lemma as jl
+
+    results = [jl.check_jacobians(arch, n_graphs=6 if quick else 50, seed=0) for arch in ("gnn", "gat", "dnn")]
+    return _as_section("jacobian-lemmas", "Jacobian Lemmas deep-jacobian and deep-gat-jacobian (closed form vs exact AD)", *results)
+
+
+def section_remainder(quick: bool) -> Section:
+    from verification.remainder import RemainderConfig, check_remainder
+
+    results = [check_remainder(RemainderConfig(arch=arch), quick=quick) for arch in ("gnn", "gat")]
+    return _as_section("lagrange-remainder", "Lagrange-remainder Lemmas (growth of the Hessian in ‖κ‖)", *results)
+
+
+def section_assumptions(quick: bool, L: float | None) -> Section:
+    from verification.assumptions import check_assumptions
+
+    return _as_section("assumptions", "The paper's simulation setting against its assumptions", check_assumptions(L=L))
+
+
+def section_claims(quick: bool) -> Section:
+    from sims.table3 import improvement_analysis
+
+    ana = improvement_analysis()
+    rel = ana["conventional"]
+    claimed = ana["claimed"]
+    evidence = {"claimed_pct": claimed, "relative_pct": {k: rel[k] for k in ("gnn+gnn", "gat+gnn")}, "matches": ana["matches"]}
+    ok = all(abs(rel[p] - claimed[p]) <= ana["tolerance_pct_points"] for p in ("gnn+gnn", "gat+gnn"))
+    if ok:
+        chk = Check("improvement-claims", Verdict.HOLDS, evidence, reason="the claims equal (D − X)/D of Table III")
+    else:
+        chk = Check(
+            "improvement-claims",
+            Verdict.VIOLATED,
+            evidence,
+            reason=(
+                f"Table III (path, e_RMS) gives relative improvements {rel['gnn+gnn']:.1f} % and {rel['gat+gnn']:.1f} %, "
+                f"not the claimed {claimed['gnn+gnn']} % and {claimed['gat+gnn']} %"
+            ),
+            counterexample={"topology": "path", "metric": "e_RMS", **evidence},
+        )
+    return Section("claims", "The reported results: improvement claims vs the paper's own Table III", [chk], ana["finding"], {"analysis": ana})
+
+
+SECTIONS: tuple[tuple[str, Callable], ...] = (
+    ("lambda-bounds", lambda q, L: section_eigen(q)),
+    ("gains", section_gains),
+    ("algebra", lambda q, L: section_algebra(q)),
+    ("jacobian-lemmas", lambda q, L: section_jacobians(q)),
+    ("lagrange-remainder", lambda q, L: section_remainder(q)),
+    ("assumptions", section_assumptions),
+    ("claims", lambda q, L: section_claims(q)),
+)
+
+
+# ------------------------------------------------------------------- report
+@dataclass
+class AuditReport:
+    sections: list[Section]
+    settings: dict
+    max_findings_per_section: int = 8
+
+    @property
+    def checks(self) -> list[Check]:
+        return [c for s in self.sections for c in s.checks]
+
+    @property
+    def verdict(self) -> Verdict:
+        return combine(self.checks)
+
+    def counts(self) -> dict:
+        out = {v.value: 0 for v in Verdict}
+        for c in self.checks:
+            out[c.verdict.value] += 1
+        return out
+
+    def to_dict(self) -> dict:
+        return jsonable(
+            {
+                "verdict": self.verdict,
+                "counts": self.counts(),
+                "settings": self.settings,
+                "summary": [{"section": s.key, "title": s.title, "verdict": s.verdict, "checks": len(s.checks)} for s in self.sections],
+                "sections": [s.to_dict() for s in self.sections],
+            }
+        )
+
+    def to_markdown(self) -> str:
+        c = self.counts()
+        lines = [
+            "# lbgnn audit",
+            "",
+            "Every check of lbgnn-sym on the setting of *Lyapunov-Based Graph Neural Networks for Adaptive Control of "
+            "Multi-Agent Systems* (N = 6, n = 3, the gains and architectures of Section VI).",
+            "",
+            f"Overall: **{self.verdict.value}** — {c['holds']} hold, {c['violated']} violated, {c['inconclusive']} inconclusive.",
+            "",
+            "| section | verdict | holds | violated | inconclusive | time (s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for s in self.sections:
+            n = {v: sum(ch.verdict.value == v for ch in s.checks) for v in ("holds", "violated", "inconclusive")}
+            lines.append(f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} | {s.runtime_s:.1f} |")
+        lines += ["", "## What a careful reader of the paper must know", ""]
+        lines += ["Every check that does not hold, per section (the first few; the section tables below list all):", ""]
+        for s in self.sections:
+            flagged = [ch for ch in s.checks if ch.verdict is not Verdict.HOLDS]
+            for ch in flagged[: self.max_findings_per_section]:
+                lines.append(f"- **{ch.verdict.value}** — {s.key} / `{ch.name}`: {ch.reason}")
+            if len(flagged) > self.max_findings_per_section:
+                lines.append(f"- … and {len(flagged) - self.max_findings_per_section} more in section *{s.title}*")
+        for s in self.sections:
+            lines += ["", f"## {s.title}", "", f"Verdict: **{s.verdict.value}** ({len(s.checks)} checks, {s.runtime_s:.1f} s)", ""]
+            lines += ["| check | verdict | reason |", "|---|---|---|"]
+            for ch in s.checks:
+                reason = ch.reason.replace("|", "\\|").replace("\n", " ")
+                lines.append(f"| `{ch.name}` | {ch.verdict.value} | {reason} |")
+            if s.text:
+                lines += ["", "```", s.text.rstrip(), "```"]
+        lines += ["", "The numbers behind every verdict, and the counterexamples, are in `report.json`."]
+        return "\n".join(lines) + "\n"
+
+    def write(self, out_dir) -> tuple[Path, Path]:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        md, js = out / "report.md", out / "report.json"
+        md.write_text(self.to_markdown(), encoding="utf-8")
+        js.write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        return md, js
+
+
+def run_audit(*, quick: bool = True, L: float | None = None, only: tuple[str, ...] | None = None, progress: bool | None = None) -> AuditReport:
+    """Run the sections (all, or those named in ``only``) and collect them.
+
+    ``quick`` keeps budgets small (about a minute or two on 2 cores); a
+    section that raises is reported ``inconclusive`` with the error.
+    """
+    keys = [k for k, _ in SECTIONS]
+    if only is not None:
+        bad = sorted(set(only) - set(keys))
+        if bad:
+            raise ValueError(f"only: unknown sections {bad}; expected some of {keys}")
+    chosen = [(k, fn) for k, fn in SECTIONS if only is None or k in only]
+    sections = []
+    with Progress(len(chosen), "audit", unit=" sections", enabled=progress) as bar:
+        for n, (key, fn) in enumerate(chosen):
+            start = time.perf_counter()
+            try:
+                sec = fn(quick, L)
+            except Exception as exc:  # noqa: BLE001 - a failing section is reported, never skipped
+                sec = Section(
+                    key,
+                    key,
+                    [Check(f"{key}-ran", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"the section failed: {exc!r}")],
+                    traceback.format_exc(),
+                )
+            sec.runtime_s = time.perf_counter() - start
+            sections.append(sec)
+            bar.update(n + 1, key)
+    return AuditReport(sections, {"quick": quick, "L": L, "sections": [k for k, _ in chosen]})
