@@ -30,6 +30,7 @@ def test_printed_sufficient_conditions_are_exact(conditions):
         assert sp.sympify(c.evidence["printed_minus_exact"]) == 0
     assert _by_name(conditions, "k1 infimum").holds and _by_name(conditions, "k2 infimum").holds
     assert _by_name(conditions, "lambda3 maximiser").holds
+    assert _by_name(conditions, "Theorem-1 condition <=> S nonempty").holds
 
 
 def test_planted_wrong_k1_threshold_is_caught():
@@ -120,7 +121,7 @@ def test_cli_check_algebra(capsys):
 
     assert main(["check-algebra", "--json", "--samples", "40"]) == 1  # the paper's V̇ sign error
     d = json.loads(capsys.readouterr().out)
-    assert d["verdict"] == "violated"
+    assert d["verdict"] == "violated" and any("final-set" in n for n in d["notes"])
     assert {c["name"] for c in d["checks"] if c["verdict"] == "violated"} == {
         "lyap-dot",
         "lyap-dot-simplified from the printed lyap-dot/lyap-dot-1 (+α1 q̃ᵀq̃)",

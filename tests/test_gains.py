@@ -190,3 +190,12 @@ def test_cli_json_exit_codes(capsys):
     assert main(args + ["--eps2", "1.5"]) == 2
     assert "eps2" in capsys.readouterr().err
     assert main(args + ["--L", "-1"]) == 2
+
+
+def test_radius_U_floor_from_theta_bar_term():
+    g = GainInputs(**HAND, eps1=4.0, eps2=0.5, eps3=4.0, eps_bar1=0.0, eps_bar2=0.0, theta_bar=3.0, eps4=1e9, lambda4=0.09, rho=(0.0, 1e-6))
+    r = verify_gains(g)
+    assert r.constants["lambda1"] == 0.5 and r.constants["lambda2"] == 1.0
+    floor = math.sqrt(1.0 * (0.2 + 0.4) / (0.5 * 0.2))  # sqrt(λ2 (k3+k4)/(λ1 min(k3,k4))) = sqrt(6)
+    assert r.constants["radius_U_floor_over_theta_bar"] == pytest.approx(floor)
+    assert r.lambda3 > g.lambda4 and r.constants["radius_U"] > floor * g.theta_bar

@@ -68,19 +68,38 @@ LAMBDA3 = (
 )
 
 
+#: textual problems of the paper found while checking (not decidable by a computation; listed with the report)
+PAPER_NOTES = (
+    "eq. lyap-dot and eq. lyap-dot-1 print +alpha1 q~ᵀq~; d/dt ½‖q~‖² = q~ᵀ(r1 − alpha1 q~) gives −alpha1‖q~‖². "
+    "eq. lyap-dot-simplified and lambda-3 silently use the correct sign (see the checks).",
+    "eq. eps-youngs-1 bounds −r1ᵀHᵀε1 while eq. lyap-dot has +r1ᵀHε1; harmless, the bound holds for both signs (checked).",
+    "eq. lyap-dot-1 prints −k3 θ~1ᵀθ~1ᵀ and −k4 θ~2ᵀθ~2ᵀ (extra transposes); eqs. lyap-dot, eps-youngs-2 write r2 chi2, r2 eps2 without ᵀ.",
+    "after eq. alpha-youngs-2: 'eps1, eps2 were introduced in (epsilon3) and (epsilon2)' — eps1 is introduced in (epsilon1).",
+    "eq. tilde-youngs: the factor N is not needed (‖F~‖ ≤ L(‖r1‖ + (1+alpha1)‖q~‖)); the N-free bound held on every sample, so the printed one is conservative by N.",
+    "eq. final-set prints 'z ≤ sqrt(lambda2 upsilon/(lambda1 lambda4))'; read as ‖z‖ ≤ ….",
+    "Lemma lambda-bounds says lambda_min(H) 'is equivalent to' 2(1+cos(2N pi/(2N+1))); it is a lower bound over graphs/pinnings "
+    "(attained by a path pinned at one end), e.g. 0.0581 for N = 6 while the paper's path pinned {0,2,4} has 0.382.",
+    "eq. aleph-ensemble-1/2 drop −k3 J theta1* / −k4 J theta2* of the per-node laws eq. aleph-1-i/aleph-2-i (see the check): "
+    "the proof needs identical ideal weights across agents (J theta* = 0), which the paper does not assume (chi1 keeps theta*_j − theta*_i).",
+    "lambda3 <= min(k3, k4)/2 (terms 5, 6), and upsilon contains (k3+k4) theta_bar²/2, so for every admissible lambda4 < lambda3 the "
+    "radius of U exceeds theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) — a floor that no choice of k1, k2, eps4 removes.",
+)
+
+
 @dataclass(frozen=True)
 class AlgebraReport:
-    """A list of checks with an overall verdict (``violated`` if any is)."""
+    """A list of checks with an overall verdict (``violated`` if any is), plus textual notes."""
 
     title: str
     checks: tuple[Check, ...]
+    notes: tuple[str, ...] = ()
 
     @property
     def verdict(self) -> Verdict:
         return combine(self.checks)
 
     def to_dict(self) -> dict:
-        return jsonable({"title": self.title, "verdict": self.verdict.value, "checks": [c.to_dict() for c in self.checks]})
+        return jsonable({"title": self.title, "verdict": self.verdict.value, "checks": [c.to_dict() for c in self.checks], "notes": list(self.notes)})
 
     def summary(self) -> str:
         lines = [f"{self.title}: {self.verdict.value}"]
@@ -89,10 +108,13 @@ class AlgebraReport:
             if c.verdict is Verdict.VIOLATED and c.counterexample:
                 ce = {k: v for k, v in jsonable(c.counterexample).items() if not isinstance(v, list) and len(str(v)) < 200}
                 lines.append("                 counterexample: " + ", ".join(f"{k}={v}" for k, v in ce.items()))
+        if self.notes:
+            lines.append("  notes on the text:")
+            lines += [f"    - {n}" for n in self.notes]
         return "\n".join(lines)
 
     def __add__(self, other: "AlgebraReport") -> "AlgebraReport":
-        return AlgebraReport(f"{self.title} + {other.title}", self.checks + other.checks)
+        return AlgebraReport(f"{self.title} + {other.title}", self.checks + other.checks, self.notes + other.notes)
 
 
 # ---------------------------------------------------- (a) sufficient conditions
@@ -293,7 +315,40 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
         if worst_gain <= tol * 10
         else Check("lambda3 maximiser", Verdict.VIOLATED, ev, reason=f"a perturbed point is better by {worst_gain:.3g}", counterexample=ce)
     )
+    out.append(_theorem_equivalence_check(rng, samples))
     return out
+
+
+def _theorem_equivalence_check(rng: np.random.Generator, samples: int) -> Check:
+    """Theorem 1's λ3 > λ4 + ρ(r_U) ⇔ 𝒮 ≠ ∅ (eq. initial-conditions) ⇔ r_U < c_ζ, for strictly increasing ρ.
+
+    Algebra: sqrt(λ1/λ2) r_U = sqrt(υ/λ4), so r_S > 0 ⇔ c_ζ > r_U ⇔ ρ̄(r_U) < λ3 − λ4 − ρ(0).
+    """
+    from verification import gains as G
+
+    bad = None
+    n = max(50, samples // 4)
+    for _ in range(n):
+        l1 = float(np.exp(rng.uniform(-4, 0)))
+        l2 = l1 * float(np.exp(rng.uniform(0, 4)))
+        ups, l4 = float(np.exp(rng.uniform(-6, 2))), float(np.exp(rng.uniform(-6, 0)))
+        rho = G.Rho(tuple(float(x) for x in np.exp(rng.uniform(-6, 0, int(rng.integers(2, 4))))))
+        rU = G.final_set_radius(l1, l2, ups, l4)
+        l3 = l4 + rho(rU) * float(np.exp(rng.uniform(-1, 1)))
+        cz = G.compact_domain_radius(l3, l4, rho)
+        thm = l3 > l4 + rho(rU)
+        if not np.isfinite(cz):
+            s_ok = False
+        else:
+            s_ok = G.initial_set_radius(l1, l2, cz, ups, l4) > 0
+        margin = abs(l3 - l4 - rho(rU)) / max(l3, 1e-300)
+        if thm != s_ok and margin > 1e-9:
+            bad = {"lambda1": l1, "lambda2": l2, "upsilon": ups, "lambda4": l4, "lambda3": l3, "rho": list(rho.coefficients), "theorem": thm, "S_nonempty": s_ok}
+            break
+    ev = {"samples": n}
+    if bad:
+        return Check("Theorem-1 condition <=> S nonempty", Verdict.VIOLATED, ev, reason="the two disagree", counterexample=bad)
+    return Check("Theorem-1 condition <=> S nonempty", Verdict.HOLDS, ev, reason=f"sqrt(l1/l2) r_U = sqrt(ups/l4), so both say r_U < c_zeta; agreed on {n} random cases")
 
 
 def check_sufficient_conditions(conditions: Sequence[SufficientCondition] | None = None, *, seed: int = 0, samples: int = 2000, infima: bool = True) -> AlgebraReport:
@@ -702,4 +757,4 @@ def check_bound_chain(
 def run_all(*, seed: int = 0, samples: int = 2000) -> AlgebraReport:
     """Both reports, as ``lbgnn check-algebra`` prints them."""
     rep = check_sufficient_conditions(seed=seed, samples=samples) + check_bound_chain(seed=seed, samples=samples)
-    return AlgebraReport("paper algebra (Section V)", rep.checks)
+    return AlgebraReport("paper algebra (Section V)", rep.checks, PAPER_NOTES)

@@ -690,6 +690,7 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         theorem.append(Check("initial-conditions: S nonempty (radius_S > 0)", Verdict.INCONCLUSIVE, {"missing_inputs": missing}, reason=reason_missing))
 
     L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
+    constants["k1_inf_at_L0"] = k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]
     findings = []
     if mode == "decentralised":
         findings.append(
@@ -711,6 +712,12 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
     else:
         findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
     findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))
+    floor = math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4)))
+    constants["radius_U_floor_over_theta_bar"] = floor
+    findings.append(
+        f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
+        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar (from the theta_bar term of eq. upsilon-ball)"
+    )
 
     return GainReport(
         inputs=g,
