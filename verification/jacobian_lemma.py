@@ -1,0 +1,513 @@
+"""Checks of the Jacobian lemmas, Lemma ``deep-jacobian`` (GNN) and Lemma ``deep-gat-jacobian`` (GAT).
+
+Over many random cases (a seeded connected graph on N = 2…8 nodes from one of
+several networkx generators, a depth k ∈ {1, 2, 3}, small random widths and a
+random weight/input draw) the paper's closed form (Tables ``tab:deep-jacobians``
+and ``tab:jacobian-terms``, :func:`lbgnn_sym.closed_form.paper_jacobian`) is
+compared block by block with the exact derivative (CasADi AD,
+:meth:`Network.all_jacobians`), and the exact derivative with central finite
+differences on a few coordinates (a sanity check of the tool itself).
+
+The Lemmas state ∇_{θ_i}φ_i only (j = i); the update laws (eqs. ``aleph-1-i``,
+``aleph-2-i``) need Σ_{j∈N̄_i^{k-1}} ∇_{θ_j}φ_i, so the closed form is also
+checked for j ≠ i (reading 1 of :mod:`lbgnn_sym.closed_form`), reported
+separately. Structural facts come from the exact Jacobians of every case:
+which (i, j) blocks vanish (compared with ``Network.weight_neighbourhood``,
+N̄_i^{k-1}), which κ_m influence φ_i (compared with ``input_neighbourhood``,
+N̄_i^k), which weight blocks/coordinates are identically zero, and the
+numerical rank of ∇_{θ_i}φ_i, of [∇_{θ_j}φ_i]_{j} and of the ensemble ∇_θΦ.
+
+Error measure: for block b of ∇_{θ_j}φ_i,
+rel_b = ‖closed_b − exact_b‖_F / max(‖exact_b‖_F, 1e-8 ‖∇_{θ_j}φ_i‖_F, 1e-300)
+(a block that is exactly zero and reproduced exactly has error 0).
+
+Replay: a case is determined by ``(seed, case)``: ``make_case(config, case)``
+or ``lbgnn check-jacobians --arch … --seed S --replay CASE``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import casadi as ca
+import networkx as nx
+import numpy as np
+
+from lbgnn_sym._validation import check_int, check_positive
+from lbgnn_sym.graph import as_adjacency, hop_mask
+from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
+from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
+
+__all__ = [
+    "JacobianCheckConfig",
+    "JacobianCase",
+    "JacobianCheckResult",
+    "GENERATORS",
+    "make_case",
+    "closed_form_jacobian",
+    "block_errors",
+    "finite_difference_column",
+    "numerical_rank",
+    "evaluate_case",
+    "check_jacobians",
+]
+
+GENERATORS = ("gnp", "tree", "path", "ring", "star", "complete", "barabasi_albert")
+LEMMAS = {"gnn": "deep-jacobian", "gat": "deep-gat-jacobian", "dnn": "dnn-baseline (Patil et al. 2022; no lemma in the paper)"}
+
+
+@dataclass(frozen=True)
+class JacobianCheckConfig:
+    """Settings of :func:`check_jacobians` (frozen, validated).
+
+    arch : "gnn" | "gat" | "dnn"; n_graphs : number of random cases; seed.
+    n_min, n_max : node counts; depths : k values; max_width : hidden widths
+    are drawn from 1…max_width, d_in from 1…d_in_max, d_out from 1…d_out_max.
+    theta_std, kappa_std : N(0, std²) weights (independent per node) and inputs.
+    tol : relative tolerance closed form vs AD; fd_step, fd_coords, fd_tol :
+    central differences on ``fd_coords`` random coordinates per case.
+    rank_tol : singular values ≤ rank_tol·σ_max count as zero.
+    variants : closed-form readings to check (see lbgnn_sym.closed_form.VARIANTS).
+    """
+
+    arch: str = "gnn"
+    n_graphs: int = 50
+    seed: int = 0
+    n_min: int = 2
+    n_max: int = 8
+    depths: tuple[int, ...] = (1, 2, 3)
+    max_width: int = 4
+    d_in_max: int = 3
+    d_out_max: int = 2
+    theta_std: float = 0.5
+    kappa_std: float = 1.0
+    tol: float = 1e-8
+    fd_step: float = 1e-6
+    fd_coords: int = 6
+    fd_tol: float = 1e-6
+    rank_tol: float = 1e-10
+    variants: tuple[str, ...] = ("printed", "corrected")
+
+    def __post_init__(self):
+        if not isinstance(self.arch, str) or self.arch.lower() not in ARCHITECTURES:
+            raise ValueError(f"arch: expected one of {', '.join(ARCHITECTURES)}, got {self.arch!r}")
+        object.__setattr__(self, "arch", self.arch.lower())
+        check_int(self.n_graphs, "n_graphs", minimum=1)
+        check_int(self.seed, "seed", minimum=0)
+        check_int(self.n_min, "n_min", minimum=1)
+        check_int(self.n_max, "n_max", minimum=self.n_min)
+        try:
+            depths = tuple(check_int(k, "depths", minimum=1) for k in self.depths)
+        except TypeError as exc:
+            raise ValueError(f"depths: expected a sequence of integers >= 1, got {self.depths!r}") from exc
+        if not depths:
+            raise ValueError("depths: expected at least one depth")
+        object.__setattr__(self, "depths", depths)
+        check_int(self.max_width, "max_width", minimum=1)
+        check_int(self.d_in_max, "d_in_max", minimum=1)
+        check_int(self.d_out_max, "d_out_max", minimum=1)
+        check_positive(self.theta_std, "theta_std")
+        check_positive(self.kappa_std, "kappa_std")
+        check_positive(self.tol, "tol")
+        check_positive(self.fd_step, "fd_step")
+        check_int(self.fd_coords, "fd_coords", minimum=0)
+        check_positive(self.fd_tol, "fd_tol")
+        check_positive(self.rank_tol, "rank_tol")
+        from lbgnn_sym.closed_form import VARIANTS
+
+        variants = tuple(self.variants)
+        if not variants or any(v not in VARIANTS for v in variants):
+            raise ValueError(f"variants: expected a non-empty subset of {VARIANTS}, got {self.variants!r}")
+        object.__setattr__(self, "variants", variants)
+
+
+@dataclass(frozen=True)
+class JacobianCase:
+    """One replayable case: graph, sizes, weights and inputs (all from ``(seed, case)``)."""
+
+    case: int
+    seed: int
+    generator: str
+    graph6: str
+    n_nodes: int
+    depth: int
+    d_in: int
+    d_out: int
+    hidden: tuple[int, ...]
+    i: int
+    adjacency: np.ndarray
+    kappa: np.ndarray
+    theta: np.ndarray
+
+    def describe(self) -> dict:
+        return {"case": self.case, "seed": self.seed, "generator": self.generator, "graph6": self.graph6, "N": self.n_nodes, "k": self.depth,
+                "d_in": self.d_in, "d_out": self.d_out, "hidden": list(self.hidden), "i": self.i,
+                "replay": f"lbgnn check-jacobians --seed {self.seed} --replay {self.case}"}
+
+
+def _random_graph(generator: str, n: int, rng) -> nx.Graph:
+    if n == 1:
+        return nx.empty_graph(1)
+    if generator == "gnp":
+        for _ in range(200):
+            g = nx.gnp_random_graph(n, float(rng.uniform(0.3, 0.8)), seed=int(rng.integers(1 << 31)))
+            if nx.is_connected(g):
+                return g
+        return nx.path_graph(n)
+    if generator == "tree":
+        return nx.random_labeled_tree(n, seed=int(rng.integers(1 << 31)))
+    if generator == "path":
+        return nx.path_graph(n)
+    if generator == "ring":
+        return nx.cycle_graph(n) if n >= 3 else nx.path_graph(n)
+    if generator == "star":
+        return nx.star_graph(n - 1)
+    if generator == "complete":
+        return nx.complete_graph(n)
+    if generator == "barabasi_albert":
+        return nx.barabasi_albert_graph(n, 1 if n < 4 else 2, seed=int(rng.integers(1 << 31)))
+    raise ValueError(f"generator: expected one of {GENERATORS}, got {generator!r}")
+
+
+def make_case(config: JacobianCheckConfig, case: int) -> JacobianCase:
+    """The ``case``-th random case of ``config`` (deterministic in ``(config.seed, case)``)."""
+    case = check_int(case, "case", minimum=0)
+    rng = np.random.default_rng([config.seed, case])
+    n = int(rng.integers(config.n_min, config.n_max + 1))
+    generator = GENERATORS[int(rng.integers(len(GENERATORS)))]
+    g = _random_graph(generator, n, rng)
+    g = nx.relabel_nodes(g, {v: idx for idx, v in enumerate(sorted(g.nodes))})
+    A = as_adjacency(g)
+    depth = int(config.depths[int(rng.integers(len(config.depths)))])
+    hidden = tuple(int(w) for w in rng.integers(1, config.max_width + 1, size=depth))
+    d_in = int(rng.integers(1, config.d_in_max + 1))
+    d_out = int(rng.integers(1, config.d_out_max + 1))
+    net = make_network(config.arch, A, d_in, d_out, hidden)
+    theta = rng.standard_normal((net.n_params, n)) * config.theta_std
+    kappa = rng.standard_normal((d_in, n)) * config.kappa_std
+    i = int(rng.integers(n))
+    g6 = nx.to_graph6_bytes(g, header=False).decode().strip()
+    return JacobianCase(case, config.seed, generator, g6, n, depth, d_in, d_out, hidden, i, A, kappa, theta)
+
+
+def closed_form_jacobian(net: Network, kappa, theta, i: int, j: int, variant: str | None = None) -> np.ndarray:
+    """The paper's ∇_{θ_j}φ_i (d_out x p); ``variant=None`` uses ``net.paper_jacobian`` (the default reading)."""
+    if variant is None:
+        return net.paper_jacobian(kappa, theta, i, j)
+    from lbgnn_sym import closed_form
+
+    return closed_form.paper_jacobian(net, kappa, theta, i, j, variant=variant)
+
+
+def block_errors(net: Network, closed: np.ndarray, exact: np.ndarray) -> dict[str, float]:
+    """Relative error per weight block (see the module docstring for the normalisation)."""
+    total = float(np.linalg.norm(exact))
+    out = {}
+    for b in net.blocks:
+        diff = float(np.linalg.norm(closed[:, b.start : b.stop] - exact[:, b.start : b.stop]))
+        ref = max(float(np.linalg.norm(exact[:, b.start : b.stop])), 1e-8 * total, 1e-300)
+        out[b.name] = diff / ref if np.isfinite(diff) else float("nan")
+    return out
+
+
+def finite_difference_column(net: Network, kappa, theta, i: int, j: int, coord: int, step: float) -> np.ndarray:
+    """Central difference (φ_i(θ_j + h e_c) − φ_i(θ_j − h e_c)) / 2h, a d_out vector."""
+    plus, minus = theta.copy(), theta.copy()
+    plus[coord, j] += step
+    minus[coord, j] -= step
+    return (net.forward(kappa, plus)[:, i] - net.forward(kappa, minus)[:, i]) / (2 * step)
+
+
+def numerical_rank(M: np.ndarray, rank_tol: float) -> int:
+    """Number of singular values > rank_tol · σ_max (0 for a zero matrix)."""
+    if M.size == 0:
+        return 0
+    s = np.linalg.svd(M, compute_uv=False)
+    return int(np.sum(s > rank_tol * s[0])) if s[0] > 0 else 0
+
+
+def _kappa_jacobian_function(net: Network) -> ca.Function:
+    def build():
+        kappa, theta, phi = net.symbols
+        return ca.Function("dphi_dkappa", [kappa, theta], [ca.jacobian(ca.vec(phi), ca.vec(kappa))])
+
+    return net._cached("dphi_dkappa", build)
+
+
+def _relation(i: int, j: int, hood: list[int], hop: int) -> str:
+    """Where j sits relative to i: ``j=i``, at hop h inside N̄_i^{k-1}, or outside N̄_i^{k-1}."""
+    if j == i:
+        return "j=i"
+    return f"hop(i,j)={hop}" if j in hood else "j not in N_i^(k-1)"
+
+
+def expected_nonzero_block(net: Network, block, hop: int) -> bool:
+    """Layer locality: θ_j's block of layer ℓ reaches φ_i iff hop(i, j) ≤ k − 1 − ℓ (ℓ < k), W^(k) iff j = i.
+
+    (Layer ℓ of node j feeds φ_j^(ℓ), which needs k − 1 − ℓ further
+    aggregations to reach φ_i^(k-1).) For the DNN only j = i.
+    """
+    if not net.uses_message_passing:
+        return hop == 0
+    if block.kind == "W" and block.layer == net.depth:
+        return hop == 0
+    return hop <= net.depth - 1 - block.layer
+
+
+def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
+    """Every comparison and structural fact for one case (a JSON-able dict)."""
+    net = make_network(config.arch, case.adjacency, case.d_in, case.d_out, case.hidden)
+    kappa, theta, i = case.kappa, case.theta, case.i
+    N, d, p = net.n_nodes, net.d_out, net.n_params
+    exact = net.all_jacobians(kappa, theta)  # (N, N, d, p)
+    rec = {"case": case.describe(), "finite": bool(np.all(np.isfinite(exact)))}
+    hood = net.weight_neighbourhood(i)
+    hops = nx.single_source_shortest_path_length(nx.from_numpy_array(case.adjacency), i)
+    # -------- closed form vs exact, j in N̄_i^{k-1} plus one j outside (if any)
+    outside = [j for j in range(N) if j not in hood]
+    js = hood + outside[:1]
+    cf = {}
+    for variant in config.variants:
+        rows = []
+        for j in js:
+            closed = closed_form_jacobian(net, kappa, theta, i, j, variant)
+            errs = block_errors(net, closed, exact[i, j])
+            rows.append({"j": j, "in_weight_neighbourhood": j in hood, "block_errors": errs,
+                         "max": max(errs.values()) if all(np.isfinite(list(errs.values()))) else float("nan")})
+        cf[variant] = rows
+    rec["closed_form"] = cf
+    # -------- AD vs central finite differences (and the closed form vs FD)
+    rng = np.random.default_rng([config.seed, case.case, 1])
+    fd_rows = []
+    for _ in range(config.fd_coords):
+        j = int(rng.choice(js))
+        c = int(rng.integers(p))
+        fd = finite_difference_column(net, kappa, theta, i, j, c, config.fd_step)
+        ad = exact[i, j][:, c]
+        scale = max(1.0, float(np.linalg.norm(ad)))
+        fd_rows.append({"j": j, "coord": c, "ad_vs_fd": float(np.linalg.norm(ad - fd)) / scale})
+    rec["finite_differences"] = fd_rows
+    # -------- structure: which θ_j and κ_m influence φ_i (exact zeros of AD)
+    nonzero_theta = [j for j in range(N) if np.any(exact[i, j] != 0)]
+    jk = np.asarray(ca.DM(_kappa_jacobian_function(net)(kappa, theta)))  # (d N) x (d_in N), vec column-major
+    rows_i = [i * d + o for o in range(d)]
+    nonzero_kappa = [m for m in range(N) if np.any(jk[np.ix_(rows_i, list(range(m * net.d_in, (m + 1) * net.d_in)))] != 0)]
+    rec["dependence"] = {
+        "theta_nodes": nonzero_theta, "weight_neighbourhood": hood, "theta_matches": nonzero_theta == hood,
+        "kappa_nodes": nonzero_kappa, "input_neighbourhood": net.input_neighbourhood(i), "kappa_matches": nonzero_kappa == net.input_neighbourhood(i),
+    }
+    # -------- identically zero blocks / coordinates, per hop class of j
+    zero, layer_mismatch = {}, []
+    for j in range(N):
+        hop = int(hops.get(j, 10**6))
+        cls = _relation(i, j, hood, hop)
+        for b in net.blocks:
+            blk = exact[i, j][:, b.start : b.stop]
+            key = f"{cls}|{b.name}"
+            entry = zero.setdefault(key, {"draws": 0, "zero_draws": 0})
+            entry["draws"] += 1
+            is_zero = not np.any(blk != 0)
+            entry["zero_draws"] += int(is_zero)
+            if is_zero == expected_nonzero_block(net, b, hop):
+                layer_mismatch.append({"j": j, "hop": hop, "block": b.name, "zero": is_zero})
+            if b.kind == "a":
+                half = b.size // 2
+                ref = max(float(np.linalg.norm(exact[i, j])), 1e-300)
+                entry["own_half_max_ratio"] = max(entry.get("own_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, :half])) / ref)
+                entry["neighbour_half_max_ratio"] = max(entry.get("neighbour_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, half:])) / ref)
+    rec["zero_blocks"] = zero
+    rec["layer_locality_mismatches"] = layer_mismatch
+    # -------- ranks
+    own = exact[i, i]
+    stacked = np.concatenate([exact[i, j] for j in hood], axis=1)
+    full = exact.transpose(0, 2, 1, 3).reshape(N * d, N * p)
+    rec["rank"] = {
+        "own": numerical_rank(own, config.rank_tol), "own_max": min(d, p),
+        "neighbourhood": numerical_rank(stacked, config.rank_tol), "neighbourhood_max": min(d, stacked.shape[1]),
+        "summed": numerical_rank(sum(exact[i, j] for j in hood), config.rank_tol), "summed_max": min(d, p),
+        "ensemble": numerical_rank(full, config.rank_tol), "ensemble_max": min(N * d, N * p),
+    }
+    return rec
+
+
+@dataclass
+class JacobianCheckResult:
+    """Outcome of :func:`check_jacobians` (``.verdict``, ``.checks``, ``.to_dict()``, ``.summary()``)."""
+
+    config: JacobianCheckConfig
+    verdict: Verdict
+    checks: list[Check]
+    per_variant: dict
+    structure: dict
+    cases: list[dict] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return jsonable({"lemma": LEMMAS[self.config.arch], "verdict": self.verdict, "config": asdict(self.config),
+                         "checks": [c.to_dict() for c in self.checks], "per_variant": self.per_variant, "structure": self.structure,
+                         "cases": self.cases, "notes": self.notes})
+
+    def summary(self) -> str:
+        c = self.config
+        lines = [f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD over {c.n_graphs} random cases (seed {c.seed}, N {c.n_min}..{c.n_max}, "
+                 f"k ∈ {set(c.depths)}, widths ≤ {c.max_width}), tol {c.tol:g}"]
+        for v, pv in self.per_variant.items():
+            lines.append(f"  variant {v!r}: max rel. error j=i {pv['max_error_own']:.3g}, j≠i {pv['max_error_other']:.3g}; per block (j=i): "
+                         + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items()))
+            w = pv["worst"]
+            if w:
+                lines.append(f"    worst: case {w['case']['case']} ({w['case']['generator']}, graph6 {w['case']['graph6']!r}, N={w['case']['N']}, "
+                             f"k={w['case']['k']}, hidden={tuple(w['case']['hidden'])}) i={w['case']['i']} j={w['j']} block {w['block']}: {w['error']:.3g}"
+                             f"  [{w['case']['replay']}]")
+        s = self.structure
+        lines.append(f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns")
+        lines.append(f"  φ_i depends on θ_j exactly for j ∈ N̄_i^(k-1): {s['theta_dependence_matches']}/{s['cases']} cases; "
+                     f"on κ_m exactly for m ∈ N̄_i^k: {s['kappa_dependence_matches']}/{s['cases']}")
+        lines.append(f"  ∇_θjφ_i ≡ 0 (every block, every draw) for j ∉ N̄_i^(k-1): {s['outside_blocks_all_zero']} ({s['outside_draws']} block draws)")
+        for key, val in s["always_zero_blocks"].items():
+            lines.append(f"  identically zero in every draw: {key} ({val} draws)")
+        for key, val in s["attention_own_half_zero"].items():
+            lines.append(f"  own-node half a[:d] of {key}: derivative ≤ {val['max_ratio']:.1g}·‖∇θjφi‖ in all {val['draws']} draws "
+                         "(zero up to rounding: the term a[:d]ᵀW_iᵀφ_i is common to all logits and cancels in the softmax)")
+        r = s["rank"]
+        lines.append(f"  rank (tol {c.rank_tol:g}·σ_max): ∇θiφi full row rank in {r['own_full']}/{s['cases']}, Σ_j∇θjφi {r['summed_full']}/{s['cases']}, "
+                     f"ensemble ∇θΦ {r['ensemble_full']}/{s['cases']}")
+        for chk in self.checks:
+            lines.append(f"  [{chk.verdict.value:>12}] {chk.name}: {chk.reason}")
+        for n in self.notes:
+            lines.append(f"  note: {n}")
+        lines.append(f"verdict: {self.verdict.value}")
+        return "\n".join(lines)
+
+
+def _summarise_variant(records: list[dict], variant: str) -> dict:
+    per_block_own, per_block_other = {}, {}
+    worst, worst_err, any_nan = None, -1.0, False
+    worst_own, worst_own_err = None, -1.0
+    max_own = max_other = 0.0
+    for rec in records:
+        for row in rec["closed_form"][variant]:
+            target = per_block_own if row["j"] == rec["case"]["i"] else per_block_other
+            for name, e in row["block_errors"].items():
+                if not np.isfinite(e):
+                    any_nan = True
+                    continue
+                target[name] = max(target.get(name, 0.0), e)
+                if row["j"] == rec["case"]["i"]:
+                    max_own = max(max_own, e)
+                else:
+                    max_other = max(max_other, e)
+                if e > worst_err:
+                    worst_err, worst = e, {"case": rec["case"], "j": row["j"], "block": name, "error": e}
+                if row["j"] == rec["case"]["i"] and e > worst_own_err:
+                    worst_own_err, worst_own = e, {"case": rec["case"], "j": row["j"], "block": name, "error": e}
+    return {"per_block_own": per_block_own, "per_block_other": per_block_other, "max_error_own": max_own, "max_error_other": max_other,
+            "worst": worst, "worst_own": worst_own, "any_nan": any_nan}
+
+
+def _lemma_check(name: str, summary: dict, tol: float, own_only: bool) -> Check:
+    err = summary["max_error_own"] if own_only else max(summary["max_error_own"], summary["max_error_other"])
+    ev = {"tol": tol, "max_relative_error": err, "per_block": summary["per_block_own"] if own_only else
+          {k: max(summary["per_block_own"].get(k, 0.0), summary["per_block_other"].get(k, 0.0)) for k in set(summary["per_block_own"]) | set(summary["per_block_other"])}}
+    if summary["any_nan"]:
+        return Check(name, Verdict.INCONCLUSIVE, ev, reason="NaN in the closed form or the exact derivative")
+    if err <= tol:
+        return Check(name, Verdict.HOLDS, ev, reason=f"closed form = exact AD to {err:.2g} (rel., tol {tol:g}) in every case")
+    w = summary["worst_own"] if own_only else summary["worst"]
+    return Check(name, Verdict.VIOLATED, ev, reason=f"relative error up to {err:.3g} > {tol:g} (block {w['block']}, j={w['j']})", counterexample=w)
+
+
+def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quick: bool = False, replay: int | None = None) -> JacobianCheckResult:
+    """Run the closed-form, finite-difference and structure checks (module docstring).
+
+    ``quick=True`` caps the run at 10 cases (for ``lbgnn audit``);
+    ``replay=CASE`` evaluates that single case only.
+    """
+    if not isinstance(config, JacobianCheckConfig):
+        raise ValueError(f"config: expected a JacobianCheckConfig, got {type(config).__name__}")
+    case_ids = [check_int(replay, "replay", minimum=0)] if replay is not None else list(range(min(config.n_graphs, 10) if quick else config.n_graphs))
+    records = [evaluate_case(config, make_case(config, c)) for c in case_ids]
+    checks, per_variant = [], {}
+    lemma = LEMMAS[config.arch]
+    for v in config.variants:
+        s = _summarise_variant(records, v)
+        per_variant[v] = s
+        checks.append(_lemma_check(f"{lemma} [{v}]: ∇_θiφ_i (the lemma's statement)", s, config.tol, own_only=True))
+        checks.append(_lemma_check(f"{lemma} [{v}]: ∇_θjφ_i for j ∈ N̄_i^(k-1) and one j outside (needed by the update laws)", s, config.tol, own_only=False))
+    # ---- AD vs FD
+    fd = [r["ad_vs_fd"] for rec in records for r in rec["finite_differences"]]
+    fd_max = max(fd) if fd else float("nan")
+    fd_ev = {"fd_step": config.fd_step, "fd_tol": config.fd_tol, "max_error": fd_max, "evaluations": len(fd),
+             "measure": "‖AD column − central difference‖ / max(1, ‖AD column‖)"}
+    if not fd or not np.isfinite(fd_max):
+        checks.append(Check("exact AD vs finite differences", Verdict.INCONCLUSIVE, fd_ev, reason="no finite-difference comparison (fd_coords = 0 or NaN)"))
+    elif fd_max <= config.fd_tol:
+        checks.append(Check("exact AD vs finite differences", Verdict.HOLDS, fd_ev, reason=f"agree to {fd_max:.2g} (tol {config.fd_tol:g})"))
+    else:
+        worst = max(((rec["case"], r) for rec in records for r in rec["finite_differences"]), key=lambda t: t[1]["ad_vs_fd"])
+        checks.append(Check("exact AD vs finite differences", Verdict.VIOLATED, fd_ev, reason=f"disagree by {fd_max:.3g}",
+                            counterexample={"case": worst[0], **worst[1]}))
+    # ---- dependence pattern
+    theta_ok = sum(rec["dependence"]["theta_matches"] for rec in records)
+    kappa_ok = sum(rec["dependence"]["kappa_matches"] for rec in records)
+    dep_ev = {"cases": len(records), "theta_matches": theta_ok, "kappa_matches": kappa_ok}
+    bad = next((rec for rec in records if not (rec["dependence"]["theta_matches"] and rec["dependence"]["kappa_matches"])), None)
+    if bad is None:
+        checks.append(Check("locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k", Verdict.HOLDS, dep_ev,
+                            reason=f"exact-zero pattern of AD matches in all {len(records)} cases"))
+    else:
+        checks.append(Check("locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k", Verdict.VIOLATED, dep_ev,
+                            reason="exact-zero pattern of AD differs from the stated neighbourhoods", counterexample={"case": bad["case"], **bad["dependence"]}))
+    # ---- layer locality
+    lay_bad = next((rec for rec in records if rec["layer_locality_mismatches"]), None)
+    lay_ev = {"cases": len(records), "rule": "∂φ_i/∂θ_j^(ℓ) ≢ 0 iff hop(i,j) ≤ k−1−ℓ (ℓ < k); W^(k) iff j = i; DNN: iff j = i"}
+    if lay_bad is None:
+        checks.append(Check("layer locality of ∇_θjφ_i", Verdict.HOLDS, lay_ev, reason=f"exact-zero pattern of every block matches the rule in all {len(records)} cases"))
+    else:
+        checks.append(Check("layer locality of ∇_θjφ_i", Verdict.VIOLATED, lay_ev, reason="a block is zero/non-zero against the rule",
+                            counterexample={"case": lay_bad["case"], "mismatches": lay_bad["layer_locality_mismatches"]}))
+    # ---- zero blocks
+    merged: dict[str, dict] = {}
+    for rec in records:
+        for key, e in rec["zero_blocks"].items():
+            k = rec["case"]["k"]
+            m = merged.setdefault(f"k={k}|{key}", {})
+            for kk, vv in e.items():
+                m[kk] = max(m.get(kk, 0.0), vv) if kk.endswith("max_ratio") else m.get(kk, 0) + vv
+    always_zero = {key: e["draws"] for key, e in merged.items() if e["draws"] and e["zero_draws"] == e["draws"] and "not in" not in key}
+    outside = {key: e for key, e in merged.items() if "not in" in key}
+    outside_all_zero = all(e["zero_draws"] == e["draws"] for e in outside.values())
+    own_half = {key: {"draws": e["draws"], "max_ratio": e["own_half_max_ratio"]} for key, e in merged.items()
+                if "own_half_max_ratio" in e and e["zero_draws"] < e["draws"] and e["own_half_max_ratio"] <= 1e-12}
+    ranks = [rec["rank"] for rec in records]
+    structure = {
+        "cases": len(records),
+        "ad_vs_fd_max": fd_max,
+        "fd_evaluations": len(fd),
+        "theta_dependence_matches": theta_ok,
+        "kappa_dependence_matches": kappa_ok,
+        "zero_block_counts": merged,
+        "always_zero_blocks": always_zero,
+        "outside_blocks_all_zero": outside_all_zero,
+        "outside_draws": sum(e["draws"] for e in outside.values()),
+        "attention_own_half_zero": own_half,
+        "attention_own_half_tol": "1e-12 * ||grad_theta_j phi_i||_F",
+        "rank": {
+            "tol": f"{config.rank_tol:g} * sigma_max",
+            "own_full": sum(r["own"] == r["own_max"] for r in ranks),
+            "summed_full": sum(r["summed"] == r["summed_max"] for r in ranks),
+            "neighbourhood_full": sum(r["neighbourhood"] == r["neighbourhood_max"] for r in ranks),
+            "ensemble_full": sum(r["ensemble"] == r["ensemble_max"] for r in ranks),
+            "per_case": ranks,
+        },
+    }
+    notes = ["Lemmas deep-jacobian/deep-gat-jacobian state ∇_θiφ_i only; the update laws (eqs. aleph-1-i, aleph-2-i) need Σ_{j∈N̄_i^(k-1)} ∇_θjφ_i, "
+             "checked here via reading 1 of lbgnn_sym.closed_form (δ_{s,m} in the base cases)"]
+    if config.arch != "gat":
+        notes.append("for the GNN and the DNN the closed-form variants coincide")
+    deciding = "printed" if "printed" in config.variants else config.variants[0]
+    notes.append(f"the verdict uses the {deciding!r} reading of Tables I/II (the lemma as printed); other variants are reported alongside")
+    verdict = combine(c for c in checks if not c.name.startswith(f"{lemma} [") or f"[{deciding}]" in c.name)
+    for v in config.variants:
+        per_variant[v]["verdict"] = combine(c for c in checks if c.name.startswith(f"{lemma} [{v}]"))
+    return JacobianCheckResult(config, verdict, checks, per_variant, structure, records if replay is not None else [], notes)
