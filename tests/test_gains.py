@@ -199,3 +199,12 @@ def test_radius_U_floor_from_theta_bar_term():
     floor = math.sqrt(1.0 * (0.2 + 0.4) / (0.5 * 0.2))  # sqrt(λ2 (k3+k4)/(λ1 min(k3,k4))) = sqrt(6)
     assert r.constants["radius_U_floor_over_theta_bar"] == pytest.approx(floor)
     assert r.lambda3 > g.lambda4 and r.constants["radius_U"] > floor * g.theta_bar
+
+
+def test_mixed_given_and_free_eps():
+    r = verify_gains(GainInputs(**HAND, eps2=0.5))  # ε2 given, (ε1, ε3) free
+    assert r.k2_min == pytest.approx(6.0) and r.k1_min == pytest.approx(32.5)
+    names = {c.name for c in r.conditions}
+    assert "k1 > inf over admissible eps (exists eps)" in names and "k2 > inf over admissible eps (exists eps)" not in names
+    with pytest.raises(ValueError, match="eps1"):
+        verify_gains(GainInputs(**HAND, eps1=4.0))  # ε1 without ε3

@@ -496,7 +496,8 @@ class GainReport:
             f"  ε choice: {self.eps_choice['how']}  ε1={self.eps_choice['eps1']:.6g} ε2={self.eps_choice['eps2']:.6g} ε3={self.eps_choice['eps3']:.6g}",
             f"  ε3 > {self.eps3_min:.6g}   ε1 > {self.eps1_min:.6g}   ε2 < {self.eps2_max:.6g}",
             f"  required k1 > {self.k1_min:.6g}   k2 > {self.k2_min:.6g}"
-            + ("   (infima over admissible ε)" if self.eps_choice["free"] else "   (at the given ε)"),
+            + "   (" + ("k1: infimum over admissible ε1, ε3" if self.eps_choice["free_eps1_eps3"] else "k1: at the given ε")
+            + "; " + ("k2: infimum over admissible ε2" if self.eps_choice["free_eps2"] else "k2: at the given ε2") + ")",
             "  tolerable L (with this k1): "
             + ("none (even L = 0 is not enough)" if self.L_tolerable is None else f"L < {self.L_tolerable:.6g}"),
             "  λ3 = " + f"{self.lambda3:.6g}" + "  terms: " + ", ".join(f"{t:.4g}" for t in self.lambda3_terms),
@@ -562,6 +563,8 @@ def _choose_eps(g: GainInputs, lam_min: float, lam_max: float) -> tuple[float, f
         e2, how["eps2"] = e2s * (1 - NUDGE), "k2 below inf: eps2 = eps2_max (1 - 1e-9)"
     choice = {
         "free": g.eps1 is None and g.eps2 is None and g.eps3 is None,
+        "free_eps1_eps3": g.eps1 is None and g.eps3 is None,
+        "free_eps2": g.eps2 is None,
         "how": "; ".join(f"{k}: {v}" for k, v in how.items()),
         "eps1": e1,
         "eps2": e2,
@@ -632,11 +635,10 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         compare("k1", g.k1, ">", k1_at),
         compare("k2", g.k2, ">", k2_at),
     ]
-    if choice["free"]:
-        conds += [
-            compare("k1 > inf over admissible eps (exists eps)", g.k1, ">", k1inf),
-            compare("k2 > inf over admissible eps (exists eps)", g.k2, ">", k2inf),
-        ]
+    if choice["free_eps1_eps3"]:
+        conds.append(compare("k1 > inf over admissible eps (exists eps)", g.k1, ">", k1inf))
+    if choice["free_eps2"]:
+        conds.append(compare("k2 > inf over admissible eps (exists eps)", g.k2, ">", k2inf))
     conds.append(compare("lambda-3 > 0", lam3, ">", 0.0, evidence={"terms": list(terms)}))
 
     # ---- Theorem-1 constants
@@ -729,8 +731,8 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         eps3_min=e3min,
         eps1_min=e1min,
         eps2_max=e2max,
-        k1_min=k1inf if choice["free"] else k1_at,
-        k2_min=k2inf if choice["free"] else k2_at,
+        k1_min=k1inf if choice["free_eps1_eps3"] else k1_at,
+        k2_min=k2inf if choice["free_eps2"] else k2_at,
         k1_inf=k1inf,
         k2_inf=k2inf,
         k1_min_at_eps=k1_at,
