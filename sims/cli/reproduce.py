@@ -1,0 +1,72 @@
+"""``lbgnn reproduce``: all Table III runs, resumable and in parallel (library: :mod:`sims.reproduce`)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+
+__all__ = ["COMMANDS", "REPRODUCE"]
+
+
+def _list(text: str) -> list[str]:
+    items = [x.strip().lower() for x in text.split(",") if x.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list, got {text!r}")
+    return items
+
+
+def _configure(p: argparse.ArgumentParser) -> None:
+    from sims.table3 import PAIRS, TOPOLOGIES
+
+    p.add_argument("--out", default="runs/table3", help="output directory (default runs/table3)")
+    p.add_argument("--topologies", type=_list, default=list(TOPOLOGIES), help=f"comma-separated subset of {','.join(TOPOLOGIES)}")
+    p.add_argument("--pairs", type=_list, default=list(PAIRS), help=f"comma-separated subset of {','.join(PAIRS)} (Φ1+Φ2)")
+    p.add_argument("--t-final", type=float, default=None, help="horizon in s (default the config's, 60)")
+    p.add_argument("--seed", type=int, default=None, help="weight seed (default the config's, 0)")
+    p.add_argument("--interaction", choices=("regularized", "paper"), default=None, help="interaction model (default regularized)")
+    p.add_argument("--config", default=None, help="TOML file with a [run] table; topology and architectures are set per run")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of CPUs)")
+    p.add_argument("--no-rerun", action="store_true", help="skip the 10x-tighter-tolerance rerun of each certificate")
+    p.add_argument("--no-plots", action="store_true", help="no figures")
+
+
+def _run(args) -> Report:
+    from sims.config import SimConfig
+    from sims.reproduce import reproduce
+
+    base = SimConfig.from_toml(args.config) if args.config else SimConfig()
+    changes = {k: v for k, v in (("t_final", args.t_final), ("seed", args.seed), ("interaction", args.interaction)) if v is not None}
+    if changes:
+        base = base.with_(**changes)
+        SimConfig.from_dict(base.to_dict())  # re-validate (with_ uses dataclasses.replace, which validates too)
+    out = reproduce(args.out, topologies=args.topologies, pairs=args.pairs, base_config=base, jobs=args.jobs,
+                    rerun=not args.no_rerun, plots=not args.no_plots)
+    c = out["counts"]
+    lines = [f"reproduce Table III into {out['out']}: {c['done']} run, {c['skipped']} already complete, {c['failed']} failed"]
+    for r in out["runs"]:
+        if r["state"] == "failed":
+            lines.append(f"  FAILED {r['name']}: {r.get('error')}")
+    for top, blk in out["table"]["cells"].items():
+        for pair, e in blk.items():
+            m = e["metrics"]["e"]
+            ours = "—" if not math.isfinite(m["ours"]) else f"{m['ours']:.4g}"
+            lines.append(f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}")
+    lines.append(out["table"]["improvement_finding"])
+    lines.append("files: " + ", ".join(f"{k} {v}" for k, v in out["files"].items()))
+    code = EXIT_OK if c["failed"] == 0 else EXIT_FAILED
+    data = {"out": out["out"], "counts": c, "runs": out["runs"], "files": out["files"], "table": out["table"]}
+    for r in data["runs"]:
+        r.pop("traceback", None)
+    return Report("\n".join(lines), data, code)
+
+
+REPRODUCE = Command(
+    "reproduce",
+    "run Table III (5 topologies x 3 architecture pairs), resumable and in parallel, and compare with the paper",
+    _configure,
+    _run,
+    order=61,
+)
+COMMANDS = [REPRODUCE]

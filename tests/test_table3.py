@@ -1,0 +1,105 @@
+"""Table III transcription, the improvement formula, and resumable `lbgnn reproduce` (fast, simulate monkeypatched)."""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_metrics import synthetic  # noqa: E402
+
+from sims.table3 import METRICS, PAIRS, PAPER_TABLE3, TOPOLOGIES, improvement, improvement_analysis, paper_value  # noqa: E402
+
+PAPER = Path("/work/shared/paper/lbgnn-paper.tex")
+
+
+def test_spot_cells_against_the_printed_table():
+    assert paper_value("path", "dnn+dnn", "e") == 0.4615
+    assert paper_value("path", "gat+gnn", "phi2_0_10") == 2.698
+    assert paper_value("ring", "gnn+gnn", "u") == 1.399
+    assert paper_value("star", "gat+gnn", "phi1_0_10") == 2.069
+    assert paper_value("complete", "dnn+dnn", "phi2_0_10") == 0.8817
+    assert paper_value("tree", "gnn+gnn", "phi1_10_60") == 0.4919
+    assert paper_value("tree", "gat+gnn", "edot") == 0.3900
+    assert len(PAPER_TABLE3) == 5 and all(len(b) == 3 and all(len(r) == 7 for r in b.values()) for b in PAPER_TABLE3.values())
+    with pytest.raises(ValueError, match="topology"):
+        paper_value("grid", "dnn+dnn", "e")
+
+
+@pytest.mark.skipif(not PAPER.exists(), reason="paper source not available")
+def test_full_transcription_matches_the_latex():
+    tex = PAPER.read_text(encoding="utf-8")
+    block = tex[tex.index(r"\label{tab:compare-results}"): tex.index(r"\end{tabular}", tex.index(r"\label{tab:compare-results}"))]
+    rows = re.findall(r"^(DNN|GNN|GAT)\$\+\$(DNN|GNN) &  & (.*?)\\tabularnewline", block, flags=re.M)
+    assert len(rows) == 15
+    for k, (a, b, cells) in enumerate(rows):
+        values = [float(v) for v in re.findall(r"\$([0-9.]+)\$", cells)]
+        top, pair = TOPOLOGIES[k // 3], f"{a.lower()}+{b.lower()}"
+        assert pair == PAIRS[k % 3]
+        assert [PAPER_TABLE3[top][pair][m] for m in METRICS] == values
+
+
+def test_improvement_formula_reproduces_the_papers_claims():
+    # the paper's numbers: (D - X)/((D + X)/2) on the path graph
+    assert round(improvement(0.4615, 0.3745), 1) == 20.8
+    assert round(improvement(0.4615, 0.2826), 1) == 48.1
+    # the conventional relative improvement does not give them
+    assert improvement(0.4615, 0.3745, "relative") == pytest.approx(100 * 0.087 / 0.4615)
+    assert improvement(0.4615, 0.2826, "relative") == pytest.approx(38.765, abs=1e-3)
+    assert np.isnan(improvement(float("nan"), 0.3))
+    with pytest.raises(ValueError, match="how"):
+        improvement(1, 2, "bogus")
+    a = improvement_analysis()
+    assert a["matches"] == [["path", "symmetric"]]
+    assert "18.85" in a["finding"]
+
+
+def _fast_simulate(calls):
+    def simulate(config, progress=None):
+        calls.append((config.topology, config.phi1, config.phi2, config.rtol))
+        if config.topology == "star" and config.phi1 == "gat":
+            raise RuntimeError("planted failure")
+        res = synthetic(t_final=config.t_final, dt=config.dt_out, q0=np.tile([1.0, 2.0, 2.0], (int(round(config.t_final / config.dt_out)) + 1, 1)))
+        return replace(res, config=config)
+    return simulate
+
+
+def test_reproduce_is_resumable_and_records_failures(tmp_path):
+    from sims.config import SimConfig
+    from sims.reproduce import reproduce
+
+    calls = []
+    base = SimConfig(t_final=2.0, dt_out=0.5)
+    out = reproduce(tmp_path, topologies=["path", "star"], base_config=base, rerun=False, plots=False, simulate=_fast_simulate(calls))
+    assert out["counts"] == {"done": 5, "skipped": 0, "failed": 1}
+    assert len(calls) == 6
+    err = json.loads((tmp_path / "star-gat-gnn" / "error.json").read_text())
+    assert "planted failure" in err["error"]
+    cell = out["table"]["cells"]["path"]["dnn+dnn"]["metrics"]["e"]
+    assert cell["ours"] == pytest.approx(9.0) and cell["paper"] == 0.4615 and cell["difference"] == pytest.approx(9.0 - 0.4615)
+    assert np.isnan(out["table"]["cells"]["path"]["dnn+dnn"]["metrics"]["phi1_10_60"]["ours"])  # 2 s run: empty window
+    md = (tmp_path / "table3.md").read_text()
+    assert "## path" in md and "failed: RuntimeError: planted failure" in md
+    json.loads((tmp_path / "table3.json").read_text())
+    # second call: only the failed run is redone
+    calls.clear()
+    out = reproduce(tmp_path, topologies=["path", "star"], base_config=base, rerun=False, plots=False, simulate=_fast_simulate(calls))
+    assert calls == [("star", "gat", "gnn", base.rtol)]
+    assert out["counts"] == {"done": 0, "skipped": 5, "failed": 1}
+
+
+def test_reproduce_rejects_bad_lists(tmp_path):
+    from sims.reproduce import reproduce
+
+    with pytest.raises(ValueError, match="topologies"):
+        reproduce(tmp_path, topologies=["grid"])
+    with pytest.raises(ValueError, match="pairs"):
+        reproduce(tmp_path, pairs=["gat+gat"])
+    with pytest.raises(ValueError, match="jobs"):
+        reproduce(tmp_path, jobs=0)
