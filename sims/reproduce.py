@@ -58,7 +58,7 @@ def run_directory(out, spec: RunSpec) -> Path:
     return Path(out) / spec.name
 
 
-def run_one(spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots: bool, simulate=None) -> dict:
+def run_one(spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots: bool, simulate=None, options=None) -> dict:
     """Do one run and write its files; never raises (a failure is recorded in ``error.json``).
 
     Module-level so that it can be sent to a worker process.
@@ -76,7 +76,7 @@ def run_one(spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots:
         if simulate is None:
             from .integrate import simulate
         result = simulate(cfg, progress=False)
-        outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, simulate=simulate)
+        outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, simulate=simulate, options=options)
         err = directory / "error.json"
         if err.exists():
             err.unlink()
@@ -91,7 +91,7 @@ def run_one(spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots:
 
 
 def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs=None, rerun=True, plots=True,
-              simulate=None, progress=None) -> dict:
+              simulate=None, progress=None, options=None) -> dict:
     """Do every missing run of Table III into ``out`` and write the comparison table.
 
     Parameters
@@ -103,6 +103,7 @@ def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs
     rerun : do the 10x-tighter-tolerance rerun of every certificate (doubles the cost)
     plots : figures per run and for the table (with matplotlib)
     simulate : replaces :func:`sims.integrate.simulate` (tests; forces ``jobs=1``)
+    options : :class:`sims.certify.CertifyOptions` for every certificate (L, q̄0, q̄̇0, c_ζ, thresholds)
 
     Returns
     -------
@@ -148,10 +149,10 @@ def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs
 
         if jobs == 1 or len(todo) <= 1:
             for s in todo:
-                record(run_one(s, cfg_dict, str(out), rerun, plots, simulate))
+                record(run_one(s, cfg_dict, str(out), rerun, plots, simulate, options))
         else:
             with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
-                futures = {pool.submit(run_one, s, cfg_dict, str(out), rerun, plots): s for s in todo}
+                futures = {pool.submit(run_one, s, cfg_dict, str(out), rerun, plots, None, options): s for s in todo}
                 for fut in as_completed(futures):
                     try:
                         record(fut.result())

@@ -7,7 +7,7 @@ import math
 
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 
-__all__ = ["COMMANDS", "REPRODUCE"]
+__all__ = ["COMMANDS", "REPRODUCE", "add_certify_arguments", "certify_options_from_args"]
 
 
 def _list(text: str) -> list[str]:
@@ -30,6 +30,21 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of CPUs)")
     p.add_argument("--no-rerun", action="store_true", help="skip the 10x-tighter-tolerance rerun of each certificate")
     p.add_argument("--no-plots", action="store_true", help="no figures")
+    add_certify_arguments(p)
+
+
+def add_certify_arguments(p: argparse.ArgumentParser) -> None:
+    """Constants the paper leaves open, for the certificates (see :class:`sims.certify.CertifyOptions`)."""
+    p.add_argument("--L", type=float, default=None, help="Lipschitz bound of f for the gain check (the paper gives none)")
+    p.add_argument("--q0-bar", type=float, default=None, help="q̄0 of Assumption target-bound (m)")
+    p.add_argument("--q0d-bar", type=float, default=None, help="q̄̇0 of Assumption target-bound (m/s)")
+    p.add_argument("--c-zeta", type=float, default=None, help="c_ζ of the input sets 𝒴1, 𝒴2")
+
+
+def certify_options_from_args(args):
+    from sims.certify import CertifyOptions
+
+    return CertifyOptions(L=args.L, q0_bar=args.q0_bar, q0d_bar=args.q0d_bar, c_zeta=args.c_zeta)
 
 
 def _run(args) -> Report:
@@ -42,7 +57,8 @@ def _run(args) -> Report:
         base = base.with_(**changes)
         SimConfig.from_dict(base.to_dict())  # re-validate (with_ uses dataclasses.replace, which validates too)
     out = reproduce(args.out, topologies=args.topologies, pairs=args.pairs, base_config=base, jobs=args.jobs,
-                    rerun=not args.no_rerun, plots=not args.no_plots)
+                    rerun=not args.no_rerun, plots=not args.no_plots,
+                    options=certify_options_from_args(args))
     c = out["counts"]
     lines = [f"reproduce Table III into {out['out']}: {c['done']} run, {c['skipped']} already complete, {c['failed']} failed"]
     for r in out["runs"]:
