@@ -65,8 +65,9 @@ def plot_run(result, directory, *, signals=None) -> dict:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     for i in range(N):
-        ax.plot(q[:, i, 0], q[:, i, 1], q[:, i, 2], lw=1.0, label=f"agent {i}" + (" (pinned)" if result.b[i] > 0 else ""))
-        ax.scatter(*q[0, i], marker="o", s=15)
+        ax.plot(q[:, i, 0], q[:, i, 1], q[:, i, 2], color=f"C{i % 10}", lw=1.0,
+                label=f"agent {i}" + (" (pinned)" if result.b[i] > 0 else ""))
+        ax.scatter(*q[0, i], color=f"C{i % 10}", marker="o", s=15)
     ax.plot(q0[:, 0], q0[:, 1], q0[:, 2], "k--", lw=2.0, label="target")
     ax.scatter(*q0[0], color="k", marker="*", s=60)
     ax.set_xlabel("x (m)")
@@ -142,7 +143,7 @@ def plot_table3(rows: dict, path, *, metric: str = "e") -> str:
         off = (2 * p - len(PAIRS) + 0.5) * width
         ax.bar(x + off, paper, width, color=f"C{p}", alpha=0.35, edgecolor=f"C{p}", hatch="//", label=f"{pair} paper")
         ax.bar(x + off + width, ours, width, color=f"C{p}", label=f"{pair} ours")
-    ax.set_xticks(x + width / 2, tops)
+    ax.set_xticks(x, tops)
     ax.set_ylabel(METRIC_LABELS[metric] + " (caption: mean square)")
     ax.set_title(f"Table III {METRIC_LABELS[metric]}: ours vs the paper (missing bars: run not done or NaN)", fontsize=9)
     ax.legend(fontsize=7, ncol=3)

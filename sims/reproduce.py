@@ -132,12 +132,18 @@ def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs
         jobs = 1
     runs = {}
     todo = []
-    for s in specs:
-        if run_is_complete(run_directory(out, s)):
-            runs[s.name] = {"name": s.name, "state": "skipped", "reason": "complete metrics.json present"}
-        else:
-            todo.append(s)
     cfg_dict = base.to_dict()
+    for s in specs:
+        d = run_directory(out, s)
+        if run_is_complete(d):
+            same = _same_config(d, _config_for(s, cfg_dict))
+            if same:
+                runs[s.name] = {"name": s.name, "state": "skipped", "reason": "complete metrics.json present"}
+                continue
+            if same is False:
+                raise ValueError(f"out: {d} holds a finished run with a different configuration; use another --out "
+                                 f"or remove that directory")
+        todo.append(s)
     failed = 0
     with Progress(len(todo), "reproduce Table III", unit=" runs", enabled=progress) as bar:
         def record(info):
@@ -177,6 +183,29 @@ def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs
     ordered = [runs[s.name] for s in specs]
     return {"out": str(out), "runs": ordered, "table": table, "files": files,
             "counts": {k: sum(1 for r in ordered if r["state"] == k) for k in ("done", "skipped", "failed")}}
+
+
+def _config_for(spec: RunSpec, base_config_dict: dict) -> dict:
+    from .config import SimConfig
+
+    p1, p2 = PAIR_ARCHS[spec.pair]
+    return SimConfig.from_dict(dict(base_config_dict)).with_(topology=spec.topology, phi1=p1, phi2=p2).to_dict()
+
+
+def _same_config(directory, expected: dict):
+    """True/False when result.npz's config does/does not equal ``expected``; None when it cannot be read."""
+    import json
+
+    import numpy as np
+
+    try:
+        with np.load(Path(directory) / "result.npz", allow_pickle=False) as data:
+            stored = json.loads(str(data["config"]))
+    except (OSError, ValueError, KeyError):
+        return None
+    stored.pop("versions", None)
+    norm = lambda d: json.loads(json.dumps(d, sort_keys=True, default=list))  # noqa: E731 - tuples vs lists
+    return norm(stored) == norm(expected)
 
 
 def _num(v) -> float:

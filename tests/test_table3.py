@@ -92,6 +92,9 @@ def test_reproduce_is_resumable_and_records_failures(tmp_path):
     out = reproduce(tmp_path, topologies=["path", "star"], base_config=base, rerun=False, plots=False, simulate=_fast_simulate(calls))
     assert calls == [("star", "gat", "gnn", base.rtol)]
     assert out["counts"] == {"done": 0, "skipped": 5, "failed": 1}
+    # a finished run with another configuration is not silently reused
+    with pytest.raises(ValueError, match="different configuration"):
+        reproduce(tmp_path, topologies=["path"], base_config=base.with_(seed=1), rerun=False, plots=False, simulate=_fast_simulate(calls))
 
 
 def test_reproduce_rejects_bad_lists(tmp_path):
