@@ -1029,6 +1029,21 @@ def _lam(A: np.ndarray, pins: np.ndarray) -> tuple[float, float]:
     return float(ev[0]), float(ev[-1])
 
 
+def _lambda_min_below(A: np.ndarray, pins: np.ndarray, level: float) -> bool:
+    """True iff λ_min(L_G + B) < level, via a Cholesky attempt on ``L_G + B − level·I``.
+
+    A Cholesky factorisation exists iff the matrix is positive definite, and it
+    costs a fraction of a full eigendecomposition; used only to accept or
+    reject search moves (the reported values come from ``eigvalsh``).
+    """
+    M = np.diag(A.sum(axis=1) + pins - level) - A
+    try:
+        np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        return True
+    return False
+
+
 def _propose(A: np.ndarray, pins: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray] | None:
     """One local move that cannot increase λ_min in expectation: edge removal, leaf relocation, pin move/drop."""
     n = A.shape[0]
@@ -1207,11 +1222,10 @@ def search_bounds(
                 if prop is None:
                     fails += 1
                     continue
-                val, _ = _lam(*prop)
                 evals += 1
-                if val < cur - 1e-15:
+                if _lambda_min_below(*prop, cur - 1e-15):
                     A, pins = prop
-                    cur, fails = val, 0
+                    cur, fails = _lam(A, pins)[0], 0
                 else:
                     fails += 1
             if cur < best[0]:
