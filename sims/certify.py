@@ -546,6 +546,13 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
     return Check("gain-conditions", Verdict.INCONCLUSIVE, ev, reason="no L given; " + text)
 
 
+def _num_or_nan(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def _relative_change(a: float, b: float, floor: float) -> float:
     if not (math.isfinite(a) and math.isfinite(b)):
         return math.nan
@@ -574,6 +581,9 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
     floor = opt.metric_atol / opt.metric_rtol
     changes = {k: {"run": m0.caption[k], "tight": m1.caption[k], "relative_change": _relative_change(m0.caption[k], m1.caption[k], floor)}
                for k in m0.caption}
+    both_nan = [k for k, c in changes.items() if math.isnan(_num_or_nan(c["run"])) and math.isnan(_num_or_nan(c["tight"]))]
+    ev["not_measured"] = both_nan  # e.g. windows beyond a short horizon: NaN in both runs
+    changes = {k: c for k, c in changes.items() if k not in both_nan}
     ev["metrics"] = changes
     ev["tight_status"] = tight.status
     ev["tight_t_reached"] = float(np.asarray(tight.t)[-1])
@@ -588,6 +598,8 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
             state[name] = {"max_abs_change": diff, "scale": scale, "relative_change": diff / scale}
     ev["final_state"] = state
     rel = [c["relative_change"] for c in changes.values()] + [s["relative_change"] for s in state.values()]
+    if not changes:
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="no metric measured in either run"), tight
     if not state:
         return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev,
                      reason=f"the runs end at different times ({t0[-1]:g} s vs {t1[-1]:g} s with tighter tolerances)"), tight

@@ -83,6 +83,7 @@ def test_convergence_holds_when_unchanged_and_violated_when_metrics_move():
     chk = certify(base, simulate=_fake_simulate(1.0)).item("numerical-convergence")
     assert chk.holds and chk.evidence["max_metric_relative_change"] == 0.0
     assert chk.evidence["rtol_tight"] == pytest.approx(base.config.rtol / 10)
+    assert chk.evidence["not_measured"] == []
     chk = certify(base, simulate=_fake_simulate(1.01)).item("numerical-convergence")
     assert chk.verdict is Verdict.VIOLATED and chk.counterexample["metric"] == "e"
 
@@ -151,3 +152,9 @@ def test_gain_conditions_from_verification():
     assert any("k2" in n for n in chk.counterexample["monotone_failures"]["decentralised"])
     chk = certify_mod.check_gain_conditions(cfg.with_(gains={"k1": 1e8, "k2": 1e3}), L=None, L_estimate=0.5)
     assert chk.verdict is Verdict.INCONCLUSIVE  # no L: holding at a lower bound proves nothing
+
+
+def test_convergence_ignores_windows_empty_in_both_runs():
+    short = synthetic(t_final=2.0)
+    chk = certify(short, simulate=lambda cfg: replace(short, config=cfg)).item("numerical-convergence")
+    assert chk.holds and set(chk.evidence["not_measured"]) == {"phi1_10_60", "phi2_10_60"}
