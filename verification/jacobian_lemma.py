@@ -266,11 +266,12 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
     # -------- closed form vs exact, j in N̄_i^{k-1} plus one j outside (if any)
     outside = [j for j in range(N) if j not in hood]
     js = hood + outside[:1]
-    cf = {}
+    cf, closed_store = {}, {}
     for variant in config.variants:
         rows = []
         for j in js:
             closed = closed_form_jacobian(net, kappa, theta, i, j, variant)
+            closed_store[(variant, j)] = np.asarray(closed, dtype=float)
             errs = block_errors(net, closed, exact[i, j])
             rows.append({"j": j, "in_weight_neighbourhood": j in hood, "block_errors": errs,
                          "max": max(errs.values()) if all(np.isfinite(list(errs.values()))) else float("nan")})
@@ -285,7 +286,10 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
         fd = finite_difference_column(net, kappa, theta, i, j, c, config.fd_step)
         ad = exact[i, j][:, c]
         scale = max(1.0, float(np.linalg.norm(ad)))
-        fd_rows.append({"j": j, "coord": c, "ad_vs_fd": float(np.linalg.norm(ad - fd)) / scale})
+        row = {"j": j, "coord": c, "ad_vs_fd": float(np.linalg.norm(ad - fd)) / scale}
+        for variant in config.variants:
+            row[f"{variant}_vs_fd"] = float(np.linalg.norm(closed_store[(variant, j)][:, c] - fd)) / scale
+        fd_rows.append(row)
     rec["finite_differences"] = fd_rows
     # -------- structure: which θ_j and κ_m influence φ_i (exact zeros of AD)
     nonzero_theta = [j for j in range(N) if np.any(exact[i, j] != 0)]
@@ -360,7 +364,8 @@ class JacobianCheckResult:
                              f"k={w['case']['k']}, hidden={tuple(w['case']['hidden'])}) i={w['case']['i']} j={w['j']} block {w['block']}: {w['error']:.3g}"
                              f"  [{w['case']['replay']}]")
         s = self.structure
-        lines.append(f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns")
+        lines.append(f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns; closed form vs FD: "
+                     + ", ".join(f"{v} {e:.2g}" for v, e in s["closed_form_vs_fd_max"].items()))
         lines.append(f"  φ_i depends on θ_j exactly for j ∈ N̄_i^(k-1): {s['theta_dependence_matches']}/{s['cases']} cases; "
                      f"on κ_m exactly for m ∈ N̄_i^k: {s['kappa_dependence_matches']}/{s['cases']}")
         lines.append(f"  ∇_θjφ_i ≡ 0 (every block, every draw) for j ∉ N̄_i^(k-1): {s['outside_blocks_all_zero']} ({s['outside_draws']} block draws)")
@@ -480,9 +485,11 @@ def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quic
     own_half = {key: {"draws": e["draws"], "max_ratio": e["own_half_max_ratio"]} for key, e in merged.items()
                 if "own_half_max_ratio" in e and e["zero_draws"] < e["draws"] and e["own_half_max_ratio"] <= 1e-12}
     ranks = [rec["rank"] for rec in records]
+    closed_vs_fd = {v: max((r[f"{v}_vs_fd"] for rec in records for r in rec["finite_differences"]), default=float("nan")) for v in config.variants}
     structure = {
         "cases": len(records),
         "ad_vs_fd_max": fd_max,
+        "closed_form_vs_fd_max": closed_vs_fd,
         "fd_evaluations": len(fd),
         "theta_dependence_matches": theta_ok,
         "kappa_dependence_matches": kappa_ok,

@@ -464,19 +464,28 @@ def fit_degree(norms, values) -> dict:
     return {"slope_last": slope_last, "slope_lsq": slope_lsq, "slope_upper_half": slope_half, "lsq_levels": r[sel].tolist()}
 
 
-def check_degree(name: str, norms, values, claimed: int, margin: float, argmax=None, what: str = "sup‖∇²_{θ_z}φ_i‖_F") -> Check:
-    """``holds`` if the fitted log-log slope ≤ claimed + margin, else ``violated``.
+def check_degree(name: str, norms, values, claimed: int, margin: float, argmax=None, what: str = "sup‖∇²_{θ_z}φ_i‖_F", probe: dict | None = None) -> Check:
+    """``holds`` if the observed degree ≤ claimed + margin, else ``violated``.
 
+    The observed degree is the least-squares log-log slope over the last
+    decade of the measured range (:func:`fit_degree`) or, if larger, the
+    slope of ``probe`` (attained values beyond the range, see ``_probe``).
     A growth slower than the claimed degree is consistent with the lemma
-    being an upper bound (``tight`` is false). The values are lower estimates
-    of the supremum, so a faster growth is a genuine counterexample over the
-    measured range: the attaining points are in the counterexample.
+    being an upper bound (``tight`` is false). The values are attained at
+    feasible points (lower estimates of the supremum), so a faster growth is a
+    counterexample over the probed range: the attaining points are in the
+    counterexample.
     """
     fit = fit_degree(norms, values)
     ev = {"kappa_norms": list(map(float, norms)), "sup_lower_estimate": list(map(float, values)), "claimed_degree": claimed, "margin": margin, **fit}
-    slope = fit["slope_lsq"]
-    if not np.isfinite(slope) or not np.isfinite(fit["slope_last"]):
+    if probe:
+        ev.update(probe)
+    if not np.isfinite(fit["slope_lsq"]) or not np.isfinite(fit["slope_last"]):
         return Check(name, Verdict.INCONCLUSIVE, ev, reason="non-finite or non-positive sampled norms; no degree could be fitted")
+    slope = fit["slope_lsq"]
+    if probe and np.isfinite(probe.get("probe_slope", float("nan"))):
+        slope = max(slope, probe["probe_slope"])
+    ev["observed_degree"] = slope
     ev["tight"] = bool(abs(slope - claimed) <= margin)
     if slope <= claimed + margin:
         return Check(name, Verdict.HOLDS, ev, reason=f"{what} grows with observed degree {slope:.2f} ≤ claimed {claimed} (+{margin}); "
@@ -484,10 +493,13 @@ def check_degree(name: str, norms, values, claimed: int, margin: float, argmax=N
     cex = {"kappa_norms": list(map(float, norms[-2:])), "values": list(map(float, values[-2:])), "fitted_degree": slope}
     if argmax is not None:
         cex["argmax"] = argmax[-2:]
-    return Check(name, Verdict.VIOLATED, ev, reason=f"{what} grows with observed degree {slope:.2f} > claimed {claimed} (+{margin}) over ‖κ‖ ∈ [{fit['lsq_levels'][0]:.3g}, {norms[-1]:.3g}]; a finite range cannot prove an asymptotic rate, but these are attained values", counterexample=cex)
+    if probe:
+        cex.update(probe)
+        cex["replay"] = "NormEvaluator(net, i, z)(*rescale_point(net, argmax[-1]['kappa'], argmax[-1]['theta'], factor)) or attention_family_point(net, r, theta_bar, ball)"
+    return Check(name, Verdict.VIOLATED, ev, reason=f"{what} grows with observed degree {slope:.2f} > claimed {claimed} (+{margin}) (last decade of ‖κ‖ ≤ {norms[-1]:.3g}, or the probe beyond it); a finite range cannot prove an asymptotic rate, but these are attained values", counterexample=cex)
 
 
-def check_gradient_constant(norms, grad_values, bound_slope: float, margin: float = 0.01, argmax=None) -> Check:
+def check_gradient_constant(norms, grad_values, bound_slope: float, margin: float = 0.01, argmax=None, probe: dict | None = None) -> Check:
     """Sampled slope of sup‖∇_{θ_z}φ_i‖_F in ‖κ‖ vs the paper's θ̄ g^(k−1).
 
     The slope is the least-squares slope of value vs r over the upper half of
@@ -501,6 +513,11 @@ def check_gradient_constant(norms, grad_values, bound_slope: float, margin: floa
     if not np.all(np.isfinite(v[half])) or not np.isfinite(bound_slope):
         return Check("gradient-constant (gnn-gradient-bound)", Verdict.INCONCLUSIVE, ev, reason="non-finite sampled gradient norms or bound")
     slope = float(np.polyfit(r[half], v[half], 1)[0])
+    ev["measured_range_slope"] = slope
+    if probe and len(probe.get("probe_sup_lower_estimate", [])) == 2 and np.all(np.isfinite(probe["probe_sup_lower_estimate"])):
+        (r1, r2), (v1, v2) = probe["probe_kappa_norms"], probe["probe_sup_lower_estimate"]
+        ev["probe_slope_coefficient"] = float((v2 - v1) / (r2 - r1))
+        slope = max(slope, ev["probe_slope_coefficient"])
     ev.update({"sampled_slope": slope, "ratio_at_kappa_max": float(v[-1] / r[-1]), "slack_factor": float(bound_slope / slope) if slope > 0 else float("inf")})
     if slope <= bound_slope * (1 + margin):
         return Check("gradient-constant (gnn-gradient-bound)", Verdict.HOLDS, ev, reason=f"sampled slope {slope:.4g} ≤ θ̄ g^(k−1) = {bound_slope:.4g} (slack ×{ev['slack_factor']:.3g})")
@@ -583,6 +600,40 @@ def remainder_identity(net: Network, config: RemainderConfig, rng, n_draws: int,
                             reason=f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: relative gap up to {worst['rel_gap']:.3g}; the mixed blocks ∇_{{θ_j}}∇_{{θ_l}}φ_i (j ≠ l) are missing from eq. taylor-approx",
                             counterexample={"seed": config.seed, "i": i, "gap": worst["gap"], "norm_full": worst["norm_full"], "kappa": worst["kappa"], "theta_hat": worst["theta_hat"], "theta_star": worst["theta_star"]}))
     return checks, {"identity": ev, "bound": bev, "decomposition": dev}
+
+
+def _probe(net: Network, evaluator: NormEvaluator, last_level: dict, kind: str, config: RemainderConfig) -> dict:
+    """Beyond the measured range, at 10x and 100x kappa_max: the larger of the
+    last maximiser rescaled by :func:`rescale_point` and (GAT) the
+    :func:`attention_family_point`.
+
+    Each value is attained at a feasible point, so it is a lower estimate of
+    the supremum at that radius; the slope between them shows the growth the
+    measured range may not yet reach.
+    """
+    arg = last_level[kind].get("argmax")
+    if arg is None:
+        return {}
+    idx = 0 if kind == "hessian" else 1
+    radii, vals = [], []
+    for factor in (10.0, 100.0):
+        radius = config.kappa_max * factor
+        k2, t2 = rescale_point(net, arg["kappa"], arg["theta"], radius / last_level["kappa_norm"])
+        val = evaluator(k2, t2)[idx]
+        fam = attention_family_point(net, radius, config.theta_bar, config.ball)
+        if fam is not None:
+            val = max(val, evaluator(*fam)[idx])
+        radii.append(radius)
+        vals.append(val)
+    slope = float(np.log(vals[1] / vals[0]) / np.log(10.0)) if all(np.isfinite(vals)) and min(vals) > 0 else float("nan")
+    return {"probe_kappa_norms": radii, "probe_sup_lower_estimate": vals, "probe_slope": slope}
+
+
+def _with_probe(chk: Check, probe: dict) -> Check:
+    if not probe:
+        return chk
+    reason = chk.reason + f"; beyond the range (last maximiser rescaled to ‖κ‖ = {probe['probe_kappa_norms'][0]:.3g}, {probe['probe_kappa_norms'][1]:.3g}) the log-log slope is {probe['probe_slope']:.2f}"
+    return Check(chk.name, chk.verdict, {**chk.evidence, **probe}, reason, chk.counterexample)
 
 
 # --------------------------------------------------------------------------- driver
@@ -674,16 +725,19 @@ def check_remainder(config: RemainderConfig = RemainderConfig(), *, quick: bool 
     r = config.levels()
     lemma = "lagrange-remainder-gnn" if config.arch == "gnn" else "lagrange-remainder-gat"
     deg = lemma_degree(config.arch, config.depth)
-    checks.append(check_degree(f"{lemma}: degree of sup‖∇²φ‖_F in ‖κ‖", r, h_vals, deg, config.degree_margin, h_arg))
+    probes = {kind: _probe(net, evaluator, levels[-1], kind, config) for kind in ("hessian", "gradient")}
+    chk = check_degree(f"{lemma}: degree of sup‖∇²φ‖_F in ‖κ‖", r, h_vals, deg, config.degree_margin, h_arg, probe=probes["hessian"])
+    checks.append(_with_probe(chk, probes["hessian"]))
     gdeg = lemma_gradient_degree(config.arch, config.depth)
-    checks.append(check_degree(f"{lemma} (proof): degree of sup‖∇_θzφ_i‖_F in ‖κ‖", r, g_vals, gdeg, config.degree_margin, g_arg, what="sup‖∇_{θ_z}φ_i‖_F"))
+    chk = check_degree(f"{lemma} (proof): degree of sup‖∇_θzφ_i‖_F in ‖κ‖", r, g_vals, gdeg, config.degree_margin, g_arg, what="sup‖∇_{θ_z}φ_i‖_F", probe=probes["gradient"])
+    checks.append(_with_probe(chk, probes["gradient"]))
     spb = sigma_prime_bar(net)
     constants = {"sigma_prime_bar": spb, "lemma_degree": deg, "proof_gradient_degree": gdeg}
     notes = []
     if config.arch == "gnn":
         constants["g"] = [g_constant(l, config.theta_bar, config.n_nodes, config.hidden, spb) for l in range(config.depth)]
         constants["theta_bar_g_k_minus_1"] = gradient_slope_bound(config.theta_bar, config.n_nodes, config.hidden, spb)
-        checks.append(check_gradient_constant(r, g_vals, constants["theta_bar_g_k_minus_1"], argmax=g_arg))
+        checks.append(check_gradient_constant(r, g_vals, constants["theta_bar_g_k_minus_1"], argmax=g_arg, probe=probes["gradient"]))
     else:
         notes.append("the GAT proof gives no explicit constants (only degrees), so no constant is checked for the GAT")
     if config.graph != "complete":
