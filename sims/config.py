@@ -16,9 +16,12 @@ from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
 from lbgnn_sym.networks import ARCHITECTURES
 
-__all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS"]
+__all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS", "METHODS"]
 
 INTERACTIONS = ("regularized", "paper")
+# Integrators (see sims.integrate): CVODES Adams with functional iteration
+# (default), CVODES BDF with a GMRES Krylov solver, fixed-step classical RK4.
+METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
 
 
 def default_pinned(topology: str, n_agents: int) -> tuple[int, ...]:
@@ -96,7 +99,16 @@ class SimConfig:
     q0, q0d
         Target initial position and velocity.
     method, rtol, atol, max_step
-        Integrator settings (see :mod:`sims.integrate`).
+        Integrator settings (see :mod:`sims.integrate`): ``method`` one of
+        :data:`METHODS`; ``max_step`` the largest CVODES step (0: no limit).
+    max_num_steps
+        CVODES steps allowed per output interval before it reports failure.
+    rk_substeps
+        For ``method="rk4"``: RK4 steps per output interval dt_out.
+    chunk_time
+        Simulated seconds per integrator call (the progress bar updates and a
+        failure keeps everything up to the failing chunk, then the chunk is
+        replayed interval by interval to keep all samples before the failure).
     """
 
     topology: str = "path"
@@ -123,6 +135,9 @@ class SimConfig:
     rtol: float = 1e-6
     atol: float = 1e-8
     max_step: float = 0.0  # 0: no limit
+    max_num_steps: int = 100000
+    rk_substeps: int = 4
+    chunk_time: float = 1.0
 
     n_dim = 3  # the paper's f and h are 3-D
 
@@ -149,6 +164,11 @@ class SimConfig:
         for name in ("weight_std", "gat_weight_std", "theta_bar", "projection_margin", "t_final", "dt_out", "radius", "rtol", "atol"):
             check_positive(getattr(self, name), name)
         check_nonnegative(self.max_step, "max_step")
+        if self.method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        check_int(self.max_num_steps, "max_num_steps", minimum=1)
+        check_int(self.rk_substeps, "rk_substeps", minimum=1)
+        check_positive(self.chunk_time, "chunk_time")
         check_int(self.seed, "seed", minimum=0)
         if self.dt_out > self.t_final:
             raise ValueError(f"dt_out: expected at most t_final = {self.t_final}, got {self.dt_out}")

@@ -1,0 +1,169 @@
+"""``lbgnn simulate``: one closed-loop run, written to ``<out>/result.npz``.
+
+Thin front end: parse the options into a :class:`~sims.config.SimConfig`
+(``--config run.toml`` first, then the explicit options on top), call
+:func:`sims.integrate.simulate`, save, and — when the modules exist — add
+``metrics.json`` (:func:`sims.metrics.compute_metrics`) and
+``certificate.json`` (:func:`sims.certify.certify`).
+
+JSON keys (``--json``): ``status``, ``message``, ``out``, ``result_file``,
+``config`` (every parameter), ``stats`` (see :func:`sims.integrate.simulate`),
+``final_tracking_error`` (‖e(t_end)‖ over all agents, m),
+``final_mean_tracking_error`` (mean_i ‖e_i(t_end)‖, m), ``projection``
+(``active_fraction`` [Φ1, Φ2], ``first_active_time`` [Φ1, Φ2], ``max_theta_norm``
+[Φ1, Φ2], ``theta_bar``), and ``metrics`` / ``certificate`` when available.
+Exit status 0 when the run completed (and a certificate, if any, does not
+fail), 1 when it stopped early or the certificate is not ``holds``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+from pathlib import Path
+
+from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
+from lbgnn_sym.networks import ARCHITECTURES
+from lbgnn_sym.verdict import jsonable
+
+from ..config import INTERACTIONS, METHODS, SimConfig
+
+__all__ = ["COMMANDS", "SIMULATE", "config_from_args", "add_run_arguments"]
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """Options that define one run (shared with other front ends)."""
+    p.add_argument("--config", default=None, help="TOML file with a [run] table of SimConfig settings (applied first)")
+    p.add_argument("--topology", default=None, help=f"communication graph: {'|'.join(NAMED_GRAPHS)} (default path)")
+    p.add_argument("--phi1", default=None, help=f"architecture of Φ1 (observer): {'|'.join(ARCHITECTURES)} (default gat)")
+    p.add_argument("--phi2", default=None, help=f"architecture of Φ2 (controller): {'|'.join(ARCHITECTURES)} (default gnn)")
+    p.add_argument("--N", dest="n_agents", type=int, default=None, help="number of agents (default 6)")
+    p.add_argument("--pinned", default=None, help="pinned agents, e.g. 0,2,4 (default: even-numbered agents)")
+    p.add_argument("--t-final", type=float, default=None, help="horizon in s (default 60)")
+    p.add_argument("--dt-out", type=float, default=None, help="output grid step in s (default 0.01)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the initial weights (default 0)")
+    p.add_argument("--interaction", default=None, help=f"{'|'.join(INTERACTIONS)} (default regularized)")
+    p.add_argument("--theta-bar", type=float, default=None, help="projection radius θ̄ (default 50)")
+    p.add_argument("--method", default=None, help=f"integrator: {'|'.join(METHODS)} (default cvodes-adams)")
+    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
+    p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-8)")
+
+
+_FIELDS = {
+    "topology": "topology", "phi1": "phi1", "phi2": "phi2", "n_agents": "n_agents", "t_final": "t_final",
+    "dt_out": "dt_out", "seed": "seed", "interaction": "interaction", "theta_bar": "theta_bar",
+    "method": "method", "rtol": "rtol", "atol": "atol",
+}
+
+
+def config_from_args(args: argparse.Namespace) -> SimConfig:
+    """The validated SimConfig for the parsed options (ValueError on bad input)."""
+    base = SimConfig.from_toml(args.config) if args.config else SimConfig()
+    changes = {}
+    for attr, name in _FIELDS.items():
+        value = getattr(args, attr, None)
+        if value is not None:
+            changes[name] = value.lower() if isinstance(value, str) and name in ("topology", "phi1", "phi2") else value
+    if args.pinned is not None:
+        n = changes.get("n_agents", base.n_agents)
+        changes["pinned"] = tuple(parse_node_list(args.pinned, n))
+    return base.with_(**changes) if changes else base
+
+
+def _optional(module: str):
+    try:
+        if importlib.util.find_spec(module) is None:
+            return None
+    except ModuleNotFoundError:
+        return None
+    return importlib.import_module(module)
+
+
+def _run(args) -> Report:
+    config = config_from_args(args)  # bad input raises here, before any integration
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out: {out} exists and is not a directory")
+    from ..integrate import simulate
+
+    result = simulate(config, progress=None)
+    path = result.save(out)
+    st = result.stats
+    data = {
+        "status": result.status,
+        "message": result.message,
+        "out": str(out),
+        "result_file": str(path),
+        "config": config.to_dict(),
+        "stats": st,
+        "final_tracking_error": st.get("final_tracking_error"),
+        "final_mean_tracking_error": st.get("final_mean_tracking_error"),
+        "projection": {
+            "active_fraction": st.get("projection_active_fraction"),
+            "first_active_time": st.get("projection_first_active_time"),
+            "max_theta_norm": [st.get("max_theta1_norm"), st.get("max_theta2_norm")],
+            "theta_bar": config.theta_bar,
+        },
+    }
+    exit_code = EXIT_OK if result.completed else EXIT_FAILED
+    metrics_mod = _optional("sims.metrics")
+    if metrics_mod is not None and hasattr(metrics_mod, "compute_metrics"):
+        metrics = metrics_mod.compute_metrics(result)
+        (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2, allow_nan=False) + "\n")
+        data["metrics"] = metrics
+    certify_mod = _optional("sims.certify")
+    if certify_mod is not None and hasattr(certify_mod, "certify"):
+        cert = certify_mod.certify(result)
+        cert_json = jsonable(cert)
+        (out / "certificate.json").write_text(json.dumps(cert_json, indent=2, allow_nan=False) + "\n")
+        data["certificate"] = cert_json
+        verdict = cert_json.get("verdict") if isinstance(cert_json, dict) else None
+        if verdict is not None and verdict != "holds":
+            exit_code = EXIT_FAILED
+    return Report(_summary(result, data), data, exit_code)
+
+
+def _summary(result, data) -> str:
+    st, c = result.stats, result.config
+    rhs = st.get("rhs_time_per_call_s")
+    lines = [
+        f"lbgnn simulate: {c.topology} N={c.n_agents} {c.phi1.upper()}+{c.phi2.upper()} seed={c.seed} "
+        f"interaction={c.interaction} t_final={c.t_final:g}s -> {result.status}",
+        f"  {result.message}",
+        f"  wall {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, integrate {st['integrate_time_s']:.1f}s); "
+        f"{c.method} rtol={c.rtol:g} atol={c.atol:g}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
+        + (f", {rhs * 1e3:.2f} ms per RHS" if rhs else ""),
+        f"  states {st['n_states']} (p1={st['p1']}, p2={st['p2']}); samples {st['n_samples']} to t={st['t_stop']:g}s",
+        f"  final tracking error ‖e‖ = {st['final_tracking_error']:.4g} m (mean per agent {st['final_mean_tracking_error']:.4g} m)",
+        f"  target: max ‖q0‖ = {st['max_norm_q0']:.4g} m, ‖q0(end)‖ = {st['final_norm_q0']:.4g} m, max ‖q̇0‖ = {st['max_norm_q0d']:.4g} m/s"
+        " (monitored: Assumption target-bound needs them bounded)",
+        f"  min |y_i − y_j| over neighbours {st['min_level_distance']:.3g} m at t={st['min_level_time']}s, agents {st['min_level_pair']}",
+        f"  projection (θ̄={c.theta_bar:g}): active fraction Φ1 {st['projection_active_fraction'][0]:.3g}, "
+        f"Φ2 {st['projection_active_fraction'][1]:.3g}; max ‖θ̂1,i‖ {st['max_theta1_norm']:.4g}, max ‖θ̂2,i‖ {st['max_theta2_norm']:.4g}",
+        f"  wrote {data['result_file']}",
+    ]
+    if "metrics" in data:
+        lines.append(f"  metrics: {data['out']}/metrics.json")
+    if "certificate" in data:
+        cert = data["certificate"]
+        lines.append(f"  certificate: {cert.get('verdict') if isinstance(cert, dict) else cert} ({data['out']}/certificate.json)")
+    return "\n".join(lines)
+
+
+def _configure(p: argparse.ArgumentParser) -> None:
+    add_run_arguments(p)
+    p.add_argument("--out", default="runs/run", help="output directory (default runs/run)")
+
+
+SIMULATE = Command(
+    "simulate",
+    "integrate the paper's closed loop (observer, controller, update laws) and write result.npz",
+    _configure,
+    _run,
+    order=30,
+)
+
+COMMANDS = [SIMULATE]

@@ -1,0 +1,200 @@
+"""The paper's target drift f and agent interaction h (Section VI), numpy and CasADi.
+
+Both are written once, in terms of a small set of element-wise operations
+(:class:`Ops`), and evaluated either with numpy (arrays, for metrics and
+tests) or with CasADi (SX symbols, for the closed-loop right-hand side in
+:mod:`sims.closed_loop`).
+
+Target (eq. ``target-dynamics``, q̈0 = f(Q0), Q0 = [x0, y0, z0, ẋ0, ẏ0, ż0]):
+
+    ẍ0 = cos(ẋ0) − sin(ẏ0) + cos(2 ż0)
+    ÿ0 = ẋ0 − ẏ0 + ż0 + y0 / sqrt(1 + |y0|)
+    z̈0 = sin(ẏ0) − ẋ0 ż0
+
+This f is not bounded along its own solutions from the paper's initial
+condition: |q0| grows to about 10³ m over 60 s, so Assumption
+``target-bound`` fails. We keep f as printed and monitor it
+(:func:`sims.integrate.simulate` reports max ‖q0‖, ‖q̇0‖ in ``stats``).
+
+Agents (eq. ``agent-dynamics``, q̈_i = h(R_i) + u_i): with q_i = [x_i, y_i, z_i]
+
+    h_x = Σ_{j∈N_i} 1 / (20000 (y_i − y_j)²)                       (interaction="paper")
+        = Σ_{j∈N_i} 1 / (20000 (y_i − y_j)² + 1)                   (interaction="regularized", default)
+    h_y = Σ_{j∈N_i} (ż_i − ż_j) cos(ẋ_i)
+    h_z = Σ_{j∈N_i} cos(ż_i ż_j) (ẋ_i − ẋ_j) / sqrt(1 + |ẋ_i − ẋ_j|)
+
+h depends on R_i only through Q_m, m ∈ N̄_i, as the paper requires. The
+printed x-term is infinite when two neighbours are level (y_i = y_j), which
+the agents approach as they converge on the target; ``"regularized"`` adds 1
+to the denominator (bounded by 1 per neighbour, equal to the printed term to
+within 1/(20000 Δy²)² relative for |Δy| ≫ 1/141 m). The |·| inside the square
+roots (of f_y and h_z) is not differentiable at 0; it is kept as printed
+(CasADi ``fabs``): f and h are Lipschitz but not C¹ there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from lbgnn_sym._validation import as_float_array
+from lbgnn_sym.graph import as_adjacency
+
+__all__ = [
+    "Ops",
+    "NUMPY",
+    "CASADI",
+    "INTERACTION_GAIN",
+    "target_drift",
+    "target_drift_terms",
+    "interaction",
+    "pair_interaction",
+    "interaction_symbolic",
+    "level_neighbours",
+]
+
+INTERACTION_GAIN = 20000.0  # the 20,000 of the paper's h_x
+
+
+@dataclass(frozen=True)
+class Ops:
+    """The element-wise operations f and h need, for one backend."""
+
+    cos: Callable
+    sin: Callable
+    sqrt: Callable
+    fabs: Callable
+    fmax: Callable
+
+
+NUMPY = Ops(np.cos, np.sin, np.sqrt, np.abs, np.maximum)
+CASADI = Ops(ca.cos, ca.sin, ca.sqrt, ca.fabs, ca.fmax)
+
+
+def target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY):
+    """The three components of the paper's f (Section VI), for any backend.
+
+    Arguments are the target's position (m) and velocity (m/s) components
+    (numpy arrays of one shape, or CasADi scalars); returns (ẍ0, ÿ0, z̈0) in m/s².
+    """
+    ax = ops.cos(xd0) - ops.sin(yd0) + ops.cos(2 * zd0)
+    ay = xd0 - yd0 + zd0 + y0 / ops.sqrt(1 + ops.fabs(y0))
+    az = ops.sin(yd0) - xd0 * zd0
+    return ax, ay, az
+
+
+def target_drift(Q0) -> np.ndarray:
+    """f(Q0), eq. ``target-dynamics`` with the paper's f.
+
+    Parameters
+    ----------
+    Q0 : array_like, shape (6,) or (K, 6)
+        [q0; q̇0] = [x0, y0, z0, ẋ0, ẏ0, ż0] (m, m/s), one row per sample.
+
+    Returns
+    -------
+    ndarray, shape (3,) or (K, 3): the target acceleration (m/s²).
+    """
+    arr = np.asarray(Q0, dtype=float)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != 6:
+        raise ValueError(f"Q0: expected shape (6,) or (K, 6), got {arr.shape}")
+    arr = as_float_array(arr, "Q0")
+    ax, ay, az = target_drift_terms(*(arr[..., c] for c in range(6)), ops=NUMPY)
+    return np.stack([ax, ay, az], axis=-1)
+
+
+def pair_interaction(qi, qdi, qj, qdj, mode: str = "regularized", ops: Ops = NUMPY):
+    """Contribution of neighbour j to h(R_i): the summand of the paper's h, for any backend.
+
+    ``qi, qdi, qj, qdj`` are sequences of 3 components (numpy arrays of one
+    shape, or CasADi scalars). Returns the (x, y, z) components (m/s²).
+    """
+    _check_mode(mode)
+    dy = qi[1] - qj[1]
+    denom = INTERACTION_GAIN * dy * dy
+    if mode == "regularized":
+        denom = denom + 1
+    hx = 1 / denom
+    hy = (qdi[2] - qdj[2]) * ops.cos(qdi[0])
+    dxd = qdi[0] - qdj[0]
+    hz = ops.cos(qdi[2] * qdj[2]) * dxd / ops.sqrt(1 + ops.fabs(dxd))
+    return hx, hy, hz
+
+
+def _check_mode(mode):
+    if mode not in ("regularized", "paper"):
+        raise ValueError(f"interaction: expected 'regularized' or 'paper', got {mode!r}")
+
+
+def interaction(q, qd, adjacency, mode: str = "regularized") -> np.ndarray:
+    """h(R_i) for every agent (numpy), eq. ``agent-dynamics`` with the paper's h.
+
+    Parameters
+    ----------
+    q, qd : array_like, shape (N, 3)
+        Agent positions (m) and velocities (m/s), one row per agent.
+    adjacency : array_like, shape (N, N)
+        The communication graph (N_i = neighbours of i).
+    mode : "regularized" or "paper"
+        See the module docstring. With ``"paper"`` a level pair of neighbours
+        gives ``inf`` (numpy division by zero, no exception).
+
+    Returns
+    -------
+    ndarray, shape (N, 3): row i is h(R_i) (m/s²).
+    """
+    _check_mode(mode)
+    A = as_adjacency(adjacency, name="adjacency")
+    N = A.shape[0]
+    q = as_float_array(q, "q", (N, 3))
+    qd = as_float_array(qd, "qd", (N, 3))
+    out = np.zeros((N, 3))
+    with np.errstate(divide="ignore"):
+        for i in range(N):
+            for j in np.flatnonzero(A[i]):
+                out[i] += np.array(pair_interaction(q[i], qd[i], q[j], qd[j], mode, NUMPY), dtype=float)
+    return out
+
+
+def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") -> list:
+    """h(R_i) for every agent as CasADi expressions.
+
+    ``q_cols``, ``qd_cols``: CasADi ``3 x N`` matrices (column i = agent i).
+    Returns a list of N ``3 x 1`` expressions.
+    """
+    _check_mode(mode)
+    A = as_adjacency(adjacency, name="adjacency")
+    out = []
+    for i in range(A.shape[0]):
+        acc = [0, 0, 0]
+        for j in np.flatnonzero(A[i]):
+            terms = pair_interaction(
+                [q_cols[c, i] for c in range(3)],
+                [qd_cols[c, i] for c in range(3)],
+                [q_cols[c, j] for c in range(3)],
+                [qd_cols[c, j] for c in range(3)],
+                mode,
+                CASADI,
+            )
+            acc = [a + t for a, t in zip(acc, terms)]
+        out.append(ca.vertcat(*acc))
+    return out
+
+
+def level_neighbours(q, adjacency) -> tuple[float, tuple[int, int] | None]:
+    """Smallest |y_i − y_j| over neighbouring pairs and the pair that attains it.
+
+    ``q``: shape (N, 3). Returns ``(distance_m, (i, j))`` (``(inf, None)`` without edges).
+    This is the distance to the singularity of the paper's h_x.
+    """
+    A = as_adjacency(adjacency, name="adjacency")
+    q = np.asarray(q, dtype=float)
+    best, pair = float("inf"), None
+    for i, j in zip(*np.nonzero(np.triu(A))):
+        d = abs(float(q[i, 1] - q[j, 1]))
+        if d < best:  # NaN positions are skipped
+            best, pair = d, (int(i), int(j))
+    return best, pair

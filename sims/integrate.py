@@ -1,0 +1,327 @@
+"""Integrate the closed loop of :mod:`sims.closed_loop` on a uniform output grid.
+
+:func:`simulate` builds the right-hand side, integrates it in chunks of
+``config.chunk_time`` simulated seconds (each a CasADi ``integrator`` call
+whose grid is the output samples inside the chunk), updates a progress bar
+(:class:`lbgnn_sym.progress.Progress`: simulated time and rate) after every
+chunk, evaluates u, Φ̂1, Φ̂2 and the projection flags at the samples, and
+returns a :class:`~sims.result.SimResult`. The system is autonomous, so every
+chunk reuses one integrator built for [0, chunk]; restarting CVODES at each
+chunk boundary costs a few small steps.
+
+Failure handling: when a chunk fails (CVODES error, e.g. too much work or
+repeated error-test failures near the literal interaction's singularity) or
+returns non-finite values, the chunk is replayed one output interval at a
+time from its start, so the result keeps every sample computed before the
+failure; the run ends with ``status="stopped"`` and a message naming the
+time, the integrator's flag, the closest pair of neighbours in y (the
+singularity of the paper's h_x) and whether the right-hand side is still
+finite at the last state.
+
+Methods (``config.method``), measured on the default GAT+GNN path run
+(2 simulated seconds, 2-core machine of this project; see the numbers in the
+module's ``METHOD_NOTES`` and in the report of issue 4):
+
+* ``"cvodes-adams"`` (default): CVODES Adams–Moulton with functional
+  (fixed-point) iteration, no Jacobian. The state has ~15,000 entries and the
+  vector field is not stiff for the regularized interaction at the default
+  gains, so a variable-order explicit-like multistep method that needs
+  about one right-hand side per step is the cheapest accurate choice.
+* ``"cvodes-bdf-gmres"``: CVODES BDF with a GMRES Krylov solver (Jacobian-
+  vector products by CasADi's forward AD of the monolithic function). Each
+  step costs several Jacobian-vector products; memory grows quickly — issue
+  4 reports 15 GB on long runs. Kept for comparison and stiff experiments.
+* ``"rk4"``: classical fixed-step RK4, ``config.rk_substeps`` steps per output
+  interval (4 right-hand sides per step, no error control, so
+  ``rtol``/``atol`` are ignored).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+
+import casadi as ca
+import numpy as np
+
+from lbgnn_sym.progress import Progress
+
+from .closed_loop import ClosedLoop
+from .config import SimConfig
+from .dynamics import level_neighbours
+from .result import SimResult
+
+__all__ = ["simulate", "output_grid", "make_integrator", "METHOD_NOTES"]
+
+METHOD_NOTES = "see the module docstring and the issue-4 notes for the measurements behind the default"
+
+
+def output_grid(config: SimConfig) -> np.ndarray:
+    """Output times 0, dt_out, …, K dt_out with K = floor(t_final / dt_out) (s)."""
+    n = int(math.floor(config.t_final / config.dt_out + 1e-9))
+    return config.dt_out * np.arange(n + 1)
+
+
+def make_integrator(loop: ClosedLoop, n_intervals: int) -> ca.Function:
+    """A CasADi integrator over ``n_intervals`` output intervals from t = 0 (``xf`` is size x n_intervals)."""
+    c = loop.config
+    dae = loop.integrator_dae()
+    grid = [c.dt_out * (k + 1) for k in range(n_intervals)]
+    if c.method == "rk4":
+        return ca.integrator("lbgnn_rk4", "rk", dae, 0.0, grid, {"number_of_finite_elements": c.rk_substeps})
+    opts = {
+        "abstol": c.atol,
+        "reltol": c.rtol,
+        "max_num_steps": c.max_num_steps,
+        "disable_internal_warnings": True,
+    }
+    if c.max_step > 0:
+        opts["max_step_size"] = c.max_step
+    if c.method == "cvodes-adams":
+        opts.update({"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
+    elif c.method == "cvodes-bdf-gmres":
+        opts.update({"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton", "newton_scheme": "gmres"})
+    else:  # pragma: no cover - SimConfig validates the method
+        raise ValueError(f"method: unknown {c.method!r}")
+    return ca.integrator("lbgnn_cvodes", "cvodes", dae, 0.0, grid, opts)
+
+
+class _Counter:
+    """Sums the integrator statistics over calls."""
+
+    KEYS = ("nsteps", "nfevals", "netfails", "nniters", "nncfails", "nlinsetups", "t_wall_daeF", "n_call_step", "t_wall_step")
+
+    def __init__(self):
+        self.total = {k: 0.0 for k in self.KEYS}
+        self.calls = 0
+        self.last: dict = {}
+
+    def add(self, integrator: ca.Function):
+        try:
+            st = integrator.stats()
+        except RuntimeError:
+            return
+        self.calls += 1
+        self.last = {k: v for k, v in st.items() if isinstance(v, (int, float))}
+        for k in self.KEYS:
+            v = st.get(k)
+            if isinstance(v, (int, float)) and math.isfinite(v):
+                self.total[k] += v
+
+
+def _flag(exc: Exception) -> str:
+    found = re.findall(r"CV_[A-Z_]+", str(exc))
+    return found[-1] if found else str(exc).strip().splitlines()[-1][:200]
+
+
+def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
+    """Run the closed loop for ``config`` and return the sampled trajectory.
+
+    Parameters
+    ----------
+    config : SimConfig
+        The run (validated on construction; bad input raises ``ValueError``
+        before any integration).
+    progress : bool or None
+        Show the progress bar on stderr (``None``: when stderr is a terminal
+        or ``LBGNN_PROGRESS=1``).
+
+    Returns
+    -------
+    SimResult with ``status="completed"``, or ``"stopped"`` (and every sample
+    computed before the failure) when the integrator fails or the state
+    turns non-finite. ``stats`` holds ``wall_time_s``, ``build_time_s``,
+    ``integrate_time_s``, ``signals_time_s``, ``n_steps``, ``n_rhs``,
+    ``rhs_time_per_call_s`` (integrator-reported), ``rhs_time_median_s``
+    (measured at x(0)), ``n_states``, ``method``, ``rtol``, ``atol``,
+    ``t_stop``, ``integrator`` (summed CVODES statistics) and the monitors
+    ``max_norm_q0``, ``final_norm_q0``, ``max_norm_q0d``,
+    ``min_level_distance`` (min over samples and neighbours of |y_i − y_j|)
+    with ``min_level_time``/``min_level_pair``, ``max_theta1_norm``,
+    ``max_theta2_norm``, ``theta_bar``, ``projection_active_fraction``
+    ([Φ1, Φ2]) and ``projection_first_active_time``.
+    """
+    if not isinstance(config, SimConfig):
+        raise ValueError(f"config: expected a sims.config.SimConfig, got {type(config).__name__}")
+    wall0 = time.perf_counter()
+    loop = ClosedLoop(config)
+    x0 = loop.initial_state()
+    rhs = loop.rhs_function
+    t_grid = output_grid(config)
+    n_total = len(t_grid) - 1
+    per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
+    build0 = time.perf_counter()
+    integrators: dict[int, ca.Function] = {}
+
+    def get(m):
+        if m not in integrators:
+            integrators[m] = make_integrator(loop, m)
+        return integrators[m]
+
+    get(min(per_chunk, n_total))
+    build_time = loop.build_time_s + (time.perf_counter() - build0)
+    rhs_median = _median_rhs_time(rhs, x0)
+
+    counter = _Counter()
+    states = [x0]
+    status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
+    int0 = time.perf_counter()
+    with Progress(t_grid[-1], f"simulate {config.topology} {config.phi1}+{config.phi2}", unit="s", enabled=progress) as bar:
+        done = 0
+        while done < n_total:
+            m = min(per_chunk, n_total - done)
+            x_start = states[-1]
+            failure = None
+            try:
+                F = get(m)
+                xf = np.asarray(F(x0=x_start)["xf"], dtype=float).reshape(loop.layout.size, m, order="F")
+                counter.add(F)
+                if not np.all(np.isfinite(xf)):
+                    failure = "non-finite state"
+            except RuntimeError as exc:
+                counter.add(get(m))
+                failure = _flag(exc)
+            if failure is None:
+                states.extend(xf.T)
+                done += m
+                bar.update(t_grid[done], extra=f"steps {int(counter.total['nsteps'] or counter.total['n_call_step'])}")
+                continue
+            # replay the chunk one output interval at a time to keep every good sample
+            one = get(1)
+            for _ in range(m):
+                try:
+                    x_next = np.asarray(one(x0=states[-1])["xf"], dtype=float).reshape(-1)
+                    counter.add(one)
+                except RuntimeError as exc:
+                    counter.add(one)
+                    failure = _flag(exc)
+                    break
+                if not np.all(np.isfinite(x_next)):
+                    failure = "non-finite state"
+                    break
+                states.append(x_next)
+                done += 1
+            else:  # the replay succeeded where the chunk failed (e.g. a restart helped): go on
+                bar.update(t_grid[done])
+                continue
+            bar.update(t_grid[done])
+            status = "stopped"
+            message = _stop_message(loop, states[-1], t_grid[done], failure)
+            break
+    integrate_time = time.perf_counter() - int0
+
+    X = np.asarray(states)
+    sig0 = time.perf_counter()
+    sig = _signals(loop, X)
+    signals_time = time.perf_counter() - sig0
+    parts = loop.layout.split(X)
+    K = X.shape[0]
+    t = t_grid[:K]
+
+    tot = counter.total
+    n_steps = int(tot["nsteps"]) if config.method != "rk4" else int(tot["n_call_step"]) * config.rk_substeps
+    n_rhs = int(tot["nfevals"]) if config.method != "rk4" else 4 * n_steps
+    stats = {
+        "wall_time_s": time.perf_counter() - wall0,
+        "build_time_s": build_time,
+        "integrate_time_s": integrate_time,
+        "signals_time_s": signals_time,
+        "n_steps": n_steps,
+        "n_rhs": n_rhs,
+        "rhs_time_per_call_s": (tot["t_wall_daeF"] / tot["nfevals"]) if tot["nfevals"] else None,
+        "rhs_time_median_s": rhs_median,
+        "n_states": loop.layout.size,
+        "p1": loop.layout.p1,
+        "p2": loop.layout.p2,
+        "method": config.method,
+        "rtol": config.rtol,
+        "atol": config.atol,
+        "t_stop": float(t[-1]),
+        "n_samples": int(K),
+        "integrator_calls": counter.calls,
+        "integrator": {k: v for k, v in tot.items()},
+    }
+    stats.update(_monitors(loop, t, parts, sig["projection_active"]))
+    return SimResult(
+        config=config,
+        t=t,
+        q=parts["q"].copy(),
+        qd=parts["qd"].copy(),
+        qhat0=parts["qhat0"].copy(),
+        qhat0d=parts["qhat0d"].copy(),
+        u=sig["u"],
+        q0=parts["q0"].copy(),
+        q0d=parts["q0d"].copy(),
+        theta1=parts["theta1"].copy(),
+        theta2=parts["theta2"].copy(),
+        phi1=sig["phi1"],
+        phi2=sig["phi2"],
+        projection_active=sig["projection_active"],
+        adjacency=loop.adjacency.copy(),
+        b=loop.b.copy(),
+        status=status,
+        message=message,
+        stats=stats,
+    )
+
+
+def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float:
+    times = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        rhs(x0)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def _signals(loop: ClosedLoop, X: np.ndarray, batch: int = 100) -> dict:
+    parts = [loop.signals(X[k : k + batch]) for k in range(0, X.shape[0], batch)]
+    parts = [p if p["u"].ndim == 3 else {k: v[None] for k, v in p.items()} for p in parts]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _stop_message(loop: ClosedLoop, x_last: np.ndarray, t_last: float, failure: str) -> str:
+    parts = loop.layout.split(x_last)
+    dist, pair = level_neighbours(parts["q"], loop.adjacency)
+    rhs = loop.rhs(x_last)
+    finite = bool(np.all(np.isfinite(rhs)))
+    mode = loop.config.interaction
+    msg = f"integration stopped after t = {t_last:.4g} s ({failure}); "
+    if pair is not None:
+        msg += f"closest neighbours in y: agents {pair[0]} and {pair[1]}, |y_{pair[0]} − y_{pair[1]}| = {dist:.3g} m"
+        if mode == "paper":
+            msg += f" (the literal h_x term 1/(20000 Δy²) = {1 / (20000 * dist**2) if dist > 0 else float('inf'):.3g} m/s²)"
+        msg += "; "
+    msg += "right-hand side at the last sample is " + ("finite" if finite else f"NON-FINITE in {int(np.sum(~np.isfinite(rhs)))} entries")
+    if finite:
+        msg += f" (max |ẋ| = {float(np.max(np.abs(rhs))):.3g})"
+    return msg
+
+
+def _monitors(loop: ClosedLoop, t, parts, active) -> dict:
+    A = loop.adjacency
+    q = parts["q"]
+    iu, ju = np.nonzero(np.triu(A))
+    if len(iu):
+        gaps = np.abs(q[:, iu, 1] - q[:, ju, 1])  # (K, E)
+        k, e = np.unravel_index(np.argmin(gaps), gaps.shape)
+        level = {"min_level_distance": float(gaps[k, e]), "min_level_time": float(t[k]), "min_level_pair": [int(iu[e]), int(ju[e])]}
+    else:
+        level = {"min_level_distance": float("inf"), "min_level_time": None, "min_level_pair": None}
+    n_q0 = np.linalg.norm(parts["q0"], axis=1)
+    any_active = active.any(axis=1)  # (K, 2)
+    first = [float(t[np.argmax(any_active[:, c])]) if any_active[:, c].any() else None for c in range(2)]
+    return {
+        "max_norm_q0": float(np.max(n_q0)),
+        "final_norm_q0": float(n_q0[-1]),
+        "max_norm_q0d": float(np.max(np.linalg.norm(parts["q0d"], axis=1))),
+        **level,
+        "max_theta1_norm": float(np.max(np.linalg.norm(parts["theta1"], axis=2))),
+        "max_theta2_norm": float(np.max(np.linalg.norm(parts["theta2"], axis=2))),
+        "theta_bar": loop.config.theta_bar,
+        "projection_active_fraction": [float(np.mean(active[..., 0])), float(np.mean(active[..., 1]))],
+        "projection_first_active_time": first,
+        "final_tracking_error": float(np.linalg.norm(parts["q0"][-1][None, :] - q[-1])),
+        "final_mean_tracking_error": float(np.mean(np.linalg.norm(parts["q0"][-1][None, :] - q[-1], axis=1))),
+    }

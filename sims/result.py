@@ -1,0 +1,178 @@
+"""The outcome of one closed-loop run and its ``result.npz`` file.
+
+``result.npz`` (documented in CONVENTIONS.md) holds the arrays
+
+* ``t`` (K,) output times (s), a uniform grid of step ``dt_out``;
+* ``q``, ``qd``, ``qhat0``, ``qhat0d``, ``u`` (K, N, 3): agent positions (m),
+  velocities (m/s), observer states q̂0,i, q̂̇0,i, control inputs u_i (m/s²);
+* ``q0``, ``q0d`` (K, 3): the target's position and velocity;
+* ``theta1`` (K, N, p1), ``theta2`` (K, N, p2): θ̂1,i, θ̂2,i;
+* ``adjacency`` (N, N), ``b`` (N,);
+* ``config``: a JSON string with every parameter of :class:`SimConfig`, the
+  seed and the package versions (key ``"versions"``);
+
+and in addition ``phi1``, ``phi2`` (K, N, 3) the network outputs φ̂1,i,
+φ̂2,i; ``projection_active`` (K, N, 2) bool, whether the projection changed
+ℵ1,i (``[..., 0]``) / ℵ2,i (``[..., 1]``) at that sample; ``status``
+("completed" or "stopped"), ``message`` and ``stats`` (JSON string).
+A stopped run holds the samples up to the last one computed.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lbgnn_sym.verdict import jsonable as _jsonable
+
+from .config import SimConfig
+
+__all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "package_versions"]
+
+STATUSES = ("completed", "stopped")
+ARRAY_FIELDS = (
+    "t", "q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2",
+    "phi1", "phi2", "projection_active", "adjacency", "b",
+)
+
+
+def package_versions() -> dict:
+    """Versions of Python and the packages a run depends on."""
+    import casadi
+    import networkx
+
+    try:
+        from lbgnn_sym import __version__ as ours
+    except ImportError:  # pragma: no cover
+        ours = "unknown"
+    return {
+        "lbgnn_sym": ours,
+        "python": platform.python_version(),
+        "casadi": casadi.__version__,
+        "numpy": np.__version__,
+        "networkx": networkx.__version__,
+    }
+
+
+@dataclass
+class SimResult:
+    """One run: the sampled trajectory, the signals along it, and how the run went.
+
+    See the module docstring for shapes and units. ``stats`` holds at least
+    ``wall_time_s``, ``build_time_s``, ``n_steps``, ``n_rhs``, ``method``,
+    ``rtol``, ``atol``, ``t_stop``; :func:`sims.integrate.simulate` adds the
+    integrator statistics and the monitors of the target and the interaction.
+    """
+
+    config: SimConfig
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qhat0: np.ndarray
+    qhat0d: np.ndarray
+    u: np.ndarray
+    q0: np.ndarray
+    q0d: np.ndarray
+    theta1: np.ndarray
+    theta2: np.ndarray
+    phi1: np.ndarray
+    phi2: np.ndarray
+    projection_active: np.ndarray
+    adjacency: np.ndarray
+    b: np.ndarray
+    status: str
+    message: str
+    stats: dict = field(default_factory=dict)
+    versions: dict = field(default_factory=package_versions)
+
+    def __post_init__(self):
+        if self.status not in STATUSES:
+            raise ValueError(f"status: expected one of {STATUSES}, got {self.status!r}")
+        K = len(self.t)
+        N = self.config.n_agents
+        expect = {"q": (K, N, 3), "qd": (K, N, 3), "qhat0": (K, N, 3), "qhat0d": (K, N, 3), "u": (K, N, 3),
+                  "q0": (K, 3), "q0d": (K, 3), "phi1": (K, N, 3), "phi2": (K, N, 3),
+                  "projection_active": (K, N, 2), "adjacency": (N, N), "b": (N,)}
+        for name, shape in expect.items():
+            arr = np.asarray(getattr(self, name))
+            if arr.shape != shape:
+                raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+        for name in ("theta1", "theta2"):
+            arr = np.asarray(getattr(self, name))
+            if arr.ndim != 3 or arr.shape[:2] != (K, N):
+                raise ValueError(f"{name}: expected shape ({K}, {N}, p), got {arr.shape}")
+
+    # ------------------------------------------------------------ derived
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking errors e_i = q0 − q_i (eq. ``pos-tracking-error``), (K, N, 3)."""
+        return self.q0[:, None, :] - self.q
+
+    @property
+    def ed(self) -> np.ndarray:
+        """ė_i = q̇0 − q̇_i, (K, N, 3)."""
+        return self.q0d[:, None, :] - self.qd
+
+    @property
+    def completed(self) -> bool:
+        return self.status == "completed"
+
+    def config_json(self) -> str:
+        """The ``config`` string of result.npz: every parameter, the seed and the versions."""
+        d = self.config.to_dict()
+        d["versions"] = self.versions
+        return json.dumps(d, sort_keys=True)
+
+    # ------------------------------------------------------------ files
+    def save(self, directory) -> Path:
+        """Write ``result.npz`` into ``directory`` (created if needed); return its path."""
+        directory = Path(directory)
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f"out: cannot create directory {directory}: {exc}") from exc
+        path = directory / "result.npz"
+        arrays = {name: np.asarray(getattr(self, name)) for name in ARRAY_FIELDS}
+        arrays["projection_active"] = arrays["projection_active"].astype(bool)
+        tmp = directory / "result.tmp.npz"
+        np.savez(
+            tmp,
+            **arrays,
+            config=np.array(self.config_json()),
+            status=np.array(self.status),
+            message=np.array(self.message),
+            stats=np.array(json.dumps(_jsonable(self.stats), sort_keys=True)),
+        )
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path) -> "SimResult":
+        """Read a ``result.npz`` written by :meth:`save` (a directory means ``directory/result.npz``)."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "result.npz"
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"path: cannot read {path}: {exc}") from exc
+        with data:
+            missing = [k for k in (*ARRAY_FIELDS, "config", "status", "message", "stats") if k not in data.files]
+            if missing:
+                raise ValueError(f"path: {path} is not a result.npz of sims (missing {missing})")
+            cfg = json.loads(str(data["config"]))
+            versions = cfg.pop("versions", {})
+            arrays = {k: np.array(data[k]) for k in ARRAY_FIELDS}
+            return cls(
+                config=SimConfig.from_dict(cfg),
+                status=str(data["status"]),
+                message=str(data["message"]),
+                stats=json.loads(str(data["stats"])),
+                versions=versions,
+                **arrays,
+            )
+
