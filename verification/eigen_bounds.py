@@ -974,6 +974,21 @@ def _connected_np(A: np.ndarray) -> bool:
     return bool(seen.all())
 
 
+def _distances_from(A: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """Hop distance of every node from the set ``sources`` (bool mask) by BFS; unreachable = n."""
+    n = A.shape[0]
+    dist = np.full(n, n)
+    dist[sources] = 0
+    frontier, seen, d = sources.copy(), sources.copy(), 0
+    while frontier.any():
+        d += 1
+        new = A[frontier].any(axis=0) & ~seen
+        dist[new] = d
+        seen |= new
+        frontier = new
+    return dist
+
+
 def _connect(A: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     g = nx.from_numpy_array(A)
     comps = [list(c) for c in nx.connected_components(g)]
@@ -1047,8 +1062,32 @@ def _lambda_min_below(A: np.ndarray, pins: np.ndarray, level: float) -> bool:
 def _propose(A: np.ndarray, pins: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray] | None:
     """One local move that cannot increase λ_min in expectation: edge removal, leaf relocation, pin move/drop."""
     n = A.shape[0]
-    move = int(rng.integers(0, 5))
+    move = int(rng.integers(0, 7))
     A2, p2 = A.copy(), pins.copy()
+    if move >= 5:  # adversarial: make the graph longer, away from the pins
+        dist = _distances_from(A, pins > 0)
+        deg = A.sum(axis=1)
+        leaves = np.flatnonzero(deg == 1)
+        if move == 5:  # re-hang a random unpinned leaf below the farthest leaf
+            cand = [u for u in leaves if pins[u] == 0]
+            if len(cand) < 2:
+                return None
+            u = int(rng.choice(cand))
+            far = [v for v in leaves if v != u]
+            v = int(max(far, key=lambda t: dist[t]))
+            w = int(np.flatnonzero(A[u])[0])
+            if v == w:
+                return None
+            A2[u, w] = A2[w, u] = False
+            A2[u, v] = A2[v, u] = True
+            return (A2, p2) if _connected_np(A2) else None
+        # move a pin to the end of a longest shortest path (a peripheral node)
+        far = int(np.argmax(_distances_from(A, np.eye(n, dtype=bool)[int(np.argmax(dist))])))
+        if pins[far]:
+            return None
+        i = int(rng.choice(np.flatnonzero(pins)))
+        p2[i], p2[far] = 0, 1
+        return A2, p2
     if move == 0:  # remove an edge keeping connectivity (lemma E: λ_min cannot increase)
         edges = np.argwhere(np.triu(A))
         if len(edges) <= n - 1:
