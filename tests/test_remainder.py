@@ -155,3 +155,16 @@ def test_decomposition_of_eq_taylor_approx_misses_mixed_blocks():
     chk = next(c for c in res.checks if c.name == "taylor-approx-decomposition")
     assert chk.verdict is Verdict.VIOLATED
     assert chk.counterexample["gap"] > 1e-6
+
+
+def test_one_layer_gat_degree_claim_is_violated_with_replayable_points():
+    cfg = RemainderConfig(arch="gat", hidden=(2,), n_samples=2, n_starts=0, n_identity_draws=1)
+    res = check_remainder(cfg, quick=True, use_ipopt=False)
+    chk = next(c for c in res.checks if c.name.startswith("lagrange-remainder-gat: degree"))
+    assert chk.verdict is Verdict.VIOLATED
+    assert chk.evidence["probe_slope"] == pytest.approx(4.0, abs=0.01)
+    last = chk.counterexample["argmax"][-1]
+    net = cfg.network()
+    value = NormEvaluator(net, 0, 0)(last["kappa"], last["theta"])[0]
+    assert value == pytest.approx(chk.counterexample["values"][-1])
+    assert res.lemma_verdict is Verdict.VIOLATED

@@ -58,6 +58,7 @@ __all__ = [
     "check_degree",
     "check_gradient_constant",
     "check_remainder",
+    "default_audit_configs",
 ]
 
 BALLS = ("node", "layer")
@@ -650,11 +651,18 @@ class RemainderResult:
     identity: dict
     notes: list[str] = field(default_factory=list)
 
+    @property
+    def lemma_verdict(self) -> Verdict:
+        """Verdict of the lemma's per-node bound alone (degree and constant checks, plus the tool's identity check);
+        ``verdict`` also includes the eq. ``taylor-approx`` decomposition check."""
+        return combine(c for c in self.checks if c.name != "taylor-approx-decomposition")
+
     def to_dict(self) -> dict:
         lemma = "lagrange-remainder-gnn" if self.config.arch == "gnn" else "lagrange-remainder-gat"
         return jsonable({
             "lemma": lemma,
             "verdict": self.verdict,
+            "lemma_verdict": self.lemma_verdict,
             "config": asdict(self.config),
             "checks": [c.to_dict() for c in self.checks],
             "levels": [{k: ({kk: vv for kk, vv in v.items() if kk != "argmax"} if isinstance(v, dict) else v) for k, v in lv.items()} for lv in self.levels],
@@ -678,8 +686,17 @@ class RemainderResult:
             lines.append(f"  [{chk.verdict.value:>12}] {chk.name}: {chk.reason}")
         for n in self.notes:
             lines.append(f"  note: {n}")
-        lines.append(f"verdict: {self.verdict.value}")
+        lines.append(f"verdict: {self.verdict.value} (the lemma's per-node bound alone: {self.lemma_verdict.value})")
         return "\n".join(lines)
+
+
+def default_audit_configs() -> list[RemainderConfig]:
+    """Small settings for ``lbgnn audit`` (IPOPT-capable, seconds each): GNN k=2, GAT k=2, GAT k=1.
+
+    The lemmas are stated for every k; the GAT with k = 1 is where the claimed
+    degree 2k = 2 fails (the attention family grows like ‖κ‖⁴).
+    """
+    return [RemainderConfig(arch="gnn", hidden=(3, 3)), RemainderConfig(arch="gat", hidden=(3, 3)), RemainderConfig(arch="gat", hidden=(3,))]
 
 
 def check_remainder(config: RemainderConfig = RemainderConfig(), *, quick: bool = False, use_ipopt: bool = True) -> RemainderResult:
