@@ -79,7 +79,8 @@ def test_exhaustive_small_values_and_tightness():
     for c in res.per_n:
         assert c.min_lambda_min == pytest.approx(yueh(c.n)[0], abs=1e-12)
         assert c.tight_min  # attained (decided exactly)
-        assert c.decided_by["lambda_min"]["exact-sympy"] >= 1
+        assert c.decided_by["lambda_min"]["exact-sympy" if c.n > 1 else "exact-descartes"] >= 1  # N = 1: the bound is the rational 1
+        assert c.n == 1 or c.decided_by["lambda_max"]["exact-descartes"] >= 1
         A = eb.adjacency_from_graph6(c.argmin["graph6"])
         assert eb._is_path_pinned_at_end(A, c.argmin["pinned"])
         assert c.max_lambda_max == pytest.approx(c.n + 1 if c.n > 1 else 1.0)

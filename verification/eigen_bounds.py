@@ -64,6 +64,11 @@ is wrong at the extremes)
   repeated exact division removes the bound's minimal polynomial, the
   remaining real roots are isolated in rational intervals and refined until
   they are disjoint from the bound's interval. No floating point is involved.
+* *exact-descartes*: for a rational bound (N + 1, or a planted float bound) the
+  integer characteristic polynomial (Faddeev–LeVerrier, exact integers) is
+  shifted to the bound and Descartes' rule of signs, exact for real-rooted
+  polynomials (every characteristic polynomial of a symmetric matrix), counts
+  the roots above / at / below it (:func:`real_rooted_position`).
 * *exact-inertia*: for a rational bound (N + 1) and N > 16, the sign pattern of
   ``(N+1) I − (L_G + B)`` is decided by exact rational symmetric elimination
   (:func:`rational_extreme_position`).
@@ -572,7 +577,8 @@ def decide_bounds_on_stack(
         decided_float_ok = finite & (gap > delta)
         decided_float_bad = finite & (gap < -delta)
         ties = np.flatnonzero(finite & ~decided_float_ok & ~decided_float_bad)
-        counts = {"float-margin": int(decided_float_ok.sum() + decided_float_bad.sum()), "exact-sympy": 0, "undecided": 0, "non-finite": int((~finite).sum())}
+        counts = {"float-margin": int(decided_float_ok.sum() + decided_float_bad.sum()), "exact-sympy": 0, "exact-descartes": 0, "undecided": 0, "non-finite": int((~finite).sum())}
+        exact_label = "exact-descartes" if c.expr.is_Rational else "exact-sympy"
         exact_bad, exact_equal, undecided = [], [], []
         cache: dict = {}
         if len(ties) > _MAX_EXACT_TIES or n > exact_max_n:
@@ -593,7 +599,7 @@ def decide_bounds_on_stack(
                     else:
                         cache[key] = "above" if above else ("equal" if equal else "below")
                 state = cache[key]
-                counts["exact-sympy"] += 1
+                counts[exact_label] += 1
                 if state == ("below" if which == "min" else "above"):
                     exact_bad.append(int(k))
                 elif state == "equal":
@@ -636,7 +642,7 @@ def decide_bounds_on_stack(
                 why.append("no finite matrix")
             check = Check(cname, Verdict.INCONCLUSIVE, ev, reason="; ".join(why))
         else:
-            check = Check(cname, Verdict.HOLDS, ev, reason=f"all {K} configurations decided ({counts['float-margin']} by float margin, {counts['exact-sympy']} exactly)")
+            check = Check(cname, Verdict.HOLDS, ev, reason=f"all {K} configurations decided ({counts['float-margin']} by float margin, {counts[exact_label]} exactly, {exact_label})")
         for k in (exact_equal[:3] + exact_bad[:3]):
             exact_cases.append({"bound": which, **label(k), "relation": "equal" if k in exact_equal else "violates"})
         results[which] = (float(vals[idx]) if idx >= 0 else float("nan"), idx, check, bool(exact_equal), counts)
@@ -832,9 +838,9 @@ class ExhaustiveResult:
             )
             if c.verdict is not Verdict.HOLDS:
                 lines.append(f"   -> {c.reason}")
-        exact = sum(c.decided_by.get("lambda_min", {}).get("exact-sympy", 0) + c.decided_by.get("lambda_max", {}).get("exact-sympy", 0) for c in self.per_n)
+        exact = sum(v for c in self.per_n for b in c.decided_by.values() for k, v in b.items() if k.startswith("exact"))
         flt = sum(c.decided_by.get("lambda_min", {}).get("float-margin", 0) + c.decided_by.get("lambda_max", {}).get("float-margin", 0) for c in self.per_n)
-        lines.append(f"decided by float margin: {flt} comparisons; exactly (sympy, near-ties): {exact}")
+        lines.append(f"decided by float margin (1e-9·max(1,‖M‖_∞)): {flt} comparisons; exactly (near-ties: sympy root isolation for the irrational λ_min bound, Descartes on the integer charpoly for N+1): {exact}")
         for chk in self.checks:
             lines.append(f"check {chk.name}: {chk.verdict.value} — {chk.reason}")
         for note in self.notes:
