@@ -272,3 +272,15 @@ def test_exhaustive_n7_unpruned_and_trees_to_14():
     res = eb.exhaustive_bounds(7, n_min=7, prune=False)
     assert res.per_n[0].graphs == 853 and res.per_n[0].pin_sets == 853 * 127 and res.verdict is Verdict.HOLDS
     assert all(c.verdict is Verdict.HOLDS for c in eb.tree_bounds(range(10, 15)))
+
+
+def test_cli_edge_list_file(tmp_path, capsys):
+    f = tmp_path / "tree.txt"
+    f.write_text("# spider\n0 1\n1 2\n1 3\n3 4\n")
+    assert main(["eig-bounds", "--graph", str(f), "--pinned", "4", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["n"] == 5 and d["relation_min"] == "above"
+    # charpoly (x − 1)²(x³ − 7x² + 12x − 1), independently: L + e_4 e_4ᵀ of the spider
+    M = np.array([[1, -1, 0, 0, 0], [-1, 3, -1, -1, 0], [0, -1, 1, 0, 0], [0, -1, 0, 2, -1], [0, 0, 0, -1, 2]], dtype=float)
+    assert np.allclose(d["eigenvalues"], np.linalg.eigvalsh(M))
+    assert "(x - 1)**2" in d["charpoly"]

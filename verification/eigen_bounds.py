@@ -711,7 +711,6 @@ def _case_for_graphs(
     bound_min: Callable,
     bound_max: Callable,
     prune: bool | None,
-    kind: str = "graph",
 ) -> NCase:
     t0 = time.perf_counter()
     G = adj.shape[0]
@@ -768,7 +767,7 @@ def _case_for_graphs(
         pin_sets=n_conf,
         pin_sets_per_graph=per_graph,
         pruned=bool(prune),
-        source=source if kind == "graph" else source,
+        source=source,
         min_lambda_min=min_v,
         argmin=min_lab,
         bound_min=cmin.value,
@@ -941,6 +940,7 @@ def tree_bounds(
             gi, si = divmod(int(k), n)
             return {"graph6": g6[gi], "pinned": [si]}
 
+        # only the λ_min side is used here; the λ_max side gets a bound far above any tree (≤ 2n) and is ignored
         d = decide_bounds_on_stack(mats, _bound_value(bound_min, n), sp.Integer(10 * n + 10), label=label, name=f" over trees (N={n})")
         at = d.check_min.evidence.get("at", {})
         is_path_end = False

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
-from lbgnn_sym.graph import graph_from_spec, parse_node_list
+from lbgnn_sym.graph import NAMED_GRAPHS, graph_from_spec, parse_node_list
 from lbgnn_sym.verdict import Verdict, combine, jsonable
 
 from verification import eigen_bounds as eb
@@ -46,7 +46,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--budget", type=int, default=2000, help="search: eigenvalue evaluations per N (default 2000)")
     p.add_argument("--graph", default=None, help="one configuration: path|ring|star|complete|tree or an edge-list file")
     p.add_argument("--graph6", default=None, help="one configuration given as a graph6 string (e.g. from a counterexample)")
-    p.add_argument("--N", type=int, default=6, help="number of agents for a named --graph (default 6)")
+    p.add_argument("--N", type=int, default=None, help="number of agents for a named --graph (default 6); for an edge-list file, pads with isolated nodes")
     p.add_argument("--pinned", default="0", help="one configuration: pinned agents, comma separated (default 0)")
     p.add_argument("--n-dim", type=int, default=1, help="one configuration: spatial dimension n of H (default 1)")
 
@@ -59,7 +59,11 @@ def _run(args) -> Report:
     if args.graph is not None or args.graph6 is not None:
         if args.graph is not None and args.graph6 is not None:
             raise ValueError("graph: give either --graph or --graph6, not both")
-        A = eb.adjacency_from_graph6(args.graph6) if args.graph6 is not None else graph_from_spec(args.graph, args.N)
+        if args.graph6 is not None:
+            A = eb.adjacency_from_graph6(args.graph6)
+        else:
+            n_agents = args.N if args.N is not None else (6 if args.graph in NAMED_GRAPHS else None)
+            A = graph_from_spec(args.graph, n_agents)
         pins = parse_node_list(args.pinned, A.shape[0])
         rep = eb.spectrum_report(A, pins, args.n_dim)
         return Report(rep.summary(), {"mode": "configuration", **rep.to_dict()}, _exit(rep.verdict))
