@@ -887,8 +887,13 @@ def exhaustive_bounds(
                 continue
             raise
         cases.append(_case_for_graphs(n, adj, g6, source, bound_min, bound_max, prune))
-    ref = min(3, n_max)
-    checks = [kronecker_check(interaction_matrix_base("path", ref, [0]), 3), weight_interaction_check(_named("path", max(2, ref)), 3)]
+    ref = max(2, min(5, n_max))
+    checks = []
+    for name, pins in (("path", [0]), ("star", [1]), ("complete", list(range(ref)))):
+        k = kronecker_check(interaction_matrix_base(name, ref, pins), 3)
+        checks.append(Check(f"{k.name} [{name}, N={ref}, n=3]", k.verdict, k.evidence, k.reason, k.counterexample))
+        w = weight_interaction_check(_named(name, ref), 3)
+        checks.append(Check(f"{w.name} [{name}, N={ref}, p=3]", w.verdict, w.evidence, w.reason, w.counterexample))
     if any(c.tight_max is False and c.n == 1 for c in cases):
         notes.append("N = 1: λ_max = 1 < N + 1 = 2, the upper bound is not attained")
     notes.append("the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))) as an equality; it is a lower bound, attained only where tight_min says so (the path pinned at one end)")
