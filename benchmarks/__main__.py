@@ -1,0 +1,164 @@
+"""``python -m benchmarks [--quick] [--json out.json]``: the performance benchmark of issue 5.
+
+Sections (all in one run, so the ratios compare like with like):
+
+1. machine (platform, CPU model, core count, load average, versions);
+2. network kernels at the paper's sizes (N = 6, path, hidden (24, 24); Φ1 GAT/GNN with
+   d_in = 6, Φ2 GNN with d_in = 36): Φ, summed VJP, summed JVP in every formulation of
+   :mod:`benchmarks.kernels`, median time, evaluations per second, speed-up over the SX VM,
+   build, code generation and compile times (cold and warm cache), peak RSS;
+3. the closed-loop right-hand side of :mod:`sims.closed_loop` (monolithic SX, VM; optionally compiled);
+4. scaling of Φ2's forward + summed VJP with N (ring and connected random geometric graphs).
+
+Absolute seconds depend on the machine and on whatever else runs on it: read the ratios.
+Exit status 0 unless a formulation disagreed with the reference (then 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from .harness import machine, peak_rss_mib
+from .kernels import FORMULATIONS, PAPER_CASES, PRODUCTS, run_kernels
+from .rhs import PAIRS, run_rhs
+from .scaling import run_scaling
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="small budget, no monolithic compilation, N ≤ 25 (< 1 min)")
+    ap.add_argument("--json", metavar="PATH", help="also write every row as JSON to PATH")
+    ap.add_argument("--sections", default="kernels,rhs,scaling", help="comma list of kernels, rhs, scaling")
+    ap.add_argument("--budget", type=float, help="seconds of timing per row (default 0.5, quick 0.1)")
+    ap.add_argument("--optimization", default="-O1", help="compiler optimisation flag (default -O1)")
+    ap.add_argument("--compile-rhs", action="store_true", help="also compile the monolithic RHS (~100 s of gcc)")
+    ap.add_argument("--sim-seconds", type=float, default=0.0, help="simulate this many seconds per pair (0: skip)")
+    ap.add_argument("--sizes", default=None, help="comma list of N for the scaling table")
+    ap.add_argument("--cases", default=None, help="comma list of kernel cases (phi1-gat, phi1-gnn, phi2-gnn)")
+    ap.add_argument("--no-jax", action="store_true", help="leave the JAX peer out even if jax is importable")
+    return ap.parse_args(argv)
+
+
+def plan(args) -> dict:
+    """Settings of one run from the command line (quick mode shrinks budgets and sizes)."""
+    quick = args.quick
+    forms = [f for f in FORMULATIONS if not (args.no_jax and f == "jax")]
+    if quick:
+        forms = [f for f in forms if f != "sx-gcc"]  # megabytes of C, tens of seconds of gcc each
+    cases = PAPER_CASES
+    if args.cases:
+        want = args.cases.split(",")
+        unknown = set(want) - {c.label for c in PAPER_CASES}
+        if unknown:
+            raise SystemExit(f"--cases: unknown {sorted(unknown)}; expected {[c.label for c in PAPER_CASES]}")
+        cases = tuple(c for c in PAPER_CASES if c.label in want)
+    sizes = tuple(int(s) for s in args.sizes.split(",")) if args.sizes else ((6, 12, 25) if quick else (6, 12, 25, 50, 100))
+    return {
+        "sections": [s.strip() for s in args.sections.split(",") if s.strip()],
+        "budget_s": args.budget if args.budget is not None else (0.1 if quick else 0.5),
+        "formulations": tuple(forms),
+        "cases": cases,
+        "products": ("phi", "svjp") if quick else PRODUCTS,
+        "compile_products": ("phi",) if quick else PRODUCTS,
+        "sizes": sizes,
+        "optimization": args.optimization,
+    }
+
+
+def kernel_table(rows) -> str:
+    lines = ["", "Network kernels (N = 6, path). time = median per call; × = speed-up over sx-vm in this run",
+             f"{'case':9s} {'product':7s} {'formulation':14s} {'time ms':>9s} {'evals/s':>9s} {'×':>6s} "
+             f"{'build s':>8s} {'compile s':>9s} {'warm s':>7s} {'err':>8s}"]
+    for r in rows:
+        if "skipped" in r:
+            lines.append(f"{r['case']:9s} {r['product']:7s} {r['formulation']:14s} skipped: {r['skipped']}")
+            continue
+        comp = f"{r['compile_s']:9.1f}" if "compile_s" in r else f"{'':9s}"
+        if "jit_compile_s" in r:
+            comp = f"{r['jit_compile_s']:9.2f}"
+        warm = f"{r['warm_load_s']:7.2f}" if "warm_load_s" in r else f"{'':7s}"
+        build = f"{r['build_s']:8.2f}" if "build_s" in r else f"{'':8s}"
+        err = f"{r['max_rel_err']:8.1e}" if "max_rel_err" in r else f"{'ref':>8s}"
+        lines.append(f"{r['case']:9s} {r['product']:7s} {r['formulation']:14s} {r['median_s'] * 1e3:9.3f} "
+                     f"{r['evals_per_s']:9.0f} {r.get('speedup_vs_sx_vm', float('nan')):6.2f} {build} {comp} {warm} {err}")
+    lines.append("build: SX/MX Functions (mx-map: all five products together; jax: tracing setup); compile: gcc "
+                 "(cold cache) or jax.jit first call; warm: code generation + load on a warm cache.")
+    return "\n".join(lines)
+
+
+def rhs_table(rows) -> str:
+    lines = ["", "Closed-loop right-hand side (sims.closed_loop, monolithic SX)"]
+    for r in rows:
+        if "skipped" in r:
+            lines.append(f"  skipped: {r['skipped']}")
+            continue
+        s = (f"  {r['pair']:8s} states {r['n_states']:6d}  instructions {r['n_instructions']:8d}  build {r['build_s']:6.2f} s"
+             f"  VM {r['vm_median_s'] * 1e3:7.3f} ms ({r['vm_evals_per_s']:.0f}/s)")
+        if "gcc_compile_s" in r:
+            s += (f"  gcc {r.get('optimization')}: compile {r['gcc_compile_s']:.1f} s, "
+                  f"{r.get('gcc_median_s', float('nan')) * 1e3:.3f} ms (×{r.get('gcc_speedup', float('nan')):.2f})")
+        lines.append(s)
+        if "sim" in r:
+            lines.append(f"           simulate {r['sim']}")
+    return "\n".join(lines)
+
+
+def scaling_table(rows) -> str:
+    lines = ["", "Scaling: Φ2 (GNN, d_in = 6N) forward + summed VJP, monolithic SX in the VM; growth = ratio to N = 6",
+             f"{'graph':5s} {'N':>4s} {'edges':>5s} {'p/agent':>7s} {'weights':>9s} {'work':>8s} {'instr':>9s} "
+             f"{'build s':>8s} {'time ms':>9s} | growth: {'weights':>7s} {'work':>6s} {'time':>7s} {'build':>7s}"]
+    for r in rows:
+        if "skipped" in r:
+            lines.append(f"{r['graph']:5s} {r['n_agents']:4d} skipped: {r['skipped']}")
+            continue
+        lines.append(f"{r['graph']:5s} {r['n_agents']:4d} {r['n_edges']:5d} {r['p_per_agent']:7d} {r['weights_total']:9d} "
+                     f"{r['active_work']:8d} {r['n_instructions']:9d} {r['build_s']:8.2f} {r['median_s'] * 1e3:9.3f} | "
+                     f"        {r['weights_growth']:7.1f} {r['work_growth']:6.1f} {r['time_growth']:7.1f} "
+                     f"{r['build_growth']:7.1f}")
+    lines.append("work: multiply-adds of one forward pass on structurally nonzero inputs (layer 0 sees N̄_i² blocks).")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    cfg = plan(args)
+    start = time.perf_counter()
+    mach = machine()
+    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    out = {"machine": mach, "settings": {k: (list(v) if isinstance(v, tuple) and k != "cases" else v)
+                                         for k, v in cfg.items() if k != "cases"},
+           "note": "medians; other processes may share the cores — compare ratios within this run"}
+    out["settings"]["cases"] = [c.label for c in cfg["cases"]]
+    print(f"machine: {mach['platform']}; {mach['cpu_model']}; {mach['cpu_count']} cores; "
+          f"load {mach['load_average_1min']:.2f}; casadi {mach['casadi']}; jax {mach['jax']}")
+    if "kernels" in cfg["sections"]:
+        log("kernels …")
+        out["kernels"] = run_kernels(cfg["cases"], cfg["products"], cfg["formulations"], budget_s=cfg["budget_s"],
+                                     compile_products=cfg["compile_products"], optimization=cfg["optimization"], log=log)
+        print(kernel_table(out["kernels"]))
+    if "rhs" in cfg["sections"]:
+        log("closed-loop RHS …")
+        out["rhs"] = run_rhs(PAIRS, budget_s=max(cfg["budget_s"], 0.2), compile_rhs=args.compile_rhs,
+                             optimization=cfg["optimization"], sim_seconds=args.sim_seconds, log=log)
+        print(rhs_table(out["rhs"]))
+    if "scaling" in cfg["sections"]:
+        log("scaling …")
+        out["scaling"] = run_scaling(cfg["sizes"], budget_s=cfg["budget_s"], log=log)
+        print(scaling_table(out["scaling"]))
+    out["wall_time_s"] = time.perf_counter() - start
+    out["peak_rss_mib"] = peak_rss_mib()
+    print(f"\nwall time {out['wall_time_s']:.1f} s, peak RSS {out['peak_rss_mib']:.0f} MiB")
+    if args.json:
+        from lbgnn_sym.verdict import jsonable
+
+        with open(args.json, "w") as fh:
+            json.dump(jsonable(out), fh, indent=1)
+    bad = [r for r in out.get("kernels", []) if str(r.get("skipped", "")).startswith("disagrees")]
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

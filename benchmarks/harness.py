@@ -1,0 +1,102 @@
+"""Timing, memory and machine description for the benchmark suite.
+
+Timings are medians of repeated calls after one warm-up call (the first call of
+a CasADi Function allocates its work vectors; the first call of a jitted JAX
+function traces and compiles it, which is reported separately as its build).
+Inputs are converted once beforehand (casadi.DM, jax arrays) so the medians
+measure evaluation, not numpy conversion. Other processes may share the cores:
+medians, not minima or means, are reported, and ratios taken within one run
+are the meaningful figures.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import resource
+import statistics
+import time
+import tracemalloc
+from contextlib import contextmanager
+
+__all__ = ["median_time", "machine", "peak_rss_mib", "measure_build"]
+
+
+def median_time(call, *, budget_s: float = 0.5, min_calls: int = 5, max_calls: int = 2000) -> dict:
+    """Median wall time of ``call()`` (s) over as many calls as fit in ``budget_s`` (at least ``min_calls``).
+
+    Returns ``{"median_s", "calls", "evals_per_s", "iqr_s"}``.
+    """
+    call()  # warm-up
+    times = []
+    start = time.perf_counter()
+    while len(times) < max_calls and (len(times) < min_calls or time.perf_counter() - start < budget_s):
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    q = statistics.quantiles(times, n=4) if len(times) >= 4 else [med, med, med]
+    return {"median_s": med, "calls": len(times), "evals_per_s": 1.0 / med if med > 0 else float("inf"),
+            "iqr_s": q[2] - q[0]}
+
+
+def peak_rss_mib() -> float:
+    """Peak resident set size of this process so far (MiB; Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+@contextmanager
+def measure_build(record: dict, key: str = "build"):
+    """Time a block and record its wall time and the Python-heap peak (tracemalloc) in ``record``.
+
+    ``record[key + "_s"]``, ``record[key + "_py_peak_mib"]`` and the process's
+    peak RSS after the block ``record["peak_rss_mib"]`` (CasADi's C++ memory
+    shows only in the RSS, which is a high-water mark over the whole run).
+    """
+    tracing = tracemalloc.is_tracing()
+    if not tracing:
+        tracemalloc.start()
+    tracemalloc.reset_peak()
+    t0 = time.perf_counter()
+    try:
+        yield record
+    finally:
+        record[f"{key}_s"] = time.perf_counter() - t0
+        record[f"{key}_py_peak_mib"] = tracemalloc.get_traced_memory()[1] / 2**20
+        if not tracing:
+            tracemalloc.stop()
+        record["peak_rss_mib"] = peak_rss_mib()
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def machine() -> dict:
+    """Platform, CPU model, core count and library versions."""
+    import casadi
+    import numpy
+
+    info = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu_model": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "casadi": casadi.__version__,
+        "numpy": numpy.__version__,
+    }
+    try:
+        import jax
+
+        info["jax"] = jax.__version__
+    except Exception:
+        info["jax"] = None
+    return info

@@ -1,0 +1,252 @@
+"""Network-kernel benchmark: Φ's forward pass and the summed products in several formulations.
+
+Products (signatures of :class:`lbgnn_sym.networks.Network`):
+
+* ``phi``  : Φ(κ, θ), d_out x N (``Network.function``);
+* ``svjp`` : [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i, p x N (``summed_vjp_function``, update laws ``aleph-1-i``/``aleph-2-i``);
+* ``sjvp`` : [(Σ_j ∇_{θ_j}φ_i) v_i]_i, d_out x N (``summed_jvp_function``, the correction in ``observer``/``controller``).
+
+Formulations:
+
+* ``sx-vm``         one monolithic SX Function per product, CasADi's virtual machine (the reference);
+* ``sx-gcc``        the same Functions compiled by :func:`lbgnn_sym.compiled.compile_function`;
+* ``mx-map-vm``     per-node SX layer kernels ``map``-ped over the agents in an MX graph, AD through MX
+                    (:func:`benchmarks.formulations.pernode_functions`), evaluated by the VM;
+* ``mx-map-thread`` the same with CasADi's ``thread`` map on 2 threads;
+* ``mx-map-gcc``    the serial MX graph compiled;
+* ``jax``           the JAX peer (``jit``; ``vjp``/``jvp``/``vmap``), when jax is importable.
+
+Every candidate is checked against ``sx-vm`` on two random input sets (max
+abs error ≤ 1e-10 · max(1, |ref|)) before it is timed; a failed check is
+reported and the candidate is not timed.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from lbgnn_sym.compiled import compile_function, compile_info
+from lbgnn_sym.graph import named_graph
+from lbgnn_sym.networks import make_network
+
+from .formulations import jax_available, jax_functions, pernode_functions
+from .harness import median_time, peak_rss_mib
+
+__all__ = ["KernelCase", "PAPER_CASES", "PRODUCTS", "FORMULATIONS", "run_kernels", "random_inputs", "agreement"]
+
+PRODUCTS = ("phi", "svjp", "sjvp")
+FORMULATIONS = ("sx-vm", "sx-gcc", "mx-map-vm", "mx-map-thread", "mx-map-gcc", "jax")
+TOLERANCE = 1e-10
+
+
+@dataclass(frozen=True)
+class KernelCase:
+    """One network of the paper's runs: role, architecture, input size (N = 6, hidden (24, 24), d_out = 3)."""
+
+    label: str
+    arch: str
+    d_in: int
+    n_agents: int = 6
+    hidden: tuple[int, ...] = (24, 24)
+    topology: str = "path"
+
+    def network(self):
+        return make_network(self.arch, named_graph(self.topology, self.n_agents), self.d_in, 3, self.hidden)
+
+
+# Φ1 takes Q̂0,i (2n = 6 entries); Φ2 takes R_i (2nN = 36 entries). GAT+GNN uses phi1-gat and
+# phi2-gnn, GNN+GNN uses phi1-gnn and phi2-gnn.
+PAPER_CASES = (
+    KernelCase("phi1-gat", "gat", 6),
+    KernelCase("phi1-gnn", "gnn", 6),
+    KernelCase("phi2-gnn", "gnn", 36),
+)
+
+
+def random_inputs(net, seed: int) -> dict[str, np.ndarray]:
+    """κ ~ N(0, 1), θ ~ N(0, 0.3²), w ~ N(0, 1), v ~ N(0, 1) with the network's shapes."""
+    rng = np.random.default_rng(seed)
+    N, p = net.n_nodes, net.n_params
+    return {
+        "kappa": rng.standard_normal((net.d_in, N)),
+        "theta": 0.3 * rng.standard_normal((p, N)),
+        "w": rng.standard_normal((net.d_out, N)),
+        "v": rng.standard_normal((p, N)),
+    }
+
+
+def _args(product: str, x: dict) -> tuple:
+    if product == "phi":
+        return x["kappa"], x["theta"]
+    return x["kappa"], x["theta"], (x["w"] if product == "svjp" else x["v"])
+
+
+def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
+    """Largest |cand − ref| / max(1, max|ref|) over random inputs (numpy in, numpy out)."""
+    worst = 0.0
+    for seed in seeds:
+        args = _args(product, random_inputs(net, seed))
+        r = np.asarray(ref(*args), dtype=float)
+        c = np.asarray(cand(*args), dtype=float)
+        if r.shape != c.shape:
+            return float("inf")
+        worst = max(worst, float(np.max(np.abs(c - r)) / max(1.0, float(np.max(np.abs(r))))))
+    return worst
+
+
+def _reference_functions(net) -> dict:
+    return {"phi": net.function, "svjp": net.summed_vjp_function, "sjvp": net.summed_jvp_function}
+
+
+def run_kernels(
+    cases=PAPER_CASES,
+    products=PRODUCTS,
+    formulations=FORMULATIONS,
+    *,
+    budget_s: float = 0.5,
+    compile_products=PRODUCTS,
+    optimization: str = "-O1",
+    cache_dir=None,
+    log=print,
+) -> list[dict]:
+    """Time every (case, product, formulation); one dict per row (see the module docstring).
+
+    ``compile_products`` limits which products are compiled for ``sx-gcc``
+    and ``mx-map-gcc`` (the monolithic SX sources are megabytes and take
+    tens of seconds each to compile). ``cache_dir=None`` compiles into a fresh
+    temporary directory, so "cold" is a real cold cache; "warm" is a second
+    :func:`compile_function` call on the same directory.
+    """
+    own_tmp = None
+    if cache_dir is None:
+        own_tmp = tempfile.TemporaryDirectory(prefix="lbgnn-bench-cache-")
+        cache_dir = own_tmp.name
+    rows = []
+    use_jax = "jax" in formulations and jax_available()
+    try:
+        for case in cases:
+            net = case.network()
+            x = random_inputs(net, 0)
+            refs = {}
+            pernode = {}
+            jaxf = None
+            for product in products:
+                for form in formulations:
+                    row = {"case": case.label, "arch": case.arch, "d_in": case.d_in, "n_params": net.n_params,
+                           "product": product, "formulation": form}
+                    try:
+                        fn, timed_call = _prepare(form, product, net, x, refs, pernode, row, compile_products,
+                                                  optimization, cache_dir, use_jax, lambda: jaxf)
+                        if form == "jax" and fn is not None:
+                            jaxf = fn.__jax_dict__
+                    except _Skip as skip:
+                        row["skipped"] = str(skip)
+                        rows.append(row)
+                        continue
+                    if form != "sx-vm":
+                        err = agreement(refs[product], fn, product, net)
+                        row["max_rel_err"] = err
+                        if not err <= TOLERANCE:
+                            row["skipped"] = f"disagrees with sx-vm: {err:.3g} > {TOLERANCE}"
+                            rows.append(row)
+                            continue
+                    row.update(median_time(timed_call, budget_s=budget_s))
+                    row["peak_rss_mib"] = peak_rss_mib()
+                    rows.append(row)
+                    log(_fmt_row(row))
+    finally:
+        if own_tmp is not None:
+            own_tmp.cleanup()
+    _add_ratios(rows)
+    return rows
+
+
+class _Skip(Exception):
+    pass
+
+
+def _dm_call(fn, args):
+    dms = [ca.DM(a) for a in args]
+    return lambda: fn(*dms)
+
+
+def _prepare(form, product, net, x, refs, pernode, row, compile_products, optimization, cache_dir, use_jax, get_jax):
+    args = _args(product, x)
+    if form == "sx-vm":
+        t0 = time.perf_counter()
+        fn = _reference_functions(net)[product]()
+        row["build_s"] = time.perf_counter() - t0
+        row["n_instructions"] = fn.n_instructions()
+        refs[product] = fn
+        return fn, _dm_call(fn, args)
+    if form in ("mx-map-vm", "mx-map-thread", "mx-map-gcc"):
+        mode = "thread" if form == "mx-map-thread" else "serial"
+        if mode not in pernode:
+            t0 = time.perf_counter()
+            pernode[mode] = pernode_functions(net, mode)
+            pernode[mode + "_build_s"] = time.perf_counter() - t0
+        fn = pernode[mode][product]
+        row["build_s"] = pernode[mode + "_build_s"]  # all five MX Functions together
+        if form == "mx-map-gcc":
+            fn = _compile(fn, product, compile_products, optimization, cache_dir, row)
+        return fn, _dm_call(fn, args)
+    if form == "sx-gcc":
+        if product not in refs:
+            raise _Skip("needs sx-vm first")
+        return (fn := _compile(refs[product], product, compile_products, optimization, cache_dir, row)), _dm_call(fn, args)
+    if form == "jax":
+        if not use_jax:
+            raise _Skip("jax not importable")
+        import jax
+        import jax.numpy as jnp
+
+        funcs = get_jax()
+        if funcs is None:
+            t0 = time.perf_counter()
+            funcs = jax_functions(net)
+            row["build_s"] = time.perf_counter() - t0
+        jfn = funcs[product]
+        jargs = [jnp.asarray(a) for a in args]
+        t0 = time.perf_counter()
+        jfn(*jargs).block_until_ready()
+        row["jit_compile_s"] = time.perf_counter() - t0
+
+        def wrapped(*a):
+            return np.asarray(jfn(*[jnp.asarray(v) for v in a]))
+
+        wrapped.__jax_dict__ = funcs
+        return wrapped, (lambda: jfn(*jargs).block_until_ready())
+    raise _Skip(f"unknown formulation {form!r}")
+
+
+def _compile(fn, product, compile_products, optimization, cache_dir, row):
+    if product not in compile_products:
+        raise _Skip("not compiled in this mode")
+    cold = compile_info(compile_function(fn, cache_dir=cache_dir, optimization=optimization))
+    warm_fn = compile_function(fn, cache_dir=cache_dir, optimization=optimization)
+    warm = compile_info(warm_fn)
+    row.update({"codegen_s": cold.codegen_time_s, "compile_s": cold.compile_time_s, "cold_cached": cold.cached,
+                "warm_load_s": warm.codegen_time_s + warm.load_time_s, "warm_cached": warm.cached,
+                "source_mib": cold.source_bytes / 2**20, "optimization": optimization})
+    return warm_fn
+
+
+def _add_ratios(rows):
+    ref = {(r["case"], r["product"]): r["median_s"] for r in rows if r["formulation"] == "sx-vm" and "median_s" in r}
+    for r in rows:
+        base = ref.get((r["case"], r["product"]))
+        if base and "median_s" in r:
+            r["speedup_vs_sx_vm"] = base / r["median_s"]
+
+
+def _fmt_row(r) -> str:
+    extra = ""
+    if "compile_s" in r:
+        extra = f" compile {r['compile_s']:.1f}s (warm load {r['warm_load_s']:.2f}s)"
+    return (f"  {r['case']:9s} {r['product']:5s} {r['formulation']:14s} {r['median_s'] * 1e3:9.3f} ms"
+            f" {r['evals_per_s']:9.0f}/s{extra}")
