@@ -158,3 +158,22 @@ def test_convergence_ignores_windows_empty_in_both_runs():
     short = synthetic(t_final=2.0)
     chk = certify(short, simulate=lambda cfg: replace(short, config=cfg)).item("numerical-convergence")
     assert chk.holds and set(chk.evidence["not_measured"]) == {"phi1_10_60", "phi2_10_60"}
+
+
+def test_write_run_outputs_files_and_completeness(tmp_path):
+    from sims.outputs import run_is_complete, write_run_outputs
+    from sims.plots import available
+
+    q = np.zeros((121, 6, 3))
+    q[:, :, 1] = np.arange(6) + 0.5
+    out = write_run_outputs(synthetic(q=q), tmp_path / "run", rerun=False, plots=True)
+    names = {Path(p).name for p in out["files"].values()}
+    assert {"result.npz", "metrics.json", "certificate.json", "certificate.md"} <= names
+    if available():
+        assert {"trajectories_3d.png", "tracking_error.png", "network_output.png"} <= names
+        assert all((tmp_path / "run" / n).stat().st_size > 10_000 for n in names if n.endswith(".png"))
+    else:
+        assert out["figures"] == {"skipped": "matplotlib not installed"}
+    assert run_is_complete(tmp_path / "run") and not run_is_complete(tmp_path / "missing")
+    (tmp_path / "run" / "metrics.json").write_text('{"caption": {"e": 1}}')
+    assert not run_is_complete(tmp_path / "run")
