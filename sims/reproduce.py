@@ -289,6 +289,11 @@ def table_markdown(table: dict) -> str:
     """Table III layout: one block per topology, one row per pair, ours / paper / difference per metric."""
     lines = ["# Table III: ours vs the paper", "", table["quantity"] + ".", "",
              "Each cell: ours / paper (ours − paper). — = not available (run missing, failed, or window empty).", ""]
+    horizons = sorted({float(e["t_final"]) for blk in table["cells"].values() for e in blk.values()
+                       if e.get("t_final") is not None and math.isfinite(_num(e["t_final"]))})
+    if horizons and min(horizons) < 60.0 - 1e-9:
+        lines += [f"**Warning: runs end at t = {', '.join(f'{h:g}' for h in horizons)} s, the paper's runs at 60 s: the "
+                  "numbers are not comparable with Table III (windows truncated or empty, transients dominate).**", ""]
     head = "| pair | " + " | ".join(METRIC_LABELS[k] for k in METRICS) + " | status | certificate |"
     sep = "|---" * (len(METRICS) + 3) + "|"
     for top, blk in table["cells"].items():
