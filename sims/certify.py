@@ -533,7 +533,11 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
         failed[mode] = [c.name for c in rep.conditions if c.verdict is Verdict.VIOLATED]
     v = combine([c for rep in reports.values() for c in rep.conditions])
     text = "; ".join(f"{mode}: " + ("all conditions hold" if not f else "violated " + ", ".join(f)) for mode, f in failed.items())
-    text += f" (L = {L_used:.4g}, {ev['L_source']}; tolerable L: decentralised {reports['decentralised'].L_tolerable}, graph {reports['actual_graph'].L_tolerable})"
+    def tol(rep):
+        return "none (k1 fails even at L = 0)" if rep.L_tolerable is None else f"< {rep.L_tolerable:.4g}"
+
+    text += (f" (L = {L_used:.4g}, {ev['L_source']}; L for which k1 can hold: decentralised {tol(reports['decentralised'])}, "
+             f"this graph {tol(reports['actual_graph'])})")
     cex = {"L": L_used, "gains": jsonable(g), "failed": failed}
     if given:
         if v is Verdict.VIOLATED:
