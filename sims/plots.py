@@ -143,10 +143,14 @@ def plot_table3(rows: dict, path, *, metric: str = "e") -> str:
         off = (2 * p - len(PAIRS) + 0.5) * width
         ax.bar(x + off, paper, width, color=f"C{p}", alpha=0.35, edgecolor=f"C{p}", hatch="//", label=f"{pair} paper")
         ax.bar(x + off + width, ours, width, color=f"C{p}", label=f"{pair} ours")
+    values = [v for pair in PAIRS for t in tops for v in (rows[t].get(pair, {}).get("ours"), rows[t].get(pair, {}).get("paper"))
+              if v is not None and np.isfinite(float(v)) and float(v) > 0]
+    if values and max(values) / min(values) > 20:
+        ax.set_yscale("log")  # ours and the paper's can differ by orders of magnitude
     ax.set_xticks(x, tops)
     ax.set_ylabel(METRIC_LABELS[metric] + " (caption: mean square)")
     ax.set_title(f"Table III {METRIC_LABELS[metric]}: ours vs the paper (missing bars: run not done or NaN)", fontsize=9)
-    ax.legend(fontsize=7, ncol=3)
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12))
     ax.grid(axis="y", alpha=0.3)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
