@@ -29,7 +29,7 @@ from .scaling import run_scaling
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="small budget, no monolithic compilation, N ≤ 25 (< 1 min)")
+    ap.add_argument("--quick", action="store_true", help="small budget, Φ and the terms triple, no monolithic compilation, N ≤ 12 (< 1 min)")
     ap.add_argument("--json", metavar="PATH", help="also write every row as JSON to PATH")
     ap.add_argument("--sections", default="kernels,rhs,scaling", help="comma list of kernels, rhs, scaling")
     ap.add_argument("--budget", type=float, help="seconds of timing per row (default 0.5, quick 0.1)")
@@ -48,20 +48,20 @@ def plan(args) -> dict:
     forms = [f for f in FORMULATIONS if not (args.no_jax and f == "jax")]
     if quick:
         forms = [f for f in forms if f != "sx-gcc"]  # megabytes of C, tens of seconds of gcc each
-    cases = PAPER_CASES
+    cases = tuple(c for c in PAPER_CASES if c.label != "phi1-gnn") if quick else PAPER_CASES
     if args.cases:
         want = args.cases.split(",")
         unknown = set(want) - {c.label for c in PAPER_CASES}
         if unknown:
             raise SystemExit(f"--cases: unknown {sorted(unknown)}; expected {[c.label for c in PAPER_CASES]}")
         cases = tuple(c for c in PAPER_CASES if c.label in want)
-    sizes = tuple(int(s) for s in args.sizes.split(",")) if args.sizes else ((6, 12, 25) if quick else (6, 12, 25, 50, 100))
+    sizes = tuple(int(s) for s in args.sizes.split(",")) if args.sizes else ((6, 12) if quick else (6, 12, 25, 50, 100))
     return {
         "sections": [s.strip() for s in args.sections.split(",") if s.strip()],
         "budget_s": args.budget if args.budget is not None else (0.1 if quick else 0.5),
         "formulations": tuple(forms),
         "cases": cases,
-        "products": ("phi", "svjp") if quick else PRODUCTS,
+        "products": ("phi", "terms") if quick else PRODUCTS,
         "compile_products": ("phi",) if quick else PRODUCTS,
         "sizes": sizes,
         "optimization": args.optimization,

@@ -225,5 +225,8 @@ def jax_functions(net) -> dict:
             return out[:, i]
         return jax.vmap(one, in_axes=(1, 0), out_axes=1)(v, jnp.arange(N))
 
+    def terms(kappa, theta, w):  # sims.control.network_terms: Σ_j J_ij(θ_i − θ_j) = (Σ_j J_ij) θ_i − Σ_j J_ij θ_j
+        return phi(kappa, theta), sjvp(kappa, theta, theta) - jvp(kappa, theta, theta), svjp(kappa, theta, w)
+
     return {name: jax.jit(fn) for name, fn in
-            {"phi": phi, "vjp": vjp, "jvp": jvp, "svjp": svjp, "sjvp": sjvp}.items()}
+            {"phi": phi, "vjp": vjp, "jvp": jvp, "svjp": svjp, "sjvp": sjvp, "terms": terms}.items()}

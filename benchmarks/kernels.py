@@ -4,7 +4,9 @@ Products (signatures of :class:`lbgnn_sym.networks.Network`):
 
 * ``phi``  : Φ(κ, θ), d_out x N (``Network.function``);
 * ``svjp`` : [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i, p x N (``summed_vjp_function``, update laws ``aleph-1-i``/``aleph-2-i``);
-* ``sjvp`` : [(Σ_j ∇_{θ_j}φ_i) v_i]_i, d_out x N (``summed_jvp_function``, the correction in ``observer``/``controller``).
+* ``sjvp`` : [(Σ_j ∇_{θ_j}φ_i) v_i]_i, d_out x N (``summed_jvp_function``, the correction in ``observer``/``controller``);
+* ``terms``: everything the closed loop needs from one network, ``sims.control.network_terms``:
+  (Φ, [Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j)]_i, [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i) from (κ, θ, w).
 
 Formulations:
 
@@ -14,6 +16,10 @@ Formulations:
                     (:func:`benchmarks.formulations.pernode_functions`), evaluated by the VM;
 * ``mx-map-thread`` the same with CasADi's ``thread`` map on 2 threads;
 * ``mx-map-gcc``    the serial MX graph compiled;
+* ``local-vm``      ``terms`` only: one SX kernel per agent computing all three terms on its closed
+                    neighbourhood (:mod:`benchmarks.local_kernel`), mapped over the agents, VM;
+* ``local-thread``  the same with the ``thread`` map on 2 threads;
+* ``local-gcc``     the same compiled;
 * ``jax``           the JAX peer (``jit``; ``vjp``/``jvp``/``vmap``), when jax is importable.
 
 Every candidate is checked against ``sx-vm`` on two random input sets (max
@@ -35,12 +41,15 @@ from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 
 from .formulations import jax_available, jax_functions, pernode_functions
+from .local_kernel import local_terms_function, reference_terms_function
 from .harness import median_time, peak_rss_mib
 
 __all__ = ["KernelCase", "PAPER_CASES", "PRODUCTS", "FORMULATIONS", "run_kernels", "random_inputs", "agreement"]
 
-PRODUCTS = ("phi", "svjp", "sjvp")
-FORMULATIONS = ("sx-vm", "sx-gcc", "mx-map-vm", "mx-map-thread", "mx-map-gcc", "jax")
+PRODUCTS = ("phi", "svjp", "sjvp", "terms")
+FORMULATIONS = ("sx-vm", "sx-gcc", "mx-map-vm", "mx-map-thread", "mx-map-gcc", "local-vm", "local-thread",
+                "local-gcc", "jax")
+LOCAL = ("local-vm", "local-thread", "local-gcc")
 TOLERANCE = 1e-10
 
 
@@ -83,7 +92,13 @@ def random_inputs(net, seed: int) -> dict[str, np.ndarray]:
 def _args(product: str, x: dict) -> tuple:
     if product == "phi":
         return x["kappa"], x["theta"]
-    return x["kappa"], x["theta"], (x["w"] if product == "svjp" else x["v"])
+    return x["kappa"], x["theta"], (x["w"] if product in ("svjp", "terms") else x["v"])
+
+
+def _outputs(result) -> list[np.ndarray]:
+    if isinstance(result, (list, tuple)):
+        return [np.asarray(r, dtype=float) for r in result]
+    return [np.asarray(result, dtype=float)]
 
 
 def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
@@ -91,16 +106,19 @@ def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
     worst = 0.0
     for seed in seeds:
         args = _args(product, random_inputs(net, seed))
-        r = np.asarray(ref(*args), dtype=float)
-        c = np.asarray(cand(*args), dtype=float)
-        if r.shape != c.shape:
+        refs, cands = _outputs(ref(*args)), _outputs(cand(*args))
+        if len(refs) != len(cands):
             return float("inf")
-        worst = max(worst, float(np.max(np.abs(c - r)) / max(1.0, float(np.max(np.abs(r))))))
+        for r, c in zip(refs, cands):
+            if r.shape != c.shape:
+                return float("inf")
+            worst = max(worst, float(np.max(np.abs(c - r)) / max(1.0, float(np.max(np.abs(r))))))
     return worst
 
 
 def _reference_functions(net) -> dict:
-    return {"phi": net.function, "svjp": net.summed_vjp_function, "sjvp": net.summed_jvp_function}
+    return {"phi": net.function, "svjp": net.summed_vjp_function, "sjvp": net.summed_jvp_function,
+            "terms": lambda: reference_terms_function(net)}
 
 
 def run_kernels(
@@ -144,6 +162,8 @@ def run_kernels(
                                                   optimization, cache_dir, use_jax, lambda: jaxf)
                         if form == "jax" and fn is not None:
                             jaxf = fn.__jax_dict__
+                    except _NotApplicable:
+                        continue
                     except _Skip as skip:
                         row["skipped"] = str(skip)
                         rows.append(row)
@@ -167,7 +187,11 @@ def run_kernels(
 
 
 class _Skip(Exception):
-    pass
+    """The row exists but is not timed in this run (reason recorded)."""
+
+
+class _NotApplicable(Exception):
+    """The formulation does not provide this product (no row)."""
 
 
 def _dm_call(fn, args):
@@ -184,7 +208,23 @@ def _prepare(form, product, net, x, refs, pernode, row, compile_products, optimi
         row["n_instructions"] = fn.n_instructions()
         refs[product] = fn
         return fn, _dm_call(fn, args)
+    if form in LOCAL:
+        if product != "terms":
+            raise _NotApplicable
+        mode = "thread" if form == "local-thread" else "serial"
+        key = "local_" + mode
+        if key not in pernode:
+            t0 = time.perf_counter()
+            pernode[key] = local_terms_function(net, mode)
+            pernode[key + "_build_s"] = time.perf_counter() - t0
+        fn = pernode[key]
+        row["build_s"] = pernode[key + "_build_s"]
+        if form == "local-gcc":
+            fn = _compile(fn, product, compile_products, optimization, cache_dir, row)
+        return fn, _dm_call(fn, args)
     if form in ("mx-map-vm", "mx-map-thread", "mx-map-gcc"):
+        if product == "terms":
+            raise _NotApplicable
         mode = "thread" if form == "mx-map-thread" else "serial"
         if mode not in pernode:
             t0 = time.perf_counter()
@@ -213,14 +253,15 @@ def _prepare(form, product, net, x, refs, pernode, row, compile_products, optimi
         jfn = funcs[product]
         jargs = [jnp.asarray(a) for a in args]
         t0 = time.perf_counter()
-        jfn(*jargs).block_until_ready()
+        jax.block_until_ready(jfn(*jargs))
         row["jit_compile_s"] = time.perf_counter() - t0
 
         def wrapped(*a):
-            return np.asarray(jfn(*[jnp.asarray(v) for v in a]))
+            res = jfn(*[jnp.asarray(v) for v in a])
+            return tuple(np.asarray(r) for r in res) if isinstance(res, tuple) else np.asarray(res)
 
         wrapped.__jax_dict__ = funcs
-        return wrapped, (lambda: jfn(*jargs).block_until_ready())
+        return wrapped, (lambda: jax.block_until_ready(jfn(*jargs)))
     raise _Skip(f"unknown formulation {form!r}")
 
 

@@ -53,7 +53,7 @@ def test_scaling_rows_and_graphs():
 
 def test_quick_plan_and_json(tmp_path, monkeypatch):
     cfg = bench.plan(bench.parse_args(["--quick"]))
-    assert "sx-gcc" not in cfg["formulations"] and max(cfg["sizes"]) <= 25
+    assert "sx-gcc" not in cfg["formulations"] and max(cfg["sizes"]) <= 12
     out = tmp_path / "b.json"
     code = bench.main(["--sections", "scaling", "--sizes", "3", "--budget", "0.01", "--json", str(out)])
     data = json.loads(out.read_text())
