@@ -316,6 +316,19 @@ def compute_metrics(result, *, drift=None, interaction=None) -> Metrics:
             root[f"{base}_{wname}"] = root_mean_square(sig[base][mask], base)
         extra[f"phi1_at_estimate_{wname}"] = mean_square(sig["phi1_at_estimate"][mask], "phi1_at_estimate")
         extra[f"phi1_at_estimate_{wname}_root"] = root_mean_square(sig["phi1_at_estimate"][mask], "phi1_at_estimate")
+    # a run shorter than the paper's 60 s: what its samples alone contribute to the 60-s metric
+    # (the integrand ‖s‖² is non-negative, so this is a lower bound whatever happens later)
+    if t.size >= 2 and t[-1] < TABLE_HORIZON - 1e-9:
+        dt = float(np.median(np.diff(t)))
+        k_full = int(round((TABLE_HORIZON - t[0]) / dt)) + 1
+        frac = t.size / k_full
+        for key in ("e", "edot", "u"):
+            extra[f"{key}_lower_bound_60s"] = caption[key] * frac if math.isfinite(caption[key]) else math.nan
+            ms = np.mean(np.sum(sig[key] ** 2, axis=2), axis=0) if np.all(np.isfinite(sig[key])) else np.full(1, np.nan)
+            extra[f"{key}_lower_bound_60s_root"] = float(np.mean(np.sqrt(ms * frac)))
+        notes.append(f"horizon {t[-1]:g} s < 60 s: extra '*_lower_bound_60s' = what these samples alone contribute to the "
+                     f"60-s metric (a lower bound on a {dt:g}-s grid): e ≥ {extra['e_lower_bound_60s']:.4g} (caption), "
+                     f"≥ {extra['e_lower_bound_60s_root']:.4g} (root)")
     for key in sig:
         if not np.all(np.isfinite(sig[key])):
             notes.append(f"signal {key} has non-finite samples: metrics using it are NaN")

@@ -229,6 +229,9 @@ def collect_table(out, specs) -> dict:
             entry["status"] = m.get("status")
             entry["t_final"] = m.get("t_final")
             entry["notes"] = m.get("notes", [])
+            extra = m.get("extra", {})
+            if "e_lower_bound_60s" in extra:
+                entry["e_lower_bound_60s"] = {"caption": _num(extra["e_lower_bound_60s"]), "root": _num(extra.get("e_lower_bound_60s_root"))}
         except (OSError, ValueError):
             m = None
             err = d / "error.json"
@@ -301,6 +304,9 @@ def table_markdown(table: dict) -> str:
         for pair, e in blk.items():
             cells = [f"{_f(e['metrics'][k]['ours'])} / {_f(e['metrics'][k]['paper'])} ({_f(e['metrics'][k]['difference'], 3)})" for k in METRICS]
             status = e.get("status") or ("failed: " + e["error"] if e.get("error") else "not run")
+            if e.get("e_lower_bound_60s"):
+                lb = e["e_lower_bound_60s"]
+                status += f" at {_f(e.get('t_final'))} s; 60-s e_RMS ≥ {_f(lb['caption'])} (root ≥ {_f(lb['root'])})"
             lines.append(f"| {pair} | " + " | ".join(cells) + f" | {status} | {e.get('verdict') or '—'} |")
         lines.append("")
     lines += ["## Improvement in e_RMS over DNN+DNN", "",

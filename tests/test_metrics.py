@@ -122,3 +122,12 @@ def test_non_finite_state_gives_nan_not_a_number():
 def test_literal_interaction_with_level_agents_is_not_finite():
     m = compute_metrics(synthetic(t_final=2.0, interaction="paper"))  # all agents level: 1/0
     assert math.isnan(m.caption["phi2_0_10"])
+
+
+def test_short_run_lower_bound_of_the_60s_metric():
+    # e = (1, 2, 2) on [0, 5] s with dt 0.5: 11 of the 121 samples of a 60-s run, |e|^2 = 9
+    res = synthetic(t_final=5.0, dt=0.5, q0=np.tile([1.0, 2.0, 2.0], (11, 1)))
+    m = compute_metrics(res)
+    assert m.extra["e_lower_bound_60s"] == pytest.approx(9.0 * 11 / 121)
+    assert m.extra["e_lower_bound_60s_root"] == pytest.approx(3.0 * math.sqrt(11 / 121))
+    assert "e_lower_bound_60s" not in compute_metrics(synthetic()).extra
