@@ -54,7 +54,7 @@ The overall verdict is ``holds`` only if every item holds ("certified").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -98,7 +98,7 @@ class CertifyOptions:
         max |x_tight − x| ≤ state_rtol · max(1, max |x|).
     tighten : factor by which rtol and atol are reduced for the rerun.
     q0_bar, q0d_bar : q̄0 (m), q̄̇0 (m/s) of Assumption target-bound.
-    L : Lipschitz bound of f (1/s²-ish units of m/s² per unit of Q0) used in the gain check.
+    L : Lipschitz bound of f used in the gain check (m/s² per unit of ‖Q0‖, Q0 mixing m and m/s).
     c_zeta : c_ζ of the input sets 𝒴1, 𝒴2.
     lipschitz_points, lipschitz_pairs, seed : sampling of the Lipschitz estimate.
     projection_slack : allowed ‖θ‖ − θ̄ as a fraction of θ̄ (integration error).
