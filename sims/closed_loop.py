@@ -310,6 +310,8 @@ class _OdeCallback(ca.Callback):
         ca.Callback.__init__(self)
         self._rhs = rhs
         self._fwd: dict = {}
+        self.n_eval = 0  # right-hand-side evaluations requested by integrators
+        self.eval_time_s = 0.0
         self.construct("lbgnn_ode", {})
 
     def get_n_in(self):
@@ -331,7 +333,11 @@ class _OdeCallback(ca.Callback):
         return self._rhs.sparsity_out(0)
 
     def eval(self, arg):
-        return [self._rhs(arg[0])]
+        start = time.perf_counter()
+        out = self._rhs(arg[0])
+        self.eval_time_s += time.perf_counter() - start
+        self.n_eval += 1
+        return [out]
 
     def has_jac_sparsity(self, oind, iind):
         return True

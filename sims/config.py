@@ -102,7 +102,10 @@ class SimConfig:
         Integrator settings (see :mod:`sims.integrate`): ``method`` one of
         :data:`METHODS`; ``max_step`` the largest CVODES step (0: no limit).
     max_num_steps
-        CVODES steps allowed per output interval before it reports failure.
+        CVODES steps allowed per output interval before it reports failure
+        (default 2000: the default runs need about 10–40 steps per 0.01 s;
+        near the literal interaction's singularity the step size collapses
+        and this bound turns an endless crawl into a reported stop).
     rk_substeps
         For ``method="rk4"``: RK4 steps per output interval dt_out.
     chunk_time
@@ -135,7 +138,7 @@ class SimConfig:
     rtol: float = 1e-6
     atol: float = 1e-8
     max_step: float = 0.0  # 0: no limit
-    max_num_steps: int = 100000
+    max_num_steps: int = 2000
     rk_substeps: int = 4
     chunk_time: float = 1.0
 

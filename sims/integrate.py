@@ -132,8 +132,10 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
     SimResult with ``status="completed"``, or ``"stopped"`` (and every sample
     computed before the failure) when the integrator fails or the state
     turns non-finite. ``stats`` holds ``wall_time_s``, ``build_time_s``,
-    ``integrate_time_s``, ``signals_time_s``, ``n_steps``, ``n_rhs``,
-    ``rhs_time_per_call_s`` (integrator-reported), ``rhs_time_median_s``
+    ``integrate_time_s``, ``signals_time_s``, ``n_steps``, ``n_rhs`` (vector-
+    field evaluations, counted at the call; BDF-GMRES's Jacobian-vector
+    products are not included), ``rhs_time_per_call_s`` and
+    ``rhs_time_total_s`` (wall time inside those calls), ``rhs_time_median_s``
     (measured at x(0)), ``n_states``, ``method``, ``rtol``, ``atol``,
     ``t_stop``, ``integrator`` (summed CVODES statistics) and the monitors
     ``max_norm_q0``, ``final_norm_q0``, ``max_norm_q0d``,
@@ -220,8 +222,9 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
     t = t_grid[:K]
 
     tot = counter.total
-    n_steps = int(tot["nsteps"]) if config.method != "rk4" else int(tot["n_call_step"]) * config.rk_substeps
-    n_rhs = int(tot["nfevals"]) if config.method != "rk4" else 4 * n_steps
+    cb = loop.ode_callback
+    n_rhs = int(cb.n_eval)  # counted where the integrator calls the vector field
+    n_steps = int(tot["nsteps"]) if config.method != "rk4" else n_rhs // 4
     stats = {
         "wall_time_s": time.perf_counter() - wall0,
         "build_time_s": build_time,
@@ -229,7 +232,8 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
         "signals_time_s": signals_time,
         "n_steps": n_steps,
         "n_rhs": n_rhs,
-        "rhs_time_per_call_s": (tot["t_wall_daeF"] / tot["nfevals"]) if tot["nfevals"] else None,
+        "rhs_time_per_call_s": (cb.eval_time_s / n_rhs) if n_rhs else None,
+        "rhs_time_total_s": cb.eval_time_s,
         "rhs_time_median_s": rhs_median,
         "n_states": loop.layout.size,
         "p1": loop.layout.p1,

@@ -116,7 +116,7 @@ def _run(args) -> Report:
         data["metrics"] = metrics
     certify_mod = _optional("sims.certify")
     if certify_mod is not None and hasattr(certify_mod, "certify"):
-        cert = certify_mod.certify(result)
+        cert = certify_mod.certify(result, rerun=not args.no_rerun)
         cert_json = jsonable(cert)
         (out / "certificate.json").write_text(json.dumps(cert_json, indent=2, allow_nan=False) + "\n")
         data["certificate"] = cert_json
@@ -156,6 +156,11 @@ def _summary(result, data) -> str:
 def _configure(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--out", default="runs/run", help="output directory (default runs/run)")
+    p.add_argument(
+        "--no-rerun",
+        action="store_true",
+        help="certificate without the 10x-tighter-tolerance rerun (its convergence item is then not established)",
+    )
 
 
 SIMULATE = Command(

@@ -1,0 +1,110 @@
+"""Short closed-loop runs: completion, the literal interaction's documented stop, bad input."""
+
+import numpy as np
+import pytest
+
+from lbgnn_sym.cli import EXIT_BAD_INPUT, main
+from sims.cli.simulate import SIMULATE
+from sims.config import Gains, SimConfig
+from sims.integrate import output_grid, simulate
+
+SMALL = dict(n_agents=4, hidden_gnn=(3, 3), hidden_dnn=(3, 3))
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    return simulate(SimConfig(t_final=0.5, dt_out=0.05, chunk_time=0.2, **SMALL), progress=False)
+
+
+def test_short_run_completes_with_finite_states(short_run):
+    r = short_run
+    assert r.status == "completed", r.message
+    assert np.allclose(r.t, np.arange(11) * 0.05)
+    for name in ("q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2", "phi1", "phi2"):
+        assert np.all(np.isfinite(getattr(r, name))), name
+    st = r.stats
+    assert st["n_steps"] > 0 and st["n_rhs"] >= st["n_steps"] and st["t_stop"] == pytest.approx(0.5)
+    assert st["integrator_calls"] == 3  # chunks 0.2 + 0.2 + 0.1 s
+    # the run moved: the agents accelerate towards the estimates, the target follows f
+    assert np.linalg.norm(r.qd[-1]) > 0 and not np.allclose(r.q0[-1], r.q0[0])
+    assert st["max_theta1_norm"] < r.config.theta_bar and st["max_theta2_norm"] < r.config.theta_bar
+    # the target integrates as q̈0 = f(Q0): compare with an explicit RK4 of f alone
+    from sims.dynamics import target_drift
+
+    def f(Q):
+        return np.concatenate([Q[3:], target_drift(Q)])
+
+    Q = np.concatenate([r.q0[0], r.q0d[0]])
+    h = 0.001
+    for _ in range(500):
+        k1 = f(Q); k2 = f(Q + h / 2 * k1); k3 = f(Q + h / 2 * k2); k4 = f(Q + h * k3)
+        Q = Q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    assert np.allclose(Q[:3], r.q0[-1], atol=1e-5)
+
+
+def test_rk4_converges_to_the_cvodes_solution():
+    ref = simulate(SimConfig(t_final=0.5, dt_out=0.05, rtol=1e-10, atol=1e-12, **SMALL), progress=False)
+    errs = []
+    for sub in (10, 40):
+        r = simulate(SimConfig(t_final=0.5, dt_out=0.05, method="rk4", rk_substeps=sub, **SMALL), progress=False)
+        assert r.status == "completed" and r.stats["n_rhs"] == 4 * r.stats["n_steps"]
+        errs.append(np.abs(r.theta1 - ref.theta1).max())
+    assert errs[1] < errs[0] / 8  # fixed-step RK4 approaches the adaptive reference as h shrinks
+
+
+def test_literal_interaction_stops_with_the_documented_message():
+    # phase 0 puts agents 1 and 2 (neighbours on the path) level at y = 10 sin 60°
+    cfg = SimConfig(
+        n_agents=6, hidden_gnn=(3, 3), hexagon_phase_deg=0.0, interaction="paper", t_final=0.3, dt_out=0.05, max_num_steps=300
+    )
+    r = simulate(cfg, progress=False)
+    assert r.status == "stopped"
+    assert "agents 1 and 2" in r.message or "agents 4 and 5" in r.message
+    assert "|y_" in r.message and "stopped after t =" in r.message
+    assert len(r.t) >= 1 and np.all(np.isfinite(r.q))  # what was computed is kept
+    # the regularized model runs through the same start
+    ok = simulate(cfg.with_(interaction="regularized"), progress=False)
+    assert ok.status == "completed"
+
+
+def test_output_grid():
+    assert np.allclose(output_grid(SimConfig(t_final=1.0, dt_out=0.25)), [0, 0.25, 0.5, 0.75, 1.0])
+    assert len(output_grid(SimConfig())) == 6001
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"topology": "wheel"}, "topology"),
+        ({"phi1": "cnn"}, "phi1"),
+        ({"pinned": ()}, "pinned"),
+        ({"t_final": -1.0}, "t_final"),
+        ({"dt_out": 0.0}, "dt_out"),
+        ({"method": "euler"}, "method"),
+        ({"interaction": "literal"}, "interaction"),
+    ],
+)
+def test_bad_config_raises_before_integration(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        SimConfig(**kwargs)
+
+
+def test_non_positive_gain_raises():
+    with pytest.raises(ValueError, match="k2"):
+        Gains(k2=0.0)
+
+
+def test_cli_bad_input_exits_2_before_integration(tmp_path, capsys):
+    bad_toml = tmp_path / "run.toml"
+    bad_toml.write_text("[run\ntopology = 'path'\n")
+    for argv in (
+        ["simulate", "--topology", "wheel", "--out", str(tmp_path / "a")],
+        ["simulate", "--pinned", "", "--out", str(tmp_path / "a")],
+        ["simulate", "--t-final", "-2", "--out", str(tmp_path / "a")],
+        ["simulate", "--config", str(bad_toml), "--out", str(tmp_path / "a")],
+        ["simulate", "--config", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "a")],
+    ):
+        assert main(argv, commands=[SIMULATE]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "topology" in err and "pinned" in err and "t_final" in err and "config" in err
+    assert not (tmp_path / "a").exists()
