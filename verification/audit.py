@@ -65,24 +65,48 @@ class Section:
 
 
 def _as_section(key: str, title: str, *results) -> Section:
+    """Collect results (objects with ``checks``, ``summary()``, ``to_dict()``), optionally as ``(tag, result)``.
+
+    A tag is appended to each check name, so that repeated checks (one per
+    topology, say) stay distinguishable in the report.
+    """
     checks, texts, details = [], [], {}
-    for r in results:
-        checks.extend(list(r.checks))
-        texts.append(r.summary())
+    for item in results:
+        tag, r = item if isinstance(item, tuple) else (None, item)
+        for c in r.checks:
+            checks.append(c if tag is None else Check(f"{c.name} [{tag}]", c.verdict, c.evidence, c.reason, c.counterexample))
+        texts.append(r.summary() if tag is None else f"[{tag}]\n{r.summary()}")
         d = r.to_dict()
-        details[d.get("title") or d.get("lemma") or f"part{len(details)}"] = d
+        details[tag or d.get("title") or d.get("lemma") or f"part{len(details)}"] = d
     return Section(key, title, checks, "\n\n".join(texts), details)
+
+
+@dataclass
+class _Checks:
+    """Adapter for a bare list of checks."""
+
+    checks: list
+    title: str
+
+    def summary(self) -> str:
+        return "\n".join(f"[{c.verdict.value:>12}] {c.name}: {c.reason}" for c in self.checks)
+
+    def to_dict(self) -> dict:
+        return {"title": self.title, "checks": [c.to_dict() for c in self.checks]}
 
 
 # ----------------------------------------------------------------- sections
 def section_eigen(quick: bool) -> Section:
+    from lbgnn_sym.graph import named_graph
     from verification import eigen_bounds as eb
 
-    parts = [eb.exhaustive_bounds(7)]
-    parts.append(eb.search_bounds((10, 20) if quick else (10, 20, 50, 100), seed=0, budget=200 if quick else 2000))
+    parts = [("exhaustive N ≤ 7", eb.exhaustive_bounds(7))]
+    trees = (8, 10) if quick else (8, 10, 12, 14)
+    parts.append((f"all trees N = {', '.join(map(str, trees))}", _Checks(eb.tree_bounds(trees), "trees")))
+    parts.append(("search", eb.search_bounds((10, 20) if quick else (10, 20, 50, 100), seed=0, budget=200 if quick else 2000)))
     for top in PAPER_TOPOLOGIES:
-        parts.append(eb.spectrum_report(top, PAPER_PINNED, n_dim=3, n_agents=6))
-    parts.append(eb.lemma_proof_steps())
+        parts.append((f"{top}, pinned {{0,2,4}}", eb.spectrum_report(named_graph(top, 6), PAPER_PINNED, n_dim=3)))
+    parts.append(("proof steps", eb.lemma_proof_steps()))
     return _as_section("lambda-bounds", "Lemma lambda-bounds: eigenvalues of H = (L_G + B) ⊗ I_n", *parts)
 
 
@@ -114,16 +138,16 @@ def section_algebra(quick: bool) -> Section:
 
 
 def section_jacobians(quick: bool) -> Section:
-    from verification import jacobian_lemma as jl
+    from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians
 
-    results = [jl.check_jacobians(arch, n_graphs=6 if quick else 50, seed=0) for arch in ("gnn", "gat", "dnn")]
+    results = [(arch, check_jacobians(JacobianCheckConfig(arch, n_graphs=50, seed=0), quick=quick)) for arch in ("gnn", "gat", "dnn")]
     return _as_section("jacobian-lemmas", "Jacobian Lemmas deep-jacobian and deep-gat-jacobian (closed form vs exact AD)", *results)
 
 
 def section_remainder(quick: bool) -> Section:
-    from verification.remainder import RemainderConfig, check_remainder
+    from verification.remainder import check_remainder, default_audit_configs
 
-    results = [check_remainder(RemainderConfig(arch=arch), quick=quick) for arch in ("gnn", "gat")]
+    results = [(f"{cfg.arch} hidden {cfg.hidden}", check_remainder(cfg, quick=quick)) for cfg in default_audit_configs()]
     return _as_section("lagrange-remainder", "Lagrange-remainder Lemmas (growth of the Hessian in ‖κ‖)", *results)
 
 
