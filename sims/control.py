@@ -14,7 +14,8 @@ Equations implemented (labels of ``lbgnn-paper.tex``):
 * q̃_i = q0 − q̂0,i (``state-est-error``), ê_i = q̂0,i − q_i (``state-est-reg-error``);
 * the implementable form of r1,i used by the observer and Φ1's update law,
   s1,i = b_i q̃̇_i + Σ_{j∈N_i}(q̂̇0,j − q̂̇0,i) + α1 Σ_{j∈N_i}(q̂0,j − q̂0,i) + α1 b_i q̃_i
-  (:func:`observer_feedback`; it is −(ℋ r1)_i of eq. ``aleph-ensemble-1``);
+  (:func:`observer_feedback`; it equals (ℋ r1)_i with ℋ = (L_G + B) ⊗ I_n, the
+  term of eqs. ``state-est-error-ensemble`` and ``aleph-ensemble-1``);
 * r2,i = ê̇_i + α2 ê_i (``aux-state-est-reg-error``, :func:`regulation_error`);
 * observer ``observer``: q̂̈0,i = φ̂1,i + Σ_{j∈N_i^{k−1}} ∇_{θ̂1,j}φ̂1,i (θ̂1,i − θ̂1,j) + k1 s1,i.
   The paper prints (θ̂_i − θ̂_j) without the subscript 1: a typo, the

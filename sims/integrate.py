@@ -69,7 +69,7 @@ def make_integrator(loop: ClosedLoop, n_intervals: int) -> ca.Function:
     dae = loop.integrator_dae()
     grid = [c.dt_out * (k + 1) for k in range(n_intervals)]
     if c.method == "rk4":
-        return ca.integrator("lbgnn_rk4", "rk", dae, 0.0, grid, {"number_of_finite_elements": c.rk_substeps})
+        return _rk4_chunk(loop, n_intervals)
     opts = {
         "abstol": c.atol,
         "reltol": c.rtol,
@@ -85,6 +85,29 @@ def make_integrator(loop: ClosedLoop, n_intervals: int) -> ca.Function:
     else:  # pragma: no cover - SimConfig validates the method
         raise ValueError(f"method: unknown {c.method!r}")
     return ca.integrator("lbgnn_cvodes", "cvodes", dae, 0.0, grid, opts)
+
+
+def _rk4_chunk(loop: ClosedLoop, n_intervals: int) -> ca.Function:
+    """Classical RK4, ``rk_substeps`` equal steps per output interval: ``(x0) -> xf[size x n_intervals]``.
+
+    Written with ``Function.fold``/``mapaccum`` rather than CasADi's ``"rk"``
+    plugin, whose ``number_of_finite_elements`` spans the whole grid and
+    inserts extra steps to reach output times that do not fall on its own
+    step grid (measured: 12 step calls for 10 intervals at 10 elements).
+    """
+    c = loop.config
+    h = c.dt_out / c.rk_substeps
+    X = ca.MX.sym("x", loop.layout.size)
+    f = loop.ode_callback
+    k1 = f(X)
+    k2 = f(X + h / 2 * k1)
+    k3 = f(X + h / 2 * k2)
+    k4 = f(X + h * k3)
+    step = ca.Function("lbgnn_rk4_step", [X], [X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    interval = step.fold(c.rk_substeps) if c.rk_substeps > 1 else step
+    chunk = interval.mapaccum("lbgnn_rk4_chunk", n_intervals)
+    x0 = ca.MX.sym("x0", loop.layout.size)
+    return ca.Function("lbgnn_rk4", [x0], [chunk(x0)], ["x0"], ["xf"])
 
 
 class _Counter:

@@ -80,3 +80,18 @@ def test_observer_feedback_by_hand():
     want0 = (q0d - qhd[:, 0]) + (qhd[:, 1] - qhd[:, 0]) + a1 * (qh[:, 1] - qh[:, 0]) + a1 * (q0 - qh[:, 0])
     want1 = (qhd[:, 0] - qhd[:, 1]) + (qhd[:, 2] - qhd[:, 1]) + a1 * ((qh[:, 0] - qh[:, 1]) + (qh[:, 2] - qh[:, 1]))
     assert np.allclose(s1[:, 0], want0) and np.allclose(s1[:, 1], want1)
+
+
+def test_observer_feedback_is_H_times_r1():
+    """s1 = ℋ r1 with ℋ = (L_G + B) ⊗ I_3 and r1,i = q̃̇_i + α1 q̃_i (eqs. aux-state-est-error, graph-interaction-matrix)."""
+    from lbgnn_sym.graph import interaction_matrix
+
+    A = named_graph("tree", 5)
+    b = np.array([0.0, 1.0, 0.0, 1.0, 0.0])
+    rng = np.random.default_rng(7)
+    qh, qhd = rng.standard_normal((3, 5)), rng.standard_normal((3, 5))
+    q0, q0d = rng.standard_normal(3), rng.standard_normal(3)
+    r1 = (q0d[:, None] - qhd) + 0.85 * (q0[:, None] - qh)  # columns = agents
+    want = interaction_matrix(A, b, 3) @ r1.T.reshape(-1)
+    got = observer_feedback(qh, qhd, q0, q0d, A, b, 0.85)
+    assert np.allclose(got.T.reshape(-1), want, rtol=1e-13, atol=1e-13)
