@@ -18,22 +18,47 @@ time, the integrator's flag, the closest pair of neighbours in y (the
 singularity of the paper's h_x) and whether the right-hand side is still
 finite at the last state.
 
-Methods (``config.method``), measured on the default GAT+GNN path run
-(2 simulated seconds, 2-core machine of this project; see the numbers in the
-module's ``METHOD_NOTES`` and in the report of issue 4):
+Methods (``config.method``). Measured on the default GAT+GNN path run
+(15,090 states), first 2 s, against a CVODES-Adams reference at rtol 1e-9,
+atol 1e-11 (2,491 steps, 3,826 right-hand sides), on this project's 2-core
+machine while other jobs shared it (so seconds are indicative; counts are
+exact). Max deviation from the reference over the 2 s:
+
+===================  ======  =====  ================  ==========  =========  ==========
+method               steps   RHS    integrate time    q (m)       θ̂1         θ̂2
+===================  ======  =====  ================  ==========  =========  ==========
+cvodes-adams 1e-6    969     1521   13.2 s            1.5e-4      1.3e-3     3.5e-5
+cvodes-bdf-gmres     948     1193*  18.8 s            5.4e-4      4.1e-3     1.4e-4
+rk4, h = 0.01        200     800    5.2 s             1.3e-1      8.3e-1     6.1e-2
+rk4, h = 0.0025      800     3200   14.2 s            1.3e-1      7.6e-1     5.7e-2
+rk4, h = 0.000625    3200    12800  53.2 s            2.3e-3      1.6e-2     6.4e-4
+===================  ======  =====  ================  ==========  =========  ==========
+
+(* plus the GMRES Jacobian-vector products, each a forward sweep of the SX
+function, not counted.) Fixed-step RK4 converges slowly here (order below 4:
+the vector field has kinks — |·| in f and h, all agents start with equal
+velocities and weights) and needs ~8× the right-hand sides of Adams for a
+15× larger error; BDF-GMRES takes as many steps as Adams, each dearer.
+Hence the default:
 
 * ``"cvodes-adams"`` (default): CVODES Adams–Moulton with functional
-  (fixed-point) iteration, no Jacobian. The state has ~15,000 entries and the
-  vector field is not stiff for the regularized interaction at the default
-  gains, so a variable-order explicit-like multistep method that needs
-  about one right-hand side per step is the cheapest accurate choice.
+  (fixed-point) iteration, no Jacobian, about 1.6 right-hand sides per step.
+  On the full 60 s default run: 64,678 steps, 117,042 right-hand sides
+  (steps per simulated second: ~60 between 2 s and 8 s, 1,000–3,800
+  between 17 s and 47 s, 200–1,600 after 50 s; the cost is not uniform in
+  time, see issue 5).
 * ``"cvodes-bdf-gmres"``: CVODES BDF with a GMRES Krylov solver (Jacobian-
-  vector products by CasADi's forward AD of the monolithic function). Each
-  step costs several Jacobian-vector products; memory grows quickly — issue
-  4 reports 15 GB on long runs. Kept for comparison and stiff experiments.
+  vector products by CasADi's forward AD of the SX function). Issue 4
+  reports that on long runs of a monolithic function its memory grew to
+  15 GB; measure only on short horizons under ``ulimit -v``.
 * ``"rk4"``: classical fixed-step RK4, ``config.rk_substeps`` steps per output
   interval (4 right-hand sides per step, no error control, so
   ``rtol``/``atol`` are ignored).
+
+All three call the vector field through
+:class:`sims.closed_loop._OdeCallback`, which hides the ~2·10⁷-entry
+Jacobian sparsity from CasADi's integrator set-up (computing it took minutes
+and ~10 GB).
 """
 
 from __future__ import annotations
