@@ -108,3 +108,18 @@ def test_cli_bad_input_exits_2_before_integration(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "topology" in err and "pinned" in err and "t_final" in err and "config" in err
     assert not (tmp_path / "a").exists()
+
+
+def test_cli_runs_from_toml_with_overrides(tmp_path, capsys):
+    import json
+
+    toml = tmp_path / "run.toml"
+    toml.write_text("[run]\nn_agents = 3\nhidden_gnn = [2, 2]\nt_final = 0.1\ndt_out = 0.05\n")
+    out = tmp_path / "run"
+    code = main(["simulate", "--config", str(toml), "--seed", "3", "--pinned", "1", "--no-rerun", "--out", str(out), "--json"],
+                commands=[SIMULATE])
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "completed" and code in (0, 1)  # 1 only if a certificate item does not hold
+    assert data["config"]["seed"] == 3 and data["config"]["n_agents"] == 3 and data["config"]["pinned"] == [1]
+    assert (out / "result.npz").exists()
+    assert data["stats"]["n_rhs"] > 0 and data["projection"]["theta_bar"] == 50.0
