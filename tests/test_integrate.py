@@ -123,3 +123,13 @@ def test_cli_runs_from_toml_with_overrides(tmp_path, capsys):
     assert data["config"]["seed"] == 3 and data["config"]["n_agents"] == 3 and data["config"]["pinned"] == [1]
     assert (out / "result.npz").exists()
     assert data["stats"]["n_rhs"] > 0 and data["projection"]["theta_bar"] == 50.0
+
+
+@pytest.mark.slow
+def test_default_60_s_run_completes():
+    """The paper's GAT+GNN path run (≈ 15 min on 2 busy cores): completes, finite, inside the ball."""
+    r = simulate(SimConfig(), progress=False)
+    assert r.status == "completed", r.message
+    assert len(r.t) == 6001 and np.all(np.isfinite(r.theta1)) and np.all(np.isfinite(r.theta2))
+    assert r.stats["max_theta1_norm"] <= r.config.theta_bar and r.stats["max_theta2_norm"] <= r.config.theta_bar
+    assert r.stats["max_norm_q0"] > 500  # the printed f drives the target far away (Assumption target-bound fails)
