@@ -43,27 +43,27 @@ def _sigma_bar(net, x):
     return ca.vertcat(net.activation(x), 1)
 
 
-def _layer_kernel(net, layer: int) -> ca.Function:
+def _layer_kernel(net, layer: int, sym=ca.SX.sym) -> ca.Function:
     """SX kernel of one node's layer ℓ < k (GNN/DNN): (vec W_i, z_i) -> σ̄(W_iᵀ z_i)."""
     rows, cols = net.widths[layer] + 1, net.widths[layer + 1]
-    w = ca.SX.sym("w", rows * cols)
-    z = ca.SX.sym("z", rows)
+    w = sym("w", rows * cols)
+    z = sym("z", rows)
     out = _sigma_bar(net, ca.mtimes(ca.reshape(w, rows, cols).T, z))
     return ca.Function(f"{net.arch}_layer{layer}", [w, z], [out])
 
 
-def _gat_kernel(net, layer: int, M: int) -> ca.Function:
+def _gat_kernel(net, layer: int, M: int, sym=ca.SX.sym) -> ca.Function:
     """SX kernel of one GAT node's layer: (vec W_i, a_i, P_i[(d+1) x M], mask_i[1 x M]) -> σ̄(W_iᵀ Σ_m β_im P_im).
 
     Column 0 of P_i is the node itself (N̄_i is sorted and contains i, so the
     first member is real); padded columns have mask 0 and get β = 0 exactly.
     """
     rows, d = net.widths[layer] + 1, net.widths[layer + 1]
-    w = ca.SX.sym("w", rows * d)
-    a = ca.SX.sym("a", 2 * d)
-    P = ca.SX.sym("P", rows, M)
-    mask = ca.SX.sym("mask", 1, M)
-    own = ca.SX.sym("own", rows)
+    w = sym("w", rows * d)
+    a = sym("a", 2 * d)
+    P = sym("P", rows, M)
+    mask = sym("mask", 1, M)
+    own = sym("own", rows)
     W = ca.reshape(w, rows, d)
     c_own = ca.mtimes(a[:d].T, ca.mtimes(W.T, own))
     msgs = ca.mtimes(W.T, P)  # d x M
@@ -78,11 +78,11 @@ def _gat_kernel(net, layer: int, M: int) -> ca.Function:
     return ca.Function(f"gat_layer{layer}", [w, a, P, mask, own], [_sigma_bar(net, ca.mtimes(W.T, z))])
 
 
-def _output_kernel(net) -> ca.Function:
+def _output_kernel(net, sym=ca.SX.sym) -> ca.Function:
     k = net.depth
     rows, cols = net.widths[k] + 1, net.widths[k + 1]
-    w = ca.SX.sym("w", rows * cols)
-    z = ca.SX.sym("z", rows)
+    w = sym("w", rows * cols)
+    z = sym("z", rows)
     return ca.Function(f"{net.arch}_out", [w, z], [ca.mtimes(ca.reshape(w, rows, cols).T, z)])
 
 

@@ -93,10 +93,10 @@ def machine() -> dict:
         "casadi": casadi.__version__,
         "numpy": numpy.__version__,
     }
-    try:
-        import jax
+    try:  # the installed version, without the seconds an import of jax takes
+        from importlib.metadata import version
 
-        info["jax"] = jax.__version__
+        info["jax"] = version("jax")
     except Exception:
         info["jax"] = None
     return info

@@ -52,17 +52,24 @@ def _rows(net):
     return l0, rest
 
 
-def _kernel(net, M: int, M0: int) -> ca.Function:
-    """The per-agent SX kernel (see the module docstring); M ego members, M0 padded members of each (GAT)."""
+def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
+    """The per-agent kernel (see the module docstring); M ego members, M0 padded members of each (GAT).
+
+    ``symbolic="SX"``: scalar expression graph (C code unrolled to scalar
+    operations); ``"MX"``: matrix graph whose C code calls dense loops
+    (smaller code, faster to compile).
+    """
+    T = getattr(ca, symbolic)
+    sym = T.sym
     if net.depth != 2:
         raise ValueError(f"net: the local kernel is written for two hidden layers, got {net.depth}")
     d_in, (d0, d1), d_out = net.d_in, net.hidden, net.d_out
     l0_rows, rest_rows = _rows(net)
     p0, pr = len(l0_rows), len(rest_rows)
-    L0 = ca.SX.sym("L0", p0, M)
-    rest = ca.SX.sym("rest", pr)
-    mask1 = ca.SX.sym("mask1", 1, M)
-    w = ca.SX.sym("w", d_out)
+    L0 = sym("L0", p0, M)
+    rest = sym("rest", pr)
+    mask1 = sym("mask1", 1, M)
+    w = sym("w", d_out)
 
     def block(vec_rows, b):  # a block of θ_i from the L0 column / rest vector
         pos = {r: k for k, r in enumerate(vec_rows)}
@@ -71,38 +78,38 @@ def _kernel(net, M: int, M0: int) -> ca.Function:
     Wb = {b.layer: b for b in net.blocks if b.kind == "W"}
     Ab = {b.layer: b for b in net.blocks if b.kind == "a"}
     if net.uses_attention:
-        P0 = ca.SX.sym("P0", d_in + 1, M * M0)
-        mask0 = ca.SX.sym("mask0", 1, M * M0)
-        own0 = ca.SX.sym("own0", d_in + 1, M)
+        P0 = sym("P0", d_in + 1, M * M0)
+        mask0 = sym("mask0", 1, M * M0)
+        own0 = sym("own0", d_in + 1, M)
         extra = [P0, mask0, own0]
-        g0 = _gat_kernel(net, 0, M0)
+        g0 = _gat_kernel(net, 0, M0, sym)
         H0 = [g0(L0[block(l0_rows, Wb[0]), m], L0[block(l0_rows, Ab[0]), m], P0[:, m * M0 : (m + 1) * M0],
                  mask0[:, m * M0 : (m + 1) * M0], own0[:, m]) for m in range(M)]
-        g1 = _gat_kernel(net, 1, M)
+        g1 = _gat_kernel(net, 1, M, sym)
         P1 = ca.horzcat(*H0)
         h1 = g1(rest[block(rest_rows, Wb[1])], rest[block(rest_rows, Ab[1])], P1, mask1, H0[0])
     else:
-        Z0 = ca.SX.sym("Z0", d_in + 1, M)
+        Z0 = sym("Z0", d_in + 1, M)
         extra = [Z0]
-        k0, k1 = _layer_kernel(net, 0), _layer_kernel(net, 1)
+        k0, k1 = _layer_kernel(net, 0, sym), _layer_kernel(net, 1, sym)
         H0 = [k0(L0[:, m], Z0[:, m]) for m in range(M)]  # GNN: L0 is exactly vec W^(0)
         z1 = H0[0] * mask1[0]
         for m in range(1, M):
             z1 = z1 + mask1[m] * H0[m]
         h1 = k1(rest[block(rest_rows, Wb[1])], z1)
-    phi = _output_kernel(net)(rest[block(rest_rows, Wb[2])], h1)
+    phi = _output_kernel(net, sym)(rest[block(rest_rows, Wb[2])], h1)
     direction = ca.repmat(L0[:, 0], 1, M) - L0
     corr = ca.jtimes(phi, ca.vec(L0), ca.vec(direction))
     objective = ca.dot(w, phi)
     g_l0 = ca.sum2(ca.reshape(ca.gradient(objective, ca.vec(L0)), p0, M))
     g_rest = ca.gradient(objective, rest)
-    grad = ca.SX(net.n_params, 1)
+    grad = T(net.n_params, 1)
     grad[l0_rows] = g_l0
     grad[rest_rows] = g_rest
     return ca.Function(f"{net.arch}_local_terms", [L0, rest, mask1, w, *extra], [phi, corr, grad])
 
 
-def local_network_terms(net, kappa, theta, w, parallelization: str = "serial"):
+def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", symbolic: str = "SX"):
     """MX drop-in for ``sims.control.network_terms``: ``(phi, correction, gradient)`` (d_out x N, d_out x N, p x N)."""
     N = net.n_nodes
     idx, mask = ego_members(net)
@@ -120,19 +127,19 @@ def local_network_terms(net, kappa, theta, w, parallelization: str = "serial"):
         M0 = 1
         Z = ca.mtimes(Kbar, ca.sparsify(ca.DM(net.adjacency_self.astype(float))))
         args += [Z[:, flat]]
-    kern = _kernel(net, M, M0)
+    kern = _kernel(net, M, M0, symbolic)
     mapped = kern.map(N, "thread", 2) if parallelization == "thread" else kern.map(N, parallelization)
     phi, corr, grad = mapped(*args)
     return phi, corr, grad
 
 
-def local_terms_function(net, parallelization: str = "serial") -> ca.Function:
+def local_terms_function(net, parallelization: str = "serial", symbolic: str = "SX") -> ca.Function:
     """``terms(kappa, theta, w) -> (phi, corr, grad)`` built from :func:`local_network_terms`."""
     kappa = ca.MX.sym("kappa", net.d_in, net.n_nodes)
     theta = ca.MX.sym("theta", net.n_params, net.n_nodes)
     w = ca.MX.sym("w", net.d_out, net.n_nodes)
-    out = local_network_terms(net, kappa, theta, w, parallelization)
-    return ca.Function(f"{net.arch}_local_{parallelization}", [kappa, theta, w], list(out),
+    out = local_network_terms(net, kappa, theta, w, parallelization, symbolic)
+    return ca.Function(f"{net.arch}_local_{symbolic.lower()}_{parallelization}", [kappa, theta, w], list(out),
                        ["kappa", "theta", "w"], ["phi", "corr", "grad"])
 
 

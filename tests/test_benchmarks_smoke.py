@@ -60,3 +60,26 @@ def test_quick_plan_and_json(tmp_path, monkeypatch):
     assert code == 0 and data["machine"]["cpu_count"] >= 1 and data["scaling"][0]["graph"] == "ring"
     with pytest.raises(SystemExit):
         bench.plan(bench.parse_args(["--cases", "nope"]))
+
+
+@pytest.mark.parametrize("arch", ["gat", "gnn"])
+def test_local_kernel_terms_match_network_terms(arch):
+    from benchmarks.local_kernel import local_terms_function, reference_terms_function
+
+    net = KernelCase("t", arch, 2, n_agents=4, hidden=(3, 2)).network()
+    assert agreement(reference_terms_function(net), local_terms_function(net), "terms", net) <= 1e-12
+    assert agreement(reference_terms_function(net), local_terms_function(net, symbolic="MX"), "terms", net) <= 1e-12
+
+
+def test_local_rhs_matches_the_simulator():
+    from sims.closed_loop import ClosedLoop
+    from sims.config import SimConfig
+
+    from benchmarks.rhs import _perturbed_state
+    from benchmarks.rhs_local import local_rhs_function
+
+    loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), phi1="gat", phi2="gnn"))
+    x = _perturbed_state(loop, 5)
+    ref = np.asarray(loop.rhs_function(x)).ravel()
+    got = np.asarray(local_rhs_function(loop)(x)).ravel()
+    assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.abs(ref).max())
