@@ -36,8 +36,6 @@ def parse_args(argv=None):
     ap.add_argument("--optimization", default="-O1", help="compiler optimisation flag (default -O1)")
     ap.add_argument("--compile-rhs", action="store_true", help="also compile the monolithic RHS (~100 s of gcc)")
     ap.add_argument("--sim-seconds", type=float, default=0.0, help="simulate this many seconds per pair (0: skip)")
-    ap.add_argument("--integrate-seconds", type=float, default=0.0,
-                    help="integrate the monolithic and the local-kernel RHS this long with CVODES (0: skip; 60: the paper's run)")
     ap.add_argument("--no-local", action="store_true", help="skip the local-kernel RHS prototype")
     ap.add_argument("--sizes", default=None, help="comma list of N for the scaling table")
     ap.add_argument("--cases", default=None, help="comma list of kernel cases (phi1-gat, phi1-gnn, phi2-gnn)")
@@ -110,12 +108,6 @@ def rhs_table(rows) -> str:
                          f"{r.get('local_gcc_median_s', float('nan')) * 1e3:.3f} ms (×{r.get('local_gcc_speedup', float('nan')):.2f}),"
                          f" compile {r.get('local_gcc_compile_s', float('nan')):.1f} s cold, "
                          f"{r.get('local_gcc_warm_load_s', float('nan')):.2f} s warm; err {r['local_max_rel_err']:.1e}")
-        if "integrate" in r:
-            it = r["integrate"]
-            lines.append(f"           CVODES to t = {it['reference']['t_final']} s: monolithic VM {it['reference']['wall_s']:.1f} s "
-                         f"({it['reference']['n_steps']} steps, {it['reference']['n_rhs']} RHS), local gcc "
-                         f"{it['local_gcc']['wall_s']:.1f} s ({it['local_gcc']['n_steps']} steps); ×{it['wall_ratio']:.2f}; "
-                         f"final states differ by {it['final_state_rel_diff']:.1e} (relative)")
         if "sim" in r:
             lines.append(f"           simulate {r['sim']}")
     return "\n".join(lines)
@@ -158,7 +150,7 @@ def main(argv=None) -> int:
         log("closed-loop RHS …")
         out["rhs"] = run_rhs(PAIRS, budget_s=max(cfg["budget_s"], 0.2), compile_rhs=args.compile_rhs,
                              optimization=cfg["optimization"], sim_seconds=args.sim_seconds,
-                             local=not (args.no_local or args.quick), integrate_seconds=args.integrate_seconds, log=log)
+                             local=not (args.no_local or args.quick), log=log)
         print(rhs_table(out["rhs"]))
     if "scaling" in cfg["sections"]:
         log("scaling …")

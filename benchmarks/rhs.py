@@ -9,11 +9,9 @@ the same Function compiled with :func:`lbgnn_sym.compiled.compile_function`
 short ``sims.integrate.simulate`` run (wall time, steps, RHS evaluations).
 
 With ``local=True`` the same figures for the prototype of
-:mod:`benchmarks.rhs_local` (per-agent local kernels, VM and compiled), and
-with ``integrate_seconds > 0`` both right-hand sides are integrated by the same
-CVODES setup as the simulator's default (Adams, functional iteration, the
-config's rtol/atol) from x(0) to that time: wall time, steps, RHS evaluations
-and the relative difference of the final states.
+:mod:`benchmarks.rhs_local` (per-agent local kernels, VM and compiled).
+Integrating the prototype is left to the simulator (it needs a hook to put a
+Function behind its integrator; see the issue-5 notes).
 """
 
 from __future__ import annotations
@@ -44,25 +42,9 @@ def _perturbed_state(loop, seed: int) -> np.ndarray:
     return x
 
 
-def integrate(fn: ca.Function, x0: np.ndarray, t_final: float, config) -> dict:
-    """Integrate ẋ = fn(x) from x0 over [0, t_final] with CVODES Adams/functional (config's tolerances)."""
-    x = ca.MX.sym("x", x0.size)
-    opts = {"abstol": config.atol, "reltol": config.rtol, "max_num_steps": 10**7, "disable_internal_warnings": True,
-            "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
-    t0 = time.perf_counter()
-    integ = ca.integrator("bench_cvodes", "cvodes", {"x": x, "ode": fn(x)}, 0.0, t_final, opts)
-    build = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    xf = np.asarray(integ(x0=x0)["xf"], dtype=float).reshape(-1)
-    wall = time.perf_counter() - t0
-    st = integ.stats()
-    return {"t_final": t_final, "wall_s": wall, "integrator_build_s": build, "n_steps": st.get("nsteps"),
-            "n_rhs": st.get("nfevals"), "xf": xf}
-
-
 def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compile_rhs: bool = False,
             optimization: str = "-O1", cache_dir=None, sim_seconds: float = 0.0, local: bool = True,
-            integrate_seconds: float = 0.0, log=print) -> list[dict]:
+            log=print) -> list[dict]:
     """One row per (Φ1, Φ2) pair; ``{"skipped": reason}`` if ``sims.closed_loop`` is unavailable."""
     try:
         from sims.closed_loop import ClosedLoop
@@ -110,7 +92,7 @@ def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compi
                 if tmp:
                     tmp.cleanup()
         if local:
-            _local_rows(loop, fn, xr, row, budget_s, optimization, cache_dir, integrate_seconds, log)
+            _local_rows(loop, fn, xr, row, budget_s, optimization, cache_dir, log)
         if sim_seconds > 0:
             from dataclasses import replace
 
@@ -127,8 +109,8 @@ def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compi
     return rows
 
 
-def _local_rows(loop, ref_fn, xr, row, budget_s, optimization, cache_dir, integrate_seconds, log):
-    """Prototype local-kernel RHS: build, agreement, VM and compiled medians, optional integration race."""
+def _local_rows(loop, ref_fn, xr, row, budget_s, optimization, cache_dir, log):
+    """Prototype local-kernel RHS: build, agreement, VM and compiled medians."""
     t0 = time.perf_counter()
     fn = local_rhs_function(loop)
     row["local_build_s"] = time.perf_counter() - t0
@@ -155,15 +137,6 @@ def _local_rows(loop, ref_fn, xr, row, budget_s, optimization, cache_dir, integr
             row["local_gcc_speedup"] = row["vm_median_s"] / row["local_gcc_median_s"]
         log(f"  rhs {row['pair']:8s} local: VM {row['local_vm_median_s'] * 1e3:.3f} ms, gcc "
             f"{row.get('local_gcc_median_s', float('nan')) * 1e3:.3f} ms (compile {cold.compile_time_s:.1f} s)")
-        if integrate_seconds > 0 and "local_gcc_median_s" in row:
-            x0 = loop.initial_state()
-            a = integrate(ref_fn, x0, integrate_seconds, loop.config)
-            b = integrate(fast, x0, integrate_seconds, loop.config)
-            diff = float(np.max(np.abs(a["xf"] - b["xf"])) / max(1.0, float(np.max(np.abs(a["xf"])))))
-            row["integrate"] = {"reference": {k: v for k, v in a.items() if k != "xf"},
-                                "local_gcc": {k: v for k, v in b.items() if k != "xf"},
-                                "final_state_rel_diff": diff, "wall_ratio": a["wall_s"] / b["wall_s"]}
-            log(f"  rhs {row['pair']:8s} integrate {integrate_seconds} s: {row['integrate']}")
     finally:
         if tmp:
             tmp.cleanup()
