@@ -251,9 +251,40 @@ class ClosedLoop:
         )
 
     @cached_property
+    def local_rhs_function(self) -> ca.Function:
+        """The same vector field from per-agent local kernels (:func:`sims.fast_rhs.local_rhs_function`, MX)."""
+        from .fast_rhs import local_rhs_function
+
+        return self._timed(lambda: local_rhs_function(self))
+
+    @cached_property
+    def ode_function(self) -> ca.Function:
+        """The right-hand side the integrators call, per ``config.rhs``: ``ode(x[size]) -> ode[size]``.
+
+        ``"monolithic"``: :attr:`rhs_function`; ``"local"``: :attr:`local_rhs_function`;
+        ``"local-compiled"``: that Function compiled with gcc and cached
+        (:func:`lbgnn_sym.compiled.compile_function`; statistics in
+        ``ode_function.compile_info``; RuntimeError without a compiler).
+        """
+        if self.config.rhs == "monolithic":
+            return self.rhs_function
+        if self.config.rhs == "local":
+            return self.local_rhs_function
+        from lbgnn_sym.compiled import compile_function
+
+        fn = self.local_rhs_function
+        return self._timed(lambda: compile_function(fn, optimization="-O1"))
+
+    @cached_property
     def ode_callback(self) -> "_OdeCallback":
-        """``rhs_function`` wrapped for CasADi's integrators (see :class:`_OdeCallback`)."""
-        return self._timed(lambda: _OdeCallback(self.rhs_function))
+        """:attr:`ode_function` wrapped for CasADi's integrators (see :class:`_OdeCallback`).
+
+        Jacobian-vector products come from the forward mode of the uncompiled
+        Function (:attr:`rhs_function` or :attr:`local_rhs_function`).
+        """
+        fn = self.ode_function
+        jvp = self.rhs_function if self.config.rhs == "monolithic" else self.local_rhs_function
+        return self._timed(lambda: _OdeCallback(fn, jvp))
 
     def integrator_dae(self) -> dict:
         """``{"x": MX symbol, "ode": MX}`` for :func:`casadi.integrator`, calling :attr:`ode_callback`."""
@@ -262,9 +293,9 @@ class ClosedLoop:
 
     # ------------------------------------------------------------ numerics
     def rhs(self, x) -> np.ndarray:
-        """ẋ at one state (numpy, shape (size,))."""
+        """ẋ at one state (numpy, shape (size,)), from :attr:`ode_function`."""
         x = as_float_array(x, "x", (self.layout.size,), finite=False)
-        return np.asarray(self.rhs_function(x), dtype=float).reshape(-1)
+        return np.asarray(self.ode_function(x), dtype=float).reshape(-1)
 
     def signals(self, X) -> dict[str, np.ndarray]:
         """u, Φ̂1, Φ̂2, the projection flags, q̂̈0 and h at states ``X`` (``(size,)`` or ``(K, size)``).
@@ -302,13 +333,15 @@ class _OdeCallback(ca.Callback):
     methods used here needs it: Adams with functional iteration and the
     RK4 stepper never touch the Jacobian, and BDF with GMRES only needs
     Jacobian-vector products, supplied exactly by the SX function's forward
-    mode (:meth:`get_forward`). So the callback declares a diagonal pattern.
+    mode (:meth:`get_forward`; of ``jvp_source`` when given, e.g. the MX
+    Function behind a compiled one). So the callback declares a diagonal pattern.
     Do not use it with a direct (dense/sparse LU) Newton solver.
     """
 
-    def __init__(self, rhs: ca.Function):
+    def __init__(self, rhs: ca.Function, jvp_source: ca.Function | None = None):
         ca.Callback.__init__(self)
         self._rhs = rhs
+        self._jvp_source = rhs if jvp_source is None else jvp_source  # its forward(n) gives the JVPs
         self._fwd: dict = {}
         self.n_eval = 0  # right-hand-side evaluations requested by integrators
         self.eval_time_s = 0.0
@@ -350,5 +383,5 @@ class _OdeCallback(ca.Callback):
 
     def get_forward(self, nfwd, name, inames, onames, opts):
         if nfwd not in self._fwd:
-            self._fwd[nfwd] = self._rhs.forward(nfwd)
+            self._fwd[nfwd] = self._jvp_source.forward(nfwd)
         return self._fwd[nfwd]

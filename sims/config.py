@@ -16,12 +16,16 @@ from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
 from lbgnn_sym.networks import ARCHITECTURES
 
-__all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS", "METHODS"]
+__all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS", "METHODS", "RHS_FORMULATIONS"]
 
 INTERACTIONS = ("regularized", "paper")
 # Integrators (see sims.integrate): CVODES Adams with functional iteration
 # (default), CVODES BDF with a GMRES Krylov solver, fixed-step classical RK4.
 METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
+# Formulations of the right-hand side (same equations; see sims.closed_loop and
+# sims.fast_rhs): one monolithic SX Function (default), per-agent local kernels
+# mapped in an MX Function, the same compiled with gcc and cached.
+RHS_FORMULATIONS = ("monolithic", "local", "local-compiled")
 
 
 def default_pinned(topology: str, n_agents: int) -> tuple[int, ...]:
@@ -108,6 +112,16 @@ class SimConfig:
         and this bound turns an endless crawl into a reported stop).
     rk_substeps
         For ``method="rk4"``: RK4 steps per output interval dt_out.
+    rhs
+        Formulation of the right-hand side, one of :data:`RHS_FORMULATIONS`
+        (same equations, agree to rounding): ``"monolithic"`` (default) one
+        SX Function for the whole vector field, evaluated by CasADi's VM;
+        ``"local"`` per-agent local network kernels ``map``-ped over the
+        agents (:mod:`sims.fast_rhs`; GNN/GAT with two hidden layers, DNN of
+        any depth); ``"local-compiled"`` the same compiled with gcc and
+        cached under ``$LBGNN_CACHE_DIR`` (a second build loads the cache).
+        Omitted from :meth:`to_dict` when it is the default, so configurations
+        stored before this field existed still compare equal.
     chunk_time
         Simulated seconds per integrator call (the progress bar updates and a
         failure keeps everything up to the failing chunk, then the chunk is
@@ -141,6 +155,7 @@ class SimConfig:
     max_num_steps: int = 2000
     rk_substeps: int = 4
     chunk_time: float = 1.0
+    rhs: str = "monolithic"
 
     n_dim = 3  # the paper's f and h are 3-D
 
@@ -172,6 +187,8 @@ class SimConfig:
         check_int(self.max_num_steps, "max_num_steps", minimum=1)
         check_int(self.rk_substeps, "rk_substeps", minimum=1)
         check_positive(self.chunk_time, "chunk_time")
+        if self.rhs not in RHS_FORMULATIONS:
+            raise ValueError(f"rhs: expected one of {', '.join(RHS_FORMULATIONS)}, got {self.rhs!r}")
         check_int(self.seed, "seed", minimum=0)
         if self.dt_out > self.t_final:
             raise ValueError(f"dt_out: expected at most t_final = {self.t_final}, got {self.dt_out}")
@@ -215,6 +232,8 @@ class SimConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["pinned"] = list(self.pinned_agents)
+        if d["rhs"] == "monolithic":  # the default: keep stored configurations comparable (see ``rhs``)
+            del d["rhs"]
         return d
 
     def to_json(self) -> str:

@@ -184,7 +184,9 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
     field evaluations, counted at the call; BDF-GMRES's Jacobian-vector
     products are not included), ``rhs_time_per_call_s`` and
     ``rhs_time_total_s`` (wall time inside those calls), ``rhs_time_median_s``
-    (measured at x(0)), ``n_states``, ``method``, ``rtol``, ``atol``,
+    (measured at x(0)), ``rhs`` (``config.rhs``), ``rhs_compile`` (for
+    ``"local-compiled"``: ``cached``, ``codegen_time_s``, ``compile_time_s``,
+    ``load_time_s``, ``library``; else None), ``n_states``, ``method``, ``rtol``, ``atol``,
     ``t_stop``, ``integrator`` (summed CVODES statistics) and the monitors
     ``max_norm_q0``, ``final_norm_q0``, ``max_norm_q0d``,
     ``min_level_distance`` (min over samples and neighbours of |y_i − y_j|)
@@ -197,7 +199,7 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
     wall0 = time.perf_counter()
     loop = ClosedLoop(config)
     x0 = loop.initial_state()
-    rhs = loop.rhs_function
+    rhs = loop.ode_function  # per config.rhs (sims.closed_loop.ClosedLoop.ode_function)
     t_grid = output_grid(config)
     n_total = len(t_grid) - 1
     per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
@@ -287,6 +289,8 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
         "p1": loop.layout.p1,
         "p2": loop.layout.p2,
         "method": config.method,
+        "rhs": config.rhs,
+        "rhs_compile": _compile_stats(rhs),
         "rtol": config.rtol,
         "atol": config.atol,
         "t_stop": float(t[-1]),
@@ -316,6 +320,15 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
         message=message,
         stats=stats,
     )
+
+
+def _compile_stats(fn: ca.Function) -> dict | None:
+    """Compile statistics of a :func:`lbgnn_sym.compiled.compile_function` result (None for VM Functions)."""
+    info = getattr(fn, "compile_info", None)
+    if info is None:
+        return None
+    return {"cached": bool(info.cached), "codegen_time_s": info.codegen_time_s, "compile_time_s": info.compile_time_s,
+            "load_time_s": info.load_time_s, "library": info.library}
 
 
 def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float:

@@ -27,6 +27,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="weight seed (default the config's, 0)")
     p.add_argument("--interaction", choices=("regularized", "paper"), default=None, help="interaction model (default regularized)")
     p.add_argument("--config", default=None, help="TOML file with a [run] table; topology and architectures are set per run")
+    p.add_argument("--rhs", default=None, help="right-hand-side formulation: monolithic|local|local-compiled (default monolithic)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of CPUs)")
     p.add_argument("--no-rerun", action="store_true", help="skip the 10x-tighter-tolerance rerun of each certificate")
     p.add_argument("--no-plots", action="store_true", help="no figures")
@@ -52,7 +53,7 @@ def _run(args) -> Report:
     from sims.reproduce import reproduce
 
     base = SimConfig.from_toml(args.config) if args.config else SimConfig()
-    changes = {k: v for k, v in (("t_final", args.t_final), ("seed", args.seed), ("interaction", args.interaction)) if v is not None}
+    changes = {k: v for k, v in (("t_final", args.t_final), ("seed", args.seed), ("interaction", args.interaction), ("rhs", args.rhs)) if v is not None}
     if changes:
         base = base.with_(**changes)
         SimConfig.from_dict(base.to_dict())  # re-validate (with_ uses dataclasses.replace, which validates too)

@@ -29,7 +29,7 @@ from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
 from lbgnn_sym.verdict import jsonable
 
-from ..config import INTERACTIONS, METHODS, SimConfig
+from ..config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
 
 __all__ = ["COMMANDS", "SIMULATE", "config_from_args", "add_run_arguments"]
 
@@ -50,12 +50,14 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", default=None, help=f"integrator: {'|'.join(METHODS)} (default cvodes-adams)")
     p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
     p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-8)")
+    p.add_argument("--rhs", default=None, help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} "
+                   "(default monolithic; local-compiled needs gcc and caches under $LBGNN_CACHE_DIR)")
 
 
 _FIELDS = {
     "topology": "topology", "phi1": "phi1", "phi2": "phi2", "n_agents": "n_agents", "t_final": "t_final",
     "dt_out": "dt_out", "seed": "seed", "interaction": "interaction", "theta_bar": "theta_bar",
-    "method": "method", "rtol": "rtol", "atol": "atol",
+    "method": "method", "rtol": "rtol", "atol": "atol", "rhs": "rhs",
 }
 
 
@@ -134,7 +136,7 @@ def _summary(result, data) -> str:
         f"interaction={c.interaction} t_final={c.t_final:g}s -> {result.status}",
         f"  {result.message}",
         f"  wall {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, integrate {st['integrate_time_s']:.1f}s); "
-        f"{c.method} rtol={c.rtol:g} atol={c.atol:g}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
+        f"{c.method} rtol={c.rtol:g} atol={c.atol:g} rhs={c.rhs}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
         + (f", {rhs * 1e3:.2f} ms per RHS" if rhs else ""),
         f"  states {st['n_states']} (p1={st['p1']}, p2={st['p2']}); samples {st['n_samples']} to t={st['t_stop']:g}s",
         f"  final tracking error ‖e‖ = {st['final_tracking_error']:.4g} m (mean per agent {st['final_mean_tracking_error']:.4g} m)",

@@ -1,0 +1,324 @@
+"""A fast closed-loop right-hand side: small SX glue + per-agent local network kernels (issue 5).
+
+Same equations and state layout as :meth:`sims.closed_loop.ClosedLoop.expressions`
+(observer, controller, update laws with projection; labels ``observer``,
+``controller``, ``update-law-1``/``aleph-1-i``, ``update-law-2``/``aleph-2-i``,
+``proj``), rearranged as
+
+    pre(small state)   -> Q̂0 (Φ1's input), s1, R (Φ2's masked input), r2     SX Function
+    terms_y(κ, θ_y, w) -> φ̂_y, correction_y, gradient_y  (y = 1, 2)         mapped local kernels
+    post(small state, φ̂, corrections) -> q̇, q̈, q̂̇0, q̂̈0, q̇0, q̈0            SX Function
+    ℵ_y = γ_y(−k θ_y (L_G + I) ± gradient_y);  θ̂̇_y = Proj(θ_y, ℵ_y)         MX product + mapped SX kernel
+
+inside one MX Function ``rhs(x[size]) -> ode[size]``, which
+:func:`lbgnn_sym.compiled.compile_function` can compile as a whole (its C
+code holds one kernel per network, not N copies) and cache under
+``$LBGNN_CACHE_DIR``.
+
+Network terms (what ``sims.control.network_terms`` returns), per agent i:
+
+* φ_i;
+* the correction Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j) of eqs. ``observer``/``controller``;
+* the update-law product (Σ_{j∈N̄_i} ∇_{θ_j}φ_i)ᵀ w_i of eqs. ``aleph-1-i``/``aleph-2-i``.
+
+GNN/GAT with two hidden layers (the paper's, eqs. ``deep-gnn-architecture``,
+``deep-gat-architecture``): φ_i depends on the weights θ_j of j ∈ N̄_i only
+through their layer-0 blocks L0_j (W_j^(0), and a_j^(0) for the GAT), and on
+its own remaining blocks. One SX kernel per agent — inputs: the layer-0 blocks
+of the agent's padded closed neighbourhood (own first), its other blocks, the
+aggregated (GNN) or gathered (GAT) inputs of those members, masks and w_i —
+computes all three with SX AD inside the kernel:
+
+* correction = JVP of φ_i in the direction L0_own − L0_m on member m's
+  layer-0 block (zero on the agent's other blocks: θ_i − θ_i = 0);
+* product = reverse sweep of w_iᵀφ_i, the member gradients of the layer-0
+  block summed (a shared perturbation of every θ_j).
+
+DNN (any depth): φ_i depends on θ_i and κ_i only, so the correction is
+exactly 0 and the product is ∇_{θ_i}(w_iᵀφ_i).
+
+GNN/GAT with another depth are not supported here (``ValueError``; use
+``rhs="monolithic"``).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "padded_members",
+    "ego_members",
+    "local_network_terms",
+    "local_terms_function",
+    "local_rhs_function",
+    "fast_rhs_function",
+    "check_supported",
+]
+
+
+# ---------------------------------------------------------------- small kernels
+def padded_members(net) -> tuple[np.ndarray, np.ndarray]:
+    """Closed neighbourhoods N̄_i (sorted) padded to M = max |N̄_i|: indices (N x M) and mask (N x M, 1 = real)."""
+    members = net._members
+    M = max(len(m) for m in members)
+    idx = np.array([list(m) + [m[0]] * (M - len(m)) for m in members], dtype=int)
+    mask = np.array([[1.0] * len(m) + [0.0] * (M - len(m)) for m in members])
+    return idx, mask
+
+
+def ego_members(net) -> tuple[np.ndarray, np.ndarray]:
+    """N̄_i with i first, padded with i to M = max |N̄_i|: indices (N x M) and mask (N x M)."""
+    N = net.n_nodes
+    lists = [[i] + [m for m in net._members[i] if m != i] for i in range(N)]
+    M = max(len(m) for m in lists)
+    idx = np.array([m + [m[0]] * (M - len(m)) for m in lists], dtype=int)
+    mask = np.array([[1.0] * len(m) + [0.0] * (M - len(m)) for m in lists])
+    return idx, mask
+
+
+def _sigma_bar(net, x):
+    return ca.vertcat(net.activation(x), 1)
+
+
+def _layer_kernel(net, layer: int, sym=ca.SX.sym) -> ca.Function:
+    """One node's layer ℓ < k: (vec W_i, z_i) -> σ̄(W_iᵀ z_i)."""
+    rows, cols = net.widths[layer] + 1, net.widths[layer + 1]
+    w = sym("w", rows * cols)
+    z = sym("z", rows)
+    out = _sigma_bar(net, ca.mtimes(ca.reshape(w, rows, cols).T, z))
+    return ca.Function(f"{net.arch}_layer{layer}", [w, z], [out])
+
+
+def _gat_kernel(net, layer: int, M: int, sym=ca.SX.sym) -> ca.Function:
+    """One GAT node's layer: (vec W_i, a_i, P_i[(d+1) x M], mask_i[1 x M], own_i) -> σ̄(W_iᵀ Σ_m β_im P_im).
+
+    Softmax of eq. ``attention-coeff`` over the real members (padded columns
+    have mask 0 and get β = 0 exactly).
+    """
+    rows, d = net.widths[layer] + 1, net.widths[layer + 1]
+    w = sym("w", rows * d)
+    a = sym("a", 2 * d)
+    P = sym("P", rows, M)
+    mask = sym("mask", 1, M)
+    own = sym("own", rows)
+    W = ca.reshape(w, rows, d)
+    c_own = ca.mtimes(a[:d].T, ca.mtimes(W.T, own))
+    msgs = ca.mtimes(W.T, P)  # d x M
+    c = c_own + ca.mtimes(a[d:].T, msgs)  # 1 x M
+    c = mask * c + (1 - mask) * c[0]  # padded entries never exceed the real maximum
+    shift = c[0]
+    for r in range(1, M):
+        shift = ca.fmax(shift, c[r])
+    e = mask * ca.exp(c - shift)
+    beta = e / ca.sum2(e)
+    z = ca.mtimes(P, beta.T)
+    return ca.Function(f"gat_layer{layer}", [w, a, P, mask, own], [_sigma_bar(net, ca.mtimes(W.T, z))])
+
+
+def _output_kernel(net, sym=ca.SX.sym) -> ca.Function:
+    """Output layer (no aggregation): (vec W^(k), z) -> W^(k)ᵀ z."""
+    k = net.depth
+    rows, cols = net.widths[k] + 1, net.widths[k + 1]
+    w = sym("w", rows * cols)
+    z = sym("z", rows)
+    return ca.Function(f"{net.arch}_out", [w, z], [ca.mtimes(ca.reshape(w, rows, cols).T, z)])
+
+
+def check_supported(net) -> None:
+    """``ValueError`` unless the local kernel covers ``net`` (DNN of any depth; GNN/GAT with two hidden layers)."""
+    if net.arch != "dnn" and net.depth != 2:
+        raise ValueError(f"rhs: the local kernel covers GNN/GAT with two hidden layers, got {net.arch} with "
+                         f"{net.depth}; use rhs='monolithic'")
+
+
+def _rows(net):
+    """Row indices of θ_i: layer-0 blocks (W^(0), a^(0)) and the rest, each in layout order."""
+    l0 = [r for b in net.blocks if b.layer == 0 for r in range(b.start, b.stop)]
+    rest = [r for b in net.blocks if b.layer != 0 for r in range(b.start, b.stop)]
+    return l0, rest
+
+
+def _dnn_kernel(net, symbolic: str = "SX") -> ca.Function:
+    """Per-agent DNN kernel: (θ_i[p], κ̄_i[d_in+1], w_i) -> (φ_i, 0, ∇_{θ_i}(w_iᵀφ_i))."""
+    T = getattr(ca, symbolic)
+    th, z0, w = T.sym("theta", net.n_params), T.sym("z0", net.d_in + 1), T.sym("w", net.d_out)
+    W = {b.layer: b for b in net.blocks if b.kind == "W"}
+    z = z0
+    for layer in range(net.depth):
+        z = _layer_kernel(net, layer, T.sym)(th[W[layer].start : W[layer].stop], z)
+    phi = _output_kernel(net, T.sym)(th[W[net.depth].start : W[net.depth].stop], z)
+    grad = ca.gradient(ca.dot(w, phi), th)
+    return ca.Function("dnn_local_terms", [th, z0, w], [phi, T(net.d_out, 1), grad])
+
+
+def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
+    """The per-agent GNN/GAT kernel (module docstring); M ego members, M0 padded members of each (GAT).
+
+    ``symbolic="SX"``: scalar expression graph; ``"MX"``: matrix graph whose
+    C code calls dense loops (smaller code, faster to compile).
+    """
+    T = getattr(ca, symbolic)
+    sym = T.sym
+    check_supported(net)
+    d_in, d_out = net.d_in, net.d_out
+    l0_rows, rest_rows = _rows(net)
+    p0, pr = len(l0_rows), len(rest_rows)
+    L0 = sym("L0", p0, M)
+    rest = sym("rest", pr)
+    mask1 = sym("mask1", 1, M)
+    w = sym("w", d_out)
+
+    def block(vec_rows, b):  # a block of θ_i from the L0 column / rest vector
+        pos = {r: k for k, r in enumerate(vec_rows)}
+        return [pos[r] for r in range(b.start, b.stop)]
+
+    Wb = {b.layer: b for b in net.blocks if b.kind == "W"}
+    Ab = {b.layer: b for b in net.blocks if b.kind == "a"}
+    if net.uses_attention:
+        P0 = sym("P0", d_in + 1, M * M0)
+        mask0 = sym("mask0", 1, M * M0)
+        own0 = sym("own0", d_in + 1, M)
+        extra = [P0, mask0, own0]
+        g0 = _gat_kernel(net, 0, M0, sym)
+        H0 = [g0(L0[block(l0_rows, Wb[0]), m], L0[block(l0_rows, Ab[0]), m], P0[:, m * M0 : (m + 1) * M0],
+                 mask0[:, m * M0 : (m + 1) * M0], own0[:, m]) for m in range(M)]
+        g1 = _gat_kernel(net, 1, M, sym)
+        P1 = ca.horzcat(*H0)
+        h1 = g1(rest[block(rest_rows, Wb[1])], rest[block(rest_rows, Ab[1])], P1, mask1, H0[0])
+    else:
+        Z0 = sym("Z0", d_in + 1, M)
+        extra = [Z0]
+        k0, k1 = _layer_kernel(net, 0, sym), _layer_kernel(net, 1, sym)
+        H0 = [k0(L0[:, m], Z0[:, m]) for m in range(M)]  # GNN: L0 is exactly vec W^(0)
+        z1 = H0[0] * mask1[0]
+        for m in range(1, M):
+            z1 = z1 + mask1[m] * H0[m]
+        h1 = k1(rest[block(rest_rows, Wb[1])], z1)
+    phi = _output_kernel(net, sym)(rest[block(rest_rows, Wb[2])], h1)
+    direction = ca.repmat(L0[:, 0], 1, M) - L0
+    corr = ca.jtimes(phi, ca.vec(L0), ca.vec(direction))
+    objective = ca.dot(w, phi)
+    g_l0 = ca.sum2(ca.reshape(ca.gradient(objective, ca.vec(L0)), p0, M))
+    g_rest = ca.gradient(objective, rest)
+    grad = T(net.n_params, 1)
+    grad[l0_rows] = g_l0
+    grad[rest_rows] = g_rest
+    return ca.Function(f"{net.arch}_local_terms", [L0, rest, mask1, w, *extra], [phi, corr, grad])
+
+
+def _mapped(kern: ca.Function, N: int, parallelization: str) -> ca.Function:
+    if parallelization == "thread":
+        return kern.map(N, "thread", 2)
+    if parallelization not in ("serial", "unroll"):
+        raise ValueError(f"parallelization: expected serial, unroll or thread, got {parallelization!r}")
+    return kern.map(N, parallelization)
+
+
+def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", symbolic: str = "SX"):
+    """MX drop-in for ``sims.control.network_terms``.
+
+    Parameters: ``kappa`` (d_in x N), ``theta`` (p x N), ``w`` (d_out x N), MX.
+    Returns ``(phi, correction, gradient)``: MX d_out x N, d_out x N, p x N.
+    """
+    check_supported(net)
+    N = net.n_nodes
+    Kbar = ca.vertcat(kappa, ca.MX.ones(1, N))
+    if net.arch == "dnn":
+        return _mapped(_dnn_kernel(net, symbolic), N, parallelization)(theta, Kbar, w)
+    idx, mask = ego_members(net)
+    M = idx.shape[1]
+    flat = idx.reshape(-1).tolist()
+    l0_rows, rest_rows = _rows(net)
+    args = [theta[l0_rows, flat], theta[rest_rows, :], ca.DM(mask.reshape(1, -1)), w]
+    if net.uses_attention:
+        pidx, pmask = padded_members(net)
+        M0 = pidx.shape[1]
+        inner = pidx[idx].reshape(-1).tolist()  # member m's padded members, agent-major
+        args += [Kbar[:, inner], ca.DM(pmask[idx].reshape(1, -1)), Kbar[:, flat]]
+    else:
+        M0 = 1
+        Z = ca.mtimes(Kbar, ca.sparsify(ca.DM(net.adjacency_self.astype(float))))
+        args += [Z[:, flat]]
+    phi, corr, grad = _mapped(_kernel(net, M, M0, symbolic), N, parallelization)(*args)
+    return phi, corr, grad
+
+
+def local_terms_function(net, parallelization: str = "serial", symbolic: str = "SX") -> ca.Function:
+    """``terms(kappa, theta, w) -> (phi, corr, grad)`` built from :func:`local_network_terms`."""
+    kappa = ca.MX.sym("kappa", net.d_in, net.n_nodes)
+    theta = ca.MX.sym("theta", net.n_params, net.n_nodes)
+    w = ca.MX.sym("w", net.d_out, net.n_nodes)
+    out = local_network_terms(net, kappa, theta, w, parallelization, symbolic)
+    return ca.Function(f"{net.arch}_local_{symbolic.lower()}_{parallelization}", [kappa, theta, w], list(out),
+                       ["kappa", "theta", "w"], ["phi", "corr", "grad"])
+
+
+# ---------------------------------------------------------------- the RHS
+def local_rhs_function(loop, parallelization: str = "serial") -> ca.Function:
+    """MX ``rhs(x[size]) -> ode[size]`` equal to ``loop.rhs_function`` (``loop``: :class:`sims.closed_loop.ClosedLoop`)."""
+    from . import control
+    from .dynamics import CASADI, interaction_symbolic, target_drift_terms
+
+    check_supported(loop.net1)
+    check_supported(loop.net2)
+    c, g, A = loop.config, loop.config.gains, loop.adjacency
+    L, N = loop.layout, c.n_agents
+    n_small = L.theta1.start
+    p1, p2 = L.p1, L.p2
+
+    xs = ca.SX.sym("xs", n_small)
+    cols = lambda sl: ca.reshape(xs[sl], 3, N)  # noqa: E731
+    q, qd, qhat0, qhat0d = cols(L.q), cols(L.qd), cols(L.qhat0), cols(L.qhat0d)
+    q0, q0d = xs[L.q0], xs[L.q0d]
+    s1 = control.observer_feedback(qhat0, qhat0d, q0, q0d, A, loop.b, g.alpha1)
+    r2 = control.regulation_error(q, qd, qhat0, qhat0d, g.alpha2)
+    pre = ca.Function("lbgnn_pre", [xs], [ca.vertcat(qhat0, qhat0d), s1, loop.controller_input(q, qd), r2])
+
+    phi1, corr1 = ca.SX.sym("phi1", 3, N), ca.SX.sym("corr1", 3, N)
+    phi2, corr2 = ca.SX.sym("phi2", 3, N), ca.SX.sym("corr2", 3, N)
+    qhat0dd = control.observer_acceleration(phi1, corr1, s1, g.k1)
+    u = control.control_input(qhat0dd, phi2, corr2, r2, g.k2)
+    h = ca.horzcat(*interaction_symbolic(q, qd, A, c.interaction))
+    q0dd = ca.vertcat(*target_drift_terms(q0[0], q0[1], q0[2], q0d[0], q0d[1], q0d[2], ops=CASADI))
+    small_ode = ca.vertcat(ca.vec(qd), ca.vec(h + u), ca.vec(qhat0d), ca.vec(qhat0dd), q0d, q0dd)
+    post = ca.Function("lbgnn_post", [xs, phi1, corr1, phi2, corr2], [small_ode])
+
+    def projector(p):  # eq. proj for one agent: (θ_i, ℵ_i) -> Proj(θ_i, ℵ_i), mapped over the agents
+        th, y = ca.SX.sym("th", p), ca.SX.sym("y", p)
+        return ca.Function(f"lbgnn_proj_{p}", [th, y], [control.projection(th, y, c.theta_bar, c.projection_margin)[0]])
+
+    # consensus_leak(θ, A) column i = Σ_{j∈N_i}(θ_i − θ_j) + θ_i, i.e. θ (L_G + I)
+    leak = ca.sparsify(ca.DM(np.diag(A.sum(axis=1)) - A + np.eye(N)))
+
+    x = ca.MX.sym("x", L.size)
+    xsm = x[:n_small]
+    th1 = ca.reshape(x[L.theta1], p1, N)
+    th2 = ca.reshape(x[L.theta2], p2, N)
+    kappa1, s1m, R, r2m = pre(xsm)
+    ph1, co1, gr1 = local_network_terms(loop.net1, kappa1, th1, s1m, parallelization)
+    ph2, co2, gr2 = local_network_terms(loop.net2, R, th2, r2m, parallelization)
+    al1 = g.gamma1 * (-g.k3 * ca.mtimes(th1, leak) + gr1)  # eq. aleph-1-i
+    al2 = g.gamma2 * (-g.k4 * ca.mtimes(th2, leak) - gr2)  # eq. aleph-2-i
+    th1d = projector(p1).map(N)(th1, al1)
+    th2d = projector(p2).map(N)(th2, al2)
+    out = ca.vertcat(post(xsm, ph1, co1, ph2, co2), ca.vec(th1d), ca.vec(th2d))
+    return ca.Function(f"lbgnn_rhs_local_{parallelization}", [x], [out], ["x"], ["ode"])
+
+
+def fast_rhs_function(loop, compiled: bool = False, *, cache_dir=None, optimization: str = "-O1") -> ca.Function:
+    """:func:`local_rhs_function`, optionally compiled with :func:`lbgnn_sym.compiled.compile_function`.
+
+    ``compiled=True`` generates C code, compiles it with gcc (``optimization``)
+    and caches the library under ``cache_dir`` (default ``$LBGNN_CACHE_DIR``,
+    else the user's cache directory); a second build of the same
+    configuration loads the cached library. The returned Function has
+    ``compile_info`` (:class:`lbgnn_sym.compiled.CompileInfo`) when compiled.
+    RuntimeError when the compiler is missing or fails.
+    """
+    fn = local_rhs_function(loop)
+    if not compiled:
+        return fn
+    from lbgnn_sym.compiled import compile_function
+
+    return compile_function(fn, cache_dir=cache_dir, optimization=optimization)

@@ -1,0 +1,134 @@
+"""sims.fast_rhs (issue 5): the local-kernel right-hand side against the monolithic SX one.
+
+The reference is ``ClosedLoop.rhs_function`` (one SX Function built from
+``sims.control.network_terms`` with whole-graph ``jtimes``), a formulation
+written independently of the per-agent kernels under test.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from sims.closed_loop import ClosedLoop
+from sims.config import SimConfig
+from sims.fast_rhs import check_supported, fast_rhs_function
+from sims.integrate import simulate
+
+SMALL = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
+
+
+def _random_states(loop, seed, count=3):
+    """x(0) perturbed: positions/velocities O(1), weights with std 0.3 (tanh far from saturation and from 0)."""
+    rng = np.random.default_rng(seed)
+    x0 = loop.initial_state()
+    n_small = loop.layout.theta1.start
+    out = []
+    for _ in range(count):
+        x = x0.copy()
+        x[:n_small] += rng.normal(size=n_small)
+        x[n_small:] = 0.3 * rng.normal(size=x.size - n_small)
+        out.append(x)
+    return out
+
+
+def _max_rel(a, b):
+    return float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
+
+
+@pytest.mark.parametrize(
+    "phi1, phi2, topology",
+    [("gat", "gnn", "path"), ("gnn", "gnn", "path"), ("dnn", "dnn", "path"), ("gat", "gnn", "star"),
+     ("gnn", "gat", "ring")],
+)
+def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, rhs="local", **SMALL))
+    ref, fast = loop.rhs_function, loop.ode_function
+    assert fast is loop.local_rhs_function
+    for x in _random_states(loop, seed=7):
+        a = np.asarray(fast(x), dtype=float).ravel()
+        b = np.asarray(ref(x), dtype=float).ravel()
+        assert np.all(np.isfinite(b)) and np.max(np.abs(b)) > 1e-3  # a non-trivial comparison
+        # the weight block is exercised too (not only the small state)
+        wb = slice(loop.layout.theta1.start, None)
+        assert np.max(np.abs(b[wb])) > 1e-4
+        assert _max_rel(a, b) < 1e-12
+
+
+def test_depth_other_than_two_is_refused_for_message_passing():
+    loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), rhs="local", n_agents=3))
+    with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
+        loop.ode_function
+    check_supported(ClosedLoop(SimConfig(phi1="dnn", phi2="dnn", hidden_dnn=(2, 2, 2), n_agents=3)).net1)
+
+
+def test_short_run_local_matches_monolithic():
+    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, **SMALL)
+    mono = simulate(base, progress=False)
+    local = simulate(base.with_(rhs="local"), progress=False)
+    assert mono.completed and local.completed
+    assert local.stats["rhs"] == "local" and mono.stats["rhs"] == "monolithic"
+    for name in ("q", "qd", "qhat0", "qhat0d", "theta1", "theta2", "u"):
+        a, b = getattr(local, name), getattr(mono, name)
+        assert np.max(np.abs(a - b)) <= 1e-8 * max(1.0, np.max(np.abs(b))), name
+    assert abs(local.stats["n_steps"] - mono.stats["n_steps"]) <= 2
+
+
+def test_local_jacobian_vector_products_drive_bdf_gmres():
+    """BDF-GMRES uses the callback's forward mode: the local run must match the monolithic one."""
+    base = SimConfig(phi1="gnn", phi2="gnn", t_final=0.1, dt_out=0.05, chunk_time=0.1, method="cvodes-bdf-gmres",
+                     n_agents=3, hidden_gnn=(3, 2))
+    mono = simulate(base, progress=False)
+    local = simulate(base.with_(rhs="local"), progress=False)
+    assert mono.completed and local.completed
+    assert np.max(np.abs(local.theta2 - mono.theta2)) < 1e-8
+    loop = ClosedLoop(base.with_(rhs="local"))
+    x = _random_states(loop, seed=3, count=1)[0]
+    v = np.random.default_rng(4).normal(size=x.size)
+    fwd = loop.ode_callback.get_forward(1, "", [], [], {})
+    jv = np.asarray(fwd(x, loop.ode_function(x), v), dtype=float).ravel()
+    h = 1e-6
+    fd = (np.asarray(loop.ode_function(x + h * v)) - np.asarray(loop.ode_function(x - h * v))).ravel() / (2 * h)
+    assert np.max(np.abs(jv - fd)) < 1e-5 * max(1.0, np.max(np.abs(fd)))
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+def test_compiled_variant_agrees_and_hits_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("LBGNN_CACHE_DIR", str(tmp_path))
+    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local-compiled", n_agents=3, hidden_gnn=(3, 2))
+    cold_loop = ClosedLoop(cfg)
+    cold = cold_loop.ode_function
+    assert cold.compile_info.cached is False and cold.compile_info.compile_time_s > 0
+    assert str(tmp_path) in cold.compile_info.library
+    warm = ClosedLoop(cfg).ode_function
+    assert warm.compile_info.cached is True and warm.compile_info.compile_time_s == 0.0
+    for x in _random_states(cold_loop, seed=11, count=2):
+        ref = np.asarray(cold_loop.rhs_function(x), dtype=float).ravel()
+        assert _max_rel(np.asarray(warm(x), dtype=float).ravel(), ref) < 1e-12
+    # the same through the library entry point and through simulate
+    assert fast_rhs_function(cold_loop, compiled=True, cache_dir=tmp_path).compile_info.cached is True
+    res = simulate(cfg.with_(t_final=0.1, dt_out=0.05, chunk_time=0.1), progress=False)
+    assert res.completed and res.stats["rhs_compile"]["cached"] is True
+
+
+def test_config_field_validation_and_backward_compatible_dict():
+    with pytest.raises(ValueError, match="rhs: expected one of monolithic, local, local-compiled"):
+        SimConfig(rhs="jax")
+    assert "rhs" not in SimConfig().to_dict()  # stored pre-field configurations still compare equal
+    d = SimConfig(rhs="local").to_dict()
+    assert d["rhs"] == "local" and SimConfig.from_dict(d).rhs == "local"
+    assert SimConfig.from_dict(SimConfig().to_dict()).rhs == "monolithic"
+
+
+def test_cli_accepts_rhs(tmp_path, capsys):
+    import argparse
+
+    from sims.cli.simulate import add_run_arguments, config_from_args
+
+    p = argparse.ArgumentParser()
+    add_run_arguments(p)
+    assert config_from_args(p.parse_args(["--rhs", "local-compiled"])).rhs == "local-compiled"
+    with pytest.raises(ValueError, match="rhs"):
+        config_from_args(p.parse_args(["--rhs", "fast"]))
