@@ -37,9 +37,11 @@ operations in the SX graph (forward or derivative sweeps).
 The right-hand side is one SX :class:`casadi.Function` ``rhs(x) -> ode``; a
 second Function ``signals(x)`` returns u, φ̂1, φ̂2, the projection flags and
 the other observables at a state. Both come from the same expressions
-(:meth:`ClosedLoop.expressions`); a faster formulation (per-node kernels,
-code generation, see issue 5) can replace the Function behind
-:meth:`ClosedLoop.rhs_function` without changing the callers.
+(:meth:`ClosedLoop.expressions`). The integrators call
+:attr:`ClosedLoop.ode_function`, chosen by ``config.rhs``: this monolithic
+Function (default) or the per-agent local-kernel formulation of
+:mod:`sims.fast_rhs` (issue 5), optionally compiled and cached; ``signals``
+always comes from the monolithic expressions.
 """
 
 from __future__ import annotations

@@ -55,7 +55,9 @@ Hence the default:
   interval (4 right-hand sides per step, no error control, so
   ``rtol``/``atol`` are ignored).
 
-All three call the vector field through
+All three call the vector field (``ClosedLoop.ode_function``: the
+monolithic SX Function or, with ``config.rhs = "local"``/``"local-compiled"``,
+the local-kernel one of :mod:`sims.fast_rhs`) through
 :class:`sims.closed_loop._OdeCallback`, which hides the ~2·10⁷-entry
 Jacobian sparsity from CasADi's integrator set-up (computing it took minutes
 and ~10 GB).
@@ -332,6 +334,9 @@ def _compile_stats(fn: ca.Function) -> dict | None:
 
 
 def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float:
+    """Median wall time (s) of ``rhs`` at x0, called with a DM as the integrators do (no numpy conversion)."""
+    x0 = ca.DM(x0)
+    rhs(x0)  # warm-up
     times = []
     for _ in range(calls):
         t0 = time.perf_counter()
