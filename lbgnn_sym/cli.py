@@ -25,7 +25,7 @@ from typing import Callable
 
 from .verdict import jsonable
 
-__all__ = ["Command", "Report", "main", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+__all__ = ["Command", "Report", "main", "collect_commands", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1  # what was checked does not hold (or is inconclusive)
@@ -52,6 +52,26 @@ class Command:
     configure: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], Report]
     order: int = 100
+
+
+def collect_commands(module_names) -> list[Command]:
+    """The ``COMMANDS`` lists of the named front-end modules, concatenated.
+
+    A module that does not exist (a front end not written yet) is skipped;
+    any other import error is real and propagates.
+    """
+    from importlib import import_module
+
+    out: list[Command] = []
+    for name in module_names:
+        try:
+            mod = import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        out.extend(mod.COMMANDS)
+    return out
 
 
 def _discover() -> list[Command]:
