@@ -39,6 +39,23 @@ exactly 0 and the product is ∇_{θ_i}(w_iᵀφ_i).
 
 GNN/GAT with another depth are not supported here (``ValueError``; use
 ``rhs="monolithic"``).
+
+Measured (paper sizes, path, N = 6; 2-core machine shared with a running
+``lbgnn reproduce``, so seconds are indicative), per call with a DM input:
+GAT+GNN 15,090 states: monolithic VM 2.4 ms, local VM 2.3 ms, local compiled
+(gcc -O1) 0.78 ms; GNN+GNN: 1.3–1.4 / 1.45 / 0.55–0.59 ms. Build: local MX
+Function 0.1 s (monolithic SX 0.6 s); gcc cold 34–45 s (GAT+GNN), 17–22 s
+(GNN+GNN), 78 s (DNN+DNN), warm (cache hit, codegen for the key + dlopen)
+0.3–0.7 s. Agreement with the monolithic RHS: ≤ 6e-17 relative.
+Full 60 s default run (GAT+GNN): monolithic 344 s wall, 64,678 steps,
+117,042 RHS (2.07 ms each); local-compiled 287 s, 83,541 steps, 151,354 RHS
+(0.99 ms each). The trajectories agree to 1e-9 up to 5 s and 3e-5 at 10 s,
+then separate (θ̂1 by up to 0.4 after 20 s: the loop amplifies rounding
+differences where its step count explodes), hence the different step counts;
+e, ė, u agree within 0.3 %, Φ̂ over 10–60 s within 2.1 % — less than the
+reference's own change under 10x tighter tolerances (Φ̂2 10–60 s: 10 %).
+CVODES's own work on 15,090 states plus the Python callback costs about
+0.6–1 ms per step, now comparable to the compiled RHS.
 """
 
 from __future__ import annotations
