@@ -2,32 +2,29 @@
 
 Thin front end: parse the options into a :class:`~sims.config.SimConfig`
 (``--config run.toml`` first, then the explicit options on top), call
-:func:`sims.integrate.simulate`, save, and — when the modules exist — add
-``metrics.json`` (:func:`sims.metrics.compute_metrics`) and
-``certificate.json`` (:func:`sims.certify.certify`).
+:func:`sims.integrate.simulate`, and write everything with
+:func:`sims.outputs.write_run_outputs` (the same path as ``lbgnn reproduce``):
+``result.npz``, ``metrics.json``, ``certificate.json``/``.md`` and, with the
+``plot`` extra, the figures.
 
 JSON keys (``--json``): ``status``, ``message``, ``out``, ``result_file``,
 ``config`` (every parameter), ``stats`` (see :func:`sims.integrate.simulate`),
 ``final_tracking_error`` (‖e(t_end)‖ over all agents, m),
 ``final_mean_tracking_error`` (mean_i ‖e_i(t_end)‖, m), ``projection``
 (``active_fraction`` [Φ1, Φ2], ``first_active_time`` [Φ1, Φ2], ``max_theta_norm``
-[Φ1, Φ2], ``theta_bar``), and ``metrics`` / ``certificate`` when available.
-Exit status 0 when the run completed (and a certificate, if any, does not
-fail), 1 when it stopped early or the certificate is not ``holds``.
+[Φ1, Φ2], ``theta_bar``), ``files``, ``metrics``, ``certificate``, ``figures``.
+Exit status 0 when the run completed and is certified, 1 when it stopped
+early or the certificate is not ``holds``.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
-import json
 from pathlib import Path
 
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
-from lbgnn_sym.verdict import jsonable
 
 from ..config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
 
@@ -75,30 +72,23 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     return base.with_(**changes) if changes else base
 
 
-def _optional(module: str):
-    try:
-        if importlib.util.find_spec(module) is None:
-            return None
-    except ModuleNotFoundError:
-        return None
-    return importlib.import_module(module)
-
-
 def _run(args) -> Report:
     config = config_from_args(args)  # bad input raises here, before any integration
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out: {out} exists and is not a directory")
     from ..integrate import simulate
+    from ..outputs import write_run_outputs
 
     result = simulate(config, progress=None)
-    path = result.save(out)
+    outputs = write_run_outputs(result, out, certify=True, plots=not args.no_plots, rerun=not args.no_rerun)
     st = result.stats
     data = {
         "status": result.status,
         "message": result.message,
         "out": str(out),
-        "result_file": str(path),
+        "result_file": outputs["files"]["result"],
+        "files": outputs["files"],
         "config": config.to_dict(),
         "stats": st,
         "final_tracking_error": st.get("final_tracking_error"),
@@ -109,22 +99,11 @@ def _run(args) -> Report:
             "max_theta_norm": [st.get("max_theta1_norm"), st.get("max_theta2_norm")],
             "theta_bar": config.theta_bar,
         },
+        "metrics": outputs["metrics"],
+        "certificate": outputs["certificate"],
+        "figures": outputs["figures"],
     }
-    exit_code = EXIT_OK if result.completed else EXIT_FAILED
-    metrics_mod = _optional("sims.metrics")
-    if metrics_mod is not None and hasattr(metrics_mod, "compute_metrics"):
-        metrics = metrics_mod.compute_metrics(result)
-        (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2, allow_nan=False) + "\n")
-        data["metrics"] = metrics
-    certify_mod = _optional("sims.certify")
-    if certify_mod is not None and hasattr(certify_mod, "certify"):
-        cert = certify_mod.certify(result, rerun=not args.no_rerun)
-        cert_json = jsonable(cert)
-        (out / "certificate.json").write_text(json.dumps(cert_json, indent=2, allow_nan=False) + "\n")
-        data["certificate"] = cert_json
-        verdict = cert_json.get("verdict") if isinstance(cert_json, dict) else None
-        if verdict is not None and verdict != "holds":
-            exit_code = EXIT_FAILED
+    exit_code = EXIT_OK if result.completed and outputs["verdict"] == "holds" else EXIT_FAILED
     return Report(_summary(result, data), data, exit_code)
 
 
@@ -162,6 +141,11 @@ def _configure(p: argparse.ArgumentParser) -> None:
         "--no-rerun",
         action="store_true",
         help="certificate without the 10x-tighter-tolerance rerun (its convergence item is then not established)",
+    )
+    p.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="no figures (they need the plot extra: pip install '.[plot]')",
     )
 
 
