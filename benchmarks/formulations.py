@@ -25,65 +25,12 @@ VJP); the JAX peer evaluates the N "replicas" with ``vmap``.
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 __all__ = ["pernode_expression", "pernode_functions", "jax_available", "jax_functions", "padded_members"]
 
 
-def padded_members(net) -> tuple[np.ndarray, np.ndarray]:
-    """Closed neighbourhoods N̄_i padded to M = max |N̄_i|: indices (N x M) and mask (N x M, 1 = real member)."""
-    members = net._members
-    M = max(len(m) for m in members)
-    idx = np.array([list(m) + [m[0]] * (M - len(m)) for m in members], dtype=int)
-    mask = np.array([[1.0] * len(m) + [0.0] * (M - len(m)) for m in members])
-    return idx, mask
-
-
-def _sigma_bar(net, x):
-    return ca.vertcat(net.activation(x), 1)
-
-
-def _layer_kernel(net, layer: int, sym=ca.SX.sym) -> ca.Function:
-    """SX kernel of one node's layer ℓ < k (GNN/DNN): (vec W_i, z_i) -> σ̄(W_iᵀ z_i)."""
-    rows, cols = net.widths[layer] + 1, net.widths[layer + 1]
-    w = sym("w", rows * cols)
-    z = sym("z", rows)
-    out = _sigma_bar(net, ca.mtimes(ca.reshape(w, rows, cols).T, z))
-    return ca.Function(f"{net.arch}_layer{layer}", [w, z], [out])
-
-
-def _gat_kernel(net, layer: int, M: int, sym=ca.SX.sym) -> ca.Function:
-    """SX kernel of one GAT node's layer: (vec W_i, a_i, P_i[(d+1) x M], mask_i[1 x M]) -> σ̄(W_iᵀ Σ_m β_im P_im).
-
-    Column 0 of P_i is the node itself (N̄_i is sorted and contains i, so the
-    first member is real); padded columns have mask 0 and get β = 0 exactly.
-    """
-    rows, d = net.widths[layer] + 1, net.widths[layer + 1]
-    w = sym("w", rows * d)
-    a = sym("a", 2 * d)
-    P = sym("P", rows, M)
-    mask = sym("mask", 1, M)
-    own = sym("own", rows)
-    W = ca.reshape(w, rows, d)
-    c_own = ca.mtimes(a[:d].T, ca.mtimes(W.T, own))
-    msgs = ca.mtimes(W.T, P)  # d x M
-    c = c_own + ca.mtimes(a[d:].T, msgs)  # 1 x M
-    c = mask * c + (1 - mask) * c[0]  # padded entries never exceed the real maximum
-    shift = c[0]
-    for r in range(1, M):
-        shift = ca.fmax(shift, c[r])
-    e = mask * ca.exp(c - shift)
-    beta = e / ca.sum2(e)
-    z = ca.mtimes(P, beta.T)
-    return ca.Function(f"gat_layer{layer}", [w, a, P, mask, own], [_sigma_bar(net, ca.mtimes(W.T, z))])
-
-
-def _output_kernel(net, sym=ca.SX.sym) -> ca.Function:
-    k = net.depth
-    rows, cols = net.widths[k] + 1, net.widths[k + 1]
-    w = sym("w", rows * cols)
-    z = sym("z", rows)
-    return ca.Function(f"{net.arch}_out", [w, z], [ca.mtimes(ca.reshape(w, rows, cols).T, z)])
+# The per-node kernels are the simulator's own (one home: sims.fast_rhs).
+from sims.fast_rhs import _gat_kernel, _layer_kernel, _output_kernel, padded_members  # noqa: E402
 
 
 def pernode_expression(net, kappa, theta, parallelization: str = "serial", max_threads: int = 2):
