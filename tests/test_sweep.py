@@ -1,0 +1,182 @@
+"""lbgnn sweep (sims.sweep): spec expansion and validation, a two-worker LocalCluster sweep equal to the
+sequential one bit for bit, a planted run-time failure recorded, restart skipping, summary statistics."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sims.sweep import _stats, expand_spec, run_name, run_sweep, summarize, t_quantile
+
+TINY = {"t_final": 0.3, "dt_out": 0.05, "hidden_gnn": [3, 3], "hidden_dnn": [3]}
+
+
+def test_expand_cartesian_pair_gains_and_extra_runs():
+    spec = {"base": TINY, "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1, 2], "gains.k1": [6.5, 7.0]},
+            "runs": [{"topology": "ring", "pair": "gnn+gnn"}]}
+    runs = expand_spec(spec)
+    assert len(runs) == 2 * 3 * 2 + 1
+    r = runs[0]
+    assert (r.config.phi1, r.config.phi2, r.config.seed, r.config.gains.k1) == ("dnn", "dnn", 0, 6.5)
+    assert runs[1].config.gains.k1 == 7.0 and runs[1].config.gains.k2 == 3.85
+    assert runs[-1].config.topology == "ring" and (runs[-1].config.phi1, runs[-1].config.phi2) == ("gnn", "gnn")
+    assert runs[-1].config.t_final == 0.3
+    names = [r.name for r in runs]
+    assert len(set(names)) == len(names)
+    assert names == [r.name for r in expand_spec(spec)]  # stable
+    assert names[0].startswith("path-dnn-dnn-s0-") and names[0] == run_name(runs[0].config)
+    # seeds share a family, pairs do not
+    assert runs[0].family == runs[2].family != runs[6].family
+
+
+def test_duplicates_removed_and_empty_grid_is_base_run():
+    runs = expand_spec({"base": TINY, "grid": {"seed": [0, 0]}})
+    assert len(runs) == 1
+    assert len(expand_spec({"base": TINY})) == 1
+
+
+@pytest.mark.parametrize("spec, match", [
+    ({"grid": {"sede": [0]}}, "sede"),
+    ({"grid": {"gains.k9": [1.0]}}, "gains.k9"),
+    ({"base": {"t_finall": 1.0}}, "t_finall"),
+    ({"grid": {"seed": 0}}, "non-empty list"),
+    ({"grid": {"seed": []}}, "non-empty list"),
+    ({"gird": {}}, "gird"),
+    ({"grid": {"pair": ["gat+gat"]}}, "pair"),
+    ({"grid": {"pair": ["gat+gnn"], "phi1": ["dnn"]}}, "not both"),
+    ({"grid": {"t_final": [-1.0]}}, "t_final"),
+    ({"runs": [{"bogus": 1}]}, "bogus"),
+])
+def test_validation_names_the_key(spec, match):
+    with pytest.raises(ValueError, match=match):
+        expand_spec(spec)
+
+
+def test_t_quantile_and_stats_reference_values():
+    assert t_quantile(1) == pytest.approx(12.706, abs=1e-3)
+    assert t_quantile(4) == pytest.approx(2.776, abs=1e-3)
+    s = _stats([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert s["mean"] == 3.0 and s["std"] == pytest.approx(math.sqrt(2.5))
+    half = 2.7764451 * math.sqrt(2.5) / math.sqrt(5)
+    assert s["ci95"] == pytest.approx([3 - half, 3 + half], rel=1e-6)
+    assert _stats([1.0, math.nan])["n"] == 1 and math.isnan(_stats([1.0])["ci95"][0])
+
+
+def test_summary_pairs_improvement_by_seed():
+    runs = expand_spec({"base": TINY, "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1, 2]}})
+    e = {0: (0.46, 0.28), 1: (0.50, 0.30), 2: (0.40, 0.25)}
+    rows = []
+    for r in runs:
+        D, X = e[r.config.seed]
+        val = D if r.config.phi1 == "dnn" else X
+        rows.append({"name": r.name, "state": "done", **{k: val for k in ("e", "edot", "phi1_0_10", "phi1_10_60",
+                                                                          "phi2_0_10", "phi2_10_60", "u")}})
+    summ = summarize(runs, rows)
+    gat = [c for c in summ["configurations"] if c["pair"] == "gat+gnn"][0]
+    imp = gat["improvement_e_over_dnn"]
+    rel = [100 * (D - X) / D for D, X in e.values()]
+    pap = [100 * (D - X) / ((D + X) / 2) for D, X in e.values()]
+    assert imp["relative_pct"] == pytest.approx(rel) and imp["paper_formula_pct"] == pytest.approx(pap)
+    assert imp["paper_formula"]["mean"] == pytest.approx(np.mean(pap))
+    lo, hi = imp["paper_formula"]["ci95"]
+    assert ("inside" in imp["finding"]) == (lo <= 48.1 <= hi)
+
+
+SPEC = {"base": TINY, "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1]},
+        # fails inside simulate (the local kernel covers two hidden layers only; SimConfig cannot see that)
+        "runs": [{"pair": "gnn+gnn", "rhs": "local", "hidden_gnn": [3, 3, 3]}]}
+
+
+def _final_states(out, rows):
+    from sims.result import SimResult
+
+    got = {}
+    for r in rows:
+        if r["state"] != "failed":
+            res = SimResult.load(out / r["name"])
+            got[r["name"]] = (res.q[-1].copy(), res.theta1[-1].copy(), res.theta2[-1].copy())
+    return got
+
+
+def test_sequential_sweep_records_failure_and_restart_skips(tmp_path, capsys):
+    seq = run_sweep(SPEC, tmp_path, use_dask=False)
+    assert seq["counts"] == {"done": 4, "skipped": 0, "failed": 1}
+    failed = [r for r in seq["rows"] if r["state"] == "failed"][0]
+    assert "two hidden layers" in failed["error"]
+    assert json.loads((tmp_path / failed["name"] / "error.json").read_text())["ok"] is False
+    for r in seq["rows"]:
+        if r["state"] == "done":
+            assert all(math.isfinite(r[k]) for k in ("e", "edot", "u")) and r["status"] == "completed"
+            assert r["verdict"] in ("holds", "violated", "inconclusive")
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 5
+    assert (tmp_path / "results.csv").read_text().count("\n") == 6
+    assert (tmp_path / "summary.md").exists() and json.loads((tmp_path / "summary.json").read_text())["configurations"]
+    again = run_sweep(SPEC, tmp_path, use_dask=False)
+    assert again["counts"] == {"done": 0, "skipped": 4, "failed": 1}  # the failed run is retried (and fails again)
+    assert [r["e"] for r in again["rows"][:4]] == [r["e"] for r in seq["rows"][:4]]
+
+
+def test_finished_run_with_other_config_is_an_error(tmp_path):
+    from sims.config import SimConfig
+
+    spec = {"base": TINY, "grid": {"seed": [0]}}
+    res = run_sweep(spec, tmp_path, use_dask=False)
+    name = res["rows"][0]["name"]
+    # plant a different stored configuration under the same name
+    from sims.integrate import simulate
+
+    other = simulate(SimConfig.from_dict({**TINY, "seed": 5}), progress=False)
+    other.save(tmp_path / name)
+    with pytest.raises(ValueError, match="different configuration"):
+        run_sweep(spec, tmp_path, use_dask=False)
+
+
+def test_two_worker_local_cluster_equals_sequential_bit_for_bit(tmp_path):
+    pytest.importorskip("dask.distributed")
+    seq_dir, dask_dir = tmp_path / "seq", tmp_path / "dask"
+    seq = run_sweep(SPEC, seq_dir, use_dask=False)
+    par = run_sweep(SPEC, dask_dir, workers=2)
+    assert par["executor"] == "dask LocalCluster(2 workers)"
+    assert par["counts"] == {"done": 4, "skipped": 0, "failed": 1}
+    for a, b in zip(seq["rows"], par["rows"]):
+        assert a["name"] == b["name"] and a["state"] == b["state"] and a["verdict"] == b["verdict"]
+        for k in ("e", "edot", "phi1_0_10", "phi2_0_10", "u"):
+            assert (a[k] == b[k]) or (math.isnan(a[k]) and math.isnan(b[k])), (a["name"], k)
+    fs, fp = _final_states(seq_dir, seq["rows"]), _final_states(dask_dir, par["rows"])
+    assert fs.keys() == fp.keys() and len(fs) == 4
+    for name in fs:
+        for x, y in zip(fs[name], fp[name]):
+            np.testing.assert_array_equal(x, y)
+    again = run_sweep(SPEC, dask_dir, workers=2)
+    assert again["counts"] == {"done": 0, "skipped": 4, "failed": 1}
+
+
+def test_cli_sweep_json(tmp_path):
+    import subprocess
+    import sys
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[base]\nt_final = 0.3\ndt_out = 0.05\nhidden_gnn = [3, 3]\nhidden_dnn = [3]\n[grid]\nseed = [0]\n')
+    p = subprocess.run([sys.executable, "-m", "lbgnn_sym.cli", "sweep", "--spec", str(spec), "--out", str(tmp_path / "o"),
+                        "--sequential", "--json"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert data["counts"] == {"done": 1, "skipped": 0, "failed": 0} and data["executor"] == "sequential"
+    bad = tmp_path / "b.toml"
+    bad.write_text('[grid]\nsede = [0]\n')
+    p = subprocess.run([sys.executable, "-m", "lbgnn_sym.cli", "sweep", "--spec", str(bad), "--out", str(tmp_path / "o2")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "sede" in p.stderr
+
+
+def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsys):
+    import sims.sweep as sweep
+
+    monkeypatch.setattr(sweep, "_dask_client", lambda scheduler, workers: None)  # as if dask were not importable
+    res = run_sweep({"base": TINY}, tmp_path, workers=2)
+    assert res["executor"] == "sequential" and res["counts"]["done"] == 1
+    assert "dask.distributed is not installed" in capsys.readouterr().err
