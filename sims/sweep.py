@@ -28,6 +28,12 @@ whose stored configuration matches (``sims.reproduce._same_config``) is skipped;
 finished run with a *different* configuration under the same name is an error.
 A failing run writes ``error.json`` and the sweep goes on.
 
+Worker processes reuse the closed loop's CasADi graph and Functions across
+runs that differ only in seed, horizon, initial state or integrator settings
+(:class:`LoopCache`, one per process). ``simulate`` takes no prebuilt loop, so
+:func:`execute_run` routes its ``ClosedLoop(config)`` through the cache for the
+duration of the run (a ``loop=`` argument of ``simulate`` would be cleaner).
+
 Outputs in ``out``: ``results.csv`` and ``results.jsonl`` (one row per run),
 ``summary.json`` and ``summary.md`` (per configuration = all parameters but the
 seed: mean, standard deviation, min, max and the 95 % t-interval of every Table
@@ -37,11 +43,14 @@ run with the same seed and the same other parameters).
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import functools
 import hashlib
 import itertools
 import json
 import math
+import os
 import sys
 import time
 import traceback
@@ -61,6 +70,10 @@ __all__ = [
     "summarize",
     "summary_markdown",
     "t_quantile",
+    "loop_key",
+    "LoopCache",
+    "worker_loop_cache",
+    "LOOP_INDEPENDENT_FIELDS",
 ]
 
 SPEC_TABLES = ("base", "grid", "runs")
@@ -183,6 +196,75 @@ def expand_spec(spec: dict) -> list[SweepRun]:
     return runs
 
 
+#: SimConfig fields that do not enter the closed loop's symbolic graph (initial state, horizon, integrator).
+LOOP_INDEPENDENT_FIELDS = ("seed", "weight_std", "gat_weight_std", "t_final", "dt_out", "radius", "hexagon_phase_deg",
+                           "q0", "q0d", "method", "rtol", "atol", "max_step", "max_num_steps", "rk_substeps", "chunk_time")
+#: ClosedLoop cached properties that depend only on the graph-defining fields (not ``ode_callback``: it counts calls).
+_SHARED_LOOP_PARTS = ("expressions", "rhs_function", "signals_function", "local_rhs_function", "ode_function")
+
+
+def loop_key(config) -> str:
+    """The configuration without :data:`LOOP_INDEPENDENT_FIELDS` (JSON): equal keys give the same CasADi graph."""
+    d = config.to_dict()
+    for k in LOOP_INDEPENDENT_FIELDS:
+        d.pop(k, None)
+    return json.dumps(d, sort_keys=True, default=list)
+
+
+class LoopCache:
+    """Per-process reuse of the closed loop's SX graph and Functions across runs with equal :func:`loop_key`.
+
+    ``make(config)`` returns a fresh :class:`sims.closed_loop.ClosedLoop` for
+    ``config`` whose symbolic parts (:data:`_SHARED_LOOP_PARTS`) are taken from
+    the first loop built for the same key, so seeds, horizons and tolerances
+    (the certificate's rerun too) do not rebuild the graph. The call counters
+    (``ode_callback``) are per run. ``built``/``reused`` count the two cases.
+    """
+
+    def __init__(self, maxsize: int = 8):
+        self.maxsize = maxsize
+        self._loops: dict = {}
+        self.built = 0
+        self.reused = 0
+
+    def make(self, config):
+        from .closed_loop import ClosedLoop
+
+        key = loop_key(config)
+        loop = ClosedLoop(config)
+        template = self._loops.get(key)
+        if template is None:
+            self.built += 1
+            if len(self._loops) >= self.maxsize:
+                self._loops.pop(next(iter(self._loops)))
+            self._loops[key] = loop
+        else:
+            self.reused += 1
+            for part in _SHARED_LOOP_PARTS:
+                if part in template.__dict__:
+                    loop.__dict__[part] = template.__dict__[part]
+        return loop
+
+
+@functools.lru_cache(maxsize=1)
+def worker_loop_cache() -> LoopCache:
+    """The :class:`LoopCache` of this process (one per Dask worker process)."""
+    return LoopCache()
+
+
+@contextlib.contextmanager
+def _reusing_loops(cache: LoopCache):
+    """Make :func:`sims.integrate.simulate` build its ClosedLoop through ``cache`` (it takes no loop argument)."""
+    from . import integrate
+
+    original = integrate.ClosedLoop
+    integrate.ClosedLoop = cache.make
+    try:
+        yield
+    finally:
+        integrate.ClosedLoop = original
+
+
 def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plots: bool = False, options=None) -> dict:
     """Do one run like ``lbgnn simulate`` and write its files into ``out/name``; never raises.
 
@@ -197,15 +279,19 @@ def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plo
 
     directory = Path(out) / name
     t0 = time.perf_counter()
+    cache = worker_loop_cache()
+    reused0 = cache.reused
     try:
         cfg = SimConfig.from_dict(dict(config_dict))
-        result = simulate(cfg, progress=False)
-        outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, options=options)
+        with _reusing_loops(cache):
+            result = simulate(cfg, progress=False)
+            outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, options=options)
         err = directory / "error.json"
         if err.exists():
             err.unlink()
         return {"name": name, "ok": True, "status": result.status, "verdict": outputs["verdict"],
-                "wall_time_s": time.perf_counter() - t0}
+                "wall_time_s": time.perf_counter() - t0, "build_time_s": result.stats.get("build_time_s"),
+                "loops_reused": cache.reused - reused0, "pid": os.getpid()}
     except Exception as exc:  # one failing run must not stop the sweep
         directory.mkdir(parents=True, exist_ok=True)
         info = {"name": name, "ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(),
@@ -239,6 +325,8 @@ def collect_row(out, run: SweepRun, state: str, info: dict | None = None) -> dic
     except (OSError, ValueError):
         row["verdict"] = None
     row["wall_time_s"] = _num(info.get("wall_time_s"))
+    row["build_time_s"] = _num(info.get("build_time_s"))
+    row["loops_reused"] = info.get("loops_reused")
     err = info.get("error")
     if err is None and state == "failed" and (d / "error.json").exists():
         try:

@@ -180,3 +180,27 @@ def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsy
     res = run_sweep({"base": TINY}, tmp_path, workers=2)
     assert res["executor"] == "sequential" and res["counts"]["done"] == 1
     assert "dask.distributed is not installed" in capsys.readouterr().err
+
+
+def test_loop_cache_reuses_graph_across_seeds_and_gives_identical_results(tmp_path):
+    from sims.config import SimConfig
+    from sims.integrate import simulate
+    from sims.result import SimResult
+    from sims.sweep import LoopCache, execute_run, loop_key, worker_loop_cache
+
+    c0 = SimConfig.from_dict({**TINY, "phi1": "gnn", "seed": 3})
+    c1 = c0.with_(seed=4, t_final=0.25)
+    assert loop_key(c0) == loop_key(c1) != loop_key(c0.with_(phi2="dnn")) != loop_key(c0.with_(gains={"k1": 7.0}))
+    cache = LoopCache()
+    a, b = cache.make(c0), cache.make(c1)
+    _ = a.rhs_function
+    b2 = cache.make(c1)
+    assert (cache.built, cache.reused) == (1, 2) and b2.rhs_function is a.rhs_function and b2.config.seed == 4
+    before = worker_loop_cache().reused
+    infos = [execute_run(run_name(c), c.to_dict(), str(tmp_path)) for c in (c0, c1)]
+    assert all(i["ok"] for i in infos) and worker_loop_cache().reused > before and infos[1]["loops_reused"] >= 1
+    ref = simulate(c1, progress=False)  # built from scratch
+    got = SimResult.load(tmp_path / run_name(c1))
+    np.testing.assert_array_equal(ref.q, got.q)
+    np.testing.assert_array_equal(ref.theta2, got.theta2)
+    assert got.stats["n_rhs"] == ref.stats["n_rhs"]  # the call counter is per run, not shared
