@@ -337,20 +337,24 @@ def collect_row(out, run: SweepRun, state: str, info: dict | None = None) -> dic
     return row
 
 
-def _dask_client(scheduler, workers):
+def _dask_client(scheduler, workers, timeout_s=20.0):
     """(client, cluster) or None when dask.distributed is not importable."""
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
         return None
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=f"{timeout_s}s"), None
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"scheduler: cannot connect to {scheduler!r}: {exc}") from exc
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
     return Client(cluster), cluster
 
 
 def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, rerun: bool = False, plots: bool = False,
-              options=None, progress: bool | None = None, use_dask: bool = True) -> dict:
+              options=None, progress: bool | None = None, use_dask: bool = True,
+              scheduler_timeout_s: float = 20.0) -> dict:
     """Run every missing run of ``spec`` into ``out`` and write the results table and summary.
 
     Parameters
@@ -358,11 +362,14 @@ def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, reru
     spec : dict (parsed TOML) or path of a TOML file
     out : directory (created)
     scheduler : address of an existing Dask scheduler (``tcp://host:8786``); None starts a
-        ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)``
+        ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)``. The workers
+        of an existing scheduler need this project installed and ``out`` on a shared
+        file system (each worker writes its run directory itself).
     workers : worker processes of the local cluster
     rerun, plots : passed to :func:`sims.outputs.write_run_outputs` (sweep defaults: both False)
     options : :class:`sims.certify.CertifyOptions`
     use_dask : False runs sequentially in this process (also the fallback without dask)
+    scheduler_timeout_s : how long to try to connect to ``scheduler`` before a ValueError
 
     Returns
     -------
@@ -409,7 +416,7 @@ def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, reru
 
         client = None
         if todo and use_dask:
-            client = _dask_client(scheduler, workers)
+            client = _dask_client(scheduler, workers, scheduler_timeout_s)
             if client is None:
                 print("lbgnn sweep: dask.distributed is not installed (pip install .[sweep]); running sequentially",
                       file=sys.stderr)
@@ -420,7 +427,7 @@ def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, reru
             executor = f"dask {'scheduler ' + scheduler if scheduler else f'LocalCluster({workers} workers)'}"
             try:
                 futures = {cl.submit(execute_run, r.name, r.config.to_dict(), str(out), rerun, plots, options,
-                                     key=f"sweep-{r.name}", pure=False): r for r in todo}
+                                     pure=False): r for r in todo}
                 for fut in as_completed(futures):
                     r = futures[fut]
                     try:

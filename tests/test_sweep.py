@@ -176,7 +176,7 @@ def test_cli_sweep_json(tmp_path):
 def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsys):
     import sims.sweep as sweep
 
-    monkeypatch.setattr(sweep, "_dask_client", lambda scheduler, workers: None)  # as if dask were not importable
+    monkeypatch.setattr(sweep, "_dask_client", lambda scheduler, workers, timeout_s: None)  # as if dask were not importable
     res = run_sweep({"base": TINY}, tmp_path, workers=2)
     assert res["executor"] == "sequential" and res["counts"]["done"] == 1
     assert "dask.distributed is not installed" in capsys.readouterr().err
@@ -204,3 +204,9 @@ def test_loop_cache_reuses_graph_across_seeds_and_gives_identical_results(tmp_pa
     np.testing.assert_array_equal(ref.q, got.q)
     np.testing.assert_array_equal(ref.theta2, got.theta2)
     assert got.stats["n_rhs"] == ref.stats["n_rhs"]  # the call counter is per run, not shared
+
+
+def test_unreachable_scheduler_is_a_value_error(tmp_path):
+    pytest.importorskip("dask.distributed")
+    with pytest.raises(ValueError, match="scheduler"):
+        run_sweep({"base": TINY}, tmp_path, scheduler="tcp://127.0.0.1:9", scheduler_timeout_s=1.0)
