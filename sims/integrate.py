@@ -165,7 +165,7 @@ def _flag(exc: Exception) -> str:
     return found[-1] if found else str(exc).strip().splitlines()[-1][:200]
 
 
-def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
+def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=None) -> SimResult:
     """Run the closed loop for ``config`` and return the sampled trajectory.
 
     Parameters
@@ -176,6 +176,10 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
     progress : bool or None
         Show the progress bar on stderr (``None``: when stderr is a terminal
         or ``LBGNN_PROGRESS=1``).
+    loop_factory : callable, optional
+        ``loop_factory(config) -> ClosedLoop`` instead of ``ClosedLoop(config)``,
+        so a caller can reuse built CasADi graphs across runs that differ only
+        in seed or integrator settings (:class:`sims.sweep.LoopCache`).
 
     Returns
     -------
@@ -199,7 +203,8 @@ def simulate(config: SimConfig, *, progress: bool | None = None) -> SimResult:
     if not isinstance(config, SimConfig):
         raise ValueError(f"config: expected a sims.config.SimConfig, got {type(config).__name__}")
     wall0 = time.perf_counter()
-    loop = ClosedLoop(config)
+    # loop_factory(config) -> ClosedLoop lets a caller reuse built CasADi graphs across runs (sims.sweep.LoopCache)
+    loop = (ClosedLoop if loop_factory is None else loop_factory)(config)
     x0 = loop.initial_state()
     rhs = loop.ode_function  # per config.rhs (sims.closed_loop.ClosedLoop.ode_function)
     t_grid = output_grid(config)

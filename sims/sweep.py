@@ -30,9 +30,9 @@ A failing run writes ``error.json`` and the sweep goes on.
 
 Worker processes reuse the closed loop's CasADi graph and Functions across
 runs that differ only in seed, horizon, initial state or integrator settings
-(:class:`LoopCache`, one per process). ``simulate`` takes no prebuilt loop, so
-:func:`execute_run` routes its ``ClosedLoop(config)`` through the cache for the
-duration of the run (a ``loop=`` argument of ``simulate`` would be cleaner).
+(:class:`LoopCache`, one per process), passed to
+:func:`sims.integrate.simulate` as its ``loop_factory`` (also for the
+certificate's tighter-tolerance rerun).
 
 Outputs in ``out``: ``results.csv`` and ``results.jsonl`` (one row per run),
 ``summary.json`` and ``summary.md`` (per configuration = all parameters but the
@@ -43,7 +43,6 @@ run with the same seed and the same other parameters).
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import functools
 import hashlib
@@ -252,19 +251,6 @@ def worker_loop_cache() -> LoopCache:
     return LoopCache()
 
 
-@contextlib.contextmanager
-def _reusing_loops(cache: LoopCache):
-    """Make :func:`sims.integrate.simulate` build its ClosedLoop through ``cache`` (it takes no loop argument)."""
-    from . import integrate
-
-    original = integrate.ClosedLoop
-    integrate.ClosedLoop = cache.make
-    try:
-        yield
-    finally:
-        integrate.ClosedLoop = original
-
-
 def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plots: bool = False, options=None) -> dict:
     """Do one run like ``lbgnn simulate`` and write its files into ``out/name``; never raises.
 
@@ -283,9 +269,9 @@ def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plo
     reused0 = cache.reused
     try:
         cfg = SimConfig.from_dict(dict(config_dict))
-        with _reusing_loops(cache):
-            result = simulate(cfg, progress=False)
-            outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, options=options)
+        reuse = functools.partial(simulate, loop_factory=cache.make)
+        result = reuse(cfg, progress=False)
+        outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, options=options, simulate=reuse)
         err = directory / "error.json"
         if err.exists():
             err.unlink()
