@@ -337,20 +337,7 @@ def _gat_W(net, trace, s, j, variant, terms):
         stack = np.vstack([np.outer(prev[:, mp], ups[mp]) for mp in range(N)])
         cur.append(pi @ (float(s == m) * iota) + pi @ Wm.T @ tau @ stack)
         terms["Lambda"][(j, m)] = cur[-1]
-    for layer in range(j + 1, net.depth):
-        prev, beta, last = trace.phi[layer], trace.beta[layer], cur
-        cur = []
-        for m in range(N):
-            Wm, am, gam = trace.W[m][layer], trace.a[m][layer], trace.gamma[layer][m]
-            own = Wm.T @ last[m]
-            kap = [gam[mp] * (am @ np.vstack([own, Wm.T @ last[mp]])) for mp in range(N)]
-            ups = _softmax_derivative(trace, layer, m, kap, "varkappa", "Upsilon", terms)
-            Delta = delta_term(net, trace, layer, m)
-            terms["Delta"][(layer, m)] = Delta
-            stack = np.vstack([last[mp] * beta[m, mp] + np.outer(prev[:, mp], ups[mp]) for mp in range(N)])
-            cur.append(Delta @ stack)
-            terms["Lambda"][(layer, m)] = cur[-1]
-    return cur
+    return _gat_upper_layers(net, trace, j, cur, ("varkappa", "Upsilon", "Lambda"), terms)
 
 
 def _gat_a(net, trace, s, j, variant, terms):
@@ -371,19 +358,32 @@ def _gat_a(net, trace, s, j, variant, terms):
         stack = np.vstack([np.outer(prev[:, mp], theta_[mp]) for mp in range(N)])
         cur.append(pi @ Wm.T @ tau @ stack)
         terms["varsigma"][(j, m)] = cur[-1]
+    return _gat_upper_layers(net, trace, j, cur, ("varrho", "vartheta", "varsigma"), terms)
+
+
+def _gat_upper_layers(net, trace, j, cur, names, terms):
+    """Layers ℓ = j+1 … k-1 of the GAT recursions, shared by Λ (with ϰ, Υ) and ς (with ϱ, ϑ).
+
+    Table II gives the two recursions the same form above the base layer,
+    Δ_m [(D_m' β_{m,m'} + φ_m' U_{m,m'})ᵀ]ᵀ, differing only in which
+    derivative D is propagated; ``names`` = (exp-derivative, softmax-derivative,
+    result) selects the paper's symbols under which the terms are recorded.
+    """
+    N = net.n_nodes
+    exp_name, softmax_name, result_name = names
     for layer in range(j + 1, net.depth):
         prev, beta, last = trace.phi[layer], trace.beta[layer], cur
         cur = []
         for m in range(N):
             Wm, am, gam = trace.W[m][layer], trace.a[m][layer], trace.gamma[layer][m]
             own = Wm.T @ last[m]
-            rho = [gam[mp] * (am @ np.vstack([own, Wm.T @ last[mp]])) for mp in range(N)]
-            theta_ = _softmax_derivative(trace, layer, m, rho, "varrho", "vartheta", terms)
+            dexp = [gam[mp] * (am @ np.vstack([own, Wm.T @ last[mp]])) for mp in range(N)]
+            dbeta = _softmax_derivative(trace, layer, m, dexp, exp_name, softmax_name, terms)
             Delta = delta_term(net, trace, layer, m)
             terms["Delta"][(layer, m)] = Delta
-            stack = np.vstack([last[mp] * beta[m, mp] + np.outer(prev[:, mp], theta_[mp]) for mp in range(N)])
+            stack = np.vstack([last[mp] * beta[m, mp] + np.outer(prev[:, mp], dbeta[mp]) for mp in range(N)])
             cur.append(Delta @ stack)
-            terms["varsigma"][(layer, m)] = cur[-1]
+            terms[result_name][(layer, m)] = cur[-1]
     return cur
 
 
