@@ -52,7 +52,7 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["CompileInfo", "compile_function", "compile_info", "default_cache_dir", "MODES"]
+__all__ = ["CompileInfo", "compile_function", "compile_functions", "compile_info", "default_cache_dir", "MODES"]
 
 MODES = ("compiled", "vm")
 CACHE_ENV = "LBGNN_CACHE_DIR"
@@ -180,14 +180,48 @@ def _cache_entry_problem(lib: Path, meta: Path) -> str:
     return ""
 
 
-def _generate_source(f: ca.Function) -> str:
-    cg = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
-    cg.add(f)
-    return cg.dump()
+def _generate_source(functions, declared: dict) -> str:
+    cg = ca.CodeGenerator(f"{functions[0].name()}.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    source = cg.dump()
+    for name, sparsity in declared.items():
+        source += _jacobian_sparsity_source(name, sparsity)
+    return source
 
 
-def compile_function(
-    f: ca.Function,
+def _jacobian_sparsity_source(name: str, sparsity: ca.Sparsity) -> str:
+    """C for ``jac_<name>_sparsity_out``: the symbol :func:`casadi.external` reads as the Jacobian's pattern.
+
+    CasADi's ``External::init`` calls ``jac_<name>_sparsity_out(0)`` when the
+    library exports it and uses the returned compressed column storage
+    ``[nrow, ncol, colind[ncol+1], row[nnz]]`` as the Function's Jacobian
+    sparsity instead of deriving it (dense for an opaque library).
+    """
+    data = [sparsity.size1(), sparsity.size2(), *sparsity.colind(), *sparsity.row()]
+    body = ",".join(str(int(v)) for v in data)
+    return (
+        f"\nstatic const casadi_int lbgnn_declared_jac_sp_{name}[{len(data)}] = {{{body}}};\n"
+        f"CASADI_SYMBOL_EXPORT const casadi_int* jac_{name}_sparsity_out(casadi_int i) {{\n"
+        f"  return i == 0 ? lbgnn_declared_jac_sp_{name} : 0;\n}}\n"
+    )
+
+
+def compile_function(f: ca.Function, **kwargs) -> ca.Function:
+    """Compiled (and cached) equivalent of the CasADi Function ``f``.
+
+    ``compile_functions([f], **kwargs)[0]``; see :func:`compile_functions`
+    for the parameters (``declared_jacobian_sparsity`` here is a single
+    :class:`casadi.Sparsity` for ``f``).
+    """
+    declared = kwargs.pop("declared_jacobian_sparsity", None)
+    if declared is not None and isinstance(f, ca.Function):
+        declared = {f.name(): declared}
+    return compile_functions([f], declared_jacobian_sparsity=declared, **kwargs)[0]
+
+
+def compile_functions(
+    functions,
     *,
     cache_dir=None,
     optimization: str = "-O2",
@@ -196,13 +230,19 @@ def compile_function(
     force: bool = False,
     mode: str = "compiled",
     timeout_s: float | None = None,
-) -> ca.Function:
-    """Compiled (and cached) equivalent of the CasADi Function ``f``.
+    declared_jacobian_sparsity: dict | None = None,
+    load_options: dict | None = None,
+) -> list:
+    """Compiled (and cached) equivalents of CasADi Functions, built into one library.
+
+    One C file and one compiler run for all of ``functions``; Functions they
+    call in common (e.g. the per-agent kernels of a right-hand side and of
+    its signals) are generated once.
 
     Parameters
     ----------
-    f : casadi.Function
-        Any code-generatable Function (SX, MX, map, …).
+    functions : sequence of casadi.Function
+        Any code-generatable Functions (SX, MX, map, …) with distinct names.
     cache_dir : path-like, optional
         Cache directory (default :func:`default_cache_dir`); created if needed.
     optimization : str
@@ -218,39 +258,80 @@ def compile_function(
         for machines without a compiler.
     timeout_s : float, optional
         Kill the compiler after this many seconds (RuntimeError).
+    declared_jacobian_sparsity : dict name -> casadi.Sparsity, optional
+        Per Function, a pattern (``nnz_out x nnz_in`` of a one-input, one-output Function) that
+        the library declares as its Jacobian sparsity, read by CasADi when it
+        loads the library (part of the cache key). Without it CasADi takes an
+        opaque library's Jacobian as dense, which for the closed loop's 15,090
+        states is a 2.3·10⁸-entry pattern that every integrator forms at set-
+        up. A declaration is a promise: solvers that use the Jacobian's values
+        (direct Newton solvers) will get them wrong if it is not a superset of
+        the true pattern; explicit methods (Adams with functional iteration,
+        RK4) never use it.
+    load_options : dict, optional
+        Options for :func:`casadi.external` (e.g. ``{"enable_fd": True}``, so
+        that integrators can form their — never evaluated — Jacobian
+        functions from an opaque library).
 
     Returns
     -------
-    casadi.Function with the same signature as ``f``; its
-    :class:`CompileInfo` is ``result.compile_info`` (see :func:`compile_info`).
+    list of casadi.Function, each with the signature of its source; the
+    :class:`CompileInfo` (shared by the library) is ``result.compile_info``
+    (see :func:`compile_info`).
 
     Raises
     ------
     ValueError for bad arguments; RuntimeError naming the compiler when it is
     missing or fails (with its stderr).
     """
-    if not isinstance(f, ca.Function):
-        raise ValueError(f"f: expected a casadi.Function, got {type(f).__name__}")
+    functions = list(functions) if isinstance(functions, (list, tuple)) else functions
+    if not isinstance(functions, list) or not functions:
+        raise ValueError(f"functions: expected a non-empty list of casadi.Function, got {type(functions).__name__}")
+    for f in functions:
+        if not isinstance(f, ca.Function):
+            raise ValueError(f"f: expected a casadi.Function, got {type(f).__name__}")
+    names = [f.name() for f in functions]
+    if len(set(names)) != len(names):
+        raise ValueError(f"functions: names must be distinct, got {names}")
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+    declared = dict(declared_jacobian_sparsity or {})
+    by_name = dict(zip(names, functions))
+    for name, sparsity in declared.items():
+        if name not in by_name:
+            raise ValueError(f"declared_jacobian_sparsity: {name!r} is not one of the functions {names}")
+        f = by_name[name]
+        if not isinstance(sparsity, ca.Sparsity):
+            raise ValueError(f"declared_jacobian_sparsity: expected a casadi.Sparsity for {name!r}, got "
+                             f"{type(sparsity).__name__}")
+        if f.n_in() != 1 or f.n_out() != 1:
+            raise ValueError(f"declared_jacobian_sparsity: needs a Function with one input and one output, "
+                             f"{name!r} has {f.n_in()} and {f.n_out()}")
+        want = (f.nnz_out(0), f.nnz_in(0))
+        if sparsity.shape != want:
+            raise ValueError(f"declared_jacobian_sparsity: expected shape {want} (nnz_out x nnz_in) for {name!r}, "
+                             f"got {sparsity.shape}")
+    if load_options is not None and not isinstance(load_options, dict):
+        raise ValueError(f"load_options: expected a dict, got {type(load_options).__name__}")
     if mode == "vm":
-        f.compile_info = CompileInfo(name=f.name(), mode="vm", cached=False)
-        return f
+        for f in functions:
+            f.compile_info = CompileInfo(name=f.name(), mode="vm", cached=False)
+        return functions
     flags = _check_flags(optimization, extra_flags)
     compiler_path = _resolve_compiler(compiler)
     root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
     root.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    source = _generate_source(f)
+    source = _generate_source(functions, declared)
     codegen_time = time.perf_counter() - t0
 
     ident = _compiler_identity(compiler_path, os.stat(compiler_path).st_mtime_ns)
     key_material = "\n".join(
-        ["lbgnn-sym compiled v1", ident, " ".join(flags), ca.__version__, platform.machine(), f.name(), source]
+        ["lbgnn-sym compiled v1", ident, " ".join(flags), ca.__version__, platform.machine(), "+".join(names), source]
     )
     key = hashlib.sha256(key_material.encode()).hexdigest()
-    stem = f"{f.name()}_{key[:20]}"
+    stem = f"{names[0]}_{key[:20]}"
     lib, meta, src = root / f"{stem}.so", root / f"{stem}.json", root / f"{stem}.c"
 
     problem = "forced" if force else _cache_entry_problem(lib, meta)
@@ -278,20 +359,22 @@ def compile_function(
         digest = _sha256_file(Path(tmp_lib))
         os.replace(tmp_lib, lib)
         record = {
-            "name": f.name(), "key": key, "library_sha256": digest, "compiler": ident, "flags": list(flags),
+            "name": names[0], "functions": names, "key": key, "library_sha256": digest, "compiler": ident, "flags": list(flags),
             "casadi": ca.__version__, "source_bytes": len(source), "compile_time_s": compile_time,
         }
         _atomic_write(meta, json.dumps(record, indent=1).encode())
 
     t0 = time.perf_counter()
-    out = ca.external(f.name(), str(lib))
+    loaded = [ca.external(name, str(lib), dict(load_options or {})) for name in names]
     load_time = time.perf_counter() - t0
-    out.compile_info = CompileInfo(
-        name=f.name(), mode="compiled", cached=not problem, key=key, library=str(lib), compiler=compiler_path,
+    info = CompileInfo(
+        name=names[0], mode="compiled", cached=not problem, key=key, library=str(lib), compiler=compiler_path,
         flags=flags, source_bytes=len(source), codegen_time_s=codegen_time, compile_time_s=compile_time,
         load_time_s=load_time, rebuilt_reason="" if problem in ("", "missing") else problem,
     )
-    return out
+    for out in loaded:
+        out.compile_info = info
+    return loaded
 
 
 def compile_info(fn: ca.Function) -> CompileInfo:

@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from lbgnn_sym.compiled import CompileInfo, compile_function, compile_info, default_cache_dir
+from lbgnn_sym.compiled import CompileInfo, compile_function, compile_functions, compile_info, default_cache_dir
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 
@@ -144,3 +144,46 @@ def test_compiler_failure_names_the_compiler(tmp_path, small_net):
     with pytest.raises(RuntimeError, match="cc-broken.*exit 3.*boom"):
         compile_function(small_net.function(), cache_dir=tmp_path / "c", compiler=str(bad))
     assert not [n for n in os.listdir(tmp_path / "c") if n.endswith((".so", ".tmp"))]
+
+
+def test_bundle_shares_one_library_and_declares_the_jacobian_pattern(tmp_path):
+    x = ca.SX.sym("x", 4)
+    f = ca.Function("bundle_f", [x], [ca.sin(x) * x[0]])  # true Jacobian: diagonal plus column 0
+    g = ca.Function("bundle_g", [x], [ca.sum1(x), x[1] * x[2]])
+    declared = ca.Sparsity.diag(4)
+    cf, cg = compile_functions([f, g], cache_dir=tmp_path, declared_jacobian_sparsity={"bundle_f": declared},
+                               load_options={"enable_fd": True})
+    assert compile_info(cf).library == compile_info(cg).library and compile_info(cf).cached is False
+    v = np.array([0.3, -1.2, 0.7, 2.0])
+    np.testing.assert_allclose(np.asarray(cf(v)).ravel(), np.asarray(f(v)).ravel(), rtol=0, atol=1e-15)
+    np.testing.assert_allclose([float(a) for a in cg(v)], [float(a) for a in g(v)], rtol=0, atol=1e-15)
+    # CasADi reads the declaration instead of taking the opaque library's Jacobian as dense (16 entries)
+    assert cf.jac_sparsity(0, 0).nnz() == 4 and cf.jac_sparsity(0, 0) == declared
+    # and an integrator can be built on the opaque library (its Jacobian function is never evaluated here)
+    X = ca.MX.sym("X", 4)
+    F = ca.integrator("I", "cvodes", {"x": X, "ode": -cf(X)}, 0.0, [0.1],
+                      {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
+    R = ca.integrator("R", "cvodes", {"x": X, "ode": -f(X)}, 0.0, [0.1],
+                      {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
+    np.testing.assert_array_equal(np.asarray(F(x0=v)["xf"]), np.asarray(R(x0=v)["xf"]))
+    # same functions again: one cache hit for both
+    again = compile_functions([f, g], cache_dir=tmp_path, declared_jacobian_sparsity={"bundle_f": declared})
+    assert all(compile_info(h).cached for h in again)
+
+
+def test_bundle_argument_errors(tmp_path):
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("errs_f", [x], [x * 2])
+    two = ca.Function("errs_two", [x, ca.SX.sym("z", 2)], [x])
+    with pytest.raises(ValueError, match="functions: expected a non-empty list"):
+        compile_functions([], cache_dir=tmp_path)
+    with pytest.raises(ValueError, match="names must be distinct"):
+        compile_functions([f, f], cache_dir=tmp_path)
+    with pytest.raises(ValueError, match="'nope' is not one of the functions"):
+        compile_functions([f], cache_dir=tmp_path, declared_jacobian_sparsity={"nope": ca.Sparsity.diag(2)})
+    with pytest.raises(ValueError, match=r"expected shape \(2, 2\)"):
+        compile_function(f, cache_dir=tmp_path, declared_jacobian_sparsity=ca.Sparsity.diag(3))
+    with pytest.raises(ValueError, match="one input and one output"):
+        compile_function(two, cache_dir=tmp_path, declared_jacobian_sparsity=ca.Sparsity.diag(2))
+    with pytest.raises(ValueError, match="load_options: expected a dict"):
+        compile_function(f, cache_dir=tmp_path, load_options="fd")
