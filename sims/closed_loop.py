@@ -41,7 +41,10 @@ the other observables at a state. Both come from the same expressions
 :attr:`ClosedLoop.ode_function`, chosen by ``config.rhs``: this monolithic
 Function (default) or the per-agent local-kernel formulation of
 :mod:`sims.fast_rhs` (issue 5), optionally compiled and cached; ``signals``
-always comes from the monolithic expressions.
+comes from the same formulation (compiled into the same library). With
+``rhs="local-compiled"`` and an explicit method the integrators call the
+library from C (:meth:`ClosedLoop.vector_field`); otherwise through
+:class:`_OdeCallback`.
 """
 
 from __future__ import annotations
@@ -246,18 +249,47 @@ class ClosedLoop:
 
     @cached_property
     def signals_function(self) -> ca.Function:
-        """``signals(x) -> (u, phi1, phi2, qhat0dd, h: 3 x N; active1, active2: 1 x N)``."""
+        """``signals(x) -> (u, phi1, phi2, qhat0dd, h: 3 x N; active1, active2: 1 x N)``.
+
+        From the same formulation as the run's right-hand side (``config.rhs``):
+        the monolithic SX expressions, the local-kernel MX graph, or that graph
+        compiled into the right-hand side's library.
+        """
+        if self.config.rhs == "local":
+            return self.local_signals_function
+        if self.config.rhs == "local-compiled":
+            return self._compiled_local[1]
         e = self.expressions
         return self._timed(
             lambda: ca.Function("lbgnn_signals", [e["x"]], [e[k] for k in SIGNAL_NAMES], ["x"], list(SIGNAL_NAMES))
         )
 
     @cached_property
+    def local_expressions(self) -> dict:
+        """The closed loop from per-agent local kernels (:func:`sims.fast_rhs.local_loop_expressions`, MX)."""
+        from .fast_rhs import local_loop_expressions
+
+        return self._timed(lambda: local_loop_expressions(self))
+
+    @cached_property
     def local_rhs_function(self) -> ca.Function:
         """The same vector field from per-agent local kernels (:func:`sims.fast_rhs.local_rhs_function`, MX)."""
-        from .fast_rhs import local_rhs_function
+        e = self.local_expressions
+        return self._timed(lambda: ca.Function("lbgnn_rhs_local_serial", [e["x"]], [e["ode"]], ["x"], ["ode"]))
 
-        return self._timed(lambda: local_rhs_function(self))
+    @cached_property
+    def local_signals_function(self) -> ca.Function:
+        """:attr:`signals_function` from the local kernels (:func:`sims.fast_rhs.local_signals_function`, MX)."""
+        e = self.local_expressions
+        return self._timed(lambda: ca.Function("lbgnn_signals_local_serial", [e["x"]], [e[k] for k in SIGNAL_NAMES],
+                                               ["x"], list(SIGNAL_NAMES)))
+
+    @cached_property
+    def _compiled_local(self) -> tuple[ca.Function, ca.Function]:
+        """(right-hand side, signals) from the local kernels, compiled into one cached library."""
+        from .fast_rhs import compile_local_loop
+
+        return self._timed(lambda: compile_local_loop(self))
 
     @cached_property
     def ode_function(self) -> ca.Function:
@@ -266,16 +298,40 @@ class ClosedLoop:
         ``"monolithic"``: :attr:`rhs_function`; ``"local"``: :attr:`local_rhs_function`;
         ``"local-compiled"``: that Function compiled with gcc and cached
         (:func:`lbgnn_sym.compiled.compile_function`; statistics in
-        ``ode_function.compile_info``; RuntimeError without a compiler).
+        ``ode_function.compile_info``; RuntimeError without a compiler),
+        in one library with :attr:`signals_function`. The library declares a diagonal Jacobian pattern and loads with
+        ``enable_fd`` so that CasADi's integrators can call it directly from
+        C (:meth:`vector_field`); do not differentiate it — derivatives come
+        from :attr:`local_rhs_function`.
         """
         if self.config.rhs == "monolithic":
             return self.rhs_function
         if self.config.rhs == "local":
             return self.local_rhs_function
-        from lbgnn_sym.compiled import compile_function
+        return self._compiled_local[0]
 
-        fn = self.local_rhs_function
-        return self._timed(lambda: compile_function(fn, optimization="-O1"))
+    @property
+    def calls_library_directly(self) -> bool:
+        """True when the integrators call the compiled library from C, without the Python callback.
+
+        That is ``config.rhs == "local-compiled"`` with a method that never
+        differentiates the vector field (``cvodes-adams``, ``rk4``). The
+        callback costs about 0.1–0.2 ms per call (measured: 1.16 vs 0.93 ms per
+        evaluation inside CVODES for GAT+GNN on the path); the price is that
+        evaluations are not counted or timed at the call (``n_rhs`` then comes
+        from the integrator's statistics).
+        """
+        return self.config.rhs == "local-compiled" and self.config.method in ("cvodes-adams", "rk4")
+
+    def vector_field(self, X: ca.MX) -> ca.MX:
+        """ẋ = F(X) as the MX expression handed to the integrators.
+
+        The compiled library itself when :attr:`calls_library_directly`, else
+        :attr:`ode_callback` (which hides the Jacobian pattern and supplies JVPs).
+        """
+        if self.calls_library_directly:
+            return self.ode_function(X)
+        return self.ode_callback(X)
 
     @cached_property
     def ode_callback(self) -> "_OdeCallback":
@@ -289,15 +345,21 @@ class ClosedLoop:
         return self._timed(lambda: _OdeCallback(fn, jvp))
 
     def integrator_dae(self) -> dict:
-        """``{"x": MX symbol, "ode": MX}`` for :func:`casadi.integrator`, calling :attr:`ode_callback`."""
+        """``{"x": MX symbol, "ode": MX}`` for :func:`casadi.integrator`, from :meth:`vector_field`."""
         X = ca.MX.sym("x", self.layout.size)
-        return {"x": X, "ode": self.ode_callback(X)}
+        return {"x": X, "ode": self.vector_field(X)}
 
     # ------------------------------------------------------------ numerics
     def rhs(self, x) -> np.ndarray:
         """ẋ at one state (numpy, shape (size,)), from :attr:`ode_function`."""
         x = as_float_array(x, "x", (self.layout.size,), finite=False)
         return np.asarray(self.ode_function(x), dtype=float).reshape(-1)
+
+    @cached_property
+    def _signals_caller(self):
+        from lbgnn_sym.fast_call import BufferedFunction
+
+        return BufferedFunction(self.signals_function)
 
     def signals(self, X) -> dict[str, np.ndarray]:
         """u, Φ̂1, Φ̂2, the projection flags, q̂̈0 and h at states ``X`` (``(size,)`` or ``(K, size)``).
@@ -312,13 +374,12 @@ class ClosedLoop:
         if X.shape[1] != self.layout.size:
             raise ValueError(f"X: expected shape (K, {self.layout.size}), got {X.shape}")
         K, N = X.shape[0], self.config.n_agents
-        fn = self.signals_function
-        mapped = fn.map(K) if K > 1 else fn
-        res = mapped(x=X.T)
-        out = {k: np.asarray(res[k], dtype=float).reshape(3, N, K, order="F").transpose(2, 1, 0)
-               for k in ("u", "phi1", "phi2", "qhat0dd", "h")}
-        a1 = np.asarray(res["active1"], dtype=float).reshape(N, K, order="F").T
-        a2 = np.asarray(res["active2"], dtype=float).reshape(N, K, order="F").T
+        caller = self._signals_caller
+        rows = [caller(X[k]) for k in range(K)]  # one call per state through numpy buffers (lbgnn_sym.fast_call)
+        res = {name: np.stack([r[j] for r in rows]) for j, name in enumerate(SIGNAL_NAMES)}  # (K, 3, N) / (K, 1, N)
+        out = {k: res[k].reshape(K, 3, N).transpose(0, 2, 1) for k in ("u", "phi1", "phi2", "qhat0dd", "h")}
+        a1 = res["active1"].reshape(K, N)
+        a2 = res["active2"].reshape(K, N)
         out["projection_active"] = np.stack([a1 > 0.5, a2 > 0.5], axis=-1)
         if single:
             out = {k: val[0] for k, val in out.items()}

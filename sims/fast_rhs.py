@@ -68,7 +68,10 @@ __all__ = [
     "ego_members",
     "local_network_terms",
     "local_terms_function",
+    "local_loop_expressions",
     "local_rhs_function",
+    "local_signals_function",
+    "compile_local_loop",
     "fast_rhs_function",
     "check_supported",
 ]
@@ -272,8 +275,15 @@ def local_terms_function(net, parallelization: str = "serial", symbolic: str = "
 
 
 # ---------------------------------------------------------------- the RHS
-def local_rhs_function(loop, parallelization: str = "serial") -> ca.Function:
-    """MX ``rhs(x[size]) -> ode[size]`` equal to ``loop.rhs_function`` (``loop``: :class:`sims.closed_loop.ClosedLoop`)."""
+def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
+    """MX expressions of the closed loop in one symbol ``x`` from the local kernels.
+
+    Returns ``{"x", "ode", "u", "phi1", "phi2", "active1", "active2", "qhat0dd", "h"}``
+    with the shapes of :meth:`sims.closed_loop.ClosedLoop.expressions` (``ode``
+    ``size x 1``; the signals ``3 x N``, the projection flags ``1 x N``), so
+    :func:`local_rhs_function` and :func:`local_signals_function` are built
+    from one graph (``loop``: :class:`sims.closed_loop.ClosedLoop`).
+    """
     from . import control
     from .dynamics import CASADI, interaction_symbolic, target_drift_terms
 
@@ -300,10 +310,11 @@ def local_rhs_function(loop, parallelization: str = "serial") -> ca.Function:
     q0dd = ca.vertcat(*target_drift_terms(q0[0], q0[1], q0[2], q0d[0], q0d[1], q0d[2], ops=CASADI))
     small_ode = ca.vertcat(ca.vec(qd), ca.vec(h + u), ca.vec(qhat0d), ca.vec(qhat0dd), q0d, q0dd)
     post = ca.Function("lbgnn_post", [xs, phi1, corr1, phi2, corr2], [small_ode])
+    post_signals = ca.Function("lbgnn_post_signals", [xs, phi1, corr1, phi2, corr2], [u, qhat0dd, h])
 
-    def projector(p):  # eq. proj for one agent: (θ_i, ℵ_i) -> Proj(θ_i, ℵ_i), mapped over the agents
+    def projector(p):  # eq. proj for one agent: (θ_i, ℵ_i) -> (Proj(θ_i, ℵ_i), active), mapped over the agents
         th, y = ca.SX.sym("th", p), ca.SX.sym("y", p)
-        return ca.Function(f"lbgnn_proj_{p}", [th, y], [control.projection(th, y, c.theta_bar, c.projection_margin)[0]])
+        return ca.Function(f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, c.theta_bar, c.projection_margin)))
 
     # consensus_leak(θ, A) column i = Σ_{j∈N_i}(θ_i − θ_j) + θ_i, i.e. θ (L_G + I)
     leak = ca.sparsify(ca.DM(np.diag(A.sum(axis=1)) - A + np.eye(N)))
@@ -317,14 +328,55 @@ def local_rhs_function(loop, parallelization: str = "serial") -> ca.Function:
     ph2, co2, gr2 = local_network_terms(loop.net2, R, th2, r2m, parallelization)
     al1 = g.gamma1 * (-g.k3 * ca.mtimes(th1, leak) + gr1)  # eq. aleph-1-i
     al2 = g.gamma2 * (-g.k4 * ca.mtimes(th2, leak) - gr2)  # eq. aleph-2-i
-    th1d = projector(p1).map(N)(th1, al1)
-    th2d = projector(p2).map(N)(th2, al2)
-    out = ca.vertcat(post(xsm, ph1, co1, ph2, co2), ca.vec(th1d), ca.vec(th2d))
-    return ca.Function(f"lbgnn_rhs_local_{parallelization}", [x], [out], ["x"], ["ode"])
+    th1d, act1 = projector(p1).map(N)(th1, al1)
+    th2d, act2 = projector(p2).map(N)(th2, al2)
+    ode = ca.vertcat(post(xsm, ph1, co1, ph2, co2), ca.vec(th1d), ca.vec(th2d))
+    u_m, qhat0dd_m, h_m = post_signals(xsm, ph1, co1, ph2, co2)
+    return {"x": x, "ode": ode, "u": u_m, "phi1": ph1, "phi2": ph2, "active1": act1, "active2": act2,
+            "qhat0dd": qhat0dd_m, "h": h_m}
+
+
+def local_rhs_function(loop, parallelization: str = "serial") -> ca.Function:
+    """MX ``rhs(x[size]) -> ode[size]`` equal to ``loop.rhs_function`` (``loop``: :class:`sims.closed_loop.ClosedLoop`)."""
+    e = local_loop_expressions(loop, parallelization)
+    return ca.Function(f"lbgnn_rhs_local_{parallelization}", [e["x"]], [e["ode"]], ["x"], ["ode"])
+
+
+def local_signals_function(loop, parallelization: str = "serial") -> ca.Function:
+    """MX ``signals(x) -> (u, phi1, phi2, active1, active2, qhat0dd, h)`` equal to ``loop.signals_function``.
+
+    Output names and shapes as :data:`sims.closed_loop.SIGNAL_NAMES` (3 x N,
+    the projection flags 1 x N).
+    """
+    from .closed_loop import SIGNAL_NAMES
+
+    e = local_loop_expressions(loop, parallelization)
+    return ca.Function(f"lbgnn_signals_local_{parallelization}", [e["x"]], [e[k] for k in SIGNAL_NAMES],
+                       ["x"], list(SIGNAL_NAMES))
+
+
+def compile_local_loop(loop, *, cache_dir=None, optimization: str = "-O1") -> tuple[ca.Function, ca.Function]:
+    """``(rhs, signals)``: :attr:`loop.local_rhs_function` and :attr:`loop.local_signals_function` in one cached library.
+
+    One C file and one gcc run (:func:`lbgnn_sym.compiled.compile_functions`;
+    the per-agent kernels are generated once for both). The right-hand side
+    declares a diagonal Jacobian pattern and loads with ``enable_fd``, so that
+    CasADi's integrators can call it from C without forming the ~2·10⁷-entry
+    Jacobian pattern (:meth:`sims.closed_loop.ClosedLoop.vector_field`); its
+    derivatives must come from the uncompiled MX Function. RuntimeError when
+    the compiler is missing or fails.
+    """
+    from lbgnn_sym.compiled import compile_functions
+
+    rhs, sig = loop.local_rhs_function, loop.local_signals_function
+    declared = {rhs.name(): ca.Sparsity.diag(loop.layout.size)}
+    out = compile_functions([rhs, sig], cache_dir=cache_dir, optimization=optimization,
+                            declared_jacobian_sparsity=declared, load_options={"enable_fd": True})
+    return out[0], out[1]
 
 
 def fast_rhs_function(loop, compiled: bool = False, *, cache_dir=None, optimization: str = "-O1") -> ca.Function:
-    """:func:`local_rhs_function`, optionally compiled with :func:`lbgnn_sym.compiled.compile_function`.
+    """:attr:`loop.local_rhs_function`, optionally compiled (:func:`compile_local_loop`).
 
     ``compiled=True`` generates C code, compiles it with gcc (``optimization``)
     and caches the library under ``cache_dir`` (default ``$LBGNN_CACHE_DIR``,
@@ -333,9 +385,6 @@ def fast_rhs_function(loop, compiled: bool = False, *, cache_dir=None, optimizat
     ``compile_info`` (:class:`lbgnn_sym.compiled.CompileInfo`) when compiled.
     RuntimeError when the compiler is missing or fails.
     """
-    fn = local_rhs_function(loop)
     if not compiled:
-        return fn
-    from lbgnn_sym.compiled import compile_function
-
-    return compile_function(fn, cache_dir=cache_dir, optimization=optimization)
+        return loop.local_rhs_function
+    return compile_local_loop(loop, cache_dir=cache_dir, optimization=optimization)[0]

@@ -72,6 +72,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from lbgnn_sym.fast_call import BufferedFunction
 from lbgnn_sym.progress import Progress
 
 from .closed_loop import ClosedLoop
@@ -125,7 +126,7 @@ def _rk4_chunk(loop: ClosedLoop, n_intervals: int) -> ca.Function:
     c = loop.config
     h = c.dt_out / c.rk_substeps
     X = ca.MX.sym("x", loop.layout.size)
-    f = loop.ode_callback
+    f = loop.vector_field
     k1 = f(X)
     k2 = f(X + h / 2 * k1)
     k3 = f(X + h / 2 * k2)
@@ -188,8 +189,12 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     turns non-finite. ``stats`` holds ``wall_time_s``, ``build_time_s``,
     ``integrate_time_s``, ``signals_time_s``, ``n_steps``, ``n_rhs`` (vector-
     field evaluations, counted at the call; BDF-GMRES's Jacobian-vector
-    products are not included), ``rhs_time_per_call_s`` and
-    ``rhs_time_total_s`` (wall time inside those calls), ``rhs_time_median_s``
+    products are not included; when the integrator calls the compiled
+    library from C, ``ClosedLoop.calls_library_directly``, taken from CVODES's
+    ``nfevals`` or 4 per RK4 step), ``rhs_called_from`` (``"C"`` or
+    ``"Python callback"``), ``rhs_time_per_call_s`` and
+    ``rhs_time_total_s`` (wall time inside those calls; None when called from
+    C), ``rhs_time_median_s``
     (measured at x(0)), ``rhs`` (``config.rhs``), ``rhs_compile`` (for
     ``"local-compiled"``: ``cached``, ``codegen_time_s``, ``compile_time_s``,
     ``load_time_s``, ``library``; else None), ``n_states``, ``method``, ``rtol``, ``atol``,
@@ -212,11 +217,18 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
     build0 = time.perf_counter()
     integrators: dict[int, ca.Function] = {}
+    callers: dict[int, BufferedFunction] = {}
 
     def get(m):
         if m not in integrators:
             integrators[m] = make_integrator(loop, m)
         return integrators[m]
+
+    def advance(m, x):  # x(t) -> the next m samples, (size, m); numpy in and out without DM conversion
+        if m not in callers:
+            F = get(m)
+            callers[m] = BufferedFunction(F, inputs=[F.index_in("x0")], outputs=[F.index_out("xf")])
+        return callers[m](x)[0].reshape(loop.layout.size, m, order="F")
 
     get(min(per_chunk, n_total))
     build_time = loop.build_time_s + (time.perf_counter() - build0)
@@ -233,13 +245,12 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
             x_start = states[-1]
             failure = None
             try:
-                F = get(m)
-                xf = np.asarray(F(x0=x_start)["xf"], dtype=float).reshape(loop.layout.size, m, order="F")
-                counter.add(F)
+                xf = advance(m, x_start)
+                counter.add(callers[m])
                 if not np.all(np.isfinite(xf)):
                     failure = "non-finite state"
             except RuntimeError as exc:
-                counter.add(get(m))
+                counter.add(callers.get(m, get(m)))
                 failure = _flag(exc)
             if failure is None:
                 states.extend(xf.T)
@@ -250,10 +261,10 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
             one = get(1)
             for _ in range(m):
                 try:
-                    x_next = np.asarray(one(x0=states[-1])["xf"], dtype=float).reshape(-1)
-                    counter.add(one)
+                    x_next = advance(1, states[-1]).reshape(-1)
+                    counter.add(callers[1])
                 except RuntimeError as exc:
-                    counter.add(one)
+                    counter.add(callers.get(1, one))
                     failure = _flag(exc)
                     break
                 if not np.all(np.isfinite(x_next)):
@@ -279,9 +290,16 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     t = t_grid[:K]
 
     tot = counter.total
-    cb = loop.ode_callback
-    n_rhs = int(cb.n_eval)  # counted where the integrator calls the vector field
-    n_steps = int(tot["nsteps"]) if config.method != "rk4" else n_rhs // 4
+    if loop.calls_library_directly:  # C calls C: nothing counts or times the calls, the integrator's stats do
+        rk4_steps = (K - 1) * config.rk_substeps
+        n_rhs = int(tot["nfevals"]) if config.method != "rk4" else 4 * rk4_steps
+        n_steps = int(tot["nsteps"]) if config.method != "rk4" else rk4_steps
+        rhs_total = None
+    else:
+        cb = loop.ode_callback
+        n_rhs = int(cb.n_eval)  # counted where the integrator calls the vector field
+        n_steps = int(tot["nsteps"]) if config.method != "rk4" else n_rhs // 4
+        rhs_total = cb.eval_time_s
     stats = {
         "wall_time_s": time.perf_counter() - wall0,
         "build_time_s": build_time,
@@ -289,8 +307,9 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
         "signals_time_s": signals_time,
         "n_steps": n_steps,
         "n_rhs": n_rhs,
-        "rhs_time_per_call_s": (cb.eval_time_s / n_rhs) if n_rhs else None,
-        "rhs_time_total_s": cb.eval_time_s,
+        "rhs_time_per_call_s": (rhs_total / n_rhs) if (n_rhs and rhs_total is not None) else None,
+        "rhs_time_total_s": rhs_total,
+        "rhs_called_from": "C" if loop.calls_library_directly else "Python callback",
         "rhs_time_median_s": rhs_median,
         "n_states": loop.layout.size,
         "p1": loop.layout.p1,

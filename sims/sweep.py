@@ -199,7 +199,8 @@ def expand_spec(spec: dict) -> list[SweepRun]:
 LOOP_INDEPENDENT_FIELDS = ("seed", "weight_std", "gat_weight_std", "t_final", "dt_out", "radius", "hexagon_phase_deg",
                            "q0", "q0d", "method", "rtol", "atol", "max_step", "max_num_steps", "rk_substeps", "chunk_time")
 #: ClosedLoop cached properties that depend only on the graph-defining fields (not ``ode_callback``: it counts calls).
-_SHARED_LOOP_PARTS = ("expressions", "rhs_function", "signals_function", "local_rhs_function", "ode_function")
+_SHARED_LOOP_PARTS = ("expressions", "rhs_function", "signals_function", "local_expressions", "local_rhs_function",
+                      "local_signals_function", "_compiled_local", "ode_function")
 
 
 def loop_key(config) -> str:

@@ -132,3 +132,36 @@ def test_cli_accepts_rhs(tmp_path, capsys):
     assert config_from_args(p.parse_args(["--rhs", "local-compiled"])).rhs == "local-compiled"
     with pytest.raises(ValueError, match="rhs"):
         config_from_args(p.parse_args(["--rhs", "fast"]))
+
+
+def test_local_signals_match_the_monolithic_ones_with_the_projection_on():
+    from sims.closed_loop import SIGNAL_NAMES
+
+    # θ̄ = 2 puts the random weights (norm ≈ 2.5–3.7) outside the ball, so the flags switch on where θᵀℵ > 0
+    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
+    loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
+    X = np.stack(_random_states(loop, seed=21, count=4))
+    got, ref = loop.signals(X), mono.signals(X)
+    for k in ("u", "phi1", "phi2", "qhat0dd", "h"):
+        assert got[k].shape == (4, cfg.n_agents, 3) and _max_rel(got[k], ref[k]) < 1e-12, k
+    np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
+    assert got["projection_active"].any() and not got["projection_active"].all()
+    assert loop.signals_function.name_out() == list(SIGNAL_NAMES)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+def test_library_called_from_c_equals_the_callback_path(tmp_path, monkeypatch):
+    monkeypatch.setenv("LBGNN_CACHE_DIR", str(tmp_path))
+    cfg = SimConfig(phi1="gnn", phi2="gnn", rhs="local-compiled", t_final=0.2, dt_out=0.05, chunk_time=0.1, **SMALL)
+    direct = simulate(cfg, progress=False)
+    assert direct.stats["rhs_called_from"] == "C" and direct.stats["n_rhs"] >= direct.stats["n_steps"] > 0
+    # the same library through the Python callback (forced), same arithmetic -> identical trajectory
+    loop = ClosedLoop(cfg)
+    monkeypatch.setattr(ClosedLoop, "calls_library_directly", property(lambda self: False))
+    via_callback = simulate(cfg, progress=False, loop_factory=lambda c: loop)
+    assert via_callback.stats["rhs_called_from"] == "Python callback"
+    np.testing.assert_array_equal(direct.theta2, via_callback.theta2)
+    np.testing.assert_array_equal(direct.u, via_callback.u)
+    assert direct.stats["n_rhs"] == via_callback.stats["n_rhs"]
+    # and BDF-GMRES (needs Jacobian-vector products) stays on the callback
+    assert ClosedLoop(cfg.with_(method="cvodes-bdf-gmres")).calls_library_directly is False
