@@ -7,7 +7,9 @@ Sections (all in one run, so the ratios compare like with like):
    d_in = 6, Φ2 GNN with d_in = 36): Φ, summed VJP, summed JVP in every formulation of
    :mod:`benchmarks.kernels`, median time, evaluations per second, speed-up over the SX VM,
    build, code generation and compile times (cold and warm cache), peak RSS;
-3. the closed-loop right-hand side of :mod:`sims.closed_loop` (monolithic SX, VM; optionally compiled);
+3. the closed-loop right-hand side of :mod:`sims.closed_loop` in every formulation (monolithic SX
+   reference, local kernels in the VM and compiled, JAX peer) and, with ``--sim-seconds``, full
+   runs of the reference and of ``rhs="local-compiled"`` on a cold and a warm cache (:mod:`benchmarks.rhs`);
 4. scaling of Φ2's forward + summed VJP with N (ring and connected random geometric graphs).
 
 Absolute seconds depend on the machine and on whatever else runs on it: read the ratios.
@@ -24,7 +26,7 @@ import time
 from .harness import machine, peak_rss_mib
 from .kernels import FORMULATIONS, PAPER_CASES, PRODUCTS, run_kernels
 from .rhs import PAIRS, run_rhs
-from .scaling import run_scaling
+from .scaling import run_rhs_scaling, run_scaling
 
 
 def parse_args(argv=None):
@@ -35,8 +37,12 @@ def parse_args(argv=None):
     ap.add_argument("--budget", type=float, help="seconds of timing per row (default 0.5, quick 0.1)")
     ap.add_argument("--optimization", default="-O1", help="compiler optimisation flag (default -O1)")
     ap.add_argument("--compile-rhs", action="store_true", help="also compile the monolithic RHS (~100 s of gcc)")
-    ap.add_argument("--sim-seconds", type=float, default=0.0, help="simulate this many seconds per pair (0: skip)")
-    ap.add_argument("--no-local", action="store_true", help="skip the local-kernel RHS prototype")
+    ap.add_argument("--sim-seconds", type=float, default=0.0,
+                    help="full runs of this horizon per pair: reference, local-compiled cold and warm (0: skip; 60 = the paper's)")
+    ap.add_argument("--rhs-compile-up-to", type=int, default=None,
+                    help="compile the local-kernel RHS in the scaling table up to this N (default 12, quick 0)")
+    ap.add_argument("--pairs", default=None, help="comma list of Φ1+Φ2 pairs for the RHS section (default gat+gnn,gnn+gnn)")
+    ap.add_argument("--no-local", action="store_true", help="skip the local-kernel RHS rows")
     ap.add_argument("--sizes", default=None, help="comma list of N for the scaling table")
     ap.add_argument("--cases", default=None, help="comma list of kernel cases (phi1-gat, phi1-gnn, phi2-gnn)")
     ap.add_argument("--no-jax", action="store_true", help="leave the JAX peer out even if jax is importable")
@@ -91,25 +97,26 @@ def kernel_table(rows) -> str:
 
 
 def rhs_table(rows) -> str:
-    lines = ["", "Closed-loop right-hand side (sims.closed_loop, monolithic SX)"]
+    lines = ["", "Closed-loop right-hand side (sims.closed_loop), per call through numpy buffers; × = speed-up over the "
+             "reference (monolithic SX, VM) in this run"]
     for r in rows:
-        if "skipped" in r:
-            lines.append(f"  skipped: {r['skipped']}")
-            continue
-        s = (f"  {r['pair']:8s} states {r['n_states']:6d}  instructions {r['n_instructions']:8d}  build {r['build_s']:6.2f} s"
-             f"  VM {r['vm_median_s'] * 1e3:7.3f} ms ({r['vm_evals_per_s']:.0f}/s)")
-        if "gcc_compile_s" in r:
-            s += (f"  gcc {r.get('optimization')}: compile {r['gcc_compile_s']:.1f} s, "
-                  f"{r.get('gcc_median_s', float('nan')) * 1e3:.3f} ms (×{r.get('gcc_speedup', float('nan')):.2f})")
-        lines.append(s)
-        if "local_vm_median_s" in r:
-            lines.append(f"           local kernels (prototype): build {r['local_build_s']:.2f} s, VM "
-                         f"{r['local_vm_median_s'] * 1e3:.3f} ms (×{r['vm_median_s'] / r['local_vm_median_s']:.2f}), gcc "
-                         f"{r.get('local_gcc_median_s', float('nan')) * 1e3:.3f} ms (×{r.get('local_gcc_speedup', float('nan')):.2f}),"
-                         f" compile {r.get('local_gcc_compile_s', float('nan')):.1f} s cold, "
-                         f"{r.get('local_gcc_warm_load_s', float('nan')):.2f} s warm; err {r['local_max_rel_err']:.1e}")
-        if "sim" in r:
-            lines.append(f"           simulate {r['sim']}")
+        lines.append(f"  {r['pair']} on the {r['topology']}: {r['n_states']} states (p1 = {r['p1']}, p2 = {r['p2']}), "
+                     f"reference {r['n_instructions']} VM instructions")
+        for f in r["formulations"]:
+            if "median_s" not in f:
+                lines.append(f"    {f['formulation']:48s} skipped: {f.get('skipped')}")
+                continue
+            build = ", ".join(f"{k} {f[k]:.2f} s" for k in ("build_s", "build_cold_s", "compile_s", "build_warm_s",
+                                                          "jit_compile_s", "codegen_s") if k in f)
+            lines.append(f"    {f['formulation']:48s} {f['median_s'] * 1e3:8.3f} ms {f['evals_per_s']:7.0f}/s "
+                         f"×{f['speedup_vs_reference']:5.2f}  err {f['max_rel_err']:.1e}  {build}")
+        for run in r.get("runs", []):
+            ch = run.get("metric_rel_change_vs_reference") or {}
+            worst = max((v for v in ch.values() if v is not None), default=None)
+            lines.append(f"    run {run['run']:46s} wall {run['wall_s']:7.1f} s ×{run['speedup_vs_reference']:5.2f} "
+                         f"(build {run['build_s']:.1f}, integrate {run['integrate_s']:.1f}, signals {run['signals_s']:.1f}); "
+                         f"{run['n_steps']} steps, {run['n_rhs']} RHS"
+                         + (f"; Table III metrics within {worst:.1%} of the reference" if worst is not None else ""))
     return "\n".join(lines)
 
 
@@ -126,6 +133,21 @@ def scaling_table(rows) -> str:
                      f"        {r['weights_growth']:7.1f} {r['work_growth']:6.1f} {r['time_growth']:7.1f} "
                      f"{r['build_growth']:7.1f}")
     lines.append("work: multiply-adds of one forward pass on structurally nonzero inputs (layer 0 sees N̄_i² blocks).")
+    return "\n".join(lines)
+
+
+def rhs_scaling_table(rows) -> str:
+    lines = ["", "Scaling: the whole closed-loop RHS (GAT+GNN, ring, rhs=local in the VM); growth = ratio to the smallest N",
+             f"{'N':>4s} {'states':>8s} {'weights':>9s} {'build s':>8s} {'VM ms':>9s} {'mono build s':>12s} "
+             f"{'mono ms':>8s} {'gcc s':>7s} {'gcc ms':>7s} | growth: {'weights':>7s} {'time':>6s} {'build':>6s}"]
+    for r in rows:
+        def opt(k, scale=1.0, fmt="{:.2f}", width=8):
+            return (fmt.format(r[k] * scale) if k in r else "-").rjust(width)
+        lines.append(f"{r['n_agents']:4d} {r['n_states']:8d} {r['weights_total']:9d} {r['local_build_s']:8.2f} "
+                     f"{r['local_vm_median_s'] * 1e3:9.3f} {opt('monolithic_build_s', width=12)} "
+                     f"{opt('monolithic_vm_median_s', 1e3, '{:.3f}')} {opt('local_gcc_build_s', fmt='{:.1f}', width=7)} "
+                     f"{opt('local_gcc_median_s', 1e3, '{:.3f}', 7)} |         {r['weights_growth']:7.1f} "
+                     f"{r['time_growth']:6.1f} {r['build_growth']:6.1f}")
     return "\n".join(lines)
 
 
@@ -148,14 +170,19 @@ def main(argv=None) -> int:
         print(kernel_table(out["kernels"]))
     if "rhs" in cfg["sections"]:
         log("closed-loop RHS …")
-        out["rhs"] = run_rhs(PAIRS, budget_s=max(cfg["budget_s"], 0.2), compile_rhs=args.compile_rhs,
+        pairs = tuple(tuple(p.split("+")) for p in args.pairs.split(",")) if args.pairs else PAIRS
+        out["rhs"] = run_rhs(pairs, budget_s=max(cfg["budget_s"], 0.2), compile_rhs=args.compile_rhs,
                              optimization=cfg["optimization"], sim_seconds=args.sim_seconds,
-                             local=not (args.no_local or args.quick), log=log)
+                             local=not (args.no_local or args.quick), jax=not args.no_jax, log=log)
         print(rhs_table(out["rhs"]))
     if "scaling" in cfg["sections"]:
         log("scaling …")
         out["scaling"] = run_scaling(cfg["sizes"], budget_s=cfg["budget_s"], log=log)
         print(scaling_table(out["scaling"]))
+        log("closed-loop RHS scaling …")
+        up_to = args.rhs_compile_up_to if args.rhs_compile_up_to is not None else (0 if args.quick else 12)
+        out["rhs_scaling"] = run_rhs_scaling(cfg["sizes"], budget_s=cfg["budget_s"], compile_up_to=up_to, log=log)
+        print(rhs_scaling_table(out["rhs_scaling"]))
     out["wall_time_s"] = time.perf_counter() - start
     out["peak_rss_mib"] = peak_rss_mib()
     print(f"\nwall time {out['wall_time_s']:.1f} s, peak RSS {out['peak_rss_mib']:.0f} MiB")

@@ -1,35 +1,49 @@
-"""Closed-loop right-hand side of :mod:`sims.closed_loop`: build, evaluation, optional short run.
+"""Closed-loop right-hand side of :mod:`sims.closed_loop`: every formulation side by side, and full runs.
 
-The reference point of issue 5 is this monolithic SX Function (``ClosedLoop.rhs_function``,
-forward passes and ``jtimes`` products in one graph) evaluated by CasADi's VM.
-Measured here: the build time (SX expressions + Function), the instruction
-count, the median evaluation time at x(0) and at a perturbed state, optionally
-the same Function compiled with :func:`lbgnn_sym.compiled.compile_function`
-(cold compile time, warm load, agreement ≤ 1e-10 relative), and optionally a
-short ``sims.integrate.simulate`` run (wall time, steps, RHS evaluations).
+Rows per (Φ1, Φ2) pair, all in one process so the ratios compare like with like:
 
-With ``local=True`` the same figures for the prototype of
-:mod:`benchmarks.rhs_local` (per-agent local kernels, VM and compiled).
-Integrating the prototype is left to the simulator (it needs a hook to put a
-Function behind its integrator; see the issue-5 notes).
+* **reference** — the monolithic SX Function of issue 5 (``ClosedLoop.rhs_function``:
+  forward passes and ``jtimes`` products in one graph) in CasADi's VM;
+* **local VM** — the per-agent local kernels of :mod:`sims.fast_rhs` (MX map of SX
+  kernels) in the VM;
+* **local compiled** — the library ``rhs="local-compiled"`` runs use
+  (:func:`sims.fast_rhs.compile_local_loop`: right-hand side and signals in one
+  gcc -O1 library), compiled into a fresh cache (cold) and loaded again (warm);
+* **monolithic compiled** (``compile_rhs=True``): the reference compiled, for the record;
+* **JAX** (when ``jax`` is importable and :mod:`benchmarks.jax_rhs` exists): the same
+  right-hand side with ``jax.jit``, ``jvp``/``vjp``, the external peer.
+
+Each formulation is checked against the reference on a perturbed state (max
+relative error ≤ 1e-10) before it is timed; one that disagrees is reported and
+not timed. Medians are of calls through :class:`lbgnn_sym.fast_call.BufferedFunction`
+(numpy buffers, no DM conversion, as the simulator calls them).
+
+``sim_seconds > 0`` adds full runs (:func:`sims.integrate.simulate`) of that horizon:
+the reference (``rhs="monolithic"``) and ``rhs="local-compiled"`` on a cold cache
+(fresh ``$LBGNN_CACHE_DIR``, so gcc runs) and again warm, with wall time, its
+parts, steps and RHS evaluations, the speed-up over the reference, and the
+relative change of the Table III metrics (:func:`sims.metrics.compute_metrics`)
+against the reference run.
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
+from contextlib import contextmanager
 
-import casadi as ca
 import numpy as np
 
 from lbgnn_sym.compiled import compile_function, compile_info
+from lbgnn_sym.fast_call import BufferedFunction
 
 from .harness import median_time, peak_rss_mib
-from .rhs_local import local_rhs_function
 
-__all__ = ["run_rhs", "PAIRS"]
+__all__ = ["run_rhs", "PAIRS", "TOLERANCE"]
 
 PAIRS = (("gat", "gnn"), ("gnn", "gnn"))
+TOLERANCE = 1e-10  # max relative error against the reference before a formulation is timed
 
 
 def _perturbed_state(loop, seed: int) -> np.ndarray:
@@ -42,101 +56,162 @@ def _perturbed_state(loop, seed: int) -> np.ndarray:
     return x
 
 
+def _rel(got, ref) -> float:
+    got, ref = np.asarray(got, dtype=float).ravel(), np.asarray(ref, dtype=float).ravel()
+    return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
+
+
+@contextmanager
+def _cache_dir(path):
+    """``$LBGNN_CACHE_DIR`` set to ``path`` inside the block (restored after)."""
+    old = os.environ.get("LBGNN_CACHE_DIR")
+    os.environ["LBGNN_CACHE_DIR"] = str(path)
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("LBGNN_CACHE_DIR", None)
+        else:
+            os.environ["LBGNN_CACHE_DIR"] = old
+
+
+def _timed_row(name, call, x, ref, budget_s, **extra) -> dict:
+    row = {"formulation": name, **extra}
+    row["max_rel_err"] = _rel(call(x), ref)
+    if not row["max_rel_err"] <= TOLERANCE:
+        row["skipped"] = f"disagrees with the reference: {row['max_rel_err']:.3g} > {TOLERANCE:g}"
+        return row
+    row.update(median_time(lambda: call(x), budget_s=budget_s))
+    return row
+
+
 def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compile_rhs: bool = False,
             optimization: str = "-O1", cache_dir=None, sim_seconds: float = 0.0, local: bool = True,
-            log=print) -> list[dict]:
-    """One row per (Φ1, Φ2) pair; ``{"skipped": reason}`` if ``sims.closed_loop`` is unavailable."""
-    try:
-        from sims.closed_loop import ClosedLoop
-        from sims.config import SimConfig
-    except ImportError as exc:  # pragma: no cover - depends on the simulator being present
-        return [{"skipped": f"sims.closed_loop not importable: {exc}"}]
+            jax: bool = True, log=print) -> list[dict]:
+    """One row per (Φ1, Φ2) pair with a ``formulations`` list (see the module docstring)."""
+    from sims.closed_loop import ClosedLoop
+    from sims.config import SimConfig
+    from sims.fast_rhs import compile_local_loop
+
     rows = []
     for phi1, phi2 in pairs:
         config = SimConfig(topology=topology, phi1=phi1, phi2=phi2)
-        row = {"pair": f"{phi1}+{phi2}", "topology": topology}
+        row = {"pair": f"{phi1}+{phi2}", "topology": topology, "formulations": []}
         t0 = time.perf_counter()
         loop = ClosedLoop(config)
         fn = loop.rhs_function
-        row["build_s"] = time.perf_counter() - t0
+        build = time.perf_counter() - t0
         row.update({"n_states": loop.layout.size, "n_instructions": fn.n_instructions(), "p1": loop.layout.p1,
                     "p2": loop.layout.p2})
-        x0 = ca.DM(loop.initial_state())
-        xr = ca.DM(_perturbed_state(loop, 1))
-        vm = {"x0": median_time(lambda: fn(x0), budget_s=budget_s), "xr": median_time(lambda: fn(xr), budget_s=budget_s)}
-        row["vm_median_s"] = vm["xr"]["median_s"]
-        row["vm_median_at_x0_s"] = vm["x0"]["median_s"]
-        row["vm_evals_per_s"] = vm["xr"]["evals_per_s"]
-        row["peak_rss_mib"] = peak_rss_mib()
-        log(f"  rhs {row['pair']:8s} states {row['n_states']} instr {row['n_instructions']} build {row['build_s']:.2f}s "
-            f"VM {row['vm_median_s'] * 1e3:.3f} ms")
+        xr = _perturbed_state(loop, 1)
+        ref_call = BufferedFunction(fn)
+        ref = ref_call(xr)[0]
+        forms = row["formulations"]
+        forms.append(_timed_row("reference: monolithic SX, VM", lambda x: ref_call(x)[0], xr, ref, budget_s,
+                                build_s=build))
+        ref_median = forms[0]["median_s"]
+        log(f"  rhs {row['pair']:8s} states {row['n_states']} reference VM {ref_median * 1e3:.3f} ms (build {build:.2f} s)")
         if compile_rhs:
-            tmp = tempfile.TemporaryDirectory(prefix="lbgnn-bench-rhs-") if cache_dir is None else None
-            where = tmp.name if tmp else cache_dir
-            try:
-                cold = compile_info(compile_function(fn, cache_dir=where, optimization=optimization))
-                fast = compile_function(fn, cache_dir=where, optimization=optimization)
-                warm = compile_info(fast)
-                ref, got = np.asarray(fn(xr)), np.asarray(fast(xr))
-                err = float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
-                row.update({"gcc_codegen_s": cold.codegen_time_s, "gcc_compile_s": cold.compile_time_s,
-                            "gcc_warm_load_s": warm.codegen_time_s + warm.load_time_s,
-                            "gcc_source_mib": cold.source_bytes / 2**20, "gcc_max_rel_err": err,
-                            "optimization": optimization})
-                if err <= 1e-10:
-                    row["gcc_median_s"] = median_time(lambda: fast(xr), budget_s=budget_s)["median_s"]
-                    row["gcc_speedup"] = row["vm_median_s"] / row["gcc_median_s"]
-                log(f"  rhs {row['pair']:8s} gcc {optimization}: compile {cold.compile_time_s:.1f}s, "
-                    f"eval {row.get('gcc_median_s', float('nan')) * 1e3:.3f} ms, err {err:.2g}")
-            finally:
-                if tmp:
-                    tmp.cleanup()
+            with tempfile.TemporaryDirectory(prefix="lbgnn-bench-rhs-") as where:
+                fast = compile_function(fn, cache_dir=cache_dir or where, optimization=optimization)
+                info = compile_info(fast)
+                call = BufferedFunction(fast)
+                forms.append(_timed_row(f"monolithic SX, gcc {optimization}", lambda x: call(x)[0], xr, ref, budget_s,
+                                        compile_s=info.compile_time_s, codegen_s=info.codegen_time_s))
         if local:
-            _local_rows(loop, fn, xr, row, budget_s, optimization, cache_dir, log)
-        if sim_seconds > 0:
-            from dataclasses import replace
-
-            from sims.integrate import simulate
-
             t0 = time.perf_counter()
-            res = simulate(replace(config, t_final=sim_seconds, dt_out=min(config.dt_out, sim_seconds)), progress=False)
-            st = res.stats
-            row["sim"] = {"t_final": sim_seconds, "wall_s": time.perf_counter() - t0, "status": res.status,
-                          **{k: st.get(k) for k in ("n_steps", "n_rhs", "rhs_time_per_call_s", "integrate_time_s",
-                                                      "build_time_s")}}
-            log(f"  rhs {row['pair']:8s} simulate {sim_seconds} s: {row['sim']}")
+            local_loop = ClosedLoop(config.with_(rhs="local"))
+            lfn = local_loop.local_rhs_function
+            lbuild = time.perf_counter() - t0
+            lcall = BufferedFunction(lfn)
+            forms.append(_timed_row("local kernels, VM", lambda x: lcall(x)[0], xr, ref, budget_s, build_s=lbuild))
+            with tempfile.TemporaryDirectory(prefix="lbgnn-bench-local-") as where:
+                target = cache_dir or where
+                cold_loop = ClosedLoop(config.with_(rhs="local-compiled"))
+                t0 = time.perf_counter()
+                cold = compile_local_loop(cold_loop, cache_dir=target)[0]
+                cold_s = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                warm = compile_local_loop(ClosedLoop(config.with_(rhs="local-compiled")), cache_dir=target)[0]
+                warm_s = time.perf_counter() - t0
+                info = compile_info(cold)
+                wcall = BufferedFunction(warm)
+                forms.append(_timed_row("local kernels, gcc -O1 (rhs=local-compiled)", lambda x: wcall(x)[0], xr, ref,
+                                        budget_s, build_cold_s=cold_s, compile_s=info.compile_time_s,
+                                        build_warm_s=warm_s, warm_cached=compile_info(warm).cached,
+                                        source_mib=info.source_bytes / 2**20))
+        if jax:
+            forms.append(_jax_row(loop, xr, ref, budget_s))
+        for f in forms:
+            if "median_s" in f:
+                f["speedup_vs_reference"] = ref_median / f["median_s"]
+                log(f"  rhs {row['pair']:8s} {f['formulation']:46s} {f['median_s'] * 1e3:8.3f} ms "
+                    f"×{f['speedup_vs_reference']:5.2f}  err {f['max_rel_err']:.1e}")
+            else:
+                log(f"  rhs {row['pair']:8s} {f['formulation']:46s} skipped: {f.get('skipped')}")
+        row["peak_rss_mib"] = peak_rss_mib()
+        if sim_seconds > 0:
+            row["runs"] = _full_runs(config, sim_seconds, log)
         rows.append(row)
     return rows
 
 
-def _local_rows(loop, ref_fn, xr, row, budget_s, optimization, cache_dir, log):
-    """Prototype local-kernel RHS: build, agreement, VM and compiled medians."""
-    t0 = time.perf_counter()
-    fn = local_rhs_function(loop)
-    row["local_build_s"] = time.perf_counter() - t0
-    X = ca.DM(xr)
-    ref = np.asarray(ref_fn(X))
-    err = float(np.max(np.abs(np.asarray(fn(X)) - ref)) / max(1.0, float(np.max(np.abs(ref)))))
-    row["local_max_rel_err"] = err
-    if not err <= 1e-10:
-        row["local_skipped"] = f"disagrees with the monolithic RHS: {err:.3g}"
-        return
-    row["local_vm_median_s"] = median_time(lambda: fn(X), budget_s=budget_s)["median_s"]
-    tmp = tempfile.TemporaryDirectory(prefix="lbgnn-bench-local-") if cache_dir is None else None
-    where = tmp.name if tmp else cache_dir
+def _jax_row(loop, xr, ref, budget_s) -> dict:
+    name = "JAX (jit, jvp/vjp): external peer"
     try:
-        cold = compile_info(compile_function(fn, cache_dir=where, optimization=optimization))
-        fast = compile_function(fn, cache_dir=where, optimization=optimization)
-        warm = compile_info(fast)
-        errc = float(np.max(np.abs(np.asarray(fast(X)) - ref)) / max(1.0, float(np.max(np.abs(ref)))))
-        row.update({"local_gcc_compile_s": cold.compile_time_s, "local_gcc_codegen_s": cold.codegen_time_s,
-                    "local_gcc_warm_load_s": warm.codegen_time_s + warm.load_time_s,
-                    "local_gcc_source_mib": cold.source_bytes / 2**20, "local_gcc_max_rel_err": errc})
-        if errc <= 1e-10:
-            row["local_gcc_median_s"] = median_time(lambda: fast(X), budget_s=budget_s)["median_s"]
-            row["local_gcc_speedup"] = row["vm_median_s"] / row["local_gcc_median_s"]
-        log(f"  rhs {row['pair']:8s} local: VM {row['local_vm_median_s'] * 1e3:.3f} ms, gcc "
-            f"{row.get('local_gcc_median_s', float('nan')) * 1e3:.3f} ms (compile {cold.compile_time_s:.1f} s)")
-    finally:
-        if tmp:
-            tmp.cleanup()
+        from . import jax_rhs
+    except ImportError as exc:
+        return {"formulation": name, "skipped": f"jax peer unavailable: {exc}"}
+    try:
+        t0 = time.perf_counter()
+        f = jax_rhs.jax_rhs_function(loop)
+        import jax.numpy as jnp
+
+        X = jnp.asarray(xr)
+        first = np.asarray(f(X))
+        compile_s = time.perf_counter() - t0
+    except (ImportError, ValueError) as exc:
+        return {"formulation": name, "skipped": str(exc)}
+    return _timed_row(name, lambda x: f(X).block_until_ready(), xr, ref, budget_s, jit_compile_s=compile_s) \
+        if _rel(first, ref) <= TOLERANCE else \
+        {"formulation": name, "max_rel_err": _rel(first, ref), "skipped": "disagrees with the reference"}
+
+
+def _run_summary(res) -> dict:
+    st = res.stats
+    return {"status": res.status, "wall_s": st["wall_time_s"], "build_s": st["build_time_s"],
+            "integrate_s": st["integrate_time_s"], "signals_s": st["signals_time_s"], "n_steps": st["n_steps"],
+            "n_rhs": st["n_rhs"], "rhs_called_from": st.get("rhs_called_from"),
+            "compile": st.get("rhs_compile"), "t_stop": st["t_stop"]}
+
+
+def _metric_change(res, ref_metrics) -> dict:
+    from sims.metrics import compute_metrics
+
+    m = compute_metrics(res).caption
+    return {k: (abs(m[k] - ref_metrics[k]) / abs(ref_metrics[k]) if ref_metrics.get(k) else None)
+            for k in ref_metrics if isinstance(ref_metrics[k], float)}
+
+
+def _full_runs(config, seconds: float, log) -> list[dict]:
+    """Reference, local-compiled cold, local-compiled warm: full :func:`sims.integrate.simulate` runs."""
+    from sims.integrate import simulate
+    from sims.metrics import compute_metrics
+
+    cfg = config.with_(t_final=seconds)
+    out = []
+    ref = simulate(cfg.with_(rhs="monolithic"), progress=False)
+    ref_metrics = compute_metrics(ref).caption
+    out.append({"run": "reference (monolithic SX, VM, Python callback)", **_run_summary(ref)})
+    del ref
+    with tempfile.TemporaryDirectory(prefix="lbgnn-bench-run-") as where, _cache_dir(where):
+        for label in ("local-compiled, cold cache", "local-compiled, warm cache"):
+            res = simulate(cfg.with_(rhs="local-compiled"), progress=False)
+            out.append({"run": label, **_run_summary(res), "metric_rel_change_vs_reference": _metric_change(res, ref_metrics)})
+            del res
+    for r in out:
+        r["speedup_vs_reference"] = out[0]["wall_s"] / r["wall_s"]
+        log(f"  run {config.phi1}+{config.phi2} {seconds:g} s {r['run']:48s} wall {r['wall_s']:7.1f} s "
+            f"(build {r['build_s']:.1f}, integrate {r['integrate_s']:.1f}, signals {r['signals_s']:.1f}) "
+            f"steps {r['n_steps']} RHS {r['n_rhs']} ×{r['speedup_vs_reference']:.2f}")
+    return out

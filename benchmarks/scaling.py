@@ -29,7 +29,8 @@ from lbgnn_sym.networks import make_network
 
 from .harness import median_time, peak_rss_mib
 
-__all__ = ["connected_geometric_graph", "scaling_graph", "build_phi2_products", "run_scaling", "active_work"]
+__all__ = ["connected_geometric_graph", "scaling_graph", "build_phi2_products", "run_scaling", "run_rhs_scaling",
+           "active_work"]
 
 
 def connected_geometric_graph(n: int, seed: int) -> np.ndarray:
@@ -134,3 +135,61 @@ def _add_growth(rows, kind):
         r["build_growth"] = r["build_s"] / base["build_s"]
         r["weights_growth"] = r["weights_total"] / base["weights_total"]
         r["work_growth"] = r["active_work"] / base["active_work"]
+
+
+def run_rhs_scaling(sizes=(6, 12, 25, 50, 100), *, topology: str = "ring", pair=("gat", "gnn"), budget_s=0.3,
+                    compile_up_to: int = 12, log=print) -> list[dict]:
+    """The whole closed-loop right-hand side against N (``rhs="local"``, the per-agent kernels in the VM).
+
+    One row per N: states, weights, build time of the local-kernel MX Function
+    (and of the monolithic SX reference up to N = 25, where it is still
+    affordable), median call time, and for N ≤ ``compile_up_to`` the gcc
+    compile time and call time of ``rhs="local-compiled"`` (its generated C
+    grows with Φ2's input width 6N, so compiling is what stops scaling
+    first). Growth columns are ratios to the smallest N.
+    """
+    import tempfile
+
+    from lbgnn_sym.fast_call import BufferedFunction
+    from sims.closed_loop import ClosedLoop
+    from sims.config import SimConfig
+    from sims.fast_rhs import compile_local_loop
+
+    rows = []
+    for n in sizes:
+        cfg = SimConfig(topology=topology, n_agents=n, phi1=pair[0], phi2=pair[1], rhs="local")
+        loop = ClosedLoop(cfg)
+        row = {"graph": topology, "n_agents": n, "pair": "+".join(pair), "n_states": loop.layout.size,
+               "weights_total": (loop.layout.p1 + loop.layout.p2) * n}
+        t0 = time.perf_counter()
+        fn = loop.local_rhs_function
+        row["local_build_s"] = time.perf_counter() - t0
+        x = loop.initial_state()
+        call = BufferedFunction(fn)
+        row["local_vm_median_s"] = median_time(lambda: call(x), budget_s=budget_s, min_calls=3)["median_s"]
+        if n <= 25:
+            t0 = time.perf_counter()
+            ref = loop.rhs_function
+            row["monolithic_build_s"] = time.perf_counter() - t0
+            ref_call = BufferedFunction(ref)
+            row["monolithic_vm_median_s"] = median_time(lambda: ref_call(x), budget_s=budget_s, min_calls=3)["median_s"]
+            row["local_max_rel_err"] = float(np.max(np.abs(call(x)[0] - ref_call(x)[0])) /
+                                             max(1.0, float(np.max(np.abs(ref_call(x)[0])))))
+        if n <= compile_up_to:
+            with tempfile.TemporaryDirectory(prefix="lbgnn-bench-scale-") as where:
+                t0 = time.perf_counter()
+                fast = compile_local_loop(ClosedLoop(cfg.with_(rhs="local-compiled")), cache_dir=where)[0]
+                row["local_gcc_build_s"] = time.perf_counter() - t0
+                fcall = BufferedFunction(fast)
+                row["local_gcc_median_s"] = median_time(lambda: fcall(x), budget_s=budget_s, min_calls=3)["median_s"]
+        row["peak_rss_mib"] = peak_rss_mib()
+        rows.append(row)
+        log(f"  rhs {topology} N={n:4d} states {row['n_states']:8d} build {row['local_build_s']:6.2f}s "
+            f"VM {row['local_vm_median_s'] * 1e3:9.3f} ms" +
+            (f", gcc {row['local_gcc_median_s'] * 1e3:.3f} ms after {row['local_gcc_build_s']:.1f} s" if "local_gcc_median_s" in row else ""))
+    base = rows[0]
+    for r in rows:
+        r["weights_growth"] = r["weights_total"] / base["weights_total"]
+        r["time_growth"] = r["local_vm_median_s"] / base["local_vm_median_s"]
+        r["build_growth"] = r["local_build_s"] / base["local_build_s"]
+    return rows

@@ -274,15 +274,18 @@ class ClosedLoop:
     @cached_property
     def local_rhs_function(self) -> ca.Function:
         """The same vector field from per-agent local kernels (:func:`sims.fast_rhs.local_rhs_function`, MX)."""
+        from .fast_rhs import local_rhs_function
+
         e = self.local_expressions
-        return self._timed(lambda: ca.Function("lbgnn_rhs_local_serial", [e["x"]], [e["ode"]], ["x"], ["ode"]))
+        return self._timed(lambda: local_rhs_function(self, expressions=e))
 
     @cached_property
     def local_signals_function(self) -> ca.Function:
         """:attr:`signals_function` from the local kernels (:func:`sims.fast_rhs.local_signals_function`, MX)."""
+        from .fast_rhs import local_signals_function
+
         e = self.local_expressions
-        return self._timed(lambda: ca.Function("lbgnn_signals_local_serial", [e["x"]], [e[k] for k in SIGNAL_NAMES],
-                                               ["x"], list(SIGNAL_NAMES)))
+        return self._timed(lambda: local_signals_function(self, expressions=e))
 
     @cached_property
     def _compiled_local(self) -> tuple[ca.Function, ca.Function]:

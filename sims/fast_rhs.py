@@ -336,13 +336,17 @@ def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
             "qhat0dd": qhat0dd_m, "h": h_m}
 
 
-def local_rhs_function(loop, parallelization: str = "serial") -> ca.Function:
-    """MX ``rhs(x[size]) -> ode[size]`` equal to ``loop.rhs_function`` (``loop``: :class:`sims.closed_loop.ClosedLoop`)."""
-    e = local_loop_expressions(loop, parallelization)
+def local_rhs_function(loop, parallelization: str = "serial", expressions: dict | None = None) -> ca.Function:
+    """MX ``rhs(x[size]) -> ode[size]`` equal to ``loop.rhs_function`` (``loop``: :class:`sims.closed_loop.ClosedLoop`).
+
+    ``expressions``: the output of :func:`local_loop_expressions` for ``loop``
+    and ``parallelization`` when already built.
+    """
+    e = expressions if expressions is not None else local_loop_expressions(loop, parallelization)
     return ca.Function(f"lbgnn_rhs_local_{parallelization}", [e["x"]], [e["ode"]], ["x"], ["ode"])
 
 
-def local_signals_function(loop, parallelization: str = "serial") -> ca.Function:
+def local_signals_function(loop, parallelization: str = "serial", expressions: dict | None = None) -> ca.Function:
     """MX ``signals(x) -> (u, phi1, phi2, active1, active2, qhat0dd, h)`` equal to ``loop.signals_function``.
 
     Output names and shapes as :data:`sims.closed_loop.SIGNAL_NAMES` (3 x N,
@@ -350,7 +354,7 @@ def local_signals_function(loop, parallelization: str = "serial") -> ca.Function
     """
     from .closed_loop import SIGNAL_NAMES
 
-    e = local_loop_expressions(loop, parallelization)
+    e = expressions if expressions is not None else local_loop_expressions(loop, parallelization)
     return ca.Function(f"lbgnn_signals_local_{parallelization}", [e["x"]], [e[k] for k in SIGNAL_NAMES],
                        ["x"], list(SIGNAL_NAMES))
 

@@ -55,9 +55,21 @@ def test_quick_plan_and_json(tmp_path, monkeypatch):
     cfg = bench.plan(bench.parse_args(["--quick"]))
     assert "sx-gcc" not in cfg["formulations"] and max(cfg["sizes"]) <= 12
     out = tmp_path / "b.json"
-    code = bench.main(["--sections", "scaling", "--sizes", "3", "--budget", "0.01", "--json", str(out)])
+    code = bench.main(["--sections", "scaling", "--sizes", "3", "--budget", "0.01", "--rhs-compile-up-to", "0",
+                       "--json", str(out)])
     data = json.loads(out.read_text())
     assert code == 0 and data["machine"]["cpu_count"] >= 1 and data["scaling"][0]["graph"] == "ring"
+    rhs = data["rhs_scaling"][0]
+    assert rhs["n_agents"] == 3 and rhs["local_max_rel_err"] <= 1e-10 and rhs["local_vm_median_s"] > 0
+
+
+def test_rhs_rows_check_before_timing_and_render():
+    from benchmarks.rhs import run_rhs
+
+    rows = run_rhs((("gnn", "gnn"),), budget_s=0.01, local=False, jax=False, log=lambda _: None)
+    ref = rows[0]["formulations"][0]
+    assert ref["max_rel_err"] == 0.0 and ref["speedup_vs_reference"] == 1.0 and rows[0]["n_states"] == 14514
+    assert "reference: monolithic SX, VM" in bench.rhs_table(rows)
     with pytest.raises(SystemExit):
         bench.plan(bench.parse_args(["--cases", "nope"]))
 
@@ -76,7 +88,7 @@ def test_local_rhs_matches_the_simulator():
     from sims.config import SimConfig
 
     from benchmarks.rhs import _perturbed_state
-    from benchmarks.rhs_local import local_rhs_function
+    from sims.fast_rhs import local_rhs_function
 
     loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), phi1="gat", phi2="gnn"))
     x = _perturbed_state(loop, 5)
