@@ -1,0 +1,260 @@
+"""The whole closed-loop right-hand side in JAX: the benchmark's external peer (issue 5).
+
+:func:`jax_rhs_function` returns a ``jax.jit``-compiled ``f(x[size]) -> ẋ[size]``
+computing the vector field of ``loop.rhs_function``
+(:meth:`sims.closed_loop.ClosedLoop.expressions`; same state layout,
+:class:`sims.closed_loop.StateLayout`), in float64. The equations (labels of
+``lbgnn-paper.tex``) are assembled as in :func:`sims.fast_rhs.local_loop_expressions`:
+
+* pre: s1 (:func:`sims.control.observer_feedback`, eq. ``observer``),
+  r2 = ê̇ + α2 ê (``aux-state-est-reg-error``), Φ2's masked input R
+  (column i stacks [q_m; q̇_m] for m ∈ N̄_i, zeros elsewhere);
+* network terms (φ̂, Σ_j ∇_{θ̂_j}φ̂_i (θ̂_i − θ̂_j), (Σ_j ∇_{θ̂_j}φ̂_i)ᵀ w_i) of
+  Φ1 (input [q̂0; q̂̇0], w = s1) and Φ2 (input R, w = r2): the ``terms`` of
+  :func:`benchmarks.formulations.jax_functions` (``vmap`` over agents of
+  ``jvp``/``grad`` of the forward pass; checked there against
+  ``sims.control.network_terms``);
+* post: q̂̈0 (``observer``), u (``controller``), h (``agent-dynamics``,
+  :func:`sims.dynamics.pair_interaction` on every edge), q̈0 = f(Q0)
+  (``target-dynamics``, :func:`sims.dynamics.target_drift_terms`), both called
+  unchanged with a JAX :class:`sims.dynamics.Ops` (:func:`jax_ops`);
+* ℵ1 = γ1(−k3 θ̂1 (L_G + I) + grad1), ℵ2 = γ2(−k4 θ̂2 (L_G + I) − grad2)
+  (``aleph-1-i``, ``aleph-2-i``) and the Lavretsky–Gibson projection
+  (``proj``, :func:`sims.control.projection`; its boundary function
+  :func:`sims.control.projection_boundary` is called unchanged, the rest is
+  re-written with ``jnp`` because the numpy path of ``projection`` calls
+  ``np.asarray``, which cannot trace).
+
+What JAX does with the masked (structurally zero) entries of R: nothing
+special. XLA has no structural sparsity: R is a dense ``6N x N`` array whose
+masked entries are stored zeros, and Φ2's first layer W_i^(0)ᵀ Σ_{m∈N̄_i} [R_m; 1]
+is a dense (6N+1) x d^(1) product per agent, forward and in the ``jvp``/``vjp``
+sweeps; the N "replicas" of the summed products (``vmap`` over agents in
+``jax_functions``) also each re-run the whole ensemble's forward pass. So the
+masked entries and the non-neighbour agents cost arithmetic (about N/|N̄_i| and
+N times the local work). What JAX exploits is batching: every layer of every
+agent (and every replica) is one batched ``einsum``, fused by XLA into few
+kernels, and there is no per-element interpretation overhead. The graph
+aggregations (Ā, L_G + I, the interaction's edge list) are dense products or
+gathers/scatters with compile-time index arrays.
+
+Timings (:func:`time_jax_rhs`) follow :func:`benchmarks.harness.median_time`:
+``x`` is converted to a device array once, outside the timed call, and the
+timed call ends with ``block_until_ready()`` (JAX dispatches asynchronously).
+The first call (tracing + XLA compilation) is reported as ``compile_s``.
+
+jax is not a dependency of the project: it is imported inside the functions.
+64-bit floats are switched on (``jax_enable_x64``) by :func:`jax_rhs_function`,
+a process-wide JAX setting.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["jax_ops", "jax_rhs_function", "random_states", "check_jax_rhs", "time_jax_rhs", "TOLERANCE"]
+
+TOLERANCE = 1e-10  # the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
+
+_ARCHS = ("gat", "gnn", "dnn")
+
+
+def jax_ops():
+    """A :class:`sims.dynamics.Ops` of ``jax.numpy`` functions (cos, sin, sqrt, abs, maximum)."""
+    import jax.numpy as jnp
+
+    from sims.dynamics import Ops
+
+    return Ops(jnp.cos, jnp.sin, jnp.sqrt, jnp.abs, jnp.maximum)
+
+
+def _check_loop(loop):
+    from sims.closed_loop import ClosedLoop
+
+    if not isinstance(loop, ClosedLoop):
+        raise ValueError(f"loop: expected a sims.closed_loop.ClosedLoop, got {type(loop).__name__}")
+    c = loop.config
+    for name, arch, net in (("phi1", c.phi1, loop.net1), ("phi2", c.phi2, loop.net2)):
+        if arch not in _ARCHS:
+            raise ValueError(f"config.{name}: the JAX right-hand side supports {', '.join(_ARCHS)}, got {arch!r}")
+        if net.activation.name != "tanh":
+            raise ValueError(f"config.{name}: the JAX right-hand side supports tanh activations only, "
+                             f"got {net.activation.name!r}")
+    if c.n_dim != 3:
+        raise ValueError(f"config.n_dim: the paper's f and h are 3-dimensional, got {c.n_dim}")
+
+
+def jax_rhs_function(loop):
+    """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``loop.rhs_function`` (float64).
+
+    Parameters
+    ----------
+    loop : sims.closed_loop.ClosedLoop
+        Any of GAT/GNN/DNN for Φ1 and Φ2 with tanh activations (the paper's
+        pairs are GAT+GNN and GNN+GNN); ``config.interaction`` "regularized"
+        or "paper". Other configurations: ``ValueError`` naming the argument.
+
+    Returns
+    -------
+    f : callable, ``float64[size] -> float64[size]`` (a JAX array; ``size =
+        loop.layout.size``). A new jitted function per call, so its first
+        call traces and compiles afresh. A wrong shape raises ``ValueError``
+        (``x``) when it is traced.
+    """
+    _check_loop(loop)
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks.formulations import jax_functions
+    from sims.control import control_input, observer_acceleration, projection_boundary, regulation_error
+    from sims.dynamics import pair_interaction, target_drift_terms
+
+    ops = jax_ops()
+    c, g = loop.config, loop.config.gains
+    L, N = loop.layout, c.n_agents
+    p1, p2 = L.p1, L.p2
+    A = np.asarray(loop.adjacency, dtype=float)
+    b = jnp.asarray(np.asarray(loop.b, dtype=float))
+    deg = A.sum(axis=1)
+    # column i of X @ nbr is Σ_{j∈N_i}(X_j − X_i); of θ @ leak is Σ_{j∈N_i}(θ_i − θ_j) + θ_i = θ (L_G + I)
+    nbr = jnp.asarray(A.T - np.diag(deg))
+    leak = jnp.asarray(np.diag(deg) - A.T + np.eye(N))
+    # Φ2's input mask: entry (6m + r, i) is 1 iff m ∈ N̄_i (sims.closed_loop.ClosedLoop.controller_input)
+    abar = np.asarray(loop.net2.adjacency_self, dtype=float)
+    rmask = jnp.asarray(np.repeat(abar.T, 6, axis=0))
+    rows, cols = np.nonzero(A)  # directed edges i -> j: neighbour j contributes to h(R_i)
+    edge_i, edge_j = jnp.asarray(rows), jnp.asarray(cols)
+    terms1 = jax_functions(loop.net1)["terms"]
+    terms2 = jax_functions(loop.net2)["terms"]
+    theta_bar, margin = float(c.theta_bar), float(c.projection_margin)
+    mode = c.interaction
+    size = L.size
+
+    def agents(x, sl):  # 3 x N, column i = agent i (the CasADi reshape of the agent-major block)
+        return x[sl].reshape(N, 3).T
+
+    def project(theta, y):  # eq. proj per column (sims.control.projection, jnp)
+        norm_sq = jnp.sum(theta * theta, axis=0, keepdims=True)
+        inner = jnp.sum(theta * y, axis=0, keepdims=True)
+        f = projection_boundary(norm_sq, theta_bar, margin)
+        scale = ops.fmax(f, 0.0) * ops.fmax(inner, 0.0) / ops.fmax(norm_sq, theta_bar**2 / (1 + margin))
+        return y - theta * scale
+
+    def interaction(q, qd):  # h (3 x N): Σ over edges of sims.dynamics.pair_interaction
+        comps = pair_interaction([q[k, edge_i] for k in range(3)], [qd[k, edge_i] for k in range(3)],
+                                 [q[k, edge_j] for k in range(3)], [qd[k, edge_j] for k in range(3)], mode, ops)
+        return jnp.zeros((3, N)).at[:, edge_i].add(jnp.stack(comps))
+
+    def rhs(x):
+        if x.shape != (size,):
+            raise ValueError(f"x: expected shape ({size},), got {x.shape}")
+        q, qd, qhat0, qhat0d = (agents(x, getattr(L, k)) for k in ("q", "qd", "qhat0", "qhat0d"))
+        q0, q0d = x[L.q0], x[L.q0d]
+        th1 = x[L.theta1].reshape(N, p1).T
+        th2 = x[L.theta2].reshape(N, p2).T
+        # pre
+        s1 = qhat0d @ nbr + g.alpha1 * (qhat0 @ nbr) + b * ((q0d[:, None] - qhat0d) + g.alpha1 * (q0[:, None] - qhat0))
+        r2 = regulation_error(q, qd, qhat0, qhat0d, g.alpha2)
+        R = jnp.concatenate([q, qd], axis=0).T.reshape(-1)[:, None] * rmask  # 6N x N
+        # network terms
+        phi1, corr1, grad1 = terms1(jnp.concatenate([qhat0, qhat0d], axis=0), th1, s1)
+        phi2, corr2, grad2 = terms2(R, th2, r2)
+        # post
+        qhat0dd = observer_acceleration(phi1, corr1, s1, g.k1)
+        u = control_input(qhat0dd, phi2, corr2, r2, g.k2)
+        qdd = interaction(q, qd) + u
+        q0dd = jnp.stack(target_drift_terms(*(q0[k] for k in range(3)), *(q0d[k] for k in range(3)), ops=ops))
+        al1 = g.gamma1 * (-g.k3 * (th1 @ leak) + grad1)  # eq. aleph-1-i
+        al2 = g.gamma2 * (-g.k4 * (th2 @ leak) - grad2)  # eq. aleph-2-i
+        th1d, th2d = project(th1, al1), project(th2, al2)
+        return jnp.concatenate([qd.T.reshape(-1), qdd.T.reshape(-1), qhat0d.T.reshape(-1), qhat0dd.T.reshape(-1),
+                                q0d, q0dd, th1d.T.reshape(-1), th2d.T.reshape(-1)])
+
+    return jax.jit(rhs)
+
+
+def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
+    """``(n_states, size)`` states: x(0) with positions/velocities (q, q̇, q̂0, q̂̇0, q0, q̇0) moved by N(0, 1)
+    (m, m/s) and weights by N(0, 0.3²), from ``numpy.random.default_rng(seed)``."""
+    from lbgnn_sym._validation import check_int
+
+    n_states = check_int(n_states, "n_states", minimum=1)
+    seed = check_int(seed, "seed", minimum=0)
+    rng = np.random.default_rng(seed)
+    x0 = loop.initial_state()
+    n_small = loop.layout.theta1.start
+    X = np.tile(x0, (n_states, 1))
+    X[:, :n_small] += rng.standard_normal((n_states, n_small))
+    X[:, n_small:] += 0.3 * rng.standard_normal((n_states, x0.size - n_small))
+    return X
+
+
+def _relative_error(got, ref) -> float:
+    """max|got − ref| / max(1, max|ref|); NaN when either has a non-finite entry."""
+    got, ref = np.asarray(got, dtype=float).reshape(-1), np.asarray(ref, dtype=float).reshape(-1)
+    if not (np.all(np.isfinite(got)) and np.all(np.isfinite(ref))):
+        return float("nan")
+    return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
+
+
+def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None) -> float:
+    """Largest relative error of the JAX right-hand side against ``loop.rhs_function`` on random states.
+
+    States from :func:`random_states` (``n_states``, ``seed``); per state the
+    error is max|f_jax − f_ref| / max(1, max|f_ref|) (the norm of
+    :mod:`benchmarks.rhs`), and the maximum over states is returned. NaN when
+    either side is not finite (never a pass). ``fn``: a function from
+    :func:`jax_rhs_function` to reuse (default: build one). The benchmark
+    refuses to time the peer unless the result is ≤ :data:`TOLERANCE`.
+    """
+    _check_loop(loop)
+    f = jax_rhs_function(loop) if fn is None else fn
+    ref_fn = loop.rhs_function
+    worst = 0.0
+    for x in random_states(loop, n_states, seed):
+        err = _relative_error(np.asarray(f(x)), np.asarray(ref_fn(x)))
+        if not err <= worst:  # NaN propagates
+            worst = err
+    return worst
+
+
+def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None) -> dict:
+    """Compile and call times of the JAX right-hand side.
+
+    Parameters
+    ----------
+    loop : sims.closed_loop.ClosedLoop
+    budget_s : float > 0
+        Wall-time budget of :func:`benchmarks.harness.median_time` (s).
+    x : array_like (size,), optional
+        The state to evaluate at (default: the first of :func:`random_states` with seed 1).
+    fn : optional
+        A function from :func:`jax_rhs_function` (default: a fresh one, so
+        ``compile_s`` is a cold trace + compile).
+
+    Returns
+    -------
+    dict with ``compile_s`` (first call: tracing + XLA compilation, s),
+    ``median_s`` (median call, s), ``evals_per_s``, ``calls``, ``iqr_s``,
+    ``n_states`` and ``jax`` (version).
+    """
+    import jax
+
+    from lbgnn_sym._validation import as_float_array, check_positive
+
+    from .harness import median_time
+
+    _check_loop(loop)
+    budget_s = check_positive(budget_s, "budget_s")
+    size = loop.layout.size
+    x = random_states(loop, 1, 1)[0] if x is None else as_float_array(x, "x", (size,), finite=False)
+    f = jax_rhs_function(loop) if fn is None else fn
+    xj = jax.device_put(np.asarray(x, dtype=np.float64))
+    t0 = time.perf_counter()
+    f(xj).block_until_ready()
+    compile_s = time.perf_counter() - t0
+    timing = median_time(lambda: f(xj).block_until_ready(), budget_s=budget_s)
+    return {"compile_s": compile_s, **timing, "n_states": size, "jax": jax.__version__}
