@@ -10,10 +10,14 @@ computing the vector field of ``loop.rhs_function``
   r2 = ê̇ + α2 ê (``aux-state-est-reg-error``), Φ2's masked input R
   (column i stacks [q_m; q̇_m] for m ∈ N̄_i, zeros elsewhere);
 * network terms (φ̂, Σ_j ∇_{θ̂_j}φ̂_i (θ̂_i − θ̂_j), (Σ_j ∇_{θ̂_j}φ̂_i)ᵀ w_i) of
-  Φ1 (input [q̂0; q̂̇0], w = s1) and Φ2 (input R, w = r2): the ``terms`` of
-  :func:`benchmarks.formulations.jax_functions` (``vmap`` over agents of
-  ``jvp``/``grad`` of the forward pass; checked there against
-  ``sims.control.network_terms``);
+  Φ1 (input [q̂0; q̂̇0], w = s1) and Φ2 (input R, w = r2), the triple of
+  :func:`sims.control.network_terms`, in one of two formulations
+  (``formulation``): ``"local"`` (default, :func:`local_terms`): one per-agent
+  kernel on the ego-first closed neighbourhood, ``vmap``-ped over the agents,
+  with one ``jvp`` (correction) and one ``vjp`` (product) per agent, as
+  :func:`sims.fast_rhs._kernel` does in CasADi; ``"replicas"``: the ``terms``
+  of :func:`benchmarks.formulations.jax_functions` (``vmap`` over agents of
+  ``jvp``/``grad`` of the whole ensemble's forward pass);
 * post: q̂̈0 (``observer``), u (``controller``), h (``agent-dynamics``,
   :func:`sims.dynamics.pair_interaction` on every edge), q̈0 = f(Q0)
   (``target-dynamics``, :func:`sims.dynamics.target_drift_terms`), both called
@@ -25,18 +29,37 @@ computing the vector field of ``loop.rhs_function``
   re-written with ``jnp`` because the numpy path of ``projection`` calls
   ``np.asarray``, which cannot trace).
 
-What JAX does with the masked (structurally zero) entries of R: nothing
-special. XLA has no structural sparsity: R is a dense ``6N x N`` array whose
-masked entries are stored zeros, and Φ2's first layer W_i^(0)ᵀ Σ_{m∈N̄_i} [R_m; 1]
-is a dense (6N+1) x d^(1) product per agent, forward and in the ``jvp``/``vjp``
-sweeps; the N "replicas" of the summed products (``vmap`` over agents in
-``jax_functions``) also each re-run the whole ensemble's forward pass. So the
-masked entries and the non-neighbour agents cost arithmetic (about N/|N̄_i| and
-N times the local work). What JAX exploits is batching: every layer of every
-agent (and every replica) is one batched ``einsum``, fused by XLA into few
-kernels, and there is no per-element interpretation overhead. The graph
-aggregations (Ā, L_G + I, the interaction's edge list) are dense products or
-gathers/scatters with compile-time index arrays.
+What JAX does with the masked (structurally zero) entries of R: XLA has no
+structural sparsity, so R is a dense ``6N x N`` array whose masked entries are
+stored zeros, and a zero costs a multiply-add wherever it enters a dense product.
+
+* ``"replicas"`` exploits nothing: Φ2's first layer W_i^(0)ᵀ Σ_{m∈N̄_i} [R_m; 1]
+  is a dense (6N+1) x d^(1) product per agent, forward and in the sweeps, and
+  each of the N ``vmap``-ped replicas of the summed products re-runs the whole
+  ensemble (about N times the local work).
+* ``"local"`` skips them by index, not by sparsity: member m's layer 0 gathers
+  only the rows of κ̄ that can be nonzero (blocks of agents within two hops of
+  m, and the appended 1) and the matching rows of W_m^(0), so the masked
+  entries enter no product, and the ``jvp``/``vjp`` differentiate through the
+  gather (its transpose is a scatter-add into the p-vector, which writes the
+  structural zeros of ∇θ̂2 as values). What remains is padding: closed
+  neighbourhoods are padded to the largest, M, and support rows to the
+  largest, S, with mask zeros (on the N = 6 path: M = 3, S = 31 of 37 rows for
+  Φ2; on large sparse graphs S ≪ 6N), and the per-agent kernels recompute
+  each member's layer 0 (M times per agent), like the CasADi local kernel.
+
+JAX also exploits batching: every agent's layer is one batched product
+(``vmap``), fused by XLA, with no per-instruction interpretation overhead. The
+graph sums (Ā, L_G + I, the interaction's edge list) are small dense products
+or gathers/scatters with compile-time index arrays.
+
+Measured (paper size, N = 6 path, 2-core machine, pinned to one core with
+XLA's Eigen threading off; 3 random states, see :func:`check_jax_rhs`):
+GAT+GNN (15,090 states) max relative error 2.0e-14 (local) / 2.8e-14
+(replicas), median call 0.88 / 1.61 ms, compile 7.6 / 9.5 s; GNN+GNN (14,514
+states) 8.5e-16 / 1.1e-15, 0.64 / 1.11 ms, compile 4.8 / 4.8 s; the monolithic
+SX VM on the same core: 2.45 ms and 1.48 ms. Of the local 0.64 ms (GNN+GNN),
+the network terms are 0.13 ms (Φ1) and 0.26 ms (Φ2).
 
 Timings (:func:`time_jax_rhs`) follow :func:`benchmarks.harness.median_time`:
 ``x`` is converted to a device array once, outside the timed call, and the
@@ -54,7 +77,8 @@ import time
 
 import numpy as np
 
-__all__ = ["jax_ops", "jax_rhs_function", "random_states", "check_jax_rhs", "time_jax_rhs", "TOLERANCE"]
+__all__ = ["jax_ops", "local_terms", "jax_rhs_function", "FORMULATIONS", "random_states", "check_jax_rhs",
+           "time_jax_rhs", "TOLERANCE"]
 
 TOLERANCE = 1e-10  # the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
 
@@ -86,7 +110,135 @@ def _check_loop(loop):
         raise ValueError(f"config.n_dim: the paper's f and h are 3-dimensional, got {c.n_dim}")
 
 
-def jax_rhs_function(loop):
+def _support_rows(net, kappa_support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of κ̄ that can be nonzero in layer 0 of node m, padded: indices (N x S) and mask (N x S).
+
+    Row r of node m's layer-0 input (Σ_{l∈N̄_m} κ̄_l for the GNN, the
+    attention-weighted mix of the same columns for the GAT, and the messages
+    W_mᵀ κ̄_l) is structurally zero unless κ_l has a structural nonzero in row
+    r for some l ∈ N̄_m (``kappa_support``: d_in x N booleans); the appended 1
+    (row d_in) is always kept. Padding repeats row d_in with mask 0.
+    """
+    abar = np.asarray(net.adjacency_self, dtype=bool)
+    N, d = net.n_nodes, net.d_in
+    lists = []
+    for m in range(N):
+        rows = np.flatnonzero(kappa_support[:, abar[m]].any(axis=1)).tolist() + [d]
+        lists.append(rows)
+    S = max(len(r) for r in lists)
+    idx = np.array([r + [d] * (S - len(r)) for r in lists], dtype=int)
+    mask = np.array([[1.0] * len(r) + [0.0] * (S - len(r)) for r in lists])
+    return idx, mask
+
+
+def _masked_softmax(c, mask):
+    """Softmax over the entries with mask 1 (masked entries get exactly 0), as sims.fast_rhs._gat_kernel."""
+    import jax.numpy as jnp
+
+    c = mask * c + (1 - mask) * c[0]
+    e = mask * jnp.exp(c - jnp.max(c))
+    return e / jnp.sum(e)
+
+
+def local_terms(net, kappa_support=None):
+    """JAX ``terms(kappa, theta, w) -> (phi, corr, grad)`` from one per-agent kernel ``vmap``-ped over the agents.
+
+    Same meaning as :func:`sims.control.network_terms` (shapes ``d_in x N``,
+    ``p x N``, ``d_out x N`` in; ``d_out x N``, ``d_out x N``, ``p x N`` out)
+    for a GNN or GAT with two hidden layers, as :func:`sims.fast_rhs._kernel`:
+    φ_i depends on θ_j (j ∈ N̄_i) only through the layer-0 blocks, so agent i's
+    kernel takes the weight columns of its ego-first padded closed
+    neighbourhood (M x p), computes φ_i, the correction as one ``jvp`` in the
+    direction θ_i − θ_m on member m's column, and the product as one ``vjp``
+    of w_iᵀφ_i summed over the member columns. Layer 0 of member m uses only
+    the rows of κ̄ that can be nonzero (:func:`_support_rows` from
+    ``kappa_support``, d_in x N booleans; default all True), gathering the
+    matching rows of W_m^(0): Φ2's masked entries of R take no part in the
+    products. The remaining cost of padding (members to M, rows to S) is
+    multiplication by mask zeros.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from sims.fast_rhs import ego_members, padded_members
+
+    if net.arch not in ("gnn", "gat") or net.depth != 2:
+        raise ValueError(f"net: the local JAX kernel covers GNN/GAT with two hidden layers, got {net.arch} "
+                         f"with {net.depth}")
+    N, d_in = net.n_nodes, net.d_in
+    kappa_support = np.ones((d_in, N), dtype=bool) if kappa_support is None else np.asarray(kappa_support, bool)
+    if kappa_support.shape != (d_in, N):
+        raise ValueError(f"kappa_support: expected shape ({d_in}, {N}), got {kappa_support.shape}")
+    W = {b.layer: b for b in net.blocks if b.kind == "W"}
+    Ab = {b.layer: b for b in net.blocks if b.kind == "a"}
+    ego, ego_mask = ego_members(net)  # N x M
+    rows, row_mask = _support_rows(net, kappa_support)  # N x S
+    member_rows = jnp.asarray(rows[ego])  # N x M x S
+    member_row_mask = jnp.asarray(row_mask[ego])
+    ego_j, ego_mask_j = jnp.asarray(ego), jnp.asarray(ego_mask)
+    abar = jnp.asarray(np.asarray(net.adjacency_self, dtype=float))
+    if net.uses_attention:
+        pidx, pmask = padded_members(net)  # N x M0
+        member_pidx, member_pmask = jnp.asarray(pidx[ego]), jnp.asarray(pmask[ego])  # N x M x M0
+
+    def mat(theta_i, b):
+        return theta_i[b.start : b.stop].reshape(b.shape, order="F")
+
+    def sigma_bar(x):
+        return jnp.concatenate([jnp.tanh(x), jnp.ones(1)])
+
+    def gat_layer(Wl, a, P, mask, own):  # σ̄(Wᵀ Σ_m β_m P_m), eq. attention-coeff (no LeakyReLU)
+        d = Wl.shape[1]
+        c = a[:d] @ (Wl.T @ own) + a[d:] @ (Wl.T @ P)
+        return sigma_bar(Wl.T @ (P @ _masked_softmax(c, mask)))
+
+    def layer0(theta_m, data, row_idx):  # node m's hidden layer 0 on its support rows
+        W0 = mat(theta_m, W[0])[row_idx, :]  # S x d1
+        if net.uses_attention:
+            P, own, mask0 = data
+            return gat_layer(W0, theta_m[Ab[0].start : Ab[0].stop], P, mask0, own)
+        return sigma_bar(W0.T @ data)
+
+    def phi_i(theta_members, mask1, data, row_idx):  # φ_i from the M member columns (own first)
+        H0 = jax.vmap(layer0)(theta_members, data, row_idx)  # M x (d1 + 1)
+        own = theta_members[0]
+        W1 = mat(own, W[1])
+        if net.uses_attention:
+            h1 = gat_layer(W1, own[Ab[1].start : Ab[1].stop], H0.T, mask1, H0[0])
+        else:
+            h1 = sigma_bar(W1.T @ (mask1 @ H0))
+        return mat(own, W[2]).T @ h1
+
+    def agent(theta_members, mask1, data, row_idx, w_i):
+        f = lambda t: phi_i(t, mask1, data, row_idx)  # noqa: E731
+        direction = theta_members[:1] - theta_members  # θ_i − θ_m; zero for the own (and padded) columns
+        phi, corr = jax.jvp(f, (theta_members,), (direction,))
+        _, pullback = jax.vjp(f, theta_members)
+        grad = jnp.sum(pullback(w_i)[0], axis=0)  # Σ_{j∈N̄_i} ∇_{θ_j}(w_iᵀφ_i)
+        return phi, corr, grad
+
+    def terms(kappa, theta, w):
+        kbar = jnp.concatenate([kappa, jnp.ones((1, N))], axis=0)  # (d_in + 1) x N
+        theta_members = theta.T[ego_j]  # N x M x p
+        rmask = member_row_mask
+        if net.uses_attention:
+            # member m's padded members' inputs on m's support rows: N x M x S x M0
+            P = kbar[member_rows[..., :, None], member_pidx[..., None, :]] * rmask[..., None]
+            own = kbar[member_rows, ego_j[..., None]] * rmask  # N x M x S
+            data = (P, own, member_pmask)
+        else:
+            Z0 = kbar @ abar.T  # column m = Σ_{l∈N̄_m} κ̄_l
+            data = Z0[member_rows, ego_j[..., None]] * rmask  # N x M x S
+        phi, corr, grad = jax.vmap(agent)(theta_members, ego_mask_j, data, member_rows, w.T)
+        return phi.T, corr.T, grad.T
+
+    return terms
+
+
+FORMULATIONS = ("local", "replicas")
+
+
+def jax_rhs_function(loop, formulation: str = "local"):
     """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``loop.rhs_function`` (float64).
 
     Parameters
@@ -95,6 +247,12 @@ def jax_rhs_function(loop):
         Any of GAT/GNN/DNN for Φ1 and Φ2 with tanh activations (the paper's
         pairs are GAT+GNN and GNN+GNN); ``config.interaction`` "regularized"
         or "paper". Other configurations: ``ValueError`` naming the argument.
+    formulation : "local" (default) or "replicas"
+        Network terms from :func:`local_terms` (per-agent kernel on the closed
+        neighbourhood and the support rows of its input; GNN/GAT with two
+        hidden layers, other networks fall back to the replicas) or from the
+        ``terms`` of :func:`benchmarks.formulations.jax_functions` (N
+        ``vmap``-ped replicas of the whole ensemble's forward pass).
 
     Returns
     -------
@@ -104,6 +262,8 @@ def jax_rhs_function(loop):
         (``x``) when it is traced.
     """
     _check_loop(loop)
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation: expected one of {', '.join(FORMULATIONS)}, got {formulation!r}")
     import jax
     import jax.numpy as jnp
 
@@ -127,8 +287,14 @@ def jax_rhs_function(loop):
     rmask = jnp.asarray(np.repeat(abar.T, 6, axis=0))
     rows, cols = np.nonzero(A)  # directed edges i -> j: neighbour j contributes to h(R_i)
     edge_i, edge_j = jnp.asarray(rows), jnp.asarray(cols)
-    terms1 = jax_functions(loop.net1)["terms"]
-    terms2 = jax_functions(loop.net2)["terms"]
+
+    def network_terms(net, kappa_support):
+        if formulation == "local" and net.arch in ("gnn", "gat") and net.depth == 2:
+            return local_terms(net, kappa_support)
+        return jax_functions(net)["terms"]
+
+    terms1 = network_terms(loop.net1, None)
+    terms2 = network_terms(loop.net2, np.repeat(abar.T, 6, axis=0) > 0)
     theta_bar, margin = float(c.theta_bar), float(c.projection_margin)
     mode = c.interaction
     size = L.size
@@ -200,18 +366,19 @@ def _relative_error(got, ref) -> float:
     return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
 
 
-def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None) -> float:
+def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: str = "local") -> float:
     """Largest relative error of the JAX right-hand side against ``loop.rhs_function`` on random states.
 
     States from :func:`random_states` (``n_states``, ``seed``); per state the
     error is max|f_jax − f_ref| / max(1, max|f_ref|) (the norm of
     :mod:`benchmarks.rhs`), and the maximum over states is returned. NaN when
     either side is not finite (never a pass). ``fn``: a function from
-    :func:`jax_rhs_function` to reuse (default: build one). The benchmark
+    :func:`jax_rhs_function` to reuse (default: build one with
+    ``formulation``). The benchmark
     refuses to time the peer unless the result is ≤ :data:`TOLERANCE`.
     """
     _check_loop(loop)
-    f = jax_rhs_function(loop) if fn is None else fn
+    f = jax_rhs_function(loop, formulation) if fn is None else fn
     ref_fn = loop.rhs_function
     worst = 0.0
     for x in random_states(loop, n_states, seed):
@@ -221,7 +388,7 @@ def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None) -> float:
     return worst
 
 
-def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None) -> dict:
+def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None, formulation: str = "local") -> dict:
     """Compile and call times of the JAX right-hand side.
 
     Parameters
@@ -234,6 +401,7 @@ def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None) -> dict:
     fn : optional
         A function from :func:`jax_rhs_function` (default: a fresh one, so
         ``compile_s`` is a cold trace + compile).
+    formulation : "local" or "replicas", see :func:`jax_rhs_function`.
 
     Returns
     -------
@@ -251,10 +419,11 @@ def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None) -> dict:
     budget_s = check_positive(budget_s, "budget_s")
     size = loop.layout.size
     x = random_states(loop, 1, 1)[0] if x is None else as_float_array(x, "x", (size,), finite=False)
-    f = jax_rhs_function(loop) if fn is None else fn
+    f = jax_rhs_function(loop, formulation) if fn is None else fn
     xj = jax.device_put(np.asarray(x, dtype=np.float64))
     t0 = time.perf_counter()
     f(xj).block_until_ready()
     compile_s = time.perf_counter() - t0
     timing = median_time(lambda: f(xj).block_until_ready(), budget_s=budget_s)
-    return {"compile_s": compile_s, **timing, "n_states": size, "jax": jax.__version__}
+    return {"compile_s": compile_s, **timing, "n_states": size, "formulation": formulation if fn is None else None,
+            "jax": jax.__version__}

@@ -31,22 +31,41 @@ def _active_flags(loop, seed=0):
     return loop.signals(X)["projection_active"]  # (K, N, 2), from the monolithic signals Function
 
 
-@pytest.mark.parametrize("phi1", ["gat", "gnn"])
-@pytest.mark.parametrize("theta_bar", [50.0, 2.0])
-def test_agrees_with_monolithic_rhs(phi1, theta_bar):
+@pytest.mark.parametrize(("phi1", "theta_bar", "formulation"), [
+    ("gat", 2.0, "local"), ("gat", 50.0, "replicas"), ("gnn", 50.0, "local"), ("gnn", 2.0, "replicas"),
+])
+def test_agrees_with_monolithic_rhs(phi1, theta_bar, formulation):
     loop = ClosedLoop(SimConfig(phi1=phi1, phi2="gnn", theta_bar=theta_bar, **SMALL))
     active = _active_flags(loop)
     if theta_bar == 2.0:  # random weights (std 0.3) lie outside the ball of radius 2: projection on for both
         assert active[..., 0].any() and active[..., 1].any()
     else:
         assert not active.any()
-    err = check_jax_rhs(loop, n_states=3, seed=0)
+    err = check_jax_rhs(loop, n_states=3, seed=0, formulation=formulation)
     assert err <= TOLERANCE
 
 
-def test_agrees_on_the_paper_interaction_and_another_graph():
-    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", topology="ring", interaction="paper", **SMALL))
-    assert check_jax_rhs(loop, n_states=2, seed=3) <= TOLERANCE
+def test_agrees_on_the_paper_interaction_and_a_star_and_is_timed():
+    # star: the centre's closed neighbourhood is every agent (M = N), the leaves' is 2 (padding exercised)
+    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", topology="star", interaction="paper", n_agents=5,
+                                hidden_gnn=(4, 3)))
+    f = jax_rhs_function(loop)
+    assert check_jax_rhs(loop, n_states=2, seed=3, fn=f) <= TOLERANCE
+    out = time_jax_rhs(loop, budget_s=0.05, fn=f)
+    assert out["compile_s"] > 0 and out["median_s"] > 0 and out["calls"] >= 5
+    assert out["evals_per_s"] == pytest.approx(1 / out["median_s"])
+    assert out["n_states"] == loop.layout.size
+
+
+def test_local_terms_skip_the_masked_rows_of_phi2_input():
+    # on a path of 8 agents, agent 0's layer-0 input can be nonzero only in the blocks of agents 0, 1, 2
+    from benchmarks.jax_rhs import _support_rows
+
+    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", n_agents=8, hidden_gnn=(4, 3)))
+    support = np.repeat(loop.net2.adjacency_self.T, 6, axis=0) > 0
+    rows, mask = _support_rows(loop.net2, support)
+    assert rows[0][mask[0] > 0].tolist() == list(range(18)) + [48]
+    assert mask.sum(axis=1).tolist() == [19, 25, 31, 31, 31, 31, 25, 19]
 
 
 def test_agrees_at_paper_size_gnn_gnn():
@@ -82,14 +101,6 @@ def test_nan_is_never_a_pass():
     assert math.isnan(err) and not err <= TOLERANCE
 
 
-def test_time_jax_rhs_reports_compile_and_median():
-    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL))
-    out = time_jax_rhs(loop, budget_s=0.05)
-    assert out["compile_s"] > 0 and out["median_s"] > 0 and out["calls"] >= 5
-    assert out["evals_per_s"] == pytest.approx(1 / out["median_s"])
-    assert out["n_states"] == loop.layout.size
-
-
 def test_bad_input():
     with pytest.raises(ValueError, match="loop"):
         jax_rhs_function("not a loop")
@@ -98,5 +109,7 @@ def test_bad_input():
         time_jax_rhs(loop, budget_s=0.0)
     with pytest.raises(ValueError, match="x"):
         jax_rhs_function(loop)(np.zeros(loop.layout.size + 1))
+    with pytest.raises(ValueError, match="formulation"):
+        jax_rhs_function(loop, "dense")
     with pytest.raises(ValueError, match="n_states"):
         random_states(loop, 0)
