@@ -259,9 +259,99 @@ def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", s
     else:
         M0 = 1
         Z = ca.mtimes(Kbar, ca.sparsify(ca.DM(net.adjacency_self.astype(float))))
+        rows_per_node = _structural_rows(Z.sparsity())
+        if max(len(r) for r in rows_per_node) < net.d_in + 1 and symbolic == "SX":
+            return _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelization)
         args += [Z[:, flat]]
     phi, corr, grad = _mapped(_kernel(net, M, M0, symbolic), N, parallelization)(*args)
     return phi, corr, grad
+
+
+# ---------------------------------------------------------------- GNN on masked inputs
+def _structural_rows(sp: ca.Sparsity) -> list[list[int]]:
+    """Per column of a sparsity pattern, its structurally nonzero rows (sorted)."""
+    colind, row = sp.colind(), sp.row()
+    return [sorted(row[colind[c] : colind[c + 1]]) for c in range(sp.size2())]
+
+
+def _gnn_rows_kernel(net, M: int, R: int) -> ca.Function:
+    """Per-agent GNN kernel on R layer-0 input rows per member (see :func:`_gnn_reduced_terms`).
+
+    Inputs: ``L0`` (R·d1 x M) member m's W^(0) restricted to its rows, ``L0own`` (R·d1 x M)
+    the agent's own W^(0) at the same rows, ``rest`` (layers ≥ 1 of θ_i), ``mask1`` (1 x M),
+    ``w`` (d_out), ``Z0`` (R x M) the members' aggregated inputs at those rows (0 on padding).
+    Outputs: φ_i, the correction, the gradient of w_iᵀφ_i on each member's rows (R·d1 x M, not
+    summed: the rows differ per member) and on ``rest``.
+    """
+    sym = ca.SX.sym
+    d1 = net.widths[1]
+    l0_rows, rest_rows = _rows(net)
+    pr = len(rest_rows)
+    L0, L0own = sym("L0", R * d1, M), sym("L0own", R * d1, M)
+    rest, mask1, w, Z0 = sym("rest", pr), sym("mask1", 1, M), sym("w", net.d_out), sym("Z0", R, M)
+    Wb = {b.layer: b for b in net.blocks if b.kind == "W"}
+    pos = {r: k for k, r in enumerate(rest_rows)}
+
+    def block(b):
+        return [pos[r] for r in range(b.start, b.stop)]
+
+    H0 = [_sigma_bar(net, ca.mtimes(ca.reshape(L0[:, m], R, d1).T, Z0[:, m])) for m in range(M)]
+    z1 = H0[0] * mask1[0]
+    for m in range(1, M):
+        z1 = z1 + mask1[m] * H0[m]
+    h1 = _layer_kernel(net, 1)(rest[block(Wb[1])], z1)
+    phi = _output_kernel(net)(rest[block(Wb[2])], h1)
+    corr = ca.jtimes(phi, ca.vec(L0), ca.vec(L0own - L0))
+    objective = ca.dot(w, phi)
+    g_sub = ca.reshape(ca.gradient(objective, ca.vec(L0)), R * d1, M)
+    g_rest = ca.gradient(objective, rest)
+    return ca.Function("gnn_rows_local_terms", [L0, L0own, rest, mask1, w, Z0], [phi, corr, g_sub, g_rest])
+
+
+def _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelization):
+    """GNN network terms that touch only the structurally nonzero rows of the layer-0 inputs.
+
+    Φ2's input R_i (2nN entries) is nonzero only in the blocks of N̄_i, so the
+    aggregated input Σ_{l∈N̄_j} R_l that member j's layer 0 sees is nonzero
+    only in the rows S_j of N̄_j² (plus the bias row). Rows outside S_j
+    contribute nothing to W_j^(0)ᵀ z_j, to the Jacobian correction or to the
+    gradient (whose rows outside S_j are exactly zero), so the kernel gets
+    W_j^(0)[S_j, :] and z_j[S_j] only (padded to R = max_j |S_j| with z = 0)
+    and the per-member gradients are scattered back into the full layer-0
+    block with one constant sparse matrix. Work per agent is then ∝ |N̄²|
+    instead of ∝ N (issue 5: masked entries must cost nothing).
+    """
+    N, d_in1, d1 = net.n_nodes, net.d_in + 1, net.widths[1]
+    l0_rows, rest_rows = _rows(net)
+    p, p0 = net.n_params, len(l0_rows)
+    if l0_rows != list(range(p0)) or rest_rows != list(range(p0, p)):  # pragma: no cover - GNN layout has W^(0) first
+        raise ValueError("net: expected W^(0) to be the first block of θ_i")
+    M = idx.shape[1]
+    R = max(len(r) for r in rows_per_node)
+    cols = [(i, m) for i in range(N) for m in range(M)]
+    padded = [rows_per_node[idx[i, m]] + [rows_per_node[idx[i, m]][0]] * (R - len(rows_per_node[idx[i, m]]))
+              for i, m in cols]
+    real = np.array([[1.0] * len(rows_per_node[idx[i, m]]) + [0.0] * (R - len(rows_per_node[idx[i, m]]))
+                     for i, m in cols]).T  # R x N·M
+    member_w, own_w, z_idx, scatter_rows = [], [], [], []
+    for k, (i, m) in enumerate(cols):
+        j = idx[i, m]
+        for c in range(d1):
+            for r in padded[k]:
+                member_w.append(j * p + r + d_in1 * c)
+                own_w.append(i * p + r + d_in1 * c)
+                scatter_rows.append(i * p0 + r + d_in1 * c)
+        z_idx.extend(j * d_in1 + r for r in padded[k])
+    vt = ca.vec(theta)
+    L0 = ca.reshape(vt[member_w], R * d1, N * M)
+    L0own = ca.reshape(vt[own_w], R * d1, N * M)
+    Z0 = ca.reshape(ca.vec(ca.densify(Z))[z_idx], R, N * M) * ca.DM(real)
+    kernel = _mapped(_gnn_rows_kernel(net, M, R), N, parallelization)
+    phi, corr, g_sub, g_rest = kernel(L0, L0own, theta[rest_rows, :], ca.DM(mask.reshape(1, -1)), w, Z0)
+    weights = np.tile(real, (d1, 1)).T.reshape(-1)  # entry (c, r) of column (i, m): 1 on real rows, 0 on padding
+    P = ca.DM(ca.Sparsity.triplet(p0 * N, len(scatter_rows), scatter_rows, list(range(len(scatter_rows)))), weights)
+    g_l0 = ca.reshape(ca.mtimes(P, ca.vec(g_sub)), p0, N)
+    return phi, corr, ca.vertcat(g_l0, g_rest)
 
 
 def local_terms_function(net, parallelization: str = "serial", symbolic: str = "SX") -> ca.Function:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import shutil
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -165,3 +166,25 @@ def test_library_called_from_c_equals_the_callback_path(tmp_path, monkeypatch):
     assert direct.stats["n_rhs"] == via_callback.stats["n_rhs"]
     # and BDF-GMRES (needs Jacobian-vector products) stays on the callback
     assert ClosedLoop(cfg.with_(method="cvodes-bdf-gmres")).calls_library_directly is False
+
+
+@pytest.mark.parametrize("topology, n_agents, phi1", [("path", 8, "gat"), ("ring", 9, "gnn")])
+def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents, phi1):
+    """Φ2's layer 0 sees only the rows of N̄_j² (path 8: ≤ 5 of 8 agents): the reduced kernel must be exact."""
+    from sims.fast_rhs import _structural_rows
+
+    cfg = SimConfig(topology=topology, n_agents=n_agents, phi1=phi1, phi2="gnn", rhs="local", hidden_gnn=(4, 3))
+    loop = ClosedLoop(cfg)
+    e = loop.local_expressions
+    assert "gnn_rows_local_terms" in str(e["ode"])  # the reduced kernel is the one in the graph
+    R = ca.vertcat(loop.controller_input(ca.SX.sym("q", 3, n_agents), ca.SX.sym("qd", 3, n_agents)),
+                   ca.SX.ones(1, n_agents))
+    Z = ca.mtimes(R, ca.sparsify(ca.DM(loop.net2.adjacency_self.astype(float))))
+    rows = _structural_rows(Z.sparsity())
+    assert max(len(r) for r in rows) == 6 * 5 + 1 < 6 * n_agents + 1  # 2-hop closed neighbourhood of 5 agents + bias
+    for x in _random_states(loop, seed=31, count=2):
+        ref = np.asarray(loop.rhs_function(x), dtype=float).ravel()
+        got = np.asarray(loop.local_rhs_function(x), dtype=float).ravel()
+        assert _max_rel(got, ref) < 1e-12
+    sig, ref_sig = loop.signals(x), ClosedLoop(cfg.with_(rhs="monolithic")).signals(x)
+    assert _max_rel(sig["u"], ref_sig["u"]) < 1e-12
