@@ -39,27 +39,43 @@ stored zeros, and a zero costs a multiply-add wherever it enters a dense product
   ensemble (about N times the local work).
 * ``"local"`` skips them by index, not by sparsity: member m's layer 0 gathers
   only the rows of κ̄ that can be nonzero (blocks of agents within two hops of
-  m, and the appended 1) and the matching rows of W_m^(0), so the masked
-  entries enter no product, and the ``jvp``/``vjp`` differentiate through the
-  gather (its transpose is a scatter-add into the p-vector, which writes the
-  structural zeros of ∇θ̂2 as values). What remains is padding: closed
-  neighbourhoods are padded to the largest, M, and support rows to the
-  largest, S, with mask zeros (on the N = 6 path: M = 3, S = 31 of 37 rows for
-  Φ2; on large sparse graphs S ≪ 6N), and the per-agent kernels recompute
-  each member's layer 0 (M times per agent), like the CasADi local kernel.
+  m, and the appended 1) and the matching rows of W_m^(0) (gathered from θ
+  once per agent, outside the differentiated kernel), so the masked entries
+  enter no product, forward or in the ``jvp``/``vjp``; the member-block
+  gradients are scatter-added into the p-vector, whose structural zeros are
+  written as values. What remains is padding: closed neighbourhoods are
+  padded to the largest, M, and support rows to the largest, S, with mask
+  zeros (on the N = 6 path: M = 3, S = 31 of 37 rows for Φ2; on a ring of 100,
+  S = 31 of 601), and each member's layer 0 is recomputed by every agent it
+  serves (M times), like the CasADi local kernel.
 
 JAX also exploits batching: every agent's layer is one batched product
 (``vmap``), fused by XLA, with no per-instruction interpretation overhead. The
 graph sums (Ā, L_G + I, the interaction's edge list) are small dense products
 or gathers/scatters with compile-time index arrays.
 
-Measured (paper size, N = 6 path, 2-core machine, pinned to one core with
-XLA's Eigen threading off; 3 random states, see :func:`check_jax_rhs`):
-GAT+GNN (15,090 states) max relative error 2.0e-14 (local) / 2.8e-14
-(replicas), median call 0.88 / 1.61 ms, compile 7.6 / 9.5 s; GNN+GNN (14,514
-states) 8.5e-16 / 1.1e-15, 0.64 / 1.11 ms, compile 4.8 / 4.8 s; the monolithic
-SX VM on the same core: 2.45 ms and 1.48 ms. Of the local 0.64 ms (GNN+GNN),
-the network terms are 0.13 ms (Φ1) and 0.26 ms (Φ2).
+Measured (2-core machine shared with other benchmarks, pinned to one core,
+XLA's Eigen threading off; errors on 3 random states, see :func:`check_jax_rhs`;
+seconds vary by ±20 % between runs, ratios within a run are the figures):
+
+=========  ======  ===========  ==========  ==========  ======  ===========
+pair       states  formulation  rel. error  median      compile monolithic VM
+=========  ======  ===========  ==========  ==========  ======  ===========
+GAT+GNN    15,090  local        2.0e-14     0.67 ms     4.8 s   2.11 ms
+GAT+GNN    15,090  replicas     2.8e-14     1.44 ms     6.0 s
+GNN+GNN    14,514  local        8.5e-16     0.38 ms     2.3 s   1.27 ms
+GNN+GNN    14,514  replicas     1.1e-15     0.92 ms     3.2 s
+=========  ======  ===========  ==========  ==========  ======  ===========
+
+(an earlier run under more load: local 0.79 / 0.53 ms, VM 2.38 / 1.46 ms).
+GAT+GNN on rings, local: N = 12 (40,542 states) 0.74 ms, 25 (131,256) 2.7 ms,
+50 (442,506) 7.4 ms, 100 (1,605,006) 61 ms; compile 5–6 s at every N; error
+≤ 1e-15 at N = 12, 25. Up to N = 50 the time grows as the weights do; at
+N = 100 the 13 MB state leaves the cache and the element-wise update-law
+and projection passes (each ≈ 5 ms there, memory-bound) take most of it: the
+network terms are 12 ms (Φ2) and 3.4 ms (Φ1). Before the member blocks were
+restricted to their support rows (gathering each member's whole θ) Φ2's terms
+took 152 ms at N = 100.
 
 Timings (:func:`time_jax_rhs`) follow :func:`benchmarks.harness.median_time`:
 ``x`` is converted to a device array once, outside the timed call, and the
@@ -146,16 +162,16 @@ def local_terms(net, kappa_support=None):
     Same meaning as :func:`sims.control.network_terms` (shapes ``d_in x N``,
     ``p x N``, ``d_out x N`` in; ``d_out x N``, ``d_out x N``, ``p x N`` out)
     for a GNN or GAT with two hidden layers, as :func:`sims.fast_rhs._kernel`:
-    φ_i depends on θ_j (j ∈ N̄_i) only through the layer-0 blocks, so agent i's
-    kernel takes the weight columns of its ego-first padded closed
-    neighbourhood (M x p), computes φ_i, the correction as one ``jvp`` in the
-    direction θ_i − θ_m on member m's column, and the product as one ``vjp``
-    of w_iᵀφ_i summed over the member columns. Layer 0 of member m uses only
-    the rows of κ̄ that can be nonzero (:func:`_support_rows` from
-    ``kappa_support``, d_in x N booleans; default all True), gathering the
-    matching rows of W_m^(0): Φ2's masked entries of R take no part in the
-    products. The remaining cost of padding (members to M, rows to S) is
-    multiplication by mask zeros.
+    φ_i depends on θ_j (j ∈ N̄_i) only through their layer-0 blocks, so agent
+    i's kernel takes its own θ_i (for W^(1), W^(2), a^(1)) and, for every
+    member m of its ego-first padded closed neighbourhood, the rows of
+    W_m^(0) that meet a possibly nonzero input row (:func:`_support_rows`
+    from ``kappa_support``, d_in x N booleans; default all True) and a_m^(0).
+    It computes φ_i, the correction as one ``jvp`` in the direction
+    θ_i − θ_m on those member blocks, and the product as one ``vjp`` of
+    w_iᵀφ_i whose member-block gradients are scatter-added into the p-vector.
+    Φ2's masked entries of R therefore enter no product; what remains is
+    padding (members to M, rows to S) multiplied by mask zeros.
     """
     import jax
     import jax.numpy as jnp
@@ -165,7 +181,7 @@ def local_terms(net, kappa_support=None):
     if net.arch not in ("gnn", "gat") or net.depth != 2:
         raise ValueError(f"net: the local JAX kernel covers GNN/GAT with two hidden layers, got {net.arch} "
                          f"with {net.depth}")
-    N, d_in = net.n_nodes, net.d_in
+    N, d_in, p = net.n_nodes, net.d_in, net.n_params
     kappa_support = np.ones((d_in, N), dtype=bool) if kappa_support is None else np.asarray(kappa_support, bool)
     if kappa_support.shape != (d_in, N):
         raise ValueError(f"kappa_support: expected shape ({d_in}, {N}), got {kappa_support.shape}")
@@ -173,6 +189,11 @@ def local_terms(net, kappa_support=None):
     Ab = {b.layer: b for b in net.blocks if b.kind == "a"}
     ego, ego_mask = ego_members(net)  # N x M
     rows, row_mask = _support_rows(net, kappa_support)  # N x S
+    d1 = W[0].shape[1]
+    # flat index in θ of W^(0)[r, c] (column-major block) for member m's support rows: N x M x S x d1
+    flat0 = W[0].start + rows[ego][..., None] + W[0].shape[0] * np.arange(d1)
+    flat0_j = jnp.asarray(flat0)
+    agent_idx = jnp.asarray(np.arange(N)[:, None, None, None])
     member_rows = jnp.asarray(rows[ego])  # N x M x S
     member_row_mask = jnp.asarray(row_mask[ego])
     ego_j, ego_mask_j = jnp.asarray(ego), jnp.asarray(ego_mask)
@@ -180,6 +201,7 @@ def local_terms(net, kappa_support=None):
     if net.uses_attention:
         pidx, pmask = padded_members(net)  # N x M0
         member_pidx, member_pmask = jnp.asarray(pidx[ego]), jnp.asarray(pmask[ego])  # N x M x M0
+        a0 = slice(Ab[0].start, Ab[0].stop)
 
     def mat(theta_i, b):
         return theta_i[b.start : b.stop].reshape(b.shape, order="F")
@@ -192,16 +214,15 @@ def local_terms(net, kappa_support=None):
         c = a[:d] @ (Wl.T @ own) + a[d:] @ (Wl.T @ P)
         return sigma_bar(Wl.T @ (P @ _masked_softmax(c, mask)))
 
-    def layer0(theta_m, data, row_idx):  # node m's hidden layer 0 on its support rows
-        W0 = mat(theta_m, W[0])[row_idx, :]  # S x d1
+    def layer0(blocks_m, data):  # member m's hidden layer 0 on its support rows; W0: S x d1
         if net.uses_attention:
+            W0, a = blocks_m
             P, own, mask0 = data
-            return gat_layer(W0, theta_m[Ab[0].start : Ab[0].stop], P, mask0, own)
-        return sigma_bar(W0.T @ data)
+            return gat_layer(W0, a, P, mask0, own)
+        return sigma_bar(blocks_m[0].T @ data)
 
-    def phi_i(theta_members, mask1, data, row_idx):  # φ_i from the M member columns (own first)
-        H0 = jax.vmap(layer0)(theta_members, data, row_idx)  # M x (d1 + 1)
-        own = theta_members[0]
+    def phi_i(own, blocks, mask1, data):  # φ_i from θ_i and the members' layer-0 blocks (own first)
+        H0 = jax.vmap(layer0)(blocks, data)  # M x (d1 + 1)
         W1 = mat(own, W[1])
         if net.uses_attention:
             h1 = gat_layer(W1, own[Ab[1].start : Ab[1].stop], H0.T, mask1, H0[0])
@@ -209,27 +230,36 @@ def local_terms(net, kappa_support=None):
             h1 = sigma_bar(W1.T @ (mask1 @ H0))
         return mat(own, W[2]).T @ h1
 
-    def agent(theta_members, mask1, data, row_idx, w_i):
-        f = lambda t: phi_i(t, mask1, data, row_idx)  # noqa: E731
-        direction = theta_members[:1] - theta_members  # θ_i − θ_m; zero for the own (and padded) columns
-        phi, corr = jax.jvp(f, (theta_members,), (direction,))
-        _, pullback = jax.vjp(f, theta_members)
-        grad = jnp.sum(pullback(w_i)[0], axis=0)  # Σ_{j∈N̄_i} ∇_{θ_j}(w_iᵀφ_i)
-        return phi, corr, grad
+    def agent(own, blocks, own_blocks, mask1, data, w_i):
+        f = lambda o, bl: phi_i(o, bl, mask1, data)  # noqa: E731
+        direction = jax.tree_util.tree_map(lambda mine, theirs: mine - theirs, own_blocks, blocks)  # θ_i − θ_m
+        phi, corr = jax.jvp(f, (own, blocks), (jnp.zeros_like(own), direction))
+        _, pullback = jax.vjp(f, own, blocks)
+        g_own, g_blocks = pullback(w_i)
+        return phi, corr, g_own, g_blocks
 
     def terms(kappa, theta, w):
         kbar = jnp.concatenate([kappa, jnp.ones((1, N))], axis=0)  # (d_in + 1) x N
-        theta_members = theta.T[ego_j]  # N x M x p
+        thT = theta.T  # N x p
         rmask = member_row_mask
+        W0_members = thT[ego_j[..., None, None], flat0_j]  # N x M x S x d1
+        W0_own = thT[agent_idx, flat0_j]  # θ_i at the same positions
         if net.uses_attention:
+            a_members = thT[ego_j][..., a0]  # N x M x 2 d1
+            a_own = jnp.broadcast_to(thT[:, None, a0], a_members.shape)
+            blocks, own_blocks = (W0_members, a_members), (W0_own, a_own)
             # member m's padded members' inputs on m's support rows: N x M x S x M0
             P = kbar[member_rows[..., :, None], member_pidx[..., None, :]] * rmask[..., None]
-            own = kbar[member_rows, ego_j[..., None]] * rmask  # N x M x S
-            data = (P, own, member_pmask)
+            own_in = kbar[member_rows, ego_j[..., None]] * rmask  # N x M x S
+            data = (P, own_in, member_pmask)
         else:
+            blocks, own_blocks = (W0_members,), (W0_own,)
             Z0 = kbar @ abar.T  # column m = Σ_{l∈N̄_m} κ̄_l
             data = Z0[member_rows, ego_j[..., None]] * rmask  # N x M x S
-        phi, corr, grad = jax.vmap(agent)(theta_members, ego_mask_j, data, member_rows, w.T)
+        phi, corr, g_own, g_blocks = jax.vmap(agent)(thT, blocks, own_blocks, ego_mask_j, data, w.T)
+        grad = g_own.at[agent_idx, flat0_j].add(g_blocks[0])  # Σ_{j∈N̄_i} ∇_{θ_j}(w_iᵀφ_i)
+        if net.uses_attention:
+            grad = grad.at[:, a0].add(jnp.sum(g_blocks[1], axis=1))
         return phi.T, corr.T, grad.T
 
     return terms
@@ -279,9 +309,24 @@ def jax_rhs_function(loop, formulation: str = "local"):
     A = np.asarray(loop.adjacency, dtype=float)
     b = jnp.asarray(np.asarray(loop.b, dtype=float))
     deg = A.sum(axis=1)
-    # column i of X @ nbr is Σ_{j∈N_i}(X_j − X_i); of θ @ leak is Σ_{j∈N_i}(θ_i − θ_j) + θ_i = θ (L_G + I)
+    # column i of X @ nbr is Σ_{j∈N_i}(X_j − X_i) (3 x N, a small dense product)
     nbr = jnp.asarray(A.T - np.diag(deg))
-    leak = jnp.asarray(np.diag(deg) - A.T + np.eye(N))
+    # The weights stay agent-major (N x p, row i = θ̂_i: the memory order of x) in the update laws, so the
+    # neighbour sums gather contiguous rows. θ (L_G + I), column i = (deg_i + 1) θ_i − Σ_{j∈N_i} θ_j, is a
+    # padded neighbour gather (p N max-degree work; the dense p x N x N product grows as N³, and gathering
+    # columns of a p x N array cost 50 ms at N = 100).
+    dmax = max(1, int(deg.max()))
+    nbr_lists = [np.flatnonzero(A[i]).tolist() for i in range(N)]
+    nbr_idx = jnp.asarray(np.array([r + [i] * (dmax - len(r)) for i, r in enumerate(nbr_lists)], dtype=int))
+    nbr_mask = jnp.asarray(np.array([[1.0] * len(r) + [0.0] * (dmax - len(r)) for r in nbr_lists]))
+    deg1 = jnp.asarray(deg + 1.0)
+
+    def leak(rows):  # (θ (L_G + I))ᵀ from rows = θᵀ (N x p)
+        out = rows * deg1[:, None]
+        for slot in range(dmax):
+            out = out - rows[nbr_idx[:, slot]] * nbr_mask[:, slot, None]
+        return out
+
     # Φ2's input mask: entry (6m + r, i) is 1 iff m ∈ N̄_i (sims.closed_loop.ClosedLoop.controller_input)
     abar = np.asarray(loop.net2.adjacency_self, dtype=float)
     rmask = jnp.asarray(np.repeat(abar.T, 6, axis=0))
@@ -302,9 +347,9 @@ def jax_rhs_function(loop, formulation: str = "local"):
     def agents(x, sl):  # 3 x N, column i = agent i (the CasADi reshape of the agent-major block)
         return x[sl].reshape(N, 3).T
 
-    def project(theta, y):  # eq. proj per column (sims.control.projection, jnp)
-        norm_sq = jnp.sum(theta * theta, axis=0, keepdims=True)
-        inner = jnp.sum(theta * y, axis=0, keepdims=True)
+    def project(theta, y):  # eq. proj per agent (sims.control.projection, jnp), rows = agents (N x p)
+        norm_sq = jnp.sum(theta * theta, axis=1, keepdims=True)
+        inner = jnp.sum(theta * y, axis=1, keepdims=True)
         f = projection_boundary(norm_sq, theta_bar, margin)
         scale = ops.fmax(f, 0.0) * ops.fmax(inner, 0.0) / ops.fmax(norm_sq, theta_bar**2 / (1 + margin))
         return y - theta * scale
@@ -319,25 +364,25 @@ def jax_rhs_function(loop, formulation: str = "local"):
             raise ValueError(f"x: expected shape ({size},), got {x.shape}")
         q, qd, qhat0, qhat0d = (agents(x, getattr(L, k)) for k in ("q", "qd", "qhat0", "qhat0d"))
         q0, q0d = x[L.q0], x[L.q0d]
-        th1 = x[L.theta1].reshape(N, p1).T
-        th2 = x[L.theta2].reshape(N, p2).T
+        rows1 = x[L.theta1].reshape(N, p1)  # row i = θ̂1,i
+        rows2 = x[L.theta2].reshape(N, p2)
         # pre
         s1 = qhat0d @ nbr + g.alpha1 * (qhat0 @ nbr) + b * ((q0d[:, None] - qhat0d) + g.alpha1 * (q0[:, None] - qhat0))
         r2 = regulation_error(q, qd, qhat0, qhat0d, g.alpha2)
         R = jnp.concatenate([q, qd], axis=0).T.reshape(-1)[:, None] * rmask  # 6N x N
         # network terms
-        phi1, corr1, grad1 = terms1(jnp.concatenate([qhat0, qhat0d], axis=0), th1, s1)
-        phi2, corr2, grad2 = terms2(R, th2, r2)
+        phi1, corr1, grad1 = terms1(jnp.concatenate([qhat0, qhat0d], axis=0), rows1.T, s1)
+        phi2, corr2, grad2 = terms2(R, rows2.T, r2)
         # post
         qhat0dd = observer_acceleration(phi1, corr1, s1, g.k1)
         u = control_input(qhat0dd, phi2, corr2, r2, g.k2)
         qdd = interaction(q, qd) + u
         q0dd = jnp.stack(target_drift_terms(*(q0[k] for k in range(3)), *(q0d[k] for k in range(3)), ops=ops))
-        al1 = g.gamma1 * (-g.k3 * (th1 @ leak) + grad1)  # eq. aleph-1-i
-        al2 = g.gamma2 * (-g.k4 * (th2 @ leak) - grad2)  # eq. aleph-2-i
-        th1d, th2d = project(th1, al1), project(th2, al2)
+        al1 = g.gamma1 * (-g.k3 * leak(rows1) + grad1.T)  # eq. aleph-1-i, row i = ℵ1,i
+        al2 = g.gamma2 * (-g.k4 * leak(rows2) - grad2.T)  # eq. aleph-2-i
+        th1d, th2d = project(rows1, al1), project(rows2, al2)
         return jnp.concatenate([qd.T.reshape(-1), qdd.T.reshape(-1), qhat0d.T.reshape(-1), qhat0dd.T.reshape(-1),
-                                q0d, q0dd, th1d.T.reshape(-1), th2d.T.reshape(-1)])
+                                q0d, q0dd, th1d.reshape(-1), th2d.reshape(-1)])
 
     return jax.jit(rhs)
 
