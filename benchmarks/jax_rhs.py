@@ -313,8 +313,7 @@ def jax_rhs_function(loop, formulation: str = "local"):
     nbr = jnp.asarray(A.T - np.diag(deg))
     # The weights stay agent-major (N x p, row i = θ̂_i: the memory order of x) in the update laws, so the
     # neighbour sums gather contiguous rows. θ (L_G + I), column i = (deg_i + 1) θ_i − Σ_{j∈N_i} θ_j, is a
-    # padded neighbour gather (p N max-degree work; the dense p x N x N product grows as N³, and gathering
-    # columns of a p x N array cost 50 ms at N = 100).
+    # padded neighbour gather (p N max-degree work; the dense p x N x N product grows as N³).
     dmax = max(1, int(deg.max()))
     nbr_lists = [np.flatnonzero(A[i]).tolist() for i in range(N)]
     nbr_idx = jnp.asarray(np.array([r + [i] * (dmax - len(r)) for i, r in enumerate(nbr_lists)], dtype=int))
