@@ -358,11 +358,15 @@ class ClosedLoop:
         x = as_float_array(x, "x", (self.layout.size,), finite=False)
         return np.asarray(self.ode_function(x), dtype=float).reshape(-1)
 
-    @cached_property
-    def _signals_caller(self):
+    def _signals_caller(self, K: int):
+        """:attr:`signals_function` mapped over K states, called through numpy buffers (one per K, cached)."""
         from lbgnn_sym.fast_call import BufferedFunction
 
-        return BufferedFunction(self.signals_function)
+        cache = self.__dict__.setdefault("_signals_callers", {})
+        if K not in cache:
+            fn = self.signals_function
+            cache[K] = BufferedFunction(fn.map(K) if K > 1 else fn)
+        return cache[K]
 
     def signals(self, X) -> dict[str, np.ndarray]:
         """u, Φ̂1, Φ̂2, the projection flags, q̂̈0 and h at states ``X`` (``(size,)`` or ``(K, size)``).
@@ -377,10 +381,10 @@ class ClosedLoop:
         if X.shape[1] != self.layout.size:
             raise ValueError(f"X: expected shape (K, {self.layout.size}), got {X.shape}")
         K, N = X.shape[0], self.config.n_agents
-        caller = self._signals_caller
-        rows = [caller(X[k]) for k in range(K)]  # one call per state through numpy buffers (lbgnn_sym.fast_call)
-        res = {name: np.stack([r[j] for r in rows]) for j, name in enumerate(SIGNAL_NAMES)}  # (K, 3, N) / (K, 1, N)
-        out = {k: res[k].reshape(K, 3, N).transpose(0, 2, 1) for k in ("u", "phi1", "phi2", "qhat0dd", "h")}
+        # one mapped call through numpy buffers (lbgnn_sym.fast_call); rows of X are the map's columns
+        outs = self._signals_caller(K)(np.ascontiguousarray(X, dtype=float).reshape(-1))
+        res = dict(zip(SIGNAL_NAMES, outs))  # 3 x (N K) and 1 x (N K), state k in columns k N … (k+1) N − 1
+        out = {k: res[k].reshape(3, K, N).transpose(1, 2, 0) for k in ("u", "phi1", "phi2", "qhat0dd", "h")}
         a1 = res["active1"].reshape(K, N)
         a2 = res["active2"].reshape(K, N)
         out["projection_active"] = np.stack([a1 > 0.5, a2 > 0.5], axis=-1)

@@ -235,14 +235,17 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     rhs_median = _median_rhs_time(rhs, x0)
 
     counter = _Counter()
-    states = [x0]
+    # every sample goes straight into one preallocated (K, size) array: no list of rows, no stacking copy
+    # (first-touch page faults make each extra pass over 700 MB cost seconds on this project's machine)
+    X = np.empty((n_total + 1, loop.layout.size))
+    X[0] = x0
     status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
     int0 = time.perf_counter()
     with Progress(t_grid[-1], f"simulate {config.topology} {config.phi1}+{config.phi2}", unit="s", enabled=progress) as bar:
         done = 0
         while done < n_total:
             m = min(per_chunk, n_total - done)
-            x_start = states[-1]
+            x_start = X[done]
             failure = None
             try:
                 xf = advance(m, x_start)
@@ -253,7 +256,7 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
                 counter.add(callers.get(m, get(m)))
                 failure = _flag(exc)
             if failure is None:
-                states.extend(xf.T)
+                X[done + 1 : done + 1 + m] = xf.T
                 done += m
                 bar.update(t_grid[done], extra=f"steps {int(counter.total['nsteps'] or counter.total['n_call_step'])}")
                 continue
@@ -261,7 +264,7 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
             one = get(1)
             for _ in range(m):
                 try:
-                    x_next = advance(1, states[-1]).reshape(-1)
+                    x_next = advance(1, X[done]).reshape(-1)
                     counter.add(callers[1])
                 except RuntimeError as exc:
                     counter.add(callers.get(1, one))
@@ -270,18 +273,18 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
                 if not np.all(np.isfinite(x_next)):
                     failure = "non-finite state"
                     break
-                states.append(x_next)
+                X[done + 1] = x_next
                 done += 1
             else:  # the replay succeeded where the chunk failed (e.g. a restart helped): go on
                 bar.update(t_grid[done])
                 continue
             bar.update(t_grid[done])
             status = "stopped"
-            message = _stop_message(loop, states[-1], t_grid[done], failure)
+            message = _stop_message(loop, X[done], t_grid[done], failure)
             break
     integrate_time = time.perf_counter() - int0
 
-    X = np.asarray(states)
+    X = X[: done + 1]
     sig0 = time.perf_counter()
     sig = _signals(loop, X)
     signals_time = time.perf_counter() - sig0
@@ -328,15 +331,15 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     return SimResult(
         config=config,
         t=t,
-        q=parts["q"].copy(),
-        qd=parts["qd"].copy(),
-        qhat0=parts["qhat0"].copy(),
-        qhat0d=parts["qhat0d"].copy(),
+        q=parts["q"],
+        qd=parts["qd"],
+        qhat0=parts["qhat0"],
+        qhat0d=parts["qhat0d"],
         u=sig["u"],
-        q0=parts["q0"].copy(),
-        q0d=parts["q0d"].copy(),
-        theta1=parts["theta1"].copy(),
-        theta2=parts["theta2"].copy(),
+        q0=parts["q0"],
+        q0d=parts["q0d"],
+        theta1=parts["theta1"],
+        theta2=parts["theta2"],
         phi1=sig["phi1"],
         phi2=sig["phi2"],
         projection_active=sig["projection_active"],
@@ -393,6 +396,11 @@ def _stop_message(loop: ClosedLoop, x_last: np.ndarray, t_last: float, failure: 
     return msg
 
 
+def _max_row_norm(theta) -> float:
+    """max over samples and agents of ‖θ_i‖ for ``theta`` (K, N, p), without a (K, N, p) temporary."""
+    return float(np.sqrt(np.max(np.einsum("knp,knp->kn", theta, theta))))
+
+
 def _monitors(loop: ClosedLoop, t, parts, active) -> dict:
     A = loop.adjacency
     q = parts["q"]
@@ -411,8 +419,8 @@ def _monitors(loop: ClosedLoop, t, parts, active) -> dict:
         "final_norm_q0": float(n_q0[-1]),
         "max_norm_q0d": float(np.max(np.linalg.norm(parts["q0d"], axis=1))),
         **level,
-        "max_theta1_norm": float(np.max(np.linalg.norm(parts["theta1"], axis=2))),
-        "max_theta2_norm": float(np.max(np.linalg.norm(parts["theta2"], axis=2))),
+        "max_theta1_norm": _max_row_norm(parts["theta1"]),
+        "max_theta2_norm": _max_row_norm(parts["theta2"]),
         "theta_bar": loop.config.theta_bar,
         "projection_active_fraction": [float(np.mean(active[..., 0])), float(np.mean(active[..., 1]))],
         "projection_first_active_time": first,

@@ -146,3 +146,17 @@ def test_masked_inputs_are_structural_zeros():
     R = loop.controller_input(q, qd)
     # path 0-1-2-3: agent 0 sees agents 0, 1 -> 12 nonzeros; agent 1 sees 0, 1, 2 -> 18
     assert [R[:, i].nnz() for i in range(4)] == [12, 18, 18, 12]
+
+
+@pytest.mark.parametrize("rhs", ["monolithic", "local"])
+def test_signals_of_a_batch_equal_the_signals_of_each_state(rhs):
+    """The mapped, buffered batch call must put state k's signals in row k (a transposed layout would still run)."""
+    loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), rhs=rhs, theta_bar=2.0))
+    rng = np.random.default_rng(0)
+    X = loop.initial_state() + 0.3 * rng.standard_normal((5, loop.layout.size))
+    batch = loop.signals(X)
+    for k in range(5):
+        one = loop.signals(X[k])
+        for name in ("u", "phi1", "phi2", "qhat0dd", "h"):
+            np.testing.assert_allclose(batch[name][k], one[name], rtol=1e-13, atol=1e-13)
+        np.testing.assert_array_equal(batch["projection_active"][k], one["projection_active"])
