@@ -40,22 +40,33 @@ exactly 0 and the product is ∇_{θ_i}(w_iᵀφ_i).
 GNN/GAT with another depth are not supported here (``ValueError``; use
 ``rhs="monolithic"``).
 
-Measured (paper sizes, path, N = 6; 2-core machine shared with a running
-``lbgnn reproduce``, so seconds are indicative), per call with a DM input:
-GAT+GNN 15,090 states: monolithic VM 2.4 ms, local VM 2.3 ms, local compiled
-(gcc -O1) 0.78 ms; GNN+GNN: 1.3–1.4 / 1.45 / 0.55–0.59 ms. Build: local MX
-Function 0.1 s (monolithic SX 0.6 s); gcc cold 34–45 s (GAT+GNN), 17–22 s
-(GNN+GNN), 78 s (DNN+DNN), warm (cache hit, codegen for the key + dlopen)
-0.3–0.7 s. Agreement with the monolithic RHS: ≤ 6e-17 relative.
-Full 60 s default run (GAT+GNN): monolithic 344 s wall, 64,678 steps,
-117,042 RHS (2.07 ms each); local-compiled 287 s, 83,541 steps, 151,354 RHS
-(0.99 ms each). The trajectories agree to 1e-9 up to 5 s and 3e-5 at 10 s,
-then separate (θ̂1 by up to 0.4 after 20 s: the loop amplifies rounding
-differences where its step count explodes), hence the different step counts;
-e, ė, u agree within 0.3 %, Φ̂ over 10–60 s within 2.1 % — less than the
-reference's own change under 10x tighter tolerances (Φ̂2 10–60 s: 10 %).
-CVODES's own work on 15,090 states plus the Python callback costs about
-0.6–1 ms per step, now comparable to the compiled RHS.
+GNN layer 0 on masked inputs: Φ2's input R_i is 2nN wide but nonzero only in
+the blocks of N̄_i, so member j's aggregated input is nonzero only in the rows
+of N̄_j²; when that is fewer than all rows, the kernel gets only those rows
+(:func:`_gnn_reduced_terms`), so its work and its generated code do not grow
+with N.
+
+Measured (paper sizes, path, N = 6, benchmark ``python -m benchmarks``, one
+core pinned, the other busy; calls through numpy buffers): GAT+GNN 15,090
+states: monolithic VM 2.0–2.4 ms, local VM 2.0–2.1 ms, local compiled (gcc
+-O1) 0.71–0.73 ms; GNN+GNN 14,514 states: 1.46 / 1.54 / 0.52 ms. Build: local
+MX Function 0.1–0.15 s (monolithic SX 0.5–0.8 s); gcc cold 40–51 s (GAT+GNN),
+24 s (GNN+GNN), about 120 s (DNN+DNN), warm 0.4–0.9 s. Agreement with the
+monolithic RHS ≤ 1.2e-16 relative. -O2/-O3 gain 5–8 % (GAT+GNN) and 20 %
+(GNN+GNN) for 2–4× the compile time. Profile of the compiled GAT+GNN RHS:
+GAT kernel 29 %, GNN kernel 15 %, projection 25 %, MX glue (gathers, the
+(L_G + I) product, copies) 23 %, tanh/exp 8 %: straight-line scalar code near
+its floor at -O1.
+
+Full 60 s default run (GAT+GNN), same benchmark run: reference (monolithic,
+Python callback) 397 s wall, 64,678 steps; local-compiled 219 s on a cold
+cache (40 s of it gcc), 148 s warm, 83,541 steps, 151,354 RHS. The
+trajectories agree to 1e-9 up to 5 s and 3e-5 at 10 s, then separate (the
+loop amplifies rounding differences where its step count explodes), hence the
+different step counts; the Table III metrics differ by 0.04 % (e), 0.17 % (ė),
+0.32 % (u), 0.2 % (Φ̃1 10–60 s) and 2.1 % (Φ̃2 10–60 s) — inside the
+reference's own change under 10x tighter tolerances (< 0.5 % for e, ė, u;
+5.9 % and 10.2 % for Φ̃1, Φ̃2 over 10–60 s).
 """
 
 from __future__ import annotations

@@ -58,9 +58,13 @@ Hence the default:
 All three call the vector field (``ClosedLoop.ode_function``: the
 monolithic SX Function or, with ``config.rhs = "local"``/``"local-compiled"``,
 the local-kernel one of :mod:`sims.fast_rhs`) through
-:class:`sims.closed_loop._OdeCallback`, which hides the ~2·10⁷-entry
-Jacobian sparsity from CasADi's integrator set-up (computing it took minutes
-and ~10 GB).
+:meth:`sims.closed_loop.ClosedLoop.vector_field`: the compiled library itself,
+called from C, for ``local-compiled`` with Adams or RK4 (it declares a
+diagonal Jacobian pattern), else :class:`sims.closed_loop._OdeCallback`.
+Both hide the ~2·10⁷-entry Jacobian sparsity from CasADi's integrator set-up
+(computing it took minutes and ~10 GB). Chunks of output samples are
+integrated through :class:`lbgnn_sym.fast_call.BufferedFunction` (numpy in,
+numpy out) straight into one preallocated sample array.
 """
 
 from __future__ import annotations
