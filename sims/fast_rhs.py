@@ -88,6 +88,13 @@ __all__ = [
 ]
 
 
+#: Above this many weights per agent the projection is written with MX matrix operations
+#: (compiled to loops) instead of a mapped SX kernel. Measured at p = 1563: SX 0.12 ms,
+#: MX 0.17-0.25 ms for six agents; at p = 15,099 (ring N = 100) the unrolled SX kernel
+#: is a 138,000-line C function that gcc had not compiled after 11 minutes.
+SX_PROJECTION_MAX_WEIGHTS = 4096
+
+
 # ---------------------------------------------------------------- small kernels
 def padded_members(net) -> tuple[np.ndarray, np.ndarray]:
     """Closed neighbourhoods N̄_i (sorted) padded to M = max |N̄_i|: indices (N x M) and mask (N x M, 1 = real)."""
@@ -413,9 +420,13 @@ def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
     post = ca.Function("lbgnn_post", [xs, phi1, corr1, phi2, corr2], [small_ode])
     post_signals = ca.Function("lbgnn_post_signals", [xs, phi1, corr1, phi2, corr2], [u, qhat0dd, h])
 
-    def projector(p):  # eq. proj for one agent: (θ_i, ℵ_i) -> (Proj(θ_i, ℵ_i), active), mapped over the agents
+    def project(theta, aleph):  # eq. proj, column by column: (θ, ℵ) p x N -> (Proj(θ, ℵ), active 1 x N)
+        p = theta.shape[0]
+        if p > SX_PROJECTION_MAX_WEIGHTS:  # MX loops: code independent of p (an unrolled SX kernel is one huge function)
+            return control.projection(theta, aleph, c.theta_bar, c.projection_margin)
         th, y = ca.SX.sym("th", p), ca.SX.sym("y", p)
-        return ca.Function(f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, c.theta_bar, c.projection_margin)))
+        kernel = ca.Function(f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, c.theta_bar, c.projection_margin)))
+        return kernel.map(N)(theta, aleph)
 
     # consensus_leak(θ, A) column i = Σ_{j∈N_i}(θ_i − θ_j) + θ_i, i.e. θ (L_G + I)
     leak = ca.sparsify(ca.DM(np.diag(A.sum(axis=1)) - A + np.eye(N)))
@@ -429,8 +440,8 @@ def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
     ph2, co2, gr2 = local_network_terms(loop.net2, R, th2, r2m, parallelization)
     al1 = g.gamma1 * (-g.k3 * ca.mtimes(th1, leak) + gr1)  # eq. aleph-1-i
     al2 = g.gamma2 * (-g.k4 * ca.mtimes(th2, leak) - gr2)  # eq. aleph-2-i
-    th1d, act1 = projector(p1).map(N)(th1, al1)
-    th2d, act2 = projector(p2).map(N)(th2, al2)
+    th1d, act1 = project(th1, al1)
+    th2d, act2 = project(th2, al2)
     ode = ca.vertcat(post(xsm, ph1, co1, ph2, co2), ca.vec(th1d), ca.vec(th2d))
     u_m, qhat0dd_m, h_m = post_signals(xsm, ph1, co1, ph2, co2)
     return {"x": x, "ode": ode, "u": u_m, "phi1": ph1, "phi2": ph2, "active1": act1, "active2": act2,

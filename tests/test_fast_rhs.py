@@ -188,3 +188,19 @@ def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents
         assert _max_rel(got, ref) < 1e-12
     sig, ref_sig = loop.signals(x), ClosedLoop(cfg.with_(rhs="monolithic")).signals(x)
     assert _max_rel(sig["u"], ref_sig["u"]) < 1e-12
+
+
+def test_projection_as_mx_loops_equals_the_sx_kernel(monkeypatch):
+    """Large p switch the projection to MX matrix operations; both must equal the monolithic RHS, flags included."""
+    import sims.fast_rhs as fast_rhs
+
+    monkeypatch.setattr(fast_rhs, "SX_PROJECTION_MAX_WEIGHTS", 10)  # every network here has more weights
+    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
+    loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
+    assert "lbgnn_proj_" not in str(loop.local_expressions["ode"])  # no SX projection kernel in the graph
+    X = np.stack(_random_states(loop, seed=41, count=3))
+    for x in X:
+        assert _max_rel(np.asarray(loop.local_rhs_function(x)).ravel(), np.asarray(mono.rhs_function(x)).ravel()) < 1e-12
+    got, ref = loop.signals(X), mono.signals(X)
+    np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
+    assert got["projection_active"].any()
