@@ -42,7 +42,9 @@ GNN/GAT with another depth are not supported here (``ValueError``; use
 
 GNN layer 0 on masked inputs: Φ2's input R_i is 2nN wide but nonzero only in
 the blocks of N̄_i, so member j's aggregated input is nonzero only in the rows
-of N̄_j²; when that is fewer than all rows, the kernel gets only those rows
+of N̄_j²; when that is at most half of the rows (``REDUCED_ROWS_MAX_FRACTION``:
+not on the paper's N = 6 path, where 31 of 37 rows are live; yes on a ring of
+12 or more), the kernel gets only those rows
 (:func:`_gnn_reduced_terms`), so its work and its generated code do not grow
 with N.
 
@@ -93,6 +95,12 @@ __all__ = [
 #: MX 0.17-0.25 ms for six agents; at p = 15,099 (ring N = 100) the unrolled SX kernel
 #: is a 138,000-line C function that gcc had not compiled after 11 minutes.
 SX_PROJECTION_MAX_WEIGHTS = 4096
+
+
+#: The GNN kernel works on the structurally nonzero rows of its layer-0 input only when they
+#: are at most this fraction of all rows: the gathers and the scatter cost more than a few
+#: saved rows (measured, GNN+GNN on the paper's path, 31 of 37 rows: 0.66 ms reduced vs 0.51 ms full).
+REDUCED_ROWS_MAX_FRACTION = 0.5
 
 
 # ---------------------------------------------------------------- small kernels
@@ -278,7 +286,7 @@ def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", s
         M0 = 1
         Z = ca.mtimes(Kbar, ca.sparsify(ca.DM(net.adjacency_self.astype(float))))
         rows_per_node = _structural_rows(Z.sparsity())
-        if max(len(r) for r in rows_per_node) < net.d_in + 1 and symbolic == "SX":
+        if max(len(r) for r in rows_per_node) <= REDUCED_ROWS_MAX_FRACTION * (net.d_in + 1) and symbolic == "SX":
             return _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelization)
         args += [Z[:, flat]]
     phi, corr, grad = _mapped(_kernel(net, M, M0, symbolic), N, parallelization)(*args)

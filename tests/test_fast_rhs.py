@@ -168,15 +168,16 @@ def test_library_called_from_c_equals_the_callback_path(tmp_path, monkeypatch):
     assert ClosedLoop(cfg.with_(method="cvodes-bdf-gmres")).calls_library_directly is False
 
 
-@pytest.mark.parametrize("topology, n_agents, phi1", [("path", 8, "gat"), ("ring", 9, "gnn")])
+@pytest.mark.parametrize("topology, n_agents, phi1", [("path", 11, "gat"), ("ring", 12, "gnn")])
 def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents, phi1):
-    """Φ2's layer 0 sees only the rows of N̄_j² (path 8: ≤ 5 of 8 agents): the reduced kernel must be exact."""
+    """Φ2's layer 0 sees only the rows of N̄_j² (≤ 5 agents of 11 or 12): the reduced kernel must be exact."""
     from sims.fast_rhs import _structural_rows
 
     cfg = SimConfig(topology=topology, n_agents=n_agents, phi1=phi1, phi2="gnn", rhs="local", hidden_gnn=(4, 3))
     loop = ClosedLoop(cfg)
     e = loop.local_expressions
     assert "gnn_rows_local_terms" in str(e["ode"])  # the reduced kernel is the one in the graph
+    assert "gnn_rows_local_terms" not in str(ClosedLoop(cfg.with_(n_agents=6)).local_expressions["ode"])  # 31/37 rows: full
     R = ca.vertcat(loop.controller_input(ca.SX.sym("q", 3, n_agents), ca.SX.sym("qd", 3, n_agents)),
                    ca.SX.ones(1, n_agents))
     Z = ca.mtimes(R, ca.sparsify(ca.DM(loop.net2.adjacency_self.astype(float))))
