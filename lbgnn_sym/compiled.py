@@ -196,8 +196,24 @@ def _jacobian_sparsity_source(name: str, sparsity: ca.Sparsity) -> str:
     CasADi's ``External::init`` calls ``jac_<name>_sparsity_out(0)`` when the
     library exports it and uses the returned compressed column storage
     ``[nrow, ncol, colind[ncol+1], row[nnz]]`` as the Function's Jacobian
-    sparsity instead of deriving it (dense for an opaque library).
+    sparsity instead of deriving it (dense for an opaque library). A square
+    diagonal pattern is filled by a loop on the first call (a literal array
+    for 1.6·10⁶ states would be 23 MB of C); any other pattern is written out.
     """
+    n = sparsity.size1()
+    if sparsity.is_square() and sparsity.is_diag() and sparsity.nnz() == n:
+        size = 2 + (n + 1) + n
+        return (
+            f"\nstatic casadi_int lbgnn_declared_jac_sp_{name}[{size}];\n"
+            f"CASADI_SYMBOL_EXPORT const casadi_int* jac_{name}_sparsity_out(casadi_int i) {{\n"
+            f"  casadi_int k, *sp = lbgnn_declared_jac_sp_{name};\n"
+            f"  if (i != 0) return 0;\n"
+            f"  if (sp[0] == 0) {{  /* diagonal {n} x {n}: colind = 0..n, row = 0..n-1 */\n"
+            f"    for (k = 0; k <= {n}; ++k) sp[2 + k] = k;\n"
+            f"    for (k = 0; k < {n}; ++k) sp[{n + 3} + k] = k;\n"
+            f"    sp[1] = {n};\n    sp[0] = {n};\n  }}\n"
+            f"  return sp;\n}}\n"
+        )
     data = [sparsity.size1(), sparsity.size2(), *sparsity.colind(), *sparsity.row()]
     body = ",".join(str(int(v)) for v in data)
     return (

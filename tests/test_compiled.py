@@ -187,3 +187,11 @@ def test_bundle_argument_errors(tmp_path):
         compile_function(two, cache_dir=tmp_path, declared_jacobian_sparsity=ca.Sparsity.diag(2))
     with pytest.raises(ValueError, match="load_options: expected a dict"):
         compile_function(f, cache_dir=tmp_path, load_options="fd")
+
+
+def test_declared_non_diagonal_pattern_is_written_out(tmp_path):
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("lower_f", [x], [ca.vertcat(x[0], x[0] + x[1], x[1] * x[2])])
+    pattern = ca.Sparsity.lower(3)
+    cf = compile_function(f, cache_dir=tmp_path, declared_jacobian_sparsity=pattern)
+    assert cf.jac_sparsity(0, 0) == pattern
