@@ -116,7 +116,8 @@ def _summary(result, data) -> str:
         f"  {result.message}",
         f"  wall {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, integrate {st['integrate_time_s']:.1f}s); "
         f"{c.method} rtol={c.rtol:g} atol={c.atol:g} rhs={c.rhs}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
-        + (f", {rhs * 1e3:.2f} ms per RHS" if rhs else ""),
+        + (f", {rhs * 1e3:.2f} ms per RHS" if rhs else
+           f", called from C ({st['rhs_time_median_s'] * 1e3:.2f} ms per RHS at x(0))" if st.get("rhs_time_median_s") else ""),
         f"  states {st['n_states']} (p1={st['p1']}, p2={st['p2']}); samples {st['n_samples']} to t={st['t_stop']:g}s",
         f"  final tracking error ‖e‖ = {st['final_tracking_error']:.4g} m (mean per agent {st['final_mean_tracking_error']:.4g} m)",
         f"  target: max ‖q0‖ = {st['max_norm_q0']:.4g} m, ‖q0(end)‖ = {st['final_norm_q0']:.4g} m, max ‖q̇0‖ = {st['max_norm_q0d']:.4g} m/s"
