@@ -115,7 +115,7 @@ def rhs_table(rows) -> str:
             worst = max((v for v in ch.values() if v is not None), default=None)
             lines.append(f"    run {run['run']:46s} wall {run['wall_s']:7.1f} s ×{run['speedup_vs_reference']:5.2f} "
                          f"(build {run['build_s']:.1f}, integrate {run['integrate_s']:.1f}, signals {run['signals_s']:.1f}); "
-                         f"{run['n_steps']} steps, {run['n_rhs']} RHS"
+                         f"{run['n_steps']} steps, {run['n_rhs']} RHS, peak RSS so far {run.get('peak_rss_mib_so_far', 0):.0f} MiB"
                          + (f"; Table III metrics within {worst:.1%} of the reference" if worst is not None else ""))
     return "\n".join(lines)
 

@@ -182,7 +182,8 @@ def _run_summary(res) -> dict:
     return {"status": res.status, "wall_s": st["wall_time_s"], "build_s": st["build_time_s"],
             "integrate_s": st["integrate_time_s"], "signals_s": st["signals_time_s"], "n_steps": st["n_steps"],
             "n_rhs": st["n_rhs"], "rhs_called_from": st.get("rhs_called_from"),
-            "compile": st.get("rhs_compile"), "t_stop": st["t_stop"]}
+            "compile": st.get("rhs_compile"), "t_stop": st["t_stop"],
+            "peak_rss_mib_so_far": peak_rss_mib()}  # the process's peak RSS after this run (monotone over the rows)
 
 
 def _metric_change(res, ref_metrics) -> dict:
