@@ -152,7 +152,8 @@ class _Counter:
         self.calls = 0
         self.last: dict = {}
 
-    def add(self, integrator: ca.Function):
+    def add(self, integrator):
+        """Add the statistics of ``integrator``'s last call (a Function or a :class:`BufferedFunction`)."""
         try:
             st = integrator.stats()
         except RuntimeError:
@@ -220,21 +221,18 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     n_total = len(t_grid) - 1
     per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
     build0 = time.perf_counter()
-    integrators: dict[int, ca.Function] = {}
     callers: dict[int, BufferedFunction] = {}
 
-    def get(m):
-        if m not in integrators:
-            integrators[m] = make_integrator(loop, m)
-        return integrators[m]
-
-    def advance(m, x):  # x(t) -> the next m samples, (size, m); numpy in and out without DM conversion
+    def caller(m):  # the integrator over m output intervals, called on numpy buffers (no DM conversion)
         if m not in callers:
-            F = get(m)
+            F = make_integrator(loop, m)
             callers[m] = BufferedFunction(F, inputs=[F.index_in("x0")], outputs=[F.index_out("xf")])
-        return callers[m](x)[0].reshape(loop.layout.size, m, order="F")
+        return callers[m]
 
-    get(min(per_chunk, n_total))
+    def advance(m, x):  # x(t) -> the next m samples, (size, m)
+        return caller(m)(x)[0].reshape(loop.layout.size, m, order="F")
+
+    caller(min(per_chunk, n_total))
     build_time = loop.build_time_s + (time.perf_counter() - build0)
     rhs_median = _median_rhs_time(rhs, x0)
 
@@ -253,11 +251,11 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
             failure = None
             try:
                 xf = advance(m, x_start)
-                counter.add(callers[m])
+                counter.add(caller(m))
                 if not np.all(np.isfinite(xf)):
                     failure = "non-finite state"
             except RuntimeError as exc:
-                counter.add(callers.get(m, get(m)))
+                counter.add(caller(m))
                 failure = _flag(exc)
             if failure is None:
                 X[done + 1 : done + 1 + m] = xf.T
@@ -265,13 +263,12 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
                 bar.update(t_grid[done], extra=f"steps {int(counter.total['nsteps'] or counter.total['n_call_step'])}")
                 continue
             # replay the chunk one output interval at a time to keep every good sample
-            one = get(1)
             for _ in range(m):
                 try:
                     x_next = advance(1, X[done]).reshape(-1)
-                    counter.add(callers[1])
+                    counter.add(caller(1))
                 except RuntimeError as exc:
-                    counter.add(callers.get(1, one))
+                    counter.add(caller(1))
                     failure = _flag(exc)
                     break
                 if not np.all(np.isfinite(x_next)):
