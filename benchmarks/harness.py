@@ -19,7 +19,23 @@ import time
 import tracemalloc
 from contextlib import contextmanager
 
-__all__ = ["median_time", "machine", "peak_rss_mib", "measure_build"]
+__all__ = ["median_time", "machine", "peak_rss_mib", "measure_build", "relative_error", "TOLERANCE"]
+
+#: Largest :func:`relative_error` against the reference with which a formulation is still timed.
+TOLERANCE = 1e-10
+
+
+def relative_error(got, ref) -> float:
+    """max|got − ref| / max(1, max|ref|) over all entries; NaN when either side has a non-finite entry.
+
+    NaN never passes a ``<= TOLERANCE`` check (a comparison with NaN is false).
+    """
+    import numpy as np
+
+    got, ref = np.asarray(got, dtype=float).reshape(-1), np.asarray(ref, dtype=float).reshape(-1)
+    if not (np.all(np.isfinite(got)) and np.all(np.isfinite(ref))):
+        return float("nan")
+    return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
 
 
 def median_time(call, *, budget_s: float = 0.5, min_calls: int = 5, max_calls: int = 2000) -> dict:

@@ -96,7 +96,7 @@ import numpy as np
 __all__ = ["jax_ops", "local_terms", "jax_rhs_function", "FORMULATIONS", "random_states", "check_jax_rhs",
            "time_jax_rhs", "TOLERANCE"]
 
-TOLERANCE = 1e-10  # the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
+from .harness import TOLERANCE, relative_error  # the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
 
 _ARCHS = ("gat", "gnn", "dnn")
 
@@ -402,14 +402,6 @@ def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
     return X
 
 
-def _relative_error(got, ref) -> float:
-    """max|got − ref| / max(1, max|ref|); NaN when either has a non-finite entry."""
-    got, ref = np.asarray(got, dtype=float).reshape(-1), np.asarray(ref, dtype=float).reshape(-1)
-    if not (np.all(np.isfinite(got)) and np.all(np.isfinite(ref))):
-        return float("nan")
-    return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
-
-
 def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: str = "local") -> float:
     """Largest relative error of the JAX right-hand side against ``loop.rhs_function`` on random states.
 
@@ -426,7 +418,7 @@ def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: 
     ref_fn = loop.rhs_function
     worst = 0.0
     for x in random_states(loop, n_states, seed):
-        err = _relative_error(np.asarray(f(x)), np.asarray(ref_fn(x)))
+        err = relative_error(np.asarray(f(x)), np.asarray(ref_fn(x)))
         if not err <= worst:  # NaN propagates
             worst = err
     return worst

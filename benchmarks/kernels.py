@@ -42,7 +42,7 @@ from lbgnn_sym.networks import make_network
 
 from .formulations import jax_available, jax_functions, pernode_functions
 from .local_kernel import local_terms_function, reference_terms_function
-from .harness import median_time, peak_rss_mib
+from .harness import TOLERANCE, median_time, peak_rss_mib, relative_error
 
 __all__ = ["KernelCase", "PAPER_CASES", "PRODUCTS", "FORMULATIONS", "run_kernels", "random_inputs", "agreement"]
 
@@ -50,7 +50,6 @@ PRODUCTS = ("phi", "svjp", "sjvp", "terms")
 FORMULATIONS = ("sx-vm", "sx-gcc", "mx-map-vm", "mx-map-thread", "mx-map-gcc", "local-vm", "local-thread",
                 "local-gcc", "jax")
 LOCAL = ("local-vm", "local-thread", "local-gcc")
-TOLERANCE = 1e-10
 
 
 @dataclass(frozen=True)
@@ -102,7 +101,7 @@ def _outputs(result) -> list[np.ndarray]:
 
 
 def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
-    """Largest |cand − ref| / max(1, max|ref|) over random inputs (numpy in, numpy out)."""
+    """Largest :func:`benchmarks.harness.relative_error` over random inputs (numpy in, numpy out); NaN if any is NaN."""
     worst = 0.0
     for seed in seeds:
         args = _args(product, random_inputs(net, seed))
@@ -112,7 +111,10 @@ def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
         for r, c in zip(refs, cands):
             if r.shape != c.shape:
                 return float("inf")
-            worst = max(worst, float(np.max(np.abs(c - r)) / max(1.0, float(np.max(np.abs(r))))))
+            err = relative_error(c, r)
+            if err != err:  # NaN: max() would silently keep the previous value
+                return err
+            worst = max(worst, err)
     return worst
 
 

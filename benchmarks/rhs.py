@@ -38,12 +38,11 @@ import numpy as np
 from lbgnn_sym.compiled import compile_function, compile_info
 from lbgnn_sym.fast_call import BufferedFunction
 
-from .harness import median_time, peak_rss_mib
+from .harness import TOLERANCE, median_time, peak_rss_mib, relative_error
 
 __all__ = ["run_rhs", "PAIRS", "TOLERANCE"]
 
 PAIRS = (("gat", "gnn"), ("gnn", "gnn"))
-TOLERANCE = 1e-10  # max relative error against the reference before a formulation is timed
 
 
 def _perturbed_state(loop, seed: int) -> np.ndarray:
@@ -54,11 +53,6 @@ def _perturbed_state(loop, seed: int) -> np.ndarray:
     x[: L.theta1.start] += 0.1 * rng.standard_normal(L.theta1.start)
     x[L.theta1.start :] += 0.01 * rng.standard_normal(L.size - L.theta1.start)
     return x
-
-
-def _rel(got, ref) -> float:
-    got, ref = np.asarray(got, dtype=float).ravel(), np.asarray(ref, dtype=float).ravel()
-    return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
 
 
 @contextmanager
@@ -77,7 +71,7 @@ def _cache_dir(path):
 
 def _timed_row(name, call, x, ref, budget_s, **extra) -> dict:
     row = {"formulation": name, **extra}
-    row["max_rel_err"] = _rel(call(x), ref)
+    row["max_rel_err"] = relative_error(call(x), ref)
     if not row["max_rel_err"] <= TOLERANCE:
         row["skipped"] = f"disagrees with the reference: {row['max_rel_err']:.3g} > {TOLERANCE:g}"
         return row
@@ -172,9 +166,10 @@ def _jax_row(loop, xr, ref, budget_s) -> dict:
         compile_s = time.perf_counter() - t0
     except (ImportError, ValueError) as exc:
         return {"formulation": name, "skipped": str(exc)}
-    return _timed_row(name, lambda x: f(X).block_until_ready(), xr, ref, budget_s, jit_compile_s=compile_s) \
-        if _rel(first, ref) <= TOLERANCE else \
-        {"formulation": name, "max_rel_err": _rel(first, ref), "skipped": "disagrees with the reference"}
+    err = relative_error(first, ref)
+    if not err <= TOLERANCE:
+        return {"formulation": name, "max_rel_err": err, "skipped": "disagrees with the reference"}
+    return _timed_row(name, lambda x: f(X).block_until_ready(), xr, ref, budget_s, jit_compile_s=compile_s)
 
 
 def _run_summary(res) -> dict:

@@ -27,7 +27,7 @@ import numpy as np
 from lbgnn_sym.graph import hop_mask, is_connected, named_graph
 from lbgnn_sym.networks import make_network
 
-from .harness import median_time, peak_rss_mib
+from .harness import median_time, peak_rss_mib, relative_error
 
 __all__ = ["connected_geometric_graph", "scaling_graph", "build_phi2_products", "run_scaling", "run_rhs_scaling",
            "active_work"]
@@ -173,8 +173,7 @@ def run_rhs_scaling(sizes=(6, 12, 25, 50, 100), *, topology: str = "ring", pair=
             row["monolithic_build_s"] = time.perf_counter() - t0
             ref_call = BufferedFunction(ref)
             row["monolithic_vm_median_s"] = median_time(lambda: ref_call(x), budget_s=budget_s, min_calls=3)["median_s"]
-            row["local_max_rel_err"] = float(np.max(np.abs(call(x)[0] - ref_call(x)[0])) /
-                                             max(1.0, float(np.max(np.abs(ref_call(x)[0])))))
+            row["local_max_rel_err"] = relative_error(call(x)[0], ref_call(x)[0])
         if n <= compile_up_to:
             with tempfile.TemporaryDirectory(prefix="lbgnn-bench-scale-") as where:
                 t0 = time.perf_counter()

@@ -95,3 +95,21 @@ def test_local_rhs_matches_the_simulator():
     ref = np.asarray(loop.rhs_function(x)).ravel()
     got = np.asarray(local_rhs_function(loop)(x)).ravel()
     assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.abs(ref).max())
+
+
+def test_agreement_never_lets_a_nan_pass():
+    """A candidate that is NaN on one input must not pass because another input agreed (max() drops NaN)."""
+    from benchmarks.harness import TOLERANCE, relative_error
+
+    net = KernelCase("t", "gnn", 2, n_agents=3, hidden=(3, 3)).network()
+    ref = net.summed_vjp_function()
+    calls = {"n": 0}
+
+    def nan_on_second_seed(*args):
+        calls["n"] += 1
+        out = np.asarray(ref(*args), dtype=float)
+        return out * np.nan if calls["n"] == 2 else out
+
+    err = agreement(ref, nan_on_second_seed, "svjp", net)
+    assert np.isnan(err) and not err <= TOLERANCE
+    assert np.isnan(relative_error([1.0, np.inf], [1.0, 2.0])) and relative_error([3.0], [2.0]) == 0.5
