@@ -198,6 +198,24 @@ def _dnn_kernel(net, symbolic: str = "SX") -> ca.Function:
     return ca.Function("dnn_local_terms", [th, z0, w], [phi, T(net.d_out, 1), grad])
 
 
+def _block_positions(vec_rows, b) -> list[int]:
+    """Positions of weight block ``b``'s rows of θ_i inside a vector holding the rows ``vec_rows`` (in order)."""
+    pos = {r: k for k, r in enumerate(vec_rows)}
+    return [pos[r] for r in range(b.start, b.stop)]
+
+
+def _gnn_layer1(net, H0, mask1, rest, sym=ca.SX.sym):
+    """GNN layer 1 of one agent, σ̄(W^(1)ᵀ Σ_m mask_m H0_m), from its members' layer-0 outputs ``H0`` (list of M).
+
+    ``rest`` holds θ_i's blocks above layer 0 (:func:`_rows`).
+    """
+    W1 = next(b for b in net.blocks if b.kind == "W" and b.layer == 1)
+    z1 = H0[0] * mask1[0]
+    for m in range(1, len(H0)):
+        z1 = z1 + mask1[m] * H0[m]
+    return _layer_kernel(net, 1, sym)(rest[_block_positions(_rows(net)[1], W1)], z1)
+
+
 def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
     """The per-agent GNN/GAT kernel (module docstring); M ego members, M0 padded members of each (GAT).
 
@@ -214,11 +232,7 @@ def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
     rest = sym("rest", pr)
     mask1 = sym("mask1", 1, M)
     w = sym("w", d_out)
-
-    def block(vec_rows, b):  # a block of θ_i from the L0 column / rest vector
-        pos = {r: k for k, r in enumerate(vec_rows)}
-        return [pos[r] for r in range(b.start, b.stop)]
-
+    block = _block_positions  # a block of θ_i from the L0 column / rest vector
     Wb = {b.layer: b for b in net.blocks if b.kind == "W"}
     Ab = {b.layer: b for b in net.blocks if b.kind == "a"}
     if net.uses_attention:
@@ -235,12 +249,9 @@ def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
     else:
         Z0 = sym("Z0", d_in + 1, M)
         extra = [Z0]
-        k0, k1 = _layer_kernel(net, 0, sym), _layer_kernel(net, 1, sym)
+        k0 = _layer_kernel(net, 0, sym)
         H0 = [k0(L0[:, m], Z0[:, m]) for m in range(M)]  # GNN: L0 is exactly vec W^(0)
-        z1 = H0[0] * mask1[0]
-        for m in range(1, M):
-            z1 = z1 + mask1[m] * H0[m]
-        h1 = k1(rest[block(rest_rows, Wb[1])], z1)
+        h1 = _gnn_layer1(net, H0, mask1, rest, sym)
     phi = _output_kernel(net, sym)(rest[block(rest_rows, Wb[2])], h1)
     direction = ca.repmat(L0[:, 0], 1, M) - L0
     corr = ca.jtimes(phi, ca.vec(L0), ca.vec(direction))
@@ -311,22 +322,14 @@ def _gnn_rows_kernel(net, M: int, R: int) -> ca.Function:
     """
     sym = ca.SX.sym
     d1 = net.widths[1]
-    l0_rows, rest_rows = _rows(net)
+    rest_rows = _rows(net)[1]
     pr = len(rest_rows)
     L0, L0own = sym("L0", R * d1, M), sym("L0own", R * d1, M)
     rest, mask1, w, Z0 = sym("rest", pr), sym("mask1", 1, M), sym("w", net.d_out), sym("Z0", R, M)
-    Wb = {b.layer: b for b in net.blocks if b.kind == "W"}
-    pos = {r: k for k, r in enumerate(rest_rows)}
-
-    def block(b):
-        return [pos[r] for r in range(b.start, b.stop)]
-
+    W2 = next(b for b in net.blocks if b.kind == "W" and b.layer == 2)
     H0 = [_sigma_bar(net, ca.mtimes(ca.reshape(L0[:, m], R, d1).T, Z0[:, m])) for m in range(M)]
-    z1 = H0[0] * mask1[0]
-    for m in range(1, M):
-        z1 = z1 + mask1[m] * H0[m]
-    h1 = _layer_kernel(net, 1)(rest[block(Wb[1])], z1)
-    phi = _output_kernel(net)(rest[block(Wb[2])], h1)
+    h1 = _gnn_layer1(net, H0, mask1, rest)
+    phi = _output_kernel(net)(rest[_block_positions(rest_rows, W2)], h1)
     corr = ca.jtimes(phi, ca.vec(L0), ca.vec(L0own - L0))
     objective = ca.dot(w, phi)
     g_sub = ca.reshape(ca.gradient(objective, ca.vec(L0)), R * d1, M)
