@@ -299,10 +299,11 @@ class ClosedLoop:
         """The right-hand side the integrators call, per ``config.rhs``: ``ode(x[size]) -> ode[size]``.
 
         ``"monolithic"``: :attr:`rhs_function`; ``"local"``: :attr:`local_rhs_function`;
-        ``"local-compiled"``: that Function compiled with gcc and cached
-        (:func:`lbgnn_sym.compiled.compile_function`; statistics in
-        ``ode_function.compile_info``; RuntimeError without a compiler),
-        in one library with :attr:`signals_function`. The library declares a diagonal Jacobian pattern and loads with
+        ``"local-compiled"``: that Function compiled with gcc and cached, in
+        one library with :attr:`signals_function`
+        (:func:`sims.fast_rhs.compile_local_loop`; statistics in
+        ``ode_function.compile_info``; RuntimeError without a compiler). The
+        library declares a diagonal Jacobian pattern and loads with
         ``enable_fd`` so that CasADi's integrators can call it directly from
         C (:meth:`vector_field`); do not differentiate it — derivatives come
         from :attr:`local_rhs_function`.
@@ -358,15 +359,19 @@ class ClosedLoop:
         x = as_float_array(x, "x", (self.layout.size,), finite=False)
         return np.asarray(self.ode_function(x), dtype=float).reshape(-1)
 
+    @cached_property
+    def _signals_callers(self) -> dict:
+        """Batch size K -> :class:`lbgnn_sym.fast_call.BufferedFunction` of :attr:`signals_function` mapped over K."""
+        return {}
+
     def _signals_caller(self, K: int):
         """:attr:`signals_function` mapped over K states, called through numpy buffers (one per K, cached)."""
         from lbgnn_sym.fast_call import BufferedFunction
 
-        cache = self.__dict__.setdefault("_signals_callers", {})
-        if K not in cache:
+        if K not in self._signals_callers:
             fn = self.signals_function
-            cache[K] = BufferedFunction(fn.map(K) if K > 1 else fn)
-        return cache[K]
+            self._signals_callers[K] = BufferedFunction(fn.map(K) if K > 1 else fn)
+        return self._signals_callers[K]
 
     def signals(self, X) -> dict[str, np.ndarray]:
         """u, Φ̂1, Φ̂2, the projection flags, q̂̈0 and h at states ``X`` (``(size,)`` or ``(K, size)``).
