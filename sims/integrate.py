@@ -362,7 +362,7 @@ def _compile_stats(fn: ca.Function) -> dict | None:
 
 
 def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float:
-    """Median wall time (s) of ``rhs`` at x0, called with a DM as the integrators do (no numpy conversion)."""
+    """Median wall time (s) of ``rhs`` at x0, called with a DM converted once outside the timing."""
     x0 = ca.DM(x0)
     rhs(x0)  # warm-up
     times = []
