@@ -95,10 +95,12 @@ def pernode_functions(net, parallelization: str = "serial", max_threads: int = 2
         "phi": ca.Function(f"{net.arch}_{tag}_phi", [kappa, theta], [phi], ["kappa", "theta"], ["phi"]),
         "vjp": ca.Function(f"{net.arch}_{tag}_vjp", [kappa, theta, w], [vjp], ["kappa", "theta", "w"], ["vjp"]),
         "jvp": ca.Function(f"{net.arch}_{tag}_jvp", [kappa, theta, v], [jvp], ["kappa", "theta", "v"], ["jvp"]),
-        "svjp": ca.Function(f"{net.arch}_{tag}_svjp", [kappa, theta, w], [ca.horzcat(*svjp_cols)],
-                            ["kappa", "theta", "w"], ["svjp"]),
-        "sjvp": ca.Function(f"{net.arch}_{tag}_sjvp", [kappa, theta, v], [ca.horzcat(*sjvp_cols)],
-                            ["kappa", "theta", "v"], ["sjvp"]),
+        "svjp": ca.Function(
+            f"{net.arch}_{tag}_svjp", [kappa, theta, w], [ca.horzcat(*svjp_cols)], ["kappa", "theta", "w"], ["svjp"]
+        ),
+        "sjvp": ca.Function(
+            f"{net.arch}_{tag}_sjvp", [kappa, theta, v], [ca.horzcat(*sjvp_cols)], ["kappa", "theta", "v"], ["sjvp"]
+        ),
     }
 
 
@@ -164,16 +166,20 @@ def jax_functions(net) -> dict:
     def svjp(kappa, theta, w):
         def one(i):
             return jax.grad(lambda delta: jnp.dot(w[:, i], phi(kappa, theta + delta[:, None])[:, i]))(jnp.zeros(p))
+
         return jax.vmap(one, out_axes=1)(jnp.arange(N))
 
     def sjvp(kappa, theta, v):
         def one(vi, i):
             out = jax.jvp(lambda t: phi(kappa, t), (theta,), (jnp.broadcast_to(vi[:, None], (p, N)),))[1]
             return out[:, i]
+
         return jax.vmap(one, in_axes=(1, 0), out_axes=1)(v, jnp.arange(N))
 
     def terms(kappa, theta, w):  # sims.control.network_terms: Σ_j J_ij(θ_i − θ_j) = (Σ_j J_ij) θ_i − Σ_j J_ij θ_j
         return phi(kappa, theta), sjvp(kappa, theta, theta) - jvp(kappa, theta, theta), svjp(kappa, theta, w)
 
-    return {name: jax.jit(fn) for name, fn in
-            {"phi": phi, "vjp": vjp, "jvp": jvp, "svjp": svjp, "sjvp": sjvp, "terms": terms}.items()}
+    return {
+        name: jax.jit(fn)
+        for name, fn in {"phi": phi, "vjp": vjp, "jvp": jvp, "svjp": svjp, "sjvp": sjvp, "terms": terms}.items()
+    }

@@ -52,8 +52,12 @@ def median_time(call, *, budget_s: float = 0.5, min_calls: int = 5, max_calls: i
         times.append(time.perf_counter() - t0)
     med = statistics.median(times)
     q = statistics.quantiles(times, n=4) if len(times) >= 4 else [med, med, med]
-    return {"median_s": med, "calls": len(times), "evals_per_s": 1.0 / med if med > 0 else float("inf"),
-            "iqr_s": q[2] - q[0]}
+    return {
+        "median_s": med,
+        "calls": len(times),
+        "evals_per_s": 1.0 / med if med > 0 else float("inf"),
+        "iqr_s": q[2] - q[0],
+    }
 
 
 def peak_rss_mib() -> float:

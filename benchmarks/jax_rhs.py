@@ -93,8 +93,16 @@ import time
 
 import numpy as np
 
-__all__ = ["jax_ops", "local_terms", "jax_rhs_function", "FORMULATIONS", "random_states", "check_jax_rhs",
-           "time_jax_rhs", "TOLERANCE"]
+__all__ = [
+    "jax_ops",
+    "local_terms",
+    "jax_rhs_function",
+    "FORMULATIONS",
+    "random_states",
+    "check_jax_rhs",
+    "time_jax_rhs",
+    "TOLERANCE",
+]
 
 from .harness import TOLERANCE, relative_error  # the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
 
@@ -120,8 +128,9 @@ def _check_loop(loop):
         if arch not in _ARCHS:
             raise ValueError(f"config.{name}: the JAX right-hand side supports {', '.join(_ARCHS)}, got {arch!r}")
         if net.activation.name != "tanh":
-            raise ValueError(f"config.{name}: the JAX right-hand side supports tanh activations only, "
-                             f"got {net.activation.name!r}")
+            raise ValueError(
+                f"config.{name}: the JAX right-hand side supports tanh activations only, got {net.activation.name!r}"
+            )
     if c.n_dim != 3:
         raise ValueError(f"config.n_dim: the paper's f and h are 3-dimensional, got {c.n_dim}")
 
@@ -179,8 +188,9 @@ def local_terms(net, kappa_support=None):
     from sims.fast_rhs import ego_members, padded_members
 
     if net.arch not in ("gnn", "gat") or net.depth != 2:
-        raise ValueError(f"net: the local JAX kernel covers GNN/GAT with two hidden layers, got {net.arch} "
-                         f"with {net.depth}")
+        raise ValueError(
+            f"net: the local JAX kernel covers GNN/GAT with two hidden layers, got {net.arch} with {net.depth}"
+        )
     N, d_in, p = net.n_nodes, net.d_in, net.n_params
     kappa_support = np.ones((d_in, N), dtype=bool) if kappa_support is None else np.asarray(kappa_support, bool)
     if kappa_support.shape != (d_in, N):
@@ -354,8 +364,14 @@ def jax_rhs_function(loop, formulation: str = "local"):
         return y - theta * scale
 
     def interaction(q, qd):  # h (3 x N): Σ over edges of sims.dynamics.pair_interaction
-        comps = pair_interaction([q[k, edge_i] for k in range(3)], [qd[k, edge_i] for k in range(3)],
-                                 [q[k, edge_j] for k in range(3)], [qd[k, edge_j] for k in range(3)], mode, ops)
+        comps = pair_interaction(
+            [q[k, edge_i] for k in range(3)],
+            [qd[k, edge_i] for k in range(3)],
+            [q[k, edge_j] for k in range(3)],
+            [qd[k, edge_j] for k in range(3)],
+            mode,
+            ops,
+        )
         return jnp.zeros((3, N)).at[:, edge_i].add(jnp.stack(comps))
 
     def rhs(x):
@@ -380,8 +396,18 @@ def jax_rhs_function(loop, formulation: str = "local"):
         al1 = g.gamma1 * (-g.k3 * leak(rows1) + grad1.T)  # eq. aleph-1-i, row i = ℵ1,i
         al2 = g.gamma2 * (-g.k4 * leak(rows2) - grad2.T)  # eq. aleph-2-i
         th1d, th2d = project(rows1, al1), project(rows2, al2)
-        return jnp.concatenate([qd.T.reshape(-1), qdd.T.reshape(-1), qhat0d.T.reshape(-1), qhat0dd.T.reshape(-1),
-                                q0d, q0dd, th1d.reshape(-1), th2d.reshape(-1)])
+        return jnp.concatenate(
+            [
+                qd.T.reshape(-1),
+                qdd.T.reshape(-1),
+                qhat0d.T.reshape(-1),
+                qhat0dd.T.reshape(-1),
+                q0d,
+                q0dd,
+                th1d.reshape(-1),
+                th2d.reshape(-1),
+            ]
+        )
 
     return jax.jit(rhs)
 
@@ -461,5 +487,10 @@ def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None, formulation: str 
     f(xj).block_until_ready()
     compile_s = time.perf_counter() - t0
     timing = median_time(lambda: f(xj).block_until_ready(), budget_s=budget_s)
-    return {"compile_s": compile_s, **timing, "n_states": size, "formulation": formulation if fn is None else None,
-            "jax": jax.__version__}
+    return {
+        "compile_s": compile_s,
+        **timing,
+        "n_states": size,
+        "formulation": formulation if fn is None else None,
+        "jax": jax.__version__,
+    }

@@ -41,14 +41,23 @@ from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 
 from .formulations import jax_available, jax_functions, pernode_functions
-from .local_kernel import local_terms_function, reference_terms_function
 from .harness import TOLERANCE, median_time, peak_rss_mib, relative_error
+from .local_kernel import local_terms_function, reference_terms_function
 
 __all__ = ["KernelCase", "PAPER_CASES", "PRODUCTS", "FORMULATIONS", "run_kernels", "random_inputs", "agreement"]
 
 PRODUCTS = ("phi", "svjp", "sjvp", "terms")
-FORMULATIONS = ("sx-vm", "sx-gcc", "mx-map-vm", "mx-map-thread", "mx-map-gcc", "local-vm", "local-thread",
-                "local-gcc", "jax")
+FORMULATIONS = (
+    "sx-vm",
+    "sx-gcc",
+    "mx-map-vm",
+    "mx-map-thread",
+    "mx-map-gcc",
+    "local-vm",
+    "local-thread",
+    "local-gcc",
+    "jax",
+)
 LOCAL = ("local-vm", "local-thread", "local-gcc")
 
 
@@ -119,8 +128,12 @@ def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
 
 
 def _reference_functions(net) -> dict:
-    return {"phi": net.function, "svjp": net.summed_vjp_function, "sjvp": net.summed_jvp_function,
-            "terms": lambda: reference_terms_function(net)}
+    return {
+        "phi": net.function,
+        "svjp": net.summed_vjp_function,
+        "sjvp": net.summed_jvp_function,
+        "terms": lambda: reference_terms_function(net),
+    }
 
 
 def run_kernels(
@@ -157,11 +170,29 @@ def run_kernels(
             jaxf = None
             for product in products:
                 for form in formulations:
-                    row = {"case": case.label, "arch": case.arch, "d_in": case.d_in, "n_params": net.n_params,
-                           "product": product, "formulation": form}
+                    row = {
+                        "case": case.label,
+                        "arch": case.arch,
+                        "d_in": case.d_in,
+                        "n_params": net.n_params,
+                        "product": product,
+                        "formulation": form,
+                    }
                     try:
-                        fn, timed_call = _prepare(form, product, net, x, refs, pernode, row, compile_products,
-                                                  optimization, cache_dir, use_jax, lambda: jaxf)
+                        fn, timed_call = _prepare(
+                            form,
+                            product,
+                            net,
+                            x,
+                            refs,
+                            pernode,
+                            row,
+                            compile_products,
+                            optimization,
+                            cache_dir,
+                            use_jax,
+                            lambda: jaxf,
+                        )
                         if form == "jax" and fn is not None:
                             jaxf = fn.__jax_dict__
                     except _NotApplicable:
@@ -240,7 +271,9 @@ def _prepare(form, product, net, x, refs, pernode, row, compile_products, optimi
     if form == "sx-gcc":
         if product not in refs:
             raise _Skip("needs sx-vm first")
-        return (fn := _compile(refs[product], product, compile_products, optimization, cache_dir, row)), _dm_call(fn, args)
+        return (fn := _compile(refs[product], product, compile_products, optimization, cache_dir, row)), _dm_call(
+            fn, args
+        )
     if form == "jax":
         if not use_jax:
             raise _Skip("jax not importable")
@@ -273,9 +306,17 @@ def _compile(fn, product, compile_products, optimization, cache_dir, row):
     cold = compile_info(compile_function(fn, cache_dir=cache_dir, optimization=optimization))
     warm_fn = compile_function(fn, cache_dir=cache_dir, optimization=optimization)
     warm = compile_info(warm_fn)
-    row.update({"codegen_s": cold.codegen_time_s, "compile_s": cold.compile_time_s, "cold_cached": cold.cached,
-                "warm_load_s": warm.codegen_time_s + warm.load_time_s, "warm_cached": warm.cached,
-                "source_mib": cold.source_bytes / 2**20, "optimization": optimization})
+    row.update(
+        {
+            "codegen_s": cold.codegen_time_s,
+            "compile_s": cold.compile_time_s,
+            "cold_cached": cold.cached,
+            "warm_load_s": warm.codegen_time_s + warm.load_time_s,
+            "warm_cached": warm.cached,
+            "source_mib": cold.source_bytes / 2**20,
+            "optimization": optimization,
+        }
+    )
     return warm_fn
 
 
@@ -291,5 +332,7 @@ def _fmt_row(r) -> str:
     extra = ""
     if "compile_s" in r:
         extra = f" compile {r['compile_s']:.1f}s (warm load {r['warm_load_s']:.2f}s)"
-    return (f"  {r['case']:9s} {r['product']:5s} {r['formulation']:14s} {r['median_s'] * 1e3:9.3f} ms"
-            f" {r['evals_per_s']:9.0f}/s{extra}")
+    return (
+        f"  {r['case']:9s} {r['product']:5s} {r['formulation']:14s} {r['median_s'] * 1e3:9.3f} ms"
+        f" {r['evals_per_s']:9.0f}/s{extra}"
+    )

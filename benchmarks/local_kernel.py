@@ -24,5 +24,6 @@ def reference_terms_function(net) -> ca.Function:
     theta = ca.SX.sym("theta", net.n_params, net.n_nodes)
     w = ca.SX.sym("w", net.d_out, net.n_nodes)
     out = network_terms(net, kappa, theta, w)
-    return ca.Function(f"{net.arch}_terms_sx", [kappa, theta, w], list(out), ["kappa", "theta", "w"],
-                       ["phi", "corr", "grad"])
+    return ca.Function(
+        f"{net.arch}_terms_sx", [kappa, theta, w], list(out), ["kappa", "theta", "w"], ["phi", "corr", "grad"]
+    )

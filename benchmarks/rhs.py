@@ -79,9 +79,19 @@ def _timed_row(name, call, x, ref, budget_s, **extra) -> dict:
     return row
 
 
-def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compile_rhs: bool = False,
-            optimization: str = "-O1", cache_dir=None, sim_seconds: float = 0.0, local: bool = True,
-            jax: bool = True, log=print) -> list[dict]:
+def run_rhs(
+    pairs=PAIRS,
+    *,
+    topology: str = "path",
+    budget_s: float = 1.0,
+    compile_rhs: bool = False,
+    optimization: str = "-O1",
+    cache_dir=None,
+    sim_seconds: float = 0.0,
+    local: bool = True,
+    jax: bool = True,
+    log=print,
+) -> list[dict]:
     """One row per (Φ1, Φ2) pair with a ``formulations`` list (see the module docstring)."""
     from sims.closed_loop import ClosedLoop
     from sims.config import SimConfig
@@ -95,23 +105,41 @@ def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compi
         loop = ClosedLoop(config)
         fn = loop.rhs_function
         build = time.perf_counter() - t0
-        row.update({"n_states": loop.layout.size, "n_instructions": fn.n_instructions(), "p1": loop.layout.p1,
-                    "p2": loop.layout.p2})
+        row.update(
+            {
+                "n_states": loop.layout.size,
+                "n_instructions": fn.n_instructions(),
+                "p1": loop.layout.p1,
+                "p2": loop.layout.p2,
+            }
+        )
         xr = _perturbed_state(loop, 1)
         ref_call = BufferedFunction(fn)
         ref = ref_call(xr)[0]
         forms = row["formulations"]
-        forms.append(_timed_row("reference: monolithic SX, VM", lambda x: ref_call(x)[0], xr, ref, budget_s,
-                                build_s=build))
+        forms.append(
+            _timed_row("reference: monolithic SX, VM", lambda x: ref_call(x)[0], xr, ref, budget_s, build_s=build)
+        )
         ref_median = forms[0]["median_s"]
-        log(f"  rhs {row['pair']:8s} states {row['n_states']} reference VM {ref_median * 1e3:.3f} ms (build {build:.2f} s)")
+        log(
+            f"  rhs {row['pair']:8s} states {row['n_states']} reference VM {ref_median * 1e3:.3f} ms (build {build:.2f} s)"
+        )
         if compile_rhs:
             with tempfile.TemporaryDirectory(prefix="lbgnn-bench-rhs-") as where:
                 fast = compile_function(fn, cache_dir=cache_dir or where, optimization=optimization)
                 info = compile_info(fast)
                 call = BufferedFunction(fast)
-                forms.append(_timed_row(f"monolithic SX, gcc {optimization}", lambda x: call(x)[0], xr, ref, budget_s,
-                                        compile_s=info.compile_time_s, codegen_s=info.codegen_time_s))
+                forms.append(
+                    _timed_row(
+                        f"monolithic SX, gcc {optimization}",
+                        lambda x: call(x)[0],
+                        xr,
+                        ref,
+                        budget_s,
+                        compile_s=info.compile_time_s,
+                        codegen_s=info.codegen_time_s,
+                    )
+                )
         if local:
             t0 = time.perf_counter()
             local_loop = ClosedLoop(config.with_(rhs="local"))
@@ -130,17 +158,29 @@ def run_rhs(pairs=PAIRS, *, topology: str = "path", budget_s: float = 1.0, compi
                 warm_s = time.perf_counter() - t0
                 info = compile_info(cold)
                 wcall = BufferedFunction(warm)
-                forms.append(_timed_row("local kernels, gcc -O1 (rhs=local-compiled)", lambda x: wcall(x)[0], xr, ref,
-                                        budget_s, build_cold_s=cold_s, compile_s=info.compile_time_s,
-                                        build_warm_s=warm_s, warm_cached=compile_info(warm).cached,
-                                        source_mib=info.source_bytes / 2**20))
+                forms.append(
+                    _timed_row(
+                        "local kernels, gcc -O1 (rhs=local-compiled)",
+                        lambda x: wcall(x)[0],
+                        xr,
+                        ref,
+                        budget_s,
+                        build_cold_s=cold_s,
+                        compile_s=info.compile_time_s,
+                        build_warm_s=warm_s,
+                        warm_cached=compile_info(warm).cached,
+                        source_mib=info.source_bytes / 2**20,
+                    )
+                )
         if jax:
             forms.append(_jax_row(loop, xr, ref, budget_s))
         for f in forms:
             if "median_s" in f:
                 f["speedup_vs_reference"] = ref_median / f["median_s"]
-                log(f"  rhs {row['pair']:8s} {f['formulation']:46s} {f['median_s'] * 1e3:8.3f} ms "
-                    f"×{f['speedup_vs_reference']:5.2f}  err {f['max_rel_err']:.1e}")
+                log(
+                    f"  rhs {row['pair']:8s} {f['formulation']:46s} {f['median_s'] * 1e3:8.3f} ms "
+                    f"×{f['speedup_vs_reference']:5.2f}  err {f['max_rel_err']:.1e}"
+                )
             else:
                 log(f"  rhs {row['pair']:8s} {f['formulation']:46s} skipped: {f.get('skipped')}")
         row["peak_rss_mib"] = peak_rss_mib()
@@ -174,19 +214,30 @@ def _jax_row(loop, xr, ref, budget_s) -> dict:
 
 def _run_summary(res) -> dict:
     st = res.stats
-    return {"status": res.status, "wall_s": st["wall_time_s"], "build_s": st["build_time_s"],
-            "integrate_s": st["integrate_time_s"], "signals_s": st["signals_time_s"], "n_steps": st["n_steps"],
-            "n_rhs": st["n_rhs"], "rhs_called_from": st.get("rhs_called_from"),
-            "compile": st.get("rhs_compile"), "t_stop": st["t_stop"],
-            "peak_rss_mib_so_far": peak_rss_mib()}  # the process's peak RSS after this run (monotone over the rows)
+    return {
+        "status": res.status,
+        "wall_s": st["wall_time_s"],
+        "build_s": st["build_time_s"],
+        "integrate_s": st["integrate_time_s"],
+        "signals_s": st["signals_time_s"],
+        "n_steps": st["n_steps"],
+        "n_rhs": st["n_rhs"],
+        "rhs_called_from": st.get("rhs_called_from"),
+        "compile": st.get("rhs_compile"),
+        "t_stop": st["t_stop"],
+        "peak_rss_mib_so_far": peak_rss_mib(),
+    }  # the process's peak RSS after this run (monotone over the rows)
 
 
 def _metric_change(res, ref_metrics) -> dict:
     from sims.metrics import compute_metrics
 
     m = compute_metrics(res).caption
-    return {k: (abs(m[k] - ref_metrics[k]) / abs(ref_metrics[k]) if ref_metrics.get(k) else None)
-            for k in ref_metrics if isinstance(ref_metrics[k], float)}
+    return {
+        k: (abs(m[k] - ref_metrics[k]) / abs(ref_metrics[k]) if ref_metrics.get(k) else None)
+        for k in ref_metrics
+        if isinstance(ref_metrics[k], float)
+    }
 
 
 def _full_runs(config, seconds: float, log) -> list[dict]:
@@ -203,11 +254,15 @@ def _full_runs(config, seconds: float, log) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="lbgnn-bench-run-") as where, _cache_dir(where):
         for label in ("local-compiled, cold cache", "local-compiled, warm cache"):
             res = simulate(cfg.with_(rhs="local-compiled"), progress=False)
-            out.append({"run": label, **_run_summary(res), "metric_rel_change_vs_reference": _metric_change(res, ref_metrics)})
+            out.append(
+                {"run": label, **_run_summary(res), "metric_rel_change_vs_reference": _metric_change(res, ref_metrics)}
+            )
             del res
     for r in out:
         r["speedup_vs_reference"] = out[0]["wall_s"] / r["wall_s"]
-        log(f"  run {config.phi1}+{config.phi2} {seconds:g} s {r['run']:48s} wall {r['wall_s']:7.1f} s "
+        log(
+            f"  run {config.phi1}+{config.phi2} {seconds:g} s {r['run']:48s} wall {r['wall_s']:7.1f} s "
             f"(build {r['build_s']:.1f}, integrate {r['integrate_s']:.1f}, signals {r['signals_s']:.1f}) "
-            f"steps {r['n_steps']} RHS {r['n_rhs']} ×{r['speedup_vs_reference']:.2f}")
+            f"steps {r['n_steps']} RHS {r['n_rhs']} ×{r['speedup_vs_reference']:.2f}"
+        )
     return out

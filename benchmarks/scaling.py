@@ -29,8 +29,14 @@ from lbgnn_sym.networks import make_network
 
 from .harness import median_time, peak_rss_mib, relative_error
 
-__all__ = ["connected_geometric_graph", "scaling_graph", "build_phi2_products", "run_scaling", "run_rhs_scaling",
-           "active_work"]
+__all__ = [
+    "connected_geometric_graph",
+    "scaling_graph",
+    "build_phi2_products",
+    "run_scaling",
+    "run_rhs_scaling",
+    "active_work",
+]
 
 
 def connected_geometric_graph(n: int, seed: int) -> np.ndarray:
@@ -93,8 +99,9 @@ def active_work(adjacency, hidden=(24, 24), d_out=3) -> int:
     return int(sum(d0 * (6 * two_hop[i].sum() + 1) + per_layer12 for i in range(adjacency.shape[0])))
 
 
-def run_scaling(sizes=(6, 12, 25, 50, 100), kinds=("ring", "rgg"), *, budget_s=0.3, build_limit_s=120.0,
-                seed: int = 0, log=print) -> list[dict]:
+def run_scaling(
+    sizes=(6, 12, 25, 50, 100), kinds=("ring", "rgg"), *, budget_s=0.3, build_limit_s=120.0, seed: int = 0, log=print
+) -> list[dict]:
     """One row per (kind, N); sizes after a build longer than ``build_limit_s`` are skipped (recorded)."""
     rows = []
     for kind in kinds:
@@ -109,16 +116,27 @@ def run_scaling(sizes=(6, 12, 25, 50, 100), kinds=("ring", "rgg"), *, budget_s=0
             t0 = time.perf_counter()
             fn, net = build_phi2_products(A)
             row["build_s"] = time.perf_counter() - t0
-            row.update({"p_per_agent": net.n_params, "weights_total": net.n_params * n,
-                        "active_work": active_work(A), "n_instructions": fn.n_instructions()})
+            row.update(
+                {
+                    "p_per_agent": net.n_params,
+                    "weights_total": net.n_params * n,
+                    "active_work": active_work(A),
+                    "n_instructions": fn.n_instructions(),
+                }
+            )
             rng = np.random.default_rng(seed)
-            args = [ca.DM(rng.standard_normal((6, n))), ca.DM(0.3 * rng.standard_normal((net.n_params, n))),
-                    ca.DM(rng.standard_normal((3, n)))]
+            args = [
+                ca.DM(rng.standard_normal((6, n))),
+                ca.DM(0.3 * rng.standard_normal((net.n_params, n))),
+                ca.DM(rng.standard_normal((3, n))),
+            ]
             row.update(median_time(lambda: fn(*args), budget_s=budget_s, min_calls=3))
             row["peak_rss_mib"] = peak_rss_mib()
             rows.append(row)
-            log(f"  {kind:4s} N={n:4d} p={net.n_params:6d} weights={row['weights_total']:9d} "
-                f"instr={row['n_instructions']:9d} build {row['build_s']:7.2f}s eval {row['median_s'] * 1e3:8.3f} ms")
+            log(
+                f"  {kind:4s} N={n:4d} p={net.n_params:6d} weights={row['weights_total']:9d} "
+                f"instr={row['n_instructions']:9d} build {row['build_s']:7.2f}s eval {row['median_s'] * 1e3:8.3f} ms"
+            )
             too_slow = row["build_s"] > build_limit_s
         _add_growth(rows, kind)
     return rows
@@ -137,8 +155,15 @@ def _add_growth(rows, kind):
         r["work_growth"] = r["active_work"] / base["active_work"]
 
 
-def run_rhs_scaling(sizes=(6, 12, 25, 50, 100), *, topology: str = "ring", pair=("gat", "gnn"), budget_s=0.3,
-                    compile_up_to: int = 12, log=print) -> list[dict]:
+def run_rhs_scaling(
+    sizes=(6, 12, 25, 50, 100),
+    *,
+    topology: str = "ring",
+    pair=("gat", "gnn"),
+    budget_s=0.3,
+    compile_up_to: int = 12,
+    log=print,
+) -> list[dict]:
     """The whole closed-loop right-hand side against N (``rhs="local"``, the per-agent kernels in the VM).
 
     One row per N: states, weights, build time of the local-kernel MX Function
@@ -159,8 +184,13 @@ def run_rhs_scaling(sizes=(6, 12, 25, 50, 100), *, topology: str = "ring", pair=
     for n in sizes:
         cfg = SimConfig(topology=topology, n_agents=n, phi1=pair[0], phi2=pair[1], rhs="local")
         loop = ClosedLoop(cfg)
-        row = {"graph": topology, "n_agents": n, "pair": "+".join(pair), "n_states": loop.layout.size,
-               "weights_total": (loop.layout.p1 + loop.layout.p2) * n}
+        row = {
+            "graph": topology,
+            "n_agents": n,
+            "pair": "+".join(pair),
+            "n_states": loop.layout.size,
+            "weights_total": (loop.layout.p1 + loop.layout.p2) * n,
+        }
         t0 = time.perf_counter()
         fn = loop.local_rhs_function
         row["local_build_s"] = time.perf_counter() - t0
@@ -183,9 +213,15 @@ def run_rhs_scaling(sizes=(6, 12, 25, 50, 100), *, topology: str = "ring", pair=
                 row["local_gcc_median_s"] = median_time(lambda: fcall(x), budget_s=budget_s, min_calls=3)["median_s"]
         row["peak_rss_mib"] = peak_rss_mib()
         rows.append(row)
-        log(f"  rhs {topology} N={n:4d} states {row['n_states']:8d} build {row['local_build_s']:6.2f}s "
-            f"VM {row['local_vm_median_s'] * 1e3:9.3f} ms" +
-            (f", gcc {row['local_gcc_median_s'] * 1e3:.3f} ms after {row['local_gcc_build_s']:.1f} s" if "local_gcc_median_s" in row else ""))
+        log(
+            f"  rhs {topology} N={n:4d} states {row['n_states']:8d} build {row['local_build_s']:6.2f}s "
+            f"VM {row['local_vm_median_s'] * 1e3:9.3f} ms"
+            + (
+                f", gcc {row['local_gcc_median_s'] * 1e3:.3f} ms after {row['local_gcc_build_s']:.1f} s"
+                if "local_gcc_median_s" in row
+                else ""
+            )
+        )
     base = rows[0]
     for r in rows:
         r["weights_growth"] = r["weights_total"] / base["weights_total"]

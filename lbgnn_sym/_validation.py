@@ -7,8 +7,8 @@ broadcast or a NaN further down.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from numbers import Integral, Real
-from typing import Sequence
 
 import numpy as np
 

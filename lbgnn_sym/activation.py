@@ -7,7 +7,7 @@ a 1 for the bias: σ(x) = [σ(x_1), …, σ(x_m), 1]ᵀ.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -68,8 +68,10 @@ class Activation:
         xs = np.linspace(-1e3, 1e3, 4001)
         for order, label in ((0, "σ"), (1, "σ'"), (2, "σ''")):
             vals = self.numpy(xs, order)
-            if not np.all(np.isfinite(vals)) or np.max(np.abs(vals)) > limit or np.max(np.abs(vals[[0, -1]])) > 10 * max(
-                1.0, np.max(np.abs(vals[1900:2100]))
+            if (
+                not np.all(np.isfinite(vals))
+                or np.max(np.abs(vals)) > limit
+                or np.max(np.abs(vals[[0, -1]])) > 10 * max(1.0, np.max(np.abs(vals[1900:2100])))
             ):
                 raise ValueError(
                     f"activation: {self.name!r} does not look bounded ({label} reaches "

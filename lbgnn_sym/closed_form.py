@@ -249,8 +249,20 @@ def forward_trace(net, kappa, theta) -> ForwardTrace:
         phi.append(_sigma_bar(net, x))
     output = np.column_stack([W[m][k].T @ phi[k][:, m] for m in range(N)])
     return ForwardTrace(
-        net.arch, agg, tuple(phi), tuple(zs), tuple(xs), W, a,
-        tuple(logits), tuple(gammas), tuple(eps), tuple(etas), tuple(betas), tuple(shifts), output,
+        net.arch,
+        agg,
+        tuple(phi),
+        tuple(zs),
+        tuple(xs),
+        W,
+        a,
+        tuple(logits),
+        tuple(gammas),
+        tuple(eps),
+        tuple(etas),
+        tuple(betas),
+        tuple(shifts),
+        output,
     )
 
 
@@ -387,7 +399,20 @@ def _gat_upper_layers(net, trace, j, cur, names, terms):
     return cur
 
 
-_TERM_NAMES = ("pi", "xi", "iota", "tau", "Delta", "varphi", "Lambda", "Upsilon", "varkappa", "varsigma", "vartheta", "varrho")
+_TERM_NAMES = (
+    "pi",
+    "xi",
+    "iota",
+    "tau",
+    "Delta",
+    "varphi",
+    "Lambda",
+    "Upsilon",
+    "varkappa",
+    "varsigma",
+    "vartheta",
+    "varrho",
+)
 
 
 def _check_variant(variant) -> str:

@@ -8,8 +8,8 @@ import platform
 import numpy as np
 
 from .cli import EXIT_FAILED, EXIT_OK, Command, Report
-from .graph import graph_from_spec
 from .closed_form import VARIANTS, paper_jacobian
+from .graph import graph_from_spec
 from .networks import ARCHITECTURES, make_network
 
 __all__ = ["COMMANDS", "INFO", "JACOBIAN", "add_network_arguments", "network_from_args"]
@@ -58,9 +58,17 @@ def _versions() -> dict:
 def _run_info(args) -> Report:
     net = network_from_args(args)
     data = {"versions": _versions(), "network": net.describe()}
-    lines = ["lbgnn-sym " + data["versions"]["lbgnn_sym"] + "  (" + ", ".join(f"{k} {v}" for k, v in data["versions"].items() if k != "lbgnn_sym") + ")"]
+    lines = [
+        "lbgnn-sym "
+        + data["versions"]["lbgnn_sym"]
+        + "  ("
+        + ", ".join(f"{k} {v}" for k, v in data["versions"].items() if k != "lbgnn_sym")
+        + ")"
+    ]
     d = data["network"]
-    lines.append(f"{d['arch'].upper()} on {args.graph} (N={d['n_nodes']}): d_in={d['d_in']}, hidden={tuple(d['hidden'])}, d_out={d['d_out']}, k={d['k']}, σ={d['activation']}")
+    lines.append(
+        f"{d['arch'].upper()} on {args.graph} (N={d['n_nodes']}): d_in={d['d_in']}, hidden={tuple(d['hidden'])}, d_out={d['d_out']}, k={d['k']}, σ={d['activation']}"
+    )
     lines.append(f"p per node = {d['n_params']}  (layer weights {d['p_layers']}, attention {d['p_attention']})")
     for b in d["blocks"]:
         lines.append(f"  {b['name']:<7} θ_i[{b['slice'][0]}:{b['slice'][1]}]  shape {tuple(b['shape'])}")
@@ -71,7 +79,13 @@ def _configure_info(p):
     add_network_arguments(p)
 
 
-INFO = Command("info", "versions, parameter counts and layer shapes of an architecture on a graph", _configure_info, _run_info, order=0)
+INFO = Command(
+    "info",
+    "versions, parameter counts and layer shapes of an architecture on a graph",
+    _configure_info,
+    _run_info,
+    order=0,
+)
 
 
 def _run_jacobian(args) -> Report:
@@ -91,7 +105,14 @@ def _run_jacobian(args) -> Report:
         scale = max(np.linalg.norm(exact), 1e-300)
         rel = float(np.linalg.norm(paper - exact) / scale)
         worst = max(worst, rel) if np.isfinite(rel) else float("inf")
-        rows.append({"j": j, "norm_exact": float(np.linalg.norm(exact)), "norm_paper": float(np.linalg.norm(paper)), "rel_error_paper": rel})
+        rows.append(
+            {
+                "j": j,
+                "norm_exact": float(np.linalg.norm(exact)),
+                "norm_paper": float(np.linalg.norm(paper)),
+                "rel_error_paper": rel,
+            }
+        )
     agree = worst <= args.tol
     data = {
         "arch": net.arch,
@@ -109,7 +130,9 @@ def _run_jacobian(args) -> Report:
     lines.append(f"{'j':>3} {'‖∇θjφi‖ exact':>16} {'‖closed form‖':>16} {'rel. diff':>10}")
     for r in rows:
         lines.append(f"{r['j']:>3} {r['norm_exact']:>16.6g} {r['norm_paper']:>16.6g} {r['rel_error_paper']:>10.3g}")
-    lines.append(f"closed form ({args.variant}) vs exact AD: max relative difference {worst:.3g} (tol {args.tol:g}) -> {data['verdict']}")
+    lines.append(
+        f"closed form ({args.variant}) vs exact AD: max relative difference {worst:.3g} (tol {args.tol:g}) -> {data['verdict']}"
+    )
     return Report("\n".join(lines), data, EXIT_OK if agree else EXIT_FAILED)
 
 

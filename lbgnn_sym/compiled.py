@@ -318,15 +318,20 @@ def compile_functions(
             raise ValueError(f"declared_jacobian_sparsity: {name!r} is not one of the functions {names}")
         f = by_name[name]
         if not isinstance(sparsity, ca.Sparsity):
-            raise ValueError(f"declared_jacobian_sparsity: expected a casadi.Sparsity for {name!r}, got "
-                             f"{type(sparsity).__name__}")
+            raise ValueError(
+                f"declared_jacobian_sparsity: expected a casadi.Sparsity for {name!r}, got {type(sparsity).__name__}"
+            )
         if f.n_in() != 1 or f.n_out() != 1:
-            raise ValueError(f"declared_jacobian_sparsity: needs a Function with one input and one output, "
-                             f"{name!r} has {f.n_in()} and {f.n_out()}")
+            raise ValueError(
+                f"declared_jacobian_sparsity: needs a Function with one input and one output, "
+                f"{name!r} has {f.n_in()} and {f.n_out()}"
+            )
         want = (f.nnz_out(0), f.nnz_in(0))
         if sparsity.shape != want:
-            raise ValueError(f"declared_jacobian_sparsity: expected shape {want} (nnz_out x nnz_in) for {name!r}, "
-                             f"got {sparsity.shape}")
+            raise ValueError(
+                f"declared_jacobian_sparsity: expected shape {want} (nnz_out x nnz_in) for {name!r}, "
+                f"got {sparsity.shape}"
+            )
     if load_options is not None and not isinstance(load_options, dict):
         raise ValueError(f"load_options: expected a dict, got {type(load_options).__name__}")
     if mode == "vm":
@@ -375,8 +380,15 @@ def compile_functions(
         digest = _sha256_file(Path(tmp_lib))
         os.replace(tmp_lib, lib)
         record = {
-            "name": names[0], "functions": names, "key": key, "library_sha256": digest, "compiler": ident, "flags": list(flags),
-            "casadi": ca.__version__, "source_bytes": len(source), "compile_time_s": compile_time,
+            "name": names[0],
+            "functions": names,
+            "key": key,
+            "library_sha256": digest,
+            "compiler": ident,
+            "flags": list(flags),
+            "casadi": ca.__version__,
+            "source_bytes": len(source),
+            "compile_time_s": compile_time,
         }
         _atomic_write(meta, json.dumps(record, indent=1).encode())
 
@@ -384,9 +396,18 @@ def compile_functions(
     loaded = [ca.external(name, str(lib), dict(load_options or {})) for name in names]
     load_time = time.perf_counter() - t0
     info = CompileInfo(
-        name=names[0], mode="compiled", cached=not problem, key=key, library=str(lib), compiler=compiler_path,
-        flags=flags, source_bytes=len(source), codegen_time_s=codegen_time, compile_time_s=compile_time,
-        load_time_s=load_time, rebuilt_reason="" if problem in ("", "missing") else problem,
+        name=names[0],
+        mode="compiled",
+        cached=not problem,
+        key=key,
+        library=str(lib),
+        compiler=compiler_path,
+        flags=flags,
+        source_bytes=len(source),
+        codegen_time_s=codegen_time,
+        compile_time_s=compile_time,
+        load_time_s=load_time,
+        rebuilt_reason="" if problem in ("", "missing") else problem,
     )
     for out in loaded:
         out.compile_info = info

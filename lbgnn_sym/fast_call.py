@@ -66,13 +66,15 @@ class BufferedFunction:
     def __call__(self, *args) -> list[np.ndarray]:
         f = self.function
         if len(args) != len(self.inputs):
-            raise ValueError(f"args: {f.name()!r} expects {len(self.inputs)} arrays (inputs {self.inputs}), "
-                             f"got {len(args)}")
+            raise ValueError(
+                f"args: {f.name()!r} expects {len(self.inputs)} arrays (inputs {self.inputs}), got {len(args)}"
+            )
         for k, (i, a) in enumerate(zip(self.inputs, args)):
             arr = np.ascontiguousarray(a, dtype=float).reshape(-1)
             if arr.size != f.nnz_in(i):
-                raise ValueError(f"args[{k}]: input {f.name_in(i)!r} of {f.name()!r} needs {f.nnz_in(i)} values, "
-                                 f"got {arr.size}")
+                raise ValueError(
+                    f"args[{k}]: input {f.name_in(i)!r} of {f.name()!r} needs {f.nnz_in(i)} values, got {arr.size}"
+                )
             self._args[k] = arr  # keep it alive while the buffer points at it
             self._buffer.set_arg(i, memoryview(arr))
         self._eval()

@@ -23,7 +23,7 @@ Named topologies used in the paper's simulation study are built by
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import networkx as nx
 import numpy as np

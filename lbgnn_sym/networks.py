@@ -32,9 +32,9 @@ All derivatives are exact (CasADi algorithmic differentiation on SX graphs).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
 
 import casadi as ca
 import numpy as np
@@ -162,7 +162,9 @@ class Network:
         if isinstance(theta_i, (ca.SX, ca.MX, ca.DM)):
             if theta_i.shape != (self.n_params, 1):
                 raise ValueError(f"theta_i: expected shape ({self.n_params}, 1), got {theta_i.shape}")
-            get = lambda b: ca.reshape(theta_i[b.start : b.stop], *b.shape) if b.kind == "W" else theta_i[b.start : b.stop]
+            get = lambda b: (
+                ca.reshape(theta_i[b.start : b.stop], *b.shape) if b.kind == "W" else theta_i[b.start : b.stop]
+            )
         else:
             theta_i = as_float_array(theta_i, "theta_i", (self.n_params,))
             get = lambda b: theta_i[b.start : b.stop].reshape(b.shape, order="F")

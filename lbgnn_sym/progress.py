@@ -39,7 +39,7 @@ class Progress:
         self._last = -1e9
         self.done = 0.0
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         return self
 
     def update(self, done: float, extra: str = "") -> None:

@@ -13,9 +13,10 @@ NaN is never a pass: :func:`compare` turns any non-finite operand into
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Iterable
+from typing import Any
 
 __all__ = ["Verdict", "Check", "compare", "combine", "jsonable"]
 
@@ -64,7 +65,12 @@ class Check:
         return self.verdict is Verdict.HOLDS
 
     def to_dict(self) -> dict:
-        out = {"name": self.name, "verdict": self.verdict.value, "reason": self.reason, "evidence": jsonable(self.evidence)}
+        out = {
+            "name": self.name,
+            "verdict": self.verdict.value,
+            "reason": self.reason,
+            "evidence": jsonable(self.evidence),
+        }
         if self.counterexample is not None:
             out["counterexample"] = jsonable(self.counterexample)
         return out

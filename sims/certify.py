@@ -232,7 +232,12 @@ def check_finite(result) -> Check:
                 first = {"array": name, "index": k, "t": _time_at(t, k)}
     ev = {"non_finite_entries": counts, "n_samples": int(t.size)}
     if first is None:
-        return Check("finite-states", Verdict.HOLDS, ev, reason=f"all {len(_ALL_ARRAYS)} arrays finite at all {t.size} output times")
+        return Check(
+            "finite-states",
+            Verdict.HOLDS,
+            ev,
+            reason=f"all {len(_ALL_ARRAYS)} arrays finite at all {t.size} output times",
+        )
     return Check(
         "finite-states",
         Verdict.VIOLATED,
@@ -253,7 +258,9 @@ def check_projection(result, slack: float = 1e-6) -> Check:
         if not np.all(np.isfinite(norms)):
             k = int(np.flatnonzero(~np.isfinite(norms).all(axis=1))[0])
             return Check(
-                "projection-bound", Verdict.INCONCLUSIVE, ev,
+                "projection-bound",
+                Verdict.INCONCLUSIVE,
+                ev,
                 reason=f"‖θ̂{y}‖ is non-finite at t = {_time_at(t, k):g} s: the bound cannot be checked",
             )
         k, i = np.unravel_index(int(np.argmax(norms)), norms.shape)
@@ -261,7 +268,13 @@ def check_projection(result, slack: float = 1e-6) -> Check:
         ev[f"max_norm_theta{y}_at"] = {"t": _time_at(t, int(k)), "agent": int(i)}
         ev[f"initial_norm_theta{y}"] = float(norms[0].max())
         if worst is None or norms[k, i] > worst["norm"]:
-            worst = {"network": y, "norm": float(norms[k, i]), "t": _time_at(t, int(k)), "agent": int(i), "index": int(k)}
+            worst = {
+                "network": y,
+                "norm": float(norms[k, i]),
+                "t": _time_at(t, int(k)),
+                "agent": int(i),
+                "index": int(k),
+            }
     active = getattr(result, "projection_active", None)
     if active is not None:
         act = np.asarray(active, bool)
@@ -273,9 +286,16 @@ def check_projection(result, slack: float = 1e-6) -> Check:
         "projection-bound", worst["norm"], "<=", theta_bar, margin=slack * theta_bar, evidence=ev, counterexample=worst
     )
     if check.holds:
-        active_txt = "never active" if ev.get("projection_first_active_t") is None else f"active from t = {ev['projection_first_active_t']:g} s"
+        active_txt = (
+            "never active"
+            if ev.get("projection_first_active_t") is None
+            else f"active from t = {ev['projection_first_active_t']:g} s"
+        )
         return replace(check, reason=f"max ‖θ̂‖ = {worst['norm']:.4g} ≤ θ̄ = {theta_bar:g} (projection {active_txt})")
-    return replace(check, reason=f"‖θ̂{worst['network']},{worst['agent']}‖ = {worst['norm']:.6g} > θ̄ = {theta_bar:g} at t = {worst['t']:g} s")
+    return replace(
+        check,
+        reason=f"‖θ̂{worst['network']},{worst['agent']}‖ = {worst['norm']:.6g} > θ̄ = {theta_bar:g} at t = {worst['t']:g} s",
+    )
 
 
 def singularity_series(q, adjacency) -> tuple[np.ndarray, list]:
@@ -297,33 +317,56 @@ def check_singularity(result) -> Check:
     mode = result.config.interaction
     ev = {"interaction": mode, "n_pairs": len(pairs)}
     if not pairs:
-        return Check("singularity-distance", Verdict.HOLDS, ev, reason="no neighbouring pairs: h_x has no singular term")
+        return Check(
+            "singularity-distance", Verdict.HOLDS, ev, reason="no neighbouring pairs: h_x has no singular term"
+        )
     finite = np.isfinite(d)
     if not finite.all():
         k = int(np.flatnonzero(~finite.all(axis=1))[0])
         ev["first_non_finite_t"] = _time_at(t, k)
-        return Check("singularity-distance", Verdict.INCONCLUSIVE, ev, reason=f"positions non-finite from t = {_time_at(t, k):g} s")
+        return Check(
+            "singularity-distance",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason=f"positions non-finite from t = {_time_at(t, k):g} s",
+        )
     k, e = np.unravel_index(int(np.argmin(d)), d.shape)
     dmin = float(d[k, e])
     literal_term = math.inf if dmin == 0 else 1.0 / (INTERACTION_GAIN * dmin * dmin)
     where = {"t": _time_at(t, int(k)), "pair": list(pairs[e]), "distance_m": dmin, "index": int(k)}
-    ev.update({"min_distance_m": dmin, "at": where, "literal_term_at_min_m_s2": literal_term,
-               "initial_min_distance_m": float(d[0].min())})
+    ev.update(
+        {
+            "min_distance_m": dmin,
+            "at": where,
+            "literal_term_at_min_m_s2": literal_term,
+            "initial_min_distance_m": float(d[0].min()),
+        }
+    )
     if mode == "regularized":
         return Check(
-            "singularity-distance", Verdict.HOLDS, ev,
-            reason=(f"regularized h has no singularity (term ≤ 1 per neighbour); min |y_i − y_j| = {dmin:.3g} m for agents "
-                    f"{pairs[e]} at t = {where['t']:g} s, where the literal term would be {literal_term:.3g} m/s²"),
+            "singularity-distance",
+            Verdict.HOLDS,
+            ev,
+            reason=(
+                f"regularized h has no singularity (term ≤ 1 per neighbour); min |y_i − y_j| = {dmin:.3g} m for agents "
+                f"{pairs[e]} at t = {where['t']:g} s, where the literal term would be {literal_term:.3g} m/s²"
+            ),
         )
     if dmin > 0 and result.status == "completed":
         return Check(
-            "singularity-distance", Verdict.HOLDS, ev,
+            "singularity-distance",
+            Verdict.HOLDS,
+            ev,
             reason=f"min |y_i − y_j| = {dmin:.3g} m > 0 (agents {pairs[e]}, t = {where['t']:g} s); h_x ≤ {literal_term:.3g} m/s² at the samples",
         )
     return Check(
-        "singularity-distance", Verdict.VIOLATED, ev,
-        reason=(f"literal h_x reaches the singularity: min |y_i − y_j| = {dmin:.3g} m for agents {pairs[e]} at t = "
-                f"{where['t']:g} s (term {literal_term:.3g} m/s²), run {result.status}"),
+        "singularity-distance",
+        Verdict.VIOLATED,
+        ev,
+        reason=(
+            f"literal h_x reaches the singularity: min |y_i − y_j| = {dmin:.3g} m for agents {pairs[e]} at t = "
+            f"{where['t']:g} s (term {literal_term:.3g} m/s²), run {result.status}"
+        ),
         counterexample=where,
     )
 
@@ -333,7 +376,12 @@ def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
     nq = np.linalg.norm(_arr(result, "q0"), axis=1)
     nv = np.linalg.norm(_arr(result, "q0d"), axis=1)
     if not (np.all(np.isfinite(nq)) and np.all(np.isfinite(nv))) or t.size < 2:
-        return Check("target-bound", Verdict.INCONCLUSIVE, {"n_samples": int(t.size)}, reason="target state non-finite or fewer than 2 samples")
+        return Check(
+            "target-bound",
+            Verdict.INCONCLUSIVE,
+            {"n_samples": int(t.size)},
+            reason="target state non-finite or fewer than 2 samples",
+        )
     kq, kv = int(np.argmax(nq)), int(np.argmax(nv))
     tail = t >= t[0] + 0.9 * (t[-1] - t[0])
     if tail.sum() >= 2:
@@ -341,41 +389,84 @@ def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
     else:
         slope = float((nq[-1] - nq[-2]) / (t[-1] - t[-2]))
     ev = {
-        "q0_bar": q0_bar, "q0d_bar": q0d_bar,
-        "initial_norm_q0": float(nq[0]), "max_norm_q0": float(nq[kq]), "max_norm_q0_t": float(t[kq]),
-        "final_norm_q0": float(nq[-1]), "max_norm_q0d": float(nv[kv]), "max_norm_q0d_t": float(t[kv]),
-        "final_norm_q0d": float(nv[-1]), "growth_factor_q0": float(nq[kq] / nq[0]) if nq[0] > 0 else math.inf,
-        "final_slope_norm_q0_m_per_s": slope, "horizon_s": float(t[-1] - t[0]),
+        "q0_bar": q0_bar,
+        "q0d_bar": q0d_bar,
+        "initial_norm_q0": float(nq[0]),
+        "max_norm_q0": float(nq[kq]),
+        "max_norm_q0_t": float(t[kq]),
+        "final_norm_q0": float(nq[-1]),
+        "max_norm_q0d": float(nv[kv]),
+        "max_norm_q0d_t": float(t[kv]),
+        "final_norm_q0d": float(nv[-1]),
+        "growth_factor_q0": float(nq[kq] / nq[0]) if nq[0] > 0 else math.inf,
+        "final_slope_norm_q0_m_per_s": slope,
+        "horizon_s": float(t[-1] - t[0]),
         "norm_q0_every_10pct": [float(nq[int(round(f * (len(nq) - 1)))]) for f in np.linspace(0, 1, 11)],
     }
     if q0_bar is not None or q0d_bar is not None:
         checks = []
         if q0_bar is not None:
-            checks.append(compare("target-bound", float(nq[kq]), "<=", float(q0_bar), evidence=ev,
-                                  counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar}))
+            checks.append(
+                compare(
+                    "target-bound",
+                    float(nq[kq]),
+                    "<=",
+                    float(q0_bar),
+                    evidence=ev,
+                    counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar},
+                )
+            )
         if q0d_bar is not None:
-            checks.append(compare("target-bound", float(nv[kv]), "<=", float(q0d_bar), evidence=ev,
-                                  counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar}))
+            checks.append(
+                compare(
+                    "target-bound",
+                    float(nv[kv]),
+                    "<=",
+                    float(q0d_bar),
+                    evidence=ev,
+                    counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar},
+                )
+            )
         bad = [c for c in checks if not c.holds]
         if bad:
-            return replace(bad[0], evidence=ev, reason="on the run: " + bad[0].reason + " (max ‖q0‖, ‖q̇0‖ = "
-                           f"{nq[kq]:.4g} m, {nv[kv]:.4g} m/s)")
-        return Check("target-bound", Verdict.HOLDS, ev,
-                     reason=f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the given bounds on [0, {t[-1]:g}] s")
+            return replace(
+                bad[0],
+                evidence=ev,
+                reason="on the run: " + bad[0].reason + f" (max ‖q0‖, ‖q̇0‖ = {nq[kq]:.4g} m, {nv[kv]:.4g} m/s)",
+            )
+        return Check(
+            "target-bound",
+            Verdict.HOLDS,
+            ev,
+            reason=f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the given bounds on [0, {t[-1]:g}] s",
+        )
     growing = nq[-1] >= 0.99 * nq[kq] and slope > 0 and nq[kq] > 2 * nq[0]
     if growing:
         return Check(
-            "target-bound", Verdict.VIOLATED, ev,
-            reason=(f"the target does not settle: ‖q0‖ grows from {nq[0]:.4g} m to {nq[-1]:.4g} m over "
-                    f"{t[-1] - t[0]:g} s and is still growing at {slope:.3g} m/s at the end (max ‖q̇0‖ = {nv[kv]:.4g} m/s); "
-                    f"with the paper's f and initial state this is the paper's own setting breaking Assumption "
-                    f"target-bound (a finite run cannot prove unboundedness, but no bound is in sight)"),
-            counterexample={"t": float(t[-1]), "norm_q0": float(nq[-1]), "initial_norm_q0": float(nq[0]), "slope_m_per_s": slope},
+            "target-bound",
+            Verdict.VIOLATED,
+            ev,
+            reason=(
+                f"the target does not settle: ‖q0‖ grows from {nq[0]:.4g} m to {nq[-1]:.4g} m over "
+                f"{t[-1] - t[0]:g} s and is still growing at {slope:.3g} m/s at the end (max ‖q̇0‖ = {nv[kv]:.4g} m/s); "
+                f"with the paper's f and initial state this is the paper's own setting breaking Assumption "
+                f"target-bound (a finite run cannot prove unboundedness, but no bound is in sight)"
+            ),
+            counterexample={
+                "t": float(t[-1]),
+                "norm_q0": float(nq[-1]),
+                "initial_norm_q0": float(nq[0]),
+                "slope_m_per_s": slope,
+            },
         )
     return Check(
-        "target-bound", Verdict.INCONCLUSIVE, ev,
-        reason=(f"no q̄0, q̄̇0 given; observed max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s on [0, {t[-1]:g}] s "
-                f"(a finite run cannot establish a bound for all t)"),
+        "target-bound",
+        Verdict.INCONCLUSIVE,
+        ev,
+        reason=(
+            f"no q̄0, q̄̇0 given; observed max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s on [0, {t[-1]:g}] s "
+            f"(a finite run cannot establish a bound for all t)"
+        ),
     )
 
 
@@ -402,8 +493,12 @@ def check_lipschitz(result, L=None, *, drift=None, n_points=3000, n_pairs=4000, 
     Qhat = np.concatenate([_arr(result, "qhat0"), _arr(result, "qhat0d")], axis=2)  # (K, N, 6)
     K, N = Qhat.shape[:2]
     pts = np.concatenate([Q0, Qhat.reshape(K * N, 6)], axis=0)
-    labels = np.concatenate([np.stack([np.arange(K), -np.ones(K, int)], 1),
-                             np.stack([np.repeat(np.arange(K), N), np.tile(np.arange(N), K)], 1)])
+    labels = np.concatenate(
+        [
+            np.stack([np.arange(K), -np.ones(K, int)], 1),
+            np.stack([np.repeat(np.arange(K), N), np.tile(np.arange(N), K)], 1),
+        ]
+    )
     ok = np.all(np.isfinite(pts), axis=1)
     pts, labels = pts[ok], labels[ok]
     ev = {"L_given": L, "n_visited": int(pts.shape[0])}
@@ -426,27 +521,49 @@ def check_lipschitz(result, L=None, *, drift=None, n_points=3000, n_pairs=4000, 
     # the Jacobian norm along the target's own trajectory (grows with the velocity through −ż0, −ẋ0)
     jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)], drift)
     worst_label = labels[sel][kj]
-    worst = {"state": pts[sel][kj].tolist(), "jacobian_norm": float(jn[kj]), "t": _time_at(t, int(worst_label[0])),
-             "agent_estimate": int(worst_label[1]) if worst_label[1] >= 0 else None}
+    worst = {
+        "state": pts[sel][kj].tolist(),
+        "jacobian_norm": float(jn[kj]),
+        "t": _time_at(t, int(worst_label[0])),
+        "agent_estimate": int(worst_label[1]) if worst_label[1] >= 0 else None,
+    }
     estimate = float(np.nanmax([jn[kj], pair_max, jn_target.max() if jn_target.size else math.nan]))
-    ev.update({
-        "max_jacobian_norm": float(jn[kj]), "max_jacobian_at": worst, "max_pair_quotient": pair_max,
-        "n_jacobian_points": int(sel.size), "n_pairs": int(a.size), "estimate": estimate,
-        "target_jacobian_norm_initial": float(jn_target[0]) if jn_target.size else math.nan,
-        "target_jacobian_norm_max": float(jn_target.max()) if jn_target.size else math.nan,
-        "target_jacobian_norm_final": float(jn_target[-1]) if jn_target.size else math.nan,
-        "note": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the target velocity; "
-                "both numbers are sampled lower bounds of the constant on the visited set",
-    })
+    ev.update(
+        {
+            "max_jacobian_norm": float(jn[kj]),
+            "max_jacobian_at": worst,
+            "max_pair_quotient": pair_max,
+            "n_jacobian_points": int(sel.size),
+            "n_pairs": int(a.size),
+            "estimate": estimate,
+            "target_jacobian_norm_initial": float(jn_target[0]) if jn_target.size else math.nan,
+            "target_jacobian_norm_max": float(jn_target.max()) if jn_target.size else math.nan,
+            "target_jacobian_norm_final": float(jn_target[-1]) if jn_target.size else math.nan,
+            "note": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the target velocity; "
+            "both numbers are sampled lower bounds of the constant on the visited set",
+        }
+    )
     if L is None:
-        return Check("lipschitz", Verdict.INCONCLUSIVE, ev,
-                     reason=(f"the paper gives no L; estimated L over the visited set ≥ {estimate:.4g} (max ‖∂f/∂Q‖ = "
-                             f"{jn[kj]:.4g} at t = {worst['t']:g} s; along the target {ev['target_jacobian_norm_initial']:.3g} → "
-                             f"{ev['target_jacobian_norm_final']:.3g})"))
+        return Check(
+            "lipschitz",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason=(
+                f"the paper gives no L; estimated L over the visited set ≥ {estimate:.4g} (max ‖∂f/∂Q‖ = "
+                f"{jn[kj]:.4g} at t = {worst['t']:g} s; along the target {ev['target_jacobian_norm_initial']:.3g} → "
+                f"{ev['target_jacobian_norm_final']:.3g})"
+            ),
+        )
     chk = compare("lipschitz", estimate, "<=", float(L), evidence=ev, counterexample=worst)
     if chk.holds:
-        return replace(chk, reason=f"sampled estimate {estimate:.4g} ≤ L = {L:g} on the visited set (lower bound only: not a proof)")
-    return replace(chk, reason=f"f's Lipschitz constant on the visited set is at least {estimate:.4g} > L = {L:g} (state at t = {worst['t']:g} s)")
+        return replace(
+            chk,
+            reason=f"sampled estimate {estimate:.4g} ≤ L = {L:g} on the visited set (lower bound only: not a proof)",
+        )
+    return replace(
+        chk,
+        reason=f"f's Lipschitz constant on the visited set is at least {estimate:.4g} > L = {L:g} (state at t = {worst['t']:g} s)",
+    )
 
 
 def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
@@ -462,7 +579,9 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
     nR = np.sqrt(sq @ Abar.T.astype(float))  # ‖R_i‖² = Σ_{m∈N̄_i} ‖Q_m‖²
     nQ = np.linalg.norm(Qhat, axis=2)
     if not (np.all(np.isfinite(nR)) and np.all(np.isfinite(nQ))):
-        return Check("input-sets", Verdict.INCONCLUSIVE, {}, reason="non-finite states: the input sets cannot be checked")
+        return Check(
+            "input-sets", Verdict.INCONCLUSIVE, {}, reason="non-finite states: the input sets cannot be checked"
+        )
     k1, i1 = np.unravel_index(int(np.argmax(nQ)), nQ.shape)
     k2, i2 = np.unravel_index(int(np.argmax(nR)), nR.shape)
     q0b_obs = float(np.linalg.norm(_arr(result, "q0"), axis=1).max())
@@ -471,29 +590,52 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
     qdb = q0db_obs if q0d_bar is None else float(q0d_bar)
     max1, max2 = float(nQ[k1, i1]), float(nR[k2, i2])
     ev = {
-        "max_norm_Qhat0": max1, "max_norm_Qhat0_at": {"t": _time_at(t, int(k1)), "agent": int(i1)},
-        "max_norm_R": max2, "max_norm_R_at": {"t": _time_at(t, int(k2)), "agent": int(i2)},
-        "q0_bar_used": qb, "q0d_bar_used": qdb, "bounds_observed": q0_bar is None or q0d_bar is None, "c_zeta": c_zeta,
+        "max_norm_Qhat0": max1,
+        "max_norm_Qhat0_at": {"t": _time_at(t, int(k1)), "agent": int(i1)},
+        "max_norm_R": max2,
+        "max_norm_R_at": {"t": _time_at(t, int(k2)), "agent": int(i2)},
+        "q0_bar_used": qb,
+        "q0d_bar_used": qdb,
+        "bounds_observed": q0_bar is None or q0d_bar is None,
+        "c_zeta": c_zeta,
         "c_zeta_min_Y1": max(0.0, (max1 - 2 * (qb + qdb)) / (2 + a1)),
         "c_zeta_min_Y1_proof_form": max(0.0, (max1 - (qb + qdb)) / (2 + a1)),
         "c_zeta_min_Y2": max(0.0, (max2 / N - (qb + qdb)) / (3 + a1 + a2)),
         "note": "eq. y1-i-1 has 2(q̄0 + q̄̇0) + c_ζ(2 + α1) while the proof of thm:stability-result bounds ‖Q̂0,i‖ by "
-                "(α1 + 2)c_ζ + q̄0 + q̄̇0 (no factor 2); both implied minima are reported",
+        "(α1 + 2)c_ζ + q̄0 + q̄̇0 (no factor 2); both implied minima are reported",
     }
     if c_zeta is None or q0_bar is None or q0d_bar is None:
-        return Check("input-sets", Verdict.INCONCLUSIVE, ev,
-                     reason=(f"c_ζ (and q̄0, q̄̇0) not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
-                             f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, {ev['c_zeta_min_Y2']:.3g}"))
+        return Check(
+            "input-sets",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason=(
+                f"c_ζ (and q̄0, q̄̇0) not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
+                f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, {ev['c_zeta_min_Y2']:.3g}"
+            ),
+        )
     r1 = 2 * (qb + qdb) + c_zeta * (2 + a1)
     r2 = N * (qb + qdb + c_zeta * (3 + a1 + a2))
     ev.update({"radius_Y1": r1, "radius_Y2": r2})
     if max1 > r1:
-        return Check("input-sets", Verdict.VIOLATED, ev, reason=f"‖Q̂0,{i1}‖ = {max1:.4g} > radius of 𝒴1,i = {r1:.4g} at t = {t[k1]:g} s",
-                     counterexample=ev["max_norm_Qhat0_at"] | {"norm": max1, "radius": r1})
+        return Check(
+            "input-sets",
+            Verdict.VIOLATED,
+            ev,
+            reason=f"‖Q̂0,{i1}‖ = {max1:.4g} > radius of 𝒴1,i = {r1:.4g} at t = {t[k1]:g} s",
+            counterexample=ev["max_norm_Qhat0_at"] | {"norm": max1, "radius": r1},
+        )
     if max2 > r2:
-        return Check("input-sets", Verdict.VIOLATED, ev, reason=f"‖R_{i2}‖ = {max2:.4g} > radius of 𝒴2,i = {r2:.4g} at t = {t[k2]:g} s",
-                     counterexample=ev["max_norm_R_at"] | {"norm": max2, "radius": r2})
-    return Check("input-sets", Verdict.HOLDS, ev, reason=f"max ‖Q̂0,i‖ = {max1:.4g} ≤ {r1:.4g}, max ‖R_i‖ = {max2:.4g} ≤ {r2:.4g}")
+        return Check(
+            "input-sets",
+            Verdict.VIOLATED,
+            ev,
+            reason=f"‖R_{i2}‖ = {max2:.4g} > radius of 𝒴2,i = {r2:.4g} at t = {t[k2]:g} s",
+            counterexample=ev["max_norm_R_at"] | {"norm": max2, "radius": r2},
+        )
+    return Check(
+        "input-sets", Verdict.HOLDS, ev, reason=f"max ‖Q̂0,i‖ = {max1:.4g} ≤ {r1:.4g}, max ‖R_i‖ = {max2:.4g} ≤ {r2:.4g}"
+    )
 
 
 def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
@@ -512,19 +654,37 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
     try:
         from verification import gains as vg
     except ImportError as exc:
-        return Check("gain-conditions", Verdict.INCONCLUSIVE, {"error": str(exc)}, reason="verification.gains unavailable")
+        return Check(
+            "gain-conditions", Verdict.INCONCLUSIVE, {"error": str(exc)}, reason="verification.gains unavailable"
+        )
     g = config.gains
     given = L is not None
     L_used = float(L) if given else (float(L_estimate) if L_estimate is not None and math.isfinite(L_estimate) else 0.0)
     try:
-        inputs = vg.GainInputs(N=config.n_agents, n=config.n_dim, L=L_used, alpha1=g.alpha1, alpha2=g.alpha2, k1=g.k1,
-                               k2=g.k2, k3=g.k3, k4=g.k4, gamma1=g.gamma1, gamma2=g.gamma2, theta_bar=config.theta_bar)
+        inputs = vg.GainInputs(
+            N=config.n_agents,
+            n=config.n_dim,
+            L=L_used,
+            alpha1=g.alpha1,
+            alpha2=g.alpha2,
+            k1=g.k1,
+            k2=g.k2,
+            k3=g.k3,
+            k4=g.k4,
+            gamma1=g.gamma1,
+            gamma2=g.gamma2,
+            theta_bar=config.theta_bar,
+        )
         reports = {
             "decentralised": vg.verify_gains(inputs),
-            "actual_graph": vg.verify_gains(inputs, graph=config.adjacency(), pinned=list(config.pinned_agents), graph_spec=config.topology),
+            "actual_graph": vg.verify_gains(
+                inputs, graph=config.adjacency(), pinned=list(config.pinned_agents), graph_spec=config.topology
+            ),
         }
     except Exception as exc:  # a helper module under construction must not break certification
-        return Check("gain-conditions", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"verification.gains failed: {exc}")
+        return Check(
+            "gain-conditions", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"verification.gains failed: {exc}"
+        )
     ev = {"L_given": L, "L_used": L_used, "L_source": "given" if given else "sampled Lipschitz estimate (lower bound)"}
     failed = {}
     for mode, rep in reports.items():
@@ -532,12 +692,17 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
         ev[f"{mode}_L_tolerable"] = rep.L_tolerable
         failed[mode] = [c.name for c in rep.conditions if c.verdict is Verdict.VIOLATED]
     v = combine([c for rep in reports.values() for c in rep.conditions])
-    text = "; ".join(f"{mode}: " + ("all conditions hold" if not f else "violated " + ", ".join(f)) for mode, f in failed.items())
+    text = "; ".join(
+        f"{mode}: " + ("all conditions hold" if not f else "violated " + ", ".join(f)) for mode, f in failed.items()
+    )
+
     def tol(rep):
         return "none (k1 fails even at L = 0)" if rep.L_tolerable is None else f"< {rep.L_tolerable:.4g}"
 
-    text += (f" (L = {L_used:.4g}, {ev['L_source']}; L for which k1 can hold: decentralised {tol(reports['decentralised'])}, "
-             f"this graph {tol(reports['actual_graph'])})")
+    text += (
+        f" (L = {L_used:.4g}, {ev['L_source']}; L for which k1 can hold: decentralised {tol(reports['decentralised'])}, "
+        f"this graph {tol(reports['actual_graph'])})"
+    )
     cex = {"L": L_used, "gains": jsonable(g), "failed": failed}
     if given:
         if v is Verdict.VIOLATED:
@@ -545,8 +710,13 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
         return Check("gain-conditions", v, ev, reason=text if v is Verdict.HOLDS else text + " (see evidence)")
     monotone = {m: [n for n in f if "exists eps" in n] for m, f in failed.items()}
     if any(monotone.values()):
-        return Check("gain-conditions", Verdict.VIOLATED, ev, counterexample=cex | {"monotone_failures": monotone},
-                     reason=text + " — fails for every L ≥ this lower bound, so for any valid L")
+        return Check(
+            "gain-conditions",
+            Verdict.VIOLATED,
+            ev,
+            counterexample=cex | {"monotone_failures": monotone},
+            reason=text + " — fails for every L ≥ this lower bound, so for any valid L",
+        )
     return Check("gain-conditions", Verdict.INCONCLUSIVE, ev, reason="no L given; " + text)
 
 
@@ -569,8 +739,15 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
 
     opt = options or CertifyOptions()
     cfg = result.config
-    ev = {"rtol": cfg.rtol, "atol": cfg.atol, "rtol_tight": cfg.rtol / opt.tighten, "atol_tight": cfg.atol / opt.tighten,
-          "metric_rtol": opt.metric_rtol, "metric_atol": opt.metric_atol, "state_rtol": opt.state_rtol}
+    ev = {
+        "rtol": cfg.rtol,
+        "atol": cfg.atol,
+        "rtol_tight": cfg.rtol / opt.tighten,
+        "atol_tight": cfg.atol / opt.tighten,
+        "metric_rtol": opt.metric_rtol,
+        "metric_atol": opt.metric_atol,
+        "state_rtol": opt.state_rtol,
+    }
     if not rerun:
         return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="not run (rerun disabled)"), None
     if simulate is None:
@@ -583,9 +760,17 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
     m0 = metrics if metrics is not None else compute_metrics(result)
     m1 = compute_metrics(tight)
     floor = opt.metric_atol / opt.metric_rtol
-    changes = {k: {"run": m0.caption[k], "tight": m1.caption[k], "relative_change": _relative_change(m0.caption[k], m1.caption[k], floor)}
-               for k in m0.caption}
-    both_nan = [k for k, c in changes.items() if math.isnan(_num_or_nan(c["run"])) and math.isnan(_num_or_nan(c["tight"]))]
+    changes = {
+        k: {
+            "run": m0.caption[k],
+            "tight": m1.caption[k],
+            "relative_change": _relative_change(m0.caption[k], m1.caption[k], floor),
+        }
+        for k in m0.caption
+    }
+    both_nan = [
+        k for k, c in changes.items() if math.isnan(_num_or_nan(c["run"])) and math.isnan(_num_or_nan(c["tight"]))
+    ]
     ev["not_measured"] = both_nan  # e.g. windows beyond a short horizon: NaN in both runs
     changes = {k: c for k, c in changes.items() if k not in both_nan}
     ev["metrics"] = changes
@@ -603,24 +788,57 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
     ev["final_state"] = state
     rel = [c["relative_change"] for c in changes.values()] + [s["relative_change"] for s in state.values()]
     if not changes:
-        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="no metric measured in either run"), tight
+        return Check(
+            "numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="no metric measured in either run"
+        ), tight
     if not state:
-        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev,
-                     reason=f"the runs end at different times ({t0[-1]:g} s vs {t1[-1]:g} s with tighter tolerances)"), tight
+        return Check(
+            "numerical-convergence",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason=f"the runs end at different times ({t0[-1]:g} s vs {t1[-1]:g} s with tighter tolerances)",
+        ), tight
     if any(not math.isfinite(r) for r in rel):
-        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="a metric or final state is non-finite in one of the runs"), tight
+        return Check(
+            "numerical-convergence",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason="a metric or final state is non-finite in one of the runs",
+        ), tight
     worst_m = max(changes, key=lambda k: changes[k]["relative_change"])
     worst_s = max(state, key=lambda k: state[k]["relative_change"])
     ev["max_metric_relative_change"] = changes[worst_m]["relative_change"]
     ev["max_state_relative_change"] = state[worst_s]["relative_change"]
-    text = (f"at 10x tighter tolerances the metrics move by ≤ {100 * changes[worst_m]['relative_change']:.3g} % "
-            f"({worst_m}) and the final state by ≤ {100 * state[worst_s]['relative_change']:.3g} % ({worst_s})")
+    text = (
+        f"at 10x tighter tolerances the metrics move by ≤ {100 * changes[worst_m]['relative_change']:.3g} % "
+        f"({worst_m}) and the final state by ≤ {100 * state[worst_s]['relative_change']:.3g} % ({worst_s})"
+    )
     if changes[worst_m]["relative_change"] > opt.metric_rtol:
-        return Check("numerical-convergence", Verdict.VIOLATED, ev, reason=text + f" > {100 * opt.metric_rtol:g} %",
-                     counterexample={"metric": worst_m, **changes[worst_m], "rtol_tight": ev["rtol_tight"], "atol_tight": ev["atol_tight"]}), tight
+        return Check(
+            "numerical-convergence",
+            Verdict.VIOLATED,
+            ev,
+            reason=text + f" > {100 * opt.metric_rtol:g} %",
+            counterexample={
+                "metric": worst_m,
+                **changes[worst_m],
+                "rtol_tight": ev["rtol_tight"],
+                "atol_tight": ev["atol_tight"],
+            },
+        ), tight
     if state[worst_s]["relative_change"] > opt.state_rtol:
-        return Check("numerical-convergence", Verdict.VIOLATED, ev, reason=text + f" > {100 * opt.state_rtol:g} %",
-                     counterexample={"array": worst_s, **state[worst_s], "rtol_tight": ev["rtol_tight"], "atol_tight": ev["atol_tight"]}), tight
+        return Check(
+            "numerical-convergence",
+            Verdict.VIOLATED,
+            ev,
+            reason=text + f" > {100 * opt.state_rtol:g} %",
+            counterexample={
+                "array": worst_s,
+                **state[worst_s],
+                "rtol_tight": ev["rtol_tight"],
+                "atol_tight": ev["atol_tight"],
+            },
+        ), tight
     return Check("numerical-convergence", Verdict.HOLDS, ev, reason=text), tight
 
 
@@ -647,6 +865,13 @@ def certify(result, *, rerun=True, options: CertifyOptions | None = None, metric
         check_gain_conditions(result.config, opt.L, lip.evidence.get("estimate")),
     )
     cfg = result.config
-    run = {"topology": cfg.topology, "phi1": cfg.phi1, "phi2": cfg.phi2, "seed": cfg.seed, "t_final": cfg.t_final,
-           "interaction": cfg.interaction, "status": result.status}
+    run = {
+        "topology": cfg.topology,
+        "phi1": cfg.phi1,
+        "phi2": cfg.phi2,
+        "seed": cfg.seed,
+        "t_final": cfg.t_final,
+        "interaction": cfg.interaction,
+        "status": result.status,
+    }
     return Certificate(items, combine(items), run, jsonable(opt))

@@ -84,8 +84,16 @@ class StateLayout:
 
     def _starts(self):
         N, n = self.n_agents, self.n_dim
-        sizes = [("q", n * N), ("qd", n * N), ("qhat0", n * N), ("qhat0d", n * N), ("q0", n), ("q0d", n),
-                 ("theta1", self.p1 * N), ("theta2", self.p2 * N)]
+        sizes = [
+            ("q", n * N),
+            ("qd", n * N),
+            ("qhat0", n * N),
+            ("qhat0d", n * N),
+            ("q0", n),
+            ("q0d", n),
+            ("theta1", self.p1 * N),
+            ("theta2", self.p2 * N),
+        ]
         out, off = {}, 0
         for name, size in sizes:
             out[name] = slice(off, off + size)
@@ -128,10 +136,14 @@ class StateLayout:
         """Inverse of :meth:`split` for one state (agent-major arrays, θ as ``(N, p)``)."""
         N, n = self.n_agents, self.n_dim
         parts = [
-            as_float_array(q, "q", (N, n)), as_float_array(qd, "qd", (N, n)),
-            as_float_array(qhat0, "qhat0", (N, n)), as_float_array(qhat0d, "qhat0d", (N, n)),
-            as_float_array(q0, "q0", (n,)), as_float_array(q0d, "q0d", (n,)),
-            as_float_array(theta1, "theta1", (N, self.p1)), as_float_array(theta2, "theta2", (N, self.p2)),
+            as_float_array(q, "q", (N, n)),
+            as_float_array(qd, "qd", (N, n)),
+            as_float_array(qhat0, "qhat0", (N, n)),
+            as_float_array(qhat0d, "qhat0d", (N, n)),
+            as_float_array(q0, "q0", (n,)),
+            as_float_array(q0d, "q0d", (n,)),
+            as_float_array(theta1, "theta1", (N, self.p1)),
+            as_float_array(theta2, "theta2", (N, self.p2)),
         ]
         return np.concatenate([p.reshape(-1) for p in parts])
 
@@ -231,8 +243,17 @@ class ClosedLoop:
         )
         self.build_time_s += time.perf_counter() - start
         return {
-            "x": x, "ode": ode, "u": u, "phi1": phi1, "phi2": phi2, "active1": act1, "active2": act2,
-            "qhat0dd": qhat0dd, "h": h, "aleph1": al1, "aleph2": al2,
+            "x": x,
+            "ode": ode,
+            "u": u,
+            "phi1": phi1,
+            "phi2": phi2,
+            "active1": act1,
+            "active2": act2,
+            "qhat0dd": qhat0dd,
+            "h": h,
+            "aleph1": al1,
+            "aleph2": al2,
         }
 
     def _timed(self, build):
@@ -338,7 +359,7 @@ class ClosedLoop:
         return self.ode_callback(X)
 
     @cached_property
-    def ode_callback(self) -> "_OdeCallback":
+    def ode_callback(self) -> _OdeCallback:
         """:attr:`ode_function` wrapped for CasADi's integrators (see :class:`_OdeCallback`).
 
         Jacobian-vector products come from the forward mode of the uncompiled

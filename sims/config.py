@@ -179,7 +179,17 @@ class SimConfig:
             object.__setattr__(self, name, tuple(check_int(h, name, minimum=1) for h in getattr(self, name)))
         if not isinstance(self.gains, Gains):
             raise ValueError(f"gains: expected a sims.config.Gains, got {type(self.gains).__name__}")
-        for name in ("weight_std", "gat_weight_std", "theta_bar", "projection_margin", "t_final", "dt_out", "radius", "rtol", "atol"):
+        for name in (
+            "weight_std",
+            "gat_weight_std",
+            "theta_bar",
+            "projection_margin",
+            "t_final",
+            "dt_out",
+            "radius",
+            "rtol",
+            "atol",
+        ):
             check_positive(getattr(self, name), name)
         check_nonnegative(self.max_step, "max_step")
         if self.method not in METHODS:
@@ -223,7 +233,7 @@ class SimConfig:
     def std_for(self, arch: str) -> float:
         return self.gat_weight_std if arch == "gat" else self.weight_std
 
-    def with_(self, **changes) -> "SimConfig":
+    def with_(self, **changes) -> SimConfig:
         """A copy with some fields changed (``gains`` may be given as a dict of gain changes)."""
         if isinstance(changes.get("gains"), dict):
             changes["gains"] = replace(self.gains, **changes["gains"])
@@ -240,7 +250,7 @@ class SimConfig:
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "SimConfig":
+    def from_dict(cls, data: dict) -> SimConfig:
         """Build from a plain dict (e.g. a parsed TOML ``[run]`` table); unknown keys are errors."""
         if not isinstance(data, dict):
             raise ValueError(f"config: expected a table of settings, got {type(data).__name__}")
@@ -264,7 +274,7 @@ class SimConfig:
         return cls(**data)
 
     @classmethod
-    def from_toml(cls, path) -> "SimConfig":
+    def from_toml(cls, path) -> SimConfig:
         import tomllib
 
         try:

@@ -34,8 +34,8 @@ roots (of f_y and h_z) is not differentiable at 0; it is kept as printed
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np

@@ -174,8 +174,10 @@ def _output_kernel(net, sym=ca.SX.sym) -> ca.Function:
 def check_supported(net) -> None:
     """``ValueError`` unless the local kernel covers ``net`` (DNN of any depth; GNN/GAT with two hidden layers)."""
     if net.arch != "dnn" and net.depth != 2:
-        raise ValueError(f"rhs: the local kernel covers GNN/GAT with two hidden layers, got {net.arch} with "
-                         f"{net.depth}; use rhs='monolithic'")
+        raise ValueError(
+            f"rhs: the local kernel covers GNN/GAT with two hidden layers, got {net.arch} with "
+            f"{net.depth}; use rhs='monolithic'"
+        )
 
 
 def _rows(net):
@@ -241,8 +243,16 @@ def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
         own0 = sym("own0", d_in + 1, M)
         extra = [P0, mask0, own0]
         g0 = _gat_kernel(net, 0, M0, sym)
-        H0 = [g0(L0[block(l0_rows, Wb[0]), m], L0[block(l0_rows, Ab[0]), m], P0[:, m * M0 : (m + 1) * M0],
-                 mask0[:, m * M0 : (m + 1) * M0], own0[:, m]) for m in range(M)]
+        H0 = [
+            g0(
+                L0[block(l0_rows, Wb[0]), m],
+                L0[block(l0_rows, Ab[0]), m],
+                P0[:, m * M0 : (m + 1) * M0],
+                mask0[:, m * M0 : (m + 1) * M0],
+                own0[:, m],
+            )
+            for m in range(M)
+        ]
         g1 = _gat_kernel(net, 1, M, sym)
         P1 = ca.horzcat(*H0)
         h1 = g1(rest[block(rest_rows, Wb[1])], rest[block(rest_rows, Ab[1])], P1, mask1, H0[0])
@@ -358,10 +368,12 @@ def _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelizati
     M = idx.shape[1]
     R = max(len(r) for r in rows_per_node)
     cols = [(i, m) for i in range(N) for m in range(M)]
-    padded = [rows_per_node[idx[i, m]] + [rows_per_node[idx[i, m]][0]] * (R - len(rows_per_node[idx[i, m]]))
-              for i, m in cols]
-    real = np.array([[1.0] * len(rows_per_node[idx[i, m]]) + [0.0] * (R - len(rows_per_node[idx[i, m]]))
-                     for i, m in cols]).T  # R x N·M
+    padded = [
+        rows_per_node[idx[i, m]] + [rows_per_node[idx[i, m]][0]] * (R - len(rows_per_node[idx[i, m]])) for i, m in cols
+    ]
+    real = np.array(
+        [[1.0] * len(rows_per_node[idx[i, m]]) + [0.0] * (R - len(rows_per_node[idx[i, m]])) for i, m in cols]
+    ).T  # R x N·M
     member_w, own_w, z_idx, scatter_rows = [], [], [], []
     for k, (i, m) in enumerate(cols):
         j = idx[i, m]
@@ -389,8 +401,13 @@ def local_terms_function(net, parallelization: str = "serial", symbolic: str = "
     theta = ca.MX.sym("theta", net.n_params, net.n_nodes)
     w = ca.MX.sym("w", net.d_out, net.n_nodes)
     out = local_network_terms(net, kappa, theta, w, parallelization, symbolic)
-    return ca.Function(f"{net.arch}_local_{symbolic.lower()}_{parallelization}", [kappa, theta, w], list(out),
-                       ["kappa", "theta", "w"], ["phi", "corr", "grad"])
+    return ca.Function(
+        f"{net.arch}_local_{symbolic.lower()}_{parallelization}",
+        [kappa, theta, w],
+        list(out),
+        ["kappa", "theta", "w"],
+        ["phi", "corr", "grad"],
+    )
 
 
 # ---------------------------------------------------------------- the RHS
@@ -433,10 +450,14 @@ def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
 
     def project(theta, aleph):  # eq. proj, column by column: (θ, ℵ) p x N -> (Proj(θ, ℵ), active 1 x N)
         p = theta.shape[0]
-        if p > SX_PROJECTION_MAX_WEIGHTS:  # MX loops: code independent of p (an unrolled SX kernel is one huge function)
+        if (
+            p > SX_PROJECTION_MAX_WEIGHTS
+        ):  # MX loops: code independent of p (an unrolled SX kernel is one huge function)
             return control.projection(theta, aleph, c.theta_bar, c.projection_margin)
         th, y = ca.SX.sym("th", p), ca.SX.sym("y", p)
-        kernel = ca.Function(f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, c.theta_bar, c.projection_margin)))
+        kernel = ca.Function(
+            f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, c.theta_bar, c.projection_margin))
+        )
         return kernel.map(N)(theta, aleph)
 
     # consensus_leak(θ, A) column i = Σ_{j∈N_i}(θ_i − θ_j) + θ_i, i.e. θ (L_G + I)
@@ -455,8 +476,17 @@ def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
     th2d, act2 = project(th2, al2)
     ode = ca.vertcat(post(xsm, ph1, co1, ph2, co2), ca.vec(th1d), ca.vec(th2d))
     u_m, qhat0dd_m, h_m = post_signals(xsm, ph1, co1, ph2, co2)
-    return {"x": x, "ode": ode, "u": u_m, "phi1": ph1, "phi2": ph2, "active1": act1, "active2": act2,
-            "qhat0dd": qhat0dd_m, "h": h_m}
+    return {
+        "x": x,
+        "ode": ode,
+        "u": u_m,
+        "phi1": ph1,
+        "phi2": ph2,
+        "active1": act1,
+        "active2": act2,
+        "qhat0dd": qhat0dd_m,
+        "h": h_m,
+    }
 
 
 def local_rhs_function(loop, parallelization: str = "serial", expressions: dict | None = None) -> ca.Function:
@@ -478,8 +508,9 @@ def local_signals_function(loop, parallelization: str = "serial", expressions: d
     from .closed_loop import SIGNAL_NAMES
 
     e = expressions if expressions is not None else local_loop_expressions(loop, parallelization)
-    return ca.Function(f"lbgnn_signals_local_{parallelization}", [e["x"]], [e[k] for k in SIGNAL_NAMES],
-                       ["x"], list(SIGNAL_NAMES))
+    return ca.Function(
+        f"lbgnn_signals_local_{parallelization}", [e["x"]], [e[k] for k in SIGNAL_NAMES], ["x"], list(SIGNAL_NAMES)
+    )
 
 
 def compile_local_loop(loop, *, cache_dir=None, optimization: str = "-O1") -> tuple[ca.Function, ca.Function]:
@@ -497,8 +528,13 @@ def compile_local_loop(loop, *, cache_dir=None, optimization: str = "-O1") -> tu
 
     rhs, sig = loop.local_rhs_function, loop.local_signals_function
     declared = {rhs.name(): ca.Sparsity.diag(loop.layout.size)}
-    out = compile_functions([rhs, sig], cache_dir=cache_dir, optimization=optimization,
-                            declared_jacobian_sparsity=declared, load_options={"enable_fd": True})
+    out = compile_functions(
+        [rhs, sig],
+        cache_dir=cache_dir,
+        optimization=optimization,
+        declared_jacobian_sparsity=declared,
+        load_options={"enable_fd": True},
+    )
     return out[0], out[1]
 
 

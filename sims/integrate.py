@@ -113,7 +113,9 @@ def make_integrator(loop: ClosedLoop, n_intervals: int) -> ca.Function:
     if c.method == "cvodes-adams":
         opts.update({"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
     elif c.method == "cvodes-bdf-gmres":
-        opts.update({"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton", "newton_scheme": "gmres"})
+        opts.update(
+            {"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton", "newton_scheme": "gmres"}
+        )
     else:  # pragma: no cover - SimConfig validates the method
         raise ValueError(f"method: unknown {c.method!r}")
     return ca.integrator("lbgnn_cvodes", "cvodes", dae, 0.0, grid, opts)
@@ -145,7 +147,17 @@ def _rk4_chunk(loop: ClosedLoop, n_intervals: int) -> ca.Function:
 class _Counter:
     """Sums the integrator statistics over calls."""
 
-    KEYS = ("nsteps", "nfevals", "netfails", "nniters", "nncfails", "nlinsetups", "t_wall_daeF", "n_call_step", "t_wall_step")
+    KEYS = (
+        "nsteps",
+        "nfevals",
+        "netfails",
+        "nniters",
+        "nncfails",
+        "nlinsetups",
+        "t_wall_daeF",
+        "n_call_step",
+        "t_wall_step",
+    )
 
     def __init__(self):
         self.total = {k: 0.0 for k in self.KEYS}
@@ -243,7 +255,9 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     X[0] = x0
     status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
     int0 = time.perf_counter()
-    with Progress(t_grid[-1], f"simulate {config.topology} {config.phi1}+{config.phi2}", unit="s", enabled=progress) as bar:
+    with Progress(
+        t_grid[-1], f"simulate {config.topology} {config.phi1}+{config.phi2}", unit="s", enabled=progress
+    ) as bar:
         done = 0
         while done < n_total:
             m = min(per_chunk, n_total - done)
@@ -357,8 +371,13 @@ def _compile_stats(fn: ca.Function) -> dict | None:
     info = getattr(fn, "compile_info", None)
     if info is None:
         return None
-    return {"cached": bool(info.cached), "codegen_time_s": info.codegen_time_s, "compile_time_s": info.compile_time_s,
-            "load_time_s": info.load_time_s, "library": info.library}
+    return {
+        "cached": bool(info.cached),
+        "codegen_time_s": info.codegen_time_s,
+        "compile_time_s": info.compile_time_s,
+        "load_time_s": info.load_time_s,
+        "library": info.library,
+    }
 
 
 def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float:
@@ -391,7 +410,9 @@ def _stop_message(loop: ClosedLoop, x_last: np.ndarray, t_last: float, failure: 
         if mode == "paper":
             msg += f" (the literal h_x term 1/(20000 Δy²) = {1 / (20000 * dist**2) if dist > 0 else float('inf'):.3g} m/s²)"
         msg += "; "
-    msg += "right-hand side at the last sample is " + ("finite" if finite else f"NON-FINITE in {int(np.sum(~np.isfinite(rhs)))} entries")
+    msg += "right-hand side at the last sample is " + (
+        "finite" if finite else f"NON-FINITE in {int(np.sum(~np.isfinite(rhs)))} entries"
+    )
     if finite:
         msg += f" (max |ẋ| = {float(np.max(np.abs(rhs))):.3g})"
     return msg
@@ -409,7 +430,11 @@ def _monitors(loop: ClosedLoop, t, parts, active) -> dict:
     if len(iu):
         gaps = np.abs(q[:, iu, 1] - q[:, ju, 1])  # (K, E)
         k, e = np.unravel_index(np.argmin(gaps), gaps.shape)
-        level = {"min_level_distance": float(gaps[k, e]), "min_level_time": float(t[k]), "min_level_pair": [int(iu[e]), int(ju[e])]}
+        level = {
+            "min_level_distance": float(gaps[k, e]),
+            "min_level_time": float(t[k]),
+            "min_level_pair": [int(iu[e]), int(ju[e])],
+        }
     else:
         level = {"min_level_distance": float("inf"), "min_level_time": None, "min_level_pair": None}
     n_q0 = np.linalg.norm(parts["q0"], axis=1)

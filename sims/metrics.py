@@ -160,8 +160,16 @@ def signals(result, *, drift=None, interaction=None) -> dict:
         raise ValueError(f"result.q: expected shape (K, N, n), got {q.shape}")
     K, N, n = q.shape
     q0, q0d = np.asarray(result.q0, float), np.asarray(result.q0d, float)
-    arrays = {"qd": qd, "q0": q0, "q0d": q0d, "qhat0": np.asarray(result.qhat0, float), "qhat0d": np.asarray(result.qhat0d, float),
-              "phi1": np.asarray(result.phi1, float), "phi2": np.asarray(result.phi2, float), "u": np.asarray(result.u, float)}
+    arrays = {
+        "qd": qd,
+        "q0": q0,
+        "q0d": q0d,
+        "qhat0": np.asarray(result.qhat0, float),
+        "qhat0d": np.asarray(result.qhat0d, float),
+        "phi1": np.asarray(result.phi1, float),
+        "phi2": np.asarray(result.phi2, float),
+        "u": np.asarray(result.u, float),
+    }
     for name, arr in arrays.items():
         shape = (K, n) if name in ("q0", "q0d") else (K, N, n)
         if arr.shape != shape:
@@ -170,7 +178,9 @@ def signals(result, *, drift=None, interaction=None) -> dict:
     f_true = np.asarray(drift(Q0), float).reshape(K, n)
     Qhat = np.concatenate([arrays["qhat0"], arrays["qhat0d"]], axis=2)  # (K, N, 6)
     f_est = np.asarray(drift(Qhat), float).reshape(K, N, n)
-    h_true = np.asarray(interaction(q, qd, np.asarray(result.adjacency, float), result.config.interaction), float).reshape(K, N, n)
+    h_true = np.asarray(
+        interaction(q, qd, np.asarray(result.adjacency, float), result.config.interaction), float
+    ).reshape(K, N, n)
     return {
         "e": q0[:, None, :] - q,
         "edot": q0d[:, None, :] - qd,
@@ -243,7 +253,7 @@ class Metrics:
         )
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Metrics":
+    def from_dict(cls, data: dict) -> Metrics:
         def num(v):  # jsonable wrote NaN/Inf as "nan"/"inf"; float() reads both
             return float(v)
 
@@ -285,7 +295,9 @@ def _window_info(t, name, start, stop) -> tuple[np.ndarray, dict, list]:
     elif info["truncated"]:
         frac = (min(t_end, stop) - start) / (stop - start)
         info["covered_fraction"] = frac
-        notes.append(f"window [{start:g}:{stop:g}] s is truncated to [{start:g}:{t_end:g}] ({100 * frac:.1f} % covered)")
+        notes.append(
+            f"window [{start:g}:{stop:g}] s is truncated to [{start:g}:{t_end:g}] ({100 * frac:.1f} % covered)"
+        )
     return mask, info, notes
 
 
@@ -326,12 +338,16 @@ def compute_metrics(result, *, drift=None, interaction=None) -> Metrics:
             extra[f"{key}_lower_bound_60s"] = caption[key] * frac if math.isfinite(caption[key]) else math.nan
             ms = np.mean(np.sum(sig[key] ** 2, axis=2), axis=0) if np.all(np.isfinite(sig[key])) else np.full(1, np.nan)
             extra[f"{key}_lower_bound_60s_root"] = float(np.mean(np.sqrt(ms * frac)))
-        notes.append(f"horizon {t[-1]:g} s < 60 s: extra '*_lower_bound_60s' = what these samples alone contribute to the "
-                     f"60-s metric (a lower bound on a {dt:g}-s grid): e ≥ {extra['e_lower_bound_60s']:.4g} (caption), "
-                     f"≥ {extra['e_lower_bound_60s_root']:.4g} (root)")
+        notes.append(
+            f"horizon {t[-1]:g} s < 60 s: extra '*_lower_bound_60s' = what these samples alone contribute to the "
+            f"60-s metric (a lower bound on a {dt:g}-s grid): e ≥ {extra['e_lower_bound_60s']:.4g} (caption), "
+            f"≥ {extra['e_lower_bound_60s_root']:.4g} (root)"
+        )
     for key in sig:
         if not np.all(np.isfinite(sig[key])):
             notes.append(f"signal {key} has non-finite samples: metrics using it are NaN")
     caption = {k: caption[k] for k in _METRIC_ORDER}
     root = {k: root[k] for k in _METRIC_ORDER}
-    return Metrics(caption, root, extra, windows, float(t[-1]) if t.size else math.nan, int(t.size), status, tuple(notes))
+    return Metrics(
+        caption, root, extra, windows, float(t[-1]) if t.size else math.nan, int(t.size), status, tuple(notes)
+    )

@@ -65,8 +65,14 @@ def plot_run(result, directory, *, signals=None) -> dict:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     for i in range(N):
-        ax.plot(q[:, i, 0], q[:, i, 1], q[:, i, 2], color=f"C{i % 10}", lw=1.0,
-                label=f"agent {i}" + (" (pinned)" if result.b[i] > 0 else ""))
+        ax.plot(
+            q[:, i, 0],
+            q[:, i, 1],
+            q[:, i, 2],
+            color=f"C{i % 10}",
+            lw=1.0,
+            label=f"agent {i}" + (" (pinned)" if result.b[i] > 0 else ""),
+        )
         ax.scatter(*q[0, i], color=f"C{i % 10}", marker="o", s=15)
     ax.plot(q0[:, 0], q0[:, 1], q0[:, 2], "k--", lw=2.0, label="target")
     ax.scatter(*q0[0], color="k", marker="*", s=60)
@@ -96,7 +102,9 @@ def plot_run(result, directory, *, signals=None) -> dict:
     Q0 = np.concatenate([q0, np.asarray(result.q0d, float)], axis=1)
     f_true = paper_drift(Q0)
     phi1 = np.asarray(result.phi1, float).mean(axis=1)
-    h_true = paper_interaction_series(q, np.asarray(result.qd, float), result.adjacency, result.config.interaction).mean(axis=1)
+    h_true = paper_interaction_series(
+        q, np.asarray(result.qd, float), result.adjacency, result.config.interaction
+    ).mean(axis=1)
     phi2 = np.asarray(result.phi2, float).mean(axis=1)
     fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
     for c, comp in enumerate("xyz"):
@@ -143,13 +151,20 @@ def plot_table3(rows: dict, path, *, metric: str = "e") -> str:
         off = (2 * p - len(PAIRS) + 0.5) * width
         ax.bar(x + off, paper, width, color=f"C{p}", alpha=0.35, edgecolor=f"C{p}", hatch="//", label=f"{pair} paper")
         ax.bar(x + off + width, ours, width, color=f"C{p}", label=f"{pair} ours")
-    values = [v for pair in PAIRS for t in tops for v in (rows[t].get(pair, {}).get("ours"), rows[t].get(pair, {}).get("paper"))
-              if v is not None and np.isfinite(float(v)) and float(v) > 0]
+    values = [
+        v
+        for pair in PAIRS
+        for t in tops
+        for v in (rows[t].get(pair, {}).get("ours"), rows[t].get(pair, {}).get("paper"))
+        if v is not None and np.isfinite(float(v)) and float(v) > 0
+    ]
     if values and max(values) / min(values) > 20:
         ax.set_yscale("log")  # ours and the paper's can differ by orders of magnitude
     ax.set_xticks(x, tops)
     ax.set_ylabel(METRIC_LABELS[metric] + " (caption: mean square)")
-    ax.set_title(f"Table III {METRIC_LABELS[metric]}: ours vs the paper (missing bars: run not done or NaN)", fontsize=9)
+    ax.set_title(
+        f"Table III {METRIC_LABELS[metric]}: ours vs the paper (missing bars: run not done or NaN)", fontsize=9
+    )
     ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12))
     ax.grid(axis="y", alpha=0.3)
     path = Path(path)

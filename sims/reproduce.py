@@ -22,7 +22,17 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .table3 import METRIC_LABELS, METRICS, PAIR_ARCHS, PAIRS, PAPER_CLAIMED_IMPROVEMENT, PAPER_TABLE3, TOPOLOGIES, improvement, improvement_analysis
+from .table3 import (
+    METRIC_LABELS,
+    METRICS,
+    PAIR_ARCHS,
+    PAIRS,
+    PAPER_CLAIMED_IMPROVEMENT,
+    PAPER_TABLE3,
+    TOPOLOGIES,
+    improvement,
+    improvement_analysis,
+)
 
 __all__ = ["RunSpec", "run_specs", "run_directory", "run_one", "reproduce", "collect_table", "table_markdown"]
 
@@ -58,7 +68,9 @@ def run_directory(out, spec: RunSpec) -> Path:
     return Path(out) / spec.name
 
 
-def run_one(spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots: bool, simulate=None, options=None) -> dict:
+def run_one(
+    spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots: bool, simulate=None, options=None
+) -> dict:
     """Do one run and write its files; never raises (a failure is recorded in ``error.json``).
 
     Module-level so that it can be sent to a worker process.
@@ -76,22 +88,45 @@ def run_one(spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots:
         if simulate is None:
             from .integrate import simulate
         result = simulate(cfg, progress=False)
-        outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, simulate=simulate, options=options)
+        outputs = write_run_outputs(
+            result, directory, certify=True, plots=plots, rerun=rerun, simulate=simulate, options=options
+        )
         err = directory / "error.json"
         if err.exists():
             err.unlink()
-        return {"name": spec.name, "ok": True, "status": result.status, "verdict": outputs["verdict"],
-                "wall_time_s": time.perf_counter() - t0}
+        return {
+            "name": spec.name,
+            "ok": True,
+            "status": result.status,
+            "verdict": outputs["verdict"],
+            "wall_time_s": time.perf_counter() - t0,
+        }
     except Exception as exc:  # one failing run must not stop the others
         directory.mkdir(parents=True, exist_ok=True)
-        info = {"name": spec.name, "ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(),
-                "wall_time_s": time.perf_counter() - t0}
+        info = {
+            "name": spec.name,
+            "ok": False,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "wall_time_s": time.perf_counter() - t0,
+        }
         write_json(directory / "error.json", info)
         return info
 
 
-def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs=None, rerun=True, plots=True,
-              simulate=None, progress=None, options=None) -> dict:
+def reproduce(
+    out,
+    *,
+    topologies=TOPOLOGIES,
+    pairs=PAIRS,
+    base_config=None,
+    jobs=None,
+    rerun=True,
+    plots=True,
+    simulate=None,
+    progress=None,
+    options=None,
+) -> dict:
     """Do every missing run of Table III into ``out`` and write the comparison table.
 
     Parameters
@@ -141,11 +176,14 @@ def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs
                 runs[s.name] = {"name": s.name, "state": "skipped", "reason": "complete metrics.json present"}
                 continue
             if same is False:
-                raise ValueError(f"out: {d} holds a finished run with a different configuration; use another --out "
-                                 f"or remove that directory")
+                raise ValueError(
+                    f"out: {d} holds a finished run with a different configuration; use another --out "
+                    f"or remove that directory"
+                )
         todo.append(s)
     failed = 0
     with Progress(len(todo), "reproduce Table III", unit=" runs", enabled=progress) as bar:
+
         def record(info):
             nonlocal failed
             runs[info["name"]] = {**info, "state": "done" if info.get("ok") else "failed"}
@@ -174,15 +212,22 @@ def reproduce(out, *, topologies=TOPOLOGIES, pairs=PAIRS, base_config=None, jobs
         from . import plots as _plots
 
         if _plots.available():
-            rows = {t: {p: {"ours": c["metrics"]["e"]["ours"], "paper": c["metrics"]["e"]["paper"]} for p, c in blk.items()}
-                    for t, blk in table["cells"].items()}
+            rows = {
+                t: {p: {"ours": c["metrics"]["e"]["ours"], "paper": c["metrics"]["e"]["paper"]} for p, c in blk.items()}
+                for t, blk in table["cells"].items()
+            }
             try:
                 files["figure"] = _plots.plot_table3(rows, out / "table3_e_rms.png")
             except Exception as exc:
                 files["figure_error"] = repr(exc)
     ordered = [runs[s.name] for s in specs]
-    return {"out": str(out), "runs": ordered, "table": table, "files": files,
-            "counts": {k: sum(1 for r in ordered if r["state"] == k) for k in ("done", "skipped", "failed")}}
+    return {
+        "out": str(out),
+        "runs": ordered,
+        "table": table,
+        "files": files,
+        "counts": {k: sum(1 for r in ordered if r["state"] == k) for k in ("done", "skipped", "failed")},
+    }
 
 
 def _config_for(spec: RunSpec, base_config_dict: dict) -> dict:
@@ -231,7 +276,10 @@ def collect_table(out, specs) -> dict:
             entry["notes"] = m.get("notes", [])
             extra = m.get("extra", {})
             if "e_lower_bound_60s" in extra:
-                entry["e_lower_bound_60s"] = {"caption": _num(extra["e_lower_bound_60s"]), "root": _num(extra.get("e_lower_bound_60s_root"))}
+                entry["e_lower_bound_60s"] = {
+                    "caption": _num(extra["e_lower_bound_60s"]),
+                    "root": _num(extra.get("e_lower_bound_60s_root")),
+                }
         except (OSError, ValueError):
             m = None
             err = d / "error.json"
@@ -250,8 +298,13 @@ def collect_table(out, specs) -> dict:
             ours = _num(m["caption"].get(k)) if m else math.nan
             root = _num(m["root"].get(k)) if m else math.nan
             paper = PAPER_TABLE3[s.topology][s.pair][k]
-            entry["metrics"][k] = {"ours": ours, "ours_root": root, "paper": paper, "difference": ours - paper,
-                                   "relative_difference": (ours - paper) / paper if paper else math.nan}
+            entry["metrics"][k] = {
+                "ours": ours,
+                "ours_root": root,
+                "paper": paper,
+                "difference": ours - paper,
+                "relative_difference": (ours - paper) / paper if paper else math.nan,
+            }
         cells.setdefault(s.topology, {})[s.pair] = entry
     improvements = {}
     for top, blk in cells.items():
@@ -269,14 +322,16 @@ def collect_table(out, specs) -> dict:
                 "ours_relative_pct": improvement(base_ours, x_ours, "relative"),
                 "paper_table_paper_formula_pct": improvement(base_paper, x_paper, "paper"),
                 "paper_table_relative_pct": improvement(base_paper, x_paper, "relative"),
-                "paper_claimed_pct": PAPER_CLAIMED_IMPROVEMENT.get(p) if top == PAPER_CLAIMED_IMPROVEMENT["topology"] else None,
+                "paper_claimed_pct": PAPER_CLAIMED_IMPROVEMENT.get(p)
+                if top == PAPER_CLAIMED_IMPROVEMENT["topology"]
+                else None,
             }
     analysis = improvement_analysis()
     return {
         "quantity": "ours = the Table III caption's quantity 1/N Σ_i 1/K Σ_k ‖s_i(k)‖² (a mean square, as the paper "
-                    "prints); ours_root = 1/N Σ_i sqrt(1/K Σ_k ‖s_i(k)‖²); difference = ours − paper",
+        "prints); ours_root = 1/N Σ_i sqrt(1/K Σ_k ‖s_i(k)‖²); difference = ours − paper",
         "improvement_definition": "paper formula = (D − X)/((D + X)/2) (reproduces the printed 20.8 %/48.1 %); "
-                                  "relative = (D − X)/D",
+        "relative = (D − X)/D",
         "improvement_finding": analysis["finding"],
         "cells": cells,
         "improvement_e": improvements,
@@ -290,32 +345,55 @@ def _f(x, digits=4) -> str:
 
 def table_markdown(table: dict) -> str:
     """Table III layout: one block per topology, one row per pair, ours / paper / difference per metric."""
-    lines = ["# Table III: ours vs the paper", "", table["quantity"] + ".", "",
-             "Each cell: ours / paper (ours − paper). — = not available (run missing, failed, or window empty).", ""]
-    horizons = sorted({float(e["t_final"]) for blk in table["cells"].values() for e in blk.values()
-                       if e.get("t_final") is not None and math.isfinite(_num(e["t_final"]))})
+    lines = [
+        "# Table III: ours vs the paper",
+        "",
+        table["quantity"] + ".",
+        "",
+        "Each cell: ours / paper (ours − paper). — = not available (run missing, failed, or window empty).",
+        "",
+    ]
+    horizons = sorted(
+        {
+            float(e["t_final"])
+            for blk in table["cells"].values()
+            for e in blk.values()
+            if e.get("t_final") is not None and math.isfinite(_num(e["t_final"]))
+        }
+    )
     if horizons and min(horizons) < 60.0 - 1e-9:
-        lines += [f"**Warning: runs end at t = {', '.join(f'{h:g}' for h in horizons)} s, the paper's runs at 60 s: the "
-                  "numbers are not comparable with Table III (windows truncated or empty, transients dominate).**", ""]
+        lines += [
+            f"**Warning: runs end at t = {', '.join(f'{h:g}' for h in horizons)} s, the paper's runs at 60 s: the "
+            "numbers are not comparable with Table III (windows truncated or empty, transients dominate).**",
+            "",
+        ]
     head = "| pair | " + " | ".join(METRIC_LABELS[k] for k in METRICS) + " | status | certificate |"
     sep = "|---" * (len(METRICS) + 3) + "|"
     for top, blk in table["cells"].items():
         lines += [f"## {top}", "", head, sep]
         for pair, e in blk.items():
-            cells = [f"{_f(e['metrics'][k]['ours'])} / {_f(e['metrics'][k]['paper'])} ({_f(e['metrics'][k]['difference'], 3)})" for k in METRICS]
+            cells = [
+                f"{_f(e['metrics'][k]['ours'])} / {_f(e['metrics'][k]['paper'])} ({_f(e['metrics'][k]['difference'], 3)})"
+                for k in METRICS
+            ]
             status = e.get("status") or ("failed: " + e["error"] if e.get("error") else "not run")
             if e.get("e_lower_bound_60s"):
                 lb = e["e_lower_bound_60s"]
                 status += f" at {_f(e.get('t_final'))} s; 60-s e_RMS ≥ {_f(lb['caption'])} (root ≥ {_f(lb['root'])})"
             lines.append(f"| {pair} | " + " | ".join(cells) + f" | {status} | {e.get('verdict') or '—'} |")
         lines.append("")
-    lines += ["## Improvement in e_RMS over DNN+DNN", "",
-              "| topology | pair | ours (paper formula) | ours (relative) | paper table (paper formula) | paper table (relative) | paper's claim |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "## Improvement in e_RMS over DNN+DNN",
+        "",
+        "| topology | pair | ours (paper formula) | ours (relative) | paper table (paper formula) | paper table (relative) | paper's claim |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for top, d in table["improvement_e"].items():
         for pair, v in d.items():
             claim = "—" if v["paper_claimed_pct"] is None else f"{v['paper_claimed_pct']} %"
-            lines.append(f"| {top} | {pair} | {_f(v['ours_paper_formula_pct'])} % | {_f(v['ours_relative_pct'])} % | "
-                         f"{_f(v['paper_table_paper_formula_pct'])} % | {_f(v['paper_table_relative_pct'])} % | {claim} |")
+            lines.append(
+                f"| {top} | {pair} | {_f(v['ours_paper_formula_pct'])} % | {_f(v['ours_relative_pct'])} % | "
+                f"{_f(v['paper_table_paper_formula_pct'])} % | {_f(v['paper_table_relative_pct'])} % | {claim} |"
+            )
     lines += ["", table["improvement_definition"] + ".", "", table["improvement_finding"], ""]
     return "\n".join(lines)

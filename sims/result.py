@@ -35,8 +35,21 @@ __all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "package_versions"]
 
 STATUSES = ("completed", "stopped")
 ARRAY_FIELDS = (
-    "t", "q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2",
-    "phi1", "phi2", "projection_active", "adjacency", "b",
+    "t",
+    "q",
+    "qd",
+    "qhat0",
+    "qhat0d",
+    "u",
+    "q0",
+    "q0d",
+    "theta1",
+    "theta2",
+    "phi1",
+    "phi2",
+    "projection_active",
+    "adjacency",
+    "b",
 )
 
 
@@ -94,9 +107,20 @@ class SimResult:
             raise ValueError(f"status: expected one of {STATUSES}, got {self.status!r}")
         K = len(self.t)
         N = self.config.n_agents
-        expect = {"q": (K, N, 3), "qd": (K, N, 3), "qhat0": (K, N, 3), "qhat0d": (K, N, 3), "u": (K, N, 3),
-                  "q0": (K, 3), "q0d": (K, 3), "phi1": (K, N, 3), "phi2": (K, N, 3),
-                  "projection_active": (K, N, 2), "adjacency": (N, N), "b": (N,)}
+        expect = {
+            "q": (K, N, 3),
+            "qd": (K, N, 3),
+            "qhat0": (K, N, 3),
+            "qhat0d": (K, N, 3),
+            "u": (K, N, 3),
+            "q0": (K, 3),
+            "q0d": (K, 3),
+            "phi1": (K, N, 3),
+            "phi2": (K, N, 3),
+            "projection_active": (K, N, 2),
+            "adjacency": (N, N),
+            "b": (N,),
+        }
         for name, shape in expect.items():
             arr = np.asarray(getattr(self, name))
             if arr.shape != shape:
@@ -151,7 +175,7 @@ class SimResult:
         return path
 
     @classmethod
-    def load(cls, path) -> "SimResult":
+    def load(cls, path) -> SimResult:
         """Read a ``result.npz`` written by :meth:`save` (a directory means ``directory/result.npz``)."""
         path = Path(path)
         if path.is_dir():
@@ -175,4 +199,3 @@ class SimResult:
                 versions=versions,
                 **arrays,
             )
-

@@ -76,9 +76,38 @@ __all__ = [
 ]
 
 SPEC_TABLES = ("base", "grid", "runs")
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086,
-         21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064, 25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048, 29: 2.045, 30: 2.042}
+_T975 = {
+    1: 12.706,
+    2: 4.303,
+    3: 3.182,
+    4: 2.776,
+    5: 2.571,
+    6: 2.447,
+    7: 2.365,
+    8: 2.306,
+    9: 2.262,
+    10: 2.228,
+    11: 2.201,
+    12: 2.179,
+    13: 2.160,
+    14: 2.145,
+    15: 2.131,
+    16: 2.120,
+    17: 2.110,
+    18: 2.101,
+    19: 2.093,
+    20: 2.086,
+    21: 2.080,
+    22: 2.074,
+    23: 2.069,
+    24: 2.064,
+    25: 2.060,
+    26: 2.056,
+    27: 2.052,
+    28: 2.048,
+    29: 2.045,
+    30: 2.042,
+}
 
 
 @dataclass(frozen=True)
@@ -105,11 +134,16 @@ def _param_keys():
 
 def _check_keys(keys, where: str) -> None:
     cfg_keys, gain_keys = _param_keys()
-    bad = sorted(k for k in keys if not (k in cfg_keys or k == "pair" or
-                                         (k.startswith("gains.") and k[len("gains."):] in gain_keys)))
+    bad = sorted(
+        k
+        for k in keys
+        if not (k in cfg_keys or k == "pair" or (k.startswith("gains.") and k[len("gains.") :] in gain_keys))
+    )
     if bad:
-        raise ValueError(f"{where}: unknown keys {bad}; expected SimConfig fields {sorted(cfg_keys)}, 'pair' "
-                         f"({', '.join(PAIR_ARCHS)}) or gains.<name> with name in {sorted(gain_keys)}")
+        raise ValueError(
+            f"{where}: unknown keys {bad}; expected SimConfig fields {sorted(cfg_keys)}, 'pair' "
+            f"({', '.join(PAIR_ARCHS)}) or gains.<name> with name in {sorted(gain_keys)}"
+        )
 
 
 def _apply(base: dict, params: dict, where: str):
@@ -125,7 +159,7 @@ def _apply(base: dict, params: dict, where: str):
                 raise ValueError(f"{where}: give either pair or phi1/phi2, not both")
             d["phi1"], d["phi2"] = PAIR_ARCHS[v]
         elif k.startswith("gains."):
-            gains[k[len("gains."):]] = v
+            gains[k[len("gains.") :]] = v
         else:
             d[k] = v
     if gains:
@@ -196,11 +230,35 @@ def expand_spec(spec: dict) -> list[SweepRun]:
 
 
 #: SimConfig fields that do not enter the closed loop's symbolic graph (initial state, horizon, integrator).
-LOOP_INDEPENDENT_FIELDS = ("seed", "weight_std", "gat_weight_std", "t_final", "dt_out", "radius", "hexagon_phase_deg",
-                           "q0", "q0d", "method", "rtol", "atol", "max_step", "max_num_steps", "rk_substeps", "chunk_time")
+LOOP_INDEPENDENT_FIELDS = (
+    "seed",
+    "weight_std",
+    "gat_weight_std",
+    "t_final",
+    "dt_out",
+    "radius",
+    "hexagon_phase_deg",
+    "q0",
+    "q0d",
+    "method",
+    "rtol",
+    "atol",
+    "max_step",
+    "max_num_steps",
+    "rk_substeps",
+    "chunk_time",
+)
 #: ClosedLoop cached properties that depend only on the graph-defining fields (not ``ode_callback``: it counts calls).
-_SHARED_LOOP_PARTS = ("expressions", "rhs_function", "signals_function", "local_expressions", "local_rhs_function",
-                      "local_signals_function", "_compiled_local", "ode_function")
+_SHARED_LOOP_PARTS = (
+    "expressions",
+    "rhs_function",
+    "signals_function",
+    "local_expressions",
+    "local_rhs_function",
+    "local_signals_function",
+    "_compiled_local",
+    "ode_function",
+)
 
 
 def loop_key(config) -> str:
@@ -272,17 +330,31 @@ def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plo
         cfg = SimConfig.from_dict(dict(config_dict))
         reuse = functools.partial(simulate, loop_factory=cache.make)
         result = reuse(cfg, progress=False)
-        outputs = write_run_outputs(result, directory, certify=True, plots=plots, rerun=rerun, options=options, simulate=reuse)
+        outputs = write_run_outputs(
+            result, directory, certify=True, plots=plots, rerun=rerun, options=options, simulate=reuse
+        )
         err = directory / "error.json"
         if err.exists():
             err.unlink()
-        return {"name": name, "ok": True, "status": result.status, "verdict": outputs["verdict"],
-                "wall_time_s": time.perf_counter() - t0, "build_time_s": result.stats.get("build_time_s"),
-                "loops_reused": cache.reused - reused0, "pid": os.getpid()}
+        return {
+            "name": name,
+            "ok": True,
+            "status": result.status,
+            "verdict": outputs["verdict"],
+            "wall_time_s": time.perf_counter() - t0,
+            "build_time_s": result.stats.get("build_time_s"),
+            "loops_reused": cache.reused - reused0,
+            "pid": os.getpid(),
+        }
     except Exception as exc:  # one failing run must not stop the sweep
         directory.mkdir(parents=True, exist_ok=True)
-        info = {"name": name, "ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(),
-                "wall_time_s": time.perf_counter() - t0}
+        info = {
+            "name": name,
+            "ok": False,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "wall_time_s": time.perf_counter() - t0,
+        }
         write_json(directory / "error.json", info)
         return info
 
@@ -298,8 +370,15 @@ def collect_row(out, run: SweepRun, state: str, info: dict | None = None) -> dic
     """One results row: parameters, caption metrics, certificate verdict, status, wall time, error."""
     d = Path(out) / run.name
     info = info or {}
-    row = {"name": run.name, "state": state, **{f"param.{k}": v for k, v in run.params.items()},
-           "seed": run.config.seed, "phi1": run.config.phi1, "phi2": run.config.phi2, "topology": run.config.topology}
+    row = {
+        "name": run.name,
+        "state": state,
+        **{f"param.{k}": v for k, v in run.params.items()},
+        "seed": run.config.seed,
+        "phi1": run.config.phi1,
+        "phi2": run.config.phi2,
+        "topology": run.config.topology,
+    }
     try:
         m = json.loads((d / "metrics.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -339,9 +418,19 @@ def _dask_client(scheduler, workers, timeout_s=20.0):
     return Client(cluster), cluster
 
 
-def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, rerun: bool = False, plots: bool = False,
-              options=None, progress: bool | None = None, use_dask: bool = True,
-              scheduler_timeout_s: float = 20.0) -> dict:
+def run_sweep(
+    spec,
+    out,
+    *,
+    scheduler: str | None = None,
+    workers: int = 2,
+    rerun: bool = False,
+    plots: bool = False,
+    options=None,
+    progress: bool | None = None,
+    use_dask: bool = True,
+    scheduler_timeout_s: float = 20.0,
+) -> dict:
     """Run every missing run of ``spec`` into ``out`` and write the results table and summary.
 
     Parameters
@@ -388,11 +477,14 @@ def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, reru
                 states[r.name] = "skipped"
                 continue
             if same is False:
-                raise ValueError(f"out: {d} holds a finished run with a different configuration; remove it or use another --out")
+                raise ValueError(
+                    f"out: {d} holds a finished run with a different configuration; remove it or use another --out"
+                )
         todo.append(r)
     executor = "none needed"
     failed = 0
     with Progress(len(todo), "sweep", unit=" runs", enabled=progress) as bar:
+
         def record(name, info):
             nonlocal failed
             infos[name] = info
@@ -405,16 +497,20 @@ def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, reru
         if todo and use_dask:
             client = _dask_client(scheduler, workers, scheduler_timeout_s)
             if client is None:
-                print("lbgnn sweep: dask.distributed is not installed (pip install .[sweep]); running sequentially",
-                      file=sys.stderr)
+                print(
+                    "lbgnn sweep: dask.distributed is not installed (pip install .[sweep]); running sequentially",
+                    file=sys.stderr,
+                )
         if todo and client is not None:
             from dask.distributed import as_completed
 
             cl, cluster = client
             executor = f"dask {'scheduler ' + scheduler if scheduler else f'LocalCluster({workers} workers)'}"
             try:
-                futures = {cl.submit(execute_run, r.name, r.config.to_dict(), str(out), rerun, plots, options,
-                                     pure=False): r for r in todo}
+                futures = {
+                    cl.submit(execute_run, r.name, r.config.to_dict(), str(out), rerun, plots, options, pure=False): r
+                    for r in todo
+                }
                 for fut in as_completed(futures):
                     r = futures[fut]
                     try:
@@ -433,8 +529,15 @@ def run_sweep(spec, out, *, scheduler: str | None = None, workers: int = 2, reru
     summary = summarize(runs, rows)
     files = _write_outputs(out, rows, summary)
     counts = {k: sum(1 for r in rows if r["state"] == k) for k in ("done", "skipped", "failed")}
-    return {"out": str(out), "rows": rows, "counts": counts, "executor": executor,
-            "wall_time_s": time.perf_counter() - t0, "summary": summary, "files": files}
+    return {
+        "out": str(out),
+        "rows": rows,
+        "counts": counts,
+        "executor": executor,
+        "wall_time_s": time.perf_counter() - t0,
+        "summary": summary,
+        "files": files,
+    }
 
 
 def _write_outputs(out: Path, rows: list[dict], summary: dict) -> dict:
@@ -470,7 +573,14 @@ def _stats(values) -> dict:
     v = [x for x in values if math.isfinite(x)]
     n = len(v)
     if n == 0:
-        return {"n": 0, "mean": math.nan, "std": math.nan, "min": math.nan, "max": math.nan, "ci95": [math.nan, math.nan]}
+        return {
+            "n": 0,
+            "mean": math.nan,
+            "std": math.nan,
+            "min": math.nan,
+            "max": math.nan,
+            "ci95": [math.nan, math.nan],
+        }
     mean = sum(v) / n
     std = math.sqrt(sum((x - mean) ** 2 for x in v) / (n - 1)) if n > 1 else math.nan
     half = t_quantile(n - 1) * std / math.sqrt(n) if n > 1 else math.nan
@@ -496,11 +606,14 @@ def summarize(runs: list[SweepRun], rows: list[dict]) -> dict:
         families.setdefault(r.family, []).append(r)
     configs = []
     for fam, members in families.items():
-        entry = {"label": _label(members[0]), "topology": members[0].config.topology,
-                 "pair": f"{members[0].config.phi1}+{members[0].config.phi2}",
-                 "seeds": [m.config.seed for m in members],
-                 "failed": [m.name for m in members if by_name[m.name]["state"] == "failed"],
-                 "metrics": {k: _stats([by_name[m.name][k] for m in members]) for k in METRICS}}
+        entry = {
+            "label": _label(members[0]),
+            "topology": members[0].config.topology,
+            "pair": f"{members[0].config.phi1}+{members[0].config.phi2}",
+            "seeds": [m.config.seed for m in members],
+            "failed": [m.name for m in members if by_name[m.name]["state"] == "failed"],
+            "metrics": {k: _stats([by_name[m.name][k] for m in members]) for k in METRICS},
+        }
         cfg = members[0].config
         if (cfg.phi1, cfg.phi2) != ("dnn", "dnn"):
             base_fam = SweepRun("", {}, cfg.with_(phi1="dnn", phi2="dnn")).family
@@ -513,38 +626,56 @@ def summarize(runs: list[SweepRun], rows: list[dict]) -> dict:
                     rel.append(improvement(d, x, "relative"))
                     pap.append(improvement(d, x, "paper"))
             if base_fam in families:
-                imp = {"seeds": seeds, "relative_pct": rel, "paper_formula_pct": pap,
-                       "relative": _stats(rel), "paper_formula": _stats(pap)}
+                imp = {
+                    "seeds": seeds,
+                    "relative_pct": rel,
+                    "paper_formula_pct": pap,
+                    "relative": _stats(rel),
+                    "paper_formula": _stats(pap),
+                }
                 claim = PAPER_CLAIMED_IMPROVEMENT.get(entry["pair"])
                 imp["paper_claim_pct"] = claim
                 imp["finding"] = _claim_sentence(entry["pair"], cfg.topology, claim, imp)
                 if cfg.t_final < 60.0 - 1e-9:
-                    imp["finding"] += (f" Warning: these runs end at t = {cfg.t_final:g} s, the paper's at 60 s; "
-                                       "the numbers are not comparable with the paper's.")
+                    imp["finding"] += (
+                        f" Warning: these runs end at t = {cfg.t_final:g} s, the paper's at 60 s; "
+                        "the numbers are not comparable with the paper's."
+                    )
                 entry["improvement_e_over_dnn"] = imp
         configs.append(entry)
-    return {"quantity": "Table III caption quantities (mean squares, see sims.metrics); statistics over seeds; "
-                        "ci95 = mean ± t_{0.975,n−1}·std/√n",
-            "improvement_definition": "paired by seed against DNN+DNN with all other settings equal: "
-                                      "relative = 100 (D − X)/D; paper formula = 100 (D − X)/((D + X)/2)",
-            "configurations": configs}
+    return {
+        "quantity": "Table III caption quantities (mean squares, see sims.metrics); statistics over seeds; "
+        "ci95 = mean ± t_{0.975,n−1}·std/√n",
+        "improvement_definition": "paired by seed against DNN+DNN with all other settings equal: "
+        "relative = 100 (D − X)/D; paper formula = 100 (D − X)/((D + X)/2)",
+        "configurations": configs,
+    }
 
 
 def _claim_sentence(pair, topology, claim, imp) -> str:
     pf, rel = imp["paper_formula"], imp["relative"]
     if pf["n"] < 2:
-        return f"{pair}: {pf['n']} paired seed(s): no confidence interval, so nothing can be said about the paper's claim."
+        return (
+            f"{pair}: {pf['n']} paired seed(s): no confidence interval, so nothing can be said about the paper's claim."
+        )
     lo, hi = pf["ci95"]
-    where = "" if topology == PAPER_CLAIMED_IMPROVEMENT["topology"] else \
-        f" (the paper's claim is for the {PAPER_CLAIMED_IMPROVEMENT['topology']} graph, this is {topology})"
+    where = (
+        ""
+        if topology == PAPER_CLAIMED_IMPROVEMENT["topology"]
+        else f" (the paper's claim is for the {PAPER_CLAIMED_IMPROVEMENT['topology']} graph, this is {topology})"
+    )
     if claim is None:
-        return (f"{pair}: improvement (paper formula) {pf['mean']:.3g} %, 95 % CI [{lo:.3g}, {hi:.3g}] % over {pf['n']} "
-                f"seeds; the paper claims no number for this pair.")
+        return (
+            f"{pair}: improvement (paper formula) {pf['mean']:.3g} %, 95 % CI [{lo:.3g}, {hi:.3g}] % over {pf['n']} "
+            f"seeds; the paper claims no number for this pair."
+        )
     inside = lo <= claim <= hi
-    return (f"{pair}: the paper's {claim} % {'lies inside' if inside else 'lies outside'} the 95 % CI "
-            f"[{lo:.3g}, {hi:.3g}] % of the improvement computed with the paper's formula over {pf['n']} seeds "
-            f"(mean {pf['mean']:.3g} %; relative (D − X)/D: mean {rel['mean']:.3g} %, CI "
-            f"[{rel['ci95'][0]:.3g}, {rel['ci95'][1]:.3g}] %){where}.")
+    return (
+        f"{pair}: the paper's {claim} % {'lies inside' if inside else 'lies outside'} the 95 % CI "
+        f"[{lo:.3g}, {hi:.3g}] % of the improvement computed with the paper's formula over {pf['n']} seeds "
+        f"(mean {pf['mean']:.3g} %; relative (D − X)/D: mean {rel['mean']:.3g} %, CI "
+        f"[{rel['ci95'][0]:.3g}, {rel['ci95'][1]:.3g}] %){where}."
+    )
 
 
 def _f(x) -> str:
@@ -553,14 +684,29 @@ def _f(x) -> str:
 
 
 def summary_markdown(summary: dict) -> str:
-    lines = ["# Sweep summary", "", summary["quantity"] + ".", "",
-             "| configuration | seeds | " + " | ".join(METRICS) + " |", "|---" * (len(METRICS) + 2) + "|"]
+    lines = [
+        "# Sweep summary",
+        "",
+        summary["quantity"] + ".",
+        "",
+        "| configuration | seeds | " + " | ".join(METRICS) + " |",
+        "|---" * (len(METRICS) + 2) + "|",
+    ]
     for c in summary["configurations"]:
-        cells = [f"{_f(s['mean'])} ± {_f(s['std'])} [{_f(s['ci95'][0])}, {_f(s['ci95'][1])}] (n={s['n']})"
-                 for s in c["metrics"].values()]
+        cells = [
+            f"{_f(s['mean'])} ± {_f(s['std'])} [{_f(s['ci95'][0])}, {_f(s['ci95'][1])}] (n={s['n']})"
+            for s in c["metrics"].values()
+        ]
         lines.append(f"| {c['label']} | {len(c['seeds'])} | " + " | ".join(cells) + " |")
-    lines += ["", "Cell: mean ± std [95 % CI] (n finite runs).", "", "## Improvement in e_RMS over DNN+DNN", "",
-              summary["improvement_definition"] + ".", ""]
+    lines += [
+        "",
+        "Cell: mean ± std [95 % CI] (n finite runs).",
+        "",
+        "## Improvement in e_RMS over DNN+DNN",
+        "",
+        summary["improvement_definition"] + ".",
+        "",
+    ]
     for c in summary["configurations"]:
         if "improvement_e_over_dnn" in c:
             lines.append(f"- {c['label']}: {c['improvement_e_over_dnn']['finding']}")

@@ -36,7 +36,9 @@ def test_printed_sufficient_conditions_are_exact(conditions):
 def test_planted_wrong_k1_threshold_is_caught():
     S = A.SYMBOLS
     lam, lamb, a1, e1, e3, N, L = (S[k] for k in ("lam_min", "lam_max", "alpha1", "eps1", "eps3", "N", "L"))
-    wrong = lamb / lam**2 * (2 * a1 + a1**2 * e1 + N * L * (2 + e3 + a1 * e3)) + e1 / (2 * lam**2)  # ε1/(2λ²): too small
+    wrong = lamb / lam**2 * (2 * a1 + a1**2 * e1 + N * L * (2 + e3 + a1 * e3)) + e1 / (
+        2 * lam**2
+    )  # ε1/(2λ²): too small
     cond = SufficientCondition("k1 (planted)", A.LAMBDA3[2], S["k1"], wrong, ">")
     rep = A.check_sufficient_conditions([cond], samples=200, infima=False)
     c = rep.checks[0]
@@ -48,14 +50,18 @@ def test_planted_wrong_k1_threshold_is_caught():
 
 def test_planted_wrong_direction_is_caught():
     S = A.SYMBOLS
-    cond = SufficientCondition("epsilon2 (planted)", A.LAMBDA3[1], S["eps2"], 4 * S["alpha2"] / (1 + S["alpha2"] ** 2), "<")
+    cond = SufficientCondition(
+        "epsilon2 (planted)", A.LAMBDA3[1], S["eps2"], 4 * S["alpha2"] / (1 + S["alpha2"] ** 2), "<"
+    )
     c = A.check_sufficient_conditions([cond], samples=200, infima=False).checks[0]
     assert c.verdict is Verdict.VIOLATED and c.counterexample["term_value"] <= 0
 
 
 def test_conservative_threshold_holds_but_says_so():
     S = A.SYMBOLS
-    cond = SufficientCondition("k2 (conservative)", A.LAMBDA3[3], S["k2"], 3 * S["alpha2"] + (1 + S["alpha2"] ** 2) / S["eps2"], ">")
+    cond = SufficientCondition(
+        "k2 (conservative)", A.LAMBDA3[3], S["k2"], 3 * S["alpha2"] + (1 + S["alpha2"] ** 2) / S["eps2"], ">"
+    )
     c = A.check_sufficient_conditions([cond], samples=100, infima=False).checks[0]
     assert c.verdict is Verdict.HOLDS and "conservative" in c.reason
 
@@ -63,7 +69,13 @@ def test_conservative_threshold_holds_but_says_so():
 def test_lyap_dot_sign_error_found_with_expression(chain):
     c = _by_name(chain, "lyap-dot")
     assert c.verdict is Verdict.VIOLATED
-    assert sp.simplify(sp.sympify(c.evidence["true_minus_printed"]) + 2 * sp.Symbol("alpha1") * (sp.Symbol("qt1") ** 2 + sp.Symbol("qt2") ** 2)) == 0
+    assert (
+        sp.simplify(
+            sp.sympify(c.evidence["true_minus_printed"])
+            + 2 * sp.Symbol("alpha1") * (sp.Symbol("qt1") ** 2 + sp.Symbol("qt2") ** 2)
+        )
+        == 0
+    )
     assert any("alpha1 q~" in s for s in c.evidence["culprits"])
     ce = c.counterexample
     q = ce["values"]
@@ -72,7 +84,9 @@ def test_lyap_dot_sign_error_found_with_expression(chain):
 
 def test_corrected_lyap_dot_holds():
     terms = tuple(
-        ("-alpha1 q~ᵀq~", lambda S: -A.SYMBOLS["alpha1"] * A._d(S["q"], S["q"])) if lab.startswith("+alpha1 q~") else (lab, t)
+        ("-alpha1 q~ᵀq~", lambda S: -A.SYMBOLS["alpha1"] * A._d(S["q"], S["q"]))
+        if lab.startswith("+alpha1 q~")
+        else (lab, t)
         for lab, t in A.PAPER_LYAP_DOT.terms
     )
     c = A.check_bound_chain(bounds=(), lyap_dot=LyapDotClaim("lyap-dot corrected", terms), extras=False).checks[0]
@@ -94,7 +108,10 @@ def test_planted_broken_young_bound_is_caught():
     broken = BoundClaim(
         "alpha-youngs-1 without the 1/2",
         A.PAPER_BOUNDS[0].lhs,
-        lambda x: (1 + x["alpha1"] ** 2 * x["lam_max"]) * (x["eps1"] / 4 * np.linalg.norm(x["r1"]) ** 2 + np.linalg.norm(x["q"]) ** 2 / (4 * x["eps1"])),
+        lambda x: (
+            (1 + x["alpha1"] ** 2 * x["lam_max"])
+            * (x["eps1"] / 4 * np.linalg.norm(x["r1"]) ** 2 + np.linalg.norm(x["q"]) ** 2 / (4 * x["eps1"]))
+        ),
         A.PAPER_BOUNDS[0].prepare,
     )
     c = A.check_bound_chain(bounds=(broken,), samples=200, extras=False).checks[1]

@@ -38,7 +38,9 @@ def test_drift_jacobian_matches_finite_differences():
     J = asm.drift_jacobian(Q)
     eps = 1e-6
     for k in range(4):
-        fd = np.stack([(target_drift(Q[k] + eps * e) - target_drift(Q[k] - eps * e)) / (2 * eps) for e in np.eye(6)], axis=1)
+        fd = np.stack(
+            [(target_drift(Q[k] + eps * e) - target_drift(Q[k] - eps * e)) / (2 * eps) for e in np.eye(6)], axis=1
+        )
         assert np.allclose(J[k], fd, atol=1e-7)
     # hand-computed entries: ∂z̈0/∂ẋ0 = −ż0, ∂z̈0/∂ż0 = −ẋ0, ∂ẍ0/∂ż0 = −2 sin(2 ż0)
     assert np.isclose(J[0][2, 3], -Q[0, 5]) and np.isclose(J[0][2, 5], -Q[0, 3])

@@ -31,9 +31,15 @@ def _active_flags(loop, seed=0):
     return loop.signals(X)["projection_active"]  # (K, N, 2), from the monolithic signals Function
 
 
-@pytest.mark.parametrize(("phi1", "theta_bar", "formulation"), [
-    ("gat", 2.0, "local"), ("gat", 50.0, "replicas"), ("gnn", 50.0, "local"), ("gnn", 2.0, "replicas"),
-])
+@pytest.mark.parametrize(
+    ("phi1", "theta_bar", "formulation"),
+    [
+        ("gat", 2.0, "local"),
+        ("gat", 50.0, "replicas"),
+        ("gnn", 50.0, "local"),
+        ("gnn", 2.0, "replicas"),
+    ],
+)
 def test_agrees_with_monolithic_rhs(phi1, theta_bar, formulation):
     loop = ClosedLoop(SimConfig(phi1=phi1, phi2="gnn", theta_bar=theta_bar, **SMALL))
     active = _active_flags(loop)
@@ -47,8 +53,9 @@ def test_agrees_with_monolithic_rhs(phi1, theta_bar, formulation):
 
 def test_agrees_on_the_paper_interaction_and_a_star_and_is_timed():
     # star: the centre's closed neighbourhood is every agent (M = N), the leaves' is 2 (padding exercised)
-    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", topology="star", interaction="paper", n_agents=5,
-                                hidden_gnn=(4, 3)))
+    loop = ClosedLoop(
+        SimConfig(phi1="gnn", phi2="gnn", topology="star", interaction="paper", n_agents=5, hidden_gnn=(4, 3))
+    )
     f = jax_rhs_function(loop)
     assert check_jax_rhs(loop, n_states=2, seed=3, fn=f) <= TOLERANCE
     out = time_jax_rhs(loop, budget_s=0.05, fn=f)

@@ -18,9 +18,13 @@ from benchmarks.scaling import active_work, connected_geometric_graph, run_scali
 
 
 def test_kernel_rows_agree_and_time():
-    tiny = (KernelCase("tiny-gat", "gat", 2, n_agents=3, hidden=(3,)), KernelCase("tiny-gnn", "gnn", 2, n_agents=3, hidden=(3,)))
-    rows = run_kernels(tiny, ("phi", "svjp", "sjvp"), ("sx-vm", "mx-map-vm", "mx-map-thread"), budget_s=0.01,
-                       log=lambda _: None)
+    tiny = (
+        KernelCase("tiny-gat", "gat", 2, n_agents=3, hidden=(3,)),
+        KernelCase("tiny-gnn", "gnn", 2, n_agents=3, hidden=(3,)),
+    )
+    rows = run_kernels(
+        tiny, ("phi", "svjp", "sjvp"), ("sx-vm", "mx-map-vm", "mx-map-thread"), budget_s=0.01, log=lambda _: None
+    )
     assert len(rows) == 18
     for r in rows:
         assert "skipped" not in r, r
@@ -55,8 +59,9 @@ def test_quick_plan_and_json(tmp_path, monkeypatch):
     cfg = bench.plan(bench.parse_args(["--quick"]))
     assert "sx-gcc" not in cfg["formulations"] and max(cfg["sizes"]) <= 12
     out = tmp_path / "b.json"
-    code = bench.main(["--sections", "scaling", "--sizes", "3", "--budget", "0.01", "--rhs-compile-up-to", "0",
-                       "--json", str(out)])
+    code = bench.main(
+        ["--sections", "scaling", "--sizes", "3", "--budget", "0.01", "--rhs-compile-up-to", "0", "--json", str(out)]
+    )
     data = json.loads(out.read_text())
     assert code == 0 and data["machine"]["cpu_count"] >= 1 and data["scaling"][0]["graph"] == "ring"
     rhs = data["rhs_scaling"][0]
@@ -84,10 +89,9 @@ def test_local_kernel_terms_match_network_terms(arch):
 
 
 def test_local_rhs_matches_the_simulator():
+    from benchmarks.rhs import _perturbed_state
     from sims.closed_loop import ClosedLoop
     from sims.config import SimConfig
-
-    from benchmarks.rhs import _perturbed_state
     from sims.fast_rhs import local_rhs_function
 
     loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), phi1="gat", phi2="gnn"))

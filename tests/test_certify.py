@@ -58,8 +58,29 @@ def test_nan_state_is_never_holds():
 
 def test_stopped_run_is_violated():
     res = synthetic(t_final=60.0)
-    res = replace(res, t=res.t[:50], **{k: getattr(res, k)[:50] for k in ("q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2", "phi1", "phi2", "projection_active")},
-                  status="stopped", message="right-hand side non-finite")
+    res = replace(
+        res,
+        t=res.t[:50],
+        **{
+            k: getattr(res, k)[:50]
+            for k in (
+                "q",
+                "qd",
+                "qhat0",
+                "qhat0d",
+                "u",
+                "q0",
+                "q0d",
+                "theta1",
+                "theta2",
+                "phi1",
+                "phi2",
+                "projection_active",
+            )
+        },
+        status="stopped",
+        message="right-hand side non-finite",
+    )
     chk = certify(res, rerun=False).item("run-completed")
     assert chk.verdict is Verdict.VIOLATED and chk.counterexample["t_stop"] == pytest.approx(24.5)
 
@@ -75,6 +96,7 @@ def _fake_simulate(scale):
         res = synthetic(q0=np.tile([1.0, 2.0, 2.0], (121, 1)))
         res = replace(res, config=config, q=res.q - (scale - 1.0))  # e changes by a factor
         return res
+
     return simulate
 
 
@@ -89,15 +111,18 @@ def test_convergence_holds_when_unchanged_and_violated_when_metrics_move():
 
     def broken(config):
         raise RuntimeError("CVODES failed")
+
     chk = certify(base, simulate=broken).item("numerical-convergence")
     assert chk.verdict is Verdict.INCONCLUSIVE and "CVODES" in chk.reason
 
 
 def test_target_bound_with_and_without_bounds():
     t = np.linspace(0, 60, 121)
-    growing = np.stack([t, 2 + t ** 2 / 10, 10 - t], 1)
+    growing = np.stack([t, 2 + t**2 / 10, 10 - t], 1)
     chk = certify(synthetic(q0=growing), rerun=False).item("target-bound")
-    assert chk.verdict is Verdict.VIOLATED and chk.evidence["final_norm_q0"] == pytest.approx(np.linalg.norm(growing[-1]))
+    assert chk.verdict is Verdict.VIOLATED and chk.evidence["final_norm_q0"] == pytest.approx(
+        np.linalg.norm(growing[-1])
+    )
     steady = np.tile([3.0, 4.0, 0.0], (121, 1))
     assert certify(synthetic(q0=steady), rerun=False).item("target-bound").verdict is Verdict.INCONCLUSIVE
     opt = CertifyOptions(q0_bar=5.0 + 1e-9, q0d_bar=1.0)
@@ -130,7 +155,11 @@ def test_input_sets_radius_and_implied_c_zeta():
 
 
 def test_all_items_holding_certifies(monkeypatch):
-    monkeypatch.setattr(certify_mod, "check_gain_conditions", lambda cfg, L=None, L_est=None: Check("gain-conditions", Verdict.HOLDS, {}, "planted"))
+    monkeypatch.setattr(
+        certify_mod,
+        "check_gain_conditions",
+        lambda cfg, L=None, L_est=None: Check("gain-conditions", Verdict.HOLDS, {}, "planted"),
+    )
     q = np.zeros((121, 6, 3))
     q[:, :, 1] = np.arange(6) + 1.0
     q0 = np.tile([0.0, 3.0, 0.0], (121, 1))

@@ -6,8 +6,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from lbgnn_sym.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,7 +30,9 @@ def test_bad_input_exits_2(capsys):
 
 
 def test_console_script_installed():
-    out = subprocess.run([sys.executable, "-m", "lbgnn_sym.cli", "--help"], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "lbgnn_sym.cli", "--help"], capture_output=True, text=True, check=True
+    ).stdout
     assert "info" in out and "jacobian" in out
 
 
@@ -49,7 +49,25 @@ def test_jacobian_command_printed_gat_is_flagged(capsys):
     assert main(["jacobian", "--arch", "gat", "--graph", "ring", "--N", "4", "--hidden", "3,3", "--json"]) == 0
     good = json.loads(capsys.readouterr().out)
     assert good["verdict"] == "holds" and good["max_rel_error_paper"] < 1e-10
-    assert main(["jacobian", "--arch", "gat", "--graph", "ring", "--N", "4", "--hidden", "3,3", "--variant", "printed", "--json"]) == 1
+    assert (
+        main(
+            [
+                "jacobian",
+                "--arch",
+                "gat",
+                "--graph",
+                "ring",
+                "--N",
+                "4",
+                "--hidden",
+                "3,3",
+                "--variant",
+                "printed",
+                "--json",
+            ]
+        )
+        == 1
+    )
     bad = json.loads(capsys.readouterr().out)
     assert bad["verdict"] == "violated" and bad["max_rel_error_paper"] > 0.1
 

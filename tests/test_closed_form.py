@@ -7,6 +7,7 @@ Run with ``-s`` to see the per-block maximum relative errors.
 
 import numpy as np
 import pytest
+from conftest import random_connected_graph
 
 from lbgnn_sym import make_network
 from lbgnn_sym.closed_form import (
@@ -19,8 +20,6 @@ from lbgnn_sym.closed_form import (
     xi_term,
 )
 from lbgnn_sym.graph import named_graph
-
-from conftest import random_connected_graph
 
 HIDDEN = {1: (3,), 2: (3, 4), 3: (3, 4, 3)}
 
@@ -62,8 +61,11 @@ def test_corrected_closed_form_equals_exact_for_all_i_j(arch, k):
     net, kappa, theta = _setup(arch, k, seed=k)
     worst = _block_errors(net, kappa, theta, "corrected")
     off_diagonal = worst.pop("nonzero_off_diagonal")
-    print(f"\n{arch} k={k} corrected, max rel. error per block over all (i, j): "
-          + ", ".join(f"{n} {e:.1e}" for n, e in worst.items()) + f"; {off_diagonal} non-zero j≠i pairs")
+    print(
+        f"\n{arch} k={k} corrected, max rel. error per block over all (i, j): "
+        + ", ".join(f"{n} {e:.1e}" for n, e in worst.items())
+        + f"; {off_diagonal} non-zero j≠i pairs"
+    )
     assert all(np.isfinite(e) for e in worst.values())
     assert max(worst.values()) < 1e-10
     # j ≠ i is really exercised where the graph allows it (N̄_i^{k-1} ≠ {i} needs k ≥ 2)

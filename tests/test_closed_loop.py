@@ -10,13 +10,15 @@ the code under test.
 import numpy as np
 import pytest
 
-from sims.closed_loop import ClosedLoop, StateLayout
+from sims.closed_loop import ClosedLoop
 from sims.config import Gains, SimConfig
 
 
 def _f(Q0):
     x, y, z, xd, yd, zd = Q0
-    return np.array([np.cos(xd) - np.sin(yd) + np.cos(2 * zd), xd - yd + zd + y / np.sqrt(1 + abs(y)), np.sin(yd) - xd * zd])
+    return np.array(
+        [np.cos(xd) - np.sin(yd) + np.cos(2 * zd), xd - yd + zd + y / np.sqrt(1 + abs(y)), np.sin(yd) - xd * zd]
+    )
 
 
 def _h(q, qd, A, i, mode):
@@ -102,8 +104,15 @@ def _random_state(loop, rng, theta_scale):
 )
 def test_rhs_matches_independent_reference(phi1, phi2, topology, interaction):
     cfg = SimConfig(
-        topology=topology, n_agents=4, phi1=phi1, phi2=phi2, hidden_gnn=(3, 3), hidden_dnn=(3, 2, 2),
-        interaction=interaction, theta_bar=2.0, gains=Gains(alpha1=0.7, k1=2.5, k3=0.2, k4=0.3, gamma1=0.6, gamma2=1.3),
+        topology=topology,
+        n_agents=4,
+        phi1=phi1,
+        phi2=phi2,
+        hidden_gnn=(3, 3),
+        hidden_dnn=(3, 2, 2),
+        interaction=interaction,
+        theta_bar=2.0,
+        gains=Gains(alpha1=0.7, k1=2.5, k3=0.2, k4=0.3, gamma1=0.6, gamma2=1.3),
     )
     loop = ClosedLoop(cfg)
     rng = np.random.default_rng(11)

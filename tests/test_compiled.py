@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import os
-import stat
 import shutil
+import stat
 
 import casadi as ca
 import numpy as np
@@ -151,8 +151,9 @@ def test_bundle_shares_one_library_and_declares_the_jacobian_pattern(tmp_path):
     f = ca.Function("bundle_f", [x], [ca.sin(x) * x[0]])  # true Jacobian: diagonal plus column 0
     g = ca.Function("bundle_g", [x], [ca.sum1(x), x[1] * x[2]])
     declared = ca.Sparsity.diag(4)
-    cf, cg = compile_functions([f, g], cache_dir=tmp_path, declared_jacobian_sparsity={"bundle_f": declared},
-                               load_options={"enable_fd": True})
+    cf, cg = compile_functions(
+        [f, g], cache_dir=tmp_path, declared_jacobian_sparsity={"bundle_f": declared}, load_options={"enable_fd": True}
+    )
     assert compile_info(cf).library == compile_info(cg).library and compile_info(cf).cached is False
     v = np.array([0.3, -1.2, 0.7, 2.0])
     np.testing.assert_allclose(np.asarray(cf(v)).ravel(), np.asarray(f(v)).ravel(), rtol=0, atol=1e-15)
@@ -161,10 +162,22 @@ def test_bundle_shares_one_library_and_declares_the_jacobian_pattern(tmp_path):
     assert cf.jac_sparsity(0, 0).nnz() == 4 and cf.jac_sparsity(0, 0) == declared
     # and an integrator can be built on the opaque library (its Jacobian function is never evaluated here)
     X = ca.MX.sym("X", 4)
-    F = ca.integrator("I", "cvodes", {"x": X, "ode": -cf(X)}, 0.0, [0.1],
-                      {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
-    R = ca.integrator("R", "cvodes", {"x": X, "ode": -f(X)}, 0.0, [0.1],
-                      {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
+    F = ca.integrator(
+        "I",
+        "cvodes",
+        {"x": X, "ode": -cf(X)},
+        0.0,
+        [0.1],
+        {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"},
+    )
+    R = ca.integrator(
+        "R",
+        "cvodes",
+        {"x": X, "ode": -f(X)},
+        0.0,
+        [0.1],
+        {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"},
+    )
     np.testing.assert_array_equal(np.asarray(F(x0=v)["xf"]), np.asarray(R(x0=v)["xf"]))
     # same functions again: one cache hit for both
     again = compile_functions([f, g], cache_dir=tmp_path, declared_jacobian_sparsity={"bundle_f": declared})

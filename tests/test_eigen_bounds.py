@@ -56,7 +56,15 @@ def test_paper_setting_path6_pins_024_exact():
     assert rep.lambda_min == pytest.approx((3 - math.sqrt(5)) / 2, abs=1e-13)
     assert rep.lambda_max == pytest.approx((5 + math.sqrt(13)) / 2, abs=1e-13)
     assert rep.relation_min == "above" and rep.verdict is Verdict.HOLDS
-    assert sp.expand(sp.sympify(rep.charpoly) - (sp.Symbol("x") ** 2 - 3 * sp.Symbol("x") + 1) * (sp.Symbol("x") ** 2 - 5 * sp.Symbol("x") + 3) * (sp.Symbol("x") ** 2 - 5 * sp.Symbol("x") + 5)) == 0
+    assert (
+        sp.expand(
+            sp.sympify(rep.charpoly)
+            - (sp.Symbol("x") ** 2 - 3 * sp.Symbol("x") + 1)
+            * (sp.Symbol("x") ** 2 - 5 * sp.Symbol("x") + 3)
+            * (sp.Symbol("x") ** 2 - 5 * sp.Symbol("x") + 5)
+        )
+        == 0
+    )
     assert any("only a lower bound" in note for note in rep.notes)
 
 
@@ -79,7 +87,9 @@ def test_exhaustive_small_values_and_tightness():
     for c in res.per_n:
         assert c.min_lambda_min == pytest.approx(yueh(c.n)[0], abs=1e-12)
         assert c.tight_min  # attained (decided exactly)
-        assert c.decided_by["lambda_min"]["exact-sympy" if c.n > 1 else "exact-descartes"] >= 1  # N = 1: the bound is the rational 1
+        assert (
+            c.decided_by["lambda_min"]["exact-sympy" if c.n > 1 else "exact-descartes"] >= 1
+        )  # N = 1: the bound is the rational 1
         assert c.n == 1 or c.decided_by["lambda_max"]["exact-descartes"] >= 1
         A = eb.adjacency_from_graph6(c.argmin["graph6"])
         assert eb._is_path_pinned_at_end(A, c.argmin["pinned"])
@@ -87,7 +97,21 @@ def test_exhaustive_small_values_and_tightness():
         assert c.tight_max == (c.n > 1)  # N = 1: λ_max = 1 < 2
         assert c.pin_sets == c.graphs * (2**c.n - 1)
     d = json.loads(json.dumps(res.to_dict()))
-    keys = {"n", "graphs", "pin_sets", "min_lambda_min", "argmin", "bound_min", "tight_min", "max_lambda_max", "argmax", "bound_max", "tight_max", "verdict", "decided_by"}
+    keys = {
+        "n",
+        "graphs",
+        "pin_sets",
+        "min_lambda_min",
+        "argmin",
+        "bound_min",
+        "tight_min",
+        "max_lambda_max",
+        "argmax",
+        "bound_max",
+        "tight_max",
+        "verdict",
+        "decided_by",
+    }
     assert d["verdict"] == "holds" and keys <= set(d["per_n"][0])
 
 
@@ -247,7 +271,12 @@ def test_missing_nauty_is_inconclusive(monkeypatch):
 def test_cli(capsys):
     assert main(["eig-bounds", "--n-max", "4", "--json", "--trees", "5"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["verdict"] == "holds" and len(d["per_n"]) == 4 and d["proof_steps"]["verdict"] == "violated" and d["trees"][0]["verdict"] == "holds"
+    assert (
+        d["verdict"] == "holds"
+        and len(d["per_n"]) == 4
+        and d["proof_steps"]["verdict"] == "violated"
+        and d["trees"][0]["verdict"] == "holds"
+    )
     assert main(["eig-bounds", "--graph6", "Ch", "--pinned", "0", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["mode"] == "configuration" and d["graph6"] == "Ch"
@@ -281,6 +310,8 @@ def test_cli_edge_list_file(tmp_path, capsys):
     d = json.loads(capsys.readouterr().out)
     assert d["n"] == 5 and d["relation_min"] == "above"
     # charpoly (x − 1)²(x³ − 7x² + 12x − 1), independently: L + e_4 e_4ᵀ of the spider
-    M = np.array([[1, -1, 0, 0, 0], [-1, 3, -1, -1, 0], [0, -1, 1, 0, 0], [0, -1, 0, 2, -1], [0, 0, 0, -1, 2]], dtype=float)
+    M = np.array(
+        [[1, -1, 0, 0, 0], [-1, 3, -1, -1, 0], [0, -1, 1, 0, 0], [0, -1, 0, 2, -1], [0, 0, 0, -1, 2]], dtype=float
+    )
     assert np.allclose(d["eigenvalues"], np.linalg.eigvalsh(M))
     assert "(x - 1)**2" in d["charpoly"]

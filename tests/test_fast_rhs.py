@@ -41,8 +41,13 @@ def _max_rel(a, b):
 
 @pytest.mark.parametrize(
     "phi1, phi2, topology",
-    [("gat", "gnn", "path"), ("gnn", "gnn", "path"), ("dnn", "dnn", "path"), ("gat", "gnn", "star"),
-     ("gnn", "gat", "ring")],
+    [
+        ("gat", "gnn", "path"),
+        ("gnn", "gnn", "path"),
+        ("dnn", "dnn", "path"),
+        ("gat", "gnn", "star"),
+        ("gnn", "gat", "ring"),
+    ],
 )
 def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
     loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, rhs="local", **SMALL))
@@ -79,8 +84,16 @@ def test_short_run_local_matches_monolithic():
 
 def test_local_jacobian_vector_products_drive_bdf_gmres():
     """BDF-GMRES uses the callback's forward mode: the local run must match the monolithic one."""
-    base = SimConfig(phi1="gnn", phi2="gnn", t_final=0.1, dt_out=0.05, chunk_time=0.1, method="cvodes-bdf-gmres",
-                     n_agents=3, hidden_gnn=(3, 2))
+    base = SimConfig(
+        phi1="gnn",
+        phi2="gnn",
+        t_final=0.1,
+        dt_out=0.05,
+        chunk_time=0.1,
+        method="cvodes-bdf-gmres",
+        n_agents=3,
+        hidden_gnn=(3, 2),
+    )
     mono = simulate(base, progress=False)
     local = simulate(base.with_(rhs="local"), progress=False)
     assert mono.completed and local.completed
@@ -177,9 +190,12 @@ def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents
     loop = ClosedLoop(cfg)
     e = loop.local_expressions
     assert "gnn_rows_local_terms" in str(e["ode"])  # the reduced kernel is the one in the graph
-    assert "gnn_rows_local_terms" not in str(ClosedLoop(cfg.with_(n_agents=6)).local_expressions["ode"])  # 31/37 rows: full
-    R = ca.vertcat(loop.controller_input(ca.SX.sym("q", 3, n_agents), ca.SX.sym("qd", 3, n_agents)),
-                   ca.SX.ones(1, n_agents))
+    assert "gnn_rows_local_terms" not in str(
+        ClosedLoop(cfg.with_(n_agents=6)).local_expressions["ode"]
+    )  # 31/37 rows: full
+    R = ca.vertcat(
+        loop.controller_input(ca.SX.sym("q", 3, n_agents), ca.SX.sym("qd", 3, n_agents)), ca.SX.ones(1, n_agents)
+    )
     Z = ca.mtimes(R, ca.sparsify(ca.DM(loop.net2.adjacency_self.astype(float))))
     rows = _structural_rows(Z.sparsity())
     assert max(len(r) for r in rows) == 6 * 5 + 1 < 6 * n_agents + 1  # 2-hop closed neighbourhood of 5 agents + bias
@@ -201,7 +217,9 @@ def test_projection_as_mx_loops_equals_the_sx_kernel(monkeypatch):
     assert "lbgnn_proj_" not in str(loop.local_expressions["ode"])  # no SX projection kernel in the graph
     X = np.stack(_random_states(loop, seed=41, count=3))
     for x in X:
-        assert _max_rel(np.asarray(loop.local_rhs_function(x)).ravel(), np.asarray(mono.rhs_function(x)).ravel()) < 1e-12
+        assert (
+            _max_rel(np.asarray(loop.local_rhs_function(x)).ravel(), np.asarray(mono.rhs_function(x)).ravel()) < 1e-12
+        )
     got, ref = loop.signals(X), mono.signals(X)
     np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
     assert got["projection_active"].any()

@@ -72,7 +72,18 @@ def test_infimum_is_the_infimum():
 
 
 def test_verify_gains_given_eps_all_hold_with_theorem_constants():
-    g = GainInputs(**HAND, eps1=4.0, eps2=0.5, eps3=4.0, eps_bar1=1.0, eps_bar2=2.0, theta_bar=1.0, eps4=1.0, lambda4=0.05, rho=(0.01, 0.001))
+    g = GainInputs(
+        **HAND,
+        eps1=4.0,
+        eps2=0.5,
+        eps3=4.0,
+        eps_bar1=1.0,
+        eps_bar2=2.0,
+        theta_bar=1.0,
+        eps4=1.0,
+        lambda4=0.05,
+        rho=(0.01, 0.001),
+    )
     r = verify_gains(g)
     assert r.satisfied and r.exit_ok and r.verdict is Verdict.HOLDS
     assert r.k1_min == pytest.approx(36.0) and r.k2_min == pytest.approx(6.0)
@@ -82,7 +93,19 @@ def test_verify_gains_given_eps_all_hold_with_theorem_constants():
     assert c["c_zeta"] == pytest.approx(40.0, rel=1e-9)  # ρ̄⁻¹(0.1 − 0.05 − 0.01) = 0.04/0.001
     assert c["radius_S"] == pytest.approx(math.sqrt(0.5) * 40 - math.sqrt(41.0), rel=1e-9)
     d = r.to_dict()
-    for key in ("lambda_H_min", "lambda_H_max", "eps3_min", "eps1_min", "eps2_max", "k1_min", "k2_min", "lambda3", "lambda3_terms", "conditions", "satisfied"):
+    for key in (
+        "lambda_H_min",
+        "lambda_H_max",
+        "eps3_min",
+        "eps1_min",
+        "eps2_max",
+        "k1_min",
+        "k2_min",
+        "lambda3",
+        "lambda3_terms",
+        "conditions",
+        "satisfied",
+    ):
         assert key in d
     assert len(d["lambda3_terms"]) == 6 and all(set(x) >= {"name", "lhs", "rhs", "holds"} for x in d["conditions"])
     json.dumps(d, allow_nan=False)
@@ -107,8 +130,19 @@ def test_free_eps_decides_at_the_infimum():
 def test_free_eps_consistent_with_infima_random():
     rng = np.random.default_rng(0)
     for _ in range(40):
-        kw = dict(N=int(rng.integers(1, 8)), n=2, L=float(rng.uniform(0, 2)), alpha1=float(rng.uniform(0.1, 3)), alpha2=float(rng.uniform(0.1, 3)),
-                  k1=float(np.exp(rng.uniform(0, 12))), k2=float(np.exp(rng.uniform(0, 4))), k3=0.1, k4=0.1, gamma1=1.0, gamma2=1.0)
+        kw = dict(
+            N=int(rng.integers(1, 8)),
+            n=2,
+            L=float(rng.uniform(0, 2)),
+            alpha1=float(rng.uniform(0.1, 3)),
+            alpha2=float(rng.uniform(0.1, 3)),
+            k1=float(np.exp(rng.uniform(0, 12))),
+            k2=float(np.exp(rng.uniform(0, 4))),
+            k3=0.1,
+            k4=0.1,
+            gamma1=1.0,
+            gamma2=1.0,
+        )
         r = verify_gains(GainInputs(**kw))
         assert r.satisfied == (kw["k1"] > r.k1_inf and kw["k2"] > r.k2_inf)
         assert r.satisfied == (r.lambda3 > 0)
@@ -171,7 +205,18 @@ def test_rho_inverse_and_nan():
 
 
 def test_empty_domain_is_violated():
-    g = GainInputs(**HAND, eps1=4.0, eps2=0.5, eps3=4.0, eps_bar1=1.0, eps_bar2=2.0, theta_bar=1.0, eps4=1.0, lambda4=0.05, rho=(0.2, 1.0))
+    g = GainInputs(
+        **HAND,
+        eps1=4.0,
+        eps2=0.5,
+        eps3=4.0,
+        eps_bar1=1.0,
+        eps_bar2=2.0,
+        theta_bar=1.0,
+        eps4=1.0,
+        lambda4=0.05,
+        rho=(0.2, 1.0),
+    )
     r = verify_gains(g)  # λ3 − λ4 − ρ(0) = 0.1 − 0.05 − 0.2 < 0
     assert r.satisfied and not r.exit_ok
     assert all(c.verdict is Verdict.VIOLATED for c in r.theorem)
@@ -184,7 +229,25 @@ def test_cli_json_exit_codes(capsys):
     assert main(["verify-gains", "--json", "--graph", "path", "--pinned", "0,2,4"]) == 1
     d = json.loads(capsys.readouterr().out)
     assert d["mode"] == "centralised" and d["lambda_H_min"] == pytest.approx(0.381966, rel=1e-5)
-    args = ["verify-gains", "--N", "1", "--n", "1", "--alpha1", "1", "--alpha2", "1", "--k1", "40", "--k2", "10", "--k3", "0.2", "--k4", "0.4"]
+    args = [
+        "verify-gains",
+        "--N",
+        "1",
+        "--n",
+        "1",
+        "--alpha1",
+        "1",
+        "--alpha2",
+        "1",
+        "--k1",
+        "40",
+        "--k2",
+        "10",
+        "--k3",
+        "0.2",
+        "--k4",
+        "0.4",
+    ]
     assert main(args + ["--eps1", "4", "--eps2", "0.5", "--eps3", "4"]) == 0
     capsys.readouterr()
     assert main(args + ["--eps2", "1.5"]) == 2
@@ -193,7 +256,18 @@ def test_cli_json_exit_codes(capsys):
 
 
 def test_radius_U_floor_from_theta_bar_term():
-    g = GainInputs(**HAND, eps1=4.0, eps2=0.5, eps3=4.0, eps_bar1=0.0, eps_bar2=0.0, theta_bar=3.0, eps4=1e9, lambda4=0.09, rho=(0.0, 1e-6))
+    g = GainInputs(
+        **HAND,
+        eps1=4.0,
+        eps2=0.5,
+        eps3=4.0,
+        eps_bar1=0.0,
+        eps_bar2=0.0,
+        theta_bar=3.0,
+        eps4=1e9,
+        lambda4=0.09,
+        rho=(0.0, 1e-6),
+    )
     r = verify_gains(g)
     assert r.constants["lambda1"] == 0.5 and r.constants["lambda2"] == 1.0
     floor = math.sqrt(1.0 * (0.2 + 0.4) / (0.5 * 0.2))  # sqrt(λ2 (k3+k4)/(λ1 min(k3,k4))) = sqrt(6)
@@ -205,6 +279,9 @@ def test_mixed_given_and_free_eps():
     r = verify_gains(GainInputs(**HAND, eps2=0.5))  # ε2 given, (ε1, ε3) free
     assert r.k2_min == pytest.approx(6.0) and r.k1_min == pytest.approx(32.5)
     names = {c.name for c in r.conditions}
-    assert "k1 > inf over admissible eps (exists eps)" in names and "k2 > inf over admissible eps (exists eps)" not in names
+    assert (
+        "k1 > inf over admissible eps (exists eps)" in names
+        and "k2 > inf over admissible eps (exists eps)" not in names
+    )
     with pytest.raises(ValueError, match="eps1"):
         verify_gains(GainInputs(**HAND, eps1=4.0))  # ε1 without ε3

@@ -37,7 +37,10 @@ def test_short_run_completes_with_finite_states(short_run):
     Q = np.concatenate([r.q0[0], r.q0d[0]])
     h = 0.001
     for _ in range(500):
-        k1 = f(Q); k2 = f(Q + h / 2 * k1); k3 = f(Q + h / 2 * k2); k4 = f(Q + h * k3)
+        k1 = f(Q)
+        k2 = f(Q + h / 2 * k1)
+        k3 = f(Q + h / 2 * k2)
+        k4 = f(Q + h * k3)
         Q = Q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     assert np.allclose(Q[:3], r.q0[-1], atol=1e-5)
 
@@ -55,7 +58,13 @@ def test_rk4_converges_to_the_cvodes_solution():
 def test_literal_interaction_stops_with_the_documented_message():
     # phase 0 puts agents 1 and 2 (neighbours on the path) level at y = 10 sin 60°
     cfg = SimConfig(
-        n_agents=6, hidden_gnn=(3, 3), hexagon_phase_deg=0.0, interaction="paper", t_final=0.3, dt_out=0.05, max_num_steps=300
+        n_agents=6,
+        hidden_gnn=(3, 3),
+        hexagon_phase_deg=0.0,
+        interaction="paper",
+        t_final=0.3,
+        dt_out=0.05,
+        max_num_steps=300,
     )
     r = simulate(cfg, progress=False)
     assert r.status == "stopped"
@@ -116,8 +125,10 @@ def test_cli_runs_from_toml_with_overrides(tmp_path, capsys):
     toml = tmp_path / "run.toml"
     toml.write_text("[run]\nn_agents = 3\nhidden_gnn = [2, 2]\nt_final = 0.1\ndt_out = 0.05\n")
     out = tmp_path / "run"
-    code = main(["simulate", "--config", str(toml), "--seed", "3", "--pinned", "1", "--no-rerun", "--out", str(out), "--json"],
-                commands=[SIMULATE])
+    code = main(
+        ["simulate", "--config", str(toml), "--seed", "3", "--pinned", "1", "--no-rerun", "--out", str(out), "--json"],
+        commands=[SIMULATE],
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["status"] == "completed" and code in (0, 1)  # 1 only if a certificate item does not hold
     assert data["config"]["seed"] == 3 and data["config"]["n_agents"] == 3 and data["config"]["pinned"] == [1]

@@ -66,7 +66,11 @@ def test_planted_wrong_closed_form_is_violated_and_replayable(monkeypatch):
 
 
 def test_nan_closed_form_is_inconclusive(monkeypatch):
-    monkeypatch.setattr(closed_form, "paper_jacobian", lambda net, kappa, theta, i, j, variant="corrected": np.full((net.d_out, net.n_params), np.nan))
+    monkeypatch.setattr(
+        closed_form,
+        "paper_jacobian",
+        lambda net, kappa, theta, i, j, variant="corrected": np.full((net.d_out, net.n_params), np.nan),
+    )
     res = check_jacobians(JacobianCheckConfig(arch="dnn", seed=0, variants=("corrected",), **SMALL))
     assert _lemma_check(res, "corrected").verdict is Verdict.INCONCLUSIVE
     assert res.verdict is Verdict.INCONCLUSIVE

@@ -19,19 +19,28 @@ def synthetic(t_final=60.0, dt=0.5, topology="path", interaction="regularized", 
     K, N = t.size, cfg.n_agents
     status = arrays.pop("status", "completed")
     base = {name: np.zeros((K, N, 3)) for name in ("q", "qd", "qhat0", "qhat0d", "u", "phi1", "phi2")}
-    base.update(q0=np.zeros((K, 3)), q0d=np.zeros((K, 3)), theta1=np.zeros((K, N, 4)), theta2=np.zeros((K, N, 4)),
-                projection_active=np.zeros((K, N, 2), bool))
+    base.update(
+        q0=np.zeros((K, 3)),
+        q0d=np.zeros((K, 3)),
+        theta1=np.zeros((K, N, 4)),
+        theta2=np.zeros((K, N, 4)),
+        projection_active=np.zeros((K, N, 2), bool),
+    )
     for k, v in arrays.items():
         base[k] = v(t) if callable(v) else v
-    return SimResult(config=cfg, t=t, adjacency=cfg.adjacency(), b=cfg.pin_vector(), status=status,
-                     message="", **base)
+    return SimResult(config=cfg, t=t, adjacency=cfg.adjacency(), b=cfg.pin_vector(), status=status, message="", **base)
 
 
 def paper_f(Q):
     """The paper's f written out independently (sec:simulation)."""
     x, y, z, xd, yd, zd = Q
-    return np.array([math.cos(xd) - math.sin(yd) + math.cos(2 * zd), xd - yd + zd + y / math.sqrt(1 + abs(y)),
-                     math.sin(yd) - xd * zd])
+    return np.array(
+        [
+            math.cos(xd) - math.sin(yd) + math.cos(2 * zd),
+            xd - yd + zd + y / math.sqrt(1 + abs(y)),
+            math.sin(yd) - xd * zd,
+        ]
+    )
 
 
 def test_mean_square_and_root_closed_form():
@@ -82,7 +91,7 @@ def test_compute_metrics_known_values():
     assert m.complete and not m.notes
     # Φ̂2 = 0 and the agents are all at the origin: h_x = Σ_j 1/(20000·0 + 1) = deg(i), the other components 0
     deg = res.adjacency.sum(axis=1)
-    assert m.caption["phi2_10_60"] == pytest.approx(np.mean(deg ** 2))
+    assert m.caption["phi2_10_60"] == pytest.approx(np.mean(deg**2))
     assert m.root["phi2_0_10"] == pytest.approx(np.mean(deg))
     d = m.to_dict()
     assert d["caption"]["e"] == pytest.approx(9.0) and "no square root" in d["definition"]["caption"]

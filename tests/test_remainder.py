@@ -41,7 +41,11 @@ def test_remainder_equals_integral_form():
     # an independent reference for T: plain forward evaluations and the exact Jacobian
     moved = theta.copy()
     moved[:, 1] += tilde[:, 1]
-    ref = net.forward(kappa, moved)[:, 0] - net.forward(kappa, theta)[:, 0] - net.jacobian(kappa, theta, 0, 1) @ tilde[:, 1]
+    ref = (
+        net.forward(kappa, moved)[:, 0]
+        - net.forward(kappa, theta)[:, 0]
+        - net.jacobian(kappa, theta, 0, 1) @ tilde[:, 1]
+    )
     np.testing.assert_allclose(out["T"], ref, atol=1e-12)
 
 
@@ -59,7 +63,9 @@ def test_rescaling_keeps_outputs_and_scales_input_hessian_block():
     np.testing.assert_allclose(net.forward(k2, t2), net.forward(kappa, theta), rtol=1e-12)
     assert np.all(np.linalg.norm(t2, axis=0) <= np.linalg.norm(theta, axis=0) + 1e-15)
     b = net.blocks[0]
-    rows = [b.start + c * b.shape[0] + r for c in range(b.shape[1]) for r in range(b.shape[0] - 1)]  # non-bias rows of W^(0)
+    rows = [
+        b.start + c * b.shape[0] + r for c in range(b.shape[1]) for r in range(b.shape[0] - 1)
+    ]  # non-bias rows of W^(0)
     h1 = net.hessian(kappa, theta, 0, 0)[0][np.ix_(rows, rows)]
     h2 = net.hessian(k2, t2, 0, 0)[0][np.ix_(rows, rows)]
     np.testing.assert_allclose(h2, 100.0 * h1, rtol=1e-9, atol=1e-12)
@@ -150,7 +156,9 @@ def test_quick_run_gnn_one_layer():
 
 
 def test_decomposition_of_eq_taylor_approx_misses_mixed_blocks():
-    cfg = RemainderConfig(arch="gnn", graph="path", n_nodes=3, hidden=(2, 2), n_levels=3, n_samples=1, n_starts=0, n_identity_draws=1)
+    cfg = RemainderConfig(
+        arch="gnn", graph="path", n_nodes=3, hidden=(2, 2), n_levels=3, n_samples=1, n_starts=0, n_identity_draws=1
+    )
     res = check_remainder(cfg, quick=True, use_ipopt=False)
     chk = next(c for c in res.checks if c.name == "taylor-approx-decomposition")
     assert chk.verdict is Verdict.VIOLATED

@@ -15,8 +15,11 @@ TINY = {"t_final": 0.3, "dt_out": 0.05, "hidden_gnn": [3, 3], "hidden_dnn": [3]}
 
 
 def test_expand_cartesian_pair_gains_and_extra_runs():
-    spec = {"base": TINY, "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1, 2], "gains.k1": [6.5, 7.0]},
-            "runs": [{"topology": "ring", "pair": "gnn+gnn"}]}
+    spec = {
+        "base": TINY,
+        "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1, 2], "gains.k1": [6.5, 7.0]},
+        "runs": [{"topology": "ring", "pair": "gnn+gnn"}],
+    }
     runs = expand_spec(spec)
     assert len(runs) == 2 * 3 * 2 + 1
     r = runs[0]
@@ -38,18 +41,21 @@ def test_duplicates_removed_and_empty_grid_is_base_run():
     assert len(expand_spec({"base": TINY})) == 1
 
 
-@pytest.mark.parametrize("spec, match", [
-    ({"grid": {"sede": [0]}}, "sede"),
-    ({"grid": {"gains.k9": [1.0]}}, "gains.k9"),
-    ({"base": {"t_finall": 1.0}}, "t_finall"),
-    ({"grid": {"seed": 0}}, "non-empty list"),
-    ({"grid": {"seed": []}}, "non-empty list"),
-    ({"gird": {}}, "gird"),
-    ({"grid": {"pair": ["gat+gat"]}}, "pair"),
-    ({"grid": {"pair": ["gat+gnn"], "phi1": ["dnn"]}}, "not both"),
-    ({"grid": {"t_final": [-1.0]}}, "t_final"),
-    ({"runs": [{"bogus": 1}]}, "bogus"),
-])
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ({"grid": {"sede": [0]}}, "sede"),
+        ({"grid": {"gains.k9": [1.0]}}, "gains.k9"),
+        ({"base": {"t_finall": 1.0}}, "t_finall"),
+        ({"grid": {"seed": 0}}, "non-empty list"),
+        ({"grid": {"seed": []}}, "non-empty list"),
+        ({"gird": {}}, "gird"),
+        ({"grid": {"pair": ["gat+gat"]}}, "pair"),
+        ({"grid": {"pair": ["gat+gnn"], "phi1": ["dnn"]}}, "not both"),
+        ({"grid": {"t_final": [-1.0]}}, "t_final"),
+        ({"runs": [{"bogus": 1}]}, "bogus"),
+    ],
+)
 def test_validation_names_the_key(spec, match):
     with pytest.raises(ValueError, match=match):
         expand_spec(spec)
@@ -72,8 +78,13 @@ def test_summary_pairs_improvement_by_seed():
     for r in runs:
         D, X = e[r.config.seed]
         val = D if r.config.phi1 == "dnn" else X
-        rows.append({"name": r.name, "state": "done", **{k: val for k in ("e", "edot", "phi1_0_10", "phi1_10_60",
-                                                                          "phi2_0_10", "phi2_10_60", "u")}})
+        rows.append(
+            {
+                "name": r.name,
+                "state": "done",
+                **{k: val for k in ("e", "edot", "phi1_0_10", "phi1_10_60", "phi2_0_10", "phi2_10_60", "u")},
+            }
+        )
     summ = summarize(runs, rows)
     gat = [c for c in summ["configurations"] if c["pair"] == "gat+gnn"][0]
     imp = gat["improvement_e_over_dnn"]
@@ -85,9 +96,12 @@ def test_summary_pairs_improvement_by_seed():
     assert ("inside" in imp["finding"]) == (lo <= 48.1 <= hi)
 
 
-SPEC = {"base": TINY, "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1]},
-        # fails inside simulate (the local kernel covers two hidden layers only; SimConfig cannot see that)
-        "runs": [{"pair": "gnn+gnn", "rhs": "local", "hidden_gnn": [3, 3, 3]}]}
+SPEC = {
+    "base": TINY,
+    "grid": {"pair": ["dnn+dnn", "gat+gnn"], "seed": [0, 1]},
+    # fails inside simulate (the local kernel covers two hidden layers only; SimConfig cannot see that)
+    "runs": [{"pair": "gnn+gnn", "rhs": "local", "hidden_gnn": [3, 3, 3]}],
+}
 
 
 def _final_states(out, rows):
@@ -160,23 +174,44 @@ def test_cli_sweep_json(tmp_path):
     import sys
 
     spec = tmp_path / "s.toml"
-    spec.write_text('[base]\nt_final = 0.3\ndt_out = 0.05\nhidden_gnn = [3, 3]\nhidden_dnn = [3]\n[grid]\nseed = [0]\n')
-    p = subprocess.run([sys.executable, "-m", "lbgnn_sym.cli", "sweep", "--spec", str(spec), "--out", str(tmp_path / "o"),
-                        "--sequential", "--json"], capture_output=True, text=True, timeout=120)
+    spec.write_text("[base]\nt_final = 0.3\ndt_out = 0.05\nhidden_gnn = [3, 3]\nhidden_dnn = [3]\n[grid]\nseed = [0]\n")
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lbgnn_sym.cli",
+            "sweep",
+            "--spec",
+            str(spec),
+            "--out",
+            str(tmp_path / "o"),
+            "--sequential",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
     assert data["counts"] == {"done": 1, "skipped": 0, "failed": 0} and data["executor"] == "sequential"
     bad = tmp_path / "b.toml"
-    bad.write_text('[grid]\nsede = [0]\n')
-    p = subprocess.run([sys.executable, "-m", "lbgnn_sym.cli", "sweep", "--spec", str(bad), "--out", str(tmp_path / "o2")],
-                       capture_output=True, text=True, timeout=120)
+    bad.write_text("[grid]\nsede = [0]\n")
+    p = subprocess.run(
+        [sys.executable, "-m", "lbgnn_sym.cli", "sweep", "--spec", str(bad), "--out", str(tmp_path / "o2")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2 and "sede" in p.stderr
 
 
 def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsys):
     import sims.sweep as sweep
 
-    monkeypatch.setattr(sweep, "_dask_client", lambda scheduler, workers, timeout_s: None)  # as if dask were not importable
+    monkeypatch.setattr(
+        sweep, "_dask_client", lambda scheduler, workers, timeout_s: None
+    )  # as if dask were not importable
     res = run_sweep({"base": TINY}, tmp_path, workers=2)
     assert res["executor"] == "sequential" and res["counts"]["done"] == 1
     assert "dask.distributed is not installed" in capsys.readouterr().err

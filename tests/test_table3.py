@@ -27,7 +27,9 @@ def test_spot_cells_against_the_printed_table():
     assert paper_value("complete", "dnn+dnn", "phi2_0_10") == 0.8817
     assert paper_value("tree", "gnn+gnn", "phi1_10_60") == 0.4919
     assert paper_value("tree", "gat+gnn", "edot") == 0.3900
-    assert len(PAPER_TABLE3) == 5 and all(len(b) == 3 and all(len(r) == 7 for r in b.values()) for b in PAPER_TABLE3.values())
+    assert len(PAPER_TABLE3) == 5 and all(
+        len(b) == 3 and all(len(r) == 7 for r in b.values()) for b in PAPER_TABLE3.values()
+    )
     with pytest.raises(ValueError, match="topology"):
         paper_value("grid", "dnn+dnn", "e")
 
@@ -35,7 +37,11 @@ def test_spot_cells_against_the_printed_table():
 @pytest.mark.skipif(not PAPER.exists(), reason="paper source not available")
 def test_full_transcription_matches_the_latex():
     tex = PAPER.read_text(encoding="utf-8")
-    block = tex[tex.index(r"\label{tab:compare-results}"): tex.index(r"\end{tabular}", tex.index(r"\label{tab:compare-results}"))]
+    block = tex[
+        tex.index(r"\label{tab:compare-results}") : tex.index(
+            r"\end{tabular}", tex.index(r"\label{tab:compare-results}")
+        )
+    ]
     rows = re.findall(r"^(DNN|GNN|GAT)\$\+\$(DNN|GNN) &  & (.*?)\\tabularnewline", block, flags=re.M)
     assert len(rows) == 15
     for k, (a, b, cells) in enumerate(rows):
@@ -65,8 +71,13 @@ def _fast_simulate(calls):
         calls.append((config.topology, config.phi1, config.phi2, config.rtol))
         if config.topology == "star" and config.phi1 == "gat":
             raise RuntimeError("planted failure")
-        res = synthetic(t_final=config.t_final, dt=config.dt_out, q0=np.tile([1.0, 2.0, 2.0], (int(round(config.t_final / config.dt_out)) + 1, 1)))
+        res = synthetic(
+            t_final=config.t_final,
+            dt=config.dt_out,
+            q0=np.tile([1.0, 2.0, 2.0], (int(round(config.t_final / config.dt_out)) + 1, 1)),
+        )
         return replace(res, config=config)
+
     return simulate
 
 
@@ -76,25 +87,50 @@ def test_reproduce_is_resumable_and_records_failures(tmp_path):
 
     calls = []
     base = SimConfig(t_final=2.0, dt_out=0.5)
-    out = reproduce(tmp_path, topologies=["path", "star"], base_config=base, rerun=False, plots=False, simulate=_fast_simulate(calls))
+    out = reproduce(
+        tmp_path,
+        topologies=["path", "star"],
+        base_config=base,
+        rerun=False,
+        plots=False,
+        simulate=_fast_simulate(calls),
+    )
     assert out["counts"] == {"done": 5, "skipped": 0, "failed": 1}
     assert len(calls) == 6
     err = json.loads((tmp_path / "star-gat-gnn" / "error.json").read_text())
     assert "planted failure" in err["error"]
     cell = out["table"]["cells"]["path"]["dnn+dnn"]["metrics"]["e"]
-    assert cell["ours"] == pytest.approx(9.0) and cell["paper"] == 0.4615 and cell["difference"] == pytest.approx(9.0 - 0.4615)
+    assert (
+        cell["ours"] == pytest.approx(9.0)
+        and cell["paper"] == 0.4615
+        and cell["difference"] == pytest.approx(9.0 - 0.4615)
+    )
     assert np.isnan(out["table"]["cells"]["path"]["dnn+dnn"]["metrics"]["phi1_10_60"]["ours"])  # 2 s run: empty window
     md = (tmp_path / "table3.md").read_text()
     assert "## path" in md and "failed: RuntimeError: planted failure" in md
     json.loads((tmp_path / "table3.json").read_text())
     # second call: only the failed run is redone
     calls.clear()
-    out = reproduce(tmp_path, topologies=["path", "star"], base_config=base, rerun=False, plots=False, simulate=_fast_simulate(calls))
+    out = reproduce(
+        tmp_path,
+        topologies=["path", "star"],
+        base_config=base,
+        rerun=False,
+        plots=False,
+        simulate=_fast_simulate(calls),
+    )
     assert calls == [("star", "gat", "gnn", base.rtol)]
     assert out["counts"] == {"done": 0, "skipped": 5, "failed": 1}
     # a finished run with another configuration is not silently reused
     with pytest.raises(ValueError, match="different configuration"):
-        reproduce(tmp_path, topologies=["path"], base_config=base.with_(seed=1), rerun=False, plots=False, simulate=_fast_simulate(calls))
+        reproduce(
+            tmp_path,
+            topologies=["path"],
+            base_config=base.with_(seed=1),
+            rerun=False,
+            plots=False,
+            simulate=_fast_simulate(calls),
+        )
 
 
 def test_reproduce_rejects_bad_lists(tmp_path):

@@ -25,8 +25,8 @@ and see it reported ``violated`` with the failing expression and numbers.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import sympy as sp
@@ -99,21 +99,30 @@ class AlgebraReport:
         return combine(self.checks)
 
     def to_dict(self) -> dict:
-        return jsonable({"title": self.title, "verdict": self.verdict.value, "checks": [c.to_dict() for c in self.checks], "notes": list(self.notes)})
+        return jsonable(
+            {
+                "title": self.title,
+                "verdict": self.verdict.value,
+                "checks": [c.to_dict() for c in self.checks],
+                "notes": list(self.notes),
+            }
+        )
 
     def summary(self) -> str:
         lines = [f"{self.title}: {self.verdict.value}"]
         for c in self.checks:
             lines.append(f"  [{c.verdict.value:>12}] {c.name}: {c.reason}")
             if c.verdict is Verdict.VIOLATED and c.counterexample:
-                ce = {k: v for k, v in jsonable(c.counterexample).items() if not isinstance(v, list) and len(str(v)) < 200}
+                ce = {
+                    k: v for k, v in jsonable(c.counterexample).items() if not isinstance(v, list) and len(str(v)) < 200
+                }
                 lines.append("                 counterexample: " + ", ".join(f"{k}={v}" for k, v in ce.items()))
         if self.notes:
             lines.append("  notes on the text:")
             lines += [f"    - {n}" for n in self.notes]
         return "\n".join(lines)
 
-    def __add__(self, other: "AlgebraReport") -> "AlgebraReport":
+    def __add__(self, other: AlgebraReport) -> AlgebraReport:
         return AlgebraReport(f"{self.title} + {other.title}", self.checks + other.checks, self.notes + other.notes)
 
 
@@ -165,7 +174,9 @@ PAPER_CONDITIONS: tuple[SufficientCondition, ...] = (
         ">",
         "sup over eps1 of lambda3 term 1 (= alpha1 - c/(2 eps3)) > 0, i.e. the denominator of eq. epsilon1 is positive",
     ),
-    SufficientCondition("epsilon1", LAMBDA3[0], e1, _A / (2 * a1 - _C / e3), ">", "lambda3 term 1 > 0 (given eq. epsilon3)"),
+    SufficientCondition(
+        "epsilon1", LAMBDA3[0], e1, _A / (2 * a1 - _C / e3), ">", "lambda3 term 1 > 0 (given eq. epsilon3)"
+    ),
     SufficientCondition("epsilon2", LAMBDA3[1], e2, 2 * a2 / (1 + a2**2), "<", "lambda3 term 2 > 0"),
     SufficientCondition(
         "k1",
@@ -189,7 +200,12 @@ def _check_condition(cond: SufficientCondition, rng: np.random.Generator, sample
     sols = [s for s in sp.solve(sp.Eq(cond.term, 0), cond.variable) if s.is_real is not False]
     evidence = {"term": str(cond.term), "printed_threshold": str(cond.printed), "meaning": cond.meaning}
     if len(sols) != 1:
-        return Check(cond.name, Verdict.INCONCLUSIVE, evidence, reason=f"term = 0 has {len(sols)} solutions in {cond.variable}: {sols}")
+        return Check(
+            cond.name,
+            Verdict.INCONCLUSIVE,
+            evidence,
+            reason=f"term = 0 has {len(sols)} solutions in {cond.variable}: {sols}",
+        )
     exact = sp.simplify(sols[0])
     slope = sp.simplify(sp.diff(cond.term, cond.variable))
     evidence.update({"exact_threshold": str(exact), "d_term_d_variable": str(slope)})
@@ -235,10 +251,20 @@ def _check_condition(cond: SufficientCondition, rng: np.random.Generator, sample
             counterexample={**v, "slope": sl},
         )
     if diff == 0:
-        return Check(cond.name, Verdict.HOLDS, evidence, reason=f"exact: term > 0 <=> {cond.variable} {cond.relation} {exact} (sympy), slope sign checked on {samples} samples")
+        return Check(
+            cond.name,
+            Verdict.HOLDS,
+            evidence,
+            reason=f"exact: term > 0 <=> {cond.variable} {cond.relation} {exact} (sympy), slope sign checked on {samples} samples",
+        )
     sign = diff.is_nonnegative if want_up else diff.is_nonpositive
     if sign:
-        return Check(cond.name, Verdict.HOLDS, evidence, reason=f"conservative: printed - exact = {diff} has the safe sign (sympy)")
+        return Check(
+            cond.name,
+            Verdict.HOLDS,
+            evidence,
+            reason=f"conservative: printed - exact = {diff} has the safe sign (sympy)",
+        )
     return Check(
         cond.name,
         Verdict.INCONCLUSIVE,
@@ -263,7 +289,12 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
         worst = max(worst, abs(G.k2_infimum(x)[0] - float(closed.subs(a2, x))) / float(closed.subs(a2, x)))
     ev = {"limit": str(lim), "closed_form": str(closed), "max_rel_diff_vs_gains": worst}
     out.append(
-        Check("k2 infimum = 2 alpha2 + (1+alpha2^2)^2/(2 alpha2)", Verdict.HOLDS, ev, reason="sympy limit at eps2 -> 2 alpha2/(1+alpha2^2) of a decreasing threshold; gains.k2_infimum agrees")
+        Check(
+            "k2 infimum = 2 alpha2 + (1+alpha2^2)^2/(2 alpha2)",
+            Verdict.HOLDS,
+            ev,
+            reason="sympy limit at eps2 -> 2 alpha2/(1+alpha2^2) of a decreasing threshold; gains.k2_infimum agrees",
+        )
         if ok_sym and worst < 1e-12
         else Check("k2 infimum", Verdict.VIOLATED, ev, reason="closed form disagrees", counterexample=ev)
     )
@@ -284,12 +315,28 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
             ref = _num(closed, v)
             got = G.k1_infimum(v["N"], v["L"], v["alpha1"], v["lam_min"], v["lam_max"])[0]
             worst = max(worst, abs(got - ref) / ref)
-        ev.update({"eps3_star": str(sp.simplify(crit[0])), "value": str(val), "closed_form": str(closed), "difference": str(d), "second_derivative": str(d2), "max_rel_diff_vs_gains": worst})
+        ev.update(
+            {
+                "eps3_star": str(sp.simplify(crit[0])),
+                "value": str(val),
+                "closed_form": str(closed),
+                "difference": str(d),
+                "second_derivative": str(d2),
+                "max_rel_diff_vs_gains": worst,
+            }
+        )
         convex = sp.simplify(d2.subs(e3, crit[0]))
         ev["second_derivative_at_critical_point"] = str(convex)
-        good = d == 0 and worst < 1e-10 and sp.simplify(crit[0] - (_A + _C) / (2 * a1)) == 0 and bool(convex.is_positive)
+        good = (
+            d == 0 and worst < 1e-10 and sp.simplify(crit[0] - (_A + _C) / (2 * a1)) == 0 and bool(convex.is_positive)
+        )
         out.append(
-            Check("k1 infimum = (2 a1 lmax + 2 N L lmax + (a+c)^2/(2 a1))/lmin^2", Verdict.HOLDS, ev, reason="sympy: unique admissible critical point eps3* = eps1* = (a+c)/(2 alpha1), convex there; gains.k1_infimum agrees")
+            Check(
+                "k1 infimum = (2 a1 lmax + 2 N L lmax + (a+c)^2/(2 a1))/lmin^2",
+                Verdict.HOLDS,
+                ev,
+                reason="sympy: unique admissible critical point eps3* = eps1* = (a+c)/(2 alpha1), convex there; gains.k1_infimum agrees",
+            )
             if good
             else Check("k1 infimum", Verdict.VIOLATED, ev, reason=f"closed form off by {d}", counterexample=ev)
         )
@@ -299,7 +346,9 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
         v = _sample_params(rng)
         args = (v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], v["lam_min"], v["lam_max"])
         m1, m2, m3 = G.lambda3_maximising_eps(*args)
-        tt = lambda x1, x2, x3: G.lambda3_terms(v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], 1e9, 1e9, v["lam_min"], v["lam_max"], x1, x2, x3)  # noqa: E731
+        tt = lambda x1, x2, x3: G.lambda3_terms(
+            v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], 1e9, 1e9, v["lam_min"], v["lam_max"], x1, x2, x3
+        )  # noqa: E731
         best = tt(m1, m2, m3)
         b13, b24 = min(best[0], best[2]), min(best[1], best[3])
         for _ in range(20):
@@ -311,9 +360,20 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
     tol = 1e-9
     ev = {"max_improvement_found": worst_gain, "tol": tol}
     out.append(
-        Check("lambda3 maximiser (closed form in verification.gains)", Verdict.HOLDS, ev, reason=f"no perturbed point improves min(T1,T3) or min(T2,T4) by more than {tol}")
+        Check(
+            "lambda3 maximiser (closed form in verification.gains)",
+            Verdict.HOLDS,
+            ev,
+            reason=f"no perturbed point improves min(T1,T3) or min(T2,T4) by more than {tol}",
+        )
         if worst_gain <= tol * 10
-        else Check("lambda3 maximiser", Verdict.VIOLATED, ev, reason=f"a perturbed point is better by {worst_gain:.3g}", counterexample=ce)
+        else Check(
+            "lambda3 maximiser",
+            Verdict.VIOLATED,
+            ev,
+            reason=f"a perturbed point is better by {worst_gain:.3g}",
+            counterexample=ce,
+        )
     )
     out.append(_theorem_equivalence_check(rng, samples))
     return out
@@ -343,15 +403,33 @@ def _theorem_equivalence_check(rng: np.random.Generator, samples: int) -> Check:
             s_ok = G.initial_set_radius(l1, l2, cz, ups, l4) > 0
         margin = abs(l3 - l4 - rho(rU)) / max(l3, 1e-300)
         if thm != s_ok and margin > 1e-9:
-            bad = {"lambda1": l1, "lambda2": l2, "upsilon": ups, "lambda4": l4, "lambda3": l3, "rho": list(rho.coefficients), "theorem": thm, "S_nonempty": s_ok}
+            bad = {
+                "lambda1": l1,
+                "lambda2": l2,
+                "upsilon": ups,
+                "lambda4": l4,
+                "lambda3": l3,
+                "rho": list(rho.coefficients),
+                "theorem": thm,
+                "S_nonempty": s_ok,
+            }
             break
     ev = {"samples": n}
     if bad:
-        return Check("Theorem-1 condition <=> S nonempty", Verdict.VIOLATED, ev, reason="the two disagree", counterexample=bad)
-    return Check("Theorem-1 condition <=> S nonempty", Verdict.HOLDS, ev, reason=f"sqrt(l1/l2) r_U = sqrt(ups/l4), so both say r_U < c_zeta; agreed on {n} random cases")
+        return Check(
+            "Theorem-1 condition <=> S nonempty", Verdict.VIOLATED, ev, reason="the two disagree", counterexample=bad
+        )
+    return Check(
+        "Theorem-1 condition <=> S nonempty",
+        Verdict.HOLDS,
+        ev,
+        reason=f"sqrt(l1/l2) r_U = sqrt(ups/l4), so both say r_U < c_zeta; agreed on {n} random cases",
+    )
 
 
-def check_sufficient_conditions(conditions: Sequence[SufficientCondition] | None = None, *, seed: int = 0, samples: int = 2000, infima: bool = True) -> AlgebraReport:
+def check_sufficient_conditions(
+    conditions: Sequence[SufficientCondition] | None = None, *, seed: int = 0, samples: int = 2000, infima: bool = True
+) -> AlgebraReport:
     """(a): each sufficient condition vs the λ3 term it should make positive (plus the infima)."""
     rng = np.random.default_rng(seed)
     conds = PAPER_CONDITIONS if conditions is None else tuple(conditions)
@@ -387,11 +465,26 @@ def _instance(rng: np.random.Generator) -> dict:
     lu = lambda lo, hi: float(np.exp(rng.uniform(np.log(lo), np.log(hi))))  # noqa: E731
     vec = lambda: rng.standard_normal(d) * lu(1e-2, 1e2)  # noqa: E731
     return {
-        "N": Na, "n": nd, "H": H, "lam_min": float(ev[0]), "lam_max": float(ev[-1]),
-        "q": vec(), "e": vec(), "r1": vec(), "r2": vec(), "eps_vec": vec(),
-        "alpha1": lu(1e-2, 10), "alpha2": lu(1e-2, 10), "eps1": lu(1e-2, 1e2), "eps2": lu(1e-3, 10),
-        "eps3": lu(1e-2, 1e2), "k1": lu(1e-2, 1e3), "k2": lu(1e-2, 1e3), "L": lu(1e-2, 10),
-        "sign": float(rng.choice([-1.0, 1.0])), "adversarial": bool(rng.random() < 0.5),
+        "N": Na,
+        "n": nd,
+        "H": H,
+        "lam_min": float(ev[0]),
+        "lam_max": float(ev[-1]),
+        "q": vec(),
+        "e": vec(),
+        "r1": vec(),
+        "r2": vec(),
+        "eps_vec": vec(),
+        "alpha1": lu(1e-2, 10),
+        "alpha2": lu(1e-2, 10),
+        "eps1": lu(1e-2, 1e2),
+        "eps2": lu(1e-3, 10),
+        "eps3": lu(1e-2, 1e2),
+        "k1": lu(1e-2, 1e3),
+        "k2": lu(1e-2, 1e3),
+        "L": lu(1e-2, 10),
+        "sign": float(rng.choice([-1.0, 1.0])),
+        "adversarial": bool(rng.random() < 0.5),
     }
 
 
@@ -463,7 +556,10 @@ PAPER_BOUNDS: tuple[BoundClaim, ...] = (
     BoundClaim(
         "alpha-youngs-1",
         lambda x: x["q"] @ x["r1"] - x["alpha1"] ** 2 * x["r1"] @ x["H"].T @ x["q"],
-        lambda x: (1 + x["alpha1"] ** 2 * x["lam_max"]) * (x["eps1"] / 2 * _nrm(x["r1"]) ** 2 + _nrm(x["q"]) ** 2 / (2 * x["eps1"])),
+        lambda x: (
+            (1 + x["alpha1"] ** 2 * x["lam_max"])
+            * (x["eps1"] / 2 * _nrm(x["r1"]) ** 2 + _nrm(x["q"]) ** 2 / (2 * x["eps1"]))
+        ),
         _prep_alpha1,
         proof=_A * (e1 / 2 * _u**2 + _v**2 / (2 * e1)) - _A * _u * _v - _A / (2 * e1) * (e1 * _u - _v) ** 2,
         proof_note="|q̃ᵀr1 − α1² r1ᵀHq̃| ≤ (1+α1²λ̄)‖r1‖‖q̃‖ (Cauchy–Schwarz, ‖H‖ = λ̄) and rhs − (1+α1²λ̄)uv = (1+α1²λ̄)(ε1u − v)²/(2ε1)",
@@ -479,14 +575,22 @@ PAPER_BOUNDS: tuple[BoundClaim, ...] = (
     BoundClaim(
         "tilde-youngs",
         lambda x: x["r1"] @ x["H"] @ _F_tilde(x),
-        lambda x: x["N"] * x["L"] * x["lam_max"] * (_nrm(x["r1"]) ** 2 + (1 + x["alpha1"]) * _nrm(x["r1"]) * _nrm(x["q"])),
+        lambda x: (
+            x["N"] * x["L"] * x["lam_max"] * (_nrm(x["r1"]) ** 2 + (1 + x["alpha1"]) * _nrm(x["r1"]) * _nrm(x["q"]))
+        ),
         None,
         note="with f(Q) = L M sin(Q) or L M Q, ‖M‖ = 1 (Assumption lipschitz); holds without the factor N too (see evidence)",
     ),
     BoundClaim(
         "tilde-youngs eps3 split (gives -c/(2 eps3) in term 1 and -c eps3/2 in term 3)",
         lambda x: x["N"] * x["L"] * x["lam_max"] * (1 + x["alpha1"]) * _nrm(x["r1"]) * _nrm(x["q"]),
-        lambda x: x["N"] * x["L"] * x["lam_max"] * (1 + x["alpha1"]) * (x["eps3"] / 2 * _nrm(x["r1"]) ** 2 + _nrm(x["q"]) ** 2 / (2 * x["eps3"])),
+        lambda x: (
+            x["N"]
+            * x["L"]
+            * x["lam_max"]
+            * (1 + x["alpha1"])
+            * (x["eps3"] / 2 * _nrm(x["r1"]) ** 2 + _nrm(x["q"]) ** 2 / (2 * x["eps3"]))
+        ),
         None,
         proof=_C * (e3 / 2 * _u**2 + _v**2 / (2 * e3)) - _C * _u * _v - _C / (2 * e3) * (e3 * _u - _v) ** 2,
         proof_note="completed square",
@@ -501,9 +605,14 @@ PAPER_BOUNDS: tuple[BoundClaim, ...] = (
     BoundClaim(
         "eps-youngs-1 (either sign of r1ᵀHε1; lyap-dot has +, eps-youngs-1 has -)",
         lambda x: -x["k1"] * _nrm(x["H"] @ x["r1"]) ** 2 + x["sign"] * x["r1"] @ x["H"] @ x["eps_vec"],
-        lambda x: -x["k1"] / 2 * x["lam_min"] ** 2 * _nrm(x["r1"]) ** 2 + x["lam_max"] ** 2 * _nrm(x["eps_vec"]) ** 2 / (2 * x["lam_min"] ** 2 * x["k1"]),
+        lambda x: (
+            -x["k1"] / 2 * x["lam_min"] ** 2 * _nrm(x["r1"]) ** 2
+            + x["lam_max"] ** 2 * _nrm(x["eps_vec"]) ** 2 / (2 * x["lam_min"] ** 2 * x["k1"])
+        ),
         _prep_eps,
-        proof=(lam**2 * k1 / 2 * _u**2 + lamb**2 * _s**2 / (2 * lam**2 * k1)) - lamb * _u * _s - (lam * sp.sqrt(k1) * _u - lamb * _s / (lam * sp.sqrt(k1))) ** 2 / 2,
+        proof=(lam**2 * k1 / 2 * _u**2 + lamb**2 * _s**2 / (2 * lam**2 * k1))
+        - lamb * _u * _s
+        - (lam * sp.sqrt(k1) * _u - lamb * _s / (lam * sp.sqrt(k1))) ** 2 / 2,
         proof_note="|r1ᵀHε1| ≤ λ̄‖r1‖ε̄1 ≤ k1λ̲²‖r1‖²/2 + λ̄²ε̄1²/(2λ̲²k1)",
     ),
     BoundClaim(
@@ -532,7 +641,9 @@ def _check_bound(claim: BoundClaim, rng: np.random.Generator, samples: int) -> C
         scale = max(abs(lhs), abs(rhs), 1e-300)
         gap = (lhs - rhs) / scale
         if not np.isfinite(gap):
-            return Check(claim.name, Verdict.INCONCLUSIVE, evidence, reason=f"non-finite evaluation (lhs={lhs}, rhs={rhs})")
+            return Check(
+                claim.name, Verdict.INCONCLUSIVE, evidence, reason=f"non-finite evaluation (lhs={lhs}, rhs={rhs})"
+            )
         if claim.name == "tilde-youngs":
             ratio_no_N = max(ratio_no_N, lhs * x["N"] / max(rhs, 1e-300))
         if gap > worst:
@@ -542,11 +653,27 @@ def _check_bound(claim: BoundClaim, rng: np.random.Generator, samples: int) -> C
     if claim.name == "tilde-youngs":
         evidence["max_ratio_lhs_over_bound_without_N"] = ratio_no_N
     if worst > tol:
-        return Check(claim.name, Verdict.VIOLATED, evidence, reason=f"lhs exceeds rhs (relative gap {worst:.3g})", counterexample=worst_x)
+        return Check(
+            claim.name,
+            Verdict.VIOLATED,
+            evidence,
+            reason=f"lhs exceeds rhs (relative gap {worst:.3g})",
+            counterexample=worst_x,
+        )
     if claim.proof is not None and not evidence["proof_ok"]:
-        return Check(claim.name, Verdict.INCONCLUSIVE, evidence, reason="no numeric counterexample, but the certifying identity does not simplify to 0")
+        return Check(
+            claim.name,
+            Verdict.INCONCLUSIVE,
+            evidence,
+            reason="no numeric counterexample, but the certifying identity does not simplify to 0",
+        )
     how = "sympy identity + " if claim.proof is not None else ""
-    return Check(claim.name, Verdict.HOLDS, evidence, reason=f"{how}no counterexample in {samples} random/adversarial instances (max relative gap {worst:.3g})")
+    return Check(
+        claim.name,
+        Verdict.HOLDS,
+        evidence,
+        reason=f"{how}no counterexample in {samples} random/adversarial instances (max relative gap {worst:.3g})",
+    )
 
 
 # --------------------------------------------------------------- V̇ itself
@@ -559,12 +686,23 @@ def _closed_loop_symbols():
     h11, h12, h22 = sp.symbols("h11 h12 h22", real=True)
     S = {
         "H": sp.Matrix([[h11, h12], [h12, h22]]),
-        "q": _vecs("qt", 2), "e": _vecs("eh", 2), "r1": _vecs("ra", 2), "r2": _vecs("rb", 2),
-        "th1": _vecs("tha", 2), "th2": _vecs("thb", 2), "F": _vecs("Ft", 2), "chi1": _vecs("chia", 2),
-        "chi2": _vecs("chib", 2), "eps1": _vecs("epa", 2), "eps2": _vecs("epb", 2),
-        "pi1": _vecs("pia", 2), "pi2": _vecs("pib", 2),
-        "G1": sp.diag(*sp.symbols("ga1 ga2", real=True)), "G2": sp.diag(*sp.symbols("gb1 gb2", real=True)),
-        "Gam1": sp.diag(*sp.symbols("Gaa1 Gaa2", positive=True)), "Gam2": sp.diag(*sp.symbols("Gab1 Gab2", positive=True)),
+        "q": _vecs("qt", 2),
+        "e": _vecs("eh", 2),
+        "r1": _vecs("ra", 2),
+        "r2": _vecs("rb", 2),
+        "th1": _vecs("tha", 2),
+        "th2": _vecs("thb", 2),
+        "F": _vecs("Ft", 2),
+        "chi1": _vecs("chia", 2),
+        "chi2": _vecs("chib", 2),
+        "eps1": _vecs("epa", 2),
+        "eps2": _vecs("epb", 2),
+        "pi1": _vecs("pia", 2),
+        "pi2": _vecs("pib", 2),
+        "G1": sp.diag(*sp.symbols("ga1 ga2", real=True)),
+        "G2": sp.diag(*sp.symbols("gb1 gb2", real=True)),
+        "Gam1": sp.diag(*sp.symbols("Gaa1 Gaa2", positive=True)),
+        "Gam2": sp.diag(*sp.symbols("Gab1 Gab2", positive=True)),
     }
     return S
 
@@ -627,7 +765,11 @@ def _check_lyap_dot(claim: LyapDotClaim, rng: np.random.Generator) -> Check:
     true = sp.expand(_true_vdot(S))
     printed = sp.expand(sum(t(S) for _, t in claim.terms))
     residual = sp.factor(sp.expand(true - printed))
-    evidence = {"dims": "N=2, n=1, p=1, H symbolic symmetric", "P": "blkdiag(I_{2nN}, H, I_{nN}, Gamma1^-1, Gamma2^-1)", "true_minus_printed": str(residual)}
+    evidence = {
+        "dims": "N=2, n=1, p=1, H symbolic symmetric",
+        "P": "blkdiag(I_{2nN}, H, I_{nN}, Gamma1^-1, Gamma2^-1)",
+        "true_minus_printed": str(residual),
+    }
     if residual == 0:
         return Check(claim.name, Verdict.HOLDS, evidence, reason="printed V̇ equals ζᵀPζ̇ identically (sympy)")
     culprits = []
@@ -649,7 +791,12 @@ def _check_lyap_dot(claim: LyapDotClaim, rng: np.random.Generator) -> Check:
         Verdict.VIOLATED,
         evidence,
         reason=f"ζᵀPζ̇ − printed = {residual}" + (f" ({'; '.join(culprits)})" if culprits else ""),
-        counterexample={"values": {s.name: v for s, v in vals.items()}, "true_Vdot": tv, "printed_Vdot": pv, "difference": tv - pv},
+        counterexample={
+            "values": {s.name: v for s, v in vals.items()},
+            "true_Vdot": tv,
+            "printed_Vdot": pv,
+            "difference": tv - pv,
+        },
     )
 
 
@@ -663,24 +810,38 @@ def _check_assembly(sign_q: int, name: str) -> Check:
     x, y, u, w, t1, t2 = sp.symbols("x y u w t1 t2", positive=True)
     eb1, eb2, thb, ep4 = sp.symbols("eps_bar1 eps_bar2 theta_bar eps4", positive=True)
     bound = (
-        sign_q * a1 * x**2 - a2 * y**2 - (k2 - a2) * w**2 + k2 * w**2  # the −k2‖r2‖² part is consumed by eps-youngs-2
+        sign_q * a1 * x**2
+        - a2 * y**2
+        - (k2 - a2) * w**2
+        + k2 * w**2  # the −k2‖r2‖² part is consumed by eps-youngs-2
         + a1 * lamb * u**2  # α1 r1ᵀHr1 ≤ α1λ̄‖r1‖²
         + (_A * e1 / 2 * u**2 + _A / (2 * e1) * x**2)  # alpha-youngs-1
         + (_B * e2 / 2 * y**2 + _B / (2 * e2) * w**2)  # alpha-youngs-2
-        + N * L * lamb * u**2 + _C * (e3 / 2 * u**2 + x**2 / (2 * e3))  # tilde-youngs + ε3 split
+        + N * L * lamb * u**2
+        + _C * (e3 / 2 * u**2 + x**2 / (2 * e3))  # tilde-youngs + ε3 split
         + (-k1 / 2 * lam**2 * u**2 + lamb**2 * eb1**2 / (2 * lam**2 * k1))  # eps-youngs-1 (consumes −k1λ̲²‖r1‖²)
         + (-k2 / 2 * w**2 + eb2**2 / (2 * k2))  # eps-youngs-2
         + (-k3 * t1**2 + k3 / 2 * t1**2 + k3 / 2 * thb**2)  # −k3‖θ̃1‖² + k3θ̃1ᵀθ1* ≤ …, ‖θ1*‖ ≤ θ̄
         + (-k4 * t2**2 + k4 / 2 * t2**2 + k4 / 2 * thb**2)
-        + N * lamb / (2 * ep4) + N / (2 * ep4)  # chi-lagrange-1/2 constants
+        + N * lamb / (2 * ep4)
+        + N / (2 * ep4)  # chi-lagrange-1/2 constants
     )
     poly = sp.Poly(sp.expand(bound), x, y, u, w, t1, t2)
     coeff = {
-        "q~": -poly.coeff_monomial(x**2), "ê": -poly.coeff_monomial(y**2), "r1": -poly.coeff_monomial(u**2),
-        "r2": -poly.coeff_monomial(w**2), "θ~1": -poly.coeff_monomial(t1**2), "θ~2": -poly.coeff_monomial(t2**2),
+        "q~": -poly.coeff_monomial(x**2),
+        "ê": -poly.coeff_monomial(y**2),
+        "r1": -poly.coeff_monomial(u**2),
+        "r2": -poly.coeff_monomial(w**2),
+        "θ~1": -poly.coeff_monomial(t1**2),
+        "θ~2": -poly.coeff_monomial(t2**2),
     }
     const = poly.coeff_monomial(1)
-    ups = lamb**2 * eb1**2 / (2 * lam**2 * k1) + eb2**2 / (2 * k2) + (k3 / 2 + k4 / 2) * thb**2 + N / (2 * ep4) * (1 + lamb)
+    ups = (
+        lamb**2 * eb1**2 / (2 * lam**2 * k1)
+        + eb2**2 / (2 * k2)
+        + (k3 / 2 + k4 / 2) * thb**2
+        + N / (2 * ep4) * (1 + lamb)
+    )
     mism, diffs = {}, {}
     for (blk, cf), term in zip(coeff.items(), LAMBDA3):
         d = sp.simplify(cf - term)
@@ -691,12 +852,43 @@ def _check_assembly(sign_q: int, name: str) -> Check:
     if dups != 0:
         mism["upsilon"] = {"derived": str(const), "printed": str(ups), "difference": str(dups)}
     cross = [str(m) for m in poly.monoms() if sum(m) == 2 and max(m) == 1]
-    evidence = {"sign_of_alpha1_qq_in_Vdot": sign_q, "coefficients": {k: str(v) for k, v in coeff.items()}, "constant": str(const), "mismatches": mism, "cross_terms_left": cross}
+    evidence = {
+        "sign_of_alpha1_qq_in_Vdot": sign_q,
+        "coefficients": {k: str(v) for k, v in coeff.items()},
+        "constant": str(const),
+        "mismatches": mism,
+        "cross_terms_left": cross,
+    }
     if not mism and not cross:
-        return Check(name, Verdict.HOLDS, evidence, reason="the bounds add up exactly to -Σ(λ3 term)·‖block‖² + υ (sympy)")
-    vals = {"alpha1": 0.85, "alpha2": 2.45, "k1": 6.5, "k2": 3.85, "eps1": 1.0, "eps2": 0.5, "eps3": 1.0, "N": 6, "L": 1.0, "lam_min": 0.38, "lam_max": 4.3}
+        return Check(
+            name, Verdict.HOLDS, evidence, reason="the bounds add up exactly to -Σ(λ3 term)·‖block‖² + υ (sympy)"
+        )
+    vals = {
+        "alpha1": 0.85,
+        "alpha2": 2.45,
+        "k1": 6.5,
+        "k2": 3.85,
+        "eps1": 1.0,
+        "eps2": 0.5,
+        "eps3": 1.0,
+        "N": 6,
+        "L": 1.0,
+        "lam_min": 0.38,
+        "lam_max": 4.3,
+    }
     num = {k: float(d.subs({SYMBOLS[s]: val for s, val in vals.items()})) for k, d in diffs.items()}
-    return Check(name, Verdict.VIOLATED, evidence, reason="; ".join(f"{k}: derived {v['derived']} vs printed {v['printed_lambda3_term']}" for k, v in mism.items() if k != "upsilon") or str(mism), counterexample={"at": vals, "difference": num})
+    return Check(
+        name,
+        Verdict.VIOLATED,
+        evidence,
+        reason="; ".join(
+            f"{k}: derived {v['derived']} vs printed {v['printed_lambda3_term']}"
+            for k, v in mism.items()
+            if k != "upsilon"
+        )
+        or str(mism),
+        counterexample={"at": vals, "difference": num},
+    )
 
 
 # --------------------------------------------------------- aleph-ensemble-1
@@ -721,8 +913,21 @@ def _check_aleph_ensemble(rng: np.random.Generator, samples: int) -> Check:
         diff = float(np.linalg.norm(per_node - printed)) / max(float(np.linalg.norm(per_node)), 1e-300)
         if diff > worst:
             worst = diff
-            ce = {"adjacency": A, "p": p, "k3": k3_, "theta_star": ts, "theta_hat": th, "per_node": per_node, "printed": printed, "minus_k3_J_theta_star": -k3_ * J @ ts}
-    ev = {"max_relative_difference": worst, "samples": samples, "difference_formula": "per-node - printed = -k3 J theta*"}
+            ce = {
+                "adjacency": A,
+                "p": p,
+                "k3": k3_,
+                "theta_star": ts,
+                "theta_hat": th,
+                "per_node": per_node,
+                "printed": printed,
+                "minus_k3_J_theta_star": -k3_ * J @ ts,
+            }
+    ev = {
+        "max_relative_difference": worst,
+        "samples": samples,
+        "difference_formula": "per-node - printed = -k3 J theta*",
+    }
     if worst > 1e-9:
         return Check(
             "aleph-ensemble-1 (and lyap-dot-1's theta terms)",

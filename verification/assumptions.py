@@ -63,7 +63,9 @@ class TargetTrajectory:
         return np.linalg.norm(self.Q0[:, 3:], axis=1)
 
 
-def target_trajectory(t_final: float = 120.0, dt: float = 0.05, q0=PAPER_Q0, q0d=PAPER_Q0D, rtol: float = 1e-10) -> TargetTrajectory:
+def target_trajectory(
+    t_final: float = 120.0, dt: float = 0.05, q0=PAPER_Q0, q0d=PAPER_Q0D, rtol: float = 1e-10
+) -> TargetTrajectory:
     """Integrate q̈0 = f(Q0) (the paper's f, :mod:`sims.dynamics`) with CVODES (BDF, tight tolerances)."""
     from sims.dynamics import CASADI, target_drift_terms
 
@@ -72,7 +74,9 @@ def target_trajectory(t_final: float = 120.0, dt: float = 0.05, q0=PAPER_Q0, q0d
     x = ca.SX.sym("Q0", 6)
     acc = ca.vertcat(*target_drift_terms(*[x[c] for c in range(6)], ops=CASADI))
     grid = np.arange(0.0, t_final + 0.5 * dt, dt)
-    F = ca.integrator("target", "cvodes", {"x": x, "ode": ca.vertcat(x[3:], acc)}, 0.0, grid[1:], {"abstol": 1e-10, "reltol": rtol})
+    F = ca.integrator(
+        "target", "cvodes", {"x": x, "ode": ca.vertcat(x[3:], acc)}, 0.0, grid[1:], {"abstol": 1e-10, "reltol": rtol}
+    )
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(q0d, float)])
     sol = np.asarray(F(x0=x0)["xf"]).T
     return TargetTrajectory(grid, np.vstack([x0, sol]))
@@ -82,7 +86,9 @@ def _value_at(traj: TargetTrajectory, values: np.ndarray, t: float) -> float:
     return float(values[int(np.argmin(np.abs(traj.t - t)))])
 
 
-def check_target_bound(traj: TargetTrajectory | None = None, *, horizon: float = 60.0, growth_factor: float = 10.0) -> Check:
+def check_target_bound(
+    traj: TargetTrajectory | None = None, *, horizon: float = 60.0, growth_factor: float = 10.0
+) -> Check:
     """Assumption ``target-bound`` along the paper's own target.
 
     ``violated`` when ‖q0‖ grows by more than ``growth_factor`` over the
@@ -96,7 +102,10 @@ def check_target_bound(traj: TargetTrajectory | None = None, *, horizon: float =
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
         return Check("target-bound", Verdict.INCONCLUSIVE, {}, reason="the target trajectory is not finite")
     t_end = float(traj.t[-1])
-    samples = {f"{t:g}": {"q0_norm": _value_at(traj, pos, t), "q0d_norm": _value_at(traj, vel, t)} for t in (0, 10, 30, horizon, t_end)}
+    samples = {
+        f"{t:g}": {"q0_norm": _value_at(traj, pos, t), "q0d_norm": _value_at(traj, vel, t)}
+        for t in (0, 10, 30, horizon, t_end)
+    }
     in_horizon = traj.t <= horizon + 1e-9
     growth = float(pos[in_horizon].max() / pos[0])
     tail = traj.t >= 0.8 * t_end
@@ -124,7 +133,12 @@ def check_target_bound(traj: TargetTrajectory | None = None, *, horizon: float =
                 "state holds. A finite horizon cannot prove unboundedness, but any q̄0 the analysis uses must exceed "
                 "the observed maximum, and 𝒴1, 𝒴2 and L grow with it."
             ),
-            counterexample={"q0": list(PAPER_Q0), "q0d": list(PAPER_Q0D), "t": horizon, "q0_norm": float(pos[in_horizon].max())},
+            counterexample={
+                "q0": list(PAPER_Q0),
+                "q0d": list(PAPER_Q0D),
+                "t": horizon,
+                "q0_norm": float(pos[in_horizon].max()),
+            },
         )
     return Check(
         "target-bound",
@@ -145,7 +159,9 @@ def drift_jacobian(Q0: np.ndarray) -> np.ndarray:
     return flat.reshape(3, Q0.shape[0], 6).transpose(1, 0, 2)  # blocks [J_1 | J_2 | …]
 
 
-def check_lipschitz_along_target(traj: TargetTrajectory | None = None, L: float | None = None, *, horizon: float = 60.0) -> Check:
+def check_lipschitz_along_target(
+    traj: TargetTrajectory | None = None, L: float | None = None, *, horizon: float = 60.0
+) -> Check:
     """Assumption ``lipschitz``: is the L of the gain conditions at least ‖∂f/∂Q0‖₂ along the target?
 
     The local Lipschitz constant of f on a set is at least the largest
@@ -176,7 +192,9 @@ def check_lipschitz_along_target(traj: TargetTrajectory | None = None, L: float 
         )
     L = float(L)
     if L >= norms[k]:
-        return Check("lipschitz", Verdict.HOLDS, evidence, reason=f"L = {L:g} ≥ max ‖∂f/∂Q0‖₂ = {norms[k]:.4g} along the target")
+        return Check(
+            "lipschitz", Verdict.HOLDS, evidence, reason=f"L = {L:g} ≥ max ‖∂f/∂Q0‖₂ = {norms[k]:.4g} along the target"
+        )
     return Check(
         "lipschitz",
         Verdict.VIOLATED,
@@ -227,7 +245,9 @@ def level_phases(n_agents: int = 6) -> list[float]:
     return sorted(out)
 
 
-def check_initial_levels(n_agents: int = 6, phase_deg: float = 0.0, radius: float = 10.0, topology: str = "path") -> Check:
+def check_initial_levels(
+    n_agents: int = 6, phase_deg: float = 0.0, radius: float = 10.0, topology: str = "path"
+) -> Check:
     """Does the N-gon start with two neighbours level (h_x infinite at t = 0 in the literal model)?"""
     from lbgnn_sym.graph import named_graph
 
@@ -236,7 +256,13 @@ def check_initial_levels(n_agents: int = 6, phase_deg: float = 0.0, radius: floa
     A = named_graph(topology, n_agents)
     pairs = [(int(i), int(j), float(abs(y[i] - y[j]))) for i, j in zip(*np.nonzero(np.triu(A)))]
     i, j, d = min(pairs, key=lambda r: r[2])
-    evidence = {"phase_deg": phase_deg, "topology": topology, "closest_neighbours": [i, j], "min_abs_dy_m": d, "level_phases_deg": level_phases(n_agents)}
+    evidence = {
+        "phase_deg": phase_deg,
+        "topology": topology,
+        "closest_neighbours": [i, j],
+        "min_abs_dy_m": d,
+        "level_phases_deg": level_phases(n_agents),
+    }
     if d < 1e-9 * radius:
         return Check(
             f"initial-levels(phase={phase_deg:g}°)",
@@ -245,7 +271,12 @@ def check_initial_levels(n_agents: int = 6, phase_deg: float = 0.0, radius: floa
             reason=f"agents {i} and {j} are neighbours on the {topology} and start at the same y: the printed h is infinite at t = 0",
             counterexample={"phase_deg": phase_deg, "agents": [i, j], "y": [float(y[i]), float(y[j])]},
         )
-    return Check(f"initial-levels(phase={phase_deg:g}°)", Verdict.HOLDS, evidence, reason=f"closest neighbours {i},{j} differ by {d:.3g} m in y")
+    return Check(
+        f"initial-levels(phase={phase_deg:g}°)",
+        Verdict.HOLDS,
+        evidence,
+        reason=f"closest neighbours {i},{j} differ by {d:.3g} m in y",
+    )
 
 
 @dataclass
@@ -277,5 +308,3 @@ def check_assumptions(L: float | None = None, phase_deg: float = 15.0) -> Assump
             check_initial_levels(phase_deg=phase_deg),
         ]
     )
-
-

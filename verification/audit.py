@@ -23,9 +23,9 @@ from __future__ import annotations
 import json
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
@@ -74,7 +74,9 @@ def _as_section(key: str, title: str, *results) -> Section:
     for item in results:
         tag, r = item if isinstance(item, tuple) else (None, item)
         for c in r.checks:
-            checks.append(c if tag is None else Check(f"{c.name} [{tag}]", c.verdict, c.evidence, c.reason, c.counterexample))
+            checks.append(
+                c if tag is None else Check(f"{c.name} [{tag}]", c.verdict, c.evidence, c.reason, c.counterexample)
+            )
         texts.append(r.summary() if tag is None else f"[{tag}]\n{r.summary()}")
         d = r.to_dict()
         details[tag or d.get("title") or d.get("lemma") or f"part{len(details)}"] = d
@@ -103,7 +105,9 @@ def section_eigen(quick: bool) -> Section:
     parts = [("exhaustive N ≤ 7", eb.exhaustive_bounds(7))]
     trees = (8, 10) if quick else (8, 10, 12, 14)
     parts.append((f"all trees N = {', '.join(map(str, trees))}", _Checks(eb.tree_bounds(trees), "trees")))
-    parts.append(("search", eb.search_bounds((10, 20) if quick else (10, 20, 50, 100), seed=0, budget=200 if quick else 2000)))
+    parts.append(
+        ("search", eb.search_bounds((10, 20) if quick else (10, 20, 50, 100), seed=0, budget=200 if quick else 2000))
+    )
     for top in PAPER_TOPOLOGIES:
         parts.append((f"{top}, pinned {{0,2,4}}", eb.spectrum_report(named_graph(top, 6), PAPER_PINNED, n_dim=3)))
     parts.append(("proof steps", eb.lemma_proof_steps()))
@@ -118,7 +122,9 @@ def section_gains(quick: bool, L: float | None) -> Section:
     reports = [verify_gains(inputs)]
     for top in PAPER_TOPOLOGIES:
         reports.append(verify_gains(inputs, graph=named_graph(top, 6), pinned=PAPER_PINNED, graph_spec=top))
-    sec = Section("gains", "Gain conditions of Theorem 1 (eqs. epsilon3 … k2, lambda-3) with the gains of Section VI", [])
+    sec = Section(
+        "gains", "Gain conditions of Theorem 1 (eqs. epsilon3 … k2, lambda-3) with the gains of Section VI", []
+    )
     texts = []
     for rep in reports:
         tag = "decentralised" if rep.graph is None else f"{rep.graph['spec']} pinned {list(rep.graph['pinned'])}"
@@ -126,7 +132,11 @@ def section_gains(quick: bool, L: float | None) -> Section:
             sec.checks.append(Check(f"{c.name} [{tag}]", c.verdict, c.evidence, c.reason, c.counterexample))
         texts.append(rep.summary())
         sec.details[tag] = rep.to_dict()
-    note = "" if L is not None else "L = 1 is assumed: the paper gives no Lipschitz constant (see section 6 for the L its own target needs).\n\n"
+    note = (
+        ""
+        if L is not None
+        else "L = 1 is assumed: the paper gives no Lipschitz constant (see section 6 for the L its own target needs).\n\n"
+    )
     sec.text = note + "\n\n".join(texts)
     return sec
 
@@ -134,20 +144,31 @@ def section_gains(quick: bool, L: float | None) -> Section:
 def section_algebra(quick: bool) -> Section:
     from verification import algebra
 
-    return _as_section("algebra", "Algebra of the stability proof (sympy and numeric identity tests)", algebra.run_all(seed=0, samples=300 if quick else 2000))
+    return _as_section(
+        "algebra",
+        "Algebra of the stability proof (sympy and numeric identity tests)",
+        algebra.run_all(seed=0, samples=300 if quick else 2000),
+    )
 
 
 def section_jacobians(quick: bool) -> Section:
     from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians
 
-    results = [(arch, check_jacobians(JacobianCheckConfig(arch, n_graphs=50, seed=0), quick=quick)) for arch in ("gnn", "gat", "dnn")]
-    return _as_section("jacobian-lemmas", "Jacobian Lemmas deep-jacobian and deep-gat-jacobian (closed form vs exact AD)", *results)
+    results = [
+        (arch, check_jacobians(JacobianCheckConfig(arch, n_graphs=50, seed=0), quick=quick))
+        for arch in ("gnn", "gat", "dnn")
+    ]
+    return _as_section(
+        "jacobian-lemmas", "Jacobian Lemmas deep-jacobian and deep-gat-jacobian (closed form vs exact AD)", *results
+    )
 
 
 def section_remainder(quick: bool) -> Section:
     from verification.remainder import check_remainder, default_audit_configs
 
-    results = [(f"{cfg.arch} hidden {cfg.hidden}", check_remainder(cfg, quick=quick)) for cfg in default_audit_configs()]
+    results = [
+        (f"{cfg.arch} hidden {cfg.hidden}", check_remainder(cfg, quick=quick)) for cfg in default_audit_configs()
+    ]
     return _as_section("lagrange-remainder", "Lagrange-remainder Lemmas (growth of the Hessian in ‖κ‖)", *results)
 
 
@@ -163,7 +184,11 @@ def section_claims(quick: bool) -> Section:
     ana = improvement_analysis()
     rel = ana["conventional"]
     claimed = ana["claimed"]
-    evidence = {"claimed_pct": claimed, "relative_pct": {k: rel[k] for k in ("gnn+gnn", "gat+gnn")}, "matches": ana["matches"]}
+    evidence = {
+        "claimed_pct": claimed,
+        "relative_pct": {k: rel[k] for k in ("gnn+gnn", "gat+gnn")},
+        "matches": ana["matches"],
+    }
     ok = all(abs(rel[p] - claimed[p]) <= ana["tolerance_pct_points"] for p in ("gnn+gnn", "gat+gnn"))
     if ok:
         chk = Check("improvement-claims", Verdict.HOLDS, evidence, reason="the claims equal (D − X)/D of Table III")
@@ -178,7 +203,13 @@ def section_claims(quick: bool) -> Section:
             ),
             counterexample={"topology": "path", "metric": "e_RMS", **evidence},
         )
-    return Section("claims", "The reported results: improvement claims vs the paper's own Table III", [chk], ana["finding"], {"analysis": ana})
+    return Section(
+        "claims",
+        "The reported results: improvement claims vs the paper's own Table III",
+        [chk],
+        ana["finding"],
+        {"analysis": ana},
+    )
 
 
 SECTIONS: tuple[tuple[str, Callable], ...] = (
@@ -219,7 +250,10 @@ class AuditReport:
                 "verdict": self.verdict,
                 "counts": self.counts(),
                 "settings": self.settings,
-                "summary": [{"section": s.key, "title": s.title, "verdict": s.verdict, "checks": len(s.checks)} for s in self.sections],
+                "summary": [
+                    {"section": s.key, "title": s.title, "verdict": s.verdict, "checks": len(s.checks)}
+                    for s in self.sections
+                ],
                 "sections": [s.to_dict() for s in self.sections],
             }
         )
@@ -239,7 +273,9 @@ class AuditReport:
         ]
         for s in self.sections:
             n = {v: sum(ch.verdict.value == v for ch in s.checks) for v in ("holds", "violated", "inconclusive")}
-            lines.append(f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} | {s.runtime_s:.1f} |")
+            lines.append(
+                f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} | {s.runtime_s:.1f} |"
+            )
         lines += ["", "## What a careful reader of the paper must know", ""]
         lines += ["Every check that does not hold, per section (the first few; the section tables below list all):", ""]
         for s in self.sections:
@@ -249,7 +285,13 @@ class AuditReport:
             if len(flagged) > self.max_findings_per_section:
                 lines.append(f"- … and {len(flagged) - self.max_findings_per_section} more in section *{s.title}*")
         for s in self.sections:
-            lines += ["", f"## {s.title}", "", f"Verdict: **{s.verdict.value}** ({len(s.checks)} checks, {s.runtime_s:.1f} s)", ""]
+            lines += [
+                "",
+                f"## {s.title}",
+                "",
+                f"Verdict: **{s.verdict.value}** ({len(s.checks)} checks, {s.runtime_s:.1f} s)",
+                "",
+            ]
             lines += ["| check | verdict | reason |", "|---|---|---|"]
             for ch in s.checks:
                 reason = ch.reason.replace("|", "\\|").replace("\n", " ")
@@ -268,7 +310,9 @@ class AuditReport:
         return md, js
 
 
-def run_audit(*, quick: bool = True, L: float | None = None, only: tuple[str, ...] | None = None, progress: bool | None = None) -> AuditReport:
+def run_audit(
+    *, quick: bool = True, L: float | None = None, only: tuple[str, ...] | None = None, progress: bool | None = None
+) -> AuditReport:
     """Run the sections (all, or those named in ``only``) and collect them.
 
     ``quick`` keeps budgets small (about a minute or two on 2 cores); a
@@ -290,7 +334,14 @@ def run_audit(*, quick: bool = True, L: float | None = None, only: tuple[str, ..
                 sec = Section(
                     key,
                     key,
-                    [Check(f"{key}-ran", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"the section failed: {exc!r}")],
+                    [
+                        Check(
+                            f"{key}-ran",
+                            Verdict.INCONCLUSIVE,
+                            {"error": repr(exc)},
+                            reason=f"the section failed: {exc!r}",
+                        )
+                    ],
                     traceback.format_exc(),
                 )
             sec.runtime_s = time.perf_counter() - start

@@ -87,9 +87,9 @@ import math
 import shutil
 import subprocess
 import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Callable, Iterable, Sequence
 
 import networkx as nx
 import numpy as np
@@ -207,8 +207,13 @@ class AlgebraicNumber:
             if len(hits) == 1:
                 (a, b), _m = intervals[hits[0]]
                 return poly, sp.Rational(a), sp.Rational(b), hits[0], len(intervals)
-            intervals = [((sp.Rational(a), sp.Rational(b)) if a == b else poly.refine_root(a, b, eps=(b - a) / 8), m) for (a, b), m in intervals]
-        raise ValueError(f"bound: could not isolate {expr} among the roots of its minimal polynomial")  # pragma: no cover
+            intervals = [
+                ((sp.Rational(a), sp.Rational(b)) if a == b else poly.refine_root(a, b, eps=(b - a) / 8), m)
+                for (a, b), m in intervals
+            ]
+        raise ValueError(
+            f"bound: could not isolate {expr} among the roots of its minimal polynomial"
+        )  # pragma: no cover
 
     poly = property(lambda self: self._isolation[0])
     lo = property(lambda self: self._isolation[1])
@@ -303,7 +308,7 @@ def root_position(p: sp.Poly, c: AlgebraicNumber) -> tuple[int, int, int]:
     above = k * (c.n_real - 1 - c.index)
     equal = k
     lo, hi = c.lo, c.hi
-    for factor, mult in (q.sqf_list()[1] if q.degree() > 0 else []):
+    for factor, mult in q.sqf_list()[1] if q.degree() > 0 else []:
         factor = sp.Poly(factor, X, domain="QQ")  # square-free, so refine_root is well defined
         for (a, b), _one in factor.intervals():
             a, b = sp.Rational(a), sp.Rational(b)
@@ -368,7 +373,9 @@ def rational_extreme_position(M_int, c, which: str) -> str:
     r = sp.Rational(c)
     sgn = 1 if which == "min" else -1
     # scale by the denominator q: S = q·sgn·(M − cI) is an integer matrix with the same inertia
-    S = (np.round(arr).astype(np.int64).astype(object) * int(r.q) - np.eye(n, dtype=np.int64).astype(object) * int(r.p)) * sgn
+    S = (
+        np.round(arr).astype(np.int64).astype(object) * int(r.q) - np.eye(n, dtype=np.int64).astype(object) * int(r.p)
+    ) * sgn
     prev = 1
     singular = False
     while S.shape[0]:
@@ -468,7 +475,9 @@ def connected_graphs(n: int, atlas: dict | None = None) -> tuple[np.ndarray, lis
                 g6.append(nx.to_graph6_bytes(g, nodes=range(n), header=False).decode().strip())
         return np.array(mats, dtype=bool).reshape(-1, n, n), g6, "networkx-atlas"
     if n > GENG_MAX_N:
-        raise ValueError(f"n_max: exhaustive graph enumeration is limited to N ≤ {GENG_MAX_N}; use the tree-reduced or random search beyond")
+        raise ValueError(
+            f"n_max: exhaustive graph enumeration is limited to N ≤ {GENG_MAX_N}; use the tree-reduced or random search beyond"
+        )
     geng = geng_binary()
     if geng is None:
         raise ValueError(
@@ -577,7 +586,13 @@ def decide_bounds_on_stack(
         decided_float_ok = finite & (gap > delta)
         decided_float_bad = finite & (gap < -delta)
         ties = np.flatnonzero(finite & ~decided_float_ok & ~decided_float_bad)
-        counts = {"float-margin": int(decided_float_ok.sum() + decided_float_bad.sum()), "exact-sympy": 0, "exact-descartes": 0, "undecided": 0, "non-finite": int((~finite).sum())}
+        counts = {
+            "float-margin": int(decided_float_ok.sum() + decided_float_bad.sum()),
+            "exact-sympy": 0,
+            "exact-descartes": 0,
+            "undecided": 0,
+            "non-finite": int((~finite).sum()),
+        }
         exact_label = "exact-descartes" if c.expr.is_Rational else "exact-sympy"
         exact_bad, exact_equal, undecided = [], [], []
         cache: dict = {}
@@ -627,23 +642,44 @@ def decide_bounds_on_stack(
             ev["at"] = label(idx)
         if bad:
             worst = min(bad, key=lambda k: sign * (vals[k] - c.value))
-            cex = {**label(worst), f"lambda_{which}_float": float(vals[worst]), "bound": str(c.expr), "bound_float": c.value, "n_violations": len(bad)}
+            cex = {
+                **label(worst),
+                f"lambda_{which}_float": float(vals[worst]),
+                "bound": str(c.expr),
+                "bound_float": c.value,
+                "n_violations": len(bad),
+            }
             if integer[worst] and n <= exact_max_n:
                 state, p = _exact_extreme(mats[worst], c, which)
-                cex.update({"charpoly": str(p.as_expr()), f"lambda_{which}_exact": _describe_root(p, which), "exact_relation": state})
-            check = Check(cname, Verdict.VIOLATED, ev, reason=f"{len(bad)} configuration(s) violate the bound", counterexample=cex)
+                cex.update(
+                    {
+                        "charpoly": str(p.as_expr()),
+                        f"lambda_{which}_exact": _describe_root(p, which),
+                        "exact_relation": state,
+                    }
+                )
+            check = Check(
+                cname, Verdict.VIOLATED, ev, reason=f"{len(bad)} configuration(s) violate the bound", counterexample=cex
+            )
         elif counts["non-finite"] or undecided or not any_finite:
             why = []
             if counts["non-finite"]:
                 why.append(f"{counts['non-finite']} matrices with NaN/Inf entries")
             if undecided:
-                why.append(f"{len(undecided)} near-ties within the float margin not decided exactly (N={n} > {exact_max_n} or too many ties)")
+                why.append(
+                    f"{len(undecided)} near-ties within the float margin not decided exactly (N={n} > {exact_max_n} or too many ties)"
+                )
             if not any_finite:
                 why.append("no finite matrix")
             check = Check(cname, Verdict.INCONCLUSIVE, ev, reason="; ".join(why))
         else:
-            check = Check(cname, Verdict.HOLDS, ev, reason=f"all {K} configurations decided ({counts['float-margin']} by float margin, {counts[exact_label]} exactly, {exact_label})")
-        for k in (exact_equal[:3] + exact_bad[:3]):
+            check = Check(
+                cname,
+                Verdict.HOLDS,
+                ev,
+                reason=f"all {K} configurations decided ({counts['float-margin']} by float margin, {counts[exact_label]} exactly, {exact_label})",
+            )
+        for k in exact_equal[:3] + exact_bad[:3]:
             exact_cases.append({"bound": which, **label(k), "relation": "equal" if k in exact_equal else "violates"})
         results[which] = (float(vals[idx]) if idx >= 0 else float("nan"), idx, check, bool(exact_equal), counts)
     return StackDecision(
@@ -746,7 +782,9 @@ def _case_for_graphs(
         max_v, max_lab = dmax.max_value, _label_from(dmax.check_max)
         tight_min, tight_max = dmin.tight_min, dmax.tight_max
         decided = {"lambda_min": dmin.decided_by["lambda_min"], "lambda_max": dmax.decided_by["lambda_max"]}
-        exact_cases = [c for c in dmin.exact_cases if c["bound"] == "min"] + [c for c in dmax.exact_cases if c["bound"] == "max"]
+        exact_cases = [c for c in dmin.exact_cases if c["bound"] == "min"] + [
+            c for c in dmax.exact_cases if c["bound"] == "max"
+        ]
         n_conf = G * (n + 1)
         per_graph = n + 1
     else:
@@ -795,8 +833,30 @@ def _inconclusive_case(n: int, reason: str, bound_min, bound_max) -> NCase:
     cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
     chk = Check(f"lambda bounds (N={n})", Verdict.INCONCLUSIVE, {"n": n}, reason=reason)
     nan = float("nan")
-    return NCase(n, 0, 0, 0, False, "none", nan, {}, cmin.value, str(cmin.expr), False, nan, {}, cmax.value, str(cmax.expr), False,
-                 Verdict.INCONCLUSIVE, {}, [], 0.0, [chk], reason)
+    return NCase(
+        n,
+        0,
+        0,
+        0,
+        False,
+        "none",
+        nan,
+        {},
+        cmin.value,
+        str(cmin.expr),
+        False,
+        nan,
+        {},
+        cmax.value,
+        str(cmax.expr),
+        False,
+        Verdict.INCONCLUSIVE,
+        {},
+        [],
+        0.0,
+        [chk],
+        reason,
+    )
 
 
 @dataclass(frozen=True)
@@ -827,8 +887,12 @@ class ExhaustiveResult:
         )
 
     def summary(self) -> str:
-        lines = [f"Lemma lambda-bounds, exhaustive over connected graphs × nonempty pin sets, N = {self.n_min}…{self.n_max}: {self.verdict.value}"]
-        lines.append(f"{'N':>2} {'graphs':>7} {'configs':>9} {'min λ_min':>12} {'bound':>12} {'tight':>5} {'max λ_max':>9} {'N+1':>4} {'tight':>5}  verdict   argmin (graph6, pins)")
+        lines = [
+            f"Lemma lambda-bounds, exhaustive over connected graphs × nonempty pin sets, N = {self.n_min}…{self.n_max}: {self.verdict.value}"
+        ]
+        lines.append(
+            f"{'N':>2} {'graphs':>7} {'configs':>9} {'min λ_min':>12} {'bound':>12} {'tight':>5} {'max λ_max':>9} {'N+1':>4} {'tight':>5}  verdict   argmin (graph6, pins)"
+        )
         for c in self.per_n:
             lines.append(
                 f"{c.n:>2} {c.graphs:>7} {c.pin_sets:>9} {c.min_lambda_min:>12.8f} {c.bound_min:>12.8f} {str(c.tight_min):>5} "
@@ -838,8 +902,14 @@ class ExhaustiveResult:
             if c.verdict is not Verdict.HOLDS:
                 lines.append(f"   -> {c.reason}")
         exact = sum(v for c in self.per_n for b in c.decided_by.values() for k, v in b.items() if k.startswith("exact"))
-        flt = sum(c.decided_by.get("lambda_min", {}).get("float-margin", 0) + c.decided_by.get("lambda_max", {}).get("float-margin", 0) for c in self.per_n)
-        lines.append(f"decided by float margin (1e-9·max(1,‖M‖_∞)): {flt} comparisons; exactly (near-ties: sympy root isolation for the irrational λ_min bound, Descartes on the integer charpoly for N+1): {exact}")
+        flt = sum(
+            c.decided_by.get("lambda_min", {}).get("float-margin", 0)
+            + c.decided_by.get("lambda_max", {}).get("float-margin", 0)
+            for c in self.per_n
+        )
+        lines.append(
+            f"decided by float margin (1e-9·max(1,‖M‖_∞)): {flt} comparisons; exactly (near-ties: sympy root isolation for the irrational λ_min bound, Descartes on the integer charpoly for N+1): {exact}"
+        )
         for chk in self.checks:
             lines.append(f"check {chk.name}: {chk.verdict.value} — {chk.reason}")
         for note in self.notes:
@@ -873,7 +943,9 @@ def exhaustive_bounds(
     if n_min > n_max:
         raise ValueError(f"n_min: expected ≤ n_max = {n_max}, got {n_min}")
     if n_max > GENG_MAX_N:
-        raise ValueError(f"n_max: expected ≤ {GENG_MAX_N} for the exhaustive search (connected graphs on 10 nodes: 11.7 million); use --trees or --search beyond")
+        raise ValueError(
+            f"n_max: expected ≤ {GENG_MAX_N} for the exhaustive search (connected graphs on 10 nodes: 11.7 million); use --trees or --search beyond"
+        )
     t0 = time.perf_counter()
     cases, notes = [], []
     atlas = _atlas_by_n()
@@ -896,7 +968,9 @@ def exhaustive_bounds(
         checks.append(Check(f"{w.name} [{name}, N={ref}, p=3]", w.verdict, w.evidence, w.reason, w.counterexample))
     if any(c.tight_max is False and c.n == 1 for c in cases):
         notes.append("N = 1: λ_max = 1 < N + 1 = 2, the upper bound is not attained")
-    notes.append("the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))) as an equality; it is a lower bound, attained only where tight_min says so (the path pinned at one end)")
+    notes.append(
+        "the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))) as an equality; it is a lower bound, attained only where tight_min says so (the path pinned at one end)"
+    )
     verdict = combine([c.verdict for c in cases] + [c.verdict for c in checks])
     return ExhaustiveResult(n_max, tuple(cases), checks, verdict, time.perf_counter() - t0, notes, n_min)
 
@@ -936,7 +1010,9 @@ def tree_bounds(
             adj = np.zeros((1, 1, 1), dtype=bool)
         else:
             trees = list(nx.nonisomorphic_trees(n))
-            adj = np.array([nx.to_numpy_array(t, nodelist=range(n), weight=None, dtype=bool) for t in trees], dtype=bool)
+            adj = np.array(
+                [nx.to_numpy_array(t, nodelist=range(n), weight=None, dtype=bool) for t in trees], dtype=bool
+            )
         g6 = [graph6_of(a.astype(float)) for a in adj]
         laps = _laplacian_stack(adj)
         mats = (laps[:, None] + np.eye(n)[None, :, :, None] * np.eye(n)[None, :, None, :]).reshape(-1, n, n)
@@ -946,16 +1022,34 @@ def tree_bounds(
             return {"graph6": g6[gi], "pinned": [si]}
 
         # only the λ_min side is used here; the λ_max side gets a bound far above any tree (≤ 2n) and is ignored
-        d = decide_bounds_on_stack(mats, _bound_value(bound_min, n), sp.Integer(10 * n + 10), label=label, name=f" over trees (N={n})")
+        d = decide_bounds_on_stack(
+            mats, _bound_value(bound_min, n), sp.Integer(10 * n + 10), label=label, name=f" over trees (N={n})"
+        )
         at = d.check_min.evidence.get("at", {})
         is_path_end = False
         if at:
             A = adjacency_from_graph6(at["graph6"])
             is_path_end = _is_path_pinned_at_end(A, at["pinned"])
-        ev = {**d.check_min.evidence, "n": n, "trees": int(adj.shape[0]), "configurations": int(mats.shape[0]), "minimiser_is_path_pinned_at_end": is_path_end,
-              "tight": d.tight_min, "seconds": time.perf_counter() - t0, "proof": "lemmas (E)+(P): min over connected graphs and pin sets = min over trees with one pin"}
+        ev = {
+            **d.check_min.evidence,
+            "n": n,
+            "trees": int(adj.shape[0]),
+            "configurations": int(mats.shape[0]),
+            "minimiser_is_path_pinned_at_end": is_path_end,
+            "tight": d.tight_min,
+            "seconds": time.perf_counter() - t0,
+            "proof": "lemmas (E)+(P): min over connected graphs and pin sets = min over trees with one pin",
+        }
         c = d.check_min
-        out.append(Check(f"lambda_min >= bound over trees with one pin (N={n})", c.verdict, ev, reason=c.reason, counterexample=c.counterexample))
+        out.append(
+            Check(
+                f"lambda_min >= bound over trees with one pin (N={n})",
+                c.verdict,
+                ev,
+                reason=c.reason,
+                counterexample=c.counterexample,
+            )
+        )
     return out
 
 
@@ -1182,25 +1276,41 @@ class SearchResult:
     seconds: float
 
     def to_dict(self) -> dict:
-        return jsonable({"verdict": self.verdict, "proof": False, "seed": self.seed, "budget": self.budget,
-                         "per_n": [c.to_dict() for c in self.per_n], "checks": [c.to_dict() for c in self.checks],
-                         "seconds": self.seconds,
-                         "note": "randomized/adversarial search: 'inconclusive' with no_counterexample_found=true means no counterexample within the budget; a search is not a proof"})
+        return jsonable(
+            {
+                "verdict": self.verdict,
+                "proof": False,
+                "seed": self.seed,
+                "budget": self.budget,
+                "per_n": [c.to_dict() for c in self.per_n],
+                "checks": [c.to_dict() for c in self.checks],
+                "seconds": self.seconds,
+                "note": "randomized/adversarial search: 'inconclusive' with no_counterexample_found=true means no counterexample within the budget; a search is not a proof",
+            }
+        )
 
     def summary(self) -> str:
-        lines = [f"Lemma lambda-bounds, randomized + adversarial search (seed {self.seed}, budget {self.budget} evaluations per N): {self.verdict.value}",
-                 "a search is not a proof: 'inconclusive' below means no counterexample was found within the budget"]
-        lines.append(f"{'N':>4} {'evals':>6} {'best λ_min':>14} {'bound':>14} {'gap':>10} {'tight':>5} {'best λ_max':>10} {'N+1':>5}  verdict")
+        lines = [
+            f"Lemma lambda-bounds, randomized + adversarial search (seed {self.seed}, budget {self.budget} evaluations per N): {self.verdict.value}",
+            "a search is not a proof: 'inconclusive' below means no counterexample was found within the budget",
+        ]
+        lines.append(
+            f"{'N':>4} {'evals':>6} {'best λ_min':>14} {'bound':>14} {'gap':>10} {'tight':>5} {'best λ_max':>10} {'N+1':>5}  verdict"
+        )
         for c in self.per_n:
-            lines.append(f"{c.n:>4} {c.evaluations:>6} {c.best_lambda_min:>14.10f} {c.bound_min:>14.10f} {c.gap_min:>10.3g} {str(c.tight_min):>5} "
-                         f"{c.best_lambda_max:>10.4f} {c.bound_max:>5.0f}  {c.verdict.value}  ({c.reason})")
+            lines.append(
+                f"{c.n:>4} {c.evaluations:>6} {c.best_lambda_min:>14.10f} {c.bound_min:>14.10f} {c.gap_min:>10.3g} {str(c.tight_min):>5} "
+                f"{c.best_lambda_max:>10.4f} {c.bound_max:>5.0f}  {c.verdict.value}  ({c.reason})"
+            )
         for chk in self.checks:
             lines.append(f"check {chk.name}: {chk.verdict.value} — {chk.reason}")
         lines.append(f"time {self.seconds:.2f} s")
         return "\n".join(lines)
 
 
-def _decide_single(A: np.ndarray, pins: np.ndarray, c: AlgebraicNumber, which: str, value: float, paper_min: bool) -> tuple[str, str]:
+def _decide_single(
+    A: np.ndarray, pins: np.ndarray, c: AlgebraicNumber, which: str, value: float, paper_min: bool
+) -> tuple[str, str]:
     """Decide one configuration's λ_min (λ_max) vs c: returns (state, method)."""
     M = np.diag(A.sum(axis=1) + pins) - A
     delta = float(float_margin(np.abs(M).sum(axis=1).max()))
@@ -1301,32 +1411,91 @@ def search_bounds(
         argmin = {"graph6": graph6_of(Amin.astype(float)), "pinned": np.flatnonzero(pmin).tolist()}
         argmax = {"graph6": graph6_of(Amax.astype(float)), "pinned": np.flatnonzero(pmax).tolist()}
         checks = []
-        for which, state, method, val, c, arg in (("min", smin, mmin, vmin, cmin, argmin), ("max", smax, mmax, vmax, cmax, argmax)):
+        for which, state, method, val, c, arg in (
+            ("min", smin, mmin, vmin, cmin, argmin),
+            ("max", smax, mmax, vmax, cmax, argmax),
+        ):
             bad = state == ("below" if which == "min" else "above")
-            ev = {"best": val, "bound": str(c.expr), "bound_float": c.value, "decided_by": method, "at": arg, "evaluations": evals}
+            ev = {
+                "best": val,
+                "bound": str(c.expr),
+                "bound_float": c.value,
+                "decided_by": method,
+                "at": arg,
+                "evaluations": evals,
+            }
             nm = f"search lambda_{which} {'>=' if which == 'min' else '<='} bound (N={n})"
             if bad:
-                checks.append(Check(nm, Verdict.VIOLATED, ev, reason="counterexample found", counterexample={**arg, f"lambda_{which}": val, "bound": str(c.expr)}))
+                checks.append(
+                    Check(
+                        nm,
+                        Verdict.VIOLATED,
+                        ev,
+                        reason="counterexample found",
+                        counterexample={**arg, f"lambda_{which}": val, "bound": str(c.expr)},
+                    )
+                )
             elif state == "undecided":
-                checks.append(Check(nm, Verdict.INCONCLUSIVE, ev, reason="best attempt within the float margin of the bound and too large for an exact decision"))
+                checks.append(
+                    Check(
+                        nm,
+                        Verdict.INCONCLUSIVE,
+                        ev,
+                        reason="best attempt within the float margin of the bound and too large for an exact decision",
+                    )
+                )
             else:
-                checks.append(Check(nm, Verdict.INCONCLUSIVE, ev, reason=f"no counterexample within {evals} evaluations (best attempt {'attains' if state == 'equal' else 'respects'} the bound); a search is not a proof"))
+                checks.append(
+                    Check(
+                        nm,
+                        Verdict.INCONCLUSIVE,
+                        ev,
+                        reason=f"no counterexample within {evals} evaluations (best attempt {'attains' if state == 'equal' else 'respects'} the bound); a search is not a proof",
+                    )
+                )
         verdict = combine(checks)
-        reason = "counterexample found" if verdict is Verdict.VIOLATED else "no counterexample found within budget; not a proof"
-        cases.append(SearchCase(
-            n=n, evaluations=evals, starts=starts, best_lambda_min=vmin, argmin=argmin, bound_min=cmin.value, gap_min=vmin - cmin.value,
-            best_lambda_max=vmax, argmax=argmax, bound_max=cmax.value, gap_max=cmax.value - vmax, tight_min=smin == "equal", tight_max=smax == "equal",
-            decided_by={"lambda_min": mmin, "lambda_max": mmax}, verdict=verdict, reason=reason, proof=False,
-            no_counterexample_found=verdict is not Verdict.VIOLATED, seconds=time.perf_counter() - t0, checks=checks))
+        reason = (
+            "counterexample found"
+            if verdict is Verdict.VIOLATED
+            else "no counterexample found within budget; not a proof"
+        )
+        cases.append(
+            SearchCase(
+                n=n,
+                evaluations=evals,
+                starts=starts,
+                best_lambda_min=vmin,
+                argmin=argmin,
+                bound_min=cmin.value,
+                gap_min=vmin - cmin.value,
+                best_lambda_max=vmax,
+                argmax=argmax,
+                bound_max=cmax.value,
+                gap_max=cmax.value - vmax,
+                tight_min=smin == "equal",
+                tight_max=smax == "equal",
+                decided_by={"lambda_min": mmin, "lambda_max": mmax},
+                verdict=verdict,
+                reason=reason,
+                proof=False,
+                no_counterexample_found=verdict is not Verdict.VIOLATED,
+                seconds=time.perf_counter() - t0,
+                checks=checks,
+            )
+        )
     verdict = combine([c.verdict for c in cases])
-    return SearchResult(seed, budget, tuple(cases), verdict, [c for case in cases for c in case.checks], time.perf_counter() - t_all)
+    return SearchResult(
+        seed, budget, tuple(cases), verdict, [c for case in cases for c in case.checks], time.perf_counter() - t_all
+    )
 
 
 # ---------------------------------------------------------------------------
 # one configuration, Kronecker step, weight interaction matrix
 
 
-def kronecker_check(M, n_dim: int, *, name: str = "Kronecker step: spec((L_G+B)⊗I_n) = spec(L_G+B) repeated n times") -> Check:
+def kronecker_check(
+    M, n_dim: int, *, name: str = "Kronecker step: spec((L_G+B)⊗I_n) = spec(L_G+B) repeated n times"
+) -> Check:
     """Check that ``M ⊗ I_n`` has the spectrum of ``M`` with each eigenvalue repeated n times.
 
     Exact part: the perfect-shuffle permutation P with ``P (M ⊗ I_n) Pᵀ = I_n ⊗ M``
@@ -1351,11 +1520,26 @@ def kronecker_check(M, n_dim: int, *, name: str = "Kronecker step: spec((L_G+B)�
     evM = np.sort(np.repeat(np.linalg.eigvalsh(M), n_dim))
     diff = float(np.max(np.abs(evH - evM)))
     margin = float(float_margin(np.abs(H).sum(axis=1).max()))
-    ev = {"N": N, "n_dim": n_dim, "permutation_similarity_exact": exact_ok, "max_abs_eig_diff": diff, "margin": margin,
-          "lambda_min_H": float(evH[0]), "lambda_min_LB": float(evM[0]), "lambda_max_H": float(evH[-1]), "lambda_max_LB": float(evM[-1])}
+    ev = {
+        "N": N,
+        "n_dim": n_dim,
+        "permutation_similarity_exact": exact_ok,
+        "max_abs_eig_diff": diff,
+        "margin": margin,
+        "lambda_min_H": float(evH[0]),
+        "lambda_min_LB": float(evM[0]),
+        "lambda_max_H": float(evH[-1]),
+        "lambda_max_LB": float(evM[-1]),
+    }
     if exact_ok and diff <= margin:
         return Check(name, Verdict.HOLDS, ev, reason=f"P(M⊗I_n)Pᵀ = I_n⊗M exactly; eigenvalues agree to {diff:.1e}")
-    return Check(name, Verdict.VIOLATED, ev, reason="spectra differ", counterexample={"M": M.tolist(), "n_dim": n_dim, "max_abs_eig_diff": diff})
+    return Check(
+        name,
+        Verdict.VIOLATED,
+        ev,
+        reason="spectra differ",
+        counterexample={"M": M.tolist(), "n_dim": n_dim, "max_abs_eig_diff": diff},
+    )
 
 
 def weight_interaction_check(A, n_params: int) -> Check:
@@ -1371,7 +1555,10 @@ def weight_interaction_check(A, n_params: int) -> Check:
     n_params = check_int(n_params, "n_params", minimum=1)
     N = A.shape[0]
     J = weight_interaction_matrix(A, n_params).astype(np.int64)
-    kernel_ok = all(not np.any(J @ np.kron(np.ones(N, dtype=np.int64), np.eye(n_params, dtype=np.int64)[k])) for k in range(n_params))
+    kernel_ok = all(
+        not np.any(J @ np.kron(np.ones(N, dtype=np.int64), np.eye(n_params, dtype=np.int64)[k]))
+        for k in range(n_params)
+    )
     Lsum = np.zeros((N, N), dtype=np.int64)
     for i, j in np.argwhere(np.triu(A)):
         d = np.zeros(N, dtype=np.int64)
@@ -1382,12 +1569,31 @@ def weight_interaction_check(A, n_params: int) -> Check:
     margin = float(float_margin(np.abs(J).sum(axis=1).max()))
     comps = nx.number_connected_components(nx.from_numpy_array(A))
     zeros = int(np.sum(np.abs(ev) <= margin))
-    evidence = {"N": N, "p": n_params, "lambda_min_float": float(ev[0]), "zero_eigenvalues": zeros, "expected_zero_eigenvalues": n_params * comps,
-                "kernel_1⊗e_k_exact": kernel_ok, "edge_sum_decomposition_exact": psd_ok, "margin": margin}
+    evidence = {
+        "N": N,
+        "p": n_params,
+        "lambda_min_float": float(ev[0]),
+        "zero_eigenvalues": zeros,
+        "expected_zero_eigenvalues": n_params * comps,
+        "kernel_1⊗e_k_exact": kernel_ok,
+        "edge_sum_decomposition_exact": psd_ok,
+        "margin": margin,
+    }
     name = "lambda_min(J) = 0 for J = L_G ⊗ I_p"
     if kernel_ok and psd_ok and ev[0] >= -margin and zeros == n_params * comps:
-        return Check(name, Verdict.HOLDS, evidence, reason=f"exact: 𝒥(1⊗e_k)=0 and 𝒥 ⪰ 0; {zeros} zero eigenvalues (p × components)")
-    return Check(name, Verdict.VIOLATED, evidence, reason="λ_min(𝒥) ≠ 0 or wrong multiplicity", counterexample={"graph6": graph6_of(A), "p": n_params, "lambda_min_float": float(ev[0])})
+        return Check(
+            name,
+            Verdict.HOLDS,
+            evidence,
+            reason=f"exact: 𝒥(1⊗e_k)=0 and 𝒥 ⪰ 0; {zeros} zero eigenvalues (p × components)",
+        )
+    return Check(
+        name,
+        Verdict.VIOLATED,
+        evidence,
+        reason="λ_min(𝒥) ≠ 0 or wrong multiplicity",
+        counterexample={"graph6": graph6_of(A), "p": n_params, "lambda_min_float": float(ev[0])},
+    )
 
 
 @dataclass(frozen=True)
@@ -1418,12 +1624,20 @@ class SpectrumReport:
         return jsonable(d)
 
     def summary(self) -> str:
-        lines = [f"L_G + B for graph6 {self.graph6} (N={self.n}), pinned {self.pinned}; H = (L_G+B)⊗I_{self.n_dim}: {self.verdict.value}"]
-        lines.append("eigenvalues of L_G + B (each repeated n times in H): " + ", ".join(f"{v:.10g}" for v in self.eigenvalues))
+        lines = [
+            f"L_G + B for graph6 {self.graph6} (N={self.n}), pinned {self.pinned}; H = (L_G+B)⊗I_{self.n_dim}: {self.verdict.value}"
+        ]
+        lines.append(
+            "eigenvalues of L_G + B (each repeated n times in H): " + ", ".join(f"{v:.10g}" for v in self.eigenvalues)
+        )
         if self.charpoly:
             lines.append(f"characteristic polynomial: {self.charpoly}")
-        lines.append(f"λ_min = {self.lambda_min:.12g}  vs lemma 2(1+cos(2Nπ/(2N+1))) = {self.bound_min:.12g}: λ_min is {self.relation_min} the bound")
-        lines.append(f"λ_max = {self.lambda_max:.12g}  vs N + 1 = {self.bound_max:g}: λ_max is {self.relation_max} the bound")
+        lines.append(
+            f"λ_min = {self.lambda_min:.12g}  vs lemma 2(1+cos(2Nπ/(2N+1))) = {self.bound_min:.12g}: λ_min is {self.relation_min} the bound"
+        )
+        lines.append(
+            f"λ_max = {self.lambda_max:.12g}  vs N + 1 = {self.bound_max:g}: λ_max is {self.relation_max} the bound"
+        )
         for c in self.checks:
             lines.append(f"check {c.name}: {c.verdict.value} — {c.reason}")
         for n in self.notes:
@@ -1431,11 +1645,23 @@ class SpectrumReport:
         return "\n".join(lines)
 
 
-_REL = {"above": "above", "below": "below", "equal": "exactly equal to", "undecided": "within the float margin of (undecided)"}
+_REL = {
+    "above": "above",
+    "below": "below",
+    "equal": "exactly equal to",
+    "undecided": "within the float margin of (undecided)",
+}
 
 
-def spectrum_report(A, pinned: Sequence[int], n_dim: int = 1, *, n_params: int = 3,
-                    bound_min: Callable[[int], object] = paper_bound_min, bound_max: Callable[[int], object] = paper_bound_max) -> SpectrumReport:
+def spectrum_report(
+    A,
+    pinned: Sequence[int],
+    n_dim: int = 1,
+    *,
+    n_params: int = 3,
+    bound_min: Callable[[int], object] = paper_bound_min,
+    bound_max: Callable[[int], object] = paper_bound_max,
+) -> SpectrumReport:
     """Exact spectrum of ``L_G + B`` for one graph and pin set, with the bound checks.
 
     Parameters
@@ -1473,23 +1699,57 @@ def spectrum_report(A, pinned: Sequence[int], n_dim: int = 1, *, n_params: int =
         exact = [str(r) for r in sp.Poly(p, X).real_roots()]
     g6 = graph6_of(A)
     checks = []
-    for which, state, method, val, c in (("min", smin, mmin, float(ev[0]), cmin), ("max", smax, mmax, float(ev[-1]), cmax)):
+    for which, state, method, val, c in (
+        ("min", smin, mmin, float(ev[0]), cmin),
+        ("max", smax, mmax, float(ev[-1]), cmax),
+    ):
         nm = f"lambda_{which}(L_G+B) {'>=' if which == 'min' else '<='} bound (N={n})"
         evd = {"value": val, "bound": str(c.expr), "bound_float": c.value, "relation": state, "decided_by": method}
         bad = state == ("below" if which == "min" else "above")
         if bad:
-            checks.append(Check(nm, Verdict.VIOLATED, evd, reason=f"λ_{which} is {state} the bound", counterexample={"graph6": g6, "pinned": pins, f"lambda_{which}": val, "charpoly": charpoly}))
+            checks.append(
+                Check(
+                    nm,
+                    Verdict.VIOLATED,
+                    evd,
+                    reason=f"λ_{which} is {state} the bound",
+                    counterexample={"graph6": g6, "pinned": pins, f"lambda_{which}": val, "charpoly": charpoly},
+                )
+            )
         elif state == "undecided":
-            checks.append(Check(nm, Verdict.INCONCLUSIVE, evd, reason="within the float margin and too large for an exact decision"))
+            checks.append(
+                Check(
+                    nm, Verdict.INCONCLUSIVE, evd, reason="within the float margin and too large for an exact decision"
+                )
+            )
         else:
             checks.append(Check(nm, Verdict.HOLDS, evd, reason=f"λ_{which} {_REL[state]} the bound ({method})"))
     checks.append(kronecker_check(M, n_dim))
     checks.append(weight_interaction_check(A, n_params))
     notes = []
     if smin != "equal":
-        notes.append("the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))); for this configuration it is not equal — the formula is only a lower bound")
-    return SpectrumReport(n, n_dim, g6, pins, ev.tolist(), exact, charpoly, float(ev[0]), float(ev[-1]), cmin.value, str(cmin.expr), cmax.value,
-                          _REL[smin], _REL[smax], combine(checks), checks, notes)
+        notes.append(
+            "the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))); for this configuration it is not equal — the formula is only a lower bound"
+        )
+    return SpectrumReport(
+        n,
+        n_dim,
+        g6,
+        pins,
+        ev.tolist(),
+        exact,
+        charpoly,
+        float(ev[0]),
+        float(ev[-1]),
+        cmin.value,
+        str(cmin.expr),
+        cmax.value,
+        _REL[smin],
+        _REL[smax],
+        combine(checks),
+        checks,
+        notes,
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -1504,8 +1764,13 @@ class ProofStepsResult:
     verdict: Verdict
 
     def to_dict(self) -> dict:
-        return jsonable({"verdict": self.verdict, "steps": [c.to_dict() for c in self.checks],
-                         "note": "a violated step means the argument does not establish what it claims; the bounds themselves are checked by exhaustive_bounds/tree_bounds"})
+        return jsonable(
+            {
+                "verdict": self.verdict,
+                "steps": [c.to_dict() for c in self.checks],
+                "note": "a violated step means the argument does not establish what it claims; the bounds themselves are checked by exhaustive_bounds/tree_bounds",
+            }
+        )
 
     def summary(self) -> str:
         lines = [f"Proof of Lemma lambda-bounds, step by step: {self.verdict.value} (steps, not the bounds)"]
@@ -1555,13 +1820,26 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
     c = float(paper_bound_min(n))
     kn = laplacian(_named("complete", n)) + np.eye(n)
     own = interaction_matrix_base("path", n, [0, 2, 4])
-    checks.append(Check(
-        "statement: λ_min(H) equals 2(1+cos(2Nπ/(2N+1))) for every connected G and B ≠ 0",
-        Verdict.VIOLATED,
-        {"N": n, "closed_form": c, "lambda_min_K6_B_I": _lmin(kn), "lambda_min_paper_setting_path_pins_0_2_4": _lmin(own)},
-        reason=f"only a lower bound: attained by the path pinned at one end; e.g. K_6 with B = I has λ_min = 1, the paper's own path with pins {{0,2,4}} has λ_min ≈ {_lmin(own):.4f} ≠ {c:.4f}",
-        counterexample={"graph": "complete", "N": n, "pinned": list(range(n)), "lambda_min": _lmin(kn), "claimed": c},
-    ))
+    checks.append(
+        Check(
+            "statement: λ_min(H) equals 2(1+cos(2Nπ/(2N+1))) for every connected G and B ≠ 0",
+            Verdict.VIOLATED,
+            {
+                "N": n,
+                "closed_form": c,
+                "lambda_min_K6_B_I": _lmin(kn),
+                "lambda_min_paper_setting_path_pins_0_2_4": _lmin(own),
+            },
+            reason=f"only a lower bound: attained by the path pinned at one end; e.g. K_6 with B = I has λ_min = 1, the paper's own path with pins {{0,2,4}} has λ_min ≈ {_lmin(own):.4f} ≠ {c:.4f}",
+            counterexample={
+                "graph": "complete",
+                "N": n,
+                "pinned": list(range(n)),
+                "lambda_min": _lmin(kn),
+                "claimed": c,
+            },
+        )
+    )
     # 2. algebraic connectivity -> grounded λ_min
     found = None
     atlas = _atlas_by_n()
@@ -1569,99 +1847,195 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
         adj, g6, _ = connected_graphs(m, atlas)
         laps = _laplacian_stack(adj)
         a = np.linalg.eigvalsh(laps)[:, 1]
-        grounded = np.linalg.eigvalsh(laps[:, None] + np.eye(m)[None, :, :, None] * np.eye(m)[None, :, None, :])[..., 0].min(axis=1)
+        grounded = np.linalg.eigvalsh(laps[:, None] + np.eye(m)[None, :, :, None] * np.eye(m)[None, :, None, :])[
+            ..., 0
+        ].min(axis=1)
         order = np.argsort(a)
         for i in order:
             better = np.flatnonzero((a > a[i] + 1e-9) & (grounded < grounded[i] - 1e-9))
             if len(better):
                 j = int(better[np.argmax(grounded[i] - grounded[better])])
-                found = {"N": m, "G1": g6[i], "a(G1)": float(a[i]), "min_grounded_G1": float(grounded[i]),
-                         "G2": g6[j], "a(G2)": float(a[j]), "min_grounded_G2": float(grounded[j])}
+                found = {
+                    "N": m,
+                    "G1": g6[i],
+                    "a(G1)": float(a[i]),
+                    "min_grounded_G1": float(grounded[i]),
+                    "G2": g6[j],
+                    "a(G2)": float(a[j]),
+                    "min_grounded_G2": float(grounded[j]),
+                }
                 break
         if found:
             break
     if found:
-        checks.append(Check(
-            "step: a(P_N) ≤ a(G) ⇒ λ_min(L_G + B) is minimised by the path",
-            Verdict.VIOLATED, found,
-            reason=f"non sequitur: N={found['N']}: a(G1)={found['a(G1)']:.4f} < a(G2)={found['a(G2)']:.4f} but min_i λ_min(L+e_ie_iᵀ) is {found['min_grounded_G1']:.4f} > {found['min_grounded_G2']:.4f}; "
-                   "the conclusion is still true (edge monotonicity + grounded trees, see tree_bounds)",
-            counterexample=found))
+        checks.append(
+            Check(
+                "step: a(P_N) ≤ a(G) ⇒ λ_min(L_G + B) is minimised by the path",
+                Verdict.VIOLATED,
+                found,
+                reason=f"non sequitur: N={found['N']}: a(G1)={found['a(G1)']:.4f} < a(G2)={found['a(G2)']:.4f} but min_i λ_min(L+e_ie_iᵀ) is {found['min_grounded_G1']:.4f} > {found['min_grounded_G2']:.4f}; "
+                "the conclusion is still true (edge monotonicity + grounded trees, see tree_bounds)",
+                counterexample=found,
+            )
+        )
     else:  # pragma: no cover - exists for N = 4
-        checks.append(Check("step: a(P_N) ≤ a(G) ⇒ path minimises λ_min(L_G + B)", Verdict.INCONCLUSIVE, {}, reason="no pair found for N ≤ 6"))
+        checks.append(
+            Check(
+                "step: a(P_N) ≤ a(G) ⇒ path minimises λ_min(L_G + B)",
+                Verdict.INCONCLUSIVE,
+                {},
+                reason="no pair found for N ≤ 6",
+            )
+        )
     # 3. first-order perturbation at ε = 1
     rows = []
     for m in ns:
         actual = _lmin(_path_F(m, 0))
-        rows.append({"N": m, "R": [0], "first_order_prediction_1_over_N": 1.0 / m, "paper_written_prediction_eps": 1.0, "actual": actual,
-                     "relative_error_first_order": abs(1.0 / m - actual) / actual})
+        rows.append(
+            {
+                "N": m,
+                "R": [0],
+                "first_order_prediction_1_over_N": 1.0 / m,
+                "paper_written_prediction_eps": 1.0,
+                "actual": actual,
+                "relative_error_first_order": abs(1.0 / m - actual) / actual,
+            }
+        )
     worst = max(rows, key=lambda r: r["relative_error_first_order"])
-    checks.append(Check(
-        "step: first-order perturbation Δλ(B(R)) = |R|ε + O(ε²) used at ε = b_i = 1",
-        Verdict.VIOLATED, {"rows": rows},
-        reason=f"ε = 1 is not small: for N={worst['N']} the first-order value 1/N = {worst['first_order_prediction_1_over_N']:.4f} vs actual {worst['actual']:.4f} "
-               f"(error {worst['relative_error_first_order']:.0%}); the proof also drops the 1/N of xᵀBx/xᵀx with x = 1. The conclusion λ_min(F(i)) ≤ λ_min(L+B(R)) holds by lemma P.",
-        counterexample=worst))
+    checks.append(
+        Check(
+            "step: first-order perturbation Δλ(B(R)) = |R|ε + O(ε²) used at ε = b_i = 1",
+            Verdict.VIOLATED,
+            {"rows": rows},
+            reason=f"ε = 1 is not small: for N={worst['N']} the first-order value 1/N = {worst['first_order_prediction_1_over_N']:.4f} vs actual {worst['actual']:.4f} "
+            f"(error {worst['relative_error_first_order']:.0%}); the proof also drops the 1/N of xᵀBx/xᵀx with x = 1. The conclusion λ_min(F(i)) ≤ λ_min(L+B(R)) holds by lemma P.",
+            counterexample=worst,
+        )
+    )
     # 4. Weyl as stated
     A0, B0 = np.zeros((2, 2)), np.diag([1.0, -1.0])
     lhs, rhs = _lmin(A0) + float(np.linalg.eigvalsh(B0)[-1]), _lmin(A0 + B0)
     rng = np.random.default_rng(0)
     ok_true = True
     for _ in range(200):
-        P = rng.standard_normal((5, 5)); P = P + P.T
-        Q = rng.standard_normal((5, 5)); Q = Q + Q.T
+        P = rng.standard_normal((5, 5))
+        P = P + P.T
+        Q = rng.standard_normal((5, 5))
+        Q = Q + Q.T
         ep, eq, es = np.linalg.eigvalsh(P), np.linalg.eigvalsh(Q), np.linalg.eigvalsh(P + Q)
         ok_true &= bool(ep[0] + eq[0] <= es[0] + 1e-9 and es[0] <= ep[0] + eq[-1] + 1e-9)
-    checks.append(Check(
-        "step: Weyl 'λ_min(A) + λ_max(B) ≤ λ_min(A+B)'",
-        Verdict.VIOLATED, {"A": A0.tolist(), "B": B0.tolist(), "lhs": lhs, "rhs": rhs, "correct_weyl_verified_on_200_random_5x5": ok_true},
-        reason=f"false: A = 0, B = diag(1,−1) give {lhs:g} ≤ {rhs:g}; the correct inequality is λ_min(A)+λ_min(B) ≤ λ_min(A+B) ≤ λ_min(A)+λ_max(B) (the stated one is reversed)",
-        counterexample={"A": A0.tolist(), "B": B0.tolist(), "lhs": lhs, "rhs": rhs}))
+    checks.append(
+        Check(
+            "step: Weyl 'λ_min(A) + λ_max(B) ≤ λ_min(A+B)'",
+            Verdict.VIOLATED,
+            {
+                "A": A0.tolist(),
+                "B": B0.tolist(),
+                "lhs": lhs,
+                "rhs": rhs,
+                "correct_weyl_verified_on_200_random_5x5": ok_true,
+            },
+            reason=f"false: A = 0, B = diag(1,−1) give {lhs:g} ≤ {rhs:g}; the correct inequality is λ_min(A)+λ_min(B) ≤ λ_min(A+B) ≤ λ_min(A)+λ_max(B) (the stated one is reversed)",
+            counterexample={"A": A0.tolist(), "B": B0.tolist(), "lhs": lhs, "rhs": rhs},
+        )
+    )
     # 5. λ_min(F(1)) + 1 ≤ λ_min(F(k)) on the path
     rows5 = []
     for m in ns:
         f1 = _lmin(_path_F(m, 0))
         for k in range(1, m - 1):
-            rows5.append({"N": m, "k(1-based)": k + 1, "lambda_min_F1_plus_1": f1 + 1, "lambda_min_Fk": _lmin(_path_F(m, k))})
+            rows5.append(
+                {"N": m, "k(1-based)": k + 1, "lambda_min_F1_plus_1": f1 + 1, "lambda_min_Fk": _lmin(_path_F(m, k))}
+            )
     bad5 = [r for r in rows5 if r["lambda_min_F1_plus_1"] > r["lambda_min_Fk"]]
     if bad5:
         ex = next(r for r in bad5 if r["N"] == min(r2["N"] for r2 in bad5))
         p1, pk = integer_charpoly(_path_F(ex["N"], 0)), integer_charpoly(_path_F(ex["N"], ex["k(1-based)"] - 1))
-        ex = {**ex, "charpoly_F1": str(p1.as_expr()), "charpoly_Fk": str(pk.as_expr()), "lambda_min_F1_exact": _describe_root(p1, "min"), "lambda_min_Fk_exact": _describe_root(pk, "min")}
-        checks.append(Check(
-            "step: λ_min(F(1)) + 1 ≤ λ_min(F(k)), 1 < k < N, on the path",
-            Verdict.VIOLATED, {"cases": len(rows5), "violations": len(bad5)},
-            reason=f"false in {len(bad5)}/{len(rows5)} cases (N = {ns[0]}…{ns[-1]}); e.g. N={ex['N']}, k={ex['k(1-based)']}: {ex['lambda_min_F1_plus_1']:.4f} > {ex['lambda_min_Fk']:.4f}",
-            counterexample=ex))
+        ex = {
+            **ex,
+            "charpoly_F1": str(p1.as_expr()),
+            "charpoly_Fk": str(pk.as_expr()),
+            "lambda_min_F1_exact": _describe_root(p1, "min"),
+            "lambda_min_Fk_exact": _describe_root(pk, "min"),
+        }
+        checks.append(
+            Check(
+                "step: λ_min(F(1)) + 1 ≤ λ_min(F(k)), 1 < k < N, on the path",
+                Verdict.VIOLATED,
+                {"cases": len(rows5), "violations": len(bad5)},
+                reason=f"false in {len(bad5)}/{len(rows5)} cases (N = {ns[0]}…{ns[-1]}); e.g. N={ex['N']}, k={ex['k(1-based)']}: {ex['lambda_min_F1_plus_1']:.4f} > {ex['lambda_min_Fk']:.4f}",
+                counterexample=ex,
+            )
+        )
     else:  # pragma: no cover
-        checks.append(Check("step: λ_min(F(1)) + 1 ≤ λ_min(F(k))", Verdict.HOLDS, {"cases": len(rows5)}, reason="held in every case"))
+        checks.append(
+            Check(
+                "step: λ_min(F(1)) + 1 ≤ λ_min(F(k))", Verdict.HOLDS, {"cases": len(rows5)}, reason="held in every case"
+            )
+        )
     # 6. the corrected claim
     gaps = [r["lambda_min_Fk"] - (r["lambda_min_F1_plus_1"] - 1) for r in rows5]
     mg = min(gaps) if gaps else float("nan")
-    checks.append(compare("step (corrected): λ_min(F(1)) ≤ λ_min(F(k)) on the path", mg, ">", 0.0, margin=1e-9,
-                          evidence={"cases": len(rows5), "smallest_gap": mg, "N": [ns[0], ns[-1]]}))
+    checks.append(
+        compare(
+            "step (corrected): λ_min(F(1)) ≤ λ_min(F(k)) on the path",
+            mg,
+            ">",
+            0.0,
+            margin=1e-9,
+            evidence={"cases": len(rows5), "smallest_gap": mg, "N": [ns[0], ns[-1]]},
+        )
+    )
     # 7. Yueh ordering
     rows7, ordering_bad = [], None
     for m in [1] + ns:
         evs = np.linalg.eigvalsh(_path_F(m, 0))
         formula = np.array([2 + 2 * math.cos(2 * (m + 1 - k) * math.pi / (2 * m + 1)) for k in range(1, m + 1)])
-        rows7.append({"N": m, "max_abs_diff_ascending": float(np.max(np.abs(np.sort(formula) - evs))), "formula_k1": float(formula[0]), "largest": float(evs[-1])})
+        rows7.append(
+            {
+                "N": m,
+                "max_abs_diff_ascending": float(np.max(np.abs(np.sort(formula) - evs))),
+                "formula_k1": float(formula[0]),
+                "largest": float(evs[-1]),
+            }
+        )
         if ordering_bad is None and m >= 2 and abs(formula[0] - evs[-1]) > 1e-9:
-            ordering_bad = {"N": m, "formula_k1_called_largest": float(formula[0]), "actual_largest": float(evs[-1]), "actual_smallest": float(evs[0])}
+            ordering_bad = {
+                "N": m,
+                "formula_k1_called_largest": float(formula[0]),
+                "actual_largest": float(evs[-1]),
+                "actual_smallest": float(evs[0]),
+            }
     set_ok = all(r["max_abs_diff_ascending"] < 1e-9 for r in rows7)
-    checks.append(Check(
-        "step: Yueh: λ_k = 2+2cos(2(N+1−k)π/(2N+1)) is the k-th largest eigenvalue of L(P_N)+B(1)",
-        Verdict.VIOLATED if ordering_bad else Verdict.HOLDS, {"rows": rows7, "eigenvalue_set_matches": set_ok},
-        reason=("wording: the formula lists the eigenvalues in increasing order — k = 1 is the smallest, not the largest "
+    checks.append(
+        Check(
+            "step: Yueh: λ_k = 2+2cos(2(N+1−k)π/(2N+1)) is the k-th largest eigenvalue of L(P_N)+B(1)",
+            Verdict.VIOLATED if ordering_bad else Verdict.HOLDS,
+            {"rows": rows7, "eigenvalue_set_matches": set_ok},
+            reason=(
+                "wording: the formula lists the eigenvalues in increasing order — k = 1 is the smallest, not the largest "
                 f"(N={ordering_bad['N']}: formula k=1 gives {ordering_bad['formula_k1_called_largest']:.4f}, the largest is {ordering_bad['actual_largest']:.4f}); "
-                f"the eigenvalue set itself is right ({'verified' if set_ok else 'NOT verified'} for N ≤ {ns[-1]}) and so is the final λ_min") if ordering_bad else "formula matches",
-        counterexample=ordering_bad))
+                f"the eigenvalue set itself is right ({'verified' if set_ok else 'NOT verified'} for N ≤ {ns[-1]}) and so is the final λ_min"
+            )
+            if ordering_bad
+            else "formula matches",
+            counterexample=ordering_bad,
+        )
+    )
     # 8. λ_max part
     star = laplacian(_named("star", 6))
-    checks.append(Check(
-        "step: λ_max part (B = I maximises; K_N has the largest λ_max(L); λ_max(L(K_N)+I) ≤ N+1)",
-        Verdict.HOLDS,
-        {"lambda_max_L_star6": float(np.linalg.eigvalsh(star)[-1]), "lambda_max_L_K6": float(np.linalg.eigvalsh(laplacian(_named('complete', 6)))[-1]), "N1_lambda_max": 1.0, "N1_bound": 2.0},
-        reason="conclusion true: B = I maximises by lemma P; λ_max(L_G) ≤ N for every graph since L_G ⪯ L_{K_N} = NI − 11ᵀ (lemma E) — a step the proof leaves implicit; "
-               "K_N is not the unique maximiser (the star on 6 nodes also has λ_max(L) = 6), the proof writes '≤' where '=' holds, and for N = 1 the bound 2 is not attained (λ_max = 1)"))
+    checks.append(
+        Check(
+            "step: λ_max part (B = I maximises; K_N has the largest λ_max(L); λ_max(L(K_N)+I) ≤ N+1)",
+            Verdict.HOLDS,
+            {
+                "lambda_max_L_star6": float(np.linalg.eigvalsh(star)[-1]),
+                "lambda_max_L_K6": float(np.linalg.eigvalsh(laplacian(_named("complete", 6)))[-1]),
+                "N1_lambda_max": 1.0,
+                "N1_bound": 2.0,
+            },
+            reason="conclusion true: B = I maximises by lemma P; λ_max(L_G) ≤ N for every graph since L_G ⪯ L_{K_N} = NI − 11ᵀ (lemma E) — a step the proof leaves implicit; "
+            "K_N is not the unique maximiser (the star on 6 nodes also has λ_max(L) = 6), the proof writes '≤' where '=' holds, and for N = 1 the bound 2 is not attained (λ_max = 1)",
+        )
+    )
     return ProofStepsResult(checks, combine(checks))

@@ -44,7 +44,7 @@ are not errors but a ``violated`` verdict.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -204,9 +204,11 @@ class GainInputs:
             object.__setattr__(self, "rho", Rho(coeffs))
 
     @classmethod
-    def paper(cls, **overrides) -> "GainInputs":
+    def paper(cls, **overrides) -> GainInputs:
         """Section VI's gains (N = 6, n = 3; L = 1 is *not* from the paper, it gives none)."""
-        base = dict(N=6, n=3, L=1.0, alpha1=0.85, alpha2=2.45, k1=6.5, k2=3.85, k3=0.01, k4=0.08, gamma1=0.875, gamma2=0.875)
+        base = dict(
+            N=6, n=3, L=1.0, alpha1=0.85, alpha2=2.45, k1=6.5, k2=3.85, k3=0.01, k4=0.08, gamma1=0.875, gamma2=0.875
+        )
         base.update(overrides)
         return cls(**base)
 
@@ -276,7 +278,9 @@ def epsilon2_max(alpha2) -> float:
 
 def k1_min(N, L, alpha1, lam_min, lam_max, eps1, eps3) -> float:
     """Eq. ``k1``: k1 > (λ̄/λ̲²)(2α1 + α1²ε1 + NL(2 + ε3 + α1ε3)) + ε1/λ̲²."""
-    return lam_max / lam_min**2 * (2 * alpha1 + alpha1**2 * eps1 + N * L * (2 + eps3 + alpha1 * eps3)) + eps1 / lam_min**2
+    return (
+        lam_max / lam_min**2 * (2 * alpha1 + alpha1**2 * eps1 + N * L * (2 + eps3 + alpha1 * eps3)) + eps1 / lam_min**2
+    )
 
 
 def k2_min(alpha2, eps2) -> float:
@@ -496,8 +500,11 @@ class GainReport:
             f"  ε choice: {self.eps_choice['how']}  ε1={self.eps_choice['eps1']:.6g} ε2={self.eps_choice['eps2']:.6g} ε3={self.eps_choice['eps3']:.6g}",
             f"  ε3 > {self.eps3_min:.6g}   ε1 > {self.eps1_min:.6g}   ε2 < {self.eps2_max:.6g}",
             f"  required k1 > {self.k1_min:.6g}   k2 > {self.k2_min:.6g}"
-            + "   (" + ("k1: infimum over admissible ε1, ε3" if self.eps_choice["free_eps1_eps3"] else "k1: at the given ε")
-            + "; " + ("k2: infimum over admissible ε2" if self.eps_choice["free_eps2"] else "k2: at the given ε2") + ")",
+            + "   ("
+            + ("k1: infimum over admissible ε1, ε3" if self.eps_choice["free_eps1_eps3"] else "k1: at the given ε")
+            + "; "
+            + ("k2: infimum over admissible ε2" if self.eps_choice["free_eps2"] else "k2: at the given ε2")
+            + ")",
             "  tolerable L (with this k1): "
             + ("none (even L = 0 is not enough)" if self.L_tolerable is None else f"L < {self.L_tolerable:.6g}"),
             "  λ3 = " + f"{self.lambda3:.6g}" + "  terms: " + ", ".join(f"{t:.4g}" for t in self.lambda3_terms),
@@ -505,7 +512,9 @@ class GainReport:
         ]
         for c in self.conditions:
             ev = c.evidence
-            lines.append(f"    [{c.verdict.value:>12}] {c.name}: {ev.get('lhs'):.6g} {ev.get('relation')} {ev.get('rhs'):.6g}")
+            lines.append(
+                f"    [{c.verdict.value:>12}] {c.name}: {ev.get('lhs'):.6g} {ev.get('relation')} {ev.get('rhs'):.6g}"
+            )
         lines.append("  Theorem 1:")
         for c in self.theorem:
             lines.append(f"    [{c.verdict.value:>12}] {c.name}: {c.reason}")
@@ -522,7 +531,9 @@ def _admissible_given_eps(g: GainInputs, lam_max: float) -> None:
     if g.eps3 is not None:
         lo = epsilon3_min(g.N, g.L, g.alpha1, lam_max)
         if not g.eps3 > lo:
-            raise ValueError(f"eps3: expected eps3 > {lo:.6g} (eq. epsilon3: N L λ̄_H (1/(2α1) + 1/2)), got {g.eps3:.6g}")
+            raise ValueError(
+                f"eps3: expected eps3 > {lo:.6g} (eq. epsilon3: N L λ̄_H (1/(2α1) + 1/2)), got {g.eps3:.6g}"
+            )
     if g.eps1 is not None and g.eps3 is not None:
         lo = epsilon1_min(g.N, g.L, g.alpha1, lam_max, g.eps3)
         if not g.eps1 > lo:
@@ -557,7 +568,10 @@ def _choose_eps(g: GainInputs, lam_min: float, lam_max: float) -> tuple[float, f
             how["eps1_eps3"] = "k1 below inf: infimum point eps1 = eps3 = (a+c)/(2 alpha1), eps1 moved inside by 1e-9"
     if g.eps2 is not None:
         e2, how["eps2"] = g.eps2, "given"
-    elif m2 < e2s and lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, e1, m2, e3)[1] > 0:
+    elif (
+        m2 < e2s
+        and lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, e1, m2, e3)[1] > 0
+    ):
         e2, how["eps2"] = m2, "lambda3-maximising (admissible)"
     else:
         e2, how["eps2"] = e2s * (1 - NUDGE), "k2 below inf: eps2 = eps2_max (1 - 1e-9)"
@@ -611,7 +625,11 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         b[pins] = 1.0
         lam_min, lam_max = lambda_h_exact(A, b, g.n)
         mode = "centralised"
-        ginfo = {"spec": graph_spec or "adjacency", "pinned": pins, "edges": [[int(i), int(j)] for i, j in zip(*np.nonzero(np.triu(A)))]}
+        ginfo = {
+            "spec": graph_spec or "adjacency",
+            "pinned": pins,
+            "edges": [[int(i), int(j)] for i, j in zip(*np.nonzero(np.triu(A)))],
+        }
         bmin, bmax = lambda_h_bounds(g.N)
         ginfo["lemma_bounds"] = {"lambda_min_bound": bmin, "lambda_max_bound": bmax}
 
@@ -666,13 +684,32 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         cz = compact_domain_radius(lam3, g.lambda4, g.rho)
         constants["c_zeta"] = cz
         if "upsilon" in constants:
-            rS = initial_set_radius(lam1, lam2, cz, ups, g.lambda4) if math.isfinite(cz) else (float("inf") if cz == float("inf") else float("nan"))
+            rS = (
+                initial_set_radius(lam1, lam2, cz, ups, g.lambda4)
+                if math.isfinite(cz)
+                else (float("inf") if cz == float("inf") else float("nan"))
+            )
             constants["radius_S"] = rS
     reason_missing = "missing inputs: " + ", ".join(missing)
     if math.isfinite(rU) and g.rho is not None:
-        theorem.append(compare("Theorem 1: lambda3 > lambda4 + rho(radius_U)", lam3, ">", g.lambda4 + g.rho(rU), evidence={"radius_U": rU}))
+        theorem.append(
+            compare(
+                "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
+                lam3,
+                ">",
+                g.lambda4 + g.rho(rU),
+                evidence={"radius_U": rU},
+            )
+        )
     else:
-        theorem.append(Check("Theorem 1: lambda3 > lambda4 + rho(radius_U)", Verdict.INCONCLUSIVE, {"missing_inputs": missing}, reason=reason_missing))
+        theorem.append(
+            Check(
+                "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
+                Verdict.INCONCLUSIVE,
+                {"missing_inputs": missing},
+                reason=reason_missing,
+            )
+        )
     if g.rho is not None and g.lambda4 is not None and not constants["lambda3_minus_lambda4_minus_rho0"] > 0:
         theorem.append(
             Check(
@@ -685,11 +722,25 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         )
     elif "radius_S" in constants:
         if rS == float("inf"):
-            theorem.append(Check("initial-conditions: S nonempty", Verdict.HOLDS, {"radius_S": rS}, reason="rho constant: the bound holds on the whole space (rho-bar not invertible; the paper wants rho strictly increasing)"))
+            theorem.append(
+                Check(
+                    "initial-conditions: S nonempty",
+                    Verdict.HOLDS,
+                    {"radius_S": rS},
+                    reason="rho constant: the bound holds on the whole space (rho-bar not invertible; the paper wants rho strictly increasing)",
+                )
+            )
         else:
             theorem.append(compare("initial-conditions: S nonempty (radius_S > 0)", rS, ">", 0.0))
     else:
-        theorem.append(Check("initial-conditions: S nonempty (radius_S > 0)", Verdict.INCONCLUSIVE, {"missing_inputs": missing}, reason=reason_missing))
+        theorem.append(
+            Check(
+                "initial-conditions: S nonempty (radius_S > 0)",
+                Verdict.INCONCLUSIVE,
+                {"missing_inputs": missing},
+                reason=reason_missing,
+            )
+        )
 
     L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
     constants["k1_inf_at_L0"] = k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]
@@ -710,7 +761,9 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         f"k2 = {g.k2:g} {'>' if g.k2 > k2inf else '<='} inf k2 = 2 alpha2 + (1+alpha2^2)^2/(2 alpha2) = {k2inf:.6g}"
     )
     if L_tol is None:
-        findings.append(f"no Lipschitz constant L >= 0 is tolerable with k1 = {g.k1:g} (even L = 0 needs k1 > {k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]:.6g})")
+        findings.append(
+            f"no Lipschitz constant L >= 0 is tolerable with k1 = {g.k1:g} (even L = 0 needs k1 > {k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]:.6g})"
+        )
     else:
         findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
     findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))

@@ -34,7 +34,7 @@ import networkx as nx
 import numpy as np
 
 from lbgnn_sym._validation import check_int, check_positive
-from lbgnn_sym.graph import as_adjacency, hop_mask
+from lbgnn_sym.graph import as_adjacency
 from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
@@ -53,7 +53,11 @@ __all__ = [
 ]
 
 GENERATORS = ("gnp", "tree", "path", "ring", "star", "complete", "barabasi_albert")
-LEMMAS = {"gnn": "deep-jacobian", "gat": "deep-gat-jacobian", "dnn": "dnn-baseline (Patil et al. 2022; no lemma in the paper)"}
+LEMMAS = {
+    "gnn": "deep-jacobian",
+    "gat": "deep-gat-jacobian",
+    "dnn": "dnn-baseline (Patil et al. 2022; no lemma in the paper)",
+}
 
 
 @dataclass(frozen=True)
@@ -140,9 +144,19 @@ class JacobianCase:
     theta: np.ndarray
 
     def describe(self) -> dict:
-        return {"case": self.case, "seed": self.seed, "generator": self.generator, "graph6": self.graph6, "N": self.n_nodes, "k": self.depth,
-                "d_in": self.d_in, "d_out": self.d_out, "hidden": list(self.hidden), "i": self.i,
-                "replay": f"lbgnn check-jacobians --seed {self.seed} --replay {self.case}"}
+        return {
+            "case": self.case,
+            "seed": self.seed,
+            "generator": self.generator,
+            "graph6": self.graph6,
+            "N": self.n_nodes,
+            "k": self.depth,
+            "d_in": self.d_in,
+            "d_out": self.d_out,
+            "hidden": list(self.hidden),
+            "i": self.i,
+            "replay": f"lbgnn check-jacobians --seed {self.seed} --replay {self.case}",
+        }
 
 
 def _random_graph(generator: str, n: int, rng) -> nx.Graph:
@@ -273,8 +287,14 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
             closed = closed_form_jacobian(net, kappa, theta, i, j, variant)
             closed_store[(variant, j)] = np.asarray(closed, dtype=float)
             errs = block_errors(net, closed, exact[i, j])
-            rows.append({"j": j, "in_weight_neighbourhood": j in hood, "block_errors": errs,
-                         "max": max(errs.values()) if all(np.isfinite(list(errs.values()))) else float("nan")})
+            rows.append(
+                {
+                    "j": j,
+                    "in_weight_neighbourhood": j in hood,
+                    "block_errors": errs,
+                    "max": max(errs.values()) if all(np.isfinite(list(errs.values()))) else float("nan"),
+                }
+            )
         cf[variant] = rows
     rec["closed_form"] = cf
     # -------- AD vs central finite differences (and the closed form vs FD)
@@ -295,10 +315,16 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
     nonzero_theta = [j for j in range(N) if np.any(exact[i, j] != 0)]
     jk = np.asarray(ca.DM(_kappa_jacobian_function(net)(kappa, theta)))  # (d N) x (d_in N), vec column-major
     rows_i = [i * d + o for o in range(d)]
-    nonzero_kappa = [m for m in range(N) if np.any(jk[np.ix_(rows_i, list(range(m * net.d_in, (m + 1) * net.d_in)))] != 0)]
+    nonzero_kappa = [
+        m for m in range(N) if np.any(jk[np.ix_(rows_i, list(range(m * net.d_in, (m + 1) * net.d_in)))] != 0)
+    ]
     rec["dependence"] = {
-        "theta_nodes": nonzero_theta, "weight_neighbourhood": hood, "theta_matches": nonzero_theta == hood,
-        "kappa_nodes": nonzero_kappa, "input_neighbourhood": net.input_neighbourhood(i), "kappa_matches": nonzero_kappa == net.input_neighbourhood(i),
+        "theta_nodes": nonzero_theta,
+        "weight_neighbourhood": hood,
+        "theta_matches": nonzero_theta == hood,
+        "kappa_nodes": nonzero_kappa,
+        "input_neighbourhood": net.input_neighbourhood(i),
+        "kappa_matches": nonzero_kappa == net.input_neighbourhood(i),
     }
     # -------- identically zero blocks / coordinates, per hop class of j
     zero, layer_mismatch = {}, []
@@ -317,8 +343,12 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
             if b.kind == "a":
                 half = b.size // 2
                 ref = max(float(np.linalg.norm(exact[i, j])), 1e-300)
-                entry["own_half_max_ratio"] = max(entry.get("own_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, :half])) / ref)
-                entry["neighbour_half_max_ratio"] = max(entry.get("neighbour_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, half:])) / ref)
+                entry["own_half_max_ratio"] = max(
+                    entry.get("own_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, :half])) / ref
+                )
+                entry["neighbour_half_max_ratio"] = max(
+                    entry.get("neighbour_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, half:])) / ref
+                )
     rec["zero_blocks"] = zero
     rec["layer_locality_mismatches"] = layer_mismatch
     # -------- ranks
@@ -326,10 +356,14 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
     stacked = np.concatenate([exact[i, j] for j in hood], axis=1)
     full = exact.transpose(0, 2, 1, 3).reshape(N * d, N * p)
     rec["rank"] = {
-        "own": numerical_rank(own, config.rank_tol), "own_max": min(d, p),
-        "neighbourhood": numerical_rank(stacked, config.rank_tol), "neighbourhood_max": min(d, stacked.shape[1]),
-        "summed": numerical_rank(sum(exact[i, j] for j in hood), config.rank_tol), "summed_max": min(d, p),
-        "ensemble": numerical_rank(full, config.rank_tol), "ensemble_max": min(N * d, N * p),
+        "own": numerical_rank(own, config.rank_tol),
+        "own_max": min(d, p),
+        "neighbourhood": numerical_rank(stacked, config.rank_tol),
+        "neighbourhood_max": min(d, stacked.shape[1]),
+        "summed": numerical_rank(sum(exact[i, j] for j in hood), config.rank_tol),
+        "summed_max": min(d, p),
+        "ensemble": numerical_rank(full, config.rank_tol),
+        "ensemble_max": min(N * d, N * p),
     }
     return rec
 
@@ -347,36 +381,61 @@ class JacobianCheckResult:
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return jsonable({"lemma": LEMMAS[self.config.arch], "verdict": self.verdict, "config": asdict(self.config),
-                         "checks": [c.to_dict() for c in self.checks], "per_variant": self.per_variant, "structure": self.structure,
-                         "cases": self.cases, "notes": self.notes})
+        return jsonable(
+            {
+                "lemma": LEMMAS[self.config.arch],
+                "verdict": self.verdict,
+                "config": asdict(self.config),
+                "checks": [c.to_dict() for c in self.checks],
+                "per_variant": self.per_variant,
+                "structure": self.structure,
+                "cases": self.cases,
+                "notes": self.notes,
+            }
+        )
 
     def summary(self) -> str:
         c = self.config
-        lines = [f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD over {c.n_graphs} random cases (seed {c.seed}, N {c.n_min}..{c.n_max}, "
-                 f"k ∈ {set(c.depths)}, widths ≤ {c.max_width}), tol {c.tol:g}"]
+        lines = [
+            f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD over {c.n_graphs} random cases (seed {c.seed}, N {c.n_min}..{c.n_max}, "
+            f"k ∈ {set(c.depths)}, widths ≤ {c.max_width}), tol {c.tol:g}"
+        ]
         for v, pv in self.per_variant.items():
-            lines.append(f"  variant {v!r}: max rel. error j=i {pv['max_error_own']:.3g}, j≠i {pv['max_error_other']:.3g}; per block (j=i): "
-                         + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items()))
+            lines.append(
+                f"  variant {v!r}: max rel. error j=i {pv['max_error_own']:.3g}, j≠i {pv['max_error_other']:.3g}; per block (j=i): "
+                + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items())
+            )
             w = pv["worst"]
             if w:
-                lines.append(f"    worst: case {w['case']['case']} ({w['case']['generator']}, graph6 {w['case']['graph6']!r}, N={w['case']['N']}, "
-                             f"k={w['case']['k']}, hidden={tuple(w['case']['hidden'])}) i={w['case']['i']} j={w['j']} block {w['block']}: {w['error']:.3g}"
-                             f"  [{w['case']['replay']}]")
+                lines.append(
+                    f"    worst: case {w['case']['case']} ({w['case']['generator']}, graph6 {w['case']['graph6']!r}, N={w['case']['N']}, "
+                    f"k={w['case']['k']}, hidden={tuple(w['case']['hidden'])}) i={w['case']['i']} j={w['j']} block {w['block']}: {w['error']:.3g}"
+                    f"  [{w['case']['replay']}]"
+                )
         s = self.structure
-        lines.append(f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns; closed form vs FD: "
-                     + ", ".join(f"{v} {e:.2g}" for v, e in s["closed_form_vs_fd_max"].items()))
-        lines.append(f"  φ_i depends on θ_j exactly for j ∈ N̄_i^(k-1): {s['theta_dependence_matches']}/{s['cases']} cases; "
-                     f"on κ_m exactly for m ∈ N̄_i^k: {s['kappa_dependence_matches']}/{s['cases']}")
-        lines.append(f"  ∇_θjφ_i ≡ 0 (every block, every draw) for j ∉ N̄_i^(k-1): {s['outside_blocks_all_zero']} ({s['outside_draws']} block draws)")
+        lines.append(
+            f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns; closed form vs FD: "
+            + ", ".join(f"{v} {e:.2g}" for v, e in s["closed_form_vs_fd_max"].items())
+        )
+        lines.append(
+            f"  φ_i depends on θ_j exactly for j ∈ N̄_i^(k-1): {s['theta_dependence_matches']}/{s['cases']} cases; "
+            f"on κ_m exactly for m ∈ N̄_i^k: {s['kappa_dependence_matches']}/{s['cases']}"
+        )
+        lines.append(
+            f"  ∇_θjφ_i ≡ 0 (every block, every draw) for j ∉ N̄_i^(k-1): {s['outside_blocks_all_zero']} ({s['outside_draws']} block draws)"
+        )
         for key, val in s["always_zero_blocks"].items():
             lines.append(f"  identically zero in every draw: {key} ({val} draws)")
         for key, val in s["attention_own_half_zero"].items():
-            lines.append(f"  own-node half a[:d] of {key}: derivative ≤ {val['max_ratio']:.1g}·‖∇θjφi‖ in all {val['draws']} draws "
-                         "(zero up to rounding: the term a[:d]ᵀW_iᵀφ_i is common to all logits and cancels in the softmax)")
+            lines.append(
+                f"  own-node half a[:d] of {key}: derivative ≤ {val['max_ratio']:.1g}·‖∇θjφi‖ in all {val['draws']} draws "
+                "(zero up to rounding: the term a[:d]ᵀW_iᵀφ_i is common to all logits and cancels in the softmax)"
+            )
         r = s["rank"]
-        lines.append(f"  rank (tol {c.rank_tol:g}·σ_max): ∇θiφi full row rank in {r['own_full']}/{s['cases']}, Σ_j∇θjφi {r['summed_full']}/{s['cases']}, "
-                     f"ensemble ∇θΦ {r['ensemble_full']}/{s['cases']}")
+        lines.append(
+            f"  rank (tol {c.rank_tol:g}·σ_max): ∇θiφi full row rank in {r['own_full']}/{s['cases']}, Σ_j∇θjφi {r['summed_full']}/{s['cases']}, "
+            f"ensemble ∇θΦ {r['ensemble_full']}/{s['cases']}"
+        )
         for chk in self.checks:
             lines.append(f"  [{chk.verdict.value:>12}] {chk.name}: {chk.reason}")
         for n in self.notes:
@@ -406,23 +465,48 @@ def _summarise_variant(records: list[dict], variant: str) -> dict:
                     worst_err, worst = e, {"case": rec["case"], "j": row["j"], "block": name, "error": e}
                 if row["j"] == rec["case"]["i"] and e > worst_own_err:
                     worst_own_err, worst_own = e, {"case": rec["case"], "j": row["j"], "block": name, "error": e}
-    return {"per_block_own": per_block_own, "per_block_other": per_block_other, "max_error_own": max_own, "max_error_other": max_other,
-            "worst": worst, "worst_own": worst_own, "any_nan": any_nan}
+    return {
+        "per_block_own": per_block_own,
+        "per_block_other": per_block_other,
+        "max_error_own": max_own,
+        "max_error_other": max_other,
+        "worst": worst,
+        "worst_own": worst_own,
+        "any_nan": any_nan,
+    }
 
 
 def _lemma_check(name: str, summary: dict, tol: float, own_only: bool) -> Check:
     err = summary["max_error_own"] if own_only else max(summary["max_error_own"], summary["max_error_other"])
-    ev = {"tol": tol, "max_relative_error": err, "per_block": summary["per_block_own"] if own_only else
-          {k: max(summary["per_block_own"].get(k, 0.0), summary["per_block_other"].get(k, 0.0)) for k in set(summary["per_block_own"]) | set(summary["per_block_other"])}}
+    ev = {
+        "tol": tol,
+        "max_relative_error": err,
+        "per_block": summary["per_block_own"]
+        if own_only
+        else {
+            k: max(summary["per_block_own"].get(k, 0.0), summary["per_block_other"].get(k, 0.0))
+            for k in set(summary["per_block_own"]) | set(summary["per_block_other"])
+        },
+    }
     if summary["any_nan"]:
         return Check(name, Verdict.INCONCLUSIVE, ev, reason="NaN in the closed form or the exact derivative")
     if err <= tol:
-        return Check(name, Verdict.HOLDS, ev, reason=f"closed form = exact AD to {err:.2g} (rel., tol {tol:g}) in every case")
+        return Check(
+            name, Verdict.HOLDS, ev, reason=f"closed form = exact AD to {err:.2g} (rel., tol {tol:g}) in every case"
+        )
     w = summary["worst_own"] if own_only else summary["worst"]
-    return Check(name, Verdict.VIOLATED, ev, reason=f"relative error up to {err:.3g} > {tol:g} (block {w['block']}, j={w['j']})", counterexample=w)
+    return Check(
+        name,
+        Verdict.VIOLATED,
+        ev,
+        reason=f"relative error up to {err:.3g} > {tol:g} (block {w['block']}, j={w['j']})",
+        counterexample=w,
+    )
 
 
-def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quick: bool = False, replay: int | None = None) -> JacobianCheckResult:
+def check_jacobians(
+    config: JacobianCheckConfig = JacobianCheckConfig(), *, quick: bool = False, replay: int | None = None
+) -> JacobianCheckResult:
     """Run the closed-form, finite-difference and structure checks (module docstring).
 
     ``quick=True`` caps the run at 10 cases (for ``lbgnn audit``);
@@ -430,7 +514,11 @@ def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quic
     """
     if not isinstance(config, JacobianCheckConfig):
         raise ValueError(f"config: expected a JacobianCheckConfig, got {type(config).__name__}")
-    case_ids = [check_int(replay, "replay", minimum=0)] if replay is not None else list(range(min(config.n_graphs, 10) if quick else config.n_graphs))
+    case_ids = (
+        [check_int(replay, "replay", minimum=0)]
+        if replay is not None
+        else list(range(min(config.n_graphs, 10) if quick else config.n_graphs))
+    )
     records = [evaluate_case(config, make_case(config, c)) for c in case_ids]
     checks, per_variant = [], {}
     lemma = LEMMAS[config.arch]
@@ -438,39 +526,107 @@ def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quic
         s = _summarise_variant(records, v)
         per_variant[v] = s
         checks.append(_lemma_check(f"{lemma} [{v}]: ∇_θiφ_i (the lemma's statement)", s, config.tol, own_only=True))
-        checks.append(_lemma_check(f"{lemma} [{v}]: ∇_θjφ_i for j ∈ N̄_i^(k-1) and one j outside (needed by the update laws)", s, config.tol, own_only=False))
+        checks.append(
+            _lemma_check(
+                f"{lemma} [{v}]: ∇_θjφ_i for j ∈ N̄_i^(k-1) and one j outside (needed by the update laws)",
+                s,
+                config.tol,
+                own_only=False,
+            )
+        )
     # ---- AD vs FD
     fd = [r["ad_vs_fd"] for rec in records for r in rec["finite_differences"]]
     fd_max = max(fd) if fd else float("nan")
-    fd_ev = {"fd_step": config.fd_step, "fd_tol": config.fd_tol, "max_error": fd_max, "evaluations": len(fd),
-             "measure": "‖AD column − central difference‖ / max(1, ‖AD column‖)"}
+    fd_ev = {
+        "fd_step": config.fd_step,
+        "fd_tol": config.fd_tol,
+        "max_error": fd_max,
+        "evaluations": len(fd),
+        "measure": "‖AD column − central difference‖ / max(1, ‖AD column‖)",
+    }
     if not fd or not np.isfinite(fd_max):
-        checks.append(Check("exact AD vs finite differences", Verdict.INCONCLUSIVE, fd_ev, reason="no finite-difference comparison (fd_coords = 0 or NaN)"))
+        checks.append(
+            Check(
+                "exact AD vs finite differences",
+                Verdict.INCONCLUSIVE,
+                fd_ev,
+                reason="no finite-difference comparison (fd_coords = 0 or NaN)",
+            )
+        )
     elif fd_max <= config.fd_tol:
-        checks.append(Check("exact AD vs finite differences", Verdict.HOLDS, fd_ev, reason=f"agree to {fd_max:.2g} (tol {config.fd_tol:g})"))
+        checks.append(
+            Check(
+                "exact AD vs finite differences",
+                Verdict.HOLDS,
+                fd_ev,
+                reason=f"agree to {fd_max:.2g} (tol {config.fd_tol:g})",
+            )
+        )
     else:
-        worst = max(((rec["case"], r) for rec in records for r in rec["finite_differences"]), key=lambda t: t[1]["ad_vs_fd"])
-        checks.append(Check("exact AD vs finite differences", Verdict.VIOLATED, fd_ev, reason=f"disagree by {fd_max:.3g}",
-                            counterexample={"case": worst[0], **worst[1]}))
+        worst = max(
+            ((rec["case"], r) for rec in records for r in rec["finite_differences"]), key=lambda t: t[1]["ad_vs_fd"]
+        )
+        checks.append(
+            Check(
+                "exact AD vs finite differences",
+                Verdict.VIOLATED,
+                fd_ev,
+                reason=f"disagree by {fd_max:.3g}",
+                counterexample={"case": worst[0], **worst[1]},
+            )
+        )
     # ---- dependence pattern
     theta_ok = sum(rec["dependence"]["theta_matches"] for rec in records)
     kappa_ok = sum(rec["dependence"]["kappa_matches"] for rec in records)
     dep_ev = {"cases": len(records), "theta_matches": theta_ok, "kappa_matches": kappa_ok}
-    bad = next((rec for rec in records if not (rec["dependence"]["theta_matches"] and rec["dependence"]["kappa_matches"])), None)
+    bad = next(
+        (rec for rec in records if not (rec["dependence"]["theta_matches"] and rec["dependence"]["kappa_matches"])),
+        None,
+    )
     if bad is None:
-        checks.append(Check("locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k", Verdict.HOLDS, dep_ev,
-                            reason=f"exact-zero pattern of AD matches in all {len(records)} cases"))
+        checks.append(
+            Check(
+                "locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k",
+                Verdict.HOLDS,
+                dep_ev,
+                reason=f"exact-zero pattern of AD matches in all {len(records)} cases",
+            )
+        )
     else:
-        checks.append(Check("locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k", Verdict.VIOLATED, dep_ev,
-                            reason="exact-zero pattern of AD differs from the stated neighbourhoods", counterexample={"case": bad["case"], **bad["dependence"]}))
+        checks.append(
+            Check(
+                "locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k",
+                Verdict.VIOLATED,
+                dep_ev,
+                reason="exact-zero pattern of AD differs from the stated neighbourhoods",
+                counterexample={"case": bad["case"], **bad["dependence"]},
+            )
+        )
     # ---- layer locality
     lay_bad = next((rec for rec in records if rec["layer_locality_mismatches"]), None)
-    lay_ev = {"cases": len(records), "rule": "∂φ_i/∂θ_j^(ℓ) ≢ 0 iff hop(i,j) ≤ k−1−ℓ (ℓ < k); W^(k) iff j = i; DNN: iff j = i"}
+    lay_ev = {
+        "cases": len(records),
+        "rule": "∂φ_i/∂θ_j^(ℓ) ≢ 0 iff hop(i,j) ≤ k−1−ℓ (ℓ < k); W^(k) iff j = i; DNN: iff j = i",
+    }
     if lay_bad is None:
-        checks.append(Check("layer locality of ∇_θjφ_i", Verdict.HOLDS, lay_ev, reason=f"exact-zero pattern of every block matches the rule in all {len(records)} cases"))
+        checks.append(
+            Check(
+                "layer locality of ∇_θjφ_i",
+                Verdict.HOLDS,
+                lay_ev,
+                reason=f"exact-zero pattern of every block matches the rule in all {len(records)} cases",
+            )
+        )
     else:
-        checks.append(Check("layer locality of ∇_θjφ_i", Verdict.VIOLATED, lay_ev, reason="a block is zero/non-zero against the rule",
-                            counterexample={"case": lay_bad["case"], "mismatches": lay_bad["layer_locality_mismatches"]}))
+        checks.append(
+            Check(
+                "layer locality of ∇_θjφ_i",
+                Verdict.VIOLATED,
+                lay_ev,
+                reason="a block is zero/non-zero against the rule",
+                counterexample={"case": lay_bad["case"], "mismatches": lay_bad["layer_locality_mismatches"]},
+            )
+        )
     # ---- zero blocks
     merged: dict[str, dict] = {}
     for rec in records:
@@ -479,13 +635,23 @@ def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quic
             m = merged.setdefault(f"k={k}|{key}", {})
             for kk, vv in e.items():
                 m[kk] = max(m.get(kk, 0.0), vv) if kk.endswith("max_ratio") else m.get(kk, 0) + vv
-    always_zero = {key: e["draws"] for key, e in merged.items() if e["draws"] and e["zero_draws"] == e["draws"] and "not in" not in key}
+    always_zero = {
+        key: e["draws"]
+        for key, e in merged.items()
+        if e["draws"] and e["zero_draws"] == e["draws"] and "not in" not in key
+    }
     outside = {key: e for key, e in merged.items() if "not in" in key}
     outside_all_zero = all(e["zero_draws"] == e["draws"] for e in outside.values())
-    own_half = {key: {"draws": e["draws"], "max_ratio": e["own_half_max_ratio"]} for key, e in merged.items()
-                if "own_half_max_ratio" in e and e["zero_draws"] < e["draws"] and e["own_half_max_ratio"] <= 1e-12}
+    own_half = {
+        key: {"draws": e["draws"], "max_ratio": e["own_half_max_ratio"]}
+        for key, e in merged.items()
+        if "own_half_max_ratio" in e and e["zero_draws"] < e["draws"] and e["own_half_max_ratio"] <= 1e-12
+    }
     ranks = [rec["rank"] for rec in records]
-    closed_vs_fd = {v: max((r[f"{v}_vs_fd"] for rec in records for r in rec["finite_differences"]), default=float("nan")) for v in config.variants}
+    closed_vs_fd = {
+        v: max((r[f"{v}_vs_fd"] for rec in records for r in rec["finite_differences"]), default=float("nan"))
+        for v in config.variants
+    }
     structure = {
         "cases": len(records),
         "ad_vs_fd_max": fd_max,
@@ -508,13 +674,19 @@ def check_jacobians(config: JacobianCheckConfig = JacobianCheckConfig(), *, quic
             "per_case": ranks,
         },
     }
-    notes = ["Lemmas deep-jacobian/deep-gat-jacobian state ∇_θiφ_i only; the update laws (eqs. aleph-1-i, aleph-2-i) need Σ_{j∈N̄_i^(k-1)} ∇_θjφ_i, "
-             "checked here via reading 1 of lbgnn_sym.closed_form (δ_{s,m} in the base cases)"]
+    notes = [
+        "Lemmas deep-jacobian/deep-gat-jacobian state ∇_θiφ_i only; the update laws (eqs. aleph-1-i, aleph-2-i) need Σ_{j∈N̄_i^(k-1)} ∇_θjφ_i, "
+        "checked here via reading 1 of lbgnn_sym.closed_form (δ_{s,m} in the base cases)"
+    ]
     if config.arch != "gat":
         notes.append("for the GNN and the DNN the closed-form variants coincide")
     deciding = "printed" if "printed" in config.variants else config.variants[0]
-    notes.append(f"the verdict uses the {deciding!r} reading of Tables I/II (the lemma as printed); other variants are reported alongside")
+    notes.append(
+        f"the verdict uses the {deciding!r} reading of Tables I/II (the lemma as printed); other variants are reported alongside"
+    )
     verdict = combine(c for c in checks if not c.name.startswith(f"{lemma} [") or f"[{deciding}]" in c.name)
     for v in config.variants:
         per_variant[v]["verdict"] = combine(c for c in checks if c.name.startswith(f"{lemma} [{v}]"))
-    return JacobianCheckResult(config, verdict, checks, per_variant, structure, records if replay is not None else [], notes)
+    return JacobianCheckResult(
+        config, verdict, checks, per_variant, structure, records if replay is not None else [], notes
+    )

@@ -38,8 +38,8 @@ import casadi as ca
 import numpy as np
 
 from lbgnn_sym._validation import check_index, check_int, check_nonnegative, check_positive
-from lbgnn_sym.graph import as_adjacency, graph_from_spec
-from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
+from lbgnn_sym.graph import graph_from_spec
+from lbgnn_sym.networks import Network, make_network
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
 __all__ = [
@@ -313,7 +313,9 @@ def rescale_point(net: Network, kappa: np.ndarray, theta: np.ndarray, factor: fl
     return kappa * factor, theta
 
 
-def attention_family_point(net: Network, kappa_norm: float, theta_bar: float, ball: str) -> tuple[np.ndarray, np.ndarray] | None:
+def attention_family_point(
+    net: Network, kappa_norm: float, theta_bar: float, ball: str
+) -> tuple[np.ndarray, np.ndarray] | None:
     """A structured GAT point where ‖∇²_{θ_z}φ_i‖_F grows like ‖κ‖⁴ (None if not applicable).
 
     κ_0 = −κ_1 = (r/√2) e_1 (other nodes 0); every node: W^(0)[0,0] = 1,
@@ -338,7 +340,15 @@ def attention_family_point(net: Network, kappa_norm: float, theta_bar: float, ba
     return kappa, _project(net, theta, theta_bar, ball)
 
 
-def maximise_norms(net: Network, evaluator: NormEvaluator, kappa_norm: float, config: RemainderConfig, rng, solvers=None, extra_points=()) -> dict:
+def maximise_norms(
+    net: Network,
+    evaluator: NormEvaluator,
+    kappa_norm: float,
+    config: RemainderConfig,
+    rng,
+    solvers=None,
+    extra_points=(),
+) -> dict:
     """Lower estimates of sup ‖∇²_{θ_z}φ_i‖_F and sup ‖∇_{θ_z}φ_i‖_F at ‖κ‖ = kappa_norm.
 
     Multi-start random sampling, then (if ``solvers`` is given) IPOPT from the
@@ -362,15 +372,25 @@ def maximise_norms(net: Network, evaluator: NormEvaluator, kappa_norm: float, co
             out[kind] = {"sup_lower_estimate": float("nan"), "method": "sampling", "n_evaluated": len(draws)}
             continue
         ranked = sorted(finite, key=lambda d: -d[idx])
-        best = {"value": ranked[0][idx], "kappa": ranked[0][2], "theta": ranked[0][3],
-                "method": "structured/continuation" if any(ranked[0] is d for d in draws[: len(extra_points)]) else "sampling"}
+        best = {
+            "value": ranked[0][idx],
+            "kappa": ranked[0][2],
+            "theta": ranked[0][3],
+            "method": "structured/continuation"
+            if any(ranked[0] is d for d in draws[: len(extra_points)])
+            else "sampling",
+        }
         n_ipopt, statuses = 0, []
         if solvers is not None and config.n_starts > 0:
             solver, n_theta_cons = solvers[kind]
             nk = net.d_in * net.n_nodes
             for d in ranked[: config.n_starts]:
                 x0 = np.concatenate([d[2].ravel(order="F"), d[3].ravel(order="F")])
-                sol = solver(x0=x0, lbg=np.r_[kappa_norm**2, np.zeros(n_theta_cons)], ubg=np.r_[kappa_norm**2, np.full(n_theta_cons, config.theta_bar**2)])
+                sol = solver(
+                    x0=x0,
+                    lbg=np.r_[kappa_norm**2, np.zeros(n_theta_cons)],
+                    ubg=np.r_[kappa_norm**2, np.full(n_theta_cons, config.theta_bar**2)],
+                )
                 statuses.append(solver.stats().get("return_status", "?"))
                 n_ipopt += 1
                 xs = np.asarray(sol["x"]).ravel()
@@ -453,7 +473,12 @@ def fit_degree(norms, values) -> dict:
     if r.shape != v.shape or r.size < 2:
         raise ValueError("norms, values: expected two arrays of the same length >= 2")
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
-        return {"slope_last": float("nan"), "slope_lsq": float("nan"), "slope_upper_half": float("nan"), "lsq_levels": []}
+        return {
+            "slope_last": float("nan"),
+            "slope_lsq": float("nan"),
+            "slope_upper_half": float("nan"),
+            "lsq_levels": [],
+        }
     sel = r >= r[-1] / 10 * (1 - 1e-12)
     if sel.sum() < 2:
         sel = np.zeros_like(sel)
@@ -462,10 +487,24 @@ def fit_degree(norms, values) -> dict:
     slope_lsq = float(np.polyfit(np.log(r[sel]), np.log(v[sel]), 1)[0])
     slope_half = float(np.polyfit(np.log(r[half]), np.log(v[half]), 1)[0]) if half.sum() >= 2 else float("nan")
     slope_last = float(np.log(v[-1] / v[-2]) / np.log(r[-1] / r[-2]))
-    return {"slope_last": slope_last, "slope_lsq": slope_lsq, "slope_upper_half": slope_half, "lsq_levels": r[sel].tolist()}
+    return {
+        "slope_last": slope_last,
+        "slope_lsq": slope_lsq,
+        "slope_upper_half": slope_half,
+        "lsq_levels": r[sel].tolist(),
+    }
 
 
-def check_degree(name: str, norms, values, claimed: int, margin: float, argmax=None, what: str = "sup‖∇²_{θ_z}φ_i‖_F", probe: dict | None = None) -> Check:
+def check_degree(
+    name: str,
+    norms,
+    values,
+    claimed: int,
+    margin: float,
+    argmax=None,
+    what: str = "sup‖∇²_{θ_z}φ_i‖_F",
+    probe: dict | None = None,
+) -> Check:
     """``holds`` if the observed degree ≤ claimed + margin, else ``violated``.
 
     The observed degree is the least-squares log-log slope over the last
@@ -478,29 +517,53 @@ def check_degree(name: str, norms, values, claimed: int, margin: float, argmax=N
     counterexample.
     """
     fit = fit_degree(norms, values)
-    ev = {"kappa_norms": list(map(float, norms)), "sup_lower_estimate": list(map(float, values)), "claimed_degree": claimed, "margin": margin, **fit}
+    ev = {
+        "kappa_norms": list(map(float, norms)),
+        "sup_lower_estimate": list(map(float, values)),
+        "claimed_degree": claimed,
+        "margin": margin,
+        **fit,
+    }
     if probe:
         ev.update(probe)
     if not np.isfinite(fit["slope_lsq"]) or not np.isfinite(fit["slope_last"]):
-        return Check(name, Verdict.INCONCLUSIVE, ev, reason="non-finite or non-positive sampled norms; no degree could be fitted")
+        return Check(
+            name, Verdict.INCONCLUSIVE, ev, reason="non-finite or non-positive sampled norms; no degree could be fitted"
+        )
     slope = fit["slope_lsq"]
     if probe and np.isfinite(probe.get("probe_slope", float("nan"))):
         slope = max(slope, probe["probe_slope"])
     ev["observed_degree"] = slope
     ev["tight"] = bool(abs(slope - claimed) <= margin)
     if slope <= claimed + margin:
-        return Check(name, Verdict.HOLDS, ev, reason=f"{what} grows with observed degree {slope:.2f} ≤ claimed {claimed} (+{margin}); "
-                     + ("about tight" if ev["tight"] else "the lemma holds as a bound, not tight") + " over the measured range")
+        return Check(
+            name,
+            Verdict.HOLDS,
+            ev,
+            reason=f"{what} grows with observed degree {slope:.2f} ≤ claimed {claimed} (+{margin}); "
+            + ("about tight" if ev["tight"] else "the lemma holds as a bound, not tight")
+            + " over the measured range",
+        )
     cex = {"kappa_norms": list(map(float, norms[-2:])), "values": list(map(float, values[-2:])), "fitted_degree": slope}
     if argmax is not None:
         cex["argmax"] = argmax[-2:]
     if probe:
         cex.update(probe)
-        cex["replay"] = "NormEvaluator(net, i, z)(*rescale_point(net, argmax[-1]['kappa'], argmax[-1]['theta'], factor)) or attention_family_point(net, r, theta_bar, ball)"
-    return Check(name, Verdict.VIOLATED, ev, reason=f"{what} grows with observed degree {slope:.2f} > claimed {claimed} (+{margin}) (last decade of ‖κ‖ ≤ {norms[-1]:.3g}, or the probe beyond it); a finite range cannot prove an asymptotic rate, but these are attained values", counterexample=cex)
+        cex["replay"] = (
+            "NormEvaluator(net, i, z)(*rescale_point(net, argmax[-1]['kappa'], argmax[-1]['theta'], factor)) or attention_family_point(net, r, theta_bar, ball)"
+        )
+    return Check(
+        name,
+        Verdict.VIOLATED,
+        ev,
+        reason=f"{what} grows with observed degree {slope:.2f} > claimed {claimed} (+{margin}) (last decade of ‖κ‖ ≤ {norms[-1]:.3g}, or the probe beyond it); a finite range cannot prove an asymptotic rate, but these are attained values",
+        counterexample=cex,
+    )
 
 
-def check_gradient_constant(norms, grad_values, bound_slope: float, margin: float = 0.01, argmax=None, probe: dict | None = None) -> Check:
+def check_gradient_constant(
+    norms, grad_values, bound_slope: float, margin: float = 0.01, argmax=None, probe: dict | None = None
+) -> Check:
     """Sampled slope of sup‖∇_{θ_z}φ_i‖_F in ‖κ‖ vs the paper's θ̄ g^(k−1).
 
     The slope is the least-squares slope of value vs r over the upper half of
@@ -512,23 +575,56 @@ def check_gradient_constant(norms, grad_values, bound_slope: float, margin: floa
     half = r >= np.median(r)
     ev = {"bound_slope": bound_slope, "margin": margin}
     if not np.all(np.isfinite(v[half])) or not np.isfinite(bound_slope):
-        return Check("gradient-constant (gnn-gradient-bound)", Verdict.INCONCLUSIVE, ev, reason="non-finite sampled gradient norms or bound")
+        return Check(
+            "gradient-constant (gnn-gradient-bound)",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason="non-finite sampled gradient norms or bound",
+        )
     slope = float(np.polyfit(r[half], v[half], 1)[0])
     ev["measured_range_slope"] = slope
-    if probe and len(probe.get("probe_sup_lower_estimate", [])) == 2 and np.all(np.isfinite(probe["probe_sup_lower_estimate"])):
+    if (
+        probe
+        and len(probe.get("probe_sup_lower_estimate", [])) == 2
+        and np.all(np.isfinite(probe["probe_sup_lower_estimate"]))
+    ):
         (r1, r2), (v1, v2) = probe["probe_kappa_norms"], probe["probe_sup_lower_estimate"]
         ev["probe_slope_coefficient"] = float((v2 - v1) / (r2 - r1))
         slope = max(slope, ev["probe_slope_coefficient"])
-    ev.update({"sampled_slope": slope, "ratio_at_kappa_max": float(v[-1] / r[-1]), "slack_factor": float(bound_slope / slope) if slope > 0 else float("inf")})
+    ev.update(
+        {
+            "sampled_slope": slope,
+            "ratio_at_kappa_max": float(v[-1] / r[-1]),
+            "slack_factor": float(bound_slope / slope) if slope > 0 else float("inf"),
+        }
+    )
     if slope <= bound_slope * (1 + margin):
-        return Check("gradient-constant (gnn-gradient-bound)", Verdict.HOLDS, ev, reason=f"sampled slope {slope:.4g} ≤ θ̄ g^(k−1) = {bound_slope:.4g} (slack ×{ev['slack_factor']:.3g})")
-    cex = {"kappa_norms": r[half].tolist(), "values": v[half].tolist(), "sampled_slope": slope, "bound_slope": bound_slope}
+        return Check(
+            "gradient-constant (gnn-gradient-bound)",
+            Verdict.HOLDS,
+            ev,
+            reason=f"sampled slope {slope:.4g} ≤ θ̄ g^(k−1) = {bound_slope:.4g} (slack ×{ev['slack_factor']:.3g})",
+        )
+    cex = {
+        "kappa_norms": r[half].tolist(),
+        "values": v[half].tolist(),
+        "sampled_slope": slope,
+        "bound_slope": bound_slope,
+    }
     if argmax is not None:
         cex["argmax"] = [a for a, h in zip(argmax, half) if h][-2:]
-    return Check("gradient-constant (gnn-gradient-bound)", Verdict.VIOLATED, ev, reason=f"sampled slope {slope:.4g} > θ̄ g^(k−1) = {bound_slope:.4g}", counterexample=cex)
+    return Check(
+        "gradient-constant (gnn-gradient-bound)",
+        Verdict.VIOLATED,
+        ev,
+        reason=f"sampled slope {slope:.4g} > θ̄ g^(k−1) = {bound_slope:.4g}",
+        counterexample=cex,
+    )
 
 
-def remainder_identity(net: Network, config: RemainderConfig, rng, n_draws: int, kappa_norm: float = 1.0, tol: float = 1e-10) -> tuple[list[Check], dict]:
+def remainder_identity(
+    net: Network, config: RemainderConfig, rng, n_draws: int, kappa_norm: float = 1.0, tol: float = 1e-10
+) -> tuple[list[Check], dict]:
     """Checks of the remainder machinery and of eq. ``taylor-approx``'s decomposition.
 
     For ``n_draws`` random κ (‖κ‖ = kappa_norm), θ̂, θ* in the ball:
@@ -555,8 +651,18 @@ def remainder_identity(net: Network, config: RemainderConfig, rng, n_draws: int,
         ev_worst = max(ev_worst, err) if np.isfinite(err) else float("nan")
         # mean-value (Lagrange) form: 2 T_m = g_m(s_m) for some s_m in [0, 1]
         g = rz["g"]
-        inside = bool(np.all((2 * rz["T"] >= g.min(axis=1) - 1e-9 * scale) & (2 * rz["T"] <= g.max(axis=1) + 1e-9 * scale)))
-        rows.append({"draw": d, "T": rz["T"], "T_integral": rz["T_integral"], "rel_error": err, "mean_value_form_enclosed": inside})
+        inside = bool(
+            np.all((2 * rz["T"] >= g.min(axis=1) - 1e-9 * scale) & (2 * rz["T"] <= g.max(axis=1) + 1e-9 * scale))
+        )
+        rows.append(
+            {
+                "draw": d,
+                "T": rz["T"],
+                "T_integral": rz["T_integral"],
+                "rel_error": err,
+                "mean_value_form_enclosed": inside,
+            }
+        )
         # pointwise bound with the Hessian norm along the segment
         s, w = _gauss_nodes(4, 8)
         hn = []
@@ -570,36 +676,110 @@ def remainder_identity(net: Network, config: RemainderConfig, rng, n_draws: int,
         tnorm = float(np.linalg.norm(rz["T"]))
         ok = bool(tnorm <= integral * (1 + 1e-9) + 1e-12)
         bound_ok &= ok
-        bound_rows.append({"draw": d, "norm_T": tnorm, "integral_bound": integral, "half_max_bound": half_max, "holds": ok})
+        bound_rows.append(
+            {"draw": d, "norm_T": tnorm, "integral_bound": integral, "half_max_bound": half_max, "holds": ok}
+        )
         # eq. taylor-approx: full remainder vs sum of per-node remainders
         full = node_remainder(net, kappa, theta_hat, tilde, i, nodes=hood)["T"]
         parts = sum(node_remainder(net, kappa, theta_hat, tilde, i, nodes=[j])["T"] for j in hood)
         gap = float(np.linalg.norm(full - parts))
-        decomp.append({"draw": d, "norm_full": float(np.linalg.norm(full)), "norm_sum_of_node_terms": float(np.linalg.norm(parts)), "gap": gap,
-                       "rel_gap": gap / max(float(np.linalg.norm(full)), 1e-300), "kappa": kappa, "theta_hat": theta_hat, "theta_star": theta_star})
+        decomp.append(
+            {
+                "draw": d,
+                "norm_full": float(np.linalg.norm(full)),
+                "norm_sum_of_node_terms": float(np.linalg.norm(parts)),
+                "gap": gap,
+                "rel_gap": gap / max(float(np.linalg.norm(full)), 1e-300),
+                "kappa": kappa,
+                "theta_hat": theta_hat,
+                "theta_star": theta_star,
+            }
+        )
     checks = []
-    ev = {"tol": tol, "max_scaled_error": ev_worst, "draws": rows, "quadrature": "composite Gauss-Legendre, 8 panels x 16 nodes"}
+    ev = {
+        "tol": tol,
+        "max_scaled_error": ev_worst,
+        "draws": rows,
+        "quadrature": "composite Gauss-Legendre, 8 panels x 16 nodes",
+    }
     if not np.isfinite(ev_worst):
-        checks.append(Check("remainder-identity", Verdict.INCONCLUSIVE, ev, reason="NaN in the remainder or its integral form"))
+        checks.append(
+            Check("remainder-identity", Verdict.INCONCLUSIVE, ev, reason="NaN in the remainder or its integral form")
+        )
     elif ev_worst <= tol and all(r["mean_value_form_enclosed"] for r in rows):
-        checks.append(Check("remainder-identity", Verdict.HOLDS, ev, reason=f"T = ∫(1−s)θ̃ᵀ∇²φθ̃ ds to {ev_worst:.2g} (tol {tol:g}); 2T_m within the range of θ̃ᵀ∇²φ_mθ̃ on the segment"))
+        checks.append(
+            Check(
+                "remainder-identity",
+                Verdict.HOLDS,
+                ev,
+                reason=f"T = ∫(1−s)θ̃ᵀ∇²φθ̃ ds to {ev_worst:.2g} (tol {tol:g}); 2T_m within the range of θ̃ᵀ∇²φ_mθ̃ on the segment",
+            )
+        )
     else:
-        checks.append(Check("remainder-identity", Verdict.VIOLATED, ev, reason=f"scaled error {ev_worst:.3g} > {tol:g} or mean-value form not enclosed", counterexample={"seed": config.seed, "draws": rows}))
+        checks.append(
+            Check(
+                "remainder-identity",
+                Verdict.VIOLATED,
+                ev,
+                reason=f"scaled error {ev_worst:.3g} > {tol:g} or mean-value form not enclosed",
+                counterexample={"seed": config.seed, "draws": rows},
+            )
+        )
     bev = {"draws": bound_rows}
     if bound_ok:
-        checks.append(Check("remainder-bound-pointwise", Verdict.HOLDS, bev, reason="‖T_z‖ ≤ ‖θ̃_z‖²∫(1−s)‖∇²φ‖_F ds ≤ ½ max‖∇²φ‖_F‖θ̃_z‖² on every draw"))
+        checks.append(
+            Check(
+                "remainder-bound-pointwise",
+                Verdict.HOLDS,
+                bev,
+                reason="‖T_z‖ ≤ ‖θ̃_z‖²∫(1−s)‖∇²φ‖_F ds ≤ ½ max‖∇²φ‖_F‖θ̃_z‖² on every draw",
+            )
+        )
     else:
-        checks.append(Check("remainder-bound-pointwise", Verdict.VIOLATED, bev, reason="‖T_z‖ exceeds its Lagrange bound", counterexample={"seed": config.seed, "draws": bound_rows}))
+        checks.append(
+            Check(
+                "remainder-bound-pointwise",
+                Verdict.VIOLATED,
+                bev,
+                reason="‖T_z‖ exceeds its Lagrange bound",
+                counterexample={"seed": config.seed, "draws": bound_rows},
+            )
+        )
     worst = max(decomp, key=lambda r: r["rel_gap"])
-    dev = {"neighbourhood": hood, "draws": [{k: v for k, v in r.items() if k not in ("kappa", "theta_hat", "theta_star")} for r in decomp], "tol": 1e-9}
+    dev = {
+        "neighbourhood": hood,
+        "draws": [{k: v for k, v in r.items() if k not in ("kappa", "theta_hat", "theta_star")} for r in decomp],
+        "tol": 1e-9,
+    }
     if not np.isfinite(worst["rel_gap"]):
         checks.append(Check("taylor-approx-decomposition", Verdict.INCONCLUSIVE, dev, reason="NaN remainder"))
     elif len(hood) == 1 or worst["rel_gap"] <= 1e-9:
-        checks.append(Check("taylor-approx-decomposition", Verdict.HOLDS, dev, reason=f"full remainder = Σ_z T_z (|N̄_i^(k-1)| = {len(hood)}; max rel. gap {worst['rel_gap']:.2g})"))
+        checks.append(
+            Check(
+                "taylor-approx-decomposition",
+                Verdict.HOLDS,
+                dev,
+                reason=f"full remainder = Σ_z T_z (|N̄_i^(k-1)| = {len(hood)}; max rel. gap {worst['rel_gap']:.2g})",
+            )
+        )
     else:
-        checks.append(Check("taylor-approx-decomposition", Verdict.VIOLATED, dev,
-                            reason=f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: relative gap up to {worst['rel_gap']:.3g}; the mixed blocks ∇_{{θ_j}}∇_{{θ_l}}φ_i (j ≠ l) are missing from eq. taylor-approx",
-                            counterexample={"seed": config.seed, "i": i, "gap": worst["gap"], "norm_full": worst["norm_full"], "kappa": worst["kappa"], "theta_hat": worst["theta_hat"], "theta_star": worst["theta_star"]}))
+        checks.append(
+            Check(
+                "taylor-approx-decomposition",
+                Verdict.VIOLATED,
+                dev,
+                reason=f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: relative gap up to {worst['rel_gap']:.3g}; the mixed blocks ∇_{{θ_j}}∇_{{θ_l}}φ_i (j ≠ l) are missing from eq. taylor-approx",
+                counterexample={
+                    "seed": config.seed,
+                    "i": i,
+                    "gap": worst["gap"],
+                    "norm_full": worst["norm_full"],
+                    "kappa": worst["kappa"],
+                    "theta_hat": worst["theta_hat"],
+                    "theta_star": worst["theta_star"],
+                },
+            )
+        )
     return checks, {"identity": ev, "bound": bev, "decomposition": dev}
 
 
@@ -626,14 +806,19 @@ def _probe(net: Network, evaluator: NormEvaluator, last_level: dict, kind: str, 
             val = max(val, evaluator(*fam)[idx])
         radii.append(radius)
         vals.append(val)
-    slope = float(np.log(vals[1] / vals[0]) / np.log(10.0)) if all(np.isfinite(vals)) and min(vals) > 0 else float("nan")
+    slope = (
+        float(np.log(vals[1] / vals[0]) / np.log(10.0)) if all(np.isfinite(vals)) and min(vals) > 0 else float("nan")
+    )
     return {"probe_kappa_norms": radii, "probe_sup_lower_estimate": vals, "probe_slope": slope}
 
 
 def _with_probe(chk: Check, probe: dict) -> Check:
     if not probe:
         return chk
-    reason = chk.reason + f"; beyond the range (last maximiser rescaled to ‖κ‖ = {probe['probe_kappa_norms'][0]:.3g}, {probe['probe_kappa_norms'][1]:.3g}) the log-log slope is {probe['probe_slope']:.2f}"
+    reason = (
+        chk.reason
+        + f"; beyond the range (last maximiser rescaled to ‖κ‖ = {probe['probe_kappa_norms'][0]:.3g}, {probe['probe_kappa_norms'][1]:.3g}) the log-log slope is {probe['probe_slope']:.2f}"
+    )
     return Check(chk.name, chk.verdict, {**chk.evidence, **probe}, reason, chk.counterexample)
 
 
@@ -659,28 +844,40 @@ class RemainderResult:
 
     def to_dict(self) -> dict:
         lemma = "lagrange-remainder-gnn" if self.config.arch == "gnn" else "lagrange-remainder-gat"
-        return jsonable({
-            "lemma": lemma,
-            "verdict": self.verdict,
-            "lemma_verdict": self.lemma_verdict,
-            "config": asdict(self.config),
-            "checks": [c.to_dict() for c in self.checks],
-            "levels": [{k: ({kk: vv for kk, vv in v.items() if kk != "argmax"} if isinstance(v, dict) else v) for k, v in lv.items()} for lv in self.levels],
-            "constants": self.constants,
-            "assumptions": self.assumptions,
-            "identity": self.identity,
-            "notes": self.notes,
-        })
+        return jsonable(
+            {
+                "lemma": lemma,
+                "verdict": self.verdict,
+                "lemma_verdict": self.lemma_verdict,
+                "config": asdict(self.config),
+                "checks": [c.to_dict() for c in self.checks],
+                "levels": [
+                    {
+                        k: ({kk: vv for kk, vv in v.items() if kk != "argmax"} if isinstance(v, dict) else v)
+                        for k, v in lv.items()
+                    }
+                    for lv in self.levels
+                ],
+                "constants": self.constants,
+                "assumptions": self.assumptions,
+                "identity": self.identity,
+                "notes": self.notes,
+            }
+        )
 
     def summary(self) -> str:
         c = self.config
         lemma = "lagrange-remainder-gnn" if c.arch == "gnn" else "lagrange-remainder-gat"
-        lines = [f"Lemma {lemma}: {c.arch.upper()} N={c.n_nodes} ({c.graph}), d_in={c.d_in}, hidden={c.hidden}, d_out={c.d_out}, "
-                 f"θ̄={c.theta_bar:g} ({c.ball} ball), i={c.node_i}, z={c.z}"]
+        lines = [
+            f"Lemma {lemma}: {c.arch.upper()} N={c.n_nodes} ({c.graph}), d_in={c.d_in}, hidden={c.hidden}, d_out={c.d_out}, "
+            f"θ̄={c.theta_bar:g} ({c.ball} ball), i={c.node_i}, z={c.z}"
+        ]
         lines.append(f"{'‖κ‖':>10} {'sup‖∇²φ‖_F ≥':>14} {'sup‖∇φ‖_F ≥':>14}  method")
         for lv in self.levels:
-            lines.append(f"{lv['kappa_norm']:>10.4g} {lv['hessian']['sup_lower_estimate']:>14.5g} {lv['gradient']['sup_lower_estimate']:>14.5g}  "
-                         f"{lv['hessian']['method']}/{lv['gradient']['method']}")
+            lines.append(
+                f"{lv['kappa_norm']:>10.4g} {lv['hessian']['sup_lower_estimate']:>14.5g} {lv['gradient']['sup_lower_estimate']:>14.5g}  "
+                f"{lv['hessian']['method']}/{lv['gradient']['method']}"
+            )
         lines.append("(sampled maxima are lower estimates of the suprema, not bounds)")
         for chk in self.checks:
             lines.append(f"  [{chk.verdict.value:>12}] {chk.name}: {chk.reason}")
@@ -696,10 +893,16 @@ def default_audit_configs() -> list[RemainderConfig]:
     The lemmas are stated for every k; the GAT with k = 1 is where the claimed
     degree 2k = 2 fails (the attention family grows like ‖κ‖⁴).
     """
-    return [RemainderConfig(arch="gnn", hidden=(3, 3)), RemainderConfig(arch="gat", hidden=(3, 3)), RemainderConfig(arch="gat", hidden=(3,))]
+    return [
+        RemainderConfig(arch="gnn", hidden=(3, 3)),
+        RemainderConfig(arch="gat", hidden=(3, 3)),
+        RemainderConfig(arch="gat", hidden=(3,)),
+    ]
 
 
-def check_remainder(config: RemainderConfig = RemainderConfig(), *, quick: bool = False, use_ipopt: bool = True) -> RemainderResult:
+def check_remainder(
+    config: RemainderConfig = RemainderConfig(), *, quick: bool = False, use_ipopt: bool = True
+) -> RemainderResult:
     """Run every remainder check for one architecture (see the module docstring).
 
     ``quick=True`` caps the budget (4 levels, 8 draws, 1 IPOPT start, 2
@@ -710,15 +913,23 @@ def check_remainder(config: RemainderConfig = RemainderConfig(), *, quick: bool 
     if quick:
         from dataclasses import replace
 
-        config = replace(config, n_levels=min(config.n_levels, 4), n_samples=min(config.n_samples, 8), n_starts=min(config.n_starts, 1),
-                         n_identity_draws=min(config.n_identity_draws, 2), ipopt_max_iter=min(config.ipopt_max_iter, 60))
+        config = replace(
+            config,
+            n_levels=min(config.n_levels, 4),
+            n_samples=min(config.n_samples, 8),
+            n_starts=min(config.n_starts, 1),
+            n_identity_draws=min(config.n_identity_draws, 2),
+            ipopt_max_iter=min(config.ipopt_max_iter, 60),
+        )
     net = config.network()
     i, z = config.node_i, config.z
     evaluator = NormEvaluator(net, i, z)
     solvers = None
     ipopt_used = bool(use_ipopt and evaluator.symbolic and config.n_starts > 0)
     if ipopt_used:
-        solvers = {k: _ipopt_solver(net, evaluator, k, config.ball, config.ipopt_max_iter) for k in ("hessian", "gradient")}
+        solvers = {
+            k: _ipopt_solver(net, evaluator, k, config.ball, config.ipopt_max_iter) for k in ("hessian", "gradient")
+        }
     rng = np.random.default_rng([config.seed, 0])
     checks, identity = remainder_identity(net, config, rng, config.n_identity_draws)
     levels, h_vals, g_vals, h_arg, g_arg = [], [], [], [], []
@@ -733,7 +944,9 @@ def check_remainder(config: RemainderConfig = RemainderConfig(), *, quick: bool 
         fam = attention_family_point(net, float(r), config.theta_bar, config.ball)
         if fam is not None:
             extra.append(fam)
-        res = maximise_norms(net, evaluator, float(r), config, np.random.default_rng([config.seed, 1, li]), solvers, extra)
+        res = maximise_norms(
+            net, evaluator, float(r), config, np.random.default_rng([config.seed, 1, li]), solvers, extra
+        )
         levels.append({"level": li, "kappa_norm": float(r), **res})
         h_vals.append(res["hessian"]["sup_lower_estimate"])
         g_vals.append(res["gradient"]["sup_lower_estimate"])
@@ -743,31 +956,53 @@ def check_remainder(config: RemainderConfig = RemainderConfig(), *, quick: bool 
     lemma = "lagrange-remainder-gnn" if config.arch == "gnn" else "lagrange-remainder-gat"
     deg = lemma_degree(config.arch, config.depth)
     probes = {kind: _probe(net, evaluator, levels[-1], kind, config) for kind in ("hessian", "gradient")}
-    chk = check_degree(f"{lemma}: degree of sup‖∇²φ‖_F in ‖κ‖", r, h_vals, deg, config.degree_margin, h_arg, probe=probes["hessian"])
+    chk = check_degree(
+        f"{lemma}: degree of sup‖∇²φ‖_F in ‖κ‖", r, h_vals, deg, config.degree_margin, h_arg, probe=probes["hessian"]
+    )
     checks.append(_with_probe(chk, probes["hessian"]))
     gdeg = lemma_gradient_degree(config.arch, config.depth)
-    chk = check_degree(f"{lemma} (proof): degree of sup‖∇_θzφ_i‖_F in ‖κ‖", r, g_vals, gdeg, config.degree_margin, g_arg, what="sup‖∇_{θ_z}φ_i‖_F", probe=probes["gradient"])
+    chk = check_degree(
+        f"{lemma} (proof): degree of sup‖∇_θzφ_i‖_F in ‖κ‖",
+        r,
+        g_vals,
+        gdeg,
+        config.degree_margin,
+        g_arg,
+        what="sup‖∇_{θ_z}φ_i‖_F",
+        probe=probes["gradient"],
+    )
     checks.append(_with_probe(chk, probes["gradient"]))
     spb = sigma_prime_bar(net)
     constants = {"sigma_prime_bar": spb, "lemma_degree": deg, "proof_gradient_degree": gdeg}
     notes = []
     if config.arch == "gnn":
-        constants["g"] = [g_constant(l, config.theta_bar, config.n_nodes, config.hidden, spb) for l in range(config.depth)]
+        constants["g"] = [
+            g_constant(l, config.theta_bar, config.n_nodes, config.hidden, spb) for l in range(config.depth)
+        ]
         constants["theta_bar_g_k_minus_1"] = gradient_slope_bound(config.theta_bar, config.n_nodes, config.hidden, spb)
-        checks.append(check_gradient_constant(r, g_vals, constants["theta_bar_g_k_minus_1"], argmax=g_arg, probe=probes["gradient"]))
+        checks.append(
+            check_gradient_constant(
+                r, g_vals, constants["theta_bar_g_k_minus_1"], argmax=g_arg, probe=probes["gradient"]
+            )
+        )
     else:
         notes.append("the GAT proof gives no explicit constants (only degrees), so no constant is checked for the GAT")
     if config.graph != "complete":
         notes.append("the Appendix proofs assume the complete graph; this run uses " + config.graph)
     if not evaluator.symbolic:
-        notes.append(f"p = {net.n_params} > {SYMBOLIC_MAX_PARAMS}: sampling only (no IPOPT), Hessians from Hessian-vector products")
+        notes.append(
+            f"p = {net.n_params} > {SYMBOLIC_MAX_PARAMS}: sampling only (no IPOPT), Hessians from Hessian-vector products"
+        )
     elif not ipopt_used:
         notes.append("IPOPT not used (disabled); sampling only")
-    notes.append("for one fixed θ, ‖∇²φ‖_F is not monotone in ‖κ‖ (tanh saturates: it grows, then decays once the pre-activations are large); "
-                 "the supremum over the ball is non-decreasing in r (rescale_point keeps every pre-activation and shrinks W^(0)), "
-                 "and each level is warm-started from the previous level's maximiser rescaled that way")
+    notes.append(
+        "for one fixed θ, ‖∇²φ‖_F is not monotone in ‖κ‖ (tanh saturates: it grows, then decays once the pre-activations are large); "
+        "the supremum over the ball is non-decreasing in r (rescale_point keeps every pre-activation and shrinks W^(0)), "
+        "and each level is warm-started from the previous level's maximiser rescaled that way"
+    )
     assumptions = {
-        "weight_set": "‖θ_j‖ ≤ θ̄ for every node j (projection set of eqs. update-law-1/2)" if config.ball == "node"
+        "weight_set": "‖θ_j‖ ≤ θ̄ for every node j (projection set of eqs. update-law-1/2)"
+        if config.ball == "node"
         else "‖W_j^(ℓ)‖_F ≤ θ̄ and ‖a_j^(ℓ)‖ ≤ θ̄ per block (Appendix proof's assumption; contains the node ball)",
         "input_set": "‖κ‖_F = r exactly (ensemble input, d_in x N)",
         "graph": config.graph,

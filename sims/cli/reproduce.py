@@ -21,13 +21,23 @@ def _configure(p: argparse.ArgumentParser) -> None:
     from sims.table3 import PAIRS, TOPOLOGIES
 
     p.add_argument("--out", default="runs/table3", help="output directory (default runs/table3)")
-    p.add_argument("--topologies", type=_list, default=list(TOPOLOGIES), help=f"comma-separated subset of {','.join(TOPOLOGIES)}")
-    p.add_argument("--pairs", type=_list, default=list(PAIRS), help=f"comma-separated subset of {','.join(PAIRS)} (Φ1+Φ2)")
+    p.add_argument(
+        "--topologies", type=_list, default=list(TOPOLOGIES), help=f"comma-separated subset of {','.join(TOPOLOGIES)}"
+    )
+    p.add_argument(
+        "--pairs", type=_list, default=list(PAIRS), help=f"comma-separated subset of {','.join(PAIRS)} (Φ1+Φ2)"
+    )
     p.add_argument("--t-final", type=float, default=None, help="horizon in s (default the config's, 60)")
     p.add_argument("--seed", type=int, default=None, help="weight seed (default the config's, 0)")
-    p.add_argument("--interaction", choices=("regularized", "paper"), default=None, help="interaction model (default regularized)")
-    p.add_argument("--config", default=None, help="TOML file with a [run] table; topology and architectures are set per run")
-    p.add_argument("--rhs", default=None, help="right-hand-side formulation: monolithic|local|local-compiled (default monolithic)")
+    p.add_argument(
+        "--interaction", choices=("regularized", "paper"), default=None, help="interaction model (default regularized)"
+    )
+    p.add_argument(
+        "--config", default=None, help="TOML file with a [run] table; topology and architectures are set per run"
+    )
+    p.add_argument(
+        "--rhs", default=None, help="right-hand-side formulation: monolithic|local|local-compiled (default monolithic)"
+    )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of CPUs)")
     p.add_argument("--no-rerun", action="store_true", help="skip the 10x-tighter-tolerance rerun of each certificate")
     p.add_argument("--no-plots", action="store_true", help="no figures")
@@ -36,7 +46,9 @@ def _configure(p: argparse.ArgumentParser) -> None:
 
 def add_certify_arguments(p: argparse.ArgumentParser) -> None:
     """Constants the paper leaves open, for the certificates (see :class:`sims.certify.CertifyOptions`)."""
-    p.add_argument("--L", type=float, default=None, help="Lipschitz bound of f for the gain check (the paper gives none)")
+    p.add_argument(
+        "--L", type=float, default=None, help="Lipschitz bound of f for the gain check (the paper gives none)"
+    )
     p.add_argument("--q0-bar", type=float, default=None, help="q̄0 of Assumption target-bound (m)")
     p.add_argument("--q0d-bar", type=float, default=None, help="q̄̇0 of Assumption target-bound (m/s)")
     p.add_argument("--c-zeta", type=float, default=None, help="c_ζ of the input sets 𝒴1, 𝒴2")
@@ -53,15 +65,33 @@ def _run(args) -> Report:
     from sims.reproduce import reproduce
 
     base = SimConfig.from_toml(args.config) if args.config else SimConfig()
-    changes = {k: v for k, v in (("t_final", args.t_final), ("seed", args.seed), ("interaction", args.interaction), ("rhs", args.rhs)) if v is not None}
+    changes = {
+        k: v
+        for k, v in (
+            ("t_final", args.t_final),
+            ("seed", args.seed),
+            ("interaction", args.interaction),
+            ("rhs", args.rhs),
+        )
+        if v is not None
+    }
     if changes:
         base = base.with_(**changes)
         SimConfig.from_dict(base.to_dict())  # re-validate (with_ uses dataclasses.replace, which validates too)
-    out = reproduce(args.out, topologies=args.topologies, pairs=args.pairs, base_config=base, jobs=args.jobs,
-                    rerun=not args.no_rerun, plots=not args.no_plots,
-                    options=certify_options_from_args(args))
+    out = reproduce(
+        args.out,
+        topologies=args.topologies,
+        pairs=args.pairs,
+        base_config=base,
+        jobs=args.jobs,
+        rerun=not args.no_rerun,
+        plots=not args.no_plots,
+        options=certify_options_from_args(args),
+    )
     c = out["counts"]
-    lines = [f"reproduce Table III into {out['out']}: {c['done']} run, {c['skipped']} already complete, {c['failed']} failed"]
+    lines = [
+        f"reproduce Table III into {out['out']}: {c['done']} run, {c['skipped']} already complete, {c['failed']} failed"
+    ]
     for r in out["runs"]:
         if r["state"] == "failed":
             lines.append(f"  FAILED {r['name']}: {r.get('error')}")
@@ -69,7 +99,9 @@ def _run(args) -> Report:
         for pair, e in blk.items():
             m = e["metrics"]["e"]
             ours = "—" if not math.isfinite(m["ours"]) else f"{m['ours']:.4g}"
-            lines.append(f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}")
+            lines.append(
+                f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}"
+            )
     lines.append(out["table"]["improvement_finding"])
     lines.append("files: " + ", ".join(f"{k} {v}" for k, v in out["files"].items()))
     code = EXIT_OK if c["failed"] == 0 else EXIT_FAILED

@@ -35,8 +35,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     """Options that define one run (shared with other front ends)."""
     p.add_argument("--config", default=None, help="TOML file with a [run] table of SimConfig settings (applied first)")
     p.add_argument("--topology", default=None, help=f"communication graph: {'|'.join(NAMED_GRAPHS)} (default path)")
-    p.add_argument("--phi1", default=None, help=f"architecture of Φ1 (observer): {'|'.join(ARCHITECTURES)} (default gat)")
-    p.add_argument("--phi2", default=None, help=f"architecture of Φ2 (controller): {'|'.join(ARCHITECTURES)} (default gnn)")
+    p.add_argument(
+        "--phi1", default=None, help=f"architecture of Φ1 (observer): {'|'.join(ARCHITECTURES)} (default gat)"
+    )
+    p.add_argument(
+        "--phi2", default=None, help=f"architecture of Φ2 (controller): {'|'.join(ARCHITECTURES)} (default gnn)"
+    )
     p.add_argument("--N", dest="n_agents", type=int, default=None, help="number of agents (default 6)")
     p.add_argument("--pinned", default=None, help="pinned agents, e.g. 0,2,4 (default: even-numbered agents)")
     p.add_argument("--t-final", type=float, default=None, help="horizon in s (default 60)")
@@ -47,14 +51,28 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", default=None, help=f"integrator: {'|'.join(METHODS)} (default cvodes-adams)")
     p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
     p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-8)")
-    p.add_argument("--rhs", default=None, help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} "
-                   "(default monolithic; local-compiled needs gcc and caches under $LBGNN_CACHE_DIR)")
+    p.add_argument(
+        "--rhs",
+        default=None,
+        help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} "
+        "(default monolithic; local-compiled needs gcc and caches under $LBGNN_CACHE_DIR)",
+    )
 
 
 _FIELDS = {
-    "topology": "topology", "phi1": "phi1", "phi2": "phi2", "n_agents": "n_agents", "t_final": "t_final",
-    "dt_out": "dt_out", "seed": "seed", "interaction": "interaction", "theta_bar": "theta_bar",
-    "method": "method", "rtol": "rtol", "atol": "atol", "rhs": "rhs",
+    "topology": "topology",
+    "phi1": "phi1",
+    "phi2": "phi2",
+    "n_agents": "n_agents",
+    "t_final": "t_final",
+    "dt_out": "dt_out",
+    "seed": "seed",
+    "interaction": "interaction",
+    "theta_bar": "theta_bar",
+    "method": "method",
+    "rtol": "rtol",
+    "atol": "atol",
+    "rhs": "rhs",
 }
 
 
@@ -116,8 +134,13 @@ def _summary(result, data) -> str:
         f"  {result.message}",
         f"  wall {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, integrate {st['integrate_time_s']:.1f}s); "
         f"{c.method} rtol={c.rtol:g} atol={c.atol:g} rhs={c.rhs}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
-        + (f", {rhs * 1e3:.2f} ms per RHS" if rhs else
-           f", called from C ({st['rhs_time_median_s'] * 1e3:.2f} ms per RHS at x(0))" if st.get("rhs_time_median_s") else ""),
+        + (
+            f", {rhs * 1e3:.2f} ms per RHS"
+            if rhs
+            else f", called from C ({st['rhs_time_median_s'] * 1e3:.2f} ms per RHS at x(0))"
+            if st.get("rhs_time_median_s")
+            else ""
+        ),
         f"  states {st['n_states']} (p1={st['p1']}, p2={st['p2']}); samples {st['n_samples']} to t={st['t_stop']:g}s",
         f"  final tracking error ‖e‖ = {st['final_tracking_error']:.4g} m (mean per agent {st['final_mean_tracking_error']:.4g} m)",
         f"  target: max ‖q0‖ = {st['max_norm_q0']:.4g} m, ‖q0(end)‖ = {st['final_norm_q0']:.4g} m, max ‖q̇0‖ = {st['max_norm_q0d']:.4g} m/s"
@@ -131,7 +154,9 @@ def _summary(result, data) -> str:
         lines.append(f"  metrics: {data['out']}/metrics.json")
     if "certificate" in data:
         cert = data["certificate"]
-        lines.append(f"  certificate: {cert.get('verdict') if isinstance(cert, dict) else cert} ({data['out']}/certificate.json)")
+        lines.append(
+            f"  certificate: {cert.get('verdict') if isinstance(cert, dict) else cert} ({data['out']}/certificate.json)"
+        )
     return "\n".join(lines)
 
 

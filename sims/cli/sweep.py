@@ -12,13 +12,22 @@ __all__ = ["COMMANDS", "SWEEP"]
 def _configure(p: argparse.ArgumentParser) -> None:
     from .reproduce import add_certify_arguments
 
-    p.add_argument("--spec", required=True, help="sweep TOML: [base] settings, [grid] lists (cartesian product), optional [[runs]]")
+    p.add_argument(
+        "--spec", required=True, help="sweep TOML: [base] settings, [grid] lists (cartesian product), optional [[runs]]"
+    )
     p.add_argument("--out", default="runs/sweep", help="output directory (default runs/sweep)")
-    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://host:8786 "
-                                                     "(default: start a LocalCluster)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler, e.g. tcp://host:8786 (default: start a LocalCluster)",
+    )
     p.add_argument("--workers", type=int, default=2, help="worker processes of the LocalCluster (default 2)")
     p.add_argument("--sequential", action="store_true", help="no Dask: run one after the other in this process")
-    p.add_argument("--rerun", action="store_true", help="do each certificate's 10x-tighter-tolerance rerun (off for sweeps: doubles the cost)")
+    p.add_argument(
+        "--rerun",
+        action="store_true",
+        help="do each certificate's 10x-tighter-tolerance rerun (off for sweeps: doubles the cost)",
+    )
     p.add_argument("--plots", action="store_true", help="write the per-run figures (off for sweeps)")
     add_certify_arguments(p)
 
@@ -28,18 +37,30 @@ def _run(args) -> Report:
 
     from .reproduce import certify_options_from_args
 
-    out = run_sweep(args.spec, args.out, scheduler=args.scheduler, workers=args.workers, rerun=args.rerun,
-                    plots=args.plots, options=certify_options_from_args(args), use_dask=not args.sequential)
+    out = run_sweep(
+        args.spec,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        rerun=args.rerun,
+        plots=args.plots,
+        options=certify_options_from_args(args),
+        use_dask=not args.sequential,
+    )
     c = out["counts"]
-    lines = [f"sweep into {out['out']} ({out['executor']}, {out['wall_time_s']:.1f} s): {c['done']} run, "
-             f"{c['skipped']} already complete, {c['failed']} failed"]
+    lines = [
+        f"sweep into {out['out']} ({out['executor']}, {out['wall_time_s']:.1f} s): {c['done']} run, "
+        f"{c['skipped']} already complete, {c['failed']} failed"
+    ]
     for r in out["rows"]:
         if r["state"] == "failed":
             lines.append(f"  FAILED {r['name']}: {r.get('error')}")
     for cfg in out["summary"]["configurations"]:
         e = cfg["metrics"]["e"]
-        lines.append(f"  {cfg['label']}: e_RMS mean {e['mean']:.4g} std {e['std']:.3g} 95% CI "
-                     f"[{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}] (n={e['n']})")
+        lines.append(
+            f"  {cfg['label']}: e_RMS mean {e['mean']:.4g} std {e['std']:.3g} 95% CI "
+            f"[{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}] (n={e['n']})"
+        )
         if "improvement_e_over_dnn" in cfg:
             lines.append("    " + cfg["improvement_e_over_dnn"]["finding"])
     lines.append("files: " + ", ".join(out["files"].values()))

@@ -10,7 +10,12 @@ from ..audit import SECTIONS, run_audit
 def _configure(p):
     p.add_argument("--out", default="audit", help="output directory for report.md and report.json (default audit/)")
     p.add_argument("--full", action="store_true", help="larger budgets (exhaustive searches, more graphs); slower")
-    p.add_argument("--L", type=float, default=None, help="Lipschitz constant for the gain conditions (the paper gives none; default 1)")
+    p.add_argument(
+        "--L",
+        type=float,
+        default=None,
+        help="Lipschitz constant for the gain conditions (the paper gives none; default 1)",
+    )
     p.add_argument("--only", default=None, help="comma-separated sections: " + ",".join(k for k, _ in SECTIONS))
 
 
@@ -21,7 +26,9 @@ def _run(args) -> Report:
     report = run_audit(quick=not args.full, L=args.L, only=only)
     md, js = report.write(args.out)
     counts = report.counts()
-    lines = [f"lbgnn audit: {report.verdict.value} ({counts['holds']} hold, {counts['violated']} violated, {counts['inconclusive']} inconclusive)"]
+    lines = [
+        f"lbgnn audit: {report.verdict.value} ({counts['holds']} hold, {counts['violated']} violated, {counts['inconclusive']} inconclusive)"
+    ]
     for s in report.sections:
         lines.append(f"  [{s.verdict.value:>12}] {s.title}  ({len(s.checks)} checks, {s.runtime_s:.1f} s)")
     lines.append(f"report: {md}  and  {js}")
@@ -30,5 +37,11 @@ def _run(args) -> Report:
     return Report("\n".join(lines), data, EXIT_OK if report.verdict.value == "holds" else EXIT_FAILED)
 
 
-AUDIT = Command("audit", "run every check on the paper's own setting and write report.md and report.json (the main job)", _configure, _run, order=90)
+AUDIT = Command(
+    "audit",
+    "run every check on the paper's own setting and write report.md and report.json (the main job)",
+    _configure,
+    _run,
+    order=90,
+)
 COMMANDS = [AUDIT]

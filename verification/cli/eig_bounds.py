@@ -17,7 +17,6 @@ import argparse
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 from lbgnn_sym.graph import NAMED_GRAPHS, graph_from_spec, parse_node_list
 from lbgnn_sym.verdict import Verdict, combine, jsonable
-
 from verification import eigen_bounds as eb
 
 __all__ = ["COMMANDS", "EIG_BOUNDS"]
@@ -34,19 +33,39 @@ def _int_list(text: str) -> list[int]:
 
 
 def _configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--n-max", type=int, default=7, help="exhaustive: largest N (≤ 7 with networkx, ≤ 9 with nauty-geng; default 7)")
+    p.add_argument(
+        "--n-max", type=int, default=7, help="exhaustive: largest N (≤ 7 with networkx, ≤ 9 with nauty-geng; default 7)"
+    )
     p.add_argument("--n-min", type=int, default=1, help="exhaustive: smallest N (default 1)")
-    p.add_argument("--prune", choices=("auto", "yes", "no"), default="auto",
-                   help="pin pruning by monotonicity (lemma P): auto = all pin sets when ≤ 2e6 configurations (default)")
-    p.add_argument("--trees", type=_int_list, default=None, help="also prove the λ_min bound over trees with one pin for these N (e.g. 8,10,12)")
+    p.add_argument(
+        "--prune",
+        choices=("auto", "yes", "no"),
+        default="auto",
+        help="pin pruning by monotonicity (lemma P): auto = all pin sets when ≤ 2e6 configurations (default)",
+    )
+    p.add_argument(
+        "--trees",
+        type=_int_list,
+        default=None,
+        help="also prove the λ_min bound over trees with one pin for these N (e.g. 8,10,12)",
+    )
     p.add_argument("--no-proof-steps", action="store_true", help="skip the checks of the proof's individual steps")
-    p.add_argument("--search", action="store_true", help="randomized + adversarial search instead of the exhaustive run")
+    p.add_argument(
+        "--search", action="store_true", help="randomized + adversarial search instead of the exhaustive run"
+    )
     p.add_argument("--n", type=_int_list, default=[10, 20, 50], help="search: values of N (default 10,20,50)")
     p.add_argument("--seed", type=int, default=0, help="search: seed (default 0)")
     p.add_argument("--budget", type=int, default=2000, help="search: eigenvalue evaluations per N (default 2000)")
     p.add_argument("--graph", default=None, help="one configuration: path|ring|star|complete|tree or an edge-list file")
-    p.add_argument("--graph6", default=None, help="one configuration given as a graph6 string (e.g. from a counterexample)")
-    p.add_argument("--N", type=int, default=None, help="number of agents for a named --graph (default 6); for an edge-list file, pads with isolated nodes")
+    p.add_argument(
+        "--graph6", default=None, help="one configuration given as a graph6 string (e.g. from a counterexample)"
+    )
+    p.add_argument(
+        "--N",
+        type=int,
+        default=None,
+        help="number of agents for a named --graph (default 6); for an edge-list file, pads with isolated nodes",
+    )
     p.add_argument("--pinned", default="0", help="one configuration: pinned agents, comma separated (default 0)")
     p.add_argument("--n-dim", type=int, default=1, help="one configuration: spatial dimension n of H (default 1)")
 
@@ -82,9 +101,11 @@ def _run(args) -> Report:
         summary.append("Lower bound over trees with one pin (with lemmas E+P a proof for these N):")
         for c in trees:
             e = c.evidence
-            summary.append(f"  N={e['n']}: {e['trees']} trees, min λ_min "
-                           f"{e['extreme_lambda_min']:.10f} vs {e['bound_float']:.10f}, tight {e['tight']}, minimiser is the path pinned at an end: "
-                           f"{e['minimiser_is_path_pinned_at_end']} -> {c.verdict.value}")
+            summary.append(
+                f"  N={e['n']}: {e['trees']} trees, min λ_min "
+                f"{e['extreme_lambda_min']:.10f} vs {e['bound_float']:.10f}, tight {e['tight']}, minimiser is the path pinned at an end: "
+                f"{e['minimiser_is_path_pinned_at_end']} -> {c.verdict.value}"
+            )
     if not args.no_proof_steps:
         steps = eb.lemma_proof_steps()
         data["proof_steps"] = steps.to_dict()

@@ -21,7 +21,12 @@ def _floats(text: str) -> tuple[float, ...]:
 def _configure_gains(p: argparse.ArgumentParser) -> None:
     p.add_argument("--N", type=int, default=6, help="number of agents (default 6)")
     p.add_argument("--n", type=int, default=3, help="spatial dimension (default 3)")
-    p.add_argument("--L", type=float, default=1.0, help="Lipschitz bound of f (Assumption lipschitz; the paper gives none; default 1)")
+    p.add_argument(
+        "--L",
+        type=float,
+        default=1.0,
+        help="Lipschitz bound of f (Assumption lipschitz; the paper gives none; default 1)",
+    )
     for name, default in (("alpha1", 0.85), ("alpha2", 2.45), ("k1", 6.5), ("k2", 3.85), ("k3", 0.01), ("k4", 0.08)):
         p.add_argument(f"--{name}", type=float, default=default, help=f"gain {name} (default {default}, Section VI)")
     p.add_argument("--gamma", type=float, default=0.875, help="Γ1 = Γ2 = gamma I_p (default 0.875)")

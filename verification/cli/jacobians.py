@@ -24,21 +24,41 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--arch", choices=("gnn", "gat", "dnn"), default="gnn", help="architecture (default gnn)")
     p.add_argument("--graphs", type=int, default=50, help="number of random cases (default 50)")
     p.add_argument("--seed", type=int, default=0, help="seed; case c is reproducible from (seed, c) (default 0)")
-    p.add_argument("--replay", type=int, default=None, metavar="CASE", help="evaluate only case CASE of this seed and print its full record")
+    p.add_argument(
+        "--replay",
+        type=int,
+        default=None,
+        metavar="CASE",
+        help="evaluate only case CASE of this seed and print its full record",
+    )
     p.add_argument("--n-min", type=int, default=2, help="smallest N (default 2)")
     p.add_argument("--n-max", type=int, default=8, help="largest N (default 8)")
     p.add_argument("--depths", type=_ints, default=(1, 2, 3), help="depths k to draw from (default 1,2,3)")
     p.add_argument("--max-width", type=int, default=4, help="largest hidden width (default 4)")
     p.add_argument("--tol", type=float, default=1e-8, help="relative tolerance closed form vs AD (default 1e-8)")
-    p.add_argument("--variants", type=_words, default=("printed", "corrected"), help="closed-form readings (default printed,corrected; also appendix)")
+    p.add_argument(
+        "--variants",
+        type=_words,
+        default=("printed", "corrected"),
+        help="closed-form readings (default printed,corrected; also appendix)",
+    )
     p.add_argument("--quick", action="store_true", help="at most 10 cases (as used by lbgnn audit)")
 
 
 def _run(args) -> Report:
     from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians
 
-    config = JacobianCheckConfig(arch=args.arch, n_graphs=args.graphs, seed=args.seed, n_min=args.n_min, n_max=args.n_max,
-                                 depths=args.depths, max_width=args.max_width, tol=args.tol, variants=args.variants)
+    config = JacobianCheckConfig(
+        arch=args.arch,
+        n_graphs=args.graphs,
+        seed=args.seed,
+        n_min=args.n_min,
+        n_max=args.n_max,
+        depths=args.depths,
+        max_width=args.max_width,
+        tol=args.tol,
+        variants=args.variants,
+    )
     result = check_jacobians(config, quick=args.quick, replay=args.replay)
     summary = result.summary()
     if args.replay is not None and result.cases:
@@ -46,7 +66,9 @@ def _run(args) -> Report:
         lines = [summary, f"case {args.replay}: {rec['case']}"]
         for v, rows in rec["closed_form"].items():
             for row in rows:
-                lines.append(f"  [{v}] j={row['j']}: " + ", ".join(f"{k} {e:.3g}" for k, e in row["block_errors"].items()))
+                lines.append(
+                    f"  [{v}] j={row['j']}: " + ", ".join(f"{k} {e:.3g}" for k, e in row["block_errors"].items())
+                )
         summary = "\n".join(lines)
     return Report(summary, result.to_dict(), EXIT_OK if result.verdict.value == "holds" else EXIT_FAILED)
 

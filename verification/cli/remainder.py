@@ -22,12 +22,19 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--kappa-min", type=float, default=0.1, help="smallest ‖κ‖ (default 0.1)")
     p.add_argument("--kappa-max", type=float, default=100.0, help="largest ‖κ‖ (default 100)")
     p.add_argument("--levels", type=int, default=7, help="number of log-spaced ‖κ‖ levels (default 7)")
-    p.add_argument("--graph", default="complete", help="topology (default complete, as in the proof) or an edge-list file")
+    p.add_argument(
+        "--graph", default="complete", help="topology (default complete, as in the proof) or an edge-list file"
+    )
     p.add_argument("--N", type=int, default=3, help="number of nodes (default 3)")
     p.add_argument("--d-in", type=int, default=2, help="input features per node (default 2)")
     p.add_argument("--d-out", type=int, default=1, help="output features per node (default 1)")
     p.add_argument("--hidden", type=_widths, default=(3, 3), help="hidden widths (default 3,3; the paper uses 24,24)")
-    p.add_argument("--ball", choices=("node", "layer"), default="node", help="weight set: ‖θ_j‖ ≤ θ̄ (node, default) or per block (layer)")
+    p.add_argument(
+        "--ball",
+        choices=("node", "layer"),
+        default="node",
+        help="weight set: ‖θ_j‖ ≤ θ̄ (node, default) or per block (layer)",
+    )
     p.add_argument("--samples", type=int, default=24, help="random draws per level (default 24)")
     p.add_argument("--starts", type=int, default=3, help="IPOPT starts per level, 0 disables (default 3)")
     p.add_argument("--i", type=int, default=0, help="output node i (default 0)")
@@ -40,9 +47,22 @@ def _run(args) -> Report:
     from verification.remainder import RemainderConfig, check_remainder
 
     config = RemainderConfig(
-        arch=args.arch, graph=args.graph, n_nodes=args.N, d_in=args.d_in, d_out=args.d_out, hidden=tuple(args.hidden),
-        theta_bar=args.theta_bar, ball=args.ball, kappa_min=args.kappa_min, kappa_max=args.kappa_max, n_levels=args.levels,
-        n_samples=args.samples, n_starts=args.starts, node_i=args.i, node_z=args.z, seed=args.seed,
+        arch=args.arch,
+        graph=args.graph,
+        n_nodes=args.N,
+        d_in=args.d_in,
+        d_out=args.d_out,
+        hidden=tuple(args.hidden),
+        theta_bar=args.theta_bar,
+        ball=args.ball,
+        kappa_min=args.kappa_min,
+        kappa_max=args.kappa_max,
+        n_levels=args.levels,
+        n_samples=args.samples,
+        n_starts=args.starts,
+        node_i=args.i,
+        node_z=args.z,
+        seed=args.seed,
     )
     result = check_remainder(config, quick=args.quick)
     return Report(result.summary(), result.to_dict(), EXIT_OK if result.verdict.value == "holds" else EXIT_FAILED)
