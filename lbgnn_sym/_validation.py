@@ -48,7 +48,7 @@ def as_float_array(
         raise ValueError(f"{name}: expected a real numeric array, got {type(value).__name__}") from exc
     if shape is not None:
         shape = tuple(shape)
-        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape, strict=True))
         if not ok:
             want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
             raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")

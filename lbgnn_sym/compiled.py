@@ -312,7 +312,7 @@ def compile_functions(
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
     declared = dict(declared_jacobian_sparsity or {})
-    by_name = dict(zip(names, functions))
+    by_name = dict(zip(names, functions, strict=True))
     for name, sparsity in declared.items():
         if name not in by_name:
             raise ValueError(f"declared_jacobian_sparsity: {name!r} is not one of the functions {names}")

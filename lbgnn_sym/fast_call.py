@@ -59,7 +59,9 @@ class BufferedFunction:
         self._res = []
         for i in self.outputs:
             out = np.zeros(f.nnz_out(i))
-            self._buffer.set_res(i, memoryview(out))
+            # Third-party stubs: casadi's lists the byte size that its typemap reads from the buffer
+            # itself, and numpy's give ndarray the buffer protocol only for Python >= 3.12.
+            self._buffer.set_res(i, memoryview(out))  # type: ignore[call-arg, arg-type]
             self._res.append(out)
         self._args: list = [None] * len(self.inputs)
 
@@ -69,19 +71,19 @@ class BufferedFunction:
             raise ValueError(
                 f"args: {f.name()!r} expects {len(self.inputs)} arrays (inputs {self.inputs}), got {len(args)}"
             )
-        for k, (i, a) in enumerate(zip(self.inputs, args)):
+        for k, (i, a) in enumerate(zip(self.inputs, args, strict=True)):
             arr = np.ascontiguousarray(a, dtype=float).reshape(-1)
             if arr.size != f.nnz_in(i):
                 raise ValueError(
                     f"args[{k}]: input {f.name_in(i)!r} of {f.name()!r} needs {f.nnz_in(i)} values, got {arr.size}"
                 )
             self._args[k] = arr  # keep it alive while the buffer points at it
-            self._buffer.set_arg(i, memoryview(arr))
+            self._buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg, arg-type]  # stubs, as in __init__
         self._eval()
         status = self._buffer.ret()
         if status != 0:
             raise EvaluationError(f"{f.name()!r} returned status {status}")
-        return [self._shape(i, out) for i, out in zip(self.outputs, self._res)]
+        return [self._shape(i, out) for i, out in zip(self.outputs, self._res, strict=True)]
 
     def stats(self) -> dict:
         """The Function's statistics of the last call through this buffer (``Function.stats`` does not see it)."""

@@ -156,7 +156,7 @@ def _local_layer(net, agent: Agent, layer: int, theta_i_parts: dict, used: set) 
         c = np.array([own + a[d:] @ (W.T @ msg) for msg in msgs])
         e = np.exp(c - c.max())
         beta = e / e.sum()
-        z = sum(b * msg for b, msg in zip(beta, msgs))
+        z = sum(b * msg for b, msg in zip(beta, msgs, strict=True))
     else:
         z = sum(msgs[1:], msgs[0].copy())
     return np.concatenate([net.activation.numpy(W.T @ z), [1.0]])
@@ -251,7 +251,7 @@ def run_algorithm1(
                 outputs.append(_local_layer(net, ag, layer, parts[i], used))
             else:
                 outputs.append(ag.read("W", (i, k), used).T @ ag.read("O", (i, k - 1), used))
-        for ag, out in zip(agents, outputs):
+        for ag, out in zip(agents, outputs, strict=True):
             ag.D_O[(ag.node, layer)] = out
         if schedule == "printed" or (net.uses_message_passing and layer < k - 1):
             communicate(layer)  # lines 13–20
