@@ -155,19 +155,25 @@ class Network:
 
     def layer_shapes(self) -> list[tuple[int, int]]:
         """Shapes of W^(0), …, W^(k)."""
-        return [b.shape for b in self.blocks if b.kind == "W"]
+        return [(b.shape[0], b.shape[1]) for b in self.blocks if b.kind == "W"]
 
     def unpack(self, theta_i) -> dict[str, list]:
         """Split θ_i (length p) into ``{"W": [W^(0), …], "a": [a^(0), …]}`` (numpy or CasADi)."""
         if isinstance(theta_i, (ca.SX, ca.MX, ca.DM)):
             if theta_i.shape != (self.n_params, 1):
                 raise ValueError(f"theta_i: expected shape ({self.n_params}, 1), got {theta_i.shape}")
-            get = lambda b: (
-                ca.reshape(theta_i[b.start : b.stop], *b.shape) if b.kind == "W" else theta_i[b.start : b.stop]
-            )
+            symbolic = theta_i
+
+            def get(b: WeightBlock):
+                block = symbolic[b.start : b.stop]
+                return ca.reshape(block, *b.shape) if b.kind == "W" else block
+
         else:
-            theta_i = as_float_array(theta_i, "theta_i", (self.n_params,))
-            get = lambda b: theta_i[b.start : b.stop].reshape(b.shape, order="F")
+            values = as_float_array(theta_i, "theta_i", (self.n_params,))
+
+            def get(b: WeightBlock):
+                return values[b.start : b.stop].reshape(b.shape, order="F")
+
         out: dict[str, list] = {"W": [], "a": []}
         for b in self.blocks:
             out[b.kind].append(get(b))
@@ -408,7 +414,8 @@ class Network:
         """Σ_{j∈N̄_i^{k-1}} ∇_{θ_j} φ_i, ``d_out x p`` (the i-th block of ∇_{θ̂}Φ̂)."""
         i = self._node(i)
         kappa, theta = self.check_kappa(kappa), self.check_theta(theta)
-        return sum(self.jacobian(kappa, theta, i, j) for j in self.weight_neighbourhood(i))
+        zero = np.zeros((self.d_out, self.n_params))
+        return sum((self.jacobian(kappa, theta, i, j) for j in self.weight_neighbourhood(i)), start=zero)
 
     def jvp(self, kappa, theta, v) -> np.ndarray:
         v = as_float_array(v, "v", (self.n_params, self.n_nodes))
