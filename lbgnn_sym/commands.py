@@ -48,7 +48,7 @@ def _versions() -> dict:
     return {
         "lbgnn_sym": __version__,
         "python": platform.python_version(),
-        "casadi": casadi.__version__,
+        "casadi": casadi.__version__,  # type: ignore[attr-defined]  # casadi's stubs omit __version__
         "numpy": np.__version__,
         "networkx": networkx.__version__,
         "sympy": sympy.__version__,
@@ -67,7 +67,8 @@ def _run_info(args) -> Report:
     ]
     d = data["network"]
     lines.append(
-        f"{d['arch'].upper()} on {args.graph} (N={d['n_nodes']}): d_in={d['d_in']}, hidden={tuple(d['hidden'])}, d_out={d['d_out']}, k={d['k']}, σ={d['activation']}"
+        f"{d['arch'].upper()} on {args.graph} (N={d['n_nodes']}): d_in={d['d_in']}, hidden={tuple(d['hidden'])}, "
+        f"d_out={d['d_out']}, k={d['k']}, σ={d['activation']}"
     )
     lines.append(f"p per node = {d['n_params']}  (layer weights {d['p_layers']}, attention {d['p_attention']})")
     for b in d["blocks"]:
@@ -102,7 +103,7 @@ def _run_jacobian(args) -> Report:
     for j in js:
         exact = net.jacobian(kappa, theta, i, j)
         paper = paper_jacobian(net, net.check_kappa(kappa), net.check_theta(theta), i, j, variant=args.variant)
-        scale = max(np.linalg.norm(exact), 1e-300)
+        scale = max(float(np.linalg.norm(exact)), 1e-300)
         rel = float(np.linalg.norm(paper - exact) / scale)
         worst = max(worst, rel) if np.isfinite(rel) else float("inf")
         rows.append(
@@ -131,7 +132,8 @@ def _run_jacobian(args) -> Report:
     for r in rows:
         lines.append(f"{r['j']:>3} {r['norm_exact']:>16.6g} {r['norm_paper']:>16.6g} {r['rel_error_paper']:>10.3g}")
     lines.append(
-        f"closed form ({args.variant}) vs exact AD: max relative difference {worst:.3g} (tol {args.tol:g}) -> {data['verdict']}"
+        f"closed form ({args.variant}) vs exact AD: max relative difference {worst:.3g} "
+        f"(tol {args.tol:g}) -> {data['verdict']}"
     )
     return Report("\n".join(lines), data, EXIT_OK if agree else EXIT_FAILED)
 
