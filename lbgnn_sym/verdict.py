@@ -15,19 +15,18 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from typing import Any
 
 __all__ = ["Verdict", "Check", "compare", "combine", "jsonable"]
 
 
-class Verdict(str, Enum):
+class Verdict(StrEnum):
+    """The three outcomes; members compare equal to, and print as, their strings."""
+
     HOLDS = "holds"
     VIOLATED = "violated"
     INCONCLUSIVE = "inconclusive"
-
-    def __str__(self) -> str:  # pragma: no cover - trivial
-        return self.value
 
 
 @dataclass(frozen=True)
