@@ -44,7 +44,8 @@ class Activation:
             y = fn(x)
         except Exception as exc:  # noqa: BLE001 - report any failure as bad input
             raise ValueError(f"activation: {name!r} cannot be applied to a CasADi symbol ({exc})") from exc
-        if not isinstance(y, (ca.SX, ca.MX)) or y.shape != (1, 1):
+        # An SX symbol in must give an SX expression out: ca.jacobian has no (MX, SX) form.
+        if not isinstance(y, ca.SX) or y.shape != (1, 1):
             raise ValueError(f"activation: {name!r} must map a CasADi scalar to a scalar")
         dy = ca.jacobian(y, x)
         ddy = ca.jacobian(dy, x)

@@ -137,6 +137,7 @@ proof alternates b, c and d for the attention logits and ρ for ϱ.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -428,8 +429,8 @@ def _block(net, name: str):
     raise ValueError(f"block: expected one of {', '.join(b.name for b in net.blocks)}, got {name!r}")
 
 
-def _block_terms(net, trace, i, s, block, variant) -> dict:
-    terms = {key: {} for key in _TERM_NAMES}
+def _block_terms(net, trace, i, s, block, variant) -> dict[str, Any]:
+    terms: dict[str, dict] = {key: {} for key in _TERM_NAMES}
     k = net.depth
     Wk = trace.W[i][k]
     if block.kind == "W" and block.layer == k:
@@ -441,10 +442,10 @@ def _block_terms(net, trace, i, s, block, variant) -> dict:
         jac = Wk.T @ rec(net, trace, s, block.layer, variant, terms)[i]
     else:
         jac = Wk.T @ _gat_a(net, trace, s, block.layer, variant, terms)[i]
-    terms = {key: val for key, val in terms.items() if val}
-    terms["jacobian"] = jac
-    terms["block"] = block.name
-    return terms
+    out: dict[str, Any] = {key: val for key, val in terms.items() if val}
+    out["jacobian"] = jac
+    out["block"] = block.name
+    return out
 
 
 def jacobian_terms(net, kappa, theta, i: int, j: int, block: str, variant: str = "corrected") -> dict:
