@@ -49,6 +49,7 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -276,14 +277,12 @@ def compile_functions(
         Kill the compiler after this many seconds (RuntimeError).
     declared_jacobian_sparsity : dict name -> casadi.Sparsity, optional
         Per Function, a pattern (``nnz_out x nnz_in`` of a one-input, one-output Function) that
-        the library declares as its Jacobian sparsity, read by CasADi when it
-        loads the library (part of the cache key). Without it CasADi takes an
-        opaque library's Jacobian as dense, which for the closed loop's 15,090
-        states is a 2.3·10⁸-entry pattern that every integrator forms at set-
-        up. A declaration is a promise: solvers that use the Jacobian's values
-        (direct Newton solvers) will get them wrong if it is not a superset of
-        the true pattern; explicit methods (Adams with functional iteration,
-        RK4) never use it.
+        the library declares as its Jacobian sparsity, read by CasADi when it loads the library
+        (part of the cache key). Without it CasADi takes an opaque library's Jacobian as dense,
+        an n x n pattern for n states that every integrator forms at set-up. A declaration is a
+        promise: solvers that use the Jacobian's values (direct Newton solvers) will get them
+        wrong if it is not a superset of the true pattern; explicit methods (Adams with
+        functional iteration, RK4) never use it.
     load_options : dict, optional
         Options for :func:`casadi.external` (e.g. ``{"enable_fd": True}``, so
         that integrators can form their — never evaluated — Jacobian
@@ -300,6 +299,28 @@ def compile_functions(
     ValueError for bad arguments; RuntimeError naming the compiler when it is
     missing or fails (with its stderr).
     """
+    functions, names, declared = _checked_arguments(functions, mode, declared_jacobian_sparsity, load_options)
+    if mode == "vm":
+        return _as_vm(functions)
+    flags = _check_flags(optimization, extra_flags)
+    compiler_path = _resolve_compiler(compiler)
+    root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    source = _generate_source(functions, declared)
+    codegen_time = time.perf_counter() - t0
+    target = _library_target(root, names, source, flags, compiler_path)
+    problem = "forced" if force else _cache_entry_problem(target.lib, target.meta)
+    compile_time = _build_library(target, compiler, timeout_s) if problem else 0.0
+    loaded, load_time = _load_library(target, load_options)
+    info = _library_info(target, problem, codegen_time, compile_time, load_time)
+    for out in loaded:
+        _attach_compile_info(out, info)
+    return loaded
+
+
+def _checked_arguments(functions, mode, declared_jacobian_sparsity, load_options) -> tuple[list, list[str], dict]:
+    """Validate the arguments of :func:`compile_functions`; return ``(functions, names, declared)``."""
     functions = list(functions) if isinstance(functions, (list, tuple)) else functions
     if not isinstance(functions, list) or not functions:
         raise ValueError(f"functions: expected a non-empty list of casadi.Function, got {type(functions).__name__}")
@@ -312,7 +333,15 @@ def compile_functions(
     if mode not in MODES:
         raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
     declared = dict(declared_jacobian_sparsity or {})
-    by_name = dict(zip(names, functions, strict=True))
+    _check_declared_sparsity(declared, dict(zip(names, functions, strict=True)))
+    if load_options is not None and not isinstance(load_options, dict):
+        raise ValueError(f"load_options: expected a dict, got {type(load_options).__name__}")
+    return functions, names, declared
+
+
+def _check_declared_sparsity(declared: dict, by_name: dict) -> None:
+    """Each declared pattern names one of the Functions, has one input and one output, and is nnz_out x nnz_in."""
+    names = list(by_name)
     for name, sparsity in declared.items():
         if name not in by_name:
             raise ValueError(f"declared_jacobian_sparsity: {name!r} is not one of the functions {names}")
@@ -332,86 +361,153 @@ def compile_functions(
                 f"declared_jacobian_sparsity: expected shape {want} (nnz_out x nnz_in) for {name!r}, "
                 f"got {sparsity.shape}"
             )
-    if load_options is not None and not isinstance(load_options, dict):
-        raise ValueError(f"load_options: expected a dict, got {type(load_options).__name__}")
-    if mode == "vm":
-        for f in functions:
-            f.compile_info = CompileInfo(name=f.name(), mode="vm", cached=False)
-        return functions
-    flags = _check_flags(optimization, extra_flags)
-    compiler_path = _resolve_compiler(compiler)
-    root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    root.mkdir(parents=True, exist_ok=True)
 
-    t0 = time.perf_counter()
-    source = _generate_source(functions, declared)
-    codegen_time = time.perf_counter() - t0
 
+def _as_vm(functions: list) -> list:
+    """Mode ``"vm"``: the Functions themselves, each tagged with a vm :class:`CompileInfo`."""
+    for f in functions:
+        _attach_compile_info(f, CompileInfo(name=f.name(), mode="vm", cached=False))
+    return functions
+
+
+def _attach_compile_info(fn: Any, info: CompileInfo) -> None:
+    """Set ``fn.compile_info``: SWIG proxies accept new attributes, casadi's stub does not declare this one."""
+    fn.compile_info = info
+
+
+def _casadi_version() -> str:
+    return ca.__version__  # type: ignore[attr-defined]  # casadi's stubs omit __version__
+
+
+@dataclass(frozen=True)
+class _LibraryTarget:
+    """One library's identity (cache key and what it is built from) and the paths of its files."""
+
+    root: Path
+    names: list[str]
+    source: str
+    flags: tuple[str, ...]
+    compiler_path: str
+    ident: str
+    key: str
+
+    @property
+    def stem(self) -> str:
+        return f"{self.names[0]}_{self.key[:20]}"
+
+    @property
+    def lib(self) -> Path:
+        return self.root / f"{self.stem}.so"
+
+    @property
+    def meta(self) -> Path:
+        return self.root / f"{self.stem}.json"
+
+    @property
+    def src(self) -> Path:
+        return self.root / f"{self.stem}.c"
+
+
+def _library_target(
+    root: Path, names: list[str], source: str, flags: tuple[str, ...], compiler_path: str
+) -> _LibraryTarget:
+    """The cache key: SHA-256 of the compiler identity, flags, CasADi version, architecture, names and source."""
     ident = _compiler_identity(compiler_path, os.stat(compiler_path).st_mtime_ns)
     key_material = "\n".join(
-        ["lbgnn-sym compiled v1", ident, " ".join(flags), ca.__version__, platform.machine(), "+".join(names), source]
+        [
+            "lbgnn-sym compiled v1",
+            ident,
+            " ".join(flags),
+            _casadi_version(),
+            platform.machine(),
+            "+".join(names),
+            source,
+        ]
     )
     key = hashlib.sha256(key_material.encode()).hexdigest()
-    stem = f"{names[0]}_{key[:20]}"
-    lib, meta, src = root / f"{stem}.so", root / f"{stem}.json", root / f"{stem}.c"
+    return _LibraryTarget(root, names, source, flags, compiler_path, ident, key)
 
-    problem = "forced" if force else _cache_entry_problem(lib, meta)
-    compile_time = 0.0
-    if problem:
-        _atomic_write(src, source.encode())
-        fd, tmp_lib = tempfile.mkstemp(dir=root, prefix=f".{stem}.", suffix=".so.tmp")
-        os.close(fd)
-        cmd = [compiler_path, *flags, str(src), "-o", tmp_lib, "-lm"]
-        t0 = time.perf_counter()
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired as exc:
-            os.unlink(tmp_lib)
-            raise RuntimeError(f"compiler {compiler!r} timed out after {timeout_s} s on {src}") from exc
-        except OSError as exc:
-            os.unlink(tmp_lib)
-            raise RuntimeError(f"compiler {compiler!r} could not be run: {exc}") from exc
-        compile_time = time.perf_counter() - t0
-        if proc.returncode != 0:
-            os.unlink(tmp_lib)
-            raise RuntimeError(
-                f"compiler {compiler!r} failed (exit {proc.returncode}) on {src}: {proc.stderr.strip()[:2000]}"
-            )
-        digest = _sha256_file(Path(tmp_lib))
-        os.replace(tmp_lib, lib)
-        record = {
-            "name": names[0],
-            "functions": names,
-            "key": key,
-            "library_sha256": digest,
-            "compiler": ident,
-            "flags": list(flags),
-            "casadi": ca.__version__,
-            "source_bytes": len(source),
-            "compile_time_s": compile_time,
-        }
-        _atomic_write(meta, json.dumps(record, indent=1).encode())
 
+def _build_library(target: _LibraryTarget, compiler: str, timeout_s: float | None) -> float:
+    """Write the source, compile it to a temporary library, move it into place, write the metadata.
+
+    Returns the compiler's run time (s).
+    """
+    _atomic_write(target.src, target.source.encode())
+    fd, tmp_lib = tempfile.mkstemp(dir=target.root, prefix=f".{target.stem}.", suffix=".so.tmp")
+    os.close(fd)
+    cmd = [target.compiler_path, *target.flags, str(target.src), "-o", tmp_lib, "-lm"]
+    compile_time = _run_compiler(cmd, compiler, target.src, tmp_lib, timeout_s)
+    digest = _sha256_file(Path(tmp_lib))
+    os.replace(tmp_lib, target.lib)
+    _write_metadata(target, digest, compile_time)
+    return compile_time
+
+
+def _run_compiler(cmd: list[str], compiler: str, src: Path, tmp_lib: str, timeout_s: float | None) -> float:
+    """Run the compiler command; on any failure remove ``tmp_lib`` and raise RuntimeError. Returns its run time (s)."""
     t0 = time.perf_counter()
-    loaded = [ca.external(name, str(lib), dict(load_options or {})) for name in names]
-    load_time = time.perf_counter() - t0
-    info = CompileInfo(
-        name=names[0],
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired as exc:
+        os.unlink(tmp_lib)
+        raise RuntimeError(f"compiler {compiler!r} timed out after {timeout_s} s on {src}") from exc
+    except OSError as exc:
+        os.unlink(tmp_lib)
+        raise RuntimeError(f"compiler {compiler!r} could not be run: {exc}") from exc
+    compile_time = time.perf_counter() - t0
+    if proc.returncode != 0:
+        os.unlink(tmp_lib)
+        raise RuntimeError(
+            f"compiler {compiler!r} failed (exit {proc.returncode}) on {src}: {proc.stderr.strip()[:2000]}"
+        )
+    return compile_time
+
+
+def _write_metadata(target: _LibraryTarget, digest: str, compile_time: float) -> None:
+    """``<stem>.json`` beside the library, with the library's SHA-256 that :func:`_cache_entry_problem` checks."""
+    record = {
+        "name": target.names[0],
+        "functions": target.names,
+        "key": target.key,
+        "library_sha256": digest,
+        "compiler": target.ident,
+        "flags": list(target.flags),
+        "casadi": _casadi_version(),
+        "source_bytes": len(target.source),
+        "compile_time_s": compile_time,
+    }
+    _atomic_write(target.meta, json.dumps(record, indent=1).encode())
+
+
+def _load_library(target: _LibraryTarget, load_options: dict | None) -> tuple[list, float]:
+    """Every Function of the library via :func:`casadi.external`, and the time that took (s)."""
+    t0 = time.perf_counter()
+    loaded = [ca.external(name, str(target.lib), dict(load_options or {})) for name in target.names]
+    return loaded, time.perf_counter() - t0
+
+
+def _library_info(
+    target: _LibraryTarget, problem: str, codegen_time: float, compile_time: float, load_time: float
+) -> CompileInfo:
+    """The :class:`CompileInfo` of a compiled library.
+
+    ``problem`` is why the cache entry was not used ("" when it was loaded from the cache).
+    """
+    return CompileInfo(
+        name=target.names[0],
         mode="compiled",
         cached=not problem,
-        key=key,
-        library=str(lib),
-        compiler=compiler_path,
-        flags=flags,
-        source_bytes=len(source),
+        key=target.key,
+        library=str(target.lib),
+        compiler=target.compiler_path,
+        flags=target.flags,
+        source_bytes=len(target.source),
         codegen_time_s=codegen_time,
         compile_time_s=compile_time,
         load_time_s=load_time,
         rebuilt_reason="" if problem in ("", "missing") else problem,
     )
-    for out in loaded:
-        out.compile_info = info
-    return loaded
 
 
 def compile_info(fn: ca.Function) -> CompileInfo:
