@@ -198,8 +198,9 @@ def _jacobian_sparsity_source(name: str, sparsity: ca.Sparsity) -> str:
     library exports it and uses the returned compressed column storage
     ``[nrow, ncol, colind[ncol+1], row[nnz]]`` as the Function's Jacobian
     sparsity instead of deriving it (dense for an opaque library). A square
-    diagonal pattern is filled by a loop on the first call (a literal array
-    for 1.6·10⁶ states would be 23 MB of C); any other pattern is written out.
+    diagonal pattern is filled by a loop on the first call, so the C source
+    stays small however many states there are (a literal array would grow
+    with the state count); any other pattern is written out as a literal.
     """
     n = sparsity.size1()
     if sparsity.is_square() and sparsity.is_diag() and sparsity.nnz() == n:
