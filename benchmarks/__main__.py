@@ -7,7 +7,7 @@ Sections (all in one run, so the ratios compare like with like):
    d_in = 6, Φ2 GNN with d_in = 36): Φ, summed VJP, summed JVP in every formulation of
    :mod:`benchmarks.kernels`, median time, evaluations per second, speed-up over the SX VM,
    build, code generation and compile times (cold and warm cache), peak RSS;
-3. the closed-loop right-hand side of :mod:`sims.closed_loop` in every formulation (monolithic SX
+3. the closed-loop right-hand side of :mod:`sims.model.closed_loop` in every formulation (monolithic SX
    reference, local kernels in the VM and compiled, JAX peer) and, with ``--sim-seconds``, full
    runs of the reference and of ``rhs="local-compiled"`` on a cold and a warm cache (:mod:`benchmarks.rhs`);
 4. scaling of Φ2's forward + summed VJP with N (ring and connected random geometric graphs).
@@ -120,7 +120,7 @@ def kernel_table(rows) -> str:
 def rhs_table(rows) -> str:
     lines = [
         "",
-        "Closed-loop right-hand side (sims.closed_loop), per call through numpy buffers; × = speed-up over the "
+        "Closed-loop right-hand side (sims.model.closed_loop), per call through numpy buffers; × = speed-up over the "
         "reference (monolithic SX, VM) in this run",
     ]
     for r in rows:

@@ -29,8 +29,8 @@ import casadi as ca
 __all__ = ["pernode_expression", "pernode_functions", "jax_available", "jax_functions", "padded_members"]
 
 
-# The per-node kernels are the simulator's own (one home: sims.fast_rhs).
-from sims.fast_rhs import _gat_kernel, _layer_kernel, _output_kernel, padded_members  # noqa: E402
+# The per-node kernels are the simulator's own (one home: sims.backends.local).
+from sims.backends.kernels import gat_kernel, layer_kernel, output_kernel, padded_members  # noqa: E402
 
 
 def pernode_expression(net, kappa, theta, parallelization: str = "serial", max_threads: int = 2):
@@ -61,13 +61,13 @@ def pernode_expression(net, kappa, theta, parallelization: str = "serial", max_t
         Wl = theta[b.start : b.stop, :]
         if net.uses_attention:
             ba = blocks_a[layer]
-            kern = mapped(_gat_kernel(net, layer, M))
+            kern = mapped(gat_kernel(net, layer, M))
             H = kern(Wl, theta[ba.start : ba.stop, :], H[:, flat_idx], mask_row, H)
         else:
             Z = ca.mtimes(H, abar) if net.uses_message_passing else H
-            H = mapped(_layer_kernel(net, layer))(Wl, Z)
+            H = mapped(layer_kernel(net, layer))(Wl, Z)
     b = blocks_W[net.depth]
-    return mapped(_output_kernel(net))(theta[b.start : b.stop, :], H)
+    return mapped(output_kernel(net))(theta[b.start : b.stop, :], H)
 
 
 def pernode_functions(net, parallelization: str = "serial", max_threads: int = 2) -> dict[str, ca.Function]:
@@ -176,7 +176,7 @@ def jax_functions(net) -> dict:
 
         return jax.vmap(one, in_axes=(1, 0), out_axes=1)(v, jnp.arange(N))
 
-    def terms(kappa, theta, w):  # sims.control.network_terms: Σ_j J_ij(θ_i − θ_j) = (Σ_j J_ij) θ_i − Σ_j J_ij θ_j
+    def terms(kappa, theta, w):  # sims.model.control.network_terms: Σ_j J_ij(θ_i − θ_j) = (Σ_j J_ij) θ_i − Σ_j J_ij θ_j
         return phi(kappa, theta), sjvp(kappa, theta, theta) - jvp(kappa, theta, theta), svjp(kappa, theta, w)
 
     return {

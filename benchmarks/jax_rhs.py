@@ -1,31 +1,31 @@
 """The whole closed-loop right-hand side in JAX: the benchmark's external peer (issue 5).
 
 :func:`jax_rhs_function` returns a ``jax.jit``-compiled ``f(x[size]) -> ẋ[size]``
-computing the vector field of ``loop.rhs_function``
-(:meth:`sims.closed_loop.ClosedLoop.expressions`; same state layout,
-:class:`sims.closed_loop.StateLayout`), in float64. The equations (labels of
-``lbgnn-paper.tex``) are assembled as in :func:`sims.fast_rhs.local_loop_expressions`:
+computing the vector field of ``loop.backend_for("monolithic").rhs_function``
+(:meth:`sims.model.closed_loop.ClosedLoop.expressions`; same state layout,
+:class:`sims.model.closed_loop.StateLayout`), in float64. The equations (labels of
+``lbgnn-paper.tex``) are assembled as in :func:`sims.backends.local.local_loop_expressions`:
 
-* pre: s1 (:func:`sims.control.observer_feedback`, eq. ``observer``),
+* pre: s1 (:func:`sims.model.control.observer_feedback`, eq. ``observer``),
   r2 = ê̇ + α2 ê (``aux-state-est-reg-error``), Φ2's masked input R
   (column i stacks [q_m; q̇_m] for m ∈ N̄_i, zeros elsewhere);
 * network terms (φ̂, Σ_j ∇_{θ̂_j}φ̂_i (θ̂_i − θ̂_j), (Σ_j ∇_{θ̂_j}φ̂_i)ᵀ w_i) of
   Φ1 (input [q̂0; q̂̇0], w = s1) and Φ2 (input R, w = r2), the triple of
-  :func:`sims.control.network_terms`, in one of two formulations
+  :func:`sims.model.control.network_terms`, in one of two formulations
   (``formulation``): ``"local"`` (default, :func:`local_terms`): one per-agent
   kernel on the ego-first closed neighbourhood, ``vmap``-ped over the agents,
   with one ``jvp`` (correction) and one ``vjp`` (product) per agent, as
-  :func:`sims.fast_rhs._kernel` does in CasADi; ``"replicas"``: the ``terms``
+  :func:`sims.backends.local._kernel` does in CasADi; ``"replicas"``: the ``terms``
   of :func:`benchmarks.formulations.jax_functions` (``vmap`` over agents of
   ``jvp``/``grad`` of the whole ensemble's forward pass);
 * post: q̂̈0 (``observer``), u (``controller``), h (``agent-dynamics``,
-  :func:`sims.dynamics.pair_interaction` on every edge), q̈0 = f(Q0)
-  (``target-dynamics``, :func:`sims.dynamics.target_drift_terms`), both called
-  unchanged with a JAX :class:`sims.dynamics.Ops` (:func:`jax_ops`);
+  :func:`lbgnn_sym.paper.dynamics.pair_interaction` on every edge), q̈0 = f(Q0)
+  (``target-dynamics``, :func:`lbgnn_sym.paper.dynamics.target_drift_terms`), both called
+  unchanged with a JAX :class:`lbgnn_sym.paper.dynamics.Ops` (:func:`jax_ops`);
 * ℵ1 = γ1(−k3 θ̂1 (L_G + I) + grad1), ℵ2 = γ2(−k4 θ̂2 (L_G + I) − grad2)
   (``aleph-1-i``, ``aleph-2-i``) and the Lavretsky–Gibson projection
-  (``proj``, :func:`sims.control.projection`; its boundary function
-  :func:`sims.control.projection_boundary` is called unchanged, the rest is
+  (``proj``, :func:`sims.model.control.projection`; its boundary function
+  :func:`sims.model.control.projection_boundary` is called unchanged, the rest is
   re-written with ``jnp`` because the numpy path of ``projection`` calls
   ``np.asarray``, which cannot trace).
 
@@ -110,19 +110,19 @@ _ARCHS = ("gat", "gnn", "dnn")
 
 
 def jax_ops():
-    """A :class:`sims.dynamics.Ops` of ``jax.numpy`` functions (cos, sin, sqrt, abs, maximum)."""
+    """A :class:`lbgnn_sym.paper.dynamics.Ops` of ``jax.numpy`` functions (cos, sin, sqrt, abs, maximum)."""
     import jax.numpy as jnp
 
-    from sims.dynamics import Ops
+    from lbgnn_sym.paper.dynamics import Ops
 
     return Ops(jnp.cos, jnp.sin, jnp.sqrt, jnp.abs, jnp.maximum)
 
 
 def _check_loop(loop):
-    from sims.closed_loop import ClosedLoop
+    from sims.model.closed_loop import ClosedLoop
 
     if not isinstance(loop, ClosedLoop):
-        raise ValueError(f"loop: expected a sims.closed_loop.ClosedLoop, got {type(loop).__name__}")
+        raise ValueError(f"loop: expected a sims.model.closed_loop.ClosedLoop, got {type(loop).__name__}")
     c = loop.config
     for name, arch, net in (("phi1", c.phi1, loop.net1), ("phi2", c.phi2, loop.net2)):
         if arch not in _ARCHS:
@@ -157,7 +157,7 @@ def _support_rows(net, kappa_support: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _masked_softmax(c, mask):
-    """Softmax over the entries with mask 1 (masked entries get exactly 0), as sims.fast_rhs._gat_kernel."""
+    """Softmax over the entries with mask 1 (masked entries get exactly 0), as sims.backends.local.gat_kernel."""
     import jax.numpy as jnp
 
     c = mask * c + (1 - mask) * c[0]
@@ -168,9 +168,9 @@ def _masked_softmax(c, mask):
 def local_terms(net, kappa_support=None):
     """JAX ``terms(kappa, theta, w) -> (phi, corr, grad)`` from one per-agent kernel ``vmap``-ped over the agents.
 
-    Same meaning as :func:`sims.control.network_terms` (shapes ``d_in x N``,
+    Same meaning as :func:`sims.model.control.network_terms` (shapes ``d_in x N``,
     ``p x N``, ``d_out x N`` in; ``d_out x N``, ``d_out x N``, ``p x N`` out)
-    for a GNN or GAT with two hidden layers, as :func:`sims.fast_rhs._kernel`:
+    for a GNN or GAT with two hidden layers, as :func:`sims.backends.local._kernel`:
     φ_i depends on θ_j (j ∈ N̄_i) only through their layer-0 blocks, so agent
     i's kernel takes its own θ_i (for W^(1), W^(2), a^(1)) and, for every
     member m of its ego-first padded closed neighbourhood, the rows of
@@ -185,7 +185,7 @@ def local_terms(net, kappa_support=None):
     import jax
     import jax.numpy as jnp
 
-    from sims.fast_rhs import ego_members, padded_members
+    from sims.backends.kernels import ego_members, padded_members
 
     if net.arch not in ("gnn", "gat") or net.depth != 2:
         raise ValueError(
@@ -279,11 +279,11 @@ FORMULATIONS = ("local", "replicas")
 
 
 def jax_rhs_function(loop, formulation: str = "local"):
-    """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``loop.rhs_function`` (float64).
+    """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``loop.backend_for("monolithic").rhs_function`` (float64).
 
     Parameters
     ----------
-    loop : sims.closed_loop.ClosedLoop
+    loop : sims.model.closed_loop.ClosedLoop
         Any of GAT/GNN/DNN for Φ1 and Φ2 with tanh activations (the paper's
         pairs are GAT+GNN and GNN+GNN); ``config.interaction`` "regularized"
         or "paper". Other configurations: ``ValueError`` naming the argument.
@@ -309,8 +309,8 @@ def jax_rhs_function(loop, formulation: str = "local"):
 
     jax.config.update("jax_enable_x64", True)
     from benchmarks.formulations import jax_functions
-    from sims.control import control_input, observer_acceleration, projection_boundary, regulation_error
-    from sims.dynamics import pair_interaction, target_drift_terms
+    from sims.model.control import control_input, observer_acceleration, projection_boundary, regulation_error
+    from lbgnn_sym.paper.dynamics import pair_interaction, target_drift_terms
 
     ops = jax_ops()
     c, g = loop.config, loop.config.gains
@@ -336,7 +336,7 @@ def jax_rhs_function(loop, formulation: str = "local"):
             out = out - rows[nbr_idx[:, slot]] * nbr_mask[:, slot, None]
         return out
 
-    # Φ2's input mask: entry (6m + r, i) is 1 iff m ∈ N̄_i (sims.closed_loop.ClosedLoop.controller_input)
+    # Φ2's input mask: entry (6m + r, i) is 1 iff m ∈ N̄_i (sims.model.closed_loop.ClosedLoop.controller_input)
     abar = np.asarray(loop.net2.adjacency_self, dtype=float)
     rmask = jnp.asarray(np.repeat(abar.T, 6, axis=0))
     rows, cols = np.nonzero(A)  # directed edges i -> j: neighbour j contributes to h(R_i)
@@ -356,14 +356,14 @@ def jax_rhs_function(loop, formulation: str = "local"):
     def agents(x, sl):  # 3 x N, column i = agent i (the CasADi reshape of the agent-major block)
         return x[sl].reshape(N, 3).T
 
-    def project(theta, y):  # eq. proj per agent (sims.control.projection, jnp), rows = agents (N x p)
+    def project(theta, y):  # eq. proj per agent (sims.model.control.projection, jnp), rows = agents (N x p)
         norm_sq = jnp.sum(theta * theta, axis=1, keepdims=True)
         inner = jnp.sum(theta * y, axis=1, keepdims=True)
         f = projection_boundary(norm_sq, theta_bar, margin)
         scale = ops.fmax(f, 0.0) * ops.fmax(inner, 0.0) / ops.fmax(norm_sq, theta_bar**2 / (1 + margin))
         return y - theta * scale
 
-    def interaction(q, qd):  # h (3 x N): Σ over edges of sims.dynamics.pair_interaction
+    def interaction(q, qd):  # h (3 x N): Σ over edges of lbgnn_sym.paper.dynamics.pair_interaction
         comps = pair_interaction(
             [q[k, edge_i] for k in range(3)],
             [qd[k, edge_i] for k in range(3)],
@@ -429,7 +429,7 @@ def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
 
 
 def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: str = "local") -> float:
-    """Largest relative error of the JAX right-hand side against ``loop.rhs_function`` on random states.
+    """Largest relative error of the JAX right-hand side against ``loop.backend_for("monolithic").rhs_function`` on random states.
 
     States from :func:`random_states` (``n_states``, ``seed``); per state the
     error is max|f_jax − f_ref| / max(1, max|f_ref|) (the norm of
@@ -441,7 +441,7 @@ def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: 
     """
     _check_loop(loop)
     f = jax_rhs_function(loop, formulation) if fn is None else fn
-    ref_fn = loop.rhs_function
+    ref_fn = loop.backend_for("monolithic").rhs_function
     worst = 0.0
     for x in random_states(loop, n_states, seed):
         err = relative_error(np.asarray(f(x)), np.asarray(ref_fn(x)))
@@ -455,7 +455,7 @@ def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None, formulation: str 
 
     Parameters
     ----------
-    loop : sims.closed_loop.ClosedLoop
+    loop : sims.model.closed_loop.ClosedLoop
     budget_s : float > 0
         Wall-time budget of :func:`benchmarks.harness.median_time` (s).
     x : array_like (size,), optional

@@ -5,7 +5,7 @@ Products (signatures of :class:`lbgnn_sym.networks.Network`):
 * ``phi``  : Φ(κ, θ), d_out x N (``Network.function``);
 * ``svjp`` : [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i, p x N (``summed_vjp_function``, update laws ``aleph-1-i``/``aleph-2-i``);
 * ``sjvp`` : [(Σ_j ∇_{θ_j}φ_i) v_i]_i, d_out x N (``summed_jvp_function``, the correction in ``observer``/``controller``);
-* ``terms``: everything the closed loop needs from one network, ``sims.control.network_terms``:
+* ``terms``: everything the closed loop needs from one network, ``sims.model.control.network_terms``:
   (Φ, [Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j)]_i, [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i) from (κ, θ, w).
 
 Formulations:

@@ -1,8 +1,8 @@
-"""Per-agent local network kernels for the closed loop (k = 2): now library code in :mod:`sims.fast_rhs`.
+"""Per-agent local network kernels for the closed loop (k = 2): now library code in :mod:`sims.backends.local`.
 
 This module keeps the benchmark's names: :func:`ego_members`,
 :func:`local_network_terms` and :func:`local_terms_function` are re-exported
-from :mod:`sims.fast_rhs` (see its docstring for the formulation), and
+from :mod:`sims.backends.local` (see its docstring for the formulation), and
 :func:`reference_terms_function` is the monolithic SX reference the benchmark
 times them against.
 """
@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import casadi as ca
 
-from sims.fast_rhs import ego_members, local_network_terms, local_terms_function
+from sims.backends.kernels import ego_members, local_network_terms, local_terms_function
 
 __all__ = ["ego_members", "local_network_terms", "local_terms_function", "reference_terms_function"]
 
 
 def reference_terms_function(net) -> ca.Function:
-    """The monolithic SX ``sims.control.network_terms`` as a Function (the reference)."""
-    from sims.control import network_terms
+    """The monolithic SX ``sims.model.control.network_terms`` as a Function (the reference)."""
+    from sims.model.control import network_terms
 
     kappa = ca.SX.sym("kappa", net.d_in, net.n_nodes)
     theta = ca.SX.sym("theta", net.n_params, net.n_nodes)

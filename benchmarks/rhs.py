@@ -1,13 +1,13 @@
-"""Closed-loop right-hand side of :mod:`sims.closed_loop`: every formulation side by side, and full runs.
+"""Closed-loop right-hand side of :mod:`sims.model.closed_loop`: every formulation side by side, and full runs.
 
 Rows per (Φ1, Φ2) pair, all in one process so the ratios compare like with like:
 
-* **reference** — the monolithic SX Function of issue 5 (``ClosedLoop.rhs_function``:
+* **reference** — the monolithic SX Function of issue 5 (``ClosedLoop.backend_for("monolithic").rhs_function``:
   forward passes and ``jtimes`` products in one graph) in CasADi's VM;
-* **local VM** — the per-agent local kernels of :mod:`sims.fast_rhs` (MX map of SX
+* **local VM** — the per-agent local kernels of :mod:`sims.backends.local` (MX map of SX
   kernels) in the VM;
 * **local compiled** — the library ``rhs="local-compiled"`` runs use
-  (:func:`sims.fast_rhs.compile_local_loop`: right-hand side and signals in one
+  (:func:`sims.backends.local.compile_local_loop`: right-hand side and signals in one
   gcc -O1 library), compiled into a fresh cache (cold) and loaded again (warm);
 * **monolithic compiled** (``compile_rhs=True``): the reference compiled, for the record;
 * **JAX** (when ``jax`` is importable and :mod:`benchmarks.jax_rhs` exists): the same
@@ -18,11 +18,11 @@ relative error ≤ 1e-10) before it is timed; one that disagrees is reported and
 not timed. Medians are of calls through :class:`lbgnn_sym.fast_call.BufferedFunction`
 (numpy buffers, no DM conversion, as the simulator calls them).
 
-``sim_seconds > 0`` adds full runs (:func:`sims.integrate.simulate`) of that horizon:
+``sim_seconds > 0`` adds full runs (:func:`sims.solve.integrate.simulate`) of that horizon:
 the reference (``rhs="monolithic"``) and ``rhs="local-compiled"`` on a cold cache
 (fresh ``$LBGNN_CACHE_DIR``, so gcc runs) and again warm, with wall time, its
 parts, steps and RHS evaluations, the speed-up over the reference, and the
-relative change of the Table III metrics (:func:`sims.metrics.compute_metrics`)
+relative change of the Table III metrics (:func:`sims.analysis.metrics.compute_metrics`)
 against the reference run.
 """
 
@@ -93,9 +93,9 @@ def run_rhs(
     log=print,
 ) -> list[dict]:
     """One row per (Φ1, Φ2) pair with a ``formulations`` list (see the module docstring)."""
-    from sims.closed_loop import ClosedLoop
-    from sims.config import SimConfig
-    from sims.fast_rhs import compile_local_loop
+    from sims.model.closed_loop import ClosedLoop
+    from sims.model.config import SimConfig
+    from sims.backends import make_backend
 
     rows = []
     for phi1, phi2 in pairs:
@@ -103,7 +103,7 @@ def run_rhs(
         row = {"pair": f"{phi1}+{phi2}", "topology": topology, "formulations": []}
         t0 = time.perf_counter()
         loop = ClosedLoop(config)
-        fn = loop.rhs_function
+        fn = loop.backend_for("monolithic").rhs_function
         build = time.perf_counter() - t0
         row.update(
             {
@@ -143,7 +143,7 @@ def run_rhs(
         if local:
             t0 = time.perf_counter()
             local_loop = ClosedLoop(config.with_(rhs="local"))
-            lfn = local_loop.local_rhs_function
+            lfn = local_loop.backend_for("local").rhs_function
             lbuild = time.perf_counter() - t0
             lcall = BufferedFunction(lfn)
             forms.append(_timed_row("local kernels, VM", lambda x: lcall(x)[0], xr, ref, budget_s, build_s=lbuild))
@@ -151,10 +151,10 @@ def run_rhs(
                 target = cache_dir or where
                 cold_loop = ClosedLoop(config.with_(rhs="local-compiled"))
                 t0 = time.perf_counter()
-                cold = compile_local_loop(cold_loop, cache_dir=target)[0]
+                cold = make_backend("local-compiled", cold_loop, cache_dir=target).ode_function
                 cold_s = time.perf_counter() - t0
                 t0 = time.perf_counter()
-                warm = compile_local_loop(ClosedLoop(config.with_(rhs="local-compiled")), cache_dir=target)[0]
+                warm = make_backend("local-compiled", ClosedLoop(config.with_(rhs="local-compiled")), cache_dir=target).ode_function
                 warm_s = time.perf_counter() - t0
                 info = compile_info(cold)
                 wcall = BufferedFunction(warm)
@@ -230,7 +230,7 @@ def _run_summary(res) -> dict:
 
 
 def _metric_change(res, ref_metrics) -> dict:
-    from sims.metrics import compute_metrics
+    from sims.analysis.metrics import compute_metrics
 
     m = compute_metrics(res).caption
     return {
@@ -241,9 +241,9 @@ def _metric_change(res, ref_metrics) -> dict:
 
 
 def _full_runs(config, seconds: float, log) -> list[dict]:
-    """Reference, local-compiled cold, local-compiled warm: full :func:`sims.integrate.simulate` runs."""
-    from sims.integrate import simulate
-    from sims.metrics import compute_metrics
+    """Reference, local-compiled cold, local-compiled warm: full :func:`sims.solve.integrate.simulate` runs."""
+    from sims.solve.integrate import simulate
+    from sims.analysis.metrics import compute_metrics
 
     cfg = config.with_(t_final=seconds)
     out = []

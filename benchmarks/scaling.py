@@ -3,7 +3,7 @@
 Φ2 (GNN, hidden (24, 24), d_out = 3) takes R_i ∈ R^{2nN} (n = 3), so every
 agent has p = 24 (6N + 1) + 25·24 + 25·3 weights and the ensemble p N ∝ N².
 R_i is built as an SX expression of the agents' states Q_m = [q_m; q̇_m] with
-structural zeros for m ∉ N̄_i (as in ``sims.closed_loop.ClosedLoop.controller_input``),
+structural zeros for m ∉ N̄_i (as in ``sims.model.closed_loop.ClosedLoop.controller_input``),
 so the masked entries create no operations. The GNN's first aggregation
 Σ_{m∈N̄_i} R_m has nonzeros only in the blocks of N̄_i², so the work actually
 done per agent is about 24 · 6 |N̄_i²| multiply-adds in layer 0 plus the
@@ -176,9 +176,9 @@ def run_rhs_scaling(
     import tempfile
 
     from lbgnn_sym.fast_call import BufferedFunction
-    from sims.closed_loop import ClosedLoop
-    from sims.config import SimConfig
-    from sims.fast_rhs import compile_local_loop
+    from sims.model.closed_loop import ClosedLoop
+    from sims.model.config import SimConfig
+    from sims.backends import make_backend
 
     rows = []
     for n in sizes:
@@ -192,14 +192,14 @@ def run_rhs_scaling(
             "weights_total": (loop.layout.p1 + loop.layout.p2) * n,
         }
         t0 = time.perf_counter()
-        fn = loop.local_rhs_function
+        fn = loop.backend_for("local").rhs_function
         row["local_build_s"] = time.perf_counter() - t0
         x = loop.initial_state()
         call = BufferedFunction(fn)
         row["local_vm_median_s"] = median_time(lambda: call(x), budget_s=budget_s, min_calls=3)["median_s"]
         if n <= 25:
             t0 = time.perf_counter()
-            ref = loop.rhs_function
+            ref = loop.backend_for("monolithic").rhs_function
             row["monolithic_build_s"] = time.perf_counter() - t0
             ref_call = BufferedFunction(ref)
             row["monolithic_vm_median_s"] = median_time(lambda: ref_call(x), budget_s=budget_s, min_calls=3)["median_s"]
@@ -207,7 +207,7 @@ def run_rhs_scaling(
         if n <= compile_up_to:
             with tempfile.TemporaryDirectory(prefix="lbgnn-bench-scale-") as where:
                 t0 = time.perf_counter()
-                fast = compile_local_loop(ClosedLoop(cfg.with_(rhs="local-compiled")), cache_dir=where)[0]
+                fast = make_backend("local-compiled", ClosedLoop(cfg.with_(rhs="local-compiled")), cache_dir=where).ode_function
                 row["local_gcc_build_s"] = time.perf_counter() - t0
                 fcall = BufferedFunction(fast)
                 row["local_gcc_median_s"] = median_time(lambda: fcall(x), budget_s=budget_s, min_calls=3)["median_s"]

@@ -32,7 +32,7 @@ def test_nan_trajectory_is_inconclusive():
 
 
 def test_drift_jacobian_matches_finite_differences():
-    from sims.dynamics import target_drift
+    from lbgnn_sym.paper.dynamics import target_drift
 
     Q = np.random.default_rng(0).standard_normal((4, 6)) + 2.0
     J = asm.drift_jacobian(Q)

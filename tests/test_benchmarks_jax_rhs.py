@@ -1,6 +1,6 @@
 """The JAX closed-loop right-hand side (benchmarks.jax_rhs) against the monolithic SX reference.
 
-The reference is ``ClosedLoop.rhs_function`` (CasADi SX, written independently
+The reference is ``ClosedLoop.backend_for("monolithic").rhs_function`` (CasADi SX, written independently
 of the JAX code); agreement is checked on random states where the projection
 is active and where it is not, and a planted error (a wrong k4) must be found.
 """
@@ -20,8 +20,8 @@ from benchmarks.jax_rhs import (  # noqa: E402
     random_states,
     time_jax_rhs,
 )
-from sims.closed_loop import ClosedLoop  # noqa: E402
-from sims.config import Gains, SimConfig  # noqa: E402
+from sims.model.closed_loop import ClosedLoop  # noqa: E402
+from sims.model.config import Gains, SimConfig  # noqa: E402
 
 SMALL = dict(n_agents=4, hidden_gnn=(4, 3))
 
@@ -90,7 +90,7 @@ def test_planted_wrong_k4_is_detected():
     assert err > 1e-6
     # the size of the planted error: γ2 Δk4 |θ2 (L_G + I)| on the weight rows
     x = random_states(loop, 1, 0)[0]
-    ref = np.asarray(loop.rhs_function(x)).reshape(-1)
+    ref = np.asarray(loop.backend_for("monolithic").rhs_function(x)).reshape(-1)
     got = np.asarray(f_wrong(x))
     L = loop.layout
     th2 = x[L.theta2].reshape(config.n_agents, L.p2).T
@@ -104,7 +104,9 @@ def test_planted_wrong_k4_is_detected():
 
 def test_nan_is_never_a_pass():
     loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL))
-    err = check_jax_rhs(loop, n_states=1, seed=0, fn=lambda x: np.asarray(loop.rhs_function(x)) * np.nan)
+    err = check_jax_rhs(
+        loop, n_states=1, seed=0, fn=lambda x: np.asarray(loop.backend_for("monolithic").rhs_function(x)) * np.nan
+    )
     assert math.isnan(err) and not err <= TOLERANCE
 
 

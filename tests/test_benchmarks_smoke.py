@@ -90,14 +90,13 @@ def test_local_kernel_terms_match_network_terms(arch):
 
 def test_local_rhs_matches_the_simulator():
     from benchmarks.rhs import _perturbed_state
-    from sims.closed_loop import ClosedLoop
-    from sims.config import SimConfig
-    from sims.fast_rhs import local_rhs_function
+    from sims.model.closed_loop import ClosedLoop
+    from sims.model.config import SimConfig
 
     loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), phi1="gat", phi2="gnn"))
     x = _perturbed_state(loop, 5)
-    ref = np.asarray(loop.rhs_function(x)).ravel()
-    got = np.asarray(local_rhs_function(loop)(x)).ravel()
+    ref = np.asarray(loop.backend_for("monolithic").rhs_function(x)).ravel()
+    got = np.asarray(loop.backend_for("local").rhs_function(x)).ravel()
     assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.abs(ref).max())
 
 

@@ -1,4 +1,4 @@
-"""Certificates on planted violations (sims.certify): NaN or a broken bound is never 'holds'."""
+"""Certificates on planted violations (sims.analysis.certify): NaN or a broken bound is never 'holds'."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from test_metrics import synthetic  # noqa: E402
 
-import sims.certify as certify_mod  # noqa: E402
+import sims.analysis.certify as certify_mod  # noqa: E402
 from lbgnn_sym.verdict import Check, Verdict  # noqa: E402
-from sims.certify import CertifyOptions, certify  # noqa: E402
+from sims.analysis.certify import CertifyOptions, certify  # noqa: E402
 
 
 def test_clean_run_items_and_overall_is_the_combination():
@@ -171,7 +171,7 @@ def test_all_items_holding_certifies(monkeypatch):
 
 
 def test_gain_conditions_from_verification():
-    from sims.config import SimConfig
+    from sims.model.config import SimConfig
 
     pytest.importorskip("verification.gains")
     cfg = SimConfig()
@@ -190,8 +190,8 @@ def test_convergence_ignores_windows_empty_in_both_runs():
 
 
 def test_write_run_outputs_files_and_completeness(tmp_path):
-    from sims.outputs import run_is_complete, write_run_outputs
-    from sims.plots import available
+    from sims.analysis.outputs import run_is_complete, write_run_outputs
+    from sims.analysis.plots import available
 
     q = np.zeros((121, 6, 3))
     q[:, :, 1] = np.arange(6) + 0.5

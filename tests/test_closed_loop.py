@@ -10,8 +10,8 @@ the code under test.
 import numpy as np
 import pytest
 
-from sims.closed_loop import ClosedLoop
-from sims.config import Gains, SimConfig
+from sims.model.closed_loop import ClosedLoop
+from sims.model.config import Gains, SimConfig
 
 
 def _f(Q0):

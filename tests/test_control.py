@@ -1,11 +1,11 @@
-"""The projection (eq. proj, Lavretsky–Gibson form) and the feedback terms of sims.control."""
+"""The projection (eq. proj, Lavretsky–Gibson form) and the feedback terms of sims.model.control."""
 
 import casadi as ca
 import numpy as np
 import pytest
 
 from lbgnn_sym.graph import named_graph
-from sims.control import observer_feedback, projection, projection_boundary
+from sims.model.control import observer_feedback, projection, projection_boundary
 
 THETA_BAR, EPS = 5.0, 0.1
 

@@ -1,7 +1,7 @@
-"""sims.fast_rhs (issue 5): the local-kernel right-hand side against the monolithic SX one.
+"""sims.backends (local and compiled): the local-kernel right-hand side against the monolithic SX one.
 
-The reference is ``ClosedLoop.rhs_function`` (one SX Function built from
-``sims.control.network_terms`` with whole-graph ``jtimes``), a formulation
+The reference is ``ClosedLoop.backend_for("monolithic").rhs_function`` (one SX Function built from
+``sims.model.control.network_terms`` with whole-graph ``jtimes``), a formulation
 written independently of the per-agent kernels under test.
 """
 
@@ -13,10 +13,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sims.closed_loop import ClosedLoop
-from sims.config import SimConfig
-from sims.fast_rhs import check_supported, fast_rhs_function
-from sims.integrate import simulate
+from sims.model.closed_loop import ClosedLoop
+from sims.model.config import SimConfig
+from sims.backends import make_backend
+from sims.backends.compiled import CompiledBackend
+from sims.backends.kernels import check_supported
+from sims.solve.adapter import VectorField
+from sims.solve.methods import method_for
+from sims.solve.integrate import simulate
 
 SMALL = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
 
@@ -51,8 +55,8 @@ def _max_rel(a, b):
 )
 def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
     loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, rhs="local", **SMALL))
-    ref, fast = loop.rhs_function, loop.ode_function
-    assert fast is loop.local_rhs_function
+    ref, fast = loop.backend_for("monolithic").rhs_function, loop.backend.ode_function
+    assert fast is loop.backend_for("local").rhs_function
     for x in _random_states(loop, seed=7):
         a = np.asarray(fast(x), dtype=float).ravel()
         b = np.asarray(ref(x), dtype=float).ravel()
@@ -66,7 +70,7 @@ def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
 def test_depth_other_than_two_is_refused_for_message_passing():
     loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), rhs="local", n_agents=3))
     with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
-        loop.ode_function
+        loop.backend.ode_function
     check_supported(ClosedLoop(SimConfig(phi1="dnn", phi2="dnn", hidden_dnn=(2, 2, 2), n_agents=3)).net1)
 
 
@@ -101,10 +105,12 @@ def test_local_jacobian_vector_products_drive_bdf_gmres():
     loop = ClosedLoop(base.with_(rhs="local"))
     x = _random_states(loop, seed=3, count=1)[0]
     v = np.random.default_rng(4).normal(size=x.size)
-    fwd = loop.ode_callback.get_forward(1, "", [], [], {})
-    jv = np.asarray(fwd(x, loop.ode_function(x), v), dtype=float).ravel()
+    fwd = VectorField(loop.backend, method_for("cvodes-bdf-gmres")).callback.get_forward(1, "", [], [], {})
+    jv = np.asarray(fwd(x, loop.backend.ode_function(x), v), dtype=float).ravel()
     h = 1e-6
-    fd = (np.asarray(loop.ode_function(x + h * v)) - np.asarray(loop.ode_function(x - h * v))).ravel() / (2 * h)
+    fd = (
+        np.asarray(loop.backend.ode_function(x + h * v)) - np.asarray(loop.backend.ode_function(x - h * v))
+    ).ravel() / (2 * h)
     assert np.max(np.abs(jv - fd)) < 1e-5 * max(1.0, np.max(np.abs(fd)))
 
 
@@ -113,16 +119,16 @@ def test_compiled_variant_agrees_and_hits_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("LBGNN_CACHE_DIR", str(tmp_path))
     cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local-compiled", n_agents=3, hidden_gnn=(3, 2))
     cold_loop = ClosedLoop(cfg)
-    cold = cold_loop.ode_function
+    cold = cold_loop.backend.ode_function
     assert cold.compile_info.cached is False and cold.compile_info.compile_time_s > 0
     assert str(tmp_path) in cold.compile_info.library
-    warm = ClosedLoop(cfg).ode_function
+    warm = ClosedLoop(cfg).backend.ode_function
     assert warm.compile_info.cached is True and warm.compile_info.compile_time_s == 0.0
     for x in _random_states(cold_loop, seed=11, count=2):
-        ref = np.asarray(cold_loop.rhs_function(x), dtype=float).ravel()
+        ref = np.asarray(cold_loop.backend_for("monolithic").rhs_function(x), dtype=float).ravel()
         assert _max_rel(np.asarray(warm(x), dtype=float).ravel(), ref) < 1e-12
     # the same through the library entry point and through simulate
-    assert fast_rhs_function(cold_loop, compiled=True, cache_dir=tmp_path).compile_info.cached is True
+    assert make_backend("local-compiled", cold_loop, cache_dir=tmp_path).ode_function.compile_info.cached is True
     res = simulate(cfg.with_(t_final=0.1, dt_out=0.05, chunk_time=0.1), progress=False)
     assert res.completed and res.stats["rhs_compile"]["cached"] is True
 
@@ -149,7 +155,7 @@ def test_cli_accepts_rhs(tmp_path, capsys):
 
 
 def test_local_signals_match_the_monolithic_ones_with_the_projection_on():
-    from sims.closed_loop import SIGNAL_NAMES
+    from sims.model.closed_loop import SIGNAL_NAMES
 
     # θ̄ = 2 puts the random weights (norm ≈ 2.5–3.7) outside the ball, so the flags switch on where θᵀℵ > 0
     cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
@@ -160,7 +166,7 @@ def test_local_signals_match_the_monolithic_ones_with_the_projection_on():
         assert got[k].shape == (4, cfg.n_agents, 3) and _max_rel(got[k], ref[k]) < 1e-12, k
     np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
     assert got["projection_active"].any() and not got["projection_active"].all()
-    assert loop.signals_function.name_out() == list(SIGNAL_NAMES)
+    assert loop.backend.signals_function.name_out() == list(SIGNAL_NAMES)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
@@ -171,37 +177,38 @@ def test_library_called_from_c_equals_the_callback_path(tmp_path, monkeypatch):
     assert direct.stats["rhs_called_from"] == "C" and direct.stats["n_rhs"] >= direct.stats["n_steps"] > 0
     # the same library through the Python callback (forced), same arithmetic -> identical trajectory
     loop = ClosedLoop(cfg)
-    monkeypatch.setattr(ClosedLoop, "calls_library_directly", property(lambda self: False))
+    assert VectorField(loop.backend, method_for("rk4")).from_c is True  # RK4 never differentiates either
+    monkeypatch.setattr(CompiledBackend, "callable_from_c", property(lambda self: False))
     via_callback = simulate(cfg, progress=False, loop_factory=lambda c: loop)
     assert via_callback.stats["rhs_called_from"] == "Python callback"
     np.testing.assert_array_equal(direct.theta2, via_callback.theta2)
     np.testing.assert_array_equal(direct.u, via_callback.u)
     assert direct.stats["n_rhs"] == via_callback.stats["n_rhs"]
     # and BDF-GMRES (needs Jacobian-vector products) stays on the callback
-    assert ClosedLoop(cfg.with_(method="cvodes-bdf-gmres")).calls_library_directly is False
+    assert VectorField(ClosedLoop(cfg).backend, method_for("cvodes-bdf-gmres")).from_c is False
 
 
 @pytest.mark.parametrize("topology, n_agents, phi1", [("path", 11, "gat"), ("ring", 12, "gnn")])
 def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents, phi1):
     """Φ2's layer 0 sees only the rows of N̄_j² (≤ 5 agents of 11 or 12): the reduced kernel must be exact."""
-    from sims.fast_rhs import _structural_rows
+    from sims.backends.kernels import structural_rows
 
     cfg = SimConfig(topology=topology, n_agents=n_agents, phi1=phi1, phi2="gnn", rhs="local", hidden_gnn=(4, 3))
     loop = ClosedLoop(cfg)
-    e = loop.local_expressions
+    e = loop.backend_for("local").expressions
     assert "gnn_rows_local_terms" in str(e["ode"])  # the reduced kernel is the one in the graph
     assert "gnn_rows_local_terms" not in str(
-        ClosedLoop(cfg.with_(n_agents=6)).local_expressions["ode"]
+        ClosedLoop(cfg.with_(n_agents=6)).backend_for("local").expressions["ode"]
     )  # 31/37 rows: full
     R = ca.vertcat(
         loop.controller_input(ca.SX.sym("q", 3, n_agents), ca.SX.sym("qd", 3, n_agents)), ca.SX.ones(1, n_agents)
     )
     Z = ca.mtimes(R, ca.sparsify(ca.DM(loop.net2.adjacency_self.astype(float))))
-    rows = _structural_rows(Z.sparsity())
+    rows = structural_rows(Z.sparsity())
     assert max(len(r) for r in rows) == 6 * 5 + 1 < 6 * n_agents + 1  # 2-hop closed neighbourhood of 5 agents + bias
     for x in _random_states(loop, seed=31, count=2):
-        ref = np.asarray(loop.rhs_function(x), dtype=float).ravel()
-        got = np.asarray(loop.local_rhs_function(x), dtype=float).ravel()
+        ref = np.asarray(loop.backend_for("monolithic").rhs_function(x), dtype=float).ravel()
+        got = np.asarray(loop.backend_for("local").rhs_function(x), dtype=float).ravel()
         assert _max_rel(got, ref) < 1e-12
     sig, ref_sig = loop.signals(x), ClosedLoop(cfg.with_(rhs="monolithic")).signals(x)
     assert _max_rel(sig["u"], ref_sig["u"]) < 1e-12
@@ -209,16 +216,22 @@ def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents
 
 def test_projection_as_mx_loops_equals_the_sx_kernel(monkeypatch):
     """Large p switch the projection to MX matrix operations; both must equal the monolithic RHS, flags included."""
-    import sims.fast_rhs as fast_rhs
+    import sims.backends.kernels as kernels
 
-    monkeypatch.setattr(fast_rhs, "SX_PROJECTION_MAX_WEIGHTS", 10)  # every network here has more weights
+    monkeypatch.setattr(kernels, "SX_PROJECTION_MAX_WEIGHTS", 10)  # every network here has more weights
     cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
     loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
-    assert "lbgnn_proj_" not in str(loop.local_expressions["ode"])  # no SX projection kernel in the graph
+    assert "lbgnn_proj_" not in str(
+        loop.backend_for("local").expressions["ode"]
+    )  # no SX projection kernel in the graph
     X = np.stack(_random_states(loop, seed=41, count=3))
     for x in X:
         assert (
-            _max_rel(np.asarray(loop.local_rhs_function(x)).ravel(), np.asarray(mono.rhs_function(x)).ravel()) < 1e-12
+            _max_rel(
+                np.asarray(loop.backend_for("local").rhs_function(x)).ravel(),
+                np.asarray(mono.backend_for("monolithic").rhs_function(x)).ravel(),
+            )
+            < 1e-12
         )
     got, ref = loop.signals(X), mono.signals(X)
     np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])

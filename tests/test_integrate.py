@@ -5,8 +5,8 @@ import pytest
 
 from lbgnn_sym.cli import EXIT_BAD_INPUT, main
 from sims.cli.simulate import SIMULATE
-from sims.config import Gains, SimConfig
-from sims.integrate import output_grid, simulate
+from sims.model.config import Gains, SimConfig
+from sims.solve.integrate import output_grid, simulate
 
 SMALL = dict(n_agents=4, hidden_gnn=(3, 3), hidden_dnn=(3, 3))
 
@@ -29,7 +29,7 @@ def test_short_run_completes_with_finite_states(short_run):
     assert np.linalg.norm(r.qd[-1]) > 0 and not np.allclose(r.q0[-1], r.q0[0])
     assert st["max_theta1_norm"] < r.config.theta_bar and st["max_theta2_norm"] < r.config.theta_bar
     # the target integrates as q̈0 = f(Q0): compare with an explicit RK4 of f alone
-    from sims.dynamics import target_drift
+    from lbgnn_sym.paper.dynamics import target_drift
 
     def f(Q):
         return np.concatenate([Q[3:], target_drift(Q)])

@@ -1,4 +1,4 @@
-"""Table III metrics on synthetic trajectories with closed-form mean squares (sims.metrics)."""
+"""Table III metrics on synthetic trajectories with closed-form mean squares (sims.analysis.metrics)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from sims.config import SimConfig
-from sims.metrics import compute_metrics, mean_square, root_mean_square, window_mask
-from sims.result import SimResult
+from sims.model.config import SimConfig
+from sims.analysis.metrics import compute_metrics, mean_square, root_mean_square, window_mask
+from sims.solve.result import SimResult
 
 
 def synthetic(t_final=60.0, dt=0.5, topology="path", interaction="regularized", **arrays):

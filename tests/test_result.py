@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from sims.config import SimConfig
-from sims.integrate import simulate
-from sims.result import ARRAY_FIELDS, SimResult
+from sims.model.config import SimConfig
+from sims.solve.integrate import simulate
+from sims.solve.result import ARRAY_FIELDS, SimResult
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""lbgnn sweep (sims.sweep): spec expansion and validation, a two-worker LocalCluster sweep equal to the
+"""lbgnn sweep (sims.batch.sweep): spec expansion and validation, a two-worker LocalCluster sweep equal to the
 sequential one bit for bit, a planted run-time failure recorded, restart skipping, summary statistics."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from sims.sweep import _stats, expand_spec, run_name, run_sweep, summarize, t_quantile
+from sims.batch.sweep import _stats, expand_spec, run_name, run_sweep, summarize, t_quantile
 
 TINY = {"t_final": 0.3, "dt_out": 0.05, "hidden_gnn": [3, 3], "hidden_dnn": [3]}
 
@@ -105,7 +105,7 @@ SPEC = {
 
 
 def _final_states(out, rows):
-    from sims.result import SimResult
+    from sims.solve.result import SimResult
 
     got = {}
     for r in rows:
@@ -135,13 +135,13 @@ def test_sequential_sweep_records_failure_and_restart_skips(tmp_path, capsys):
 
 
 def test_finished_run_with_other_config_is_an_error(tmp_path):
-    from sims.config import SimConfig
+    from sims.model.config import SimConfig
 
     spec = {"base": TINY, "grid": {"seed": [0]}}
     res = run_sweep(spec, tmp_path, use_dask=False)
     name = res["rows"][0]["name"]
     # plant a different stored configuration under the same name
-    from sims.integrate import simulate
+    from sims.solve.integrate import simulate
 
     other = simulate(SimConfig.from_dict({**TINY, "seed": 5}), progress=False)
     other.save(tmp_path / name)
@@ -207,7 +207,7 @@ def test_cli_sweep_json(tmp_path):
 
 
 def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsys):
-    import sims.sweep as sweep
+    import sims.batch.sweep as sweep
 
     monkeypatch.setattr(
         sweep, "_dask_client", lambda scheduler, workers, timeout_s: None
@@ -218,19 +218,23 @@ def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsy
 
 
 def test_loop_cache_reuses_graph_across_seeds_and_gives_identical_results(tmp_path):
-    from sims.config import SimConfig
-    from sims.integrate import simulate
-    from sims.result import SimResult
-    from sims.sweep import LoopCache, execute_run, loop_key, worker_loop_cache
+    from sims.model.config import SimConfig
+    from sims.solve.integrate import simulate
+    from sims.solve.result import SimResult
+    from sims.batch.sweep import LoopCache, execute_run, loop_key, worker_loop_cache
 
     c0 = SimConfig.from_dict({**TINY, "phi1": "gnn", "seed": 3})
     c1 = c0.with_(seed=4, t_final=0.25)
     assert loop_key(c0) == loop_key(c1) != loop_key(c0.with_(phi2="dnn")) != loop_key(c0.with_(gains={"k1": 7.0}))
     cache = LoopCache()
     a, b = cache.make(c0), cache.make(c1)
-    _ = a.rhs_function
+    _ = a.backend_for("monolithic").rhs_function
     b2 = cache.make(c1)
-    assert (cache.built, cache.reused) == (1, 2) and b2.rhs_function is a.rhs_function and b2.config.seed == 4
+    assert (
+        (cache.built, cache.reused) == (1, 2)
+        and b2.backend_for("monolithic").rhs_function is a.backend_for("monolithic").rhs_function
+        and b2.config.seed == 4
+    )
     before = worker_loop_cache().reused
     infos = [execute_run(run_name(c), c.to_dict(), str(tmp_path)) for c in (c0, c1)]
     assert all(i["ok"] for i in infos) and worker_loop_cache().reused > before and infos[1]["loops_reused"] >= 1

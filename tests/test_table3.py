@@ -14,7 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from test_metrics import synthetic  # noqa: E402
 
-from sims.table3 import METRICS, PAIRS, PAPER_TABLE3, TOPOLOGIES, improvement, improvement_analysis, paper_value  # noqa: E402
+from lbgnn_sym.paper.table3 import METRICS, PAIRS, PAPER_TABLE3, TOPOLOGIES, improvement, improvement_analysis, paper_value  # noqa: E402
 
 PAPER = Path("/work/shared/paper/lbgnn-paper.tex")
 
@@ -82,8 +82,8 @@ def _fast_simulate(calls):
 
 
 def test_reproduce_is_resumable_and_records_failures(tmp_path):
-    from sims.config import SimConfig
-    from sims.reproduce import reproduce
+    from sims.model.config import SimConfig
+    from sims.batch.reproduce import reproduce
 
     calls = []
     base = SimConfig(t_final=2.0, dt_out=0.5)
@@ -134,7 +134,7 @@ def test_reproduce_is_resumable_and_records_failures(tmp_path):
 
 
 def test_reproduce_rejects_bad_lists(tmp_path):
-    from sims.reproduce import reproduce
+    from sims.batch.reproduce import reproduce
 
     with pytest.raises(ValueError, match="topologies"):
         reproduce(tmp_path, topologies=["grid"])

@@ -28,6 +28,9 @@ import casadi as ca
 import numpy as np
 
 from lbgnn_sym._validation import check_int, check_positive
+from lbgnn_sym.paper.dynamics import drift_expression, drift_jacobian, interaction
+from lbgnn_sym.paper.setting import Q0_INITIAL as PAPER_Q0
+from lbgnn_sym.paper.setting import Q0D_INITIAL as PAPER_Q0D
 from lbgnn_sym.verdict import Check, Verdict, combine
 
 __all__ = [
@@ -37,14 +40,11 @@ __all__ = [
     "check_lipschitz_along_target",
     "check_interaction_continuity",
     "check_initial_levels",
-    "drift_jacobian",
+    "drift_jacobian",  # re-exported from lbgnn_sym.paper.dynamics
     "level_phases",
     "AssumptionsReport",
     "check_assumptions",
 ]
-
-PAPER_Q0 = (-3.0, 2.0, 10.0)
-PAPER_Q0D = (-1.0, 0.0, -2.0)
 
 
 @dataclass(frozen=True)
@@ -66,13 +66,11 @@ class TargetTrajectory:
 def target_trajectory(
     t_final: float = 120.0, dt: float = 0.05, q0=PAPER_Q0, q0d=PAPER_Q0D, rtol: float = 1e-10
 ) -> TargetTrajectory:
-    """Integrate q̈0 = f(Q0) (the paper's f, :mod:`sims.dynamics`) with CVODES (BDF, tight tolerances)."""
-    from sims.dynamics import CASADI, target_drift_terms
-
+    """Integrate q̈0 = f(Q0) (the paper's f, :mod:`lbgnn_sym.paper.dynamics`) with CVODES (BDF, tight tolerances)."""
     t_final = check_positive(t_final, "t_final")
     dt = check_positive(dt, "dt")
     x = ca.SX.sym("Q0", 6)
-    acc = ca.vertcat(*target_drift_terms(*[x[c] for c in range(6)], ops=CASADI))
+    acc = drift_expression(x)
     grid = np.arange(0.0, t_final + 0.5 * dt, dt)
     F = ca.integrator(
         "target", "cvodes", {"x": x, "ode": ca.vertcat(x[3:], acc)}, 0.0, grid[1:], {"abstol": 1e-10, "reltol": rtol}
@@ -148,17 +146,6 @@ def check_target_bound(
     )
 
 
-def drift_jacobian(Q0: np.ndarray) -> np.ndarray:
-    """∂f/∂Q0 of the paper's f at the rows of ``Q0`` (K, 6) -> (K, 3, 6), by CasADi AD."""
-    from sims.dynamics import CASADI, target_drift_terms
-
-    x = ca.SX.sym("Q0", 6)
-    acc = ca.vertcat(*target_drift_terms(*[x[c] for c in range(6)], ops=CASADI))
-    J = ca.Function("df", [x], [ca.jacobian(acc, x)]).map(Q0.shape[0])
-    flat = np.asarray(J(np.asarray(Q0, float).T))  # 3 x (6 K)
-    return flat.reshape(3, Q0.shape[0], 6).transpose(1, 0, 2)  # blocks [J_1 | J_2 | …]
-
-
 def check_lipschitz_along_target(
     traj: TargetTrajectory | None = None, L: float | None = None, *, horizon: float = 60.0
 ) -> Check:
@@ -210,7 +197,6 @@ def check_interaction_continuity() -> Check:
     Counterexample: two neighbours at the same height; the regularized
     variant (``+1`` in the denominator) is finite there.
     """
-    from sims.dynamics import interaction
 
     A = np.array([[0.0, 1.0], [1.0, 0.0]])
     q = np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])

@@ -9,7 +9,7 @@ N = 6, n = 3, the gains of Section VI, its architectures):
 4. Jacobian Lemmas ``deep-jacobian``, ``deep-gat-jacobian`` — :mod:`verification.jacobian_lemma`
 5. Lagrange-remainder Lemmas — :mod:`verification.remainder`
 6. The simulation setting vs the assumptions — :mod:`verification.assumptions`
-7. The reported results (the 20.8 % / 48.1 % claims vs Table III) — :mod:`sims.table3`
+7. The reported results (the 20.8 % / 48.1 % claims vs Table III) — :mod:`lbgnn_sym.paper.table3`
 
 A section whose module fails is reported ``inconclusive`` with the error,
 never skipped. The overall verdict is :func:`lbgnn_sym.verdict.combine` of
@@ -179,7 +179,7 @@ def section_assumptions(quick: bool, L: float | None) -> Section:
 
 
 def section_claims(quick: bool) -> Section:
-    from sims.table3 import improvement_analysis
+    from lbgnn_sym.paper.table3 import improvement_analysis
 
     ana = improvement_analysis()
     rel = ana["conventional"]

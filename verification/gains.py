@@ -44,12 +44,13 @@ are not errors but a ``violated`` verdict.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import as_adjacency, interaction_matrix, is_connected
+from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
 
 __all__ = [
@@ -205,10 +206,11 @@ class GainInputs:
 
     @classmethod
     def paper(cls, **overrides) -> GainInputs:
-        """Section VI's gains (N = 6, n = 3; L = 1 is *not* from the paper, it gives none)."""
-        base = dict(
-            N=6, n=3, L=1.0, alpha1=0.85, alpha2=2.45, k1=6.5, k2=3.85, k3=0.01, k4=0.08, gamma1=0.875, gamma2=0.875
-        )
+        """The simulation study's gains (:mod:`lbgnn_sym.paper.setting`; N = 6, n = 3).
+
+        L = 1 is *not* from the paper, which gives none.
+        """
+        base = dict(N=paper.N_AGENTS, n=paper.N_DIM, L=1.0, **asdict(paper.Gains()))
         base.update(overrides)
         return cls(**base)
 

@@ -1,4 +1,4 @@
-"""``lbgnn reproduce``: all Table III runs, resumable and in parallel (library: :mod:`sims.reproduce`)."""
+"""``lbgnn reproduce``: all Table III runs, resumable and in parallel (library: :mod:`sims.batch.reproduce`)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def _list(text: str) -> list[str]:
 
 
 def _configure(p: argparse.ArgumentParser) -> None:
-    from sims.table3 import PAIRS, TOPOLOGIES
+    from lbgnn_sym.paper.table3 import PAIRS, TOPOLOGIES
 
     p.add_argument("--out", default="runs/table3", help="output directory (default runs/table3)")
     p.add_argument(
@@ -45,7 +45,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
 
 
 def add_certify_arguments(p: argparse.ArgumentParser) -> None:
-    """Constants the paper leaves open, for the certificates (see :class:`sims.certify.CertifyOptions`)."""
+    """Constants the paper leaves open, for the certificates (see :class:`sims.analysis.certify.CertifyOptions`)."""
     p.add_argument(
         "--L", type=float, default=None, help="Lipschitz bound of f for the gain check (the paper gives none)"
     )
@@ -55,14 +55,14 @@ def add_certify_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def certify_options_from_args(args):
-    from sims.certify import CertifyOptions
+    from sims.analysis.certify import CertifyOptions
 
     return CertifyOptions(L=args.L, q0_bar=args.q0_bar, q0d_bar=args.q0d_bar, c_zeta=args.c_zeta)
 
 
 def _run(args) -> Report:
-    from sims.config import SimConfig
-    from sims.reproduce import reproduce
+    from sims.batch.reproduce import reproduce
+    from sims.model.config import SimConfig
 
     base = SimConfig.from_toml(args.config) if args.config else SimConfig()
     changes = {

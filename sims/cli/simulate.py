@@ -1,14 +1,14 @@
 """``lbgnn simulate``: one closed-loop run, written to ``<out>/result.npz``.
 
-Thin front end: parse the options into a :class:`~sims.config.SimConfig`
+Thin front end: parse the options into a :class:`~sims.model.config.SimConfig`
 (``--config run.toml`` first, then the explicit options on top), call
-:func:`sims.integrate.simulate`, and write everything with
-:func:`sims.outputs.write_run_outputs` (the same path as ``lbgnn reproduce``):
+:func:`sims.solve.integrate.simulate`, and write everything with
+:func:`sims.analysis.outputs.write_run_outputs` (the same path as ``lbgnn reproduce``):
 ``result.npz``, ``metrics.json``, ``certificate.json``/``.md`` and, with the
 ``plot`` extra, the figures.
 
 JSON keys (``--json``): ``status``, ``message``, ``out``, ``result_file``,
-``config`` (every parameter), ``stats`` (see :func:`sims.integrate.simulate`),
+``config`` (every parameter), ``stats`` (see :func:`sims.solve.integrate.simulate`),
 ``final_tracking_error`` (‖e(t_end)‖ over all agents, m),
 ``final_mean_tracking_error`` (mean_i ‖e_i(t_end)‖, m), ``projection``
 (``active_fraction`` [Φ1, Φ2], ``first_active_time`` [Φ1, Φ2], ``max_theta_norm``
@@ -25,8 +25,7 @@ from pathlib import Path
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
-
-from ..config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
+from sims.model.config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
 
 __all__ = ["COMMANDS", "SIMULATE", "config_from_args", "add_run_arguments"]
 
@@ -95,8 +94,8 @@ def _run(args) -> Report:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out: {out} exists and is not a directory")
-    from ..integrate import simulate
-    from ..outputs import write_run_outputs
+    from sims.analysis.outputs import write_run_outputs
+    from sims.solve.integrate import simulate
 
     result = simulate(config, progress=None)
     outputs = write_run_outputs(result, out, certify=True, plots=not args.no_plots, rerun=not args.no_rerun)

@@ -1,4 +1,4 @@
-"""``lbgnn sweep``: a TOML spec of runs on Dask, resumable, with a summary over seeds (library: :mod:`sims.sweep`)."""
+"""``lbgnn sweep``: a TOML spec of runs on Dask, resumable, with a summary over seeds (library: :mod:`sims.batch.sweep`)."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args) -> Report:
-    from sims.sweep import run_sweep
+    from sims.batch.sweep import run_sweep
 
     from .reproduce import certify_options_from_args
 

@@ -7,6 +7,7 @@ import argparse
 
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 from lbgnn_sym.graph import graph_from_spec, parse_node_list
+from lbgnn_sym.paper import setting as paper
 
 __all__ = ["COMMANDS", "VERIFY_GAINS", "CHECK_ALGEBRA"]
 
@@ -19,17 +20,19 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def _configure_gains(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--N", type=int, default=6, help="number of agents (default 6)")
-    p.add_argument("--n", type=int, default=3, help="spatial dimension (default 3)")
+    p.add_argument("--N", type=int, default=paper.N_AGENTS, help=f"number of agents (default {paper.N_AGENTS})")
+    p.add_argument("--n", type=int, default=paper.N_DIM, help=f"spatial dimension (default {paper.N_DIM})")
     p.add_argument(
         "--L",
         type=float,
         default=1.0,
         help="Lipschitz bound of f (Assumption lipschitz; the paper gives none; default 1)",
     )
-    for name, default in (("alpha1", 0.85), ("alpha2", 2.45), ("k1", 6.5), ("k2", 3.85), ("k3", 0.01), ("k4", 0.08)):
-        p.add_argument(f"--{name}", type=float, default=default, help=f"gain {name} (default {default}, Section VI)")
-    p.add_argument("--gamma", type=float, default=0.875, help="Γ1 = Γ2 = gamma I_p (default 0.875)")
+    gains = paper.Gains()
+    for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4"):
+        default = getattr(gains, name)
+        p.add_argument(f"--{name}", type=float, default=default, help=f"gain {name} (default {default}, the paper's)")
+    p.add_argument("--gamma", type=float, default=gains.gamma1, help=f"Γ1 = Γ2 = gamma I_p (default {gains.gamma1})")
     p.add_argument("--gamma1", type=float, default=None, help="Γ1 = gamma1 I_p (overrides --gamma)")
     p.add_argument("--gamma2", type=float, default=None, help="Γ2 = gamma2 I_p (overrides --gamma)")
     for name in ("eps1", "eps2", "eps3"):

@@ -33,8 +33,8 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     own setting, with the numbers.
 ``lipschitz`` (Assumption ``lipschitz``)
     An estimate of the Lipschitz constant of f over the visited set
-    {Q0(t)} ∪ {Q̂0,i(t)}: the largest ‖∂f/∂Q‖₂ along it (central
-    differences) and the largest difference quotient over sampled pairs —
+    {Q0(t)} ∪ {Q̂0,i(t)}: the largest ‖∂f/∂Q‖₂ along it (exact
+    AD) and the largest difference quotient over sampled pairs —
     both lower bounds of the true constant on that set. Compared with the L
     used in the gain check when one is given (the paper gives none:
     ``inconclusive``).
@@ -45,8 +45,7 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     constant of the analysis the paper never evaluates → ``inconclusive``
     unless c_ζ, q̄0 and q̄̇0 are given.
 ``gain-conditions``
-    The theorem's gain conditions via :mod:`verification.gains` (imported
-    lazily), decentralised and for the run's actual graph and pinning.
+    The theorem's gain conditions via :mod:`verification.gains`, decentralised and for the run's actual graph and pinning.
 
 The overall verdict is ``holds`` only if every item holds ("certified").
 """
@@ -58,7 +57,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lbgnn_sym.paper.dynamics import INTERACTION_GAIN, drift_jacobian
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
+from sims.analysis.metrics import compute_metrics, paper_drift
+from verification.gains import GainInputs, verify_gains
 
 __all__ = ["CertifyOptions", "Certificate", "certify", "CERTIFIED_MEANS", "ITEM_NAMES"]
 
@@ -310,7 +312,6 @@ def singularity_series(q, adjacency) -> tuple[np.ndarray, list]:
 
 
 def check_singularity(result) -> Check:
-    from .dynamics import INTERACTION_GAIN
 
     t = _arr(result, "t")
     d, pairs = singularity_series(_arr(result, "q"), result.adjacency)
@@ -470,24 +471,16 @@ def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
     )
 
 
-def drift_jacobian_norms(points, drift, step: float = 1e-6) -> np.ndarray:
-    """Spectral norms of ∂f/∂Q at each row of ``points`` (M, 6) by central differences (M,)."""
-    P = np.asarray(points, float)
-    M = P.shape[0]
-    J = np.zeros((M, 3, 6))
-    for c in range(6):
-        h = step * np.maximum(1.0, np.abs(P[:, c]))
-        Pp, Pm = P.copy(), P.copy()
-        Pp[:, c] += h
-        Pm[:, c] -= h
-        J[:, :, c] = (np.asarray(drift(Pp)) - np.asarray(drift(Pm))) / (2 * h)[:, None]
-    return np.linalg.norm(J, ord=2, axis=(1, 2))
+def drift_jacobian_norms(points) -> np.ndarray:
+    """Spectral norms of ∂f/∂Q0 at the rows of ``points`` (M, 6) -> (M,), by exact AD.
+
+    From :func:`lbgnn_sym.paper.dynamics.drift_jacobian`.
+    """
+    return np.linalg.norm(drift_jacobian(np.asarray(points, float)), ord=2, axis=(1, 2))
 
 
-def check_lipschitz(result, L=None, *, drift=None, n_points=3000, n_pairs=4000, seed=0) -> Check:
-    from .metrics import paper_drift
-
-    drift = drift or paper_drift
+def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> Check:
+    drift = paper_drift
     t = _arr(result, "t")
     Q0 = np.concatenate([_arr(result, "q0"), _arr(result, "q0d")], axis=1)  # (K, 6)
     Qhat = np.concatenate([_arr(result, "qhat0"), _arr(result, "qhat0d")], axis=2)  # (K, N, 6)
@@ -506,7 +499,7 @@ def check_lipschitz(result, L=None, *, drift=None, n_points=3000, n_pairs=4000, 
         return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
     rng = np.random.default_rng(seed)
     sel = rng.choice(pts.shape[0], size=min(n_points, pts.shape[0]), replace=False)
-    jn = drift_jacobian_norms(pts[sel], drift)
+    jn = drift_jacobian_norms(pts[sel])
     kj = int(np.argmax(jn))
     a = rng.integers(0, pts.shape[0], size=n_pairs)
     b = rng.integers(0, pts.shape[0], size=n_pairs)
@@ -519,7 +512,7 @@ def check_lipschitz(result, L=None, *, drift=None, n_points=3000, n_pairs=4000, 
     else:
         pair_max, kp = math.nan, None
     # the Jacobian norm along the target's own trajectory (grows with the velocity through −ż0, −ẋ0)
-    jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)], drift)
+    jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)])
     worst_label = labels[sel][kj]
     worst = {
         "state": pts[sel][kj].tolist(),
@@ -639,7 +632,7 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
 
 
 def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
-    """The theorem's sufficient gain conditions via :mod:`verification.gains` (lazy import).
+    """The theorem's sufficient gain conditions via :mod:`verification.gains`.
 
     Evaluated decentralised (Lemma ``lambda-bounds``, N only) and for the
     run's graph and pinned set. With ``L`` given the verdict is that of the
@@ -651,17 +644,11 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
     The Theorem-1 constants (υ, radii) need inputs the paper does not give;
     they are in the evidence, not in the verdict.
     """
-    try:
-        from verification import gains as vg
-    except ImportError as exc:
-        return Check(
-            "gain-conditions", Verdict.INCONCLUSIVE, {"error": str(exc)}, reason="verification.gains unavailable"
-        )
     g = config.gains
     given = L is not None
     L_used = float(L) if given else (float(L_estimate) if L_estimate is not None and math.isfinite(L_estimate) else 0.0)
     try:
-        inputs = vg.GainInputs(
+        inputs = GainInputs(
             N=config.n_agents,
             n=config.n_dim,
             L=L_used,
@@ -676,14 +663,17 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
             theta_bar=config.theta_bar,
         )
         reports = {
-            "decentralised": vg.verify_gains(inputs),
-            "actual_graph": vg.verify_gains(
+            "decentralised": verify_gains(inputs),
+            "actual_graph": verify_gains(
                 inputs, graph=config.adjacency(), pinned=list(config.pinned_agents), graph_spec=config.topology
             ),
         }
-    except Exception as exc:  # a helper module under construction must not break certification
+    except ValueError as exc:  # e.g. a graph setting the gain checks do not accept
         return Check(
-            "gain-conditions", Verdict.INCONCLUSIVE, {"error": repr(exc)}, reason=f"verification.gains failed: {exc}"
+            "gain-conditions",
+            Verdict.INCONCLUSIVE,
+            {"error": str(exc)},
+            reason=f"the gain conditions cannot be evaluated: {exc}",
         )
     ev = {"L_given": L, "L_used": L_used, "L_source": "given" if given else "sampled Lipschitz estimate (lower bound)"}
     failed = {}
@@ -735,7 +725,6 @@ def _relative_change(a: float, b: float, floor: float) -> float:
 
 def check_convergence(result, *, rerun=True, simulate=None, metrics=None, options=None) -> tuple[Check, object | None]:
     """Repeat the run at ``tighten``× smaller rtol and atol and compare metrics and final state."""
-    from .metrics import compute_metrics
 
     opt = options or CertifyOptions()
     cfg = result.config
@@ -751,7 +740,7 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
     if not rerun:
         return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="not run (rerun disabled)"), None
     if simulate is None:
-        from .integrate import simulate
+        from sims.solve.integrate import simulate
     try:
         tight = simulate(cfg.with_(rtol=cfg.rtol / opt.tighten, atol=cfg.atol / opt.tighten))
     except Exception as exc:
@@ -843,12 +832,12 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
 
 
 def certify(result, *, rerun=True, options: CertifyOptions | None = None, metrics=None, simulate=None) -> Certificate:
-    """The certificate of ``result`` (a :class:`sims.result.SimResult`).
+    """The certificate of ``result`` (a :class:`sims.solve.result.SimResult`).
 
     ``rerun=False`` skips the tighter-tolerance rerun (that item is then
-    ``inconclusive``, "not run"). ``metrics`` (a :class:`sims.metrics.Metrics`
+    ``inconclusive``, "not run"). ``metrics`` (a :class:`sims.analysis.metrics.Metrics`
     of ``result``) avoids recomputing them; ``simulate`` replaces
-    :func:`sims.integrate.simulate` for the rerun (tests).
+    :func:`sims.solve.integrate.simulate` for the rerun (tests).
     """
     opt = options or CertifyOptions()
     conv, _ = check_convergence(result, rerun=rerun, simulate=simulate, metrics=metrics, options=opt)

@@ -2,8 +2,8 @@
 
 Both are written once, in terms of a small set of element-wise operations
 (:class:`Ops`), and evaluated either with numpy (arrays, for metrics and
-tests) or with CasADi (SX symbols, for the closed-loop right-hand side in
-:mod:`sims.closed_loop`).
+tests) or with CasADi (SX or MX symbols, for right-hand sides and exact
+derivatives such as :func:`drift_jacobian`).
 
 Target (eq. ``target-dynamics``, q̈0 = f(Q0), Q0 = [x0, y0, z0, ẋ0, ẏ0, ż0]):
 
@@ -13,8 +13,8 @@ Target (eq. ``target-dynamics``, q̈0 = f(Q0), Q0 = [x0, y0, z0, ẋ0, ẏ0, ż0
 
 This f is not bounded along its own solutions from the paper's initial
 condition: |q0| grows to about 10³ m over 60 s, so Assumption
-``target-bound`` fails. We keep f as printed and monitor it
-(:func:`sims.integrate.simulate` reports max ‖q0‖, ‖q̇0‖ in ``stats``).
+``target-bound`` fails. f is kept as printed; the checks of the assumptions
+report the growth.
 
 Agents (eq. ``agent-dynamics``, q̈_i = h(R_i) + u_i): with q_i = [x_i, y_i, z_i]
 
@@ -54,6 +54,8 @@ __all__ = [
     "pair_interaction",
     "interaction_symbolic",
     "level_neighbours",
+    "drift_jacobian",
+    "drift_expression",
 ]
 
 INTERACTION_GAIN = 20000.0  # the 20,000 of the paper's h_x
@@ -104,6 +106,35 @@ def target_drift(Q0) -> np.ndarray:
     arr = as_float_array(arr, "Q0")
     ax, ay, az = target_drift_terms(*(arr[..., c] for c in range(6)), ops=NUMPY)
     return np.stack([ax, ay, az], axis=-1)
+
+
+def drift_expression(Q0):
+    """f(Q0) as a CasADi ``3 x 1`` expression of a ``6 x 1`` symbol ``Q0`` = [q0; q̇0]."""
+    return ca.vertcat(*target_drift_terms(*[Q0[c] for c in range(6)], ops=CASADI))
+
+
+def drift_jacobian(Q0) -> np.ndarray:
+    """∂f/∂Q0 of the paper's f by CasADi's exact AD (eq. ``target-dynamics``).
+
+    Parameters
+    ----------
+    Q0 : array_like, shape (K, 6)
+        [q0; q̇0] per row (m, m/s).
+
+    Returns
+    -------
+    ndarray, shape (K, 3, 6): row k is ∂f/∂Q0 at ``Q0[k]`` (1/s², 1/s). At the
+    kinks of |y0| (y0 = 0) CasADi's ``fabs`` has derivative sign(0) = 0.
+    """
+    arr = np.asarray(Q0, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 6:
+        raise ValueError(f"Q0: expected shape (K, 6), got {arr.shape}")
+    if arr.shape[0] == 0:
+        return np.zeros((0, 3, 6))
+    x = ca.SX.sym("Q0", 6)
+    J = ca.Function("drift_jacobian", [x], [ca.jacobian(drift_expression(x), x)]).map(arr.shape[0])
+    flat = np.asarray(J(arr.T))  # 3 x (6 K): blocks [J_1 | J_2 | …]
+    return flat.reshape(3, arr.shape[0], 6).transpose(1, 0, 2)
 
 
 def pair_interaction(qi, qdi, qj, qdj, mode: str = "regularized", ops: Ops = NUMPY):

@@ -47,12 +47,12 @@ def _title(result) -> str:
 def plot_run(result, directory, *, signals=None) -> dict:
     """Write the three figures of one run into ``directory``; return {name: path}.
 
-    ``signals`` (from :func:`sims.metrics.signals`) avoids recomputing f and h.
+    ``signals`` (from :func:`sims.analysis.metrics.signals`) avoids recomputing f and h.
     Raises ``RuntimeError`` when matplotlib is not installed.
     """
     if not available():
         raise RuntimeError("matplotlib is not installed (install the 'plot' extra)")
-    from .metrics import paper_drift, paper_interaction_series
+    from sims.analysis.metrics import paper_drift, paper_interaction_series
 
     plt = _pyplot()
     directory = Path(directory)
@@ -138,7 +138,7 @@ def plot_table3(rows: dict, path, *, metric: str = "e") -> str:
     """
     if not available():
         raise RuntimeError("matplotlib is not installed (install the 'plot' extra)")
-    from .table3 import METRIC_LABELS, PAIRS
+    from lbgnn_sym.paper.table3 import METRIC_LABELS, PAIRS
 
     plt = _pyplot()
     tops = list(rows)

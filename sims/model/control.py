@@ -1,13 +1,14 @@
 """Observer, controller, update laws and projection of the paper (Section IV).
 
-Every function works on per-agent columns and is written for CasADi SX
-expressions (the closed loop in :mod:`sims.closed_loop` is one SX graph);
-the feedback terms and the projection also accept numpy arrays. Notation
+Every function works on per-agent columns and accepts CasADi SX or MX
+expressions (the closed loop in :mod:`sims.model.closed_loop` is wired from
+them for every backend); the feedback terms and the projection also accept
+numpy arrays. Notation
 (3 = n, N agents, p weights per agent):
 
 * ``A`` adjacency (N x N), ``b`` pinning (N,), both numeric;
 * columns ``X[:, i]`` of ``3 x N`` matrices are per-agent vectors;
-* θ is ``p x N`` (column i = θ̂_i, see CONVENTIONS.md).
+* θ is ``p x N`` (column i = θ̂_i, see docs/conventions.md).
 
 Equations implemented (labels of ``lbgnn-paper.tex``):
 
@@ -40,7 +41,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .dynamics import CASADI, NUMPY, Ops
+from lbgnn_sym.paper.dynamics import CASADI, NUMPY, Ops
 
 __all__ = [
     "network_terms",
@@ -126,7 +127,15 @@ def control_input(qhat0dd, phi2, correction2, r2, k2):
 
 
 def consensus_leak(theta, adjacency):
-    """Column i: Σ_{j∈N_i}(θ̂_i − θ̂_j) + θ̂_i (the bracket multiplied by −k3 / −k4), p x N."""
+    """Column i: Σ_{j∈N_i}(θ̂_i − θ̂_j) + θ̂_i (the bracket multiplied by −k3 / −k4), p x N.
+
+    That is θ̂ (L_G + I). For CasADi MX (matrix graphs) it is written as that
+    one sparse product; for SX and numpy column by column.
+    """
+    if isinstance(theta, ca.MX):
+        A = np.asarray(adjacency, dtype=float)
+        leak = ca.sparsify(ca.DM(np.diag(A.sum(axis=1)) - A + np.eye(A.shape[0])))
+        return ca.mtimes(theta, leak)
     cols = [-_neighbour_sum(theta, adjacency, i) + theta[:, i] for i in range(adjacency.shape[0])]
     return _hcat(cols, theta)
 

@@ -2,36 +2,36 @@
 
 Spec (TOML)::
 
-    [base]                 # any SimConfig setting (sims.config.SimConfig.from_dict), e.g.
+    [base]                 # any SimConfig setting (sims.model.config.SimConfig.from_dict), e.g.
     t_final = 60.0
     [grid]                 # lists, expanded as a cartesian product
-    pair = ["dnn+dnn", "gnn+gnn", "gat+gnn"]     # sets phi1/phi2 (sims.table3.PAIR_ARCHS)
+    pair = ["dnn+dnn", "gnn+gnn", "gat+gnn"]     # sets phi1/phi2 (lbgnn_sym.paper.table3.PAIR_ARCHS)
     seed = [0, 1, 2, 3, 4]
-    "gains.k1" = [6.5, 8.0]                      # one gain (sims.config.Gains field)
+    "gains.k1" = [6.5, 8.0]                      # one gain (sims.model.config.Gains field)
     [[runs]]               # optional explicit extra runs, same flat keys
     topology = "ring"
     pair = "gat+gnn"
 
-Keys of ``grid`` and ``runs``: any :class:`sims.config.SimConfig` field, ``pair``
+Keys of ``grid`` and ``runs``: any :class:`sims.model.config.SimConfig` field, ``pair``
 and ``gains.<name>``; unknown keys are a ``ValueError`` naming them.
 
-Each run is done exactly like ``lbgnn simulate`` (:func:`sims.integrate.simulate`
-then :func:`sims.outputs.write_run_outputs`) into ``out/<prefix>-<hash>/`` where
+Each run is done exactly like ``lbgnn simulate`` (:func:`sims.solve.integrate.simulate`
+then :func:`sims.analysis.outputs.write_run_outputs`) into ``out/<prefix>-<hash>/`` where
 the prefix is readable (topology, pair, seed) and the hash is the first 10 hex
 digits of SHA-1 of the full configuration JSON, so the name is stable across
 restarts and machines. Defaults for sweeps: ``rerun=False`` (the certificate's
 10x-tighter-tolerance rerun would double every run's cost; pass ``rerun=True``
 to get it) and ``plots=False``.
 
-A directory with a complete ``metrics.json`` (:func:`sims.outputs.run_is_complete`)
-whose stored configuration matches (``sims.reproduce._same_config``) is skipped; a
+A directory with a complete ``metrics.json`` (:func:`sims.analysis.outputs.run_is_complete`)
+whose stored configuration matches (``sims.batch.reproduce._same_config``) is skipped; a
 finished run with a *different* configuration under the same name is an error.
 A failing run writes ``error.json`` and the sweep goes on.
 
 Worker processes reuse the closed loop's CasADi graph and Functions across
 runs that differ only in seed, horizon, initial state or integrator settings
 (:class:`LoopCache`, one per process), passed to
-:func:`sims.integrate.simulate` as its ``loop_factory`` (also for the
+:func:`sims.solve.integrate.simulate` as its ``loop_factory`` (also for the
 certificate's tighter-tolerance rerun).
 
 Outputs in ``out``: ``results.csv`` and ``results.jsonl`` (one row per run),
@@ -56,7 +56,7 @@ import traceback
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from .table3 import METRICS, PAIR_ARCHS, PAPER_CLAIMED_IMPROVEMENT, improvement
+from lbgnn_sym.paper.table3 import METRICS, PAIR_ARCHS, PAPER_CLAIMED_IMPROVEMENT, improvement
 
 __all__ = [
     "SweepRun",
@@ -116,7 +116,7 @@ class SweepRun:
 
     name: str
     params: dict
-    config: object  # sims.config.SimConfig
+    config: object  # sims.model.config.SimConfig
 
     @property
     def family(self) -> str:
@@ -127,7 +127,7 @@ class SweepRun:
 
 
 def _param_keys():
-    from .config import Gains, SimConfig
+    from sims.model.config import Gains, SimConfig
 
     return {f.name for f in fields(SimConfig)} - {"gains"}, {f.name for f in fields(Gains)}
 
@@ -147,7 +147,7 @@ def _check_keys(keys, where: str) -> None:
 
 
 def _apply(base: dict, params: dict, where: str):
-    from .config import SimConfig
+    from sims.model.config import SimConfig
 
     d = json.loads(json.dumps(base))
     gains = dict(d.get("gains") or {})
@@ -248,17 +248,6 @@ LOOP_INDEPENDENT_FIELDS = (
     "rk_substeps",
     "chunk_time",
 )
-#: ClosedLoop cached properties that depend only on the graph-defining fields (not ``ode_callback``: it counts calls).
-_SHARED_LOOP_PARTS = (
-    "expressions",
-    "rhs_function",
-    "signals_function",
-    "local_expressions",
-    "local_rhs_function",
-    "local_signals_function",
-    "_compiled_local",
-    "ode_function",
-)
 
 
 def loop_key(config) -> str:
@@ -272,11 +261,11 @@ def loop_key(config) -> str:
 class LoopCache:
     """Per-process reuse of the closed loop's SX graph and Functions across runs with equal :func:`loop_key`.
 
-    ``make(config)`` returns a fresh :class:`sims.closed_loop.ClosedLoop` for
-    ``config`` whose symbolic parts (:data:`_SHARED_LOOP_PARTS`) are taken from
-    the first loop built for the same key, so seeds, horizons and tolerances
-    (the certificate's rerun too) do not rebuild the graph. The call counters
-    (``ode_callback``) are per run. ``built``/``reused`` count the two cases.
+    ``make(config)`` returns a fresh :class:`sims.model.closed_loop.ClosedLoop` for
+    ``config`` whose symbolic parts (:meth:`~sims.model.closed_loop.ClosedLoop.share_symbolic_parts`)
+    are taken from the first loop built for the same key, so seeds, horizons
+    and tolerances (the certificate's rerun too) do not rebuild the graph. The
+    integrators and their call counters are per run. ``built``/``reused`` count the two cases.
     """
 
     def __init__(self, maxsize: int = 8):
@@ -286,7 +275,7 @@ class LoopCache:
         self.reused = 0
 
     def make(self, config):
-        from .closed_loop import ClosedLoop
+        from sims.model.closed_loop import ClosedLoop
 
         key = loop_key(config)
         loop = ClosedLoop(config)
@@ -298,9 +287,7 @@ class LoopCache:
             self._loops[key] = loop
         else:
             self.reused += 1
-            for part in _SHARED_LOOP_PARTS:
-                if part in template.__dict__:
-                    loop.__dict__[part] = template.__dict__[part]
+            loop.share_symbolic_parts(template)
         return loop
 
 
@@ -318,9 +305,9 @@ def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plo
     failure, ``{"name", "ok": False, "error", "traceback", "wall_time_s"}``
     (also written to ``error.json``).
     """
-    from .config import SimConfig
-    from .integrate import simulate
-    from .outputs import write_json, write_run_outputs
+    from sims.analysis.outputs import write_json, write_run_outputs
+    from sims.model.config import SimConfig
+    from sims.solve.integrate import simulate
 
     directory = Path(out) / name
     t0 = time.perf_counter()
@@ -442,8 +429,8 @@ def run_sweep(
         of an existing scheduler need this project installed and ``out`` on a shared
         file system (each worker writes its run directory itself).
     workers : worker processes of the local cluster
-    rerun, plots : passed to :func:`sims.outputs.write_run_outputs` (sweep defaults: both False)
-    options : :class:`sims.certify.CertifyOptions`
+    rerun, plots : passed to :func:`sims.analysis.outputs.write_run_outputs` (sweep defaults: both False)
+    options : :class:`sims.analysis.certify.CertifyOptions`
     use_dask : False runs sequentially in this process (also the fallback without dask)
     scheduler_timeout_s : how long to try to connect to ``scheduler`` before a ValueError
 
@@ -454,9 +441,8 @@ def run_sweep(
     """
     from lbgnn_sym._validation import check_int
     from lbgnn_sym.progress import Progress
-
-    from .outputs import run_is_complete
-    from .reproduce import _same_config
+    from sims.analysis.outputs import run_is_complete
+    from sims.batch.reproduce import _same_config
 
     if not isinstance(spec, dict):
         spec = load_spec(spec)
@@ -542,8 +528,7 @@ def run_sweep(
 
 def _write_outputs(out: Path, rows: list[dict], summary: dict) -> dict:
     from lbgnn_sym.verdict import jsonable
-
-    from .outputs import write_json
+    from sims.analysis.outputs import write_json
 
     columns = list(dict.fromkeys(k for r in rows for k in r))
     with open(out / "results.csv", "w", newline="", encoding="utf-8") as fh:
@@ -598,7 +583,7 @@ def summarize(runs: list[SweepRun], rows: list[dict]) -> dict:
     Only runs whose metrics are finite enter the statistics (``n`` says how many).
     The improvement pairs each run with the DNN+DNN run of the same seed and
     the same other settings (phi1 = phi2 = "dnn"); it is given as the relative
-    100 (D − X)/D and as the paper's formula (:func:`sims.table3.improvement`).
+    100 (D − X)/D and as the paper's formula (:func:`lbgnn_sym.paper.table3.improvement`).
     """
     by_name = {r["name"]: r for r in rows}
     families: dict[str, list[SweepRun]] = {}
@@ -644,7 +629,7 @@ def summarize(runs: list[SweepRun], rows: list[dict]) -> dict:
                 entry["improvement_e_over_dnn"] = imp
         configs.append(entry)
     return {
-        "quantity": "Table III caption quantities (mean squares, see sims.metrics); statistics over seeds; "
+        "quantity": "Table III caption quantities (mean squares, see sims.analysis.metrics); statistics over seeds; "
         "ci95 = mean ± t_{0.975,n−1}·std/√n",
         "improvement_definition": "paired by seed against DNN+DNN with all other settings equal: "
         "relative = 100 (D − X)/D; paper formula = 100 (D − X)/((D + X)/2)",

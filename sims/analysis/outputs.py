@@ -2,11 +2,11 @@
 
 A run directory holds
 
-* ``result.npz`` (:meth:`sims.result.SimResult.save`);
-* ``metrics.json`` (:meth:`sims.metrics.Metrics.to_dict`);
-* ``certificate.json`` and ``certificate.md`` (:class:`sims.certify.Certificate`);
+* ``result.npz`` (:meth:`sims.solve.result.SimResult.save`);
+* ``metrics.json`` (:meth:`sims.analysis.metrics.Metrics.to_dict`);
+* ``certificate.json`` and ``certificate.md`` (:class:`sims.analysis.certify.Certificate`);
 * with matplotlib, ``trajectories_3d.png``, ``tracking_error.png``,
-  ``network_output.png`` (:func:`sims.plots.plot_run`).
+  ``network_output.png`` (:func:`sims.analysis.plots.plot_run`).
 
 ``metrics.json`` is written last (after the certificate), so a directory
 with a complete ``metrics.json`` is a finished run (:func:`run_is_complete`).
@@ -39,20 +39,20 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
 
     Parameters
     ----------
-    result : sims.result.SimResult
+    result : sims.solve.result.SimResult
     directory : path, created if needed
     certify : write ``certificate.json``/``.md`` (with ``rerun``: the tighter-tolerance rerun)
     plots : write the figures when matplotlib is installed (silently skipped otherwise;
         the returned ``figures`` says why)
-    options : :class:`sims.certify.CertifyOptions`
-    simulate : replaces :func:`sims.integrate.simulate` for the rerun (tests)
+    options : :class:`sims.analysis.certify.CertifyOptions`
+    simulate : replaces :func:`sims.solve.integrate.simulate` for the rerun (tests)
 
     Returns
     -------
     dict with ``directory``, ``files`` (name → path), ``metrics`` (dict),
     ``certificate`` (dict or None), ``verdict`` (str or None), ``figures``.
     """
-    from .metrics import compute_metrics
+    from sims.analysis.metrics import compute_metrics
 
     directory = Path(directory)
     try:
@@ -63,7 +63,7 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
     metrics = compute_metrics(result)
     cert = None
     if certify:
-        from .certify import certify as _certify
+        from sims.analysis.certify import certify as _certify
 
         cert = _certify(result, rerun=rerun, options=options, metrics=metrics, simulate=simulate)
         files["certificate"] = str(write_json(directory / "certificate.json", cert.to_dict()))
@@ -72,7 +72,7 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
         files["certificate_md"] = str(md)
     figures = {}
     if plots:
-        from . import plots as _plots
+        from sims.analysis import plots as _plots
 
         if _plots.available():
             try:
@@ -95,7 +95,7 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
 
 def run_is_complete(directory) -> bool:
     """A finished run: ``metrics.json`` exists, parses, and has every Table III metric under ``caption``."""
-    from .table3 import METRICS
+    from lbgnn_sym.paper.table3 import METRICS
 
     path = Path(directory) / "metrics.json"
     try:

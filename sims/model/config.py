@@ -1,6 +1,6 @@
 """Configuration of one closed-loop run, validated in one place.
 
-Defaults are the paper's simulation study (Section VI) where it gives them;
+Defaults are the paper's simulation study (:mod:`lbgnn_sym.paper.setting`) where it gives them;
 where it does not (θ̄, the projection's boundary layer, the hexagon's phase,
 the acyclic tree, the pinned sets) the choice is documented here and in the
 README.
@@ -15,50 +15,19 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
 from lbgnn_sym.networks import ARCHITECTURES
+from lbgnn_sym.paper import setting as paper
+from lbgnn_sym.paper.setting import Gains, default_pinned
 
 __all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS", "METHODS", "RHS_FORMULATIONS"]
 
 INTERACTIONS = ("regularized", "paper")
-# Integrators (see sims.integrate): CVODES Adams with functional iteration
+# Integrators (see sims.solve.integrate): CVODES Adams with functional iteration
 # (default), CVODES BDF with a GMRES Krylov solver, fixed-step classical RK4.
 METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
-# Formulations of the right-hand side (same equations; see sims.closed_loop and
-# sims.fast_rhs): one monolithic SX Function (default), per-agent local kernels
+# Formulations of the right-hand side (same equations; see sims.model.closed_loop and
+# sims.backends.local): one monolithic SX Function (default), per-agent local kernels
 # mapped in an MX Function, the same compiled with gcc and cached.
 RHS_FORMULATIONS = ("monolithic", "local", "local-compiled")
-
-
-def default_pinned(topology: str, n_agents: int) -> tuple[int, ...]:
-    """Half the agents pinned (b_i = 1), as in the paper's study.
-
-    * path, ring, complete, tree: the even-numbered agents 0, 2, 4, … (on the
-      path this pins an end agent and every second one);
-    * star: the centre 0 and the leaves 2, 4, … (the paper: "all agents are
-      connected to a pinned agent").
-    For N = 6 every topology pins {0, 2, 4}.
-    """
-    if topology not in NAMED_GRAPHS:
-        raise ValueError(f"topology: expected one of {', '.join(NAMED_GRAPHS)}, got {topology!r}")
-    n = check_int(n_agents, "n_agents", minimum=1)
-    return tuple(range(0, n, 2))
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Gains of the observer, controller and update laws (Section VI defaults)."""
-
-    alpha1: float = 0.85
-    alpha2: float = 2.45
-    k1: float = 6.5
-    k2: float = 3.85
-    k3: float = 0.01
-    k4: float = 0.08
-    gamma1: float = 0.875  # Γ1 = gamma1 · I_p
-    gamma2: float = 0.875  # Γ2 = gamma2 · I_p
-
-    def __post_init__(self):
-        for f in fields(self):
-            check_positive(getattr(self, f.name), f.name)
 
 
 @dataclass(frozen=True)
@@ -103,7 +72,7 @@ class SimConfig:
     q0, q0d
         Target initial position and velocity.
     method, rtol, atol, max_step
-        Integrator settings (see :mod:`sims.integrate`): ``method`` one of
+        Integrator settings (see :mod:`sims.solve.integrate`): ``method`` one of
         :data:`METHODS`; ``max_step`` the largest CVODES step (0: no limit).
     max_num_steps
         CVODES steps allowed per output interval before it reports failure
@@ -117,7 +86,7 @@ class SimConfig:
         (same equations, agree to rounding): ``"monolithic"`` (default) one
         SX Function for the whole vector field, evaluated by CasADi's VM;
         ``"local"`` per-agent local network kernels ``map``-ped over the
-        agents (:mod:`sims.fast_rhs`; GNN/GAT with two hidden layers, DNN of
+        agents (:mod:`sims.backends.local`; GNN/GAT with two hidden layers, DNN of
         any depth); ``"local-compiled"`` the same compiled with gcc and
         cached under ``$LBGNN_CACHE_DIR`` (a second build loads the cache).
         Omitted from :meth:`to_dict` when it is the default, so configurations
@@ -129,25 +98,25 @@ class SimConfig:
     """
 
     topology: str = "path"
-    n_agents: int = 6
+    n_agents: int = paper.N_AGENTS
     pinned: tuple[int, ...] | None = None
     phi1: str = "gat"
     phi2: str = "gnn"
-    hidden_gnn: tuple[int, ...] = (24, 24)
-    hidden_dnn: tuple[int, ...] = (24, 24, 24, 24, 24, 24)
-    weight_std: float = 0.03
-    gat_weight_std: float = 0.3
+    hidden_gnn: tuple[int, ...] = paper.HIDDEN_GNN
+    hidden_dnn: tuple[int, ...] = paper.HIDDEN_DNN
+    weight_std: float = paper.WEIGHT_STD
+    gat_weight_std: float = paper.GAT_WEIGHT_STD
     seed: int = 0
     gains: Gains = field(default_factory=Gains)
     theta_bar: float = 50.0
     projection_margin: float = 0.1
     interaction: str = "regularized"
-    t_final: float = 60.0
+    t_final: float = paper.T_FINAL
     dt_out: float = 0.01
-    radius: float = 10.0
-    hexagon_phase_deg: float = 15.0
-    q0: tuple[float, float, float] = (-3.0, 2.0, 10.0)
-    q0d: tuple[float, float, float] = (-1.0, 0.0, -2.0)
+    radius: float = paper.RADIUS
+    hexagon_phase_deg: float = paper.HEXAGON_PHASE_DEG
+    q0: tuple[float, float, float] = paper.Q0_INITIAL
+    q0d: tuple[float, float, float] = paper.Q0D_INITIAL
     method: str = "cvodes-adams"
     rtol: float = 1e-6
     atol: float = 1e-8
@@ -157,7 +126,7 @@ class SimConfig:
     chunk_time: float = 1.0
     rhs: str = "monolithic"
 
-    n_dim = 3  # the paper's f and h are 3-D
+    n_dim = paper.N_DIM  # the paper's f and h are 3-D
 
     def __post_init__(self):
         if self.topology not in NAMED_GRAPHS:
@@ -178,7 +147,7 @@ class SimConfig:
         for name in ("hidden_gnn", "hidden_dnn"):
             object.__setattr__(self, name, tuple(check_int(h, name, minimum=1) for h in getattr(self, name)))
         if not isinstance(self.gains, Gains):
-            raise ValueError(f"gains: expected a sims.config.Gains, got {type(self.gains).__name__}")
+            raise ValueError(f"gains: expected a sims.model.config.Gains, got {type(self.gains).__name__}")
         for name in (
             "weight_std",
             "gat_weight_std",

@@ -1,25 +1,14 @@
-"""A fast closed-loop right-hand side: small SX glue + per-agent local network kernels (issue 5).
+"""Per-agent local network kernels: the network terms of the closed loop without one graph per agent.
 
-Same equations and state layout as :meth:`sims.closed_loop.ClosedLoop.expressions`
-(observer, controller, update laws with projection; labels ``observer``,
-``controller``, ``update-law-1``/``aleph-1-i``, ``update-law-2``/``aleph-2-i``,
-``proj``), rearranged as
-
-    pre(small state)   -> Q̂0 (Φ1's input), s1, R (Φ2's masked input), r2     SX Function
-    terms_y(κ, θ_y, w) -> φ̂_y, correction_y, gradient_y  (y = 1, 2)         mapped local kernels
-    post(small state, φ̂, corrections) -> q̇, q̈, q̂̇0, q̂̈0, q̇0, q̈0            SX Function
-    ℵ_y = γ_y(−k θ_y (L_G + I) ± gradient_y);  θ̂̇_y = Proj(θ_y, ℵ_y)         MX product + mapped SX kernel
-
-inside one MX Function ``rhs(x[size]) -> ode[size]``, which
-:func:`lbgnn_sym.compiled.compile_function` can compile as a whole (its C
-code holds one kernel per network, not N copies) and cache under
-``$LBGNN_CACHE_DIR``.
-
-Network terms (what ``sims.control.network_terms`` returns), per agent i:
+What ``sims.model.control.network_terms`` returns, per agent i:
 
 * φ_i;
 * the correction Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j) of eqs. ``observer``/``controller``;
 * the update-law product (Σ_{j∈N̄_i} ∇_{θ_j}φ_i)ᵀ w_i of eqs. ``aleph-1-i``/``aleph-2-i``.
+
+:func:`local_network_terms` computes them with one small SX kernel per
+network, ``map``-ped over the agents inside an MX graph, so generated code
+holds one kernel per network, not N copies.
 
 GNN/GAT with two hidden layers (the paper's, eqs. ``deep-gnn-architecture``,
 ``deep-gat-architecture``): φ_i depends on the weights θ_j of j ∈ N̄_i only
@@ -37,38 +26,15 @@ computes all three with SX AD inside the kernel:
 DNN (any depth): φ_i depends on θ_i and κ_i only, so the correction is
 exactly 0 and the product is ∇_{θ_i}(w_iᵀφ_i).
 
-GNN/GAT with another depth are not supported here (``ValueError``; use
-``rhs="monolithic"``).
+GNN/GAT with another depth are not supported here (``ValueError`` from
+:func:`check_supported`; use the monolithic backend).
 
 GNN layer 0 on masked inputs: Φ2's input R_i is 2nN wide but nonzero only in
 the blocks of N̄_i, so member j's aggregated input is nonzero only in the rows
-of N̄_j²; when that is at most half of the rows (``REDUCED_ROWS_MAX_FRACTION``:
-not on the paper's N = 6 path, where 31 of 37 rows are live; yes on a ring of
-12 or more), the kernel gets only those rows
+of N̄_j²; when that is at most half of the rows
+(:data:`REDUCED_ROWS_MAX_FRACTION`), the kernel gets only those rows
 (:func:`_gnn_reduced_terms`), so its work and its generated code do not grow
 with N.
-
-Measured (paper sizes, path, N = 6, benchmark ``python -m benchmarks``, one
-core pinned, the other busy; calls through numpy buffers): GAT+GNN 15,090
-states: monolithic VM 2.0–2.4 ms, local VM 2.0–2.1 ms, local compiled (gcc
--O1) 0.71–0.73 ms; GNN+GNN 14,514 states: 1.46 / 1.54 / 0.52 ms. Build: local
-MX Function 0.1–0.15 s (monolithic SX 0.5–0.8 s); gcc cold 40–51 s (GAT+GNN),
-24 s (GNN+GNN), about 120 s (DNN+DNN), warm 0.4–0.9 s. Agreement with the
-monolithic RHS ≤ 1.2e-16 relative. -O2/-O3 gain 5–8 % (GAT+GNN) and 20 %
-(GNN+GNN) for 2–4× the compile time. Profile of the compiled GAT+GNN RHS:
-GAT kernel 29 %, GNN kernel 15 %, projection 25 %, MX glue (gathers, the
-(L_G + I) product, copies) 23 %, tanh/exp 8 %: straight-line scalar code near
-its floor at -O1.
-
-Full 60 s default run (GAT+GNN), same benchmark run: reference (monolithic,
-Python callback) 397 s wall, 64,678 steps; local-compiled 219 s on a cold
-cache (40 s of it gcc), 148 s warm, 83,541 steps, 151,354 RHS. The
-trajectories agree to 1e-9 up to 5 s and 3e-5 at 10 s, then separate (the
-loop amplifies rounding differences where its step count explodes), hence the
-different step counts; the Table III metrics differ by 0.04 % (e), 0.17 % (ė),
-0.32 % (u), 0.2 % (Φ̃1 10–60 s) and 2.1 % (Φ̃2 10–60 s) — inside the
-reference's own change under 10x tighter tolerances (< 0.5 % for e, ė, u;
-5.9 % and 10.2 % for Φ̃1, Φ̃2 over 10–60 s).
 """
 
 from __future__ import annotations
@@ -76,30 +42,34 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from sims.model import control
+
 __all__ = [
     "padded_members",
     "ego_members",
     "local_network_terms",
     "local_terms_function",
-    "local_loop_expressions",
-    "local_rhs_function",
-    "local_signals_function",
-    "compile_local_loop",
-    "fast_rhs_function",
+    "projection_kernel_terms",
+    "layer_kernel",
+    "gat_kernel",
+    "output_kernel",
+    "structural_rows",
     "check_supported",
+    "SX_PROJECTION_MAX_WEIGHTS",
+    "REDUCED_ROWS_MAX_FRACTION",
 ]
 
 
 #: Above this many weights per agent the projection is written with MX matrix operations
-#: (compiled to loops) instead of a mapped SX kernel. Measured at p = 1563: SX 0.12 ms,
-#: MX 0.17-0.25 ms for six agents; at p = 15,099 (ring N = 100) the unrolled SX kernel
-#: is a 138,000-line C function that gcc had not compiled after 11 minutes.
+#: (compiled to loops) instead of a mapped SX kernel: an unrolled SX kernel's C code grows
+#: with p, and at tens of thousands of weights it is one function too large for gcc to
+#: compile in reasonable time; below, the SX kernel is faster (docs/performance.md).
 SX_PROJECTION_MAX_WEIGHTS = 4096
 
 
 #: The GNN kernel works on the structurally nonzero rows of its layer-0 input only when they
 #: are at most this fraction of all rows: the gathers and the scatter cost more than a few
-#: saved rows (measured, GNN+GNN on the paper's path, 31 of 37 rows: 0.66 ms reduced vs 0.51 ms full).
+#: saved rows (on the paper's path 31 of 37 rows are live; docs/performance.md).
 REDUCED_ROWS_MAX_FRACTION = 0.5
 
 
@@ -127,7 +97,7 @@ def _sigma_bar(net, x):
     return ca.vertcat(net.activation(x), 1)
 
 
-def _layer_kernel(net, layer: int, sym=ca.SX.sym) -> ca.Function:
+def layer_kernel(net, layer: int, sym=ca.SX.sym) -> ca.Function:
     """One node's layer ℓ < k: (vec W_i, z_i) -> σ̄(W_iᵀ z_i)."""
     rows, cols = net.widths[layer] + 1, net.widths[layer + 1]
     w = sym("w", rows * cols)
@@ -136,7 +106,7 @@ def _layer_kernel(net, layer: int, sym=ca.SX.sym) -> ca.Function:
     return ca.Function(f"{net.arch}_layer{layer}", [w, z], [out])
 
 
-def _gat_kernel(net, layer: int, M: int, sym=ca.SX.sym) -> ca.Function:
+def gat_kernel(net, layer: int, M: int, sym=ca.SX.sym) -> ca.Function:
     """One GAT node's layer: (vec W_i, a_i, P_i[(d+1) x M], mask_i[1 x M], own_i) -> σ̄(W_iᵀ Σ_m β_im P_im).
 
     Softmax of eq. ``attention-coeff`` over the real members (padded columns
@@ -162,7 +132,7 @@ def _gat_kernel(net, layer: int, M: int, sym=ca.SX.sym) -> ca.Function:
     return ca.Function(f"gat_layer{layer}", [w, a, P, mask, own], [_sigma_bar(net, ca.mtimes(W.T, z))])
 
 
-def _output_kernel(net, sym=ca.SX.sym) -> ca.Function:
+def output_kernel(net, sym=ca.SX.sym) -> ca.Function:
     """Output layer (no aggregation): (vec W^(k), z) -> W^(k)ᵀ z."""
     k = net.depth
     rows, cols = net.widths[k] + 1, net.widths[k + 1]
@@ -194,8 +164,8 @@ def _dnn_kernel(net, symbolic: str = "SX") -> ca.Function:
     W = {b.layer: b for b in net.blocks if b.kind == "W"}
     z = z0
     for layer in range(net.depth):
-        z = _layer_kernel(net, layer, T.sym)(th[W[layer].start : W[layer].stop], z)
-    phi = _output_kernel(net, T.sym)(th[W[net.depth].start : W[net.depth].stop], z)
+        z = layer_kernel(net, layer, T.sym)(th[W[layer].start : W[layer].stop], z)
+    phi = output_kernel(net, T.sym)(th[W[net.depth].start : W[net.depth].stop], z)
     grad = ca.gradient(ca.dot(w, phi), th)
     return ca.Function("dnn_local_terms", [th, z0, w], [phi, T(net.d_out, 1), grad])
 
@@ -215,7 +185,7 @@ def _gnn_layer1(net, H0, mask1, rest, sym=ca.SX.sym):
     z1 = H0[0] * mask1[0]
     for m in range(1, len(H0)):
         z1 = z1 + mask1[m] * H0[m]
-    return _layer_kernel(net, 1, sym)(rest[_block_positions(_rows(net)[1], W1)], z1)
+    return layer_kernel(net, 1, sym)(rest[_block_positions(_rows(net)[1], W1)], z1)
 
 
 def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
@@ -242,7 +212,7 @@ def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
         mask0 = sym("mask0", 1, M * M0)
         own0 = sym("own0", d_in + 1, M)
         extra = [P0, mask0, own0]
-        g0 = _gat_kernel(net, 0, M0, sym)
+        g0 = gat_kernel(net, 0, M0, sym)
         H0 = [
             g0(
                 L0[block(l0_rows, Wb[0]), m],
@@ -253,16 +223,16 @@ def _kernel(net, M: int, M0: int, symbolic: str = "SX") -> ca.Function:
             )
             for m in range(M)
         ]
-        g1 = _gat_kernel(net, 1, M, sym)
+        g1 = gat_kernel(net, 1, M, sym)
         P1 = ca.horzcat(*H0)
         h1 = g1(rest[block(rest_rows, Wb[1])], rest[block(rest_rows, Ab[1])], P1, mask1, H0[0])
     else:
         Z0 = sym("Z0", d_in + 1, M)
         extra = [Z0]
-        k0 = _layer_kernel(net, 0, sym)
+        k0 = layer_kernel(net, 0, sym)
         H0 = [k0(L0[:, m], Z0[:, m]) for m in range(M)]  # GNN: L0 is exactly vec W^(0)
         h1 = _gnn_layer1(net, H0, mask1, rest, sym)
-    phi = _output_kernel(net, sym)(rest[block(rest_rows, Wb[2])], h1)
+    phi = output_kernel(net, sym)(rest[block(rest_rows, Wb[2])], h1)
     direction = ca.repmat(L0[:, 0], 1, M) - L0
     corr = ca.jtimes(phi, ca.vec(L0), ca.vec(direction))
     objective = ca.dot(w, phi)
@@ -283,7 +253,7 @@ def _mapped(kern: ca.Function, N: int, parallelization: str) -> ca.Function:
 
 
 def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", symbolic: str = "SX"):
-    """MX drop-in for ``sims.control.network_terms``.
+    """MX drop-in for ``sims.model.control.network_terms``.
 
     Parameters: ``kappa`` (d_in x N), ``theta`` (p x N), ``w`` (d_out x N), MX.
     Returns ``(phi, correction, gradient)``: MX d_out x N, d_out x N, p x N.
@@ -306,7 +276,7 @@ def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", s
     else:
         M0 = 1
         Z = ca.mtimes(Kbar, ca.sparsify(ca.DM(net.adjacency_self.astype(float))))
-        rows_per_node = _structural_rows(Z.sparsity())
+        rows_per_node = structural_rows(Z.sparsity())
         if max(len(r) for r in rows_per_node) <= REDUCED_ROWS_MAX_FRACTION * (net.d_in + 1) and symbolic == "SX":
             return _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelization)
         args += [Z[:, flat]]
@@ -315,7 +285,7 @@ def local_network_terms(net, kappa, theta, w, parallelization: str = "serial", s
 
 
 # ---------------------------------------------------------------- GNN on masked inputs
-def _structural_rows(sp: ca.Sparsity) -> list[list[int]]:
+def structural_rows(sp: ca.Sparsity) -> list[list[int]]:
     """Per column of a sparsity pattern, its structurally nonzero rows (sorted)."""
     colind, row = sp.colind(), sp.row()
     return [sorted(row[colind[c] : colind[c + 1]]) for c in range(sp.size2())]
@@ -339,7 +309,7 @@ def _gnn_rows_kernel(net, M: int, R: int) -> ca.Function:
     W2 = next(b for b in net.blocks if b.kind == "W" and b.layer == 2)
     H0 = [_sigma_bar(net, ca.mtimes(ca.reshape(L0[:, m], R, d1).T, Z0[:, m])) for m in range(M)]
     h1 = _gnn_layer1(net, H0, mask1, rest)
-    phi = _output_kernel(net)(rest[_block_positions(rest_rows, W2)], h1)
+    phi = output_kernel(net)(rest[_block_positions(rest_rows, W2)], h1)
     corr = ca.jtimes(phi, ca.vec(L0), ca.vec(L0own - L0))
     objective = ca.dot(w, phi)
     g_sub = ca.reshape(ca.gradient(objective, ca.vec(L0)), R * d1, M)
@@ -358,7 +328,7 @@ def _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelizati
     W_j^(0)[S_j, :] and z_j[S_j] only (padded to R = max_j |S_j| with z = 0)
     and the per-member gradients are scattered back into the full layer-0
     block with one constant sparse matrix. Work per agent is then ∝ |N̄²|
-    instead of ∝ N (issue 5: masked entries must cost nothing).
+    instead of ∝ N: masked entries cost nothing.
     """
     N, d_in1, d1 = net.n_nodes, net.d_in + 1, net.widths[1]
     l0_rows, rest_rows = _rows(net)
@@ -410,144 +380,16 @@ def local_terms_function(net, parallelization: str = "serial", symbolic: str = "
     )
 
 
-# ---------------------------------------------------------------- the RHS
-def local_loop_expressions(loop, parallelization: str = "serial") -> dict:
-    """MX expressions of the closed loop in one symbol ``x`` from the local kernels.
+def projection_kernel_terms(theta, aleph, theta_bar: float, margin: float):
+    """eq. ``proj`` column by column as one SX kernel mapped over the agents (MX ``p x N`` in and out).
 
-    Returns ``{"x", "ode", "u", "phi1", "phi2", "active1", "active2", "qhat0dd", "h"}``
-    with the shapes of :meth:`sims.closed_loop.ClosedLoop.expressions` (``ode``
-    ``size x 1``; the signals ``3 x N``, the projection flags ``1 x N``), so
-    :func:`local_rhs_function` and :func:`local_signals_function` are built
-    from one graph (``loop``: :class:`sims.closed_loop.ClosedLoop`).
+    Above :data:`SX_PROJECTION_MAX_WEIGHTS` weights per agent the MX form of
+    :func:`sims.model.control.projection` is used instead. Returns
+    ``(Proj(θ, ℵ) p x N, active 1 x N)``.
     """
-    from . import control
-    from .dynamics import CASADI, interaction_symbolic, target_drift_terms
-
-    check_supported(loop.net1)
-    check_supported(loop.net2)
-    c, g, A = loop.config, loop.config.gains, loop.adjacency
-    L, N = loop.layout, c.n_agents
-    n_small = L.theta1.start
-    p1, p2 = L.p1, L.p2
-
-    xs = ca.SX.sym("xs", n_small)
-    cols = lambda sl: ca.reshape(xs[sl], 3, N)  # noqa: E731
-    q, qd, qhat0, qhat0d = cols(L.q), cols(L.qd), cols(L.qhat0), cols(L.qhat0d)
-    q0, q0d = xs[L.q0], xs[L.q0d]
-    s1 = control.observer_feedback(qhat0, qhat0d, q0, q0d, A, loop.b, g.alpha1)
-    r2 = control.regulation_error(q, qd, qhat0, qhat0d, g.alpha2)
-    pre = ca.Function("lbgnn_pre", [xs], [ca.vertcat(qhat0, qhat0d), s1, loop.controller_input(q, qd), r2])
-
-    phi1, corr1 = ca.SX.sym("phi1", 3, N), ca.SX.sym("corr1", 3, N)
-    phi2, corr2 = ca.SX.sym("phi2", 3, N), ca.SX.sym("corr2", 3, N)
-    qhat0dd = control.observer_acceleration(phi1, corr1, s1, g.k1)
-    u = control.control_input(qhat0dd, phi2, corr2, r2, g.k2)
-    h = ca.horzcat(*interaction_symbolic(q, qd, A, c.interaction))
-    q0dd = ca.vertcat(*target_drift_terms(q0[0], q0[1], q0[2], q0d[0], q0d[1], q0d[2], ops=CASADI))
-    small_ode = ca.vertcat(ca.vec(qd), ca.vec(h + u), ca.vec(qhat0d), ca.vec(qhat0dd), q0d, q0dd)
-    post = ca.Function("lbgnn_post", [xs, phi1, corr1, phi2, corr2], [small_ode])
-    post_signals = ca.Function("lbgnn_post_signals", [xs, phi1, corr1, phi2, corr2], [u, qhat0dd, h])
-
-    def project(theta, aleph):  # eq. proj, column by column: (θ, ℵ) p x N -> (Proj(θ, ℵ), active 1 x N)
-        p = theta.shape[0]
-        if (
-            p > SX_PROJECTION_MAX_WEIGHTS
-        ):  # MX loops: code independent of p (an unrolled SX kernel is one huge function)
-            return control.projection(theta, aleph, c.theta_bar, c.projection_margin)
-        th, y = ca.SX.sym("th", p), ca.SX.sym("y", p)
-        kernel = ca.Function(
-            f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, c.theta_bar, c.projection_margin))
-        )
-        return kernel.map(N)(theta, aleph)
-
-    # consensus_leak(θ, A) column i = Σ_{j∈N_i}(θ_i − θ_j) + θ_i, i.e. θ (L_G + I)
-    leak = ca.sparsify(ca.DM(np.diag(A.sum(axis=1)) - A + np.eye(N)))
-
-    x = ca.MX.sym("x", L.size)
-    xsm = x[:n_small]
-    th1 = ca.reshape(x[L.theta1], p1, N)
-    th2 = ca.reshape(x[L.theta2], p2, N)
-    kappa1, s1m, R, r2m = pre(xsm)
-    ph1, co1, gr1 = local_network_terms(loop.net1, kappa1, th1, s1m, parallelization)
-    ph2, co2, gr2 = local_network_terms(loop.net2, R, th2, r2m, parallelization)
-    al1 = g.gamma1 * (-g.k3 * ca.mtimes(th1, leak) + gr1)  # eq. aleph-1-i
-    al2 = g.gamma2 * (-g.k4 * ca.mtimes(th2, leak) - gr2)  # eq. aleph-2-i
-    th1d, act1 = project(th1, al1)
-    th2d, act2 = project(th2, al2)
-    ode = ca.vertcat(post(xsm, ph1, co1, ph2, co2), ca.vec(th1d), ca.vec(th2d))
-    u_m, qhat0dd_m, h_m = post_signals(xsm, ph1, co1, ph2, co2)
-    return {
-        "x": x,
-        "ode": ode,
-        "u": u_m,
-        "phi1": ph1,
-        "phi2": ph2,
-        "active1": act1,
-        "active2": act2,
-        "qhat0dd": qhat0dd_m,
-        "h": h_m,
-    }
-
-
-def local_rhs_function(loop, parallelization: str = "serial", expressions: dict | None = None) -> ca.Function:
-    """MX ``rhs(x[size]) -> ode[size]`` equal to ``loop.rhs_function`` (``loop``: :class:`sims.closed_loop.ClosedLoop`).
-
-    ``expressions``: the output of :func:`local_loop_expressions` for ``loop``
-    and ``parallelization`` when already built.
-    """
-    e = expressions if expressions is not None else local_loop_expressions(loop, parallelization)
-    return ca.Function(f"lbgnn_rhs_local_{parallelization}", [e["x"]], [e["ode"]], ["x"], ["ode"])
-
-
-def local_signals_function(loop, parallelization: str = "serial", expressions: dict | None = None) -> ca.Function:
-    """MX ``signals(x) -> (u, phi1, phi2, active1, active2, qhat0dd, h)`` equal to ``loop.signals_function``.
-
-    Output names and shapes as :data:`sims.closed_loop.SIGNAL_NAMES` (3 x N,
-    the projection flags 1 x N).
-    """
-    from .closed_loop import SIGNAL_NAMES
-
-    e = expressions if expressions is not None else local_loop_expressions(loop, parallelization)
-    return ca.Function(
-        f"lbgnn_signals_local_{parallelization}", [e["x"]], [e[k] for k in SIGNAL_NAMES], ["x"], list(SIGNAL_NAMES)
-    )
-
-
-def compile_local_loop(loop, *, cache_dir=None, optimization: str = "-O1") -> tuple[ca.Function, ca.Function]:
-    """``(rhs, signals)``: :attr:`loop.local_rhs_function` and :attr:`loop.local_signals_function` in one cached library.
-
-    One C file and one gcc run (:func:`lbgnn_sym.compiled.compile_functions`;
-    the per-agent kernels are generated once for both). The right-hand side
-    declares a diagonal Jacobian pattern and loads with ``enable_fd``, so that
-    CasADi's integrators can call it from C without forming the ~2·10⁷-entry
-    Jacobian pattern (:meth:`sims.closed_loop.ClosedLoop.vector_field`); its
-    derivatives must come from the uncompiled MX Function. RuntimeError when
-    the compiler is missing or fails.
-    """
-    from lbgnn_sym.compiled import compile_functions
-
-    rhs, sig = loop.local_rhs_function, loop.local_signals_function
-    declared = {rhs.name(): ca.Sparsity.diag(loop.layout.size)}
-    out = compile_functions(
-        [rhs, sig],
-        cache_dir=cache_dir,
-        optimization=optimization,
-        declared_jacobian_sparsity=declared,
-        load_options={"enable_fd": True},
-    )
-    return out[0], out[1]
-
-
-def fast_rhs_function(loop, compiled: bool = False, *, cache_dir=None, optimization: str = "-O1") -> ca.Function:
-    """:attr:`loop.local_rhs_function`, optionally compiled (:func:`compile_local_loop`).
-
-    ``compiled=True`` generates C code, compiles it with gcc (``optimization``)
-    and caches the library under ``cache_dir`` (default ``$LBGNN_CACHE_DIR``,
-    else the user's cache directory); a second build of the same
-    configuration loads the cached library. The returned Function has
-    ``compile_info`` (:class:`lbgnn_sym.compiled.CompileInfo`) when compiled.
-    RuntimeError when the compiler is missing or fails.
-    """
-    if not compiled:
-        return loop.local_rhs_function
-    return compile_local_loop(loop, cache_dir=cache_dir, optimization=optimization)[0]
+    p, N = theta.shape
+    if p > SX_PROJECTION_MAX_WEIGHTS:
+        return control.projection(theta, aleph, theta_bar, margin)
+    th, y = ca.SX.sym("th", p), ca.SX.sym("y", p)
+    kernel = ca.Function(f"lbgnn_proj_{p}", [th, y], list(control.projection(th, y, theta_bar, margin)))
+    return kernel.map(N)(theta, aleph)

@@ -8,7 +8,7 @@ Layout of ``out``::
     out/table3_e_rms.png             grouped bars of e_RMS (with matplotlib)
 
 A run whose directory has a complete ``metrics.json``
-(:func:`sims.outputs.run_is_complete`) is not redone. The comparison uses the
+(:func:`sims.analysis.outputs.run_is_complete`) is not redone. The comparison uses the
 caption's quantity (the mean square, as printed in the paper) for "ours";
 the root is listed beside it.
 """
@@ -22,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .table3 import (
+from lbgnn_sym.paper.table3 import (
     METRIC_LABELS,
     METRICS,
     PAIR_ARCHS,
@@ -77,8 +77,8 @@ def run_one(
     """
     import time
 
-    from .config import SimConfig
-    from .outputs import write_json, write_run_outputs
+    from sims.analysis.outputs import write_json, write_run_outputs
+    from sims.model.config import SimConfig
 
     directory = run_directory(out, spec)
     t0 = time.perf_counter()
@@ -86,7 +86,7 @@ def run_one(
         p1, p2 = PAIR_ARCHS[spec.pair]
         cfg = SimConfig.from_dict(dict(base_config_dict)).with_(topology=spec.topology, phi1=p1, phi2=p2)
         if simulate is None:
-            from .integrate import simulate
+            from sims.solve.integrate import simulate
         result = simulate(cfg, progress=False)
         outputs = write_run_outputs(
             result, directory, certify=True, plots=plots, rerun=rerun, simulate=simulate, options=options
@@ -132,13 +132,13 @@ def reproduce(
     Parameters
     ----------
     out : directory (created)
-    topologies, pairs : subsets of :data:`sims.table3.TOPOLOGIES`, :data:`sims.table3.PAIRS`
+    topologies, pairs : subsets of :data:`lbgnn_sym.paper.table3.TOPOLOGIES`, :data:`lbgnn_sym.paper.table3.PAIRS`
     base_config : SimConfig whose topology/phi1/phi2 are replaced per run (default ``SimConfig()``)
     jobs : worker processes (default ``os.cpu_count()``); 1 runs in this process
     rerun : do the 10x-tighter-tolerance rerun of every certificate (doubles the cost)
     plots : figures per run and for the table (with matplotlib)
-    simulate : replaces :func:`sims.integrate.simulate` (tests; forces ``jobs=1``)
-    options : :class:`sims.certify.CertifyOptions` for every certificate (L, q̄0, q̄̇0, c_ζ, thresholds)
+    simulate : replaces :func:`sims.solve.integrate.simulate` (tests; forces ``jobs=1``)
+    options : :class:`sims.analysis.certify.CertifyOptions` for every certificate (L, q̄0, q̄̇0, c_ζ, thresholds)
 
     Returns
     -------
@@ -146,9 +146,8 @@ def reproduce(
     ``table`` (:func:`collect_table`), ``files``.
     """
     from lbgnn_sym.progress import Progress
-
-    from .config import SimConfig
-    from .outputs import run_is_complete, write_json
+    from sims.analysis.outputs import run_is_complete, write_json
+    from sims.model.config import SimConfig
 
     specs = run_specs(topologies, pairs)
     base = base_config if base_config is not None else SimConfig()
@@ -209,7 +208,7 @@ def reproduce(
     md.write_text(table_markdown(table), encoding="utf-8")
     files["markdown"] = str(md)
     if plots:
-        from . import plots as _plots
+        from sims.analysis import plots as _plots
 
         if _plots.available():
             rows = {
@@ -231,7 +230,7 @@ def reproduce(
 
 
 def _config_for(spec: RunSpec, base_config_dict: dict) -> dict:
-    from .config import SimConfig
+    from sims.model.config import SimConfig
 
     p1, p2 = PAIR_ARCHS[spec.pair]
     return SimConfig.from_dict(dict(base_config_dict)).with_(topology=spec.topology, phi1=p1, phi2=p2).to_dict()

@@ -28,8 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from lbgnn_sym.verdict import jsonable as _jsonable
-
-from .config import SimConfig
+from sims.model.config import SimConfig
 
 __all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "package_versions"]
 
@@ -77,7 +76,7 @@ class SimResult:
 
     See the module docstring for shapes and units. ``stats`` holds at least
     ``wall_time_s``, ``build_time_s``, ``n_steps``, ``n_rhs``, ``method``,
-    ``rtol``, ``atol``, ``t_stop``; :func:`sims.integrate.simulate` adds the
+    ``rtol``, ``atol``, ``t_stop``; :func:`sims.solve.integrate.simulate` adds the
     integrator statistics and the monitors of the target and the interaction.
     """
 

@@ -113,7 +113,7 @@ def window_mask(t, start: float, stop: float, *, horizon: float = TABLE_HORIZON)
 
 def paper_drift(Q) -> np.ndarray:
     """The paper's f on any stack of states ``Q`` (..., 6) → (..., 3); NaN propagates (no check)."""
-    from .dynamics import NUMPY, target_drift_terms
+    from lbgnn_sym.paper.dynamics import NUMPY, target_drift_terms
 
     Q = np.asarray(Q, dtype=float)
     if Q.shape[-1] != 6:
@@ -125,11 +125,11 @@ def paper_drift(Q) -> np.ndarray:
 def paper_interaction_series(q, qd, adjacency, mode: str) -> np.ndarray:
     """The paper's h(R_i) for every agent and sample: (K, N, 3), (K, N, 3) → (K, N, 3).
 
-    Vectorised over samples with :func:`sims.dynamics.pair_interaction`;
+    Vectorised over samples with :func:`lbgnn_sym.paper.dynamics.pair_interaction`;
     non-finite states give NaN/inf entries (no exception), so a broken run
     can still be measured up to where it broke.
     """
-    from .dynamics import NUMPY, pair_interaction
+    from lbgnn_sym.paper.dynamics import NUMPY, pair_interaction
 
     q, qd = np.asarray(q, float), np.asarray(qd, float)
     A = np.asarray(adjacency, float)
@@ -149,7 +149,7 @@ def signals(result, *, drift=None, interaction=None) -> dict:
     ``drift(Q)`` maps (..., 6) → (..., 3) and ``interaction(q, qd, adjacency,
     mode)`` maps (K, N, 3), (K, N, 3) to (K, N, 3); they default to the
     paper's f and h (:func:`paper_drift`, :func:`paper_interaction_series`,
-    built on :mod:`sims.dynamics`). Returns ``e``, ``edot``, ``phi1``
+    built on :mod:`lbgnn_sym.paper.dynamics`). Returns ``e``, ``edot``, ``phi1``
     (Φ̂1 − f(Q0)), ``phi1_at_estimate`` (Φ̂1,i − f(Q̂0,i)), ``phi2``
     (Φ̂2 − h(R_i)) and ``u``.
     """
@@ -269,7 +269,7 @@ class Metrics:
         )
 
     def summary(self) -> str:
-        from .table3 import METRIC_LABELS
+        from lbgnn_sym.paper.table3 import METRIC_LABELS
 
         parts = [f"{METRIC_LABELS[k]}={self.caption[k]:.4g} (root {self.root[k]:.4g})" for k in _METRIC_ORDER]
         text = "metrics (caption = mean square; root = RMS): " + ", ".join(parts)
@@ -302,7 +302,7 @@ def _window_info(t, name, start, stop) -> tuple[np.ndarray, dict, list]:
 
 
 def compute_metrics(result, *, drift=None, interaction=None) -> Metrics:
-    """Table III metrics of ``result`` (a :class:`sims.result.SimResult` or anything with its arrays).
+    """Table III metrics of ``result`` (a :class:`sims.solve.result.SimResult` or anything with its arrays).
 
     See the module docstring for the definitions; ``drift``/``interaction``
     override the paper's f and h (tests).

@@ -3,7 +3,7 @@
 ``PAPER_TABLE3[topology][pair][metric]`` holds the printed numbers for the
 five topologies × three architecture pairs × seven metrics, transcribed from
 the LaTeX source (section ``sec:simulation``). Metric keys are
-:data:`METRICS` (see :mod:`sims.metrics` for their definitions); the
+:data:`METRICS` (defined by the table's caption; computed from a run by ``sims``); the
 topology keys are those of :func:`lbgnn_sym.graph.named_graph` (the paper's
 "Acyclic Graph" is our ``tree``); the pair keys are ``"dnn+dnn"``,
 ``"gnn+gnn"``, ``"gat+gnn"`` (Φ1 + Φ2).

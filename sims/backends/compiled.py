@@ -1,0 +1,78 @@
+"""The compiled backend: the local-kernel loop compiled with gcc into one cached library.
+
+The right-hand side and the signals of :class:`~sims.backends.local.LocalBackend`
+go into one C file and one gcc run (:func:`lbgnn_sym.compiled.compile_functions`;
+the per-agent kernels are generated once for both), cached under
+``$LBGNN_CACHE_DIR`` (a second build of the same configuration loads the
+library). The right-hand side declares a diagonal Jacobian pattern and loads
+with ``enable_fd``, so an integrator that never differentiates the vector
+field can embed it directly, without a Python callback and without forming
+the closed loop's full Jacobian pattern. Its derivatives come from the
+uncompiled MX Function (:attr:`CompiledBackend.jvp_source`). Building raises
+``RuntimeError`` when the compiler is missing or fails.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+
+from lbgnn_sym.compiled import compile_functions
+
+from .local import LocalBackend
+
+__all__ = ["CompiledBackend"]
+
+
+class CompiledBackend(LocalBackend):
+    """The local kernels compiled with gcc (``rhs="local-compiled"``).
+
+    ``cache_dir``: where libraries are cached (default ``$LBGNN_CACHE_DIR``,
+    else the user's cache directory); ``optimization``: gcc's ``-O`` flag.
+    :attr:`rhs_function` stays the uncompiled MX Function; :attr:`ode_function`
+    and :attr:`signals_function` are the library's (with ``compile_info``).
+    """
+
+    name = "local-compiled"
+    SHARED_PARTS = ("expressions", "rhs_function", "local_signals_function", "library")
+
+    def __init__(self, model, *, cache_dir=None, optimization: str = "-O1"):
+        super().__init__(model)
+        self.cache_dir = cache_dir
+        self.optimization = optimization
+
+    @cached_property
+    def local_signals_function(self) -> ca.Function:
+        """The uncompiled MX signals Function."""
+        return self.build_signals_function()
+
+    @cached_property
+    def library(self) -> tuple[ca.Function, ca.Function]:
+        """``(rhs, signals)`` loaded from the compiled, cached library."""
+        rhs, sig = self.rhs_function, self.local_signals_function
+        declared = {rhs.name(): ca.Sparsity.diag(self.model.layout.size)}
+
+        def build():
+            out = compile_functions(
+                [rhs, sig],
+                cache_dir=self.cache_dir,
+                optimization=self.optimization,
+                declared_jacobian_sparsity=declared,
+                load_options={"enable_fd": True},
+            )
+            return out[0], out[1]
+
+        return self.model.timed(build)
+
+    @property
+    def signals_function(self) -> ca.Function:  # type: ignore[override]
+        return self.library[1]
+
+    @property
+    def ode_function(self) -> ca.Function:
+        return self.library[0]
+
+    @property
+    def callable_from_c(self) -> bool:
+        return True

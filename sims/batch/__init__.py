@@ -1,0 +1,1 @@
+"""Many runs: Table III (:mod:`.reproduce`) and sweeps (:mod:`.sweep`), resumable, locally or on Dask."""
