@@ -44,7 +44,7 @@ Where the printed algorithm is incomplete
    pass is unchanged without them. The GAT's attention vectors a_i are kept
    local (the paper's D^W holds "weight matrices").
 
-Round count (decided): the minimal schedule (``schedule="minimal"``) exchanges
+Round count: the minimal schedule (``schedule="minimal"``) exchanges
 D^O once before each message-passing layer ℓ = 0, …, k-1 — κ̄ before layer 0,
 φ^(ℓ-1) before layer ℓ — which is ``rounds == k`` for the GNN and GAT and
 ``rounds == 0`` for the DNN. This is the paper's statement in Section VI:
@@ -207,6 +207,23 @@ def run_algorithm1(
     ValueError for bad arguments; MissingMessage if an agent lacks an entry.
     """
     kappa, theta = net.check_kappa(kappa), net.check_theta(theta)
+    dictionaries, max_rounds = _checked_options(schedule, dictionaries, initial_exchange, max_rounds)
+    k = net.depth
+    parts = [net.unpack(theta[:, i]) for i in range(net.n_nodes)]
+    agents = _initial_agents(net, kappa)
+    rounds = _Rounds(agents, net.adjacency, dictionaries, max_rounds)
+    used: set = set()
+    if (schedule == "minimal" and net.uses_message_passing and k > 0) or (schedule == "printed" and initial_exchange):
+        rounds.communicate(-1)
+    for layer in range(k + 1):  # line 1
+        _forward_layer(net, agents, layer, parts, used)
+        if schedule == "printed" or (net.uses_message_passing and layer < k - 1):
+            rounds.communicate(layer)  # lines 13–20
+    return _result(agents, k, rounds, used, schedule, dictionaries)
+
+
+def _checked_options(schedule, dictionaries, initial_exchange, max_rounds) -> tuple[tuple, int | None]:
+    """Validate the options of :func:`run_algorithm1`; return ``(dictionaries, max_rounds)`` normalised."""
     if schedule not in SCHEDULES:
         raise ValueError(f"schedule: expected one of {', '.join(SCHEDULES)}, got {schedule!r}")
     try:
@@ -219,52 +236,68 @@ def run_algorithm1(
         raise ValueError(f"initial_exchange: expected a bool, got {initial_exchange!r}")
     if max_rounds is not None:
         max_rounds = check_int(max_rounds, "max_rounds", minimum=0)
+    return dictionaries, max_rounds
 
-    N, k = net.n_nodes, net.depth
-    A = net.adjacency
-    parts = [net.unpack(theta[:, i]) for i in range(N)]
+
+def _initial_agents(net, kappa: np.ndarray) -> list[Agent]:
+    """Initialisation: agent i knows its adjacency row, D_i^A = {i: A_i}, and its input, D_i^O = {(i, -1): κ̄_i}."""
     agents = []
-    for i in range(N):  # Initialize
+    for i in range(net.n_nodes):
         ag = Agent(i)
-        ag.D_A[i] = A[i].copy()
+        ag.D_A[i] = net.adjacency[i].copy()
         ag.D_O[(i, -1)] = np.concatenate([kappa[:, i], [1.0]])
         agents.append(ag)
+    return agents
 
-    counters = {"messages": 0, "A": 0, "O": 0, "W": 0}
-    used: set = set()
-    exchange_after: list[int] = []
 
-    def communicate(after_layer: int) -> None:
-        if max_rounds is not None and len(exchange_after) >= max_rounds:
+class _Rounds:
+    """The synchronous rounds of one run: performs them (at most ``max_rounds``) and counts what they carry."""
+
+    def __init__(self, agents: list[Agent], adjacency: np.ndarray, dictionaries: tuple, max_rounds: int | None):
+        self.agents, self.adjacency, self.dictionaries, self.max_rounds = agents, adjacency, dictionaries, max_rounds
+        self.counters = {"messages": 0, "A": 0, "O": 0, "W": 0}
+        self.exchange_after: list[int] = []
+
+    def communicate(self, after_layer: int) -> None:
+        """One round after layer ``after_layer`` (-1: before layer 0), skipped once ``max_rounds`` are done."""
+        if self.max_rounds is not None and len(self.exchange_after) >= self.max_rounds:
             return
-        exchange_after.append(after_layer)
-        _exchange(agents, A, dictionaries, len(exchange_after), counters)
+        self.exchange_after.append(after_layer)
+        _exchange(self.agents, self.adjacency, self.dictionaries, len(self.exchange_after), self.counters)
 
-    if (schedule == "minimal" and net.uses_message_passing and k > 0) or (schedule == "printed" and initial_exchange):
-        communicate(-1)
-    for layer in range(k + 1):  # line 1
-        outputs = []
-        for ag in agents:  # lines 2–11 (in parallel: read first, store after)
-            i = ag.node
-            ag.D_W.setdefault((i, layer), parts[i]["W"][layer])
-            if layer < k:
-                outputs.append(_local_layer(net, ag, layer, parts[i], used))
-            else:
-                outputs.append(ag.read("W", (i, k), used).T @ ag.read("O", (i, k - 1), used))
-        for ag, out in zip(agents, outputs, strict=True):
-            ag.D_O[(ag.node, layer)] = out
-        if schedule == "printed" or (net.uses_message_passing and layer < k - 1):
-            communicate(layer)  # lines 13–20
 
+def _forward_layer(net, agents: list[Agent], layer: int, parts: list[dict], used: set) -> None:
+    """Layer ℓ at every agent (lines 2–11), in parallel: all agents read, then all store φ_i^(ℓ) in D_i^O.
+
+    Layers ℓ < k aggregate (:func:`_local_layer`); the output layer ℓ = k is
+    local, φ_i = W_i^(k)ᵀ φ_i^(k-1).
+    """
+    k = net.depth
+    outputs = []
+    for ag in agents:
+        i = ag.node
+        ag.D_W.setdefault((i, layer), parts[i]["W"][layer])
+        if layer < k:
+            outputs.append(_local_layer(net, ag, layer, parts[i], used))
+        else:
+            outputs.append(ag.read("W", (i, k), used).T @ ag.read("O", (i, k - 1), used))
+    for ag, out in zip(agents, outputs, strict=True):
+        ag.D_O[(ag.node, layer)] = out
+
+
+def _result(
+    agents: list[Agent], k: int, rounds: _Rounds, used: set, schedule: str, dictionaries: tuple
+) -> MessagePassingResult:
+    """The :class:`MessagePassingResult` of a finished run: outputs φ_i = D_i^O[(i, k)] and the round counts."""
     phi = np.column_stack([ag.D_O[(ag.node, k)] for ag in agents])
     sizes = {name: tuple(len(ag.dictionary(name)) for ag in agents) for name in DICTIONARIES}
     return MessagePassingResult(
         phi=phi,
-        rounds=len(exchange_after),
+        rounds=len(rounds.exchange_after),
         rounds_used=len(used),
-        exchange_after=tuple(exchange_after),
-        messages=counters["messages"],
-        entries_sent={name: counters[name] for name in DICTIONARIES},
+        exchange_after=tuple(rounds.exchange_after),
+        messages=rounds.counters["messages"],
+        entries_sent={name: rounds.counters[name] for name in DICTIONARIES},
         dictionary_sizes=sizes,
         schedule=schedule,
         dictionaries=dictionaries,
