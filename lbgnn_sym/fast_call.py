@@ -1,12 +1,10 @@
 """Call a CasADi Function on numpy arrays without converting them to DM.
 
 Passing numpy arrays to a :class:`casadi.Function` goes through SWIG's
-conversion to and from ``DM``, which costs about 0.2–0.3 µs per element
-(measured on this project's 2-core machine, CasADi 3.8.2: 0.3–0.4 s to
-convert a 15,090 x 100 array, 0.2 s back). For the closed loop that was more
-than the compiled right-hand side itself: the integrator's 100-sample chunks
-(15,090 states each) and the signals at 6,001 output samples spent about
-12 s and 25 s per 60 s run in conversions alone.
+conversion to and from ``DM``, whose cost grows with the number of elements.
+For large inputs and outputs, such as the closed loop's states over a chunk of
+output samples, that conversion dominates the cost of a call, even of a
+compiled Function.
 
 :class:`BufferedFunction` uses :meth:`casadi.Function.buffer`, which lets the
 Function read its inputs from and write its outputs to memory that numpy owns:
