@@ -57,7 +57,7 @@ class Command:
 def collect_commands(module_names) -> list[Command]:
     """The ``COMMANDS`` lists of the named front-end modules, concatenated.
 
-    A module that does not exist (a front end not written yet) is skipped;
+    A module that does not exist (a front end that is not installed) is skipped;
     any other import error is real and propagates.
     """
     from importlib import import_module

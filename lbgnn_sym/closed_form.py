@@ -50,9 +50,9 @@ DNN (the Lb-DNN baseline, whose closed form the paper takes from Patil et
 al. 2022): the GNN recursion with the aggregation Ā replaced by I_N, i.e.
 τ_m = e_mᵀ ⊗ I and ι_m = ξ_m.
 
-The blocks are assembled in the weight layout of the contract (README,
-:mod:`lbgnn_sym.networks`): θ_s = [vec(W_s^(0)); …; vec(W_s^(k)); a_s^(0); …;
-a_s^(k-1)], vec column-major.
+The blocks are assembled in the weight layout of the contract
+(docs/conventions.md, :mod:`lbgnn_sym.networks`):
+θ_s = [vec(W_s^(0)); …; vec(W_s^(k)); a_s^(0); …; a_s^(k-1)], vec column-major.
 
 Readings and corrections
 ------------------------

@@ -209,13 +209,13 @@ def weight_interaction_matrix(graph, n_params: int) -> np.ndarray:
 def named_graph(name: str, n_agents: int) -> np.ndarray:
     """Adjacency of one of the paper's topologies (Fig. ``graph-topology``).
 
-    ``path``: 0-1-...-(N-1); ``ring``: the path closed by (N-1, 0);
+    ``path``: 0-1-...-(N-1); ``ring``: the path closed by (N-1, 0), N ≥ 3;
     ``star``: centre 0 joined to every other node; ``complete``: K_N;
-    ``tree``: the acyclic, non-path, non-star tree used for the paper's
-    "acyclic" topology, a spider with legs hanging from node 0 and node 1:
-    edges (0,1), (0,2), (1,3), (1,4), (2,5), ... i.e. node m > 1 is joined to
-    node ``(m - 1) // 2`` (a complete binary tree in heap order). The paper
-    does not print its acyclic graph; this choice is documented in the README.
+    ``tree``: the paper's "acyclic" topology, node m > 0 joined to node
+    ``(m - 1) // 2`` (a complete binary tree in heap order: edges (0,1),
+    (0,2), (1,3), (1,4), (2,5), ...); from N = 5 on it is neither a path nor
+    a star. The paper does not print its acyclic graph; this choice is
+    documented in docs/conventions.md.
     """
     if not isinstance(name, str) or name not in NAMED_GRAPHS:
         raise ValueError(f"topology: expected one of {', '.join(NAMED_GRAPHS)}, got {name!r}")
