@@ -29,7 +29,7 @@ def test_npz_round_trip(tiny_run, tmp_path):
     with np.load(path) as raw:
         cfg = json.loads(str(raw["config"]))
     assert cfg["seed"] == 0 and cfg["gains"]["k1"] == 6.5 and "casadi" in cfg["versions"]
-    # CONVENTIONS.md keys are all present
+    # docs/conventions.md keys are all present
     for key in ("t", "q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2", "adjacency", "b", "config"):
         assert key in np.load(path).files
 
