@@ -169,18 +169,18 @@ def test_table_ii_term_dimensions_gat():
     q_W = d[j + 1] * (d[j] + 1)
     T = jacobian_terms(net, kappa, theta, 0, 0, "W^(1)")
     assert T["jacobian"].shape == (net.d_out, q_W)
-    for (layer, m), val in T["Lambda"].items():
+    for (layer, _m), val in T["Lambda"].items():
         assert val.shape == (d[layer + 1] + 1, q_W)
     for key in ("varkappa", "Upsilon"):
         assert all(v.shape == (q_W,) for v in T[key].values())
         assert len(T[key]) == (net.depth - j) * N * N
-    for (layer, m), val in T["pi"].items():
+    for (layer, _m), val in T["pi"].items():
         assert val.shape == (d[layer + 1] + 1, d[layer + 1])
-    for (layer, m), val in T["iota"].items():
+    for (layer, _m), val in T["iota"].items():
         assert val.shape == (d[layer + 1], d[layer + 1] * (d[layer] + 1))
-    for (layer, m), val in T["tau"].items():
+    for (layer, _m), val in T["tau"].items():
         assert val.shape == (d[layer] + 1, N * (d[layer] + 1))
-    for (layer, m), val in T["Delta"].items():
+    for (layer, _m), val in T["Delta"].items():
         assert val.shape == (d[layer + 1] + 1, N * (d[layer] + 1))
         assert layer > j
     Ta = jacobian_terms(net, kappa, theta, 0, 0, "a^(1)")

@@ -107,7 +107,7 @@ def test_jacobian_matches_finite_differences(cls, hidden):
         for i, j in [(0, 0), (1, 2), (3, 1)]:
             exact = net.jacobian(kappa, theta, i, j)
 
-            def phi_i(th_j):
+            def phi_i(th_j, net=net, kappa=kappa, theta=theta, i=i, j=j):
                 th = theta.copy()
                 th[:, j] = th_j
                 return net.forward(kappa, th)[:, i]
