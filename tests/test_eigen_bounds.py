@@ -262,7 +262,7 @@ def test_bad_input():
 
 
 def test_missing_nauty_is_inconclusive(monkeypatch):
-    monkeypatch.setattr(eb, "geng_binary", lambda: None)
+    monkeypatch.setattr(eb.graphs, "geng_binary", lambda: None)
     res = eb.exhaustive_bounds(8, n_min=8)
     assert res.verdict is Verdict.INCONCLUSIVE
     assert any("nauty-geng is not installed" in n for n in res.notes)
