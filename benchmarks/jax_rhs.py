@@ -1,7 +1,7 @@
 """The whole closed-loop right-hand side in JAX: the benchmark's external peer (issue 5).
 
 :func:`jax_rhs_function` returns a ``jax.jit``-compiled ``f(x[size]) -> ẋ[size]``
-computing the vector field of ``loop.backend_for("monolithic").rhs_function``
+computing the vector field of ``make_backend("monolithic", loop).rhs_function``
 (:meth:`sims.model.closed_loop.ClosedLoop.expressions`; same state layout,
 :class:`sims.model.closed_loop.StateLayout`), in float64. The equations (labels of
 ``lbgnn-paper.tex``) are assembled as in :func:`sims.backends.local.local_loop_expressions`:
@@ -279,7 +279,7 @@ FORMULATIONS = ("local", "replicas")
 
 
 def jax_rhs_function(loop, formulation: str = "local"):
-    """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``loop.backend_for("monolithic").rhs_function`` (float64).
+    """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``make_backend("monolithic", loop).rhs_function`` (float64).
 
     Parameters
     ----------
@@ -429,7 +429,7 @@ def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
 
 
 def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: str = "local") -> float:
-    """Largest relative error of the JAX right-hand side against ``loop.backend_for("monolithic").rhs_function`` on random states.
+    """Largest relative error of the JAX right-hand side against ``make_backend("monolithic", loop).rhs_function`` on random states.
 
     States from :func:`random_states` (``n_states``, ``seed``); per state the
     error is max|f_jax − f_ref| / max(1, max|f_ref|) (the norm of
@@ -439,9 +439,11 @@ def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: 
     ``formulation``). The benchmark
     refuses to time the peer unless the result is ≤ :data:`TOLERANCE`.
     """
+    from sims.backends import make_backend
+
     _check_loop(loop)
     f = jax_rhs_function(loop, formulation) if fn is None else fn
-    ref_fn = loop.backend_for("monolithic").rhs_function
+    ref_fn = make_backend("monolithic", loop).rhs_function
     worst = 0.0
     for x in random_states(loop, n_states, seed):
         err = relative_error(np.asarray(f(x)), np.asarray(ref_fn(x)))

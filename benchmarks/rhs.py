@@ -2,7 +2,7 @@
 
 Rows per (Φ1, Φ2) pair, all in one process so the ratios compare like with like:
 
-* **reference** — the monolithic SX Function of issue 5 (``ClosedLoop.backend_for("monolithic").rhs_function``:
+* **reference** — the monolithic SX Function of issue 5 (``make_backend("monolithic", ClosedLoop).rhs_function``:
   forward passes and ``jtimes`` products in one graph) in CasADi's VM;
 * **local VM** — the per-agent local kernels of :mod:`sims.backends.local` (MX map of SX
   kernels) in the VM;
@@ -103,7 +103,7 @@ def run_rhs(
         row = {"pair": f"{phi1}+{phi2}", "topology": topology, "formulations": []}
         t0 = time.perf_counter()
         loop = ClosedLoop(config)
-        fn = loop.backend_for("monolithic").rhs_function
+        fn = make_backend("monolithic", loop).rhs_function
         build = time.perf_counter() - t0
         row.update(
             {
@@ -143,7 +143,7 @@ def run_rhs(
         if local:
             t0 = time.perf_counter()
             local_loop = ClosedLoop(config.with_(rhs="local"))
-            lfn = local_loop.backend_for("local").rhs_function
+            lfn = make_backend("local", local_loop).rhs_function
             lbuild = time.perf_counter() - t0
             lcall = BufferedFunction(lfn)
             forms.append(_timed_row("local kernels, VM", lambda x: lcall(x)[0], xr, ref, budget_s, build_s=lbuild))

@@ -192,14 +192,14 @@ def run_rhs_scaling(
             "weights_total": (loop.layout.p1 + loop.layout.p2) * n,
         }
         t0 = time.perf_counter()
-        fn = loop.backend_for("local").rhs_function
+        fn = make_backend("local", loop).rhs_function
         row["local_build_s"] = time.perf_counter() - t0
         x = loop.initial_state()
         call = BufferedFunction(fn)
         row["local_vm_median_s"] = median_time(lambda: call(x), budget_s=budget_s, min_calls=3)["median_s"]
         if n <= 25:
             t0 = time.perf_counter()
-            ref = loop.backend_for("monolithic").rhs_function
+            ref = make_backend("monolithic", loop).rhs_function
             row["monolithic_build_s"] = time.perf_counter() - t0
             ref_call = BufferedFunction(ref)
             row["monolithic_vm_median_s"] = median_time(lambda: ref_call(x), budget_s=budget_s, min_calls=3)["median_s"]

@@ -1,6 +1,6 @@
 """The JAX closed-loop right-hand side (benchmarks.jax_rhs) against the monolithic SX reference.
 
-The reference is ``ClosedLoop.backend_for("monolithic").rhs_function`` (CasADi SX, written independently
+The reference is ``make_backend("monolithic", loop).rhs_function`` (CasADi SX, written independently
 of the JAX code); agreement is checked on random states where the projection
 is active and where it is not, and a planted error (a wrong k4) must be found.
 """
@@ -20,6 +20,7 @@ from benchmarks.jax_rhs import (  # noqa: E402
     random_states,
     time_jax_rhs,
 )
+from sims.backends import make_backend  # noqa: E402
 from sims.model.closed_loop import ClosedLoop  # noqa: E402
 from sims.model.config import Gains, SimConfig  # noqa: E402
 
@@ -28,7 +29,9 @@ SMALL = dict(n_agents=4, hidden_gnn=(4, 3))
 
 def _active_flags(loop, seed=0):
     X = random_states(loop, 3, seed)
-    return loop.signals(X)["projection_active"]  # (K, N, 2), from the monolithic signals Function
+    return make_backend("monolithic", loop).signals(X)[
+        "projection_active"
+    ]  # (K, N, 2), from the monolithic signals Function
 
 
 @pytest.mark.parametrize(
@@ -90,7 +93,7 @@ def test_planted_wrong_k4_is_detected():
     assert err > 1e-6
     # the size of the planted error: γ2 Δk4 |θ2 (L_G + I)| on the weight rows
     x = random_states(loop, 1, 0)[0]
-    ref = np.asarray(loop.backend_for("monolithic").rhs_function(x)).reshape(-1)
+    ref = np.asarray(make_backend("monolithic", loop).rhs_function(x)).reshape(-1)
     got = np.asarray(f_wrong(x))
     L = loop.layout
     th2 = x[L.theta2].reshape(config.n_agents, L.p2).T
@@ -105,7 +108,7 @@ def test_planted_wrong_k4_is_detected():
 def test_nan_is_never_a_pass():
     loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL))
     err = check_jax_rhs(
-        loop, n_states=1, seed=0, fn=lambda x: np.asarray(loop.backend_for("monolithic").rhs_function(x)) * np.nan
+        loop, n_states=1, seed=0, fn=lambda x: np.asarray(make_backend("monolithic", loop).rhs_function(x)) * np.nan
     )
     assert math.isnan(err) and not err <= TOLERANCE
 

@@ -90,13 +90,14 @@ def test_local_kernel_terms_match_network_terms(arch):
 
 def test_local_rhs_matches_the_simulator():
     from benchmarks.rhs import _perturbed_state
+    from sims.backends import make_backend
     from sims.model.closed_loop import ClosedLoop
     from sims.model.config import SimConfig
 
     loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), phi1="gat", phi2="gnn"))
     x = _perturbed_state(loop, 5)
-    ref = np.asarray(loop.backend_for("monolithic").rhs_function(x)).ravel()
-    got = np.asarray(loop.backend_for("local").rhs_function(x)).ravel()
+    ref = np.asarray(make_backend("monolithic", loop).rhs_function(x)).ravel()
+    got = np.asarray(make_backend("local", loop).rhs_function(x)).ravel()
     assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.abs(ref).max())
 
 

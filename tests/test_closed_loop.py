@@ -10,6 +10,7 @@ the code under test.
 import numpy as np
 import pytest
 
+from sims.backends import make_backend
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import Gains, SimConfig
 
@@ -115,14 +116,15 @@ def test_rhs_matches_independent_reference(phi1, phi2, topology, interaction):
         gains=Gains(alpha1=0.7, k1=2.5, k3=0.2, k4=0.3, gamma1=0.6, gamma2=1.3),
     )
     loop = ClosedLoop(cfg)
+    backend = make_backend(cfg.rhs, loop)
     rng = np.random.default_rng(11)
     # weights inside (‖θ‖ = 1), in the boundary layer (1.95) and on the sphere (2.0)
     for scale in (1.0, 1.95, 2.0):
         x = _random_state(loop, rng, scale)
         want, sig_ref = reference_rhs(loop, x)
-        got = loop.rhs(x)
+        got = backend.rhs(x)
         assert np.allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
-        sig = loop.signals(x)
+        sig = backend.signals(x)
         for key in ("u", "phi1", "phi2"):
             assert np.allclose(sig[key], sig_ref[key], rtol=1e-10, atol=1e-12)
         assert np.array_equal(sig["projection_active"], sig_ref["projection_active"])
@@ -161,11 +163,12 @@ def test_masked_inputs_are_structural_zeros():
 def test_signals_of_a_batch_equal_the_signals_of_each_state(rhs):
     """The mapped, buffered batch call must put state k's signals in row k (a transposed layout would still run)."""
     loop = ClosedLoop(SimConfig(n_agents=4, hidden_gnn=(3, 2), rhs=rhs, theta_bar=2.0))
+    backend = make_backend(rhs, loop)
     rng = np.random.default_rng(0)
     X = loop.initial_state() + 0.3 * rng.standard_normal((5, loop.layout.size))
-    batch = loop.signals(X)
+    batch = backend.signals(X)
     for k in range(5):
-        one = loop.signals(X[k])
+        one = backend.signals(X[k])
         for name in ("u", "phi1", "phi2", "qhat0dd", "h"):
             np.testing.assert_allclose(batch[name][k], one[name], rtol=1e-13, atol=1e-13)
         np.testing.assert_array_equal(batch["projection_active"][k], one["projection_active"])

@@ -1,12 +1,13 @@
 """sims.backends (local and compiled): the local-kernel right-hand side against the monolithic SX one.
 
-The reference is ``ClosedLoop.backend_for("monolithic").rhs_function`` (one SX Function built from
+The reference is ``_backend(ClosedLoop, "monolithic").rhs_function`` (one SX Function built from
 ``sims.model.control.network_terms`` with whole-graph ``jtimes``), a formulation
 written independently of the per-agent kernels under test.
 """
 
 from __future__ import annotations
 
+import functools
 import shutil
 
 import casadi as ca
@@ -39,6 +40,16 @@ def _random_states(loop, seed, count=3):
     return out
 
 
+def _backend(loop, name=None):
+    """The backend ``name`` (default ``loop.config.rhs``) of ``loop``, built once per loop and name."""
+    return _built_backend(loop, name or loop.config.rhs)
+
+
+@functools.lru_cache(maxsize=None)
+def _built_backend(loop, name):
+    return make_backend(name, loop)
+
+
 def _max_rel(a, b):
     return float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
 
@@ -55,8 +66,8 @@ def _max_rel(a, b):
 )
 def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
     loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, rhs="local", **SMALL))
-    ref, fast = loop.backend_for("monolithic").rhs_function, loop.backend.ode_function
-    assert fast is loop.backend_for("local").rhs_function
+    ref, fast = _backend(loop, "monolithic").rhs_function, _backend(loop).ode_function
+    assert fast is _backend(loop, "local").rhs_function
     for x in _random_states(loop, seed=7):
         a = np.asarray(fast(x), dtype=float).ravel()
         b = np.asarray(ref(x), dtype=float).ravel()
@@ -70,7 +81,7 @@ def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
 def test_depth_other_than_two_is_refused_for_message_passing():
     loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), rhs="local", n_agents=3))
     with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
-        loop.backend.ode_function
+        _backend(loop).ode_function
     check_supported(ClosedLoop(SimConfig(phi1="dnn", phi2="dnn", hidden_dnn=(2, 2, 2), n_agents=3)).net1)
 
 
@@ -105,11 +116,11 @@ def test_local_jacobian_vector_products_drive_bdf_gmres():
     loop = ClosedLoop(base.with_(rhs="local"))
     x = _random_states(loop, seed=3, count=1)[0]
     v = np.random.default_rng(4).normal(size=x.size)
-    fwd = VectorField(loop.backend, method_for("cvodes-bdf-gmres")).callback.get_forward(1, "", [], [], {})
-    jv = np.asarray(fwd(x, loop.backend.ode_function(x), v), dtype=float).ravel()
+    fwd = VectorField(_backend(loop), method_for("cvodes-bdf-gmres")).callback.get_forward(1, "", [], [], {})
+    jv = np.asarray(fwd(x, _backend(loop).ode_function(x), v), dtype=float).ravel()
     h = 1e-6
     fd = (
-        np.asarray(loop.backend.ode_function(x + h * v)) - np.asarray(loop.backend.ode_function(x - h * v))
+        np.asarray(_backend(loop).ode_function(x + h * v)) - np.asarray(_backend(loop).ode_function(x - h * v))
     ).ravel() / (2 * h)
     assert np.max(np.abs(jv - fd)) < 1e-5 * max(1.0, np.max(np.abs(fd)))
 
@@ -119,13 +130,13 @@ def test_compiled_variant_agrees_and_hits_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("LBGNN_CACHE_DIR", str(tmp_path))
     cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local-compiled", n_agents=3, hidden_gnn=(3, 2))
     cold_loop = ClosedLoop(cfg)
-    cold = cold_loop.backend.ode_function
+    cold = _backend(cold_loop).ode_function
     assert cold.compile_info.cached is False and cold.compile_info.compile_time_s > 0
     assert str(tmp_path) in cold.compile_info.library
-    warm = ClosedLoop(cfg).backend.ode_function
+    warm = _backend(ClosedLoop(cfg)).ode_function
     assert warm.compile_info.cached is True and warm.compile_info.compile_time_s == 0.0
     for x in _random_states(cold_loop, seed=11, count=2):
-        ref = np.asarray(cold_loop.backend_for("monolithic").rhs_function(x), dtype=float).ravel()
+        ref = np.asarray(_backend(cold_loop, "monolithic").rhs_function(x), dtype=float).ravel()
         assert _max_rel(np.asarray(warm(x), dtype=float).ravel(), ref) < 1e-12
     # the same through the library entry point and through simulate
     assert make_backend("local-compiled", cold_loop, cache_dir=tmp_path).ode_function.compile_info.cached is True
@@ -161,12 +172,12 @@ def test_local_signals_match_the_monolithic_ones_with_the_projection_on():
     cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
     loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
     X = np.stack(_random_states(loop, seed=21, count=4))
-    got, ref = loop.signals(X), mono.signals(X)
+    got, ref = _backend(loop).signals(X), _backend(mono).signals(X)
     for k in ("u", "phi1", "phi2", "qhat0dd", "h"):
         assert got[k].shape == (4, cfg.n_agents, 3) and _max_rel(got[k], ref[k]) < 1e-12, k
     np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
     assert got["projection_active"].any() and not got["projection_active"].all()
-    assert loop.backend.signals_function.name_out() == list(SIGNAL_NAMES)
+    assert _backend(loop).signals_function.name_out() == list(SIGNAL_NAMES)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
@@ -177,15 +188,15 @@ def test_library_called_from_c_equals_the_callback_path(tmp_path, monkeypatch):
     assert direct.stats["rhs_called_from"] == "C" and direct.stats["n_rhs"] >= direct.stats["n_steps"] > 0
     # the same library through the Python callback (forced), same arithmetic -> identical trajectory
     loop = ClosedLoop(cfg)
-    assert VectorField(loop.backend, method_for("rk4")).from_c is True  # RK4 never differentiates either
+    assert VectorField(_backend(loop), method_for("rk4")).from_c is True  # RK4 never differentiates either
     monkeypatch.setattr(CompiledBackend, "callable_from_c", property(lambda self: False))
-    via_callback = simulate(cfg, progress=False, loop_factory=lambda c: loop)
+    via_callback = simulate(cfg, progress=False, backend_factory=lambda c: _backend(loop))
     assert via_callback.stats["rhs_called_from"] == "Python callback"
     np.testing.assert_array_equal(direct.theta2, via_callback.theta2)
     np.testing.assert_array_equal(direct.u, via_callback.u)
     assert direct.stats["n_rhs"] == via_callback.stats["n_rhs"]
     # and BDF-GMRES (needs Jacobian-vector products) stays on the callback
-    assert VectorField(ClosedLoop(cfg).backend, method_for("cvodes-bdf-gmres")).from_c is False
+    assert VectorField(_backend(ClosedLoop(cfg)), method_for("cvodes-bdf-gmres")).from_c is False
 
 
 @pytest.mark.parametrize("topology, n_agents, phi1", [("path", 11, "gat"), ("ring", 12, "gnn")])
@@ -195,10 +206,10 @@ def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents
 
     cfg = SimConfig(topology=topology, n_agents=n_agents, phi1=phi1, phi2="gnn", rhs="local", hidden_gnn=(4, 3))
     loop = ClosedLoop(cfg)
-    e = loop.backend_for("local").expressions
+    e = _backend(loop, "local").expressions
     assert "gnn_rows_local_terms" in str(e["ode"])  # the reduced kernel is the one in the graph
     assert "gnn_rows_local_terms" not in str(
-        ClosedLoop(cfg.with_(n_agents=6)).backend_for("local").expressions["ode"]
+        _backend(ClosedLoop(cfg.with_(n_agents=6)), "local").expressions["ode"]
     )  # 31/37 rows: full
     R = ca.vertcat(
         loop.controller_input(ca.SX.sym("q", 3, n_agents), ca.SX.sym("qd", 3, n_agents)), ca.SX.ones(1, n_agents)
@@ -207,10 +218,10 @@ def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents
     rows = structural_rows(Z.sparsity())
     assert max(len(r) for r in rows) == 6 * 5 + 1 < 6 * n_agents + 1  # 2-hop closed neighbourhood of 5 agents + bias
     for x in _random_states(loop, seed=31, count=2):
-        ref = np.asarray(loop.backend_for("monolithic").rhs_function(x), dtype=float).ravel()
-        got = np.asarray(loop.backend_for("local").rhs_function(x), dtype=float).ravel()
+        ref = np.asarray(_backend(loop, "monolithic").rhs_function(x), dtype=float).ravel()
+        got = np.asarray(_backend(loop, "local").rhs_function(x), dtype=float).ravel()
         assert _max_rel(got, ref) < 1e-12
-    sig, ref_sig = loop.signals(x), ClosedLoop(cfg.with_(rhs="monolithic")).signals(x)
+    sig, ref_sig = _backend(loop).signals(x), _backend(ClosedLoop(cfg.with_(rhs="monolithic"))).signals(x)
     assert _max_rel(sig["u"], ref_sig["u"]) < 1e-12
 
 
@@ -221,18 +232,16 @@ def test_projection_as_mx_loops_equals_the_sx_kernel(monkeypatch):
     monkeypatch.setattr(kernels, "SX_PROJECTION_MAX_WEIGHTS", 10)  # every network here has more weights
     cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
     loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
-    assert "lbgnn_proj_" not in str(
-        loop.backend_for("local").expressions["ode"]
-    )  # no SX projection kernel in the graph
+    assert "lbgnn_proj_" not in str(_backend(loop, "local").expressions["ode"])  # no SX projection kernel in the graph
     X = np.stack(_random_states(loop, seed=41, count=3))
     for x in X:
         assert (
             _max_rel(
-                np.asarray(loop.backend_for("local").rhs_function(x)).ravel(),
-                np.asarray(mono.backend_for("monolithic").rhs_function(x)).ravel(),
+                np.asarray(_backend(loop, "local").rhs_function(x)).ravel(),
+                np.asarray(_backend(mono, "monolithic").rhs_function(x)).ravel(),
             )
             < 1e-12
         )
-    got, ref = loop.signals(X), mono.signals(X)
+    got, ref = _backend(loop).signals(X), _backend(mono).signals(X)
     np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
     assert got["projection_active"].any()

@@ -228,13 +228,9 @@ def test_loop_cache_reuses_graph_across_seeds_and_gives_identical_results(tmp_pa
     assert loop_key(c0) == loop_key(c1) != loop_key(c0.with_(phi2="dnn")) != loop_key(c0.with_(gains={"k1": 7.0}))
     cache = LoopCache()
     a, b = cache.make(c0), cache.make(c1)
-    _ = a.backend_for("monolithic").rhs_function
+    _ = a.rhs_function
     b2 = cache.make(c1)
-    assert (
-        (cache.built, cache.reused) == (1, 2)
-        and b2.backend_for("monolithic").rhs_function is a.backend_for("monolithic").rhs_function
-        and b2.config.seed == 4
-    )
+    assert (cache.built, cache.reused) == (1, 2) and b2.rhs_function is a.rhs_function and b2.model.config.seed == 4
     before = worker_loop_cache().reused
     infos = [execute_run(run_name(c), c.to_dict(), str(tmp_path)) for c in (c0, c1)]
     assert all(i["ok"] for i in infos) and worker_loop_cache().reused > before and infos[1]["loops_reused"] >= 1

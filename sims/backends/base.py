@@ -24,17 +24,16 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from functools import cached_property
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
 
+from lbgnn_sym._validation import as_float_array
 from lbgnn_sym.fast_call import BufferedFunction
 from sims.model import control
-from sims.model.closed_loop import SIGNAL_NAMES
+from sims.model.closed_loop import SIGNAL_NAMES, ClosedLoop
 
-if TYPE_CHECKING:
-    from sims.model.closed_loop import ClosedLoop
 
 __all__ = ["Backend", "SIGNAL_NAMES"]
 
@@ -118,12 +117,24 @@ class Backend(ABC):
         return False
 
     def share_symbolic_parts(self, other: Backend) -> None:
-        """Take over ``other``'s built parts (:data:`SHARED_PARTS`), same graph-defining configuration."""
+        """Take over ``other``'s built parts (its model's stages and :data:`SHARED_PARTS`).
+
+        For backends of the same name on loops whose configurations differ only
+        in fields that do not change the graph (seed, horizon, tolerances).
+        """
+        if type(other) is not type(self):
+            raise ValueError(f"other: expected a {type(self).__name__}, got {type(other).__name__}")
+        self.model.share_symbolic_parts(other.model)
         for part in self.SHARED_PARTS:
             if part in other.__dict__:
                 self.__dict__[part] = other.__dict__[part]
 
     # ------------------------------------------------------------ numerics
+    def rhs(self, x) -> np.ndarray:
+        """ẋ at one state (numpy, shape (size,)), from :attr:`ode_function`."""
+        x = as_float_array(x, "x", (self.model.layout.size,), finite=False)
+        return np.asarray(self.ode_function(x), dtype=float).reshape(-1)
+
     @cached_property
     def _signals_callers(self) -> dict[int, BufferedFunction]:
         return {}
@@ -136,7 +147,12 @@ class Backend(ABC):
         return self._signals_callers[K]
 
     def signals(self, X) -> dict[str, np.ndarray]:
-        """The signals at states ``X`` (``(size,)`` or ``(K, size)``); see :meth:`ClosedLoop.signals`."""
+        """u, Φ̂1, Φ̂2, the projection flags, q̂̈0 and h at states ``X`` (``(size,)`` or ``(K, size)``).
+
+        Returns arrays ``(K, N, 3)`` for u, phi1, phi2, qhat0dd, h and a bool
+        array ``projection_active`` ``(K, N, 2)`` (Φ1's flag, Φ2's flag); the
+        leading K axis is dropped for a single state.
+        """
         X = np.asarray(X, dtype=float)
         single = X.ndim == 1
         X = np.atleast_2d(X)

@@ -31,7 +31,7 @@ A failing run writes ``error.json`` and the sweep goes on.
 Worker processes reuse the closed loop's CasADi graph and Functions across
 runs that differ only in seed, horizon, initial state or integrator settings
 (:class:`LoopCache`, one per process), passed to
-:func:`sims.solve.integrate.simulate` as its ``loop_factory`` (also for the
+:func:`sims.solve.integrate.simulate` as its ``backend_factory`` (also for the
 certificate's tighter-tolerance rerun).
 
 Outputs in ``out``: ``results.csv`` and ``results.jsonl`` (one row per run),
@@ -259,36 +259,38 @@ def loop_key(config) -> str:
 
 
 class LoopCache:
-    """Per-process reuse of the closed loop's SX graph and Functions across runs with equal :func:`loop_key`.
+    """Per-process reuse of the closed loop's graphs and Functions across runs with equal :func:`loop_key`.
 
-    ``make(config)`` returns a fresh :class:`sims.model.closed_loop.ClosedLoop` for
-    ``config`` whose symbolic parts (:meth:`~sims.model.closed_loop.ClosedLoop.share_symbolic_parts`)
-    are taken from the first loop built for the same key, so seeds, horizons
-    and tolerances (the certificate's rerun too) do not rebuild the graph. The
-    integrators and their call counters are per run. ``built``/``reused`` count the two cases.
+    ``make(config)`` returns a fresh backend (``config.rhs``) on a fresh
+    :class:`sims.model.closed_loop.ClosedLoop` for ``config``, whose symbolic
+    parts (:meth:`sims.backends.Backend.share_symbolic_parts`) are taken from
+    the first backend built for the same key, so seeds, horizons and
+    tolerances (the certificate's rerun too) do not rebuild the graph. The
+    integrators and their call counters are per run. ``built``/``reused``
+    count the two cases.
     """
 
     def __init__(self, maxsize: int = 8):
         self.maxsize = maxsize
-        self._loops: dict = {}
+        self._templates: dict = {}
         self.built = 0
         self.reused = 0
 
     def make(self, config):
-        from sims.model.closed_loop import ClosedLoop
+        from sims.solve.integrate import default_backend
 
         key = loop_key(config)
-        loop = ClosedLoop(config)
-        template = self._loops.get(key)
+        backend = default_backend(config)
+        template = self._templates.get(key)
         if template is None:
             self.built += 1
-            if len(self._loops) >= self.maxsize:
-                self._loops.pop(next(iter(self._loops)))
-            self._loops[key] = loop
+            if len(self._templates) >= self.maxsize:
+                self._templates.pop(next(iter(self._templates)))
+            self._templates[key] = backend
         else:
             self.reused += 1
-            loop.share_symbolic_parts(template)
-        return loop
+            backend.share_symbolic_parts(template)
+        return backend
 
 
 @functools.lru_cache(maxsize=1)
@@ -315,7 +317,7 @@ def execute_run(name: str, config_dict: dict, out: str, rerun: bool = False, plo
     reused0 = cache.reused
     try:
         cfg = SimConfig.from_dict(dict(config_dict))
-        reuse = functools.partial(simulate, loop_factory=cache.make)
+        reuse = functools.partial(simulate, backend_factory=cache.make)
         result = reuse(cfg, progress=False)
         outputs = write_run_outputs(
             result, directory, certify=True, plots=plots, rerun=rerun, options=options, simulate=reuse

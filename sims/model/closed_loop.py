@@ -50,7 +50,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -63,10 +63,7 @@ from lbgnn_sym.paper.setting import initial_positions
 from . import control
 from .config import SimConfig
 
-if TYPE_CHECKING:
-    from sims.backends.base import Backend
-
-__all__ = ["StateLayout", "ClosedLoop", "SIGNAL_NAMES", "SEED_OFFSET_PHI2"]
+__all__ = ["StateLayout", "ClosedLoop", "NetworkTerms", "SIGNAL_NAMES", "SEED_OFFSET_PHI2"]
 
 # Φ1's weights are drawn with numpy.random.default_rng(seed), Φ2's with
 # default_rng(seed + SEED_OFFSET_PHI2), so the two networks never share a
@@ -76,6 +73,23 @@ SEED_OFFSET_PHI2 = 1_000_003
 #: Outputs of every backend's ``signals`` Function, in order: u, φ̂1, φ̂2, q̂̈0 and h are ``3 x N``;
 #: the projection flags ``active1``, ``active2`` are ``1 x N`` (1.0 where the projection acts).
 SIGNAL_NAMES = ("u", "phi1", "phi2", "active1", "active2", "qhat0dd", "h")
+
+
+class NetworkTerms(Protocol):
+    """What :meth:`ClosedLoop.assemble` needs from a backend (:class:`sims.backends.Backend` implements it).
+
+    ``symbolic``: ``casadi.SX`` or ``casadi.MX``, the type of the state symbol;
+    ``network_terms(net, kappa, theta, w) -> (phi, correction, gradient)``
+    (``d_out x N``, ``d_out x N``, ``p x N``; see
+    :func:`sims.model.control.network_terms`); ``project(theta, aleph,
+    theta_bar, margin) -> (Proj(θ, ℵ) p x N, active 1 x N)`` (eq. ``proj``).
+    """
+
+    symbolic: type
+
+    def network_terms(self, net, kappa, theta, w) -> tuple: ...
+
+    def project(self, theta, aleph, theta_bar: float, margin: float) -> tuple: ...
 
 
 @dataclass(frozen=True)
@@ -166,9 +180,9 @@ class ClosedLoop:
     ``build_time_s`` (seconds spent building graphs and Functions, summed
     over every backend of this loop). Building is lazy (first use).
 
-    The right-hand side comes from a backend: :attr:`backend` is the one
-    ``config.rhs`` names, :meth:`backend_for` gives any other (each built
-    once per loop).
+    The model only: a backend (:func:`sims.backends.make_backend`) turns it
+    into right-hand-side and signal Functions, and :mod:`sims.solve`
+    integrates them.
     """
 
     def __init__(self, config: SimConfig):
@@ -182,7 +196,6 @@ class ClosedLoop:
         self.net2 = make_network(config.phi2, self.adjacency, 2 * n * N, n, config.hidden_for(config.phi2))
         self.layout = StateLayout(N, self.net1.n_params, self.net2.n_params, n)
         self.build_time_s = 0.0
-        self._backends: dict[str, Backend] = {}
 
     # ------------------------------------------------------------ initial state
     def initial_weights(self) -> tuple[np.ndarray, np.ndarray]:
@@ -284,7 +297,7 @@ class ClosedLoop:
 
         return self.timed(build)
 
-    def assemble(self, backend: Backend) -> dict:
+    def assemble(self, backend: NetworkTerms) -> dict:
         """The closed-loop equations in one symbol ``x``, with ``backend``'s network terms and projection.
 
         Returns ``{"x", "ode", "u", "phi1", "phi2", "active1", "active2",
@@ -320,43 +333,12 @@ class ClosedLoop:
             "aleph2": al2,
         }
 
-    # ------------------------------------------------------------ backends
-    @property
-    def backend(self) -> Backend:
-        """The backend ``config.rhs`` names (:func:`sims.backends.make_backend`), built once."""
-        return self.backend_for(self.config.rhs)
-
-    def backend_for(self, name: str) -> Backend:
-        """The backend called ``name`` for this loop (one of :data:`sims.backends.BACKENDS`), built once."""
-        if name not in self._backends:
-            from sims.backends import make_backend
-
-            self._backends[name] = make_backend(name, self)
-        return self._backends[name]
-
     def share_symbolic_parts(self, template: ClosedLoop) -> None:
-        """Reuse ``template``'s built graphs and Functions (same graph-defining configuration).
+        """Reuse ``template``'s built stages (:attr:`error_stage`, :attr:`output_stage`).
 
-        The stages and every backend's symbolic parts are taken over; per-run
-        state (the integrators' call counters) is not.
+        For loops whose configurations differ only in fields that do not
+        change the graph (seed, horizon, tolerances).
         """
         for part in ("error_stage", "output_stage"):
             if part in template.__dict__:
                 self.__dict__[part] = template.__dict__[part]
-        for name, other in template._backends.items():
-            self.backend_for(name).share_symbolic_parts(other)
-
-    # ------------------------------------------------------------ numerics
-    def rhs(self, x) -> np.ndarray:
-        """ẋ at one state (numpy, shape (size,)), from :attr:`backend`."""
-        x = as_float_array(x, "x", (self.layout.size,), finite=False)
-        return np.asarray(self.backend.ode_function(x), dtype=float).reshape(-1)
-
-    def signals(self, X) -> dict[str, np.ndarray]:
-        """u, Φ̂1, Φ̂2, the projection flags, q̂̈0 and h at states ``X`` (``(size,)`` or ``(K, size)``), from :attr:`backend`.
-
-        Returns arrays ``(K, N, 3)`` for u, phi1, phi2, qhat0dd, h and a bool
-        array ``projection_active`` ``(K, N, 2)`` (Φ1's flag, Φ2's flag); the
-        leading K axis is dropped for a single state.
-        """
-        return self.backend.signals(X)

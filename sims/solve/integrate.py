@@ -31,13 +31,19 @@ import numpy as np
 
 from lbgnn_sym.paper.dynamics import level_neighbours
 from lbgnn_sym.progress import Progress
+from sims.backends import Backend, make_backend
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
 
 from .adapter import ChunkStepper
 from .result import SimResult
 
-__all__ = ["simulate", "output_grid"]
+__all__ = ["simulate", "output_grid", "default_backend"]
+
+
+def default_backend(config: SimConfig) -> Backend:
+    """The backend ``config.rhs`` names, on a new :class:`~sims.model.closed_loop.ClosedLoop` for ``config``."""
+    return make_backend(config.rhs, ClosedLoop(config))
 
 
 def output_grid(config: SimConfig) -> np.ndarray:
@@ -46,7 +52,7 @@ def output_grid(config: SimConfig) -> np.ndarray:
     return config.dt_out * np.arange(n + 1)
 
 
-def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=None) -> SimResult:
+def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory=None) -> SimResult:
     """Run the closed loop for ``config`` and return the sampled trajectory.
 
     Parameters
@@ -57,10 +63,11 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     progress : bool or None
         Show the progress bar on stderr (``None``: when stderr is a terminal
         or ``LBGNN_PROGRESS=1``).
-    loop_factory : callable, optional
-        ``loop_factory(config) -> ClosedLoop`` instead of ``ClosedLoop(config)``,
-        so a caller can reuse built CasADi graphs across runs that differ only
-        in seed or integrator settings (:class:`sims.batch.sweep.LoopCache`).
+    backend_factory : callable, optional
+        ``backend_factory(config) -> Backend`` instead of
+        ``make_backend(config.rhs, ClosedLoop(config))``, so a caller can reuse
+        built CasADi graphs across runs that differ only in seed or integrator
+        settings (:class:`sims.batch.sweep.LoopCache`).
 
     Returns
     -------
@@ -87,8 +94,8 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
     if not isinstance(config, SimConfig):
         raise ValueError(f"config: expected a sims.model.config.SimConfig, got {type(config).__name__}")
     wall0 = time.perf_counter()
-    loop = (ClosedLoop if loop_factory is None else loop_factory)(config)
-    backend = loop.backend
+    backend = default_backend(config) if backend_factory is None else backend_factory(config)
+    loop = backend.model
     x0 = loop.initial_state()
     t_grid = output_grid(config)
     n_total = len(t_grid) - 1
@@ -110,11 +117,11 @@ def simulate(config: SimConfig, *, progress: bool | None = None, loop_factory=No
         status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
     else:
         status = "stopped"
-        message = _stop_message(loop, X[outcome.done], t_grid[outcome.done], outcome.failure)
+        message = _stop_message(backend, X[outcome.done], t_grid[outcome.done], outcome.failure)
 
     X = X[: outcome.done + 1]
     sig0 = time.perf_counter()
-    sig = _signals(loop, X)
+    sig = _signals(backend, X)
     signals_time = time.perf_counter() - sig0
     parts = loop.layout.split(X)
     t = t_grid[: X.shape[0]]
@@ -215,16 +222,17 @@ def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float
     return float(np.median(times))
 
 
-def _signals(loop: ClosedLoop, X: np.ndarray, batch: int = 100) -> dict:
-    parts = [loop.signals(X[k : k + batch]) for k in range(0, X.shape[0], batch)]
+def _signals(backend: Backend, X: np.ndarray, batch: int = 100) -> dict:
+    parts = [backend.signals(X[k : k + batch]) for k in range(0, X.shape[0], batch)]
     parts = [p if p["u"].ndim == 3 else {k: v[None] for k, v in p.items()} for p in parts]
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-def _stop_message(loop: ClosedLoop, x_last: np.ndarray, t_last: float, failure: str) -> str:
+def _stop_message(backend: Backend, x_last: np.ndarray, t_last: float, failure: str) -> str:
+    loop = backend.model
     parts = loop.layout.split(x_last)
     dist, pair = level_neighbours(parts["q"], loop.adjacency)
-    rhs = loop.rhs(x_last)
+    rhs = backend.rhs(x_last)
     finite = bool(np.all(np.isfinite(rhs)))
     mode = loop.config.interaction
     msg = f"integration stopped after t = {t_last:.4g} s ({failure}); "
