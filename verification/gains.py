@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -495,11 +496,13 @@ class GainReport:
 
     def summary(self) -> str:
         g = self.inputs
+        where = "" if not self.graph else ": " + self.graph["spec"] + " pinned " + str(self.graph["pinned"])
+        eps = self.eps_choice
         lines = [
-            f"verify-gains ({self.mode}{'' if not self.graph else ': ' + self.graph['spec'] + ' pinned ' + str(self.graph['pinned'])}): "
-            f"N={g.N} n={g.n} L={g.L:g} α1={g.alpha1:g} α2={g.alpha2:g} k1={g.k1:g} k2={g.k2:g} k3={g.k3:g} k4={g.k4:g}",
+            f"verify-gains ({self.mode}{where}): N={g.N} n={g.n} L={g.L:g} α1={g.alpha1:g} α2={g.alpha2:g} "
+            f"k1={g.k1:g} k2={g.k2:g} k3={g.k3:g} k4={g.k4:g}",
             f"  λ_min(H) = {self.lambda_H_min:.6g}   λ_max(H) = {self.lambda_H_max:.6g}",
-            f"  ε choice: {self.eps_choice['how']}  ε1={self.eps_choice['eps1']:.6g} ε2={self.eps_choice['eps2']:.6g} ε3={self.eps_choice['eps3']:.6g}",
+            f"  ε choice: {eps['how']}  ε1={eps['eps1']:.6g} ε2={eps['eps2']:.6g} ε3={eps['eps3']:.6g}",
             f"  ε3 > {self.eps3_min:.6g}   ε1 > {self.eps1_min:.6g}   ε2 < {self.eps2_max:.6g}",
             f"  required k1 > {self.k1_min:.6g}   k2 > {self.k2_min:.6g}"
             + "   ("
@@ -616,27 +619,100 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         lam_min, lam_max = lambda_h_bounds(g.N)
         mode, ginfo = "decentralised", None
     else:
-        A = as_adjacency(graph)
-        if A.shape[0] != g.N:
-            raise ValueError(f"graph: expected {g.N} nodes (N), got {A.shape[0]}")
-        pins = list(range(0, g.N, 2)) if pinned is None else sorted({int(p) for p in pinned})
-        for p in pins:
-            if not 0 <= p < g.N:
-                raise ValueError(f"pinned: expected node indices in 0..{g.N - 1}, got {p}")
-        b = np.zeros(g.N)
-        b[pins] = 1.0
-        lam_min, lam_max = lambda_h_exact(A, b, g.n)
+        lam_min, lam_max, ginfo = _centralised_eigenvalues(g, graph, pinned, graph_spec)
         mode = "centralised"
-        ginfo = {
-            "spec": graph_spec or "adjacency",
-            "pinned": pins,
-            "edges": [[int(i), int(j)] for i, j in zip(*np.nonzero(np.triu(A)))],
-        }
-        bmin, bmax = lambda_h_bounds(g.N)
-        ginfo["lemma_bounds"] = {"lambda_min_bound": bmin, "lambda_max_bound": bmax}
 
     _admissible_given_eps(g, lam_max)
     e1, e2, e3, choice = _choose_eps(g, lam_min, lam_max)
+    suff = _sufficient_conditions(g, lam_min, lam_max, e1, e2, e3, choice)
+
+    lam1 = lambda1(lam_min, g.gamma1, g.gamma2)
+    lam2 = lambda2(lam_max, g.gamma1, g.gamma2)
+    constants: dict[str, Any] = {
+        "lambda1": lam1,
+        "lambda2": lam2,
+        "Gamma1": f"{g.gamma1:g} I_p",
+        "Gamma2": f"{g.gamma2:g} I_p",
+    }
+    missing = _missing_theorem_inputs(g)
+    r_U, r_S = _theorem_constants(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
+    theorem = _theorem_checks(g, suff.lam3, r_U, r_S, missing, constants)
+
+    L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
+    constants["k1_inf_at_L0"] = k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]
+    floor = math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4)))
+    constants["radius_U_floor_over_theta_bar"] = floor
+    findings = _findings(g, mode, lam_min, lam_max, suff, L_tol, constants["k1_inf_at_L0"], floor)
+
+    return GainReport(
+        inputs=g,
+        mode=mode,
+        graph=ginfo,
+        lambda_H_min=lam_min,
+        lambda_H_max=lam_max,
+        eps_choice=choice,
+        eps3_min=suff.e3min,
+        eps1_min=suff.e1min,
+        eps2_max=suff.e2max,
+        k1_min=suff.k1inf if choice["free_eps1_eps3"] else suff.k1_at,
+        k2_min=suff.k2inf if choice["free_eps2"] else suff.k2_at,
+        k1_inf=suff.k1inf,
+        k2_inf=suff.k2inf,
+        k1_min_at_eps=suff.k1_at,
+        k2_min_at_eps=suff.k2_at,
+        lambda3=suff.lam3,
+        lambda3_terms=suff.terms,
+        conditions=suff.conditions,
+        theorem=tuple(theorem),
+        constants=constants,
+        missing_inputs=tuple(missing),
+        L_tolerable=L_tol,
+        findings=tuple(findings),
+    )
+
+
+def _centralised_eigenvalues(g: GainInputs, graph, pinned, graph_spec: str | None) -> tuple[float, float, dict]:
+    """λ_min(H), λ_max(H) of ``graph`` with ``pinned`` (default: the even agents) and the report's graph entry."""
+    A = as_adjacency(graph)
+    if A.shape[0] != g.N:
+        raise ValueError(f"graph: expected {g.N} nodes (N), got {A.shape[0]}")
+    pins = list(range(0, g.N, 2)) if pinned is None else sorted({int(p) for p in pinned})
+    for p in pins:
+        if not 0 <= p < g.N:
+            raise ValueError(f"pinned: expected node indices in 0..{g.N - 1}, got {p}")
+    b = np.zeros(g.N)
+    b[pins] = 1.0
+    lam_min, lam_max = lambda_h_exact(A, b, g.n)
+    bmin, bmax = lambda_h_bounds(g.N)
+    ginfo = {
+        "spec": graph_spec or "adjacency",
+        "pinned": pins,
+        "edges": [[int(i), int(j)] for i, j in zip(*np.nonzero(np.triu(A)), strict=True)],
+        "lemma_bounds": {"lambda_min_bound": bmin, "lambda_max_bound": bmax},
+    }
+    return lam_min, lam_max, ginfo
+
+
+@dataclass(frozen=True)
+class _Sufficient:
+    """The ε bounds, the k thresholds, the λ3 terms and the checks of eqs. ``epsilon3`` … ``k2``, ``lambda-3``."""
+
+    e3min: float
+    e1min: float
+    e2max: float
+    k1_at: float
+    k2_at: float
+    k1inf: float
+    k2inf: float
+    terms: tuple[float, ...]
+    lam3: float
+    conditions: tuple[Check, ...]
+
+
+def _sufficient_conditions(
+    g: GainInputs, lam_min: float, lam_max: float, e1: float, e2: float, e3: float, choice: dict
+) -> _Sufficient:
+    """The sufficient gain conditions at the chosen ε (and, for a free ε, the 'exists ε' form of eqs. k1, k2)."""
     args = (g.N, g.L, g.alpha1)
     e3min = epsilon3_min(*args, lam_max)
     e1min = epsilon1_min(*args, lam_max, e3) if e3 > e3min else float("inf")
@@ -647,7 +723,6 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
     k2inf = k2_infimum(g.alpha2)[0]
     terms = lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, e1, e2, e3)
     lam3 = min(terms)
-
     conds = [
         compare("epsilon3", e3, ">", e3min),
         compare("epsilon1", e1, ">", e1min),
@@ -660,47 +735,76 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
     if choice["free_eps2"]:
         conds.append(compare("k2 > inf over admissible eps (exists eps)", g.k2, ">", k2inf))
     conds.append(compare("lambda-3 > 0", lam3, ">", 0.0, evidence={"terms": list(terms)}))
+    return _Sufficient(e3min, e1min, e2max, k1_at, k2_at, k1inf, k2inf, terms, lam3, tuple(conds))
 
-    # ---- Theorem-1 constants
-    lam1 = lambda1(lam_min, g.gamma1, g.gamma2)
-    lam2 = lambda2(lam_max, g.gamma1, g.gamma2)
-    constants = {"lambda1": lam1, "lambda2": lam2, "Gamma1": f"{g.gamma1:g} I_p", "Gamma2": f"{g.gamma2:g} I_p"}
-    theorem: list[Check] = []
-    need_ups = {"eps_bar1": g.eps_bar1, "eps_bar2": g.eps_bar2, "theta_bar": g.theta_bar, "eps4": g.eps4}
-    missing = [k for k, v in need_ups.items() if v is None]
+
+#: Inputs of eq. ``upsilon-ball`` (υ).
+_UPSILON_INPUTS = ("eps_bar1", "eps_bar2", "theta_bar", "eps4")
+
+
+def _missing_theorem_inputs(g: GainInputs) -> list[str]:
+    """The optional Theorem-1 inputs that are not given (υ's, then λ4, then ρ)."""
+    missing = [k for k in _UPSILON_INPUTS if getattr(g, k) is None]
     if g.lambda4 is None:
         missing.append("lambda4")
     if g.rho is None:
         missing.append("rho")
-    ups = rU = cz = rS = float("nan")
-    if not any(k in missing for k in need_ups):
+    return missing
+
+
+def _theorem_constants(
+    g: GainInputs,
+    lam_min: float,
+    lam_max: float,
+    lam3: float,
+    lam1: float,
+    lam2: float,
+    missing: list[str],
+    constants: dict[str, Any],
+) -> tuple[float, float]:
+    """Add υ, the radius of 𝒰, λ3 − λ4 − ρ(0), c_ζ and the radius of 𝒮 to ``constants`` as far as the inputs allow.
+
+    Returns ``(radius_U, radius_S)``, NaN where not computed.
+    """
+    ups = r_U = r_S = float("nan")
+    if not any(k in missing for k in _UPSILON_INPUTS):
+        assert g.eps_bar1 is not None and g.eps_bar2 is not None and g.theta_bar is not None and g.eps4 is not None
         ups = upsilon(g.N, lam_min, lam_max, g.k1, g.k2, g.k3, g.k4, g.eps_bar1, g.eps_bar2, g.theta_bar, g.eps4)
         constants["upsilon"] = ups
     if "upsilon" in constants and g.lambda4 is not None:
-        rU = final_set_radius(lam1, lam2, ups, g.lambda4)
-        constants["radius_U"] = rU
+        r_U = final_set_radius(lam1, lam2, ups, g.lambda4)
+        constants["radius_U"] = r_U
     if g.rho is not None and g.lambda4 is not None:
-        arg = lam3 - g.lambda4 - g.rho(0.0)
-        constants["lambda3_minus_lambda4_minus_rho0"] = arg
-        theorem.append(compare("compact-domain nonempty: lambda3 - lambda4 - rho(0) > 0", arg, ">", 0.0))
+        constants["lambda3_minus_lambda4_minus_rho0"] = lam3 - g.lambda4 - g.rho(0.0)
         cz = compact_domain_radius(lam3, g.lambda4, g.rho)
         constants["c_zeta"] = cz
         if "upsilon" in constants:
-            rS = (
+            r_S = (
                 initial_set_radius(lam1, lam2, cz, ups, g.lambda4)
                 if math.isfinite(cz)
                 else (float("inf") if cz == float("inf") else float("nan"))
             )
-            constants["radius_S"] = rS
+            constants["radius_S"] = r_S
+    return r_U, r_S
+
+
+def _theorem_checks(
+    g: GainInputs, lam3: float, r_U: float, r_S: float, missing: list[str], constants: dict[str, Any]
+) -> list[Check]:
+    """Eq. ``compact-domain`` (𝒟 nonempty), Theorem 1's λ3 > λ4 + ρ(radius of 𝒰) and eq. ``initial-conditions``."""
+    theorem: list[Check] = []
+    if g.rho is not None and g.lambda4 is not None:
+        arg = constants["lambda3_minus_lambda4_minus_rho0"]
+        theorem.append(compare("compact-domain nonempty: lambda3 - lambda4 - rho(0) > 0", arg, ">", 0.0))
     reason_missing = "missing inputs: " + ", ".join(missing)
-    if math.isfinite(rU) and g.rho is not None:
+    if math.isfinite(r_U) and g.rho is not None and g.lambda4 is not None:
         theorem.append(
             compare(
                 "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
                 lam3,
                 ">",
-                g.lambda4 + g.rho(rU),
-                evidence={"radius_U": rU},
+                g.lambda4 + g.rho(r_U),
+                evidence={"radius_U": r_U},
             )
         )
     else:
@@ -723,17 +827,20 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
             )
         )
     elif "radius_S" in constants:
-        if rS == float("inf"):
+        if r_S == float("inf"):
             theorem.append(
                 Check(
                     "initial-conditions: S nonempty",
                     Verdict.HOLDS,
-                    {"radius_S": rS},
-                    reason="rho constant: the bound holds on the whole space (rho-bar not invertible; the paper wants rho strictly increasing)",
+                    {"radius_S": r_S},
+                    reason=(
+                        "rho constant: the bound holds on the whole space "
+                        "(rho-bar not invertible; the paper wants rho strictly increasing)"
+                    ),
                 )
             )
         else:
-            theorem.append(compare("initial-conditions: S nonempty (radius_S > 0)", rS, ">", 0.0))
+            theorem.append(compare("initial-conditions: S nonempty (radius_S > 0)", r_S, ">", 0.0))
     else:
         theorem.append(
             Check(
@@ -743,61 +850,48 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
                 reason=reason_missing,
             )
         )
+    return theorem
 
-    L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
-    constants["k1_inf_at_L0"] = k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]
+
+def _findings(
+    g: GainInputs,
+    mode: str,
+    lam_min: float,
+    lam_max: float,
+    suff: _Sufficient,
+    L_tol: float | None,
+    k1_inf_at_L0: float,
+    floor: float,
+) -> list[str]:
+    """The report's plain-language findings: what the numbers mean for the given gains."""
+    k1inf, k2inf = suff.k1inf, suff.k2inf
     findings = []
     if mode == "decentralised":
         findings.append(
-            f"lambda_H_min = {lam_min:.6g} is the lemma's value 2(1+cos(2N pi/(2N+1))) (a lower bound over graphs and pinnings); "
+            f"lambda_H_min = {lam_min:.6g} is the lemma's value 2(1+cos(2N pi/(2N+1))) "
+            "(a lower bound over graphs and pinnings); "
             f"lambda_H_max = N+1 = {lam_max:g} is an upper bound; both are used in the conservative direction"
         )
-    k1_ok = g.k1 > k1inf
-    if k1_ok:
+    if g.k1 > k1inf:
         findings.append(f"k1 = {g.k1:g} > inf k1 = {k1inf:.6g}: eq. k1 can be met")
     else:
         findings.append(
-            f"k1 = {g.k1:g} violates eq. k1 for every admissible eps: inf k1 = {k1inf:.6g} ({k1inf / g.k1:.3g} x the given k1)"
+            f"k1 = {g.k1:g} violates eq. k1 for every admissible eps: "
+            f"inf k1 = {k1inf:.6g} ({k1inf / g.k1:.3g} x the given k1)"
         )
     findings.append(
         f"k2 = {g.k2:g} {'>' if g.k2 > k2inf else '<='} inf k2 = 2 alpha2 + (1+alpha2^2)^2/(2 alpha2) = {k2inf:.6g}"
     )
     if L_tol is None:
         findings.append(
-            f"no Lipschitz constant L >= 0 is tolerable with k1 = {g.k1:g} (even L = 0 needs k1 > {k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]:.6g})"
+            f"no Lipschitz constant L >= 0 is tolerable with k1 = {g.k1:g} (even L = 0 needs k1 > {k1_inf_at_L0:.6g})"
         )
     else:
         findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
     findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))
-    floor = math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4)))
-    constants["radius_U_floor_over_theta_bar"] = floor
     findings.append(
         f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
-        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar (from the theta_bar term of eq. upsilon-ball)"
+        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
+        "(from the theta_bar term of eq. upsilon-ball)"
     )
-
-    return GainReport(
-        inputs=g,
-        mode=mode,
-        graph=ginfo,
-        lambda_H_min=lam_min,
-        lambda_H_max=lam_max,
-        eps_choice=choice,
-        eps3_min=e3min,
-        eps1_min=e1min,
-        eps2_max=e2max,
-        k1_min=k1inf if choice["free_eps1_eps3"] else k1_at,
-        k2_min=k2inf if choice["free_eps2"] else k2_at,
-        k1_inf=k1inf,
-        k2_inf=k2inf,
-        k1_min_at_eps=k1_at,
-        k2_min_at_eps=k2_at,
-        lambda3=lam3,
-        lambda3_terms=terms,
-        conditions=tuple(conds),
-        theorem=tuple(theorem),
-        constants=constants,
-        missing_inputs=tuple(missing),
-        L_tolerable=L_tol,
-        findings=tuple(findings),
-    )
+    return findings
