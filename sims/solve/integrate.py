@@ -154,14 +154,15 @@ def _call_stats(stepper: ChunkStepper, config: SimConfig, K: int) -> dict:
     """``n_steps``, ``n_rhs``, the time inside the right-hand side and where it was called from."""
     tot = stepper.stats.total
     cb = stepper.field.callback
+    fixed = stepper.field.method.fixed_step  # RK4: 4 right-hand sides per step, no integrator statistics
     if cb is None:  # C calls C: nothing counts or times the calls, the integrator's stats do
         rk4_steps = (K - 1) * config.rk_substeps
-        n_rhs = int(tot["nfevals"]) if config.method != "rk4" else 4 * rk4_steps
-        n_steps = int(tot["nsteps"]) if config.method != "rk4" else rk4_steps
+        n_rhs = 4 * rk4_steps if fixed else int(tot["nfevals"])
+        n_steps = rk4_steps if fixed else int(tot["nsteps"])
         rhs_total = None
     else:
         n_rhs = int(cb.n_eval)  # counted where the integrator calls the vector field
-        n_steps = int(tot["nsteps"]) if config.method != "rk4" else n_rhs // 4
+        n_steps = n_rhs // 4 if fixed else int(tot["nsteps"])
         rhs_total = cb.eval_time_s
     return {
         "n_steps": n_steps,
