@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 from lbgnn_sym.graph import graph_from_spec, parse_node_list
@@ -50,11 +51,11 @@ def _configure_gains(p: argparse.ArgumentParser) -> None:
 
 
 def _run_gains(args) -> Report:
-    from verification.gains import GainInputs, verify_gains
+    from verification.gains import GainInputs, Rho, verify_gains
 
     if args.rho is not None and args.rho0 is not None:
         raise ValueError("rho: give either --rho or --rho0, not both")
-    rho = args.rho if args.rho is not None else ((args.rho0,) if args.rho0 is not None else None)
+    coefficients = args.rho if args.rho is not None else ((args.rho0,) if args.rho0 is not None else None)
     inputs = GainInputs(
         N=args.N,
         n=args.n,
@@ -75,8 +76,9 @@ def _run_gains(args) -> Report:
         theta_bar=args.theta_bar,
         eps4=args.eps4,
         lambda4=args.lambda4,
-        rho=rho,
     )
+    if coefficients is not None:  # ρ is validated after the other inputs, as GainInputs orders its own checks
+        inputs = replace(inputs, rho=Rho(coefficients))
     if args.graph is None:
         if args.pinned is not None:
             raise ValueError("pinned: only meaningful with --graph (centralised mode)")
