@@ -13,7 +13,7 @@
 Both follow CONVENTIONS.md exactly (weight layout, appended 1 summed by the
 aggregation, softmax over N̄_i without LeakyReLU, output layer without
 aggregation) and are checked against :class:`lbgnn_sym.networks.Network` before
-any timing (see :func:`benchmarks.kernels.verify`).
+any timing (see :func:`benchmarks.kernels.agreement`).
 
 Summed products (eqs. ``aleph-1-i``/``aleph-2-i``, ``observer``):
 (Σ_j ∇_{θ_j}φ_i)ᵀ w_i is the gradient, with respect to a perturbation δ_i
@@ -29,7 +29,7 @@ import casadi as ca
 __all__ = ["pernode_expression", "pernode_functions", "jax_available", "jax_functions", "padded_members"]
 
 
-# The per-node kernels are the simulator's own (one home: sims.backends.local).
+# The per-node kernels are the simulator's own (one home: sims.backends.kernels).
 from sims.backends.kernels import gat_kernel, layer_kernel, output_kernel, padded_members  # noqa: E402
 
 

@@ -18,8 +18,19 @@ import statistics
 import time
 import tracemalloc
 from contextlib import contextmanager
+from numbers import Integral, Real
 
-__all__ = ["median_time", "machine", "peak_rss_mib", "measure_build", "relative_error", "TOLERANCE"]
+__all__ = [
+    "median_time",
+    "machine",
+    "peak_rss_mib",
+    "measure_build",
+    "relative_error",
+    "check_count",
+    "check_positive",
+    "as_vector",
+    "TOLERANCE",
+]
 
 #: Largest :func:`relative_error` against the reference with which a formulation is still timed.
 TOLERANCE = 1e-10
@@ -36,6 +47,38 @@ def relative_error(got, ref) -> float:
     if not (np.all(np.isfinite(got)) and np.all(np.isfinite(ref))):
         return float("nan")
     return float(np.max(np.abs(got - ref)) / max(1.0, float(np.max(np.abs(ref)))))
+
+
+def check_count(value, name: str, *, minimum: int = 0) -> int:
+    """``value`` as an ``int`` ≥ ``minimum``; ``ValueError`` naming ``name`` for bools, non-integers and smaller values."""
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value}")
+    return int(value)
+
+
+def check_positive(value, name: str) -> float:
+    """``value`` as a finite ``float`` > 0; ``ValueError`` naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ValueError(f"{name}: expected a real number, got {value!r}")
+    value = float(value)
+    if not (0.0 < value < float("inf")):
+        raise ValueError(f"{name}: expected a finite positive number (> 0), got {value}")
+    return value
+
+
+def as_vector(value, name: str, size: int):
+    """``value`` as a float64 vector of exactly ``size`` entries (no broadcasting); ``ValueError`` naming ``name``."""
+    import numpy as np
+
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a real numeric array, got {type(value).__name__}") from exc
+    if arr.shape != (size,):
+        raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
+    return arr
 
 
 def median_time(call, *, budget_s: float = 0.5, min_calls: int = 5, max_calls: int = 2000) -> dict:

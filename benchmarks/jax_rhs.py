@@ -2,9 +2,9 @@
 
 :func:`jax_rhs_function` returns a ``jax.jit``-compiled ``f(x[size]) -> ẋ[size]``
 computing the vector field of ``make_backend("monolithic", loop).rhs_function``
-(:meth:`sims.model.closed_loop.ClosedLoop.expressions`; same state layout,
-:class:`sims.model.closed_loop.StateLayout`), in float64. The equations (labels of
-``lbgnn-paper.tex``) are assembled as in :func:`sims.backends.local.local_loop_expressions`:
+(the equations of :meth:`sims.model.closed_loop.ClosedLoop.assemble`; same state
+layout, :class:`sims.model.closed_loop.StateLayout`), in float64. The equations
+(labels of ``lbgnn-paper.tex``) are assembled in the stages of ``assemble``:
 
 * pre: s1 (:func:`sims.model.control.observer_feedback`, eq. ``observer``),
   r2 = ê̇ + α2 ê (``aux-state-est-reg-error``), Φ2's masked input R
@@ -15,7 +15,7 @@ computing the vector field of ``make_backend("monolithic", loop).rhs_function``
   (``formulation``): ``"local"`` (default, :func:`local_terms`): one per-agent
   kernel on the ego-first closed neighbourhood, ``vmap``-ped over the agents,
   with one ``jvp`` (correction) and one ``vjp`` (product) per agent, as
-  :func:`sims.backends.local._kernel` does in CasADi; ``"replicas"``: the ``terms``
+  :func:`sims.backends.kernels.local_network_terms` does in CasADi; ``"replicas"``: the ``terms``
   of :func:`benchmarks.formulations.jax_functions` (``vmap`` over agents of
   ``jvp``/``grad`` of the whole ensemble's forward pass);
 * post: q̂̈0 (``observer``), u (``controller``), h (``agent-dynamics``,
@@ -104,7 +104,8 @@ __all__ = [
     "TOLERANCE",
 ]
 
-from .harness import TOLERANCE, relative_error  # the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
+# the benchmark times the peer only if check_jax_rhs(...) <= TOLERANCE
+from .harness import TOLERANCE, as_vector, check_count, check_positive, relative_error
 
 _ARCHS = ("gat", "gnn", "dnn")
 
@@ -157,7 +158,10 @@ def _support_rows(net, kappa_support: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _masked_softmax(c, mask):
-    """Softmax over the entries with mask 1 (masked entries get exactly 0), as sims.backends.local.gat_kernel."""
+    """Softmax over the entries with mask 1 (masked entries get exactly 0).
+
+    As in :func:`sims.backends.kernels.gat_kernel`.
+    """
     import jax.numpy as jnp
 
     c = mask * c + (1 - mask) * c[0]
@@ -170,7 +174,7 @@ def local_terms(net, kappa_support=None):
 
     Same meaning as :func:`sims.model.control.network_terms` (shapes ``d_in x N``,
     ``p x N``, ``d_out x N`` in; ``d_out x N``, ``d_out x N``, ``p x N`` out)
-    for a GNN or GAT with two hidden layers, as :func:`sims.backends.local._kernel`:
+    for a GNN or GAT with two hidden layers, as :func:`sims.backends.kernels.local_network_terms`:
     φ_i depends on θ_j (j ∈ N̄_i) only through their layer-0 blocks, so agent
     i's kernel takes its own θ_i (for W^(1), W^(2), a^(1)) and, for every
     member m of its ego-first padded closed neighbourhood, the rows of
@@ -415,10 +419,8 @@ def jax_rhs_function(loop, formulation: str = "local"):
 def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
     """``(n_states, size)`` states: x(0) with positions/velocities (q, q̇, q̂0, q̂̇0, q0, q̇0) moved by N(0, 1)
     (m, m/s) and weights by N(0, 0.3²), from ``numpy.random.default_rng(seed)``."""
-    from lbgnn_sym._validation import check_int
-
-    n_states = check_int(n_states, "n_states", minimum=1)
-    seed = check_int(seed, "seed", minimum=0)
+    n_states = check_count(n_states, "n_states", minimum=1)
+    seed = check_count(seed, "seed", minimum=0)
     rng = np.random.default_rng(seed)
     x0 = loop.initial_state()
     n_small = loop.layout.theta1.start
@@ -475,14 +477,12 @@ def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None, formulation: str 
     """
     import jax
 
-    from lbgnn_sym._validation import as_float_array, check_positive
-
     from .harness import median_time
 
     _check_loop(loop)
     budget_s = check_positive(budget_s, "budget_s")
     size = loop.layout.size
-    x = random_states(loop, 1, 1)[0] if x is None else as_float_array(x, "x", (size,), finite=False)
+    x = random_states(loop, 1, 1)[0] if x is None else as_vector(x, "x", size)
     f = jax_rhs_function(loop, formulation) if fn is None else fn
     xj = jax.device_put(np.asarray(x, dtype=np.float64))
     t0 = time.perf_counter()

@@ -1,8 +1,8 @@
-"""Per-agent local network kernels for the closed loop (k = 2): now library code in :mod:`sims.backends.local`.
+"""Per-agent local network kernels for the closed loop (k = 2): now library code in :mod:`sims.backends.kernels`.
 
 This module keeps the benchmark's names: :func:`ego_members`,
 :func:`local_network_terms` and :func:`local_terms_function` are re-exported
-from :mod:`sims.backends.local` (see its docstring for the formulation), and
+from :mod:`sims.backends.kernels` (see its docstring for the formulation), and
 :func:`reference_terms_function` is the monolithic SX reference the benchmark
 times them against.
 """

@@ -2,12 +2,14 @@
 
 Rows per (Φ1, Φ2) pair, all in one process so the ratios compare like with like:
 
-* **reference** — the monolithic SX Function of issue 5 (``make_backend("monolithic", ClosedLoop).rhs_function``:
-  forward passes and ``jtimes`` products in one graph) in CasADi's VM;
-* **local VM** — the per-agent local kernels of :mod:`sims.backends.local` (MX map of SX
-  kernels) in the VM;
+* **reference** — the monolithic SX Function (``make_backend("monolithic", loop).rhs_function``,
+  :class:`sims.backends.monolithic.MonolithicBackend`: forward passes and ``jtimes`` products in
+  one graph) in CasADi's VM;
+* **local VM** — the per-agent local kernels (:class:`sims.backends.local.LocalBackend`, the MX
+  map of SX kernels of :mod:`sims.backends.kernels`) in the VM;
 * **local compiled** — the library ``rhs="local-compiled"`` runs use
-  (:func:`sims.backends.local.compile_local_loop`: right-hand side and signals in one
+  (``make_backend("local-compiled", loop, cache_dir=...).ode_function``,
+  :class:`sims.backends.compiled.CompiledBackend`: right-hand side and signals in one
   gcc -O1 library), compiled into a fresh cache (cold) and loaded again (warm);
 * **monolithic compiled** (``compile_rhs=True``): the reference compiled, for the record;
 * **JAX** (when ``jax`` is importable and :mod:`benchmarks.jax_rhs` exists): the same
