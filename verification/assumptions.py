@@ -142,7 +142,10 @@ def check_target_bound(
         "target-bound",
         Verdict.INCONCLUSIVE,
         evidence,
-        reason=f"‖q0‖ stays within {growth:.3g}× its initial value over {horizon:g} s; boundedness for all t cannot be decided numerically",
+        reason=(
+            f"‖q0‖ stays within {growth:.3g}× its initial value over {horizon:g} s; "
+            "boundedness for all t cannot be decided numerically"
+        ),
     )
 
 
@@ -175,7 +178,10 @@ def check_lipschitz_along_target(
             "lipschitz",
             Verdict.INCONCLUSIVE,
             evidence,
-            reason=f"the paper gives no L; along its own target trajectory L must be at least {norms[k]:.4g} (at t = {traj.t[keep][k]:.3g} s, from {norms[0]:.3g} at t = 0)",
+            reason=(
+                f"the paper gives no L; along its own target trajectory L must be at least {norms[k]:.4g} "
+                f"(at t = {traj.t[keep][k]:.3g} s, from {norms[0]:.3g} at t = 0)"
+            ),
         )
     L = float(L)
     if L >= norms[k]:
@@ -211,7 +217,10 @@ def check_interaction_continuity() -> Check:
         "h-continuous",
         Verdict.VIOLATED,
         evidence,
-        reason="the printed h_x = Σ 1/(20000 (y_i − y_j)²) is infinite when two neighbours are level, so h is not continuous (eq. agent-dynamics assumes it is)",
+        reason=(
+            "the printed h_x = Σ 1/(20000 (y_i − y_j)²) is infinite when two neighbours are level, "
+            "so h is not continuous (eq. agent-dynamics assumes it is)"
+        ),
         counterexample={"q": q.tolist(), "qd": qd.tolist(), "adjacency": A.tolist()},
     )
 
@@ -240,7 +249,7 @@ def check_initial_levels(
     ang = np.deg2rad(phase_deg + 360.0 * np.arange(n_agents) / n_agents)
     y = radius * np.sin(ang)
     A = named_graph(topology, n_agents)
-    pairs = [(int(i), int(j), float(abs(y[i] - y[j]))) for i, j in zip(*np.nonzero(np.triu(A)))]
+    pairs = [(int(i), int(j), float(abs(y[i] - y[j]))) for i, j in zip(*np.nonzero(np.triu(A)), strict=True)]
     i, j, d = min(pairs, key=lambda r: r[2])
     evidence = {
         "phase_deg": phase_deg,
@@ -254,7 +263,10 @@ def check_initial_levels(
             f"initial-levels(phase={phase_deg:g}°)",
             Verdict.VIOLATED,
             evidence,
-            reason=f"agents {i} and {j} are neighbours on the {topology} and start at the same y: the printed h is infinite at t = 0",
+            reason=(
+                f"agents {i} and {j} are neighbours on the {topology} and start at the same y: "
+                "the printed h is infinite at t = 0"
+            ),
             counterexample={"phase_deg": phase_deg, "agents": [i, j], "y": [float(y[i]), float(y[j])]},
         )
     return Check(
