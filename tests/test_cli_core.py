@@ -70,12 +70,3 @@ def test_jacobian_command_printed_gat_is_flagged(capsys):
     )
     bad = json.loads(capsys.readouterr().out)
     assert bad["verdict"] == "violated" and bad["max_rel_error_paper"] > 0.1
-
-
-def test_readme_python_example_runs():
-    readme = (ROOT / "README.md").read_text()
-    code = readme.split("```python", 1)[1].split("```", 1)[0]
-    namespace: dict = {}
-    exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - the documented example must work
-    net = namespace["net"]
-    assert net.n_params == 939

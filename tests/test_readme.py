@@ -25,3 +25,23 @@ def test_ci_runs_the_linters_before_the_tests():
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     order = [ci.index(cmd) for cmd in ("ruff check .", "ruff format --check .", "\nmypy", "python -m pytest")]
     assert order == sorted(order)
+
+
+def _python_blocks() -> list[str]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return re.findall(r"```python\n(.*?)```", text, re.S)
+
+
+def test_every_python_example_of_the_readme_runs():
+    blocks = _python_blocks()
+    assert len(blocks) >= 2
+    spaces = []
+    for k, code in enumerate(blocks):
+        namespace: dict = {}
+        exec(compile(code, f"README.md python block {k}", "exec"), namespace)  # noqa: S102 - documented examples
+        spaces.append(namespace)
+    net = next(ns["net"] for ns in spaces if "net" in ns)
+    assert net.n_params == 939  # GAT, d_in = 6, hidden (24, 24), d_out = 3: the README's number
+    sim = next(ns for ns in spaces if "result" in ns)
+    assert sim["x0"].shape == (15090,) and sim["backend"].rhs(sim["x0"]).shape == (15090,)
+    assert sim["result"].status == "completed" and sim["result"].t[-1] == 2.0
