@@ -77,7 +77,7 @@ CASADI = Ops(ca.cos, ca.sin, ca.sqrt, ca.fabs, ca.fmax)
 
 
 def target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY):
-    """The three components of the paper's f (Section VI), for any backend.
+    """The three components of the paper's f (section ``sec:simulation``), for any backend.
 
     Arguments are the target's position (m) and velocity (m/s) components
     (numpy arrays of one shape, or CasADi scalars); returns (ẍ0, ÿ0, z̈0) in m/s².
@@ -104,7 +104,8 @@ def target_drift(Q0) -> np.ndarray:
     if arr.ndim not in (1, 2) or arr.shape[-1] != 6:
         raise ValueError(f"Q0: expected shape (6,) or (K, 6), got {arr.shape}")
     arr = as_float_array(arr, "Q0")
-    ax, ay, az = target_drift_terms(*(arr[..., c] for c in range(6)), ops=NUMPY)
+    x0, y0, z0, xd0, yd0, zd0 = (arr[..., c] for c in range(6))
+    ax, ay, az = target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=NUMPY)
     return np.stack([ax, ay, az], axis=-1)
 
 
@@ -210,7 +211,7 @@ def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") 
                 mode,
                 CASADI,
             )
-            acc = [a + t for a, t in zip(acc, terms)]
+            acc = [a + t for a, t in zip(acc, terms, strict=True)]
         out.append(ca.vertcat(*acc))
     return out
 
@@ -224,7 +225,7 @@ def level_neighbours(q, adjacency) -> tuple[float, tuple[int, int] | None]:
     A = as_adjacency(adjacency, name="adjacency")
     q = np.asarray(q, dtype=float)
     best, pair = float("inf"), None
-    for i, j in zip(*np.nonzero(np.triu(A))):
+    for i, j in zip(*np.nonzero(np.triu(A)), strict=True):
         d = abs(float(q[i, 1] - q[j, 1]))
         if d < best:  # NaN positions are skipped
             best, pair = d, (int(i), int(j))

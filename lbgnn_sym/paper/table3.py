@@ -30,6 +30,7 @@ improvement beside it.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 __all__ = [
     "METRICS",
@@ -65,7 +66,7 @@ PAIR_ARCHS = {"dnn+dnn": ("dnn", "dnn"), "gnn+gnn": ("gnn", "gnn"), "gat+gnn": (
 def _row(*values):
     if len(values) != len(METRICS):  # pragma: no cover - guards the transcription
         raise AssertionError("a Table III row has 7 entries")
-    return dict(zip(METRICS, values))
+    return dict(zip(METRICS, values, strict=True))
 
 
 #: Transcribed from ``tab:compare-results`` (values as printed).
@@ -98,7 +99,7 @@ PAPER_TABLE3 = {
 }
 
 #: The improvement claimed in the abstract, sec:simulation and the conclusion (path graph, e_RMS).
-PAPER_CLAIMED_IMPROVEMENT = {"topology": "path", "metric": "e", "gnn+gnn": 20.8, "gat+gnn": 48.1}
+PAPER_CLAIMED_IMPROVEMENT: dict[str, Any] = {"topology": "path", "metric": "e", "gnn+gnn": 20.8, "gat+gnn": 48.1}
 
 
 def _sqrt(x: float) -> float:
@@ -168,7 +169,8 @@ def improvement_analysis(metric: str = "e", tolerance: float = 0.05) -> dict:
     if metric not in METRICS:
         raise ValueError(f"metric: expected one of {', '.join(METRICS)}, got {metric!r}")
     claimed = PAPER_CLAIMED_IMPROVEMENT
-    candidates, matches = {}, []
+    candidates: dict[str, dict[str, dict]] = {}
+    matches: list[tuple[str, str]] = []
     for top in TOPOLOGIES:
         row = PAPER_TABLE3[top]
         candidates[top] = {}
