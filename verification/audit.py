@@ -23,9 +23,10 @@ from __future__ import annotations
 import json
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Protocol
 
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
@@ -64,13 +65,26 @@ class Section:
         )
 
 
+class _Result(Protocol):
+    """What :func:`_as_section` collects from a module: its checks, a text summary and a JSON-ready dict."""
+
+    @property
+    def checks(self) -> Sequence[Check]: ...
+
+    def summary(self) -> str: ...
+
+    def to_dict(self) -> dict: ...
+
+
 def _as_section(key: str, title: str, *results) -> Section:
     """Collect results (objects with ``checks``, ``summary()``, ``to_dict()``), optionally as ``(tag, result)``.
 
     A tag is appended to each check name, so that repeated checks (one per
     topology, say) stay distinguishable in the report.
     """
-    checks, texts, details = [], [], {}
+    checks: list[Check] = []
+    texts: list[str] = []
+    details: dict[str, Any] = {}
     for item in results:
         tag, r = item if isinstance(item, tuple) else (None, item)
         for c in r.checks:
@@ -102,7 +116,7 @@ def section_eigen(quick: bool) -> Section:
     from lbgnn_sym.graph import named_graph
     from verification import eigen_bounds as eb
 
-    parts = [("exhaustive N ≤ 7", eb.exhaustive_bounds(7))]
+    parts: list[tuple[str, _Result]] = [("exhaustive N ≤ 7", eb.exhaustive_bounds(7))]
     trees = (8, 10) if quick else (8, 10, 12, 14)
     parts.append((f"all trees N = {', '.join(map(str, trees))}", _Checks(eb.tree_bounds(trees), "trees")))
     parts.append(
@@ -135,7 +149,8 @@ def section_gains(quick: bool, L: float | None) -> Section:
     note = (
         ""
         if L is not None
-        else "L = 1 is assumed: the paper gives no Lipschitz constant (see section 6 for the L its own target needs).\n\n"
+        else "L = 1 is assumed: the paper gives no Lipschitz constant "
+        "(see section 6 for the L its own target needs).\n\n"
     )
     sec.text = note + "\n\n".join(texts)
     return sec
@@ -198,8 +213,8 @@ def section_claims(quick: bool) -> Section:
             Verdict.VIOLATED,
             evidence,
             reason=(
-                f"Table III (path, e_RMS) gives relative improvements {rel['gnn+gnn']:.1f} % and {rel['gat+gnn']:.1f} %, "
-                f"not the claimed {claimed['gnn+gnn']} % and {claimed['gat+gnn']} %"
+                f"Table III (path, e_RMS) gives relative improvements {rel['gnn+gnn']:.1f} % "
+                f"and {rel['gat+gnn']:.1f} %, not the claimed {claimed['gnn+gnn']} % and {claimed['gat+gnn']} %"
             ),
             counterexample={"topology": "path", "metric": "e_RMS", **evidence},
         )
@@ -266,7 +281,8 @@ class AuditReport:
             "Every check of lbgnn-sym on the setting of *Lyapunov-Based Graph Neural Networks for Adaptive Control of "
             "Multi-Agent Systems* (N = 6, n = 3, the gains and architectures of Section VI).",
             "",
-            f"Overall: **{self.verdict.value}** — {c['holds']} hold, {c['violated']} violated, {c['inconclusive']} inconclusive.",
+            f"Overall: **{self.verdict.value}** — {c['holds']} hold, {c['violated']} violated, "
+            f"{c['inconclusive']} inconclusive.",
             "",
             "| section | verdict | holds | violated | inconclusive | time (s) |",
             "|---|---|---|---|---|---|",
@@ -274,7 +290,8 @@ class AuditReport:
         for s in self.sections:
             n = {v: sum(ch.verdict.value == v for ch in s.checks) for v in ("holds", "violated", "inconclusive")}
             lines.append(
-                f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} | {s.runtime_s:.1f} |"
+                f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} "
+                f"| {s.runtime_s:.1f} |"
             )
         lines += ["", "## What a careful reader of the paper must know", ""]
         lines += ["Every check that does not hold, per section (the first few; the section tables below list all):", ""]
@@ -315,8 +332,9 @@ def run_audit(
 ) -> AuditReport:
     """Run the sections (all, or those named in ``only``) and collect them.
 
-    ``quick`` keeps budgets small (about a minute or two on 2 cores); a
-    section that raises is reported ``inconclusive`` with the error.
+    ``quick`` keeps the search budgets small (``quick=False``: exhaustive
+    searches, more graphs); a section that raises is reported
+    ``inconclusive`` with the error.
     """
     keys = [k for k, _ in SECTIONS]
     if only is not None:

@@ -27,7 +27,8 @@ def _run(args) -> Report:
     md, js = report.write(args.out)
     counts = report.counts()
     lines = [
-        f"lbgnn audit: {report.verdict.value} ({counts['holds']} hold, {counts['violated']} violated, {counts['inconclusive']} inconclusive)"
+        f"lbgnn audit: {report.verdict.value} ({counts['holds']} hold, {counts['violated']} violated, "
+        f"{counts['inconclusive']} inconclusive)"
     ]
     for s in report.sections:
         lines.append(f"  [{s.verdict.value:>12}] {s.title}  ({len(s.checks)} checks, {s.runtime_s:.1f} s)")
