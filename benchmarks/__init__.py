@@ -1,1 +1,4 @@
-"""Benchmark suite of lbgnn-sym (issue 5): run ``python -m benchmarks [--quick] [--json out.json]``."""
+"""Benchmark suite of lbgnn-sym: run ``python -m benchmarks [--quick] [--json out.json]``.
+
+What each section measures and the last recorded figures: ``docs/performance.md``.
+"""

@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--json out.json]``: the performance benchmark of issue 5.
+"""``python -m benchmarks [--quick] [--json out.json]``: the performance benchmark of lbgnn-sym.
 
 Sections (all in one run, so the ratios compare like with like):
 
@@ -13,7 +13,8 @@ Sections (all in one run, so the ratios compare like with like):
 4. scaling of Φ2's forward + summed VJP with N (ring and connected random geometric graphs).
 
 Absolute seconds depend on the machine and on whatever else runs on it: read the ratios.
-Exit status 0 unless a formulation disagreed with the reference (then 1).
+Exit status 0 unless a formulation disagreed with the reference (then 1). The machine
+and the last recorded figures: ``docs/performance.md``.
 """
 
 from __future__ import annotations
@@ -34,13 +35,13 @@ def parse_args(argv=None):
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="small budget, Φ and the terms triple, no monolithic compilation, N ≤ 12 (< 1 min)",
+        help="small budget, Φ and the terms triple, no monolithic compilation, N ≤ 12",
     )
     ap.add_argument("--json", metavar="PATH", help="also write every row as JSON to PATH")
     ap.add_argument("--sections", default="kernels,rhs,scaling", help="comma list of kernels, rhs, scaling")
     ap.add_argument("--budget", type=float, help="seconds of timing per row (default 0.5, quick 0.1)")
     ap.add_argument("--optimization", default="-O1", help="compiler optimisation flag (default -O1)")
-    ap.add_argument("--compile-rhs", action="store_true", help="also compile the monolithic RHS (~100 s of gcc)")
+    ap.add_argument("--compile-rhs", action="store_true", help="also compile the monolithic RHS (one very large C file: slow)")
     ap.add_argument(
         "--sim-seconds",
         type=float,
@@ -68,7 +69,7 @@ def plan(args) -> dict:
     quick = args.quick
     forms = [f for f in FORMULATIONS if not (args.no_jax and f == "jax")]
     if quick:
-        forms = [f for f in forms if f != "sx-gcc"]  # megabytes of C, tens of seconds of gcc each
+        forms = [f for f in forms if f != "sx-gcc"]  # monolithic SX sources are large and slow to compile
     cases = tuple(c for c in PAPER_CASES if c.label != "phi1-gnn") if quick else PAPER_CASES
     if args.cases:
         want = args.cases.split(",")

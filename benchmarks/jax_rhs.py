@@ -1,4 +1,4 @@
-"""The whole closed-loop right-hand side in JAX: the benchmark's external peer (issue 5).
+"""The whole closed-loop right-hand side in JAX: the benchmark's external peer.
 
 :func:`jax_rhs_function` returns a ``jax.jit``-compiled ``f(x[size]) -> ẋ[size]``
 computing the vector field of ``make_backend("monolithic", loop).rhs_function``
@@ -54,28 +54,8 @@ JAX also exploits batching: every agent's layer is one batched product
 graph sums (Ā, L_G + I, the interaction's edge list) are small dense products
 or gathers/scatters with compile-time index arrays.
 
-Measured (2-core machine shared with other benchmarks, pinned to one core,
-XLA's Eigen threading off; errors on 3 random states, see :func:`check_jax_rhs`;
-seconds vary by ±20 % between runs, ratios within a run are the figures):
-
-=========  ======  ===========  ==========  ==========  ======  ===========
-pair       states  formulation  rel. error  median      compile monolithic VM
-=========  ======  ===========  ==========  ==========  ======  ===========
-GAT+GNN    15,090  local        2.0e-14     0.67 ms     4.8 s   2.11 ms
-GAT+GNN    15,090  replicas     2.8e-14     1.44 ms     6.0 s
-GNN+GNN    14,514  local        8.5e-16     0.38 ms     2.3 s   1.27 ms
-GNN+GNN    14,514  replicas     1.1e-15     0.92 ms     3.2 s
-=========  ======  ===========  ==========  ==========  ======  ===========
-
-(an earlier run under more load: local 0.79 / 0.53 ms, VM 2.38 / 1.46 ms).
-GAT+GNN on rings, local: N = 12 (40,542 states) 0.74 ms, 25 (131,256) 2.7 ms,
-50 (442,506) 7.4 ms, 100 (1,605,006) 61 ms; compile 5–6 s at every N; error
-≤ 1e-15 at N = 12, 25. Up to N = 50 the time grows as the weights do; at
-N = 100 the 13 MB state leaves the cache and the element-wise update-law
-and projection passes (each ≈ 5 ms there, memory-bound) take most of it: the
-network terms are 12 ms (Φ2) and 3.4 ms (Φ1). Before the member blocks were
-restricted to their support rows (gathering each member's whole θ) Φ2's terms
-took 152 ms at N = 100.
+The recorded times of both formulations, at the paper's size and on rings up
+to N = 100, are in ``docs/performance.md``.
 
 Timings (:func:`time_jax_rhs`) follow :func:`benchmarks.harness.median_time`:
 ``x`` is converted to a device array once, outside the timed call, and the

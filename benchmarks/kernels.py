@@ -150,8 +150,8 @@ def run_kernels(
     """Time every (case, product, formulation); one dict per row (see the module docstring).
 
     ``compile_products`` limits which products are compiled for ``sx-gcc``
-    and ``mx-map-gcc`` (the monolithic SX sources are megabytes and take
-    tens of seconds each to compile). ``cache_dir=None`` compiles into a fresh
+    and ``mx-map-gcc`` (the monolithic SX sources are large and slow to
+    compile; docs/performance.md). ``cache_dir=None`` compiles into a fresh
     temporary directory, so "cold" is a real cold cache; "warm" is a second
     :func:`compile_function` call on the same directory.
     """
