@@ -19,9 +19,16 @@ import numpy as np
 import sympy as sp
 
 from lbgnn_sym._validation import check_int
-from lbgnn_sym.graph import as_adjacency, interaction_matrix, laplacian, weight_interaction_matrix
+from lbgnn_sym.graph import as_adjacency, laplacian, weight_interaction_matrix
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
-from verification.eigen_bounds.bounds import X, _bound_value, float_margin, paper_bound_max, paper_bound_min
+from verification.eigen_bounds.bounds import (
+    AlgebraicNumber,
+    X,
+    _bound_value,
+    float_margin,
+    paper_bound_max,
+    paper_bound_min,
+)
 from verification.eigen_bounds.decide import _decide_single
 from verification.eigen_bounds.exact import EXACT_MAX_N, integer_charpoly
 from verification.eigen_bounds.graphs import graph6_of
@@ -213,59 +220,29 @@ def spectrum_report(
     A = as_adjacency(A, require_connected=True, name="graph")
     n = A.shape[0]
     n_dim = check_int(n_dim, "n_dim", minimum=1)
-    pins = sorted({int(p) for p in pinned})
-    if not pins:
-        raise ValueError("pinned: expected at least one pinned node (Assumption binary: B ≠ 0)")
-    if pins[0] < 0 or pins[-1] >= n:
-        raise ValueError(f"pinned: expected node indices in 0..{n - 1}, got {pins}")
+    pins = _pin_list(pinned, n)
     b = np.zeros(n)
     b[pins] = 1.0
-    H = interaction_matrix(A, b, n_dim)
     M = laplacian(A) + np.diag(b)
     ev = np.linalg.eigvalsh(M)
     cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
     paper_min = bound_min is paper_bound_min
-    pins_vec = b
-    smin, mmin = _decide_single(A.astype(bool), pins_vec, cmin, "min", float(ev[0]), paper_min)
-    smax, mmax = _decide_single(A.astype(bool), pins_vec, cmax, "max", float(ev[-1]), False)
-    charpoly, exact = "", []
-    if n <= EXACT_MAX_N:
-        p = integer_charpoly(M)
-        charpoly = str(sp.factor(p.as_expr()))
-        exact = [str(r) for r in sp.Poly(p, X).real_roots()]
+    smin, mmin = _decide_single(A.astype(bool), b, cmin, "min", float(ev[0]), paper_min)
+    smax, mmax = _decide_single(A.astype(bool), b, cmax, "max", float(ev[-1]), False)
+    charpoly, exact = _exact_spectrum(M) if n <= EXACT_MAX_N else ("", [])
     g6 = graph6_of(A)
-    checks = []
-    for which, state, method, val, c in (
-        ("min", smin, mmin, float(ev[0]), cmin),
-        ("max", smax, mmax, float(ev[-1]), cmax),
-    ):
-        nm = f"lambda_{which}(L_G+B) {'>=' if which == 'min' else '<='} bound (N={n})"
-        evd = {"value": val, "bound": str(c.expr), "bound_float": c.value, "relation": state, "decided_by": method}
-        bad = state == ("below" if which == "min" else "above")
-        if bad:
-            checks.append(
-                Check(
-                    nm,
-                    Verdict.VIOLATED,
-                    evd,
-                    reason=f"λ_{which} is {state} the bound",
-                    counterexample={"graph6": g6, "pinned": pins, f"lambda_{which}": val, "charpoly": charpoly},
-                )
-            )
-        elif state == "undecided":
-            checks.append(
-                Check(
-                    nm, Verdict.INCONCLUSIVE, evd, reason="within the float margin and too large for an exact decision"
-                )
-            )
-        else:
-            checks.append(Check(nm, Verdict.HOLDS, evd, reason=f"λ_{which} {_REL[state]} the bound ({method})"))
-    checks.append(kronecker_check(M, n_dim))
-    checks.append(weight_interaction_check(A, n_params))
+    witness = {"graph6": g6, "pinned": pins, "charpoly": charpoly}
+    checks = [
+        _relation_check(n, "min", smin, mmin, float(ev[0]), cmin, witness),
+        _relation_check(n, "max", smax, mmax, float(ev[-1]), cmax, witness),
+        kronecker_check(M, n_dim),
+        weight_interaction_check(A, n_params),
+    ]
     notes = []
     if smin != "equal":
         notes.append(
-            "the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))); for this configuration it is not equal — the formula is only a lower bound"
+            "the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))); for this configuration it is not equal — "
+            "the formula is only a lower bound"
         )
     return SpectrumReport(
         n,
@@ -286,3 +263,45 @@ def spectrum_report(
         checks,
         notes,
     )
+
+
+def _pin_list(pinned: Sequence[int], n: int) -> list[int]:
+    """Sorted distinct pinned nodes, nonempty (Assumption binary: B ≠ 0) and within 0..n−1."""
+    pins = sorted({int(p) for p in pinned})
+    if not pins:
+        raise ValueError("pinned: expected at least one pinned node (Assumption binary: B ≠ 0)")
+    if pins[0] < 0 or pins[-1] >= n:
+        raise ValueError(f"pinned: expected node indices in 0..{n - 1}, got {pins}")
+    return pins
+
+
+def _exact_spectrum(M: np.ndarray) -> tuple[str, list[str]]:
+    """Factored integer characteristic polynomial of ``M`` and its real roots (exact sympy strings, increasing)."""
+    p = integer_charpoly(M)
+    return str(sp.factor(p.as_expr())), [str(r) for r in sp.Poly(p, X).real_roots()]
+
+
+def _relation_check(
+    n: int, which: str, state: str, method: str, val: float, c: AlgebraicNumber, witness: dict
+) -> Check:
+    """The check of one bound for one configuration from its decided relation (``state``) to the bound."""
+    nm = f"lambda_{which}(L_G+B) {'>=' if which == 'min' else '<='} bound (N={n})"
+    evd = {"value": val, "bound": str(c.expr), "bound_float": c.value, "relation": state, "decided_by": method}
+    if state == ("below" if which == "min" else "above"):
+        return Check(
+            nm,
+            Verdict.VIOLATED,
+            evd,
+            reason=f"λ_{which} is {state} the bound",
+            counterexample={
+                "graph6": witness["graph6"],
+                "pinned": witness["pinned"],
+                f"lambda_{which}": val,
+                "charpoly": witness["charpoly"],
+            },
+        )
+    if state == "undecided":
+        return Check(
+            nm, Verdict.INCONCLUSIVE, evd, reason="within the float margin and too large for an exact decision"
+        )
+    return Check(nm, Verdict.HOLDS, evd, reason=f"λ_{which} {_REL[state]} the bound ({method})")

@@ -41,6 +41,7 @@ from verification.eigen_bounds.exact import (
     _describe_root,
     _exact_extreme,
     charpoly_coefficients,
+    extreme_state,
     rational_extreme_position,
     real_rooted_position,
     root_position,
@@ -88,8 +89,8 @@ def decide_bounds_on_stack(
     Parameters
     ----------
     matrices : ndarray, shape (K, N, N)
-        Symmetric matrices (``L_G + B`` in this module). Non-finite entries make
-        the affected configuration, and so the check, ``inconclusive``.
+        Symmetric matrices (``L_G + B`` in this package). Non-finite entries
+        make the affected configuration, and so the check, ``inconclusive``.
     bound_min, bound_max : AlgebraicNumber or sympy number or float
         The bounds (exact).
     label : callable, optional
@@ -101,10 +102,66 @@ def decide_bounds_on_stack(
     mats = np.asarray(matrices, dtype=float)
     if mats.ndim != 3 or mats.shape[1] != mats.shape[2]:
         raise ValueError(f"matrices: expected shape (K, N, N), got {mats.shape}")
-    K, n, _ = mats.shape
+    K = mats.shape[0]
     cmin, cmax = algebraic(bound_min), algebraic(bound_max)
     label = label or (lambda k: {"index": int(k)})
     finite = np.all(np.isfinite(mats.reshape(K, -1)), axis=1)
+    lmin, lmax = _stack_extremes(mats, finite)
+    norm_inf = np.where(finite, np.abs(np.nan_to_num(mats)).sum(axis=2).max(axis=1), np.inf)
+    stack = _Stack(
+        mats=mats,
+        finite=finite,
+        integer=finite & np.all((mats == np.round(mats)).reshape(K, -1), axis=1),
+        delta=float_margin(norm_inf),
+        label=label,
+        name=name,
+        exact_max_n=exact_max_n,
+    )
+    lo = _decide_side(stack, "min", cmin, lmin)
+    hi = _decide_side(stack, "max", cmax, lmax)
+    return StackDecision(
+        n_matrices=K,
+        min_value=lo.value,
+        min_index=lo.index,
+        max_value=hi.value,
+        max_index=hi.index,
+        check_min=lo.check,
+        check_max=hi.check,
+        tight_min=lo.tight,
+        tight_max=hi.tight,
+        decided_by={"lambda_min": lo.counts, "lambda_max": hi.counts},
+        exact_cases=lo.exact_cases + hi.exact_cases,
+    )
+
+
+@dataclass(frozen=True)
+class _Stack:
+    """A validated stack (K, N, N) with what both sides of the decision share."""
+
+    mats: np.ndarray
+    finite: np.ndarray  # bool (K,): every entry finite
+    integer: np.ndarray  # bool (K,): finite with integer entries (exact decisions possible)
+    delta: np.ndarray  # (K,) float margin of each matrix
+    label: Callable[[int], dict]
+    name: str
+    exact_max_n: int
+
+
+@dataclass(frozen=True)
+class _Side:
+    """Decision of one bound (λ_min or λ_max) over the stack."""
+
+    value: float
+    index: int
+    check: Check
+    tight: bool
+    counts: dict
+    exact_cases: list
+
+
+def _stack_extremes(mats: np.ndarray, finite: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """λ_min and λ_max (K,) of every finite matrix of the stack (NaN elsewhere), ``_CHUNK`` matrices per call."""
+    K = mats.shape[0]
     lmin = np.full(K, np.nan)
     lmax = np.full(K, np.nan)
     for start in range(0, K, _CHUNK):
@@ -114,125 +171,151 @@ def decide_bounds_on_stack(
             ev = np.linalg.eigvalsh(mats[sl][ok])
             lmin[sl][ok] = ev[:, 0]
             lmax[sl][ok] = ev[:, -1]
-    norm_inf = np.where(finite, np.abs(np.nan_to_num(mats)).sum(axis=2).max(axis=1), np.inf)
-    delta = float_margin(norm_inf)
-    integer = finite & np.all((mats == np.round(mats)).reshape(K, -1), axis=1)
-    results = {}
-    exact_cases = []
-    for which, c, vals in (("min", cmin, lmin), ("max", cmax, lmax)):
-        sign = 1.0 if which == "min" else -1.0  # violation iff sign * (λ - c) < 0
-        gap = sign * (vals - c.value)
-        decided_float_ok = finite & (gap > delta)
-        decided_float_bad = finite & (gap < -delta)
-        ties = np.flatnonzero(finite & ~decided_float_ok & ~decided_float_bad)
-        counts = {
-            "float-margin": int(decided_float_ok.sum() + decided_float_bad.sum()),
-            "exact-sympy": 0,
-            "exact-descartes": 0,
-            "undecided": 0,
-            "non-finite": int((~finite).sum()),
-        }
-        exact_label = "exact-descartes" if c.expr.is_Rational else "exact-sympy"
-        exact_bad, exact_equal, undecided = [], [], []
-        cache: dict = {}
-        if len(ties) > _MAX_EXACT_TIES or n > exact_max_n:
-            undecided = [int(k) for k in ties]
-        else:
-            int_ties = np.array([k for k in ties if integer[k]], dtype=np.int64)
-            undecided = [int(k) for k in ties if not integer[k]]
-            polys = charpoly_coefficients(mats[int_ties]) if len(int_ties) else np.zeros((0, n + 1))
-            for k, coeffs in zip(int_ties, polys):
-                key = tuple(int(v) for v in coeffs)
-                if key not in cache:
-                    if c.expr.is_Rational:  # real-rooted (symmetric matrix) -> exact Descartes count
-                        below, equal, above = real_rooted_position(key, c.expr)
-                    else:
-                        below, equal, above = root_position(sp.Poly([sp.Integer(v) for v in key], X, domain="QQ"), c)
-                    if which == "min":
-                        cache[key] = "below" if below else ("equal" if equal else "above")
-                    else:
-                        cache[key] = "above" if above else ("equal" if equal else "below")
-                state = cache[key]
-                counts[exact_label] += 1
-                if state == ("below" if which == "min" else "above"):
-                    exact_bad.append(int(k))
-                elif state == "equal":
-                    exact_equal.append(int(k))
-        counts["undecided"] = len(undecided)
-        bad = list(np.flatnonzero(decided_float_bad)) + exact_bad
-        any_finite = bool(np.any(finite))
-        if any_finite:
-            idx = int(np.nanargmin(vals)) if which == "min" else int(np.nanargmax(vals))
-            if exact_equal and not bad:  # report an exactly attaining configuration
-                idx = exact_equal[0]
-        else:
-            idx = -1
-        rel = ">=" if which == "min" else "<="
-        cname = f"lambda_{which}(L_G+B) {rel} bound{name}"
-        ev = {
-            "configurations": K,
-            f"extreme_lambda_{which}": float(vals[idx]) if idx >= 0 else float("nan"),
-            "bound": str(c.expr),
-            "bound_float": c.value,
-            "decided_by": counts,
-            "margin_rule": "1e-9*max(1,||M||_inf)",
-        }
-        if idx >= 0:
-            ev["at"] = label(idx)
-        if bad:
-            worst = min(bad, key=lambda k: sign * (vals[k] - c.value))
-            cex = {
-                **label(worst),
-                f"lambda_{which}_float": float(vals[worst]),
-                "bound": str(c.expr),
-                "bound_float": c.value,
-                "n_violations": len(bad),
+    return lmin, lmax
+
+
+def _violating(which: str) -> str:
+    """The relation to the bound that violates it: λ_min below, λ_max above."""
+    return "below" if which == "min" else "above"
+
+
+def _charpoly_state(coeffs: tuple[int, ...], c: AlgebraicNumber, which: str) -> str:
+    """'below' | 'equal' | 'above' of the extreme root of an integer characteristic polynomial relative to c."""
+    if c.expr.is_Rational:  # real-rooted (symmetric matrix) -> exact Descartes count
+        below, equal, above = real_rooted_position(coeffs, c.expr)
+    else:
+        below, equal, above = root_position(sp.Poly([sp.Integer(v) for v in coeffs], X, domain="QQ"), c)
+    return extreme_state(which, below, equal, above)
+
+
+def _decide_ties(
+    stack: _Stack, ties: np.ndarray, c: AlgebraicNumber, which: str
+) -> tuple[list[int], list[int], list[int], int]:
+    """Exact decisions of the near-ties: (violating, attaining, undecided, number decided exactly).
+
+    Configurations with the same characteristic polynomial share one decision.
+    """
+    n = stack.mats.shape[1]
+    if len(ties) > _MAX_EXACT_TIES or n > stack.exact_max_n:
+        return [], [], [int(k) for k in ties], 0
+    int_ties = np.array([k for k in ties if stack.integer[k]], dtype=np.int64)
+    undecided = [int(k) for k in ties if not stack.integer[k]]
+    polys = charpoly_coefficients(stack.mats[int_ties]) if len(int_ties) else np.zeros((0, n + 1))
+    exact_bad, exact_equal = [], []
+    cache: dict[tuple[int, ...], str] = {}
+    for k, coeffs in zip(int_ties, polys, strict=True):
+        key = tuple(int(v) for v in coeffs)
+        if key not in cache:
+            cache[key] = _charpoly_state(key, c, which)
+        state = cache[key]
+        if state == _violating(which):
+            exact_bad.append(int(k))
+        elif state == "equal":
+            exact_equal.append(int(k))
+    return exact_bad, exact_equal, undecided, len(int_ties)
+
+
+def _decide_side(stack: _Stack, which: str, c: AlgebraicNumber, vals: np.ndarray) -> _Side:
+    """λ_min ≥ c (``which='min'``) or λ_max ≤ c over the stack: float margin first, then the ties exactly."""
+    finite, K = stack.finite, stack.mats.shape[0]
+    sign = 1.0 if which == "min" else -1.0  # violation iff sign * (λ - c) < 0
+    gap = sign * (vals - c.value)
+    decided_float_ok = finite & (gap > stack.delta)
+    decided_float_bad = finite & (gap < -stack.delta)
+    ties = np.flatnonzero(finite & ~decided_float_ok & ~decided_float_bad)
+    exact_label = "exact-descartes" if c.expr.is_Rational else "exact-sympy"
+    exact_bad, exact_equal, undecided, n_exact = _decide_ties(stack, ties, c, which)
+    counts = {
+        "float-margin": int(decided_float_ok.sum() + decided_float_bad.sum()),
+        "exact-sympy": 0,
+        "exact-descartes": 0,
+        "undecided": len(undecided),
+        "non-finite": int((~finite).sum()),
+    }
+    counts[exact_label] += n_exact
+    bad = list(np.flatnonzero(decided_float_bad)) + exact_bad
+    any_finite = bool(np.any(finite))
+    if any_finite:
+        idx = int(np.nanargmin(vals)) if which == "min" else int(np.nanargmax(vals))
+        if exact_equal and not bad:  # report an exactly attaining configuration
+            idx = exact_equal[0]
+    else:
+        idx = -1
+    rel = ">=" if which == "min" else "<="
+    cname = f"lambda_{which}(L_G+B) {rel} bound{stack.name}"
+    ev = {
+        "configurations": K,
+        f"extreme_lambda_{which}": float(vals[idx]) if idx >= 0 else float("nan"),
+        "bound": str(c.expr),
+        "bound_float": c.value,
+        "decided_by": counts,
+        "margin_rule": "1e-9*max(1,||M||_inf)",
+    }
+    if idx >= 0:
+        ev["at"] = stack.label(idx)
+    if bad:
+        cex = _stack_counterexample(stack, bad, c, which, vals)
+        check = Check(
+            cname, Verdict.VIOLATED, ev, reason=f"{len(bad)} configuration(s) violate the bound", counterexample=cex
+        )
+    else:
+        check = _unviolated_check(cname, ev, counts, undecided, any_finite, stack, exact_label)
+    exact_cases = [
+        {"bound": which, **stack.label(k), "relation": "equal" if k in exact_equal else "violates"}
+        for k in exact_equal[:3] + exact_bad[:3]
+    ]
+    value = float(vals[idx]) if idx >= 0 else float("nan")
+    return _Side(value, idx, check, bool(exact_equal), counts, exact_cases)
+
+
+def _stack_counterexample(stack: _Stack, bad: list, c: AlgebraicNumber, which: str, vals: np.ndarray) -> dict:
+    """The worst violating configuration, with its exact characteristic polynomial and extreme root when integer."""
+    sign = 1.0 if which == "min" else -1.0
+    worst = min(bad, key=lambda k: sign * (vals[k] - c.value))
+    cex = {
+        **stack.label(worst),
+        f"lambda_{which}_float": float(vals[worst]),
+        "bound": str(c.expr),
+        "bound_float": c.value,
+        "n_violations": len(bad),
+    }
+    if stack.integer[worst] and stack.mats.shape[1] <= stack.exact_max_n:
+        state, p = _exact_extreme(stack.mats[worst], c, which)
+        cex.update(
+            {
+                "charpoly": str(p.as_expr()),
+                f"lambda_{which}_exact": _describe_root(p, which),
+                "exact_relation": state,
             }
-            if integer[worst] and n <= exact_max_n:
-                state, p = _exact_extreme(mats[worst], c, which)
-                cex.update(
-                    {
-                        "charpoly": str(p.as_expr()),
-                        f"lambda_{which}_exact": _describe_root(p, which),
-                        "exact_relation": state,
-                    }
-                )
-            check = Check(
-                cname, Verdict.VIOLATED, ev, reason=f"{len(bad)} configuration(s) violate the bound", counterexample=cex
+        )
+    return cex
+
+
+def _unviolated_check(
+    cname: str, ev: dict, counts: dict, undecided: list[int], any_finite: bool, stack: _Stack, exact_label: str
+) -> Check:
+    """``inconclusive`` when something was not decided (non-finite matrices, undecided ties), else ``holds``."""
+    if counts["non-finite"] or undecided or not any_finite:
+        why = []
+        if counts["non-finite"]:
+            why.append(f"{counts['non-finite']} matrices with NaN/Inf entries")
+        if undecided:
+            n = stack.mats.shape[1]
+            why.append(
+                f"{len(undecided)} near-ties within the float margin not decided exactly "
+                f"(N={n} > {stack.exact_max_n} or too many ties)"
             )
-        elif counts["non-finite"] or undecided or not any_finite:
-            why = []
-            if counts["non-finite"]:
-                why.append(f"{counts['non-finite']} matrices with NaN/Inf entries")
-            if undecided:
-                why.append(
-                    f"{len(undecided)} near-ties within the float margin not decided exactly (N={n} > {exact_max_n} or too many ties)"
-                )
-            if not any_finite:
-                why.append("no finite matrix")
-            check = Check(cname, Verdict.INCONCLUSIVE, ev, reason="; ".join(why))
-        else:
-            check = Check(
-                cname,
-                Verdict.HOLDS,
-                ev,
-                reason=f"all {K} configurations decided ({counts['float-margin']} by float margin, {counts[exact_label]} exactly, {exact_label})",
-            )
-        for k in exact_equal[:3] + exact_bad[:3]:
-            exact_cases.append({"bound": which, **label(k), "relation": "equal" if k in exact_equal else "violates"})
-        results[which] = (float(vals[idx]) if idx >= 0 else float("nan"), idx, check, bool(exact_equal), counts)
-    return StackDecision(
-        n_matrices=K,
-        min_value=results["min"][0],
-        min_index=results["min"][1],
-        max_value=results["max"][0],
-        max_index=results["max"][1],
-        check_min=results["min"][2],
-        check_max=results["max"][2],
-        tight_min=results["min"][3],
-        tight_max=results["max"][3],
-        decided_by={"lambda_min": results["min"][4], "lambda_max": results["max"][4]},
-        exact_cases=exact_cases,
+        if not any_finite:
+            why.append("no finite matrix")
+        return Check(cname, Verdict.INCONCLUSIVE, ev, reason="; ".join(why))
+    return Check(
+        cname,
+        Verdict.HOLDS,
+        ev,
+        reason=(
+            f"all {stack.mats.shape[0]} configurations decided ({counts['float-margin']} by float margin, "
+            f"{counts[exact_label]} exactly, {exact_label})"
+        ),
     )
 
 

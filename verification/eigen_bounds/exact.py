@@ -30,6 +30,7 @@ __all__ = [
     "root_position",
     "real_rooted_position",
     "rational_extreme_position",
+    "extreme_state",
 ]
 
 EXACT_MAX_N = 16  # exact characteristic polynomials up to this size
@@ -190,12 +191,14 @@ def rational_extreme_position(M_int, c, which: str) -> str:
 def _exact_extreme(M_int: np.ndarray, c: AlgebraicNumber, which: str) -> tuple[str, sp.Poly]:
     """'below' | 'equal' | 'above' of λ_min (which='min') or λ_max (which='max') relative to c, exactly."""
     p = integer_charpoly(M_int)
-    below, equal, above = root_position(p, c)
+    return extreme_state(which, *root_position(p, c)), p
+
+
+def extreme_state(which: str, below: int, equal: int, above: int) -> str:
+    """'below' | 'equal' | 'above' of λ_min (``which='min'``) or λ_max from root counts (below, equal, above) of c."""
     if which == "min":
-        state = "below" if below else ("equal" if equal else "above")
-    else:
-        state = "above" if above else ("equal" if equal else "below")
-    return state, p
+        return "below" if below else ("equal" if equal else "above")
+    return "above" if above else ("equal" if equal else "below")
 
 
 def _describe_root(p: sp.Poly, which: str) -> str:

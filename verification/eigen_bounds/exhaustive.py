@@ -18,9 +18,9 @@ import numpy as np
 from lbgnn_sym._validation import check_int
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds import graphs
-from verification.eigen_bounds.bounds import _bound_value, paper_bound_max, paper_bound_min
+from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
 from verification.eigen_bounds.configuration import kronecker_check, weight_interaction_check
-from verification.eigen_bounds.decide import decide_bounds_on_stack
+from verification.eigen_bounds.decide import StackDecision, decide_bounds_on_stack
 from verification.eigen_bounds.graphs import (
     ATLAS_MAX_N,
     GENG_MAX_N,
@@ -83,6 +83,7 @@ def _case_for_graphs(
     bound_max: Callable,
     prune: bool | None,
 ) -> NCase:
+    """Decide both bounds for every graph of ``adj`` (G, n, n) × every nonempty pin set (or, pruned, lemma P's)."""
     t0 = time.perf_counter()
     G = adj.shape[0]
     cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
@@ -90,74 +91,56 @@ def _case_for_graphs(
     full = _nonempty_pin_sets(n)
     if prune is None:
         prune = G * full.shape[0] > _FULL_PIN_LIMIT
-    checks = []
     if prune:
         # lemma (P): λ_min is minimised by a single pin, λ_max maximised by B = I
-        singles = np.eye(n)
-        pin_min, pin_max = singles, np.ones((1, n))
-    else:
-        pin_min = pin_max = full
-
-    def run(pins: np.ndarray):
-        S = pins.shape[0]
-        mats = laps[:, None, :, :] + np.einsum("si,ij->sij", pins, np.eye(n))[None]
-        mats = mats.reshape(G * S, n, n)
-
-        def label(k):
-            gi, si = divmod(int(k), S)
-            return {"graph6": g6[gi], "pinned": np.flatnonzero(pins[si]).tolist()}
-
-        return decide_bounds_on_stack(mats, cmin, cmax, label=label, name=f" (N={n})")
-
-    if prune:
-        dmin = run(pin_min)
-        dmax = run(pin_max)
-        check_min, check_max = dmin.check_min, dmax.check_max
-        min_v, min_lab = dmin.min_value, _label_from(dmin.check_min)
-        max_v, max_lab = dmax.max_value, _label_from(dmax.check_max)
-        tight_min, tight_max = dmin.tight_min, dmax.tight_max
-        decided = {"lambda_min": dmin.decided_by["lambda_min"], "lambda_max": dmax.decided_by["lambda_max"]}
-        exact_cases = [c for c in dmin.exact_cases if c["bound"] == "min"] + [
-            c for c in dmax.exact_cases if c["bound"] == "max"
-        ]
-        n_conf = G * (n + 1)
+        dmin = _decide_pin_sets(laps, g6, np.eye(n), cmin, cmax)
+        dmax = _decide_pin_sets(laps, g6, np.ones((1, n)), cmin, cmax)
         per_graph = n + 1
     else:
-        d = run(full)
-        check_min, check_max = d.check_min, d.check_max
-        min_v, min_lab = d.min_value, _label_from(d.check_min)
-        max_v, max_lab = d.max_value, _label_from(d.check_max)
-        tight_min, tight_max = d.tight_min, d.tight_max
-        decided, exact_cases = d.decided_by, d.exact_cases
-        n_conf = G * full.shape[0]
+        dmin = dmax = _decide_pin_sets(laps, g6, full, cmin, cmax)
         per_graph = full.shape[0]
-    checks = [check_min, check_max]
-    verdict = combine(checks)
-    reason = "; ".join(c.reason for c in checks if c.verdict is not Verdict.HOLDS)
+    checks = [dmin.check_min, dmax.check_max]
     return NCase(
         n=n,
         graphs=G,
-        pin_sets=n_conf,
+        pin_sets=G * per_graph,
         pin_sets_per_graph=per_graph,
         pruned=bool(prune),
         source=source,
-        min_lambda_min=min_v,
-        argmin=min_lab,
+        min_lambda_min=dmin.min_value,
+        argmin=_label_from(dmin.check_min),
         bound_min=cmin.value,
         bound_min_exact=str(cmin.expr),
-        tight_min=tight_min,
-        max_lambda_max=max_v,
-        argmax=max_lab,
+        tight_min=dmin.tight_min,
+        max_lambda_max=dmax.max_value,
+        argmax=_label_from(dmax.check_max),
         bound_max=cmax.value,
         bound_max_exact=str(cmax.expr),
-        tight_max=tight_max,
-        verdict=verdict,
-        decided_by=decided,
-        exact_cases=exact_cases,
+        tight_max=dmax.tight_max,
+        verdict=combine(checks),
+        decided_by={"lambda_min": dmin.decided_by["lambda_min"], "lambda_max": dmax.decided_by["lambda_max"]},
+        exact_cases=[c for c in dmin.exact_cases if c["bound"] == "min"]
+        + [c for c in dmax.exact_cases if c["bound"] == "max"],
         seconds=time.perf_counter() - t0,
         checks=checks,
-        reason=reason,
+        reason="; ".join(c.reason for c in checks if c.verdict is not Verdict.HOLDS),
     )
+
+
+def _decide_pin_sets(
+    laps: np.ndarray, g6: list[str], pins: np.ndarray, cmin: AlgebraicNumber, cmax: AlgebraicNumber
+) -> StackDecision:
+    """Both bounds for ``L_G + diag(pins[s])`` over every Laplacian ``laps`` (G, n, n) × pin vector ``pins`` (S, n)."""
+    G, n, _ = laps.shape
+    S = pins.shape[0]
+    mats = laps[:, None, :, :] + np.einsum("si,ij->sij", pins, np.eye(n))[None]
+    mats = mats.reshape(G * S, n, n)
+
+    def label(k):
+        gi, si = divmod(int(k), S)
+        return {"graph6": g6[gi], "pinned": np.flatnonzero(pins[si]).tolist()}
+
+    return decide_bounds_on_stack(mats, cmin, cmax, label=label, name=f" (N={n})")
 
 
 def _label_from(check: Check) -> dict:

@@ -87,35 +87,52 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
        but "K_N has the largest λ_max" needs lemma E and is not unique (the
        star also reaches N); not tight for N = 1.
     """
-    checks = []
     ns = [check_int(n, "n", minimum=2) for n in n_values]
-    # 1. equality as stated
+    rows5 = _shifted_path_rows(ns)
+    checks = [
+        _step_statement(),
+        _step_algebraic_connectivity(),
+        _step_first_order(ns),
+        _step_weyl(),
+        _step_shifted_weyl(rows5, ns),
+        _step_corrected(rows5, ns),
+        _step_yueh(ns),
+        _step_lambda_max(),
+    ]
+    return ProofStepsResult(checks, combine(checks))
+
+
+def _step_statement() -> Check:
+    """1. The equality as stated, against K_6 with B = I and the paper's own path with pins {0, 2, 4}."""
     n = 6
     c = float(paper_bound_min(n))
     kn = laplacian(_named("complete", n)) + np.eye(n)
     own = interaction_matrix_base("path", n, [0, 2, 4])
-    checks.append(
-        Check(
-            "statement: λ_min(H) equals 2(1+cos(2Nπ/(2N+1))) for every connected G and B ≠ 0",
-            Verdict.VIOLATED,
-            {
-                "N": n,
-                "closed_form": c,
-                "lambda_min_K6_B_I": _lmin(kn),
-                "lambda_min_paper_setting_path_pins_0_2_4": _lmin(own),
-            },
-            reason=f"only a lower bound: attained by the path pinned at one end; e.g. K_6 with B = I has λ_min = 1, the paper's own path with pins {{0,2,4}} has λ_min ≈ {_lmin(own):.4f} ≠ {c:.4f}",
-            counterexample={
-                "graph": "complete",
-                "N": n,
-                "pinned": list(range(n)),
-                "lambda_min": _lmin(kn),
-                "claimed": c,
-            },
-        )
+    return Check(
+        "statement: λ_min(H) equals 2(1+cos(2Nπ/(2N+1))) for every connected G and B ≠ 0",
+        Verdict.VIOLATED,
+        {
+            "N": n,
+            "closed_form": c,
+            "lambda_min_K6_B_I": _lmin(kn),
+            "lambda_min_paper_setting_path_pins_0_2_4": _lmin(own),
+        },
+        reason=(
+            "only a lower bound: attained by the path pinned at one end; e.g. K_6 with B = I has λ_min = 1, "
+            f"the paper's own path with pins {{0,2,4}} has λ_min ≈ {_lmin(own):.4f} ≠ {c:.4f}"
+        ),
+        counterexample={
+            "graph": "complete",
+            "N": n,
+            "pinned": list(range(n)),
+            "lambda_min": _lmin(kn),
+            "claimed": c,
+        },
     )
-    # 2. algebraic connectivity -> grounded λ_min
-    found = None
+
+
+def _connectivity_pair() -> dict | None:
+    """Two graphs on ≤ 6 nodes with a(G1) < a(G2) but min_i λ_min(L_G1 + e_ie_iᵀ) > that of G2 (None if none)."""
     atlas = _atlas_by_n()
     for m in range(3, 7):
         adj, g6, _ = connected_graphs(m, atlas)
@@ -124,12 +141,11 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
         grounded = np.linalg.eigvalsh(laps[:, None] + np.eye(m)[None, :, :, None] * np.eye(m)[None, :, None, :])[
             ..., 0
         ].min(axis=1)
-        order = np.argsort(a)
-        for i in order:
+        for i in np.argsort(a):
             better = np.flatnonzero((a > a[i] + 1e-9) & (grounded < grounded[i] - 1e-9))
             if len(better):
                 j = int(better[np.argmax(grounded[i] - grounded[better])])
-                found = {
+                return {
                     "N": m,
                     "G1": g6[i],
                     "a(G1)": float(a[i]),
@@ -138,30 +154,34 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
                     "a(G2)": float(a[j]),
                     "min_grounded_G2": float(grounded[j]),
                 }
-                break
-        if found:
-            break
-    if found:
-        checks.append(
-            Check(
-                "step: a(P_N) ≤ a(G) ⇒ λ_min(L_G + B) is minimised by the path",
-                Verdict.VIOLATED,
-                found,
-                reason=f"non sequitur: N={found['N']}: a(G1)={found['a(G1)']:.4f} < a(G2)={found['a(G2)']:.4f} but min_i λ_min(L+e_ie_iᵀ) is {found['min_grounded_G1']:.4f} > {found['min_grounded_G2']:.4f}; "
-                "the conclusion is still true (edge monotonicity + grounded trees, see tree_bounds)",
-                counterexample=found,
-            )
+    return None
+
+
+def _step_algebraic_connectivity() -> Check:
+    """2. a(P_N) ≤ a(G) does not imply that the path minimises the grounded λ_min."""
+    found = _connectivity_pair()
+    if found is None:  # pragma: no cover - exists for N = 4
+        return Check(
+            "step: a(P_N) ≤ a(G) ⇒ path minimises λ_min(L_G + B)",
+            Verdict.INCONCLUSIVE,
+            {},
+            reason="no pair found for N ≤ 6",
         )
-    else:  # pragma: no cover - exists for N = 4
-        checks.append(
-            Check(
-                "step: a(P_N) ≤ a(G) ⇒ path minimises λ_min(L_G + B)",
-                Verdict.INCONCLUSIVE,
-                {},
-                reason="no pair found for N ≤ 6",
-            )
-        )
-    # 3. first-order perturbation at ε = 1
+    return Check(
+        "step: a(P_N) ≤ a(G) ⇒ λ_min(L_G + B) is minimised by the path",
+        Verdict.VIOLATED,
+        found,
+        reason=(
+            f"non sequitur: N={found['N']}: a(G1)={found['a(G1)']:.4f} < a(G2)={found['a(G2)']:.4f} "
+            f"but min_i λ_min(L+e_ie_iᵀ) is {found['min_grounded_G1']:.4f} > {found['min_grounded_G2']:.4f}; "
+            "the conclusion is still true (edge monotonicity + grounded trees, see tree_bounds)"
+        ),
+        counterexample=found,
+    )
+
+
+def _step_first_order(ns: list[int]) -> Check:
+    """3. The first-order perturbation Δλ = |R|/N used at ε = 1, against the actual λ_min(F(1))."""
     rows = []
     for m in ns:
         actual = _lmin(_path_F(m, 0))
@@ -176,17 +196,22 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
             }
         )
     worst = max(rows, key=lambda r: r["relative_error_first_order"])
-    checks.append(
-        Check(
-            "step: first-order perturbation Δλ(B(R)) = |R|ε + O(ε²) used at ε = b_i = 1",
-            Verdict.VIOLATED,
-            {"rows": rows},
-            reason=f"ε = 1 is not small: for N={worst['N']} the first-order value 1/N = {worst['first_order_prediction_1_over_N']:.4f} vs actual {worst['actual']:.4f} "
-            f"(error {worst['relative_error_first_order']:.0%}); the proof also drops the 1/N of xᵀBx/xᵀx with x = 1. The conclusion λ_min(F(i)) ≤ λ_min(L+B(R)) holds by lemma P.",
-            counterexample=worst,
-        )
+    return Check(
+        "step: first-order perturbation Δλ(B(R)) = |R|ε + O(ε²) used at ε = b_i = 1",
+        Verdict.VIOLATED,
+        {"rows": rows},
+        reason=(
+            f"ε = 1 is not small: for N={worst['N']} the first-order value 1/N = "
+            f"{worst['first_order_prediction_1_over_N']:.4f} vs actual {worst['actual']:.4f} "
+            f"(error {worst['relative_error_first_order']:.0%}); the proof also drops the 1/N of xᵀBx/xᵀx with x = 1. "
+            "The conclusion λ_min(F(i)) ≤ λ_min(L+B(R)) holds by lemma P."
+        ),
+        counterexample=worst,
     )
-    # 4. Weyl as stated
+
+
+def _step_weyl() -> Check:
+    """4. Weyl's inequality as stated (a 2 × 2 counterexample); the correct one on 200 random symmetric 5 × 5 pairs."""
     A0, B0 = np.zeros((2, 2)), np.diag([1.0, -1.0])
     lhs, rhs = _lmin(A0) + float(np.linalg.eigvalsh(B0)[-1]), _lmin(A0 + B0)
     rng = np.random.default_rng(0)
@@ -198,69 +223,80 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
         Q = Q + Q.T
         ep, eq, es = np.linalg.eigvalsh(P), np.linalg.eigvalsh(Q), np.linalg.eigvalsh(P + Q)
         ok_true &= bool(ep[0] + eq[0] <= es[0] + 1e-9 and es[0] <= ep[0] + eq[-1] + 1e-9)
-    checks.append(
-        Check(
-            "step: Weyl 'λ_min(A) + λ_max(B) ≤ λ_min(A+B)'",
-            Verdict.VIOLATED,
-            {
-                "A": A0.tolist(),
-                "B": B0.tolist(),
-                "lhs": lhs,
-                "rhs": rhs,
-                "correct_weyl_verified_on_200_random_5x5": ok_true,
-            },
-            reason=f"false: A = 0, B = diag(1,−1) give {lhs:g} ≤ {rhs:g}; the correct inequality is λ_min(A)+λ_min(B) ≤ λ_min(A+B) ≤ λ_min(A)+λ_max(B) (the stated one is reversed)",
-            counterexample={"A": A0.tolist(), "B": B0.tolist(), "lhs": lhs, "rhs": rhs},
-        )
+    return Check(
+        "step: Weyl 'λ_min(A) + λ_max(B) ≤ λ_min(A+B)'",
+        Verdict.VIOLATED,
+        {
+            "A": A0.tolist(),
+            "B": B0.tolist(),
+            "lhs": lhs,
+            "rhs": rhs,
+            "correct_weyl_verified_on_200_random_5x5": ok_true,
+        },
+        reason=(
+            f"false: A = 0, B = diag(1,−1) give {lhs:g} ≤ {rhs:g}; the correct inequality is "
+            "λ_min(A)+λ_min(B) ≤ λ_min(A+B) ≤ λ_min(A)+λ_max(B) (the stated one is reversed)"
+        ),
+        counterexample={"A": A0.tolist(), "B": B0.tolist(), "lhs": lhs, "rhs": rhs},
     )
-    # 5. λ_min(F(1)) + 1 ≤ λ_min(F(k)) on the path
-    rows5 = []
+
+
+def _shifted_path_rows(ns: list[int]) -> list[dict]:
+    """λ_min(F(1)) + 1 and λ_min(F(k)) on the path for 1 < k < N (k 1-based), for each N of ``ns``."""
+    rows = []
     for m in ns:
         f1 = _lmin(_path_F(m, 0))
         for k in range(1, m - 1):
-            rows5.append(
+            rows.append(
                 {"N": m, "k(1-based)": k + 1, "lambda_min_F1_plus_1": f1 + 1, "lambda_min_Fk": _lmin(_path_F(m, k))}
             )
+    return rows
+
+
+def _step_shifted_weyl(rows5: list[dict], ns: list[int]) -> Check:
+    """5. λ_min(F(1)) + 1 ≤ λ_min(F(k)) on the path, with the exact characteristic polynomials of a counterexample."""
     bad5 = [r for r in rows5 if r["lambda_min_F1_plus_1"] > r["lambda_min_Fk"]]
-    if bad5:
-        ex = next(r for r in bad5 if r["N"] == min(r2["N"] for r2 in bad5))
-        p1, pk = integer_charpoly(_path_F(ex["N"], 0)), integer_charpoly(_path_F(ex["N"], ex["k(1-based)"] - 1))
-        ex = {
-            **ex,
-            "charpoly_F1": str(p1.as_expr()),
-            "charpoly_Fk": str(pk.as_expr()),
-            "lambda_min_F1_exact": _describe_root(p1, "min"),
-            "lambda_min_Fk_exact": _describe_root(pk, "min"),
-        }
-        checks.append(
-            Check(
-                "step: λ_min(F(1)) + 1 ≤ λ_min(F(k)), 1 < k < N, on the path",
-                Verdict.VIOLATED,
-                {"cases": len(rows5), "violations": len(bad5)},
-                reason=f"false in {len(bad5)}/{len(rows5)} cases (N = {ns[0]}…{ns[-1]}); e.g. N={ex['N']}, k={ex['k(1-based)']}: {ex['lambda_min_F1_plus_1']:.4f} > {ex['lambda_min_Fk']:.4f}",
-                counterexample=ex,
-            )
+    if not bad5:  # pragma: no cover
+        return Check(
+            "step: λ_min(F(1)) + 1 ≤ λ_min(F(k))", Verdict.HOLDS, {"cases": len(rows5)}, reason="held in every case"
         )
-    else:  # pragma: no cover
-        checks.append(
-            Check(
-                "step: λ_min(F(1)) + 1 ≤ λ_min(F(k))", Verdict.HOLDS, {"cases": len(rows5)}, reason="held in every case"
-            )
-        )
-    # 6. the corrected claim
+    ex = next(r for r in bad5 if r["N"] == min(r2["N"] for r2 in bad5))
+    p1, pk = integer_charpoly(_path_F(ex["N"], 0)), integer_charpoly(_path_F(ex["N"], ex["k(1-based)"] - 1))
+    ex = {
+        **ex,
+        "charpoly_F1": str(p1.as_expr()),
+        "charpoly_Fk": str(pk.as_expr()),
+        "lambda_min_F1_exact": _describe_root(p1, "min"),
+        "lambda_min_Fk_exact": _describe_root(pk, "min"),
+    }
+    return Check(
+        "step: λ_min(F(1)) + 1 ≤ λ_min(F(k)), 1 < k < N, on the path",
+        Verdict.VIOLATED,
+        {"cases": len(rows5), "violations": len(bad5)},
+        reason=(
+            f"false in {len(bad5)}/{len(rows5)} cases (N = {ns[0]}…{ns[-1]}); e.g. N={ex['N']}, "
+            f"k={ex['k(1-based)']}: {ex['lambda_min_F1_plus_1']:.4f} > {ex['lambda_min_Fk']:.4f}"
+        ),
+        counterexample=ex,
+    )
+
+
+def _step_corrected(rows5: list[dict], ns: list[int]) -> Check:
+    """6. The corrected claim λ_min(F(1)) ≤ λ_min(F(k)) on the path (smallest gap > 0)."""
     gaps = [r["lambda_min_Fk"] - (r["lambda_min_F1_plus_1"] - 1) for r in rows5]
     mg = min(gaps) if gaps else float("nan")
-    checks.append(
-        compare(
-            "step (corrected): λ_min(F(1)) ≤ λ_min(F(k)) on the path",
-            mg,
-            ">",
-            0.0,
-            margin=1e-9,
-            evidence={"cases": len(rows5), "smallest_gap": mg, "N": [ns[0], ns[-1]]},
-        )
+    return compare(
+        "step (corrected): λ_min(F(1)) ≤ λ_min(F(k)) on the path",
+        mg,
+        ">",
+        0.0,
+        margin=1e-9,
+        evidence={"cases": len(rows5), "smallest_gap": mg, "N": [ns[0], ns[-1]]},
     )
-    # 7. Yueh ordering
+
+
+def _step_yueh(ns: list[int]) -> Check:
+    """7. Yueh's closed form for the eigenvalues of L(P_N) + B(1): the set is right, the ordering word is not."""
     rows7, ordering_bad = [], None
     for m in [1] + ns:
         evs = np.linalg.eigvalsh(_path_F(m, 0))
@@ -281,35 +317,41 @@ def lemma_proof_steps(n_values: Sequence[int] = tuple(range(2, 11))) -> ProofSte
                 "actual_smallest": float(evs[0]),
             }
     set_ok = all(r["max_abs_diff_ascending"] < 1e-9 for r in rows7)
-    checks.append(
-        Check(
-            "step: Yueh: λ_k = 2+2cos(2(N+1−k)π/(2N+1)) is the k-th largest eigenvalue of L(P_N)+B(1)",
-            Verdict.VIOLATED if ordering_bad else Verdict.HOLDS,
-            {"rows": rows7, "eigenvalue_set_matches": set_ok},
-            reason=(
-                "wording: the formula lists the eigenvalues in increasing order — k = 1 is the smallest, not the largest "
-                f"(N={ordering_bad['N']}: formula k=1 gives {ordering_bad['formula_k1_called_largest']:.4f}, the largest is {ordering_bad['actual_largest']:.4f}); "
-                f"the eigenvalue set itself is right ({'verified' if set_ok else 'NOT verified'} for N ≤ {ns[-1]}) and so is the final λ_min"
-            )
-            if ordering_bad
-            else "formula matches",
-            counterexample=ordering_bad,
-        )
+    return Check(
+        "step: Yueh: λ_k = 2+2cos(2(N+1−k)π/(2N+1)) is the k-th largest eigenvalue of L(P_N)+B(1)",
+        Verdict.VIOLATED if ordering_bad else Verdict.HOLDS,
+        {"rows": rows7, "eigenvalue_set_matches": set_ok},
+        reason=_yueh_reason(ordering_bad, set_ok, ns[-1]) if ordering_bad else "formula matches",
+        counterexample=ordering_bad,
     )
-    # 8. λ_max part
+
+
+def _yueh_reason(ordering_bad: dict, set_ok: bool, n_max: int) -> str:
+    return (
+        "wording: the formula lists the eigenvalues in increasing order — k = 1 is the smallest, not the largest "
+        f"(N={ordering_bad['N']}: formula k=1 gives {ordering_bad['formula_k1_called_largest']:.4f}, "
+        f"the largest is {ordering_bad['actual_largest']:.4f}); "
+        f"the eigenvalue set itself is right ({'verified' if set_ok else 'NOT verified'} for N ≤ {n_max}) "
+        "and so is the final λ_min"
+    )
+
+
+def _step_lambda_max() -> Check:
+    """8. The λ_max part: true, with an implicit step (lemma E) and a non-unique maximiser (the star)."""
     star = laplacian(_named("star", 6))
-    checks.append(
-        Check(
-            "step: λ_max part (B = I maximises; K_N has the largest λ_max(L); λ_max(L(K_N)+I) ≤ N+1)",
-            Verdict.HOLDS,
-            {
-                "lambda_max_L_star6": float(np.linalg.eigvalsh(star)[-1]),
-                "lambda_max_L_K6": float(np.linalg.eigvalsh(laplacian(_named("complete", 6)))[-1]),
-                "N1_lambda_max": 1.0,
-                "N1_bound": 2.0,
-            },
-            reason="conclusion true: B = I maximises by lemma P; λ_max(L_G) ≤ N for every graph since L_G ⪯ L_{K_N} = NI − 11ᵀ (lemma E) — a step the proof leaves implicit; "
-            "K_N is not the unique maximiser (the star on 6 nodes also has λ_max(L) = 6), the proof writes '≤' where '=' holds, and for N = 1 the bound 2 is not attained (λ_max = 1)",
-        )
+    return Check(
+        "step: λ_max part (B = I maximises; K_N has the largest λ_max(L); λ_max(L(K_N)+I) ≤ N+1)",
+        Verdict.HOLDS,
+        {
+            "lambda_max_L_star6": float(np.linalg.eigvalsh(star)[-1]),
+            "lambda_max_L_K6": float(np.linalg.eigvalsh(laplacian(_named("complete", 6)))[-1]),
+            "N1_lambda_max": 1.0,
+            "N1_bound": 2.0,
+        },
+        reason=(
+            "conclusion true: B = I maximises by lemma P; λ_max(L_G) ≤ N for every graph since "
+            "L_G ⪯ L_{K_N} = NI − 11ᵀ (lemma E) — a step the proof leaves implicit; "
+            "K_N is not the unique maximiser (the star on 6 nodes also has λ_max(L) = 6), "
+            "the proof writes '≤' where '=' holds, and for N = 1 the bound 2 is not attained (λ_max = 1)"
+        ),
     )
-    return ProofStepsResult(checks, combine(checks))

@@ -16,7 +16,7 @@ import numpy as np
 
 from lbgnn_sym._validation import check_int
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
-from verification.eigen_bounds.bounds import _bound_value, paper_bound_max, paper_bound_min
+from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
 from verification.eigen_bounds.decide import _decide_single
 from verification.eigen_bounds.graphs import graph6_of
 
@@ -290,134 +290,167 @@ def search_bounds(
         raise ValueError("n: expected at least one N")
     rng = np.random.default_rng(seed)
     t_all = time.perf_counter()
-    cases = []
-    for n in ns:
-        t0 = time.perf_counter()
-        cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
-        paper_min = bound_min is paper_bound_min
-        evals = 0
-        starts = {k: 0 for k in GENERATORS}
-        best = (math.inf, None, None)
-        min_budget = int(0.8 * budget)
-        gen_i = 0
-        while evals < min_budget:
-            kind = GENERATORS[gen_i % len(GENERATORS)]
-            gen_i += 1
-            starts[kind] += 1
-            A = _random_graph(kind, n, rng)
-            pins = np.zeros(n)
-            k = int(min(n, 1 + rng.geometric(0.5) - 1))
-            pins[rng.choice(n, max(1, k), replace=False)] = 1
-            cur, _ = _lam(A, pins)
-            evals += 1
-            fails = 0
-            while fails < patience and evals < min_budget:
-                prop = _propose(A, pins, rng)
-                if prop is None:
-                    fails += 1
-                    continue
-                evals += 1
-                if _lambda_min_below(*prop, cur - 1e-15):
-                    A, pins = prop
-                    cur, fails = _lam(A, pins)[0], 0
-                else:
-                    fails += 1
-            if cur < best[0]:
-                best = (cur, A.copy(), pins.copy())
-        bestmax = (-math.inf, None, None)
-        while evals < budget:
-            A = _random_graph(GENERATORS[gen_i % len(GENERATORS)], n, rng)
-            gen_i += 1
-            pins = np.ones(n) if rng.random() < 0.5 else (rng.random(n) < 0.5).astype(float)
-            if pins.sum() == 0:
-                pins[0] = 1
-            extra = rng.random((n, n)) < rng.uniform(0, 1)
-            extra = np.triu(extra, 1)
-            A = A | extra | extra.T
-            _, val = _lam(A, pins)
-            evals += 1
-            if val > bestmax[0]:
-                bestmax = (val, A.copy(), pins.copy())
-        vmin, Amin, pmin = best
-        vmax, Amax, pmax = bestmax
-        smin, mmin = _decide_single(Amin, pmin, cmin, "min", vmin, paper_min)
-        smax, mmax = _decide_single(Amax, pmax, cmax, "max", vmax, False)
-        argmin = {"graph6": graph6_of(Amin.astype(float)), "pinned": np.flatnonzero(pmin).tolist()}
-        argmax = {"graph6": graph6_of(Amax.astype(float)), "pinned": np.flatnonzero(pmax).tolist()}
-        checks = []
-        for which, state, method, val, c, arg in (
-            ("min", smin, mmin, vmin, cmin, argmin),
-            ("max", smax, mmax, vmax, cmax, argmax),
-        ):
-            bad = state == ("below" if which == "min" else "above")
-            ev = {
-                "best": val,
-                "bound": str(c.expr),
-                "bound_float": c.value,
-                "decided_by": method,
-                "at": arg,
-                "evaluations": evals,
-            }
-            nm = f"search lambda_{which} {'>=' if which == 'min' else '<='} bound (N={n})"
-            if bad:
-                checks.append(
-                    Check(
-                        nm,
-                        Verdict.VIOLATED,
-                        ev,
-                        reason="counterexample found",
-                        counterexample={**arg, f"lambda_{which}": val, "bound": str(c.expr)},
-                    )
-                )
-            elif state == "undecided":
-                checks.append(
-                    Check(
-                        nm,
-                        Verdict.INCONCLUSIVE,
-                        ev,
-                        reason="best attempt within the float margin of the bound and too large for an exact decision",
-                    )
-                )
-            else:
-                checks.append(
-                    Check(
-                        nm,
-                        Verdict.INCONCLUSIVE,
-                        ev,
-                        reason=f"no counterexample within {evals} evaluations (best attempt {'attains' if state == 'equal' else 'respects'} the bound); a search is not a proof",
-                    )
-                )
-        verdict = combine(checks)
-        reason = (
-            "counterexample found"
-            if verdict is Verdict.VIOLATED
-            else "no counterexample found within budget; not a proof"
-        )
-        cases.append(
-            SearchCase(
-                n=n,
-                evaluations=evals,
-                starts=starts,
-                best_lambda_min=vmin,
-                argmin=argmin,
-                bound_min=cmin.value,
-                gap_min=vmin - cmin.value,
-                best_lambda_max=vmax,
-                argmax=argmax,
-                bound_max=cmax.value,
-                gap_max=cmax.value - vmax,
-                tight_min=smin == "equal",
-                tight_max=smax == "equal",
-                decided_by={"lambda_min": mmin, "lambda_max": mmax},
-                verdict=verdict,
-                reason=reason,
-                proof=False,
-                no_counterexample_found=verdict is not Verdict.VIOLATED,
-                seconds=time.perf_counter() - t0,
-                checks=checks,
-            )
-        )
+    cases = [_search_case(n, rng, budget, bound_min, bound_max, patience) for n in ns]
     verdict = combine([c.verdict for c in cases])
     return SearchResult(
         seed, budget, tuple(cases), verdict, [c for case in cases for c in case.checks], time.perf_counter() - t_all
+    )
+
+
+def _search_case(
+    n: int,
+    rng: np.random.Generator,
+    budget: int,
+    bound_min: Callable[[int], object],
+    bound_max: Callable[[int], object],
+    patience: int,
+) -> SearchCase:
+    """The search for one N: descents against λ_min, then random dense graphs against λ_max, then the decisions."""
+    t0 = time.perf_counter()
+    cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
+    paper_min = bound_min is paper_bound_min
+    (vmin, Amin, pmin), evals, gen_i, starts = _search_min(n, rng, int(0.8 * budget), patience)
+    (vmax, Amax, pmax), evals = _search_max(n, rng, budget, evals, gen_i)
+    smin, mmin = _decide_single(Amin, pmin, cmin, "min", vmin, paper_min)
+    smax, mmax = _decide_single(Amax, pmax, cmax, "max", vmax, False)
+    argmin = {"graph6": graph6_of(Amin.astype(float)), "pinned": np.flatnonzero(pmin).tolist()}
+    argmax = {"graph6": graph6_of(Amax.astype(float)), "pinned": np.flatnonzero(pmax).tolist()}
+    checks = [
+        _search_check(n, "min", smin, mmin, vmin, cmin, argmin, evals),
+        _search_check(n, "max", smax, mmax, vmax, cmax, argmax, evals),
+    ]
+    verdict = combine(checks)
+    reason = (
+        "counterexample found" if verdict is Verdict.VIOLATED else "no counterexample found within budget; not a proof"
+    )
+    return SearchCase(
+        n=n,
+        evaluations=evals,
+        starts=starts,
+        best_lambda_min=vmin,
+        argmin=argmin,
+        bound_min=cmin.value,
+        gap_min=vmin - cmin.value,
+        best_lambda_max=vmax,
+        argmax=argmax,
+        bound_max=cmax.value,
+        gap_max=cmax.value - vmax,
+        tight_min=smin == "equal",
+        tight_max=smax == "equal",
+        decided_by={"lambda_min": mmin, "lambda_max": mmax},
+        verdict=verdict,
+        reason=reason,
+        proof=False,
+        no_counterexample_found=verdict is not Verdict.VIOLATED,
+        seconds=time.perf_counter() - t0,
+        checks=checks,
+    )
+
+
+def _random_pins(n: int, rng: np.random.Generator) -> np.ndarray:
+    """A random nonempty 0/1 pin vector (n,) with a geometric number of pins."""
+    pins = np.zeros(n)
+    k = int(min(n, 1 + rng.geometric(0.5) - 1))
+    pins[rng.choice(n, max(1, k), replace=False)] = 1
+    return pins
+
+
+def _descend(
+    A: np.ndarray, pins: np.ndarray, rng: np.random.Generator, patience: int, evals: int, budget: int
+) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """Greedy local moves from (A, pins), accepted when λ_min strictly decreases: (A, pins, λ_min, evaluations)."""
+    cur, _ = _lam(A, pins)
+    evals += 1
+    fails = 0
+    while fails < patience and evals < budget:
+        prop = _propose(A, pins, rng)
+        if prop is None:
+            fails += 1
+            continue
+        evals += 1
+        if _lambda_min_below(*prop, cur - 1e-15):
+            A, pins = prop
+            cur, fails = _lam(A, pins)[0], 0
+        else:
+            fails += 1
+    return A, pins, cur, evals
+
+
+def _search_min(
+    n: int, rng: np.random.Generator, min_budget: int, patience: int
+) -> tuple[tuple[float, np.ndarray, np.ndarray], int, int, dict[str, int]]:
+    """Descents from round-robin starts until ``min_budget`` evaluations: (best, evaluations, next generator, starts)."""
+    evals = 0
+    starts = {k: 0 for k in GENERATORS}
+    best_value, best_A, best_pins = math.inf, None, None
+    gen_i = 0
+    while evals < min_budget:
+        kind = GENERATORS[gen_i % len(GENERATORS)]
+        gen_i += 1
+        starts[kind] += 1
+        A = _random_graph(kind, n, rng)
+        pins = _random_pins(n, rng)
+        A, pins, cur, evals = _descend(A, pins, rng, patience, evals, min_budget)
+        if cur < best_value:
+            best_value, best_A, best_pins = cur, A.copy(), pins.copy()
+    assert best_A is not None and best_pins is not None  # min_budget ≥ 8 gives at least one start
+    return (best_value, best_A, best_pins), evals, gen_i, starts
+
+
+def _search_max(
+    n: int, rng: np.random.Generator, budget: int, evals: int, gen_i: int
+) -> tuple[tuple[float, np.ndarray, np.ndarray], int]:
+    """Random graphs with added edges and B = I or random pins until ``budget`` evaluations: (best, evaluations)."""
+    best_value, best_A, best_pins = -math.inf, None, None
+    while evals < budget:
+        A = _random_graph(GENERATORS[gen_i % len(GENERATORS)], n, rng)
+        gen_i += 1
+        pins = np.ones(n) if rng.random() < 0.5 else (rng.random(n) < 0.5).astype(float)
+        if pins.sum() == 0:
+            pins[0] = 1
+        extra = rng.random((n, n)) < rng.uniform(0, 1)
+        extra = np.triu(extra, 1)
+        A = A | extra | extra.T
+        _, val = _lam(A, pins)
+        evals += 1
+        if val > best_value:
+            best_value, best_A, best_pins = val, A.copy(), pins.copy()
+    assert best_A is not None and best_pins is not None  # the λ_min part leaves ≥ 20 % of budget ≥ 10
+    return (best_value, best_A, best_pins), evals
+
+
+def _search_check(
+    n: int, which: str, state: str, method: str, val: float, c: AlgebraicNumber, arg: dict, evals: int
+) -> Check:
+    """The check of one bound from the best attempt: ``violated`` with a counterexample, else ``inconclusive``."""
+    ev = {
+        "best": val,
+        "bound": str(c.expr),
+        "bound_float": c.value,
+        "decided_by": method,
+        "at": arg,
+        "evaluations": evals,
+    }
+    nm = f"search lambda_{which} {'>=' if which == 'min' else '<='} bound (N={n})"
+    if state == ("below" if which == "min" else "above"):
+        return Check(
+            nm,
+            Verdict.VIOLATED,
+            ev,
+            reason="counterexample found",
+            counterexample={**arg, f"lambda_{which}": val, "bound": str(c.expr)},
+        )
+    if state == "undecided":
+        return Check(
+            nm,
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason="best attempt within the float margin of the bound and too large for an exact decision",
+        )
+    attains = "attains" if state == "equal" else "respects"
+    return Check(
+        nm,
+        Verdict.INCONCLUSIVE,
+        ev,
+        reason=f"no counterexample within {evals} evaluations (best attempt {attains} the bound); a search is not a proof",
     )
