@@ -45,7 +45,8 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     constant of the analysis the paper never evaluates → ``inconclusive``
     unless c_ζ, q̄0 and q̄̇0 are given.
 ``gain-conditions``
-    The theorem's gain conditions via :mod:`verification.gains`, decentralised and for the run's actual graph and pinning.
+    The theorem's gain conditions via :mod:`verification.gains`, decentralised and for the run's actual
+    graph and pinning.
 
 The overall verdict is ``holds`` only if every item holds ("certified").
 """
@@ -54,6 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -252,18 +254,18 @@ def check_finite(result) -> Check:
 def check_projection(result, slack: float = 1e-6) -> Check:
     t = _arr(result, "t")
     theta_bar = float(result.config.theta_bar)
-    ev = {"theta_bar": theta_bar, "slack": slack * theta_bar}
-    worst = None
+    ev: dict[str, Any] = {"theta_bar": theta_bar, "slack": slack * theta_bar}
+    worst: dict[str, Any] | None = None
     for y, name in ((1, "theta1"), (2, "theta2")):
         th = _arr(result, name)
         norms = np.linalg.norm(th, axis=2)  # (K, N)
         if not np.all(np.isfinite(norms)):
-            k = int(np.flatnonzero(~np.isfinite(norms).all(axis=1))[0])
+            k_bad = int(np.flatnonzero(~np.isfinite(norms).all(axis=1))[0])
             return Check(
                 "projection-bound",
                 Verdict.INCONCLUSIVE,
                 ev,
-                reason=f"‖θ̂{y}‖ is non-finite at t = {_time_at(t, k):g} s: the bound cannot be checked",
+                reason=f"‖θ̂{y}‖ is non-finite at t = {_time_at(t, k_bad):g} s: the bound cannot be checked",
             )
         k, i = np.unravel_index(int(np.argmax(norms)), norms.shape)
         ev[f"max_norm_theta{y}"] = float(norms[k, i])
@@ -284,6 +286,7 @@ def check_projection(result, slack: float = 1e-6) -> Check:
             ev["projection_active_fraction"] = [float(act[..., c].mean()) for c in range(act.shape[-1])]
             hits = np.flatnonzero(act.reshape(act.shape[0], -1).any(axis=1))
             ev["projection_first_active_t"] = _time_at(t, int(hits[0])) if hits.size else None
+    assert worst is not None  # set by the first network's pass of the loop
     check = compare(
         "projection-bound", worst["norm"], "<=", theta_bar, margin=slack * theta_bar, evidence=ev, counterexample=worst
     )
@@ -296,14 +299,16 @@ def check_projection(result, slack: float = 1e-6) -> Check:
         return replace(check, reason=f"max ‖θ̂‖ = {worst['norm']:.4g} ≤ θ̄ = {theta_bar:g} (projection {active_txt})")
     return replace(
         check,
-        reason=f"‖θ̂{worst['network']},{worst['agent']}‖ = {worst['norm']:.6g} > θ̄ = {theta_bar:g} at t = {worst['t']:g} s",
+        reason=(
+            f"‖θ̂{worst['network']},{worst['agent']}‖ = {worst['norm']:.6g} > θ̄ = {theta_bar:g} at t = {worst['t']:g} s"
+        ),
     )
 
 
 def singularity_series(q, adjacency) -> tuple[np.ndarray, list]:
     """|y_i − y_j| for every neighbouring pair (i < j) and sample: (K, E) and the pair list."""
     A = np.asarray(adjacency, float)
-    pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(A, 1)))]
+    pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(A, 1)), strict=True)]
     q = np.asarray(q, float)
     if not pairs:
         return np.full((q.shape[0], 0), np.inf), pairs
@@ -312,7 +317,6 @@ def singularity_series(q, adjacency) -> tuple[np.ndarray, list]:
 
 
 def check_singularity(result) -> Check:
-
     t = _arr(result, "t")
     d, pairs = singularity_series(_arr(result, "q"), result.adjacency)
     mode = result.config.interaction
@@ -323,13 +327,13 @@ def check_singularity(result) -> Check:
         )
     finite = np.isfinite(d)
     if not finite.all():
-        k = int(np.flatnonzero(~finite.all(axis=1))[0])
-        ev["first_non_finite_t"] = _time_at(t, k)
+        k_bad = int(np.flatnonzero(~finite.all(axis=1))[0])
+        ev["first_non_finite_t"] = _time_at(t, k_bad)
         return Check(
             "singularity-distance",
             Verdict.INCONCLUSIVE,
             ev,
-            reason=f"positions non-finite from t = {_time_at(t, k):g} s",
+            reason=f"positions non-finite from t = {_time_at(t, k_bad):g} s",
         )
     k, e = np.unravel_index(int(np.argmin(d)), d.shape)
     dmin = float(d[k, e])
@@ -358,7 +362,10 @@ def check_singularity(result) -> Check:
             "singularity-distance",
             Verdict.HOLDS,
             ev,
-            reason=f"min |y_i − y_j| = {dmin:.3g} m > 0 (agents {pairs[e]}, t = {where['t']:g} s); h_x ≤ {literal_term:.3g} m/s² at the samples",
+            reason=(
+                f"min |y_i − y_j| = {dmin:.3g} m > 0 (agents {pairs[e]}, t = {where['t']:g} s); "
+                f"h_x ≤ {literal_term:.3g} m/s² at the samples"
+            ),
         )
     return Check(
         "singularity-distance",
@@ -373,6 +380,11 @@ def check_singularity(result) -> Check:
 
 
 def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
+    """Assumption ``target-bound`` along the run: max ‖q0‖, max ‖q̇0‖ against q̄0 (m), q̄̇0 (m/s) when given.
+
+    Without bounds: ``violated`` when ‖q0‖ more than doubles and is still
+    growing at the end (see the module docstring), else ``inconclusive``.
+    """
     t = _arr(result, "t")
     nq = np.linalg.norm(_arr(result, "q0"), axis=1)
     nv = np.linalg.norm(_arr(result, "q0d"), axis=1)
@@ -384,12 +396,24 @@ def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
             reason="target state non-finite or fewer than 2 samples",
         )
     kq, kv = int(np.argmax(nq)), int(np.argmax(nv))
+    slope = _final_slope(t, nq)
+    ev = _target_evidence(t, nq, nv, kq, kv, slope, q0_bar, q0d_bar)
+    if q0_bar is not None or q0d_bar is not None:
+        return _target_against_bounds(t, nq, nv, kq, kv, q0_bar, q0d_bar, ev)
+    return _target_without_bounds(t, nq, nv, kq, kv, slope, ev)
+
+
+def _final_slope(t: np.ndarray, nq: np.ndarray) -> float:
+    """d‖q0‖/dt (m/s) at the end: a line fitted to the last 10 % of the run, or the last difference."""
     tail = t >= t[0] + 0.9 * (t[-1] - t[0])
     if tail.sum() >= 2:
-        slope = float(np.polyfit(t[tail], nq[tail], 1)[0])
-    else:
-        slope = float((nq[-1] - nq[-2]) / (t[-1] - t[-2]))
-    ev = {
+        return float(np.polyfit(t[tail], nq[tail], 1)[0])
+    return float((nq[-1] - nq[-2]) / (t[-1] - t[-2]))
+
+
+def _target_evidence(t, nq, nv, kq: int, kv: int, slope: float, q0_bar, q0d_bar) -> dict[str, Any]:
+    """The numbers behind the target-bound verdict: ‖q0‖ (m) and ‖q̇0‖ (m/s) at their maxima and at the end."""
+    return {
         "q0_bar": q0_bar,
         "q0d_bar": q0d_bar,
         "initial_norm_q0": float(nq[0]),
@@ -404,43 +428,50 @@ def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
         "horizon_s": float(t[-1] - t[0]),
         "norm_q0_every_10pct": [float(nq[int(round(f * (len(nq) - 1)))]) for f in np.linspace(0, 1, 11)],
     }
-    if q0_bar is not None or q0d_bar is not None:
-        checks = []
-        if q0_bar is not None:
-            checks.append(
-                compare(
-                    "target-bound",
-                    float(nq[kq]),
-                    "<=",
-                    float(q0_bar),
-                    evidence=ev,
-                    counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar},
-                )
-            )
-        if q0d_bar is not None:
-            checks.append(
-                compare(
-                    "target-bound",
-                    float(nv[kv]),
-                    "<=",
-                    float(q0d_bar),
-                    evidence=ev,
-                    counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar},
-                )
-            )
-        bad = [c for c in checks if not c.holds]
-        if bad:
-            return replace(
-                bad[0],
+
+
+def _target_against_bounds(t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dict) -> Check:
+    """max ‖q0‖ ≤ q̄0 and max ‖q̇0‖ ≤ q̄̇0 for the bounds that are given; the first one violated decides."""
+    checks = []
+    if q0_bar is not None:
+        checks.append(
+            compare(
+                "target-bound",
+                float(nq[kq]),
+                "<=",
+                float(q0_bar),
                 evidence=ev,
-                reason="on the run: " + bad[0].reason + f" (max ‖q0‖, ‖q̇0‖ = {nq[kq]:.4g} m, {nv[kv]:.4g} m/s)",
+                counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar},
             )
-        return Check(
-            "target-bound",
-            Verdict.HOLDS,
-            ev,
-            reason=f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the given bounds on [0, {t[-1]:g}] s",
         )
+    if q0d_bar is not None:
+        checks.append(
+            compare(
+                "target-bound",
+                float(nv[kv]),
+                "<=",
+                float(q0d_bar),
+                evidence=ev,
+                counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar},
+            )
+        )
+    bad = [c for c in checks if not c.holds]
+    if bad:
+        return replace(
+            bad[0],
+            evidence=ev,
+            reason="on the run: " + bad[0].reason + f" (max ‖q0‖, ‖q̇0‖ = {nq[kq]:.4g} m, {nv[kv]:.4g} m/s)",
+        )
+    return Check(
+        "target-bound",
+        Verdict.HOLDS,
+        ev,
+        reason=f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the given bounds on [0, {t[-1]:g}] s",
+    )
+
+
+def _target_without_bounds(t, nq, nv, kq: int, kv: int, slope: float, ev: dict) -> Check:
+    """No bounds given: ``violated`` when ‖q0‖ has more than doubled and still grows at the end, else inconclusive."""
     growing = nq[-1] >= 0.99 * nq[kq] and slope > 0 and nq[kq] > 2 * nq[0]
     if growing:
         return Check(
@@ -479,9 +510,11 @@ def drift_jacobian_norms(points) -> np.ndarray:
     return np.linalg.norm(drift_jacobian(np.asarray(points, float)), ord=2, axis=(1, 2))
 
 
-def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> Check:
-    drift = paper_drift
-    t = _arr(result, "t")
+def _visited_set(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The finite visited states {Q0(t)} ∪ {Q̂0,i(t)}: ``Q0`` (K, 6), points (M, 6) and labels (M, 2).
+
+    A label is (sample index, agent), agent −1 for the target's own state.
+    """
     Q0 = np.concatenate([_arr(result, "q0"), _arr(result, "q0d")], axis=1)  # (K, 6)
     Qhat = np.concatenate([_arr(result, "qhat0"), _arr(result, "qhat0d")], axis=2)  # (K, N, 6)
     K, N = Qhat.shape[:2]
@@ -493,7 +526,14 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> C
         ]
     )
     ok = np.all(np.isfinite(pts), axis=1)
-    pts, labels = pts[ok], labels[ok]
+    return Q0, pts[ok], labels[ok]
+
+
+def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> Check:
+    """Assumption ``lipschitz``: a sampled lower bound of f's Lipschitz constant on the visited set, against ``L``."""
+    drift = paper_drift
+    t = _arr(result, "t")
+    Q0, pts, labels = _visited_set(result)
     ev = {"L_given": L, "n_visited": int(pts.shape[0])}
     if pts.shape[0] < 2:
         return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
@@ -532,8 +572,8 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> C
             "target_jacobian_norm_initial": float(jn_target[0]) if jn_target.size else math.nan,
             "target_jacobian_norm_max": float(jn_target.max()) if jn_target.size else math.nan,
             "target_jacobian_norm_final": float(jn_target[-1]) if jn_target.size else math.nan,
-            "note": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the target velocity; "
-            "both numbers are sampled lower bounds of the constant on the visited set",
+            "note": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the "
+            "target velocity; both numbers are sampled lower bounds of the constant on the visited set",
         }
     )
     if L is None:
@@ -555,7 +595,10 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> C
         )
     return replace(
         chk,
-        reason=f"f's Lipschitz constant on the visited set is at least {estimate:.4g} > L = {L:g} (state at t = {worst['t']:g} s)",
+        reason=(
+            f"f's Lipschitz constant on the visited set is at least {estimate:.4g} > L = {L:g} "
+            f"(state at t = {worst['t']:g} s)"
+        ),
     )
 
 
@@ -604,7 +647,8 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
             ev,
             reason=(
                 f"c_ζ (and q̄0, q̄̇0) not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
-                f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, {ev['c_zeta_min_Y2']:.3g}"
+                f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, "
+                f"{ev['c_zeta_min_Y2']:.3g}"
             ),
         )
     r1 = 2 * (qb + qdb) + c_zeta * (2 + a1)
@@ -690,8 +734,8 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
         return "none (k1 fails even at L = 0)" if rep.L_tolerable is None else f"< {rep.L_tolerable:.4g}"
 
     text += (
-        f" (L = {L_used:.4g}, {ev['L_source']}; L for which k1 can hold: decentralised {tol(reports['decentralised'])}, "
-        f"this graph {tol(reports['actual_graph'])})"
+        f" (L = {L_used:.4g}, {ev['L_source']}; L for which k1 can hold: "
+        f"decentralised {tol(reports['decentralised'])}, this graph {tol(reports['actual_graph'])})"
     )
     cex = {"L": L_used, "gains": jsonable(g), "failed": failed}
     if given:
@@ -724,11 +768,13 @@ def _relative_change(a: float, b: float, floor: float) -> float:
 
 
 def check_convergence(result, *, rerun=True, simulate=None, metrics=None, options=None) -> tuple[Check, object | None]:
-    """Repeat the run at ``tighten``× smaller rtol and atol and compare metrics and final state."""
+    """Repeat the run at ``tighten``× smaller rtol and atol and compare metrics and final state.
 
+    Returns the check and the tighter run (None when it was not run or failed).
+    """
     opt = options or CertifyOptions()
     cfg = result.config
-    ev = {
+    ev: dict[str, Any] = {
         "rtol": cfg.rtol,
         "atol": cfg.atol,
         "rtol_tight": cfg.rtol / opt.tighten,
@@ -747,8 +793,19 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
         ev["error"] = repr(exc)
         return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason=f"the tighter rerun failed: {exc}"), None
     m0 = metrics if metrics is not None else compute_metrics(result)
-    m1 = compute_metrics(tight)
-    floor = opt.metric_atol / opt.metric_rtol
+    changes, both_nan = _metric_changes(m0, compute_metrics(tight), opt.metric_atol / opt.metric_rtol)
+    ev["not_measured"] = both_nan  # e.g. windows beyond a short horizon: NaN in both runs
+    ev["metrics"] = changes
+    ev["tight_status"] = tight.status
+    ev["tight_t_reached"] = float(np.asarray(tight.t)[-1])
+    ev["tight_stats"] = getattr(tight, "stats", {})
+    state = _final_state_changes(result, tight)
+    ev["final_state"] = state
+    return _convergence_verdict(ev, changes, state, result, tight, opt), tight
+
+
+def _metric_changes(m0, m1, floor: float) -> tuple[dict[str, dict], list[str]]:
+    """Each Table III metric of both runs and its relative change; the metrics NaN in both runs are listed apart."""
     changes = {
         k: {
             "run": m0.caption[k],
@@ -760,12 +817,11 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
     both_nan = [
         k for k, c in changes.items() if math.isnan(_num_or_nan(c["run"])) and math.isnan(_num_or_nan(c["tight"]))
     ]
-    ev["not_measured"] = both_nan  # e.g. windows beyond a short horizon: NaN in both runs
-    changes = {k: c for k, c in changes.items() if k not in both_nan}
-    ev["metrics"] = changes
-    ev["tight_status"] = tight.status
-    ev["tight_t_reached"] = float(np.asarray(tight.t)[-1])
-    ev["tight_stats"] = getattr(tight, "stats", {})
+    return {k: c for k, c in changes.items() if k not in both_nan}, both_nan
+
+
+def _final_state_changes(result, tight) -> dict[str, dict]:
+    """Largest change of each state array at the last sample, relative to max(1, its size); {} if the runs end apart."""
     t0, t1 = np.asarray(result.t, float), np.asarray(tight.t, float)
     state = {}
     if t0.size and t1.size and math.isclose(t0[-1], t1[-1], rel_tol=0, abs_tol=1e-9):
@@ -774,26 +830,29 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
             scale = max(1.0, float(np.max(np.abs(x0)))) if np.all(np.isfinite(x0)) else math.nan
             diff = float(np.max(np.abs(x1 - x0))) if x0.size else 0.0
             state[name] = {"max_abs_change": diff, "scale": scale, "relative_change": diff / scale}
-    ev["final_state"] = state
+    return state
+
+
+def _convergence_verdict(ev: dict[str, Any], changes: dict, state: dict, result, tight, opt: CertifyOptions) -> Check:
+    """The verdict on the metric and final-state changes against ``metric_rtol`` and ``state_rtol``."""
     rel = [c["relative_change"] for c in changes.values()] + [s["relative_change"] for s in state.values()]
     if not changes:
-        return Check(
-            "numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="no metric measured in either run"
-        ), tight
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason="no metric measured in either run")
     if not state:
+        t0, t1 = np.asarray(result.t, float), np.asarray(tight.t, float)
         return Check(
             "numerical-convergence",
             Verdict.INCONCLUSIVE,
             ev,
             reason=f"the runs end at different times ({t0[-1]:g} s vs {t1[-1]:g} s with tighter tolerances)",
-        ), tight
+        )
     if any(not math.isfinite(r) for r in rel):
         return Check(
             "numerical-convergence",
             Verdict.INCONCLUSIVE,
             ev,
             reason="a metric or final state is non-finite in one of the runs",
-        ), tight
+        )
     worst_m = max(changes, key=lambda k: changes[k]["relative_change"])
     worst_s = max(state, key=lambda k: state[k]["relative_change"])
     ev["max_metric_relative_change"] = changes[worst_m]["relative_change"]
@@ -814,7 +873,7 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
                 "rtol_tight": ev["rtol_tight"],
                 "atol_tight": ev["atol_tight"],
             },
-        ), tight
+        )
     if state[worst_s]["relative_change"] > opt.state_rtol:
         return Check(
             "numerical-convergence",
@@ -827,8 +886,8 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
                 "rtol_tight": ev["rtol_tight"],
                 "atol_tight": ev["atol_tight"],
             },
-        ), tight
-    return Check("numerical-convergence", Verdict.HOLDS, ev, reason=text), tight
+        )
+    return Check("numerical-convergence", Verdict.HOLDS, ev, reason=text)
 
 
 def certify(result, *, rerun=True, options: CertifyOptions | None = None, metrics=None, simulate=None) -> Certificate:
