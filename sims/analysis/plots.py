@@ -47,24 +47,35 @@ def _title(result) -> str:
 def plot_run(result, directory, *, signals=None) -> dict:
     """Write the three figures of one run into ``directory``; return {name: path}.
 
-    ``signals`` (from :func:`sims.analysis.metrics.signals`) avoids recomputing f and h.
+    ``signals`` is accepted for callers that have :func:`sims.analysis.metrics.signals`
+    at hand but not used: f and h are evaluated from the result's states.
     Raises ``RuntimeError`` when matplotlib is not installed.
     """
     if not available():
         raise RuntimeError("matplotlib is not installed (install the 'plot' extra)")
-    from sims.analysis.metrics import paper_drift, paper_interaction_series
-
     plt = _pyplot()
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    t = np.asarray(result.t, float)
-    q, q0 = np.asarray(result.q, float), np.asarray(result.q0, float)
-    N = q.shape[1]
-    out = {}
+    out = {
+        "trajectories_3d": _plot_trajectories(plt, result, directory / "trajectories_3d.png"),
+        "tracking_error": _plot_tracking_error(plt, result, directory / "tracking_error.png"),
+        "network_output": _plot_network_output(plt, result, directory / "network_output.png"),
+    }
+    return {k: str(v) for k, v in out.items()}
 
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _plot_trajectories(plt, result, path: Path) -> Path:
+    """3-D paths of the agents (pinned ones marked) and of the target (``fig:3d-path``)."""
+    q, q0 = np.asarray(result.q, float), np.asarray(result.q0, float)
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
-    for i in range(N):
+    for i in range(q.shape[1]):
         ax.plot(
             q[:, i, 0],
             q[:, i, 1],
@@ -81,10 +92,13 @@ def plot_run(result, directory, *, signals=None) -> dict:
     ax.set_zlabel("z (m)")
     ax.set_title("trajectories — " + _title(result), fontsize=9)
     ax.legend(fontsize=7, loc="upper left")
-    out["trajectories_3d"] = directory / "trajectories_3d.png"
-    fig.savefig(out["trajectories_3d"], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    return _save(plt, fig, path)
 
+
+def _plot_tracking_error(plt, result, path: Path) -> Path:
+    """Mean, min and max over agents of ‖q0 − q_i‖ (m) against t (s), log scale (``fig:position-tracking-error``)."""
+    t = np.asarray(result.t, float)
+    q, q0 = np.asarray(result.q, float), np.asarray(result.q0, float)
     e = np.linalg.norm(q0[:, None, :] - q, axis=2)  # (K, N)
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(t, e.mean(axis=1), "k", lw=1.5, label="mean over agents")
@@ -95,10 +109,15 @@ def plot_run(result, directory, *, signals=None) -> dict:
     ax.set_title("position tracking error — " + _title(result), fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    out["tracking_error"] = directory / "tracking_error.png"
-    fig.savefig(out["tracking_error"], dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    return _save(plt, fig, path)
 
+
+def _plot_network_output(plt, result, path: Path) -> Path:
+    """Mean φ̂1,i against f(Q0) and mean φ̂2,i against mean h(R_i), per component (``fig:function-approx-error``)."""
+    from sims.analysis.metrics import paper_drift, paper_interaction_series
+
+    t = np.asarray(result.t, float)
+    q, q0 = np.asarray(result.q, float), np.asarray(result.q0, float)
     Q0 = np.concatenate([q0, np.asarray(result.q0d, float)], axis=1)
     f_true = paper_drift(Q0)
     phi1 = np.asarray(result.phi1, float).mean(axis=1)
@@ -124,10 +143,7 @@ def plot_run(result, directory, *, signals=None) -> dict:
     axes[2, 0].set_xlabel("t (s)")
     axes[2, 1].set_xlabel("t (s)")
     fig.suptitle("mean network output vs the true dynamics — " + _title(result), fontsize=9)
-    out["network_output"] = directory / "network_output.png"
-    fig.savefig(out["network_output"], dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return {k: str(v) for k, v in out.items()}
+    return _save(plt, fig, path)
 
 
 def plot_table3(rows: dict, path, *, metric: str = "e") -> str:
