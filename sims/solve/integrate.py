@@ -35,7 +35,7 @@ from sims.backends import Backend, make_backend
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
 
-from .adapter import ChunkStepper
+from .adapter import ChunkOutcome, ChunkStepper
 from .result import SimResult
 
 __all__ = ["simulate", "output_grid", "default_backend"]
@@ -98,21 +98,9 @@ def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory
     loop = backend.model
     x0 = loop.initial_state()
     t_grid = output_grid(config)
-    n_total = len(t_grid) - 1
-    build0 = time.perf_counter()
-    stepper = ChunkStepper.for_backend(backend, config, max(1, int(round(config.chunk_time / config.dt_out))))
-    stepper.caller(min(stepper.per_chunk, n_total))
-    build_time = loop.build_time_s + (time.perf_counter() - build0)
+    stepper, build_time = _build_stepper(backend, config, len(t_grid) - 1)
     rhs_median = _median_rhs_time(backend.ode_function, x0)
-
-    # every sample goes straight into one preallocated (K, size) array: no list of rows, no stacking copy
-    X = np.empty((n_total + 1, loop.layout.size))
-    X[0] = x0
-    int0 = time.perf_counter()
-    label = f"simulate {config.topology} {config.phi1}+{config.phi2}"
-    with Progress(t_grid[-1], label, unit="s", enabled=progress) as bar:
-        outcome = stepper.run(X, lambda done: bar.update(t_grid[done], extra=f"steps {stepper.stats.steps}"))
-    integrate_time = time.perf_counter() - int0
+    X, outcome, integrate_time = _integrate(stepper, x0, t_grid, config, progress)
     if outcome.failure is None:
         status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
     else:
@@ -125,29 +113,66 @@ def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory
     signals_time = time.perf_counter() - sig0
     parts = loop.layout.split(X)
     t = t_grid[: X.shape[0]]
-    stats = {
-        "wall_time_s": None,
+    timings = {
         "build_time_s": build_time,
         "integrate_time_s": integrate_time,
         "signals_time_s": signals_time,
-        **_call_stats(stepper, config, X.shape[0]),
         "rhs_time_median_s": rhs_median,
-        "n_states": loop.layout.size,
-        "p1": loop.layout.p1,
-        "p2": loop.layout.p2,
+    }
+    stats = _run_stats(backend, stepper, config, t, timings)
+    stats.update(_monitors(loop, t, parts, sig["projection_active"]))
+    stats["wall_time_s"] = time.perf_counter() - wall0
+    return _result(loop, t, parts, sig, status, message, stats)
+
+
+def _build_stepper(backend: Backend, config: SimConfig, n_total: int) -> tuple[ChunkStepper, float]:
+    """The chunk stepper with its first integrator built, and the build time (s) including the backend's graphs."""
+    build0 = time.perf_counter()
+    stepper = ChunkStepper.for_backend(backend, config, max(1, int(round(config.chunk_time / config.dt_out))))
+    stepper.caller(min(stepper.per_chunk, n_total))
+    return stepper, backend.model.build_time_s + (time.perf_counter() - build0)
+
+
+def _integrate(
+    stepper: ChunkStepper, x0: np.ndarray, t_grid: np.ndarray, config: SimConfig, progress: bool | None
+) -> tuple[np.ndarray, ChunkOutcome, float]:
+    """Integrate from ``x0`` over ``t_grid`` with the progress bar: samples ``(K, size)``, outcome, wall time (s).
+
+    Rows after ``outcome.done`` are not filled when the run stopped.
+    """
+    # every sample goes straight into one preallocated (K, size) array: no list of rows, no stacking copy
+    X = np.empty((len(t_grid), x0.size))
+    X[0] = x0
+    int0 = time.perf_counter()
+    label = f"simulate {config.topology} {config.phi1}+{config.phi2}"
+    with Progress(t_grid[-1], label, unit="s", enabled=progress) as bar:
+        outcome = stepper.run(X, lambda done: bar.update(t_grid[done], extra=f"steps {stepper.stats.steps}"))
+    return X, outcome, time.perf_counter() - int0
+
+
+def _run_stats(backend: Backend, stepper: ChunkStepper, config: SimConfig, t: np.ndarray, timings: dict) -> dict:
+    """The run's ``stats`` before the monitors (see :func:`simulate`); ``wall_time_s`` is filled in last."""
+    layout = backend.model.layout
+    return {
+        "wall_time_s": None,
+        "build_time_s": timings["build_time_s"],
+        "integrate_time_s": timings["integrate_time_s"],
+        "signals_time_s": timings["signals_time_s"],
+        **_call_stats(stepper, config, len(t)),
+        "rhs_time_median_s": timings["rhs_time_median_s"],
+        "n_states": layout.size,
+        "p1": layout.p1,
+        "p2": layout.p2,
         "method": config.method,
         "rhs": config.rhs,
         "rhs_compile": _compile_stats(backend.ode_function),
         "rtol": config.rtol,
         "atol": config.atol,
         "t_stop": float(t[-1]),
-        "n_samples": int(X.shape[0]),
+        "n_samples": len(t),
         "integrator_calls": stepper.stats.calls,
         "integrator": dict(stepper.stats.total),
     }
-    stats.update(_monitors(loop, t, parts, sig["projection_active"]))
-    stats["wall_time_s"] = time.perf_counter() - wall0
-    return _result(loop, t, parts, sig, status, message, stats)
 
 
 def _call_stats(stepper: ChunkStepper, config: SimConfig, K: int) -> dict:
@@ -213,12 +238,12 @@ def _compile_stats(fn: ca.Function) -> dict | None:
 
 def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float:
     """Median wall time (s) of ``rhs`` at x0, called with a DM converted once outside the timing."""
-    x0 = ca.DM(x0)
-    rhs(x0)  # warm-up
+    x = ca.DM(x0)
+    rhs(x)  # warm-up
     times = []
     for _ in range(calls):
         t0 = time.perf_counter()
-        rhs(x0)
+        rhs(x)
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
 
@@ -240,7 +265,8 @@ def _stop_message(backend: Backend, x_last: np.ndarray, t_last: float, failure: 
     if pair is not None:
         msg += f"closest neighbours in y: agents {pair[0]} and {pair[1]}, |y_{pair[0]} − y_{pair[1]}| = {dist:.3g} m"
         if mode == "paper":
-            msg += f" (the literal h_x term 1/(20000 Δy²) = {1 / (20000 * dist**2) if dist > 0 else float('inf'):.3g} m/s²)"
+            term = 1 / (20000 * dist**2) if dist > 0 else float("inf")
+            msg += f" (the literal h_x term 1/(20000 Δy²) = {term:.3g} m/s²)"
         msg += "; "
     msg += "right-hand side at the last sample is " + (
         "finite" if finite else f"NON-FINITE in {int(np.sum(~np.isfinite(rhs)))} entries"
