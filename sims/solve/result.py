@@ -1,6 +1,6 @@
 """The outcome of one closed-loop run and its ``result.npz`` file.
 
-``result.npz`` (documented in CONVENTIONS.md) holds the arrays
+``result.npz`` (documented in docs/conventions.md) holds the arrays
 
 * ``t`` (K,) output times (s), a uniform grid of step ``dt_out``;
 * ``q``, ``qd``, ``qhat0``, ``qhat0d``, ``u`` (K, N, 3): agent positions (m),
@@ -64,7 +64,7 @@ def package_versions() -> dict:
     return {
         "lbgnn_sym": ours,
         "python": platform.python_version(),
-        "casadi": casadi.__version__,
+        "casadi": casadi.__version__,  # type: ignore[attr-defined]  # casadi's stubs omit __version__
         "numpy": np.__version__,
         "networkx": networkx.__version__,
     }
@@ -164,7 +164,7 @@ class SimResult:
         tmp = directory / "result.tmp.npz"
         np.savez(
             tmp,
-            **arrays,
+            **arrays,  # type: ignore[arg-type]  # numpy's stub: a **dict might also fill its allow_pickle: bool
             config=np.array(self.config_json()),
             status=np.array(self.status),
             message=np.array(self.message),
