@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
@@ -78,7 +79,7 @@ _FIELDS = {
 def config_from_args(args: argparse.Namespace) -> SimConfig:
     """The validated SimConfig for the parsed options (ValueError on bad input)."""
     base = SimConfig.from_toml(args.config) if args.config else SimConfig()
-    changes = {}
+    changes: dict[str, Any] = {}
     for attr, name in _FIELDS.items():
         value = getattr(args, attr, None)
         if value is not None:
@@ -141,12 +142,15 @@ def _summary(result, data) -> str:
             else ""
         ),
         f"  states {st['n_states']} (p1={st['p1']}, p2={st['p2']}); samples {st['n_samples']} to t={st['t_stop']:g}s",
-        f"  final tracking error ‖e‖ = {st['final_tracking_error']:.4g} m (mean per agent {st['final_mean_tracking_error']:.4g} m)",
-        f"  target: max ‖q0‖ = {st['max_norm_q0']:.4g} m, ‖q0(end)‖ = {st['final_norm_q0']:.4g} m, max ‖q̇0‖ = {st['max_norm_q0d']:.4g} m/s"
-        " (monitored: Assumption target-bound needs them bounded)",
-        f"  min |y_i − y_j| over neighbours {st['min_level_distance']:.3g} m at t={st['min_level_time']}s, agents {st['min_level_pair']}",
+        f"  final tracking error ‖e‖ = {st['final_tracking_error']:.4g} m "
+        f"(mean per agent {st['final_mean_tracking_error']:.4g} m)",
+        f"  target: max ‖q0‖ = {st['max_norm_q0']:.4g} m, ‖q0(end)‖ = {st['final_norm_q0']:.4g} m, "
+        f"max ‖q̇0‖ = {st['max_norm_q0d']:.4g} m/s (monitored: Assumption target-bound needs them bounded)",
+        f"  min |y_i − y_j| over neighbours {st['min_level_distance']:.3g} m at t={st['min_level_time']}s, "
+        f"agents {st['min_level_pair']}",
         f"  projection (θ̄={c.theta_bar:g}): active fraction Φ1 {st['projection_active_fraction'][0]:.3g}, "
-        f"Φ2 {st['projection_active_fraction'][1]:.3g}; max ‖θ̂1,i‖ {st['max_theta1_norm']:.4g}, max ‖θ̂2,i‖ {st['max_theta2_norm']:.4g}",
+        f"Φ2 {st['projection_active_fraction'][1]:.3g}; max ‖θ̂1,i‖ {st['max_theta1_norm']:.4g}, "
+        f"max ‖θ̂2,i‖ {st['max_theta2_norm']:.4g}",
         f"  wrote {data['result_file']}",
     ]
     if "metrics" in data:
