@@ -34,7 +34,6 @@ from lbgnn_sym.fast_call import BufferedFunction
 from sims.model import control
 from sims.model.closed_loop import SIGNAL_NAMES, ClosedLoop
 
-
 __all__ = ["Backend", "SIGNAL_NAMES"]
 
 
@@ -48,7 +47,7 @@ class Backend(ABC):
     """
 
     name: ClassVar[str]
-    symbolic: ClassVar[type]
+    symbolic: ClassVar[type[ca.SX] | type[ca.MX]]
     #: Cached attributes that depend only on the graph-defining configuration (shared across seeds).
     SHARED_PARTS: ClassVar[tuple[str, ...]] = ("expressions", "rhs_function", "signals_function")
 
@@ -66,7 +65,11 @@ class Backend(ABC):
         """
 
     def check_supported(self) -> None:
-        """Raise ``ValueError`` (naming ``rhs``) when this backend cannot evaluate the model's networks."""
+        """Raise ``ValueError`` (naming ``rhs``) when this backend cannot evaluate the model's networks.
+
+        A hook, not an abstract method: the default accepts every network and does nothing.
+        """
+        return None
 
     def project(self, theta, aleph, theta_bar: float, margin: float):
         """``(Proj(θ, ℵ), active)`` column by column (eq. ``proj``; :func:`sims.model.control.projection`)."""

@@ -66,7 +66,7 @@ class CompiledBackend(LocalBackend):
         return self.model.timed(build)
 
     @property
-    def signals_function(self) -> ca.Function:  # type: ignore[override]
+    def signals_function(self) -> ca.Function:
         return self.library[1]
 
     @property

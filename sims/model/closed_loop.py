@@ -85,7 +85,8 @@ class NetworkTerms(Protocol):
     theta_bar, margin) -> (Proj(θ, ℵ) p x N, active 1 x N)`` (eq. ``proj``).
     """
 
-    symbolic: type
+    @property
+    def symbolic(self) -> type[ca.SX] | type[ca.MX]: ...
 
     def network_terms(self, net, kappa, theta, w) -> tuple: ...
 
@@ -313,7 +314,8 @@ class ClosedLoop:
         kappa1, s1, R, r2 = self.error_stage(xs)
         phi1, corr1, grad1 = backend.network_terms(self.net1, kappa1, th1, s1)
         phi2, corr2, grad2 = backend.network_terms(self.net2, R, th2, r2)
-        small_ode, u, qhat0dd, h = self.output_stage(xs, s1, r2, phi1, corr1, phi2, corr2)
+        # casadi's stubs overload Function.__call__ per type (all SX or all MX) and cannot take the SX | MX union
+        small_ode, u, qhat0dd, h = self.output_stage(xs, s1, r2, phi1, corr1, phi2, corr2)  # type: ignore[arg-type]
         al1 = control.aleph1(th1, grad1, self.adjacency, g.gamma1, g.k3)
         al2 = control.aleph2(th2, grad2, self.adjacency, g.gamma2, g.k4)
         th1d, act1 = backend.project(th1, al1, c.theta_bar, c.projection_margin)
