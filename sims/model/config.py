@@ -24,9 +24,9 @@ INTERACTIONS = ("regularized", "paper")
 # Integrators (see sims.solve.integrate): CVODES Adams with functional iteration
 # (default), CVODES BDF with a GMRES Krylov solver, fixed-step classical RK4.
 METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
-# Formulations of the right-hand side (same equations; see sims.model.closed_loop and
-# sims.backends.local): one monolithic SX Function (default), per-agent local kernels
-# mapped in an MX Function, the same compiled with gcc and cached.
+# Formulations of the right-hand side: the backends of sims.backends (same equations, wired once in
+# sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (default), per-agent local
+# kernels mapped in an MX Function, the same compiled with gcc and cached.
 RHS_FORMULATIONS = ("monolithic", "local", "local-compiled")
 
 
@@ -76,7 +76,7 @@ class SimConfig:
         :data:`METHODS`; ``max_step`` the largest CVODES step (0: no limit).
     max_num_steps
         CVODES steps allowed per output interval before it reports failure
-        (default 2000: the default runs need about 10–40 steps per 0.01 s;
+        (the default 2000 is far more than a regular run needs per interval;
         near the literal interaction's singularity the step size collapses
         and this bound turns an endless crawl into a reported stop).
     rk_substeps

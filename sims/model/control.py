@@ -203,7 +203,7 @@ def projection(theta, y, theta_bar, margin, ops: Ops | None = None):
     f = projection_boundary(norm_sq, theta_bar, margin)
     scale = ops.fmax(f, 0) * ops.fmax(inner, 0) / ops.fmax(norm_sq, theta_bar**2 / (1 + margin))
     if symbolic:
-        # θ diag(scale), not θ ∘ repmat(scale): MX builds repmat(·, p, 1) as p copies (15,099 operations at N = 100)
+        # θ diag(scale), not θ ∘ repmat(scale): MX builds repmat(·, p, 1) as p copies, so its graph grows with p
         projected = y - (theta * scale if scale.shape == (1, 1) else ca.mtimes(theta, ca.diag(scale)))
         active = (f > 0) * (inner > 0)
     else:
