@@ -2,8 +2,8 @@
 
 Every CasADi integrator computes the sparsity of ∂F/∂x at set-up. For the
 closed loop that pattern is huge (each agent's weight block is dense:
-N(p1² + p2²) entries), and forming it from the graph costs minutes and
-gigabytes. None of the methods needs it (:mod:`sims.solve.methods`): Adams
+N(p1² + p2²) entries), and forming it from the graph is expensive in time
+and memory (docs/performance.md). None of the methods needs it (:mod:`sims.solve.methods`): Adams
 with functional iteration and RK4 never touch the Jacobian, and BDF with
 GMRES only needs Jacobian-vector products. So the vector field reaches the
 integrator either
