@@ -46,7 +46,10 @@ def paper_bound_max(n_agents: int) -> sp.Expr:
 
 
 def float_margin(matrix_inf_norm) -> np.ndarray | float:
-    """Rigorous eigenvalue error margin ``1e-9 · max(1, ‖M‖_∞)`` (see module docstring)."""
+    """Rigorous eigenvalue error margin ``1e-9 · max(1, ‖M‖_∞)`` (the docstring of this module says why).
+
+    ``matrix_inf_norm`` is ‖M‖_∞ of one matrix or an array of them; the margin has its shape.
+    """
     return MARGIN_FACTOR * np.maximum(1.0, matrix_inf_norm)
 
 
@@ -57,8 +60,8 @@ class AlgebraicNumber:
     The minimal polynomial over Q (``poly``), a rational isolating interval
     ``[lo, hi]`` and the position ``index`` among the ``n_real`` real roots of
     ``poly`` (increasing order) are computed lazily, only when an exact
-    decision needs them (``sympy.minimal_polynomial`` of the closed form takes
-    seconds for N in the hundreds).
+    decision needs them (``sympy.minimal_polynomial`` of the closed form is
+    expensive for N in the hundreds).
     """
 
     def __init__(self, expr: sp.Expr):

@@ -168,7 +168,8 @@ class SpectrumReport:
 
     def summary(self) -> str:
         lines = [
-            f"L_G + B for graph6 {self.graph6} (N={self.n}), pinned {self.pinned}; H = (L_G+B)⊗I_{self.n_dim}: {self.verdict.value}"
+            f"L_G + B for graph6 {self.graph6} (N={self.n}), pinned {self.pinned}; "
+            f"H = (L_G+B)⊗I_{self.n_dim}: {self.verdict.value}"
         ]
         lines.append(
             "eigenvalues of L_G + B (each repeated n times in H): " + ", ".join(f"{v:.10g}" for v in self.eigenvalues)
@@ -176,7 +177,8 @@ class SpectrumReport:
         if self.charpoly:
             lines.append(f"characteristic polynomial: {self.charpoly}")
         lines.append(
-            f"λ_min = {self.lambda_min:.12g}  vs lemma 2(1+cos(2Nπ/(2N+1))) = {self.bound_min:.12g}: λ_min is {self.relation_min} the bound"
+            f"λ_min = {self.lambda_min:.12g}  vs lemma 2(1+cos(2Nπ/(2N+1))) = {self.bound_min:.12g}: "
+            f"λ_min is {self.relation_min} the bound"
         )
         lines.append(
             f"λ_max = {self.lambda_max:.12g}  vs N + 1 = {self.bound_max:g}: λ_max is {self.relation_max} the bound"

@@ -17,10 +17,11 @@ so a plain float comparison is wrong at the extremes):
   integer characteristic polynomial (Faddeev–LeVerrier, exact integers) is
   shifted to the bound and Descartes' rule of signs, exact for real-rooted
   polynomials (every characteristic polynomial of a symmetric matrix), counts
-  the roots above / at / below it (:func:`real_rooted_position`).
+  the roots above / at / below it
+  (:func:`~verification.eigen_bounds.exact.real_rooted_position`).
 * *exact-inertia*: for a rational bound (N + 1) and N > 16, the sign pattern of
   ``(N+1) I − (L_G + B)`` is decided by exact rational symmetric elimination
-  (:func:`rational_extreme_position`).
+  (:func:`~verification.eigen_bounds.exact.rational_extreme_position`).
 * *exact-yueh*: in the random search for large N, a near-tie at the path
   pinned at one end is decided by Yueh's theorem (the closed form *is* that
   configuration's λ_min; checked exactly for N ≤ 16 by the tests).
@@ -112,7 +113,7 @@ def decide_bounds_on_stack(
         mats=mats,
         finite=finite,
         integer=finite & np.all((mats == np.round(mats)).reshape(K, -1), axis=1),
-        delta=float_margin(norm_inf),
+        delta=np.asarray(float_margin(norm_inf)),
         label=label,
         name=name,
         exact_max_n=exact_max_n,
@@ -322,7 +323,14 @@ def _unviolated_check(
 def _decide_single(
     A: np.ndarray, pins: np.ndarray, c: AlgebraicNumber, which: str, value: float, paper_min: bool
 ) -> tuple[str, str]:
-    """Decide one configuration's λ_min (λ_max) vs c: returns (state, method)."""
+    """Decide one configuration's λ_min (``which='min'``) or λ_max vs c: returns (state, method).
+
+    ``A`` is the bool adjacency (N × N), ``pins`` the 0/1 pin vector (N,) and
+    ``value`` the float eigenvalue; state is 'below' | 'equal' | 'above' |
+    'undecided', method the rule that decided it (float-margin, exact-sympy,
+    exact-inertia, exact-yueh or none). ``paper_min``: c is the lemma's own
+    λ_min bound, so Yueh's theorem decides the path pinned at one end.
+    """
     M = np.diag(A.sum(axis=1) + pins) - A
     delta = float(float_margin(np.abs(M).sum(axis=1).max()))
     sign = 1.0 if which == "min" else -1.0

@@ -15,6 +15,7 @@ Used where a float comparison is within the margin of the bound
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from fractions import Fraction
 
@@ -141,7 +142,7 @@ def real_rooted_position(coeffs: Sequence[int], c) -> tuple[int, int, int]:
 
     def changes(seq):
         s = [v for v in seq if v != 0]
-        return sum(1 for a, b in zip(s, s[1:]) if (a > 0) != (b > 0))
+        return sum(1 for a, b in itertools.pairwise(s) if (a > 0) != (b > 0))
 
     deg = len(q) - 1
     above = changes(q)

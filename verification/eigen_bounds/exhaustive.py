@@ -196,7 +196,10 @@ class ExhaustiveResult:
                 "n_min": self.n_min,
                 "n_max": self.n_max,
                 "lemma": "lem:lambda-bounds (read as: lower bound on lambda_min, upper bound on lambda_max)",
-                "margin_rule": "float-margin: |eig_computed - eig_true| <= 1e-9*max(1,||M||_inf); ties decided exactly (exact-sympy)",
+                "margin_rule": (
+                    "float-margin: |eig_computed - eig_true| <= 1e-9*max(1,||M||_inf); "
+                    "ties decided exactly (exact-sympy)"
+                ),
                 "per_n": [c.to_dict() for c in self.per_n],
                 "checks": [c.to_dict() for c in self.checks],
                 "notes": self.notes,
@@ -206,14 +209,17 @@ class ExhaustiveResult:
 
     def summary(self) -> str:
         lines = [
-            f"Lemma lambda-bounds, exhaustive over connected graphs × nonempty pin sets, N = {self.n_min}…{self.n_max}: {self.verdict.value}"
+            "Lemma lambda-bounds, exhaustive over connected graphs × nonempty pin sets, "
+            f"N = {self.n_min}…{self.n_max}: {self.verdict.value}"
         ]
         lines.append(
-            f"{'N':>2} {'graphs':>7} {'configs':>9} {'min λ_min':>12} {'bound':>12} {'tight':>5} {'max λ_max':>9} {'N+1':>4} {'tight':>5}  verdict   argmin (graph6, pins)"
+            f"{'N':>2} {'graphs':>7} {'configs':>9} {'min λ_min':>12} {'bound':>12} {'tight':>5} "
+            f"{'max λ_max':>9} {'N+1':>4} {'tight':>5}  verdict   argmin (graph6, pins)"
         )
         for c in self.per_n:
             lines.append(
-                f"{c.n:>2} {c.graphs:>7} {c.pin_sets:>9} {c.min_lambda_min:>12.8f} {c.bound_min:>12.8f} {str(c.tight_min):>5} "
+                f"{c.n:>2} {c.graphs:>7} {c.pin_sets:>9} {c.min_lambda_min:>12.8f} {c.bound_min:>12.8f} "
+                f"{str(c.tight_min):>5} "
                 f"{c.max_lambda_max:>9.4f} {c.bound_max:>4.0f} {str(c.tight_max):>5}  {c.verdict.value:<9} "
                 f"{c.argmin.get('graph6', '-')} {c.argmin.get('pinned', '')}" + (" [pin-pruned]" if c.pruned else "")
             )
@@ -226,7 +232,8 @@ class ExhaustiveResult:
             for c in self.per_n
         )
         lines.append(
-            f"decided by float margin (1e-9·max(1,‖M‖_∞)): {flt} comparisons; exactly (near-ties: sympy root isolation for the irrational λ_min bound, Descartes on the integer charpoly for N+1): {exact}"
+            f"decided by float margin (1e-9·max(1,‖M‖_∞)): {flt} comparisons; exactly (near-ties: sympy root "
+            f"isolation for the irrational λ_min bound, Descartes on the integer charpoly for N+1): {exact}"
         )
         for chk in self.checks:
             lines.append(f"check {chk.name}: {chk.verdict.value} — {chk.reason}")
@@ -262,7 +269,8 @@ def exhaustive_bounds(
         raise ValueError(f"n_min: expected ≤ n_max = {n_max}, got {n_min}")
     if n_max > GENG_MAX_N:
         raise ValueError(
-            f"n_max: expected ≤ {GENG_MAX_N} for the exhaustive search (connected graphs on 10 nodes: 11.7 million); use --trees or --search beyond"
+            f"n_max: expected ≤ {GENG_MAX_N} for the exhaustive search (connected graphs on 10 nodes: 11.7 million); "
+            "use --trees or --search beyond"
         )
     t0 = time.perf_counter()
     cases, notes = [], []
@@ -287,7 +295,8 @@ def exhaustive_bounds(
     if any(c.tight_max is False and c.n == 1 for c in cases):
         notes.append("N = 1: λ_max = 1 < N + 1 = 2, the upper bound is not attained")
     notes.append(
-        "the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))) as an equality; it is a lower bound, attained only where tight_min says so (the path pinned at one end)"
+        "the lemma states λ_min(H) = 2(1+cos(2Nπ/(2N+1))) as an equality; it is a lower bound, "
+        "attained only where tight_min says so (the path pinned at one end)"
     )
     verdict = combine([c.verdict for c in cases] + [c.verdict for c in checks])
     return ExhaustiveResult(n_max, tuple(cases), checks, verdict, time.perf_counter() - t0, notes, n_min)

@@ -20,7 +20,7 @@ import networkx as nx
 import numpy as np
 
 from lbgnn_sym._validation import check_int
-from lbgnn_sym.graph import as_adjacency, is_connected, laplacian
+from lbgnn_sym.graph import as_adjacency, is_connected, laplacian, named_graph
 
 __all__ = [
     "ATLAS_MAX_N",
@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 ATLAS_MAX_N = 7  # networkx's graph atlas holds every graph on ≤ 7 nodes
-GENG_MAX_N = 9  # 261 080 connected graphs on 9 nodes; 11.7 M on 10 is out of "seconds" reach
+GENG_MAX_N = 9  # 261 080 connected graphs on 9 nodes (11.7 million on 10: beyond the exhaustive search)
 
 
 def graph6_of(A) -> str:
@@ -101,18 +101,19 @@ def connected_graphs(n: int, atlas: dict | None = None) -> tuple[np.ndarray, lis
     if n <= ATLAS_MAX_N:
         mats, g6 = [], []
         for g in (atlas if atlas is not None else _atlas_by_n()).get(n, []):
-            if True:
-                mats.append(nx.to_numpy_array(g, nodelist=range(n), weight=None, dtype=bool))
-                g6.append(nx.to_graph6_bytes(g, nodes=range(n), header=False).decode().strip())
+            mats.append(nx.to_numpy_array(g, nodelist=range(n), weight=None, dtype=bool))
+            g6.append(nx.to_graph6_bytes(g, nodes=range(n), header=False).decode().strip())
         return np.array(mats, dtype=bool).reshape(-1, n, n), g6, "networkx-atlas"
     if n > GENG_MAX_N:
         raise ValueError(
-            f"n_max: exhaustive graph enumeration is limited to N ≤ {GENG_MAX_N}; use the tree-reduced or random search beyond"
+            f"n_max: exhaustive graph enumeration is limited to N ≤ {GENG_MAX_N}; "
+            "use the tree-reduced or random search beyond"
         )
     geng = geng_binary()
     if geng is None:
         raise ValueError(
-            f"n_max: N = {n} > {ATLAS_MAX_N} needs nauty's geng (Debian package 'nauty', binary 'nauty-geng'), which is not installed"
+            f"n_max: N = {n} > {ATLAS_MAX_N} needs nauty's geng (Debian package 'nauty', binary 'nauty-geng'), "
+            "which is not installed"
         )
     out = subprocess.run([geng, "-c", "-q", str(n)], capture_output=True, check=True).stdout
     lines = out.split()
@@ -120,13 +121,13 @@ def connected_graphs(n: int, atlas: dict | None = None) -> tuple[np.ndarray, lis
 
 
 def _laplacian_stack(adj: np.ndarray) -> np.ndarray:
+    """Laplacians ``D − A`` (float, (G, n, n)) of a stack of adjacency matrices ``adj`` (G, n, n)."""
     A = adj.astype(np.float64)
     return np.einsum("gij,ij->gij", np.broadcast_to(A.sum(axis=2)[:, :, None], A.shape), np.eye(A.shape[1])) - A
 
 
 def _named(name: str, n: int) -> np.ndarray:
-    from lbgnn_sym.graph import named_graph
-
+    """Adjacency (n × n) of a named topology (path, ring, star, complete, tree)."""
     return named_graph(name, n)
 
 
@@ -139,6 +140,7 @@ def interaction_matrix_base(name: str, n: int, pinned: Iterable[int]) -> np.ndar
 
 
 def _is_path_pinned_at_end(A: np.ndarray, pinned: Sequence[int]) -> bool:
+    """Whether adjacency ``A`` (n × n) is a path with exactly one pin, at one of its ends (Yueh's extremal case)."""
     n = A.shape[0]
     deg = A.sum(axis=1)
     if len(pinned) != 1:

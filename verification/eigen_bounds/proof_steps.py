@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,10 @@ class ProofStepsResult:
             {
                 "verdict": self.verdict,
                 "steps": [c.to_dict() for c in self.checks],
-                "note": "a violated step means the argument does not establish what it claims; the bounds themselves are checked by exhaustive_bounds/tree_bounds",
+                "note": (
+                    "a violated step means the argument does not establish what it claims; "
+                    "the bounds themselves are checked by exhaustive_bounds/tree_bounds"
+                ),
             }
         )
 
@@ -182,7 +186,7 @@ def _step_algebraic_connectivity() -> Check:
 
 def _step_first_order(ns: list[int]) -> Check:
     """3. The first-order perturbation Δλ = |R|/N used at ε = 1, against the actual λ_min(F(1))."""
-    rows = []
+    rows: list[dict[str, Any]] = []
     for m in ns:
         actual = _lmin(_path_F(m, 0))
         rows.append(

@@ -6,6 +6,7 @@ counterexample its verdict is ``inconclusive``.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable, Iterable
@@ -53,7 +54,7 @@ def _distances_from(A: np.ndarray, sources: np.ndarray) -> np.ndarray:
 def _connect(A: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     g = nx.from_numpy_array(A)
     comps = [list(c) for c in nx.connected_components(g)]
-    for a, b in zip(comps, comps[1:]):
+    for a, b in itertools.pairwise(comps):
         u, v = int(rng.choice(a)), int(rng.choice(b))
         A[u, v] = A[v, u] = True
     return A
@@ -134,8 +135,8 @@ def _propose(A: np.ndarray, pins: np.ndarray, rng: np.random.Generator) -> tuple
             if len(cand) < 2:
                 return None
             u = int(rng.choice(cand))
-            far = [v for v in leaves if v != u]
-            v = int(max(far, key=lambda t: dist[t]))
+            others = [v for v in leaves if v != u]
+            v = int(max(others, key=lambda t: dist[t]))
             w = int(np.flatnonzero(A[u])[0])
             if v == w:
                 return None
@@ -241,21 +242,27 @@ class SearchResult:
                 "per_n": [c.to_dict() for c in self.per_n],
                 "checks": [c.to_dict() for c in self.checks],
                 "seconds": self.seconds,
-                "note": "randomized/adversarial search: 'inconclusive' with no_counterexample_found=true means no counterexample within the budget; a search is not a proof",
+                "note": (
+                    "randomized/adversarial search: 'inconclusive' with no_counterexample_found=true means "
+                    "no counterexample within the budget; a search is not a proof"
+                ),
             }
         )
 
     def summary(self) -> str:
         lines = [
-            f"Lemma lambda-bounds, randomized + adversarial search (seed {self.seed}, budget {self.budget} evaluations per N): {self.verdict.value}",
+            f"Lemma lambda-bounds, randomized + adversarial search (seed {self.seed}, "
+            f"budget {self.budget} evaluations per N): {self.verdict.value}",
             "a search is not a proof: 'inconclusive' below means no counterexample was found within the budget",
         ]
         lines.append(
-            f"{'N':>4} {'evals':>6} {'best λ_min':>14} {'bound':>14} {'gap':>10} {'tight':>5} {'best λ_max':>10} {'N+1':>5}  verdict"
+            f"{'N':>4} {'evals':>6} {'best λ_min':>14} {'bound':>14} {'gap':>10} {'tight':>5} "
+            f"{'best λ_max':>10} {'N+1':>5}  verdict"
         )
         for c in self.per_n:
             lines.append(
-                f"{c.n:>4} {c.evaluations:>6} {c.best_lambda_min:>14.10f} {c.bound_min:>14.10f} {c.gap_min:>10.3g} {str(c.tight_min):>5} "
+                f"{c.n:>4} {c.evaluations:>6} {c.best_lambda_min:>14.10f} {c.bound_min:>14.10f} {c.gap_min:>10.3g} "
+                f"{str(c.tight_min):>5} "
                 f"{c.best_lambda_max:>10.4f} {c.bound_max:>5.0f}  {c.verdict.value}  ({c.reason})"
             )
         for chk in self.checks:
@@ -379,7 +386,10 @@ def _descend(
 def _search_min(
     n: int, rng: np.random.Generator, min_budget: int, patience: int
 ) -> tuple[tuple[float, np.ndarray, np.ndarray], int, int, dict[str, int]]:
-    """Descents from round-robin starts until ``min_budget`` evaluations: (best, evaluations, next generator, starts)."""
+    """Descents from round-robin starts until ``min_budget`` evaluations.
+
+    Returns ((λ_min, A, pins) of the best, evaluations, index of the next generator, starts per generator).
+    """
     evals = 0
     starts = {k: 0 for k in GENERATORS}
     best_value, best_A, best_pins = math.inf, None, None
@@ -452,5 +462,7 @@ def _search_check(
         nm,
         Verdict.INCONCLUSIVE,
         ev,
-        reason=f"no counterexample within {evals} evaluations (best attempt {attains} the bound); a search is not a proof",
+        reason=(
+            f"no counterexample within {evals} evaluations (best attempt {attains} the bound); a search is not a proof"
+        ),
     )

@@ -36,7 +36,7 @@ def tree_bounds(
 ) -> list[Check]:
     """λ_min bound over every tree on N nodes with one pinned node (``networkx.nonisomorphic_trees``).
 
-    By lemmas (E) and (P) of the module docstring the minimum of λ_min over all
+    By lemmas (E) and (P) of :mod:`verification.eigen_bounds` the minimum of λ_min over all
     connected graphs and nonempty pin sets equals this minimum, so a ``holds``
     here is a proof of the lower bound for that N (given exact tie decisions).
     Each check's evidence also says whether the minimiser is the path pinned at
