@@ -70,6 +70,8 @@ a process-wide JAX setting.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -169,94 +171,167 @@ def local_terms(net, kappa_support=None):
     import jax
     import jax.numpy as jnp
 
-    from sims.backends.kernels import ego_members, padded_members
-
     if net.arch not in ("gnn", "gat") or net.depth != 2:
         raise ValueError(
             f"net: the local JAX kernel covers GNN/GAT with two hidden layers, got {net.arch} with {net.depth}"
         )
-    N, d_in, p = net.n_nodes, net.d_in, net.n_params
-    kappa_support = np.ones((d_in, N), dtype=bool) if kappa_support is None else np.asarray(kappa_support, bool)
-    if kappa_support.shape != (d_in, N):
-        raise ValueError(f"kappa_support: expected shape ({d_in}, {N}), got {kappa_support.shape}")
-    W = {b.layer: b for b in net.blocks if b.kind == "W"}
-    Ab = {b.layer: b for b in net.blocks if b.kind == "a"}
-    ego, ego_mask = ego_members(net)  # N x M
-    rows, row_mask = _support_rows(net, kappa_support)  # N x S
-    d1 = W[0].shape[1]
-    # flat index in θ of W^(0)[r, c] (column-major block) for member m's support rows: N x M x S x d1
-    flat0 = W[0].start + rows[ego][..., None] + W[0].shape[0] * np.arange(d1)
-    flat0_j = jnp.asarray(flat0)
-    agent_idx = jnp.asarray(np.arange(N)[:, None, None, None])
-    member_rows = jnp.asarray(rows[ego])  # N x M x S
-    member_row_mask = jnp.asarray(row_mask[ego])
-    ego_j, ego_mask_j = jnp.asarray(ego), jnp.asarray(ego_mask)
-    abar = jnp.asarray(np.asarray(net.adjacency_self, dtype=float))
-    if net.uses_attention:
-        pidx, pmask = padded_members(net)  # N x M0
-        member_pidx, member_pmask = jnp.asarray(pidx[ego]), jnp.asarray(pmask[ego])  # N x M x M0
-        a0 = slice(Ab[0].start, Ab[0].stop)
-
-    def mat(theta_i, b):
-        return theta_i[b.start : b.stop].reshape(b.shape, order="F")
-
-    def sigma_bar(x):
-        return jnp.concatenate([jnp.tanh(x), jnp.ones(1)])
-
-    def gat_layer(Wl, a, P, mask, own):  # σ̄(Wᵀ Σ_m β_m P_m), eq. attention-coeff (no LeakyReLU)
-        d = Wl.shape[1]
-        c = a[:d] @ (Wl.T @ own) + a[d:] @ (Wl.T @ P)
-        return sigma_bar(Wl.T @ (P @ _masked_softmax(c, mask)))
-
-    def layer0(blocks_m, data):  # member m's hidden layer 0 on its support rows; W0: S x d1
-        if net.uses_attention:
-            W0, a = blocks_m
-            P, own, mask0 = data
-            return gat_layer(W0, a, P, mask0, own)
-        return sigma_bar(blocks_m[0].T @ data)
-
-    def phi_i(own, blocks, mask1, data):  # φ_i from θ_i and the members' layer-0 blocks (own first)
-        H0 = jax.vmap(layer0)(blocks, data)  # M x (d1 + 1)
-        W1 = mat(own, W[1])
-        if net.uses_attention:
-            h1 = gat_layer(W1, own[Ab[1].start : Ab[1].stop], H0.T, mask1, H0[0])
-        else:
-            h1 = sigma_bar(W1.T @ (mask1 @ H0))
-        return mat(own, W[2]).T @ h1
-
-    def agent(own, blocks, own_blocks, mask1, data, w_i):
-        f = lambda o, bl: phi_i(o, bl, mask1, data)  # noqa: E731
-        direction = jax.tree_util.tree_map(lambda mine, theirs: mine - theirs, own_blocks, blocks)  # θ_i − θ_m
-        phi, corr = jax.jvp(f, (own, blocks), (jnp.zeros_like(own), direction))
-        _, pullback = jax.vjp(f, own, blocks)
-        g_own, g_blocks = pullback(w_i)
-        return phi, corr, g_own, g_blocks
+    ix = _local_index(net, _checked_support(net, kappa_support))
+    agent = _agent_terms(net)
+    N = net.n_nodes
 
     def terms(kappa, theta, w):
         kbar = jnp.concatenate([kappa, jnp.ones((1, N))], axis=0)  # (d_in + 1) x N
         thT = theta.T  # N x p
-        rmask = member_row_mask
-        W0_members = thT[ego_j[..., None, None], flat0_j]  # N x M x S x d1
-        W0_own = thT[agent_idx, flat0_j]  # θ_i at the same positions
-        if net.uses_attention:
-            a_members = thT[ego_j][..., a0]  # N x M x 2 d1
-            a_own = jnp.broadcast_to(thT[:, None, a0], a_members.shape)
-            blocks, own_blocks = (W0_members, a_members), (W0_own, a_own)
-            # member m's padded members' inputs on m's support rows: N x M x S x M0
-            P = kbar[member_rows[..., :, None], member_pidx[..., None, :]] * rmask[..., None]
-            own_in = kbar[member_rows, ego_j[..., None]] * rmask  # N x M x S
-            data = (P, own_in, member_pmask)
-        else:
-            blocks, own_blocks = (W0_members,), (W0_own,)
-            Z0 = kbar @ abar.T  # column m = Σ_{l∈N̄_m} κ̄_l
-            data = Z0[member_rows, ego_j[..., None]] * rmask  # N x M x S
-        phi, corr, g_own, g_blocks = jax.vmap(agent)(thT, blocks, own_blocks, ego_mask_j, data, w.T)
-        grad = g_own.at[agent_idx, flat0_j].add(g_blocks[0])  # Σ_{j∈N̄_i} ∇_{θ_j}(w_iᵀφ_i)
-        if net.uses_attention:
-            grad = grad.at[:, a0].add(jnp.sum(g_blocks[1], axis=1))
+        blocks, own_blocks, data = _member_inputs(net, ix, kbar, thT)
+        phi, corr, g_own, g_blocks = jax.vmap(agent)(thT, blocks, own_blocks, ix.ego_mask, data, w.T)
+        grad = g_own.at[ix.agent, ix.flat0].add(g_blocks[0])  # Σ_{j∈N̄_i} ∇_{θ_j}(w_iᵀφ_i)
+        if ix.a0 is not None:
+            grad = grad.at[:, ix.a0].add(jnp.sum(g_blocks[1], axis=1))
         return phi.T, corr.T, grad.T
 
     return terms
+
+
+def _checked_support(net, kappa_support) -> np.ndarray:
+    """``kappa_support`` as ``d_in x N`` booleans (default all True); ``ValueError`` for another shape."""
+    N, d_in = net.n_nodes, net.d_in
+    support = np.ones((d_in, N), dtype=bool) if kappa_support is None else np.asarray(kappa_support, bool)
+    if support.shape != (d_in, N):
+        raise ValueError(f"kappa_support: expected shape ({d_in}, {N}), got {support.shape}")
+    return support
+
+
+@dataclass(frozen=True)
+class _LocalIndex:
+    """The compile-time index arrays of :func:`local_terms` (JAX arrays; M members, S support rows, d1 = width 1)."""
+
+    ego: Any  # N x M: agent i's members, i first, padded with i
+    ego_mask: Any  # N x M: 1 for a real member
+    flat0: Any  # N x M x S x d1: position in θ of W^(0)[r, c] for member m's support rows r
+    agent: Any  # N x 1 x 1 x 1: the agent index, broadcast against flat0
+    member_rows: Any  # N x M x S: member m's support rows
+    member_row_mask: Any  # N x M x S: 1 for a real support row
+    abar: Any  # N x N: the closed adjacency Ā
+    member_pidx: Any = None  # GAT, N x M x M0: member m's padded (sorted) closed neighbourhood
+    member_pmask: Any = None  # GAT, N x M x M0
+    a0: slice | None = None  # GAT: a^(0) in θ; None for the GNN
+
+
+def _local_index(net, kappa_support: np.ndarray) -> _LocalIndex:
+    """Index arrays of the members, their support rows and their W^(0) rows in θ (see :class:`_LocalIndex`)."""
+    import jax.numpy as jnp
+
+    from sims.backends.kernels import ego_members, padded_members
+
+    W0 = next(b for b in net.blocks if b.kind == "W" and b.layer == 0)
+    ego, ego_mask = ego_members(net)  # N x M
+    rows, row_mask = _support_rows(net, kappa_support)  # N x S
+    flat0 = W0.start + rows[ego][..., None] + W0.shape[0] * np.arange(W0.shape[1])
+    attention = {}
+    if net.uses_attention:
+        a0 = next(b for b in net.blocks if b.kind == "a" and b.layer == 0)
+        pidx, pmask = padded_members(net)  # N x M0
+        attention = {
+            "member_pidx": jnp.asarray(pidx[ego]),
+            "member_pmask": jnp.asarray(pmask[ego]),
+            "a0": slice(a0.start, a0.stop),
+        }
+    return _LocalIndex(
+        ego=jnp.asarray(ego),
+        ego_mask=jnp.asarray(ego_mask),
+        flat0=jnp.asarray(flat0),
+        agent=jnp.asarray(np.arange(net.n_nodes)[:, None, None, None]),
+        member_rows=jnp.asarray(rows[ego]),
+        member_row_mask=jnp.asarray(row_mask[ego]),
+        abar=jnp.asarray(np.asarray(net.adjacency_self, dtype=float)),
+        **attention,
+    )
+
+
+def _member_inputs(net, ix: _LocalIndex, kbar, thT):
+    """Per agent and member: the layer-0 blocks of θ_m, the same positions of θ_i, and m's layer-0 input data.
+
+    ``kbar``: κ with the appended row of ones, ``(d_in + 1) x N``; ``thT``: θᵀ, ``N x p``.
+    GNN: blocks ``(W0,)``, data Σ_{l∈N̄_m} κ̄_l on m's support rows (N x M x S). GAT:
+    blocks ``(W0, a0)``, data (the inputs of m's padded members on m's support rows,
+    m's own input, m's member mask).
+    """
+    import jax.numpy as jnp
+
+    W0_members = thT[ix.ego[..., None, None], ix.flat0]  # N x M x S x d1
+    W0_own = thT[ix.agent, ix.flat0]  # θ_i at the same positions
+    rmask = ix.member_row_mask
+    if ix.a0 is None:
+        Z0 = kbar @ ix.abar.T  # column m = Σ_{l∈N̄_m} κ̄_l
+        return (W0_members,), (W0_own,), Z0[ix.member_rows, ix.ego[..., None]] * rmask  # N x M x S
+    a_members = thT[ix.ego][..., ix.a0]  # N x M x 2 d1
+    a_own = jnp.broadcast_to(thT[:, None, ix.a0], a_members.shape)
+    P = kbar[ix.member_rows[..., :, None], ix.member_pidx[..., None, :]] * rmask[..., None]  # N x M x S x M0
+    own_in = kbar[ix.member_rows, ix.ego[..., None]] * rmask  # N x M x S
+    return (W0_members, a_members), (W0_own, a_own), (P, own_in, ix.member_pmask)
+
+
+def _block_matrix(theta_i, b):
+    """Weight block ``b`` of one agent's θ as its matrix (column-major, CONVENTIONS.md)."""
+    return theta_i[b.start : b.stop].reshape(b.shape, order="F")
+
+
+def _sigma_bar(x):
+    """σ̄(x) = [tanh(x); 1]."""
+    import jax.numpy as jnp
+
+    return jnp.concatenate([jnp.tanh(x), jnp.ones(1)])
+
+
+def _gat_layer(Wl, a, P, mask, own):
+    """σ̄(Wᵀ Σ_m β_m P_m) with β the masked softmax of eq. ``attention-coeff`` (no LeakyReLU)."""
+    d = Wl.shape[1]
+    c = a[:d] @ (Wl.T @ own) + a[d:] @ (Wl.T @ P)
+    return _sigma_bar(Wl.T @ (P @ _masked_softmax(c, mask)))
+
+
+def _local_phi(net, own, blocks, mask1, data):
+    """φ_i from θ_i (``own``) and its members' layer-0 blocks (own first); inputs as :func:`_member_inputs`."""
+    import jax
+
+    W = {b.layer: b for b in net.blocks if b.kind == "W"}
+
+    def layer0(blocks_m, data_m):  # member m's hidden layer 0 on its support rows; W0: S x d1
+        if net.uses_attention:
+            (W0, a), (P, own_in, mask0) = blocks_m, data_m
+            return _gat_layer(W0, a, P, mask0, own_in)
+        return _sigma_bar(blocks_m[0].T @ data_m)
+
+    H0 = jax.vmap(layer0)(blocks, data)  # M x (d1 + 1)
+    W1 = _block_matrix(own, W[1])
+    if net.uses_attention:
+        a1 = next(b for b in net.blocks if b.kind == "a" and b.layer == 1)
+        h1 = _gat_layer(W1, own[a1.start : a1.stop], H0.T, mask1, H0[0])
+    else:
+        h1 = _sigma_bar(W1.T @ (mask1 @ H0))
+    return _block_matrix(own, W[2]).T @ h1
+
+
+def _agent_terms(net):
+    """``agent(own, blocks, own_blocks, mask1, data, w_i) -> (φ_i, correction_i, ∇_own, ∇_blocks)`` for one agent.
+
+    The correction is one ``jvp`` of φ_i in the direction θ_i − θ_m on the member
+    blocks; the gradients are one ``vjp`` of w_iᵀφ_i.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    def agent(own, blocks, own_blocks, mask1, data, w_i):
+        def phi(o, bl):
+            return _local_phi(net, o, bl, mask1, data)
+
+        direction = jax.tree_util.tree_map(lambda mine, theirs: mine - theirs, own_blocks, blocks)  # θ_i − θ_m
+        phi_i, corr = jax.jvp(phi, (own, blocks), (jnp.zeros_like(own), direction))
+        _, pullback = jax.vjp(phi, own, blocks)
+        g_own, g_blocks = pullback(w_i)
+        return phi_i, corr, g_own, g_blocks
+
+    return agent
 
 
 FORMULATIONS = ("local", "replicas")
@@ -289,65 +364,141 @@ def jax_rhs_function(loop, formulation: str = "local"):
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation: expected one of {', '.join(FORMULATIONS)}, got {formulation!r}")
     import jax
-    import jax.numpy as jnp
 
     jax.config.update("jax_enable_x64", True)
-    from benchmarks.formulations import jax_functions
-    from sims.model.control import control_input, observer_acceleration, projection_boundary, regulation_error
-    from lbgnn_sym.paper.dynamics import pair_interaction, target_drift_terms
+    return jax.jit(_vector_field(loop, formulation))
+
+
+def _vector_field(loop, formulation: str):
+    """The un-jitted ``rhs(x) -> ẋ``: error stage, network terms, output stage, update laws, in ``assemble``'s order."""
+    import jax.numpy as jnp
 
     ops = jax_ops()
-    c, g = loop.config, loop.config.gains
-    L, N = loop.layout, c.n_agents
-    p1, p2 = L.p1, L.p2
-    A = np.asarray(loop.adjacency, dtype=float)
-    b = jnp.asarray(np.asarray(loop.b, dtype=float))
-    deg = A.sum(axis=1)
-    # column i of X @ nbr is Σ_{j∈N_i}(X_j − X_i) (3 x N, a small dense product)
-    nbr = jnp.asarray(A.T - np.diag(deg))
-    # The weights stay agent-major (N x p, row i = θ̂_i: the memory order of x) in the update laws, so the
-    # neighbour sums gather contiguous rows. θ (L_G + I), column i = (deg_i + 1) θ_i − Σ_{j∈N_i} θ_j, is a
-    # padded neighbour gather (p N max-degree work; the dense p x N x N product grows as N³).
-    dmax = max(1, int(deg.max()))
-    nbr_lists = [np.flatnonzero(A[i]).tolist() for i in range(N)]
-    nbr_idx = jnp.asarray(np.array([r + [i] * (dmax - len(r)) for i, r in enumerate(nbr_lists)], dtype=int))
-    nbr_mask = jnp.asarray(np.array([[1.0] * len(r) + [0.0] * (dmax - len(r)) for r in nbr_lists]))
-    deg1 = jnp.asarray(deg + 1.0)
+    size = loop.layout.size
+    errors = _error_stage(loop)
+    terms1 = _network_terms(loop.net1, None, formulation)
+    terms2 = _network_terms(loop.net2, _phi2_support(loop) > 0, formulation)
+    outputs = _output_stage(loop, ops)
+    laws = _update_laws(loop, ops)
 
-    def leak(rows):  # (θ (L_G + I))ᵀ from rows = θᵀ (N x p)
-        out = rows * deg1[:, None]
-        for slot in range(dmax):
-            out = out - rows[nbr_idx[:, slot]] * nbr_mask[:, slot, None]
-        return out
+    def rhs(x):
+        if x.shape != (size,):
+            raise ValueError(f"x: expected shape ({size},), got {x.shape}")
+        st = _split_state(loop, x)
+        s1, r2, R = errors(st)
+        phi1, corr1, grad1 = terms1(jnp.concatenate([st["qhat0"], st["qhat0d"]], axis=0), st["rows1"].T, s1)
+        phi2, corr2, grad2 = terms2(R, st["rows2"].T, r2)
+        qdd, qhat0dd, q0dd = outputs(st, s1, r2, phi1, corr1, phi2, corr2)
+        th1d, th2d = laws(st["rows1"], grad1, st["rows2"], grad2)
+        return _pack(st, qdd, qhat0dd, q0dd, th1d, th2d)
 
-    # Φ2's input mask: entry (6m + r, i) is 1 iff m ∈ N̄_i (sims.model.closed_loop.ClosedLoop.controller_input)
+    return rhs
+
+
+def _split_state(loop, x) -> dict:
+    """q, q̇, q̂0, q̂̇0 (3 x N, column i = agent i: the CasADi reshape of the agent-major block), q0, q̇0 (3,),
+    and the weights agent-major, ``rows1``/``rows2`` (N x p, row i = θ̂_i: the memory order of x)."""
+    L, N = loop.layout, loop.config.n_agents
+    st = {k: x[getattr(L, k)].reshape(N, 3).T for k in ("q", "qd", "qhat0", "qhat0d")}
+    st["q0"], st["q0d"] = x[L.q0], x[L.q0d]
+    st["rows1"] = x[L.theta1].reshape(N, L.p1)
+    st["rows2"] = x[L.theta2].reshape(N, L.p2)
+    return st
+
+
+def _pack(st, qdd, qhat0dd, q0dd, th1d, th2d):
+    """ẋ in the state layout from the agent blocks (3 x N), the target's (3,) and the weights' (N x p)."""
+    import jax.numpy as jnp
+
+    return jnp.concatenate(
+        [
+            st["qd"].T.reshape(-1),
+            qdd.T.reshape(-1),
+            st["qhat0d"].T.reshape(-1),
+            qhat0dd.T.reshape(-1),
+            st["q0d"],
+            q0dd,
+            th1d.reshape(-1),
+            th2d.reshape(-1),
+        ]
+    )
+
+
+def _phi2_support(loop) -> np.ndarray:
+    """Φ2's input mask (6N x N): entry (6m + r, i) is 1 iff m ∈ N̄_i (``ClosedLoop.controller_input``)."""
     abar = np.asarray(loop.net2.adjacency_self, dtype=float)
-    rmask = jnp.asarray(np.repeat(abar.T, 6, axis=0))
-    rows, cols = np.nonzero(A)  # directed edges i -> j: neighbour j contributes to h(R_i)
+    return np.repeat(abar.T, 6, axis=0)
+
+
+def _network_terms(net, kappa_support, formulation: str):
+    """``terms(kappa, theta, w)`` of ``net``: :func:`local_terms` where it applies and asked for, else the replicas."""
+    from benchmarks.formulations import jax_functions
+
+    if formulation == "local" and net.arch in ("gnn", "gat") and net.depth == 2:
+        return local_terms(net, kappa_support)
+    return jax_functions(net)["terms"]
+
+
+def _error_stage(loop):
+    """``errors(st) -> (s1, r2, R)``: s1 (eq. ``observer``), r2 (``aux-state-est-reg-error``), Φ2's masked input R."""
+    import jax.numpy as jnp
+
+    from sims.model.control import regulation_error
+
+    g = loop.config.gains
+    A = np.asarray(loop.adjacency, dtype=float)
+    # column i of X @ nbr is Σ_{j∈N_i}(X_j − X_i) (3 x N, a small dense product)
+    nbr = jnp.asarray(A.T - np.diag(A.sum(axis=1)))
+    b = jnp.asarray(np.asarray(loop.b, dtype=float))
+    rmask = jnp.asarray(_phi2_support(loop))
+
+    def errors(st):
+        q, qd, qhat0, qhat0d = st["q"], st["qd"], st["qhat0"], st["qhat0d"]
+        pinned = (st["q0d"][:, None] - qhat0d) + g.alpha1 * (st["q0"][:, None] - qhat0)
+        s1 = qhat0d @ nbr + g.alpha1 * (qhat0 @ nbr) + b * pinned
+        r2 = regulation_error(q, qd, qhat0, qhat0d, g.alpha2)
+        R = jnp.concatenate([q, qd], axis=0).T.reshape(-1)[:, None] * rmask  # 6N x N
+        return s1, r2, R
+
+    return errors
+
+
+def _output_stage(loop, ops):
+    """``outputs(st, s1, r2, φ1, corr1, φ2, corr2) -> (q̈, q̂̈0, q̈0)``: eqs. ``observer``, ``controller``,
+    ``agent-dynamics`` (q̈ = h + u) and ``target-dynamics``, with the paper's f and h called unchanged."""
+    import jax.numpy as jnp
+
+    from lbgnn_sym.paper.dynamics import target_drift_terms
+    from sims.model.control import control_input, observer_acceleration
+
+    g = loop.config.gains
+    interaction = _edge_interaction(loop, ops)
+
+    def outputs(st, s1, r2, phi1, corr1, phi2, corr2):
+        qhat0dd = observer_acceleration(phi1, corr1, s1, g.k1)
+        u = control_input(qhat0dd, phi2, corr2, r2, g.k2)
+        qdd = interaction(st["q"], st["qd"]) + u
+        q0, q0d = st["q0"], st["q0d"]
+        q0dd = jnp.stack(target_drift_terms(*(q0[k] for k in range(3)), *(q0d[k] for k in range(3)), ops=ops))
+        return qdd, qhat0dd, q0dd
+
+    return outputs
+
+
+def _edge_interaction(loop, ops):
+    """``interaction(q, qd) -> h`` (3 x N): the sum over directed edges of the paper's pair term.
+
+    The pair term is :func:`lbgnn_sym.paper.dynamics.pair_interaction`, called unchanged with JAX ops.
+    """
+    import jax.numpy as jnp
+
+    from lbgnn_sym.paper.dynamics import pair_interaction
+
+    N, mode = loop.config.n_agents, loop.config.interaction
+    rows, cols = np.nonzero(np.asarray(loop.adjacency, dtype=float))  # edges i -> j: neighbour j acts on agent i
     edge_i, edge_j = jnp.asarray(rows), jnp.asarray(cols)
 
-    def network_terms(net, kappa_support):
-        if formulation == "local" and net.arch in ("gnn", "gat") and net.depth == 2:
-            return local_terms(net, kappa_support)
-        return jax_functions(net)["terms"]
-
-    terms1 = network_terms(loop.net1, None)
-    terms2 = network_terms(loop.net2, np.repeat(abar.T, 6, axis=0) > 0)
-    theta_bar, margin = float(c.theta_bar), float(c.projection_margin)
-    mode = c.interaction
-    size = L.size
-
-    def agents(x, sl):  # 3 x N, column i = agent i (the CasADi reshape of the agent-major block)
-        return x[sl].reshape(N, 3).T
-
-    def project(theta, y):  # eq. proj per agent (sims.model.control.projection, jnp), rows = agents (N x p)
-        norm_sq = jnp.sum(theta * theta, axis=1, keepdims=True)
-        inner = jnp.sum(theta * y, axis=1, keepdims=True)
-        f = projection_boundary(norm_sq, theta_bar, margin)
-        scale = ops.fmax(f, 0.0) * ops.fmax(inner, 0.0) / ops.fmax(norm_sq, theta_bar**2 / (1 + margin))
-        return y - theta * scale
-
-    def interaction(q, qd):  # h (3 x N): Σ over edges of lbgnn_sym.paper.dynamics.pair_interaction
+    def interaction(q, qd):
         comps = pair_interaction(
             [q[k, edge_i] for k in range(3)],
             [qd[k, edge_i] for k in range(3)],
@@ -358,42 +509,70 @@ def jax_rhs_function(loop, formulation: str = "local"):
         )
         return jnp.zeros((3, N)).at[:, edge_i].add(jnp.stack(comps))
 
-    def rhs(x):
-        if x.shape != (size,):
-            raise ValueError(f"x: expected shape ({size},), got {x.shape}")
-        q, qd, qhat0, qhat0d = (agents(x, getattr(L, k)) for k in ("q", "qd", "qhat0", "qhat0d"))
-        q0, q0d = x[L.q0], x[L.q0d]
-        rows1 = x[L.theta1].reshape(N, p1)  # row i = θ̂1,i
-        rows2 = x[L.theta2].reshape(N, p2)
-        # pre
-        s1 = qhat0d @ nbr + g.alpha1 * (qhat0 @ nbr) + b * ((q0d[:, None] - qhat0d) + g.alpha1 * (q0[:, None] - qhat0))
-        r2 = regulation_error(q, qd, qhat0, qhat0d, g.alpha2)
-        R = jnp.concatenate([q, qd], axis=0).T.reshape(-1)[:, None] * rmask  # 6N x N
-        # network terms
-        phi1, corr1, grad1 = terms1(jnp.concatenate([qhat0, qhat0d], axis=0), rows1.T, s1)
-        phi2, corr2, grad2 = terms2(R, rows2.T, r2)
-        # post
-        qhat0dd = observer_acceleration(phi1, corr1, s1, g.k1)
-        u = control_input(qhat0dd, phi2, corr2, r2, g.k2)
-        qdd = interaction(q, qd) + u
-        q0dd = jnp.stack(target_drift_terms(*(q0[k] for k in range(3)), *(q0d[k] for k in range(3)), ops=ops))
+    return interaction
+
+
+def _update_laws(loop, ops):
+    """``laws(rows1, grad1, rows2, grad2) -> (θ̂̇1, θ̂̇2)`` (N x p each): ℵ of eqs. ``aleph-1-i``/``aleph-2-i``
+    and the projection (eq. ``proj``), agent-major."""
+    c, g = loop.config, loop.config.gains
+    leak = _consensus_leak(np.asarray(loop.adjacency, dtype=float))
+    project = _projection(float(c.theta_bar), float(c.projection_margin), ops)
+
+    def laws(rows1, grad1, rows2, grad2):
         al1 = g.gamma1 * (-g.k3 * leak(rows1) + grad1.T)  # eq. aleph-1-i, row i = ℵ1,i
         al2 = g.gamma2 * (-g.k4 * leak(rows2) - grad2.T)  # eq. aleph-2-i
-        th1d, th2d = project(rows1, al1), project(rows2, al2)
-        return jnp.concatenate(
-            [
-                qd.T.reshape(-1),
-                qdd.T.reshape(-1),
-                qhat0d.T.reshape(-1),
-                qhat0dd.T.reshape(-1),
-                q0d,
-                q0dd,
-                th1d.reshape(-1),
-                th2d.reshape(-1),
-            ]
-        )
+        return project(rows1, al1), project(rows2, al2)
 
-    return jax.jit(rhs)
+    return laws
+
+
+def _consensus_leak(A: np.ndarray):
+    """``leak(rows) -> (θ (L_G + I))ᵀ`` from ``rows = θᵀ`` (N x p), as a padded neighbour gather.
+
+    The weights stay agent-major (row i = θ̂_i, the memory order of x), so the
+    neighbour sums gather contiguous rows: column i of θ (L_G + I) is
+    (deg_i + 1) θ_i − Σ_{j∈N_i} θ_j, p N max-degree work (the dense p x N x N
+    product grows as N³).
+    """
+    import jax.numpy as jnp
+
+    N = A.shape[0]
+    deg = A.sum(axis=1)
+    dmax = max(1, int(deg.max()))
+    nbr_lists = [np.flatnonzero(A[i]).tolist() for i in range(N)]
+    nbr_idx = jnp.asarray(np.array([r + [i] * (dmax - len(r)) for i, r in enumerate(nbr_lists)], dtype=int))
+    nbr_mask = jnp.asarray(np.array([[1.0] * len(r) + [0.0] * (dmax - len(r)) for r in nbr_lists]))
+    deg1 = jnp.asarray(deg + 1.0)
+
+    def leak(rows):
+        out = rows * deg1[:, None]
+        for slot in range(dmax):
+            out = out - rows[nbr_idx[:, slot]] * nbr_mask[:, slot, None]
+        return out
+
+    return leak
+
+
+def _projection(theta_bar: float, margin: float, ops):
+    """``project(theta, y)``: eq. ``proj`` per agent, rows = agents (N x p).
+
+    :func:`sims.model.control.projection` in ``jnp`` (its numpy path calls
+    ``np.asarray``, which cannot trace); the boundary function
+    :func:`sims.model.control.projection_boundary` is called unchanged.
+    """
+    import jax.numpy as jnp
+
+    from sims.model.control import projection_boundary
+
+    def project(theta, y):
+        norm_sq = jnp.sum(theta * theta, axis=1, keepdims=True)
+        inner = jnp.sum(theta * y, axis=1, keepdims=True)
+        f = projection_boundary(norm_sq, theta_bar, margin)
+        scale = ops.fmax(f, 0.0) * ops.fmax(inner, 0.0) / ops.fmax(norm_sq, theta_bar**2 / (1 + margin))
+        return y - theta * scale
+
+    return project
 
 
 def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
@@ -411,7 +590,9 @@ def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
 
 
 def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: str = "local") -> float:
-    """Largest relative error of the JAX right-hand side against ``make_backend("monolithic", loop).rhs_function`` on random states.
+    """Largest relative error of the JAX right-hand side against the monolithic one on random states.
+
+    The reference is ``make_backend("monolithic", loop).rhs_function``.
 
     States from :func:`random_states` (``n_states``, ``seed``); per state the
     error is max|f_jax − f_ref| / max(1, max|f_ref|) (the norm of
