@@ -13,7 +13,7 @@ def traj():
 def test_target_grows_without_bound_on_the_papers_horizon(traj):
     chk = asm.check_target_bound(traj)
     assert chk.verdict is Verdict.VIOLATED
-    assert chk.evidence["max_q0_norm_within_horizon"] > 500  # the issue reports ~1e3 m
+    assert chk.evidence["max_q0_norm_within_horizon"] > 500  # the paper's own target reaches about 1e3 m
     assert chk.counterexample["t"] == 60.0
 
 

@@ -36,7 +36,10 @@ def test_projection_on_the_sphere_is_tangent_and_inward_directions_pass():
     f = projection_boundary(np.sum(th**2), THETA_BAR, EPS)
     assert 0 < f < 1
     o, _ = projection(th, y[:, :1], THETA_BAR, EPS)
-    radial = lambda v: float(th[:, 0] @ v[:, 0])
+
+    def radial(v):
+        return float(th[:, 0] @ v[:, 0])
+
     assert radial(o) == pytest.approx((1 - f) * radial(y[:, :1]), rel=1e-12)
 
 
@@ -83,7 +86,10 @@ def test_observer_feedback_by_hand():
 
 
 def test_observer_feedback_is_H_times_r1():
-    """s1 = ℋ r1 with ℋ = (L_G + B) ⊗ I_3 and r1,i = q̃̇_i + α1 q̃_i (eqs. aux-state-est-error, graph-interaction-matrix)."""
+    """s1 = ℋ r1 with ℋ = (L_G + B) ⊗ I_3 and r1,i = q̃̇_i + α1 q̃_i.
+
+    Eqs. aux-state-est-error, graph-interaction-matrix.
+    """
     from lbgnn_sym.graph import interaction_matrix
 
     A = named_graph("tree", 5)

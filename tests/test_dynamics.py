@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from lbgnn_sym.graph import named_graph
+from lbgnn_sym.paper.dynamics import interaction, interaction_symbolic, level_neighbours, target_drift
 from lbgnn_sym.paper.setting import initial_positions
 from sims.model.config import SimConfig
-from lbgnn_sym.paper.dynamics import interaction, interaction_symbolic, level_neighbours, target_drift
 
 
 def test_target_drift_hand_values():

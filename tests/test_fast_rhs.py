@@ -14,14 +14,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sims.model.closed_loop import ClosedLoop
-from sims.model.config import SimConfig
 from sims.backends import make_backend
 from sims.backends.compiled import CompiledBackend
 from sims.backends.kernels import check_supported
+from sims.model.closed_loop import ClosedLoop
+from sims.model.config import SimConfig
 from sims.solve.adapter import VectorField
-from sims.solve.methods import method_for
 from sims.solve.integrate import simulate
+from sims.solve.methods import method_for
 
 SMALL = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
 
@@ -45,7 +45,7 @@ def _backend(loop, name=None):
     return _built_backend(loop, name or loop.config.rhs)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _built_backend(loop, name):
     return make_backend(name, loop)
 
@@ -81,7 +81,7 @@ def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
 def test_depth_other_than_two_is_refused_for_message_passing():
     loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), rhs="local", n_agents=3))
     with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
-        _backend(loop).ode_function
+        _ = _backend(loop).ode_function
     check_supported(ClosedLoop(SimConfig(phi1="dnn", phi2="dnn", hidden_dnn=(2, 2, 2), n_agents=3)).net1)
 
 

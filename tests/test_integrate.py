@@ -138,7 +138,7 @@ def test_cli_runs_from_toml_with_overrides(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_default_60_s_run_completes():
-    """The paper's GAT+GNN path run (≈ 15 min on 2 busy cores): completes, finite, inside the ball."""
+    """The paper's GAT+GNN path run over its full 60 s horizon (slow): completes, finite, inside the ball."""
     r = simulate(SimConfig(), progress=False)
     assert r.status == "completed", r.message
     assert len(r.t) == 6001 and np.all(np.isfinite(r.theta1)) and np.all(np.isfinite(r.theta2))

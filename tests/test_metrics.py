@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sims.model.config import SimConfig
 from sims.analysis.metrics import compute_metrics, mean_square, root_mean_square, window_mask
+from sims.model.config import SimConfig
 from sims.solve.result import SimResult
 
 
