@@ -118,8 +118,9 @@ def paper_drift(Q) -> np.ndarray:
     Q = np.asarray(Q, dtype=float)
     if Q.shape[-1] != 6:
         raise ValueError(f"Q: expected last axis of length 6, got shape {Q.shape}")
+    x0, y0, z0, xd0, yd0, zd0 = (Q[..., c] for c in range(6))
     with np.errstate(all="ignore"):
-        return np.stack(target_drift_terms(*(Q[..., c] for c in range(6)), ops=NUMPY), axis=-1)
+        return np.stack(target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=NUMPY), axis=-1)
 
 
 def paper_interaction_series(q, qd, adjacency, mode: str) -> np.ndarray:
