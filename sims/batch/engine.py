@@ -1,0 +1,594 @@
+"""The batch engine under ``lbgnn reproduce`` and ``lbgnn sweep``: many runs, resumable, locally or on Dask.
+
+A batch is a list of :class:`RunSpec` (a directory name, the flat parameters
+that produced it, the validated :class:`sims.model.config.SimConfig`), built by
+:func:`expand` from a base configuration (a ``SimConfig.to_dict()``-like dict)
+and a list of parameter points (flat keys: any ``SimConfig`` field, ``pair``
+for phi1/phi2 (:data:`lbgnn_sym.paper.table3.PAIR_ARCHS`), ``gains.<name>``).
+Each run lives in ``out/<name>/``.
+
+Resume rule (:func:`plan_runs`): a run directory with a complete ``metrics.json``
+(:func:`sims.analysis.outputs.run_is_complete`) whose stored configuration equals
+the run's (:func:`same_config`) is skipped; a finished run with a *different*
+configuration under the same name is a ``ValueError``; anything else is (re)done.
+
+One run (:func:`execute_run`) is done exactly like ``lbgnn simulate``
+(:func:`sims.solve.integrate.simulate`, then :func:`sims.analysis.outputs.write_run_outputs`)
+and never raises: a failure is written to ``out/<name>/error.json`` and the
+batch goes on. :func:`run_batch` does the runs still to do sequentially, on a
+local process pool or on Dask (an existing scheduler or a ``LocalCluster``),
+with a progress bar, and returns one record per run.
+
+Every process reuses the closed loop's CasADi graph and Functions across runs
+that differ only in seed, horizon, initial state or integrator settings
+(:class:`LoopCache`, one per process via :func:`worker_loop_cache`), passed to
+``simulate`` as its ``backend_factory`` (also for the certificate's
+tighter-tolerance rerun).
+
+:func:`collect_row` and the ``read_*`` helpers read a finished run's files back.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from lbgnn_sym.paper.table3 import METRICS, PAIR_ARCHS
+from sims.model.config import Gains, SimConfig
+
+if TYPE_CHECKING:
+    from sims.analysis.certify import CertifyOptions
+
+__all__ = [
+    "RunSpec",
+    "RunSettings",
+    "Executor",
+    "BatchResult",
+    "as_float",
+    "format_number",
+    "make_out_dir",
+    "check_param_keys",
+    "config_with",
+    "expand",
+    "same_config",
+    "plan_runs",
+    "execute_run",
+    "run_batch",
+    "read_metrics",
+    "read_verdict",
+    "read_error",
+    "collect_row",
+    "loop_key",
+    "LoopCache",
+    "worker_loop_cache",
+    "LOOP_INDEPENDENT_FIELDS",
+    "SKIP_REASON",
+]
+
+#: ``reason`` of a skipped run's record.
+SKIP_REASON = "complete metrics.json present"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its directory name under ``out``, the flat parameters that produced it, its configuration."""
+
+    name: str
+    params: dict
+    config: SimConfig
+
+    def directory(self, out) -> Path:
+        """``out/<name>``, where the run's files are written."""
+        return Path(out) / self.name
+
+    @property
+    def family(self) -> str:
+        """Configuration without the seed (JSON, sorted keys): runs differing only in ``seed`` share it."""
+        d = self.config.to_dict()
+        d.pop("seed")
+        return json.dumps(d, sort_keys=True, default=list)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How each run is done: ``rerun`` and ``plots`` for :func:`sims.analysis.outputs.write_run_outputs`,
+    ``options`` for every certificate, ``simulate`` replacing :func:`sims.solve.integrate.simulate`
+    (tests; the batch then runs sequentially in this process)."""
+
+    rerun: bool = False
+    plots: bool = False
+    options: CertifyOptions | None = None
+    simulate: Callable | None = None
+
+
+@dataclass(frozen=True)
+class Executor:
+    """Where the runs go.
+
+    ``kind``: ``"sequential"`` (this process), ``"processes"`` (a local process pool of
+    ``workers``; sequential for one worker or one run) or ``"dask"`` (``scheduler``'s
+    address, or a ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)``
+    when None; sequential when dask.distributed is not installed). The workers of an
+    existing scheduler need this project installed and ``out`` on a shared file system.
+    ``scheduler_timeout_s``: how long to try to connect before a ``ValueError``.
+    """
+
+    kind: str = "sequential"
+    workers: int = 1
+    scheduler: str | None = None
+    scheduler_timeout_s: float = 20.0
+
+    def __post_init__(self):
+        if self.kind not in ("sequential", "processes", "dask"):
+            raise ValueError(f"executor: expected sequential, processes or dask, got {self.kind!r}")
+
+
+@dataclass
+class BatchResult:
+    """``records``: one dict per run in the order given (``name``, ``state`` = done/skipped/failed, and
+    :func:`execute_run`'s fields or a skip ``reason``); ``executor``: where the runs went."""
+
+    records: list[dict] = field(default_factory=list)
+    executor: str = "none needed"
+
+    @property
+    def counts(self) -> dict:
+        return {k: sum(1 for r in self.records if r["state"] == k) for k in ("done", "skipped", "failed")}
+
+
+# ----------------------------------------------------------------------------- small helpers
+
+
+def as_float(v) -> float:
+    """``float(v)``, or NaN when ``v`` is None or not a number."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def format_number(x, digits: int = 4) -> str:
+    """``x`` with ``digits`` significant digits, or "—" when it is not a finite number."""
+    x = as_float(x)
+    return "—" if not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def make_out_dir(out) -> Path:
+    """Create ``out`` (ValueError when impossible) and return it as a Path."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"out: cannot create directory {out}: {exc}") from exc
+    return out
+
+
+# ----------------------------------------------------------------------------- expanding
+
+
+def check_param_keys(keys: Iterable[str], where: str) -> None:
+    """ValueError naming the keys that are neither a SimConfig field, ``pair`` nor ``gains.<Gains field>``."""
+    cfg_keys = {f.name for f in fields(SimConfig)} - {"gains"}
+    gain_keys = {f.name for f in fields(Gains)}
+    bad = sorted(
+        k
+        for k in keys
+        if not (k in cfg_keys or k == "pair" or (k.startswith("gains.") and k[len("gains.") :] in gain_keys))
+    )
+    if bad:
+        raise ValueError(
+            f"{where}: unknown keys {bad}; expected SimConfig fields {sorted(cfg_keys)}, 'pair' "
+            f"({', '.join(PAIR_ARCHS)}) or gains.<name> with name in {sorted(gain_keys)}"
+        )
+
+
+def config_with(base: dict, params: dict, where: str) -> SimConfig:
+    """``base`` (a SimConfig dict) with the flat ``params`` applied, validated (ValueError prefixed by ``where``)."""
+    d = json.loads(json.dumps(base))
+    gains = dict(d.get("gains") or {})
+    for k, v in params.items():
+        if k == "pair":
+            if v not in PAIR_ARCHS:
+                raise ValueError(f"{where}: pair: expected one of {', '.join(PAIR_ARCHS)}, got {v!r}")
+            if "phi1" in params or "phi2" in params:
+                raise ValueError(f"{where}: give either pair or phi1/phi2, not both")
+            d["phi1"], d["phi2"] = PAIR_ARCHS[v]
+        elif k.startswith("gains."):
+            gains[k[len("gains.") :]] = v
+        else:
+            d[k] = v
+    if gains:
+        d["gains"] = gains
+    try:
+        return SimConfig.from_dict(d)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
+def expand(base: dict, points: Iterable[dict], name: Callable[[SimConfig], str]) -> list[RunSpec]:
+    """One :class:`RunSpec` per parameter point over ``base``, named ``name(config)``; repeated names dropped."""
+    runs, seen = [], set()
+    for params in points:
+        cfg = config_with(base, params, f"run {params}")
+        run_name = name(cfg)
+        if run_name in seen:
+            continue
+        seen.add(run_name)
+        runs.append(RunSpec(run_name, dict(params), cfg))
+    return runs
+
+
+# ----------------------------------------------------------------------------- resuming
+
+
+def same_config(directory, expected: SimConfig | dict) -> bool | None:
+    """True/False when ``directory/result.npz``'s configuration does/does not equal ``expected``;
+    None when it cannot be read. The stored ``versions`` entry is ignored; tuples and lists compare equal."""
+    import numpy as np
+
+    if isinstance(expected, SimConfig):
+        expected = expected.to_dict()
+    try:
+        with np.load(Path(directory) / "result.npz", allow_pickle=False) as data:
+            stored = json.loads(str(data["config"]))
+    except (OSError, ValueError, KeyError):
+        return None
+    stored.pop("versions", None)
+
+    def norm(d):
+        return json.loads(json.dumps(d, sort_keys=True, default=list))
+
+    return bool(norm(stored) == norm(expected))
+
+
+def plan_runs(runs: list[RunSpec], out) -> tuple[dict[str, dict], list[RunSpec]]:
+    """(records of the runs to skip, runs to do) under the resume rule; ValueError for a finished run
+    with a different configuration under the same name."""
+    from sims.analysis.outputs import run_is_complete
+
+    skipped, todo = {}, []
+    for r in runs:
+        d = r.directory(out)
+        if run_is_complete(d):
+            same = same_config(d, r.config)
+            if same:
+                skipped[r.name] = {"name": r.name, "state": "skipped", "reason": SKIP_REASON}
+                continue
+            if same is False:
+                raise ValueError(
+                    f"out: {d} holds a finished run with a different configuration; remove it or use another --out"
+                )
+        todo.append(r)
+    return skipped, todo
+
+
+# ----------------------------------------------------------------------------- one run
+
+#: SimConfig fields that do not enter the closed loop's symbolic graph (initial state, horizon, integrator).
+LOOP_INDEPENDENT_FIELDS = (
+    "seed",
+    "weight_std",
+    "gat_weight_std",
+    "t_final",
+    "dt_out",
+    "radius",
+    "hexagon_phase_deg",
+    "q0",
+    "q0d",
+    "method",
+    "rtol",
+    "atol",
+    "max_step",
+    "max_num_steps",
+    "rk_substeps",
+    "chunk_time",
+)
+
+
+def loop_key(config: SimConfig) -> str:
+    """The configuration without :data:`LOOP_INDEPENDENT_FIELDS` (JSON): equal keys give the same CasADi graph."""
+    d = config.to_dict()
+    for k in LOOP_INDEPENDENT_FIELDS:
+        d.pop(k, None)
+    return json.dumps(d, sort_keys=True, default=list)
+
+
+class LoopCache:
+    """Per-process reuse of the closed loop's graphs and Functions across runs with equal :func:`loop_key`.
+
+    ``make(config)`` returns a fresh backend (``config.rhs``) on a fresh
+    :class:`sims.model.closed_loop.ClosedLoop` for ``config``, whose symbolic
+    parts (:meth:`sims.backends.Backend.share_symbolic_parts`) are taken from
+    the first backend built for the same key, so seeds, horizons and
+    tolerances (the certificate's rerun too) do not rebuild the graph. The
+    integrators and their call counters are per run. ``built``/``reused``
+    count the two cases.
+    """
+
+    def __init__(self, maxsize: int = 8):
+        self.maxsize = maxsize
+        self._templates: dict = {}
+        self.built = 0
+        self.reused = 0
+
+    def make(self, config: SimConfig):
+        from sims.solve.integrate import default_backend
+
+        key = loop_key(config)
+        backend = default_backend(config)
+        template = self._templates.get(key)
+        if template is None:
+            self.built += 1
+            if len(self._templates) >= self.maxsize:
+                self._templates.pop(next(iter(self._templates)))
+            self._templates[key] = backend
+        else:
+            self.reused += 1
+            backend.share_symbolic_parts(template)
+        return backend
+
+
+@functools.lru_cache(maxsize=1)
+def worker_loop_cache() -> LoopCache:
+    """The :class:`LoopCache` of this process (one per worker process)."""
+    return LoopCache()
+
+
+def execute_run(
+    name: str,
+    config_dict: dict,
+    out: str,
+    rerun: bool = False,
+    plots: bool = False,
+    options: CertifyOptions | None = None,
+    simulate: Callable | None = None,
+) -> dict:
+    """Do one run like ``lbgnn simulate`` and write its files into ``out/name``; never raises.
+
+    Module-level and taking plain data so that a process pool or Dask can send it to a worker.
+    ``simulate`` replaces :func:`sims.solve.integrate.simulate` (then no :class:`LoopCache`).
+    Returns ``{"name", "ok": True, "status", "verdict", "wall_time_s", "build_time_s",
+    "loops_reused", "pid"}`` or, on failure, ``{"name", "ok": False, "error", "traceback",
+    "wall_time_s"}`` (also written to ``error.json``; times in s).
+    """
+    from sims.analysis.outputs import write_json, write_run_outputs
+
+    directory = Path(out) / name
+    t0 = time.perf_counter()
+    cache = worker_loop_cache()
+    reused0 = cache.reused
+    try:
+        cfg = SimConfig.from_dict(dict(config_dict))
+        if simulate is None:
+            from sims.solve.integrate import simulate as _simulate
+
+            simulate = functools.partial(_simulate, backend_factory=cache.make)
+        result = simulate(cfg, progress=False)
+        outputs = write_run_outputs(
+            result, directory, certify=True, plots=plots, rerun=rerun, options=options, simulate=simulate
+        )
+        err = directory / "error.json"
+        if err.exists():
+            err.unlink()
+        return {
+            "name": name,
+            "ok": True,
+            "status": result.status,
+            "verdict": outputs["verdict"],
+            "wall_time_s": time.perf_counter() - t0,
+            "build_time_s": result.stats.get("build_time_s"),
+            "loops_reused": cache.reused - reused0,
+            "pid": os.getpid(),
+        }
+    except Exception as exc:  # one failing run must not stop the others
+        directory.mkdir(parents=True, exist_ok=True)
+        info = {
+            "name": name,
+            "ok": False,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "wall_time_s": time.perf_counter() - t0,
+        }
+        write_json(directory / "error.json", info)
+        return info
+
+
+def _worker_failed(name: str, exc: BaseException) -> dict:
+    """The record of a run whose worker process itself died."""
+    return {"name": name, "ok": False, "error": f"worker failed: {exc!r}"}
+
+
+# ----------------------------------------------------------------------------- many runs
+
+
+class _Recorder:
+    """Collects the records of the runs done and updates the progress bar."""
+
+    def __init__(self, bar, total: int):
+        self.bar = bar
+        self.total = total
+        self.records: dict[str, dict] = {}
+        self.failed = 0
+
+    def __call__(self, info: dict) -> None:
+        ok = bool(info.get("ok"))
+        self.records[info["name"]] = {**info, "state": "done" if ok else "failed"}
+        self.failed += 0 if ok else 1
+        done = len(self.records)
+        self.bar.update(done, extra=f"done {done - self.failed}, failed {self.failed}, remaining {self.total - done}")
+
+
+def _args(run: RunSpec, out: Path, settings: RunSettings) -> tuple[str, dict, str, bool, bool, CertifyOptions | None]:
+    """:func:`execute_run`'s positional arguments for ``run``, without ``simulate`` (plain data)."""
+    return run.name, run.config.to_dict(), str(out), settings.rerun, settings.plots, settings.options
+
+
+def _run_sequential(todo: list[RunSpec], out: Path, settings: RunSettings, record: _Recorder) -> str:
+    for r in todo:
+        record(execute_run(*_args(r, out, settings), simulate=settings.simulate))
+    return "sequential"
+
+
+def _run_processes(todo: list[RunSpec], out: Path, settings: RunSettings, workers: int, record: _Recorder) -> str:
+    n = min(workers, len(todo))
+    with ProcessPoolExecutor(max_workers=n) as pool:
+        futures = {pool.submit(execute_run, *_args(r, out, settings)): r for r in todo}
+        for fut in as_completed(futures):
+            try:
+                record(fut.result())
+            except Exception as exc:  # the worker process itself died
+                record(_worker_failed(futures[fut].name, exc))
+    return f"process pool ({n} workers)"
+
+
+def _dask_client(scheduler: str | None, workers: int, timeout_s: float = 20.0):
+    """(client, cluster or None) or None when dask.distributed is not importable."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        return None
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=f"{timeout_s}s"), None
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"scheduler: cannot connect to {scheduler!r}: {exc}") from exc
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    return Client(cluster), cluster
+
+
+def _run_dask(
+    todo: list[RunSpec], out: Path, settings: RunSettings, executor: Executor, record: _Recorder, label: str
+) -> str:
+    client = _dask_client(executor.scheduler, executor.workers, executor.scheduler_timeout_s)
+    if client is None:
+        print(
+            f"lbgnn {label}: dask.distributed is not installed (pip install .[sweep]); running sequentially",
+            file=sys.stderr,
+        )
+        return _run_sequential(todo, out, settings, record)
+    from dask.distributed import as_completed as dask_completed
+
+    cl, cluster = client
+    where = f"scheduler {executor.scheduler}" if executor.scheduler else f"LocalCluster({executor.workers} workers)"
+    try:
+        futures = {cl.submit(execute_run, *_args(r, out, settings), pure=False): r for r in todo}
+        for fut in dask_completed(futures):
+            try:
+                record(fut.result())
+            except Exception as exc:  # the worker itself died
+                record(_worker_failed(futures[fut].name, exc))
+    finally:
+        cl.close()
+        if cluster is not None:
+            cluster.close()
+    return f"dask {where}"
+
+
+def run_batch(
+    runs: list[RunSpec],
+    out,
+    *,
+    settings: RunSettings | None = None,
+    executor: Executor | None = None,
+    label: str = "batch",
+    progress: bool | None = None,
+) -> BatchResult:
+    """Do every run of ``runs`` that :func:`plan_runs` does not skip, into ``out`` (which must exist).
+
+    ``settings`` default ``RunSettings()``, ``executor`` default sequential; a ``settings.simulate``
+    forces sequential (a replaced simulate need not be picklable). ``label`` names the progress bar
+    (on stderr; ``progress=None``: when stderr is a terminal). ValueError from :func:`plan_runs`
+    or for an unreachable scheduler.
+    """
+    from lbgnn_sym.progress import Progress
+
+    settings = settings or RunSettings()
+    executor = executor or Executor()
+    out = Path(out)
+    records, todo = plan_runs(runs, out)
+    where = "none needed"
+    with Progress(len(todo), label, unit=" runs", enabled=progress) as bar:
+        record = _Recorder(bar, len(todo))
+        kind = "sequential" if settings.simulate is not None else executor.kind
+        if not todo:
+            pass
+        elif kind == "dask":
+            where = _run_dask(todo, out, settings, executor, record, label)
+        elif kind == "processes" and executor.workers > 1 and len(todo) > 1:
+            where = _run_processes(todo, out, settings, executor.workers, record)
+        else:
+            where = _run_sequential(todo, out, settings, record)
+    records.update(record.records)
+    return BatchResult([records[r.name] for r in runs], where)
+
+
+# ----------------------------------------------------------------------------- reading results
+
+
+def _read_json(path: Path) -> Any:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def read_metrics(directory) -> dict | None:
+    """The run's ``metrics.json`` (:meth:`sims.analysis.metrics.Metrics.to_dict`), or None when absent/unreadable."""
+    try:
+        return _read_json(Path(directory) / "metrics.json")
+    except (OSError, ValueError):
+        return None
+
+
+def read_verdict(directory) -> str | None:
+    """The ``verdict`` of the run's ``certificate.json``, or None when absent/unreadable."""
+    try:
+        return _read_json(Path(directory) / "certificate.json").get("verdict")
+    except (OSError, ValueError):
+        return None
+
+
+def read_error(directory) -> str | None:
+    """The ``error`` of the run's ``error.json``; None without one, "unreadable error.json" when it does not parse."""
+    path = Path(directory) / "error.json"
+    if not path.exists():
+        return None
+    try:
+        return _read_json(path).get("error")
+    except (OSError, ValueError):
+        return "unreadable error.json"
+
+
+def collect_row(out, run: RunSpec, state: str, info: dict | None = None) -> dict:
+    """One results row: parameters, caption metrics, certificate verdict, status, wall time, error."""
+    d = run.directory(out)
+    info = info or {}
+    row = {
+        "name": run.name,
+        "state": state,
+        **{f"param.{k}": v for k, v in run.params.items()},
+        "seed": run.config.seed,
+        "phi1": run.config.phi1,
+        "phi2": run.config.phi2,
+        "topology": run.config.topology,
+    }
+    m = read_metrics(d)
+    for k in METRICS:
+        row[k] = as_float(m["caption"].get(k)) if m else math.nan
+    row["status"] = m.get("status") if m else ("failed" if state == "failed" else None)
+    row["verdict"] = read_verdict(d)
+    row["wall_time_s"] = as_float(info.get("wall_time_s"))
+    row["build_time_s"] = as_float(info.get("build_time_s"))
+    row["loops_reused"] = info.get("loops_reused")
+    err = info.get("error")
+    if err is None and state == "failed":
+        err = read_error(d)
+    row["error"] = err
+    return row
