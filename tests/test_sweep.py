@@ -1,5 +1,7 @@
 """lbgnn sweep (sims.batch.sweep): spec expansion and validation, a two-worker LocalCluster sweep equal to the
-sequential one bit for bit, a planted run-time failure recorded, restart skipping, summary statistics."""
+sequential one bit for bit, a planted run-time failure recorded, restart skipping, summary statistics.
+
+The engine under it (resume rule, executors, one run) is tested in test_batch_engine.py."""
 
 from __future__ import annotations
 
@@ -156,14 +158,14 @@ def test_two_worker_local_cluster_equals_sequential_bit_for_bit(tmp_path):
     par = run_sweep(SPEC, dask_dir, workers=2)
     assert par["executor"] == "dask LocalCluster(2 workers)"
     assert par["counts"] == {"done": 4, "skipped": 0, "failed": 1}
-    for a, b in zip(seq["rows"], par["rows"]):
+    for a, b in zip(seq["rows"], par["rows"], strict=True):
         assert a["name"] == b["name"] and a["state"] == b["state"] and a["verdict"] == b["verdict"]
         for k in ("e", "edot", "phi1_0_10", "phi2_0_10", "u"):
             assert (a[k] == b[k]) or (math.isnan(a[k]) and math.isnan(b[k])), (a["name"], k)
     fs, fp = _final_states(seq_dir, seq["rows"]), _final_states(dask_dir, par["rows"])
     assert fs.keys() == fp.keys() and len(fs) == 4
     for name in fs:
-        for x, y in zip(fs[name], fp[name]):
+        for x, y in zip(fs[name], fp[name], strict=True):
             np.testing.assert_array_equal(x, y)
     again = run_sweep(SPEC, dask_dir, workers=2)
     assert again["counts"] == {"done": 0, "skipped": 4, "failed": 1}
@@ -207,27 +209,25 @@ def test_cli_sweep_json(tmp_path):
 
 
 def test_without_dask_runs_sequentially_and_says_so(tmp_path, monkeypatch, capsys):
-    import sims.batch.sweep as sweep
+    import sys
 
-    monkeypatch.setattr(
-        sweep, "_dask_client", lambda scheduler, workers, timeout_s: None
-    )  # as if dask were not importable
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if dask were not installed: the import fails
     res = run_sweep({"base": TINY}, tmp_path, workers=2)
     assert res["executor"] == "sequential" and res["counts"]["done"] == 1
     assert "dask.distributed is not installed" in capsys.readouterr().err
 
 
 def test_loop_cache_reuses_graph_across_seeds_and_gives_identical_results(tmp_path):
+    from sims.batch.sweep import LoopCache, execute_run, loop_key, worker_loop_cache
     from sims.model.config import SimConfig
     from sims.solve.integrate import simulate
     from sims.solve.result import SimResult
-    from sims.batch.sweep import LoopCache, execute_run, loop_key, worker_loop_cache
 
     c0 = SimConfig.from_dict({**TINY, "phi1": "gnn", "seed": 3})
     c1 = c0.with_(seed=4, t_final=0.25)
     assert loop_key(c0) == loop_key(c1) != loop_key(c0.with_(phi2="dnn")) != loop_key(c0.with_(gains={"k1": 7.0}))
     cache = LoopCache()
-    a, b = cache.make(c0), cache.make(c1)
+    a, _ = cache.make(c0), cache.make(c1)
     _ = a.rhs_function
     b2 = cache.make(c1)
     assert (cache.built, cache.reused) == (1, 2) and b2.rhs_function is a.rhs_function and b2.model.config.seed == 4
