@@ -14,7 +14,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from test_metrics import synthetic  # noqa: E402
 
-from lbgnn_sym.paper.table3 import METRICS, PAIRS, PAPER_TABLE3, TOPOLOGIES, improvement, improvement_analysis, paper_value  # noqa: E402
+from lbgnn_sym.paper.table3 import (  # noqa: E402
+    METRICS,
+    PAIRS,
+    PAPER_TABLE3,
+    TOPOLOGIES,
+    improvement,
+    improvement_analysis,
+    paper_value,
+)
 
 PAPER = Path("/work/shared/paper/lbgnn-paper.tex")
 
@@ -82,8 +90,8 @@ def _fast_simulate(calls):
 
 
 def test_reproduce_is_resumable_and_records_failures(tmp_path):
-    from sims.model.config import SimConfig
     from sims.batch.reproduce import reproduce
+    from sims.model.config import SimConfig
 
     calls = []
     base = SimConfig(t_final=2.0, dt_out=0.5)

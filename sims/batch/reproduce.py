@@ -1,4 +1,10 @@
-"""Reproduce Table III: every (topology, architecture pair) run, resumable and in parallel.
+"""Reproduce Table III: its 15 runs (5 topologies × 3 architecture pairs) as a named sweep on the batch engine.
+
+The runs are the sweep spec (:func:`table3_spec`) ``[base]`` = the paper's setting
+(``SimConfig()`` or a given configuration) and ``[grid]`` topology × pair,
+expanded by :func:`sims.batch.sweep.expand_spec` with the directory names
+``<topology>-<phi1>-<phi2>`` and done by :func:`sims.batch.engine.run_batch` on a
+local process pool (resumable: :func:`sims.batch.engine.plan_runs`).
 
 Layout of ``out``::
 
@@ -7,25 +13,22 @@ Layout of ``out``::
     out/table3.json, table3.md       ours beside the paper's numbers and the difference
     out/table3_e_rms.png             grouped bars of e_RMS (with matplotlib)
 
-A run whose directory has a complete ``metrics.json``
-(:func:`sims.analysis.outputs.run_is_complete`) is not redone. The comparison uses the
-caption's quantity (the mean square, as printed in the paper) for "ours";
-the root is listed beside it.
+A complete run with the same configuration is not redone; a finished run with
+a different configuration under the same name is a ``ValueError``. The
+comparison uses the caption's quantity (the mean square, as printed in the
+paper) for "ours"; the root is listed beside it.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from collections.abc import Iterable
 from pathlib import Path
 
 from lbgnn_sym.paper.table3 import (
     METRIC_LABELS,
     METRICS,
-    PAIR_ARCHS,
     PAIRS,
     PAPER_CLAIMED_IMPROVEMENT,
     PAPER_TABLE3,
@@ -33,25 +36,39 @@ from lbgnn_sym.paper.table3 import (
     improvement,
     improvement_analysis,
 )
+from sims.batch.engine import (
+    Executor,
+    RunSettings,
+    RunSpec,
+    as_float,
+    format_number,
+    make_out_dir,
+    read_error,
+    read_metrics,
+    read_verdict,
+    run_batch,
+)
+from sims.batch.sweep import expand_spec
+from sims.model.config import SimConfig
 
-__all__ = ["RunSpec", "run_specs", "run_directory", "run_one", "reproduce", "collect_table", "table_markdown"]
+__all__ = ["run_name", "table3_spec", "run_specs", "reproduce", "collect_table", "table_markdown"]
 
 
-@dataclass(frozen=True)
-class RunSpec:
-    """One cell block of Table III: a topology and an architecture pair."""
-
-    topology: str
-    pair: str
-
-    @property
-    def name(self) -> str:
-        p1, p2 = PAIR_ARCHS[self.pair]
-        return f"{self.topology}-{p1}-{p2}"
+def run_name(config: SimConfig) -> str:
+    """A Table III run's directory name: ``<topology>-<phi1>-<phi2>``."""
+    return f"{config.topology}-{config.phi1}-{config.phi2}"
 
 
-def run_specs(topologies=TOPOLOGIES, pairs=PAIRS) -> list[RunSpec]:
-    """The runs to do, validated (ValueError naming the bad entry)."""
+def _pair(run: RunSpec) -> str:
+    """The run's key in :data:`lbgnn_sym.paper.table3.PAIRS` (Φ1 + Φ2)."""
+    return f"{run.config.phi1}+{run.config.phi2}"
+
+
+def table3_spec(topologies: Iterable[str] = TOPOLOGIES, pairs: Iterable[str] = PAIRS, base_config=None) -> dict:
+    """Table III as a sweep spec: ``base`` = ``base_config`` (default ``SimConfig()``), ``grid`` topology × pair.
+
+    Raises ValueError naming a bad topology/pair entry, an empty list or a base that is not a SimConfig.
+    """
     tops, prs = list(topologies), list(pairs)
     for t in tops:
         if t not in TOPOLOGIES:
@@ -61,57 +78,18 @@ def run_specs(topologies=TOPOLOGIES, pairs=PAIRS) -> list[RunSpec]:
             raise ValueError(f"pairs: expected entries from {', '.join(PAIRS)}, got {p!r}")
     if not tops or not prs:
         raise ValueError("topologies/pairs: expected at least one of each")
-    return [RunSpec(t, p) for t in dict.fromkeys(tops) for p in dict.fromkeys(prs)]
+    base = base_config if base_config is not None else SimConfig()
+    if not isinstance(base, SimConfig):
+        raise ValueError(f"base_config: expected a SimConfig, got {type(base).__name__}")
+    return {
+        "base": base.to_dict(),
+        "grid": {"topology": list(dict.fromkeys(tops)), "pair": list(dict.fromkeys(prs))},
+    }
 
 
-def run_directory(out, spec: RunSpec) -> Path:
-    return Path(out) / spec.name
-
-
-def run_one(
-    spec: RunSpec, base_config_dict: dict, out: str, rerun: bool, plots: bool, simulate=None, options=None
-) -> dict:
-    """Do one run and write its files; never raises (a failure is recorded in ``error.json``).
-
-    Module-level so that it can be sent to a worker process.
-    """
-    import time
-
-    from sims.analysis.outputs import write_json, write_run_outputs
-    from sims.model.config import SimConfig
-
-    directory = run_directory(out, spec)
-    t0 = time.perf_counter()
-    try:
-        p1, p2 = PAIR_ARCHS[spec.pair]
-        cfg = SimConfig.from_dict(dict(base_config_dict)).with_(topology=spec.topology, phi1=p1, phi2=p2)
-        if simulate is None:
-            from sims.solve.integrate import simulate
-        result = simulate(cfg, progress=False)
-        outputs = write_run_outputs(
-            result, directory, certify=True, plots=plots, rerun=rerun, simulate=simulate, options=options
-        )
-        err = directory / "error.json"
-        if err.exists():
-            err.unlink()
-        return {
-            "name": spec.name,
-            "ok": True,
-            "status": result.status,
-            "verdict": outputs["verdict"],
-            "wall_time_s": time.perf_counter() - t0,
-        }
-    except Exception as exc:  # one failing run must not stop the others
-        directory.mkdir(parents=True, exist_ok=True)
-        info = {
-            "name": spec.name,
-            "ok": False,
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "wall_time_s": time.perf_counter() - t0,
-        }
-        write_json(directory / "error.json", info)
-        return info
+def run_specs(topologies: Iterable[str] = TOPOLOGIES, pairs: Iterable[str] = PAIRS, base_config=None) -> list[RunSpec]:
+    """The runs of :func:`table3_spec`, topology-major (the paper's order), named by :func:`run_name`."""
+    return expand_spec(table3_spec(topologies, pairs, base_config), name=run_name)
 
 
 def reproduce(
@@ -138,71 +116,41 @@ def reproduce(
     rerun : do the 10x-tighter-tolerance rerun of every certificate (doubles the cost)
     plots : figures per run and for the table (with matplotlib)
     simulate : replaces :func:`sims.solve.integrate.simulate` (tests; forces ``jobs=1``)
+    progress : progress bar on stderr (None: when stderr is a terminal)
     options : :class:`sims.analysis.certify.CertifyOptions` for every certificate (L, q̄0, q̄̇0, c_ζ, thresholds)
 
     Returns
     -------
     dict with ``runs`` (per run: ``name``, ``state`` = "done"/"skipped"/"failed", ...),
-    ``table`` (:func:`collect_table`), ``files``.
+    ``table`` (:func:`collect_table`), ``files``, ``counts``.
     """
-    from lbgnn_sym.progress import Progress
-    from sims.analysis.outputs import run_is_complete, write_json
-    from sims.model.config import SimConfig
+    from lbgnn_sym._validation import check_int
 
-    specs = run_specs(topologies, pairs)
-    base = base_config if base_config is not None else SimConfig()
-    if not isinstance(base, SimConfig):
-        raise ValueError(f"base_config: expected a SimConfig, got {type(base).__name__}")
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"out: cannot create directory {out}: {exc}") from exc
-    if jobs is None:
-        jobs = os.cpu_count() or 1
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"jobs: expected a positive integer, got {jobs!r}")
-    if simulate is not None:
-        jobs = 1
-    runs = {}
-    todo = []
-    cfg_dict = base.to_dict()
-    for s in specs:
-        d = run_directory(out, s)
-        if run_is_complete(d):
-            same = _same_config(d, _config_for(s, cfg_dict))
-            if same:
-                runs[s.name] = {"name": s.name, "state": "skipped", "reason": "complete metrics.json present"}
-                continue
-            if same is False:
-                raise ValueError(
-                    f"out: {d} holds a finished run with a different configuration; use another --out "
-                    f"or remove that directory"
-                )
-        todo.append(s)
-    failed = 0
-    with Progress(len(todo), "reproduce Table III", unit=" runs", enabled=progress) as bar:
+    runs = run_specs(topologies, pairs, base_config)
+    out = make_out_dir(out)
+    jobs = check_int((os.cpu_count() or 1) if jobs is None else jobs, "jobs", minimum=1)
+    batch = run_batch(
+        runs,
+        out,
+        settings=RunSettings(rerun=rerun, plots=plots, options=options, simulate=simulate),
+        executor=Executor("processes", workers=jobs),
+        label="reproduce Table III",
+        progress=progress,
+    )
+    table = collect_table(out, runs)
+    return {
+        "out": str(out),
+        "runs": batch.records,
+        "table": table,
+        "files": _write_table_files(out, table, plots),
+        "counts": batch.counts,
+    }
 
-        def record(info):
-            nonlocal failed
-            runs[info["name"]] = {**info, "state": "done" if info.get("ok") else "failed"}
-            failed += 0 if info.get("ok") else 1
-            done = sum(1 for r in runs.values() if r["state"] != "skipped")
-            bar.update(done, extra=f"failed {failed}, remaining {len(todo) - done}")
 
-        if jobs == 1 or len(todo) <= 1:
-            for s in todo:
-                record(run_one(s, cfg_dict, str(out), rerun, plots, simulate, options))
-        else:
-            with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
-                futures = {pool.submit(run_one, s, cfg_dict, str(out), rerun, plots, None, options): s for s in todo}
-                for fut in as_completed(futures):
-                    try:
-                        record(fut.result())
-                    except Exception as exc:  # the worker process itself died
-                        s = futures[fut]
-                        record({"name": s.name, "ok": False, "error": f"worker failed: {exc!r}"})
-    table = collect_table(out, specs)
+def _write_table_files(out: Path, table: dict, plots: bool) -> dict:
+    """``table3.json``, ``table3.md`` and, with ``plots`` and matplotlib, ``table3_e_rms.png``; kind → path."""
+    from sims.analysis.outputs import write_json
+
     files = {"json": str(write_json(out / "table3.json", table))}
     md = out / "table3.md"
     md.write_text(table_markdown(table), encoding="utf-8")
@@ -219,93 +167,50 @@ def reproduce(
                 files["figure"] = _plots.plot_table3(rows, out / "table3_e_rms.png")
             except Exception as exc:
                 files["figure_error"] = repr(exc)
-    ordered = [runs[s.name] for s in specs]
-    return {
-        "out": str(out),
-        "runs": ordered,
-        "table": table,
-        "files": files,
-        "counts": {k: sum(1 for r in ordered if r["state"] == k) for k in ("done", "skipped", "failed")},
-    }
+    return files
 
 
-def _config_for(spec: RunSpec, base_config_dict: dict) -> dict:
-    from sims.model.config import SimConfig
-
-    p1, p2 = PAIR_ARCHS[spec.pair]
-    return SimConfig.from_dict(dict(base_config_dict)).with_(topology=spec.topology, phi1=p1, phi2=p2).to_dict()
-
-
-def _same_config(directory, expected: dict):
-    """True/False when result.npz's config does/does not equal ``expected``; None when it cannot be read."""
-    import json
-
-    import numpy as np
-
-    try:
-        with np.load(Path(directory) / "result.npz", allow_pickle=False) as data:
-            stored = json.loads(str(data["config"]))
-    except (OSError, ValueError, KeyError):
-        return None
-    stored.pop("versions", None)
-    norm = lambda d: json.loads(json.dumps(d, sort_keys=True, default=list))  # noqa: E731 - tuples vs lists
-    return norm(stored) == norm(expected)
-
-
-def _num(v) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def collect_table(out, specs) -> dict:
-    """Read every run's ``metrics.json``/``certificate.json`` and lay them out like Table III."""
-    import json
-
-    cells = {}
-    for s in specs:
-        d = run_directory(out, s)
-        entry = {"run": s.name, "available": False}
-        try:
-            m = json.loads((d / "metrics.json").read_text(encoding="utf-8"))
-            entry["available"] = True
-            entry["status"] = m.get("status")
-            entry["t_final"] = m.get("t_final")
-            entry["notes"] = m.get("notes", [])
-            extra = m.get("extra", {})
-            if "e_lower_bound_60s" in extra:
-                entry["e_lower_bound_60s"] = {
-                    "caption": _num(extra["e_lower_bound_60s"]),
-                    "root": _num(extra.get("e_lower_bound_60s_root")),
-                }
-        except (OSError, ValueError):
-            m = None
-            err = d / "error.json"
-            if err.exists():
-                try:
-                    entry["error"] = json.loads(err.read_text(encoding="utf-8")).get("error")
-                except (OSError, ValueError):
-                    entry["error"] = "unreadable error.json"
-        try:
-            c = json.loads((d / "certificate.json").read_text(encoding="utf-8"))
-            entry["verdict"] = c.get("verdict")
-        except (OSError, ValueError):
-            entry["verdict"] = None
-        entry["metrics"] = {}
-        for k in METRICS:
-            ours = _num(m["caption"].get(k)) if m else math.nan
-            root = _num(m["root"].get(k)) if m else math.nan
-            paper = PAPER_TABLE3[s.topology][s.pair][k]
-            entry["metrics"][k] = {
-                "ours": ours,
-                "ours_root": root,
-                "paper": paper,
-                "difference": ours - paper,
-                "relative_difference": (ours - paper) / paper if paper else math.nan,
+def _cell(out, run: RunSpec) -> dict:
+    """One Table III row: availability, status, horizon, notes, the 60-s bound, verdict, and per metric
+    ours (caption and root), the paper's value and the differences."""
+    d = run.directory(out)
+    entry: dict = {"run": run.name, "available": False}
+    m = read_metrics(d)
+    if m is not None:
+        entry["available"] = True
+        entry["status"] = m.get("status")
+        entry["t_final"] = m.get("t_final")
+        entry["notes"] = m.get("notes", [])
+        extra = m.get("extra", {})
+        if "e_lower_bound_60s" in extra:
+            entry["e_lower_bound_60s"] = {
+                "caption": as_float(extra["e_lower_bound_60s"]),
+                "root": as_float(extra.get("e_lower_bound_60s_root")),
             }
-        cells.setdefault(s.topology, {})[s.pair] = entry
-    improvements = {}
+    else:
+        err = read_error(d)
+        if err is not None:
+            entry["error"] = err
+    entry["verdict"] = read_verdict(d)
+    entry["metrics"] = {}
+    for k in METRICS:
+        ours = as_float(m["caption"].get(k)) if m else math.nan
+        root = as_float(m["root"].get(k)) if m else math.nan
+        paper = PAPER_TABLE3[run.config.topology][_pair(run)][k]
+        entry["metrics"][k] = {
+            "ours": ours,
+            "ours_root": root,
+            "paper": paper,
+            "difference": ours - paper,
+            "relative_difference": (ours - paper) / paper if paper else math.nan,
+        }
+    return entry
+
+
+def _improvements(cells: dict) -> dict:
+    """Per topology with a DNN+DNN row: the e_RMS improvement of GNN+GNN and GAT+GNN, ours and the paper table's,
+    by the paper's formula and relative (%), and the paper's claimed number where it makes one."""
+    improvements: dict = {}
     for top, blk in cells.items():
         if "dnn+dnn" not in blk:
             continue
@@ -325,21 +230,79 @@ def collect_table(out, specs) -> dict:
                 if top == PAPER_CLAIMED_IMPROVEMENT["topology"]
                 else None,
             }
-    analysis = improvement_analysis()
+    return improvements
+
+
+def collect_table(out, runs: list[RunSpec]) -> dict:
+    """Read every run's ``metrics.json``/``certificate.json`` and lay them out like Table III."""
+    cells: dict = {}
+    for r in runs:
+        cells.setdefault(r.config.topology, {})[_pair(r)] = _cell(out, r)
     return {
         "quantity": "ours = the Table III caption's quantity 1/N Σ_i 1/K Σ_k ‖s_i(k)‖² (a mean square, as the paper "
         "prints); ours_root = 1/N Σ_i sqrt(1/K Σ_k ‖s_i(k)‖²); difference = ours − paper",
         "improvement_definition": "paper formula = (D − X)/((D + X)/2) (reproduces the printed 20.8 %/48.1 %); "
         "relative = (D − X)/D",
-        "improvement_finding": analysis["finding"],
+        "improvement_finding": improvement_analysis()["finding"],
         "cells": cells,
-        "improvement_e": improvements,
+        "improvement_e": _improvements(cells),
     }
 
 
-def _f(x, digits=4) -> str:
-    x = _num(x)
-    return "—" if not math.isfinite(x) else f"{x:.{digits}g}"
+def _horizon_warning(table: dict) -> list[str]:
+    """A warning paragraph when any run ends before the paper's 60 s, else nothing."""
+    horizons = sorted(
+        {
+            float(e["t_final"])
+            for blk in table["cells"].values()
+            for e in blk.values()
+            if e.get("t_final") is not None and math.isfinite(as_float(e["t_final"]))
+        }
+    )
+    if not horizons or min(horizons) >= 60.0 - 1e-9:
+        return []
+    return [
+        f"**Warning: runs end at t = {', '.join(f'{h:g}' for h in horizons)} s, the paper's runs at 60 s: the "
+        "numbers are not comparable with Table III (windows truncated or empty, transients dominate).**",
+        "",
+    ]
+
+
+def _block_lines(top: str, blk: dict) -> list[str]:
+    """One topology's block: a row per pair with ours / paper (difference) per metric, status, certificate."""
+    f = format_number
+    head = "| pair | " + " | ".join(METRIC_LABELS[k] for k in METRICS) + " | status | certificate |"
+    lines = [f"## {top}", "", head, "|---" * (len(METRICS) + 3) + "|"]
+    for pair, e in blk.items():
+        ms = e["metrics"]
+        cells = [f"{f(ms[k]['ours'])} / {f(ms[k]['paper'])} ({f(ms[k]['difference'], 3)})" for k in METRICS]
+        status = e.get("status") or ("failed: " + e["error"] if e.get("error") else "not run")
+        if e.get("e_lower_bound_60s"):
+            lb = e["e_lower_bound_60s"]
+            status += f" at {f(e.get('t_final'))} s; 60-s e_RMS ≥ {f(lb['caption'])} (root ≥ {f(lb['root'])})"
+        lines.append(f"| {pair} | " + " | ".join(cells) + f" | {status} | {e.get('verdict') or '—'} |")
+    lines.append("")
+    return lines
+
+
+def _improvement_lines(table: dict) -> list[str]:
+    """The e_RMS improvement section: one row per (topology, pair), then the definition and the finding."""
+    f = format_number
+    lines = [
+        "## Improvement in e_RMS over DNN+DNN",
+        "",
+        "| topology | pair | ours (paper formula) | ours (relative) | paper table (paper formula) "
+        "| paper table (relative) | paper's claim |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for top, d in table["improvement_e"].items():
+        for pair, v in d.items():
+            claim = "—" if v["paper_claimed_pct"] is None else f"{v['paper_claimed_pct']} %"
+            lines.append(
+                f"| {top} | {pair} | {f(v['ours_paper_formula_pct'])} % | {f(v['ours_relative_pct'])} % | "
+                f"{f(v['paper_table_paper_formula_pct'])} % | {f(v['paper_table_relative_pct'])} % | {claim} |"
+            )
+    return lines + ["", table["improvement_definition"] + ".", "", table["improvement_finding"], ""]
 
 
 def table_markdown(table: dict) -> str:
@@ -352,47 +315,8 @@ def table_markdown(table: dict) -> str:
         "Each cell: ours / paper (ours − paper). — = not available (run missing, failed, or window empty).",
         "",
     ]
-    horizons = sorted(
-        {
-            float(e["t_final"])
-            for blk in table["cells"].values()
-            for e in blk.values()
-            if e.get("t_final") is not None and math.isfinite(_num(e["t_final"]))
-        }
-    )
-    if horizons and min(horizons) < 60.0 - 1e-9:
-        lines += [
-            f"**Warning: runs end at t = {', '.join(f'{h:g}' for h in horizons)} s, the paper's runs at 60 s: the "
-            "numbers are not comparable with Table III (windows truncated or empty, transients dominate).**",
-            "",
-        ]
-    head = "| pair | " + " | ".join(METRIC_LABELS[k] for k in METRICS) + " | status | certificate |"
-    sep = "|---" * (len(METRICS) + 3) + "|"
+    lines += _horizon_warning(table)
     for top, blk in table["cells"].items():
-        lines += [f"## {top}", "", head, sep]
-        for pair, e in blk.items():
-            cells = [
-                f"{_f(e['metrics'][k]['ours'])} / {_f(e['metrics'][k]['paper'])} ({_f(e['metrics'][k]['difference'], 3)})"
-                for k in METRICS
-            ]
-            status = e.get("status") or ("failed: " + e["error"] if e.get("error") else "not run")
-            if e.get("e_lower_bound_60s"):
-                lb = e["e_lower_bound_60s"]
-                status += f" at {_f(e.get('t_final'))} s; 60-s e_RMS ≥ {_f(lb['caption'])} (root ≥ {_f(lb['root'])})"
-            lines.append(f"| {pair} | " + " | ".join(cells) + f" | {status} | {e.get('verdict') or '—'} |")
-        lines.append("")
-    lines += [
-        "## Improvement in e_RMS over DNN+DNN",
-        "",
-        "| topology | pair | ours (paper formula) | ours (relative) | paper table (paper formula) | paper table (relative) | paper's claim |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for top, d in table["improvement_e"].items():
-        for pair, v in d.items():
-            claim = "—" if v["paper_claimed_pct"] is None else f"{v['paper_claimed_pct']} %"
-            lines.append(
-                f"| {top} | {pair} | {_f(v['ours_paper_formula_pct'])} % | {_f(v['ours_relative_pct'])} % | "
-                f"{_f(v['paper_table_paper_formula_pct'])} % | {_f(v['paper_table_relative_pct'])} % | {claim} |"
-            )
-    lines += ["", table["improvement_definition"] + ".", "", table["improvement_finding"], ""]
+        lines += _block_lines(top, blk)
+    lines += _improvement_lines(table)
     return "\n".join(lines)
