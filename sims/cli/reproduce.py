@@ -1,4 +1,7 @@
-"""``lbgnn reproduce``: all Table III runs, resumable and in parallel (library: :mod:`sims.batch.reproduce`)."""
+"""``lbgnn reproduce``: all Table III runs, resumable and in parallel.
+
+Library: :mod:`sims.batch.reproduce`, Table III as a named sweep on the batch engine (:mod:`sims.batch.engine`).
+"""
 
 from __future__ import annotations
 
@@ -100,7 +103,8 @@ def _run(args) -> Report:
             m = e["metrics"]["e"]
             ours = "—" if not math.isfinite(m["ours"]) else f"{m['ours']:.4g}"
             lines.append(
-                f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}"
+                f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  "
+                f"status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}"
             )
     lines.append(out["table"]["improvement_finding"])
     lines.append("files: " + ", ".join(f"{k} {v}" for k, v in out["files"].items()))

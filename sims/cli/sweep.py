@@ -1,4 +1,7 @@
-"""``lbgnn sweep``: a TOML spec of runs on Dask, resumable, with a summary over seeds (library: :mod:`sims.batch.sweep`)."""
+"""``lbgnn sweep``: a TOML spec of runs on Dask, resumable, with a summary over seeds.
+
+Library: :mod:`sims.batch.sweep`, on the batch engine shared with ``lbgnn reproduce`` (:mod:`sims.batch.engine`).
+"""
 
 from __future__ import annotations
 
@@ -70,7 +73,8 @@ def _run(args) -> Report:
 
 SWEEP = Command(
     "sweep",
-    "run a sweep spec (grid over topology, pinned set, pair, seeds, gains, ...) on Dask; results table and summary over seeds",
+    "run a sweep spec (grid over topology, pinned set, pair, seeds, gains, ...) on Dask; "
+    "results table and summary over seeds",
     _configure,
     _run,
     order=62,
