@@ -34,6 +34,7 @@ import os
 import tempfile
 import time
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -48,7 +49,10 @@ PAIRS = (("gat", "gnn"), ("gnn", "gnn"))
 
 
 def _perturbed_state(loop, seed: int) -> np.ndarray:
-    """x(0) with every entry moved by N(0, 0.1²) (weights by N(0, 0.01²)), so derivatives are not at a symmetric point."""
+    """x(0) with every entry moved by N(0, 0.1²) (weights by N(0, 0.01²)).
+
+    So that derivatives are not taken at a symmetric point.
+    """
     rng = np.random.default_rng(seed)
     x = loop.initial_state().copy()
     L = loop.layout
@@ -71,7 +75,14 @@ def _cache_dir(path):
             os.environ["LBGNN_CACHE_DIR"] = old
 
 
+def _buffered(fn):
+    """``x -> fn(x)[0]`` through numpy buffers (:class:`lbgnn_sym.fast_call.BufferedFunction`), as simulate calls it."""
+    call = BufferedFunction(fn)
+    return lambda x: call(x)[0]
+
+
 def _timed_row(name, call, x, ref, budget_s, **extra) -> dict:
+    """A formulation's row: its error against ``ref`` at ``x`` and, if it agrees, the median of ``call(x)``."""
     row = {"formulation": name, **extra}
     row["max_rel_err"] = relative_error(call(x), ref)
     if not row["max_rel_err"] <= TOLERANCE:
@@ -95,101 +106,140 @@ def run_rhs(
     log=print,
 ) -> list[dict]:
     """One row per (Φ1, Φ2) pair with a ``formulations`` list (see the module docstring)."""
-    from sims.model.closed_loop import ClosedLoop
     from sims.model.config import SimConfig
-    from sims.backends import make_backend
 
     rows = []
     for phi1, phi2 in pairs:
         config = SimConfig(topology=topology, phi1=phi1, phi2=phi2)
-        row = {"pair": f"{phi1}+{phi2}", "topology": topology, "formulations": []}
-        t0 = time.perf_counter()
-        loop = ClosedLoop(config)
-        fn = make_backend("monolithic", loop).rhs_function
-        build = time.perf_counter() - t0
-        row.update(
-            {
-                "n_states": loop.layout.size,
-                "n_instructions": fn.n_instructions(),
-                "p1": loop.layout.p1,
-                "p2": loop.layout.p2,
-            }
+        row = _pair_row(
+            config,
+            budget_s=budget_s,
+            compile_rhs=compile_rhs,
+            optimization=optimization,
+            cache_dir=cache_dir,
+            local=local,
+            jax=jax,
+            log=log,
         )
-        xr = _perturbed_state(loop, 1)
-        ref_call = BufferedFunction(fn)
-        ref = ref_call(xr)[0]
-        forms = row["formulations"]
-        forms.append(
-            _timed_row("reference: monolithic SX, VM", lambda x: ref_call(x)[0], xr, ref, budget_s, build_s=build)
-        )
-        ref_median = forms[0]["median_s"]
-        log(
-            f"  rhs {row['pair']:8s} states {row['n_states']} reference VM {ref_median * 1e3:.3f} ms (build {build:.2f} s)"
-        )
-        if compile_rhs:
-            with tempfile.TemporaryDirectory(prefix="lbgnn-bench-rhs-") as where:
-                fast = compile_function(fn, cache_dir=cache_dir or where, optimization=optimization)
-                info = compile_info(fast)
-                call = BufferedFunction(fast)
-                forms.append(
-                    _timed_row(
-                        f"monolithic SX, gcc {optimization}",
-                        lambda x: call(x)[0],
-                        xr,
-                        ref,
-                        budget_s,
-                        compile_s=info.compile_time_s,
-                        codegen_s=info.codegen_time_s,
-                    )
-                )
-        if local:
-            t0 = time.perf_counter()
-            local_loop = ClosedLoop(config.with_(rhs="local"))
-            lfn = make_backend("local", local_loop).rhs_function
-            lbuild = time.perf_counter() - t0
-            lcall = BufferedFunction(lfn)
-            forms.append(_timed_row("local kernels, VM", lambda x: lcall(x)[0], xr, ref, budget_s, build_s=lbuild))
-            with tempfile.TemporaryDirectory(prefix="lbgnn-bench-local-") as where:
-                target = cache_dir or where
-                cold_loop = ClosedLoop(config.with_(rhs="local-compiled"))
-                t0 = time.perf_counter()
-                cold = make_backend("local-compiled", cold_loop, cache_dir=target).ode_function
-                cold_s = time.perf_counter() - t0
-                t0 = time.perf_counter()
-                warm = make_backend("local-compiled", ClosedLoop(config.with_(rhs="local-compiled")), cache_dir=target).ode_function
-                warm_s = time.perf_counter() - t0
-                info = compile_info(cold)
-                wcall = BufferedFunction(warm)
-                forms.append(
-                    _timed_row(
-                        "local kernels, gcc -O1 (rhs=local-compiled)",
-                        lambda x: wcall(x)[0],
-                        xr,
-                        ref,
-                        budget_s,
-                        build_cold_s=cold_s,
-                        compile_s=info.compile_time_s,
-                        build_warm_s=warm_s,
-                        warm_cached=compile_info(warm).cached,
-                        source_mib=info.source_bytes / 2**20,
-                    )
-                )
-        if jax:
-            forms.append(_jax_row(loop, xr, ref, budget_s))
-        for f in forms:
-            if "median_s" in f:
-                f["speedup_vs_reference"] = ref_median / f["median_s"]
-                log(
-                    f"  rhs {row['pair']:8s} {f['formulation']:46s} {f['median_s'] * 1e3:8.3f} ms "
-                    f"×{f['speedup_vs_reference']:5.2f}  err {f['max_rel_err']:.1e}"
-                )
-            else:
-                log(f"  rhs {row['pair']:8s} {f['formulation']:46s} skipped: {f.get('skipped')}")
-        row["peak_rss_mib"] = peak_rss_mib()
         if sim_seconds > 0:
             row["runs"] = _full_runs(config, sim_seconds, log)
         rows.append(row)
     return rows
+
+
+def _pair_row(config, *, budget_s, compile_rhs, optimization, cache_dir, local, jax, log) -> dict[str, Any]:
+    """One pair: the reference and the other formulations, each checked against it on one perturbed state, timed."""
+    from sims.backends import make_backend
+    from sims.model.closed_loop import ClosedLoop
+
+    t0 = time.perf_counter()
+    loop = ClosedLoop(config)
+    fn = make_backend("monolithic", loop).rhs_function
+    build = time.perf_counter() - t0
+    forms: list[dict] = []
+    row: dict[str, Any] = {
+        "pair": f"{config.phi1}+{config.phi2}",
+        "topology": config.topology,
+        "formulations": forms,
+        "n_states": loop.layout.size,
+        "n_instructions": fn.n_instructions(),
+        "p1": loop.layout.p1,
+        "p2": loop.layout.p2,
+    }
+    xr = _perturbed_state(loop, 1)
+    ref_call = _buffered(fn)
+    ref = ref_call(xr)
+    forms.append(_timed_row("reference: monolithic SX, VM", ref_call, xr, ref, budget_s, build_s=build))
+    log(
+        f"  rhs {row['pair']:8s} states {row['n_states']} reference VM {forms[0]['median_s'] * 1e3:.3f} ms "
+        f"(build {build:.2f} s)"
+    )
+    if compile_rhs:
+        forms.append(_monolithic_compiled_row(fn, xr, ref, budget_s, optimization, cache_dir))
+    if local:
+        forms.append(_local_vm_row(config, xr, ref, budget_s))
+        forms.append(_local_compiled_row(config, xr, ref, budget_s, cache_dir))
+    if jax:
+        forms.append(_jax_row(loop, xr, ref, budget_s))
+    _add_speedups(forms, row["pair"], log)
+    row["peak_rss_mib"] = peak_rss_mib()
+    return row
+
+
+def _monolithic_compiled_row(fn, xr, ref, budget_s, optimization, cache_dir) -> dict:
+    """The reference compiled with gcc (``compile_rhs=True``), for the record."""
+    with tempfile.TemporaryDirectory(prefix="lbgnn-bench-rhs-") as where:
+        fast = compile_function(fn, cache_dir=cache_dir or where, optimization=optimization)
+        info = compile_info(fast)
+        return _timed_row(
+            f"monolithic SX, gcc {optimization}",
+            _buffered(fast),
+            xr,
+            ref,
+            budget_s,
+            compile_s=info.compile_time_s,
+            codegen_s=info.codegen_time_s,
+        )
+
+
+def _local_vm_row(config, xr, ref, budget_s) -> dict:
+    """The local kernels' MX Function (``rhs="local"``) in the VM."""
+    from sims.backends import make_backend
+    from sims.model.closed_loop import ClosedLoop
+
+    t0 = time.perf_counter()
+    lfn = make_backend("local", ClosedLoop(config.with_(rhs="local"))).rhs_function
+    build = time.perf_counter() - t0
+    return _timed_row("local kernels, VM", _buffered(lfn), xr, ref, budget_s, build_s=build)
+
+
+def _compiled_ode(config, cache_dir) -> tuple[Any, float]:
+    """The ``local-compiled`` backend's library on ``cache_dir`` and the seconds it took to build or load."""
+    from sims.backends import make_backend
+    from sims.model.closed_loop import ClosedLoop
+
+    loop = ClosedLoop(config.with_(rhs="local-compiled"))
+    t0 = time.perf_counter()
+    fn = make_backend("local-compiled", loop, cache_dir=cache_dir).ode_function
+    return fn, time.perf_counter() - t0
+
+
+def _local_compiled_row(config, xr, ref, budget_s, cache_dir) -> dict:
+    """The library ``rhs="local-compiled"`` runs use, built on a cold cache (gcc) and loaded again warm.
+
+    The warm one is timed; the row records both build times.
+    """
+    with tempfile.TemporaryDirectory(prefix="lbgnn-bench-local-") as where:
+        target = cache_dir or where
+        cold, cold_s = _compiled_ode(config, target)
+        warm, warm_s = _compiled_ode(config, target)
+        info = compile_info(cold)
+        return _timed_row(
+            "local kernels, gcc -O1 (rhs=local-compiled)",
+            _buffered(warm),
+            xr,
+            ref,
+            budget_s,
+            build_cold_s=cold_s,
+            compile_s=info.compile_time_s,
+            build_warm_s=warm_s,
+            warm_cached=compile_info(warm).cached,
+            source_mib=info.source_bytes / 2**20,
+        )
+
+
+def _add_speedups(forms: list[dict], pair: str, log) -> None:
+    """``speedup_vs_reference`` (the first row's median over each timed row's) on every timed row, and log each."""
+    ref_median = forms[0]["median_s"]
+    for f in forms:
+        if "median_s" in f:
+            f["speedup_vs_reference"] = ref_median / f["median_s"]
+            log(
+                f"  rhs {pair:8s} {f['formulation']:46s} {f['median_s'] * 1e3:8.3f} ms "
+                f"×{f['speedup_vs_reference']:5.2f}  err {f['max_rel_err']:.1e}"
+            )
+        else:
+            log(f"  rhs {pair:8s} {f['formulation']:46s} skipped: {f.get('skipped')}")
 
 
 def _jax_row(loop, xr, ref, budget_s) -> dict:
@@ -244,8 +294,8 @@ def _metric_change(res, ref_metrics) -> dict:
 
 def _full_runs(config, seconds: float, log) -> list[dict]:
     """Reference, local-compiled cold, local-compiled warm: full :func:`sims.solve.integrate.simulate` runs."""
-    from sims.solve.integrate import simulate
     from sims.analysis.metrics import compute_metrics
+    from sims.solve.integrate import simulate
 
     cfg = config.with_(t_final=seconds)
     out = []
