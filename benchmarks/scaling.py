@@ -18,14 +18,16 @@ Function in CasADi's virtual machine.
 
 from __future__ import annotations
 
+import tempfile
 import time
 
 import casadi as ca
 import networkx as nx
 import numpy as np
 
+from lbgnn_sym.fast_call import BufferedFunction
 from lbgnn_sym.graph import hop_mask, is_connected, named_graph
-from lbgnn_sym.networks import make_network
+from lbgnn_sym.networks import Network, make_network
 
 from .harness import median_time, peak_rss_mib, relative_error
 
@@ -77,7 +79,7 @@ def masked_input(Q, adjacency) -> ca.SX:
     return R
 
 
-def build_phi2_products(adjacency) -> tuple[ca.Function, object]:
+def build_phi2_products(adjacency) -> tuple[ca.Function, Network]:
     """The benchmarked Function (see the module docstring) and the network."""
     N = adjacency.shape[0]
     net = make_network("gnn", adjacency, 6 * N, 3, (24, 24))
@@ -108,38 +110,51 @@ def run_scaling(
         too_slow = False
         for n in sizes:
             A = scaling_graph(kind, n, seed)
-            row = {"graph": kind, "n_agents": n, "n_edges": int(A.sum() // 2)}
             if too_slow:
-                row["skipped"] = f"previous size took longer than {build_limit_s} s to build"
-                rows.append(row)
+                rows.append(
+                    {
+                        "graph": kind,
+                        "n_agents": n,
+                        "n_edges": int(A.sum() // 2),
+                        "skipped": f"previous size took longer than {build_limit_s} s to build",
+                    }
+                )
                 continue
-            t0 = time.perf_counter()
-            fn, net = build_phi2_products(A)
-            row["build_s"] = time.perf_counter() - t0
-            row.update(
-                {
-                    "p_per_agent": net.n_params,
-                    "weights_total": net.n_params * n,
-                    "active_work": active_work(A),
-                    "n_instructions": fn.n_instructions(),
-                }
-            )
-            rng = np.random.default_rng(seed)
-            args = [
-                ca.DM(rng.standard_normal((6, n))),
-                ca.DM(0.3 * rng.standard_normal((net.n_params, n))),
-                ca.DM(rng.standard_normal((3, n))),
-            ]
-            row.update(median_time(lambda: fn(*args), budget_s=budget_s, min_calls=3))
-            row["peak_rss_mib"] = peak_rss_mib()
+            row = _phi2_row(kind, A, seed, budget_s)
             rows.append(row)
             log(
-                f"  {kind:4s} N={n:4d} p={net.n_params:6d} weights={row['weights_total']:9d} "
+                f"  {kind:4s} N={n:4d} p={row['p_per_agent']:6d} weights={row['weights_total']:9d} "
                 f"instr={row['n_instructions']:9d} build {row['build_s']:7.2f}s eval {row['median_s'] * 1e3:8.3f} ms"
             )
             too_slow = row["build_s"] > build_limit_s
         _add_growth(rows, kind)
     return rows
+
+
+def _phi2_row(kind: str, A: np.ndarray, seed: int, budget_s: float) -> dict:
+    """Build :func:`build_phi2_products` on graph ``A`` and time it on random inputs (``seed``)."""
+    n = A.shape[0]
+    row: dict = {"graph": kind, "n_agents": n, "n_edges": int(A.sum() // 2)}
+    t0 = time.perf_counter()
+    fn, net = build_phi2_products(A)
+    row["build_s"] = time.perf_counter() - t0
+    row.update(
+        {
+            "p_per_agent": net.n_params,
+            "weights_total": net.n_params * n,
+            "active_work": active_work(A),
+            "n_instructions": fn.n_instructions(),
+        }
+    )
+    rng = np.random.default_rng(seed)
+    args = [
+        ca.DM(rng.standard_normal((6, n))),
+        ca.DM(0.3 * rng.standard_normal((net.n_params, n))),
+        ca.DM(rng.standard_normal((3, n))),
+    ]
+    row.update(median_time(lambda: fn(*args), budget_s=budget_s, min_calls=3))
+    row["peak_rss_mib"] = peak_rss_mib()
+    return row
 
 
 def _add_growth(rows, kind):
@@ -173,54 +188,21 @@ def run_rhs_scaling(
     grows with Φ2's input width 6N, so compiling is what stops scaling
     first). Growth columns are ratios to the smallest N.
     """
-    import tempfile
-
-    from lbgnn_sym.fast_call import BufferedFunction
-    from sims.model.closed_loop import ClosedLoop
     from sims.model.config import SimConfig
-    from sims.backends import make_backend
 
     rows = []
     for n in sizes:
         cfg = SimConfig(topology=topology, n_agents=n, phi1=pair[0], phi2=pair[1], rhs="local")
-        loop = ClosedLoop(cfg)
-        row = {
-            "graph": topology,
-            "n_agents": n,
-            "pair": "+".join(pair),
-            "n_states": loop.layout.size,
-            "weights_total": (loop.layout.p1 + loop.layout.p2) * n,
-        }
-        t0 = time.perf_counter()
-        fn = make_backend("local", loop).rhs_function
-        row["local_build_s"] = time.perf_counter() - t0
-        x = loop.initial_state()
-        call = BufferedFunction(fn)
-        row["local_vm_median_s"] = median_time(lambda: call(x), budget_s=budget_s, min_calls=3)["median_s"]
-        if n <= 25:
-            t0 = time.perf_counter()
-            ref = make_backend("monolithic", loop).rhs_function
-            row["monolithic_build_s"] = time.perf_counter() - t0
-            ref_call = BufferedFunction(ref)
-            row["monolithic_vm_median_s"] = median_time(lambda: ref_call(x), budget_s=budget_s, min_calls=3)["median_s"]
-            row["local_max_rel_err"] = relative_error(call(x)[0], ref_call(x)[0])
-        if n <= compile_up_to:
-            with tempfile.TemporaryDirectory(prefix="lbgnn-bench-scale-") as where:
-                t0 = time.perf_counter()
-                fast = make_backend("local-compiled", ClosedLoop(cfg.with_(rhs="local-compiled")), cache_dir=where).ode_function
-                row["local_gcc_build_s"] = time.perf_counter() - t0
-                fcall = BufferedFunction(fast)
-                row["local_gcc_median_s"] = median_time(lambda: fcall(x), budget_s=budget_s, min_calls=3)["median_s"]
-        row["peak_rss_mib"] = peak_rss_mib()
+        row = _rhs_scaling_row(cfg, budget_s, monolithic=n <= 25, compiled=n <= compile_up_to)
         rows.append(row)
+        gcc = (
+            f", gcc {row['local_gcc_median_s'] * 1e3:.3f} ms after {row['local_gcc_build_s']:.1f} s"
+            if "local_gcc_median_s" in row
+            else ""
+        )
         log(
             f"  rhs {topology} N={n:4d} states {row['n_states']:8d} build {row['local_build_s']:6.2f}s "
-            f"VM {row['local_vm_median_s'] * 1e3:9.3f} ms"
-            + (
-                f", gcc {row['local_gcc_median_s'] * 1e3:.3f} ms after {row['local_gcc_build_s']:.1f} s"
-                if "local_gcc_median_s" in row
-                else ""
-            )
+            f"VM {row['local_vm_median_s'] * 1e3:9.3f} ms{gcc}"
         )
     base = rows[0]
     for r in rows:
@@ -228,3 +210,46 @@ def run_rhs_scaling(
         r["time_growth"] = r["local_vm_median_s"] / base["local_vm_median_s"]
         r["build_growth"] = r["local_build_s"] / base["local_build_s"]
     return rows
+
+
+def _rhs_scaling_row(cfg, budget_s: float, *, monolithic: bool, compiled: bool) -> dict:
+    """One N: the local kernels in the VM, optionally the monolithic reference and the compiled library, at x(0)."""
+    from sims.backends import make_backend
+    from sims.model.closed_loop import ClosedLoop
+
+    loop = ClosedLoop(cfg)
+    row: dict = {
+        "graph": cfg.topology,
+        "n_agents": cfg.n_agents,
+        "pair": f"{cfg.phi1}+{cfg.phi2}",
+        "n_states": loop.layout.size,
+        "weights_total": (loop.layout.p1 + loop.layout.p2) * cfg.n_agents,
+    }
+    x = loop.initial_state()
+    t0 = time.perf_counter()
+    fn = make_backend("local", loop).rhs_function
+    row["local_build_s"] = time.perf_counter() - t0
+    call = BufferedFunction(fn)
+    row["local_vm_median_s"] = _median_call(call, x, budget_s)
+    if monolithic:
+        t0 = time.perf_counter()
+        ref = make_backend("monolithic", loop).rhs_function
+        row["monolithic_build_s"] = time.perf_counter() - t0
+        ref_call = BufferedFunction(ref)
+        row["monolithic_vm_median_s"] = _median_call(ref_call, x, budget_s)
+        row["local_max_rel_err"] = relative_error(call(x)[0], ref_call(x)[0])
+    if compiled:
+        with tempfile.TemporaryDirectory(prefix="lbgnn-bench-scale-") as where:
+            t0 = time.perf_counter()
+            fast = make_backend(
+                "local-compiled", ClosedLoop(cfg.with_(rhs="local-compiled")), cache_dir=where
+            ).ode_function
+            row["local_gcc_build_s"] = time.perf_counter() - t0
+            row["local_gcc_median_s"] = _median_call(BufferedFunction(fast), x, budget_s)
+    row["peak_rss_mib"] = peak_rss_mib()
+    return row
+
+
+def _median_call(call, x, budget_s: float) -> float:
+    """Median seconds of ``call(x)`` (:func:`benchmarks.harness.median_time`, at least three calls)."""
+    return median_time(lambda: call(x), budget_s=budget_s, min_calls=3)["median_s"]
