@@ -72,17 +72,25 @@ LAMBDA3 = (
 PAPER_NOTES = (
     "eq. lyap-dot and eq. lyap-dot-1 print +alpha1 q~ᵀq~; d/dt ½‖q~‖² = q~ᵀ(r1 − alpha1 q~) gives −alpha1‖q~‖². "
     "eq. lyap-dot-simplified and lambda-3 silently use the correct sign (see the checks).",
-    "eq. eps-youngs-1 bounds −r1ᵀHᵀε1 while eq. lyap-dot has +r1ᵀHε1; harmless, the bound holds for both signs (checked).",
-    "eq. lyap-dot-1 prints −k3 θ~1ᵀθ~1ᵀ and −k4 θ~2ᵀθ~2ᵀ (extra transposes); eqs. lyap-dot, eps-youngs-2 write r2 chi2, r2 eps2 without ᵀ.",
-    "after eq. alpha-youngs-2: 'eps1, eps2 were introduced in (epsilon3) and (epsilon2)' — eps1 is introduced in (epsilon1).",
-    "eq. tilde-youngs: the factor N is not needed (‖F~‖ ≤ L(‖r1‖ + (1+alpha1)‖q~‖)); the N-free bound held on every sample, so the printed one is conservative by N.",
+    "eq. eps-youngs-1 bounds −r1ᵀHᵀε1 while eq. lyap-dot has +r1ᵀHε1; "
+    "harmless, the bound holds for both signs (checked).",
+    "eq. lyap-dot-1 prints −k3 θ~1ᵀθ~1ᵀ and −k4 θ~2ᵀθ~2ᵀ (extra transposes); "
+    "eqs. lyap-dot, eps-youngs-2 write r2 chi2, r2 eps2 without ᵀ.",
+    "after eq. alpha-youngs-2: 'eps1, eps2 were introduced in (epsilon3) and (epsilon2)' — "
+    "eps1 is introduced in (epsilon1).",
+    "eq. tilde-youngs: the factor N is not needed (‖F~‖ ≤ L(‖r1‖ + (1+alpha1)‖q~‖)); "
+    "the N-free bound held on every sample, so the printed one is conservative by N.",
     "eq. final-set prints 'z ≤ sqrt(lambda2 upsilon/(lambda1 lambda4))'; read as ‖z‖ ≤ ….",
-    "Lemma lambda-bounds says lambda_min(H) 'is equivalent to' 2(1+cos(2N pi/(2N+1))); it is a lower bound over graphs/pinnings "
+    "Lemma lambda-bounds says lambda_min(H) 'is equivalent to' 2(1+cos(2N pi/(2N+1))); "
+    "it is a lower bound over graphs/pinnings "
     "(attained by a path pinned at one end), e.g. 0.0581 for N = 6 while the paper's path pinned {0,2,4} has 0.382.",
-    "eq. aleph-ensemble-1/2 drop −k3 J theta1* / −k4 J theta2* of the per-node laws eq. aleph-1-i/aleph-2-i (see the check): "
-    "the proof needs identical ideal weights across agents (J theta* = 0), which the paper does not assume (chi1 keeps theta*_j − theta*_i).",
-    "lambda3 <= min(k3, k4)/2 (terms 5, 6), and upsilon contains (k3+k4) theta_bar²/2, so for every admissible lambda4 < lambda3 the "
-    "radius of U exceeds theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) — a floor that no choice of k1, k2, eps4 removes.",
+    "eq. aleph-ensemble-1/2 drop −k3 J theta1* / −k4 J theta2* of the per-node laws eq. aleph-1-i/aleph-2-i "
+    "(see the check): the proof needs identical ideal weights across agents (J theta* = 0), "
+    "which the paper does not assume (chi1 keeps theta*_j − theta*_i).",
+    "lambda3 <= min(k3, k4)/2 (terms 5, 6), and upsilon contains (k3+k4) theta_bar²/2, "
+    "so for every admissible lambda4 < lambda3 the "
+    "radius of U exceeds theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) — "
+    "a floor that no choice of k1, k2, eps4 removes.",
 )
 
 
@@ -195,6 +203,12 @@ def _num(expr: sp.Expr, values: dict) -> float:
 
 
 def _check_condition(cond: SufficientCondition, rng: np.random.Generator, samples: int) -> Check:
+    """One sufficient condition: the threshold solved from ``term = 0`` (sympy) against the printed one.
+
+    ``violated`` with a sampled counterexample when the term is not monotone in
+    the claimed direction or the printed region admits a non-positive term;
+    otherwise decided by the sign of printed − exact.
+    """
     if cond.relation not in (">", "<"):
         raise ValueError(f"relation: expected '>' or '<', got {cond.relation!r}")
     sols = [s for s in sp.solve(sp.Eq(cond.term, 0), cond.variable) if s.is_real is not False]
@@ -211,19 +225,45 @@ def _check_condition(cond: SufficientCondition, rng: np.random.Generator, sample
     evidence.update({"exact_threshold": str(exact), "d_term_d_variable": str(slope)})
     diff = sp.simplify(sp.together(cond.printed - exact))
     evidence["printed_minus_exact"] = str(diff)
+    found = _sample_condition(cond, exact, slope, diff, rng, samples)
+    if found is not None and "term_value" in found:
+        return Check(
+            cond.name,
+            Verdict.VIOLATED,
+            evidence,
+            reason=(
+                f"printed threshold differs from the exact one by {diff}; "
+                f"the condition holds but the term is {found['term_value']:.6g}"
+            ),
+            counterexample=found,
+        )
+    if found is not None:
+        return Check(
+            cond.name,
+            Verdict.VIOLATED,
+            evidence,
+            reason=f"the term is not monotone in {cond.variable} in the claimed direction (slope {found['slope']:.6g})",
+            counterexample=found,
+        )
+    return _condition_by_sign(cond, evidence, exact, diff, samples)
+
+
+def _sample_condition(
+    cond: SufficientCondition, exact: sp.Expr, slope: sp.Expr, diff: sp.Expr, rng: np.random.Generator, samples: int
+) -> dict | None:
+    """First sampled counterexample: a slope of the wrong sign (key ``slope``) or, where the printed threshold
+    reaches beyond the exact one, a point between them with a non-positive term (key ``term_value``); else None."""
     f_term = sp.lambdify(list(SYMBOLS.values()), cond.term, "math")
     f_exact = sp.lambdify(list(SYMBOLS.values()), exact, "math")
     f_printed = sp.lambdify(list(SYMBOLS.values()), cond.printed, "math")
     f_slope = sp.lambdify(list(SYMBOLS.values()), slope, "math")
     want_up = cond.relation == ">"
-    bad_slope = None
     for _ in range(samples):
         v = _sample_params(rng)
         args = [v[s.name] for s in SYMBOLS.values()]
         sl = f_slope(*args)
         if (sl <= 0) if want_up else (sl >= 0):
-            bad_slope = (v, sl)
-            break
+            return {**v, "slope": sl}
         if diff == 0:
             continue  # identical thresholds: only the slope needs sampling
         p, x = f_printed(*args), f_exact(*args)
@@ -234,30 +274,23 @@ def _check_condition(cond: SufficientCondition, rng: np.random.Generator, sample
             args = [v[s.name] for s in SYMBOLS.values()]
             val = f_term(*args)
             if val <= 0:
-                return Check(
-                    cond.name,
-                    Verdict.VIOLATED,
-                    evidence,
-                    reason=f"printed threshold differs from the exact one by {diff}; the condition holds but the term is {val:.6g}",
-                    counterexample={**v, "printed_threshold": p, "exact_threshold": x, "term_value": val},
-                )
-    if bad_slope is not None:
-        v, sl = bad_slope
-        return Check(
-            cond.name,
-            Verdict.VIOLATED,
-            evidence,
-            reason=f"the term is not monotone in {cond.variable} in the claimed direction (slope {sl:.6g})",
-            counterexample={**v, "slope": sl},
-        )
+                return {**v, "printed_threshold": p, "exact_threshold": x, "term_value": val}
+    return None
+
+
+def _condition_by_sign(cond: SufficientCondition, evidence: dict, exact: sp.Expr, diff: sp.Expr, samples: int) -> Check:
+    """No sampled counterexample: ``holds`` if the thresholds agree or printed − exact has the safe sign (sympy)."""
     if diff == 0:
         return Check(
             cond.name,
             Verdict.HOLDS,
             evidence,
-            reason=f"exact: term > 0 <=> {cond.variable} {cond.relation} {exact} (sympy), slope sign checked on {samples} samples",
+            reason=(
+                f"exact: term > 0 <=> {cond.variable} {cond.relation} {exact} (sympy), "
+                f"slope sign checked on {samples} samples"
+            ),
         )
-    sign = diff.is_nonnegative if want_up else diff.is_nonpositive
+    sign = diff.is_nonnegative if cond.relation == ">" else diff.is_nonpositive
     if sign:
         return Check(
             cond.name,
@@ -275,10 +308,18 @@ def _check_condition(cond: SufficientCondition, rng: np.random.Generator, sample
 
 def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
     """The closed-form infima of eqs. k1/k2 and the λ3 maximiser used by verification.gains."""
+    return [
+        _k2_infimum_check(rng, samples),
+        _k1_infimum_check(rng, samples),
+        _lambda3_maximiser_check(rng, samples),
+        _theorem_equivalence_check(rng, samples),
+    ]
+
+
+def _k2_infimum_check(rng: np.random.Generator, samples: int) -> Check:
+    """eq. k2: the threshold decreases in ε2, so its infimum is the limit ε2 → 2α2/(1+α2²); vs gains.k2_infimum."""
     from verification import gains as G
 
-    out = []
-    # k2: threshold decreasing in ε2 -> inf at ε2 -> 2α2/(1+α2²)
     thr2 = PAPER_CONDITIONS[4].printed
     lim = sp.simplify(thr2.subs(e2, 2 * a2 / (1 + a2**2)))
     closed = 2 * a2 + (1 + a2**2) ** 2 / (2 * a2)
@@ -288,95 +329,110 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
         x = float(np.exp(rng.uniform(-4, 3)))
         worst = max(worst, abs(G.k2_infimum(x)[0] - float(closed.subs(a2, x))) / float(closed.subs(a2, x)))
     ev = {"limit": str(lim), "closed_form": str(closed), "max_rel_diff_vs_gains": worst}
-    out.append(
-        Check(
+    if ok_sym and worst < 1e-12:
+        return Check(
             "k2 infimum = 2 alpha2 + (1+alpha2^2)^2/(2 alpha2)",
             Verdict.HOLDS,
             ev,
             reason="sympy limit at eps2 -> 2 alpha2/(1+alpha2^2) of a decreasing threshold; gains.k2_infimum agrees",
         )
-        if ok_sym and worst < 1e-12
-        else Check("k2 infimum", Verdict.VIOLATED, ev, reason="closed form disagrees", counterexample=ev)
-    )
-    # k1: put ε1 at its bound, minimise over ε3 > bound
+    return Check("k2 infimum", Verdict.VIOLATED, ev, reason="closed form disagrees", counterexample=ev)
+
+
+def _k1_infimum_check(rng: np.random.Generator, samples: int) -> Check:
+    """eq. k1 with ε1 at its bound (eq. epsilon1), minimised over ε3 > its bound (eq. epsilon3); vs gains.k1_infimum."""
+    from verification import gains as G
+
     thr1 = PAPER_CONDITIONS[3].printed.subs(e1, PAPER_CONDITIONS[1].printed)
     crit = [s for s in sp.solve(sp.diff(thr1, e3), e3) if sp.simplify(2 * a1 * s - _C).is_positive]
-    ev = {"critical_points": [str(c) for c in crit]}
+    ev: dict[str, object] = {"critical_points": [str(c) for c in crit]}
     if len(crit) != 1:
-        out.append(Check("k1 infimum", Verdict.INCONCLUSIVE, ev, reason=f"{len(crit)} admissible critical points"))
-    else:
-        val = sp.simplify(thr1.subs(e3, crit[0]))
-        closed = (2 * a1 * lamb + 2 * N * L * lamb + (_A + _C) ** 2 / (2 * a1)) / lam**2
-        d = sp.simplify(val - closed)
-        d2 = sp.simplify(sp.diff(thr1, e3, 2))
-        worst = 0.0
-        for _ in range(samples // 10 or 1):
-            v = _sample_params(rng)
-            ref = _num(closed, v)
-            got = G.k1_infimum(v["N"], v["L"], v["alpha1"], v["lam_min"], v["lam_max"])[0]
-            worst = max(worst, abs(got - ref) / ref)
-        ev.update(
-            {
-                "eps3_star": str(sp.simplify(crit[0])),
-                "value": str(val),
-                "closed_form": str(closed),
-                "difference": str(d),
-                "second_derivative": str(d2),
-                "max_rel_diff_vs_gains": worst,
-            }
+        return Check("k1 infimum", Verdict.INCONCLUSIVE, ev, reason=f"{len(crit)} admissible critical points")
+    val = sp.simplify(thr1.subs(e3, crit[0]))
+    closed = (2 * a1 * lamb + 2 * N * L * lamb + (_A + _C) ** 2 / (2 * a1)) / lam**2
+    d = sp.simplify(val - closed)
+    d2 = sp.simplify(sp.diff(thr1, e3, 2))
+    worst = 0.0
+    for _ in range(samples // 10 or 1):
+        v = _sample_params(rng)
+        ref = _num(closed, v)
+        got = G.k1_infimum(v["N"], v["L"], v["alpha1"], v["lam_min"], v["lam_max"])[0]
+        worst = max(worst, abs(got - ref) / ref)
+    ev.update(
+        {
+            "eps3_star": str(sp.simplify(crit[0])),
+            "value": str(val),
+            "closed_form": str(closed),
+            "difference": str(d),
+            "second_derivative": str(d2),
+            "max_rel_diff_vs_gains": worst,
+        }
+    )
+    convex = sp.simplify(d2.subs(e3, crit[0]))
+    ev["second_derivative_at_critical_point"] = str(convex)
+    good = d == 0 and worst < 1e-10 and sp.simplify(crit[0] - (_A + _C) / (2 * a1)) == 0 and bool(convex.is_positive)
+    if good:
+        return Check(
+            "k1 infimum = (2 a1 lmax + 2 N L lmax + (a+c)^2/(2 a1))/lmin^2",
+            Verdict.HOLDS,
+            ev,
+            reason=(
+                "sympy: unique admissible critical point eps3* = eps1* = (a+c)/(2 alpha1), convex there; "
+                "gains.k1_infimum agrees"
+            ),
         )
-        convex = sp.simplify(d2.subs(e3, crit[0]))
-        ev["second_derivative_at_critical_point"] = str(convex)
-        good = (
-            d == 0 and worst < 1e-10 and sp.simplify(crit[0] - (_A + _C) / (2 * a1)) == 0 and bool(convex.is_positive)
-        )
-        out.append(
-            Check(
-                "k1 infimum = (2 a1 lmax + 2 N L lmax + (a+c)^2/(2 a1))/lmin^2",
-                Verdict.HOLDS,
-                ev,
-                reason="sympy: unique admissible critical point eps3* = eps1* = (a+c)/(2 alpha1), convex there; gains.k1_infimum agrees",
-            )
-            if good
-            else Check("k1 infimum", Verdict.VIOLATED, ev, reason=f"closed form off by {d}", counterexample=ev)
-        )
-    # λ3 maximiser: no random admissible point beats it
+    return Check("k1 infimum", Verdict.VIOLATED, ev, reason=f"closed form off by {d}", counterexample=ev)
+
+
+def _lambda3_terms_at(v: dict, x1: float, x2: float, x3: float):
+    """λ3's terms (``verification.gains.lambda3_terms``) at the sampled parameters ``v``.
+
+    k3 = k4 = 1e9 (terms 5 and 6 out of the way) and ε = (x1, x2, x3).
+    """
+    from verification import gains as G
+
+    return G.lambda3_terms(
+        v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], 1e9, 1e9, v["lam_min"], v["lam_max"], x1, x2, x3
+    )
+
+
+def _lambda3_maximiser_check(rng: np.random.Generator, samples: int) -> Check:
+    """The closed-form maximiser ``gains.lambda3_maximising_eps``: no random perturbation improves it.
+
+    Compared: min(T1, T3) and min(T2, T4) of λ3's terms at the maximiser and at
+    20 log-normal perturbations of it, for ``samples // 10`` parameter draws.
+    """
+    from verification import gains as G
+
     worst_gain, ce = -np.inf, None
     for _ in range(samples // 10 or 1):
         v = _sample_params(rng)
         args = (v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], v["lam_min"], v["lam_max"])
         m1, m2, m3 = G.lambda3_maximising_eps(*args)
-        tt = lambda x1, x2, x3: G.lambda3_terms(
-            v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], 1e9, 1e9, v["lam_min"], v["lam_max"], x1, x2, x3
-        )  # noqa: E731
-        best = tt(m1, m2, m3)
+        best = _lambda3_terms_at(v, m1, m2, m3)
         b13, b24 = min(best[0], best[2]), min(best[1], best[3])
         for _ in range(20):
             f = np.exp(rng.normal(0, 0.5, 3))
-            t = tt(m1 * f[0], m2 * f[1], m3 * f[2])
+            t = _lambda3_terms_at(v, m1 * f[0], m2 * f[1], m3 * f[2])
             g = max(min(t[0], t[2]) - b13, min(t[1], t[3]) - b24)
             if g > worst_gain:
                 worst_gain, ce = g, {**v, "maximiser": [m1, m2, m3], "better_point": [m1 * f[0], m2 * f[1], m3 * f[2]]}
     tol = 1e-9
     ev = {"max_improvement_found": worst_gain, "tol": tol}
-    out.append(
-        Check(
+    if worst_gain <= tol * 10:
+        return Check(
             "lambda3 maximiser (closed form in verification.gains)",
             Verdict.HOLDS,
             ev,
             reason=f"no perturbed point improves min(T1,T3) or min(T2,T4) by more than {tol}",
         )
-        if worst_gain <= tol * 10
-        else Check(
-            "lambda3 maximiser",
-            Verdict.VIOLATED,
-            ev,
-            reason=f"a perturbed point is better by {worst_gain:.3g}",
-            counterexample=ce,
-        )
+    return Check(
+        "lambda3 maximiser",
+        Verdict.VIOLATED,
+        ev,
+        reason=f"a perturbed point is better by {worst_gain:.3g}",
+        counterexample=ce,
     )
-    out.append(_theorem_equivalence_check(rng, samples))
-    return out
 
 
 def _theorem_equivalence_check(rng: np.random.Generator, samples: int) -> Check:
@@ -562,7 +618,10 @@ PAPER_BOUNDS: tuple[BoundClaim, ...] = (
         ),
         _prep_alpha1,
         proof=_A * (e1 / 2 * _u**2 + _v**2 / (2 * e1)) - _A * _u * _v - _A / (2 * e1) * (e1 * _u - _v) ** 2,
-        proof_note="|q̃ᵀr1 − α1² r1ᵀHq̃| ≤ (1+α1²λ̄)‖r1‖‖q̃‖ (Cauchy–Schwarz, ‖H‖ = λ̄) and rhs − (1+α1²λ̄)uv = (1+α1²λ̄)(ε1u − v)²/(2ε1)",
+        proof_note=(
+            "|q̃ᵀr1 − α1² r1ᵀHq̃| ≤ (1+α1²λ̄)‖r1‖‖q̃‖ (Cauchy–Schwarz, ‖H‖ = λ̄) "
+            "and rhs − (1+α1²λ̄)uv = (1+α1²λ̄)(ε1u − v)²/(2ε1)"
+        ),
     ),
     BoundClaim(
         "alpha-youngs-2",
@@ -579,7 +638,10 @@ PAPER_BOUNDS: tuple[BoundClaim, ...] = (
             x["N"] * x["L"] * x["lam_max"] * (_nrm(x["r1"]) ** 2 + (1 + x["alpha1"]) * _nrm(x["r1"]) * _nrm(x["q"]))
         ),
         None,
-        note="with f(Q) = L M sin(Q) or L M Q, ‖M‖ = 1 (Assumption lipschitz); holds without the factor N too (see evidence)",
+        note=(
+            "with f(Q) = L M sin(Q) or L M Q, ‖M‖ = 1 (Assumption lipschitz); "
+            "holds without the factor N too (see evidence)"
+        ),
     ),
     BoundClaim(
         "tilde-youngs eps3 split (gives -c/(2 eps3) in term 1 and -c eps3/2 in term 3)",
@@ -761,11 +823,12 @@ def _true_vdot(S: dict) -> sp.Expr:
 
 
 def _check_lyap_dot(claim: LyapDotClaim, rng: np.random.Generator) -> Check:
+    """The printed V̇ (eq. lyap-dot) against ζᵀPζ̇ of the closed loop, with the culprit terms when they differ."""
     S = _closed_loop_symbols()
     true = sp.expand(_true_vdot(S))
     printed = sp.expand(sum(t(S) for _, t in claim.terms))
     residual = sp.factor(sp.expand(true - printed))
-    evidence = {
+    evidence: dict[str, object] = {
         "dims": "N=2, n=1, p=1, H symbolic symmetric",
         "P": "blkdiag(I_{2nN}, H, I_{nN}, Gamma1^-1, Gamma2^-1)",
         "true_minus_printed": str(residual),
@@ -808,25 +871,7 @@ def _check_assembly(sign_q: int, name: str) -> Check:
     from the closed loop, +1 as printed in eqs. lyap-dot and lyap-dot-1.
     """
     x, y, u, w, t1, t2 = sp.symbols("x y u w t1 t2", positive=True)
-    eb1, eb2, thb, ep4 = sp.symbols("eps_bar1 eps_bar2 theta_bar eps4", positive=True)
-    bound = (
-        sign_q * a1 * x**2
-        - a2 * y**2
-        - (k2 - a2) * w**2
-        + k2 * w**2  # the −k2‖r2‖² part is consumed by eps-youngs-2
-        + a1 * lamb * u**2  # α1 r1ᵀHr1 ≤ α1λ̄‖r1‖²
-        + (_A * e1 / 2 * u**2 + _A / (2 * e1) * x**2)  # alpha-youngs-1
-        + (_B * e2 / 2 * y**2 + _B / (2 * e2) * w**2)  # alpha-youngs-2
-        + N * L * lamb * u**2
-        + _C * (e3 / 2 * u**2 + x**2 / (2 * e3))  # tilde-youngs + ε3 split
-        + (-k1 / 2 * lam**2 * u**2 + lamb**2 * eb1**2 / (2 * lam**2 * k1))  # eps-youngs-1 (consumes −k1λ̲²‖r1‖²)
-        + (-k2 / 2 * w**2 + eb2**2 / (2 * k2))  # eps-youngs-2
-        + (-k3 * t1**2 + k3 / 2 * t1**2 + k3 / 2 * thb**2)  # −k3‖θ̃1‖² + k3θ̃1ᵀθ1* ≤ …, ‖θ1*‖ ≤ θ̄
-        + (-k4 * t2**2 + k4 / 2 * t2**2 + k4 / 2 * thb**2)
-        + N * lamb / (2 * ep4)
-        + N / (2 * ep4)  # chi-lagrange-1/2 constants
-    )
-    poly = sp.Poly(sp.expand(bound), x, y, u, w, t1, t2)
+    poly = sp.Poly(sp.expand(_assembled_bound(sign_q)), x, y, u, w, t1, t2)
     coeff = {
         "q~": -poly.coeff_monomial(x**2),
         "ê": -poly.coeff_monomial(y**2),
@@ -836,21 +881,7 @@ def _check_assembly(sign_q: int, name: str) -> Check:
         "θ~2": -poly.coeff_monomial(t2**2),
     }
     const = poly.coeff_monomial(1)
-    ups = (
-        lamb**2 * eb1**2 / (2 * lam**2 * k1)
-        + eb2**2 / (2 * k2)
-        + (k3 / 2 + k4 / 2) * thb**2
-        + N / (2 * ep4) * (1 + lamb)
-    )
-    mism, diffs = {}, {}
-    for (blk, cf), term in zip(coeff.items(), LAMBDA3):
-        d = sp.simplify(cf - term)
-        if d != 0:
-            diffs[blk] = d
-            mism[blk] = {"derived": str(sp.simplify(cf)), "printed_lambda3_term": str(term), "difference": str(d)}
-    dups = sp.simplify(const - ups)
-    if dups != 0:
-        mism["upsilon"] = {"derived": str(const), "printed": str(ups), "difference": str(dups)}
+    mism, diffs = _assembly_mismatches(coeff, const)
     cross = [str(m) for m in poly.monoms() if sum(m) == 2 and max(m) == 1]
     evidence = {
         "sign_of_alpha1_qq_in_Vdot": sign_q,
@@ -889,6 +920,54 @@ def _check_assembly(sign_q: int, name: str) -> Check:
         or str(mism),
         counterexample={"at": vals, "difference": num},
     )
+
+
+def _assembled_bound(sign_q: int) -> sp.Expr:
+    """V̇ with every printed bound applied, in the norms x=‖q̃‖, y=‖ê‖, u=‖r1‖, w=‖r2‖, t1=‖θ̃1‖, t2=‖θ̃2‖."""
+    x, y, u, w, t1, t2 = sp.symbols("x y u w t1 t2", positive=True)
+    eb1, eb2, thb, ep4 = sp.symbols("eps_bar1 eps_bar2 theta_bar eps4", positive=True)
+    return (
+        sign_q * a1 * x**2
+        - a2 * y**2
+        - (k2 - a2) * w**2
+        + k2 * w**2  # the −k2‖r2‖² part is consumed by eps-youngs-2
+        + a1 * lamb * u**2  # α1 r1ᵀHr1 ≤ α1λ̄‖r1‖²
+        + (_A * e1 / 2 * u**2 + _A / (2 * e1) * x**2)  # alpha-youngs-1
+        + (_B * e2 / 2 * y**2 + _B / (2 * e2) * w**2)  # alpha-youngs-2
+        + N * L * lamb * u**2
+        + _C * (e3 / 2 * u**2 + x**2 / (2 * e3))  # tilde-youngs + ε3 split
+        + (-k1 / 2 * lam**2 * u**2 + lamb**2 * eb1**2 / (2 * lam**2 * k1))  # eps-youngs-1 (consumes −k1λ̲²‖r1‖²)
+        + (-k2 / 2 * w**2 + eb2**2 / (2 * k2))  # eps-youngs-2
+        + (-k3 * t1**2 + k3 / 2 * t1**2 + k3 / 2 * thb**2)  # −k3‖θ̃1‖² + k3θ̃1ᵀθ1* ≤ …, ‖θ1*‖ ≤ θ̄
+        + (-k4 * t2**2 + k4 / 2 * t2**2 + k4 / 2 * thb**2)
+        + N * lamb / (2 * ep4)
+        + N / (2 * ep4)  # chi-lagrange-1/2 constants
+    )
+
+
+def _assembly_mismatches(coeff: dict[str, sp.Expr], const: sp.Expr) -> tuple[dict, dict]:
+    """Differences of the derived coefficients from the printed λ3 terms (eq. lambda-3) and of the constant from υ.
+
+    Returns (mismatches as strings per block and ``upsilon``, sympy differences per block).
+    """
+    eb1, eb2, thb, ep4 = sp.symbols("eps_bar1 eps_bar2 theta_bar eps4", positive=True)
+    ups = (
+        lamb**2 * eb1**2 / (2 * lam**2 * k1)
+        + eb2**2 / (2 * k2)
+        + (k3 / 2 + k4 / 2) * thb**2
+        + N / (2 * ep4) * (1 + lamb)
+    )
+    mism: dict[str, dict[str, str]] = {}
+    diffs: dict[str, sp.Expr] = {}
+    for (blk, cf), term in zip(coeff.items(), LAMBDA3, strict=True):
+        d = sp.simplify(cf - term)
+        if d != 0:
+            diffs[blk] = d
+            mism[blk] = {"derived": str(sp.simplify(cf)), "printed_lambda3_term": str(term), "difference": str(d)}
+    dups = sp.simplify(const - ups)
+    if dups != 0:
+        mism["upsilon"] = {"derived": str(const), "printed": str(ups), "difference": str(dups)}
+    return mism, diffs
 
 
 # --------------------------------------------------------- aleph-ensemble-1
@@ -933,8 +1012,12 @@ def _check_aleph_ensemble(rng: np.random.Generator, samples: int) -> Check:
             "aleph-ensemble-1 (and lyap-dot-1's theta terms)",
             Verdict.VIOLATED,
             ev,
-            reason="the ensemble form drops -k3 J theta1* (same for aleph-ensemble-2 with k4); V̇ gets an extra k3 θ~1ᵀJθ1* + k4 θ~2ᵀJθ2*, "
-            "absent from lyap-dot-1, lambda-3 and upsilon unless the ideal weights agree across agents (J theta* = 0)",
+            reason=(
+                "the ensemble form drops -k3 J theta1* (same for aleph-ensemble-2 with k4); "
+                "V̇ gets an extra k3 θ~1ᵀJθ1* + k4 θ~2ᵀJθ2*, "
+                "absent from lyap-dot-1, lambda-3 and upsilon "
+                "unless the ideal weights agree across agents (J theta* = 0)"
+            ),
             counterexample=ce,
         )
     return Check("aleph-ensemble-1", Verdict.HOLDS, ev, reason="ensemble form equals the per-node law")
