@@ -4,7 +4,8 @@ Products (signatures of :class:`lbgnn_sym.networks.Network`):
 
 * ``phi``  : Φ(κ, θ), d_out x N (``Network.function``);
 * ``svjp`` : [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i, p x N (``summed_vjp_function``, update laws ``aleph-1-i``/``aleph-2-i``);
-* ``sjvp`` : [(Σ_j ∇_{θ_j}φ_i) v_i]_i, d_out x N (``summed_jvp_function``, the correction in ``observer``/``controller``);
+* ``sjvp`` : [(Σ_j ∇_{θ_j}φ_i) v_i]_i, d_out x N (``summed_jvp_function``, the correction in
+  ``observer``/``controller``);
 * ``terms``: everything the closed loop needs from one network, ``sims.model.control.network_terms``:
   (Φ, [Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j)]_i, [(Σ_j ∇_{θ_j}φ_i)ᵀ w_i]_i) from (κ, θ, w).
 
@@ -31,7 +32,9 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -59,6 +62,7 @@ FORMULATIONS = (
     "jax",
 )
 LOCAL = ("local-vm", "local-thread", "local-gcc")
+MX_MAP = ("mx-map-vm", "mx-map-thread", "mx-map-gcc")
 
 
 @dataclass(frozen=True)
@@ -117,7 +121,7 @@ def agreement(ref, cand, product: str, net, seeds=(11, 12)) -> float:
         refs, cands = _outputs(ref(*args)), _outputs(cand(*args))
         if len(refs) != len(cands):
             return float("inf")
-        for r, c in zip(refs, cands):
+        for r, c in zip(refs, cands, strict=True):  # equal lengths: checked above
             if r.shape != c.shape:
                 return float("inf")
             err = relative_error(c, r)
@@ -155,68 +159,98 @@ def run_kernels(
     temporary directory, so "cold" is a real cold cache; "warm" is a second
     :func:`compile_function` call on the same directory.
     """
-    own_tmp = None
-    if cache_dir is None:
-        own_tmp = tempfile.TemporaryDirectory(prefix="lbgnn-bench-cache-")
-        cache_dir = own_tmp.name
-    rows = []
-    use_jax = "jax" in formulations and jax_available()
-    try:
+    rows: list[dict] = []
+    with _compile_cache(cache_dir) as where:
+        settings = _Settings(
+            budget_s=budget_s,
+            compile_products=tuple(compile_products),
+            optimization=optimization,
+            cache_dir=where,
+            use_jax="jax" in formulations and jax_available(),
+        )
         for case in cases:
-            net = case.network()
-            x = random_inputs(net, 0)
-            refs = {}
-            pernode = {}
-            jaxf = None
-            for product in products:
-                for form in formulations:
-                    row = {
-                        "case": case.label,
-                        "arch": case.arch,
-                        "d_in": case.d_in,
-                        "n_params": net.n_params,
-                        "product": product,
-                        "formulation": form,
-                    }
-                    try:
-                        fn, timed_call = _prepare(
-                            form,
-                            product,
-                            net,
-                            x,
-                            refs,
-                            pernode,
-                            row,
-                            compile_products,
-                            optimization,
-                            cache_dir,
-                            use_jax,
-                            lambda: jaxf,
-                        )
-                        if form == "jax" and fn is not None:
-                            jaxf = fn.__jax_dict__
-                    except _NotApplicable:
-                        continue
-                    except _Skip as skip:
-                        row["skipped"] = str(skip)
-                        rows.append(row)
-                        continue
-                    if form != "sx-vm":
-                        err = agreement(refs[product], fn, product, net)
-                        row["max_rel_err"] = err
-                        if not err <= TOLERANCE:
-                            row["skipped"] = f"disagrees with sx-vm: {err:.3g} > {TOLERANCE}"
-                            rows.append(row)
-                            continue
-                    row.update(median_time(timed_call, budget_s=budget_s))
-                    row["peak_rss_mib"] = peak_rss_mib()
-                    rows.append(row)
-                    log(_fmt_row(row))
-    finally:
-        if own_tmp is not None:
-            own_tmp.cleanup()
+            rows += _case_rows(case, products, formulations, settings, log)
     _add_ratios(rows)
     return rows
+
+
+@contextmanager
+def _compile_cache(cache_dir):
+    """``cache_dir`` itself, or a fresh temporary directory removed afterwards (a real cold cache)."""
+    if cache_dir is not None:
+        yield cache_dir
+        return
+    with tempfile.TemporaryDirectory(prefix="lbgnn-bench-cache-") as where:
+        yield where
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """How every row of one :func:`run_kernels` call is timed and compiled."""
+
+    budget_s: float
+    compile_products: tuple[str, ...]
+    optimization: str
+    cache_dir: str
+    use_jax: bool
+
+
+@dataclass
+class _CaseState:
+    """One case's network, inputs and the Functions built so far, shared by its rows."""
+
+    case: KernelCase
+    net: Any
+    x: dict[str, np.ndarray]
+    refs: dict[str, Any] = field(default_factory=dict)  # product -> the sx-vm reference Function
+    built: dict[str, Any] = field(default_factory=dict)  # map mode -> Functions built once for all products
+    build_s: dict[str, float] = field(default_factory=dict)
+    jax_funcs: dict | None = None
+
+
+def _case_rows(case, products, formulations, settings: _Settings, log) -> list[dict]:
+    """The rows of one case: every product in every formulation that provides it (sx-vm first: the reference)."""
+    net = case.network()
+    state = _CaseState(case=case, net=net, x=random_inputs(net, 0))
+    rows = []
+    for product in products:
+        for form in formulations:
+            row = _kernel_row(state, product, form, settings)
+            if row is None:
+                continue
+            rows.append(row)
+            if "median_s" in row:
+                log(_fmt_row(row))
+    return rows
+
+
+def _kernel_row(state: _CaseState, product: str, form: str, settings: _Settings) -> dict | None:
+    """One row: build, check against sx-vm, time; ``skipped`` with the reason instead; None if not provided."""
+    net = state.net
+    row = {
+        "case": state.case.label,
+        "arch": state.case.arch,
+        "d_in": state.case.d_in,
+        "n_params": net.n_params,
+        "product": product,
+        "formulation": form,
+    }
+    try:
+        fn, timed_call = _prepare(form, product, state, row, settings)
+    except _NotApplicable:
+        return None
+    except _Skip as skip:
+        row["skipped"] = str(skip)
+        return row
+    if form != "sx-vm":
+        err = agreement(state.refs[product], fn, product, net)
+        row["max_rel_err"] = err
+        if not err <= TOLERANCE:
+            row["skipped"] = f"disagrees with sx-vm: {err:.3g} > {TOLERANCE}"
+            return row
+    row.update(median_time(timed_call, budget_s=settings.budget_s))
+    row["peak_rss_mib"] = peak_rss_mib()
+    return row
 
 
 class _Skip(Exception):
@@ -232,79 +266,102 @@ def _dm_call(fn, args):
     return lambda: fn(*dms)
 
 
-def _prepare(form, product, net, x, refs, pernode, row, compile_products, optimization, cache_dir, use_jax, get_jax):
-    args = _args(product, x)
+def _prepare(form: str, product: str, state: _CaseState, row: dict, settings: _Settings):
+    """``(fn, timed_call)``: the candidate (numpy in, numpy out, for :func:`agreement`) and the call to time."""
     if form == "sx-vm":
-        t0 = time.perf_counter()
-        fn = _reference_functions(net)[product]()
-        row["build_s"] = time.perf_counter() - t0
-        row["n_instructions"] = fn.n_instructions()
-        refs[product] = fn
-        return fn, _dm_call(fn, args)
-    if form in LOCAL:
-        if product != "terms":
-            raise _NotApplicable
-        mode = "thread" if form == "local-thread" else "serial"
-        key = "local_" + mode
-        if key not in pernode:
-            t0 = time.perf_counter()
-            pernode[key] = local_terms_function(net, mode)
-            pernode[key + "_build_s"] = time.perf_counter() - t0
-        fn = pernode[key]
-        row["build_s"] = pernode[key + "_build_s"]
-        if form == "local-gcc":
-            fn = _compile(fn, product, compile_products, optimization, cache_dir, row)
-        return fn, _dm_call(fn, args)
-    if form in ("mx-map-vm", "mx-map-thread", "mx-map-gcc"):
-        if product == "terms":
-            raise _NotApplicable
-        mode = "thread" if form == "mx-map-thread" else "serial"
-        if mode not in pernode:
-            t0 = time.perf_counter()
-            pernode[mode] = pernode_functions(net, mode)
-            pernode[mode + "_build_s"] = time.perf_counter() - t0
-        fn = pernode[mode][product]
-        row["build_s"] = pernode[mode + "_build_s"]  # all five MX Functions together
-        if form == "mx-map-gcc":
-            fn = _compile(fn, product, compile_products, optimization, cache_dir, row)
-        return fn, _dm_call(fn, args)
+        return _prepare_reference(product, state, row)
     if form == "sx-gcc":
-        if product not in refs:
-            raise _Skip("needs sx-vm first")
-        return (fn := _compile(refs[product], product, compile_products, optimization, cache_dir, row)), _dm_call(
-            fn, args
-        )
+        return _prepare_sx_gcc(product, state, row, settings)
+    if form in LOCAL:
+        return _prepare_local(form, product, state, row, settings)
+    if form in MX_MAP:
+        return _prepare_mx_map(form, product, state, row, settings)
     if form == "jax":
-        if not use_jax:
-            raise _Skip("jax not importable")
-        import jax
-        import jax.numpy as jnp
-
-        funcs = get_jax()
-        if funcs is None:
-            t0 = time.perf_counter()
-            funcs = jax_functions(net)
-            row["build_s"] = time.perf_counter() - t0
-        jfn = funcs[product]
-        jargs = [jnp.asarray(a) for a in args]
-        t0 = time.perf_counter()
-        jax.block_until_ready(jfn(*jargs))
-        row["jit_compile_s"] = time.perf_counter() - t0
-
-        def wrapped(*a):
-            res = jfn(*[jnp.asarray(v) for v in a])
-            return tuple(np.asarray(r) for r in res) if isinstance(res, tuple) else np.asarray(res)
-
-        wrapped.__jax_dict__ = funcs
-        return wrapped, (lambda: jax.block_until_ready(jfn(*jargs)))
+        return _prepare_jax(product, state, row, settings)
     raise _Skip(f"unknown formulation {form!r}")
 
 
-def _compile(fn, product, compile_products, optimization, cache_dir, row):
-    if product not in compile_products:
+def _prepare_reference(product: str, state: _CaseState, row: dict):
+    """sx-vm: the monolithic SX Function, which the other formulations of the product are checked against."""
+    t0 = time.perf_counter()
+    fn = _reference_functions(state.net)[product]()
+    row["build_s"] = time.perf_counter() - t0
+    row["n_instructions"] = fn.n_instructions()
+    state.refs[product] = fn
+    return fn, _dm_call(fn, _args(product, state.x))
+
+
+def _prepare_sx_gcc(product: str, state: _CaseState, row: dict, settings: _Settings):
+    """sx-gcc: the reference Function compiled (cold, then warm cache)."""
+    if product not in state.refs:
+        raise _Skip("needs sx-vm first")
+    fn = _compile(state.refs[product], product, settings, row)
+    return fn, _dm_call(fn, _args(product, state.x))
+
+
+def _built_once(state: _CaseState, key: str, build) -> tuple[Any, float]:
+    """``build()`` on the first request for ``key`` in this case, with its build time; the same object after."""
+    if key not in state.built:
+        t0 = time.perf_counter()
+        state.built[key] = build()
+        state.build_s[key] = time.perf_counter() - t0
+    return state.built[key], state.build_s[key]
+
+
+def _prepare_local(form: str, product: str, state: _CaseState, row: dict, settings: _Settings):
+    """local-vm/-thread/-gcc: the per-agent local kernels, ``terms`` only."""
+    if product != "terms":
+        raise _NotApplicable
+    mode = "thread" if form == "local-thread" else "serial"
+    fn, row["build_s"] = _built_once(state, "local_" + mode, lambda: local_terms_function(state.net, mode))
+    if form == "local-gcc":
+        fn = _compile(fn, product, settings, row)
+    return fn, _dm_call(fn, _args(product, state.x))
+
+
+def _prepare_mx_map(form: str, product: str, state: _CaseState, row: dict, settings: _Settings):
+    """mx-map-vm/-thread/-gcc: mapped per-node kernels in an MX graph; every product but ``terms``."""
+    if product == "terms":
+        raise _NotApplicable
+    mode = "thread" if form == "mx-map-thread" else "serial"
+    funcs, row["build_s"] = _built_once(state, mode, lambda: pernode_functions(state.net, mode))  # all five together
+    fn = funcs[product]
+    if form == "mx-map-gcc":
+        fn = _compile(fn, product, settings, row)
+    return fn, _dm_call(fn, _args(product, state.x))
+
+
+def _prepare_jax(product: str, state: _CaseState, row: dict, settings: _Settings):
+    """jax: the jitted peer; its first call (tracing + XLA) is recorded as ``jit_compile_s``."""
+    if not settings.use_jax:
+        raise _Skip("jax not importable")
+    import jax
+    import jax.numpy as jnp
+
+    if state.jax_funcs is None:
+        t0 = time.perf_counter()
+        state.jax_funcs = jax_functions(state.net)
+        row["build_s"] = time.perf_counter() - t0
+    jfn = state.jax_funcs[product]
+    jargs = [jnp.asarray(a) for a in _args(product, state.x)]
+    t0 = time.perf_counter()
+    jax.block_until_ready(jfn(*jargs))
+    row["jit_compile_s"] = time.perf_counter() - t0
+
+    def numpy_call(*a):
+        res = jfn(*[jnp.asarray(v) for v in a])
+        return tuple(np.asarray(r) for r in res) if isinstance(res, tuple) else np.asarray(res)
+
+    return numpy_call, (lambda: jax.block_until_ready(jfn(*jargs)))
+
+
+def _compile(fn, product: str, settings: _Settings, row: dict):
+    """``fn`` compiled on a cold cache and loaded again warm (the warm one is returned); times into ``row``."""
+    if product not in settings.compile_products:
         raise _Skip("not compiled in this mode")
-    cold = compile_info(compile_function(fn, cache_dir=cache_dir, optimization=optimization))
-    warm_fn = compile_function(fn, cache_dir=cache_dir, optimization=optimization)
+    kwargs = {"cache_dir": settings.cache_dir, "optimization": settings.optimization}
+    cold = compile_info(compile_function(fn, **kwargs))
+    warm_fn = compile_function(fn, **kwargs)
     warm = compile_info(warm_fn)
     row.update(
         {
@@ -314,7 +371,7 @@ def _compile(fn, product, compile_products, optimization, cache_dir, row):
             "warm_load_s": warm.codegen_time_s + warm.load_time_s,
             "warm_cached": warm.cached,
             "source_mib": cold.source_bytes / 2**20,
-            "optimization": optimization,
+            "optimization": settings.optimization,
         }
     )
     return warm_fn
