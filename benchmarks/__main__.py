@@ -23,6 +23,7 @@ import argparse
 import json
 import sys
 import time
+from typing import Any
 
 from .harness import machine, peak_rss_mib
 from .kernels import FORMULATIONS, PAPER_CASES, PRODUCTS, run_kernels
@@ -41,7 +42,9 @@ def parse_args(argv=None):
     ap.add_argument("--sections", default="kernels,rhs,scaling", help="comma list of kernels, rhs, scaling")
     ap.add_argument("--budget", type=float, help="seconds of timing per row (default 0.5, quick 0.1)")
     ap.add_argument("--optimization", default="-O1", help="compiler optimisation flag (default -O1)")
-    ap.add_argument("--compile-rhs", action="store_true", help="also compile the monolithic RHS (one very large C file: slow)")
+    ap.add_argument(
+        "--compile-rhs", action="store_true", help="also compile the monolithic RHS (one very large C file: slow)"
+    )
     ap.add_argument(
         "--sim-seconds",
         type=float,
@@ -148,7 +151,8 @@ def rhs_table(rows) -> str:
             lines.append(
                 f"    run {run['run']:46s} wall {run['wall_s']:7.1f} s ×{run['speedup_vs_reference']:5.2f} "
                 f"(build {run['build_s']:.1f}, integrate {run['integrate_s']:.1f}, signals {run['signals_s']:.1f}); "
-                f"{run['n_steps']} steps, {run['n_rhs']} RHS, peak RSS so far {run.get('peak_rss_mib_so_far', 0):.0f} MiB"
+                f"{run['n_steps']} steps, {run['n_rhs']} RHS, "
+                f"peak RSS so far {run.get('peak_rss_mib_so_far', 0):.0f} MiB"
                 + (f"; Table III metrics within {worst:.1%} of the reference" if worst is not None else "")
             )
     return "\n".join(lines)
@@ -183,38 +187,40 @@ def rhs_scaling_table(rows) -> str:
         f"{'mono ms':>8s} {'gcc s':>7s} {'gcc ms':>7s} | growth: {'weights':>7s} {'time':>6s} {'build':>6s}",
     ]
     for r in rows:
-
-        def opt(k, scale=1.0, fmt="{:.2f}", width=8):
-            return (fmt.format(r[k] * scale) if k in r else "-").rjust(width)
-
         lines.append(
             f"{r['n_agents']:4d} {r['n_states']:8d} {r['weights_total']:9d} {r['local_build_s']:8.2f} "
-            f"{r['local_vm_median_s'] * 1e3:9.3f} {opt('monolithic_build_s', width=12)} "
-            f"{opt('monolithic_vm_median_s', 1e3, '{:.3f}')} {opt('local_gcc_build_s', fmt='{:.1f}', width=7)} "
-            f"{opt('local_gcc_median_s', 1e3, '{:.3f}', 7)} |         {r['weights_growth']:7.1f} "
+            f"{r['local_vm_median_s'] * 1e3:9.3f} {_optional(r, 'monolithic_build_s', width=12)} "
+            f"{_optional(r, 'monolithic_vm_median_s', 1e3, '{:.3f}')} "
+            f"{_optional(r, 'local_gcc_build_s', fmt='{:.1f}', width=7)} "
+            f"{_optional(r, 'local_gcc_median_s', 1e3, '{:.3f}', 7)} |         {r['weights_growth']:7.1f} "
             f"{r['time_growth']:6.1f} {r['build_growth']:6.1f}"
         )
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    cfg = plan(args)
-    start = time.perf_counter()
-    mach = machine()
-    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
-    out = {
+def _optional(row: dict, key: str, scale: float = 1.0, fmt: str = "{:.2f}", width: int = 8) -> str:
+    """``row[key] * scale`` formatted with ``fmt``, or ``-`` when the row has no such entry, right-aligned."""
+    return (fmt.format(row[key] * scale) if key in row else "-").rjust(width)
+
+
+def _log(msg: str) -> None:
+    """Progress on stderr, so stdout holds only the tables."""
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _record(cfg: dict, mach: dict) -> dict[str, Any]:
+    """The run's JSON record before any section: machine, settings (tuples as lists, cases by label), a note."""
+    settings: dict[str, Any] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in cfg.items() if k != "cases"}
+    settings["cases"] = [c.label for c in cfg["cases"]]
+    return {
         "machine": mach,
-        "settings": {
-            k: (list(v) if isinstance(v, tuple) and k != "cases" else v) for k, v in cfg.items() if k != "cases"
-        },
+        "settings": settings,
         "note": "medians; other processes may share the cores — compare ratios within this run",
     }
-    out["settings"]["cases"] = [c.label for c in cfg["cases"]]
-    print(
-        f"machine: {mach['platform']}; {mach['cpu_model']}; {mach['cpu_count']} cores; "
-        f"load {mach['load_average_1min']:.2f}; casadi {mach['casadi']}; jax {mach['jax']}"
-    )
+
+
+def _run_sections(args, cfg: dict, out: dict[str, Any], log) -> None:
+    """Run the sections ``cfg`` names, in order, printing each table and recording its rows in ``out``."""
     if "kernels" in cfg["sections"]:
         log("kernels …")
         out["kernels"] = run_kernels(
@@ -249,6 +255,19 @@ def main(argv=None) -> int:
         up_to = args.rhs_compile_up_to if args.rhs_compile_up_to is not None else (0 if args.quick else 12)
         out["rhs_scaling"] = run_rhs_scaling(cfg["sizes"], budget_s=cfg["budget_s"], compile_up_to=up_to, log=log)
         print(rhs_scaling_table(out["rhs_scaling"]))
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    cfg = plan(args)
+    start = time.perf_counter()
+    mach = machine()
+    out = _record(cfg, mach)
+    print(
+        f"machine: {mach['platform']}; {mach['cpu_model']}; {mach['cpu_count']} cores; "
+        f"load {mach['load_average_1min']:.2f}; casadi {mach['casadi']}; jax {mach['jax']}"
+    )
+    _run_sections(args, cfg, out, _log)
     out["wall_time_s"] = time.perf_counter() - start
     out["peak_rss_mib"] = peak_rss_mib()
     print(f"\nwall time {out['wall_time_s']:.1f} s, peak RSS {out['peak_rss_mib']:.0f} MiB")

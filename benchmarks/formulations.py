@@ -26,11 +26,10 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["pernode_expression", "pernode_functions", "jax_available", "jax_functions", "padded_members"]
-
-
 # The per-node kernels are the simulator's own (one home: sims.backends.kernels).
-from sims.backends.kernels import gat_kernel, layer_kernel, output_kernel, padded_members  # noqa: E402
+from sims.backends.kernels import gat_kernel, layer_kernel, output_kernel, padded_members
+
+__all__ = ["pernode_expression", "pernode_functions", "jax_available", "jax_functions", "padded_members"]
 
 
 def pernode_expression(net, kappa, theta, parallelization: str = "serial", max_threads: int = 2):
@@ -135,7 +134,7 @@ def jax_functions(net) -> dict:
         H = jnp.vstack([kappa, jnp.ones((1, N))])  # (d+1) x N
         for layer in range(net.depth):
             b = blocks_W[layer]
-            W = jax.vmap(lambda t: mat(t, b), in_axes=1)(theta)  # N x rows x d
+            W = jax.vmap(lambda t, b=b: mat(t, b), in_axes=1)(theta)  # N x rows x d (b bound: ruff B023)
             if net.uses_attention:
                 ba = blocks_a[layer]
                 A = theta[ba.start : ba.stop, :].T  # N x 2d

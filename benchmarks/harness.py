@@ -50,7 +50,7 @@ def relative_error(got, ref) -> float:
 
 
 def check_count(value, name: str, *, minimum: int = 0) -> int:
-    """``value`` as an ``int`` ≥ ``minimum``; ``ValueError`` naming ``name`` for bools, non-integers and smaller values."""
+    """``value`` as an ``int`` ≥ ``minimum``; ``ValueError`` naming ``name`` for bools, non-integers, smaller values."""
     if isinstance(value, bool) or not isinstance(value, Integral):
         raise ValueError(f"{name}: expected an integer, got {value!r}")
     if value < minimum:
@@ -87,7 +87,7 @@ def median_time(call, *, budget_s: float = 0.5, min_calls: int = 5, max_calls: i
     Returns ``{"median_s", "calls", "evals_per_s", "iqr_s"}``.
     """
     call()  # warm-up
-    times = []
+    times: list[float] = []
     start = time.perf_counter()
     while len(times) < max_calls and (len(times) < min_calls or time.perf_counter() - start < budget_s):
         t0 = time.perf_counter()
@@ -153,7 +153,7 @@ def machine() -> dict:
         "cpu_model": _cpu_model(),
         "cpu_count": os.cpu_count(),
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-        "casadi": casadi.__version__,
+        "casadi": casadi.__version__,  # type: ignore[attr-defined]  # casadi's stubs omit __version__
         "numpy": numpy.__version__,
     }
     try:  # the installed version, without the seconds an import of jax takes
