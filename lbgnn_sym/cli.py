@@ -10,8 +10,24 @@ A subcommand is a :class:`Command`: it adds its options to an
 ``argparse`` parser and turns the parsed arguments into a :class:`Report`
 (a human summary, a JSON-serialisable dict and an exit status). This module
 prints the summary, or with ``--json`` exactly one JSON object on stdout.
-Bad input (``ValueError``) goes to stderr with exit status 2; a check that
-does not hold exits with status 1.
+Exit statuses, one rule for every subcommand (:func:`exit_status`):
+
+======  ==============================================================
+status  meaning
+======  ==============================================================
+0       every check holds (and every run completed)
+1       something is violated or inconclusive, or a run stopped
+2       bad input (a ``ValueError``: message on stderr, no traceback)
+130     interrupted by SIGINT (Ctrl-C)
+143     interrupted by SIGTERM
+======  ==============================================================
+
+Interrupts (:mod:`lbgnn_sym.interrupts`): a subcommand declared
+``cooperative`` receives a :class:`~lbgnn_sym.interrupts.StopFlag` as
+``args.stop``; its first SIGINT/SIGTERM only sets the flag, so the work stops
+at its next check and keeps what it computed; a second signal aborts. Other
+subcommands are aborted by the first signal. Either way the status is 130
+or 143.
 """
 
 from __future__ import annotations
@@ -23,13 +39,36 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata
 
+from .interrupts import Interrupted, StopFlag, stop_on_signals
 from .verdict import jsonable
 
-__all__ = ["Command", "Report", "main", "collect_commands", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+__all__ = [
+    "Command",
+    "Report",
+    "main",
+    "collect_commands",
+    "exit_status",
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_BAD_INPUT",
+]
 
 EXIT_OK = 0
-EXIT_FAILED = 1  # what was checked does not hold (or is inconclusive)
+EXIT_FAILED = 1  # what was checked is violated or inconclusive, or a run stopped
 EXIT_BAD_INPUT = 2
+
+
+def exit_status(verdict, *, completed: bool = True) -> int:
+    """0 when ``verdict`` is ``holds`` and the work ``completed``, else 1 (``violated``, ``inconclusive``, stopped).
+
+    ``verdict``: a :class:`~lbgnn_sym.verdict.Verdict`, its string, or None
+    (nothing checked: 0 when completed).
+    """
+    value = getattr(verdict, "value", verdict)
+    if value not in (None, "holds", "violated", "inconclusive"):
+        raise ValueError(f"verdict: expected holds, violated or inconclusive, got {verdict!r}")
+    return EXIT_OK if completed and value in (None, "holds") else EXIT_FAILED
+
 
 ENTRY_POINT_GROUP = "lbgnn.commands"
 
@@ -52,6 +91,8 @@ class Command:
     configure: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], Report]
     order: int = 100
+    #: True when ``run`` checks ``args.stop`` and keeps its partial work on a first signal.
+    cooperative: bool = False
 
 
 def collect_commands(module_names) -> list[Command]:
@@ -88,12 +129,21 @@ def _discover() -> list[Command]:
     return sorted(commands, key=lambda c: (c.order, c.name))
 
 
+def _version() -> str:
+    from . import __version__
+
+    return f"lbgnn-sym {__version__}"
+
+
 def build_parser(commands: list[Command] | None = None) -> argparse.ArgumentParser:
     commands = _discover() if commands is None else commands
     parser = argparse.ArgumentParser(
         prog="lbgnn",
         description="Symbolic verification and stability analysis of Lyapunov-based GNN controllers.",
+        epilog="exit status: 0 every check holds; 1 violated, inconclusive or a run stopped; 2 bad input; "
+        "130/143 interrupted (SIGINT/SIGTERM)",
     )
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for cmd in commands:
@@ -104,20 +154,34 @@ def build_parser(commands: list[Command] | None = None) -> argparse.ArgumentPars
     return parser
 
 
-def main(argv: list[str] | None = None, commands: list[Command] | None = None) -> int:
-    parser = build_parser(commands)
-    args = parser.parse_args(argv)
-    cmd: Command = args._command
-    try:
-        report = cmd.run(args)
-    except ValueError as exc:
-        print(f"lbgnn {cmd.name}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if args.json:
+def _print_report(report: Report, as_json: bool) -> None:
+    if as_json:
         sys.stdout.write(json.dumps(jsonable(report.data), indent=2, allow_nan=False) + "\n")
     else:
         sys.stdout.write(report.summary.rstrip("\n") + "\n")
     sys.stdout.flush()
+
+
+def main(argv: list[str] | None = None, commands: list[Command] | None = None) -> int:
+    """Parse ``argv``, run the subcommand, print its report; returns the exit status (module docstring)."""
+    parser = build_parser(commands)
+    args = parser.parse_args(argv)
+    cmd: Command = args._command
+    flag = StopFlag(immediate=not cmd.cooperative)
+    with stop_on_signals(flag) as stop:
+        args.stop = stop
+        try:
+            report = cmd.run(args)
+        except ValueError as exc:
+            print(f"lbgnn {cmd.name}: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except Interrupted as exc:
+            print(f"lbgnn {cmd.name}: {exc}", file=sys.stderr)
+            return exc.exit_status
+    _print_report(report, args.json)
+    if stop.exit_status is not None:  # stopped by a signal: the report holds what was done
+        print(f"lbgnn {cmd.name}: interrupted by {stop.signal_name}", file=sys.stderr)
+        return stop.exit_status
     return report.exit_code
 
 

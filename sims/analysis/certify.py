@@ -792,6 +792,10 @@ def check_convergence(result, *, rerun=True, simulate=None, metrics=None, option
     except Exception as exc:
         ev["error"] = repr(exc)
         return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason=f"the tighter rerun failed: {exc}"), None
+    if tight.status == "interrupted":
+        ev["tight_t_reached"] = float(np.asarray(tight.t)[-1])
+        reason = f"the tighter rerun was interrupted ({tight.message})"
+        return Check("numerical-convergence", Verdict.INCONCLUSIVE, ev, reason=reason), None
     m0 = metrics if metrics is not None else compute_metrics(result)
     changes, both_nan = _metric_changes(m0, compute_metrics(tight), opt.metric_atol / opt.metric_rtol)
     ev["not_measured"] = both_nan  # e.g. windows beyond a short horizon: NaN in both runs

@@ -94,7 +94,8 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
 
 
 def run_is_complete(directory) -> bool:
-    """A finished run: ``metrics.json`` exists, parses, and has every Table III metric under ``caption``."""
+    """A finished run: ``metrics.json`` exists, parses, has every Table III metric under ``caption``,
+    and the run was not interrupted (an interrupted run is resumed by running it again)."""
     from lbgnn_sym.paper.table3 import METRICS
 
     path = Path(directory) / "metrics.json"
@@ -103,4 +104,5 @@ def run_is_complete(directory) -> bool:
     except (OSError, ValueError):
         return False
     caption = data.get("caption") if isinstance(data, dict) else None
-    return isinstance(caption, dict) and all(k in caption for k in METRICS) and "status" in data
+    complete = isinstance(caption, dict) and all(k in caption for k in METRICS) and "status" in data
+    return complete and data["status"] != "interrupted"

@@ -20,10 +20,11 @@ early or the certificate is not ``holds``.
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 from typing import Any
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
 from sims.model.config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
@@ -98,8 +99,17 @@ def _run(args) -> Report:
     from sims.analysis.outputs import write_run_outputs
     from sims.solve.integrate import simulate
 
-    result = simulate(config, progress=None)
-    outputs = write_run_outputs(result, out, certify=True, plots=not args.no_plots, rerun=not args.no_rerun)
+    stop = getattr(args, "stop", None)
+    result = simulate(config, progress=None, stop=stop)
+    rerun = not args.no_rerun and result.status != "interrupted"
+    outputs = write_run_outputs(
+        result,
+        out,
+        certify=True,
+        plots=not args.no_plots,
+        rerun=rerun,
+        simulate=functools.partial(simulate, progress=None, stop=stop),
+    )
     st = result.stats
     data = {
         "status": result.status,
@@ -121,8 +131,7 @@ def _run(args) -> Report:
         "certificate": outputs["certificate"],
         "figures": outputs["figures"],
     }
-    exit_code = EXIT_OK if result.completed and outputs["verdict"] == "holds" else EXIT_FAILED
-    return Report(_summary(result, data), data, exit_code)
+    return Report(_summary(result, data), data, exit_status(outputs["verdict"], completed=result.completed))
 
 
 def _summary(result, data) -> str:
@@ -184,6 +193,7 @@ SIMULATE = Command(
     _configure,
     _run,
     order=30,
+    cooperative=True,
 )
 
 COMMANDS = [SIMULATE]

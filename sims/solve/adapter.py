@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from lbgnn_sym.fast_call import BufferedFunction
+from lbgnn_sym.interrupts import Interrupted, StopFlag
 
 from .methods import Method, method_for
 
@@ -47,9 +48,10 @@ class OdeCallback(ca.Callback):
     Do not use it with a direct (dense/sparse LU) Newton solver.
     """
 
-    def __init__(self, rhs: ca.Function, jvp_source: ca.Function | None = None):
+    def __init__(self, rhs: ca.Function, jvp_source: ca.Function | None = None, stop: StopFlag | None = None):
         ca.Callback.__init__(self)
         self._rhs = rhs
+        self._stop = stop
         self._jvp_source = rhs if jvp_source is None else jvp_source
         self._fwd: dict = {}
         self.n_eval = 0
@@ -75,6 +77,8 @@ class OdeCallback(ca.Callback):
         return self._rhs.sparsity_out(0)
 
     def eval(self, arg):
+        if self._stop is not None and self._stop.requested:  # abort the integrator call (CasADi reports an error)
+            raise Interrupted(self._stop.signum or 0)
         start = time.perf_counter()
         out = self._rhs(arg[0])
         self.eval_time_s += time.perf_counter() - start
@@ -101,16 +105,17 @@ class VectorField:
 
     ``expression(X)`` gives ẋ = F(X) for an MX symbol. ``from_c`` is True when
     the compiled function itself is embedded (no callback: the calls are then
-    neither counted nor timed here, and ``callback`` is None).
+    neither counted nor timed here, and ``callback`` is None). ``stop``: when
+    it is requested, the callback aborts the integrator call it is in.
     """
 
-    def __init__(self, backend, method: Method):
+    def __init__(self, backend, method: Method, stop: StopFlag | None = None):
         self.backend = backend
         self.method = method
         self.from_c = bool(backend.callable_from_c and not method.needs_jvp)
         self.callback: OdeCallback | None = None
         if not self.from_c:
-            self.callback = backend.model.timed(lambda: OdeCallback(backend.ode_function, backend.jvp_source))
+            self.callback = backend.model.timed(lambda: OdeCallback(backend.ode_function, backend.jvp_source, stop))
 
     def expression(self, X: ca.MX) -> ca.MX:
         if self.from_c:
@@ -213,30 +218,38 @@ def integrator_flag(exc: Exception) -> str:
 
 @dataclass
 class ChunkOutcome:
-    """What :meth:`ChunkStepper.run` reached: samples ``done`` (filled rows 0…done) and the failure, if any."""
+    """What :meth:`ChunkStepper.run` reached: samples ``done`` (filled rows 0…done), the failure if any,
+    and whether a stop was requested (then ``failure`` is None: an interrupt is never a numerical failure)."""
 
     done: int
     failure: str | None
+    interrupted: bool = False
 
 
 class ChunkStepper:
     """Integrates into a preallocated ``(K, size)`` sample array, ``per_chunk`` output intervals per call.
 
-    ``field``: the :class:`VectorField`; ``config``: the run's configuration.
+    ``field``: the :class:`VectorField`; ``config``: the run's configuration;
+    ``stop``: checked before every chunk (and by the callback inside one).
     Integrators are built once per chunk length and called on numpy buffers.
     """
 
-    def __init__(self, field: VectorField, config, per_chunk: int):
+    def __init__(self, field: VectorField, config, per_chunk: int, stop: StopFlag | None = None):
         self.field = field
         self.config = config
         self.per_chunk = per_chunk
+        self.stop = stop
         self.size = field.backend.model.layout.size
         self.stats = IntegratorStats()
         self._callers: dict[int, BufferedFunction] = {}
 
     @classmethod
-    def for_backend(cls, backend, config, per_chunk: int) -> ChunkStepper:
-        return cls(VectorField(backend, method_for(config.method)), config, per_chunk)
+    def for_backend(cls, backend, config, per_chunk: int, stop: StopFlag | None = None) -> ChunkStepper:
+        return cls(VectorField(backend, method_for(config.method), stop), config, per_chunk, stop)
+
+    @property
+    def stop_requested(self) -> bool:
+        return self.stop is not None and self.stop.requested
 
     def caller(self, m: int) -> BufferedFunction:
         """The integrator over ``m`` output intervals, called on numpy buffers (built once per m)."""
@@ -265,8 +278,16 @@ class ChunkStepper:
         n_total = X.shape[0] - 1
         done = 0
         while done < n_total:
+            if self.stop_requested:
+                return ChunkOutcome(done, None, interrupted=True)
             m = min(self.per_chunk, n_total - done)
             xf, failure = self._advance(m, X[done])
+            if self.stop_requested:  # the chunk was aborted by the stop, or finished as it came: keep what is whole
+                if xf is not None:
+                    X[done + 1 : done + 1 + m] = xf.T
+                    done += m
+                on_progress(done)
+                return ChunkOutcome(done, None, interrupted=True)
             if xf is not None:
                 X[done + 1 : done + 1 + m] = xf.T
                 done += m
@@ -282,6 +303,8 @@ class ChunkStepper:
         """Integrate one output interval at a time over a failed chunk; returns (done, failure or None)."""
         for _ in range(m):
             x_next, failure = self._advance(1, X[done])
+            if self.stop_requested:
+                return done, None
             if x_next is None:
                 return done, failure
             X[done + 1] = x_next.reshape(-1)

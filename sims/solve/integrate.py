@@ -29,6 +29,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from lbgnn_sym.interrupts import StopFlag
 from lbgnn_sym.paper.dynamics import level_neighbours
 from lbgnn_sym.progress import Progress
 from sims.backends import Backend, make_backend
@@ -52,7 +53,9 @@ def output_grid(config: SimConfig) -> np.ndarray:
     return config.dt_out * np.arange(n + 1)
 
 
-def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory=None) -> SimResult:
+def simulate(
+    config: SimConfig, *, progress: bool | None = None, backend_factory=None, stop: StopFlag | None = None
+) -> SimResult:
     """Run the closed loop for ``config`` and return the sampled trajectory.
 
     Parameters
@@ -68,12 +71,17 @@ def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory
         ``make_backend(config.rhs, ClosedLoop(config))``, so a caller can reuse
         built CasADi graphs across runs that differ only in seed or integrator
         settings (:class:`sims.batch.sweep.LoopCache`).
+    stop : lbgnn_sym.interrupts.StopFlag, optional
+        Checked before every chunk and inside the right-hand-side callback:
+        once requested the run ends with ``status="interrupted"`` and keeps
+        every whole sample computed so far.
 
     Returns
     -------
     SimResult with ``status="completed"``, or ``"stopped"`` (and every sample
     computed before the failure) when the integrator fails or the state
-    turns non-finite. ``stats`` holds ``wall_time_s``, ``build_time_s``,
+    turns non-finite, or ``"interrupted"`` (every sample before the stop).
+    ``stats`` holds ``wall_time_s``, ``build_time_s``,
     ``integrate_time_s``, ``signals_time_s``, ``n_steps``, ``n_rhs`` (vector-
     field evaluations, counted at the call; BDF-GMRES's Jacobian-vector
     products are not included; when the integrator calls the compiled
@@ -98,10 +106,16 @@ def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory
     loop = backend.model
     x0 = loop.initial_state()
     t_grid = output_grid(config)
-    stepper, build_time = _build_stepper(backend, config, len(t_grid) - 1)
+    stepper, build_time = _build_stepper(backend, config, len(t_grid) - 1, stop)
     rhs_median = _median_rhs_time(backend.ode_function, x0)
     X, outcome, integrate_time = _integrate(stepper, x0, t_grid, config, progress)
-    if outcome.failure is None:
+    if outcome.interrupted:
+        name = stop.signal_name if stop is not None else "a stop request"
+        status = "interrupted"
+        message = (
+            f"interrupted by {name} at t = {t_grid[outcome.done]:g} s of {t_grid[-1]:g} s (samples up to then kept)"
+        )
+    elif outcome.failure is None:
         status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
     else:
         status = "stopped"
@@ -125,10 +139,13 @@ def simulate(config: SimConfig, *, progress: bool | None = None, backend_factory
     return _result(loop, t, parts, sig, status, message, stats)
 
 
-def _build_stepper(backend: Backend, config: SimConfig, n_total: int) -> tuple[ChunkStepper, float]:
+def _build_stepper(
+    backend: Backend, config: SimConfig, n_total: int, stop: StopFlag | None
+) -> tuple[ChunkStepper, float]:
     """The chunk stepper with its first integrator built, and the build time (s) including the backend's graphs."""
     build0 = time.perf_counter()
-    stepper = ChunkStepper.for_backend(backend, config, max(1, int(round(config.chunk_time / config.dt_out))))
+    per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
+    stepper = ChunkStepper.for_backend(backend, config, per_chunk, stop)
     stepper.caller(min(stepper.per_chunk, n_total))
     return stepper, backend.model.build_time_s + (time.perf_counter() - build0)
 

@@ -14,8 +14,9 @@
 and in addition ``phi1``, ``phi2`` (K, N, 3) the network outputs φ̂1,i,
 φ̂2,i; ``projection_active`` (K, N, 2) bool, whether the projection changed
 ℵ1,i (``[..., 0]``) / ℵ2,i (``[..., 1]``) at that sample; ``status``
-("completed" or "stopped"), ``message`` and ``stats`` (JSON string).
-A stopped run holds the samples up to the last one computed.
+("completed", "stopped" by a numerical failure, or "interrupted" by a
+signal), ``message`` and ``stats`` (JSON string). A stopped or interrupted
+run holds the samples up to the last one computed.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from sims.model.config import SimConfig
 
 __all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "package_versions"]
 
-STATUSES = ("completed", "stopped")
+STATUSES = ("completed", "stopped", "interrupted")
 ARRAY_FIELDS = (
     "t",
     "q",

@@ -1,0 +1,126 @@
+"""Interrupts: the two-stage handlers, and real signals sent to a real ``lbgnn simulate``.
+
+The first SIGINT/SIGTERM stops a cooperative command at its next check and
+keeps what it computed (exit 130/143, ``status = "interrupted"``); a second
+one aborts; a non-cooperative command is aborted by the first.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from lbgnn_sym.interrupts import Interrupted, StopFlag, stop_on_signals
+
+
+def test_first_signal_sets_the_flag_second_aborts():
+    with stop_on_signals() as stop:
+        os.kill(os.getpid(), signal.SIGINT)
+        assert stop.requested and stop.signum == signal.SIGINT and stop.exit_status == 130
+        with pytest.raises(Interrupted) as info:
+            os.kill(os.getpid(), signal.SIGTERM)
+        assert info.value.exit_status == 130  # the first signal names the stop
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_immediate_flag_aborts_on_the_first_signal_and_is_not_an_exception():
+    with pytest.raises(Interrupted) as info, stop_on_signals(StopFlag(immediate=True)):
+        os.kill(os.getpid(), signal.SIGTERM)
+    assert info.value.exit_status == 143
+    assert not isinstance(info.value, Exception)  # `except Exception` never swallows it
+
+
+def test_check_raises_once_requested():
+    flag = StopFlag()
+    flag.check()
+    flag.request(signal.SIGTERM)
+    with pytest.raises(Interrupted):
+        flag.check()
+
+
+LONG_RUN = """
+[run]
+n_agents = 4
+hidden_gnn = [4, 3]
+phi1 = "gnn"
+phi2 = "gnn"
+t_final = 2000.0
+chunk_time = 0.2
+"""
+
+
+class _Run:
+    """``lbgnn simulate`` on :data:`LONG_RUN` in a subprocess, its stderr collected by a thread."""
+
+    def __init__(self, tmp_path: Path):
+        spec = tmp_path / "run.toml"
+        spec.write_text(LONG_RUN)
+        self.out = tmp_path / "out"
+        env = {**os.environ, "LBGNN_PROGRESS": "1"}
+        cmd = [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--config", str(spec), "--no-plots"]
+        self.proc = subprocess.Popen(
+            [*cmd, "--out", str(self.out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env
+        )
+        self.stderr = b""
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stderr is not None
+        while chunk := os.read(self.proc.stderr.fileno(), 4096):
+            self.stderr += chunk
+
+    def wait_for_integration(self, timeout: float = 60.0) -> None:
+        """Until the progress bar shows integration under way (its "steps N" appears after a chunk)."""
+        deadline = time.monotonic() + timeout
+        while b"steps" not in self.stderr:
+            assert self.proc.poll() is None, f"lbgnn simulate ended early: {self.stderr.decode()}"
+            assert time.monotonic() < deadline, f"no progress within {timeout} s: {self.stderr.decode()[-500:]}"
+            time.sleep(0.1)
+
+    def finish(self, timeout: float = 30.0) -> str:
+        assert self.proc.stdout is not None
+        stdout = self.proc.stdout.read().decode()
+        self.proc.wait(timeout=timeout)
+        self._reader.join(timeout=5)
+        return stdout
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_stops_simulate_and_keeps_the_partial_run(tmp_path, signum, status):
+    from sims.analysis.outputs import run_is_complete
+    from sims.solve.result import SimResult
+
+    run = _Run(tmp_path)
+    run.wait_for_integration()
+    sent = time.monotonic()
+    run.proc.send_signal(signum)
+    stdout = run.finish()
+    out = run.out
+    assert run.proc.returncode == status, run.stderr.decode()[-2000:]
+    assert time.monotonic() - sent < 10.0
+    assert "interrupted" in stdout
+    result = SimResult.load(out)
+    assert result.status == "interrupted" and 0 < result.t[-1] < 2000.0
+    assert not [p.name for p in out.iterdir() if ".tmp" in p.name]
+    assert run_is_complete(out) is False  # a resume runs it again
+
+
+def test_a_second_signal_aborts_at_once(tmp_path):
+    run = _Run(tmp_path)
+    run.wait_for_integration()
+    run.proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    run.proc.send_signal(signal.SIGINT)
+    run.finish()
+    assert run.proc.returncode == 130, run.stderr.decode()[-2000:]
+    out = run.out
+    if out.exists():  # whatever was written is whole: no temporaries
+        assert not [p.name for p in out.iterdir() if ".tmp" in p.name]
