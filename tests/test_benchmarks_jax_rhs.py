@@ -29,9 +29,8 @@ SMALL = dict(n_agents=4, hidden_gnn=(4, 3))
 
 def _active_flags(loop, seed=0):
     X = random_states(loop, 3, seed)
-    return make_backend("monolithic", loop).signals(X)[
-        "projection_active"
-    ]  # (K, N, 2), from the monolithic signals Function
+    signals = make_backend("monolithic", loop).signals(X)  # from the monolithic signals Function
+    return signals["projection_active"]  # (K, N, 2)
 
 
 @pytest.mark.parametrize(
