@@ -271,15 +271,28 @@ def expected_nonzero_block(net: Network, block, hop: int) -> bool:
 def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
     """Every comparison and structural fact for one case (a JSON-able dict)."""
     net = make_network(config.arch, case.adjacency, case.d_in, case.d_out, case.hidden)
-    kappa, theta, i = case.kappa, case.theta, case.i
-    N, d, p = net.n_nodes, net.d_out, net.n_params
-    exact = net.all_jacobians(kappa, theta)  # (N, N, d, p)
+    exact = net.all_jacobians(case.kappa, case.theta)  # (N, N, d, p)
     rec = {"case": case.describe(), "finite": bool(np.all(np.isfinite(exact)))}
-    hood = net.weight_neighbourhood(i)
-    hops = nx.single_source_shortest_path_length(nx.from_numpy_array(case.adjacency), i)
-    # -------- closed form vs exact, j in N̄_i^{k-1} plus one j outside (if any)
-    outside = [j for j in range(N) if j not in hood]
+    hood = net.weight_neighbourhood(case.i)
+    # closed form vs exact for j in N̄_i^{k-1} plus one j outside (if any)
+    outside = [j for j in range(net.n_nodes) if j not in hood]
     js = hood + outside[:1]
+    rec["closed_form"], closed_store = _closed_form_rows(config, net, case, exact, js, hood)
+    rec["finite_differences"] = _finite_difference_rows(config, net, case, exact, js, closed_store)
+    rec["dependence"] = _dependence(net, case, exact, hood)
+    rec["zero_blocks"], rec["layer_locality_mismatches"] = _zero_blocks(net, case, exact, hood)
+    rec["rank"] = _ranks(config, net, exact, case.i, hood)
+    return rec
+
+
+def _closed_form_rows(
+    config: JacobianCheckConfig, net: Network, case: JacobianCase, exact: np.ndarray, js: list[int], hood: list[int]
+) -> tuple[dict, dict]:
+    """Per variant, the block errors of the closed form ∇_{θ_j}φ_i vs exact AD for each j of ``js``.
+
+    Returns (rows per variant, closed forms (d_out x p) keyed by (variant, j)).
+    """
+    kappa, theta, i = case.kappa, case.theta, case.i
     cf, closed_store = {}, {}
     for variant in config.variants:
         rows = []
@@ -296,13 +309,24 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
                 }
             )
         cf[variant] = rows
-    rec["closed_form"] = cf
-    # -------- AD vs central finite differences (and the closed form vs FD)
+    return cf, closed_store
+
+
+def _finite_difference_rows(
+    config: JacobianCheckConfig,
+    net: Network,
+    case: JacobianCase,
+    exact: np.ndarray,
+    js: list[int],
+    closed_store: dict,
+) -> list[dict]:
+    """AD vs central finite differences (and each closed-form variant vs FD) on ``fd_coords`` random columns."""
+    kappa, theta, i = case.kappa, case.theta, case.i
     rng = np.random.default_rng([config.seed, case.case, 1])
     fd_rows = []
     for _ in range(config.fd_coords):
         j = int(rng.choice(js))
-        c = int(rng.integers(p))
+        c = int(rng.integers(net.n_params))
         fd = finite_difference_column(net, kappa, theta, i, j, c, config.fd_step)
         ad = exact[i, j][:, c]
         scale = max(1.0, float(np.linalg.norm(ad)))
@@ -310,15 +334,19 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
         for variant in config.variants:
             row[f"{variant}_vs_fd"] = float(np.linalg.norm(closed_store[(variant, j)][:, c] - fd)) / scale
         fd_rows.append(row)
-    rec["finite_differences"] = fd_rows
-    # -------- structure: which θ_j and κ_m influence φ_i (exact zeros of AD)
-    nonzero_theta = [j for j in range(N) if np.any(exact[i, j] != 0)]
+    return fd_rows
+
+
+def _dependence(net: Network, case: JacobianCase, exact: np.ndarray, hood: list[int]) -> dict:
+    """Which θ_j and κ_m influence φ_i (exact zeros of AD), next to N̄_i^{k-1} and N̄_i^k."""
+    kappa, theta, i, d = case.kappa, case.theta, case.i, net.d_out
+    nonzero_theta = [j for j in range(net.n_nodes) if np.any(exact[i, j] != 0)]
     jk = np.asarray(ca.DM(_kappa_jacobian_function(net)(kappa, theta)))  # (d N) x (d_in N), vec column-major
     rows_i = [i * d + o for o in range(d)]
     nonzero_kappa = [
-        m for m in range(N) if np.any(jk[np.ix_(rows_i, list(range(m * net.d_in, (m + 1) * net.d_in)))] != 0)
+        m for m in range(net.n_nodes) if np.any(jk[np.ix_(rows_i, list(range(m * net.d_in, (m + 1) * net.d_in)))] != 0)
     ]
-    rec["dependence"] = {
+    return {
         "theta_nodes": nonzero_theta,
         "weight_neighbourhood": hood,
         "theta_matches": nonzero_theta == hood,
@@ -326,9 +354,19 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
         "input_neighbourhood": net.input_neighbourhood(i),
         "kappa_matches": nonzero_kappa == net.input_neighbourhood(i),
     }
-    # -------- identically zero blocks / coordinates, per hop class of j
-    zero, layer_mismatch = {}, []
-    for j in range(N):
+
+
+def _zero_blocks(net: Network, case: JacobianCase, exact: np.ndarray, hood: list[int]) -> tuple[dict, list[dict]]:
+    """Identically zero blocks per hop class of j, and the blocks that contradict :func:`expected_nonzero_block`.
+
+    For attention blocks also the largest relative size of the own-node and the
+    neighbour half of ∂φ_i/∂a.
+    """
+    i = case.i
+    hops = nx.single_source_shortest_path_length(nx.from_numpy_array(case.adjacency), i)
+    zero: dict[str, dict] = {}
+    layer_mismatch = []
+    for j in range(net.n_nodes):
         hop = int(hops.get(j, 10**6))
         cls = _relation(i, j, hood, hop)
         for b in net.blocks:
@@ -349,13 +387,16 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
                 entry["neighbour_half_max_ratio"] = max(
                     entry.get("neighbour_half_max_ratio", 0.0), float(np.linalg.norm(blk[:, half:])) / ref
                 )
-    rec["zero_blocks"] = zero
-    rec["layer_locality_mismatches"] = layer_mismatch
-    # -------- ranks
+    return zero, layer_mismatch
+
+
+def _ranks(config: JacobianCheckConfig, net: Network, exact: np.ndarray, i: int, hood: list[int]) -> dict:
+    """Numerical ranks of ∇_{θ_i}φ_i, of [∇_{θ_j}φ_i]_{j ∈ N̄_i^{k-1}}, of their sum and of the ensemble ∇_θΦ."""
+    N, d, p = net.n_nodes, net.d_out, net.n_params
     own = exact[i, i]
     stacked = np.concatenate([exact[i, j] for j in hood], axis=1)
     full = exact.transpose(0, 2, 1, 3).reshape(N * d, N * p)
-    rec["rank"] = {
+    return {
         "own": numerical_rank(own, config.rank_tol),
         "own_max": min(d, p),
         "neighbourhood": numerical_rank(stacked, config.rank_tol),
@@ -365,7 +406,6 @@ def evaluate_case(config: JacobianCheckConfig, case: JacobianCase) -> dict:
         "ensemble": numerical_rank(full, config.rank_tol),
         "ensemble_max": min(N * d, N * p),
     }
-    return rec
 
 
 @dataclass
@@ -397,43 +437,48 @@ class JacobianCheckResult:
     def summary(self) -> str:
         c = self.config
         lines = [
-            f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD over {c.n_graphs} random cases (seed {c.seed}, N {c.n_min}..{c.n_max}, "
+            f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD over {c.n_graphs} random cases "
+            f"(seed {c.seed}, N {c.n_min}..{c.n_max}, "
             f"k ∈ {set(c.depths)}, widths ≤ {c.max_width}), tol {c.tol:g}"
         ]
         for v, pv in self.per_variant.items():
             lines.append(
-                f"  variant {v!r}: max rel. error j=i {pv['max_error_own']:.3g}, j≠i {pv['max_error_other']:.3g}; per block (j=i): "
-                + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items())
+                f"  variant {v!r}: max rel. error j=i {pv['max_error_own']:.3g}, j≠i {pv['max_error_other']:.3g}; "
+                "per block (j=i): " + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items())
             )
             w = pv["worst"]
             if w:
+                wc = w["case"]
                 lines.append(
-                    f"    worst: case {w['case']['case']} ({w['case']['generator']}, graph6 {w['case']['graph6']!r}, N={w['case']['N']}, "
-                    f"k={w['case']['k']}, hidden={tuple(w['case']['hidden'])}) i={w['case']['i']} j={w['j']} block {w['block']}: {w['error']:.3g}"
-                    f"  [{w['case']['replay']}]"
+                    f"    worst: case {wc['case']} ({wc['generator']}, graph6 {wc['graph6']!r}, N={wc['N']}, "
+                    f"k={wc['k']}, hidden={tuple(wc['hidden'])}) i={wc['i']} j={w['j']} block {w['block']}: "
+                    f"{w['error']:.3g}  [{wc['replay']}]"
                 )
         s = self.structure
         lines.append(
-            f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns; closed form vs FD: "
-            + ", ".join(f"{v} {e:.2g}" for v, e in s["closed_form_vs_fd_max"].items())
+            f"  AD vs finite differences: max {s['ad_vs_fd_max']:.2g} over {s['fd_evaluations']} columns; "
+            "closed form vs FD: " + ", ".join(f"{v} {e:.2g}" for v, e in s["closed_form_vs_fd_max"].items())
         )
         lines.append(
             f"  φ_i depends on θ_j exactly for j ∈ N̄_i^(k-1): {s['theta_dependence_matches']}/{s['cases']} cases; "
             f"on κ_m exactly for m ∈ N̄_i^k: {s['kappa_dependence_matches']}/{s['cases']}"
         )
         lines.append(
-            f"  ∇_θjφ_i ≡ 0 (every block, every draw) for j ∉ N̄_i^(k-1): {s['outside_blocks_all_zero']} ({s['outside_draws']} block draws)"
+            f"  ∇_θjφ_i ≡ 0 (every block, every draw) for j ∉ N̄_i^(k-1): {s['outside_blocks_all_zero']} "
+            f"({s['outside_draws']} block draws)"
         )
         for key, val in s["always_zero_blocks"].items():
             lines.append(f"  identically zero in every draw: {key} ({val} draws)")
         for key, val in s["attention_own_half_zero"].items():
             lines.append(
-                f"  own-node half a[:d] of {key}: derivative ≤ {val['max_ratio']:.1g}·‖∇θjφi‖ in all {val['draws']} draws "
+                f"  own-node half a[:d] of {key}: derivative ≤ {val['max_ratio']:.1g}·‖∇θjφi‖ "
+                f"in all {val['draws']} draws "
                 "(zero up to rounding: the term a[:d]ᵀW_iᵀφ_i is common to all logits and cancels in the softmax)"
             )
         r = s["rank"]
         lines.append(
-            f"  rank (tol {c.rank_tol:g}·σ_max): ∇θiφi full row rank in {r['own_full']}/{s['cases']}, Σ_j∇θjφi {r['summed_full']}/{s['cases']}, "
+            f"  rank (tol {c.rank_tol:g}·σ_max): ∇θiφi full row rank in {r['own_full']}/{s['cases']}, "
+            f"Σ_j∇θjφi {r['summed_full']}/{s['cases']}, "
             f"ensemble ∇θΦ {r['ensemble_full']}/{s['cases']}"
         )
         for chk in self.checks:
@@ -445,7 +490,9 @@ class JacobianCheckResult:
 
 
 def _summarise_variant(records: list[dict], variant: str) -> dict:
-    per_block_own, per_block_other = {}, {}
+    """Largest block errors of one closed-form variant, separately for j = i and j ≠ i, and the worst cases."""
+    per_block_own: dict[str, float] = {}
+    per_block_other: dict[str, float] = {}
     worst, worst_err, any_nan = None, -1.0, False
     worst_own, worst_own_err = None, -1.0
     max_own = max_other = 0.0
@@ -477,6 +524,7 @@ def _summarise_variant(records: list[dict], variant: str) -> dict:
 
 
 def _lemma_check(name: str, summary: dict, tol: float, own_only: bool) -> Check:
+    """Closed form vs AD within ``tol`` (relative, per block) for j = i only (``own_only``) or for every j."""
     err = summary["max_error_own"] if own_only else max(summary["max_error_own"], summary["max_error_other"])
     ev = {
         "tol": tol,
@@ -520,8 +568,37 @@ def check_jacobians(
         else list(range(min(config.n_graphs, 10) if quick else config.n_graphs))
     )
     records = [evaluate_case(config, make_case(config, c)) for c in case_ids]
-    checks, per_variant = [], {}
     lemma = LEMMAS[config.arch]
+    checks, per_variant = _variant_checks(records, config, lemma)
+    fd = [r["ad_vs_fd"] for rec in records for r in rec["finite_differences"]]
+    fd_max = max(fd) if fd else float("nan")
+    checks.append(_finite_difference_check(records, config, fd, fd_max))
+    checks.append(_dependence_check(records))
+    checks.append(_layer_locality_check(records))
+    structure = _structure(records, config, fd, fd_max)
+    notes = [
+        "Lemmas deep-jacobian/deep-gat-jacobian state ∇_θiφ_i only; the update laws (eqs. aleph-1-i, aleph-2-i) "
+        "need Σ_{j∈N̄_i^(k-1)} ∇_θjφ_i, "
+        "checked here via reading 1 of lbgnn_sym.closed_form (δ_{s,m} in the base cases)"
+    ]
+    if config.arch != "gat":
+        notes.append("for the GNN and the DNN the closed-form variants coincide")
+    deciding = "printed" if "printed" in config.variants else config.variants[0]
+    notes.append(
+        f"the verdict uses the {deciding!r} reading of Tables I/II (the lemma as printed); "
+        "other variants are reported alongside"
+    )
+    verdict = combine(c for c in checks if not c.name.startswith(f"{lemma} [") or f"[{deciding}]" in c.name)
+    for v in config.variants:
+        per_variant[v]["verdict"] = combine(c for c in checks if c.name.startswith(f"{lemma} [{v}]"))
+    return JacobianCheckResult(
+        config, verdict, checks, per_variant, structure, records if replay is not None else [], notes
+    )
+
+
+def _variant_checks(records: list[dict], config: JacobianCheckConfig, lemma: str) -> tuple[list[Check], dict]:
+    """Per closed-form variant: the lemma's statement (j = i) and the neighbourhood (j ≠ i) checks, and summaries."""
+    checks, per_variant = [], {}
     for v in config.variants:
         s = _summarise_variant(records, v)
         per_variant[v] = s
@@ -534,9 +611,11 @@ def check_jacobians(
                 own_only=False,
             )
         )
-    # ---- AD vs FD
-    fd = [r["ad_vs_fd"] for rec in records for r in rec["finite_differences"]]
-    fd_max = max(fd) if fd else float("nan")
+    return checks, per_variant
+
+
+def _finite_difference_check(records: list[dict], config: JacobianCheckConfig, fd: list[float], fd_max: float) -> Check:
+    """Exact AD against central finite differences on the sampled columns (a check of the tool itself)."""
     fd_ev = {
         "fd_step": config.fd_step,
         "fd_tol": config.fd_tol,
@@ -545,37 +624,33 @@ def check_jacobians(
         "measure": "‖AD column − central difference‖ / max(1, ‖AD column‖)",
     }
     if not fd or not np.isfinite(fd_max):
-        checks.append(
-            Check(
-                "exact AD vs finite differences",
-                Verdict.INCONCLUSIVE,
-                fd_ev,
-                reason="no finite-difference comparison (fd_coords = 0 or NaN)",
-            )
+        return Check(
+            "exact AD vs finite differences",
+            Verdict.INCONCLUSIVE,
+            fd_ev,
+            reason="no finite-difference comparison (fd_coords = 0 or NaN)",
         )
-    elif fd_max <= config.fd_tol:
-        checks.append(
-            Check(
-                "exact AD vs finite differences",
-                Verdict.HOLDS,
-                fd_ev,
-                reason=f"agree to {fd_max:.2g} (tol {config.fd_tol:g})",
-            )
+    if fd_max <= config.fd_tol:
+        return Check(
+            "exact AD vs finite differences",
+            Verdict.HOLDS,
+            fd_ev,
+            reason=f"agree to {fd_max:.2g} (tol {config.fd_tol:g})",
         )
-    else:
-        worst = max(
-            ((rec["case"], r) for rec in records for r in rec["finite_differences"]), key=lambda t: t[1]["ad_vs_fd"]
-        )
-        checks.append(
-            Check(
-                "exact AD vs finite differences",
-                Verdict.VIOLATED,
-                fd_ev,
-                reason=f"disagree by {fd_max:.3g}",
-                counterexample={"case": worst[0], **worst[1]},
-            )
-        )
-    # ---- dependence pattern
+    worst = max(
+        ((rec["case"], r) for rec in records for r in rec["finite_differences"]), key=lambda t: t[1]["ad_vs_fd"]
+    )
+    return Check(
+        "exact AD vs finite differences",
+        Verdict.VIOLATED,
+        fd_ev,
+        reason=f"disagree by {fd_max:.3g}",
+        counterexample={"case": worst[0], **worst[1]},
+    )
+
+
+def _dependence_check(records: list[dict]) -> Check:
+    """φ_i depends on θ_j iff j ∈ N̄_i^(k-1) and on κ_m iff m ∈ N̄_i^k, in every case (exact zeros of AD)."""
     theta_ok = sum(rec["dependence"]["theta_matches"] for rec in records)
     kappa_ok = sum(rec["dependence"]["kappa_matches"] for rec in records)
     dep_ev = {"cases": len(records), "theta_matches": theta_ok, "kappa_matches": kappa_ok}
@@ -584,50 +659,46 @@ def check_jacobians(
         None,
     )
     if bad is None:
-        checks.append(
-            Check(
-                "locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k",
-                Verdict.HOLDS,
-                dep_ev,
-                reason=f"exact-zero pattern of AD matches in all {len(records)} cases",
-            )
+        return Check(
+            "locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k",
+            Verdict.HOLDS,
+            dep_ev,
+            reason=f"exact-zero pattern of AD matches in all {len(records)} cases",
         )
-    else:
-        checks.append(
-            Check(
-                "locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k",
-                Verdict.VIOLATED,
-                dep_ev,
-                reason="exact-zero pattern of AD differs from the stated neighbourhoods",
-                counterexample={"case": bad["case"], **bad["dependence"]},
-            )
-        )
-    # ---- layer locality
+    return Check(
+        "locality: φ_i depends on θ_j iff j ∈ N̄_i^(k-1), on κ_m iff m ∈ N̄_i^k",
+        Verdict.VIOLATED,
+        dep_ev,
+        reason="exact-zero pattern of AD differs from the stated neighbourhoods",
+        counterexample={"case": bad["case"], **bad["dependence"]},
+    )
+
+
+def _layer_locality_check(records: list[dict]) -> Check:
+    """Every block of ∇_θjφ_i is zero or non-zero as :func:`expected_nonzero_block` says, in every case."""
     lay_bad = next((rec for rec in records if rec["layer_locality_mismatches"]), None)
     lay_ev = {
         "cases": len(records),
         "rule": "∂φ_i/∂θ_j^(ℓ) ≢ 0 iff hop(i,j) ≤ k−1−ℓ (ℓ < k); W^(k) iff j = i; DNN: iff j = i",
     }
     if lay_bad is None:
-        checks.append(
-            Check(
-                "layer locality of ∇_θjφ_i",
-                Verdict.HOLDS,
-                lay_ev,
-                reason=f"exact-zero pattern of every block matches the rule in all {len(records)} cases",
-            )
+        return Check(
+            "layer locality of ∇_θjφ_i",
+            Verdict.HOLDS,
+            lay_ev,
+            reason=f"exact-zero pattern of every block matches the rule in all {len(records)} cases",
         )
-    else:
-        checks.append(
-            Check(
-                "layer locality of ∇_θjφ_i",
-                Verdict.VIOLATED,
-                lay_ev,
-                reason="a block is zero/non-zero against the rule",
-                counterexample={"case": lay_bad["case"], "mismatches": lay_bad["layer_locality_mismatches"]},
-            )
-        )
-    # ---- zero blocks
+    return Check(
+        "layer locality of ∇_θjφ_i",
+        Verdict.VIOLATED,
+        lay_ev,
+        reason="a block is zero/non-zero against the rule",
+        counterexample={"case": lay_bad["case"], "mismatches": lay_bad["layer_locality_mismatches"]},
+    )
+
+
+def _merged_zero_blocks(records: list[dict]) -> dict[str, dict]:
+    """The per-case zero-block counts summed over the cases (ratios: the maximum), keyed ``k=K|class|block``."""
     merged: dict[str, dict] = {}
     for rec in records:
         for key, e in rec["zero_blocks"].items():
@@ -635,13 +706,18 @@ def check_jacobians(
             m = merged.setdefault(f"k={k}|{key}", {})
             for kk, vv in e.items():
                 m[kk] = max(m.get(kk, 0.0), vv) if kk.endswith("max_ratio") else m.get(kk, 0) + vv
+    return merged
+
+
+def _structure(records: list[dict], config: JacobianCheckConfig, fd: list[float], fd_max: float) -> dict:
+    """The structural facts over all cases: dependence counts, zero blocks, the attention own-half, ranks."""
+    merged = _merged_zero_blocks(records)
     always_zero = {
         key: e["draws"]
         for key, e in merged.items()
         if e["draws"] and e["zero_draws"] == e["draws"] and "not in" not in key
     }
     outside = {key: e for key, e in merged.items() if "not in" in key}
-    outside_all_zero = all(e["zero_draws"] == e["draws"] for e in outside.values())
     own_half = {
         key: {"draws": e["draws"], "max_ratio": e["own_half_max_ratio"]}
         for key, e in merged.items()
@@ -652,16 +728,16 @@ def check_jacobians(
         v: max((r[f"{v}_vs_fd"] for rec in records for r in rec["finite_differences"]), default=float("nan"))
         for v in config.variants
     }
-    structure = {
+    return {
         "cases": len(records),
         "ad_vs_fd_max": fd_max,
         "closed_form_vs_fd_max": closed_vs_fd,
         "fd_evaluations": len(fd),
-        "theta_dependence_matches": theta_ok,
-        "kappa_dependence_matches": kappa_ok,
+        "theta_dependence_matches": sum(rec["dependence"]["theta_matches"] for rec in records),
+        "kappa_dependence_matches": sum(rec["dependence"]["kappa_matches"] for rec in records),
         "zero_block_counts": merged,
         "always_zero_blocks": always_zero,
-        "outside_blocks_all_zero": outside_all_zero,
+        "outside_blocks_all_zero": all(e["zero_draws"] == e["draws"] for e in outside.values()),
         "outside_draws": sum(e["draws"] for e in outside.values()),
         "attention_own_half_zero": own_half,
         "attention_own_half_tol": "1e-12 * ||grad_theta_j phi_i||_F",
@@ -674,19 +750,3 @@ def check_jacobians(
             "per_case": ranks,
         },
     }
-    notes = [
-        "Lemmas deep-jacobian/deep-gat-jacobian state ∇_θiφ_i only; the update laws (eqs. aleph-1-i, aleph-2-i) need Σ_{j∈N̄_i^(k-1)} ∇_θjφ_i, "
-        "checked here via reading 1 of lbgnn_sym.closed_form (δ_{s,m} in the base cases)"
-    ]
-    if config.arch != "gat":
-        notes.append("for the GNN and the DNN the closed-form variants coincide")
-    deciding = "printed" if "printed" in config.variants else config.variants[0]
-    notes.append(
-        f"the verdict uses the {deciding!r} reading of Tables I/II (the lemma as printed); other variants are reported alongside"
-    )
-    verdict = combine(c for c in checks if not c.name.startswith(f"{lemma} [") or f"[{deciding}]" in c.name)
-    for v in config.variants:
-        per_variant[v]["verdict"] = combine(c for c in checks if c.name.startswith(f"{lemma} [{v}]"))
-    return JacobianCheckResult(
-        config, verdict, checks, per_variant, structure, records if replay is not None else [], notes
-    )
