@@ -16,7 +16,8 @@ Exit statuses, one rule for every subcommand (:func:`exit_status`):
 status  meaning
 ======  ==============================================================
 0       every check holds (and every run completed)
-1       something is violated or inconclusive, or a run stopped
+1       something is violated or inconclusive, a run stopped, or a file
+        could not be written once the work had started (message on stderr)
 2       bad input (a ``ValueError``: message on stderr, no traceback)
 130     interrupted by SIGINT (Ctrl-C)
 143     interrupted by SIGTERM
@@ -178,6 +179,10 @@ def main(argv: list[str] | None = None, commands: list[Command] | None = None) -
         except Interrupted as exc:
             print(f"lbgnn {cmd.name}: {exc}", file=sys.stderr)
             return exc.exit_status
+        except OSError as exc:  # a file could not be written or read after the work started (e.g. a full disk)
+            where = f" ({exc.filename})" if exc.filename else ""
+            print(f"lbgnn {cmd.name}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+            return EXIT_FAILED
     _print_report(report, args.json)
     if stop.exit_status is not None:  # stopped by a signal: the report holds what was done
         print(f"lbgnn {cmd.name}: interrupted by {stop.signal_name}", file=sys.stderr)

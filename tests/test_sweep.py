@@ -145,10 +145,28 @@ def test_finished_run_with_other_config_is_an_error(tmp_path):
     # plant a different stored configuration under the same name
     from sims.solve.integrate import simulate
 
+    from sims.analysis.outputs import write_run_outputs
+
     other = simulate(SimConfig.from_dict({**TINY, "seed": 5}), progress=False)
-    other.save(tmp_path / name)
+    write_run_outputs(other, tmp_path / name, certify=False, plots=False)  # a whole, finished run of another config
     with pytest.raises(ValueError, match="different configuration"):
         run_sweep(spec, tmp_path, use_dask=False)
+
+
+def test_a_folder_whose_files_were_partly_overwritten_is_run_again(tmp_path):
+    """An interrupted overwrite leaves a new result.npz next to old files: the manifest no longer matches."""
+    from sims.analysis.outputs import run_is_complete
+    from sims.model.config import SimConfig
+    from sims.solve.integrate import simulate
+
+    spec = {"base": TINY, "grid": {"seed": [0]}}
+    res = run_sweep(spec, tmp_path, use_dask=False)
+    d = tmp_path / res["rows"][0]["name"]
+    assert run_is_complete(d)
+    simulate(SimConfig.from_dict({**TINY, "t_final": 0.1}), progress=False).save(d)  # the new run's first file
+    assert not run_is_complete(d)
+    again = run_sweep(spec, tmp_path, use_dask=False)
+    assert again["counts"]["done"] == 1 and run_is_complete(d)
 
 
 def test_two_worker_local_cluster_equals_sequential_bit_for_bit(tmp_path):

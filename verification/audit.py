@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from lbgnn_sym.files import check_output_dir, write_text
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
@@ -319,11 +320,10 @@ class AuditReport:
         return "\n".join(lines) + "\n"
 
     def write(self, out_dir) -> tuple[Path, Path]:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        md, js = out / "report.md", out / "report.json"
-        md.write_text(self.to_markdown(), encoding="utf-8")
-        js.write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        """Write ``report.md`` and ``report.json`` into ``out_dir`` (created), each atomically."""
+        out = check_output_dir(out_dir)
+        md = write_text(out / "report.md", self.to_markdown())
+        js = write_text(out / "report.json", json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n")
         return md, js
 
 

@@ -1,4 +1,4 @@
-"""The files of one run, written the same way by ``lbgnn simulate`` and ``lbgnn reproduce``.
+"""The files of one run, written the same way by ``lbgnn simulate``, ``lbgnn reproduce`` and sweeps.
 
 A run directory holds
 
@@ -6,32 +6,60 @@ A run directory holds
 * ``metrics.json`` (:meth:`sims.analysis.metrics.Metrics.to_dict`);
 * ``certificate.json`` and ``certificate.md`` (:class:`sims.analysis.certify.Certificate`);
 * with matplotlib, ``trajectories_3d.png``, ``tracking_error.png``,
-  ``network_output.png`` (:func:`sims.analysis.plots.plot_run`).
+  ``network_output.png`` (:func:`sims.analysis.plots.plot_run`);
+* ``manifest.json``, written last (:func:`lbgnn_sym.files.write_manifest`):
+  the run's status, the SHA-256 of its configuration and every file above
+  with its size and digest.
 
-``metrics.json`` is written last (after the certificate), so a directory
-with a complete ``metrics.json`` is a finished run (:func:`run_is_complete`).
-Every file is written to a temporary name and renamed, so an interrupted
-run never leaves a half-written file under the final name.
+Rewriting a folder first removes its manifest, so a run that is interrupted
+while it overwrites an older one never leaves a folder that passes for
+finished; :func:`run_is_complete` trusts only a manifest whose files all
+match. Every file is written atomically (:mod:`lbgnn_sym.files`).
 """
 
 from __future__ import annotations
 
-import json
-import os
+import hashlib
 from pathlib import Path
 
-__all__ = ["write_run_outputs", "run_is_complete", "write_json"]
+from lbgnn_sym.files import check_output_dir, read_manifest, remove_manifest, write_json, write_manifest, write_text
+
+__all__ = ["write_run_outputs", "run_is_complete", "write_json", "config_digest", "estimated_run_bytes"]
+
+#: Room (bytes) kept for the small files of a run (metrics, certificate, figures, manifest).
+SMALL_FILES_BYTES = 2_000_000
 
 
-def write_json(path, data) -> Path:
-    """Strict JSON (NaN as "nan"), written atomically."""
-    from lbgnn_sym.verdict import jsonable
+def config_digest(config) -> str:
+    """SHA-256 of a configuration's canonical JSON (:meth:`sims.model.config.SimConfig.to_json`)."""
+    return hashlib.sha256(config.to_json().encode("utf-8")).hexdigest()
 
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False, sort_keys=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+
+def _weight_samples(config, n_samples: int) -> int:
+    """How many output samples store the weights under ``config.save_weights`` (all of them when absent)."""
+    how = str(getattr(config, "save_weights", "all"))
+    if how == "all":
+        return n_samples
+    if how.startswith("every:"):
+        return min(n_samples, int(config.t_final // float(how.split(":", 1)[1])) + 2)
+    return 1
+
+
+def estimated_run_bytes(config) -> int:
+    """An upper estimate (bytes) of a run's files for ``config``, before any work: uncompressed samples.
+
+    K = floor(t_final / dt_out) + 1 samples of the small state, the signals and
+    the flags, the weights at the samples that store them, and
+    :data:`SMALL_FILES_BYTES` for the other files.
+    """
+    from sims.model.closed_loop import ClosedLoop
+
+    layout = ClosedLoop(config).layout
+    N = config.n_agents
+    K = int(config.t_final / config.dt_out + 1e-9) + 1
+    per_sample = layout.small_size + 9 * N + 4 * N + 1  # state, u/φ̂1/φ̂2, flags and norms, t
+    weights = _weight_samples(config, K) * N * (layout.p1 + layout.p2)
+    return 8 * (K * per_sample + weights) + SMALL_FILES_BYTES
 
 
 def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True, options=None, simulate=None) -> dict:
@@ -54,11 +82,8 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
     """
     from sims.analysis.metrics import compute_metrics
 
-    directory = Path(directory)
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"out: cannot create directory {directory}: {exc}") from exc
+    directory = check_output_dir(directory)
+    remove_manifest(directory)
     files = {"result": str(result.save(directory))}
     metrics = compute_metrics(result)
     cert = None
@@ -67,42 +92,48 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
 
         cert = _certify(result, rerun=rerun, options=options, metrics=metrics, simulate=simulate)
         files["certificate"] = str(write_json(directory / "certificate.json", cert.to_dict()))
-        md = directory / "certificate.md"
-        md.write_text(cert.markdown(), encoding="utf-8")
-        files["certificate_md"] = str(md)
-    figures = {}
-    if plots:
-        from sims.analysis import plots as _plots
-
-        if _plots.available():
-            try:
-                figures = _plots.plot_run(result, directory)
-            except Exception as exc:  # a figure must never lose the run's numbers
-                figures = {"error": f"plotting failed: {exc!r}"}
-        else:
-            figures = {"skipped": "matplotlib not installed"}
+        files["certificate_md"] = str(write_text(directory / "certificate.md", cert.markdown()))
+    figures = _write_figures(result, directory) if plots else {}
     files.update({k: v for k, v in figures.items() if k not in ("error", "skipped")})
     files["metrics"] = str(write_json(directory / "metrics.json", metrics.to_dict()))
+    verdict = cert.verdict.value if cert is not None else None
+    files["manifest"] = str(
+        write_manifest(
+            directory,
+            list(files.values()),
+            status=result.status,
+            config_sha256=config_digest(result.config),
+            verdict=verdict,
+        )
+    )
     return {
         "directory": str(directory),
         "files": files,
         "metrics": metrics.to_dict(),
         "certificate": cert.to_dict() if cert is not None else None,
-        "verdict": cert.verdict.value if cert is not None else None,
+        "verdict": verdict,
         "figures": figures,
     }
 
 
-def run_is_complete(directory) -> bool:
-    """A finished run: ``metrics.json`` exists, parses, has every Table III metric under ``caption``,
-    and the run was not interrupted (an interrupted run is resumed by running it again)."""
-    from lbgnn_sym.paper.table3 import METRICS
+def _write_figures(result, directory: Path) -> dict:
+    """The run's figures (name -> path), or why there are none (``skipped``/``error``)."""
+    from sims.analysis import plots as _plots
 
-    path = Path(directory) / "metrics.json"
+    if not _plots.available():
+        return {"skipped": "matplotlib not installed"}
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    caption = data.get("caption") if isinstance(data, dict) else None
-    complete = isinstance(caption, dict) and all(k in caption for k in METRICS) and "status" in data
-    return complete and data["status"] != "interrupted"
+        return _plots.plot_run(result, directory)
+    except Exception as exc:  # a figure must never lose the run's numbers
+        return {"error": f"plotting failed: {exc!r}"}
+
+
+def run_is_complete(directory) -> bool:
+    """A finished run: its manifest matches every file it lists, and the run was not interrupted.
+
+    An interrupted run, a folder without a manifest (also one written before
+    manifests existed) or one with a changed or missing file is not complete:
+    a resume runs it again.
+    """
+    manifest = read_manifest(directory)
+    return manifest is not None and manifest.get("status") in ("completed", "stopped")

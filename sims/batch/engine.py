@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.paper.table3 import METRICS, PAIR_ARCHS
 from sims.model.config import Gains, SimConfig
 
@@ -164,13 +165,8 @@ def format_number(x, digits: int = 4) -> str:
 
 
 def make_out_dir(out) -> Path:
-    """Create ``out`` (ValueError when impossible) and return it as a Path."""
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ValueError(f"out: cannot create directory {out}: {exc}") from exc
-    return out
+    """Create ``out`` and check it is writable (ValueError naming ``out`` otherwise); return it as a Path."""
+    return check_output_dir(out)
 
 
 # ----------------------------------------------------------------------------- expanding

@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import argparse
 import functools
-from pathlib import Path
 from typing import Any
 
 from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
 from sims.model.config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
@@ -93,10 +93,9 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
 
 def _run(args) -> Report:
     config = config_from_args(args)  # bad input raises here, before any integration
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"out: {out} exists and is not a directory")
-    from sims.analysis.outputs import write_run_outputs
+    from sims.analysis.outputs import estimated_run_bytes, write_run_outputs
+
+    out = check_output_dir(args.out, needed_bytes=estimated_run_bytes(config))  # before any integration
     from sims.solve.integrate import simulate
 
     stop = getattr(args, "stop", None)
