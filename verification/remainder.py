@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -172,7 +173,7 @@ class NormEvaluator:
         self.symbolic = net.n_params <= SYMBOLIC_MAX_PARAMS
         if self.symbolic:
             kappa, theta, phi = net.symbols
-            hess_sq = 0
+            hess_sq: ca.SX | int = 0
             for o in range(net.d_out):
                 hess_sq = hess_sq + ca.sumsqr(ca.hessian(phi[o, i], theta[:, z])[0])
             jac_sq = ca.sumsqr(ca.jacobian(phi[:, i], theta[:, z]))
@@ -205,7 +206,7 @@ def _gauss_nodes(n_panels: int = 8, order: int = 16) -> tuple[np.ndarray, np.nda
     x, w = np.polynomial.legendre.leggauss(order)
     edges = np.linspace(0.0, 1.0, n_panels + 1)
     nodes, weights = [], []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
         nodes.append(0.5 * (b - a) * x + 0.5 * (a + b))
         weights.append(0.5 * (b - a) * w)
     return np.concatenate(nodes), np.concatenate(weights)
@@ -282,7 +283,7 @@ def _ipopt_solver(net: Network, evaluator: NormEvaluator, kind: str, ball: str, 
         for sl in groups:
             g.append(ca.sumsqr(theta[sl, j]))
     obj = -(evaluator.hess_sq if kind == "hessian" else evaluator.jac_sq)
-    opts = {
+    opts: dict[str, bool | int | str] = {
         "ipopt.print_level": 0,
         "print_time": 0,
         "ipopt.sb": "yes",
@@ -424,7 +425,10 @@ def lemma_degree(arch: str, depth: int) -> int:
 
 
 def lemma_gradient_degree(arch: str, depth: int) -> int:
-    """Degree of the gradient bound in the proofs: 1 (GNN, eq. ``gnn-gradient-bound``), k (GAT, eq. ``dgat-dweights-bound``)."""
+    """Degree of the gradient bound in the proofs.
+
+    1 for the GNN (eq. ``gnn-gradient-bound``), k for the GAT (eq. ``dgat-dweights-bound``).
+    """
     return 1 if arch == "gnn" else depth
 
 
@@ -550,13 +554,18 @@ def check_degree(
     if probe:
         cex.update(probe)
         cex["replay"] = (
-            "NormEvaluator(net, i, z)(*rescale_point(net, argmax[-1]['kappa'], argmax[-1]['theta'], factor)) or attention_family_point(net, r, theta_bar, ball)"
+            "NormEvaluator(net, i, z)(*rescale_point(net, argmax[-1]['kappa'], argmax[-1]['theta'], factor)) "
+            "or attention_family_point(net, r, theta_bar, ball)"
         )
     return Check(
         name,
         Verdict.VIOLATED,
         ev,
-        reason=f"{what} grows with observed degree {slope:.2f} > claimed {claimed} (+{margin}) (last decade of ‖κ‖ ≤ {norms[-1]:.3g}, or the probe beyond it); a finite range cannot prove an asymptotic rate, but these are attained values",
+        reason=(
+            f"{what} grows with observed degree {slope:.2f} > claimed {claimed} (+{margin}) "
+            f"(last decade of ‖κ‖ ≤ {norms[-1]:.3g}, or the probe beyond it); "
+            "a finite range cannot prove an asymptotic rate, but these are attained values"
+        ),
         counterexample=cex,
     )
 
@@ -612,7 +621,7 @@ def check_gradient_constant(
         "bound_slope": bound_slope,
     }
     if argmax is not None:
-        cex["argmax"] = [a for a, h in zip(argmax, half) if h][-2:]
+        cex["argmax"] = [a for a, h in zip(argmax, half, strict=True) if h][-2:]
     return Check(
         "gradient-constant (gnn-gradient-bound)",
         Verdict.VIOLATED,
@@ -637,8 +646,7 @@ def remainder_identity(
     """
     i, z = config.node_i, config.z
     ev_worst, rows = 0.0, []
-    bound_ok, bound_rows = True, []
-    decomp = []
+    bound_rows, decomp = [], []
     evaluator = NormEvaluator(net, i, z)
     hood = net.weight_neighbourhood(i)
     for d in range(n_draws):
@@ -646,141 +654,161 @@ def remainder_identity(
         _, theta_star = _draw_point(net, rng, kappa_norm, config.theta_bar, config.ball)
         tilde = theta_star - theta_hat
         rz = node_remainder(net, kappa, theta_hat, tilde, i, nodes=[z])
-        scale = 1 + np.abs(rz["phi_star"]) + np.abs(rz["phi_hat"]) + np.abs(rz["linear"])
-        err = float(np.max(np.abs(rz["T"] - rz["T_integral"]) / scale))
+        row = _identity_row(rz, d)
+        err = row["rel_error"]
         ev_worst = max(ev_worst, err) if np.isfinite(err) else float("nan")
-        # mean-value (Lagrange) form: 2 T_m = g_m(s_m) for some s_m in [0, 1]
-        g = rz["g"]
-        inside = bool(
-            np.all((2 * rz["T"] >= g.min(axis=1) - 1e-9 * scale) & (2 * rz["T"] <= g.max(axis=1) + 1e-9 * scale))
-        )
-        rows.append(
-            {
-                "draw": d,
-                "T": rz["T"],
-                "T_integral": rz["T_integral"],
-                "rel_error": err,
-                "mean_value_form_enclosed": inside,
-            }
-        )
-        # pointwise bound with the Hessian norm along the segment
-        s, w = _gauss_nodes(4, 8)
-        hn = []
-        for si in s:
-            th = theta_hat.copy()
-            th[:, z] += si * tilde[:, z]
-            hn.append(evaluator(kappa, th)[0])
-        hn = np.array(hn)
-        integral = float(np.sum(w * (1 - s) * hn)) * float(np.sum(tilde[:, z] ** 2))
-        half_max = 0.5 * float(hn.max()) * float(np.sum(tilde[:, z] ** 2))
-        tnorm = float(np.linalg.norm(rz["T"]))
-        ok = bool(tnorm <= integral * (1 + 1e-9) + 1e-12)
-        bound_ok &= ok
-        bound_rows.append(
-            {"draw": d, "norm_T": tnorm, "integral_bound": integral, "half_max_bound": half_max, "holds": ok}
-        )
-        # eq. taylor-approx: full remainder vs sum of per-node remainders
-        full = node_remainder(net, kappa, theta_hat, tilde, i, nodes=hood)["T"]
-        parts = sum(node_remainder(net, kappa, theta_hat, tilde, i, nodes=[j])["T"] for j in hood)
-        gap = float(np.linalg.norm(full - parts))
-        decomp.append(
-            {
-                "draw": d,
-                "norm_full": float(np.linalg.norm(full)),
-                "norm_sum_of_node_terms": float(np.linalg.norm(parts)),
-                "gap": gap,
-                "rel_gap": gap / max(float(np.linalg.norm(full)), 1e-300),
-                "kappa": kappa,
-                "theta_hat": theta_hat,
-                "theta_star": theta_star,
-            }
-        )
-    checks = []
+        rows.append(row)
+        bound_rows.append(_pointwise_bound_row(evaluator, kappa, theta_hat, tilde, z, rz["T"], d))
+        decomp.append(_decomposition_row(net, kappa, theta_hat, theta_star, i, hood, d))
     ev = {
         "tol": tol,
         "max_scaled_error": ev_worst,
         "draws": rows,
         "quadrature": "composite Gauss-Legendre, 8 panels x 16 nodes",
     }
-    if not np.isfinite(ev_worst):
-        checks.append(
-            Check("remainder-identity", Verdict.INCONCLUSIVE, ev, reason="NaN in the remainder or its integral form")
-        )
-    elif ev_worst <= tol and all(r["mean_value_form_enclosed"] for r in rows):
-        checks.append(
-            Check(
-                "remainder-identity",
-                Verdict.HOLDS,
-                ev,
-                reason=f"T = ∫(1−s)θ̃ᵀ∇²φθ̃ ds to {ev_worst:.2g} (tol {tol:g}); 2T_m within the range of θ̃ᵀ∇²φ_mθ̃ on the segment",
-            )
-        )
-    else:
-        checks.append(
-            Check(
-                "remainder-identity",
-                Verdict.VIOLATED,
-                ev,
-                reason=f"scaled error {ev_worst:.3g} > {tol:g} or mean-value form not enclosed",
-                counterexample={"seed": config.seed, "draws": rows},
-            )
-        )
     bev = {"draws": bound_rows}
-    if bound_ok:
-        checks.append(
-            Check(
-                "remainder-bound-pointwise",
-                Verdict.HOLDS,
-                bev,
-                reason="‖T_z‖ ≤ ‖θ̃_z‖²∫(1−s)‖∇²φ‖_F ds ≤ ½ max‖∇²φ‖_F‖θ̃_z‖² on every draw",
-            )
-        )
-    else:
-        checks.append(
-            Check(
-                "remainder-bound-pointwise",
-                Verdict.VIOLATED,
-                bev,
-                reason="‖T_z‖ exceeds its Lagrange bound",
-                counterexample={"seed": config.seed, "draws": bound_rows},
-            )
-        )
-    worst = max(decomp, key=lambda r: r["rel_gap"])
     dev = {
         "neighbourhood": hood,
         "draws": [{k: v for k, v in r.items() if k not in ("kappa", "theta_hat", "theta_star")} for r in decomp],
         "tol": 1e-9,
     }
-    if not np.isfinite(worst["rel_gap"]):
-        checks.append(Check("taylor-approx-decomposition", Verdict.INCONCLUSIVE, dev, reason="NaN remainder"))
-    elif len(hood) == 1 or worst["rel_gap"] <= 1e-9:
-        checks.append(
-            Check(
-                "taylor-approx-decomposition",
-                Verdict.HOLDS,
-                dev,
-                reason=f"full remainder = Σ_z T_z (|N̄_i^(k-1)| = {len(hood)}; max rel. gap {worst['rel_gap']:.2g})",
-            )
-        )
-    else:
-        checks.append(
-            Check(
-                "taylor-approx-decomposition",
-                Verdict.VIOLATED,
-                dev,
-                reason=f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: relative gap up to {worst['rel_gap']:.3g}; the mixed blocks ∇_{{θ_j}}∇_{{θ_l}}φ_i (j ≠ l) are missing from eq. taylor-approx",
-                counterexample={
-                    "seed": config.seed,
-                    "i": i,
-                    "gap": worst["gap"],
-                    "norm_full": worst["norm_full"],
-                    "kappa": worst["kappa"],
-                    "theta_hat": worst["theta_hat"],
-                    "theta_star": worst["theta_star"],
-                },
-            )
-        )
+    checks = [
+        _identity_check(ev, ev_worst, rows, tol, config.seed),
+        _pointwise_bound_check(bev, bound_rows, config.seed),
+        _decomposition_check(dev, decomp, hood, i, config.seed),
+    ]
     return checks, {"identity": ev, "bound": bev, "decomposition": dev}
+
+
+def _identity_row(rz: dict, d: int) -> dict:
+    """T_z against its integral form (scaled error) and the mean-value (Lagrange) form 2T_m = g_m(s_m), s_m ∈ [0, 1]."""
+    scale = 1 + np.abs(rz["phi_star"]) + np.abs(rz["phi_hat"]) + np.abs(rz["linear"])
+    err = float(np.max(np.abs(rz["T"] - rz["T_integral"]) / scale))
+    g = rz["g"]
+    inside = bool(np.all((2 * rz["T"] >= g.min(axis=1) - 1e-9 * scale) & (2 * rz["T"] <= g.max(axis=1) + 1e-9 * scale)))
+    return {
+        "draw": d,
+        "T": rz["T"],
+        "T_integral": rz["T_integral"],
+        "rel_error": err,
+        "mean_value_form_enclosed": inside,
+    }
+
+
+def _pointwise_bound_row(
+    evaluator: NormEvaluator,
+    kappa: np.ndarray,
+    theta_hat: np.ndarray,
+    tilde: np.ndarray,
+    z: int,
+    T: np.ndarray,
+    d: int,
+) -> dict:
+    """‖T_z‖ against ‖θ̃_z‖²∫₀¹(1−s)‖∇²φ(s)‖_F ds, the Hessian norm sampled along the segment θ̂ + s e_z θ̃_z."""
+    s, w = _gauss_nodes(4, 8)
+    norms = []
+    for si in s:
+        th = theta_hat.copy()
+        th[:, z] += si * tilde[:, z]
+        norms.append(evaluator(kappa, th)[0])
+    hn = np.array(norms)
+    integral = float(np.sum(w * (1 - s) * hn)) * float(np.sum(tilde[:, z] ** 2))
+    half_max = 0.5 * float(hn.max()) * float(np.sum(tilde[:, z] ** 2))
+    tnorm = float(np.linalg.norm(T))
+    ok = bool(tnorm <= integral * (1 + 1e-9) + 1e-12)
+    return {"draw": d, "norm_T": tnorm, "integral_bound": integral, "half_max_bound": half_max, "holds": ok}
+
+
+def _decomposition_row(
+    net: Network, kappa: np.ndarray, theta_hat: np.ndarray, theta_star: np.ndarray, i: int, hood: list[int], d: int
+) -> dict:
+    """eq. taylor-approx: the full remainder (every θ_j of N̄_i^{k-1} moved) against the sum of the per-node T_j."""
+    tilde = theta_star - theta_hat
+    full = node_remainder(net, kappa, theta_hat, tilde, i, nodes=hood)["T"]
+    parts = sum(node_remainder(net, kappa, theta_hat, tilde, i, nodes=[j])["T"] for j in hood)
+    gap = float(np.linalg.norm(full - parts))
+    return {
+        "draw": d,
+        "norm_full": float(np.linalg.norm(full)),
+        "norm_sum_of_node_terms": float(np.linalg.norm(parts)),
+        "gap": gap,
+        "rel_gap": gap / max(float(np.linalg.norm(full)), 1e-300),
+        "kappa": kappa,
+        "theta_hat": theta_hat,
+        "theta_star": theta_star,
+    }
+
+
+def _identity_check(ev: dict, ev_worst: float, rows: list[dict], tol: float, seed: int) -> Check:
+    """``remainder-identity`` from the worst scaled error and the mean-value enclosure of every draw."""
+    if not np.isfinite(ev_worst):
+        return Check("remainder-identity", Verdict.INCONCLUSIVE, ev, reason="NaN in the remainder or its integral form")
+    if ev_worst <= tol and all(r["mean_value_form_enclosed"] for r in rows):
+        return Check(
+            "remainder-identity",
+            Verdict.HOLDS,
+            ev,
+            reason=(
+                f"T = ∫(1−s)θ̃ᵀ∇²φθ̃ ds to {ev_worst:.2g} (tol {tol:g}); 2T_m within the range of θ̃ᵀ∇²φ_mθ̃ on the segment"
+            ),
+        )
+    return Check(
+        "remainder-identity",
+        Verdict.VIOLATED,
+        ev,
+        reason=f"scaled error {ev_worst:.3g} > {tol:g} or mean-value form not enclosed",
+        counterexample={"seed": seed, "draws": rows},
+    )
+
+
+def _pointwise_bound_check(bev: dict, bound_rows: list[dict], seed: int) -> Check:
+    """``remainder-bound-pointwise``: the Lagrange bound on ‖T_z‖ held on every draw."""
+    if all(r["holds"] for r in bound_rows):
+        return Check(
+            "remainder-bound-pointwise",
+            Verdict.HOLDS,
+            bev,
+            reason="‖T_z‖ ≤ ‖θ̃_z‖²∫(1−s)‖∇²φ‖_F ds ≤ ½ max‖∇²φ‖_F‖θ̃_z‖² on every draw",
+        )
+    return Check(
+        "remainder-bound-pointwise",
+        Verdict.VIOLATED,
+        bev,
+        reason="‖T_z‖ exceeds its Lagrange bound",
+        counterexample={"seed": seed, "draws": bound_rows},
+    )
+
+
+def _decomposition_check(dev: dict, decomp: list[dict], hood: list[int], i: int, seed: int) -> Check:
+    """``taylor-approx-decomposition``: full remainder = Σ_z T_z up to a relative 1e-9 (always so for one node)."""
+    worst = max(decomp, key=lambda r: r["rel_gap"])
+    if not np.isfinite(worst["rel_gap"]):
+        return Check("taylor-approx-decomposition", Verdict.INCONCLUSIVE, dev, reason="NaN remainder")
+    if len(hood) == 1 or worst["rel_gap"] <= 1e-9:
+        return Check(
+            "taylor-approx-decomposition",
+            Verdict.HOLDS,
+            dev,
+            reason=f"full remainder = Σ_z T_z (|N̄_i^(k-1)| = {len(hood)}; max rel. gap {worst['rel_gap']:.2g})",
+        )
+    return Check(
+        "taylor-approx-decomposition",
+        Verdict.VIOLATED,
+        dev,
+        reason=(
+            f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: relative gap up to {worst['rel_gap']:.3g}; "
+            "the mixed blocks ∇_{θ_j}∇_{θ_l}φ_i (j ≠ l) are missing from eq. taylor-approx"
+        ),
+        counterexample={
+            "seed": seed,
+            "i": i,
+            "gap": worst["gap"],
+            "norm_full": worst["norm_full"],
+            "kappa": worst["kappa"],
+            "theta_hat": worst["theta_hat"],
+            "theta_star": worst["theta_star"],
+        },
+    )
 
 
 def _probe(net: Network, evaluator: NormEvaluator, last_level: dict, kind: str, config: RemainderConfig) -> dict:
@@ -816,8 +844,8 @@ def _with_probe(chk: Check, probe: dict) -> Check:
     if not probe:
         return chk
     reason = (
-        chk.reason
-        + f"; beyond the range (last maximiser rescaled to ‖κ‖ = {probe['probe_kappa_norms'][0]:.3g}, {probe['probe_kappa_norms'][1]:.3g}) the log-log slope is {probe['probe_slope']:.2f}"
+        chk.reason + f"; beyond the range (last maximiser rescaled to ‖κ‖ = {probe['probe_kappa_norms'][0]:.3g}, "
+        f"{probe['probe_kappa_norms'][1]:.3g}) the log-log slope is {probe['probe_slope']:.2f}"
     )
     return Check(chk.name, chk.verdict, {**chk.evidence, **probe}, reason, chk.counterexample)
 
@@ -869,13 +897,15 @@ class RemainderResult:
         c = self.config
         lemma = "lagrange-remainder-gnn" if c.arch == "gnn" else "lagrange-remainder-gat"
         lines = [
-            f"Lemma {lemma}: {c.arch.upper()} N={c.n_nodes} ({c.graph}), d_in={c.d_in}, hidden={c.hidden}, d_out={c.d_out}, "
+            f"Lemma {lemma}: {c.arch.upper()} N={c.n_nodes} ({c.graph}), d_in={c.d_in}, hidden={c.hidden}, "
+            f"d_out={c.d_out}, "
             f"θ̄={c.theta_bar:g} ({c.ball} ball), i={c.node_i}, z={c.z}"
         ]
         lines.append(f"{'‖κ‖':>10} {'sup‖∇²φ‖_F ≥':>14} {'sup‖∇φ‖_F ≥':>14}  method")
         for lv in self.levels:
             lines.append(
-                f"{lv['kappa_norm']:>10.4g} {lv['hessian']['sup_lower_estimate']:>14.5g} {lv['gradient']['sup_lower_estimate']:>14.5g}  "
+                f"{lv['kappa_norm']:>10.4g} {lv['hessian']['sup_lower_estimate']:>14.5g} "
+                f"{lv['gradient']['sup_lower_estimate']:>14.5g}  "
                 f"{lv['hessian']['method']}/{lv['gradient']['method']}"
             )
         lines.append("(sampled maxima are lower estimates of the suprema, not bounds)")
@@ -888,7 +918,7 @@ class RemainderResult:
 
 
 def default_audit_configs() -> list[RemainderConfig]:
-    """Small settings for ``lbgnn audit`` (IPOPT-capable, seconds each): GNN k=2, GAT k=2, GAT k=1.
+    """Small settings for ``lbgnn audit`` (small enough for the dense Hessian and IPOPT): GNN k=2, GAT k=2, GAT k=1.
 
     The lemmas are stated for every k; the GAT with k = 1 is where the claimed
     degree 2k = 2 fails (the attention family grows like ‖κ‖⁴).
@@ -911,16 +941,7 @@ def check_remainder(
     if not isinstance(config, RemainderConfig):
         raise ValueError(f"config: expected a RemainderConfig, got {type(config).__name__}")
     if quick:
-        from dataclasses import replace
-
-        config = replace(
-            config,
-            n_levels=min(config.n_levels, 4),
-            n_samples=min(config.n_samples, 8),
-            n_starts=min(config.n_starts, 1),
-            n_identity_draws=min(config.n_identity_draws, 2),
-            ipopt_max_iter=min(config.ipopt_max_iter, 60),
-        )
+        config = _quick(config)
     net = config.network()
     i, z = config.node_i, config.z
     evaluator = NormEvaluator(net, i, z)
@@ -932,26 +953,11 @@ def check_remainder(
         }
     rng = np.random.default_rng([config.seed, 0])
     checks, identity = remainder_identity(net, config, rng, config.n_identity_draws)
-    levels, h_vals, g_vals, h_arg, g_arg = [], [], [], [], []
-    for li, r in enumerate(config.levels()):
-        extra = []
-        if levels:
-            prev = levels[-1]
-            for kind in ("hessian", "gradient"):
-                arg = prev[kind].get("argmax")
-                if arg is not None:
-                    extra.append(rescale_point(net, arg["kappa"], arg["theta"], float(r) / prev["kappa_norm"]))
-        fam = attention_family_point(net, float(r), config.theta_bar, config.ball)
-        if fam is not None:
-            extra.append(fam)
-        res = maximise_norms(
-            net, evaluator, float(r), config, np.random.default_rng([config.seed, 1, li]), solvers, extra
-        )
-        levels.append({"level": li, "kappa_norm": float(r), **res})
-        h_vals.append(res["hessian"]["sup_lower_estimate"])
-        g_vals.append(res["gradient"]["sup_lower_estimate"])
-        h_arg.append({"kappa_norm": float(r), **res["hessian"].get("argmax", {})})
-        g_arg.append({"kappa_norm": float(r), **res["gradient"].get("argmax", {})})
+    levels = _measure_levels(net, evaluator, config, solvers)
+    h_vals = [lv["hessian"]["sup_lower_estimate"] for lv in levels]
+    g_vals = [lv["gradient"]["sup_lower_estimate"] for lv in levels]
+    h_arg = [{"kappa_norm": lv["kappa_norm"], **lv["hessian"].get("argmax", {})} for lv in levels]
+    g_arg = [{"kappa_norm": lv["kappa_norm"], **lv["gradient"].get("argmax", {})} for lv in levels]
     r = config.levels()
     lemma = "lagrange-remainder-gnn" if config.arch == "gnn" else "lagrange-remainder-gat"
     deg = lemma_degree(config.arch, config.depth)
@@ -973,8 +979,7 @@ def check_remainder(
     )
     checks.append(_with_probe(chk, probes["gradient"]))
     spb = sigma_prime_bar(net)
-    constants = {"sigma_prime_bar": spb, "lemma_degree": deg, "proof_gradient_degree": gdeg}
-    notes = []
+    constants: dict[str, Any] = {"sigma_prime_bar": spb, "lemma_degree": deg, "proof_gradient_degree": gdeg}
     if config.arch == "gnn":
         constants["g"] = [
             g_constant(l, config.theta_bar, config.n_nodes, config.hidden, spb) for l in range(config.depth)
@@ -985,30 +990,84 @@ def check_remainder(
                 r, g_vals, constants["theta_bar_g_k_minus_1"], argmax=g_arg, probe=probes["gradient"]
             )
         )
-    else:
+    notes = _notes(config, net, evaluator, ipopt_used)
+    verdict = combine(checks)
+    return RemainderResult(
+        config, verdict, checks, levels, constants, _assumptions(config, net, ipopt_used), identity, notes
+    )
+
+
+def _quick(config: RemainderConfig) -> RemainderConfig:
+    """The small budget of ``quick=True``: ≤ 4 levels, 8 draws, 1 IPOPT start of ≤ 60 iterations, 2 identity draws."""
+    from dataclasses import replace
+
+    return replace(
+        config,
+        n_levels=min(config.n_levels, 4),
+        n_samples=min(config.n_samples, 8),
+        n_starts=min(config.n_starts, 1),
+        n_identity_draws=min(config.n_identity_draws, 2),
+        ipopt_max_iter=min(config.ipopt_max_iter, 60),
+    )
+
+
+def _measure_levels(net: Network, evaluator: NormEvaluator, config: RemainderConfig, solvers) -> list[dict]:
+    """:func:`maximise_norms` at every level ‖κ‖ = r, warm-started from the previous level's maximisers rescaled
+    by :func:`rescale_point` (and, for the GAT, the :func:`attention_family_point`)."""
+    levels: list[dict] = []
+    for li, r in enumerate(config.levels()):
+        extra = []
+        if levels:
+            prev = levels[-1]
+            for kind in ("hessian", "gradient"):
+                arg = prev[kind].get("argmax")
+                if arg is not None:
+                    extra.append(rescale_point(net, arg["kappa"], arg["theta"], float(r) / prev["kappa_norm"]))
+        fam = attention_family_point(net, float(r), config.theta_bar, config.ball)
+        if fam is not None:
+            extra.append(fam)
+        res = maximise_norms(
+            net, evaluator, float(r), config, np.random.default_rng([config.seed, 1, li]), solvers, extra
+        )
+        levels.append({"level": li, "kappa_norm": float(r), **res})
+    return levels
+
+
+def _notes(config: RemainderConfig, net: Network, evaluator: NormEvaluator, ipopt_used: bool) -> list[str]:
+    """What the run could not check and how the levels were measured."""
+    notes = []
+    if config.arch != "gnn":
         notes.append("the GAT proof gives no explicit constants (only degrees), so no constant is checked for the GAT")
     if config.graph != "complete":
         notes.append("the Appendix proofs assume the complete graph; this run uses " + config.graph)
     if not evaluator.symbolic:
         notes.append(
-            f"p = {net.n_params} > {SYMBOLIC_MAX_PARAMS}: sampling only (no IPOPT), Hessians from Hessian-vector products"
+            f"p = {net.n_params} > {SYMBOLIC_MAX_PARAMS}: sampling only (no IPOPT), "
+            "Hessians from Hessian-vector products"
         )
     elif not ipopt_used:
         notes.append("IPOPT not used (disabled); sampling only")
     notes.append(
-        "for one fixed θ, ‖∇²φ‖_F is not monotone in ‖κ‖ (tanh saturates: it grows, then decays once the pre-activations are large); "
-        "the supremum over the ball is non-decreasing in r (rescale_point keeps every pre-activation and shrinks W^(0)), "
+        "for one fixed θ, ‖∇²φ‖_F is not monotone in ‖κ‖ (tanh saturates: it grows, then decays once the "
+        "pre-activations are large); "
+        "the supremum over the ball is non-decreasing in r "
+        "(rescale_point keeps every pre-activation and shrinks W^(0)), "
         "and each level is warm-started from the previous level's maximiser rescaled that way"
     )
-    assumptions = {
+    return notes
+
+
+def _assumptions(config: RemainderConfig, net: Network, ipopt_used: bool) -> dict:
+    """The weight and input sets, graph, Hessian block and solver of the run (reported with the result)."""
+    return {
         "weight_set": "‖θ_j‖ ≤ θ̄ for every node j (projection set of eqs. update-law-1/2)"
         if config.ball == "node"
         else "‖W_j^(ℓ)‖_F ≤ θ̄ and ‖a_j^(ℓ)‖ ≤ θ̄ per block (Appendix proof's assumption; contains the node ball)",
         "input_set": "‖κ‖_F = r exactly (ensemble input, d_in x N)",
         "graph": config.graph,
-        "hessian_block": f"∇²_θz φ_i with i={i}, z={z}, d_out x p x p, Frobenius norm over all components",
+        "hessian_block": (
+            f"∇²_θz φ_i with i={config.node_i}, z={config.z}, d_out x p x p, Frobenius norm over all components"
+        ),
         "ipopt": ipopt_used,
         "activation": net.activation.name,
     }
-    verdict = combine(checks)
-    return RemainderResult(config, verdict, checks, levels, constants, assumptions, identity, notes)
