@@ -163,26 +163,34 @@ def _print_report(report: Report, as_json: bool) -> None:
     sys.stdout.flush()
 
 
-def main(argv: list[str] | None = None, commands: list[Command] | None = None) -> int:
-    """Parse ``argv``, run the subcommand, print its report; returns the exit status (module docstring)."""
+def main(argv: list[str] | None = None, commands: list[Command] | None = None, *, restore_signals: bool = True) -> int:
+    """Parse ``argv``, run the subcommand, print its report; returns the exit status (module docstring).
+
+    ``restore_signals=False`` (the console script) leaves the interrupt handlers installed after the
+    work, so a late signal cannot kill the process while it exits with the status already decided.
+    """
     parser = build_parser(commands)
     args = parser.parse_args(argv)
     cmd: Command = args._command
     flag = StopFlag(immediate=not cmd.cooperative)
-    with stop_on_signals(flag) as stop:
+    with stop_on_signals(flag, restore=restore_signals) as stop:
         args.stop = stop
-        try:
-            report = cmd.run(args)
-        except ValueError as exc:
-            print(f"lbgnn {cmd.name}: error: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        except Interrupted as exc:
-            print(f"lbgnn {cmd.name}: {exc}", file=sys.stderr)
-            return exc.exit_status
-        except OSError as exc:  # a file could not be written or read after the work started (e.g. a full disk)
-            where = f" ({exc.filename})" if exc.filename else ""
-            print(f"lbgnn {cmd.name}: error: {exc.strerror or exc}{where}", file=sys.stderr)
-            return EXIT_FAILED
+        return _run_command(cmd, args, stop)
+
+
+def _run_command(cmd: Command, args: argparse.Namespace, stop: StopFlag) -> int:
+    try:
+        report = cmd.run(args)
+    except ValueError as exc:
+        print(f"lbgnn {cmd.name}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Interrupted as exc:
+        print(f"lbgnn {cmd.name}: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except OSError as exc:  # a file could not be written or read after the work started (e.g. a full disk)
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"lbgnn {cmd.name}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_FAILED
     _print_report(report, args.json)
     if stop.exit_status is not None:  # stopped by a signal: the report holds what was done
         print(f"lbgnn {cmd.name}: interrupted by {stop.signal_name}", file=sys.stderr)
@@ -190,8 +198,17 @@ def main(argv: list[str] | None = None, commands: list[Command] | None = None) -
     return report.exit_code
 
 
-def run() -> None:  # console-script entry point
-    sys.exit(main())
+def run() -> None:
+    """Console-script entry point: :func:`main`, then exit with its status; signals after the work are ignored."""
+    import signal
+
+    try:
+        code = main(restore_signals=False)
+    except Interrupted as exc:  # a second signal while the report was being printed
+        code = exc.exit_status
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
+    sys.exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover - `python -m lbgnn_sym.cli`

@@ -91,11 +91,12 @@ class StopFlag:
 
 
 @contextmanager
-def stop_on_signals(flag: StopFlag | None = None) -> Iterator[StopFlag]:
+def stop_on_signals(flag: StopFlag | None = None, *, restore: bool = True) -> Iterator[StopFlag]:
     """Install the two-stage handlers of the module docstring on SIGINT and SIGTERM; yield the flag.
 
-    The previous handlers are restored on exit. In a thread other than the
-    main thread nothing is installed (Python allows handlers only there).
+    The previous handlers are restored on exit (unless ``restore=False``). In a
+    thread other than the main thread nothing is installed (Python allows
+    handlers only there).
     """
     flag = StopFlag() if flag is None else flag
     if threading.current_thread() is not threading.main_thread():
@@ -107,5 +108,6 @@ def stop_on_signals(flag: StopFlag | None = None) -> Iterator[StopFlag]:
     try:
         yield flag
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        if restore:
+            for s, handler in previous.items():
+                signal.signal(s, handler)

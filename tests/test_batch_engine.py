@@ -60,7 +60,7 @@ def test_resume_skips_same_config_and_reruns_a_changed_one(tmp_path):
     runs = expand(TINY, [{"seed": 0}, {"seed": 1}], _name)
     calls: list = []
     first = run_batch(runs, tmp_path, settings=RunSettings(simulate=_counting_simulate(calls)))
-    assert first.counts == {"done": 2, "skipped": 0, "failed": 0} and first.executor == "sequential"
+    assert first.counts == {"done": 2, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0} and first.executor == "sequential"
     assert [c.seed for c in calls] == [0, 1]
     assert same_config(runs[0].directory(tmp_path), runs[0].config) is True
     assert same_config(runs[0].directory(tmp_path), runs[1].config) is False
@@ -105,7 +105,7 @@ def test_a_failing_run_writes_error_json_and_the_others_go_on(tmp_path, executor
     assert math.isfinite(row["e"]) and row["verdict"] == res.records[0]["verdict"]
     # restart: the failed run is the only one tried again
     again = run_batch(runs, tmp_path, executor=executor)
-    assert again.counts == {"done": 0, "skipped": 2, "failed": 1}
+    assert again.counts == {"done": 0, "skipped": 2, "failed": 1, "interrupted": 0, "cancelled": 0}
 
 
 def test_executor_kind_is_checked():
@@ -139,12 +139,12 @@ def test_reproduce_on_a_process_pool_writes_the_table(tmp_path):
     base = SimConfig.from_dict(TINY)
     kw = {"topologies": ["path"], "pairs": ["dnn+dnn", "gnn+gnn"], "base_config": base, "rerun": False, "plots": False}
     out = reproduce(tmp_path, jobs=2, **kw)
-    assert out["counts"] == {"done": 2, "skipped": 0, "failed": 0}
+    assert out["counts"] == {"done": 2, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
     assert [r["name"] for r in out["runs"]] == ["path-dnn-dnn", "path-gnn-gnn"]
     assert os.getpid() not in {r["pid"] for r in out["runs"]}  # done in worker processes
     cell = out["table"]["cells"]["path"]["gnn+gnn"]
     assert cell["available"] and math.isfinite(cell["metrics"]["e"]["ours"])
     assert (tmp_path / "table3.md").exists() and json.loads((tmp_path / "table3.json").read_text())["cells"]
     again = reproduce(tmp_path, jobs=2, **kw)
-    assert again["counts"] == {"done": 0, "skipped": 2, "failed": 0}
+    assert again["counts"] == {"done": 0, "skipped": 2, "failed": 0, "interrupted": 0, "cancelled": 0}
     assert again["table"]["cells"]["path"]["gnn+gnn"]["metrics"]["e"] == cell["metrics"]["e"]

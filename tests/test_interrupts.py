@@ -124,3 +124,75 @@ def test_a_second_signal_aborts_at_once(tmp_path):
     out = run.out
     if out.exists():  # whatever was written is whole: no temporaries
         assert not [p.name for p in out.iterdir() if ".tmp" in p.name]
+
+
+BATCH_RUN = """
+[run]
+n_agents = 4
+hidden_gnn = [4, 3]
+phi1 = "gnn"
+phi2 = "gnn"
+chunk_time = 0.2
+t_final = 300.0
+"""
+
+
+def _lbgnn(*args: str) -> list[str]:
+    return [sys.executable, "-m", "lbgnn_sym.cli", *args]
+
+
+def _interrupt_after(cmd: list[str], seconds: float, signum: int) -> tuple[subprocess.CompletedProcess, float]:
+    """Run ``cmd``, send ``signum`` after ``seconds``; returns the finished process and the seconds it took to exit."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(seconds)
+    assert proc.poll() is None, "the command ended before the signal; make the runs longer"
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=60)
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err), time.monotonic() - sent
+
+
+def test_reproduce_stops_on_sigint_keeps_what_finished_and_resumes(tmp_path):
+    from sims.solve.result import SimResult
+
+    spec = tmp_path / "run.toml"
+    spec.write_text(BATCH_RUN)
+    out = tmp_path / "t3"
+    args = ["reproduce", "--config", str(spec), "--topologies", "path,ring,star", "--pairs", "gnn+gnn"]
+    cmd = _lbgnn(*args, "--jobs", "2", "--no-rerun", "--no-plots", "--out", str(out))
+    done, took = _interrupt_after(cmd, 4.0, signal.SIGINT)
+    assert done.returncode == 130, done.stderr[-2000:]
+    assert took < 10.0
+    assert "2 interrupted, 1 not started" in done.stdout and "Traceback" not in done.stderr
+    assert (out / "table3.md").exists() and (out / "table3.json").exists()
+    stopped = [d for d in out.iterdir() if d.is_dir()]
+    assert len(stopped) == 2
+    for d in stopped:
+        assert SimResult.load(d).status == "interrupted"
+        assert not [p.name for p in d.iterdir() if p.name.startswith(".lbgnn-tmp-")]
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 1, again.stderr[-2000:]  # completed, certificates violated (not holds)
+    assert "3 run, 0 already complete, 0 failed" in again.stdout
+    assert all(SimResult.load(out / d).status == "completed" for d in ("path-gnn-gnn", "ring-gnn-gnn", "star-gnn-gnn"))
+
+
+def test_sweep_stops_on_sigterm(tmp_path):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(BATCH_RUN.replace("[run]", "[base]") + "\n[grid]\nseed = [0, 1, 2]\n")
+    out = tmp_path / "sw"
+    done, took = _interrupt_after(
+        _lbgnn("sweep", "--spec", str(spec), "--out", str(out), "--sequential"), 4.0, signal.SIGTERM
+    )
+    assert done.returncode == 143, done.stderr[-2000:]
+    assert took < 10.0
+    assert "1 interrupted, 2 not started" in done.stdout
+    assert (out / "results.csv").exists() and (out / "summary.md").exists()
+
+
+def test_audit_stops_on_sigterm_with_the_finished_sections(tmp_path):
+    done, took = _interrupt_after(_lbgnn("audit", "--out", str(tmp_path / "a")), 2.0, signal.SIGTERM)
+    assert done.returncode == 143, done.stderr[-2000:]
+    assert took < 10.0
+    assert "stopped by SIGTERM" in done.stdout
+    report = (tmp_path / "a" / "report.md").read_text()
+    assert "interrupted by SIGTERM" in report

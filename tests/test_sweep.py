@@ -119,7 +119,7 @@ def _final_states(out, rows):
 
 def test_sequential_sweep_records_failure_and_restart_skips(tmp_path, capsys):
     seq = run_sweep(SPEC, tmp_path, use_dask=False)
-    assert seq["counts"] == {"done": 4, "skipped": 0, "failed": 1}
+    assert seq["counts"] == {"done": 4, "skipped": 0, "failed": 1, "interrupted": 0, "cancelled": 0}
     failed = [r for r in seq["rows"] if r["state"] == "failed"][0]
     assert "two hidden layers" in failed["error"]
     assert json.loads((tmp_path / failed["name"] / "error.json").read_text())["ok"] is False
@@ -132,7 +132,13 @@ def test_sequential_sweep_records_failure_and_restart_skips(tmp_path, capsys):
     assert (tmp_path / "results.csv").read_text().count("\n") == 6
     assert (tmp_path / "summary.md").exists() and json.loads((tmp_path / "summary.json").read_text())["configurations"]
     again = run_sweep(SPEC, tmp_path, use_dask=False)
-    assert again["counts"] == {"done": 0, "skipped": 4, "failed": 1}  # the failed run is retried (and fails again)
+    assert again["counts"] == {
+        "done": 0,
+        "skipped": 4,
+        "failed": 1,
+        "interrupted": 0,
+        "cancelled": 0,
+    }  # the failed run is retried (and fails again)
     assert [r["e"] for r in again["rows"][:4]] == [r["e"] for r in seq["rows"][:4]]
 
 
@@ -143,9 +149,8 @@ def test_finished_run_with_other_config_is_an_error(tmp_path):
     res = run_sweep(spec, tmp_path, use_dask=False)
     name = res["rows"][0]["name"]
     # plant a different stored configuration under the same name
-    from sims.solve.integrate import simulate
-
     from sims.analysis.outputs import write_run_outputs
+    from sims.solve.integrate import simulate
 
     other = simulate(SimConfig.from_dict({**TINY, "seed": 5}), progress=False)
     write_run_outputs(other, tmp_path / name, certify=False, plots=False)  # a whole, finished run of another config
@@ -175,7 +180,7 @@ def test_two_worker_local_cluster_equals_sequential_bit_for_bit(tmp_path):
     seq = run_sweep(SPEC, seq_dir, use_dask=False)
     par = run_sweep(SPEC, dask_dir, workers=2)
     assert par["executor"] == "dask LocalCluster(2 workers)"
-    assert par["counts"] == {"done": 4, "skipped": 0, "failed": 1}
+    assert par["counts"] == {"done": 4, "skipped": 0, "failed": 1, "interrupted": 0, "cancelled": 0}
     for a, b in zip(seq["rows"], par["rows"], strict=True):
         assert a["name"] == b["name"] and a["state"] == b["state"] and a["verdict"] == b["verdict"]
         for k in ("e", "edot", "phi1_0_10", "phi2_0_10", "u"):
@@ -186,7 +191,7 @@ def test_two_worker_local_cluster_equals_sequential_bit_for_bit(tmp_path):
         for x, y in zip(fs[name], fp[name], strict=True):
             np.testing.assert_array_equal(x, y)
     again = run_sweep(SPEC, dask_dir, workers=2)
-    assert again["counts"] == {"done": 0, "skipped": 4, "failed": 1}
+    assert again["counts"] == {"done": 0, "skipped": 4, "failed": 1, "interrupted": 0, "cancelled": 0}
 
 
 def test_cli_sweep_json(tmp_path):
@@ -212,9 +217,12 @@ def test_cli_sweep_json(tmp_path):
         text=True,
         timeout=120,
     )
-    assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
-    assert data["counts"] == {"done": 1, "skipped": 0, "failed": 0} and data["executor"] == "sequential"
+    counts = {"done": 1, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
+    assert data["counts"] == counts and data["executor"] == "sequential"
+    # one exit-status rule: the run completed, but its certificate is not "holds", so the sweep exits 1
+    assert data["completed"] is True and data["verdict"] in ("violated", "inconclusive")
+    assert p.returncode == 1, p.stderr
     bad = tmp_path / "b.toml"
     bad.write_text("[grid]\nsede = [0]\n")
     p = subprocess.run(

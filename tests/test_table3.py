@@ -103,7 +103,7 @@ def test_reproduce_is_resumable_and_records_failures(tmp_path):
         plots=False,
         simulate=_fast_simulate(calls),
     )
-    assert out["counts"] == {"done": 5, "skipped": 0, "failed": 1}
+    assert out["counts"] == {"done": 5, "skipped": 0, "failed": 1, "interrupted": 0, "cancelled": 0}
     assert len(calls) == 6
     err = json.loads((tmp_path / "star-gat-gnn" / "error.json").read_text())
     assert "planted failure" in err["error"]
@@ -128,7 +128,7 @@ def test_reproduce_is_resumable_and_records_failures(tmp_path):
         simulate=_fast_simulate(calls),
     )
     assert calls == [("star", "gat", "gnn", base.rtol)]
-    assert out["counts"] == {"done": 0, "skipped": 5, "failed": 1}
+    assert out["counts"] == {"done": 0, "skipped": 5, "failed": 1, "interrupted": 0, "cancelled": 0}
     # a finished run with another configuration is not silently reused
     with pytest.raises(ValueError, match="different configuration"):
         reproduce(

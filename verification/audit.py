@@ -21,6 +21,7 @@ checks contradict.
 from __future__ import annotations
 
 import json
+import signal
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -29,6 +30,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from lbgnn_sym.files import check_output_dir, write_text
+from lbgnn_sym.interrupts import Interrupted, StopFlag
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
@@ -328,13 +330,23 @@ class AuditReport:
 
 
 def run_audit(
-    *, quick: bool = True, L: float | None = None, only: tuple[str, ...] | None = None, progress: bool | None = None
+    *,
+    quick: bool = True,
+    L: float | None = None,
+    only: tuple[str, ...] | None = None,
+    progress: bool | None = None,
+    stop: StopFlag | None = None,
 ) -> AuditReport:
     """Run the sections (all, or those named in ``only``) and collect them.
 
     ``quick`` keeps the search budgets small (``quick=False``: exhaustive
     searches, more graphs); a section that raises is reported
-    ``inconclusive`` with the error.
+    ``inconclusive`` with the error. An interrupt
+    (:class:`lbgnn_sym.interrupts.Interrupted`) during a section marks it
+    ``inconclusive`` and ends the audit with the sections finished so far;
+    ``settings["interrupted"]`` names the signal. ``stop``: the command's flag; a section during
+    which a stop was requested (a library such as IPOPT may catch the interrupt and return early)
+    gets an ``inconclusive`` check saying so, and the audit ends after it.
     """
     keys = [k for k, _ in SECTIONS]
     if only is not None:
@@ -342,27 +354,37 @@ def run_audit(
         if bad:
             raise ValueError(f"only: unknown sections {bad}; expected some of {keys}")
     chosen = [(k, fn) for k, fn in SECTIONS if only is None or k in only]
-    sections = []
+    sections: list[Section] = []
+    interrupted = None
     with Progress(len(chosen), "audit", unit=" sections", enabled=progress) as bar:
         for n, (key, fn) in enumerate(chosen):
             start = time.perf_counter()
             try:
-                sec = fn(quick, L)
-            except Exception as exc:  # noqa: BLE001 - a failing section is reported, never skipped
-                sec = Section(
-                    key,
-                    key,
-                    [
-                        Check(
-                            f"{key}-ran",
-                            Verdict.INCONCLUSIVE,
-                            {"error": repr(exc)},
-                            reason=f"the section failed: {exc!r}",
-                        )
-                    ],
-                    traceback.format_exc(),
-                )
+                sec = _run_section(key, fn, quick, L)
+            except Interrupted as exc:  # keep the finished sections; the report says where it stopped
+                interrupted = signal.Signals(exc.signum).name
+                sec = _failed_section(key, f"interrupted by {interrupted} before the section finished", "")
+            if interrupted is None and stop is not None and stop.requested:
+                interrupted = stop.signal_name
+                reason = f"interrupted by {interrupted} during the section: its numbers may be cut short"
+                sec.checks.append(Check(f"{key}-interrupted", Verdict.INCONCLUSIVE, {}, reason=reason))
             sec.runtime_s = time.perf_counter() - start
             sections.append(sec)
             bar.update(n + 1, key)
-    return AuditReport(sections, {"quick": quick, "L": L, "sections": [k for k, _ in chosen]})
+            if interrupted:
+                break
+    settings = {"quick": quick, "L": L, "sections": [k for k, _ in chosen], "interrupted": interrupted}
+    return AuditReport(sections, settings)
+
+
+def _run_section(key: str, fn, quick: bool, L: float | None) -> Section:
+    """One section; an exception becomes an ``inconclusive`` check with the error (never a skipped section)."""
+    try:
+        return fn(quick, L)
+    except Exception as exc:  # noqa: BLE001 - a failing section is reported, never skipped
+        return _failed_section(key, f"the section failed: {exc!r}", traceback.format_exc(), repr(exc))
+
+
+def _failed_section(key: str, reason: str, text: str, error: str | None = None) -> Section:
+    evidence = {"error": error} if error else {}
+    return Section(key, key, [Check(f"{key}-ran", Verdict.INCONCLUSIVE, evidence, reason=reason)], text)

@@ -30,6 +30,7 @@ tighter-tolerance rerun).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -38,12 +39,13 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from lbgnn_sym.files import check_output_dir
+from lbgnn_sym.interrupts import StopFlag
 from lbgnn_sym.paper.table3 import METRICS, PAIR_ARCHS
 from sims.model.config import Gains, SimConfig
 
@@ -51,6 +53,8 @@ if TYPE_CHECKING:
     from sims.analysis.certify import CertifyOptions
 
 __all__ = [
+    "batch_outcome",
+    "counts_text",
     "RunSpec",
     "RunSettings",
     "Executor",
@@ -136,15 +140,17 @@ class Executor:
 
 @dataclass
 class BatchResult:
-    """``records``: one dict per run in the order given (``name``, ``state`` = done/skipped/failed, and
-    :func:`execute_run`'s fields or a skip ``reason``); ``executor``: where the runs went."""
+    """``records``: one dict per run in the order given (``name``, ``state`` = done, skipped, failed,
+    interrupted or cancelled, and :func:`execute_run`'s fields or a skip ``reason``); ``executor``: where
+    the runs went."""
 
     records: list[dict] = field(default_factory=list)
     executor: str = "none needed"
 
     @property
     def counts(self) -> dict:
-        return {k: sum(1 for r in self.records if r["state"] == k) for k in ("done", "skipped", "failed")}
+        states = ("done", "skipped", "failed", "interrupted", "cancelled")
+        return {k: sum(1 for r in self.records if r["state"] == k) for k in states}
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -340,6 +346,21 @@ def worker_loop_cache() -> LoopCache:
     return LoopCache()
 
 
+@functools.lru_cache(maxsize=1)
+def worker_stop_flag() -> StopFlag:
+    """The :class:`~lbgnn_sym.interrupts.StopFlag` of this worker process (set by :func:`_init_worker`'s handlers)."""
+    return StopFlag()
+
+
+def _init_worker() -> None:
+    """Process-pool initializer: SIGINT/SIGTERM stop the worker's current run at its next chunk."""
+    import signal
+
+    flag = worker_stop_flag()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, flag._handler)
+
+
 def execute_run(
     name: str,
     config_dict: dict,
@@ -348,11 +369,14 @@ def execute_run(
     plots: bool = False,
     options: CertifyOptions | None = None,
     simulate: Callable | None = None,
+    stop: StopFlag | None = None,
 ) -> dict:
     """Do one run like ``lbgnn simulate`` and write its files into ``out/name``; never raises.
 
     Module-level and taking plain data so that a process pool or Dask can send it to a worker.
     ``simulate`` replaces :func:`sims.solve.integrate.simulate` (then no :class:`LoopCache`).
+    ``stop`` (default: this worker's :func:`worker_stop_flag`) ends the run at its next chunk with
+    ``status = "interrupted"``; its partial files are written and the certificate's rerun skipped.
     Returns ``{"name", "ok": True, "status", "verdict", "wall_time_s", "build_time_s",
     "loops_reused", "pid"}`` or, on failure, ``{"name", "ok": False, "error", "traceback",
     "wall_time_s"}`` (also written to ``error.json``; times in s).
@@ -360,6 +384,9 @@ def execute_run(
     from sims.analysis.outputs import write_json, write_run_outputs
 
     directory = Path(out) / name
+    stop = worker_stop_flag() if stop is None else stop
+    if stop.requested:  # a run handed to this worker after the stop: do not start it
+        return {"name": name, "ok": False, "cancelled": True}
     t0 = time.perf_counter()
     cache = worker_loop_cache()
     reused0 = cache.reused
@@ -368,8 +395,9 @@ def execute_run(
         if simulate is None:
             from sims.solve.integrate import simulate as _simulate
 
-            simulate = functools.partial(_simulate, backend_factory=cache.make)
+            simulate = functools.partial(_simulate, backend_factory=cache.make, stop=stop)
         result = simulate(cfg, progress=False)
+        rerun = rerun and result.status != "interrupted"
         outputs = write_run_outputs(
             result, directory, certify=True, plots=plots, rerun=rerun, options=options, simulate=simulate
         )
@@ -418,8 +446,14 @@ class _Recorder:
 
     def __call__(self, info: dict) -> None:
         ok = bool(info.get("ok"))
-        self.records[info["name"]] = {**info, "state": "done" if ok else "failed"}
-        self.failed += 0 if ok else 1
+        if info.get("cancelled"):
+            state = "cancelled"
+        elif info.get("status") == "interrupted":
+            state = "interrupted"
+        else:
+            state = "done" if ok else "failed"
+        self.records[info["name"]] = {**info, "state": state}
+        self.failed += 1 if state == "failed" else 0
         done = len(self.records)
         self.bar.update(done, extra=f"done {done - self.failed}, failed {self.failed}, remaining {self.total - done}")
 
@@ -429,22 +463,47 @@ def _args(run: RunSpec, out: Path, settings: RunSettings) -> tuple[str, dict, st
     return run.name, run.config.to_dict(), str(out), settings.rerun, settings.plots, settings.options
 
 
-def _run_sequential(todo: list[RunSpec], out: Path, settings: RunSettings, record: _Recorder) -> str:
+def _run_sequential(todo: list[RunSpec], out: Path, settings: RunSettings, record: _Recorder, stop: StopFlag) -> str:
     for r in todo:
-        record(execute_run(*_args(r, out, settings), simulate=settings.simulate))
+        if stop.requested:
+            break
+        record(execute_run(*_args(r, out, settings), simulate=settings.simulate, stop=stop))
     return "sequential"
 
 
-def _run_processes(todo: list[RunSpec], out: Path, settings: RunSettings, workers: int, record: _Recorder) -> str:
+def _run_processes(
+    todo: list[RunSpec], out: Path, settings: RunSettings, workers: int, record: _Recorder, stop: StopFlag
+) -> str:
+    """A local process pool; on a stop, queued runs are cancelled and the workers' current runs stopped."""
     n = min(workers, len(todo))
-    with ProcessPoolExecutor(max_workers=n) as pool:
+    with ProcessPoolExecutor(max_workers=n, initializer=_init_worker) as pool:
         futures = {pool.submit(execute_run, *_args(r, out, settings)): r for r in todo}
-        for fut in as_completed(futures):
-            try:
-                record(fut.result())
-            except Exception as exc:  # the worker process itself died
-                record(_worker_failed(futures[fut].name, exc))
+        pending = set(futures)
+        forwarded = False
+        while pending:
+            done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for fut in done:
+                if fut.cancelled():
+                    continue
+                try:
+                    record(fut.result())
+                except Exception as exc:  # the worker process itself died
+                    record(_worker_failed(futures[fut].name, exc))
+            if stop.requested and not forwarded:
+                for fut in pending:
+                    fut.cancel()
+                _signal_workers(pool, stop.signum)
+                forwarded = True
     return f"process pool ({n} workers)"
+
+
+def _signal_workers(pool: ProcessPoolExecutor, signum: int | None) -> None:
+    """Send ``signum`` to the pool's live worker processes (their handlers stop the current run)."""
+    # ProcessPoolExecutor has no public list of its workers; _processes maps pid -> Process
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        if proc.is_alive() and proc.pid is not None and signum is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signum)
 
 
 def _dask_client(scheduler: str | None, workers: int, timeout_s: float = 20.0):
@@ -463,7 +522,13 @@ def _dask_client(scheduler: str | None, workers: int, timeout_s: float = 20.0):
 
 
 def _run_dask(
-    todo: list[RunSpec], out: Path, settings: RunSettings, executor: Executor, record: _Recorder, label: str
+    todo: list[RunSpec],
+    out: Path,
+    settings: RunSettings,
+    executor: Executor,
+    record: _Recorder,
+    label: str,
+    stop: StopFlag,
 ) -> str:
     client = _dask_client(executor.scheduler, executor.workers, executor.scheduler_timeout_s)
     if client is None:
@@ -471,7 +536,7 @@ def _run_dask(
             f"lbgnn {label}: dask.distributed is not installed (pip install .[sweep]); running sequentially",
             file=sys.stderr,
         )
-        return _run_sequential(todo, out, settings, record)
+        return _run_sequential(todo, out, settings, record, stop)
     from dask.distributed import as_completed as dask_completed
 
     cl, cluster = client
@@ -483,6 +548,9 @@ def _run_dask(
                 record(fut.result())
             except Exception as exc:  # the worker itself died
                 record(_worker_failed(futures[fut].name, exc))
+            if stop.requested:  # cancel the rest; runs in flight are recorded interrupted by run_batch
+                cl.cancel(list(futures))
+                break
     finally:
         cl.close()
         if cluster is not None:
@@ -498,18 +566,22 @@ def run_batch(
     executor: Executor | None = None,
     label: str = "batch",
     progress: bool | None = None,
+    stop: StopFlag | None = None,
 ) -> BatchResult:
     """Do every run of ``runs`` that :func:`plan_runs` does not skip, into ``out`` (which must exist).
 
     ``settings`` default ``RunSettings()``, ``executor`` default sequential; a ``settings.simulate``
     forces sequential (a replaced simulate need not be picklable). ``label`` names the progress bar
     (on stderr; ``progress=None``: when stderr is a terminal). ValueError from :func:`plan_runs`
-    or for an unreachable scheduler.
+    or for an unreachable scheduler. ``stop``: once requested no further run starts, runs in flight
+    end ``interrupted`` (their partial files are kept and redone on resume) and runs not started are
+    recorded ``cancelled``.
     """
     from lbgnn_sym.progress import Progress
 
     settings = settings or RunSettings()
     executor = executor or Executor()
+    stop = StopFlag() if stop is None else stop
     out = Path(out)
     records, todo = plan_runs(runs, out)
     where = "none needed"
@@ -519,16 +591,42 @@ def run_batch(
         if not todo:
             pass
         elif kind == "dask":
-            where = _run_dask(todo, out, settings, executor, record, label)
+            where = _run_dask(todo, out, settings, executor, record, label, stop)
         elif kind == "processes" and executor.workers > 1 and len(todo) > 1:
-            where = _run_processes(todo, out, settings, executor.workers, record)
+            where = _run_processes(todo, out, settings, executor.workers, record, stop)
         else:
-            where = _run_sequential(todo, out, settings, record)
+            where = _run_sequential(todo, out, settings, record, stop)
     records.update(record.records)
+    for r in todo:  # not finished: stopped in flight (dask) or never started
+        if r.name not in records:
+            state = "interrupted" if r.directory(out).exists() else "cancelled"
+            records[r.name] = {"name": r.name, "state": state, "ok": False}
     return BatchResult([records[r.name] for r in runs], where)
 
 
 # ----------------------------------------------------------------------------- reading results
+
+
+def counts_text(counts: dict) -> str:
+    """``"3 run, 2 already complete, 0 failed"``, with the interrupted and not-started runs when there are any."""
+    text = f"{counts['done']} run, {counts['skipped']} already complete, {counts['failed']} failed"
+    if counts.get("interrupted") or counts.get("cancelled"):
+        text += f", {counts.get('interrupted', 0)} interrupted, {counts.get('cancelled', 0)} not started"
+    return text
+
+
+def batch_outcome(verdicts: Iterable, statuses: Iterable, states: Iterable[str]) -> tuple[str, bool]:
+    """``(verdict, completed)`` of a batch: the runs' certificate verdicts, run statuses and batch states.
+
+    ``verdict``: :func:`lbgnn_sym.verdict.combine` of the certificates (a run without one, e.g. failed
+    or interrupted, counts as ``inconclusive``); ``completed``: every run is done or skipped and ran to
+    its horizon (status ``completed``).
+    """
+    from lbgnn_sym.verdict import combine
+
+    verdict = combine([v or "inconclusive" for v in verdicts]).value
+    completed = all(st in ("done", "skipped") for st in states) and all(s == "completed" for s in statuses)
+    return verdict, completed
 
 
 def _read_json(path: Path) -> Any:

@@ -104,6 +104,7 @@ def reproduce(
     simulate=None,
     progress=None,
     options=None,
+    stop=None,
 ) -> dict:
     """Do every missing run of Table III into ``out`` and write the comparison table.
 
@@ -118,10 +119,12 @@ def reproduce(
     simulate : replaces :func:`sims.solve.integrate.simulate` (tests; forces ``jobs=1``)
     progress : progress bar on stderr (None: when stderr is a terminal)
     options : :class:`sims.analysis.certify.CertifyOptions` for every certificate (L, q̄0, q̄̇0, c_ζ, thresholds)
+    stop : :class:`lbgnn_sym.interrupts.StopFlag`; once requested no run starts, runs in flight end
+        interrupted, and the table is written for what finished
 
     Returns
     -------
-    dict with ``runs`` (per run: ``name``, ``state`` = "done"/"skipped"/"failed", ...),
+    dict with ``runs`` (per run: ``name``, ``state`` = "done"/"skipped"/"failed"/"interrupted"/"cancelled", ...),
     ``table`` (:func:`collect_table`), ``files``, ``counts``.
     """
     from lbgnn_sym._validation import check_int
@@ -136,6 +139,7 @@ def reproduce(
         executor=Executor("processes", workers=jobs),
         label="reproduce Table III",
         progress=progress,
+        stop=stop,
     )
     table = collect_table(out, runs)
     return {

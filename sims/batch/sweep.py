@@ -193,6 +193,7 @@ def run_sweep(
     progress: bool | None = None,
     use_dask: bool = True,
     scheduler_timeout_s: float = 20.0,
+    stop=None,
 ) -> dict:
     """Run every missing run of ``spec`` into ``out`` and write the results table and summary.
 
@@ -210,6 +211,8 @@ def run_sweep(
     progress : progress bar on stderr (None: when stderr is a terminal)
     use_dask : False runs sequentially in this process (also the fallback without dask)
     scheduler_timeout_s : how long to try to connect to ``scheduler`` before a ValueError
+    stop : :class:`lbgnn_sym.interrupts.StopFlag`; once requested no run starts, runs in flight end
+        interrupted, and the results and summary are written for what finished
 
     Returns
     -------
@@ -232,6 +235,7 @@ def run_sweep(
         executor=Executor(kind, workers=workers, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout_s),
         label="sweep",
         progress=progress,
+        stop=stop,
     )
     rows = [collect_row(out, r, rec["state"], rec) for r, rec in zip(runs, batch.records, strict=True)]
     summary = summarize(runs, rows)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.cli import Command, Report, exit_status
 
 __all__ = ["COMMANDS", "REPRODUCE", "add_certify_arguments", "certify_options_from_args"]
 
@@ -64,6 +64,7 @@ def certify_options_from_args(args):
 
 
 def _run(args) -> Report:
+    from sims.batch.engine import batch_outcome, counts_text
     from sims.batch.reproduce import reproduce
     from sims.model.config import SimConfig
 
@@ -90,11 +91,10 @@ def _run(args) -> Report:
         rerun=not args.no_rerun,
         plots=not args.no_plots,
         options=certify_options_from_args(args),
+        stop=getattr(args, "stop", None),
     )
     c = out["counts"]
-    lines = [
-        f"reproduce Table III into {out['out']}: {c['done']} run, {c['skipped']} already complete, {c['failed']} failed"
-    ]
+    lines = [f"reproduce Table III into {out['out']}: {counts_text(c)}"]
     for r in out["runs"]:
         if r["state"] == "failed":
             lines.append(f"  FAILED {r['name']}: {r.get('error')}")
@@ -108,11 +108,18 @@ def _run(args) -> Report:
             )
     lines.append(out["table"]["improvement_finding"])
     lines.append("files: " + ", ".join(f"{k} {v}" for k, v in out["files"].items()))
-    code = EXIT_OK if c["failed"] == 0 else EXIT_FAILED
+    cells = [e for blk in out["table"]["cells"].values() for e in blk.values()]
+    verdict, completed = batch_outcome(
+        (e.get("verdict") for e in cells), (e.get("status") for e in cells), (r["state"] for r in out["runs"])
+    )
+    lines.append(
+        f"overall verdict: {verdict} (certificates of every run{'' if completed else '; not every run completed'})"
+    )
     data = {"out": out["out"], "counts": c, "runs": out["runs"], "files": out["files"], "table": out["table"]}
+    data.update(verdict=verdict, completed=completed)
     for r in data["runs"]:
         r.pop("traceback", None)
-    return Report("\n".join(lines), data, code)
+    return Report("\n".join(lines), data, exit_status(verdict, completed=completed))
 
 
 REPRODUCE = Command(
@@ -121,5 +128,6 @@ REPRODUCE = Command(
     _configure,
     _run,
     order=61,
+    cooperative=True,
 )
 COMMANDS = [REPRODUCE]

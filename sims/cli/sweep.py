@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.cli import Command, Report, exit_status
 
 __all__ = ["COMMANDS", "SWEEP"]
 
@@ -36,6 +36,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args) -> Report:
+    from sims.batch.engine import batch_outcome, counts_text
     from sims.batch.sweep import run_sweep
 
     from .reproduce import certify_options_from_args
@@ -49,11 +50,16 @@ def _run(args) -> Report:
         plots=args.plots,
         options=certify_options_from_args(args),
         use_dask=not args.sequential,
+        stop=getattr(args, "stop", None),
     )
     c = out["counts"]
+    rows = out["rows"]
+    verdict, completed = batch_outcome(
+        (r["verdict"] for r in rows), (r["status"] for r in rows), (r["state"] for r in rows)
+    )
     lines = [
-        f"sweep into {out['out']} ({out['executor']}, {out['wall_time_s']:.1f} s): {c['done']} run, "
-        f"{c['skipped']} already complete, {c['failed']} failed"
+        f"sweep into {out['out']} ({out['executor']}, {out['wall_time_s']:.1f} s): {counts_text(c)}",
+        f"overall verdict: {verdict} (certificates of every run{'' if completed else '; not every run completed'})",
     ]
     for r in out["rows"]:
         if r["state"] == "failed":
@@ -68,7 +74,8 @@ def _run(args) -> Report:
             lines.append("    " + cfg["improvement_e_over_dnn"]["finding"])
     lines.append("files: " + ", ".join(out["files"].values()))
     data = {k: out[k] for k in ("out", "counts", "executor", "wall_time_s", "rows", "summary", "files")}
-    return Report("\n".join(lines), data, EXIT_OK if c["failed"] == 0 else EXIT_FAILED)
+    data.update(verdict=verdict, completed=completed)
+    return Report("\n".join(lines), data, exit_status(verdict, completed=completed))
 
 
 SWEEP = Command(
@@ -78,5 +85,6 @@ SWEEP = Command(
     _configure,
     _run,
     order=62,
+    cooperative=True,
 )
 COMMANDS = [SWEEP]

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym.files import check_output_dir
 
 from ..audit import SECTIONS, run_audit
 
@@ -23,7 +24,8 @@ def _run(args) -> Report:
     only = None if args.only is None else tuple(s.strip() for s in args.only.split(",") if s.strip())
     if args.L is not None and not args.L >= 0:
         raise ValueError(f"L: expected a non-negative Lipschitz constant, got {args.L}")
-    report = run_audit(quick=not args.full, L=args.L, only=only)
+    check_output_dir(args.out)  # writable, before the work
+    report = run_audit(quick=not args.full, L=args.L, only=only, stop=getattr(args, "stop", None))
     md, js = report.write(args.out)
     counts = report.counts()
     lines = [
@@ -32,10 +34,12 @@ def _run(args) -> Report:
     ]
     for s in report.sections:
         lines.append(f"  [{s.verdict.value:>12}] {s.title}  ({len(s.checks)} checks, {s.runtime_s:.1f} s)")
+    if report.settings.get("interrupted"):
+        lines.append(f"  stopped by {report.settings['interrupted']}: the report holds the sections finished before")
     lines.append(f"report: {md}  and  {js}")
     data = report.to_dict()
     data["files"] = {"markdown": str(md), "json": str(js)}
-    return Report("\n".join(lines), data, EXIT_OK if report.verdict.value == "holds" else EXIT_FAILED)
+    return Report("\n".join(lines), data, exit_status(report.verdict))
 
 
 AUDIT = Command(
