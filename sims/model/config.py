@@ -18,7 +18,16 @@ from lbgnn_sym.networks import ARCHITECTURES
 from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.paper.setting import Gains, default_pinned
 
-__all__ = ["Gains", "SimConfig", "default_pinned", "INTERACTIONS", "METHODS", "RHS_FORMULATIONS"]
+__all__ = [
+    "Gains",
+    "SimConfig",
+    "default_pinned",
+    "INTERACTIONS",
+    "METHODS",
+    "RHS_FORMULATIONS",
+    "SAVE_WEIGHTS_DEFAULT",
+    "parse_save_weights",
+]
 
 INTERACTIONS = ("regularized", "paper")
 # Integrators (see sims.solve.integrate): CVODES Adams with functional iteration
@@ -28,6 +37,42 @@ METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
 # sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (default), per-agent local
 # kernels mapped in an MX Function, the same compiled with gcc and cached.
 RHS_FORMULATIONS = ("monolithic", "local", "local-compiled")
+# Which output samples keep the weights θ̂1, θ̂2 (see SimConfig.save_weights); the final state's are always kept.
+SAVE_WEIGHTS_DEFAULT = "every:1"
+
+
+def parse_save_weights(spec) -> tuple[str, float | None]:
+    """``(kind, seconds)`` of a ``save_weights`` value; ``ValueError`` naming ``save_weights`` when it is not one.
+
+    ``"all"`` → ``("all", None)``; ``"every:S"`` (S > 0 seconds, finite) →
+    ``("every", S)``; ``"final"`` and ``"none"`` → ``("final", None)``.
+    """
+    expected = "expected 'all', 'every:SECONDS' (SECONDS > 0), 'final' or 'none'"
+    if not isinstance(spec, str):
+        raise ValueError(f"save_weights: {expected}, got {spec!r}")
+    text = spec.strip().lower()
+    if text == "all":
+        return "all", None
+    if text in ("final", "none"):
+        return "final", None
+    kind, sep, value = text.partition(":")
+    if kind == "every" and sep:
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = math.nan
+        if math.isfinite(seconds) and seconds > 0:
+            return "every", seconds
+    raise ValueError(f"save_weights: {expected}, got {spec!r}")
+
+
+def _canonical_save_weights(spec: str) -> str:
+    """The normal form of a valid ``save_weights`` value: lower case, ``every:1`` for ``every:1.0``."""
+    kind, seconds = parse_save_weights(spec)
+    if kind != "every":
+        return spec.strip().lower()
+    assert seconds is not None
+    return f"every:{int(seconds)}" if seconds.is_integer() else f"every:{seconds!r}"
 
 
 @dataclass(frozen=True)
@@ -95,6 +140,17 @@ class SimConfig:
         Simulated seconds per integrator call (the progress bar updates and a
         failure keeps everything up to the failing chunk, then the chunk is
         replayed interval by interval to keep all samples before the failure).
+    save_weights
+        Which output samples of ``result.npz`` keep the weights θ̂1, θ̂2 (every
+        other array is kept at every sample, the weight norms ‖θ̂1,i‖, ‖θ̂2,i‖
+        included): ``"all"`` every sample; ``"every:SECONDS"`` the samples at
+        the multiples 0, S, 2S, … of S = SECONDS (the output sample nearest to
+        each multiple when S is not a multiple of ``dt_out``; every sample when
+        S ≤ ``dt_out``); ``"final"`` or ``"none"`` no sample but the last. The
+        last sample's weights are always kept (the certificate compares final
+        states). Default ``"every:1"``; stored in normal form (``"every:1.0"``
+        becomes ``"every:1"``) and, like ``rhs``, omitted from :meth:`to_dict`
+        when it is the default.
     """
 
     topology: str = "path"
@@ -125,6 +181,7 @@ class SimConfig:
     rk_substeps: int = 4
     chunk_time: float = 1.0
     rhs: str = "monolithic"
+    save_weights: str = SAVE_WEIGHTS_DEFAULT
 
     n_dim = paper.N_DIM  # the paper's f and h are 3-D
 
@@ -169,6 +226,7 @@ class SimConfig:
         if self.rhs not in RHS_FORMULATIONS:
             raise ValueError(f"rhs: expected one of {', '.join(RHS_FORMULATIONS)}, got {self.rhs!r}")
         check_int(self.seed, "seed", minimum=0)
+        object.__setattr__(self, "save_weights", _canonical_save_weights(self.save_weights))
         if self.dt_out > self.t_final:
             raise ValueError(f"dt_out: expected at most t_final = {self.t_final}, got {self.dt_out}")
         if self.interaction not in INTERACTIONS:
@@ -213,6 +271,8 @@ class SimConfig:
         d["pinned"] = list(self.pinned_agents)
         if d["rhs"] == "monolithic":  # the default: keep stored configurations comparable (see ``rhs``)
             del d["rhs"]
+        if d["save_weights"] == SAVE_WEIGHTS_DEFAULT:  # likewise: configurations stored before it compare equal
+            del d["save_weights"]
         return d
 
     def to_json(self) -> str:
