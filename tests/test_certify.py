@@ -76,6 +76,8 @@ def test_stopped_run_is_violated():
                 "phi1",
                 "phi2",
                 "projection_active",
+                "t_weights",
+                "theta_norm",
             )
         },
         status="stopped",

@@ -11,14 +11,19 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     every Table III metric (caption quantity) may move by at most
     ``metric_rtol`` = 1 % relative (with an absolute floor ``metric_atol``
     for metrics near 0), and the final state (every array of the state at
-    the last sample) by at most ``state_rtol`` = 1 % of max(1, its size).
+    the last sample, the weights included: every run stores the last
+    sample's weights) by at most ``state_rtol`` = 1 % of max(1, its size).
     ``rerun=False``: ``inconclusive`` ("not run").
 ``finite-states``
-    Every stored array is finite at every output time.
+    Every stored array is finite at every time it is stored at: the states,
+    signals and weight norms ‖θ̂_{y,i}‖ at every output time, the weights at
+    their own sample times ``t_weights``.
 ``projection-bound``
     ‖θ̂_{y,i}(t)‖ ≤ θ̄ for y = 1, 2, every agent and output time (eq.
-    ``proj`` keeps the weights in the ball), with a slack of ``1e-6·θ̄`` for
-    integration error; when the projection was active is reported.
+    ``proj`` keeps the weights in the ball), from the stored norms
+    ``theta_norm`` (kept at every output time whatever weights are stored),
+    with a slack of ``1e-6·θ̄`` for integration error; when the projection
+    was active is reported.
 ``singularity-distance``
     min over neighbouring pairs and output times of |y_i − y_j|, the
     distance to the singularity of the paper's h_x. With the literal model
@@ -89,7 +94,9 @@ CERTIFIED_MEANS = (
 )
 
 _STATE_ARRAYS = ("q", "qd", "qhat0", "qhat0d", "q0", "q0d", "theta1", "theta2")
-_ALL_ARRAYS = _STATE_ARRAYS + ("u", "phi1", "phi2")
+#: Arrays stored at the weight sample times ``t_weights`` (every other array: at every output time ``t``).
+_WEIGHT_ARRAYS = ("theta1", "theta2")
+_ALL_ARRAYS = _STATE_ARRAYS + ("u", "phi1", "phi2", "theta_norm")
 
 
 @dataclass(frozen=True)
@@ -221,9 +228,18 @@ def check_run_completed(result) -> Check:
     )
 
 
+def _sample_times(result, name: str) -> np.ndarray:
+    """The times (s) of the rows of array ``name``: ``t_weights`` for the weights, else ``t``."""
+    if name in _WEIGHT_ARRAYS:
+        tw = getattr(result, "t_weights", None)
+        if tw is not None:
+            return np.asarray(tw, dtype=float)
+    return _arr(result, "t")
+
+
 def check_finite(result) -> Check:
     t = _arr(result, "t")
-    first = None
+    first: dict[str, Any] | None = None
     counts = {}
     for name in _ALL_ARRAYS:
         a = _arr(result, name)
@@ -231,16 +247,22 @@ def check_finite(result) -> Check:
         n_bad = int(bad.sum())
         counts[name] = n_bad
         if n_bad:
-            k = int(np.flatnonzero(bad.any(axis=1))[0])
+            row = int(np.flatnonzero(bad.any(axis=1))[0])
+            when = float(_sample_times(result, name)[row])
+            k = int(np.searchsorted(t, when))  # the output sample at that time
             if first is None or k < first["index"]:
-                first = {"array": name, "index": k, "t": _time_at(t, k)}
-    ev = {"non_finite_entries": counts, "n_samples": int(t.size)}
+                first = {"array": name, "index": k, "t": when}
+    n_w = int(_sample_times(result, "theta1").size)
+    ev = {"non_finite_entries": counts, "n_samples": int(t.size), "n_weight_samples": n_w}
     if first is None:
         return Check(
             "finite-states",
             Verdict.HOLDS,
             ev,
-            reason=f"all {len(_ALL_ARRAYS)} arrays finite at all {t.size} output times",
+            reason=(
+                f"all {len(_ALL_ARRAYS)} arrays finite at all {t.size} output times "
+                f"(the weights at the {n_w} times they are stored at)"
+            ),
         )
     return Check(
         "finite-states",
@@ -252,13 +274,14 @@ def check_finite(result) -> Check:
 
 
 def check_projection(result, slack: float = 1e-6) -> Check:
+    """``projection-bound``: max over output times and agents of the stored ‖θ̂_{y,i}‖ against θ̄ (+ slack·θ̄)."""
     t = _arr(result, "t")
     theta_bar = float(result.config.theta_bar)
     ev: dict[str, Any] = {"theta_bar": theta_bar, "slack": slack * theta_bar}
     worst: dict[str, Any] | None = None
-    for y, name in ((1, "theta1"), (2, "theta2")):
-        th = _arr(result, name)
-        norms = np.linalg.norm(th, axis=2)  # (K, N)
+    all_norms = _arr(result, "theta_norm")  # (K, N, 2), every output time
+    for y in (1, 2):
+        norms = all_norms[..., y - 1]  # (K, N)
         if not np.all(np.isfinite(norms)):
             k_bad = int(np.flatnonzero(~np.isfinite(norms).all(axis=1))[0])
             return Check(

@@ -6,7 +6,12 @@
 * ``q``, ``qd``, ``qhat0``, ``qhat0d``, ``u`` (K, N, 3): agent positions (m),
   velocities (m/s), observer states q̂0,i, q̂̇0,i, control inputs u_i (m/s²);
 * ``q0``, ``q0d`` (K, 3): the target's position and velocity;
-* ``theta1`` (K, N, p1), ``theta2`` (K, N, p2): θ̂1,i, θ̂2,i;
+* ``theta_norm`` (K, N, 2): the weight norms ‖θ̂1,i‖ (``[..., 0]``) and
+  ‖θ̂2,i‖ (``[..., 1]``) at every output sample;
+* ``t_weights`` (Kw,) the output times (s) whose weights are stored, a
+  subset of ``t`` that always ends with ``t[-1]`` (which samples:
+  ``SimConfig.save_weights``);
+* ``theta1`` (Kw, N, p1), ``theta2`` (Kw, N, p2): θ̂1,i, θ̂2,i at ``t_weights``;
 * ``adjacency`` (N, N), ``b`` (N,);
 * ``config``: a JSON string with every parameter of :class:`SimConfig`, the
   seed and the package versions (key ``"versions"``);
@@ -17,6 +22,10 @@ and in addition ``phi1``, ``phi2`` (K, N, 3) the network outputs φ̂1,i,
 ("completed", "stopped" by a numerical failure, or "interrupted" by a
 signal), ``message`` and ``stats`` (JSON string). A stopped or interrupted
 run holds the samples up to the last one computed.
+
+Files written before the weight storage option (no ``t_weights``, weights at
+every sample) load with ``t_weights = t`` and ``theta_norm`` computed from the
+weights.
 """
 
 from __future__ import annotations
@@ -31,9 +40,11 @@ import numpy as np
 from lbgnn_sym.verdict import jsonable as _jsonable
 from sims.model.config import SimConfig
 
-__all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "package_versions"]
+__all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "WEIGHT_FIELDS", "package_versions"]
 
 STATUSES = ("completed", "stopped", "interrupted")
+#: The arrays of result.npz that files written before the weight storage option lack.
+WEIGHT_FIELDS = ("t_weights", "theta_norm")
 ARRAY_FIELDS = (
     "t",
     "q",
@@ -50,6 +61,7 @@ ARRAY_FIELDS = (
     "projection_active",
     "adjacency",
     "b",
+    *WEIGHT_FIELDS,
 )
 
 
@@ -75,7 +87,9 @@ def package_versions() -> dict:
 class SimResult:
     """One run: the sampled trajectory, the signals along it, and how the run went.
 
-    See the module docstring for shapes and units. ``stats`` holds at least
+    See the module docstring for shapes and units. ``t_weights`` and
+    ``theta_norm`` may be omitted when the weights are given at every sample
+    (then ``t_weights = t`` and the norms are computed from them). ``stats`` holds at least
     ``wall_time_s``, ``build_time_s``, ``n_steps``, ``n_rhs``, ``method``,
     ``rtol``, ``atol``, ``t_stop``; :func:`sims.solve.integrate.simulate` adds the
     integrator statistics and the monitors of the target and the interaction.
@@ -101,12 +115,15 @@ class SimResult:
     message: str
     stats: dict = field(default_factory=dict)
     versions: dict = field(default_factory=package_versions)
+    t_weights: np.ndarray | None = None
+    theta_norm: np.ndarray | None = None
 
     def __post_init__(self):
         if self.status not in STATUSES:
             raise ValueError(f"status: expected one of {STATUSES}, got {self.status!r}")
         K = len(self.t)
         N = self.config.n_agents
+        self._check_weights(K, N)
         expect = {
             "q": (K, N, 3),
             "qd": (K, N, 3),
@@ -125,10 +142,39 @@ class SimResult:
             arr = np.asarray(getattr(self, name))
             if arr.shape != shape:
                 raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+
+    def _check_weights(self, K: int, N: int) -> None:
+        """Validate (and fill in, when omitted) ``t_weights``, ``theta1``, ``theta2`` and ``theta_norm``."""
+        t = np.asarray(self.t, dtype=float)
+        if self.t_weights is None:
+            self.t_weights = t
+        tw = np.asarray(self.t_weights, dtype=float)
+        Kw = tw.shape[0] if tw.ndim == 1 else -1
+        if tw.ndim != 1 or (K and not Kw) or Kw > K:
+            raise ValueError(f"t_weights: expected shape (Kw,) with 1 ≤ Kw ≤ K = {K}, got {tw.shape}")
+        if Kw and (np.any(np.diff(tw) <= 0) or tw[-1] != t[-1] or not np.all(np.isin(tw, t))):
+            raise ValueError(
+                "t_weights: expected increasing output times from t that end with the last one "
+                f"(t[-1] = {t[-1]:g} s; the final weights are always stored), got {tw[:3]}…{tw[-3:]}"
+            )
         for name in ("theta1", "theta2"):
             arr = np.asarray(getattr(self, name))
-            if arr.ndim != 3 or arr.shape[:2] != (K, N):
-                raise ValueError(f"{name}: expected shape ({K}, {N}, p), got {arr.shape}")
+            if arr.ndim != 3 or arr.shape[:2] != (Kw, N):
+                raise ValueError(f"{name}: expected shape ({Kw}, {N}, p) (one row per t_weights), got {arr.shape}")
+        if self.theta_norm is None:
+            if Kw != K:
+                raise ValueError("theta_norm: required when the weights are not stored at every sample")
+            self.theta_norm = self._norms_from_weights()
+        shape = np.asarray(self.theta_norm).shape
+        if shape != (K, N, 2):
+            raise ValueError(f"theta_norm: expected shape {(K, N, 2)}, got {shape}")
+
+    def _norms_from_weights(self) -> np.ndarray:
+        """‖θ̂1,i‖, ‖θ̂2,i‖ at the weight samples, (Kw, N, 2): the same arithmetic as the run's recorder."""
+        return np.stack(
+            [np.linalg.norm(np.asarray(getattr(self, name), dtype=float), axis=2) for name in ("theta1", "theta2")],
+            axis=-1,
+        )
 
     # ------------------------------------------------------------ derived
     @property
@@ -140,6 +186,11 @@ class SimResult:
     def ed(self) -> np.ndarray:
         """ė_i = q̇0 − q̇_i, (K, N, 3)."""
         return self.q0d[:, None, :] - self.qd
+
+    @property
+    def weight_index(self) -> np.ndarray:
+        """Indices into ``t`` of the weight samples ``t_weights``, (Kw,) int."""
+        return np.searchsorted(np.asarray(self.t, dtype=float), np.asarray(self.t_weights, dtype=float))
 
     @property
     def completed(self) -> bool:
@@ -176,7 +227,12 @@ class SimResult:
 
     @classmethod
     def load(cls, path) -> SimResult:
-        """Read a ``result.npz`` written by :meth:`save` (a directory means ``directory/result.npz``)."""
+        """Read a ``result.npz`` written by :meth:`save` (a directory means ``directory/result.npz``).
+
+        Files without ``t_weights`` and ``theta_norm`` (written before the
+        weight storage option, weights at every sample) load with
+        ``t_weights = t`` and the norms computed from the weights.
+        """
         path = Path(path)
         if path.is_dir():
             path = path / "result.npz"
@@ -185,12 +241,13 @@ class SimResult:
         except (OSError, ValueError) as exc:
             raise ValueError(f"path: cannot read {path}: {exc}") from exc
         with data:
-            missing = [k for k in (*ARRAY_FIELDS, "config", "status", "message", "stats") if k not in data.files]
+            required = [k for k in ARRAY_FIELDS if k not in WEIGHT_FIELDS]
+            missing = [k for k in (*required, "config", "status", "message", "stats") if k not in data.files]
             if missing:
                 raise ValueError(f"path: {path} is not a result.npz of sims (missing {missing})")
             cfg = json.loads(str(data["config"]))
             versions = cfg.pop("versions", {})
-            arrays = {k: np.array(data[k]) for k in ARRAY_FIELDS}
+            arrays = {k: np.array(data[k]) for k in ARRAY_FIELDS if k in data.files}
             return cls(
                 config=SimConfig.from_dict(cfg),
                 status=str(data["status"]),
