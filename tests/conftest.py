@@ -10,7 +10,7 @@ from lbgnn_sym.graph import as_adjacency, named_graph
 def random_connected_graph(n: int, seed: int) -> np.ndarray:
     """A connected graph on n nodes from a seeded networkx generator."""
     rng = np.random.default_rng(seed)
-    for attempt in range(100):
+    for _attempt in range(100):
         g = nx.gnp_random_graph(n, float(rng.uniform(0.3, 0.7)), seed=int(rng.integers(1 << 30)))
         if nx.is_connected(g):
             return as_adjacency(g)

@@ -60,7 +60,8 @@ def test_resume_skips_same_config_and_reruns_a_changed_one(tmp_path):
     runs = expand(TINY, [{"seed": 0}, {"seed": 1}], _name)
     calls: list = []
     first = run_batch(runs, tmp_path, settings=RunSettings(simulate=_counting_simulate(calls)))
-    assert first.counts == {"done": 2, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0} and first.executor == "sequential"
+    assert first.counts == {"done": 2, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
+    assert first.executor == "sequential"
     assert [c.seed for c in calls] == [0, 1]
     assert same_config(runs[0].directory(tmp_path), runs[0].config) is True
     assert same_config(runs[0].directory(tmp_path), runs[1].config) is False

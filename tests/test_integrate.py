@@ -5,6 +5,7 @@ import pytest
 
 from lbgnn_sym.cli import EXIT_BAD_INPUT, main
 from sims.cli.simulate import SIMULATE
+from sims.model.closed_loop import ClosedLoop
 from sims.model.config import Gains, SimConfig
 from sims.solve.integrate import output_grid, simulate
 
@@ -43,6 +44,77 @@ def test_short_run_completes_with_finite_states(short_run):
         k4 = f(Q + h * k3)
         Q = Q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     assert np.allclose(Q[:3], r.q0[-1], atol=1e-5)
+
+
+def _stepper(config):
+    from sims.solve.adapter import ChunkStepper
+    from sims.solve.integrate import default_backend
+
+    backend = default_backend(config)
+    per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
+    return ChunkStepper.for_backend(backend, config, per_chunk), backend.model.initial_state()
+
+
+def test_stepper_hands_every_sample_over_once_in_order():
+    cfg = SimConfig(t_final=0.5, dt_out=0.05, chunk_time=0.2, save_weights="all", **SMALL)
+    stepper, x0 = _stepper(cfg)
+    blocks, progress = [], []
+    outcome = stepper.run(x0, 10, lambda first, block: blocks.append((first, block.copy())), progress.append)
+    assert outcome.done == 10 and outcome.failure is None and not outcome.interrupted
+    assert [(f, b.shape[0]) for f, b in blocks] == [(1, 4), (5, 4), (9, 2)] and progress == [4, 8, 10]
+    X = np.concatenate([x0[None]] + [b for _, b in blocks])
+    ref = simulate(cfg, progress=False)  # the same samples as the run stores them
+    np.testing.assert_array_equal(outcome.last, X[-1])
+    parts = ClosedLoop(cfg).layout.split(X)
+    for name in ("q", "qd", "q0", "theta1", "theta2"):
+        np.testing.assert_array_equal(parts[name], getattr(ref, name), err_msg=name)
+
+
+def test_stepper_replays_a_failed_chunk_interval_by_interval():
+    cfg = SimConfig(t_final=0.5, dt_out=0.05, chunk_time=0.2, **SMALL)
+    stepper, x0 = _stepper(cfg)
+    advance, failed = stepper._advance, []
+
+    def flaky(m, x):  # the second chunk fails once, as a CVODES error would
+        if m > 1 and len(failed) == 1 and not failed[0]:
+            failed[0] = True
+            return None, "CV_PLANTED"
+        if m > 1 and not failed:
+            failed.append(False)
+        return advance(m, x)
+
+    stepper._advance = flaky
+    firsts = []
+    outcome = stepper.run(x0, 10, lambda first, block: firsts.append((first, block.shape[0])), lambda done: None)
+    assert failed == [True] and outcome.done == 10 and outcome.failure is None  # the replay went through
+    assert firsts == [(1, 4), (5, 1), (6, 1), (7, 1), (8, 1), (9, 2)]
+
+    calls = []
+
+    def broken(m, x):  # a failure the replay cannot get past: every sample before it is kept
+        calls.append(m)
+        return advance(m, x) if len(calls) == 1 else (None, "CV_PLANTED")
+
+    stepper._advance = broken
+    firsts.clear()
+    outcome = stepper.run(x0, 10, lambda first, block: firsts.append((first, block.shape[0])), lambda done: None)
+    assert outcome.failure == "CV_PLANTED" and outcome.done == 4 and firsts == [(1, 4)] and calls == [4, 4, 1]
+
+
+def test_stepper_stops_at_the_next_chunk_when_asked():
+    from lbgnn_sym.interrupts import StopFlag
+
+    cfg = SimConfig(t_final=0.5, dt_out=0.05, chunk_time=0.2, **SMALL)
+    stepper, x0 = _stepper(cfg)
+    stepper.stop = StopFlag()
+    seen = []
+
+    def consume(first, block):
+        seen.append((first, block.shape[0]))
+        stepper.stop.request()  # a signal arrives while the first chunk is being stored
+
+    outcome = stepper.run(x0, 10, consume, lambda done: None)
+    assert outcome.interrupted and outcome.failure is None and outcome.done == 4 and seen == [(1, 4)]
 
 
 def test_rk4_converges_to_the_cvodes_solution():
@@ -142,5 +214,6 @@ def test_default_60_s_run_completes():
     r = simulate(SimConfig(), progress=False)
     assert r.status == "completed", r.message
     assert len(r.t) == 6001 and np.all(np.isfinite(r.theta1)) and np.all(np.isfinite(r.theta2))
+    assert r.theta1.shape[0] == 61 and np.all(np.isfinite(r.theta_norm))  # the default every:1
     assert r.stats["max_theta1_norm"] <= r.config.theta_bar and r.stats["max_theta2_norm"] <= r.config.theta_bar
     assert r.stats["max_norm_q0"] > 500  # the printed f drives the target far away (Assumption target-bound fails)

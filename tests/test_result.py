@@ -30,8 +30,12 @@ def test_npz_round_trip(tiny_run, tmp_path):
         cfg = json.loads(str(raw["config"]))
     assert cfg["seed"] == 0 and cfg["gains"]["k1"] == 6.5 and "casadi" in cfg["versions"]
     # docs/conventions.md keys are all present
-    for key in ("t", "q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2", "adjacency", "b", "config"):
+    keys = ("t", "q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "theta1", "theta2", "adjacency", "b", "config")
+    for key in (*keys, "t_weights", "theta_norm"):
         assert key in np.load(path).files
+    # the default keeps the weights at 0 s and at the last sample (0.1 s), their norms at every sample
+    np.testing.assert_allclose(back.t_weights, [0.0, 0.1])
+    assert back.theta1.shape[0] == 2 and back.theta_norm.shape == (3, 3, 2)
 
 
 def test_bad_shapes_and_files_raise(tiny_run, tmp_path):

@@ -15,9 +15,10 @@ integrator either
   times the calls, and supplies exact JVPs from the backend's ``jvp_source``.
 
 :class:`ChunkStepper` integrates a run chunk by chunk on numpy buffers
-(:class:`lbgnn_sym.fast_call.BufferedFunction`) and, when a chunk fails,
-replays it one output interval at a time so that every sample before the
-failure is kept.
+(:class:`lbgnn_sym.fast_call.BufferedFunction`), hands each finished block of
+samples to a consumer (so no array of the whole run is needed here) and, when
+a chunk fails, replays it one output interval at a time so that every sample
+before the failure is handed over.
 """
 
 from __future__ import annotations
@@ -36,7 +37,16 @@ from lbgnn_sym.interrupts import Interrupted, StopFlag
 
 from .methods import Method, method_for
 
-__all__ = ["OdeCallback", "VectorField", "make_integrator", "rk4_integrator", "IntegratorStats", "ChunkStepper"]
+__all__ = [
+    "OdeCallback",
+    "VectorField",
+    "make_integrator",
+    "rk4_integrator",
+    "IntegratorStats",
+    "ChunkStepper",
+    "ChunkOutcome",
+    "BlockConsumer",
+]
 
 
 class OdeCallback(ca.Callback):
@@ -216,22 +226,29 @@ def integrator_flag(exc: Exception) -> str:
     return found[-1] if found else str(exc).strip().splitlines()[-1][:200]
 
 
+#: ``consume(first, block)``: ``block`` (m, size) holds the states of output samples first … first + m − 1.
+BlockConsumer = Callable[[int, np.ndarray], None]
+
+
 @dataclass
 class ChunkOutcome:
-    """What :meth:`ChunkStepper.run` reached: samples ``done`` (filled rows 0…done), the failure if any,
-    and whether a stop was requested (then ``failure`` is None: an interrupt is never a numerical failure)."""
+    """What :meth:`ChunkStepper.run` reached: samples ``done`` (samples 1…done were handed over), the failure if
+    any, whether a stop was requested (then ``failure`` is None: an interrupt is never a numerical failure), and
+    ``last``, the state (size,) at sample ``done`` (x0 when nothing was integrated)."""
 
     done: int
     failure: str | None
     interrupted: bool = False
+    last: np.ndarray | None = None
 
 
 class ChunkStepper:
-    """Integrates into a preallocated ``(K, size)`` sample array, ``per_chunk`` output intervals per call.
+    """Integrates a run ``per_chunk`` output intervals per call and hands each finished block of samples on.
 
     ``field``: the :class:`VectorField`; ``config``: the run's configuration;
     ``stop``: checked before every chunk (and by the callback inside one).
     Integrators are built once per chunk length and called on numpy buffers.
+    The stepper holds one chunk of samples at a time, never the whole run.
     """
 
     def __init__(self, field: VectorField, config, per_chunk: int, stop: StopFlag | None = None):
@@ -259,7 +276,7 @@ class ChunkStepper:
         return self._callers[m]
 
     def _advance(self, m: int, x: np.ndarray) -> tuple[np.ndarray | None, str | None]:
-        """The next ``m`` samples after ``x`` as ``(size, m)``, or ``(None, failure)``."""
+        """The next ``m`` samples after ``x`` as ``(m, size)`` (a C-contiguous view), or ``(None, failure)``."""
         try:
             xf = self.caller(m)(x)[0].reshape(self.size, m, order="F")
         except RuntimeError as exc:
@@ -268,45 +285,53 @@ class ChunkStepper:
         self.stats.add(self.caller(m))
         if not np.all(np.isfinite(xf)):
             return None, "non-finite state"
-        return xf, None
+        return xf.T, None
 
-    def run(self, X: np.ndarray, on_progress: Callable[[int], None]) -> ChunkOutcome:
-        """Fill ``X[1:]`` from ``X[0]``; on a failed chunk replay it interval by interval, then stop.
+    def run(
+        self, x0: np.ndarray, n_total: int, consume: BlockConsumer, on_progress: Callable[[int], None]
+    ) -> ChunkOutcome:
+        """Integrate ``n_total`` output intervals from ``x0`` (sample 0), handing every finished block to ``consume``.
 
-        ``on_progress(done)`` is called after every chunk (and after a replay).
+        ``consume(first, block)`` receives the samples first … first + m − 1 as
+        ``block`` (m, size), in order and each once: a whole chunk, or one
+        interval at a time while a failed chunk is replayed from its start (so
+        every sample before the failure is handed over); then the run stops.
+        ``x0`` itself is not handed over. ``on_progress(done)`` is called after
+        every chunk (and after a replay). When a stop is requested, a chunk
+        that came back whole is still handed over, a chunk it aborted is not.
         """
-        n_total = X.shape[0] - 1
         done = 0
+        x = np.array(x0, dtype=float, copy=True)
         while done < n_total:
             if self.stop_requested:
-                return ChunkOutcome(done, None, interrupted=True)
+                return ChunkOutcome(done, None, interrupted=True, last=x)
             m = min(self.per_chunk, n_total - done)
-            xf, failure = self._advance(m, X[done])
+            block, failure = self._advance(m, x)
             if self.stop_requested:  # the chunk was aborted by the stop, or finished as it came: keep what is whole
-                if xf is not None:
-                    X[done + 1 : done + 1 + m] = xf.T
-                    done += m
+                if block is not None:
+                    consume(done + 1, block)
+                    done, x = done + m, block[-1].copy()
                 on_progress(done)
-                return ChunkOutcome(done, None, interrupted=True)
-            if xf is not None:
-                X[done + 1 : done + 1 + m] = xf.T
-                done += m
+                return ChunkOutcome(done, None, interrupted=True, last=x)
+            if block is not None:
+                consume(done + 1, block)
+                done, x = done + m, block[-1].copy()
                 on_progress(done)
                 continue
-            done, failure = self._replay(X, done, m)
+            done, x, failure = self._replay(x, done, m, consume)
             on_progress(done)
             if failure is not None:
-                return ChunkOutcome(done, failure)
-        return ChunkOutcome(done, None)
+                return ChunkOutcome(done, failure, last=x)
+        return ChunkOutcome(done, None, last=x)
 
-    def _replay(self, X: np.ndarray, done: int, m: int) -> tuple[int, str | None]:
-        """Integrate one output interval at a time over a failed chunk; returns (done, failure or None)."""
+    def _replay(self, x: np.ndarray, done: int, m: int, consume: BlockConsumer) -> tuple[int, np.ndarray, str | None]:
+        """Integrate one output interval at a time over a failed chunk; returns (done, its state, failure or None)."""
         for _ in range(m):
-            x_next, failure = self._advance(1, X[done])
+            block, failure = self._advance(1, x)
             if self.stop_requested:
-                return done, None
-            if x_next is None:
-                return done, failure
-            X[done + 1] = x_next.reshape(-1)
-            done += 1
-        return done, None  # the replay succeeded where the chunk failed (e.g. a restart helped)
+                return done, x, None
+            if block is None:
+                return done, x, failure
+            consume(done + 1, block)
+            done, x = done + 1, block[-1].copy()
+        return done, x, None  # the replay succeeded where the chunk failed (e.g. a restart helped)

@@ -5,8 +5,16 @@
 simulated seconds (:class:`sims.solve.adapter.ChunkStepper`: each chunk one
 CasADi integrator call whose grid is the output samples inside the chunk),
 updates a progress bar (:class:`lbgnn_sym.progress.Progress`: simulated time
-and rate) after every chunk, evaluates u, Φ̂1, Φ̂2 and the projection flags at
-the samples, and returns a :class:`~sims.solve.result.SimResult`.
+and rate) after every chunk, and returns a :class:`~sims.solve.result.SimResult`.
+
+Storage (:class:`RunRecorder`): each finished block of samples is reduced as
+it arrives. The backend's ``signals`` give u, Φ̂1, Φ̂2 and the projection flags
+of the block; the small state (q, q̇, q̂0, q̂̇0, q0, q̇0), the signals and the
+weight norms ‖θ̂1,i‖, ‖θ̂2,i‖ are stored at every output sample, the weights
+θ̂1, θ̂2 only at the samples of ``config.save_weights`` (:func:`weight_grid`)
+and at the last sample. So memory holds one chunk of full states plus the
+stored arrays, never every weight at every sample (unless
+``save_weights="all"`` asks for that).
 
 Failure handling: when a chunk fails (an integrator error, e.g. too much work
 or repeated error-test failures near the literal interaction's singularity)
@@ -34,12 +42,15 @@ from lbgnn_sym.paper.dynamics import level_neighbours
 from lbgnn_sym.progress import Progress
 from sims.backends import Backend, make_backend
 from sims.model.closed_loop import ClosedLoop
-from sims.model.config import SimConfig
+from sims.model.config import SimConfig, parse_save_weights
 
 from .adapter import ChunkOutcome, ChunkStepper
 from .result import SimResult
 
-__all__ = ["simulate", "output_grid", "default_backend"]
+__all__ = ["simulate", "output_grid", "weight_grid", "default_backend", "RunRecorder"]
+
+_SMALL_NAMES = ("q", "qd", "qhat0", "qhat0d", "q0", "q0d")
+_SIGNAL_KEYS = ("u", "phi1", "phi2", "projection_active")
 
 
 def default_backend(config: SimConfig) -> Backend:
@@ -51,6 +62,127 @@ def output_grid(config: SimConfig) -> np.ndarray:
     """Output times 0, dt_out, …, K dt_out with K = floor(t_final / dt_out) (s)."""
     n = int(math.floor(config.t_final / config.dt_out + 1e-9))
     return config.dt_out * np.arange(n + 1)
+
+
+def weight_grid(config: SimConfig, n_samples: int) -> np.ndarray:
+    """Indices (ascending, int) of the output samples 0 … n_samples − 1 whose weights ``config.save_weights`` keeps.
+
+    ``all``: every sample; ``every:S``: the sample nearest to each multiple
+    j·S s (j = 0, 1, …) of the output grid t_k = k·dt_out, i.e. k = round(j·S /
+    dt_out), each once; ``final``/``none``: none. The last sample of a run is
+    kept in addition, whatever this grid says (:class:`RunRecorder`).
+    """
+    kind, seconds = parse_save_weights(config.save_weights)
+    if kind == "all":
+        return np.arange(n_samples)
+    if kind == "final" or n_samples == 0:
+        return np.zeros(0, dtype=int)
+    assert seconds is not None
+    ratio = seconds / config.dt_out  # output intervals per multiple of S
+    n_multiples = int(math.floor((n_samples - 1) / ratio + 0.5 + 1e-9)) + 1
+    idx = np.floor(np.arange(n_multiples) * ratio + 0.5 + 1e-9).astype(int)
+    return np.unique(idx[idx < n_samples])
+
+
+class RunRecorder:
+    """The stored arrays of one run, filled block by block as the integrator hands samples over.
+
+    ``backend``: the run's :class:`~sims.backends.Backend` (its ``signals`` are
+    evaluated on every block); ``n_samples``: K, the output samples of the
+    grid (sample 0 is x0, given to :meth:`start`); ``weight_index``: the
+    samples whose weights are kept (:func:`weight_grid`).
+
+    Arrays, at every sample k < K: ``small`` (K, 12N + 6) the state before the
+    weights, ``signals`` u, phi1, phi2 (K, N, 3) and projection_active
+    (K, N, 2) bool, ``theta_norm`` (K, N, 2) the Euclidean norms ‖θ̂1,i‖
+    (``[..., 0]``) and ‖θ̂2,i‖ (``[..., 1]``); ``theta1`` (Kw + 1, N, p1) and
+    ``theta2`` (Kw + 1, N, p2) the weights of the grid's samples, with one row
+    to spare for the last sample. Only the last sample's full state is kept
+    besides (``last``). ``signals_time_s`` and ``consume_time_s`` (s) sum the
+    time in ``backend.signals`` and in :meth:`add` altogether.
+    """
+
+    def __init__(self, backend: Backend, n_samples: int, weight_index: np.ndarray):
+        layout = backend.model.layout
+        N, K = layout.n_agents, n_samples
+        self.backend = backend
+        self.layout = layout
+        self.n_samples = K
+        self.small = np.empty((K, layout.small_size))
+        self.signals = {k: np.empty((K, N, 3)) for k in ("u", "phi1", "phi2")}
+        self.signals["projection_active"] = np.empty((K, N, 2), dtype=bool)
+        self.theta_norm = np.empty((K, N, 2))
+        self.weight_index = np.asarray(weight_index, dtype=int)
+        self._slot = np.full(K, -1, dtype=int)  # sample -> row of theta1/theta2, −1 when not kept
+        self._slot[self.weight_index] = np.arange(self.weight_index.size)
+        self.theta1 = np.empty((self.weight_index.size + 1, N, layout.p1))
+        self.theta2 = np.empty((self.weight_index.size + 1, N, layout.p2))
+        self.filled = 0  # samples 0 … filled − 1 are stored
+        self.last: np.ndarray | None = None
+        self.signals_time_s = 0.0
+        self.consume_time_s = 0.0
+
+    def start(self, x0: np.ndarray) -> None:
+        """Store sample 0."""
+        self.add(0, np.asarray(x0, dtype=float)[None, :])
+
+    def add(self, first: int, block: np.ndarray) -> None:
+        """Store samples first … first + m − 1 from their states ``block`` (m, size); blocks come in order."""
+        t0 = time.perf_counter()
+        m = block.shape[0]
+        if first != self.filled or first + m > self.n_samples:
+            raise ValueError(f"first: expected block of samples from {self.filled}, got {first}…{first + m - 1}")
+        rows = slice(first, first + m)
+        L = self.layout
+        self.small[rows] = block[:, : L.small_size]
+        sig0 = time.perf_counter()
+        sig = self.backend.signals(block)
+        self.signals_time_s += time.perf_counter() - sig0
+        for k in _SIGNAL_KEYS:
+            self.signals[k][rows] = sig[k]
+        N = L.n_agents
+        th1 = block[:, L.theta1].reshape(m, N, L.p1)
+        th2 = block[:, L.theta2].reshape(m, N, L.p2)
+        self.theta_norm[rows, :, 0] = np.linalg.norm(th1, axis=2)
+        self.theta_norm[rows, :, 1] = np.linalg.norm(th2, axis=2)
+        slots = self._slot[rows]
+        keep = np.flatnonzero(slots >= 0)
+        if keep.size:
+            self.theta1[slots[keep]] = th1[keep]
+            self.theta2[slots[keep]] = th2[keep]
+        self.last = block[-1].copy()
+        self.filled = first + m
+        self.consume_time_s += time.perf_counter() - t0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The stored arrays of samples 0 … filled − 1 (views), the last sample's weights always among the weights.
+
+        Keys: the small-state names (q, qd, qhat0, qhat0d (K, N, 3); q0, q0d
+        (K, 3)), u, phi1, phi2, projection_active, theta_norm, ``weight_index``
+        (Kw,) int and theta1 (Kw, N, p1), theta2 (Kw, N, p2).
+        """
+        K, L, N = self.filled, self.layout, self.layout.n_agents
+        if K == 0 or self.last is None:
+            raise ValueError("RunRecorder: nothing stored yet (call start first)")
+        small = self.small[:K]
+        out: dict[str, np.ndarray] = {}
+        for name in _SMALL_NAMES:
+            cols = small[:, L.slices[name]]
+            out[name] = cols if name in ("q0", "q0d") else cols.reshape(K, N, L.n_dim)
+        for k in _SIGNAL_KEYS:
+            out[k] = self.signals[k][:K]
+        out["theta_norm"] = self.theta_norm[:K]
+        index = self.weight_index[self.weight_index < K]
+        n_rows = index.size
+        if not n_rows or index[-1] != K - 1:  # the last sample is off the grid: its weights go in the spare row
+            self.theta1[n_rows] = self.last[L.theta1].reshape(N, L.p1)
+            self.theta2[n_rows] = self.last[L.theta2].reshape(N, L.p2)
+            index = np.append(index, K - 1)
+            n_rows += 1
+        out["weight_index"] = index
+        out["theta1"] = self.theta1[:n_rows]
+        out["theta2"] = self.theta2[:n_rows]
+        return out
 
 
 def simulate(
@@ -81,8 +213,13 @@ def simulate(
     SimResult with ``status="completed"``, or ``"stopped"`` (and every sample
     computed before the failure) when the integrator fails or the state
     turns non-finite, or ``"interrupted"`` (every sample before the stop).
+    The weights are kept at the samples of ``config.save_weights`` and at the
+    last one (``t_weights``); their norms, like every other array, at every
+    sample (``theta_norm``).
     ``stats`` holds ``wall_time_s``, ``build_time_s``,
-    ``integrate_time_s``, ``signals_time_s``, ``n_steps``, ``n_rhs`` (vector-
+    ``integrate_time_s`` (the chunk loop without the time spent on the
+    finished blocks), ``signals_time_s`` (the signals of the blocks),
+    ``save_weights``, ``n_weight_samples`` (Kw), ``n_steps``, ``n_rhs`` (vector-
     field evaluations, counted at the call; BDF-GMRES's Jacobian-vector
     products are not included; when the integrator calls the compiled
     library from C, taken from CVODES's ``nfevals`` or 4 per RK4 step),
@@ -96,7 +233,7 @@ def simulate(
     ``max_norm_q0``, ``final_norm_q0``, ``max_norm_q0d``,
     ``min_level_distance`` (min over samples and neighbours of |y_i − y_j|)
     with ``min_level_time``/``min_level_pair``, ``max_theta1_norm``,
-    ``max_theta2_norm``, ``theta_bar``, ``projection_active_fraction``
+    ``max_theta2_norm`` (max over samples and agents of ‖θ̂1,i‖, ‖θ̂2,i‖), ``theta_bar``, ``projection_active_fraction``
     ([Φ1, Φ2]) and ``projection_first_active_time``.
     """
     if not isinstance(config, SimConfig):
@@ -108,7 +245,8 @@ def simulate(
     t_grid = output_grid(config)
     stepper, build_time = _build_stepper(backend, config, len(t_grid) - 1, stop)
     rhs_median = _median_rhs_time(backend.ode_function, x0)
-    X, outcome, integrate_time = _integrate(stepper, x0, t_grid, config, progress)
+    recorder = RunRecorder(backend, len(t_grid), weight_grid(config, len(t_grid)))
+    outcome, integrate_time = _integrate(stepper, recorder, x0, t_grid, config, progress)
     if outcome.interrupted:
         name = stop.signal_name if stop is not None else "a stop request"
         status = "interrupted"
@@ -119,24 +257,23 @@ def simulate(
         status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
     else:
         status = "stopped"
-        message = _stop_message(backend, X[outcome.done], t_grid[outcome.done], outcome.failure)
+        assert outcome.last is not None
+        message = _stop_message(backend, outcome.last, t_grid[outcome.done], outcome.failure)
 
-    X = X[: outcome.done + 1]
-    sig0 = time.perf_counter()
-    sig = _signals(backend, X)
-    signals_time = time.perf_counter() - sig0
-    parts = loop.layout.split(X)
-    t = t_grid[: X.shape[0]]
+    stored = recorder.arrays()
+    t = t_grid[: recorder.filled]
     timings = {
         "build_time_s": build_time,
         "integrate_time_s": integrate_time,
-        "signals_time_s": signals_time,
+        "signals_time_s": recorder.signals_time_s,
         "rhs_time_median_s": rhs_median,
     }
     stats = _run_stats(backend, stepper, config, t, timings)
-    stats.update(_monitors(loop, t, parts, sig["projection_active"]))
+    stats["save_weights"] = config.save_weights
+    stats["n_weight_samples"] = int(stored["weight_index"].size)
+    stats.update(_monitors(loop, t, stored))
     stats["wall_time_s"] = time.perf_counter() - wall0
-    return _result(loop, t, parts, sig, status, message, stats)
+    return _result(loop, t, stored, status, message, stats)
 
 
 def _build_stepper(
@@ -151,20 +288,29 @@ def _build_stepper(
 
 
 def _integrate(
-    stepper: ChunkStepper, x0: np.ndarray, t_grid: np.ndarray, config: SimConfig, progress: bool | None
-) -> tuple[np.ndarray, ChunkOutcome, float]:
-    """Integrate from ``x0`` over ``t_grid`` with the progress bar: samples ``(K, size)``, outcome, wall time (s).
+    stepper: ChunkStepper,
+    recorder: RunRecorder,
+    x0: np.ndarray,
+    t_grid: np.ndarray,
+    config: SimConfig,
+    progress: bool | None,
+) -> tuple[ChunkOutcome, float]:
+    """Integrate from ``x0`` over ``t_grid`` into ``recorder``, with the progress bar: the outcome and the time (s).
 
-    Rows after ``outcome.done`` are not filled when the run stopped.
+    The time is the integration's: the wall time of the loop less the time
+    the recorder spent on the blocks (signals and storing).
     """
-    # every sample goes straight into one preallocated (K, size) array: no list of rows, no stacking copy
-    X = np.empty((len(t_grid), x0.size))
-    X[0] = x0
     int0 = time.perf_counter()
+    recorder.start(x0)
     label = f"simulate {config.topology} {config.phi1}+{config.phi2}"
     with Progress(t_grid[-1], label, unit="s", enabled=progress) as bar:
-        outcome = stepper.run(X, lambda done: bar.update(t_grid[done], extra=f"steps {stepper.stats.steps}"))
-    return X, outcome, time.perf_counter() - int0
+        outcome = stepper.run(
+            x0,
+            len(t_grid) - 1,
+            recorder.add,
+            lambda done: bar.update(t_grid[done], extra=f"steps {stepper.stats.steps}"),
+        )
+    return outcome, time.perf_counter() - int0 - recorder.consume_time_s
 
 
 def _run_stats(backend: Backend, stepper: ChunkStepper, config: SimConfig, t: np.ndarray, timings: dict) -> dict:
@@ -215,27 +361,29 @@ def _call_stats(stepper: ChunkStepper, config: SimConfig, K: int) -> dict:
     }
 
 
-def _result(loop: ClosedLoop, t, parts, sig, status: str, message: str, stats: dict) -> SimResult:
+def _result(loop: ClosedLoop, t, stored: dict, status: str, message: str, stats: dict) -> SimResult:
     return SimResult(
         config=loop.config,
         t=t,
-        q=parts["q"],
-        qd=parts["qd"],
-        qhat0=parts["qhat0"],
-        qhat0d=parts["qhat0d"],
-        u=sig["u"],
-        q0=parts["q0"],
-        q0d=parts["q0d"],
-        theta1=parts["theta1"],
-        theta2=parts["theta2"],
-        phi1=sig["phi1"],
-        phi2=sig["phi2"],
-        projection_active=sig["projection_active"],
+        q=stored["q"],
+        qd=stored["qd"],
+        qhat0=stored["qhat0"],
+        qhat0d=stored["qhat0d"],
+        u=stored["u"],
+        q0=stored["q0"],
+        q0d=stored["q0d"],
+        theta1=stored["theta1"],
+        theta2=stored["theta2"],
+        phi1=stored["phi1"],
+        phi2=stored["phi2"],
+        projection_active=stored["projection_active"],
         adjacency=loop.adjacency.copy(),
         b=loop.b.copy(),
         status=status,
         message=message,
         stats=stats,
+        t_weights=t[stored["weight_index"]],
+        theta_norm=stored["theta_norm"],
     )
 
 
@@ -265,12 +413,6 @@ def _median_rhs_time(rhs: ca.Function, x0: np.ndarray, calls: int = 15) -> float
     return float(np.median(times))
 
 
-def _signals(backend: Backend, X: np.ndarray, batch: int = 100) -> dict:
-    parts = [backend.signals(X[k : k + batch]) for k in range(0, X.shape[0], batch)]
-    parts = [p if p["u"].ndim == 3 else {k: v[None] for k, v in p.items()} for p in parts]
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-
-
 def _stop_message(backend: Backend, x_last: np.ndarray, t_last: float, failure: str) -> str:
     loop = backend.model
     parts = loop.layout.split(x_last)
@@ -293,14 +435,12 @@ def _stop_message(backend: Backend, x_last: np.ndarray, t_last: float, failure: 
     return msg
 
 
-def _max_row_norm(theta) -> float:
-    """max over samples and agents of ‖θ_i‖ for ``theta`` (K, N, p), without a (K, N, p) temporary."""
-    return float(np.sqrt(np.max(np.einsum("knp,knp->kn", theta, theta))))
-
-
-def _monitors(loop: ClosedLoop, t, parts, active) -> dict:
+def _monitors(loop: ClosedLoop, t, parts: dict) -> dict:
+    """The monitors of :func:`simulate`'s ``stats`` from the stored arrays (every output sample)."""
     A = loop.adjacency
     q = parts["q"]
+    active = parts["projection_active"]
+    norms = parts["theta_norm"]  # (K, N, 2)
     iu, ju = np.nonzero(np.triu(A))
     if len(iu):
         gaps = np.abs(q[:, iu, 1] - q[:, ju, 1])  # (K, E)
@@ -320,8 +460,8 @@ def _monitors(loop: ClosedLoop, t, parts, active) -> dict:
         "final_norm_q0": float(n_q0[-1]),
         "max_norm_q0d": float(np.max(np.linalg.norm(parts["q0d"], axis=1))),
         **level,
-        "max_theta1_norm": _max_row_norm(parts["theta1"]),
-        "max_theta2_norm": _max_row_norm(parts["theta2"]),
+        "max_theta1_norm": float(np.max(norms[..., 0])),
+        "max_theta2_norm": float(np.max(norms[..., 1])),
         "theta_bar": loop.config.theta_bar,
         "projection_active_fraction": [float(np.mean(active[..., 0])), float(np.mean(active[..., 1]))],
         "projection_first_active_time": first,
