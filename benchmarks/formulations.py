@@ -10,7 +10,7 @@
 * :func:`jax_functions`: the same forward pass in JAX (``jit``, ``vjp``,
   ``jvp``, ``vmap``), the external peer. Only when ``jax`` is importable.
 
-Both follow CONVENTIONS.md exactly (weight layout, appended 1 summed by the
+Both follow docs/conventions.md exactly (weight layout, appended 1 summed by the
 aggregation, softmax over N̄_i without LeakyReLU, output layer without
 aggregation) and are checked against :class:`lbgnn_sym.networks.Network` before
 any timing (see :func:`benchmarks.kernels.agreement`).

@@ -272,7 +272,7 @@ def _member_inputs(net, ix: _LocalIndex, kbar, thT):
 
 
 def _block_matrix(theta_i, b):
-    """Weight block ``b`` of one agent's θ as its matrix (column-major, CONVENTIONS.md)."""
+    """Weight block ``b`` of one agent's θ as its matrix (column-major, docs/conventions.md)."""
     return theta_i[b.start : b.stop].reshape(b.shape, order="F")
 
 
