@@ -37,12 +37,14 @@ from pathlib import Path
 
 import numpy as np
 
+from lbgnn_sym.files import atomic_path
 from lbgnn_sym.verdict import jsonable as _jsonable
 from sims.model.config import SimConfig
 
 __all__ = ["SimResult", "STATUSES", "ARRAY_FIELDS", "WEIGHT_FIELDS", "package_versions"]
 
 STATUSES = ("completed", "stopped", "interrupted")
+_SAVEZ = np.savez_compressed
 #: The arrays of result.npz that files written before the weight storage option lack.
 WEIGHT_FIELDS = ("t_weights", "theta_norm")
 ARRAY_FIELDS = (
@@ -204,25 +206,28 @@ class SimResult:
 
     # ------------------------------------------------------------ files
     def save(self, directory) -> Path:
-        """Write ``result.npz`` into ``directory`` (created if needed); return its path."""
+        """Write ``result.npz`` into ``directory`` (created if needed); return its path.
+
+        The arrays are written compressed (zip deflate, :func:`numpy.savez_compressed`)
+        into a temporary file of the same directory, which is then renamed over
+        ``result.npz`` (:func:`lbgnn_sym.files.atomic_path`); on any failure, an
+        interrupt included, the temporary is removed and no ``result.npz`` is
+        half-written.
+        """
         directory = Path(directory)
         try:
             directory.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ValueError(f"out: cannot create directory {directory}: {exc}") from exc
         path = directory / "result.npz"
-        arrays = {name: np.asarray(getattr(self, name)) for name in ARRAY_FIELDS}
-        arrays["projection_active"] = arrays["projection_active"].astype(bool)
-        tmp = directory / "result.tmp.npz"
-        np.savez(
-            tmp,
-            **arrays,  # type: ignore[arg-type]  # numpy's stub: a **dict might also fill its allow_pickle: bool
-            config=np.array(self.config_json()),
-            status=np.array(self.status),
-            message=np.array(self.message),
-            stats=np.array(json.dumps(_jsonable(self.stats), sort_keys=True)),
-        )
-        tmp.replace(path)
+        entries: dict[str, np.ndarray] = {name: np.asarray(getattr(self, name)) for name in ARRAY_FIELDS}
+        entries["projection_active"] = entries["projection_active"].astype(bool)
+        entries["config"] = np.array(self.config_json())
+        entries["status"] = np.array(self.status)
+        entries["message"] = np.array(self.message)
+        entries["stats"] = np.array(json.dumps(_jsonable(self.stats), sort_keys=True))
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            _SAVEZ(fh, **entries)  # type: ignore[arg-type]  # numpy's stub: a **dict might fill allow_pickle
         return path
 
     @classmethod
@@ -230,7 +235,7 @@ class SimResult:
         """Read a ``result.npz`` written by :meth:`save` (a directory means ``directory/result.npz``).
 
         Files without ``t_weights`` and ``theta_norm`` (written before the
-        weight storage option, weights at every sample) load with
+        weight storage option, uncompressed, weights at every sample) load with
         ``t_weights = t`` and the norms computed from the weights.
         """
         path = Path(path)
