@@ -12,7 +12,9 @@ JSON keys (``--json``): ``status``, ``message``, ``out``, ``result_file``,
 ``final_tracking_error`` (‖e(t_end)‖ over all agents, m),
 ``final_mean_tracking_error`` (mean_i ‖e_i(t_end)‖, m), ``projection``
 (``active_fraction`` [Φ1, Φ2], ``first_active_time`` [Φ1, Φ2], ``max_theta_norm``
-[Φ1, Φ2], ``theta_bar``), ``files``, ``metrics``, ``certificate``, ``figures``.
+[Φ1, Φ2], ``theta_bar``), ``weights`` (``save_weights``, ``n_samples``: how
+many output samples keep θ̂1, θ̂2 in result.npz), ``files``, ``metrics``,
+``certificate``, ``figures``.
 Exit status 0 when the run completed and is certified, 1 when it stopped
 early or the certificate is not ``holds``.
 """
@@ -58,6 +60,12 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} "
         "(default monolithic; local-compiled needs gcc and caches under $LBGNN_CACHE_DIR)",
     )
+    p.add_argument(
+        "--save-weights",
+        default=None,
+        help="output samples of result.npz that keep the weights θ̂1, θ̂2: all | every:SECONDS | final | none "
+        "(default every:1; the last sample's weights and every sample's weight norms are always kept)",
+    )
 
 
 _FIELDS = {
@@ -74,6 +82,7 @@ _FIELDS = {
     "rtol": "rtol",
     "atol": "atol",
     "rhs": "rhs",
+    "save_weights": "save_weights",
 }
 
 
@@ -126,6 +135,7 @@ def _run(args) -> Report:
             "max_theta_norm": [st.get("max_theta1_norm"), st.get("max_theta2_norm")],
             "theta_bar": config.theta_bar,
         },
+        "weights": {"save_weights": config.save_weights, "n_samples": st.get("n_weight_samples")},
         "metrics": outputs["metrics"],
         "certificate": outputs["certificate"],
         "figures": outputs["figures"],
@@ -159,6 +169,8 @@ def _summary(result, data) -> str:
         f"  projection (θ̄={c.theta_bar:g}): active fraction Φ1 {st['projection_active_fraction'][0]:.3g}, "
         f"Φ2 {st['projection_active_fraction'][1]:.3g}; max ‖θ̂1,i‖ {st['max_theta1_norm']:.4g}, "
         f"max ‖θ̂2,i‖ {st['max_theta2_norm']:.4g}",
+        f"  weights stored at {st.get('n_weight_samples', st['n_samples'])} of {st['n_samples']} samples "
+        f"(save_weights={c.save_weights}); weight norms at every sample",
         f"  wrote {data['result_file']}",
     ]
     if "metrics" in data:
