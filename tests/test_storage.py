@@ -69,6 +69,7 @@ def test_weight_grid_on_and_off_the_output_grid():
     idx = weight_grid(cfg, 101)
     np.testing.assert_array_equal(idx, [0, 33, 67, 100])  # the samples nearest 0, 1, 2, 3 s
     assert np.array_equal(weight_grid(cfg.with_(save_weights="every:0.001"), 5), np.arange(5))  # S < dt_out
+    assert np.array_equal(weight_grid(cfg.with_(save_weights="every:1e-12"), 5), np.arange(5))  # no 1e10 multiples
     assert np.array_equal(weight_grid(cfg.with_(save_weights="all"), 7), np.arange(7))
     assert weight_grid(SimConfig(t_final=60.0), 6001).size == 61  # the default every:1
 

@@ -79,6 +79,8 @@ def weight_grid(config: SimConfig, n_samples: int) -> np.ndarray:
         return np.zeros(0, dtype=int)
     assert seconds is not None
     ratio = seconds / config.dt_out  # output intervals per multiple of S
+    if ratio <= 1.0:  # S ≤ dt_out: every sample is the nearest to some multiple
+        return np.arange(n_samples)
     n_multiples = int(math.floor((n_samples - 1) / ratio + 0.5 + 1e-9)) + 1
     idx = np.floor(np.arange(n_multiples) * ratio + 0.5 + 1e-9).astype(int)
     return np.unique(idx[idx < n_samples])
