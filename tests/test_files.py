@@ -29,6 +29,15 @@ def test_atomic_write_replaces_only_on_success_and_cleans_up_on_failure(tmp_path
     assert _leftovers(tmp_path) == []
 
 
+def test_atomic_writes_get_the_usual_permissions(tmp_path):
+    mask = os.umask(0o022)
+    try:
+        path = files.write_text(tmp_path / "r.txt", "x")
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+
+
 def test_atomic_path_keeps_the_suffix_for_format_sniffing_writers(tmp_path):
     np = pytest.importorskip("numpy")
     with files.atomic_path(tmp_path / "r.npz") as tmp:

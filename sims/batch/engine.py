@@ -294,6 +294,7 @@ LOOP_INDEPENDENT_FIELDS = (
     "max_num_steps",
     "rk_substeps",
     "chunk_time",
+    "save_weights",
 )
 
 
