@@ -75,6 +75,23 @@ def _canonical_save_weights(spec: str) -> str:
     return f"every:{int(seconds)}" if seconds.is_integer() else f"every:{seconds!r}"
 
 
+def _sequence(value, name: str) -> tuple:
+    """``value`` as a tuple when it is a list or tuple (a TOML array); ValueError naming ``name`` otherwise."""
+    if isinstance(value, (list, tuple)):
+        return tuple(value)
+    raise ValueError(f"{name}: expected a list, got {value!r}")
+
+
+def _finite(value, name: str) -> float:
+    """``value`` as a finite float (bools and strings refused); ValueError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    return out
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Everything that defines one run; ``SimConfig()`` is the paper's GAT+GNN path run.
@@ -195,14 +212,15 @@ class SimConfig:
             if getattr(self, name) not in ARCHITECTURES:
                 raise ValueError(f"{name}: expected one of {', '.join(ARCHITECTURES)}, got {getattr(self, name)!r}")
         if self.pinned is not None:
-            pins = tuple(sorted({check_int(p, "pinned") for p in self.pinned}))
+            pins = tuple(sorted({check_int(p, "pinned") for p in _sequence(self.pinned, "pinned")}))
             if not pins:
                 raise ValueError("pinned: at least one agent must be pinned (Assumption binary: b_i = 1 for some i)")
             if pins[0] < 0 or pins[-1] >= self.n_agents:
                 raise ValueError(f"pinned: expected agent indices in 0..{self.n_agents - 1}, got {list(pins)}")
             object.__setattr__(self, "pinned", pins)
         for name in ("hidden_gnn", "hidden_dnn"):
-            object.__setattr__(self, name, tuple(check_int(h, name, minimum=1) for h in getattr(self, name)))
+            widths = _sequence(getattr(self, name), name)
+            object.__setattr__(self, name, tuple(check_int(h, name, minimum=1) for h in widths))
         if not isinstance(self.gains, Gains):
             raise ValueError(f"gains: expected a sims.model.config.Gains, got {type(self.gains).__name__}")
         for name in (
@@ -232,12 +250,11 @@ class SimConfig:
         if self.interaction not in INTERACTIONS:
             raise ValueError(f"interaction: expected one of {', '.join(INTERACTIONS)}, got {self.interaction!r}")
         for name in ("q0", "q0d"):
-            vec = tuple(float(x) for x in getattr(self, name))
-            if len(vec) != 3 or not all(math.isfinite(x) for x in vec):
+            given = _sequence(getattr(self, name), name)
+            if len(given) != 3:
                 raise ValueError(f"{name}: expected 3 finite numbers, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, vec)
-        if not math.isfinite(self.hexagon_phase_deg):
-            raise ValueError(f"hexagon_phase_deg: expected a finite angle, got {self.hexagon_phase_deg}")
+            object.__setattr__(self, name, tuple(_finite(x, name) for x in given))
+        object.__setattr__(self, "hexagon_phase_deg", _finite(self.hexagon_phase_deg, "hexagon_phase_deg"))
 
     # ------------------------------------------------------------------ derived
     @property
@@ -299,7 +316,7 @@ class SimConfig:
             data["gains"] = Gains(**g)
         for key in ("pinned", "hidden_gnn", "hidden_dnn", "q0", "q0d"):
             if key in data and data[key] is not None:
-                data[key] = tuple(data[key])
+                data[key] = tuple(_sequence(data[key], key))
         return cls(**data)
 
     @classmethod

@@ -1,0 +1,43 @@
+"""Wrong types in a run's TOML: exit 2 with the setting's name, never a traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from sims.model.config import SimConfig
+
+BAD = [
+    ("pinned = 3", "pinned: expected a list"),
+    ("hidden_gnn = 24", "hidden_gnn: expected a list"),
+    ("q0 = 5", "q0: expected a list"),
+    ('q0 = "abc"', "q0: expected a list"),
+    ("q0 = [1, 2, true]", "q0: expected a finite number"),
+    ('hexagon_phase_deg = "x"', "hexagon_phase_deg: expected a finite number"),
+    ("hexagon_phase_deg = nan", "hexagon_phase_deg: expected a finite number"),
+    ("n_agents = 2.5", "n_agents: expected an integer"),
+    ('t_final = "60"', "t_final: expected a real number"),
+    ("rtol = nan", "rtol: expected a finite number"),
+    ("gains = 3", "gains: expected a table"),
+    ('pinned = ["a"]', "pinned: expected an integer"),
+]
+
+
+@pytest.mark.parametrize("line, message", BAD)
+def test_from_dict_names_the_setting(line, message):
+    import tomllib
+
+    with pytest.raises(ValueError, match=message.split(": ")[0]):
+        SimConfig.from_dict(tomllib.loads(f"[run]\n{line}\n")["run"])
+
+
+@pytest.mark.parametrize("line, message", BAD[:6])
+def test_lbgnn_simulate_exits_2_on_a_bad_toml(tmp_path, line, message):
+    spec = tmp_path / "run.toml"
+    spec.write_text(f"[run]\n{line}\n")
+    cmd = [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--config", str(spec), "--out", str(tmp_path / "o")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert not (tmp_path / "o").exists()  # refused before anything was created
