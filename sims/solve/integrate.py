@@ -249,18 +249,7 @@ def simulate(
     rhs_median = _median_rhs_time(backend.ode_function, x0)
     recorder = RunRecorder(backend, len(t_grid), weight_grid(config, len(t_grid)))
     outcome, integrate_time = _integrate(stepper, recorder, x0, t_grid, config, progress)
-    if outcome.interrupted:
-        name = stop.signal_name if stop is not None else "a stop request"
-        status = "interrupted"
-        message = (
-            f"interrupted by {name} at t = {t_grid[outcome.done]:g} s of {t_grid[-1]:g} s (samples up to then kept)"
-        )
-    elif outcome.failure is None:
-        status, message = "completed", f"integrated to t = {t_grid[-1]:g} s"
-    else:
-        status = "stopped"
-        assert outcome.last is not None
-        message = _stop_message(backend, outcome.last, t_grid[outcome.done], outcome.failure)
+    status, message = _status(backend, outcome, t_grid, stop)
 
     stored = recorder.arrays()
     t = t_grid[: recorder.filled]
@@ -276,6 +265,18 @@ def simulate(
     stats.update(_monitors(loop, t, stored))
     stats["wall_time_s"] = time.perf_counter() - wall0
     return _result(loop, t, stored, status, message, stats)
+
+
+def _status(backend: Backend, outcome, t_grid: np.ndarray, stop: StopFlag | None) -> tuple[str, str]:
+    """The run's ``status`` (completed, stopped, interrupted) and its one-line ``message``."""
+    if outcome.interrupted:
+        name = stop.signal_name if stop is not None else "a stop request"
+        reached = f"t = {t_grid[outcome.done]:g} s of {t_grid[-1]:g} s"
+        return "interrupted", f"interrupted by {name} at {reached} (samples up to then kept)"
+    if outcome.failure is None:
+        return "completed", f"integrated to t = {t_grid[-1]:g} s"
+    assert outcome.last is not None
+    return "stopped", _stop_message(backend, outcome.last, t_grid[outcome.done], outcome.failure)
 
 
 def _build_stepper(
