@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import time
 from typing import Any
 
 from lbgnn_sym.cli import Command, Report, exit_status
@@ -100,7 +101,12 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     return base.with_(**changes) if changes else base
 
 
+#: The progress label of the certificate's convergence rerun (the second bar of ``lbgnn simulate``).
+RERUN_LABEL = "certificate rerun, 10x tighter tolerances"
+
+
 def _run(args) -> Report:
+    wall0 = time.perf_counter()
     config = config_from_args(args)  # bad input raises here, before any integration
     from sims.analysis.outputs import estimated_run_bytes, write_run_outputs
 
@@ -116,7 +122,7 @@ def _run(args) -> Report:
         certify=True,
         plots=not args.no_plots,
         rerun=rerun,
-        simulate=functools.partial(simulate, progress=None, stop=stop),
+        simulate=functools.partial(simulate, progress=None, stop=stop, label=RERUN_LABEL),
     )
     st = result.stats
     data = {
@@ -139,18 +145,21 @@ def _run(args) -> Report:
         "metrics": outputs["metrics"],
         "certificate": outputs["certificate"],
         "figures": outputs["figures"],
+        "command_wall_time_s": time.perf_counter() - wall0,
     }
     return Report(_summary(result, data), data, exit_status(outputs["verdict"], completed=result.completed))
 
 
 def _summary(result, data) -> str:
     st, c = result.stats, result.config
+    total = data["command_wall_time_s"]
     rhs = st.get("rhs_time_per_call_s")
     lines = [
         f"lbgnn simulate: {c.topology} N={c.n_agents} {c.phi1.upper()}+{c.phi2.upper()} seed={c.seed} "
         f"interaction={c.interaction} t_final={c.t_final:g}s -> {result.status}",
         f"  {result.message}",
-        f"  wall {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, integrate {st['integrate_time_s']:.1f}s); "
+        f"  wall {total:.1f}s for the command: run {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, "
+        f"integrate {st['integrate_time_s']:.1f}s), certificate and files {total - st['wall_time_s']:.1f}s; "
         f"{c.method} rtol={c.rtol:g} atol={c.atol:g} rhs={c.rhs}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
         + (
             f", {rhs * 1e3:.2f} ms per RHS"

@@ -188,7 +188,12 @@ class RunRecorder:
 
 
 def simulate(
-    config: SimConfig, *, progress: bool | None = None, backend_factory=None, stop: StopFlag | None = None
+    config: SimConfig,
+    *,
+    progress: bool | None = None,
+    backend_factory=None,
+    stop: StopFlag | None = None,
+    label: str | None = None,
 ) -> SimResult:
     """Run the closed loop for ``config`` and return the sampled trajectory.
 
@@ -205,6 +210,8 @@ def simulate(
         ``make_backend(config.rhs, ClosedLoop(config))``, so a caller can reuse
         built CasADi graphs across runs that differ only in seed or integrator
         settings (:class:`sims.batch.sweep.LoopCache`).
+    label : str, optional
+        The progress bar's label (default ``"simulate <topology> <phi1>+<phi2>"``).
     stop : lbgnn_sym.interrupts.StopFlag, optional
         Checked before every chunk and inside the right-hand-side callback:
         once requested the run ends with ``status="interrupted"`` and keeps
@@ -248,7 +255,8 @@ def simulate(
     stepper, build_time = _build_stepper(backend, config, len(t_grid) - 1, stop)
     rhs_median = _median_rhs_time(backend.ode_function, x0)
     recorder = RunRecorder(backend, len(t_grid), weight_grid(config, len(t_grid)))
-    outcome, integrate_time = _integrate(stepper, recorder, x0, t_grid, config, progress)
+    label = label or f"simulate {config.topology} {config.phi1}+{config.phi2}"
+    outcome, integrate_time = _integrate(stepper, recorder, x0, t_grid, label, progress)
     status, message = _status(backend, outcome, t_grid, stop)
 
     stored = recorder.arrays()
@@ -295,7 +303,7 @@ def _integrate(
     recorder: RunRecorder,
     x0: np.ndarray,
     t_grid: np.ndarray,
-    config: SimConfig,
+    label: str,
     progress: bool | None,
 ) -> tuple[ChunkOutcome, float]:
     """Integrate from ``x0`` over ``t_grid`` into ``recorder``, with the progress bar: the outcome and the time (s).
@@ -305,7 +313,6 @@ def _integrate(
     """
     int0 = time.perf_counter()
     recorder.start(x0)
-    label = f"simulate {config.topology} {config.phi1}+{config.phi2}"
     with Progress(t_grid[-1], label, unit="s", enabled=progress) as bar:
         outcome = stepper.run(
             x0,
