@@ -4,20 +4,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tracemalloc
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import synthetic  # noqa: E402
 
 from sims.model.config import SimConfig, parse_save_weights
 from sims.solve.integrate import simulate, weight_grid
 from sims.solve.result import ARRAY_FIELDS, WEIGHT_FIELDS, SimResult
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_metrics import synthetic  # noqa: E402
 
 SMALL = dict(n_agents=4, hidden_gnn=(3, 3), hidden_dnn=(3, 3), t_final=0.5, dt_out=0.05, chunk_time=0.2)
 _EVERY_SAMPLE = ("q", "qd", "qhat0", "qhat0d", "u", "q0", "q0d", "phi1", "phi2", "projection_active", "theta_norm")

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_metrics import synthetic  # noqa: E402
+from helpers import synthetic  # noqa: E402
 
 from lbgnn_sym.paper.table3 import (  # noqa: E402
     METRICS,

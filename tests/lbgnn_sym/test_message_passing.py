@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import random_connected_graph
+from helpers import random_connected_graph
 
 from lbgnn_sym import make_network
 from lbgnn_sym.graph import closed_neighbors, named_graph

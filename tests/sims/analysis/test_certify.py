@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_metrics import synthetic  # noqa: E402
+from helpers import synthetic  # noqa: E402
 
 import sims.analysis.certify as certify_mod  # noqa: E402
 from lbgnn_sym.verdict import Check, Verdict  # noqa: E402

@@ -7,7 +7,7 @@ Run with ``-s`` to see the per-block maximum relative errors.
 
 import numpy as np
 import pytest
-from conftest import random_connected_graph
+from helpers import random_connected_graph
 
 from lbgnn_sym import make_network
 from lbgnn_sym.closed_form import (

@@ -4,7 +4,7 @@ import casadi as ca
 import networkx as nx
 import numpy as np
 import pytest
-from conftest import random_connected_graph
+from helpers import random_connected_graph
 
 from lbgnn_sym import DNN, GAT, GNN, Activation, make_network
 from lbgnn_sym.graph import closed_neighbors, named_graph

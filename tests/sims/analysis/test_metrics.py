@@ -6,29 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from helpers import synthetic
 
 from sims.analysis.metrics import compute_metrics, mean_square, root_mean_square, window_mask
-from sims.model.config import SimConfig
-from sims.solve.result import SimResult
-
-
-def synthetic(t_final=60.0, dt=0.5, topology="path", interaction="regularized", **arrays):
-    """A SimResult with zero states unless given (N = 6, p1 = p2 = 4)."""
-    cfg = SimConfig(topology=topology, t_final=t_final, dt_out=dt, interaction=interaction)
-    t = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
-    K, N = t.size, cfg.n_agents
-    status = arrays.pop("status", "completed")
-    base = {name: np.zeros((K, N, 3)) for name in ("q", "qd", "qhat0", "qhat0d", "u", "phi1", "phi2")}
-    base.update(
-        q0=np.zeros((K, 3)),
-        q0d=np.zeros((K, 3)),
-        theta1=np.zeros((K, N, 4)),
-        theta2=np.zeros((K, N, 4)),
-        projection_active=np.zeros((K, N, 2), bool),
-    )
-    for k, v in arrays.items():
-        base[k] = v(t) if callable(v) else v
-    return SimResult(config=cfg, t=t, adjacency=cfg.adjacency(), b=cfg.pin_vector(), status=status, message="", **base)
 
 
 def paper_f(Q):
