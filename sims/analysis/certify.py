@@ -888,32 +888,19 @@ def _convergence_verdict(ev: dict[str, Any], changes: dict, state: dict, result,
         f"at 10x tighter tolerances the metrics move by ≤ {100 * changes[worst_m]['relative_change']:.3g} % "
         f"({worst_m}) and the final state by ≤ {100 * state[worst_s]['relative_change']:.3g} % ({worst_s})"
     )
-    if changes[worst_m]["relative_change"] > opt.metric_rtol:
-        return Check(
-            "numerical-convergence",
-            Verdict.VIOLATED,
-            ev,
-            reason=text + f" > {100 * opt.metric_rtol:g} %",
-            counterexample={
-                "metric": worst_m,
-                **changes[worst_m],
-                "rtol_tight": ev["rtol_tight"],
-                "atol_tight": ev["atol_tight"],
-            },
-        )
-    if state[worst_s]["relative_change"] > opt.state_rtol:
-        return Check(
-            "numerical-convergence",
-            Verdict.VIOLATED,
-            ev,
-            reason=text + f" > {100 * opt.state_rtol:g} %",
-            counterexample={
-                "array": worst_s,
-                **state[worst_s],
-                "rtol_tight": ev["rtol_tight"],
-                "atol_tight": ev["atol_tight"],
-            },
-        )
+    for key, name, change, limit in (
+        ("metric", worst_m, changes[worst_m], opt.metric_rtol),
+        ("array", worst_s, state[worst_s], opt.state_rtol),
+    ):
+        if change["relative_change"] > limit:
+            tolerances = {"rtol_tight": ev["rtol_tight"], "atol_tight": ev["atol_tight"]}
+            return Check(
+                "numerical-convergence",
+                Verdict.VIOLATED,
+                ev,
+                reason=text + f" > {100 * limit:g} %",
+                counterexample={key: name, **change, **tolerances},
+            )
     return Check("numerical-convergence", Verdict.HOLDS, ev, reason=text)
 
 
