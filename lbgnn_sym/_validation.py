@@ -7,6 +7,8 @@ broadcast or a NaN further down.
 
 from __future__ import annotations
 
+import math
+import os
 from collections.abc import Sequence
 from numbers import Integral, Real
 
@@ -17,7 +19,11 @@ __all__ = [
     "check_index",
     "check_positive",
     "check_nonnegative",
+    "check_finite",
     "check_int",
+    "available_memory",
+    "check_memory",
+    "format_bytes",
 ]
 
 
@@ -58,13 +64,15 @@ def as_float_array(
     return arr
 
 
-def check_int(value, name: str, *, minimum: int | None = None) -> int:
-    """Return ``value`` as an ``int``; reject bools, floats and values below ``minimum``."""
+def check_int(value, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """Return ``value`` as an ``int``; reject bools, floats and values outside ``minimum`` … ``maximum``."""
     if isinstance(value, bool) or not isinstance(value, Integral):
         raise ValueError(f"{name}: expected an integer, got {value!r}")
     value = int(value)
     if minimum is not None and value < minimum:
         raise ValueError(f"{name}: expected an integer >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name}: expected an integer <= {maximum}, got {value}")
     return value
 
 
@@ -85,17 +93,84 @@ def _check_real(value, name: str) -> float:
     return value
 
 
-def check_positive(value, name: str) -> float:
-    """Return ``value`` as a float > 0."""
+def _check_maximum(value: float, name: str, maximum: float | None, why: str) -> float:
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name}: expected at most {maximum:g}{why}, got {value:g}")
+    return value
+
+
+def check_finite(value, name: str) -> float:
+    """Return ``value`` as a finite float (NaN and ±Inf rejected)."""
+    return _check_real(value, name)
+
+
+def check_positive(value, name: str, *, maximum: float | None = None, why: str = "") -> float:
+    """Return ``value`` as a finite float > 0 (and ≤ ``maximum``; ``why`` is added to that message)."""
     value = _check_real(value, name)
     if value <= 0:
         raise ValueError(f"{name}: expected a positive number (> 0), got {value}")
-    return value
+    return _check_maximum(value, name, maximum, why)
 
 
-def check_nonnegative(value, name: str) -> float:
-    """Return ``value`` as a float >= 0."""
+def check_nonnegative(value, name: str, *, maximum: float | None = None, why: str = "") -> float:
+    """Return ``value`` as a finite float >= 0 (and ≤ ``maximum``; ``why`` is added to that message)."""
     value = _check_real(value, name)
     if value < 0:
         raise ValueError(f"{name}: expected a non-negative number (>= 0), got {value}")
-    return value
+    return _check_maximum(value, name, maximum, why)
+
+
+# ----------------------------------------------------------------- memory
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation, or None when the system does not say.
+
+    ``MemAvailable`` of ``/proc/meminfo`` (Linux: free memory plus what the kernel
+    can reclaim from caches without swapping), else ``os.sysconf`` (available
+    physical pages × page size).
+    """
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    parts = line.split()
+                    scale = 1024 if len(parts) > 2 and parts[2].lower() == "kb" else 1
+                    return int(parts[1]) * scale
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        pages, size = os.sysconf("SC_AVPHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+    return int(pages) * int(size) if pages > 0 and size > 0 else None
+
+
+def format_bytes(n: float) -> str:
+    """``1.5 GiB``-style size (binary prefixes); ``n`` may exceed any real memory (``8.0e+14 B`` … ``EiB``)."""
+    try:
+        n = float(n)
+    except OverflowError:
+        n = math.inf
+    if not math.isfinite(n):
+        return "more than 1e308 B"
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024:
+            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.3g} EiB"
+
+
+def check_memory(nbytes: float, name: str, what: str, *, hint: str = "") -> None:
+    """Refuse (``ValueError`` naming ``name``) work whose estimated memory ``nbytes`` exceeds what is available.
+
+    ``what`` says what needs the memory (e.g. ``"the 100000 x 100000 adjacency"``);
+    ``hint`` how to make it smaller. Nothing is refused when the available memory is
+    unknown. Estimates are upper estimates of the peak, made before anything is allocated.
+    """
+    avail = available_memory()
+    if avail is None or nbytes <= avail:
+        return
+    msg = (
+        f"{name}: {what} needs an estimated {format_bytes(nbytes)} of memory, more than the "
+        f"{format_bytes(avail)} available (MemAvailable)"
+    )
+    raise ValueError(msg + (f"; {hint}" if hint else ""))

@@ -28,7 +28,7 @@ from collections.abc import Iterable
 import networkx as nx
 import numpy as np
 
-from ._validation import check_index, check_int
+from ._validation import check_index, check_int, check_memory
 
 __all__ = [
     "as_adjacency",
@@ -142,9 +142,21 @@ def closed_neighbors(graph, i: int, k: int = 1) -> list[int]:
 
 
 def is_connected(graph) -> bool:
-    """True iff the undirected graph is connected."""
-    A = as_adjacency(graph)
-    return bool(hop_mask(A, A.shape[0])[0].all())
+    """True iff the undirected graph is connected.
+
+    Breadth-first search from node 0 on the dense adjacency (each node's row is
+    read once, O(N²)); the connectivity check of :func:`as_adjacency` must not cost
+    more than the matrix it validates.
+    """
+    A = as_adjacency(graph) > 0
+    seen = np.zeros(A.shape[0], dtype=bool)
+    seen[0] = True
+    frontier = seen.copy()
+    while frontier.any():
+        new = A[frontier].any(axis=0) & ~seen
+        seen |= new
+        frontier = new
+    return bool(seen.all())
 
 
 def laplacian(graph) -> np.ndarray:
@@ -220,6 +232,7 @@ def named_graph(name: str, n_agents: int) -> np.ndarray:
     if not isinstance(name, str) or name not in NAMED_GRAPHS:
         raise ValueError(f"topology: expected one of {', '.join(NAMED_GRAPHS)}, got {name!r}")
     n = check_int(n_agents, "n_agents", minimum=1)
+    check_memory(8.0 * n * n, "n_agents", f"the {n} x {n} adjacency matrix")
     A = np.zeros((n, n))
 
     def link(edges: Iterable[tuple[int, int]]):
@@ -263,10 +276,15 @@ def graph_from_spec(spec: str, n_agents: int | None = None) -> np.ndarray:
     except Exception as exc:  # noqa: BLE001
         raise ValueError(f"graph: cannot read edge list {spec!r}: {exc}") from exc
     n = (max(g.nodes) + 1) if g.number_of_nodes() else 0
-    if n_agents is not None and n_agents > n:
-        n = n_agents
     if min(g.nodes, default=0) < 0:
         raise ValueError(f"graph: edge list {spec!r} has negative node labels")
+    name = "graph"
+    if n_agents is not None:
+        n_agents = check_int(n_agents, "n_agents", minimum=1)
+        if n_agents > n:
+            n, name = n_agents, "n_agents"
+    # the dense adjacency and networkx's per-node dicts, checked before either is built
+    check_memory(8.0 * n * n + 500.0 * n, name, f"the {n} x {n} adjacency of edge list {spec!r}")
     g.add_nodes_from(range(n))
     return as_adjacency(g, name="graph")
 
