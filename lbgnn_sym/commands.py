@@ -3,16 +3,29 @@
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 
 import numpy as np
 
-from .cli import EXIT_FAILED, EXIT_OK, Command, Report
+from ._validation import check_int, check_memory, check_positive, format_bytes
+from .cli import Command, Report, exit_status
 from .closed_form import VARIANTS, paper_jacobian
-from .graph import graph_from_spec
+from .graph import NAMED_GRAPHS, graph_from_spec
 from .networks import ARCHITECTURES, make_network
+from .progress import Progress
+from .verdict import Verdict
 
-__all__ = ["COMMANDS", "INFO", "JACOBIAN", "add_network_arguments", "network_from_args"]
+__all__ = [
+    "COMMANDS",
+    "INFO",
+    "JACOBIAN",
+    "add_network_arguments",
+    "network_from_args",
+    "network_memory",
+    "jacobian_memory",
+    "check_graph_size",
+]
 
 
 def _widths(text: str) -> tuple[int, ...]:
@@ -33,8 +46,137 @@ def add_network_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hidden", type=_widths, default=(24, 24), help="hidden widths, comma separated (default 24,24)")
 
 
-def network_from_args(args: argparse.Namespace):
+# ----------------------------------------------------------------- memory estimates
+#: bytes per node of a CasADi SX expression graph (measured: 150-200 B per operation)
+_SX_BYTES = 200.0
+
+
+def _named_edges(name: str, n: int) -> int:
+    """Number of edges of the named topology on ``n`` nodes (see :func:`lbgnn_sym.graph.named_graph`)."""
+    return n * (n - 1) // 2 if name == "complete" else (n if name == "ring" else max(n - 1, 0))
+
+
+def network_memory(n_nodes: int, n_edges: int) -> float:
+    """Estimated peak bytes of building a network on a graph: the dense adjacency and its copies.
+
+    The graph functions hold up to six ``N x N`` float copies at once (the matrix, its
+    validated copy, Ā = A + I, the identity, the int64 hop masks), and the per-node
+    neighbour lists cost about 48 bytes per entry of Ā.
+    """
+    return 6 * 8.0 * n_nodes * n_nodes + 48.0 * (n_nodes + 2.0 * n_edges)
+
+
+def _layer_dims(arch: str, d_in: int, hidden: tuple[int, ...], d_out: int) -> tuple[list[int], list[int], int]:
+    """(rows D_ℓ = d^(ℓ-1)+1, columns d^(ℓ), p) of W^(0) … W^(k)."""
+    widths = (d_in, *hidden, d_out)
+    rows = [w + 1 for w in widths[:-1]]
+    cols = list(widths[1:])
+    p = sum(r * c for r, c in zip(rows, cols, strict=True)) + (2 * sum(hidden) if arch == "gat" else 0)
+    return rows, cols, p
+
+
+def jacobian_memory(
+    arch: str,
+    n_nodes: int,
+    n_edges: int,
+    d_in: int,
+    hidden: tuple[int, ...],
+    d_out: int,
+    *,
+    n_weight_nodes: int = 1,
+    n_input_nodes: int | None = None,
+) -> dict:
+    """Estimated peak bytes of ``lbgnn jacobian`` (∇_{θ_j}φ_i by AD and by the closed form), by part.
+
+    ``n_weight_nodes`` is the number of j evaluated (|N̄_i^(k-1)| by default in the
+    command), ``n_input_nodes`` the nodes φ_i depends on (|N̄_i^k|; default N).
+
+    * ``quadratic``: the closed form of :mod:`lbgnn_sym.closed_form` keeps, per node m,
+      Δ_m^(ℓ) of shape (d^(ℓ)+1) x N(d^(ℓ-1)+1) for the layers above the block (and,
+      for the GAT, τ_m, the ϰ/Υ terms of every pair (m, m') and the attention trace):
+      O(N²) floats;
+    * ``linear``: the weights θ (p x N), the CasADi expression of Φ (about 200 B per
+      operation; the GAT transforms every neighbour's features) and the closed
+      form's per-node terms;
+    * ``functions``: one cached AD Function per j, about 8 B per operation of φ_i;
+    * ``graph``: :func:`network_memory`.
+
+    Calibrated against the peak RSS of runs up to N = 800 (path, ring, star,
+    complete; GNN, GAT, DNN): within a factor 0.8 … 2.
+    """
+    rows, cols, p = _layer_dims(arch, d_in, hidden, d_out)
+    k = len(hidden)
+    N, E = float(n_nodes), float(n_edges)
+    members = N + 2 * E if arch != "dnn" else N  # Σ_i |N̄_i|
+    gat = arch == "gat"
+    sizes = [r * c for r, c in zip(rows, cols, strict=True)]
+    # closed form, one block at a time (the largest block W^(0) carries the longest recursion)
+    upper = sum((cols[ell] + 1) * rows[ell] for ell in range(1, k))
+    quad = upper + (rows[0] ** 2 + 4 * max(sizes[:k] or [0]) * max(k, 1) + 6 * k if gat else 0)
+    quadratic = 8.0 * N * N * quad
+    per_node_terms = 3 * max((c + 1) * s for c, s in zip(cols, sizes, strict=True))
+    dense = sum(2 * r * c for r, c in zip(rows, cols, strict=True))  # W^T z of every layer
+    per_member = sum(rows[:k]) + (
+        sum(2 * r * c + 4 * c + 10 for r, c in zip(rows[:k], cols[:k], strict=True)) if gat else 0
+    )
+    ops = dense * N + per_member * members
+    linear = 8.0 * N * (3 * (p + d_in) + per_node_terms) + _SX_BYTES * ops
+    local = ops * (N if n_input_nodes is None else float(n_input_nodes)) / max(N, 1.0)  # operations of φ_i
+    functions = 8.0 * float(n_weight_nodes) * local
+    graph = network_memory(n_nodes, n_edges)
+    total = quadratic + linear + functions + graph
+    return {"quadratic": quadratic, "linear": linear, "functions": functions, "graph": graph, "total": total, "p": p}
+
+
+def _hop_counts(A: np.ndarray, i: int, hops: int) -> list[int]:
+    """|N̄_i^h| for h = 0 … hops (breadth-first search on the dense adjacency, O(N²))."""
+    adj = A > 0
+    seen = np.zeros(A.shape[0], dtype=bool)
+    seen[i] = True
+    frontier, counts = seen.copy(), [1]
+    for _ in range(hops):
+        new = adj[frontier].any(axis=0) & ~seen
+        seen |= new
+        frontier = new
+        counts.append(int(seen.sum()))
+    return counts
+
+
+def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.0) -> None:
+    """Validate the node count ``n_agents`` of a command-line graph ``spec`` before the graph is built.
+
+    ``n_agents`` (``--N``; may be None for an edge-list file) must be an integer >= 1
+    (>= 3 for a ring), and a named graph on it, with ``extra_bytes`` of further work,
+    must fit in the available memory. Errors name ``name``.
+    """
+    if n_agents is None:
+        return
+    n = check_int(n_agents, name, minimum=1)
+    if spec == "ring" and n < 3:
+        raise ValueError(f"{name}: a ring needs at least 3 nodes, got {n}")
+    if spec in NAMED_GRAPHS:
+        check_memory(
+            network_memory(n, _named_edges(spec, n)) + extra_bytes,
+            name,
+            f"a {spec} graph on {name} = {n} nodes (dense {n} x {n} adjacency and its copies)",
+            hint=f"use a smaller {name}",
+        )
+
+
+def network_from_args(args: argparse.Namespace, *, memory=None):
+    """The network of ``--arch --graph --N --d-in --d-out --hidden``, its size checked before it is built.
+
+    ``memory(arch, A)`` (optional) returns the command's estimated peak bytes for the
+    adjacency ``A``; it is checked too (``ValueError`` naming the dominant argument).
+    """
+    check_graph_size(args.graph, args.N)
+    check_int(args.d_in, "d_in", minimum=1)
+    check_int(args.d_out, "d_out", minimum=1)
+    for h in args.hidden:
+        check_int(h, "hidden", minimum=1)
     A = graph_from_spec(args.graph, args.N)
+    if memory is not None:
+        memory(args, A)
     return make_network(args.arch, A, args.d_in, args.d_out, args.hidden)
 
 
@@ -73,7 +215,7 @@ def _run_info(args) -> Report:
     lines.append(f"p per node = {d['n_params']}  (layer weights {d['p_layers']}, attention {d['p_attention']})")
     for b in d["blocks"]:
         lines.append(f"  {b['name']:<7} θ_i[{b['slice'][0]}:{b['slice'][1]}]  shape {tuple(b['shape'])}")
-    return Report("\n".join(lines), data, EXIT_OK)
+    return Report("\n".join(lines), data, exit_status(None))  # info checks nothing
 
 
 def _configure_info(p):
@@ -89,32 +231,93 @@ INFO = Command(
 )
 
 
+def _jacobian_memory_check(args: argparse.Namespace, A: np.ndarray) -> None:
+    """Refuse a jacobian run whose estimated peak memory exceeds what is available (names N or the widest size)."""
+    n_edges = int(np.count_nonzero(A)) // 2
+    k = len(args.hidden)
+    i = min(max(int(args.i), 0), A.shape[0] - 1)  # an index out of range is reported by the network
+    counts = _hop_counts(A, i, k) if args.arch != "dnn" else [1] * (k + 1)
+    est = jacobian_memory(
+        args.arch,
+        A.shape[0],
+        n_edges,
+        args.d_in,
+        tuple(args.hidden),
+        args.d_out,
+        n_weight_nodes=1 if args.j is not None else counts[max(k - 1, 0)],
+        n_input_nodes=counts[k],
+    )
+    sizes = {"d_in": args.d_in, "d_out": args.d_out, **({"hidden": max(args.hidden)} if args.hidden else {})}
+    by_n = est["quadratic"] + est["graph"] + est["functions"]
+    name = "N" if by_n >= est["linear"] else max(sizes, key=lambda key: sizes[key])
+    check_memory(
+        est["total"],
+        name,
+        f"the jacobian of a {args.arch.upper()} on N = {A.shape[0]} nodes with p = {est['p']} weights per node "
+        f"(closed form O(N²): {format_bytes(est['quadratic'])}; weights and CasADi graph: "
+        f"{format_bytes(est['linear'])}; AD functions: {format_bytes(est['functions'])}; "
+        f"adjacency: {format_bytes(est['graph'])})",
+        hint="use a smaller N or narrower --d-in/--hidden/--d-out",
+    )
+
+
+def _finite(*arrays) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
 def _run_jacobian(args) -> Report:
-    net = network_from_args(args)
+    check_int(args.seed, "seed", minimum=0)
+    tol = check_positive(args.tol, "tol")
+    theta_std = check_positive(args.theta_std, "theta_std")
+    kappa_scale = check_positive(args.kappa_scale, "kappa_scale")
+    net = network_from_args(args, memory=_jacobian_memory_check)
     N = net.n_nodes
+    i = net._node(args.i)
+    js = net.weight_neighbourhood(i) if args.j is None else [net._node(args.j, "j")]
     rng = np.random.default_rng(args.seed)
-    kappa = rng.standard_normal((net.d_in, N)) * args.kappa_scale
-    theta = rng.standard_normal((net.n_params, N)) * args.theta_std
-    i = args.i
-    js = net.weight_neighbourhood(i) if args.j is None else [args.j]
-    phi = net.forward(kappa, theta)
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge scale overflows to inf: reported below, not raised
+        kappa = rng.standard_normal((net.d_in, N)) * kappa_scale
+        theta = rng.standard_normal((net.n_params, N)) * theta_std
+    if not _finite(kappa, theta):
+        raise ValueError("theta_std, kappa_scale: the random weights or inputs overflow double precision")
+    with np.errstate(all="ignore"):
+        phi = net.forward(kappa, theta)
     rows = []
     worst = 0.0
-    for j in js:
-        exact = net.jacobian(kappa, theta, i, j)
-        paper = paper_jacobian(net, net.check_kappa(kappa), net.check_theta(theta), i, j, variant=args.variant)
-        scale = max(float(np.linalg.norm(exact)), 1e-300)
-        rel = float(np.linalg.norm(paper - exact) / scale)
-        worst = max(worst, rel) if np.isfinite(rel) else float("inf")
-        rows.append(
-            {
-                "j": j,
-                "norm_exact": float(np.linalg.norm(exact)),
-                "norm_paper": float(np.linalg.norm(paper)),
-                "rel_error_paper": rel,
-            }
+    nonfinite: list[int] = []
+    with Progress(len(js), f"∇θjφ{i}: closed form vs AD", unit=" blocks") as bar:
+        for done, j in enumerate(js, start=1):
+            with np.errstate(all="ignore"):
+                exact = net.jacobian(kappa, theta, i, j)
+                paper = paper_jacobian(net, kappa, theta, i, j, variant=args.variant)
+                scale = max(float(np.linalg.norm(exact)), 1e-300)
+                rel = float(np.linalg.norm(paper - exact) / scale)
+            if not (_finite(exact, paper) and math.isfinite(rel)):
+                nonfinite.append(j)
+            else:
+                worst = max(worst, rel)
+            rows.append(
+                {
+                    "j": j,
+                    "norm_exact": float(np.linalg.norm(exact)),
+                    "norm_paper": float(np.linalg.norm(paper)),
+                    "rel_error_paper": rel,
+                }
+            )
+            bar.update(done)
+    if nonfinite or not _finite(phi):
+        verdict = Verdict.INCONCLUSIVE
+        reason = (
+            "non-finite values (double-precision overflow) in "
+            + ("φ" if not _finite(phi) else "")
+            + (" and " if nonfinite and not _finite(phi) else "")
+            + (f"the Jacobians for j = {nonfinite}" if nonfinite else "")
+            + "; use smaller --theta-std/--kappa-scale"
         )
-    agree = worst <= args.tol
+    elif worst <= tol:
+        verdict, reason = Verdict.HOLDS, f"max relative difference {worst:.3g} <= tol {tol:g}"
+    else:
+        verdict, reason = Verdict.VIOLATED, f"max relative difference {worst:.3g} > tol {tol:g}"
     data = {
         "arch": net.arch,
         "variant": args.variant,
@@ -123,19 +326,20 @@ def _run_jacobian(args) -> Report:
         "phi_i": phi[:, i],
         "n_params": net.n_params,
         "blocks": rows,
-        "max_rel_error_paper": worst,
-        "tol": args.tol,
-        "verdict": "holds" if agree else "violated",
+        "max_rel_error_paper": worst if not nonfinite else float("nan"),
+        "tol": tol,
+        "verdict": verdict.value,
+        "reason": reason,
     }
     lines = [f"{net.arch.upper()} seed={args.seed}: φ_{i} = {np.array2string(phi[:, i], precision=6)}"]
     lines.append(f"{'j':>3} {'‖∇θjφi‖ exact':>16} {'‖closed form‖':>16} {'rel. diff':>10}")
     for r in rows:
         lines.append(f"{r['j']:>3} {r['norm_exact']:>16.6g} {r['norm_paper']:>16.6g} {r['rel_error_paper']:>10.3g}")
     lines.append(
-        f"closed form ({args.variant}) vs exact AD: max relative difference {worst:.3g} "
-        f"(tol {args.tol:g}) -> {data['verdict']}"
+        f"closed form ({args.variant}) vs exact AD: max relative difference {data['max_rel_error_paper']:.3g} "
+        f"(tol {tol:g}) -> {verdict.value}" + ("" if verdict is not Verdict.INCONCLUSIVE else f" ({reason})")
     )
-    return Report("\n".join(lines), data, EXIT_OK if agree else EXIT_FAILED)
+    return Report("\n".join(lines), data, exit_status(verdict))
 
 
 def _configure_jacobian(p):
