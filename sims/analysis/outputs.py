@@ -35,16 +35,6 @@ def config_digest(config) -> str:
     return hashlib.sha256(config.to_json().encode("utf-8")).hexdigest()
 
 
-def _weight_samples(config, n_samples: int) -> int:
-    """How many output samples store the weights under ``config.save_weights`` (all of them when absent)."""
-    how = str(getattr(config, "save_weights", "all"))
-    if how == "all":
-        return n_samples
-    if how.startswith("every:"):
-        return min(n_samples, int(config.t_final // float(how.split(":", 1)[1])) + 2)
-    return 1
-
-
 def estimated_run_bytes(config) -> int:
     """An upper estimate (bytes) of a run's files for ``config``, before any work: uncompressed samples.
 
@@ -52,13 +42,14 @@ def estimated_run_bytes(config) -> int:
     the flags, the weights at the samples that store them, and
     :data:`SMALL_FILES_BYTES` for the other files.
     """
-    from sims.model.closed_loop import ClosedLoop
-
-    layout = ClosedLoop(config).layout
     N = config.n_agents
     K = int(config.t_final / config.dt_out + 1e-9) + 1
-    per_sample = layout.small_size + 9 * N + 4 * N + 1  # state, u/φ̂1/φ̂2, flags and norms, t
-    weights = _weight_samples(config, K) * N * (layout.p1 + layout.p2)
+    small = 4 * config.n_dim * N + 2 * config.n_dim
+    per_sample = small + 9 * N + 4 * N + 1  # state, u/φ̂1/φ̂2, flags and norms, t
+    from sims.solve.integrate import weight_grid
+
+    kept = weight_grid(config, K).size + 1  # the grid and the final sample
+    weights = min(kept, K) * N * (config.n_params_for(1) + config.n_params_for(2))
     return 8 * (K * per_sample + weights) + SMALL_FILES_BYTES
 
 

@@ -27,6 +27,7 @@ import time
 from typing import Any
 
 from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym._validation import check_memory
 from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
@@ -110,6 +111,12 @@ def _run(args) -> Report:
     config = config_from_args(args)  # bad input raises here, before any integration
     from sims.analysis.outputs import estimated_run_bytes, write_run_outputs
 
+    check_memory(
+        config.memory_floor_bytes(),
+        "N",
+        f"a run of {config.n_agents} agents with {config.state_size():,} states",
+        hint="use fewer agents or narrower networks",
+    )
     out = check_output_dir(args.out, needed_bytes=estimated_run_bytes(config))  # before any integration
     from sims.solve.integrate import simulate
 

@@ -271,6 +271,38 @@ class SimConfig:
         b[list(self.pinned_agents)] = 1.0
         return b
 
+    def n_params_for(self, network: int) -> int:
+        """Weights per agent of Φ1 (``network=1``, input Q̂0,i: 2n) or Φ2 (``2``, input R_i: 2nN), from the widths.
+
+        p = Σ_j d^(j)(d^(j−1)+1), plus Σ_{j<k} 2 d^(j) attention weights for the
+        GAT (eqs. ``deep-gnn-weights``, ``deep-gat-weights``); computed without
+        building the network.
+        """
+        arch = self.phi1 if network == 1 else self.phi2
+        d_in = 2 * self.n_dim * (1 if network == 1 else self.n_agents)
+        widths = [d_in, *self.hidden_for(arch), self.n_dim]
+        p = sum(widths[j] * (widths[j - 1] + 1) for j in range(1, len(widths)))
+        if arch == "gat":
+            p += sum(2 * d for d in widths[1:-1])
+        return p
+
+    def state_size(self) -> int:
+        """Entries of the closed loop's state: 12N + 6 + N(p1 + p2) (see :mod:`sims.model.closed_loop`)."""
+        N = self.n_agents
+        return 4 * self.n_dim * N + 2 * self.n_dim + N * (self.n_params_for(1) + self.n_params_for(2))
+
+    def memory_floor_bytes(self) -> int:
+        """A lower estimate (bytes) of the memory a run needs, computed before anything is built.
+
+        The adjacency and its derived N x N matrices (4 copies), the integrator's
+        state vectors (at least 10 for CVODES, plus one chunk of output
+        samples) and the weights kept at the final sample. A run that needs more
+        than this is certain; one that needs less may still not fit.
+        """
+        N, S = self.n_agents, self.state_size()
+        per_chunk = max(1, int(round(self.chunk_time / self.dt_out)))
+        return 8 * (4 * N * N + (10 + per_chunk) * S)
+
     def hidden_for(self, arch: str) -> tuple[int, ...]:
         return self.hidden_dnn if arch == "dnn" else self.hidden_gnn
 

@@ -41,3 +41,27 @@ def test_lbgnn_simulate_exits_2_on_a_bad_toml(tmp_path, line, message):
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert not (tmp_path / "o").exists()  # refused before anything was created
+
+
+def test_parameter_counts_and_state_size_are_known_before_building():
+    from sims.model.closed_loop import ClosedLoop
+
+    for cfg in (SimConfig(), SimConfig(phi1="dnn", phi2="dnn"), SimConfig(phi1="gnn", phi2="gat", topology="ring")):
+        layout = ClosedLoop(cfg).layout
+        assert (cfg.n_params_for(1), cfg.n_params_for(2), cfg.state_size()) == (layout.p1, layout.p2, layout.size)
+
+
+def test_an_oversized_run_is_refused_before_anything_is_built(tmp_path):
+    cmd = [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--N", "100000", "--out", str(tmp_path / "o")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and done.stderr.startswith("lbgnn simulate: error: N: ") and "PiB" in done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "o").exists()
+
+
+def test_the_output_estimate_bounds_the_written_result(tmp_path):
+    from sims.analysis.outputs import estimated_run_bytes
+    from sims.solve.integrate import simulate
+
+    cfg = SimConfig(n_agents=4, hidden_gnn=(4, 3), phi1="gnn", t_final=1.0, save_weights="all")
+    path = simulate(cfg, progress=False).save(tmp_path)
+    assert path.stat().st_size <= estimated_run_bytes(cfg)
