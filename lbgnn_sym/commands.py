@@ -142,12 +142,12 @@ def _hop_counts(A: np.ndarray, i: int, hops: int) -> list[int]:
     return counts
 
 
-def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.0) -> None:
+def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.0, extra_what: str = "") -> None:
     """Validate the node count ``n_agents`` of a command-line graph ``spec`` before the graph is built.
 
     ``n_agents`` (``--N``; may be None for an edge-list file) must be an integer >= 1
-    (>= 3 for a ring), and a named graph on it, with ``extra_bytes`` of further work,
-    must fit in the available memory. Errors name ``name``.
+    (>= 3 for a ring), and a named graph on it, with ``extra_bytes`` of further work
+    (described by ``extra_what``), must fit in the available memory. Errors name ``name``.
     """
     if n_agents is None:
         return
@@ -158,7 +158,7 @@ def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.
         check_memory(
             network_memory(n, _named_edges(spec, n)) + extra_bytes,
             name,
-            f"a {spec} graph on {name} = {n} nodes (dense {n} x {n} adjacency and its copies)",
+            f"a {spec} graph on {name} = {n} nodes (dense {n} x {n} adjacency and its copies{extra_what})",
             hint=f"use a smaller {name}",
         )
 

@@ -248,8 +248,13 @@ def test_cli_json_exit_codes(capsys):
         "--k4",
         "0.4",
     ]
-    assert main(args + ["--eps1", "4", "--eps2", "0.5", "--eps3", "4"]) == 0
-    capsys.readouterr()
+    # the conditions hold but Theorem 1's constants lack inputs: inconclusive, so exit 1 (the rule of lbgnn_sym.cli)
+    assert main(args + ["--eps1", "4", "--eps2", "0.5", "--eps3", "4"]) == 1
+    assert capsys.readouterr().out.rstrip().endswith("overall verdict: inconclusive")
+    theorem = ["--eps-bar1", "1", "--eps-bar2", "2", "--theta-bar", "1", "--eps4", "1", "--lambda4", "0.05"]
+    gamma = ["--gamma", "0.5"]
+    assert main(args + gamma + ["--eps1", "4", "--eps2", "0.5", "--eps3", "4", *theorem, "--rho", "0.01,0.001"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("overall verdict: holds")
     assert main(args + ["--eps2", "1.5"]) == 2
     assert "eps2" in capsys.readouterr().err
     assert main(args + ["--L", "-1"]) == 2
@@ -285,3 +290,41 @@ def test_mixed_given_and_free_eps():
     )
     with pytest.raises(ValueError, match="eps1"):
         verify_gains(GainInputs(**HAND, eps1=4.0))  # ε1 without ε3
+
+
+def test_lemma_bound_without_cancellation():
+    # 2(1 + cos(2Nπ/(2N+1))) = 4 sin²(π/(2(2N+1))) ≈ π²/(4N²): the printed form is 0.0 in doubles from N ≈ 1e8
+    for N in (10**8, 10**9, G.MAX_AGENTS):
+        lo, hi = G.lambda_h_bounds(N)
+        assert lo == pytest.approx(math.pi**2 / (2 * N + 1) ** 2, rel=1e-12) and hi == N + 1
+    with pytest.raises(ValueError, match="N"):
+        G.lambda_h_bounds(G.MAX_AGENTS + 1)
+    with pytest.raises(ValueError, match="N"):
+        GainInputs.paper(N=10**23)
+
+
+def test_huge_N_is_a_verdict_not_a_division_by_zero():
+    r = verify_gains(GainInputs.paper(N=10**9))
+    assert r.lambda_H_min > 0 and math.isfinite(r.k1_min) and r.verdict is Verdict.VIOLATED
+
+
+def test_overflow_is_inconclusive_with_the_reason():
+    for over in ({"alpha2": 1e200}, {"alpha1": 1e200}, {"L": 1e300}, {"eps2": 1e-320}):
+        r = verify_gains(GainInputs.paper(**over))
+        assert r.verdict is Verdict.INCONCLUSIVE and not r.satisfied and r.out_of_range, over
+        assert "double precision" in r.conditions[0].reason
+        d = r.to_dict()
+        assert d["verdict"] == "inconclusive" and d["out_of_range"]
+        assert "overall verdict: inconclusive" in r.summary()
+    # an overflow in Theorem 1's constants only: the conditions are decided, the theorem items inconclusive
+    r = verify_gains(
+        GainInputs.paper(k1=2e6, k2=20, eps_bar1=1e300, eps_bar2=1, theta_bar=1, eps4=1, lambda4=1e-3, rho=(0.0, 1.0))
+    )
+    assert r.satisfied and not r.out_of_range
+    assert all(c.verdict is Verdict.INCONCLUSIVE and "double precision" in c.reason for c in r.theorem)
+
+
+def test_rho_overflow_is_inf():
+    rho = Rho((0.0, 0.0, 0.0, 1.0))
+    assert rho(1e200) == math.inf and rho.bar(1e200) == math.inf and rho(2.0) == 8.0
+    assert Rho((1.0, 0.0)).bar(math.inf) == 0.0  # a zero coefficient times inf is not NaN

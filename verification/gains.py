@@ -79,10 +79,14 @@ __all__ = [
     "verify_gains",
     "LAMBDA3_TERM_NAMES",
     "NUDGE",
+    "MAX_AGENTS",
 ]
 
 #: relative step used to move a boundary point into the open admissible set
 NUDGE = 1e-9
+
+#: largest N accepted: 2^53 − 1, so that N and N + 1 = λ̄_H are exact in double precision
+MAX_AGENTS = 2**53 - 1
 
 LAMBDA3_TERM_NAMES = (
     "alpha1 - (1+alpha1^2 lam_max)/(2 eps1) - N L lam_max (1+alpha1)/(2 eps3)",
@@ -118,12 +122,24 @@ class Rho:
     def is_constant(self) -> bool:
         return all(c == 0 for c in self.coefficients[1:])
 
+    def _sum(self, s: float, first: int) -> float:
+        """Σ_{j ≥ first} c_j s^j for s ≥ 0; ``inf`` when a power overflows (zero coefficients skipped, so no 0·inf)."""
+        total = 0.0
+        for j, c in enumerate(self.coefficients):
+            if j < first or c == 0:
+                continue
+            try:
+                total += c * s**j
+            except OverflowError:
+                return math.inf
+        return float(total)
+
     def __call__(self, s: float) -> float:
-        return float(sum(c * s**j for j, c in enumerate(self.coefficients)))
+        return self._sum(s, 0)
 
     def bar(self, s: float) -> float:
         """ρ̄(s) = ρ(s) − ρ(0)."""
-        return float(sum(c * s**j for j, c in enumerate(self.coefficients) if j >= 1))
+        return self._sum(s, 1)
 
     def bar_inverse(self, y: float) -> float:
         """ρ̄⁻¹(y) for y ≥ 0 by bisection (ρ̄ is increasing; nan for y < 0 or NaN)."""
@@ -187,7 +203,7 @@ class GainInputs:
     rho: Rho | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "N", check_int(self.N, "N", minimum=1))
+        object.__setattr__(self, "N", check_int(self.N, "N", minimum=1, maximum=MAX_AGENTS))
         object.__setattr__(self, "n", check_int(self.n, "n", minimum=1))
         object.__setattr__(self, "L", check_nonnegative(self.L, "L"))
         for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4", "gamma1", "gamma2"):
@@ -223,9 +239,19 @@ def lambda_h_bounds(N: int) -> tuple[float, float]:
     Returns ``(2(1 + cos(2Nπ/(2N+1))), N + 1)``: the lemma's value of the
     minimum (a lower bound over connected graphs and pinnings) and its upper
     bound on the maximum. Both are used in the conservative direction.
+
+    The minimum is evaluated as 4 sin²(π/(2(2N+1))), the same number without the
+    cancellation of 1 + cos(≈π) (in double precision the printed form loses about
+    log10(N²) digits and is exactly 0 from N ≈ 10^8 on, which made every threshold
+    divide by zero), in 30-digit arithmetic and rounded once: the double nearest
+    to the lemma's value for every N (exactly 1 for N = 1).
     """
-    N = check_int(N, "N", minimum=1)
-    return 2.0 * (1.0 + math.cos(2.0 * N * math.pi / (2.0 * N + 1.0))), float(N + 1)
+    import mpmath
+
+    N = check_int(N, "N", minimum=1, maximum=MAX_AGENTS)
+    with mpmath.workdps(30):
+        lam_min = float(4 * mpmath.sin(mpmath.pi / (2 * (2 * mpmath.mpf(N) + 1))) ** 2)
+    return lam_min, float(N + 1)
 
 
 def lambda_h_exact(A, b, n_dim: int = 1) -> tuple[float, float]:
@@ -361,7 +387,8 @@ def tolerable_L(N, alpha1, k1, lam_min, lam_max) -> float | None:
     C = a**2 + 4 * alpha1**2 * lam_max - 2 * alpha1 * k1 * lam_min**2
     if not C < 0:
         return None
-    x = -2 * C / (B + math.sqrt(B * B - 4 * A2 * C))
+    # x = −2C / (B + sqrt(B² − 4 A2 C)), with B factored out so that B² cannot overflow
+    x = (-2 * C / B) / (1 + math.sqrt(1 - 4 * A2 * (C / B) / B))
     return x / (N * lam_max)
 
 
@@ -401,6 +428,36 @@ def initial_set_radius(lam1, lam2, c_zeta, ups, lam4) -> float:
     return math.sqrt(lam1 / lam2) * c_zeta - math.sqrt(ups / lam4)
 
 
+# ------------------------------------------------------------ double precision
+class _OutOfRange(ArithmeticError):
+    """A quantity of the analysis is not representable in double precision (overflow, or lost to rounding)."""
+
+
+def _require_finite(name: str, value: float) -> float:
+    """``value`` if it is a finite float, else :class:`_OutOfRange` naming the quantity."""
+    if not math.isfinite(value):
+        raise _OutOfRange(f"{name} = {value} is outside double precision")
+    return value
+
+
+def _range_reason(exc: ArithmeticError, g: GainInputs) -> str:
+    """Why (part of) the analysis could not be evaluated, for an inconclusive check."""
+    if isinstance(exc, _OutOfRange):
+        what = str(exc)
+    elif isinstance(exc, ZeroDivisionError):
+        what = "a quantity underflowed to 0 and is divided by (ZeroDivisionError)"
+    else:
+        what = f"a power of the inputs exceeds the largest double, 1.8e308 ({type(exc).__name__})"
+    extreme = [
+        f"{f.name} = {v:g}"
+        for f in fields(g)
+        if isinstance(v := getattr(g, f.name), (int, float)) and v != 0 and not 1e-100 <= abs(v) <= 1e100
+    ]
+    return f"not evaluable in double precision: {what}" + (
+        f" (extreme inputs: {', '.join(extreme)})" if extreme else ""
+    )
+
+
 # ------------------------------------------------------------------- report
 @dataclass(frozen=True)
 class GainReport:
@@ -429,6 +486,8 @@ class GainReport:
     missing_inputs: tuple[str, ...]
     L_tolerable: float | None
     findings: tuple[str, ...] = field(default_factory=tuple)
+    #: why the sufficient conditions could not be evaluated in double precision ("" when they were)
+    out_of_range: str = ""
 
     @property
     def satisfied(self) -> bool:
@@ -445,8 +504,13 @@ class GainReport:
 
     @property
     def exit_ok(self) -> bool:
-        """Satisfied, and no evaluated Theorem-1 item violated (missing inputs do not fail)."""
-        return self.satisfied and not any(c.verdict is Verdict.VIOLATED for c in self.theorem)
+        """The overall verdict holds, i.e. ``lbgnn verify-gains`` exits 0 (:func:`lbgnn_sym.cli.exit_status`).
+
+        A Theorem-1 item that is inconclusive for missing inputs makes the verdict
+        inconclusive, so this is False then (it used to ignore missing inputs, and
+        the command exited 0 while printing ``overall verdict: inconclusive``).
+        """
+        return self.verdict is Verdict.HOLDS
 
     def to_dict(self) -> dict:
         def cond(c: Check) -> dict:
@@ -491,12 +555,23 @@ class GainReport:
                 "missing_inputs": list(self.missing_inputs),
                 "verdict": self.verdict.value,
                 "findings": list(self.findings),
+                "out_of_range": self.out_of_range or None,
             }
         )
 
     def summary(self) -> str:
         g = self.inputs
         where = "" if not self.graph else ": " + self.graph["spec"] + " pinned " + str(self.graph["pinned"])
+        if self.out_of_range:
+            return "\n".join(
+                [
+                    f"verify-gains ({self.mode}{where}): N={g.N} n={g.n} L={g.L:g} α1={g.alpha1:g} α2={g.alpha2:g} "
+                    f"k1={g.k1:g} k2={g.k2:g} k3={g.k3:g} k4={g.k4:g}",
+                    f"  λ_min(H) = {self.lambda_H_min:.6g}   λ_max(H) = {self.lambda_H_max:.6g}",
+                    *(f"    [{c.verdict.value:>12}] {c.name}: {c.reason}" for c in self.checks),
+                    f"sufficient conditions satisfied: {self.satisfied}; overall verdict: {self.verdict.value}",
+                ]
+            )
         eps = self.eps_choice
         lines = [
             f"verify-gains ({self.mode}{where}): N={g.N} n={g.n} L={g.L:g} α1={g.alpha1:g} α2={g.alpha2:g} "
@@ -520,6 +595,9 @@ class GainReport:
             lines.append(
                 f"    [{c.verdict.value:>12}] {c.name}: {ev.get('lhs'):.6g} {ev.get('relation')} {ev.get('rhs'):.6g}"
             )
+        for c in self.conditions:
+            if c.verdict is Verdict.INCONCLUSIVE:
+                lines.append(f"      ({c.name}: {c.reason})")
         lines.append("  Theorem 1:")
         for c in self.theorem:
             lines.append(f"    [{c.verdict.value:>12}] {c.name}: {c.reason}")
@@ -534,7 +612,7 @@ class GainReport:
 def _admissible_given_eps(g: GainInputs, lam_max: float) -> None:
     """Bad input: a user-given ε outside its admissible range (eqs. epsilon3, epsilon1, epsilon2)."""
     if g.eps3 is not None:
-        lo = epsilon3_min(g.N, g.L, g.alpha1, lam_max)
+        lo = _require_finite("eps3_min (eq. epsilon3)", epsilon3_min(g.N, g.L, g.alpha1, lam_max))
         if not g.eps3 > lo:
             raise ValueError(
                 f"eps3: expected eps3 > {lo:.6g} (eq. epsilon3: N L λ̄_H (1/(2α1) + 1/2)), got {g.eps3:.6g}"
@@ -544,7 +622,7 @@ def _admissible_given_eps(g: GainInputs, lam_max: float) -> None:
         if not g.eps1 > lo:
             raise ValueError(f"eps1: expected eps1 > {lo:.6g} (eq. epsilon1 at eps3 = {g.eps3:.6g}), got {g.eps1:.6g}")
     if g.eps2 is not None:
-        hi = epsilon2_max(g.alpha2)
+        hi = _require_finite("eps2_max (eq. epsilon2)", epsilon2_max(g.alpha2))
         if not g.eps2 < hi:
             raise ValueError(f"eps2: expected 0 < eps2 < {hi:.6g} (eq. epsilon2: 2α2/(1+α2²)), got {g.eps2:.6g}")
 
@@ -569,7 +647,7 @@ def _choose_eps(g: GainInputs, lam_min: float, lam_max: float) -> tuple[float, f
             e1, e3, how["eps1_eps3"] = m1, m3, "lambda3-maximising (admissible)"
         else:
             e3 = e3s
-            e1 = epsilon1_min(g.N, g.L, g.alpha1, lam_max, e3) * (1 + NUDGE)
+            e1 = e1s * (1 + NUDGE)  # = epsilon1_min(e3s): at ε3* = (a+c)/(2α1) the bound of eq. epsilon1 is ε3* itself
             how["eps1_eps3"] = "k1 below inf: infimum point eps1 = eps3 = (a+c)/(2 alpha1), eps1 moved inside by 1e-9"
     if g.eps2 is not None:
         e2, how["eps2"] = g.eps2, "given"
@@ -622,9 +700,16 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         lam_min, lam_max, ginfo = _centralised_eigenvalues(g, graph, pinned, graph_spec)
         mode = "centralised"
 
-    _admissible_given_eps(g, lam_max)
-    e1, e2, e3, choice = _choose_eps(g, lam_min, lam_max)
-    suff = _sufficient_conditions(g, lam_min, lam_max, e1, e2, e3, choice)
+    try:
+        _admissible_given_eps(g, lam_max)
+        e1, e2, e3, choice = _choose_eps(g, lam_min, lam_max)
+        suff = _sufficient_conditions(g, lam_min, lam_max, e1, e2, e3, choice)
+        L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
+        if L_tol is not None:
+            _require_finite("tolerable L", L_tol)
+        k1_inf_L0 = _require_finite("inf k1 at L = 0", k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0])
+    except ArithmeticError as exc:  # OverflowError, ZeroDivisionError, _OutOfRange
+        return _out_of_range_report(g, mode, ginfo, lam_min, lam_max, _range_reason(exc, g))
 
     lam1 = lambda1(lam_min, g.gamma1, g.gamma2)
     lam2 = lambda2(lam_max, g.gamma1, g.gamma2)
@@ -633,16 +718,26 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         "lambda2": lam2,
         "Gamma1": f"{g.gamma1:g} I_p",
         "Gamma2": f"{g.gamma2:g} I_p",
+        "k1_inf_at_L0": k1_inf_L0,
     }
     missing = _missing_theorem_inputs(g)
-    r_U, r_S = _theorem_constants(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
-    theorem = _theorem_checks(g, suff.lam3, r_U, r_S, missing, constants)
-
-    L_tol = tolerable_L(g.N, g.alpha1, g.k1, lam_min, lam_max)
-    constants["k1_inf_at_L0"] = k1_infimum(g.N, 0.0, g.alpha1, lam_min, lam_max)[0]
-    floor = math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4)))
-    constants["radius_U_floor_over_theta_bar"] = floor
-    findings = _findings(g, mode, lam_min, lam_max, suff, L_tol, constants["k1_inf_at_L0"], floor)
+    try:
+        r_U, r_S = _theorem_constants(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
+        theorem = _theorem_checks(g, suff.lam3, r_U, r_S, missing, constants)
+        floor = _require_finite("radius_U floor", math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4))))
+    except ArithmeticError as exc:
+        reason = _range_reason(exc, g)
+        theorem = [
+            Check(name, Verdict.INCONCLUSIVE, {"error": str(exc)}, reason=reason)
+            for name in (
+                "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
+                "initial-conditions: S nonempty (radius_S > 0)",
+            )
+        ]
+        floor = float("nan")
+    if math.isfinite(floor):
+        constants["radius_U_floor_over_theta_bar"] = floor
+    findings = _findings(g, mode, lam_min, lam_max, suff, L_tol, k1_inf_L0, floor)
 
     return GainReport(
         inputs=g,
@@ -668,6 +763,47 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         missing_inputs=tuple(missing),
         L_tolerable=L_tol,
         findings=tuple(findings),
+    )
+
+
+def _out_of_range_report(
+    g: GainInputs, mode: str, ginfo: dict | None, lam_min: float, lam_max: float, reason: str
+) -> GainReport:
+    """The report when the sufficient conditions cannot be evaluated in double precision: ``inconclusive``, with why.
+
+    The thresholds and ε are not reported (NaN): no number that overflowed is passed on as a result.
+    """
+    nan = float("nan")
+    check = Check(
+        "sufficient gain conditions (eqs. epsilon3 ... k2, lambda-3)", Verdict.INCONCLUSIVE, {}, reason=reason
+    )
+    theorem = Check("Theorem 1: lambda3 > lambda4 + rho(radius_U)", Verdict.INCONCLUSIVE, {}, reason=reason)
+    choice = {"free": None, "free_eps1_eps3": None, "free_eps2": None, "how": "not evaluated: " + reason}
+    return GainReport(
+        inputs=g,
+        mode=mode,
+        graph=ginfo,
+        lambda_H_min=lam_min,
+        lambda_H_max=lam_max,
+        eps_choice=choice,
+        eps3_min=nan,
+        eps1_min=nan,
+        eps2_max=nan,
+        k1_min=nan,
+        k2_min=nan,
+        k1_inf=nan,
+        k2_inf=nan,
+        k1_min_at_eps=nan,
+        k2_min_at_eps=nan,
+        lambda3=nan,
+        lambda3_terms=(),
+        conditions=(check,),
+        theorem=(theorem,),
+        constants={},
+        missing_inputs=tuple(_missing_theorem_inputs(g)),
+        L_tolerable=None,
+        findings=(reason,),
+        out_of_range=reason,
     )
 
 
@@ -715,13 +851,23 @@ def _sufficient_conditions(
     """The sufficient gain conditions at the chosen ε (and, for a free ε, the 'exists ε' form of eqs. k1, k2)."""
     args = (g.N, g.L, g.alpha1)
     e3min = epsilon3_min(*args, lam_max)
-    e1min = epsilon1_min(*args, lam_max, e3) if e3 > e3min else float("inf")
+    e1min = _epsilon1_bound(g, lam_max, e3, choice) if e3 > e3min else float("inf")
     e2max = epsilon2_max(g.alpha2)
     k1_at = k1_min(*args, lam_min, lam_max, e1, e3)
     k2_at = k2_min(g.alpha2, e2)
     k1inf = k1_infimum(*args, lam_min, lam_max)[0]
     k2inf = k2_infimum(g.alpha2)[0]
     terms = lambda3_terms(g.N, g.L, g.alpha1, g.alpha2, g.k1, g.k2, g.k3, g.k4, lam_min, lam_max, e1, e2, e3)
+    for name, value in (
+        ("eps3_min", e3min),
+        ("eps2_max", e2max),
+        ("k1 threshold at eps", k1_at),
+        ("k2 threshold at eps", k2_at),
+        ("inf k1", k1inf),
+        ("inf k2", k2inf),
+        *((f"lambda-3 term {t + 1}", v) for t, v in enumerate(terms)),
+    ):
+        _require_finite(name, value)
     lam3 = min(terms)
     conds = [
         compare("epsilon3", e3, ">", e3min),
@@ -736,6 +882,19 @@ def _sufficient_conditions(
         conds.append(compare("k2 > inf over admissible eps (exists eps)", g.k2, ">", k2inf))
     conds.append(compare("lambda-3 > 0", lam3, ">", 0.0, evidence={"terms": list(terms)}))
     return _Sufficient(e3min, e1min, e2max, k1_at, k2_at, k1inf, k2inf, terms, lam3, tuple(conds))
+
+
+def _epsilon1_bound(g: GainInputs, lam_max: float, e3: float, choice: dict) -> float:
+    """Eq. ``epsilon1``'s bound at ε3 > eq. ``epsilon3``'s; a denominator lost to rounding is a range error."""
+    try:
+        return epsilon1_min(g.N, g.L, g.alpha1, lam_max, e3)
+    except ValueError:
+        if not choice["free_eps1_eps3"] and g.eps3 is not None:
+            raise  # a given ε3 too close to its bound: bad input
+        raise _OutOfRange(
+            "the denominator 2 alpha1 - N L lam_max (1+alpha1)/eps3 of eq. epsilon1 is lost to rounding "
+            f"(alpha1 = {g.alpha1:g}, N L = {g.N * g.L:g})"
+        ) from None
 
 
 #: Inputs of eq. ``upsilon-ball`` (υ).
@@ -797,7 +956,16 @@ def _theorem_checks(
         arg = constants["lambda3_minus_lambda4_minus_rho0"]
         theorem.append(compare("compact-domain nonempty: lambda3 - lambda4 - rho(0) > 0", arg, ">", 0.0))
     reason_missing = "missing inputs: " + ", ".join(missing)
-    if math.isfinite(r_U) and g.rho is not None and g.lambda4 is not None:
+    if "radius_U" in constants and not math.isfinite(r_U) and g.rho is not None:
+        theorem.append(
+            Check(
+                "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
+                Verdict.INCONCLUSIVE,
+                {"radius_U": r_U},
+                reason=f"radius_U = {r_U} is outside double precision (sqrt(lambda2 upsilon/(lambda1 lambda4)))",
+            )
+        )
+    elif math.isfinite(r_U) and g.rho is not None and g.lambda4 is not None:
         theorem.append(
             compare(
                 "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
@@ -889,9 +1057,10 @@ def _findings(
     else:
         findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
     findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))
-    findings.append(
-        f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
-        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
-        "(from the theta_bar term of eq. upsilon-ball)"
-    )
+    if math.isfinite(floor):
+        findings.append(
+            f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
+            f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
+            "(from the theta_bar term of eq. upsilon-ball)"
+        )
     return findings

@@ -6,9 +6,12 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym._validation import check_int
+from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym.commands import check_graph_size
 from lbgnn_sym.graph import graph_from_spec, parse_node_list
 from lbgnn_sym.paper import setting as paper
+from lbgnn_sym.verdict import combine
 
 __all__ = ["COMMANDS", "VERIFY_GAINS", "CHECK_ALGEBRA"]
 
@@ -84,19 +87,29 @@ def _run_gains(args) -> Report:
             raise ValueError("pinned: only meaningful with --graph (centralised mode)")
         report = verify_gains(inputs)
     else:
+        # H = (L_G + B) ⊗ I_n is formed densely: (N n)² floats, plus its eigendecomposition
+        check_graph_size(
+            args.graph,
+            args.N,
+            extra_bytes=3 * 8.0 * (args.N * args.n) ** 2,
+            extra_what=f"; H = (L_G + B) ⊗ I_n and its eigendecomposition, {args.N * args.n}² floats",
+        )
         A = graph_from_spec(args.graph, args.N)
         pins = None if args.pinned is None else parse_node_list(args.pinned, A.shape[0])
         report = verify_gains(inputs, A, pins, graph_spec=args.graph)
     data = report.to_dict()
     summary = report.summary()
-    ok = report.exit_ok
+    verdict = report.verdict
     if args.algebra:
         from verification.algebra import run_all
 
         alg = run_all()
         data["algebra"] = alg.to_dict()
         summary += "\n\n" + alg.summary()
-    return Report(summary, data, EXIT_OK if ok else EXIT_FAILED)
+        verdict = combine([report.verdict, alg.verdict])
+        data["overall_verdict"] = verdict.value
+        summary += f"\noverall verdict (gain conditions and algebra): {verdict.value}"
+    return Report(summary, data, exit_status(verdict))
 
 
 VERIFY_GAINS = Command(
@@ -116,8 +129,11 @@ def _configure_algebra(p: argparse.ArgumentParser) -> None:
 def _run_algebra(args) -> Report:
     from verification.algebra import run_all
 
+    check_int(args.seed, "seed", minimum=0)
+    check_int(args.samples, "samples", minimum=1)
     rep = run_all(seed=args.seed, samples=args.samples)
-    return Report(rep.summary(), rep.to_dict(), EXIT_OK if rep.verdict.value == "holds" else EXIT_FAILED)
+    summary = rep.summary() + f"\noverall verdict: {rep.verdict.value}"
+    return Report(summary, rep.to_dict(), exit_status(rep.verdict))
 
 
 CHECK_ALGEBRA = Command(
