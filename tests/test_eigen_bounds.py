@@ -118,7 +118,7 @@ def test_exhaustive_small_values_and_tightness():
 def test_pin_pruning_equals_unpruned_search():
     full = eb.exhaustive_bounds(6, prune=False)
     pruned = eb.exhaustive_bounds(6, prune=True)
-    for a, b in zip(full.per_n, pruned.per_n):
+    for a, b in zip(full.per_n, pruned.per_n, strict=True):
         assert b.pruned and not a.pruned
         assert a.min_lambda_min == pytest.approx(b.min_lambda_min, abs=1e-13)
         assert a.max_lambda_max == pytest.approx(b.max_lambda_max, abs=1e-13)
@@ -269,14 +269,18 @@ def test_missing_nauty_is_inconclusive(monkeypatch):
 
 
 def test_cli(capsys):
-    assert main(["eig-bounds", "--n-max", "4", "--json", "--trees", "5"]) == 0
+    # the bounds hold but printed proof steps are violated: the overall verdict combines every item, so exit 1
+    assert main(["eig-bounds", "--n-max", "4", "--json", "--trees", "5"]) == 1
     d = json.loads(capsys.readouterr().out)
     assert (
-        d["verdict"] == "holds"
+        d["verdict"] == "violated"
+        and d["bounds_verdict"] == "holds"
         and len(d["per_n"]) == 4
         and d["proof_steps"]["verdict"] == "violated"
         and d["trees"][0]["verdict"] == "holds"
     )
+    assert main(["eig-bounds", "--n-max", "4", "--trees", "5", "--no-proof-steps"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("overall verdict: holds")
     assert main(["eig-bounds", "--graph6", "Ch", "--pinned", "0", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["mode"] == "configuration" and d["graph6"] == "Ch"
@@ -315,3 +319,34 @@ def test_cli_edge_list_file(tmp_path, capsys):
     )
     assert np.allclose(d["eigenvalues"], np.linalg.eigvalsh(M))
     assert "(x - 1)**2" in d["charpoly"]
+
+
+def test_tree_counts_are_oeis_a000055():
+    from verification.eigen_bounds import trees
+
+    assert [eb.tree_count(n) for n in range(1, 13)] == [
+        sum(1 for _ in nx.nonisomorphic_trees(n)) if n > 1 else 1 for n in range(1, 13)
+    ]
+    # Otter's asymptotics continue the table within a few per cent (A000055(31) = 40330829030)
+    assert eb.tree_count(31) == pytest.approx(40_330_829_030, rel=0.05) and trees.A000055[30] == 14830871802
+    est = eb.tree_enumeration_estimate(30)
+    assert est["trees"] == 14830871802 and est["bytes"] > 1e15
+    with pytest.raises(ValueError, match="trees: the trees on N = 30 nodes"):
+        eb.check_tree_sizes([5, 30], name="trees")
+    assert eb.check_tree_sizes([5, 8]) == [5, 8]
+
+
+def test_sizes_are_checked_before_the_work():
+    with pytest.raises(ValueError, match="n: the search on N = 1000000"):
+        eb.search_bounds([1_000_000], seed=0, budget=10)
+    with pytest.raises(ValueError, match="n_dim: one configuration"):
+        eb.spectrum_report(named_graph("path", 3), [0], n_dim=10**7)
+    assert eb.exhaustive_memory(9, prune=False) > 40 * eb.exhaustive_memory(9)  # 511 pin sets vs 10 by lemma P
+
+
+def test_kronecker_and_weight_checks_on_a_larger_graph():
+    # the shuffle by indexing and the edge-sum decomposition stay exact (and fast) beyond toy sizes
+    A = named_graph("complete", 60)
+    M = eb.interaction_matrix_base("complete", 60, [0, 1])
+    assert eb.kronecker_check(M, 3).verdict is Verdict.HOLDS
+    assert eb.weight_interaction_check(A, 3).verdict is Verdict.HOLDS

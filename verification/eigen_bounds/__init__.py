@@ -76,6 +76,7 @@ from verification.eigen_bounds.bounds import (
 from verification.eigen_bounds.bounds import X as X
 from verification.eigen_bounds.configuration import (
     SpectrumReport,
+    configuration_memory,
     kronecker_check,
     spectrum_report,
     weight_interaction_check,
@@ -89,7 +90,7 @@ from verification.eigen_bounds.exact import (
     real_rooted_position,
     root_position,
 )
-from verification.eigen_bounds.exhaustive import ExhaustiveResult, NCase, exhaustive_bounds
+from verification.eigen_bounds.exhaustive import ExhaustiveResult, NCase, exhaustive_bounds, exhaustive_memory
 from verification.eigen_bounds.graphs import (
     ATLAS_MAX_N,
     GENG_MAX_N,
@@ -103,8 +104,8 @@ from verification.eigen_bounds.graphs import _is_path_pinned_at_end as _is_path_
 from verification.eigen_bounds.graphs import interaction_matrix_base as interaction_matrix_base
 from verification.eigen_bounds.proof_steps import ProofStepsResult, lemma_proof_steps
 from verification.eigen_bounds.search import GENERATORS as GENERATORS
-from verification.eigen_bounds.search import SearchCase, SearchResult, search_bounds
-from verification.eigen_bounds.trees import tree_bounds
+from verification.eigen_bounds.search import SearchCase, SearchResult, search_bounds, search_memory
+from verification.eigen_bounds.trees import check_tree_sizes, tree_bounds, tree_count, tree_enumeration_estimate
 
 __all__ = [
     "paper_bound_min",
@@ -122,12 +123,18 @@ __all__ = [
     "NCase",
     "ExhaustiveResult",
     "exhaustive_bounds",
+    "exhaustive_memory",
     "tree_bounds",
+    "tree_count",
+    "tree_enumeration_estimate",
+    "check_tree_sizes",
     "SearchCase",
     "SearchResult",
     "search_bounds",
+    "search_memory",
     "SpectrumReport",
     "spectrum_report",
+    "configuration_memory",
     "kronecker_check",
     "weight_interaction_check",
     "ProofStepsResult",

@@ -18,7 +18,7 @@ import networkx as nx
 import numpy as np
 import sympy as sp
 
-from lbgnn_sym._validation import check_int
+from lbgnn_sym._validation import check_int, check_memory
 from lbgnn_sym.graph import as_adjacency, laplacian, weight_interaction_matrix
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds.bounds import (
@@ -33,7 +33,7 @@ from verification.eigen_bounds.decide import _decide_single
 from verification.eigen_bounds.exact import EXACT_MAX_N, integer_charpoly
 from verification.eigen_bounds.graphs import graph6_of
 
-__all__ = ["kronecker_check", "weight_interaction_check", "SpectrumReport", "spectrum_report"]
+__all__ = ["kronecker_check", "weight_interaction_check", "SpectrumReport", "spectrum_report", "configuration_memory"]
 
 
 def kronecker_check(
@@ -53,11 +53,11 @@ def kronecker_check(
         return Check(name, Verdict.INCONCLUSIVE, {"n_dim": n_dim}, reason="matrix has NaN/Inf entries")
     N = M.shape[0]
     H = np.kron(M, np.eye(n_dim))
-    # index (i, a) of M⊗I (row i*n + a) goes to (a, i) of I⊗M (row a*N + i)
+    # index (i, a) of M⊗I (row i*n + a) goes to (a, i) of I⊗M (row a*N + i): P e_c = e_perm[c], and
+    # (P H Pᵀ)[perm[r], perm[c]] = H[r, c], formed by indexing (exact, without the two dense products)
     perm = np.array([a * N + i for i in range(N) for a in range(n_dim)])
-    P = np.zeros((N * n_dim, N * n_dim))
-    P[perm, np.arange(N * n_dim)] = 1.0
-    shuffled = P @ H @ P.T
+    shuffled = np.empty_like(H)
+    shuffled[np.ix_(perm, perm)] = H
     exact_ok = bool(np.array_equal(shuffled, np.kron(np.eye(n_dim), M)))
     evH = np.linalg.eigvalsh(H)
     evM = np.sort(np.repeat(np.linalg.eigvalsh(M), n_dim))
@@ -102,11 +102,13 @@ def weight_interaction_check(A, n_params: int) -> Check:
         not np.any(J @ np.kron(np.ones(N, dtype=np.int64), np.eye(n_params, dtype=np.int64)[k]))
         for k in range(n_params)
     )
+    # Σ_edges (e_i − e_j)(e_i − e_j)ᵀ, accumulated entry by entry (exact integers, O(E + N²))
     Lsum = np.zeros((N, N), dtype=np.int64)
-    for i, j in np.argwhere(np.triu(A)):
-        d = np.zeros(N, dtype=np.int64)
-        d[i], d[j] = 1, -1
-        Lsum += np.outer(d, d)
+    ii, jj = np.nonzero(np.triu(A))
+    np.add.at(Lsum, (ii, ii), 1)
+    np.add.at(Lsum, (jj, jj), 1)
+    np.add.at(Lsum, (ii, jj), -1)
+    np.add.at(Lsum, (jj, ii), -1)
     psd_ok = bool(np.array_equal(Lsum, laplacian(A).astype(np.int64)))
     ev = np.linalg.eigvalsh(J.astype(float))
     margin = float(float_margin(np.abs(J).sum(axis=1).max()))
@@ -219,9 +221,18 @@ def spectrum_report(
     n_params : int
         p for the 𝒥 = L_G ⊗ I_p check.
     """
-    A = as_adjacency(A, require_connected=True, name="graph")
+    A = as_adjacency(A, name="graph")
     n = A.shape[0]
     n_dim = check_int(n_dim, "n_dim", minimum=1)
+    n_params = check_int(n_params, "n_params", minimum=1)
+    check_memory(
+        configuration_memory(n, n_dim, n_params),
+        "n_dim" if n_dim > n_params else "graph",
+        f"one configuration with N = {n}, n_dim = {n_dim} (H = (L_G+B)⊗I_n: {n * n_dim}² floats; "
+        f"𝒥 = L_G⊗I_p with p = {n_params}: {n * n_params}² entries)",
+        hint="use a smaller N or n_dim",
+    )
+    A = as_adjacency(A, require_connected=True, name="graph")
     pins = _pin_list(pinned, n)
     b = np.zeros(n)
     b[pins] = 1.0
@@ -265,6 +276,16 @@ def spectrum_report(
         checks,
         notes,
     )
+
+
+def configuration_memory(n: int, n_dim: int = 1, n_params: int = 3) -> float:
+    """Estimated peak bytes of :func:`spectrum_report` for ``n`` nodes.
+
+    The Kronecker check holds H = (L_G+B)⊗I_n, its shuffle, I_n⊗(L_G+B) and eigvalsh's copy
+    and workspace (about 5 dense (nN)² float arrays); the 𝒥 check holds 𝒥 = L_G⊗I_p in
+    int64 and float and eigvalsh's copy (about 4 (pN)² arrays).
+    """
+    return 8.0 * (5 * (n * n_dim) ** 2 + 4 * (n * n_params) ** 2 + 6 * n * n)
 
 
 def _pin_list(pinned: Sequence[int], n: int) -> list[int]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lbgnn_sym._validation import check_int
+from lbgnn_sym._validation import check_int, check_memory
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds import graphs
 from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
@@ -31,9 +31,24 @@ from verification.eigen_bounds.graphs import (
     interaction_matrix_base,
 )
 
-__all__ = ["NCase", "ExhaustiveResult", "exhaustive_bounds"]
+__all__ = ["NCase", "ExhaustiveResult", "exhaustive_bounds", "exhaustive_memory", "CONNECTED_GRAPHS"]
 
 _FULL_PIN_LIMIT = 2_000_000  # configurations: above this the pin-pruned search (lemma P) is used
+
+#: OEIS A001349: connected graphs on n = 1 … 9 nodes (what the atlas and nauty-geng enumerate)
+CONNECTED_GRAPHS = (1, 1, 2, 6, 21, 112, 853, 11117, 261080)
+
+
+def exhaustive_memory(n: int, prune: bool | None = None) -> float:
+    """Estimated peak bytes of deciding N = ``n``: about four copies of the stack of n x n matrices.
+
+    The stack holds L_G + B for every connected graph (A001349) × pin set (all 2^n − 1,
+    or n + 1 with lemma P's pruning; ``None`` prunes as :func:`exhaustive_bounds` does).
+    """
+    graphs_n = CONNECTED_GRAPHS[n - 1]
+    full = graphs_n * (2**n - 1)
+    per_graph = n + 1 if (prune if prune is not None else full > _FULL_PIN_LIMIT) else 2**n - 1
+    return 4 * 8.0 * graphs_n * per_graph * n * n
 
 
 def _nonempty_pin_sets(n: int) -> np.ndarray:
@@ -271,6 +286,14 @@ def exhaustive_bounds(
         raise ValueError(
             f"n_max: expected ≤ {GENG_MAX_N} for the exhaustive search (connected graphs on 10 nodes: 11.7 million); "
             "use --trees or --search beyond"
+        )
+    for n in range(n_min, n_max + 1):
+        check_memory(
+            exhaustive_memory(n, prune),
+            "prune" if prune is False else "n_max",
+            f"the exhaustive search on N = {n} ({CONNECTED_GRAPHS[n - 1]} connected graphs"
+            + (", every pin set)" if prune is False else ")"),
+            hint="prune the pin sets by lemma P (--prune auto or yes)" if prune is False else "use a smaller n_max",
         )
     t0 = time.perf_counter()
     cases, notes = [], []

@@ -15,13 +15,14 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from lbgnn_sym._validation import check_int
+from lbgnn_sym._validation import check_int, check_memory
+from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
 from verification.eigen_bounds.decide import _decide_single
 from verification.eigen_bounds.graphs import graph6_of
 
-__all__ = ["GENERATORS", "SearchCase", "SearchResult", "search_bounds"]
+__all__ = ["GENERATORS", "SearchCase", "SearchResult", "search_bounds", "search_memory"]
 
 
 def _connected_np(A: np.ndarray) -> bool:
@@ -295,13 +296,36 @@ def search_bounds(
     ns = [check_int(n, "n", minimum=1) for n in ns]
     if not ns:
         raise ValueError("n: expected at least one N")
+    for n in ns:
+        check_memory(
+            search_memory(n),
+            "n",
+            f"the search on N = {n} nodes (dense {n} x {n} graphs, L_G + B and its eigendecomposition)",
+            hint="use a smaller N",
+        )
     rng = np.random.default_rng(seed)
     t_all = time.perf_counter()
-    cases = [_search_case(n, rng, budget, bound_min, bound_max, patience) for n in ns]
+    with Progress(len(ns) * budget, "search", unit=" evaluations") as bar:
+        cases = []
+        for done, n in enumerate(ns):
+
+            def report(evals: int, offset: int = done * budget) -> None:
+                bar.update(offset + evals)
+
+            cases.append(_search_case(n, rng, budget, bound_min, bound_max, patience, report))
     verdict = combine([c.verdict for c in cases])
     return SearchResult(
         seed, budget, tuple(cases), verdict, [c for case in cases for c in case.checks], time.perf_counter() - t_all
     )
+
+
+def search_memory(n: int) -> float:
+    """Estimated peak bytes of the search on ``n`` nodes: a few bool and float ``n x n`` arrays at a time.
+
+    The graph and its proposal (bool), L_G + B, its Cholesky factor, eigvalsh's copy and
+    workspace, the random extra edges (float): about 10 float-sized ``n x n`` arrays.
+    """
+    return 10 * 8.0 * n * n
 
 
 def _search_case(
@@ -311,13 +335,17 @@ def _search_case(
     bound_min: Callable[[int], object],
     bound_max: Callable[[int], object],
     patience: int,
+    progress: Callable[[int], None] | None = None,
 ) -> SearchCase:
-    """The search for one N: descents against λ_min, then random dense graphs against λ_max, then the decisions."""
+    """The search for one N: descents against λ_min, then random dense graphs against λ_max, then the decisions.
+
+    ``progress(evaluations)`` is called after each descent and each λ_max draw.
+    """
     t0 = time.perf_counter()
     cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
     paper_min = bound_min is paper_bound_min
-    (vmin, Amin, pmin), evals, gen_i, starts = _search_min(n, rng, int(0.8 * budget), patience)
-    (vmax, Amax, pmax), evals = _search_max(n, rng, budget, evals, gen_i)
+    (vmin, Amin, pmin), evals, gen_i, starts = _search_min(n, rng, int(0.8 * budget), patience, progress)
+    (vmax, Amax, pmax), evals = _search_max(n, rng, budget, evals, gen_i, progress)
     smin, mmin = _decide_single(Amin, pmin, cmin, "min", vmin, paper_min)
     smax, mmax = _decide_single(Amax, pmax, cmax, "max", vmax, False)
     argmin = {"graph6": graph6_of(Amin.astype(float)), "pinned": np.flatnonzero(pmin).tolist()}
@@ -384,7 +412,7 @@ def _descend(
 
 
 def _search_min(
-    n: int, rng: np.random.Generator, min_budget: int, patience: int
+    n: int, rng: np.random.Generator, min_budget: int, patience: int, progress: Callable[[int], None] | None = None
 ) -> tuple[tuple[float, np.ndarray, np.ndarray], int, int, dict[str, int]]:
     """Descents from round-robin starts until ``min_budget`` evaluations.
 
@@ -403,12 +431,19 @@ def _search_min(
         A, pins, cur, evals = _descend(A, pins, rng, patience, evals, min_budget)
         if cur < best_value:
             best_value, best_A, best_pins = cur, A.copy(), pins.copy()
+        if progress is not None:
+            progress(evals)
     assert best_A is not None and best_pins is not None  # min_budget ≥ 8 gives at least one start
     return (best_value, best_A, best_pins), evals, gen_i, starts
 
 
 def _search_max(
-    n: int, rng: np.random.Generator, budget: int, evals: int, gen_i: int
+    n: int,
+    rng: np.random.Generator,
+    budget: int,
+    evals: int,
+    gen_i: int,
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[tuple[float, np.ndarray, np.ndarray], int]:
     """Random graphs with added edges and B = I or random pins until ``budget`` evaluations: (best, evaluations)."""
     best_value, best_A, best_pins = -math.inf, None, None
@@ -425,6 +460,8 @@ def _search_max(
         evals += 1
         if val > best_value:
             best_value, best_A, best_pins = val, A.copy(), pins.copy()
+        if progress is not None:
+            progress(evals)
     assert best_A is not None and best_pins is not None  # the λ_min part leaves ≥ 20 % of budget ≥ 10
     return (best_value, best_A, best_pins), evals
 
