@@ -156,7 +156,9 @@ class SimConfig:
     chunk_time
         Simulated seconds per integrator call (the progress bar updates and a
         failure keeps everything up to the failing chunk, then the chunk is
-        replayed interval by interval to keep all samples before the failure).
+        replayed interval by interval to keep all samples before the failure);
+        shortened for very large states so that one chunk's states stay within
+        :data:`sims.solve.integrate.MAX_CHUNK_BYTES`.
     save_weights
         Which output samples of ``result.npz`` keep the weights θ̂1, θ̂2 (every
         other array is kept at every sample, the weight norms ‖θ̂1,i‖, ‖θ̂2,i‖

@@ -287,13 +287,27 @@ def _status(backend: Backend, outcome, t_grid: np.ndarray, stop: StopFlag | None
     return "stopped", _stop_message(backend, outcome.last, t_grid[outcome.done], outcome.failure)
 
 
+#: Bytes of full states one chunk may hold (the integrator's output and the signals' inputs scale with it).
+MAX_CHUNK_BYTES = 256 * 2**20
+
+
+def samples_per_chunk(config: SimConfig, state_size: int) -> int:
+    """Output samples per integrator call: ``chunk_time / dt_out``, fewer when their states exceed MAX_CHUNK_BYTES.
+
+    At the paper's size (15,090 states) the cap is about 2,000 samples and never
+    binds; at N = 100 (1.6 million states) it is 20, which keeps the per-chunk
+    buffers, not the run's length, from setting the peak memory.
+    """
+    wanted = max(1, int(round(config.chunk_time / config.dt_out)))
+    return max(1, min(wanted, MAX_CHUNK_BYTES // (8 * state_size)))
+
+
 def _build_stepper(
     backend: Backend, config: SimConfig, n_total: int, stop: StopFlag | None
 ) -> tuple[ChunkStepper, float]:
     """The chunk stepper with its first integrator built, and the build time (s) including the backend's graphs."""
     build0 = time.perf_counter()
-    per_chunk = max(1, int(round(config.chunk_time / config.dt_out)))
-    stepper = ChunkStepper.for_backend(backend, config, per_chunk, stop)
+    stepper = ChunkStepper.for_backend(backend, config, samples_per_chunk(config, backend.model.layout.size), stop)
     stepper.caller(min(stepper.per_chunk, n_total))
     return stepper, backend.model.build_time_s + (time.perf_counter() - build0)
 

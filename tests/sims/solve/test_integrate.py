@@ -217,3 +217,12 @@ def test_default_60_s_run_completes():
     assert r.theta1.shape[0] == 61 and np.all(np.isfinite(r.theta_norm))  # the default every:1
     assert r.stats["max_theta1_norm"] <= r.config.theta_bar and r.stats["max_theta2_norm"] <= r.config.theta_bar
     assert r.stats["max_norm_q0"] > 500  # the printed f drives the target far away (Assumption target-bound fails)
+
+
+def test_chunks_shrink_only_for_very_large_states():
+    from sims.solve.integrate import MAX_CHUNK_BYTES, samples_per_chunk
+
+    cfg = SimConfig()  # chunk_time 1 s, dt_out 0.01 s: 100 samples
+    assert samples_per_chunk(cfg, 15_090) == 100  # the paper's size: unchanged
+    assert samples_per_chunk(cfg, 1_605_006) == MAX_CHUNK_BYTES // (8 * 1_605_006) == 20  # ring N = 100
+    assert samples_per_chunk(cfg, 10**9) == 1
