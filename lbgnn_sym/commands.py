@@ -99,7 +99,9 @@ def jacobian_memory(
       operation; the GAT transforms every neighbour's features) and the closed
       form's per-node terms;
     * ``functions``: one cached AD Function per j, about 8 B per operation of φ_i;
-    * ``graph``: :func:`network_memory`.
+    * ``graph``: :func:`network_memory`;
+    * ``weights`` and ``sx``: the parts of ``linear`` that any command on the network needs
+      (θ and κ with copies; the CasADi expression of Φ).
 
     Calibrated against the peak RSS of runs up to N = 800 (path, ring, star,
     complete; GNN, GAT, DNN): within a factor 0.8 … 2.
@@ -120,12 +122,22 @@ def jacobian_memory(
         sum(2 * r * c + 4 * c + 10 for r, c in zip(rows[:k], cols[:k], strict=True)) if gat else 0
     )
     ops = dense * N + per_member * members
-    linear = 8.0 * N * (3 * (p + d_in) + per_node_terms) + _SX_BYTES * ops
+    weights, sx = 8.0 * N * 3 * (p + d_in), _SX_BYTES * ops
+    linear = weights + sx + 8.0 * N * per_node_terms
     local = ops * (N if n_input_nodes is None else float(n_input_nodes)) / max(N, 1.0)  # operations of φ_i
     functions = 8.0 * float(n_weight_nodes) * local
     graph = network_memory(n_nodes, n_edges)
     total = quadratic + linear + functions + graph
-    return {"quadratic": quadratic, "linear": linear, "functions": functions, "graph": graph, "total": total, "p": p}
+    return {
+        "quadratic": quadratic,
+        "linear": linear,
+        "functions": functions,
+        "graph": graph,
+        "total": total,
+        "p": p,
+        "weights": weights,
+        "sx": sx,
+    }
 
 
 def _hop_counts(A: np.ndarray, i: int, hops: int) -> list[int]:

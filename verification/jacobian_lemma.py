@@ -33,9 +33,10 @@ import casadi as ca
 import networkx as nx
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_positive
+from lbgnn_sym._validation import check_int, check_memory, check_positive, format_bytes
 from lbgnn_sym.graph import as_adjacency
 from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
+from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "numerical_rank",
     "evaluate_case",
     "check_jacobians",
+    "case_memory",
 ]
 
 GENERATORS = ("gnp", "tree", "path", "ring", "star", "complete", "barabasi_albert")
@@ -123,6 +125,46 @@ class JacobianCheckConfig:
         if not variants or any(v not in VARIANTS for v in variants):
             raise ValueError(f"variants: expected a non-empty subset of {VARIANTS}, got {self.variants!r}")
         object.__setattr__(self, "variants", variants)
+        est = case_memory(self)
+        sizes = {"n_max": self.n_max, "max_width": self.max_width, "depths": max(depths)}
+        check_memory(
+            est["total"],
+            est["dominant"],
+            f"the largest case this run can draw ({self.arch.upper()}, complete graph on N = {self.n_max}, "
+            f"k = {sizes['depths']}, widths {self.max_width}, p = {est['p']}; exact Jacobian of Φ: "
+            f"{format_bytes(est['jacobian'])})",
+            hint="use a smaller --n-max, --max-width or --depths",
+        )
+
+
+#: bytes per (output row, weight entry, node of the chain) of CasADi's SX Jacobian of Φ, fitted on
+#: N = 20 … 40 complete graphs (GNN 14-26, GAT 360-385, DNN as GNN without the neighbourhood)
+_JACOBIAN_BYTES = {"gnn": 30.0, "dnn": 30.0, "gat": 400.0}
+
+
+def case_memory(config: JacobianCheckConfig) -> dict:
+    """Estimated peak bytes of :func:`evaluate_case` for the largest case ``config`` can draw.
+
+    The worst case is the complete graph on ``n_max`` nodes with depth ``max(depths)``, every
+    width ``max_width``, ``d_in_max`` and ``d_out_max``. It holds the exact Jacobian of Φ (an SX
+    expression whose size grows like N · |N̄^(k-1)| · |N̄^k| · d_out · p, and the dense
+    (N, N, d_out, p) array with two copies), the closed form (see
+    :func:`lbgnn_sym.commands.jacobian_memory`) and the interpreter (100 MB). Calibrated on
+    N = 20 … 60 (peak RSS within x0.8-2). ``dominant`` names the setting furthest above its default.
+    """
+    from lbgnn_sym.commands import jacobian_memory
+
+    n, k = config.n_max, max(config.depths)
+    hidden = (config.max_width,) * k
+    base = jacobian_memory(config.arch, n, n * (n - 1) // 2, config.d_in_max, hidden, config.d_out_max)
+    p, d = base["p"], config.d_out_max
+    chain = 1 if config.arch == "dnn" else n
+    jacobian = _JACOBIAN_BYTES[config.arch] * n * chain * chain * d * p + 3 * 8.0 * n * n * d * p
+    total = 100e6 + base["total"] + jacobian
+    # the setting furthest above its default drives the estimate
+    growth = {"n_max": n / 8, "max_width": config.max_width / 4, "depths": k / 3}
+    dominant = max(growth, key=lambda key: growth[key])
+    return {"total": total, "jacobian": jacobian, "closed_form": base["total"], "p": p, "dominant": dominant}
 
 
 @dataclass(frozen=True)
@@ -567,7 +609,11 @@ def check_jacobians(
         if replay is not None
         else list(range(min(config.n_graphs, 10) if quick else config.n_graphs))
     )
-    records = [evaluate_case(config, make_case(config, c)) for c in case_ids]
+    records = []
+    with Progress(len(case_ids), f"check-jacobians ({config.arch})", unit=" cases") as bar:
+        for c in case_ids:
+            records.append(evaluate_case(config, make_case(config, c)))
+            bar.update(len(records))
     lemma = LEMMAS[config.arch]
     checks, per_variant = _variant_checks(records, config, lemma)
     fd = [r["ad_vs_fd"] for rec in records for r in rec["finite_differences"]]

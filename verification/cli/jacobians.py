@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym.verdict import combine
 
 __all__ = ["COMMANDS", "CHECK_JACOBIANS"]
 
@@ -70,12 +71,18 @@ def _run(args) -> Report:
                     f"  [{v}] j={row['j']}: " + ", ".join(f"{k} {e:.3g}" for k, e in row["block_errors"].items())
                 )
         summary = "\n".join(lines)
-    return Report(summary, result.to_dict(), EXIT_OK if result.verdict.value == "holds" else EXIT_FAILED)
+    # every check printed counts, the readings other than the deciding one included
+    overall = combine(result.checks)
+    data = result.to_dict()
+    data["lemma_verdict"], data["verdict"] = data["verdict"], overall.value
+    summary += f"\noverall verdict: {overall.value}"
+    return Report(summary, data, exit_status(overall))
 
 
 CHECK_JACOBIANS = Command(
     "check-jacobians",
-    "Tables I/II closed form vs exact AD and finite differences over random graphs; locality, zero blocks, ranks (Lemmas deep-jacobian, deep-gat-jacobian)",
+    "Tables I/II closed form vs exact AD and finite differences over random graphs; locality, zero blocks, ranks "
+    "(Lemmas deep-jacobian, deep-gat-jacobian)",
     _configure,
     _run,
     order=30,
