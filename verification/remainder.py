@@ -38,9 +38,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import check_index, check_int, check_nonnegative, check_positive
+from lbgnn_sym._validation import (
+    check_index,
+    check_int,
+    check_memory,
+    check_nonnegative,
+    check_positive,
+    format_bytes,
+)
 from lbgnn_sym.graph import graph_from_spec
 from lbgnn_sym.networks import Network, make_network
+from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
 __all__ = [
@@ -64,6 +72,10 @@ __all__ = [
 
 BALLS = ("node", "layer")
 SYMBOLIC_MAX_PARAMS = 160  # per node; above this the dense symbolic Hessian (and IPOPT) is not used
+
+#: largest θ̄ and ‖κ‖ accepted: their squares bound the weight and input balls (IPOPT's constraints)
+MAX_SCALE = 1e150
+_SQUARED = " (its square bounds the ball and must be a finite double)"
 
 
 @dataclass(frozen=True)
@@ -121,11 +133,11 @@ class RemainderConfig:
         if not hidden:
             raise ValueError("hidden: expected at least one hidden layer (k >= 1)")
         object.__setattr__(self, "hidden", hidden)
-        check_positive(self.theta_bar, "theta_bar")
+        check_positive(self.theta_bar, "theta_bar", maximum=MAX_SCALE, why=_SQUARED)
         if self.ball not in BALLS:
             raise ValueError(f"ball: expected one of {BALLS}, got {self.ball!r}")
-        check_positive(self.kappa_min, "kappa_min")
-        check_positive(self.kappa_max, "kappa_max")
+        check_positive(self.kappa_min, "kappa_min", maximum=MAX_SCALE, why=_SQUARED)
+        check_positive(self.kappa_max, "kappa_max", maximum=MAX_SCALE, why=_SQUARED)
         if self.kappa_max <= self.kappa_min:
             raise ValueError(f"kappa_max: expected > kappa_min = {self.kappa_min}, got {self.kappa_max}")
         check_int(self.n_levels, "n_levels", minimum=3)
@@ -138,6 +150,15 @@ class RemainderConfig:
         check_int(self.n_identity_draws, "n_identity_draws", minimum=1)
         check_nonnegative(self.degree_margin, "degree_margin")
         check_int(self.seed, "seed", minimum=0)
+        est = remainder_memory(self)
+        check_memory(
+            est["total"],
+            est["dominant"],
+            f"the remainder check of a {self.arch.upper()} on N = {self.n_nodes} nodes with p = {est['p']} weights "
+            f"per node (Hessian ∇²_θzφ_i: {format_bytes(est['hessian'])}; network and graph: "
+            f"{format_bytes(est['network'])})",
+            hint="use a smaller N or narrower --hidden/--d-in",
+        )
 
     @property
     def z(self) -> int:
@@ -156,6 +177,36 @@ class RemainderConfig:
         if A.shape[0] != self.n_nodes:
             raise ValueError(f"graph: has {A.shape[0]} nodes, expected n_nodes = {self.n_nodes}")
         return make_network(self.arch, A, self.d_in, self.d_out, self.hidden)
+
+
+#: bytes per entry of the dense d_out x p x p Hessian ∇²_θzφ_i: its SX expression, Function and values
+#: (fitted: 126-146 B at p = 641 … 3901)
+_HESSIAN_BYTES = 160.0
+
+
+def remainder_memory(config: RemainderConfig) -> dict:
+    """Estimated peak bytes of :func:`check_remainder`: the interpreter, the network on its graph, the Hessian.
+
+    The Hessian ∇²_{θ_z}φ_i (d_out x p x p, dense: symbolically for p ≤ SYMBOLIC_MAX_PARAMS, else
+    from Hessian-vector products) dominates for wide layers; the network's CasADi graph and the
+    dense adjacency for many nodes (:func:`lbgnn_sym.commands.jacobian_memory`, without the
+    closed form; an edge-list file is counted as complete). ``dominant`` names ``N`` or ``hidden``.
+    """
+    from lbgnn_sym.commands import _named_edges, jacobian_memory
+
+    n = config.n_nodes
+    edges = _named_edges(config.graph, n) if config.graph in ("path", "ring", "star", "complete", "tree") else n * n
+    net = jacobian_memory(config.arch, n, edges, config.d_in, config.hidden, config.d_out)
+    p = net["p"]
+    hessian = _HESSIAN_BYTES * config.d_out * p * p
+    network = net["weights"] + net["sx"] + net["graph"]
+    return {
+        "total": 100e6 + hessian + network,
+        "hessian": hessian,
+        "network": network,
+        "p": p,
+        "dominant": "hidden" if hessian >= network else "N",
+    }
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -1015,22 +1066,30 @@ def _measure_levels(net: Network, evaluator: NormEvaluator, config: RemainderCon
     """:func:`maximise_norms` at every level ‖κ‖ = r, warm-started from the previous level's maximisers rescaled
     by :func:`rescale_point` (and, for the GAT, the :func:`attention_family_point`)."""
     levels: list[dict] = []
-    for li, r in enumerate(config.levels()):
-        extra = []
-        if levels:
-            prev = levels[-1]
-            for kind in ("hessian", "gradient"):
-                arg = prev[kind].get("argmax")
-                if arg is not None:
-                    extra.append(rescale_point(net, arg["kappa"], arg["theta"], float(r) / prev["kappa_norm"]))
-        fam = attention_family_point(net, float(r), config.theta_bar, config.ball)
-        if fam is not None:
-            extra.append(fam)
-        res = maximise_norms(
-            net, evaluator, float(r), config, np.random.default_rng([config.seed, 1, li]), solvers, extra
-        )
-        levels.append({"level": li, "kappa_norm": float(r), **res})
+    radii = config.levels()
+    with Progress(len(radii), "remainder: ‖κ‖ levels", unit=" levels") as bar:
+        for li, r in enumerate(radii):
+            levels.append(_measure_level(net, evaluator, config, solvers, levels, li, float(r)))
+            bar.update(li + 1)
     return levels
+
+
+def _measure_level(
+    net: Network, evaluator: NormEvaluator, config: RemainderConfig, solvers, levels: list[dict], li: int, r: float
+) -> dict:
+    """Level ``li`` (‖κ‖ = r) of :func:`_measure_levels`, warm-started from the last of ``levels``."""
+    extra = []
+    if levels:
+        prev = levels[-1]
+        for kind in ("hessian", "gradient"):
+            arg = prev[kind].get("argmax")
+            if arg is not None:
+                extra.append(rescale_point(net, arg["kappa"], arg["theta"], r / prev["kappa_norm"]))
+    fam = attention_family_point(net, r, config.theta_bar, config.ball)
+    if fam is not None:
+        extra.append(fam)
+    res = maximise_norms(net, evaluator, r, config, np.random.default_rng([config.seed, 1, li]), solvers, extra)
+    return {"level": li, "kappa_norm": r, **res}
 
 
 def _notes(config: RemainderConfig, net: Network, evaluator: NormEvaluator, ipopt_used: bool) -> list[str]:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from lbgnn_sym.cli import EXIT_FAILED, EXIT_OK, Command, Report
+from lbgnn_sym._validation import check_index, check_int
+from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym.commands import check_graph_size
 
 __all__ = ["COMMANDS", "REMAINDER"]
 
@@ -46,6 +48,14 @@ def _configure(p: argparse.ArgumentParser) -> None:
 def _run(args) -> Report:
     from verification.remainder import RemainderConfig, check_remainder
 
+    # the command-line names first (the config's own messages say n_nodes, n_samples, node_i, ...)
+    check_graph_size(args.graph, args.N)
+    for name in ("levels", "samples"):
+        check_int(getattr(args, name), name, minimum=3 if name == "levels" else 1)
+    check_int(args.starts, "starts", minimum=0)
+    check_index(args.i, "i", args.N)
+    if args.z is not None:
+        check_index(args.z, "z", args.N)
     config = RemainderConfig(
         arch=args.arch,
         graph=args.graph,
@@ -65,7 +75,8 @@ def _run(args) -> Report:
         seed=args.seed,
     )
     result = check_remainder(config, quick=args.quick)
-    return Report(result.summary(), result.to_dict(), EXIT_OK if result.verdict.value == "holds" else EXIT_FAILED)
+    summary = result.summary() + f"\noverall verdict: {result.verdict.value}"
+    return Report(summary, result.to_dict(), exit_status(result.verdict))
 
 
 REMAINDER = Command(
