@@ -113,6 +113,33 @@ def default_cache_dir() -> Path:
     return base / "lbgnn-sym"
 
 
+def _cache_root(cache_dir) -> Path:
+    """The cache directory, created if needed; ``ValueError`` naming where it came from when it cannot be used.
+
+    A path that exists but is not a directory (e.g. ``LBGNN_CACHE_DIR`` pointing at a file), one
+    that cannot be created (a parent is a file, no permission) or one that is not writable is bad
+    input, reported before any code is generated.
+    """
+    if cache_dir is not None:
+        root, source = Path(cache_dir).expanduser(), "cache_dir"
+    else:
+        root = default_cache_dir()
+        source = (
+            CACHE_ENV
+            if os.environ.get(CACHE_ENV)
+            else ("XDG_CACHE_HOME" if os.environ.get("XDG_CACHE_HOME") else "the default cache directory")
+        )
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"{source}: {str(root)!r} exists and is not a directory (the compile cache must be one)")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"{source}: cannot create the compile cache {str(root)!r}: {exc.strerror or exc}") from exc
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise ValueError(f"{source}: the compile cache {str(root)!r} is not writable")
+    return root
+
+
 @functools.lru_cache(maxsize=16)
 def _compiler_identity(path: str, mtime_ns: int) -> str:
     """``<path> <version>`` of a compiler (cached per path and modification time)."""
@@ -262,7 +289,9 @@ def compile_functions(
     functions : sequence of casadi.Function
         Any code-generatable Functions (SX, MX, map, …) with distinct names.
     cache_dir : path-like, optional
-        Cache directory (default :func:`default_cache_dir`); created if needed.
+        Cache directory (default :func:`default_cache_dir`); created if needed. One that is a
+        file, cannot be created or is not writable is a ``ValueError`` naming ``cache_dir`` or
+        ``LBGNN_CACHE_DIR``.
     optimization : str
         Optimisation flag passed to the compiler (``"-O0"`` … ``"-O3"``).
     compiler : str
@@ -305,8 +334,7 @@ def compile_functions(
         return _as_vm(functions)
     flags = _check_flags(optimization, extra_flags)
     compiler_path = _resolve_compiler(compiler)
-    root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    root.mkdir(parents=True, exist_ok=True)
+    root = _cache_root(cache_dir)
     t0 = time.perf_counter()
     source = _generate_source(functions, declared)
     codegen_time = time.perf_counter() - t0

@@ -208,3 +208,19 @@ def test_declared_non_diagonal_pattern_is_written_out(tmp_path):
     pattern = ca.Sparsity.lower(3)
     cf = compile_function(f, cache_dir=tmp_path, declared_jacobian_sparsity=pattern)
     assert cf.jac_sparsity(0, 0) == pattern
+
+
+def test_unusable_cache_directory_is_a_value_error_naming_its_source(tmp_path, monkeypatch):
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("cache_dir_f", [x], [2 * x])
+    a_file = tmp_path / "not-a-dir"
+    a_file.write_text("x")
+    monkeypatch.setenv("LBGNN_CACHE_DIR", str(a_file))
+    with pytest.raises(ValueError, match="LBGNN_CACHE_DIR: .* exists and is not a directory"):
+        compile_function(f)
+    monkeypatch.setenv("LBGNN_CACHE_DIR", str(a_file / "below"))
+    with pytest.raises(ValueError, match="LBGNN_CACHE_DIR: cannot create the compile cache"):
+        compile_function(f)
+    with pytest.raises(ValueError, match="cache_dir: .* exists and is not a directory"):
+        compile_function(f, cache_dir=a_file)
+    assert not (a_file.parent / "below").exists() and a_file.read_text() == "x"
