@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.files import check_output_dir
 
@@ -22,8 +24,12 @@ def _configure(p):
 
 def _run(args) -> Report:
     only = None if args.only is None else tuple(s.strip() for s in args.only.split(",") if s.strip())
-    if args.L is not None and not args.L >= 0:
-        raise ValueError(f"L: expected a non-negative Lipschitz constant, got {args.L}")
+    if only == ():
+        raise ValueError(
+            f"only: expected at least one section of {','.join(k for k, _ in SECTIONS)}, got {args.only!r}"
+        )
+    if args.L is not None and not (math.isfinite(args.L) and args.L >= 0):
+        raise ValueError(f"L: expected a finite non-negative Lipschitz constant, got {args.L}")
     check_output_dir(args.out)  # writable, before the work
     report = run_audit(quick=not args.full, L=args.L, only=only, stop=getattr(args, "stop", None))
     md, js = report.write(args.out)
@@ -39,7 +45,9 @@ def _run(args) -> Report:
     lines.append(f"report: {md}  and  {js}")
     data = report.to_dict()
     data["files"] = {"markdown": str(md), "json": str(js)}
-    return Report("\n".join(lines), data, exit_status(report.verdict))
+    lines.append(f"overall verdict: {report.verdict.value}")
+    completed = not report.settings.get("interrupted")
+    return Report("\n".join(lines), data, exit_status(report.verdict, completed=completed))
 
 
 AUDIT = Command(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from lbgnn_sym._validation import check_int
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.verdict import combine
 
@@ -49,6 +50,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
 def _run(args) -> Report:
     from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians
 
+    check_int(args.graphs, "graphs", minimum=1)  # the config calls it n_graphs
     config = JacobianCheckConfig(
         arch=args.arch,
         n_graphs=args.graphs,
