@@ -271,6 +271,7 @@ def graph_from_spec(spec: str, n_agents: int | None = None) -> np.ndarray:
         return named_graph(spec, n_agents)
     if not os.path.isfile(spec):
         raise ValueError(f"graph: {spec!r} is neither one of {', '.join(NAMED_GRAPHS)} nor a readable edge-list file")
+    _check_edge_lines(spec)
     try:
         g = nx.read_edgelist(spec, nodetype=int, data=False)
     except Exception as exc:  # noqa: BLE001
@@ -287,6 +288,25 @@ def graph_from_spec(spec: str, n_agents: int | None = None) -> np.ndarray:
     check_memory(8.0 * n * n + 500.0 * n, name, f"the {n} x {n} adjacency of edge list {spec!r}")
     g.add_nodes_from(range(n))
     return as_adjacency(g, name="graph")
+
+
+def _check_edge_lines(spec: str) -> None:
+    """Every line of an edge list is ``u v`` (after a ``#`` comment is removed) or blank.
+
+    networkx would silently drop a third column ("0 1 2" is the edge 0-1), so a line with
+    more or fewer than two entries is bad input naming its line number.
+    """
+    try:
+        with open(spec, encoding="utf-8") as fh:
+            for number, line in enumerate(fh, start=1):
+                fields = line.split("#", 1)[0].split()
+                if fields and len(fields) != 2:
+                    raise ValueError(
+                        f"graph: line {number} of edge list {spec!r} has {len(fields)} entries, "
+                        f"expected two node labels 'u v': {line.strip()!r}"
+                    )
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"graph: cannot read edge list {spec!r}: {exc}") from exc
 
 
 def parse_node_list(text: str, n_agents: int, name: str = "pinned") -> list[int]:
