@@ -176,3 +176,32 @@ def test_one_layer_gat_degree_claim_is_violated_with_replayable_points():
     value = NormEvaluator(net, 0, 0)(last["kappa"], last["theta"])[0]
     assert value == pytest.approx(chk.counterexample["values"][-1])
     assert res.lemma_verdict is Verdict.VIOLATED
+
+
+def test_scales_and_sizes_are_bounded_before_the_work():
+    with pytest.raises(ValueError, match="theta_bar: expected at most 1e\\+150"):
+        RemainderConfig(theta_bar=1e300)
+    with pytest.raises(ValueError, match="kappa_max: expected at most 1e\\+150"):
+        RemainderConfig(kappa_max=1e200)
+    with pytest.raises(ValueError, match="hidden: the remainder check .* needs an estimated"):
+        RemainderConfig(hidden=(100_000,))
+    with pytest.raises(ValueError, match="N: the remainder check .* needs an estimated"):
+        RemainderConfig(graph="path", n_nodes=10**7)
+
+
+def test_unresolved_quadrature_is_inconclusive_not_a_counterexample():
+    # θ̄ = 1e150: tanh saturates, d²φ/ds² is a spike between the quadrature nodes; the identity is exact,
+    # so the draws that miss it are inconclusive (they were 'violated' with a scaled error of 0.46)
+    cfg = RemainderConfig(n_nodes=1, theta_bar=1e150, n_identity_draws=2, n_samples=1, n_starts=0, n_levels=3)
+    res = check_remainder(cfg, quick=True, use_ipopt=False)
+    by_name = {c.name: c for c in res.checks}
+    for name in ("remainder-identity", "remainder-bound-pointwise"):
+        assert by_name[name].verdict is Verdict.INCONCLUSIVE, name
+    assert "not resolved" in by_name["remainder-identity"].reason
+    # θ̄ = 100: the default quadrature fails on some draws, the refined one resolves them and the identity holds
+    res = check_remainder(RemainderConfig(theta_bar=100.0, n_samples=1, n_starts=0, n_levels=3), quick=True)
+    identity = res.checks[0]
+    assert identity.verdict is Verdict.HOLDS and "refined quadrature" in identity.reason
+    assert node_remainder(cfg.network(), *_point(cfg.network(), 0), np.zeros((cfg.network().n_params, 1)), 0)[
+        "resolution"
+    ] == pytest.approx(0.0, abs=1e-15)

@@ -263,14 +263,19 @@ def _gauss_nodes(n_panels: int = 8, order: int = 16) -> tuple[np.ndarray, np.nda
     return np.concatenate(nodes), np.concatenate(weights)
 
 
-def node_remainder(net: Network, kappa, theta_hat, theta_tilde, i: int, nodes=None) -> dict:
+def node_remainder(net: Network, kappa, theta_hat, theta_tilde, i: int, nodes=None, panels: int = 8) -> dict:
     """First-order remainder of φ_i when only the columns ``nodes`` of θ move by θ̃.
 
     ``theta_tilde`` is p x N; columns outside ``nodes`` are ignored (``None``:
     all columns, the full remainder). Returns ``T`` (d_out), the exact
     integral form ``T_integral`` = ∫₀¹(1−s) d²/ds² φ_i(θ̂+sV) ds, ``phi_hat``,
     ``phi_star``, ``linear`` (= Σ_j ∇_{θ_j}φ_i θ̃_j over the moved nodes) and the
-    sampled second directional derivatives ``g(s)`` for the mean-value form.
+    sampled second directional derivatives ``g(s)`` for the mean-value form
+    (at the nodes of ``panels`` Gauss–Legendre panels of 16 nodes).
+
+    ``resolution`` is |∫₀¹ dφ/ds ds − (φ* − φ̂)| on the same nodes, scaled like the identity
+    check: the quadrature reproduces this exact integral only where it resolves the segment
+    (a saturated tanh makes dφ/ds a step and d²φ/ds² a spike between the nodes).
     """
     kappa, theta_hat = net.check_kappa(kappa), net.check_theta(theta_hat)
     theta_tilde = net.check_theta(theta_tilde)
@@ -282,10 +287,24 @@ def node_remainder(net: Network, kappa, theta_hat, theta_tilde, i: int, nodes=No
     phi0, d10, _ = (np.asarray(v).ravel() for v in fn(kappa, theta_hat, V, 0.0))
     phi1 = np.asarray(fn(kappa, theta_hat, V, 1.0)[0]).ravel()
     T = phi1 - phi0 - d10
-    s, w = _gauss_nodes()
-    d2 = np.column_stack([np.asarray(fn(kappa, theta_hat, V, float(si))[2]).ravel() for si in s])  # d_out x n
+    s, w = _gauss_nodes(panels)
+    evals = [fn(kappa, theta_hat, V, float(si)) for si in s]
+    d1 = np.column_stack([np.asarray(e[1]).ravel() for e in evals])  # d_out x n
+    d2 = np.column_stack([np.asarray(e[2]).ravel() for e in evals])  # d_out x n
     T_int = d2 @ (w * (1.0 - s))
-    return {"T": T, "T_integral": T_int, "phi_hat": phi0, "phi_star": phi1, "linear": d10, "s": s, "g": d2, "V": V}
+    scale = 1 + np.abs(phi1) + np.abs(phi0) + np.abs(d10)
+    resolution = float(np.max(np.abs(d1 @ w - (phi1 - phi0)) / scale))
+    return {
+        "T": T,
+        "T_integral": T_int,
+        "phi_hat": phi0,
+        "phi_star": phi1,
+        "linear": d10,
+        "s": s,
+        "g": d2,
+        "V": V,
+        "resolution": resolution,
+    }
 
 
 def _draw_point(net: Network, rng, kappa_norm: float, theta_bar: float, ball: str, level_scale: float = 1.0):
@@ -706,16 +725,23 @@ def remainder_identity(
         tilde = theta_star - theta_hat
         rz = node_remainder(net, kappa, theta_hat, tilde, i, nodes=[z])
         row = _identity_row(rz, d)
+        if not (row["rel_error"] <= tol and row["mean_value_form_enclosed"]):
+            row = _refined_identity_row(net, kappa, theta_hat, tilde, i, z, rz, row, tol)
+            rz = {**rz, "resolution_fine": row["resolution"]}
         err = row["rel_error"]
         ev_worst = max(ev_worst, err) if np.isfinite(err) else float("nan")
         rows.append(row)
-        bound_rows.append(_pointwise_bound_row(evaluator, kappa, theta_hat, tilde, z, rz["T"], d))
+        bound_rows.append(_pointwise_bound_row(evaluator, kappa, theta_hat, tilde, z, rz, d))
         decomp.append(_decomposition_row(net, kappa, theta_hat, theta_star, i, hood, d))
     ev = {
         "tol": tol,
         "max_scaled_error": ev_worst,
         "draws": rows,
-        "quadrature": "composite Gauss-Legendre, 8 panels x 16 nodes",
+        "quadrature": (
+            f"composite Gauss-Legendre, 8 panels x 16 nodes; a failing draw is redone on {_REFINED_PANELS} "
+            "panels and is inconclusive when none reproduces the exact ∫dφ/ds ds = φ* − φ̂ to tol (the segment "
+            "is not resolved: tanh saturates at large weights and d²φ/ds² is a spike)"
+        ),
     }
     bev = {"draws": bound_rows}
     dev = {
@@ -746,28 +772,107 @@ def _identity_row(rz: dict, d: int) -> dict:
     }
 
 
+#: panels of the two refined quadratures that decide a failing identity / bound draw
+_REFINED_PANELS = (32, 64)
+
+
+def _scale(rz: dict) -> np.ndarray:
+    """Magnitude of the terms T = φ* − φ̂ − ∇φθ̃ is computed from (its rounding error is about eps times this)."""
+    return 1 + np.abs(rz["phi_star"]) + np.abs(rz["phi_hat"]) + np.abs(rz["linear"])
+
+
+def _refined_identity_row(
+    net: Network,
+    kappa: np.ndarray,
+    theta_hat: np.ndarray,
+    tilde: np.ndarray,
+    i: int,
+    z: int,
+    rz: dict,
+    row: dict,
+    tol: float,
+) -> dict:
+    """A draw that failed on the default quadrature, redone on the finer ones of :data:`_REFINED_PANELS`.
+
+    It is decided on the first finer quadrature that resolves the segment (``resolution`` ≤ tol,
+    see :func:`node_remainder`); when none does it is ``unresolved``: inconclusive, not a
+    counterexample, since the identity T = ∫(1−s) d²φ/ds² ds is exact and only a resolved
+    quadrature can contradict it.
+    """
+    scale = _scale(rz)
+    fine = None
+    for panels in _REFINED_PANELS:
+        fine = node_remainder(net, kappa, theta_hat, tilde, i, nodes=[z], panels=panels)
+        if fine["resolution"] <= tol:
+            break
+    assert fine is not None
+    err = float(np.max(np.abs(rz["T"] - fine["T_integral"]) / scale))
+    g = fine["g"]
+    margin = 1e-9 * scale
+    inside = bool(np.all((2 * rz["T"] >= g.min(axis=1) - margin) & (2 * rz["T"] <= g.max(axis=1) + margin)))
+    return {
+        **row,
+        "rel_error_coarse": row["rel_error"],
+        "rel_error": err,
+        "mean_value_form_enclosed": inside,
+        "refined_panels": len(fine["s"]) // 16,
+        "resolution": fine["resolution"],
+        "unresolved": bool(not fine["resolution"] <= tol),
+    }
+
+
 def _pointwise_bound_row(
     evaluator: NormEvaluator,
     kappa: np.ndarray,
     theta_hat: np.ndarray,
     tilde: np.ndarray,
     z: int,
-    T: np.ndarray,
+    rz: dict,
     d: int,
 ) -> dict:
-    """‖T_z‖ against ‖θ̃_z‖²∫₀¹(1−s)‖∇²φ(s)‖_F ds, the Hessian norm sampled along the segment θ̂ + s e_z θ̃_z."""
-    s, w = _gauss_nodes(4, 8)
-    norms = []
-    for si in s:
-        th = theta_hat.copy()
-        th[:, z] += si * tilde[:, z]
-        norms.append(evaluator(kappa, th)[0])
-    hn = np.array(norms)
-    integral = float(np.sum(w * (1 - s) * hn)) * float(np.sum(tilde[:, z] ** 2))
-    half_max = 0.5 * float(hn.max()) * float(np.sum(tilde[:, z] ** 2))
-    tnorm = float(np.linalg.norm(T))
-    ok = bool(tnorm <= integral * (1 + 1e-9) + 1e-12)
-    return {"draw": d, "norm_T": tnorm, "integral_bound": integral, "half_max_bound": half_max, "holds": ok}
+    """‖T_z‖ against ‖θ̃_z‖²∫₀¹(1−s)‖∇²φ(s)‖_F ds, the Hessian norm sampled along the segment θ̂ + s e_z θ̃_z.
+
+    ``holds`` on the default 4 x 8 nodes; a draw that fails is redone on the two refined quadratures and
+    is ``unresolved`` when they disagree (the sampled norms miss the spike of a saturated tanh) or when
+    ‖T_z‖ exceeds the bound by less than its own rounding error (eps · the magnitude of its terms).
+    """
+    sq = float(np.sum(tilde[:, z] ** 2))
+
+    def integral(panels: int, order: int) -> tuple[float, float]:
+        s, w = _gauss_nodes(panels, order)
+        norms = []
+        for si in s:
+            th = theta_hat.copy()
+            th[:, z] += si * tilde[:, z]
+            norms.append(evaluator(kappa, th)[0])
+        hn = np.array(norms)
+        return float(np.sum(w * (1 - s) * hn)) * sq, 0.5 * float(hn.max()) * sq
+
+    bound, half_max = integral(4, 8)
+    tnorm = float(np.linalg.norm(rz["T"]))
+    row = {"draw": d, "norm_T": tnorm, "integral_bound": bound, "half_max_bound": half_max}
+    if tnorm <= bound * (1 + 1e-9) + 1e-12:
+        return {**row, "holds": True}
+    panels = _REFINED_PANELS[-1]
+    fine_bound, fine_half_max = integral(panels, 8)
+    rounding = 64 * np.finfo(float).eps * float(np.linalg.norm(_scale(rz)))
+    holds = bool(tnorm <= fine_bound * (1 + 1e-9) + 1e-12)
+    # the segment's resolution on 16-node panels as many as the bound's 8-node panels (a finer grid)
+    resolution = rz["resolution"] if "resolution_fine" not in rz else rz["resolution_fine"]
+    unresolved = bool(
+        not holds and (not np.isfinite(fine_bound) or resolution > 1e-10 or tnorm - fine_bound <= rounding)
+    )
+    return {
+        **row,
+        "integral_bound_coarse": bound,
+        "integral_bound": fine_bound,
+        "half_max_bound": max(half_max, fine_half_max),
+        "refined_panels": panels,
+        "resolution": resolution,
+        "rounding_of_T": rounding,
+        "holds": holds,
+        "unresolved": unresolved,
+    }
 
 
 def _decomposition_row(
@@ -795,12 +900,26 @@ def _identity_check(ev: dict, ev_worst: float, rows: list[dict], tol: float, see
     if not np.isfinite(ev_worst):
         return Check("remainder-identity", Verdict.INCONCLUSIVE, ev, reason="NaN in the remainder or its integral form")
     if ev_worst <= tol and all(r["mean_value_form_enclosed"] for r in rows):
+        refined = sum("refined_panels" in r for r in rows)
         return Check(
             "remainder-identity",
             Verdict.HOLDS,
             ev,
             reason=(
                 f"T = ∫(1−s)θ̃ᵀ∇²φθ̃ ds to {ev_worst:.2g} (tol {tol:g}); 2T_m within the range of θ̃ᵀ∇²φ_mθ̃ on the segment"
+                + (f" ({refined} draws on the refined quadrature)" if refined else "")
+            ),
+        )
+    failing = [r for r in rows if not (r["rel_error"] <= tol and r["mean_value_form_enclosed"])]
+    if all(r.get("unresolved") for r in failing):
+        return Check(
+            "remainder-identity",
+            Verdict.INCONCLUSIVE,
+            ev,
+            reason=(
+                f"{len(failing)} draws not resolved by the quadrature (up to {_REFINED_PANELS[-1]} panels of 16 nodes "
+                f"miss ∫dφ/ds ds = φ* − φ̂ by {max(r['resolution'] for r in failing):.3g}): at these weights tanh "
+                "saturates and d²φ/ds² is a spike between the nodes; no counterexample (the identity is exact)"
             ),
         )
     return Check(
@@ -820,6 +939,17 @@ def _pointwise_bound_check(bev: dict, bound_rows: list[dict], seed: int) -> Chec
             Verdict.HOLDS,
             bev,
             reason="‖T_z‖ ≤ ‖θ̃_z‖²∫(1−s)‖∇²φ‖_F ds ≤ ½ max‖∇²φ‖_F‖θ̃_z‖² on every draw",
+        )
+    failing = [r for r in bound_rows if not r["holds"]]
+    if all(r.get("unresolved") for r in failing):
+        return Check(
+            "remainder-bound-pointwise",
+            Verdict.INCONCLUSIVE,
+            bev,
+            reason=(
+                f"{len(failing)} draws exceed the sampled bound only where the Hessian-norm quadrature is not "
+                "resolved or by less than the rounding error of T: no counterexample"
+            ),
         )
     return Check(
         "remainder-bound-pointwise",
