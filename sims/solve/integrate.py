@@ -267,12 +267,19 @@ def simulate(
         "signals_time_s": recorder.signals_time_s,
         "rhs_time_median_s": rhs_median,
     }
+    stats = _all_stats(backend, stepper, t, stored, timings)
+    stats["wall_time_s"] = time.perf_counter() - wall0
+    return _result(loop, t, stored, status, message, stats)
+
+
+def _all_stats(backend: Backend, stepper: ChunkStepper, t: np.ndarray, stored: dict, timings: dict) -> dict:
+    """The run's ``stats`` (see :func:`simulate`) but ``wall_time_s``: calls, storage and the monitors."""
+    config = backend.model.config
     stats = _run_stats(backend, stepper, config, t, timings)
     stats["save_weights"] = config.save_weights
     stats["n_weight_samples"] = int(stored["weight_index"].size)
-    stats.update(_monitors(loop, t, stored))
-    stats["wall_time_s"] = time.perf_counter() - wall0
-    return _result(loop, t, stored, status, message, stats)
+    stats.update(_monitors(backend.model, t, stored))
+    return stats
 
 
 def _status(backend: Backend, outcome, t_grid: np.ndarray, stop: StopFlag | None) -> tuple[str, str]:
