@@ -108,7 +108,7 @@ def _run_gains(args) -> Report:
         summary += "\n\n" + alg.summary()
         verdict = combine([report.verdict, alg.verdict])
         data["overall_verdict"] = verdict.value
-        summary += f"\noverall verdict (gain conditions and algebra): {verdict.value}"
+        summary += f"\noverall verdict: {verdict.value} (gain conditions and algebra)"
     return Report(summary, data, exit_status(verdict))
 
 
