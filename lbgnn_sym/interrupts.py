@@ -86,8 +86,10 @@ class StopFlag:
     def _handler(self, signum, frame) -> None:
         first = self.signum is None
         self.request(signum)
-        if self.immediate or not first:  # the second signal (or work that never checks): abort now
+        if not first:  # the second signal: abort now
             raise Interrupted(self.signum if self.signum is not None else signum, "aborted by a second signal")
+        if self.immediate:  # work that never checks the flag: the first signal aborts it
+            raise Interrupted(signum)
 
 
 @contextmanager
