@@ -335,9 +335,7 @@ def compile_functions(
     flags = _check_flags(optimization, extra_flags)
     compiler_path = _resolve_compiler(compiler)
     root = _cache_root(cache_dir)
-    t0 = time.perf_counter()
-    source = _generate_source(functions, declared)
-    codegen_time = time.perf_counter() - t0
+    source, codegen_time = _timed_source(functions, declared)
     target = _library_target(root, names, source, flags, compiler_path)
     problem = "forced" if force else _cache_entry_problem(target.lib, target.meta)
     compile_time = _build_library(target, compiler, timeout_s) if problem else 0.0
@@ -346,6 +344,12 @@ def compile_functions(
     for out in loaded:
         _attach_compile_info(out, info)
     return loaded
+
+
+def _timed_source(functions, declared) -> tuple[str, float]:
+    """The library's C source (:func:`_generate_source`) and the seconds it took to generate."""
+    t0 = time.perf_counter()
+    return _generate_source(functions, declared), time.perf_counter() - t0
 
 
 def _checked_arguments(functions, mode, declared_jacobian_sparsity, load_options) -> tuple[list, list[str], dict]:

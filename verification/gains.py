@@ -721,20 +721,7 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         "k1_inf_at_L0": k1_inf_L0,
     }
     missing = _missing_theorem_inputs(g)
-    try:
-        r_U, r_S = _theorem_constants(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
-        theorem = _theorem_checks(g, suff.lam3, r_U, r_S, missing, constants)
-        floor = _require_finite("radius_U floor", math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4))))
-    except ArithmeticError as exc:
-        reason = _range_reason(exc, g)
-        theorem = [
-            Check(name, Verdict.INCONCLUSIVE, {"error": str(exc)}, reason=reason)
-            for name in (
-                "Theorem 1: lambda3 > lambda4 + rho(radius_U)",
-                "initial-conditions: S nonempty (radius_S > 0)",
-            )
-        ]
-        floor = float("nan")
+    theorem, floor = _theorem_part(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
     if math.isfinite(floor):
         constants["radius_U_floor_over_theta_bar"] = floor
     findings = _findings(g, mode, lam_min, lam_max, suff, L_tol, k1_inf_L0, floor)
@@ -764,6 +751,19 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         L_tolerable=L_tol,
         findings=tuple(findings),
     )
+
+
+def _theorem_part(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants) -> tuple[list[Check], float]:
+    """Theorem 1's checks and the floor of radius_U / θ̄; both ``inconclusive``/NaN when a quantity overflows."""
+    try:
+        r_U, r_S = _theorem_constants(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants)
+        theorem = _theorem_checks(g, lam3, r_U, r_S, missing, constants)
+        floor = _require_finite("radius_U floor", math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4))))
+    except ArithmeticError as exc:
+        reason = _range_reason(exc, g)
+        names = ("Theorem 1: lambda3 > lambda4 + rho(radius_U)", "initial-conditions: S nonempty (radius_S > 0)")
+        return [Check(name, Verdict.INCONCLUSIVE, {"error": str(exc)}, reason=reason) for name in names], math.nan
+    return list(theorem), floor
 
 
 def _out_of_range_report(
