@@ -176,17 +176,19 @@ def test_reproduce_stops_on_sigint_keeps_what_finished_and_resumes(tmp_path):
     assert all(SimResult.load(out / d).status == "completed" for d in ("path-gnn-gnn", "ring-gnn-gnn", "star-gnn-gnn"))
 
 
-def test_sweep_stops_on_sigterm(tmp_path):
+def test_sweep_stops_on_sigterm_and_resumes(tmp_path):
     spec = tmp_path / "sweep.toml"
     spec.write_text(BATCH_RUN.replace("[run]", "[base]") + "\n[grid]\nseed = [0, 1, 2]\n")
     out = tmp_path / "sw"
-    done, took = _interrupt_after(
-        _lbgnn("sweep", "--spec", str(spec), "--out", str(out), "--sequential"), 4.0, signal.SIGTERM
-    )
+    cmd = _lbgnn("sweep", "--spec", str(spec), "--out", str(out), "--sequential")
+    done, took = _interrupt_after(cmd, 4.0, signal.SIGTERM)
     assert done.returncode == 143, done.stderr[-2000:]
     assert took < 10.0
     assert "1 interrupted, 2 not started" in done.stdout
     assert (out / "results.csv").exists() and (out / "summary.md").exists()
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)  # the resume
+    assert again.returncode == 1, again.stderr[-2000:]  # completed; the certificates are not "holds"
+    assert "3 run, 0 already complete, 0 failed" in again.stdout
 
 
 def test_audit_stops_on_sigterm_with_the_finished_sections(tmp_path):

@@ -112,3 +112,30 @@ def test_an_unwritable_out_is_refused_with_exit_2(tmp_path):
         timeout=120,
     )
     assert done.returncode == 2 and "out: cannot write to" in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    """A read-only tmpfs (root ignores permission bits, not a read-only mount; skipped where mounting fails)."""
+    mnt = tmp_path / "ro"
+    mnt.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a tmpfs needs root")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=100m", "tmpfs", str(mnt)], capture_output=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], check=False)
+
+
+def test_simulate_refuses_a_read_only_out_before_integrating(read_only_dir):
+    out = read_only_dir / "run"
+    done = subprocess.run(
+        [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--t-final", "2", "--no-plots", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2, done.stderr
+    assert "out: cannot write to" in done.stderr and "Read-only file system" in done.stderr
+    assert "Traceback" not in done.stderr
