@@ -83,7 +83,9 @@ class StopFlag:
         if self.signum is not None:
             raise Interrupted(self.signum)
 
-    def _handler(self, signum, frame) -> None:
+    def handle_signal(self, signum, frame) -> None:
+        """A ``signal.signal`` handler: the first signal requests the stop (or, with ``immediate``, aborts),
+        a second one raises :class:`Interrupted`."""
         first = self.signum is None
         self.request(signum)
         if not first:  # the second signal: abort now
@@ -106,7 +108,7 @@ def stop_on_signals(flag: StopFlag | None = None, *, restore: bool = True) -> It
         return
     previous = {s: signal.getsignal(s) for s in SIGNALS}
     for s in SIGNALS:
-        signal.signal(s, flag._handler)
+        signal.signal(s, flag.handle_signal)
     try:
         yield flag
     finally:

@@ -359,7 +359,7 @@ def _init_worker() -> None:
 
     flag = worker_stop_flag()
     for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, flag._handler)
+        signal.signal(s, flag.handle_signal)
 
 
 def execute_run(

@@ -75,28 +75,40 @@ def test_manifest_matches_only_unchanged_files(tmp_path):
     assert not (tmp_path / files.MANIFEST).exists()
 
 
-@pytest.fixture
-def small_disk(tmp_path):
-    """A 1 MB tmpfs (root only; skipped where mounting is not allowed)."""
-    mnt = tmp_path / "small"
-    mnt.mkdir()
+def _mount_tmpfs(where: Path, options: str):
+    """Mount a tmpfs with ``options`` at ``where`` (root only; the test is skipped where mounting is not allowed)."""
+    where.mkdir()
     if os.geteuid() != 0 or shutil.which("mount") is None:
         pytest.skip("mounting a tmpfs needs root")
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True)
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)], capture_output=True)
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    yield mnt
-    subprocess.run(["umount", str(mnt)], check=False)
+    return where
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MB tmpfs."""
+    yield _mount_tmpfs(tmp_path / "small", "size=1m")
+    subprocess.run(["umount", str(tmp_path / "small")], check=False)
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    """A read-only tmpfs (root ignores permission bits, not a read-only mount)."""
+    yield _mount_tmpfs(tmp_path / "ro", "ro,size=100m")
+    subprocess.run(["umount", str(tmp_path / "ro")], check=False)
+
+
+def _simulate_into(out: Path) -> subprocess.CompletedProcess:
+    """``lbgnn simulate`` for 2 s into ``out``, as a user would run it."""
+    cmd = [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--t-final", "2", "--no-plots", "--out", str(out)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
 
 
 def test_simulate_refuses_a_full_disk_before_integrating(small_disk):
     out = small_disk / "run"
-    done = subprocess.run(
-        [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--t-final", "2", "--no-plots", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = _simulate_into(out)
     assert done.returncode == 2, done.stderr
     assert "out:" in done.stderr and "MB free" in done.stderr and "Traceback" not in done.stderr
     assert not out.exists()
@@ -105,37 +117,12 @@ def test_simulate_refuses_a_full_disk_before_integrating(small_disk):
 def test_an_unwritable_out_is_refused_with_exit_2(tmp_path):
     blocker = tmp_path / "blocker"
     blocker.write_text("a file where a folder should be")
-    done = subprocess.run(
-        [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--t-final", "2", "--out", str(blocker / "run")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = _simulate_into(blocker / "run")
     assert done.returncode == 2 and "out: cannot write to" in done.stderr and "Traceback" not in done.stderr
 
 
-@pytest.fixture
-def read_only_dir(tmp_path):
-    """A read-only tmpfs (root ignores permission bits, not a read-only mount; skipped where mounting fails)."""
-    mnt = tmp_path / "ro"
-    mnt.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None:
-        pytest.skip("mounting a tmpfs needs root")
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=100m", "tmpfs", str(mnt)], capture_output=True)
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    yield mnt
-    subprocess.run(["umount", str(mnt)], check=False)
-
-
 def test_simulate_refuses_a_read_only_out_before_integrating(read_only_dir):
-    out = read_only_dir / "run"
-    done = subprocess.run(
-        [sys.executable, "-m", "lbgnn_sym.cli", "simulate", "--t-final", "2", "--no-plots", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = _simulate_into(read_only_dir / "run")
     assert done.returncode == 2, done.stderr
     assert "out: cannot write to" in done.stderr and "Read-only file system" in done.stderr
     assert "Traceback" not in done.stderr
