@@ -433,15 +433,32 @@ class Network:
         w = as_float_array(w, "w", (self.d_out, self.n_nodes))
         return self._np(self.summed_vjp_function()(self.check_kappa(kappa), self.check_theta(theta), w))
 
-    def paper_jacobian(self, kappa, theta, i: int, j: int) -> np.ndarray:
-        """∇_{θ_j} φ_i by the paper's closed form (Tables I and II), ``d_out x p``.
+    def paper_jacobian(self, kappa, theta, i: int, j: int, variant: str = "printed") -> np.ndarray:
+        """∇_{θ_j} φ_i by the paper's closed form (Tables ``tab:deep-jacobians`` and ``tab:jacobian-terms``).
+
+        Parameters
+        ----------
+        kappa : (d_in, N) inputs; theta : (p, N) weights; i : output node; j : weight node.
+        variant : ``"printed"`` (default) evaluates Table II as printed, which for the GAT
+            gets every W^(ℓ) block with ℓ < k wrong (it aggregates with the unweighted ι);
+            ``"corrected"`` uses the β-weighted aggregate and agrees with exact AD;
+            ``"appendix"`` is ``"printed"`` with the proof's eq. ``deep-att-deriv``.
+            For the GNN and the DNN the three coincide.
+
+        Returns
+        -------
+        (d_out, p) array in the weight layout of the contract.
 
         See :mod:`lbgnn_sym.closed_form` for the recursions and for what was
-        changed where the printed formulas are ambiguous or wrong.
+        changed where the printed formulas are ambiguous or not implementable.
         """
-        from .closed_form import paper_jacobian
+        from .closed_form import VARIANTS, paper_jacobian
 
-        return paper_jacobian(self, self.check_kappa(kappa), self.check_theta(theta), self._node(i), self._node(j, "j"))
+        if not isinstance(variant, str) or variant not in VARIANTS:
+            raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
+        return paper_jacobian(
+            self, self.check_kappa(kappa), self.check_theta(theta), self._node(i), self._node(j, "j"), variant=variant
+        )
 
     # ----------------------------------------------------------- structure
     def input_neighbourhood(self, i: int) -> list[int]:

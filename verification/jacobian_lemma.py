@@ -246,13 +246,14 @@ def make_case(config: JacobianCheckConfig, case: int) -> JacobianCase:
     return JacobianCase(case, config.seed, generator, g6, n, depth, d_in, d_out, hidden, i, A, kappa, theta)
 
 
-def closed_form_jacobian(net: Network, kappa, theta, i: int, j: int, variant: str | None = None) -> np.ndarray:
-    """The paper's ∇_{θ_j}φ_i (d_out x p); ``variant=None`` uses ``net.paper_jacobian`` (the default reading)."""
-    if variant is None:
-        return net.paper_jacobian(kappa, theta, i, j)
+def closed_form_jacobian(net: Network, kappa, theta, i: int, j: int, variant: str | None = "corrected") -> np.ndarray:
+    """The paper's ∇_{θ_j}φ_i (d_out x p) in the reading ``variant`` of :data:`lbgnn_sym.closed_form.VARIANTS`.
+
+    ``None`` means ``"corrected"`` (what it meant when it stood for the network's default).
+    """
     from lbgnn_sym import closed_form
 
-    return closed_form.paper_jacobian(net, kappa, theta, i, j, variant=variant)
+    return closed_form.paper_jacobian(net, kappa, theta, i, j, variant="corrected" if variant is None else variant)
 
 
 def block_errors(net: Network, closed: np.ndarray, exact: np.ndarray) -> dict[str, float]:

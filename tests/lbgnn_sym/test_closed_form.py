@@ -125,7 +125,7 @@ def test_paper_sizes_ring6_hidden_24_24(arch):
     kappa = np.random.default_rng(0).standard_normal((6, 6))
     exact = net.all_jacobians(kappa, theta)
     for j in range(6):
-        P = net.paper_jacobian(kappa, theta, 0, j)  # the Network method, default "corrected"
+        P = net.paper_jacobian(kappa, theta, 0, j, variant="corrected")  # the Network method
         E = exact[0, j]
         if np.linalg.norm(E) == 0.0:
             assert j not in net.weight_neighbourhood(0) and np.all(P == 0.0)
@@ -232,3 +232,34 @@ def test_bad_inputs_raise_value_errors():
         paper_jacobian(net, kappa, theta, 0, net.n_nodes)
     with pytest.raises(ValueError, match="i"):
         net.paper_jacobian(kappa, theta, -1, 0)
+
+
+def test_network_paper_jacobian_defaults_to_table_ii_as_printed():
+    """``net.paper_jacobian`` is Table II as printed unless ``variant="corrected"`` is asked for:
+    for the GAT the printed form misses AD in a hidden-layer W block, the corrected one agrees;
+    for the GNN both agree."""
+    for arch in ("gat", "gnn"):
+        net, kappa, theta = _setup(arch, 2, seed=3)
+        exact = net.jacobian(kappa, theta, 0, 0)
+        default = net.paper_jacobian(kappa, theta, 0, 0)
+        printed = net.paper_jacobian(kappa, theta, 0, 0, variant="printed")
+        corrected = net.paper_jacobian(kappa, theta, 0, 0, variant="corrected")
+        assert np.array_equal(default, printed)
+        np.testing.assert_allclose(corrected, exact, rtol=1e-12, atol=1e-12 * np.linalg.norm(exact))
+        hidden_w = [b for b in net.blocks if b.kind == "W" and b.layer < net.depth]
+        errors = [
+            np.linalg.norm(printed[:, b.start : b.stop] - exact[:, b.start : b.stop])
+            / np.linalg.norm(exact[:, b.start : b.stop])
+            for b in hidden_w
+        ]
+        if arch == "gat":
+            assert max(errors) > 1e-2
+        else:
+            assert max(errors) < 1e-12
+
+
+def test_network_paper_jacobian_rejects_an_unknown_variant():
+    net, kappa, theta = _setup("gat", 1, seed=1)
+    for bad in ("as-printed", None, 3):
+        with pytest.raises(ValueError, match="variant"):
+            net.paper_jacobian(kappa, theta, 0, 0, variant=bad)
