@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from enum import Enum, StrEnum
 from typing import Any
 
-__all__ = ["Verdict", "Check", "compare", "combine", "jsonable"]
+__all__ = ["Verdict", "Check", "compare", "combine", "format_pair", "jsonable"]
 
 
 class Verdict(StrEnum):
@@ -107,15 +107,30 @@ def compare(
         return Check(name, Verdict.INCONCLUSIVE, ev, reason="operands are not numbers")
     if not (math.isfinite(a) and math.isfinite(b)):
         return Check(name, Verdict.INCONCLUSIVE, ev, reason=f"non-finite operand (lhs={a}, rhs={b})")
+    shown = format_pair(a, b)
     if _RELATIONS[relation](a, b, margin):
-        return Check(name, Verdict.HOLDS, ev, reason=f"{a:.6g} {relation} {b:.6g}")
+        return Check(name, Verdict.HOLDS, ev, reason=f"{shown[0]} {relation} {shown[1]}")
     return Check(
         name,
         Verdict.VIOLATED,
         ev,
-        reason=f"{a:.6g} {relation} {b:.6g} is false",
+        reason=f"{shown[0]} {relation} {shown[1]} is false",
         counterexample=counterexample if counterexample is not None else {"lhs": a, "rhs": b},
     )
+
+
+def format_pair(a: float, b: float, digits: int = 6) -> tuple[str, str]:
+    """``a`` and ``b`` with ``digits`` significant digits, or as many more as it takes to tell them apart.
+
+    Two different numbers never print alike (``49.2691 > 49.2691`` would
+    contradict its own verdict): the precision grows up to 17 digits, which
+    distinguishes any two different doubles.
+    """
+    for p in range(digits, 18):
+        sa, sb = f"{a:.{p}g}", f"{b:.{p}g}"
+        if a == b or sa != sb:
+            return sa, sb
+    return repr(a), repr(b)
 
 
 def combine(verdicts: Iterable[Verdict | str | Check]) -> Verdict:

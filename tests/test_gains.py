@@ -164,6 +164,24 @@ def test_missing_inputs_inconclusive_never_holds():
     assert r.satisfied and r.verdict is Verdict.INCONCLUSIVE
 
 
+def test_final_set_floor_matches_hand_value():
+    """The radius of 𝒰 over θ̄ at its infimum: sqrt(λ2 (k3+k4) / (λ1 min(k3,k4))), written out by hand."""
+    g = GainInputs.paper()
+    r = verify_gains(g)  # decentralised: λ_min(H) = 2(1+cos(12π/13)), λ_max(H) = 7
+    lam_min = 2 * (1 + math.cos(12 * math.pi / 13))
+    lam1 = 0.5 * min(1.0, lam_min, 1 / 0.875)
+    lam2 = 0.5 * max(1.0, 7.0, 1 / 0.875)
+    hand = math.sqrt(lam2 * (0.01 + 0.08) / (lam1 * 0.01))
+    (floor,) = r.final_set_floor
+    assert floor.holds and floor.evidence["rhs"] == pytest.approx(hand, rel=1e-12) == pytest.approx(32.92, abs=5e-3)
+    path = verify_gains(g, named_graph("path", 6), [0, 2, 4], graph_spec="path")
+    (pfloor,) = path.final_set_floor
+    lam1p = 0.5 * (3 - math.sqrt(5)) / 2  # λ_min = 0.381966 for the path pinned at {0, 2, 4}
+    lam2p = 0.5 * (5 + math.sqrt(13)) / 2  # λ_max = 4.302776
+    assert pfloor.evidence["rhs"] == pytest.approx(math.sqrt(lam2p * 9 / lam1p), rel=1e-9)
+    assert 10.0 < pfloor.evidence["rhs"] < 10.2
+
+
 @pytest.mark.parametrize(
     "kw, match",
     [

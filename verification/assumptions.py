@@ -80,6 +80,13 @@ def target_trajectory(
     return TargetTrajectory(grid, np.vstack([x0, sol]))
 
 
+def _drift_norm(Q0: np.ndarray) -> np.ndarray:
+    """‖f(Q0)‖ (m/s²) at each row of ``Q0`` (K, 6)."""
+    x = ca.SX.sym("Q0", 6)
+    f = ca.Function("f", [x], [drift_expression(x)])
+    return np.linalg.norm(np.asarray(f.map(Q0.shape[0])(Q0.T)), axis=0)
+
+
 def _value_at(traj: TargetTrajectory, values: np.ndarray, t: float) -> float:
     return float(values[int(np.argmin(np.abs(traj.t - t)))])
 
@@ -109,10 +116,12 @@ def check_target_bound(
     tail = traj.t >= 0.8 * t_end
     still_growing = bool(np.all(np.diff(pos[tail]) > 0))
     slope = float(np.polyfit(np.log(traj.t[tail]), np.log(pos[tail]), 1)[0])
+    f_max = float(_drift_norm(traj.Q0[in_horizon]).max())
     evidence = {
         "q0_norm_initial": float(pos[0]),
         "max_q0_norm_within_horizon": float(pos[in_horizon].max()),
         "max_q0d_norm_within_horizon": float(vel[in_horizon].max()),
+        "max_f_norm_within_horizon": f_max,
         "horizon_s": horizon,
         "extended_horizon_s": t_end,
         "growth_factor_within_horizon": growth,
@@ -127,9 +136,10 @@ def check_target_bound(
             evidence,
             reason=(
                 f"‖q0‖ grows from {pos[0]:.3g} m to {pos[in_horizon].max():.4g} m within {horizon:g} s and is still "
-                f"growing monotonically at {t_end:g} s (‖q0‖ ~ t^{slope:.2f}); no bound q̄0 of the size of the initial "
-                "state holds. A finite horizon cannot prove unboundedness, but any q̄0 the analysis uses must exceed "
-                "the observed maximum, and 𝒴1, 𝒴2 and L grow with it."
+                f"growing monotonically at {t_end:g} s (‖q0‖ ~ t^{slope:.2f}); ‖q̇0‖ reaches "
+                f"{vel[in_horizon].max():.3g} m/s. The drift itself stays bounded (max ‖f(Q0)‖ = {f_max:.3g} m/s² "
+                "on the horizon): it is the state q0, q̇0 that grows. A finite horizon cannot prove unboundedness, "
+                "but any q̄0 the analysis uses must exceed the observed maximum, and 𝒴1, 𝒴2 and L grow with it."
             ),
             counterexample={
                 "q0": list(PAPER_Q0),

@@ -221,13 +221,34 @@ def section_claims(quick: bool) -> Section:
             ),
             counterexample={"topology": "path", "metric": "e_RMS", **evidence},
         )
+    start = _start_speed_check()
     return Section(
         "claims",
         "The reported results: improvement claims vs the paper's own Table III",
-        [chk],
+        [chk, start],
         ana["finding"],
-        {"analysis": ana},
+        {"analysis": ana, "start_speed": start.evidence},
     )
+
+
+def _start_speed_check() -> Check:
+    """Can Table III's e_RMS be reached from the stated start? The relative speed it needs (paper data only)."""
+    from lbgnn_sym.paper.setting import Q0_INITIAL, RADIUS, T_FINAL
+    from lbgnn_sym.paper.table3 import start_speed_floor
+
+    floor = start_speed_floor(T_FINAL, RADIUS, Q0_INITIAL)
+    rows = floor["rows"]
+    lo = min(rows, key=lambda r: r["v_min_mean_square"])
+    hi = max(rows, key=lambda r: r["v_min_mean_square"])
+    reason = (
+        "the stated start alone fixes the agent-averaged initial squared error at "
+        f"‖q0(0)‖² + R² = {floor['m0']:.0f} m² "
+        "(any plane and phase of the hexagon); the paper bounds no speed, so Table III cannot be refuted, but its "
+        f"e_RMS = {hi['e_rms_printed']} … {lo['e_rms_printed']} need some agent's speed relative to the target to "
+        f"reach {lo['v_min_mean_square']:.0f} … {hi['v_min_mean_square']:.0f} m/s (caption's mean-square reading) or "
+        f"{lo['v_min_root']:.0f} … {hi['v_min_root']:.0f} m/s (root-mean-square reading) within 60 s"
+    )
+    return Check("table3-start-speed", Verdict.INCONCLUSIVE, floor, reason=reason)
 
 
 SECTIONS: tuple[tuple[str, Callable], ...] = (

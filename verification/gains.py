@@ -52,7 +52,7 @@ import numpy as np
 from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import as_adjacency, interaction_matrix, is_connected
 from lbgnn_sym.paper import setting as paper
-from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
+from lbgnn_sym.verdict import Check, Verdict, combine, compare, format_pair, jsonable
 
 __all__ = [
     "Rho",
@@ -486,6 +486,8 @@ class GainReport:
     missing_inputs: tuple[str, ...]
     L_tolerable: float | None
     findings: tuple[str, ...] = field(default_factory=tuple)
+    #: the radius of 𝒰 at its infimum over λ4, ε̄1, ε̄2, ε4 (eq. ``final-set``), per θ̄
+    final_set_floor: tuple[Check, ...] = ()
     #: why the sufficient conditions could not be evaluated in double precision ("" when they were)
     out_of_range: str = ""
 
@@ -496,7 +498,7 @@ class GainReport:
 
     @property
     def checks(self) -> tuple[Check, ...]:
-        return self.conditions + self.theorem
+        return self.conditions + self.theorem + self.final_set_floor
 
     @property
     def verdict(self) -> Verdict:
@@ -551,6 +553,7 @@ class GainReport:
                 "conditions": [cond(c) for c in self.conditions],
                 "satisfied": self.satisfied,
                 "theorem": [c.to_dict() for c in self.theorem],
+                "final_set_floor": [c.to_dict() for c in self.final_set_floor],
                 "constants": self.constants,
                 "missing_inputs": list(self.missing_inputs),
                 "verdict": self.verdict.value,
@@ -592,14 +595,13 @@ class GainReport:
         ]
         for c in self.conditions:
             ev = c.evidence
-            lines.append(
-                f"    [{c.verdict.value:>12}] {c.name}: {ev.get('lhs'):.6g} {ev.get('relation')} {ev.get('rhs'):.6g}"
-            )
+            lhs, rhs = format_pair(float(ev.get("lhs", math.nan)), float(ev.get("rhs", math.nan)))
+            lines.append(f"    [{c.verdict.value:>12}] {c.name}: {lhs} {ev.get('relation')} {rhs}")
         for c in self.conditions:
             if c.verdict is Verdict.INCONCLUSIVE:
                 lines.append(f"      ({c.name}: {c.reason})")
         lines.append("  Theorem 1:")
-        for c in self.theorem:
+        for c in self.theorem + self.final_set_floor:
             lines.append(f"    [{c.verdict.value:>12}] {c.name}: {c.reason}")
         if self.missing_inputs:
             lines.append("  missing inputs: " + ", ".join(self.missing_inputs))
@@ -722,8 +724,10 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
     }
     missing = _missing_theorem_inputs(g)
     theorem, floor = _theorem_part(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
+    floor_checks: tuple[Check, ...] = ()
     if math.isfinite(floor):
         constants["radius_U_floor_over_theta_bar"] = floor
+        floor_checks = (_floor_check(g, lam1, lam2, floor),)
     findings = _findings(g, mode, lam_min, lam_max, suff, L_tol, k1_inf_L0, floor)
 
     return GainReport(
@@ -750,6 +754,7 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         missing_inputs=tuple(missing),
         L_tolerable=L_tol,
         findings=tuple(findings),
+        final_set_floor=floor_checks,
     )
 
 
@@ -764,6 +769,26 @@ def _theorem_part(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants) -> 
         names = ("Theorem 1: lambda3 > lambda4 + rho(radius_U)", "initial-conditions: S nonempty (radius_S > 0)")
         return [Check(name, Verdict.INCONCLUSIVE, {"error": str(exc)}, reason=reason) for name in names], math.nan
     return list(theorem), floor
+
+
+def _floor_check(g: GainInputs, lam1: float, lam2: float, floor: float) -> Check:
+    """Eq. ``final-set``'s radius at its infimum over λ4, ε̄1, ε̄2, ε4 equals ``floor`` · θ̄ (a second computation).
+
+    The infimum: λ4 → sup λ3 = min(k3, k4)/2 (terms 5 and 6 of eq. ``lambda-3``),
+    ε̄1 = ε̄2 = 0, ε4 → ∞, so υ → (k3 + k4) θ̄²/2 (eq. ``upsilon-ball``), with θ̄ = 1.
+    """
+    lam4_sup = min(g.k3, g.k4) / 2
+    ups_inf = upsilon(g.N, 1.0, 1.0, 1.0, 1.0, g.k3, g.k4, 0.0, 0.0, 1.0, math.inf)
+    radius_inf = final_set_radius(lam1, lam2, ups_inf, lam4_sup)
+    evidence = {"lambda4_sup": lam4_sup, "upsilon_inf_over_theta_bar2": ups_inf, "lambda1": lam1, "lambda2": lam2}
+    return compare(
+        "final-set: radius of U / theta_bar > floor for every admissible lambda4, eps_bar, eps4",
+        radius_inf,
+        ">=",
+        floor,
+        margin=1e-12 * floor,
+        evidence={**evidence, "general_floor_all_gains": math.sqrt(2.0)},
+    )
 
 
 def _out_of_range_report(
@@ -1058,9 +1083,22 @@ def _findings(
         findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
     findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))
     if math.isfinite(floor):
-        findings.append(
-            f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
-            f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
-            "(from the theta_bar term of eq. upsilon-ball)"
-        )
+        findings.append(_floor_finding(g, mode, lam_min, lam_max, floor))
     return findings
+
+
+def _floor_finding(g: GainInputs, mode: str, lam_min: float, lam_max: float, floor: float) -> str:
+    """How far the radius of 𝒰 (eq. ``final-set``) lies above θ̄, and what that number depends on."""
+    where = (
+        "with the two decentralised bounds together (no single graph attains both)"
+        if mode == "decentralised"
+        else "for this graph"
+    )
+    return (
+        f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
+        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
+        f"(the theta_bar term of eq. upsilon-ball; {where}: lambda_H in [{lam_min:.4g}, {lam_max:.4g}], "
+        f"k3 = {g.k3:g}, k4 = {g.k4:g}, Gamma1 = {g.gamma1:g} I, "
+        f"Gamma2 = {g.gamma2:g} I); "
+        "over all gains and graphs lambda2 >= lambda1 and (k3+k4)/min(k3,k4) >= 2 leave sqrt(2) theta_bar"
+    )

@@ -17,6 +17,17 @@ def test_target_grows_without_bound_on_the_papers_horizon(traj):
     assert chk.counterexample["t"] == 60.0
 
 
+def test_the_drift_stays_bounded_while_the_state_grows(traj):
+    """‖f(Q0)‖ is the acceleration: a second computation by finite differences of the stored velocity."""
+    chk = asm.check_target_bound(traj)
+    in_h = traj.t <= 60.0
+    acc = np.diff(traj.Q0[in_h, 3:], axis=0) / np.diff(traj.t[in_h])[:, None]
+    fd_max = float(np.linalg.norm(acc, axis=1).max())
+    assert chk.evidence["max_f_norm_within_horizon"] == pytest.approx(fd_max, rel=0.02)
+    assert chk.evidence["max_f_norm_within_horizon"] < 5 < chk.evidence["max_q0d_norm_within_horizon"]
+    assert "stays bounded" in chk.reason
+
+
 def test_bounded_target_is_not_called_violated():
     # a planted bounded trajectory (constant state) must not be reported violated — nor holds
     t = np.linspace(0, 120, 241)

@@ -147,3 +147,24 @@ def test_reproduce_rejects_bad_lists(tmp_path):
         reproduce(tmp_path, pairs=["gat+gat"])
     with pytest.raises(ValueError, match="jobs"):
         reproduce(tmp_path, jobs=0)
+
+
+def test_start_speed_floor_against_straight_line_approaches():
+    """Agents closing at exactly v_min in random hexagon planes still leave a mean square above Table III's e."""
+    from lbgnn_sym.paper.table3 import start_speed_floor
+
+    floor = start_speed_floor(60.0, 10.0, (-3.0, 2.0, 10.0))
+    assert floor["m0"] == pytest.approx(9 + 4 + 100 + 100)
+    rng = np.random.default_rng(1)
+    q0 = np.array([-3.0, 2.0, 10.0])
+    t = np.linspace(0.0, 60.0, 120_001)
+    for row in floor["rows"][::4]:
+        basis = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        ang = rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(6) / 6
+        agents = 10 * (np.cos(ang)[:, None] * basis[:, 0] + np.sin(ang)[:, None] * basis[:, 1])
+        d = np.linalg.norm(q0 - agents, axis=1)
+        assert np.mean(d**2) == pytest.approx(floor["m0"], rel=1e-12)  # any plane, any phase
+        for key, target in (("v_min_mean_square", row["e_rms_printed"]), ("v_min_root", row["e_rms_printed"] ** 2)):
+            e = np.maximum(0.0, d[None, :] - row[key] * t[:, None])
+            assert np.mean(e**2) >= target  # at the floor speed the reported value is still out of reach
+        assert row["valid"]
