@@ -21,8 +21,11 @@ Error measure: for block b of ∇_{θ_j}φ_i,
 rel_b = ‖closed_b − exact_b‖_F / max(‖exact_b‖_F, 1e-8 ‖∇_{θ_j}φ_i‖_F, 1e-300)
 (a block that is exactly zero and reproduced exactly has error 0).
 
-Replay: a case is determined by ``(seed, case)``: ``make_case(config, case)``
-or ``lbgnn check-jacobians --arch … --seed S --replay CASE``.
+Replay: a case is determined by the configuration's case-drawing settings and
+``(seed, case)``: ``make_case(config, case)``, or the command of
+:func:`replay_command` (``lbgnn check-jacobians --arch A --seed S --n-min … --n-max …
+--depths … --max-width … --replay CASE``, plus ``--tol``/``--variants`` when they differ
+from the defaults), which every printed case and counterexample carries.
 """
 
 from __future__ import annotations
@@ -45,6 +48,12 @@ __all__ = [
     "JacobianCheckResult",
     "GENERATORS",
     "make_case",
+    "PAPER_SETTING_DRAWS",
+    "paper_setting_network",
+    "paper_setting_draw",
+    "paper_setting_errors",
+    "replay_command",
+    "replay_python",
     "closed_form_jacobian",
     "block_errors",
     "finite_difference_column",
@@ -184,8 +193,12 @@ class JacobianCase:
     adjacency: np.ndarray
     kappa: np.ndarray
     theta: np.ndarray
+    config: JacobianCheckConfig | None = None
 
     def describe(self) -> dict:
+        """The case as a JSON-able dict, with ``replay`` (a command, or None when the
+        configuration has settings the command line cannot set) and ``replay_python``."""
+        config = self.config if self.config is not None else JacobianCheckConfig(seed=self.seed)
         return {
             "case": self.case,
             "seed": self.seed,
@@ -197,8 +210,64 @@ class JacobianCase:
             "d_out": self.d_out,
             "hidden": list(self.hidden),
             "i": self.i,
-            "replay": f"lbgnn check-jacobians --seed {self.seed} --replay {self.case}",
+            "replay": replay_command(config, self.case),
+            "replay_python": replay_python(config, self.case),
         }
+
+
+#: settings of :class:`JacobianCheckConfig` that ``lbgnn check-jacobians`` can set: field -> option
+_CLI_OPTIONS = {
+    "arch": "--arch",
+    "seed": "--seed",
+    "n_min": "--n-min",
+    "n_max": "--n-max",
+    "depths": "--depths",
+    "max_width": "--max-width",
+    "tol": "--tol",
+    "variants": "--variants",
+}
+#: settings that draw the case, always written out (the others only when they differ from the default)
+_CASE_OPTIONS = ("arch", "seed", "n_min", "n_max", "depths", "max_width")
+#: settings that do not change one case (how many cases a sweep draws)
+_SWEEP_ONLY = ("n_graphs",)
+
+
+def _option_text(value) -> str:
+    if isinstance(value, tuple):
+        return ",".join(str(v) for v in value)
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def replay_command(config: JacobianCheckConfig, case: int) -> str | None:
+    """The ``lbgnn check-jacobians … --replay CASE`` command that evaluates case ``case`` of ``config``.
+
+    It names every setting that draws the case (arch, seed, N range, depths, widths) and the
+    tolerance and variants when they are not the defaults, so that run verbatim it reproduces
+    the case and its numbers. None when ``config`` differs from the defaults in a setting the
+    command line cannot set (d_in_max, theta_std, …); :func:`replay_python` covers every case.
+    """
+    default = JacobianCheckConfig()
+    fixed = [f for f in asdict(config) if f not in _CLI_OPTIONS and f not in _SWEEP_ONLY]
+    if any(getattr(config, f) != getattr(default, f) for f in fixed):
+        return None
+    parts = ["lbgnn check-jacobians"]
+    for name, option in _CLI_OPTIONS.items():
+        value = getattr(config, name)
+        if name in _CASE_OPTIONS or value != getattr(default, name):
+            parts.append(f"{option} {_option_text(value)}")
+    parts.append(f"--replay {case}")
+    return " ".join(parts)
+
+
+def replay_python(config: JacobianCheckConfig, case: int) -> str:
+    """A Python expression that evaluates case ``case`` of ``config`` (every non-default setting written out)."""
+    default = JacobianCheckConfig()
+    args = ", ".join(
+        f"{f}={getattr(config, f)!r}"
+        for f in asdict(config)
+        if f == "arch" or (f not in _SWEEP_ONLY and getattr(config, f) != getattr(default, f))
+    )
+    return f"check_jacobians(JacobianCheckConfig({args}), replay={case})"
 
 
 def _random_graph(generator: str, n: int, rng) -> nx.Graph:
@@ -243,7 +312,85 @@ def make_case(config: JacobianCheckConfig, case: int) -> JacobianCase:
     kappa = rng.standard_normal((d_in, n)) * config.kappa_std
     i = int(rng.integers(n))
     g6 = nx.to_graph6_bytes(g, header=False).decode().strip()
-    return JacobianCase(case, config.seed, generator, g6, n, depth, d_in, d_out, hidden, i, A, kappa, theta)
+    return JacobianCase(case, config.seed, generator, g6, n, depth, d_in, d_out, hidden, i, A, kappa, theta, config)
+
+
+#: weight/input draws of :func:`paper_setting_errors` (each evaluated at every node)
+PAPER_SETTING_DRAWS = 3
+
+
+def paper_setting_network(arch: str) -> Network:
+    """Φ1 of the paper's simulation study: ``arch`` on the path with N = 6, d_in = 2n = 6 (input Q̂0,i),
+    d_out = n = 3, hidden (24, 24) for the GNN/GAT and 6 x 24 for the DNN (section ``sec:simulation``)."""
+    from lbgnn_sym.graph import named_graph
+    from lbgnn_sym.paper import setting
+
+    hidden = setting.HIDDEN_DNN if arch == "dnn" else setting.HIDDEN_GNN
+    graph = named_graph("path", setting.N_AGENTS)
+    return make_network(arch, graph, 2 * setting.N_DIM, setting.N_DIM, hidden)
+
+
+def paper_setting_draw(net: Network, draw: int) -> tuple[np.ndarray, np.ndarray]:
+    """Draw ``draw`` of the paper's setting: (κ (d_in, N), θ (p, N)).
+
+    θ is the simulation's initial draw (every agent the same, N(0, 0.3²) for the GAT's layer and
+    attention weights, N(0, 0.03²) otherwise; ``init_theta(draw, …, shared=True)``); the paper fixes
+    no input for the lemmas, so κ ~ N(0, I) (``default_rng([draw, 1])``).
+    """
+    from lbgnn_sym.paper import setting
+
+    std = setting.GAT_WEIGHT_STD if net.arch == "gat" else setting.WEIGHT_STD
+    theta = net.init_theta(draw, std=std, attention_std=std, shared=True)
+    kappa = np.random.default_rng([draw, 1]).standard_normal((net.d_in, net.n_nodes))
+    return kappa, theta
+
+
+def paper_setting_errors(
+    arch: str, variants: tuple[str, ...] = ("printed", "corrected"), draws: int = PAPER_SETTING_DRAWS
+) -> dict:
+    """Per-block relative error of the closed form ∇_{θ_i}φ_i (j = i, the lemmas' statement) on the paper's setting.
+
+    Evaluated at every node i of :func:`paper_setting_network` for draws 0 … ``draws`` − 1 of
+    :func:`paper_setting_draw`, with the error of :func:`block_errors`. This is the error on the
+    setting the paper uses, not a worst case over random graphs.
+
+    Returns
+    -------
+    dict: ``variant -> {"per_block": {block: {"min", "max"}}, "max", "worst": {draw, i, block,
+    error}, "any_nan"}``, plus ``"setting"`` (a description) and ``"evaluations"`` (draws x N).
+    """
+    draws = check_int(draws, "draws", minimum=1)
+    net = paper_setting_network(arch)
+    out: dict = {v: {"per_block": {}, "max": 0.0, "worst": None, "any_nan": False} for v in variants}
+    with Progress(draws, f"check-jacobians ({arch}): the paper's setting", unit=" draws") as bar:
+        for d in range(draws):
+            kappa, theta = paper_setting_draw(net, d)
+            exact = net.all_jacobians(kappa, theta)
+            for v in variants:
+                _paper_setting_accumulate(out[v], net, kappa, theta, exact, d, v)
+            bar.update(d + 1)
+    out["setting"] = (
+        f"{arch.upper()} on the path, N = {net.n_nodes}, d_in {net.d_in}, widths {'/'.join(map(str, net.hidden))}, "
+        f"d_out {net.d_out}; θ the simulation's shared initial draw, κ ~ N(0, I); "
+        f"{draws} draws x {net.n_nodes} nodes, j = i"
+    )
+    out["evaluations"] = draws * net.n_nodes
+    return out
+
+
+def _paper_setting_accumulate(acc: dict, net: Network, kappa, theta, exact: np.ndarray, draw: int, variant: str):
+    """Fold the block errors of ∇_{θ_i}φ_i at every node i of one draw into ``acc`` (min/max per block, worst)."""
+    for i in range(net.n_nodes):
+        closed = closed_form_jacobian(net, kappa, theta, i, i, variant)
+        for name, e in block_errors(net, closed, exact[i, i]).items():
+            if not np.isfinite(e):
+                acc["any_nan"] = True
+                continue
+            blk = acc["per_block"].setdefault(name, {"min": e, "max": e})
+            blk["min"], blk["max"] = min(blk["min"], e), max(blk["max"], e)
+            if e > acc["max"] or acc["worst"] is None:
+                acc["max"] = max(acc["max"], e)
+                acc["worst"] = {"draw": draw, "i": i, "block": name, "error": e}
 
 
 def closed_form_jacobian(net: Network, kappa, theta, i: int, j: int, variant: str | None = "corrected") -> np.ndarray:
@@ -462,6 +609,8 @@ class JacobianCheckResult:
     structure: dict
     cases: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    replay: int | None = None
+    paper_setting: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return jsonable(
@@ -469,25 +618,35 @@ class JacobianCheckResult:
                 "lemma": LEMMAS[self.config.arch],
                 "verdict": self.verdict,
                 "config": asdict(self.config),
+                "replay": self.replay,
+                "scope": self._scope(),
                 "checks": [c.to_dict() for c in self.checks],
                 "per_variant": self.per_variant,
+                "paper_setting": self.paper_setting,
                 "structure": self.structure,
                 "cases": self.cases,
                 "notes": self.notes,
             }
         )
 
+    def _scope(self) -> str:
+        """What the random part of the run covers: one replayed case, or a sweep of so many sampled cases."""
+        c = self.config
+        where = f"N {c.n_min}..{c.n_max}, k ∈ {set(c.depths)}, widths ≤ {c.max_width}"
+        if self.replay is not None:
+            return f"one case: case {self.replay} of seed {c.seed} (a replay; {where})"
+        return f"a random sweep of {self.structure['cases']} sampled cases (seed {c.seed}, {where})"
+
     def summary(self) -> str:
         c = self.config
-        lines = [
-            f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD over {c.n_graphs} random cases "
-            f"(seed {c.seed}, N {c.n_min}..{c.n_max}, "
-            f"k ∈ {set(c.depths)}, widths ≤ {c.max_width}), tol {c.tol:g}"
-        ]
+        lines = [f"{LEMMAS[c.arch]}: {c.arch.upper()} closed form vs exact AD on {self._scope()}, tol {c.tol:g}"]
+        lines += _paper_setting_lines(self.paper_setting)
+        label = "this case" if self.replay is not None else "worst case of the sweep (a sampled maximum)"
         for v, pv in self.per_variant.items():
             lines.append(
-                f"  variant {v!r}: max rel. error j=i {pv['max_error_own']:.3g}, j≠i {pv['max_error_other']:.3g}; "
-                "per block (j=i): " + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items())
+                f"  variant {v!r}, {label}: max rel. error j=i {pv['max_error_own']:.3g}, "
+                f"j≠i {pv['max_error_other']:.3g}; per block (j=i): "
+                + ", ".join(f"{k} {e:.2g}" for k, e in pv["per_block_own"].items())
             )
             w = pv["worst"]
             if w:
@@ -495,7 +654,7 @@ class JacobianCheckResult:
                 lines.append(
                     f"    worst: case {wc['case']} ({wc['generator']}, graph6 {wc['graph6']!r}, N={wc['N']}, "
                     f"k={wc['k']}, hidden={tuple(wc['hidden'])}) i={wc['i']} j={w['j']} block {w['block']}: "
-                    f"{w['error']:.3g}  [{wc['replay']}]"
+                    f"{w['error']:.3g}  [{wc['replay'] or wc['replay_python']}]"
                 )
         s = self.structure
         lines.append(
@@ -530,6 +689,50 @@ class JacobianCheckResult:
             lines.append(f"  note: {n}")
         lines.append(f"verdict: {self.verdict.value}")
         return "\n".join(lines)
+
+
+def _paper_setting_lines(paper: dict) -> list[str]:
+    """Summary lines of :func:`paper_setting_errors` (empty when it was not run, e.g. on a replay)."""
+    if not paper:
+        return []
+    lines = [f"  on the paper's setting ({paper['setting']}):"]
+    for v, acc in paper.items():
+        if not isinstance(acc, dict) or "per_block" not in acc:
+            continue
+        blocks = ", ".join(f"{k} {b['min']:.2g}–{b['max']:.2g}" for k, b in acc["per_block"].items())
+        lines.append(f"    variant {v!r}: rel. error per block (min–max over the draws and nodes): {blocks}")
+    return lines
+
+
+def _paper_setting_check(lemma: str, arch: str, variant: str, paper: dict, tol: float) -> Check:
+    """Closed form vs AD within ``tol`` on the paper's setting (:func:`paper_setting_errors`), one variant."""
+    acc = paper[variant]
+    draws = paper["evaluations"] // paper_setting_network(arch).n_nodes
+    name = f"{lemma} [{variant}]: ∇_θiφ_i on the paper's setting ({paper['setting']})"
+    ev = {"tol": tol, "max_relative_error": acc["max"], "per_block": acc["per_block"], "setting": paper["setting"]}
+    if acc["any_nan"]:
+        return Check(name, Verdict.INCONCLUSIVE, ev, reason="NaN in the closed form or the exact derivative")
+    if acc["max"] <= tol:
+        return Check(
+            name,
+            Verdict.HOLDS,
+            ev,
+            reason=f"closed form = exact AD to {acc['max']:.2g} (rel., tol {tol:g}) at every node and draw",
+        )
+    w = acc["worst"]
+    cex = {
+        **w,
+        "replay": f"lbgnn check-jacobians --arch {arch} --graphs 1 --variants {variant}",
+        "replay_python": f"paper_setting_errors({arch!r}, ({variant!r},), draws={draws})",
+    }
+    return Check(
+        name,
+        Verdict.VIOLATED,
+        ev,
+        reason=f"relative error up to {acc['max']:.3g} > {tol:g} on the paper's own setting "
+        f"(block {w['block']}, node {w['i']}, draw {w['draw']})",
+        counterexample=cex,
+    )
 
 
 def _summarise_variant(records: list[dict], variant: str) -> dict:
@@ -617,6 +820,10 @@ def check_jacobians(
             bar.update(len(records))
     lemma = LEMMAS[config.arch]
     checks, per_variant = _variant_checks(records, config, lemma)
+    # the paper states no lemma for the DNN baseline, and a replay is about its one case
+    paper = {} if replay is not None or config.arch == "dnn" else paper_setting_errors(config.arch, config.variants)
+    if paper:
+        checks += [_paper_setting_check(lemma, config.arch, v, paper, config.tol) for v in config.variants]
     fd = [r["ad_vs_fd"] for rec in records for r in rec["finite_differences"]]
     fd_max = max(fd) if fd else float("nan")
     checks.append(_finite_difference_check(records, config, fd, fd_max))
@@ -638,9 +845,8 @@ def check_jacobians(
     verdict = combine(c for c in checks if not c.name.startswith(f"{lemma} [") or f"[{deciding}]" in c.name)
     for v in config.variants:
         per_variant[v]["verdict"] = combine(c for c in checks if c.name.startswith(f"{lemma} [{v}]"))
-    return JacobianCheckResult(
-        config, verdict, checks, per_variant, structure, records if replay is not None else [], notes
-    )
+    cases = records if replay is not None else []
+    return JacobianCheckResult(config, verdict, checks, per_variant, structure, cases, notes, replay, paper)
 
 
 def _variant_checks(records: list[dict], config: JacobianCheckConfig, lemma: str) -> tuple[list[Check], dict]:

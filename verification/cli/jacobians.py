@@ -31,7 +31,8 @@ def _configure(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="CASE",
-        help="evaluate only case CASE of this seed and print its full record",
+        help="evaluate only case CASE of this seed and of these --arch, --n-min, --n-max, --depths, --max-width "
+        "and print its full record",
     )
     p.add_argument("--n-min", type=int, default=2, help="smallest N (default 2)")
     p.add_argument("--n-max", type=int, default=8, help="largest N (default 8)")
