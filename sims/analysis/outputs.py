@@ -91,7 +91,7 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
     files["manifest"] = str(
         write_manifest(
             directory,
-            list(files.values()),
+            [Path(p).name for p in files.values()],  # names inside directory: right for a relative out too
             status=result.status,
             config_sha256=config_digest(result.config),
             verdict=verdict,

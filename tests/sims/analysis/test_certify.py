@@ -205,3 +205,12 @@ def test_write_run_outputs_files_and_completeness(tmp_path):
     assert run_is_complete(tmp_path / "run") and not run_is_complete(tmp_path / "missing")
     (tmp_path / "run" / "metrics.json").write_text('{"caption": {"e": 1}}')
     assert not run_is_complete(tmp_path / "run")
+
+
+def test_a_run_written_to_a_relative_out_is_complete(tmp_path, monkeypatch):
+    """The manifest names the files inside the folder; ``lbgnn simulate``'s default --out is relative."""
+    from sims.analysis.outputs import run_is_complete, write_run_outputs
+
+    monkeypatch.chdir(tmp_path)
+    write_run_outputs(synthetic(), "runs/run", certify=False, plots=False)
+    assert run_is_complete("runs/run") and run_is_complete(tmp_path / "runs" / "run")
