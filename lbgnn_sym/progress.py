@@ -2,7 +2,9 @@
 
 Shown only when stderr is a terminal or ``LBGNN_PROGRESS=1``; silent under
 ``LBGNN_PROGRESS=0``, in CI and in tests, so it never pollutes ``--json``
-output (which goes to stdout).
+output (which goes to stdout). With ``announce=True`` a piped stderr (no
+terminal, ``LBGNN_PROGRESS`` unset) gets one plain line instead,
+``working: <label> … done in <t> s``, so that long work is never silent.
 """
 
 from __future__ import annotations
@@ -21,6 +23,11 @@ def _enabled() -> bool:
     return sys.stderr.isatty()
 
 
+def _plain_line_allowed() -> bool:
+    """The one-line ``working: …`` form: only when stderr is not a terminal and LBGNN_PROGRESS is unset."""
+    return os.environ.get("LBGNN_PROGRESS") is None and not sys.stderr.isatty()
+
+
 class Progress:
     """``with Progress(total, "integrating", unit="s") as bar: bar.update(done)``.
 
@@ -29,17 +36,30 @@ class Progress:
     ``rate_limit`` times a second.
     """
 
-    def __init__(self, total: float, label: str, unit: str = "", enabled: bool | None = None, rate_limit: float = 4.0):
+    def __init__(
+        self,
+        total: float,
+        label: str,
+        unit: str = "",
+        enabled: bool | None = None,
+        rate_limit: float = 4.0,
+        announce: bool = False,
+    ):
         self.total = float(total)
         self.label = label
         self.unit = unit
         self.enabled = _enabled() if enabled is None else enabled
+        # the plain one-line form replaces the bar only where the bar is off by default (a pipe)
+        self.announce = bool(announce) and enabled is None and not self.enabled and _plain_line_allowed()
         self._min_dt = 1.0 / rate_limit
         self._start = time.perf_counter()
         self._last = -1e9
         self.done = 0.0
 
     def __enter__(self) -> Progress:
+        if self.announce:
+            sys.stderr.write(f"working: {self.label} … ")
+            sys.stderr.flush()
         return self
 
     def update(self, done: float, extra: str = "") -> None:
@@ -62,7 +82,11 @@ class Progress:
         sys.stderr.write(msg[:160])
         sys.stderr.flush()
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, *exc) -> None:
+        if self.announce:
+            elapsed = time.perf_counter() - self._start
+            sys.stderr.write(f"{'done in' if exc_type is None else 'stopped after'} {elapsed:.1f} s\n")
+            sys.stderr.flush()
         if self.enabled:
             self.update(self.done)
             sys.stderr.write("\n")

@@ -1043,6 +1043,14 @@ def check_bound_chain(
 
 
 def run_all(*, seed: int = 0, samples: int = 2000) -> AlgebraReport:
-    """Both reports, as ``lbgnn check-algebra`` prints them."""
-    rep = check_sufficient_conditions(seed=seed, samples=samples) + check_bound_chain(seed=seed, samples=samples)
+    """Both reports, as ``lbgnn check-algebra`` prints them (progress on stderr, see :mod:`lbgnn_sym.progress`)."""
+    from lbgnn_sym.progress import Progress
+
+    label = "check-algebra (sympy: sufficient conditions vs λ3, bound chain)"
+    with Progress(2, label, unit=" parts", announce=True) as bar:
+        bar.update(0, "sufficient conditions")
+        first = check_sufficient_conditions(seed=seed, samples=samples)
+        bar.update(1, "bound chain")
+        rep = first + check_bound_chain(seed=seed, samples=samples)
+        bar.update(2)
     return AlgebraReport("paper algebra (Section V)", rep.checks, PAPER_NOTES)
