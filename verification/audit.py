@@ -267,7 +267,6 @@ SECTIONS: tuple[tuple[str, Callable], ...] = (
 class AuditReport:
     sections: list[Section]
     settings: dict
-    max_findings_per_section: int = 8
 
     @property
     def checks(self) -> list[Check]:
@@ -298,7 +297,28 @@ class AuditReport:
         )
 
     def to_markdown(self) -> str:
+        """The report: a summary and one row per statement of the paper first, then every section in full."""
+        lines = self._first_screen()
+        lines += ["", "## Sections", "", "| section | verdict | holds | violated | inconclusive | time (s) |"]
+        lines.append("|---|---|---|---|---|---|")
+        for s in self.sections:
+            n = {v: sum(ch.verdict.value == v for ch in s.checks) for v in ("holds", "violated", "inconclusive")}
+            lines.append(
+                f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} "
+                f"| {s.runtime_s:.1f} |"
+            )
+        for s in self.sections:
+            lines += _section_markdown(s)
+        lines += ["", "The numbers behind every verdict, and the counterexamples, are in `report.json`."]
+        return "\n".join(lines) + "\n"
+
+    def _first_screen(self) -> list[str]:
+        """Title, overall verdict, the prose summary and the findings table (:mod:`verification.findings`)."""
+        from verification.findings import collect_findings, summary_lines
+
         c = self.counts()
+        total = sum(c.values())
+        findings = collect_findings(self.sections)
         lines = [
             "# lbgnn audit",
             "",
@@ -306,41 +326,30 @@ class AuditReport:
             "Multi-Agent Systems* (N = 6, n = 3, the gains and architectures of Section VI).",
             "",
             f"Overall: **{self.verdict.value}** — {c['holds']} hold, {c['violated']} violated, "
-            f"{c['inconclusive']} inconclusive.",
-            "",
-            "| section | verdict | holds | violated | inconclusive | time (s) |",
-            "|---|---|---|---|---|---|",
+            f"{c['inconclusive']} inconclusive ({_plural(total, 'check')} "
+            f"in {_plural(len(self.sections), 'section')}).",
         ]
-        for s in self.sections:
-            n = {v: sum(ch.verdict.value == v for ch in s.checks) for v in ("holds", "violated", "inconclusive")}
-            lines.append(
-                f"| {s.title} | **{s.verdict.value}** | {n['holds']} | {n['violated']} | {n['inconclusive']} "
-                f"| {s.runtime_s:.1f} |"
-            )
-        lines += ["", "## What a careful reader of the paper must know", ""]
-        lines += ["Every check that does not hold, per section (the first few; the section tables below list all):", ""]
-        for s in self.sections:
-            flagged = [ch for ch in s.checks if ch.verdict is not Verdict.HOLDS]
-            for ch in flagged[: self.max_findings_per_section]:
-                lines.append(f"- **{ch.verdict.value}** — {s.key} / `{ch.name}`: {ch.reason}")
-            if len(flagged) > self.max_findings_per_section:
-                lines.append(f"- … and {len(flagged) - self.max_findings_per_section} more in section *{s.title}*")
-        for s in self.sections:
+        if self.settings.get("interrupted"):
             lines += [
                 "",
-                f"## {s.title}",
-                "",
-                f"Verdict: **{s.verdict.value}** ({len(s.checks)} checks, {s.runtime_s:.1f} s)",
-                "",
+                f"**Interrupted by {self.settings['interrupted']}**: the report covers the finished sections.",
             ]
-            lines += ["| check | verdict | reason |", "|---|---|---|"]
-            for ch in s.checks:
-                reason = ch.reason.replace("|", "\\|").replace("\n", " ")
-                lines.append(f"| `{ch.name}` | {ch.verdict.value} | {reason} |")
-            if s.text:
-                lines += ["", "```", s.text.rstrip(), "```"]
-        lines += ["", "The numbers behind every verdict, and the counterexamples, are in `report.json`."]
-        return "\n".join(lines) + "\n"
+        summary = summary_lines(findings)
+        lines += ["", "## Summary: what the checks find wrong in the paper", ""]
+        lines += summary or ["No statement of the paper is violated by these checks."]
+        right = [f.label for f in findings if f.verdict is Verdict.HOLDS and not f.ours]
+        if right:
+            lines += ["", "What holds: " + "; ".join(right) + "."]
+        lines += ["", "## Findings, one row per statement of the paper", ""]
+        lines += ["| statement | verdict | checks: hold / violated / inconclusive | evidence | tested in |"]
+        lines.append("|---|---|---|---|---|")
+        for f in findings:
+            n = f.counts
+            lines.append(
+                f"| {_cell(f.label)} | **{f.verdict.value}** | {n['holds']} / {n['violated']} / {n['inconclusive']} "
+                f"| {_cell(f.evidence)} | {_cell(', '.join(f.settings))} |"
+            )
+        return lines
 
     def write(self, out_dir) -> tuple[Path, Path]:
         """Write ``report.md`` and ``report.json`` into ``out_dir`` (created), each atomically."""
@@ -348,6 +357,26 @@ class AuditReport:
         md = write_text(out / "report.md", self.to_markdown())
         js = write_text(out / "report.json", json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n")
         return md, js
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def _cell(text: str) -> str:
+    """Text safe inside a Markdown table cell."""
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def _section_markdown(s: Section) -> list[str]:
+    """One section in full: its verdict, every check with its reason, and its text block."""
+    lines = ["", f"## {s.title}", "", f"Verdict: **{s.verdict.value}** ({_plural(len(s.checks), 'check')}, "]
+    lines[-1] += f"{s.runtime_s:.1f} s)"
+    lines += ["", "| check | verdict | reason |", "|---|---|---|"]
+    lines += [f"| `{ch.name}` | {ch.verdict.value} | {_cell(ch.reason)} |" for ch in s.checks]
+    if s.text:
+        lines += ["", "```", s.text.rstrip(), "```"]
+    return lines
 
 
 def run_audit(

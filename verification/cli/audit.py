@@ -23,6 +23,8 @@ def _configure(p):
 
 
 def _run(args) -> Report:
+    from verification.findings import collect_findings, summary_lines
+
     only = None if args.only is None else tuple(s.strip() for s in args.only.split(",") if s.strip())
     if only == ():
         raise ValueError(
@@ -39,7 +41,12 @@ def _run(args) -> Report:
         f"{counts['inconclusive']} inconclusive)"
     ]
     for s in report.sections:
-        lines.append(f"  [{s.verdict.value:>12}] {s.title}  ({len(s.checks)} checks, {s.runtime_s:.1f} s)")
+        n = len(s.checks)
+        lines.append(f"  [{s.verdict.value:>12}] {s.title}  ({n} check{'' if n == 1 else 's'}, {s.runtime_s:.1f} s)")
+    summary = summary_lines(collect_findings(report.sections))
+    if summary:
+        lines.append("what the checks find wrong in the paper (details in the report):")
+        lines += ["  " + line.replace("**", "") for line in summary]
     if report.settings.get("interrupted"):
         lines.append(f"  stopped by {report.settings['interrupted']}: the report holds the sections finished before")
     lines.append(f"report: {md}  and  {js}")
