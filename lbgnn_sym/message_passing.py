@@ -32,10 +32,12 @@ Where the printed algorithm is incomplete
    D_i^A[i]. The algorithm states the GNN only; the GAT's attention needs the
    same neighbour messages, so it runs on the same schedule.
 3. **The exchange after the last message-passing layer and after the output
-   layer (ℓ = k-1 and ℓ = k) are never read**: the output layer is local. The
-   printed loop (``schedule="printed"``) therefore makes k + 2 rounds with our
-   initial exchange (k + 1 as printed, which cannot run); only k of them
-   carry anything a later layer reads (``rounds_used``).
+   layer (ℓ = k-1 and ℓ = k) are never read**: the output layer is local. As
+   printed, the loop makes k + 1 exchanges, none of them before layer 0, so it
+   cannot run; ``schedule="printed"`` adds the missing initial exchange, which
+   gives k + 2, of which only k carry anything a later layer reads
+   (``rounds_used``). With the initial exchange, k rounds suffice
+   (``schedule="minimal"``, below).
 4. **D^W and D^A need not be exchanged for the forward pass**: each agent only
    uses its own W_i (and a_i) and its own adjacency row. Exchanging them
    floods the weights of N̄_i^r after r rounds; they would be needed by an
