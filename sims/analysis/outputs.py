@@ -5,8 +5,8 @@ A run directory holds
 * ``result.npz`` (:meth:`sims.solve.result.SimResult.save`);
 * ``metrics.json`` (:meth:`sims.analysis.metrics.Metrics.to_dict`);
 * ``certificate.json`` and ``certificate.md`` (:class:`sims.analysis.certify.Certificate`);
-* with matplotlib, ``trajectories_3d.png``, ``tracking_error.png``,
-  ``network_output.png`` (:func:`sims.analysis.plots.plot_run`);
+* with matplotlib, ``trajectories_3d``, ``tracking_error`` and
+  ``network_output``, each as ``.png`` and ``.pdf`` (:func:`sims.analysis.plots.plot_run`);
 * ``manifest.json``, written last (:func:`lbgnn_sym.files.write_manifest`):
   the run's status, the SHA-256 of its configuration and every file above
   with its size and digest.
@@ -26,8 +26,8 @@ from lbgnn_sym.files import check_output_dir, read_manifest, remove_manifest, wr
 
 __all__ = ["write_run_outputs", "run_is_complete", "write_json", "config_digest", "estimated_run_bytes"]
 
-#: Room (bytes) kept for the small files of a run (metrics, certificate, figures, manifest).
-SMALL_FILES_BYTES = 2_000_000
+#: Room (bytes) kept for the small files of a run (metrics, certificate, figures as PNG and PDF, manifest).
+SMALL_FILES_BYTES = 4_000_000
 
 
 def config_digest(config) -> str:
@@ -61,15 +61,17 @@ def write_run_outputs(result, directory, *, certify=True, plots=True, rerun=True
     result : sims.solve.result.SimResult
     directory : path, created if needed
     certify : write ``certificate.json``/``.md`` (with ``rerun``: the tighter-tolerance rerun)
-    plots : write the figures when matplotlib is installed (silently skipped otherwise;
-        the returned ``figures`` says why)
+    plots : write the figures when matplotlib is installed (skipped otherwise; the returned
+        ``figures`` says why, :func:`sims.analysis.plots.figures_summary` words it for the terminal)
     options : :class:`sims.analysis.certify.CertifyOptions`
     simulate : replaces :func:`sims.solve.integrate.simulate` for the rerun (tests)
 
     Returns
     -------
     dict with ``directory``, ``files`` (name → path), ``metrics`` (dict),
-    ``certificate`` (dict or None), ``verdict`` (str or None), ``figures``.
+    ``certificate`` (dict or None), ``verdict`` (str or None), ``figures`` (key → path of
+    every figure file, also in ``files`` and the manifest; or ``{"skipped": why}``,
+    ``{"error": why}``; ``{}`` without ``plots``).
     """
     from sims.analysis.metrics import compute_metrics
 
@@ -112,7 +114,7 @@ def _write_figures(result, directory: Path) -> dict:
     from sims.analysis import plots as _plots
 
     if not _plots.available():
-        return {"skipped": "matplotlib not installed"}
+        return {"skipped": _plots.MISSING_MESSAGE}
     try:
         return _plots.plot_run(result, directory)
     except Exception as exc:  # a figure must never lose the run's numbers

@@ -11,7 +11,7 @@ Layout of ``out``::
     out/<topology>-<phi1>-<phi2>/   one run: result.npz, metrics.json, certificate.json/.md, figures
     out/<...>/error.json             a failed run: the exception and traceback (the others go on)
     out/table3.json, table3.md       ours beside the paper's numbers and the difference
-    out/table3_e_rms.png             grouped bars of e_RMS (with matplotlib)
+    out/table3_e_rms.png, .pdf       grouped bars of e_RMS (with matplotlib)
 
 A complete run with the same configuration is not redone; a finished run with
 a different configuration under the same name is a ``ValueError``. The
@@ -152,7 +152,7 @@ def reproduce(
 
 
 def _write_table_files(out: Path, table: dict, plots: bool) -> dict:
-    """``table3.json``, ``table3.md`` and, with ``plots`` and matplotlib, ``table3_e_rms.png``; kind → path."""
+    """``table3.json``, ``table3.md`` and, with ``plots`` and matplotlib, ``table3_e_rms.png``/``.pdf``; kind → path."""
     from sims.analysis.outputs import write_json
 
     files = {"json": str(write_json(out / "table3.json", table))}
@@ -168,7 +168,8 @@ def _write_table_files(out: Path, table: dict, plots: bool) -> dict:
                 for t, blk in table["cells"].items()
             }
             try:
-                files["figure"] = _plots.plot_table3(rows, out / "table3_e_rms.png")
+                figures = _plots.plot_table3(rows, out / "table3_e_rms.png")
+                files.update(figure=figures["table3_e_rms"], figure_pdf=figures["table3_e_rms_pdf"])
             except Exception as exc:
                 files["figure_error"] = repr(exc)
     return files

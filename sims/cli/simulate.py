@@ -14,7 +14,10 @@ JSON keys (``--json``): ``status``, ``message``, ``out``, ``result_file``,
 (``active_fraction`` [Φ1, Φ2], ``first_active_time`` [Φ1, Φ2], ``max_theta_norm``
 [Φ1, Φ2], ``theta_bar``), ``weights`` (``save_weights``, ``n_samples``: how
 many output samples keep θ̂1, θ̂2 in result.npz), ``files``, ``metrics``,
-``certificate``, ``figures``.
+``certificate``, ``figures`` (key → path of each figure file, PNG and PDF; or
+``skipped``/``error`` saying why there are none; ``{}`` with ``--no-plots``).
+The summary's last line names the figure files, or says why there are none
+(``figures skipped: matplotlib is not installed (pip install .[plot])``).
 Exit status 0 when the run completed and is certified, 1 when it stopped
 early or the certificate is not ``holds``.
 """
@@ -157,6 +160,11 @@ def _run(args) -> Report:
     return Report(_summary(result, data), data, exit_status(outputs["verdict"], completed=result.completed))
 
 
+def _seconds(t) -> str:
+    """``t`` in s with 6 significant digits (``0.3 s``, not ``0.30000000000000004s``), or "—" when None."""
+    return "—" if t is None else f"{float(t):.6g} s"
+
+
 def _summary(result, data) -> str:
     st, c = result.stats, result.config
     total = data["command_wall_time_s"]
@@ -180,7 +188,7 @@ def _summary(result, data) -> str:
         f"(mean per agent {st['final_mean_tracking_error']:.4g} m)",
         f"  target: max ‖q0‖ = {st['max_norm_q0']:.4g} m, ‖q0(end)‖ = {st['final_norm_q0']:.4g} m, "
         f"max ‖q̇0‖ = {st['max_norm_q0d']:.4g} m/s (monitored: Assumption target-bound needs them bounded)",
-        f"  min |y_i − y_j| over neighbours {st['min_level_distance']:.3g} m at t={st['min_level_time']}s, "
+        f"  min |y_i − y_j| over neighbours {st['min_level_distance']:.3g} m at t={_seconds(st['min_level_time'])}, "
         f"agents {st['min_level_pair']}",
         f"  projection (θ̄={c.theta_bar:g}): active fraction Φ1 {st['projection_active_fraction'][0]:.3g}, "
         f"Φ2 {st['projection_active_fraction'][1]:.3g}; max ‖θ̂1,i‖ {st['max_theta1_norm']:.4g}, "
@@ -196,6 +204,10 @@ def _summary(result, data) -> str:
         lines.append(
             f"  certificate: {cert.get('verdict') if isinstance(cert, dict) else cert} ({data['out']}/certificate.json)"
         )
+    if "figures" in data:
+        from sims.analysis.plots import figures_summary
+
+        lines.append("  " + figures_summary(data["figures"]))
     return "\n".join(lines)
 
 

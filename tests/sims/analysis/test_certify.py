@@ -198,10 +198,12 @@ def test_write_run_outputs_files_and_completeness(tmp_path):
     names = {Path(p).name for p in out["files"].values()}
     assert {"result.npz", "metrics.json", "certificate.json", "certificate.md"} <= names
     if available():
-        assert {"trajectories_3d.png", "tracking_error.png", "network_output.png"} <= names
+        assert {
+            f"{n}.{ext}" for n in ("trajectories_3d", "tracking_error", "network_output") for ext in ("png", "pdf")
+        } <= names
         assert all((tmp_path / "run" / n).stat().st_size > 10_000 for n in names if n.endswith(".png"))
     else:
-        assert out["figures"] == {"skipped": "matplotlib not installed"}
+        assert out["figures"] == {"skipped": "matplotlib is not installed (pip install .[plot])"}
     assert run_is_complete(tmp_path / "run") and not run_is_complete(tmp_path / "missing")
     (tmp_path / "run" / "metrics.json").write_text('{"caption": {"e": 1}}')
     assert not run_is_complete(tmp_path / "run")
