@@ -31,7 +31,7 @@ from verification.eigen_bounds.bounds import (
 )
 from verification.eigen_bounds.decide import _decide_single
 from verification.eigen_bounds.exact import EXACT_MAX_N, integer_charpoly
-from verification.eigen_bounds.graphs import graph6_of
+from verification.eigen_bounds.graphs import graph6_of, replay_command
 
 __all__ = ["kronecker_check", "weight_interaction_check", "SpectrumReport", "spectrum_report", "configuration_memory"]
 
@@ -137,7 +137,12 @@ def weight_interaction_check(A, n_params: int) -> Check:
         Verdict.VIOLATED,
         evidence,
         reason="λ_min(𝒥) ≠ 0 or wrong multiplicity",
-        counterexample={"graph6": graph6_of(A), "p": n_params, "lambda_min_float": float(ev[0])},
+        counterexample={
+            "graph6": graph6_of(A),
+            "p": n_params,
+            "lambda_min_float": float(ev[0]),
+            "replay_python": f"weight_interaction_check(adjacency_from_graph6({graph6_of(A)!r}), {n_params})",
+        },
     )
 
 
@@ -319,6 +324,7 @@ def _relation_check(
             counterexample={
                 "graph6": witness["graph6"],
                 "pinned": witness["pinned"],
+                "replay": replay_command(witness["graph6"], witness["pinned"]),
                 f"lambda_{which}": val,
                 "charpoly": witness["charpoly"],
             },

@@ -47,7 +47,7 @@ from verification.eigen_bounds.exact import (
     real_rooted_position,
     root_position,
 )
-from verification.eigen_bounds.graphs import _is_path_pinned_at_end
+from verification.eigen_bounds.graphs import _is_path_pinned_at_end, replay_command
 
 __all__ = ["StackDecision", "decide_bounds_on_stack"]
 
@@ -273,8 +273,10 @@ def _stack_counterexample(stack: _Stack, bad: list, c: AlgebraicNumber, which: s
     """The worst violating configuration, with its exact characteristic polynomial and extreme root when integer."""
     sign = 1.0 if which == "min" else -1.0
     worst = min(bad, key=lambda k: sign * (vals[k] - c.value))
+    label = stack.label(worst)
     cex = {
-        **stack.label(worst),
+        **label,
+        **({"replay": replay_command(label["graph6"], label["pinned"])} if "graph6" in label else {}),
         f"lambda_{which}_float": float(vals[worst]),
         "bound": str(c.expr),
         "bound_float": c.value,

@@ -27,6 +27,7 @@ __all__ = [
     "GENG_MAX_N",
     "graph6_of",
     "adjacency_from_graph6",
+    "replay_command",
     "geng_binary",
     "connected_graphs",
     "interaction_matrix_base",
@@ -52,6 +53,19 @@ def adjacency_from_graph6(text: str) -> np.ndarray:
     except Exception as exc:  # noqa: BLE001
         raise ValueError(f"graph6: cannot decode {text!r}: {exc}") from exc
     return nx.to_numpy_array(g, nodelist=range(g.number_of_nodes()), weight=None, dtype=float)
+
+
+def replay_command(graph6: str, pinned, n_dim: int = 1) -> str:
+    """The shell command that evaluates one configuration (graph6, pinned set) with ``lbgnn eig-bounds``.
+
+    The graph6 string is shell-quoted (its alphabet ``?`` … ``~`` holds glob and quote characters),
+    so the command runs verbatim; it prints λ_min and λ_max of L_G + B against the paper's bounds.
+    """
+    import shlex
+
+    pins = ",".join(str(int(p)) for p in pinned)
+    dim = f" --n-dim {int(n_dim)}" if int(n_dim) != 1 else ""
+    return f"lbgnn eig-bounds --graph6 {shlex.quote(graph6)} --pinned {pins}{dim}"
 
 
 def geng_binary() -> str | None:

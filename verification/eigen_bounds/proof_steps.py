@@ -26,6 +26,7 @@ from verification.eigen_bounds.graphs import (
     _named,
     connected_graphs,
     interaction_matrix_base,
+    replay_command,
 )
 
 __all__ = ["ProofStepsResult", "lemma_proof_steps"]
@@ -131,6 +132,7 @@ def _step_statement() -> Check:
             "pinned": list(range(n)),
             "lambda_min": _lmin(kn),
             "claimed": c,
+            "replay": f"lbgnn eig-bounds --graph complete --N {n} --pinned {','.join(map(str, range(n)))}",
         },
     )
 
@@ -142,9 +144,8 @@ def _connectivity_pair() -> dict | None:
         adj, g6, _ = connected_graphs(m, atlas)
         laps = _laplacian_stack(adj)
         a = np.linalg.eigvalsh(laps)[:, 1]
-        grounded = np.linalg.eigvalsh(laps[:, None] + np.eye(m)[None, :, :, None] * np.eye(m)[None, :, None, :])[
-            ..., 0
-        ].min(axis=1)
+        per_pin = np.linalg.eigvalsh(laps[:, None] + np.eye(m)[None, :, :, None] * np.eye(m)[None, :, None, :])[..., 0]
+        grounded, pin = per_pin.min(axis=1), per_pin.argmin(axis=1)
         for i in np.argsort(a):
             better = np.flatnonzero((a > a[i] + 1e-9) & (grounded < grounded[i] - 1e-9))
             if len(better):
@@ -154,9 +155,11 @@ def _connectivity_pair() -> dict | None:
                     "G1": g6[i],
                     "a(G1)": float(a[i]),
                     "min_grounded_G1": float(grounded[i]),
+                    "replay_G1": replay_command(g6[i], [int(pin[i])]),
                     "G2": g6[j],
                     "a(G2)": float(a[j]),
                     "min_grounded_G2": float(grounded[j]),
+                    "replay_G2": replay_command(g6[j], [int(pin[j])]),
                 }
     return None
 

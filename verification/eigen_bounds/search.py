@@ -20,7 +20,7 @@ from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
 from verification.eigen_bounds.decide import _decide_single
-from verification.eigen_bounds.graphs import graph6_of
+from verification.eigen_bounds.graphs import graph6_of, replay_command
 
 __all__ = ["GENERATORS", "SearchCase", "SearchResult", "search_bounds", "search_memory"]
 
@@ -485,7 +485,12 @@ def _search_check(
             Verdict.VIOLATED,
             ev,
             reason="counterexample found",
-            counterexample={**arg, f"lambda_{which}": val, "bound": str(c.expr)},
+            counterexample={
+                **arg,
+                "replay": replay_command(arg["graph6"], arg["pinned"]),
+                f"lambda_{which}": val,
+                "bound": str(c.expr),
+            },
         )
     if state == "undecided":
         return Check(
