@@ -297,7 +297,7 @@ def _run_jacobian(args) -> Report:
     rows = []
     worst = 0.0
     nonfinite: list[int] = []
-    with Progress(len(js), f"∇θjφ{i}: closed form vs AD", unit=" blocks") as bar:
+    with Progress(len(js), f"∇θjφ{i}: closed form vs AD", unit=" blocks", announce=True) as bar:
         for done, j in enumerate(js, start=1):
             with np.errstate(all="ignore"):
                 exact = net.jacobian(kappa, theta, i, j)

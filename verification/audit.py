@@ -406,7 +406,7 @@ def run_audit(
     chosen = [(k, fn) for k, fn in SECTIONS if only is None or k in only]
     sections: list[Section] = []
     interrupted = None
-    with Progress(len(chosen), "audit", unit=" sections", enabled=progress) as bar:
+    with Progress(len(chosen), "audit", unit=" sections", enabled=progress, announce=True) as bar:
         for n, (key, fn) in enumerate(chosen):
             start = time.perf_counter()
             try:

@@ -334,7 +334,7 @@ def _integrate(
     """
     int0 = time.perf_counter()
     recorder.start(x0)
-    with Progress(t_grid[-1], label, unit="s", enabled=progress) as bar:
+    with Progress(t_grid[-1], label, unit="s", enabled=progress, announce=True) as bar:
         outcome = stepper.run(
             x0,
             len(t_grid) - 1,
