@@ -21,6 +21,13 @@ Error measure: for block b of ∇_{θ_j}φ_i,
 rel_b = ‖closed_b − exact_b‖_F / max(‖exact_b‖_F, 1e-8 ‖∇_{θ_j}φ_i‖_F, 1e-300)
 (a block that is exactly zero and reproduced exactly has error 0).
 
+The paper's own setting: apart from the random sweep, the closed form is
+evaluated on Φ1 of the simulation study (:func:`paper_setting_errors`: the path
+with N = 6, d_in 6, widths 24/24, d_out 3, the simulation's initial weights,
+κ ~ N(0, I), every node, j = i) and its per-block errors are reported and
+checked separately. The sweep's figure is a sampled worst case over random
+graphs and sizes, not the error on the paper's setting.
+
 Replay: a case is determined by the configuration's case-drawing settings and
 ``(seed, case)``: ``make_case(config, case)``, or the command of
 :func:`replay_command` (``lbgnn check-jacobians --arch A --seed S --n-min … --n-max …
@@ -804,7 +811,8 @@ def check_jacobians(
     """Run the closed-form, finite-difference and structure checks (module docstring).
 
     ``quick=True`` caps the run at 10 cases (for ``lbgnn audit``);
-    ``replay=CASE`` evaluates that single case only.
+    ``replay=CASE`` evaluates that single case only (and not the paper's setting,
+    which every other GNN/GAT run evaluates, :func:`paper_setting_errors`).
     """
     if not isinstance(config, JacobianCheckConfig):
         raise ValueError(f"config: expected a JacobianCheckConfig, got {type(config).__name__}")
@@ -837,6 +845,11 @@ def check_jacobians(
     ]
     if config.arch != "gat":
         notes.append("for the GNN and the DNN the closed-form variants coincide")
+    if not paper:
+        notes.append(
+            "not evaluated on the paper's setting: "
+            + ("a replay evaluates its one case" if replay is not None else "the paper states no lemma for the DNN")
+        )
     deciding = "printed" if "printed" in config.variants else config.variants[0]
     notes.append(
         f"the verdict uses the {deciding!r} reading of Tables I/II (the lemma as printed); "
