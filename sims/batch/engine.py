@@ -61,6 +61,8 @@ __all__ = [
     "BatchResult",
     "as_float",
     "format_number",
+    "horizon_warning",
+    "claims_text",
     "make_out_dir",
     "check_param_keys",
     "config_with",
@@ -168,6 +170,36 @@ def format_number(x, digits: int = 4) -> str:
     """``x`` with ``digits`` significant digits, or "—" when it is not a finite number."""
     x = as_float(x)
     return "—" if not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def horizon_warning(horizons: Iterable, what: str = "Table III") -> str | None:
+    """The sentence flagging runs that end before the paper's 60 s, or None when none does.
+
+    Parameters
+    ----------
+    horizons : iterable of float
+        The runs' end times (s); None and non-finite entries are ignored.
+    what : str
+        What the numbers would be compared with, named in the sentence.
+    """
+    from sims.analysis.metrics import TABLE_HORIZON
+
+    ends = sorted({h for h in (as_float(x) for x in horizons) if math.isfinite(h)})
+    short = [h for h in ends if h < TABLE_HORIZON - 1e-9]
+    if not short:
+        return None
+    return (
+        f"runs end at t = {', '.join(f'{h:g}' for h in short)} s, the paper's at {TABLE_HORIZON:g} s: "
+        f"these numbers are not comparable with {what} (windows truncated or empty, transients dominate)"
+    )
+
+
+def claims_text() -> str:
+    """The paper's improvement claims in words: ``20.8 % (GNN+GNN) and 48.1 % (GAT+GNN) on the path graph``."""
+    from lbgnn_sym.paper.table3 import PAIRS, PAPER_CLAIMED_IMPROVEMENT
+
+    c = PAPER_CLAIMED_IMPROVEMENT
+    return " and ".join(f"{c[p]} % ({p.upper()})" for p in PAIRS if p in c) + f" on the {c['topology']} graph"
 
 
 def make_out_dir(out) -> Path:

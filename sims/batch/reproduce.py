@@ -41,7 +41,9 @@ from sims.batch.engine import (
     RunSettings,
     RunSpec,
     as_float,
+    claims_text,
     format_number,
+    horizon_warning,
     make_out_dir,
     read_error,
     read_metrics,
@@ -51,7 +53,7 @@ from sims.batch.engine import (
 from sims.batch.sweep import expand_spec
 from sims.model.config import SimConfig
 
-__all__ = ["run_name", "table3_spec", "run_specs", "reproduce", "collect_table", "table_markdown"]
+__all__ = ["run_name", "table3_spec", "run_specs", "reproduce", "collect_table", "table_warnings", "table_markdown"]
 
 
 def run_name(config: SimConfig) -> str:
@@ -125,7 +127,9 @@ def reproduce(
     Returns
     -------
     dict with ``runs`` (per run: ``name``, ``state`` = "done"/"skipped"/"failed"/"interrupted"/"cancelled", ...),
-    ``table`` (:func:`collect_table`), ``files``, ``counts``.
+    ``table`` (:func:`collect_table`, with its ``warnings``), ``files`` (kind → path), ``figures``
+    (the bar chart's PNG and PDF, key → path; or ``skipped``/``error`` saying why; ``{}`` without
+    ``plots``), ``counts``.
     """
     from lbgnn_sym._validation import check_int
 
@@ -142,37 +146,44 @@ def reproduce(
         stop=stop,
     )
     table = collect_table(out, runs)
+    files, figures = _write_table_files(out, table, plots)
     return {
         "out": str(out),
         "runs": batch.records,
         "table": table,
-        "files": _write_table_files(out, table, plots),
+        "files": files,
+        "figures": figures,
         "counts": batch.counts,
     }
 
 
-def _write_table_files(out: Path, table: dict, plots: bool) -> dict:
-    """``table3.json``, ``table3.md`` and, with ``plots`` and matplotlib, ``table3_e_rms.png``/``.pdf``; kind → path."""
-    from sims.analysis.outputs import write_json
+def _write_table_files(out: Path, table: dict, plots: bool) -> tuple[dict, dict]:
+    """``table3.json``, ``table3.md`` and, with ``plots``, the e_RMS bar chart as PNG and PDF.
+
+    Returns (files, figures): kind → path, and the chart's key → path, or
+    ``{"skipped": why}``/``{"error": why}`` (``{}`` without ``plots``).
+    """
+    from lbgnn_sym.files import write_json, write_text
 
     files = {"json": str(write_json(out / "table3.json", table))}
-    md = out / "table3.md"
-    md.write_text(table_markdown(table), encoding="utf-8")
-    files["markdown"] = str(md)
-    if plots:
-        from sims.analysis import plots as _plots
+    files["markdown"] = str(write_text(out / "table3.md", table_markdown(table)))
+    if not plots:
+        return files, {}
+    from sims.analysis import plots as _plots
 
-        if _plots.available():
-            rows = {
-                t: {p: {"ours": c["metrics"]["e"]["ours"], "paper": c["metrics"]["e"]["paper"]} for p, c in blk.items()}
-                for t, blk in table["cells"].items()
-            }
-            try:
-                figures = _plots.plot_table3(rows, out / "table3_e_rms.png")
-                files.update(figure=figures["table3_e_rms"], figure_pdf=figures["table3_e_rms_pdf"])
-            except Exception as exc:
-                files["figure_error"] = repr(exc)
-    return files
+    if not _plots.available():
+        return files, {"skipped": _plots.MISSING_MESSAGE}
+    rows = {
+        t: {p: {"ours": c["metrics"]["e"]["ours"], "paper": c["metrics"]["e"]["paper"]} for p, c in blk.items()}
+        for t, blk in table["cells"].items()
+    }
+    short = horizon_warning(table.get("horizons_s", []))
+    try:
+        figures = _plots.plot_table3(rows, out / "table3_e_rms.png", warning=short and f"Warning: {short}.")
+    except Exception as exc:  # a figure must never lose the table
+        return files, {"error": f"plotting failed: {exc!r}"}
+    files.update(figure=figures["table3_e_rms"], figure_pdf=figures["table3_e_rms_pdf"])
+    return files, figures
 
 
 def _cell(out, run: RunSpec) -> dict:
@@ -238,12 +249,57 @@ def _improvements(cells: dict) -> dict:
     return improvements
 
 
+def table_warnings(cells: dict) -> list[str]:
+    """What limits the comparison of ``cells`` (:func:`collect_table`'s) with the paper, one sentence each.
+
+    Runs that end before the paper's 60 s (:func:`sims.batch.engine.horizon_warning`),
+    a selection without DNN+DNN or with nothing else (no improvement computed)
+    or without the paper's claimed topology, and a selection smaller than the 15 cells.
+    """
+    warnings = []
+    ends = [e.get("t_final") for blk in cells.values() for e in blk.values() if e.get("available")]
+    short = horizon_warning(ends)
+    if short:
+        warnings.append(short)
+    pairs = {p for blk in cells.values() for p in blk}
+    claimed_top = PAPER_CLAIMED_IMPROVEMENT["topology"]
+    if "dnn+dnn" not in pairs:
+        warnings.append(
+            f"no DNN+DNN run in this selection: no improvement over DNN+DNN is computed, so the paper's "
+            f"{claims_text()} are not checked (add dnn+dnn to --pairs)"
+        )
+    elif pairs == {"dnn+dnn"}:
+        warnings.append("only DNN+DNN runs in this selection: there is no improvement over DNN+DNN to compute")
+    elif claimed_top not in cells:
+        warnings.append(
+            f"the paper's claimed improvements are for the {claimed_top} graph, which this selection leaves out"
+        )
+    n_cells = sum(len(blk) for blk in cells.values())
+    if n_cells < len(TOPOLOGIES) * len(PAIRS):
+        warnings.append(f"this selection covers {n_cells} of Table III's {len(TOPOLOGIES) * len(PAIRS)} cells")
+    return warnings
+
+
 def collect_table(out, runs: list[RunSpec]) -> dict:
-    """Read every run's ``metrics.json``/``certificate.json`` and lay them out like Table III."""
+    """Read every run's ``metrics.json``/``certificate.json`` and lay them out like Table III.
+
+    Returns a dict with ``quantity``, ``improvement_definition``, ``improvement_finding``
+    (text), ``cells`` (topology → pair → :func:`_cell`), ``improvement_e``
+    (:func:`_improvements`), ``horizons_s`` (the finished runs' end times, s),
+    ``short_horizon`` (True when one ends before the paper's 60 s) and
+    ``warnings`` (:func:`table_warnings`).
+    """
+    from sims.analysis.metrics import TABLE_HORIZON
+
     cells: dict = {}
     for r in runs:
         cells.setdefault(r.config.topology, {})[_pair(r)] = _cell(out, r)
+    ends = (as_float(e.get("t_final")) for blk in cells.values() for e in blk.values() if e.get("available"))
+    horizons = sorted({h for h in ends if math.isfinite(h)})
     return {
+        "horizons_s": horizons,
+        "short_horizon": any(h < TABLE_HORIZON - 1e-9 for h in horizons),
+        "warnings": table_warnings(cells),
         "quantity": "ours = the Table III caption's quantity 1/N Σ_i 1/K Σ_k ‖s_i(k)‖² (a mean square, as the paper "
         "prints); ours_root = 1/N Σ_i sqrt(1/K Σ_k ‖s_i(k)‖²); difference = ours − paper",
         "improvement_definition": "paper formula = (D − X)/((D + X)/2) (reproduces the printed 20.8 %/48.1 %); "
@@ -254,23 +310,12 @@ def collect_table(out, runs: list[RunSpec]) -> dict:
     }
 
 
-def _horizon_warning(table: dict) -> list[str]:
-    """A warning paragraph when any run ends before the paper's 60 s, else nothing."""
-    horizons = sorted(
-        {
-            float(e["t_final"])
-            for blk in table["cells"].values()
-            for e in blk.values()
-            if e.get("t_final") is not None and math.isfinite(as_float(e["t_final"]))
-        }
-    )
-    if not horizons or min(horizons) >= 60.0 - 1e-9:
-        return []
-    return [
-        f"**Warning: runs end at t = {', '.join(f'{h:g}' for h in horizons)} s, the paper's runs at 60 s: the "
-        "numbers are not comparable with Table III (windows truncated or empty, transients dominate).**",
-        "",
-    ]
+def _warning_lines(table: dict) -> list[str]:
+    """Each of the table's warnings as a bold paragraph (nothing when there are none)."""
+    lines = []
+    for w in table.get("warnings", []):
+        lines += [f"**Warning: {w}.**", ""]
+    return lines
 
 
 def _block_lines(top: str, blk: dict) -> list[str]:
@@ -300,6 +345,14 @@ def _improvement_lines(table: dict) -> list[str]:
         "| paper table (relative) | paper's claim |",
         "|---|---|---|---|---|---|---|",
     ]
+    if not any(table["improvement_e"].values()):
+        why = "no DNN+DNN run" if not table["improvement_e"] else "no GNN+GNN or GAT+GNN run beside its DNN+DNN run"
+        return lines[:2] + [
+            f"Not computed: this selection has {why}, so the paper's {claims_text()} are not checked.",
+            "",
+            table["improvement_finding"],
+            "",
+        ]
     for top, d in table["improvement_e"].items():
         for pair, v in d.items():
             claim = "—" if v["paper_claimed_pct"] is None else f"{v['paper_claimed_pct']} %"
@@ -307,7 +360,9 @@ def _improvement_lines(table: dict) -> list[str]:
                 f"| {top} | {pair} | {f(v['ours_paper_formula_pct'])} % | {f(v['ours_relative_pct'])} % | "
                 f"{f(v['paper_table_paper_formula_pct'])} % | {f(v['paper_table_relative_pct'])} % | {claim} |"
             )
-    return lines + ["", table["improvement_definition"] + ".", "", table["improvement_finding"], ""]
+    lines += ["", table["improvement_definition"] + ".", "", table["improvement_finding"], ""]
+    short = horizon_warning(table.get("horizons_s", []))
+    return lines + ([f"**Warning: {short}.**", ""] if short else [])
 
 
 def table_markdown(table: dict) -> str:
@@ -320,7 +375,7 @@ def table_markdown(table: dict) -> str:
         "Each cell: ours / paper (ours − paper). — = not available (run missing, failed, or window empty).",
         "",
     ]
-    lines += _horizon_warning(table)
+    lines += _warning_lines(table)
     for top, blk in table["cells"].items():
         lines += _block_lines(top, blk)
     lines += _improvement_lines(table)

@@ -33,7 +33,10 @@ Outputs in ``out``: ``results.csv`` and ``results.jsonl`` (one row per run,
 configuration = all parameters but the seed: mean, standard deviation, min, max
 and the 95 % t-interval of every Table III caption metric over seeds; the paired
 improvement in e_RMS over the DNN+DNN run with the same seed and the same other
-parameters).
+parameters). The summary's ``warnings`` (:func:`summary_warnings`) say what limits
+a comparison with the paper (runs shorter than its 60 s, no DNN+DNN runs);
+``summary.md`` prints them first, leaves out the metrics no run has a value for
+(``empty_metrics``) and says why an improvement is not computed.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from lbgnn_sym.paper.table3 import METRICS, PAPER_CLAIMED_IMPROVEMENT, improvement
+from lbgnn_sym.paper.table3 import METRIC_LABELS, METRICS, PAPER_CLAIMED_IMPROVEMENT, improvement
 from sims.batch.engine import (
     LOOP_INDEPENDENT_FIELDS,
     Executor,
@@ -55,11 +58,13 @@ from sims.batch.engine import (
     RunSettings,
     RunSpec,
     check_param_keys,
+    claims_text,
     collect_row,
     config_with,
     execute_run,
     expand,
     format_number,
+    horizon_warning,
     loop_key,
     make_out_dir,
     run_batch,
@@ -75,6 +80,8 @@ __all__ = [
     "run_sweep",
     "summarize",
     "summary_markdown",
+    "summary_warnings",
+    "stats_cell",
     "t_quantile",
     # the engine's, re-exported for existing callers
     "execute_run",
@@ -313,7 +320,16 @@ def summarize(runs: list[RunSpec], rows: list[dict]) -> dict:
     The improvement pairs each run with the DNN+DNN run of the same seed and
     the same other settings (phi1 = phi2 = "dnn"); it is given as the relative
     100 (D − X)/D and as the paper's formula (:func:`lbgnn_sym.paper.table3.improvement`).
+
+    Returns a dict with ``quantity``, ``improvement_definition`` (text), ``configurations``
+    (per configuration: ``label``, ``topology``, ``pair``, ``seeds``, ``t_final`` (s),
+    ``failed``, ``metrics`` (metric → statistics), ``improvement_e_over_dnn`` when it has a
+    DNN+DNN partner), ``horizons_s`` (the runs' horizons, s), ``short_horizon`` (one is
+    shorter than the paper's 60 s), ``empty_metrics`` (metrics without a finite value in any
+    configuration) and ``warnings`` (:func:`summary_warnings`).
     """
+    from sims.analysis.metrics import TABLE_HORIZON
+
     by_name = {r["name"]: r for r in rows}
     families: dict[str, list[RunSpec]] = {}
     for r in runs:
@@ -326,6 +342,7 @@ def summarize(runs: list[RunSpec], rows: list[dict]) -> dict:
             "topology": cfg.topology,
             "pair": f"{cfg.phi1}+{cfg.phi2}",
             "seeds": [m.config.seed for m in members],
+            "t_final": cfg.t_final,
             "failed": [m.name for m in members if by_name[m.name]["state"] == "failed"],
             "metrics": {k: _stats([by_name[m.name][k] for m in members]) for k in METRICS},
         }
@@ -334,13 +351,56 @@ def summarize(runs: list[RunSpec], rows: list[dict]) -> dict:
             if imp is not None:
                 entry["improvement_e_over_dnn"] = imp
         configs.append(entry)
+    horizons = sorted({r.config.t_final for r in runs})
     return {
         "quantity": "Table III caption quantities (mean squares, see sims.analysis.metrics); statistics over seeds; "
         "ci95 = mean ± t_{0.975,n−1}·std/√n",
         "improvement_definition": "paired by seed against DNN+DNN with all other settings equal: "
         "relative = 100 (D − X)/D; paper formula = 100 (D − X)/((D + X)/2)",
         "configurations": configs,
+        "horizons_s": horizons,
+        "short_horizon": any(h < TABLE_HORIZON - 1e-9 for h in horizons),
+        "empty_metrics": [k for k in METRICS if configs and all(c["metrics"][k]["n"] == 0 for c in configs)],
+        "warnings": summary_warnings(configs, horizons),
     }
+
+
+def summary_warnings(configs: list[dict], horizons: list[float]) -> list[str]:
+    """What limits the comparison of a sweep's numbers with the paper's, one sentence each.
+
+    Parameters
+    ----------
+    configs : list of dict
+        :func:`summarize`'s ``configurations`` (``label``, ``pair``, ``improvement_e_over_dnn``).
+    horizons : list of float
+        The runs' horizons ``t_final`` (s).
+
+    Returns
+    -------
+    list of str
+        Runs shorter than the paper's 60 s (:func:`sims.batch.engine.horizon_warning`), no
+        DNN+DNN run (no improvement computed), configurations without a DNN+DNN run of the
+        same other settings.
+    """
+    warnings = []
+    short = horizon_warning(horizons, "Table III or the paper's improvement claims")
+    if short:
+        warnings.append(short)
+    others = [c for c in configs if c["pair"] != "dnn+dnn"]
+    if not any(c["pair"] == "dnn+dnn" for c in configs):
+        warnings.append(
+            f"this spec has no DNN+DNN runs: no improvement over DNN+DNN is computed, so the paper's "
+            f'{claims_text()} are not checked (add "dnn+dnn" to pair in [grid])'
+        )
+    elif not others:
+        warnings.append("this spec has only DNN+DNN runs: there is no improvement over DNN+DNN to compute")
+    else:
+        unpaired = [c["label"] for c in others if "improvement_e_over_dnn" not in c]
+        if unpaired:
+            warnings.append(
+                "no DNN+DNN run with the same other settings, so no improvement, for: " + "; ".join(unpaired)
+            )
+    return warnings
 
 
 def _improvement_over_dnn(members: list[RunSpec], families: dict[str, list[RunSpec]], by_name: dict) -> dict | None:
@@ -403,38 +463,53 @@ def _claim_sentence(pair, topology, claim, imp) -> str:
     )
 
 
-def _stats_cell(s: dict) -> str:
-    """``mean ± std [ci95 low, high] (n=...)`` of :func:`_stats`."""
+def stats_cell(s: dict) -> str:
+    """:func:`_stats` in one cell: ``mean ± std [ci95 low, high] (n=...)``; ``mean (n=1)``; "—" for n = 0."""
     f = format_number
+    if s["n"] == 0:
+        return "—"
+    if s["n"] == 1:
+        return f"{f(s['mean'])} (n=1)"
     return f"{f(s['mean'])} ± {f(s['std'])} [{f(s['ci95'][0])}, {f(s['ci95'][1])}] (n={s['n']})"
 
 
+def _improvement_section(summary: dict) -> list[str]:
+    """The improvement findings, or why there are none."""
+    lines = ["## Improvement in e_RMS over DNN+DNN", ""]
+    found = [c for c in summary["configurations"] if "improvement_e_over_dnn" in c]
+    if not found:
+        pairs = {c["pair"] for c in summary["configurations"]}
+        why = "has no DNN+DNN runs" if "dnn+dnn" not in pairs else "pairs no run with a DNN+DNN run"
+        return lines + [f"Not computed: this spec {why}, so the paper's {claims_text()} are not checked.", ""]
+    lines += [summary["improvement_definition"] + ".", ""]
+    lines += [f"- {c['label']}: {c['improvement_e_over_dnn']['finding']}" for c in found]
+    return lines + [""]
+
+
 def summary_markdown(summary: dict) -> str:
-    """``summary.md``: one row per configuration (statistics of every metric), then the improvement findings."""
-    lines = [
-        "# Sweep summary",
-        "",
+    """``summary.md``: warnings, one row per configuration (statistics of every metric that has a value),
+    the improvement findings or why there are none, and the failed runs."""
+    shown = [k for k in METRICS if k not in summary.get("empty_metrics", [])]
+    lines = ["# Sweep summary", ""]
+    for w in summary.get("warnings", []):
+        lines += [f"**Warning: {w}.**", ""]
+    lines += [
         summary["quantity"] + ".",
         "",
-        "| configuration | seeds | " + " | ".join(METRICS) + " |",
-        "|---" * (len(METRICS) + 2) + "|",
+        "| configuration | seeds | " + " | ".join(METRIC_LABELS[k] for k in shown) + " |",
+        "|---" * (len(shown) + 2) + "|",
     ]
     for c in summary["configurations"]:
-        cells = [_stats_cell(s) for s in c["metrics"].values()]
+        cells = [stats_cell(c["metrics"][k]) for k in shown]
         lines.append(f"| {c['label']} | {len(c['seeds'])} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "Cell: mean ± std [95 % CI] (n finite runs).",
-        "",
-        "## Improvement in e_RMS over DNN+DNN",
-        "",
-        summary["improvement_definition"] + ".",
-        "",
-    ]
-    for c in summary["configurations"]:
-        if "improvement_e_over_dnn" in c:
-            lines.append(f"- {c['label']}: {c['improvement_e_over_dnn']['finding']}")
-    for c in summary["configurations"]:
-        if c["failed"]:
-            lines.append(f"- failed runs in {c['label']}: {', '.join(c['failed'])}")
-    return "\n".join(lines) + "\n"
+    lines += ["", "Cell: mean ± std [95 % CI] (n finite runs); — = no finite value."]
+    if summary.get("empty_metrics"):
+        dropped = ", ".join(METRIC_LABELS[k] for k in summary["empty_metrics"])
+        lines.append(
+            f"Left out, no run has a finite value: {dropped} (a window the runs do not reach, or failed runs)."
+        )
+    lines += ["", *_improvement_section(summary)]
+    failed = [c for c in summary["configurations"] if c["failed"]]
+    if failed:
+        lines += ["## Failed runs", ""] + [f"- {c['label']}: {', '.join(c['failed'])}" for c in failed]
+    return "\n".join(lines).rstrip("\n") + "\n"

@@ -94,20 +94,7 @@ def _run(args) -> Report:
         stop=getattr(args, "stop", None),
     )
     c = out["counts"]
-    lines = [f"reproduce Table III into {out['out']}: {counts_text(c)}"]
-    for r in out["runs"]:
-        if r["state"] == "failed":
-            lines.append(f"  FAILED {r['name']}: {r.get('error')}")
-    for top, blk in out["table"]["cells"].items():
-        for pair, e in blk.items():
-            m = e["metrics"]["e"]
-            ours = "—" if not math.isfinite(m["ours"]) else f"{m['ours']:.4g}"
-            lines.append(
-                f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  "
-                f"status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}"
-            )
-    lines.append(out["table"]["improvement_finding"])
-    lines.append("files: " + ", ".join(f"{k} {v}" for k, v in out["files"].items()))
+    lines = [f"reproduce Table III into {out['out']}: {counts_text(c)}", *_summary_lines(out)]
     cells = [e for blk in out["table"]["cells"].values() for e in blk.values()]
     verdict, completed = batch_outcome(
         (e.get("verdict") for e in cells), (e.get("status") for e in cells), (r["state"] for r in out["runs"])
@@ -115,11 +102,45 @@ def _run(args) -> Report:
     lines.append(
         f"overall verdict: {verdict} (certificates of every run{'' if completed else '; not every run completed'})"
     )
-    data = {"out": out["out"], "counts": c, "runs": out["runs"], "files": out["files"], "table": out["table"]}
+    data = {k: out[k] for k in ("out", "counts", "runs", "files", "figures", "table")}
+    data["warnings"] = out["table"]["warnings"]
     data.update(verdict=verdict, completed=completed)
     for r in data["runs"]:
         r.pop("traceback", None)
     return Report("\n".join(lines), data, exit_status(verdict, completed=completed))
+
+
+def _summary_lines(out: dict) -> list[str]:
+    """The terminal lines between the header and the verdict: warnings, failures, one row per cell, files.
+
+    Every limit on the comparison with the paper (``out["table"]["warnings"]``) comes first, and
+    each row of a run shorter than the paper's 60 s is marked where its e_RMS is printed.
+    """
+    from sims.analysis.metrics import TABLE_HORIZON
+    from sims.analysis.plots import figures_summary
+
+    lines = [f"warning: {w}" for w in out["table"].get("warnings", [])]
+    for r in out["runs"]:
+        if r["state"] == "failed":
+            lines.append(f"  FAILED {r['name']}: {r.get('error')}")
+    for top, blk in out["table"]["cells"].items():
+        for pair, e in blk.items():
+            m = e["metrics"]["e"]
+            ours = "—" if not math.isfinite(m["ours"]) else f"{m['ours']:.4g}"
+            t_end = e.get("t_final")
+            if e.get("available") and t_end is not None and float(t_end) < TABLE_HORIZON - 1e-9:
+                bound = (e.get("e_lower_bound_60s") or {}).get("caption")
+                floor = f"; its 60-s e_RMS ≥ {bound:.4g}" if bound is not None and math.isfinite(bound) else ""
+                ours += f" (ends at {float(t_end):g} s, not comparable{floor})"
+            lines.append(
+                f"  {top:<9} {pair:<8} e_RMS ours {ours:>8} paper {m['paper']:.4g}  "
+                f"status {e.get('status') or '—'}  certificate {e.get('verdict') or '—'}"
+            )
+    lines.append(out["table"]["improvement_finding"])
+    lines.append("files: " + ", ".join(f"{k} {v}" for k, v in out["files"].items()))
+    if out.get("figures") is not None:
+        lines.append(figures_summary(out["figures"]))
+    return lines
 
 
 REPRODUCE = Command(

@@ -60,22 +60,33 @@ def _run(args) -> Report:
     lines = [
         f"sweep into {out['out']} ({out['executor']}, {out['wall_time_s']:.1f} s): {counts_text(c)}",
         f"overall verdict: {verdict} (certificates of every run{'' if completed else '; not every run completed'})",
+        *_summary_lines(out, plots=args.plots),
     ]
+    data = {k: out[k] for k in ("out", "counts", "executor", "wall_time_s", "rows", "summary", "files")}
+    data.update(verdict=verdict, completed=completed, warnings=out["summary"]["warnings"])
+    return Report("\n".join(lines), data, exit_status(verdict, completed=completed))
+
+
+def _summary_lines(out: dict, *, plots: bool) -> list[str]:
+    """Warnings first (what limits a comparison with the paper), failures, e_RMS per configuration, files.
+
+    With ``plots`` and no matplotlib, one line says the per-run figures were skipped.
+    """
+    from sims.analysis import plots as _plots
+    from sims.batch.sweep import stats_cell
+
+    lines = [f"warning: {w}" for w in out["summary"]["warnings"]]
     for r in out["rows"]:
         if r["state"] == "failed":
             lines.append(f"  FAILED {r['name']}: {r.get('error')}")
     for cfg in out["summary"]["configurations"]:
-        e = cfg["metrics"]["e"]
-        lines.append(
-            f"  {cfg['label']}: e_RMS mean {e['mean']:.4g} std {e['std']:.3g} 95% CI "
-            f"[{e['ci95'][0]:.4g}, {e['ci95'][1]:.4g}] (n={e['n']})"
-        )
+        lines.append(f"  {cfg['label']}: e_RMS {stats_cell(cfg['metrics']['e'])}, mean ± std [95 % CI]")
         if "improvement_e_over_dnn" in cfg:
             lines.append("    " + cfg["improvement_e_over_dnn"]["finding"])
     lines.append("files: " + ", ".join(out["files"].values()))
-    data = {k: out[k] for k in ("out", "counts", "executor", "wall_time_s", "rows", "summary", "files")}
-    data.update(verdict=verdict, completed=completed)
-    return Report("\n".join(lines), data, exit_status(verdict, completed=completed))
+    if plots and not _plots.available():
+        lines.append(f"figures skipped: {_plots.MISSING_MESSAGE}")
+    return lines
 
 
 SWEEP = Command(

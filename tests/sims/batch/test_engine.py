@@ -4,9 +4,11 @@ Table III expressed as a sweep of 15 runs."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
+from dataclasses import replace
 
 import pytest
 
@@ -149,3 +151,64 @@ def test_reproduce_on_a_process_pool_writes_the_table(tmp_path):
     again = reproduce(tmp_path, jobs=2, **kw)
     assert again["counts"] == {"done": 0, "skipped": 2, "failed": 0, "interrupted": 0, "cancelled": 0}
     assert again["table"]["cells"]["path"]["gnn+gnn"]["metrics"]["e"] == cell["metrics"]["e"]
+
+
+def _synthetic_simulate(config, progress=None):
+    """A run of ``config`` in no time: every agent at rest at the origin, the target fixed at [1, 2, 2]."""
+    import numpy as np
+    from helpers import synthetic
+
+    K = int(round(config.t_final / config.dt_out)) + 1
+    res = synthetic(t_final=config.t_final, dt=config.dt_out, q0=np.tile([1.0, 2.0, 2.0], (K, 1)))
+    return replace(res, config=config)
+
+
+@pytest.fixture
+def planted_reproduce(monkeypatch):
+    """``lbgnn reproduce`` on :func:`_synthetic_simulate` (the command's own code path otherwise)."""
+    import sims.batch.reproduce as rep
+
+    monkeypatch.setattr(rep, "reproduce", functools.partial(rep.reproduce, simulate=_synthetic_simulate))
+
+
+def test_a_short_reproduce_without_dnn_is_flagged_in_the_terminal_json_and_table(tmp_path, capsys, planted_reproduce):
+    from lbgnn_sym.cli import main
+
+    argv = ["reproduce", "--t-final", "2", "--topologies", "path", "--pairs", "gnn+gnn,gat+gnn"]
+    argv += ["--out", str(tmp_path), "--no-plots", "--no-rerun"]
+    code = main(argv)
+    text = capsys.readouterr().out
+    assert code == 1  # certificates not "holds": the warnings do not change the status
+    lines = text.splitlines()
+    assert lines[1].startswith("warning: runs end at t = 2 s, the paper's at 60 s: these numbers are not comparable")
+    assert lines[2].startswith("warning: no DNN+DNN run in this selection") and "20.8 %" in lines[2]
+    assert lines[3] == "warning: this selection covers 2 of Table III's 15 cells"
+    rows = [line for line in lines if "e_RMS ours" in line]
+    assert len(rows) == 2 and all("ours 9 (ends at 2 s, not comparable; its 60-s e_RMS ≥ 0.3" in r for r in rows)
+    assert lines[-2] == "figures: not written (--no-plots)"
+    assert main([*argv, "--json"]) == 1  # the runs are complete: only the table is rewritten
+    data = json.loads(capsys.readouterr().out)
+    assert data["warnings"] == data["table"]["warnings"] == [line[len("warning: ") :] for line in lines[1:4]]
+    assert data["table"]["short_horizon"] is True and data["table"]["horizons_s"] == [2.0]
+    md = (tmp_path / "table3.md").read_text()
+    assert "**Warning: runs end at t = 2 s" in md and "**Warning: no DNN+DNN run in this selection" in md
+    assert "Not computed: this selection has no DNN+DNN run" in md and "| topology | pair |" not in md
+
+
+def test_a_full_horizon_reproduce_with_dnn_has_no_horizon_warning(tmp_path):
+    from sims.batch.reproduce import reproduce
+
+    base = SimConfig(t_final=60.0, dt_out=0.5)
+    out = reproduce(
+        tmp_path,
+        topologies=["path"],
+        pairs=["dnn+dnn", "gat+gnn"],
+        base_config=base,
+        rerun=False,
+        plots=False,
+        simulate=_synthetic_simulate,
+    )
+    table = out["table"]
+    assert table["warnings"] == ["this selection covers 2 of Table III's 15 cells"] and not table["short_horizon"]
+    md = (tmp_path / "table3.md").read_text()
+    assert "runs end at" not in md and "| path | gat+gnn |" in md and "Not computed" not in md

@@ -11,7 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from sims.batch.sweep import _stats, expand_spec, run_name, run_sweep, summarize, t_quantile
+from lbgnn_sym.paper.table3 import METRICS
+from sims.batch.sweep import _stats, expand_spec, run_name, run_sweep, summarize, summary_markdown, t_quantile
 
 TINY = {"t_final": 0.3, "dt_out": 0.05, "hidden_gnn": [3, 3], "hidden_dnn": [3]}
 
@@ -96,6 +97,59 @@ def test_summary_pairs_improvement_by_seed():
     assert imp["paper_formula"]["mean"] == pytest.approx(np.mean(pap))
     lo, hi = imp["paper_formula"]["ci95"]
     assert ("inside" in imp["finding"]) == (lo <= 48.1 <= hi)
+    # a spec with DNN+DNN: its improvements are listed, and only the short horizon limits the comparison
+    assert len(summ["warnings"]) == 1 and "runs end at t = 0.3 s" in summ["warnings"][0]
+    md = summary_markdown(summ)
+    assert "Not computed" not in md and f"- {gat['label']}: " in md
+
+
+def _planted_rows(runs, failed=()):
+    """Rows as a short run leaves them: the [10:60] windows empty (NaN); ``failed`` runs without any metric."""
+    rows = []
+    for k, r in enumerate(runs):
+        value = math.nan if r.name in failed else 0.5 + 0.1 * k
+        metrics = {m: (math.nan if m.endswith("10_60") else value) for m in METRICS}
+        rows.append({"name": r.name, "state": "failed" if r.name in failed else "done", **metrics})
+    return rows
+
+
+def test_short_spec_without_dnn_warns_and_its_summary_has_no_empty_columns():
+    from sims.cli.sweep import _summary_lines
+
+    runs = expand_spec({"base": TINY, "grid": {"pair": ["gnn+gnn", "gat+gnn"], "seed": [0, 1]}})
+    summ = summarize(runs, _planted_rows(runs, failed={runs[-1].name}))
+    assert summ["short_horizon"] and summ["horizons_s"] == [0.3]
+    short, no_dnn = summ["warnings"]
+    assert short.startswith("runs end at t = 0.3 s, the paper's at 60 s") and "not comparable" in short
+    assert no_dnn.startswith("this spec has no DNN+DNN runs") and "20.8 %" in no_dnn and "48.1 %" in no_dnn
+    assert summ["empty_metrics"] == ["phi1_10_60", "phi2_10_60"]
+    md = summary_markdown(summ)
+    header = next(line for line in md.splitlines() if line.startswith("| configuration"))
+    assert "Φ̃1,RMS[10:60]" not in header and "Φ̃1,RMS[0:10]" in header and "e_RMS" in header
+    assert "n=0" not in md and "— ±" not in md and "[—" not in md
+    assert "(n=1)" in md  # the configuration with a failed seed
+    assert "**Warning: runs end at t = 0.3 s" in md and "**Warning: this spec has no DNN+DNN runs" in md
+    assert "Not computed: this spec has no DNN+DNN runs" in md and "paired by seed" not in md
+    assert "## Failed runs" in md and runs[-1].name in md
+    lines = _summary_lines({"summary": summ, "rows": [], "files": {}}, plots=False)
+    assert lines[:2] == [f"warning: {short}", f"warning: {no_dnn}"]
+    assert not any("nan" in line for line in lines) and any("(n=1)" in line for line in lines)
+
+
+def test_only_dnn_or_unpaired_configurations_say_why_there_is_no_improvement():
+    from sims.batch.sweep import summary_warnings
+
+    only = expand_spec({"base": {**TINY, "t_final": 60.0}, "grid": {"pair": ["dnn+dnn"], "seed": [0, 1]}})
+    summ = summarize(only, _planted_rows(only))
+    assert summ["warnings"] == ["this spec has only DNN+DNN runs: there is no improvement over DNN+DNN to compute"]
+    assert not summ["short_horizon"] and "Not computed: this spec pairs no run" in summary_markdown(summ)
+    configs = [
+        {"label": "pair=dnn+dnn", "pair": "dnn+dnn"},
+        {"label": "topology=ring, pair=gat+gnn", "pair": "gat+gnn"},
+    ]
+    assert summary_warnings(configs, [60.0]) == [
+        "no DNN+DNN run with the same other settings, so no improvement, for: topology=ring, pair=gat+gnn"
+    ]
 
 
 SPEC = {
@@ -223,6 +277,12 @@ def test_cli_sweep_json(tmp_path):
     # one exit-status rule: the run completed, but its certificate is not "holds", so the sweep exits 1
     assert data["completed"] is True and data["verdict"] in ("violated", "inconclusive")
     assert p.returncode == 1, p.stderr
+    # a 0.3 s spec without DNN+DNN: --json carries both limits of a comparison with the paper
+    assert data["summary"]["short_horizon"] is True and data["warnings"] == data["summary"]["warnings"]
+    assert [w.split(":")[0] for w in data["warnings"]] == [
+        "runs end at t = 0.3 s, the paper's at 60 s",
+        "this spec has no DNN+DNN runs",
+    ]
     bad = tmp_path / "b.toml"
     bad.write_text("[grid]\nsede = [0]\n")
     p = subprocess.run(
