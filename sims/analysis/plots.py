@@ -316,7 +316,7 @@ def table3_figure(rows: dict, *, metric: str = "e", warning: str | None = None):
     if warning:
         title += "\n" + textwrap.fill(warning, 120)
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.12))
+    ax.legend(fontsize=7, ncol=max(len(pairs), 1), loc="upper center", bbox_to_anchor=(0.5, -0.12))  # a column a pair
     ax.grid(axis="y", alpha=0.3)
     return fig
 
