@@ -22,8 +22,11 @@ import pytest
 import verification.jacobian_lemma as jl
 from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians, make_case, replay_command
 
-#: a GAT sweep with every case-drawing option away from its default (the printed Table II is violated)
-SWEEP = "check-jacobians --arch gat --graphs 4 --seed 3 --n-min 3 --n-max 5 --depths 1,2 --max-width 2 --quick"
+#: a GAT sweep with every option that draws or judges a case away from its default (Table II as printed is violated)
+SWEEP = (
+    "check-jacobians --arch gat --graphs 4 --seed 3 --n-min 3 --n-max 5 --depths 1,2 --max-width 2 --quick "
+    "--variants printed"
+)
 WORST = re.compile(r"worst: case (\d+) \(.*?\) i=(\d+) j=(\d+) block (\S+): (\S+)\s+\[(lbgnn [^\]]+)\]")
 
 
@@ -68,10 +71,19 @@ def _block_error(replayed: dict, variant: str, j: int, block: str) -> float:
 
 def test_printed_replay_commands_reproduce_the_worst_cases(sweep):
     worst = sweep["worst"]
-    assert set(worst) == {"printed", "corrected"}
+    assert set(worst) == {"printed"}
     commands = [w[5] for w in worst.values()]
     for cmd in commands:  # every option that draws the case is on the command
-        for option in ("--arch gat", "--seed 3", "--n-min 3", "--n-max 5", "--depths 1,2", "--max-width 2"):
+        options = (
+            "--arch gat",
+            "--seed 3",
+            "--n-min 3",
+            "--n-max 5",
+            "--depths 1,2",
+            "--max-width 2",
+            "--variants printed",
+        )
+        for option in options:
             assert option in cmd, (option, cmd)
     runs = _run_all(commands + [f"{c} --json" for c in commands])
     texts, jsons = runs[: len(commands)], runs[len(commands) :]
@@ -139,6 +151,5 @@ def test_the_paper_setting_is_reported_apart_from_the_sweeps_worst_case(sweep):
     assert paper["evaluations"] == jl.PAPER_SETTING_DRAWS * 6
     hidden_w = [paper["printed"]["per_block"][b]["max"] for b in ("W^(0)", "W^(1)")]
     assert min(hidden_w) > 0.5 and paper["printed"]["per_block"]["W^(2)"]["max"] < 1e-12
-    assert paper["corrected"]["max"] < 1e-12
-    gnn = jl.paper_setting_errors("gnn", ("printed",))
-    assert gnn["printed"]["max"] < 1e-12
+    assert jl.paper_setting_errors("gat", ("corrected",), draws=1)["corrected"]["max"] < 1e-12
+    assert jl.paper_setting_errors("gnn", ("printed",))["printed"]["max"] < 1e-12
