@@ -16,8 +16,9 @@ JSON keys (``--json``): ``status``, ``message``, ``out``, ``result_file``,
 many output samples keep θ̂1, θ̂2 in result.npz), ``files``, ``metrics``,
 ``certificate``, ``figures`` (key → path of each figure file, PNG and PDF; or
 ``skipped``/``error`` saying why there are none; ``{}`` with ``--no-plots``).
-The summary's last line names the figure files, or says why there are none
-(``figures skipped: matplotlib is not installed (pip install .[plot])``).
+The summary names the figure files, or says why there are none
+(``figures skipped: matplotlib is not installed (pip install .[plot])``), and
+ends with ``overall verdict: <certificate verdict> (...)``.
 Exit status 0 when the run completed and is certified, 1 when it stopped
 early or the certificate is not ``holds``.
 """
@@ -199,15 +200,16 @@ def _summary(result, data) -> str:
     ]
     if "metrics" in data:
         lines.append(f"  metrics: {data['out']}/metrics.json")
-    if "certificate" in data:
-        cert = data["certificate"]
-        lines.append(
-            f"  certificate: {cert.get('verdict') if isinstance(cert, dict) else cert} ({data['out']}/certificate.json)"
-        )
     if "figures" in data:
         from sims.analysis.plots import figures_summary
 
         lines.append("  " + figures_summary(data["figures"]))
+    if "certificate" in data:
+        cert = data["certificate"]
+        verdict = cert.get("verdict") if isinstance(cert, dict) else cert
+        lines.append(f"  certificate: {verdict} ({data['out']}/certificate.json)")
+        stopped = "" if result.completed else f"; the run did not complete: {result.status}"
+        lines.append(f"overall verdict: {verdict} (the run's certificate{stopped})")
     return "\n".join(lines)
 
 

@@ -150,7 +150,10 @@ def test_simulate_summary_lists_the_figures_or_says_why_not(tmp_path, monkeypatc
     code = main(argv)
     summary = capsys.readouterr().out
     assert code == 1  # the certificate is not "holds" (no rerun): figures or not, the same status
-    last = summary.rstrip().splitlines()[-1].strip()
+    *_, figures, certificate, verdict = (line.strip() for line in summary.rstrip().splitlines())
+    word = verdict.removeprefix("overall verdict: ").split(" ")[0]
+    assert word in ("violated", "inconclusive") and certificate.startswith(f"certificate: {word} (")
+    last = figures
     if has_matplotlib:
         assert last.startswith("figures (200 dpi PNG and PDF): ")
         assert all(f"{n}.{ext}" in last for n in FIGURES for ext in ("png", "pdf"))
