@@ -59,8 +59,8 @@ def _run(args) -> Report:
     )
     lines = [
         f"sweep into {out['out']} ({out['executor']}, {out['wall_time_s']:.1f} s): {counts_text(c)}",
-        f"overall verdict: {verdict} (certificates of every run{'' if completed else '; not every run completed'})",
         *_summary_lines(out, plots=args.plots),
+        f"overall verdict: {verdict} (certificates of every run{'' if completed else '; not every run completed'})",
     ]
     data = {k: out[k] for k in ("out", "counts", "executor", "wall_time_s", "rows", "summary", "files")}
     data.update(verdict=verdict, completed=completed, warnings=out["summary"]["warnings"])

@@ -254,23 +254,9 @@ def test_cli_sweep_json(tmp_path):
 
     spec = tmp_path / "s.toml"
     spec.write_text("[base]\nt_final = 0.3\ndt_out = 0.05\nhidden_gnn = [3, 3]\nhidden_dnn = [3]\n[grid]\nseed = [0]\n")
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lbgnn_sym.cli",
-            "sweep",
-            "--spec",
-            str(spec),
-            "--out",
-            str(tmp_path / "o"),
-            "--sequential",
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    cmd = [sys.executable, "-m", "lbgnn_sym.cli", "sweep", "--spec", str(spec), "--out", str(tmp_path / "o")]
+    cmd += ["--sequential", "--json"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     data = json.loads(p.stdout)
     counts = {"done": 1, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
     assert data["counts"] == counts and data["executor"] == "sequential"
@@ -283,6 +269,10 @@ def test_cli_sweep_json(tmp_path):
         "runs end at t = 0.3 s, the paper's at 60 s",
         "this spec has no DNN+DNN runs",
     ]
+    again = subprocess.run(cmd[:-1], capture_output=True, text=True, timeout=120)  # the run is complete: skipped
+    text = again.stdout.rstrip().splitlines()
+    assert text[-1] == f"overall verdict: {data['verdict']} (certificates of every run)" and again.returncode == 1
+    assert [line for line in text if line.startswith("warning: ")] == [f"warning: {w}" for w in data["warnings"]]
     bad = tmp_path / "b.toml"
     bad.write_text("[grid]\nsede = [0]\n")
     p = subprocess.run(
