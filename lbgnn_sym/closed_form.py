@@ -474,7 +474,7 @@ def jacobian_terms(net, kappa, theta, i: int, j: int, block: str, variant: str =
     return out
 
 
-def paper_jacobian_blocks(net, kappa, theta, i: int, j: int, variant: str = "corrected") -> dict[str, np.ndarray]:
+def paper_jacobian_blocks(net, kappa, theta, i: int, j: int, variant: str = "printed") -> dict[str, np.ndarray]:
     """∇_{θ_j}φ_i by the closed form, one ``d_out x size`` array per block name (layout order)."""
     variant = _check_variant(variant)
     kappa, theta = _validated(net, kappa, theta)
@@ -483,12 +483,13 @@ def paper_jacobian_blocks(net, kappa, theta, i: int, j: int, variant: str = "cor
     return {b.name: _block_terms(net, trace, i, j, b, variant)["jacobian"] for b in net.blocks}
 
 
-def paper_jacobian(net, kappa, theta, i: int, j: int, variant: str = "corrected") -> np.ndarray:
+def paper_jacobian(net, kappa, theta, i: int, j: int, variant: str = "printed") -> np.ndarray:
     """∇_{θ_j}φ_i (``d_out x p``) from Tables I/II, assembled in the contract's layout.
 
     ``i`` is the output node, ``j`` the node whose weights θ_j are
     differentiated (the paper's Lemmas cover j = i; reading 1 generalises).
-    ``variant`` selects the reading of the printed formulas (module docstring).
+    ``variant`` selects the reading of the printed formulas (module docstring):
+    ``"printed"`` (default, Tables I/II as printed), ``"corrected"`` or ``"appendix"``.
     """
     blocks = paper_jacobian_blocks(net, kappa, theta, i, j, variant)
     return np.concatenate([blocks[b.name] for b in net.blocks], axis=1)

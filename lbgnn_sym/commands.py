@@ -365,8 +365,8 @@ def _configure_jacobian(p):
     p.add_argument(
         "--variant",
         choices=VARIANTS,
-        default="corrected",
-        help="closed form as corrected (default), as printed in Table II, or with the Appendix's eq. deep-att-deriv",
+        default="printed",
+        help="closed form as printed in Tables I/II (default), as corrected, or with the Appendix's eq. deep-att-deriv",
     )
 
 
