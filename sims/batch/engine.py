@@ -618,7 +618,7 @@ def run_batch(
     out = Path(out)
     records, todo = plan_runs(runs, out)
     where = "none needed"
-    with Progress(len(todo), label, unit=" runs", enabled=progress) as bar:
+    with Progress(len(todo), label, unit=" runs", enabled=progress, announce=True) as bar:
         record = _Recorder(bar, len(todo))
         kind = "sequential" if settings.simulate is not None else executor.kind
         if not todo:
