@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -62,6 +62,8 @@ __all__ = [
     "lemma_degree",
     "fit_degree",
     "maximise_norms",
+    "ipopt_solvers",
+    "SamplingBudget",
     "rescale_point",
     "attention_family_point",
     "check_degree",
@@ -184,7 +186,29 @@ class RemainderConfig:
 _HESSIAN_BYTES = 160.0
 
 
-def remainder_memory(config: RemainderConfig) -> dict:
+class NetworkSize(Protocol):
+    """The network size :func:`remainder_memory` reads (a :class:`RemainderConfig` has it)."""
+
+    @property
+    def arch(self) -> str: ...
+
+    @property
+    def graph(self) -> str: ...
+
+    @property
+    def n_nodes(self) -> int: ...
+
+    @property
+    def d_in(self) -> int: ...
+
+    @property
+    def d_out(self) -> int: ...
+
+    @property
+    def hidden(self) -> tuple[int, ...]: ...
+
+
+def remainder_memory(config: NetworkSize) -> dict:
     """Estimated peak bytes of :func:`check_remainder`: the interpreter, the network on its graph, the Hessian.
 
     The Hessian ∇²_{θ_z}φ_i (d_out x p x p, dense: symbolically for p ≤ SYMBOLIC_MAX_PARAMS, else
@@ -344,6 +368,18 @@ def _project(net: Network, theta: np.ndarray, theta_bar: float, ball: str, rng=N
     return theta
 
 
+def ipopt_solvers(net: Network, evaluator: NormEvaluator, ball: str, max_iter: int) -> dict:
+    """IPOPT maximisers of ‖∇²_{θ_z}φ_i‖_F² and ‖∇_{θ_z}φ_i‖_F² on the sets of :func:`maximise_norms`.
+
+    Only for a symbolic evaluator (p ≤ SYMBOLIC_MAX_PARAMS); the argument ``solvers`` of :func:`maximise_norms`.
+    """
+    if not evaluator.symbolic:
+        raise ValueError(
+            f"evaluator: IPOPT needs the symbolic Hessian (p ≤ {SYMBOLIC_MAX_PARAMS}), got p = {net.n_params}"
+        )
+    return {k: _ipopt_solver(net, evaluator, k, ball, max_iter) for k in ("hessian", "gradient")}
+
+
 def _ipopt_solver(net: Network, evaluator: NormEvaluator, kind: str, ball: str, max_iter: int):
     kappa, theta, _ = net.symbols
     x = ca.veccat(kappa, theta)
@@ -411,11 +447,27 @@ def attention_family_point(
     return kappa, _project(net, theta, theta_bar, ball)
 
 
+class SamplingBudget(Protocol):
+    """What :func:`maximise_norms` reads of its configuration (a :class:`RemainderConfig` has it)."""
+
+    @property
+    def n_samples(self) -> int: ...
+
+    @property
+    def n_starts(self) -> int: ...
+
+    @property
+    def theta_bar(self) -> float: ...
+
+    @property
+    def ball(self) -> str: ...
+
+
 def maximise_norms(
     net: Network,
     evaluator: NormEvaluator,
     kappa_norm: float,
-    config: RemainderConfig,
+    config: SamplingBudget,
     rng,
     solvers=None,
     extra_points=(),

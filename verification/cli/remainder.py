@@ -19,7 +19,9 @@ def _widths(text: str) -> tuple[int, ...]:
 
 
 def _configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--arch", choices=("gnn", "gat"), default="gnn", help="architecture (default gnn)")
+    p.add_argument(
+        "--arch", choices=("gnn", "gat", "dnn"), default="gnn", help="architecture (default gnn; dnn only with --upper)"
+    )
     p.add_argument("--theta-bar", type=float, default=5.0, help="weight bound θ̄ (default 5)")
     p.add_argument("--kappa-min", type=float, default=0.1, help="smallest ‖κ‖ (default 0.1)")
     p.add_argument("--kappa-max", type=float, default=100.0, help="largest ‖κ‖ (default 100)")
@@ -43,6 +45,13 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--z", type=int, default=None, help="perturbed node z (default i)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--quick", action="store_true", help="small budget (as used by lbgnn audit)")
+    p.add_argument(
+        "--upper",
+        action="store_true",
+        help="certified upper bounds: the bracket [attained, upper] per ‖κ‖ level and the polynomial ρ(r)",
+    )
+    p.add_argument("--no-interval", action="store_true", help="with --upper: skip the interval method")
+    p.add_argument("--max-boxes", type=int, default=2000, help="with --upper: interval boxes per level (default 2000)")
 
 
 def _run(args) -> Report:
@@ -51,11 +60,17 @@ def _run(args) -> Report:
     # the command-line names first (the config's own messages say n_nodes, n_samples, node_i, ...)
     check_graph_size(args.graph, args.N)
     for name in ("levels", "samples"):
-        check_int(getattr(args, name), name, minimum=3 if name == "levels" else 1)
+        check_int(getattr(args, name), name, minimum=(1 if args.upper else 3) if name == "levels" else 1)
     check_int(args.starts, "starts", minimum=0)
     check_index(args.i, "i", args.N)
     if args.z is not None:
         check_index(args.z, "z", args.N)
+    if args.upper:
+        return _run_upper(args)
+    if args.arch == "dnn":
+        raise ValueError("--arch: dnn is covered by no lemma; it is accepted only with --upper")
+    if args.no_interval or args.max_boxes != 2000:
+        raise ValueError("--no-interval, --max-boxes: only with --upper")
     config = RemainderConfig(
         arch=args.arch,
         graph=args.graph,
@@ -75,6 +90,61 @@ def _run(args) -> Report:
         seed=args.seed,
     )
     result = check_remainder(config, quick=args.quick)
+    summary = result.summary() + f"\noverall verdict: {result.verdict.value}"
+    return Report(summary, result.to_dict(), exit_status(result.verdict))
+
+
+def _radii(args) -> tuple[float, ...]:
+    """The --levels log-spaced radii from --kappa-min to --kappa-max (one level: --kappa-max)."""
+    import numpy as np
+
+    from lbgnn_sym._validation import check_positive
+
+    check_positive(args.kappa_min, "kappa-min", maximum=1e150)
+    check_positive(args.kappa_max, "kappa-max", maximum=1e150)
+    if args.levels == 1:
+        return (float(args.kappa_max),)
+    if args.kappa_max <= args.kappa_min:
+        raise ValueError(f"--kappa-max: expected > --kappa-min = {args.kappa_min}, got {args.kappa_max}")
+    return tuple(float(r) for r in np.geomspace(args.kappa_min, args.kappa_max, args.levels))
+
+
+def _run_upper(args) -> Report:
+    """``--upper``: :func:`verification.remainder_bounds.compute_bracket` on the command-line setting."""
+    from dataclasses import replace
+
+    from verification.remainder_bounds import BracketConfig, compute_bracket
+    from verification.remainder_bounds.bracket import upper_bracket_configs
+
+    check_int(args.max_boxes, "max-boxes", minimum=1)
+    config = BracketConfig(
+        arch=args.arch,
+        graph=args.graph,
+        n_nodes=args.N,
+        d_in=args.d_in,
+        d_out=args.d_out,
+        hidden=tuple(args.hidden),
+        theta_bar=args.theta_bar,
+        ball=args.ball,
+        radii=_radii(args),
+        node_i=args.i,
+        node_z=args.z,
+        n_samples=args.samples,
+        n_starts=args.starts,
+        interval=not args.no_interval,
+        max_boxes=args.max_boxes,
+        seed=args.seed,
+    )
+    if args.quick:
+        quick = upper_bracket_configs(True)[0]
+        config = replace(
+            config,
+            n_samples=min(config.n_samples, quick.n_samples),
+            n_starts=min(config.n_starts, quick.n_starts),
+            ipopt_max_iter=quick.ipopt_max_iter,
+            max_boxes=min(config.max_boxes, quick.max_boxes),
+        )
+    result = compute_bracket(config)
     summary = result.summary() + f"\noverall verdict: {result.verdict.value}"
     return Report(summary, result.to_dict(), exit_status(result.verdict))
 

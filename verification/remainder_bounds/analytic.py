@@ -1,0 +1,403 @@
+"""Analytic (norm-product) upper bounds of sup‖∇²_{θ_z}φ_i‖ and sup‖∇_{θ_z}φ_i‖.
+
+For every node m and layer ℓ the recursion of Tables I/II (eqs.
+``deep-gnn-architecture``, ``deep-gat-architecture``, ``attention-coeff``) is run on
+*bounds* instead of values: ``v`` ≥ ‖features of φ_m^(ℓ)‖, and per pair of weight
+blocks (b, c) of θ_z (W^(0) … W^(k), a^(0) … a^(k−1)) ``j[b]`` ≥ ‖∂φ_m^(ℓ)/∂θ_{z,b}‖ and
+``h[b, c]`` ≥ ‖∂²φ_m^(ℓ)/∂θ_{z,b}∂θ_{z,c}‖, in the Frobenius norm or (``norm="spec"``)
+the operator norm of the (bi)linear map. The rules (eqs. ``rule-matmul``,
+``rule-sigma``, ``rule-sum``, ``rule-attention`` of ``docs/remainder-bounds.md``)
+are the product and chain rules with the triangle inequality, ‖W‖₂ ≤ ‖W‖_F ≤ t,
+|σ'| ≤ σ̄', |σ''| ≤ σ̄'', and for the softmax aggregate its covariance form:
+∂(Σ_n β_n φ_n) = Σ_n β_n ∂φ_n + Cov_β(φ, ∂c), whose norms are bounded with
+Var_β ≤ (range/2)² and E_β‖φ − φ̄‖² ≤ max_n ‖φ_n‖².
+
+The weight set enters through the block radii t_b ≥ ‖θ_{z,b}‖: for ``ball="layer"``
+every t_b = θ̄; for ``ball="node"`` (‖θ_z‖ ≤ θ̄, eq. ``proj``) the bound is maximised
+over the split Σ_b t_b² ≤ θ̄² by branch and bound on boxes of t (the bound is
+non-decreasing in every t_b, so a box's upper corner bounds it). Other nodes'
+blocks get t = θ̄. The input set is ‖κ‖ ≤ r (ensemble ball) or a box |κ| ≤ K.
+
+Everything is certified up to floating point, handled by the factor of
+:meth:`~verification.remainder_bounds.algebra.Numeric.safety`; NaN or overflow
+makes the result ``inconclusive``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lbgnn_sym.intervals import up
+from lbgnn_sym.networks import Network
+
+from .algebra import Numeric, Poly
+
+__all__ = [
+    "ActivationBounds",
+    "KNOWN_ACTIVATIONS",
+    "activation_bounds",
+    "NORMS",
+    "QUANTITIES",
+    "propagate",
+    "analytic_bounds",
+    "analytic_polynomial",
+    "split_cover",
+]
+
+NORMS = ("fro", "spec")
+#: the four bounded quantities: (Hessian or gradient, norm)
+QUANTITIES = ("hessian_fro", "hessian_spec", "gradient_fro", "gradient_spec")
+
+
+@dataclass(frozen=True)
+class ActivationBounds:
+    """Certified bounds of an activation on ℝ: |σ| ≤ sup, |σ'| ≤ d1, |σ''| ≤ d2, |σ(0)| ≤ at_zero."""
+
+    name: str
+    sup: float
+    d1: float
+    d2: float
+    at_zero: float
+
+    def __post_init__(self):
+        for key in ("sup", "d1", "d2", "at_zero"):
+            value = getattr(self, key)
+            if not (isinstance(value, float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{key}: expected a finite float >= 0, got {value!r}")
+
+
+#: activations whose derivative bounds are known in closed form: tanh' = 1 − tanh² ≤ 1,
+#: |tanh''| = 2|y|(1 − y²) ≤ 4/(3√3) at y = 1/√3 (rounded up)
+KNOWN_ACTIVATIONS = {
+    "tanh": ActivationBounds("tanh", 1.0, 1.0, float(up(up(4.0 / (3.0 * math.sqrt(3.0))))), 0.0),
+}
+
+
+def activation_bounds(net: Network, given: ActivationBounds | None = None) -> ActivationBounds | None:
+    """The bounds of ``net.activation`` (``given`` if passed, else by name from KNOWN_ACTIVATIONS; None if unknown)."""
+    if given is not None:
+        if not isinstance(given, ActivationBounds):
+            raise ValueError(f"activation: expected ActivationBounds, got {type(given).__name__}")
+        return given
+    return KNOWN_ACTIVATIONS.get(net.activation.name)
+
+
+@dataclass
+class _Tri:
+    """Bounds of one vector-valued node quantity: feature norm v, constant part, Jacobian and Hessian blocks."""
+
+    v: np.ndarray
+    ones: float
+    j: np.ndarray
+    h: np.ndarray
+
+
+def _outer(A: Numeric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return A.mul(a[:, None], b[None, :])
+
+
+def _matmul(A: Numeric, y: _Tri, t, d: int, norm: str, block: int | None) -> _Tri:
+    """x = Wᵀ ȳ with ‖W‖_F ≤ t, d outputs (eq. ``rule-matmul``); ``block`` is W's index in θ_z if W ∈ θ_z."""
+    yn = A.hyp([y.v, A.const(y.ones)])
+    j, h = A.scale(y.j, t), A.scale(y.h, t)
+    if block is not None:
+        c = math.sqrt(d) if norm == "fro" else 1.0
+        j, h = j.copy(), h.copy()
+        j[block] = A.add(j[block], A.scale(yn, c))
+        cross = A.scale(y.j, c)
+        h[block] = A.add(h[block], cross)
+        h[:, block] = A.add(h[:, block], cross)
+    return _Tri(A.scale(yn, t), 0.0, j, h)
+
+
+def _sigma(A: Numeric, x: _Tri, d: int, act: ActivationBounds) -> _Tri:
+    """y = σ(x) element-wise, d outputs (eq. ``rule-sigma``)."""
+    v = A.cap(A.add(A.scale(x.v, act.d1), A.const(math.sqrt(d) * act.at_zero)), math.sqrt(d) * act.sup)
+    h = A.add(A.scale(x.h, act.d1), A.scale(_outer(A, x.j, x.j), act.d2))
+    return _Tri(v, 1.0, A.scale(x.j, act.d1), h)
+
+
+def _stack(A: Numeric, a: _Tri, b: _Tri) -> _Tri:
+    return _Tri(A.hyp([a.v, b.v]), math.hypot(a.ones, b.ones), A.hyp([a.j, b.j]), A.hyp([a.h, b.h]))
+
+
+def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
+    """z_m = Σ_n β_{m,n} φ̄_n (eq. ``rule-attention``), the logits c_{m,n} = a_mᵀ[W_mᵀφ̄_m; W_mᵀφ̄_n]."""
+    members = net._members[m]
+    own = m == ctx["z"]
+    wb, ab = layer, net.depth + 1 + layer
+    tw = ctx["tz"][wb] if own else ctx["theta_bar"]
+    ta = ctx["tz"][ab] if own else ctx["theta_bar"]
+    d = net.hidden[layer]
+    g = {n: _matmul(A, prev[n], tw, d, ctx["norm"], wb if own else None) for n in members}
+    logits = [_matmul(A, _stack(A, g[m], g[n]), ta, 1, ctx["norm"], ab if own else None) for n in members]
+    agg = A.hyp if ctx["norm"] == "fro" else A.max
+    jc, hc = agg([c.j for c in logits]), agg([c.h for c in logits])
+    mx_v = A.max([prev[n].v for n in members])
+    mx_j, mx_h = A.max([prev[n].j for n in members]), A.max([prev[n].h for n in members])
+    r1 = mx_v
+    r3 = ctx["diam0"][m] if layer == 0 else A.scale(mx_v, 2.0)
+    j = A.add(mx_j, A.mul(r1, jc))
+    h = A.add(mx_h, A.add(_outer(A, mx_j, jc), _outer(A, jc, mx_j)))
+    h = A.add(h, A.add(A.mul(r1, hc), A.mul(r3, _outer(A, jc, jc))))
+    return _Tri(mx_v, 1.0, j, h)
+
+
+def _aggregate(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
+    """z_m^(ℓ): the sum over N̄_m (GNN, eq. ``rule-sum``), the attention aggregate (GAT), φ̄_m itself (DNN)."""
+    if net.uses_attention:
+        return _attention(A, net, prev, m, layer, ctx)
+    members = net._members[m] if net.uses_message_passing else (m,)
+    v, j, h = prev[members[0]].v, prev[members[0]].j, prev[members[0]].h
+    for n in members[1:]:
+        v, j, h = A.add(v, prev[n].v), A.add(j, prev[n].j), A.add(h, prev[n].h)
+    if layer == 0:
+        v = ctx["agg0"][m]
+    return _Tri(v, float(len(members)) * prev[members[0]].ones, j, h)
+
+
+def propagate(A: Numeric, net: Network, i: int, z: int, norm: str, act: ActivationBounds, tz, theta_bar, inputs):
+    """Bounds of (‖∇²_{θ_z}φ_i‖, ‖∇_{θ_z}φ_i‖) in ``norm`` for block radii ``tz`` (nb, ...) of θ_z.
+
+    ``inputs`` = (v0, agg0, diam0) from :func:`_ball_inputs` / :func:`_box_inputs`. Shapes
+    broadcast between the cells of ``tz`` and the radii in ``inputs``; with :class:`Poly`
+    the results are polynomial coefficient arrays.
+    """
+    v0, agg0, diam0 = inputs
+    nb = len(net.blocks)
+    shape = np.broadcast_shapes(np.shape(tz[0]), *(np.shape(v)[: np.ndim(v) - A.poly] for v in v0))
+    ctx = {"z": z, "tz": tz, "theta_bar": theta_bar, "norm": norm, "agg0": agg0, "diam0": diam0}
+    prev = [_Tri(v0[n], 1.0, A.zeros((nb, *shape)), A.zeros((nb, nb, *shape))) for n in range(net.n_nodes)]
+    for layer in range(net.depth):
+        d = net.hidden[layer]
+        cur = []
+        for m in range(net.n_nodes):
+            zagg = _aggregate(A, net, prev, m, layer, ctx)
+            t = tz[layer] if m == z else theta_bar
+            cur.append(_sigma(A, _matmul(A, zagg, t, d, norm, layer if m == z else None), d, act))
+        prev = cur
+    k = net.depth
+    out = _matmul(A, prev[i], tz[k] if i == z else theta_bar, net.d_out, norm, k if i == z else None)
+    if norm == "fro":
+        hess = A.hyp(out.h.reshape((nb * nb, *out.h.shape[2:])))
+    else:
+        hess = A.block_norm(out.h)
+    grad = A.hyp(out.j)
+    return hess * A.safety(), grad * A.safety()
+
+
+def _ball_inputs(A: Numeric, net: Network, r) -> tuple:
+    """Per-node bounds for ‖κ‖ ≤ r: ‖κ_n‖ ≤ r, ‖Σ_{n∈N̄_m} κ_n‖ ≤ √|N̄_m| r, ‖κ_n − κ_n'‖ ≤ √2 r."""
+    sizes = [len(net._members[m]) if net.uses_message_passing else 1 for m in range(net.n_nodes)]
+    v0 = [r] * net.n_nodes
+    agg0 = [A.scale(r, math.sqrt(s)) for s in sizes]
+    diam0 = [A.scale(r, math.sqrt(2.0) if s > 1 else 0.0) for s in sizes]
+    return v0, agg0, diam0
+
+
+def _box_inputs(A: Numeric, net: Network, box: np.ndarray) -> tuple:
+    """Per-node bounds for |κ_{a,n}| ≤ K_{a,n}: ‖K_n‖, ‖Σ_{n∈N̄_m} K_n‖, max_{n≠n'} ‖K_n + K_n'‖."""
+    v0 = [A.const(np.linalg.norm(box[:, n])) for n in range(net.n_nodes)]
+    agg0, diam0 = [], []
+    for m in range(net.n_nodes):
+        members = net._members[m] if net.uses_message_passing else (m,)
+        agg0.append(A.const(np.linalg.norm(box[:, list(members)].sum(axis=1))))
+        pairs = [np.linalg.norm(box[:, a] + box[:, b]) for a in members for b in members if a != b]
+        diam0.append(A.const(max(pairs, default=0.0)))
+    return v0, agg0, diam0
+
+
+# --------------------------------------------------------------------------- the split of θ̄ between blocks
+def _upper_corners(lo: np.ndarray, hi: np.ndarray, theta_bar: float) -> np.ndarray:
+    """Largest t_b in each box [lo, hi] (rows) that the ball Σ t² ≤ θ̄² allows, rounded up."""
+    sq = lo * lo
+    rest = np.sum(sq, axis=1, keepdims=True) - sq
+    room = np.sqrt(np.maximum(theta_bar * theta_bar - rest * (1 - 1e-12), 0.0)) * (1 + 1e-12)
+    return np.minimum(hi, up(room))
+
+
+def split_cover(evaluate, nb: int, theta_bar: float, tol: float = 0.01, max_cells: int = 8192, max_rounds: int = 400):
+    """Branch and bound over the block radii t ∈ [0, θ̄]^nb with Σ t² ≤ θ̄² (``ball="node"``).
+
+    ``evaluate(t)`` maps radii ``(nb, n_cells, 1)`` to bounds ``(n_cells, n_r)`` and is
+    non-decreasing in every t_b. Boxes whose upper-corner value exceeds the best
+    lower-corner value (a feasible t) by more than ``tol`` are bisected along their
+    widest side, until none is or the budget is spent.
+
+    Returns
+    -------
+    upper : array (n_r,)
+        max over the cover of the upper-corner values: ≥ evaluate(t) for every feasible t.
+    lower : array (n_r,)
+        best lower-corner value (attained by the bound function at a feasible t).
+    corners : array (n_cells, nb)
+        upper corners of the final cover.
+    """
+    lo, hi = np.zeros((1, nb)), np.full((1, nb), float(theta_bar))
+    upper = evaluate(_upper_corners(lo, hi, theta_bar).T[..., None])
+    lower = evaluate(lo.T[..., None])
+    for _ in range(max_rounds):
+        best = np.max(lower, axis=0)
+        need = np.any(upper > best * (1 + tol), axis=1)
+        if not np.any(need) or len(lo) + int(need.sum()) > max_cells:
+            break
+        rows = np.flatnonzero(need)
+        dim = np.argmax(hi[rows] - lo[rows], axis=1)
+        mid = 0.5 * (lo[rows, dim] + hi[rows, dim])
+        lo_a, hi_a, lo_b, hi_b = lo[rows].copy(), hi[rows].copy(), lo[rows].copy(), hi[rows].copy()
+        hi_a[np.arange(rows.size), dim], lo_b[np.arange(rows.size), dim] = mid, mid
+        kid_lo, kid_hi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
+        keep = np.sum(kid_lo * kid_lo, axis=1) <= theta_bar * theta_bar * (1 + 1e-12)
+        kid_lo, kid_hi = kid_lo[keep], kid_hi[keep]
+        kid_up = evaluate(_upper_corners(kid_lo, kid_hi, theta_bar).T[..., None])
+        kid_low = evaluate(kid_lo.T[..., None])
+        lo, hi = np.concatenate([lo[~need], kid_lo]), np.concatenate([hi[~need], kid_hi])
+        upper, lower = np.concatenate([upper[~need], kid_up]), np.concatenate([lower[~need], kid_low])
+    return np.max(upper, axis=0), np.max(lower, axis=0), _upper_corners(lo, hi, theta_bar)
+
+
+def _weight_radii(net: Network, theta_bar: float, ball: str) -> np.ndarray:
+    return np.full((len(net.blocks), 1, 1), float(theta_bar))
+
+
+def analytic_bounds(
+    net: Network,
+    i: int,
+    z: int,
+    theta_bar: float,
+    ball: str,
+    radii=None,
+    kappa_box: np.ndarray | None = None,
+    activation: ActivationBounds | None = None,
+    tol: float = 0.01,
+    max_cells: int = 8192,
+) -> dict:
+    """Certified upper bounds of the four QUANTITIES over the weight set and the input set.
+
+    Parameters
+    ----------
+    net : Network
+    i, z : int
+        Output node and perturbed node (∇_{θ_z}φ_i).
+    theta_bar : float
+        θ̄ of the projection set (eq. ``proj``).
+    ball : "node" | "layer"
+        ‖θ_j‖ ≤ θ̄ for every node j, or ‖W_j^(ℓ)‖_F, ‖a_j^(ℓ)‖ ≤ θ̄ per block.
+    radii : array (n_r,), optional
+        Input radii r (‖κ‖_F ≤ r, the ``d_in x N`` ensemble input); or
+    kappa_box : array (d_in, N), optional
+        Per-component bounds |κ_{a,n}| ≤ K_{a,n} (then ``radii`` is ignored; one region).
+    activation : ActivationBounds, optional
+        Overrides the registry (for an activation the toolkit does not know).
+    tol, max_cells : float, int
+        Relative gap at which the split branch and bound stops, and its budget of boxes (``ball="node"``).
+
+    Returns
+    -------
+    dict
+        ``status`` ("upper_bound" or "inconclusive"), ``reason``, per quantity an
+        array over the regions, ``split_lower`` (the bound function's best value at a
+        feasible split: how much the split search left open), ``method`` = "analytic".
+    """
+    act = activation_bounds(net, activation)
+    n_reg = 1 if kappa_box is not None else len(np.atleast_1d(radii))
+    if act is None:
+        return _inconclusive(
+            f"no derivative bounds known for activation {net.activation.name!r} "
+            "(pass ActivationBounds with certified sup|σ|, sup|σ'|, sup|σ''|)",
+            n_reg,
+        )
+    out: dict = {"method": "analytic", "status": "upper_bound", "reason": "", "activation": act}
+    A = Numeric()
+    inputs = (
+        _box_inputs(A, net, np.abs(kappa_box))
+        if kappa_box is not None
+        else _ball_inputs(A, net, np.asarray(radii, float))
+    )
+    for norm in NORMS:
+
+        def evaluate(tz, which, norm=norm):
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive below
+                return propagate(A, net, i, z, norm, act, tz, theta_bar, inputs)[which].reshape(tz.shape[1], -1)
+
+        for which, name in ((0, "hessian"), (1, "gradient")):
+            if ball == "layer":
+                vals = evaluate(_weight_radii(net, theta_bar, ball), which)[0]
+                lower = vals
+            else:
+                vals, lower, _ = split_cover(
+                    lambda t, w=which: evaluate(t, w), len(net.blocks), theta_bar, tol, max_cells
+                )
+            out[f"{name}_{norm}"] = vals
+            out[f"{name}_{norm}_split_lower"] = lower
+    if not all(np.all(np.isfinite(out[q])) for q in QUANTITIES):
+        return _inconclusive("NaN or overflow in the analytic bound", n_reg)
+    return out
+
+
+def _inconclusive(reason: str, n: int) -> dict:
+    nan = np.full(n, np.nan)
+    return {"method": "analytic", "status": "inconclusive", "reason": reason, **{q: nan for q in QUANTITIES}}
+
+
+def analytic_polynomial(
+    net: Network,
+    i: int,
+    z: int,
+    theta_bar: float,
+    ball: str,
+    quantity: str = "hessian_fro",
+    activation: ActivationBounds | None = None,
+    grid: int = 6,
+) -> dict:
+    """ρ(r) = Σ_j c_j r^j ≥ the analytic bound of ``quantity`` for every r ≥ 0 (‖κ‖ ≤ r).
+
+    The recursion runs in the :class:`~verification.remainder_bounds.algebra.Poly`
+    arithmetic; for ``ball="node"`` the coefficients are maxima over the upper
+    corners of a uniform cover of the split set ({t ≥ 0, ‖t‖ ≤ θ̄} in ``grid``
+    steps per block), each coefficient being non-decreasing in every t_b.
+
+    Returns
+    -------
+    dict
+        ``coefficients`` (c_0 … c_D, trailing zeros removed), ``degree`` D,
+        ``status`` and ``reason``.
+    """
+    act = activation_bounds(net, activation)
+    if quantity not in QUANTITIES:
+        raise ValueError(f"quantity: expected one of {QUANTITIES}, got {quantity!r}")
+    if act is None:
+        return {
+            "status": "inconclusive",
+            "reason": f"no derivative bounds for {net.activation.name!r}",
+            "coefficients": [],
+            "degree": None,
+        }
+    A = Poly()
+    nb = len(net.blocks)
+    if ball == "layer":
+        tz = np.full((nb, 1), float(theta_bar))
+    else:
+        steps = np.arange(grid) * (theta_bar / grid)
+        lo = np.stack(np.meshgrid(*[steps] * nb, indexing="ij"), axis=-1).reshape(-1, nb)
+        lo = lo[np.sum(lo * lo, axis=1) <= theta_bar * theta_bar * (1 + 1e-12)]
+        tz = _upper_corners(lo, np.minimum(lo + theta_bar / grid, theta_bar), theta_bar).T
+    which = 0 if quantity.startswith("hessian") else 1
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive below
+        coef = propagate(A, net, i, z, quantity.split("_")[1], act, tz, theta_bar, _ball_inputs(A, net, A.monomial(1)))[
+            which
+        ]
+    coef = np.max(coef.reshape(-1, coef.shape[-1]), axis=0)
+    if not np.all(np.isfinite(coef)):
+        return {
+            "status": "inconclusive",
+            "reason": "NaN or overflow in the polynomial bound",
+            "coefficients": [],
+            "degree": None,
+        }
+    nz = np.flatnonzero(coef > 0)
+    deg = int(nz[-1]) if nz.size else 0
+    return {"status": "upper_bound", "reason": "", "coefficients": coef[: deg + 1].tolist(), "degree": deg}

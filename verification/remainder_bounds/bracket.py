@@ -1,0 +1,425 @@
+"""The bracket [attained value, certified upper bound] of sup‖∇²_{θ_z}φ_i‖ per input radius, and ρ(r).
+
+For each r (‖κ‖ ≤ r, the ``d_in x N`` ensemble input; weights in the projection set
+𝕗 of eq. ``proj``, per node or per block):
+
+* the attained value: :func:`verification.remainder.maximise_norms` (random draws,
+  continuation from the previous radius, the GAT attention family, IPOPT for small
+  p) — a value at a feasible maximiser, so a LOWER bound of the supremum;
+* the certified upper bounds of :mod:`~verification.remainder_bounds.analytic` and
+  :mod:`~verification.remainder_bounds.interval`, each labelled ``upper_bound`` with
+  its method; the smaller sound one is reported;
+* the ratio upper / lower (how much the bracket leaves open);
+* ρ(r) = Σ_j c_j r^j, an explicit polynomial ≥ the analytic bound for every r ≥ 0
+  (eq. ``poly-rules``), with its degree against the lemma's (2 for the GNN,
+  Lemma ``lagrange-remainder-gnn``; 2k for the GAT, Lemma ``lagrange-remainder-gat``).
+
+ρ bounds ‖T_{y,z}‖ ≤ ½ ρ(‖κ‖)‖θ̃_z‖² (eq. ``lagrange-bound-here`` with the mean-value
+form), the quantity of the condition λ3 > λ4 + ρ(·) of Theorem ``stability-result``
+on the domain of eq. ``compact-domain``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from lbgnn_sym._validation import check_index, check_int, check_positive
+from lbgnn_sym.graph import graph_from_spec
+from lbgnn_sym.networks import Network, make_network
+from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
+
+from .analytic import QUANTITIES, analytic_bounds, analytic_polynomial
+from .interval import IntervalSettings, interval_bounds
+
+__all__ = [
+    "BracketConfig",
+    "BracketResult",
+    "compute_bracket",
+    "lower_values",
+    "upper_bracket_configs",
+    "upper_bracket_checks",
+    "upper_bracket_section",
+]
+
+ARCHS = ("gnn", "gat", "dnn")
+
+
+@dataclass(frozen=True)
+class BracketConfig:
+    """Settings of :func:`compute_bracket` (frozen; validated on construction).
+
+    arch : "gnn" | "gat" | "dnn"; graph, n_nodes, d_in, d_out, hidden : the network.
+    theta_bar : θ̄; ball : "node" (‖θ_j‖ ≤ θ̄) or "layer" (per block).
+    radii : the input radii r (‖κ‖ ≤ r).
+    node_i, node_z : output and perturbed node (default z = i).
+    n_samples, n_starts, ipopt_max_iter : budget of the attained values (per radius).
+    interval : run the interval method; max_boxes its budget per radius.
+    split_tol : relative gap of the analytic split search.
+    seed : every random draw derives from it.
+    """
+
+    arch: str = "gnn"
+    graph: str = "complete"
+    n_nodes: int = 3
+    d_in: int = 2
+    d_out: int = 1
+    hidden: tuple[int, ...] = (3, 3)
+    theta_bar: float = 5.0
+    ball: str = "node"
+    radii: tuple[float, ...] = (0.1, 1.0, 10.0, 100.0)
+    node_i: int = 0
+    node_z: int | None = None
+    n_samples: int = 24
+    n_starts: int = 3
+    ipopt_max_iter: int = 150
+    interval: bool = True
+    max_boxes: int = 2000
+    split_tol: float = 0.01
+    seed: int = 0
+
+    def __post_init__(self):
+        if not isinstance(self.arch, str) or self.arch.lower() not in ARCHS:
+            raise ValueError(f"arch: expected one of {ARCHS}, got {self.arch!r}")
+        object.__setattr__(self, "arch", self.arch.lower())
+        for name in ("n_nodes", "d_in", "d_out"):
+            check_int(getattr(self, name), name, minimum=1)
+        try:
+            hidden = tuple(check_int(h, "hidden", minimum=1) for h in self.hidden)
+        except TypeError as exc:
+            raise ValueError(f"hidden: expected a sequence of positive widths, got {self.hidden!r}") from exc
+        object.__setattr__(self, "hidden", hidden)
+        check_positive(self.theta_bar, "theta_bar", maximum=1e150)
+        if self.ball not in ("node", "layer"):
+            raise ValueError(f"ball: expected 'node' or 'layer', got {self.ball!r}")
+        try:
+            radii = tuple(check_positive(r, "radii", maximum=1e150) for r in self.radii)
+        except TypeError as exc:
+            raise ValueError(f"radii: expected a sequence of positive numbers, got {self.radii!r}") from exc
+        if not radii or list(radii) != sorted(set(radii)):
+            raise ValueError(f"radii: expected increasing distinct radii, got {self.radii!r}")
+        object.__setattr__(self, "radii", radii)
+        check_index(self.node_i, "node_i", self.n_nodes)
+        if self.node_z is not None:
+            check_index(self.node_z, "node_z", self.n_nodes)
+        check_int(self.n_samples, "n_samples", minimum=1)
+        check_int(self.n_starts, "n_starts", minimum=0)
+        check_int(self.ipopt_max_iter, "ipopt_max_iter", minimum=1)
+        check_int(self.max_boxes, "max_boxes", minimum=1)
+        check_positive(self.split_tol, "split_tol", maximum=1.0)
+        check_int(self.seed, "seed", minimum=0)
+        self._check_memory()
+
+    def _check_memory(self) -> None:
+        """Refuse, before any work, a network whose Hessian or graph would not fit in memory."""
+        from lbgnn_sym._validation import check_memory, format_bytes
+        from verification.remainder import remainder_memory
+
+        est = remainder_memory(self)
+        check_memory(
+            est["total"],
+            est["dominant"],
+            f"the upper bracket of a {self.arch.upper()} on N = {self.n_nodes} nodes with p = {est['p']} weights "
+            f"per node (Hessian ∇²_θzφ_i: {format_bytes(est['hessian'])})",
+            hint="use a smaller N or narrower --hidden/--d-in",
+        )
+
+    @property
+    def z(self) -> int:
+        return self.node_i if self.node_z is None else self.node_z
+
+    def network(self) -> Network:
+        A = graph_from_spec(self.graph, self.n_nodes)
+        if A.shape[0] != self.n_nodes:
+            raise ValueError(f"graph: has {A.shape[0]} nodes, expected n_nodes = {self.n_nodes}")
+        return make_network(self.arch, A, self.d_in, self.d_out, self.hidden)
+
+    def claimed_degree(self) -> int | None:
+        """The lemma's degree of ρ: 2 (GNN), 2k (GAT); None for the DNN (no lemma)."""
+        if self.arch == "dnn":
+            return None
+        return 2 if self.arch == "gnn" else 2 * len(self.hidden)
+
+
+def _spectral_at(net: Network, i: int, z: int, kappa: np.ndarray, theta: np.ndarray) -> tuple[float, float]:
+    """(max_o ‖∇²_{θ_z}φ_{i,o}‖₂, ‖∇_{θ_z}φ_i‖₂) at one point: attained values of the operator norms."""
+    H = net.hessian(kappa, theta, i, z)
+    J = net.jacobian(kappa, theta, i, z)
+    return float(max(np.linalg.norm(H[o], 2) for o in range(net.d_out))), float(np.linalg.norm(J, 2))
+
+
+def lower_values(net: Network, config: BracketConfig) -> list[dict]:
+    """Attained values of the four QUANTITIES at every radius, with their maximisers.
+
+    :func:`verification.remainder.maximise_norms` on ‖κ‖ = r (the sphere lies in the
+    ball), warm-started from the previous radius's maximisers (``rescale_point``) and
+    the GAT attention family; the spectral values are those at the Frobenius maximisers.
+    Each value is attained at a feasible point: a lower bound of the supremum.
+    """
+    from verification.remainder import (
+        NormEvaluator,
+        attention_family_point,
+        ipopt_solvers,
+        maximise_norms,
+        rescale_point,
+    )
+
+    i, z = config.node_i, config.z
+    evaluator = NormEvaluator(net, i, z)
+    solvers = (
+        ipopt_solvers(net, evaluator, config.ball, config.ipopt_max_iter)
+        if (evaluator.symbolic and config.n_starts > 0)
+        else None
+    )
+    rows: list[dict] = []
+    for li, r in enumerate(config.radii):
+        extra = []
+        if rows:
+            prev = rows[-1]
+            for kind in ("hessian", "gradient"):
+                arg = prev["argmax"][kind]
+                if arg is not None:
+                    extra.append(rescale_point(net, arg["kappa"], arg["theta"], r / prev["r"]))
+        fam = attention_family_point(net, r, config.theta_bar, config.ball)
+        if fam is not None:
+            extra.append(fam)
+        rng = np.random.default_rng([config.seed, 7, li])
+        res = maximise_norms(net, evaluator, r, config, rng, solvers, extra)
+        row: dict = {"r": r, "argmax": {}, "method": {}}
+        for kind in ("hessian", "gradient"):
+            row[f"{kind}_fro"] = res[kind]["sup_lower_estimate"]
+            row["argmax"][kind] = res[kind].get("argmax")
+            row["method"][kind] = res[kind]["method"]
+        for kind, idx in (("hessian", 0), ("gradient", 1)):
+            arg = row["argmax"][kind]
+            row[f"{kind}_spec"] = _spectral_at(net, i, z, arg["kappa"], arg["theta"])[idx] if arg else float("nan")
+        rows.append(row)
+    return rows
+
+
+@dataclass
+class BracketResult:
+    """Outcome of :func:`compute_bracket`: per radius the attained and certified values, ρ, checks."""
+
+    config: BracketConfig
+    rows: list[dict]
+    methods: dict
+    polynomial: dict
+    checks: list[Check]
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def verdict(self) -> Verdict:
+        return combine(self.checks)
+
+    def to_dict(self) -> dict:
+        rows = []
+        for row in self.rows:
+            out = {k: v for k, v in row.items() if k != "argmax"}
+            out["argmax"] = {
+                k: ({"kappa": a["kappa"], "theta": a["theta"]} if a is not None else None)
+                for k, a in row["argmax"].items()
+            }
+            rows.append(out)
+        return jsonable(
+            {
+                "config": asdict(self.config),
+                "verdict": self.verdict,
+                "rows": rows,
+                "methods": {m: {k: v for k, v in d.items() if k != "activation"} for m, d in self.methods.items()},
+                "polynomial": self.polynomial,
+                "checks": [c.to_dict() for c in self.checks],
+                "timings_s": self.timings,
+            }
+        )
+
+    def summary(self) -> str:
+        c = self.config
+        lines = [
+            f"Upper bracket of sup‖∇²_θz φ_i‖ ({c.arch.upper()} N={c.n_nodes} {c.graph}, d_in={c.d_in}, "
+            f"hidden={c.hidden}, d_out={c.d_out}, θ̄={c.theta_bar:g} ({c.ball} ball), ‖κ‖ ≤ r, i={c.node_i}, z={c.z})",
+            f"{'r':>9} {'attained ≤':>12} {'sup‖∇²φ‖_F':^5} {'≤ upper':>12} {'method':>9} {'ratio':>9} "
+            f"{'ρ(r)':>11} | {'‖∇²φ‖₂: att.':>13} {'upper':>11} | {'‖∇φ‖_F: att.':>13} {'upper':>11}",
+        ]
+        for row in self.rows:
+            lines.append(
+                f"{row['r']:>9.4g} {row['lower']['hessian_fro']:>12.5g} {'':5} {row['upper']['hessian_fro']:>12.5g} "
+                f"{row['upper_method']['hessian_fro']:>9} {row['ratio']['hessian_fro']:>9.3g} {row['rho']:>11.5g} | "
+                f"{row['lower']['hessian_spec']:>13.5g} {row['upper']['hessian_spec']:>11.5g} | "
+                f"{row['lower']['gradient_fro']:>13.5g} {row['upper']['gradient_fro']:>11.5g}"
+            )
+        poly = self.polynomial
+        if poly.get("coefficients"):
+            terms = " + ".join(f"{cf:.4g}·r^{j}" for j, cf in enumerate(poly["coefficients"]))
+            lines.append(f"certified ρ(r) = {terms} (degree {poly['degree']}; lemma: {poly['claimed_degree']})")
+        for m, d in self.methods.items():
+            if d["status"] != "upper_bound":
+                lines.append(f"  {m}: {d['status']} ({d['reason']})")
+        lines.append("(attained values are lower bounds of the suprema; upper bounds are certified)")
+        for chk in self.checks:
+            lines.append(f"  [{chk.verdict.value:>12}] {chk.name}: {chk.reason}")
+        return "\n".join(lines)
+
+
+def _best(methods: dict, quantity: str, k: int) -> tuple[float, str]:
+    """The smallest sound upper bound of ``quantity`` at region k and its method (NaN if none)."""
+    best, name = float("nan"), "none"
+    for m, d in methods.items():
+        if d["status"] == "upper_bound":
+            v = float(d[quantity][k])
+            if np.isfinite(v) and not (v >= best):
+                best, name = v, m
+    return best, name
+
+
+def compute_bracket(config: BracketConfig = BracketConfig(), *, lower: bool = True) -> BracketResult:
+    """Attained values, certified upper bounds, their ratio and ρ(r) at every radius of ``config``.
+
+    ``lower=False`` skips the attained values (the bounds alone; the soundness check is then inconclusive).
+    """
+    if not isinstance(config, BracketConfig):
+        raise ValueError(f"config: expected a BracketConfig, got {type(config).__name__}")
+    net = config.network()
+    i, z, timings = config.node_i, config.z, {}
+    t0 = time.perf_counter()
+    methods = {
+        "analytic": analytic_bounds(net, i, z, config.theta_bar, config.ball, config.radii, tol=config.split_tol)
+    }
+    timings["analytic"] = time.perf_counter() - t0
+    if config.interval:
+        t0 = time.perf_counter()
+        settings = IntervalSettings(max_boxes=config.max_boxes)
+        methods["interval"] = interval_bounds(net, i, z, config.theta_bar, config.ball, config.radii, settings=settings)
+        timings["interval"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    poly = analytic_polynomial(net, i, z, config.theta_bar, config.ball, "hessian_fro")
+    poly["claimed_degree"] = config.claimed_degree()
+    timings["polynomial"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lows = lower_values(net, config) if lower else [None] * len(config.radii)
+    timings["lower"] = time.perf_counter() - t0
+    rows = [_row(config, methods, poly, lows[k], k) for k in range(len(config.radii))]
+    checks = [_soundness_check(config, rows, lower), _degree_check(config, poly)]
+    return BracketResult(config, rows, methods, poly, checks, timings)
+
+
+def _row(config: BracketConfig, methods: dict, poly: dict, low: dict | None, k: int) -> dict:
+    r = config.radii[k]
+    row: dict = {"r": r, "lower": {}, "upper": {}, "upper_method": {}, "ratio": {}}
+    for q in QUANTITIES:
+        row["upper"][q], row["upper_method"][q] = _best(methods, q, k)
+        row["lower"][q] = float(low[q]) if low is not None else float("nan")
+        row["ratio"][q] = row["upper"][q] / row["lower"][q] if row["lower"][q] > 0 else float("nan")
+    cf = poly.get("coefficients") or []
+    row["rho"] = float(sum(c * r**j for j, c in enumerate(cf))) * (1 + 1e-12) if cf else float("nan")
+    if np.isfinite(row["rho"]) and not (row["rho"] >= row["upper"]["hessian_fro"]):
+        row["upper"]["hessian_fro"], row["upper_method"]["hessian_fro"] = row["rho"], "ρ(r)"
+        row["ratio"]["hessian_fro"] = (
+            row["rho"] / row["lower"]["hessian_fro"] if row["lower"]["hessian_fro"] > 0 else float("nan")
+        )
+    row["argmax"] = low["argmax"] if low is not None else {"hessian": None, "gradient": None}
+    row["lower_method"] = low["method"] if low is not None else {}
+    return row
+
+
+def _soundness_check(config: BracketConfig, rows: list[dict], lower: bool) -> Check:
+    """``remainder-upper-bound``: every certified bound is ≥ the value attained at a feasible point."""
+    name = f"remainder-upper-bound ({config.arch}): certified ≥ attained"
+    ev = {
+        "radii": [r["r"] for r in rows],
+        "upper": [r["upper"] for r in rows],
+        "upper_method": [r["upper_method"] for r in rows],
+        "lower": [r["lower"] for r in rows],
+        "ratio": [r["ratio"] for r in rows],
+        "rho": [r["rho"] for r in rows],
+    }
+    uppers = [r["upper"][q] for r in rows for q in QUANTITIES]
+    if not all(np.isfinite(uppers)):
+        return Check(
+            name, Verdict.INCONCLUSIVE, ev, reason="no sound finite upper bound for some radius (NaN/overflow)"
+        )
+    if not lower:
+        return Check(name, Verdict.INCONCLUSIVE, ev, reason="attained values not computed; nothing to compare")
+    bad = [
+        (r, q)
+        for r in rows
+        for q in QUANTITIES
+        if np.isfinite(r["lower"][q]) and r["lower"][q] > r["upper"][q] * (1 + 1e-9)
+    ]
+    bad += [(r, "rho") for r in rows if np.isfinite(r["rho"]) and r["lower"]["hessian_fro"] > r["rho"] * (1 + 1e-9)]
+    if bad:
+        r, q = bad[0]
+        arg = r["argmax"]["hessian" if q in ("hessian_fro", "hessian_spec", "rho") else "gradient"]
+        return Check(
+            name,
+            Verdict.VIOLATED,
+            ev,
+            reason=f"attained {q} exceeds its certified upper bound at r = {r['r']:g}: the bound is wrong",
+            counterexample={"r": r["r"], "quantity": q, "lower": r["lower"], "upper": r["upper"], "argmax": arg},
+        )
+    worst = max(r["ratio"]["hessian_fro"] for r in rows)
+    return Check(
+        name,
+        Verdict.HOLDS,
+        ev,
+        reason=(
+            f"attained ≤ certified for all 4 norms at {len(rows)} radii; sup‖∇²φ‖_F bracket ratio up to {worst:.3g} "
+            "(the true supremum lies in the bracket)"
+        ),
+    )
+
+
+def _degree_check(config: BracketConfig, poly: dict) -> Check:
+    """The certified ρ's degree against the lemma's: ``holds`` certifies the lemma's degree for this network."""
+    name = f"remainder-upper-bound ({config.arch}): degree of the certified ρ"
+    claimed = poly.get("claimed_degree")
+    ev = {k: poly.get(k) for k in ("coefficients", "degree", "claimed_degree", "status", "reason")}
+    if poly.get("status") != "upper_bound":
+        return Check(name, Verdict.INCONCLUSIVE, ev, reason=f"no polynomial bound: {poly.get('reason')}")
+    if claimed is None:
+        return Check(name, Verdict.HOLDS, ev, reason=f"certified ρ of degree {poly['degree']} (no lemma for the DNN)")
+    if poly["degree"] <= claimed:
+        return Check(
+            name,
+            Verdict.HOLDS,
+            ev,
+            reason=(
+                f"sup‖∇²φ‖_F ≤ ρ(‖κ‖) with ρ of degree {poly['degree']} ≤ claimed {claimed}, "
+                "certified for every ‖κ‖ ≥ 0 on this network and weight set"
+            ),
+        )
+    return Check(
+        name,
+        Verdict.INCONCLUSIVE,
+        ev,
+        reason=(
+            f"the certified ρ has degree {poly['degree']} > claimed {claimed}: an upper bound of higher degree neither "
+            "proves nor refutes the claim (the attained-degree check of lbgnn remainder decides refutations)"
+        ),
+    )
+
+
+# --------------------------------------------------------------------------- audit
+def upper_bracket_configs(quick: bool) -> list[BracketConfig]:
+    """The audit's settings: GNN k=2, GAT k=2, GAT k=1 on the complete graph (N=3, d_in=2, width 3, θ̄=5)."""
+    base = BracketConfig(radii=(0.1, 1.0, 10.0, 100.0))
+    if quick:
+        base = replace(base, radii=(1.0, 10.0, 100.0), n_samples=8, n_starts=1, ipopt_max_iter=60, max_boxes=400)
+    return [replace(base, arch="gnn"), replace(base, arch="gat"), replace(base, arch="gat", hidden=(3,))]
+
+
+def upper_bracket_section(quick: bool = False) -> tuple[list[Check], str]:
+    """The checks and the printed text of the audit's upper-bracket section (see :func:`upper_bracket_configs`)."""
+    checks, parts = [], []
+    for config in upper_bracket_configs(quick):
+        res = compute_bracket(config)
+        checks += res.checks
+        parts.append(res.summary())
+    return checks, "\n\n".join(parts)
+
+
+def upper_bracket_checks(quick: bool = False) -> list[Check]:
+    """The checks of :func:`upper_bracket_section` alone."""
+    return upper_bracket_section(quick)[0]
