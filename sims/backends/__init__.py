@@ -5,7 +5,9 @@ supplies the right-hand side, the signals and the source of Jacobian-vector prod
 
 * ``"monolithic"`` (:mod:`.monolithic`): one SX graph for the whole vector field;
 * ``"local"`` (:mod:`.local`): per-agent local network kernels mapped over the agents (MX);
-* ``"local-compiled"`` (:mod:`.compiled`): the local kernels compiled with gcc into one cached library.
+* ``"local-compiled"`` (:mod:`.compiled`): the local kernels compiled with gcc into one cached library;
+* ``"batched"`` (:mod:`.batched`): every layer of all agents as dense matrix operations (MX, VM);
+* ``"batched-compiled"`` (:mod:`.batched`): the same compiled with gcc into one cached library.
 
 :func:`make_backend` is the only place that maps a name to a backend.
 """

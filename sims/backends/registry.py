@@ -5,6 +5,7 @@ from __future__ import annotations
 from sims.model.config import RHS_FORMULATIONS
 
 from .base import Backend
+from .batched import BatchedBackend, BatchedCompiledBackend
 from .compiled import CompiledBackend
 from .local import LocalBackend
 from .monolithic import MonolithicBackend
@@ -12,7 +13,9 @@ from .monolithic import MonolithicBackend
 __all__ = ["BACKENDS", "make_backend"]
 
 #: Name -> backend class; the names are :data:`sims.model.config.RHS_FORMULATIONS`.
-BACKENDS: dict[str, type[Backend]] = {cls.name: cls for cls in (MonolithicBackend, LocalBackend, CompiledBackend)}
+BACKENDS: dict[str, type[Backend]] = {
+    cls.name: cls for cls in (MonolithicBackend, LocalBackend, CompiledBackend, BatchedBackend, BatchedCompiledBackend)
+}
 if tuple(BACKENDS) != RHS_FORMULATIONS:  # pragma: no cover - guards the two lists against drift
     raise ImportError(f"sims.backends: BACKENDS {tuple(BACKENDS)} differ from RHS_FORMULATIONS {RHS_FORMULATIONS}")
 

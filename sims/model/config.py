@@ -35,8 +35,9 @@ INTERACTIONS = ("regularized", "paper")
 METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
 # Formulations of the right-hand side: the backends of sims.backends (same equations, wired once in
 # sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (default), per-agent local
-# kernels mapped in an MX Function, the same compiled with gcc and cached.
-RHS_FORMULATIONS = ("monolithic", "local", "local-compiled")
+# kernels mapped in an MX Function, the same compiled with gcc and cached, every layer batched over the
+# agents as dense matrix operations (MX, in the VM), the same compiled with gcc and cached.
+RHS_FORMULATIONS = ("monolithic", "local", "local-compiled", "batched", "batched-compiled")
 # Which output samples keep the weights θ̂1, θ̂2 (see SimConfig.save_weights); the final state's are always kept.
 SAVE_WEIGHTS_DEFAULT = "every:1"
 
@@ -150,7 +151,12 @@ class SimConfig:
         ``"local"`` per-agent local network kernels ``map``-ped over the
         agents (:mod:`sims.backends.local`; GNN/GAT with two hidden layers, DNN of
         any depth); ``"local-compiled"`` the same compiled with gcc and
-        cached under ``$LBGNN_CACHE_DIR`` (a second build loads the cache).
+        cached under ``$LBGNN_CACHE_DIR`` (a second build loads the cache);
+        ``"batched"`` every layer of all agents as a few dense matrix
+        operations in one MX Function evaluated by CasADi's VM, no compiler
+        needed (:mod:`sims.backends.batched`; the same networks as
+        ``"local"``); ``"batched-compiled"`` the same compiled with gcc and
+        cached like ``"local-compiled"``.
         Omitted from :meth:`to_dict` when it is the default, so configurations
         stored before this field existed still compare equal.
     chunk_time

@@ -1,0 +1,149 @@
+"""sims.backends.batched: the batched matrix right-hand side against the monolithic SX one.
+
+The reference is ``make_backend("monolithic", loop).rhs_function`` (one SX Function from
+``sims.model.control.network_terms`` with whole-graph ``jtimes``), written independently of
+the batched layers, the hand-derived GNN layer-0 products and the pair copies under test.
+Agreement is required to 1e-12 relative per call, on random states that exercise every block.
+"""
+
+from __future__ import annotations
+
+import functools
+import shutil
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from sims.backends import make_backend
+from sims.backends.batched import BatchedBackend, batched_terms_function
+from sims.model import control
+from sims.model.closed_loop import SIGNAL_NAMES, ClosedLoop
+from sims.model.config import SimConfig
+from sims.solve.adapter import VectorField
+from sims.solve.integrate import simulate
+from sims.solve.methods import method_for
+
+SMALL = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
+
+
+def _random_states(loop, seed, count=3):
+    """x(0) perturbed: positions/velocities O(1), weights with std 0.3 (tanh far from saturation and from 0)."""
+    rng = np.random.default_rng(seed)
+    x0 = loop.initial_state()
+    n_small = loop.layout.theta1.start
+    out = []
+    for _ in range(count):
+        x = x0.copy()
+        x[:n_small] += rng.normal(size=n_small)
+        x[n_small:] = 0.3 * rng.normal(size=x.size - n_small)
+        out.append(x)
+    return out
+
+
+@functools.cache
+def _backend(loop, name):
+    return make_backend(name, loop)
+
+
+def _max_rel(a, b):
+    return float(np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
+
+
+def _assert_agrees(loop, fast, seed):
+    ref = _backend(loop, "monolithic").rhs_function
+    wb = slice(loop.layout.theta1.start, None)
+    for x in _random_states(loop, seed=seed):
+        a = np.asarray(fast(x), dtype=float).ravel()
+        b = np.asarray(ref(x), dtype=float).ravel()
+        assert np.all(np.isfinite(b)) and np.max(np.abs(b[wb])) > 1e-4  # the weight block is exercised
+        assert _max_rel(a, b) < 1e-12
+
+
+@pytest.mark.parametrize("phi1, phi2", [("gnn", "gnn"), ("gat", "gnn"), ("dnn", "dnn")])
+def test_batched_rhs_equals_the_monolithic_rhs_on_the_papers_path(phi1, phi2):
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="path"))
+    assert loop.config.n_agents == 6
+    _assert_agrees(loop, _backend(loop, "batched").rhs_function, seed=5)
+
+
+@pytest.mark.parametrize(
+    "phi1, phi2, topology",
+    [("gnn", "gnn", "ring"), ("gat", "gnn", "ring"), ("dnn", "dnn", "ring"), ("gnn", "gat", "star")],
+)
+def test_batched_rhs_equals_the_monolithic_rhs_on_small_graphs(phi1, phi2, topology):
+    """Rings (no padding) and a star (members padded to the centre's six)."""
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, **SMALL))
+    backend = _backend(loop, "batched")
+    _assert_agrees(loop, backend.rhs_function, seed=7)
+    _assert_agrees(loop, backend.ode_function, seed=8)
+
+
+@pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
+def test_batched_network_terms_equal_the_reference_terms(arch):
+    """φ, the correction and the update-law product each (not only their sum in the RHS)."""
+    loop = ClosedLoop(SimConfig(phi1=arch, phi2="gnn", topology="path", **SMALL))
+    net = loop.net1
+    rng = np.random.default_rng(3)
+    kappa = rng.normal(size=(net.d_in, net.n_nodes))
+    theta = 0.3 * rng.normal(size=(net.n_params, net.n_nodes))
+    w = rng.normal(size=(net.d_out, net.n_nodes))
+    k, t, v = ca.SX.sym("k", *kappa.shape), ca.SX.sym("t", *theta.shape), ca.SX.sym("w", *w.shape)
+    ref = ca.Function("ref", [k, t, v], list(control.network_terms(net, k, t, v)))(kappa, theta, w)
+    got = batched_terms_function(net)(kappa, theta, w)
+    for name, a, b in zip(("phi", "correction", "gradient"), got, ref, strict=True):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert _max_rel(a, b) < 1e-12, name
+        if not (arch == "dnn" and name == "correction"):  # the DNN's correction is exactly 0
+            assert np.max(np.abs(b)) > 1e-6, name
+
+
+def test_batched_signals_match_the_monolithic_ones_with_the_projection_on():
+    cfg = SimConfig(phi1="gat", phi2="gnn", theta_bar=2.0, **SMALL)  # random weights sit outside the ball
+    loop = ClosedLoop(cfg)
+    X = np.stack(_random_states(loop, seed=21, count=4))
+    got, ref = _backend(loop, "batched").signals(X), _backend(loop, "monolithic").signals(X)
+    for k in ("u", "phi1", "phi2", "qhat0dd", "h"):
+        assert _max_rel(got[k], ref[k]) < 1e-12, k
+    np.testing.assert_array_equal(got["projection_active"], ref["projection_active"])
+    assert got["projection_active"].any() and not got["projection_active"].all()
+    assert _backend(loop, "batched").signals_function.name_out() == list(SIGNAL_NAMES)
+
+
+def test_integrators_call_the_vm_from_c_without_a_jacobian_pattern():
+    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL))
+    backend = _backend(loop, "batched")
+    assert backend.callable_from_c and backend.ode_function.sparsity_jac(0, 0).nnz() == 0
+    assert VectorField(backend, method_for("cvodes-adams")).from_c is True
+    assert VectorField(backend, method_for("cvodes-bdf-gmres")).from_c is False  # needs JVPs: the callback
+    assert backend.jvp_source is backend.rhs_function
+
+
+def test_short_runs_match_the_monolithic_run():
+    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, **SMALL)
+    mono = simulate(base, progress=False)
+    fast = simulate(base.with_(rhs="batched"), progress=False)
+    assert mono.completed and fast.completed and fast.stats["rhs_called_from"] == "C"
+    for name in ("q", "qd", "qhat0", "qhat0d", "theta1", "theta2", "u"):
+        a, b = getattr(fast, name), getattr(mono, name)
+        assert np.max(np.abs(a - b)) <= 1e-8 * max(1.0, np.max(np.abs(b))), name
+    gmres = base.with_(t_final=0.1, chunk_time=0.1, method="cvodes-bdf-gmres", phi1="gnn", n_agents=3)
+    ref, got = simulate(gmres, progress=False), simulate(gmres.with_(rhs="batched"), progress=False)
+    assert got.completed and np.max(np.abs(got.theta2 - ref.theta2)) < 1e-8
+
+
+def test_depth_other_than_two_is_refused_for_message_passing():
+    loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), n_agents=3))
+    with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
+        _ = BatchedBackend(loop).rhs_function
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+def test_compiled_variant_agrees_and_hits_the_cache(tmp_path):
+    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="batched-compiled", n_agents=3, hidden_gnn=(3, 2))
+    cold_loop = ClosedLoop(cfg)
+    cold = make_backend("batched-compiled", cold_loop, cache_dir=tmp_path).ode_function
+    assert cold.compile_info.cached is False and cold.compile_info.compile_time_s > 0
+    warm = make_backend("batched-compiled", ClosedLoop(cfg), cache_dir=tmp_path).ode_function
+    assert warm.compile_info.cached is True
+    _assert_agrees(cold_loop, warm, seed=11)
