@@ -8,8 +8,9 @@ Sections (all in one run, so the ratios compare like with like):
    :mod:`benchmarks.kernels`, median time, evaluations per second, speed-up over the SX VM,
    build, code generation and compile times (cold and warm cache), peak RSS;
 3. the closed-loop right-hand side of :mod:`sims.model.closed_loop` in every formulation (monolithic SX
-   reference, local kernels in the VM and compiled, JAX peer) and, with ``--sim-seconds``, full
-   runs of the reference and of ``rhs="local-compiled"`` on a cold and a warm cache (:mod:`benchmarks.rhs`);
+   reference, local kernels in the VM and compiled, batched matrix layers in the VM and compiled,
+   JAX peer) and, with ``--sim-seconds``, full runs of the reference and of the ``--runs`` backends
+   (compiled ones on a cold and a warm cache) (:mod:`benchmarks.rhs`);
 4. scaling of Φ2's forward + summed VJP with N (ring and connected random geometric graphs).
 
 Absolute seconds depend on the machine and on whatever else runs on it: read the ratios.
@@ -27,7 +28,7 @@ from typing import Any
 
 from .harness import machine, peak_rss_mib
 from .kernels import FORMULATIONS, PAPER_CASES, PRODUCTS, run_kernels
-from .rhs import PAIRS, run_rhs
+from .rhs import PAIRS, RUN_BACKENDS, run_rhs
 from .scaling import run_rhs_scaling, run_scaling
 
 
@@ -49,7 +50,13 @@ def parse_args(argv=None):
         "--sim-seconds",
         type=float,
         default=0.0,
-        help="full runs of this horizon per pair: reference, local-compiled cold and warm (0: skip; 60 = the paper's)",
+        help="full runs of this horizon per pair: reference and the --runs backends (0: skip; 60 = the paper's)",
+    )
+    ap.add_argument(
+        "--runs",
+        default=",".join(RUN_BACKENDS),
+        help=f"comma list of rhs backends of the full runs beside the reference (default {','.join(RUN_BACKENDS)}); "
+        "compiled ones run on a cold and then a warm cache",
     )
     ap.add_argument(
         "--rhs-compile-up-to",
@@ -243,7 +250,9 @@ def _run_sections(args, cfg: dict, out: dict[str, Any], log) -> None:
             optimization=cfg["optimization"],
             sim_seconds=args.sim_seconds,
             local=not (args.no_local or args.quick),
+            batched_compiled=not args.quick,
             jax=not args.no_jax,
+            run_backends=tuple(b.strip() for b in args.runs.split(",") if b.strip()),
             log=log,
         )
         print(rhs_table(out["rhs"]))

@@ -11,6 +11,11 @@ Rows per (Φ1, Φ2) pair, all in one process so the ratios compare like with lik
   (``make_backend("local-compiled", loop, cache_dir=...).ode_function``,
   :class:`sims.backends.compiled.CompiledBackend`: right-hand side and signals in one
   gcc -O1 library), compiled into a fresh cache (cold) and loaded again (warm);
+* **batched VM** — every layer of all agents as dense matrix operations
+  (:class:`sims.backends.batched.BatchedBackend`, ``rhs="batched"``), the Function the
+  integrators call (``ode_function``) in the VM, no compiler;
+* **batched compiled** (``batched_compiled=True``) — the same compiled with gcc -O3 into a cached
+  library (``rhs="batched-compiled"``, :class:`sims.backends.batched.BatchedCompiledBackend`), cold and warm;
 * **monolithic compiled** (``compile_rhs=True``): the reference compiled, for the record;
 * **JAX** (when ``jax`` is importable and :mod:`benchmarks.jax_rhs` exists): the same
   right-hand side with ``jax.jit``, ``jvp``/``vjp``, the external peer.
@@ -21,8 +26,9 @@ not timed. Medians are of calls through :class:`lbgnn_sym.fast_call.BufferedFunc
 (numpy buffers, no DM conversion, as the simulator calls them).
 
 ``sim_seconds > 0`` adds full runs (:func:`sims.solve.integrate.simulate`) of that horizon:
-the reference (``rhs="monolithic"``) and ``rhs="local-compiled"`` on a cold cache
-(fresh ``$LBGNN_CACHE_DIR``, so gcc runs) and again warm, with wall time, its
+the reference (``rhs="monolithic"``) and each backend of ``run_backends`` (default
+``local-compiled`` and ``batched``); a compiled one on a cold cache (fresh
+``$LBGNN_CACHE_DIR``, so gcc runs) and again warm. Each with wall time, its
 parts, steps and RHS evaluations, the speed-up over the reference, and the
 relative change of the Table III metrics (:func:`sims.analysis.metrics.compute_metrics`)
 against the reference run.
@@ -43,9 +49,13 @@ from lbgnn_sym.fast_call import BufferedFunction
 
 from .harness import TOLERANCE, median_time, peak_rss_mib, relative_error
 
-__all__ = ["run_rhs", "PAIRS", "TOLERANCE"]
+__all__ = ["run_rhs", "PAIRS", "RUN_BACKENDS", "TOLERANCE"]
 
 PAIRS = (("gat", "gnn"), ("gnn", "gnn"))
+#: Backends of the full runs beside the reference (``sim_seconds > 0``).
+RUN_BACKENDS = ("local-compiled", "batched")
+#: gcc flag of each compiled backend's rows (its backend's default).
+COMPILED_OPTIMIZATION = {"local-compiled": "-O1", "batched-compiled": "-O3"}
 
 
 def _perturbed_state(loop, seed: int) -> np.ndarray:
@@ -102,7 +112,9 @@ def run_rhs(
     cache_dir=None,
     sim_seconds: float = 0.0,
     local: bool = True,
+    batched_compiled: bool = False,
     jax: bool = True,
+    run_backends=RUN_BACKENDS,
     log=print,
 ) -> list[dict]:
     """One row per (Φ1, Φ2) pair with a ``formulations`` list (see the module docstring)."""
@@ -118,16 +130,19 @@ def run_rhs(
             optimization=optimization,
             cache_dir=cache_dir,
             local=local,
+            batched_compiled=batched_compiled,
             jax=jax,
             log=log,
         )
         if sim_seconds > 0:
-            row["runs"] = _full_runs(config, sim_seconds, log)
+            row["runs"] = _full_runs(config, sim_seconds, run_backends, log)
         rows.append(row)
     return rows
 
 
-def _pair_row(config, *, budget_s, compile_rhs, optimization, cache_dir, local, jax, log) -> dict[str, Any]:
+def _pair_row(
+    config, *, budget_s, compile_rhs, optimization, cache_dir, local, batched_compiled, jax, log
+) -> dict[str, Any]:
     """One pair: the reference and the other formulations, each checked against it on one perturbed state, timed."""
     from sims.backends import make_backend
     from sims.model.closed_loop import ClosedLoop
@@ -158,7 +173,10 @@ def _pair_row(config, *, budget_s, compile_rhs, optimization, cache_dir, local, 
         forms.append(_monolithic_compiled_row(fn, xr, ref, budget_s, optimization, cache_dir))
     if local:
         forms.append(_local_vm_row(config, xr, ref, budget_s))
-        forms.append(_local_compiled_row(config, xr, ref, budget_s, cache_dir))
+        forms.append(_compiled_row("local-compiled", "local kernels, gcc -O1", config, xr, ref, budget_s, cache_dir))
+    forms.append(_batched_vm_row(config, xr, ref, budget_s))
+    if batched_compiled:
+        forms.append(_compiled_row("batched-compiled", "batched, gcc -O3", config, xr, ref, budget_s, cache_dir))
     if jax:
         forms.append(_jax_row(loop, xr, ref, budget_s))
     _add_speedups(forms, row["pair"], log)
@@ -193,29 +211,40 @@ def _local_vm_row(config, xr, ref, budget_s) -> dict:
     return _timed_row("local kernels, VM", _buffered(lfn), xr, ref, budget_s, build_s=build)
 
 
-def _compiled_ode(config, cache_dir) -> tuple[Any, float]:
-    """The ``local-compiled`` backend's library on ``cache_dir`` and the seconds it took to build or load."""
+def _batched_vm_row(config, xr, ref, budget_s) -> dict:
+    """The batched backend's ``ode_function`` (``rhs="batched"``: what the integrators call) in the VM."""
     from sims.backends import make_backend
     from sims.model.closed_loop import ClosedLoop
 
-    loop = ClosedLoop(config.with_(rhs="local-compiled"))
     t0 = time.perf_counter()
-    fn = make_backend("local-compiled", loop, cache_dir=cache_dir).ode_function
+    fn = make_backend("batched", ClosedLoop(config.with_(rhs="batched"))).ode_function
+    build = time.perf_counter() - t0
+    return _timed_row("batched, VM (rhs=batched)", _buffered(fn), xr, ref, budget_s, build_s=build)
+
+
+def _compiled_ode(name: str, config, cache_dir) -> tuple[Any, float]:
+    """Backend ``name``'s library on ``cache_dir`` and the seconds it took to build or load."""
+    from sims.backends import make_backend
+    from sims.model.closed_loop import ClosedLoop
+
+    loop = ClosedLoop(config.with_(rhs=name))
+    t0 = time.perf_counter()
+    fn = make_backend(name, loop, cache_dir=cache_dir).ode_function
     return fn, time.perf_counter() - t0
 
 
-def _local_compiled_row(config, xr, ref, budget_s, cache_dir) -> dict:
-    """The library ``rhs="local-compiled"`` runs use, built on a cold cache (gcc) and loaded again warm.
+def _compiled_row(name: str, label: str, config, xr, ref, budget_s, cache_dir) -> dict:
+    """The library ``rhs=name`` runs use, built on a cold cache (gcc) and loaded again warm.
 
     The warm one is timed; the row records both build times.
     """
-    with tempfile.TemporaryDirectory(prefix="lbgnn-bench-local-") as where:
+    with tempfile.TemporaryDirectory(prefix=f"lbgnn-bench-{name}-") as where:
         target = cache_dir or where
-        cold, cold_s = _compiled_ode(config, target)
-        warm, warm_s = _compiled_ode(config, target)
+        cold, cold_s = _compiled_ode(name, config, target)
+        warm, warm_s = _compiled_ode(name, config, target)
         info = compile_info(cold)
         return _timed_row(
-            "local kernels, gcc -O1 (rhs=local-compiled)",
+            f"{label} (rhs={name})",
             _buffered(warm),
             xr,
             ref,
@@ -292,8 +321,15 @@ def _metric_change(res, ref_metrics) -> dict:
     }
 
 
-def _full_runs(config, seconds: float, log) -> list[dict]:
-    """Reference, local-compiled cold, local-compiled warm: full :func:`sims.solve.integrate.simulate` runs."""
+def _run_labels(name: str) -> tuple[str, ...]:
+    """The full runs of backend ``name``: a compiled one cold and warm, a VM one once."""
+    if name in COMPILED_OPTIMIZATION:
+        return (f"{name}, cold cache", f"{name}, warm cache")
+    return (f"{name}, no compiler",)
+
+
+def _full_runs(config, seconds: float, backends, log) -> list[dict]:
+    """Reference, then each of ``backends`` (compiled ones cold, then warm): full ``simulate`` runs."""
     from sims.analysis.metrics import compute_metrics
     from sims.solve.integrate import simulate
 
@@ -303,13 +339,13 @@ def _full_runs(config, seconds: float, log) -> list[dict]:
     ref_metrics = compute_metrics(ref).caption
     out.append({"run": "reference (monolithic SX, VM, Python callback)", **_run_summary(ref)})
     del ref
-    with tempfile.TemporaryDirectory(prefix="lbgnn-bench-run-") as where, _cache_dir(where):
-        for label in ("local-compiled, cold cache", "local-compiled, warm cache"):
-            res = simulate(cfg.with_(rhs="local-compiled"), progress=False)
-            out.append(
-                {"run": label, **_run_summary(res), "metric_rel_change_vs_reference": _metric_change(res, ref_metrics)}
-            )
-            del res
+    for name in backends:
+        with tempfile.TemporaryDirectory(prefix="lbgnn-bench-run-") as where, _cache_dir(where):
+            for label in _run_labels(name):
+                res = simulate(cfg.with_(rhs=name), progress=False)
+                change = _metric_change(res, ref_metrics)
+                out.append({"run": label, **_run_summary(res), "metric_rel_change_vs_reference": change})
+                del res
     for r in out:
         r["speedup_vs_reference"] = out[0]["wall_s"] / r["wall_s"]
         log(

@@ -48,6 +48,7 @@ from .base import Backend
 from .kernels import _rows, check_supported, ego_members, padded_members
 
 __all__ = [
+    "stack_rows",
     "BatchedBackend",
     "BatchedCompiledBackend",
     "batched_matvec",
@@ -92,9 +93,33 @@ def _rows_of(v, n: int):
     return v[[0] * n, :]
 
 
+def stack_rows(blocks, rows, n_rows: int):
+    """The ``n_rows x K`` matrix whose rows ``rows[b]`` are ``blocks[b]`` (MX, ``len(rows[b]) x K`` each).
+
+    The rows of the blocks together are each of 0 … n_rows−1 exactly once.
+    One concatenation of the blocks' columns and one gather: MX's ``vertcat``
+    of matrices with several columns transposes every block and the result.
+    """
+    K = blocks[0].shape[1]
+    where = {}
+    offset = 0
+    if len(blocks) != len(rows):  # pragma: no cover - guards the callers
+        raise ValueError("rows: expected one row list per block")
+    for block_rows in rows:
+        for r_pos, r in enumerate(block_rows):
+            where[r] = (offset, r_pos, len(block_rows))
+        offset += len(block_rows) * K
+    if sorted(where) != list(range(n_rows)):  # pragma: no cover - guards the callers' row lists
+        raise ValueError("rows: expected every row of the result exactly once")
+    index = [where[r][0] + where[r][1] + where[r][2] * k for k in range(K) for r in range(n_rows)]
+    flat = ca.vertcat(*[ca.vec(b) for b in blocks])
+    return ca.reshape(flat[index], n_rows, K)
+
+
 def _sigma_bar(net, X):
     """[σ(X); 1ᵀ] column by column (``(d+1) x K``)."""
-    return ca.vertcat(net.activation(X), ca.MX.ones(1, X.shape[1]))
+    d, K = X.shape
+    return stack_rows([net.activation(X), ca.MX.ones(1, K)], [range(d), [d]], d + 1)
 
 
 def _block(net, kind: str, layer: int):
@@ -255,8 +280,8 @@ def _gnn_terms(net, kappa, theta, w):
     z1 = ca.mtimes(_sigma_bar(net, X0), abar)
     upper = _upper_terms(net, len(rest_rows), z1.shape, lambda r, z: _gnn_upper(net, r, z))
     phi, corr, g_rest, g_z1 = upper(rest, z1, ca.vertcat(tangent, ca.MX.zeros(1, N)), w_s)
-    g_w0 = G * g_z1[by_c, :]
-    inner = ca.Function("gnn_batched_terms", [W0, rest, Z0, w_s], [phi, corr, ca.vertcat(g_w0, g_rest)], {"cse": True})
+    grad = stack_rows([G * g_z1[by_c, :], g_rest], [l0_rows, rest_rows], net.n_params)
+    inner = ca.Function("gnn_batched_terms", [W0, rest, Z0, w_s], [phi, corr, grad], {"cse": True})
     Z = ca.mtimes(ca.vertcat(kappa, ca.MX.ones(1, N)), abar)
     return inner(theta[l0_rows, :], theta[rest_rows, :], Z, w)
 
@@ -279,10 +304,7 @@ def _gat_terms(net, kappa, theta, w):
     phi, corr, g_l0, g_rest = inner(
         theta[l0_rows, members.tolist()], theta[l0_rows, owners], theta[rest_rows, :], w, own, inner_in
     )
-    grad = ca.MX(net.n_params, N)
-    grad[l0_rows, :] = g_l0
-    grad[rest_rows, :] = g_rest
-    return phi, corr, grad
+    return phi, corr, stack_rows([g_l0, g_rest], [l0_rows, rest_rows], net.n_params)
 
 
 def _dnn_terms(net, kappa, theta, w):
