@@ -3,8 +3,11 @@
 Shown only when stderr is a terminal or ``LBGNN_PROGRESS=1``; silent under
 ``LBGNN_PROGRESS=0``, in CI and in tests, so it never pollutes ``--json``
 output (which goes to stdout). With ``announce=True`` a piped stderr (no
-terminal, ``LBGNN_PROGRESS`` unset) gets one plain line instead,
-``working: <label> … done in <t> s``, so that long work is never silent.
+terminal, ``LBGNN_PROGRESS`` unset) gets two plain lines instead,
+``working: <label> …`` when the work starts and ``<label>: done in <t> s``
+(or ``stopped after``) when it ends, so that long work is never silent; each
+is a whole line, so nested work (a section inside ``lbgnn audit``) reads in
+order.
 """
 
 from __future__ import annotations
@@ -58,7 +61,7 @@ class Progress:
 
     def __enter__(self) -> Progress:
         if self.announce:
-            sys.stderr.write(f"working: {self.label} … ")
+            sys.stderr.write(f"working: {self.label} …\n")
             sys.stderr.flush()
         return self
 
@@ -85,7 +88,7 @@ class Progress:
     def __exit__(self, exc_type, *exc) -> None:
         if self.announce:
             elapsed = time.perf_counter() - self._start
-            sys.stderr.write(f"{'done in' if exc_type is None else 'stopped after'} {elapsed:.1f} s\n")
+            sys.stderr.write(f"{self.label}: {'done in' if exc_type is None else 'stopped after'} {elapsed:.1f} s\n")
             sys.stderr.flush()
         if self.enabled:
             self.update(self.done)

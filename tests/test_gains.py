@@ -10,7 +10,7 @@ from lbgnn_sym.cli import main
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.verdict import Verdict
 from verification import gains as G
-from verification.gains import GainInputs, Rho, verify_gains
+from verification.gains import GainInputs, Rho, final_set_radius, upsilon, verify_gains
 
 # Hand example: N = 1 (one pinned agent: L_G + B = [1]), lemma bounds λ̲ = 2(1 + cos(2π/3)) = 1, λ̄ ≤ 2,
 # L = 1, α1 = α2 = 1  =>  a = 1 + α1²λ̄ = 3, c = N L λ̄ (1 + α1) = 4, b = 1 + α2² = 2.
@@ -172,14 +172,23 @@ def test_final_set_floor_matches_hand_value():
     lam1 = 0.5 * min(1.0, lam_min, 1 / 0.875)
     lam2 = 0.5 * max(1.0, 7.0, 1 / 0.875)
     hand = math.sqrt(lam2 * (0.01 + 0.08) / (lam1 * 0.01))
-    (floor,) = r.final_set_floor
-    assert floor.holds and floor.evidence["rhs"] == pytest.approx(hand, rel=1e-12) == pytest.approx(32.92, abs=5e-3)
+    assert r.constants["radius_U_floor_over_theta_bar"] == pytest.approx(hand, rel=1e-12)
+    assert hand == pytest.approx(32.92, abs=5e-3)
+    # the same floor from the module's own eqs. upsilon-ball and final-set at λ4 → min(k3,k4)/2, ε̄ = 0, ε4 → ∞
+    ups = upsilon(6, 1.0, 1.0, 1.0, 1.0, 0.01, 0.08, 0.0, 0.0, 1.0, math.inf)
+    assert final_set_radius(lam1, lam2, ups, 0.005) == pytest.approx(hand, rel=1e-12)
+    assert r.constants["radius_U_floor_any_gains_over_theta_bar"] == pytest.approx(math.sqrt(2 * 7 / lam_min))
     path = verify_gains(g, named_graph("path", 6), [0, 2, 4], graph_spec="path")
-    (pfloor,) = path.final_set_floor
     lam1p = 0.5 * (3 - math.sqrt(5)) / 2  # λ_min = 0.381966 for the path pinned at {0, 2, 4}
     lam2p = 0.5 * (5 + math.sqrt(13)) / 2  # λ_max = 4.302776
-    assert pfloor.evidence["rhs"] == pytest.approx(math.sqrt(lam2p * 9 / lam1p), rel=1e-9)
-    assert 10.0 < pfloor.evidence["rhs"] < 10.2
+    assert path.constants["radius_U_floor_over_theta_bar"] == pytest.approx(math.sqrt(lam2p * 9 / lam1p), rel=1e-9)
+    any_gains = path.constants["radius_U_floor_any_gains_over_theta_bar"]
+    assert (
+        any_gains
+        == pytest.approx(math.sqrt(2 * 4.302775637731995 / 0.3819660112501051))
+        == pytest.approx(4.7465, abs=1e-3)
+    )
+    assert any("4.747 theta_bar remains" in f and "no lambda4 is admissible" in f for f in path.findings)
 
 
 @pytest.mark.parametrize(

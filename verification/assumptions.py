@@ -81,7 +81,7 @@ def target_trajectory(
 
 
 def _drift_norm(Q0: np.ndarray) -> np.ndarray:
-    """‖f(Q0)‖ (m/s²) at each row of ``Q0`` (K, 6)."""
+    """‖f(Q0)‖ (m/s², eq. ``target-dynamics``) at each row of ``Q0`` (K, 6)."""
     x = ca.SX.sym("Q0", 6)
     f = ca.Function("f", [x], [drift_expression(x)])
     return np.linalg.norm(np.asarray(f.map(Q0.shape[0])(Q0.T)), axis=0)
@@ -137,8 +137,9 @@ def check_target_bound(
             reason=(
                 f"‖q0‖ grows from {pos[0]:.3g} m to {pos[in_horizon].max():.4g} m within {horizon:g} s and is still "
                 f"growing monotonically at {t_end:g} s (‖q0‖ ~ t^{slope:.2f}); ‖q̇0‖ reaches "
-                f"{vel[in_horizon].max():.3g} m/s. The drift itself stays bounded (max ‖f(Q0)‖ = {f_max:.3g} m/s² "
-                "on the horizon): it is the state q0, q̇0 that grows. A finite horizon cannot prove unboundedness, "
+                f"{vel[in_horizon].max():.3g} m/s. The drift itself does not grow with it: its sampled maximum on the "
+                f"horizon is ‖f(Q0)‖ = {f_max:.3g} m/s² (every {traj.t[1] - traj.t[0]:.3g} s); it is the state q0, "
+                "q̇0 that grows. A finite horizon cannot prove unboundedness, "
                 "but any q̄0 the analysis uses must exceed the observed maximum, and 𝒴1, 𝒴2 and L grow with it."
             ),
             counterexample={

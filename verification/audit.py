@@ -246,7 +246,8 @@ def _start_speed_check() -> Check:
         "(any plane and phase of the hexagon); the paper bounds no speed, so Table III cannot be refuted, but its "
         f"e_RMS = {hi['e_rms_printed']} … {lo['e_rms_printed']} need some agent's speed relative to the target to "
         f"reach {lo['v_min_mean_square']:.0f} … {hi['v_min_mean_square']:.0f} m/s (caption's mean-square reading) or "
-        f"{lo['v_min_root']:.0f} … {hi['v_min_root']:.0f} m/s (root-mean-square reading) within 60 s"
+        f"{lo['v_min_root']:.0f} … {hi['v_min_root']:.0f} m/s (reading e_RMS as the square root of that mean square) "
+        f"within {T_FINAL:g} s"
     )
     return Check("table3-start-speed", Verdict.INCONCLUSIVE, floor, reason=reason)
 

@@ -55,15 +55,16 @@ class Topic:
 STATEMENTS: tuple[Statement, ...] = (
     Statement("k1", "gains", "eq. k1: the observer gain k1 above its threshold", ("k1",)),
     Statement("k2", "gains", "eq. k2: the controller gain k2 above its threshold", ("k2",)),
-    Statement("lambda3", "gains", "eq. lambda-3: λ3 > 0", ("lambda-3",)),
-    Statement("eps", "gains", "eqs. epsilon3, epsilon1, epsilon2: admissible ε exist", ("epsilon",)),
+    Statement("lambda3", "gains", "eq. lambda-3: λ3 > 0 (at the ε we choose)", ("lambda-3",)),
+    Statement(
+        "eps", "gains", "eqs. epsilon3, epsilon1, epsilon2 at the ε we choose inside them", ("epsilon",), ours=True
+    ),
     Statement(
         "theorem",
         "gains",
         "Theorem 1: λ3 > λ4 + ρ(radius of 𝒰) and 𝒮 nonempty (eqs. compact-domain, initial-conditions)",
         ("Theorem 1", "initial-conditions"),
     ),
-    Statement("floor", "gains", "eq. final-set: how far the radius of 𝒰 lies above θ̄", ("final-set",), ours=True),
     Statement("lyap-dot", "algebra", "eq. lyap-dot: V̇ along the closed loop", ("lyap-dot",)),
     Statement("ensemble", "algebra", "eqs. aleph-ensemble-1/-2: the ensemble update laws", ("aleph-ensemble",)),
     Statement(
@@ -137,13 +138,13 @@ STATEMENTS: tuple[Statement, ...] = (
 )
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("Theorem 1's sufficient gain conditions fail for the paper's own gains", ("k1", "k2", "lambda3")),
-    Topic("The stability proof has algebra errors", ("lyap-dot", "ensemble")),
-    Topic("The abstract's improvements do not follow from Table III", ("claims",)),
-    Topic("Table II (the GAT Jacobian) is wrong as printed", ("table2",)),
-    Topic("The remainder lemmas and eq. taylor-approx do not hold as stated", ("gat-degree", "taylor")),
-    Topic("Lemma lambda-bounds states a false equality, and its proof has false steps", ("lb-equality", "lb-proof")),
-    Topic("The simulation study breaks the theorem's assumptions", ("target", "h")),
+    Topic("Theorem 1's sufficient gain conditions, with the paper's gains", ("k1", "k2")),
+    Topic("The stability proof's algebra", ("lyap-dot", "ensemble")),
+    Topic("The abstract's improvement figures", ("claims",)),
+    Topic("Table II (the GAT Jacobian) as printed", ("table2",)),
+    Topic("The remainder lemmas and eq. taylor-approx", ("gat-degree", "gnn-degree", "taylor")),
+    Topic("Lemma lambda-bounds and its proof", ("lb-equality", "lb-proof", "lb-bounds")),
+    Topic("The simulation study against the theorem's assumptions", ("target", "h")),
 )
 
 #: Statements whose ``inconclusive`` verdict is itself a finding (missing data, not an unfinished search).
@@ -200,10 +201,9 @@ class Finding:
     @property
     def evidence(self) -> str:
         """One line with the numbers that decide the verdict."""
-        writer = _TABLE_EVIDENCE.get(self.key)
-        if writer is not None:
+        if self.key == "table2":
             try:
-                return writer(self)
+                return _brief_table2(self)
             except (KeyError, TypeError, ValueError, IndexError):
                 pass  # evidence without the expected numbers: the generic line
         return evidence_line(self.checks)
@@ -245,13 +245,29 @@ def collect_findings(sections: Iterable) -> list[Finding]:
 
 
 def summary_lines(findings: Sequence[Finding]) -> list[str]:
-    """One numbered line per topic of :data:`TOPICS` with a violated statement, strongest evidence first."""
+    """One numbered line per topic of :data:`TOPICS` with a violated statement, strongest evidence first.
+
+    Violated statements outside every topic get a line of their own at the
+    end, so the summary never hides a violation the overall verdict counts;
+    statements left ``inconclusive`` for want of data the paper does not give
+    (:data:`REPORTED_WHEN_INCONCLUSIVE`) close the list.
+    """
     by_key = {f.key: f for f in findings}
     lines: list[str] = []
+    covered: set[str] = set()
     for topic in TOPICS:
         hit = [by_key[k] for k in topic.statements if k in by_key and by_key[k].verdict is Verdict.VIOLATED]
+        covered.update(topic.statements)
         if hit:
             lines.append(f"{len(lines) + 1}. **{topic.headline}**: " + "; ".join(brief(f) for f in hit) + ".")
+    other = [f for f in findings if f.key not in covered and f.verdict is Verdict.VIOLATED]
+    if other:
+        text = "; ".join(f"{f.label}: {_shorten(f.evidence, 160)}" for f in other)
+        lines.append(f"{len(lines) + 1}. **Other statements that do not hold**: {text}.")
+    open_ = [f for f in findings if f.reported and f.verdict is Verdict.INCONCLUSIVE]
+    if open_:
+        text = "; ".join(f"{f.label}: {brief(f)}" for f in open_)
+        lines.append(f"{len(lines) + 1}. **Not decidable from what the paper gives**: {text}.")
     return lines
 
 
@@ -276,15 +292,17 @@ def _brief_threshold(symbol: str, given_name: str):
         need = sorted(float(c.evidence["rhs"]) for c in compared)
         given = fmt(float(compared[0].evidence["lhs"]))
         span = fmt(need[0]) if fmt(need[0]) == fmt(need[-1]) else f"{fmt(need[0])} to {fmt(need[-1])}"
-        n = len(f.settings)
-        return f"{given_name} = {given} where {symbol} needs more than {span} ({n} graph settings)"
+        return f"{given_name} = {given} where {symbol} needs more than {span} ({len(f.settings)} graph settings)"
 
     return write
 
 
-def _brief_lambda3(f: Finding) -> str:
-    values = sorted(float(c.evidence["lhs"]) for _, c in f.checks if "lhs" in c.evidence)
-    return f"so λ3 = {fmt(values[0])} to {fmt(values[-1])} < 0"
+def _brief_k1(f: Finding) -> str:
+    return (
+        _brief_threshold("eq. k1", "k1")(f)
+        + " at L = 1, our choice (the paper gives no Lipschitz constant; even L = 0 does not rescue k1 = 6.5, "
+        "see the gains section)"
+    )
 
 
 def _brief_lyap(f: Finding) -> str:
@@ -299,22 +317,39 @@ def _brief_ensemble(f: Finding) -> str:
     )
 
 
+def _block_range(per_block: dict, tol: float) -> str:
+    parts = []
+    for block, err in per_block.items():
+        lo, hi = (float(err["min"]), float(err["max"])) if isinstance(err, dict) else (float(err), float(err))
+        if hi > tol:
+            parts.append(f"{block} {fmt(lo)}–{fmt(hi)}" if fmt(lo) != fmt(hi) else f"{block} {fmt(hi)}")
+    return ", ".join(parts)
+
+
 def _brief_table2(f: Finding) -> str:
-    _, c = _first(f)
-    blocks = c.evidence["per_block"]
-    wrong = sorted(b for b, e in blocks.items() if float(e) > float(c.evidence.get("tol", 1e-8)))
-    return (
-        f"relative error up to {fmt(float(c.evidence['max_relative_error']))} against exact AD, wrong in "
-        f"{len(wrong)} of {len(blocks)} weight blocks ({', '.join(wrong)})"
-    )
+    bad = [(s, c) for s, c in f.checks if c.verdict is Verdict.VIOLATED]
+    paper = [c for _, c in bad if "paper's setting" in c.name]
+    sweep = [c for _, c in bad if "paper's setting" not in c.name]
+    parts = []
+    if paper:
+        ev = paper[0].evidence
+        parts.append(
+            "relative error against exact AD on the paper's own setting (GAT Φ1 on the path, widths 24/24): "
+            + _block_range(ev["per_block"], float(ev.get("tol", 1e-8)))
+        )
+    if sweep:
+        worst = max(float(c.evidence["max_relative_error"]) for c in sweep)
+        parts.append(f"sampled worst case over the random graphs of the check {fmt(worst)}")
+    return "; ".join(parts)
 
 
 def _brief_degree(f: Finding) -> str:
     setting, c = _first(f)
     ev = c.evidence
     return (
-        f"sup‖∇²φ‖_F grows like ‖κ‖^{float(ev['slope_last']):.2f} where the lemma claims degree "
-        f"{ev['claimed_degree']} ({setting}; attained values, a lower estimate of the growth)"
+        f"the attained sup‖∇²φ‖_F grows with log-log slope {float(ev['slope_last']):.2f} where the lemma claims "
+        f"degree {ev['claimed_degree']} ({setting}; values attained up to ‖κ‖ = "
+        f"{fmt(float(ev['kappa_norms'][-1]))} and at probes beyond; a finite range cannot prove an asymptotic rate)"
     )
 
 
@@ -326,14 +361,15 @@ def _brief_lb_equality(f: Finding) -> str:
     _, c = _first(f)
     ev = c.evidence
     return (
-        f"it is only a lower bound: the paper's own path pinned at {{0, 2, 4}} has λ_min = "
+        f"the stated equality is false: the paper's own path pinned at {{0, 2, 4}} has λ_min = "
         f"{float(ev['lambda_min_paper_setting_path_pins_0_2_4']):.4g}, not {float(ev['closed_form']):.4g}"
     )
 
 
 def _brief_lb_proof(f: Finding) -> str:
     bad = [split_setting(c.name)[0].removeprefix("step: ") for _, c in f.checks if c.verdict is Verdict.VIOLATED]
-    return f"{len(bad)} steps of the proof are false: " + "; ".join(_shorten(b, 60) for b in bad)
+    what = "step of its proof does not" if len(bad) == 1 else "steps of its proof do not"
+    return f"{len(bad)} {what} follow as written: " + "; ".join(_shorten(b, 60) for b in bad)
 
 
 def _brief_target(f: Finding) -> str:
@@ -341,8 +377,8 @@ def _brief_target(f: Finding) -> str:
     ev = c.evidence
     return (
         f"‖q0‖ grows from {fmt(float(ev['q0_norm_initial']))} m to {fmt(float(ev['max_q0_norm_within_horizon']))} m "
-        f"in {ev['horizon_s']:g} s (Assumption target-bound; f itself stays below "
-        f"{fmt(float(ev['max_f_norm_within_horizon']))} m/s²)"
+        f"in {ev['horizon_s']:g} s (Assumption target-bound), while the sampled maximum of ‖f‖ on that horizon is "
+        f"{fmt(float(ev['max_f_norm_within_horizon']))} m/s²"
     )
 
 
@@ -350,44 +386,42 @@ def _brief_h(f: Finding) -> str:
     return "the printed h is infinite when two neighbours are level, so it is not continuous (eq. agent-dynamics)"
 
 
-def _floor_evidence(f: Finding) -> str:
-    values = sorted((float(c.evidence["rhs"]), s) for s, c in f.checks if "rhs" in c.evidence)
-    (lo, s_lo), (hi, s_hi) = values[0], values[-1]
-    return (
-        f"whatever λ4, ε̄1, ε̄2, ε4: radius of 𝒰 > {fmt(lo)} θ̄ ({s_lo}) … {fmt(hi)} θ̄ ({s_hi}) with the paper's "
-        "k3, k4, Γ; over all gains and graphs the floor is √2 θ̄"
-    )
+def _brief_reason(f: Finding) -> str:
+    return _shorten(next(c for _, c in f.checks if c.verdict is Verdict.INCONCLUSIVE).reason, 300)
 
-
-_TABLE_EVIDENCE = {"floor": _floor_evidence}
 
 _BRIEFS = {
-    "k1": _brief_threshold("eq. k1", "k1"),
+    "k1": _brief_k1,
     "k2": _brief_threshold("eq. k2", "k2"),
-    "lambda3": _brief_lambda3,
     "lyap-dot": _brief_lyap,
     "ensemble": _brief_ensemble,
     "table2": _brief_table2,
     "gat-degree": _brief_degree,
+    "gnn-degree": _brief_degree,
     "taylor": _brief_taylor,
     "lb-equality": _brief_lb_equality,
     "lb-proof": _brief_lb_proof,
     "target": _brief_target,
     "h": _brief_h,
+    "theorem": _brief_reason,
+    "start": _brief_reason,
+    "lipschitz": _brief_reason,
 }
 
 
 # ------------------------------------------------------------------ evidence
 def fmt(x: float) -> str:
-    """A number for prose: 3 significant digits; below 10⁻³ or from 10⁴ on, written as m·10ⁿ."""
+    """A number for prose: 3 significant digits (4 from 1000 to 9999); below 10⁻³ or from 10⁴ on, as m·10ⁿ."""
     if not math.isfinite(x):
         return str(x)
     if x == 0:
         return "0"
     exp10 = math.floor(math.log10(abs(x)))
     if -3 <= exp10 < 4:
-        if exp10 >= 2:
-            return f"{round(x, 2 - exp10):.0f}"
+        if exp10 == 3:  # four digits rather than a rounded 1140 for 1139
+            return f"{x:.0f}"
+        if exp10 == 2:
+            return f"{round(x):.0f}"
         return f"{x:.{2 - exp10}f}".rstrip("0").rstrip(".")
     mant, exp = f"{x:.2e}".split("e")
     sup = str(int(exp)).translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))

@@ -486,8 +486,6 @@ class GainReport:
     missing_inputs: tuple[str, ...]
     L_tolerable: float | None
     findings: tuple[str, ...] = field(default_factory=tuple)
-    #: the radius of 𝒰 at its infimum over λ4, ε̄1, ε̄2, ε4 (eq. ``final-set``), per θ̄
-    final_set_floor: tuple[Check, ...] = ()
     #: why the sufficient conditions could not be evaluated in double precision ("" when they were)
     out_of_range: str = ""
 
@@ -498,7 +496,7 @@ class GainReport:
 
     @property
     def checks(self) -> tuple[Check, ...]:
-        return self.conditions + self.theorem + self.final_set_floor
+        return self.conditions + self.theorem
 
     @property
     def verdict(self) -> Verdict:
@@ -553,7 +551,6 @@ class GainReport:
                 "conditions": [cond(c) for c in self.conditions],
                 "satisfied": self.satisfied,
                 "theorem": [c.to_dict() for c in self.theorem],
-                "final_set_floor": [c.to_dict() for c in self.final_set_floor],
                 "constants": self.constants,
                 "missing_inputs": list(self.missing_inputs),
                 "verdict": self.verdict.value,
@@ -601,7 +598,7 @@ class GainReport:
             if c.verdict is Verdict.INCONCLUSIVE:
                 lines.append(f"      ({c.name}: {c.reason})")
         lines.append("  Theorem 1:")
-        for c in self.theorem + self.final_set_floor:
+        for c in self.theorem:
             lines.append(f"    [{c.verdict.value:>12}] {c.name}: {c.reason}")
         if self.missing_inputs:
             lines.append("  missing inputs: " + ", ".join(self.missing_inputs))
@@ -724,10 +721,6 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
     }
     missing = _missing_theorem_inputs(g)
     theorem, floor = _theorem_part(g, lam_min, lam_max, suff.lam3, lam1, lam2, missing, constants)
-    floor_checks: tuple[Check, ...] = ()
-    if math.isfinite(floor):
-        constants["radius_U_floor_over_theta_bar"] = floor
-        floor_checks = (_floor_check(g, lam1, lam2, floor),)
     findings = _findings(g, mode, lam_min, lam_max, suff, L_tol, k1_inf_L0, floor)
 
     return GainReport(
@@ -754,16 +747,17 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         missing_inputs=tuple(missing),
         L_tolerable=L_tol,
         findings=tuple(findings),
-        final_set_floor=floor_checks,
     )
 
 
 def _theorem_part(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants) -> tuple[list[Check], float]:
-    """Theorem 1's checks and the floor of radius_U / θ̄; both ``inconclusive``/NaN when a quantity overflows."""
+    """Theorem 1's checks and the floor of radius_U / θ̄ (also into ``constants``); ``inconclusive``/NaN on overflow."""
     try:
         r_U, r_S = _theorem_constants(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants)
         theorem = _theorem_checks(g, lam3, r_U, r_S, missing, constants)
         floor = _require_finite("radius_U floor", math.sqrt(lam2 * (g.k3 + g.k4) / (lam1 * min(g.k3, g.k4))))
+        constants["radius_U_floor_over_theta_bar"] = floor
+        constants["radius_U_floor_any_gains_over_theta_bar"] = _any_gains_floor(lam_min, lam_max)
     except ArithmeticError as exc:
         reason = _range_reason(exc, g)
         names = ("Theorem 1: lambda3 > lambda4 + rho(radius_U)", "initial-conditions: S nonempty (radius_S > 0)")
@@ -771,24 +765,13 @@ def _theorem_part(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants) -> 
     return list(theorem), floor
 
 
-def _floor_check(g: GainInputs, lam1: float, lam2: float, floor: float) -> Check:
-    """Eq. ``final-set``'s radius at its infimum over λ4, ε̄1, ε̄2, ε4 equals ``floor`` · θ̄ (a second computation).
+def _any_gains_floor(lam_min: float, lam_max: float) -> float:
+    """radius of 𝒰 / θ̄ can never go below sqrt(2 max(1, λ̄_H) / min(1, λ_H)), whatever the gains.
 
-    The infimum: λ4 → sup λ3 = min(k3, k4)/2 (terms 5 and 6 of eq. ``lambda-3``),
-    ε̄1 = ε̄2 = 0, ε4 → ∞, so υ → (k3 + k4) θ̄²/2 (eq. ``upsilon-ball``), with θ̄ = 1.
+    λ1 ≤ ½ min(1, λ_H) and λ2 ≥ ½ max(1, λ̄_H) (eqs. ``lambda1``, ``lambda2``)
+    and (k3 + k4)/min(k3, k4) ≥ 2 in the floor of :func:`_theorem_part`.
     """
-    lam4_sup = min(g.k3, g.k4) / 2
-    ups_inf = upsilon(g.N, 1.0, 1.0, 1.0, 1.0, g.k3, g.k4, 0.0, 0.0, 1.0, math.inf)
-    radius_inf = final_set_radius(lam1, lam2, ups_inf, lam4_sup)
-    evidence = {"lambda4_sup": lam4_sup, "upsilon_inf_over_theta_bar2": ups_inf, "lambda1": lam1, "lambda2": lam2}
-    return compare(
-        "final-set: radius of U / theta_bar > floor for every admissible lambda4, eps_bar, eps4",
-        radius_inf,
-        ">=",
-        floor,
-        margin=1e-12 * floor,
-        evidence={**evidence, "general_floor_all_gains": math.sqrt(2.0)},
-    )
+    return math.sqrt(2 * max(1.0, lam_max) / min(1.0, lam_min))
 
 
 def _out_of_range_report(
@@ -1083,16 +1066,25 @@ def _findings(
         findings.append(f"with k1 = {g.k1:g} the sufficient conditions can be met exactly for L < {L_tol:.6g}")
     findings.append("lambda3 <= min(k3, k4)/2 = %.6g whatever k1, k2 are (terms 5 and 6)" % (min(g.k3, g.k4) / 2))
     if math.isfinite(floor):
-        findings.append(_floor_finding(g, mode, lam_min, lam_max, floor))
+        findings.append(_floor_finding(g, mode, lam_min, lam_max, floor, suff.lam3))
     return findings
 
 
-def _floor_finding(g: GainInputs, mode: str, lam_min: float, lam_max: float, floor: float) -> str:
+def _floor_finding(g: GainInputs, mode: str, lam_min: float, lam_max: float, floor: float, lam3: float) -> str:
     """How far the radius of 𝒰 (eq. ``final-set``) lies above θ̄, and what that number depends on."""
     where = (
         "with the two decentralised bounds together (no single graph attains both)"
         if mode == "decentralised"
         else "for this graph"
+    )
+    return (
+        f"for any gains with these k3 = {g.k3:g}, k4 = {g.k4:g}, Gamma1 = {g.gamma1:g} I, Gamma2 = {g.gamma2:g} I "
+        "and any admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
+        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
+        f"(the theta_bar term of eq. upsilon-ball; {where}: lambda_H in [{lam_min:.4g}, {lam_max:.4g}]); "
+        "whatever the gains, sqrt(2 max(1, lambda_H_max)/min(1, lambda_H_min)) = "
+        f"{_any_gains_floor(lam_min, lam_max):.4g} theta_bar remains (at least 2 theta_bar on any graph with N >= 2)"
+        + (f"; with these gains lambda3 = {lam3:.4g} <= 0, so no lambda4 is admissible at all" if lam3 <= 0 else "")
     )
     return (
         f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "

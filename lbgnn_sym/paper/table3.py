@@ -210,30 +210,50 @@ def improvement_analysis(metric: str = "e", tolerance: float = 0.05) -> dict:
 def start_speed_floor(horizon: float = 60.0, radius: float = 10.0, q0_initial=(-3.0, 2.0, 10.0)) -> dict:
     """What the stated start alone implies for Table III's e_RMS: a floor on the agents' relative speed.
 
-    From the paper's start only (target at ``q0_initial`` (m), agents on a
-    regular N-gon of ``radius`` (m) centred at the origin, in a plane and at
-    a phase the paper does not state): for a regular N-gon the unit vectors
-    u_m to the agents sum to zero, so the agent-averaged squared error at
-    t = 0 is exactly m0 = (1/N) Σ_i ‖q0 − R u_i‖² = ‖q0‖² + R², whatever the
-    plane and phase.
+    From the paper's start only (``sec:simulation``: target at ``q0_initial``
+    (m), agents on a regular N-gon of ``radius`` (m) centred at the origin, in
+    a plane and at a phase the paper does not state) and the tracking error
+    e_i = q0 − q_i of eq. ``pos-tracking-error``: the unit vectors u_m of a
+    regular N-gon sum to zero, so the agent-averaged squared error at t = 0 is
+    exactly m0 = (1/N) Σ_i ‖q0 − R u_i‖² = ‖q0‖² + R², whatever the plane and
+    phase.
 
     If every agent's speed relative to the target obeys ‖ė_i(t)‖ ≤ v on
-    [0, T], then ‖e_i(t)‖ ≥ d_i − v t with d_i = ‖e_i(0)‖, and for v ≥ max d_i / T
+    [0, T], then ‖e_i(t)‖ ≥ max(0, d_i − v t) with d_i = ‖e_i(0)‖. For
+    v ≥ max d_i / T every lower envelope reaches zero inside [0, T], so
 
         (1/T) ∫_0^T (1/N) Σ_i ‖e_i‖² dt ≥ (1/N) Σ_i d_i³ / (3 v T) ≥ m0^{3/2} / (3 v T)
 
-    (power-mean inequality). So a reported mean square M needs
-    v ≥ m0^{3/2} / (3 T M). Table III's caption defines e_RMS as a mean square
-    over samples (no square root; the paper does not give the samples, read
-    here as uniform in time); under the name's reading (a root mean square)
-    M = e_RMS². Both readings are reported for every printed e_RMS.
+    (power-mean inequality), and the bound decreases in v. So a reported mean
+    square M needs v ≥ m0^{3/2} / (3 T M). Table III's caption
+    (``tab:compare-results``) defines e_RMS as a mean square over samples (no
+    square root; the paper does not give the samples, read here as uniform in
+    time). Read instead as the square root of that agent-averaged mean square,
+    M = e_RMS². (The agent average of per-agent root mean squares is a third
+    reading, for which this floor is not valid.)
 
-    Returns a dict with ``m0`` (m²), ``d_max`` (m, the largest possible d_i),
-    and ``rows``: per (topology, pair), the printed e_RMS and the floors
-    ``v_min_mean_square`` and ``v_min_root`` (m/s), each valid when it is at
-    least ``d_max / horizon`` (flagged ``valid``).
+    Parameters
+    ----------
+    horizon : float
+        T (s), positive.
+    radius : float
+        R (m), positive.
+    q0_initial : sequence of 3 floats
+        q0(0) (m).
+
+    Returns
+    -------
+    dict
+        ``m0`` (m²), ``d_max`` (m, the largest possible d_i, ‖q0‖ + R), and
+        ``rows``: per (topology, pair), the printed e_RMS and the floors
+        ``v_min_mean_square`` and ``v_min_root`` (m/s), each valid when at
+        least ``d_max / horizon`` (``valid``).
     """
+    horizon = _positive(horizon, "horizon")
+    radius = _positive(radius, "radius")
     q0 = [float(x) for x in q0_initial]
+    if len(q0) != 3 or not all(math.isfinite(x) for x in q0):
+        raise ValueError(f"q0_initial: expected 3 finite coordinates, got {q0_initial!r}")
     q0_norm2 = sum(x * x for x in q0)
     m0 = q0_norm2 + radius**2
     d_max = math.sqrt(q0_norm2) + radius
@@ -254,3 +274,10 @@ def start_speed_floor(horizon: float = 60.0, radius: float = 10.0, q0_initial=(-
                 }
             )
     return {"m0": m0, "d_max": d_max, "horizon_s": horizon, "radius_m": radius, "q0_initial": q0, "rows": rows}
+
+
+def _positive(value, name: str) -> float:
+    x = float(value)
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
+    return x

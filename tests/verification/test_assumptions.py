@@ -25,7 +25,7 @@ def test_the_drift_stays_bounded_while_the_state_grows(traj):
     fd_max = float(np.linalg.norm(acc, axis=1).max())
     assert chk.evidence["max_f_norm_within_horizon"] == pytest.approx(fd_max, rel=0.02)
     assert chk.evidence["max_f_norm_within_horizon"] < 5 < chk.evidence["max_q0d_norm_within_horizon"]
-    assert "stays bounded" in chk.reason
+    assert "sampled maximum" in chk.reason and "3.73 m/s²" in chk.reason
 
 
 def test_bounded_target_is_not_called_violated():

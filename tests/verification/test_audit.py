@@ -16,8 +16,9 @@ def test_audit_sections_and_files(tmp_path, capsys):
     md = (tmp_path / "report.md").read_text()
     head = md.splitlines()[:40]  # the first screen: the summary and the findings, before the sections
     summary = [line for line in head if line[:3] in ("1. ", "2. ", "3. ")]
-    assert "The abstract's improvements do not follow from Table III" in summary[0] and "18.9 %" in summary[0]
-    assert "‖q0‖ grows from 10.6 m to 1140 m" in summary[1]
+    assert "The abstract's improvement figures" in summary[0] and "18.9 %" in summary[0]
+    assert "‖q0‖ grows from 10.6 m to 1139 m" in summary[1]
+    assert summary[2].startswith("3. **Not decidable from what the paper gives**")
     assert any(line.startswith("| Assumption target-bound") and "**violated**" in line for line in head)
     assert any(line.startswith("| Table III's e_RMS from the stated start") for line in head)
     assert "| section | verdict |" in md

@@ -34,7 +34,8 @@ def test_one_row_per_statement_with_every_setting_and_the_threshold_range():
     assert row.settings == ["decentralised", "path pinned [0, 2, 4]"]
     assert "1.13·10⁴ (path pinned [0, 2, 4]) … 1.25·10⁶ (decentralised)" in row.evidence
     (line,) = summary_lines([row])
-    assert line.startswith("1. **Theorem 1's sufficient gain conditions fail")
+    assert line.startswith("1. **Theorem 1's sufficient gain conditions, with the paper's gains**")
+    assert "at L = 1, our choice" in line
     assert "k1 = 6.5 where eq. k1 needs more than 1.13·10⁴ to 1.25·10⁶ (2 graph settings)" in line
 
 
@@ -43,7 +44,23 @@ def test_an_unknown_violation_gets_its_own_row_and_an_unknown_pass_none():
     sec = _Sec("algebra", [Check("new-identity", Verdict.VIOLATED, {}, "off by 2", cex), Check("other", "holds")])
     (row,) = collect_findings([sec])
     assert row.key == "algebra:new-identity" and row.evidence == "off by 2"
-    assert summary_lines([row]) == []  # in the table, but no topic of the summary claims it
+    # no topic claims it, so the summary's catch-all line does: a violation is never hidden
+    assert summary_lines([row]) == ["1. **Other statements that do not hold**: new-identity: off by 2."]
+
+
+def test_a_proof_step_alone_is_not_called_a_false_equality():
+    cex = {"x": 1}
+    step = Check("step: Weyl 'λ_min(A) + λ_max(B) ≤ λ_min(A+B)' [proof steps]", Verdict.VIOLATED, {}, "reversed", cex)
+    (line,) = summary_lines(collect_findings([_Sec("lambda-bounds", [step])]))
+    assert line.startswith("1. **Lemma lambda-bounds and its proof**: 1 step of its proof does not follow")
+    assert "equality" not in line
+
+
+def test_missing_data_closes_the_summary():
+    why = "missing inputs: eps_bar1, rho"
+    chk = Check("Theorem 1: lambda3 > lambda4 + rho(radius_U) [decentralised]", Verdict.INCONCLUSIVE, {}, reason=why)
+    (line,) = summary_lines(collect_findings([_Sec("gains", [chk])]))
+    assert line.startswith("1. **Not decidable from what the paper gives**: Theorem 1") and why in line
 
 
 def test_inconclusive_searches_stay_out_of_the_summary():
@@ -63,7 +80,8 @@ def test_a_statement_that_holds_is_not_in_the_summary():
     "x, text",
     [
         (9560.3, "9560"),
-        (-2111.27, "-2110"),
+        (-2111.27, "-2111"),
+        (1139.49, "1139"),
         (6.5, "6.5"),
         (0.05812, "0.0581"),
         (1.25e6, "1.25·10⁶"),

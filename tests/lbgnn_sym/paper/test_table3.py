@@ -168,3 +168,18 @@ def test_start_speed_floor_against_straight_line_approaches():
             e = np.maximum(0.0, d[None, :] - row[key] * t[:, None])
             assert np.mean(e**2) >= target  # at the floor speed the reported value is still out of reach
         assert row["valid"]
+
+
+def test_start_speed_floor_validity_and_bad_input():
+    """A start so close that v_min < d_max / T (the agents need not close the gap): flagged as not valid."""
+    from lbgnn_sym.paper.table3 import start_speed_floor
+
+    near = start_speed_floor(60.0, 0.01, (0.01, 0.0, 0.0))  # m0^{3/2} / (3 e) < d_max for every printed e
+    assert not any(row["valid"] for row in near["rows"])
+    for kwargs, name in (
+        ({"horizon": 0}, "horizon"),
+        ({"radius": -1}, "radius"),
+        ({"q0_initial": (1, 2)}, "q0_initial"),
+    ):
+        with pytest.raises(ValueError, match=name):
+            start_speed_floor(**kwargs)
