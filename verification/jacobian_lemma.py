@@ -400,14 +400,14 @@ def _paper_setting_accumulate(acc: dict, net: Network, kappa, theta, exact: np.n
                 acc["worst"] = {"draw": draw, "i": i, "block": name, "error": e}
 
 
-def closed_form_jacobian(net: Network, kappa, theta, i: int, j: int, variant: str | None = "corrected") -> np.ndarray:
+def closed_form_jacobian(net: Network, kappa, theta, i: int, j: int, variant: str) -> np.ndarray:
     """The paper's ∇_{θ_j}φ_i (d_out x p) in the reading ``variant`` of :data:`lbgnn_sym.closed_form.VARIANTS`.
 
-    ``None`` means ``"corrected"`` (what it meant when it stood for the network's default).
+    Every check names the reading it tests; there is no default.
     """
     from lbgnn_sym import closed_form
 
-    return closed_form.paper_jacobian(net, kappa, theta, i, j, variant="corrected" if variant is None else variant)
+    return closed_form.paper_jacobian(net, kappa, theta, i, j, variant=variant)
 
 
 def block_errors(net: Network, closed: np.ndarray, exact: np.ndarray) -> dict[str, float]:
