@@ -10,17 +10,22 @@ differentiation of that matrix graph (MX), so they are exact.
 
 GNN/GAT with two hidden layers (eqs. ``deep-gnn-architecture``,
 ``deep-gat-architecture``): φ_i depends on a neighbour's weights θ_j only
-through its layer-0 blocks L0_j (W_j^(0), and a_j^(0) for the GAT). Layer 0 is
-evaluated once per pair (i, j ∈ N̄_i) — the columns of the pair matrices, slot
-m of agent i in column m N + i, padded to M = max |N̄_i| with i itself and mask
-0 — on a copy L0_{ij} of L0_j that only φ_i sees. Then, with φ as a function of
-those copies and of each agent's own upper blocks,
+through its layer-0 blocks L0_j (W_j^(0), and a_j^(0) for the GAT), and each
+layer is computed once per agent and shared with the neighbours that read it.
 
-* the correction Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j) of eqs. ``observer``/``controller``
-  is one forward sweep in the direction L0_i − L0_{ij} on the copies (zero on
-  the upper blocks: θ_i − θ_i = 0);
-* the update-law product (Σ_{j∈N̄_i} ∇_{θ_j}φ_i)ᵀ w_i of eqs.
-  ``aleph-1-i``/``aleph-2-i`` is one reverse sweep of Σ_i w_iᵀφ_i, the copies'
+* GNN (:func:`_gnn_terms`): layer 0 of every agent once; its part of the
+  correction and of the update-law product by hand, both through
+  G_i = Σ_{j∈N̄_i} z0_j σ'(x0_j)ᵀ, one sparse product with Ā for all agents;
+  the layers above by forward and reverse sweeps of CasADi's AD.
+* GAT (:func:`_gat_terms`): layer 0 once per pair (i, j ∈ N̄_i) — the columns
+  of the pair matrices, slot m of agent i in column m N + i, padded to
+  M = max |N̄_i| with i itself and mask 0 — on a copy L0_{ij} of L0_j that
+  only φ_i sees. With φ as a function of those copies and of each agent's own
+  upper blocks, the correction Σ_{j∈N_i} ∇_{θ_j}φ_i (θ_i − θ_j) of eqs.
+  ``observer``/``controller`` is one forward sweep in the direction
+  L0_i − L0_{ij} on the copies (zero on the upper blocks: θ_i − θ_i = 0), and
+  the update-law product (Σ_{j∈N̄_i} ∇_{θ_j}φ_i)ᵀ w_i of eqs.
+  ``aleph-1-i``/``aleph-2-i`` one reverse sweep of Σ_i w_iᵀφ_i, the copies'
   gradients summed per agent with one sparse product.
 
 DNN (any depth): φ_i depends on θ_i and κ_i only, so the correction is 0 and
@@ -30,9 +35,11 @@ The projection (eq. ``proj``) is the MX form of
 :func:`sims.model.control.projection` on the whole ``p x N`` matrices. Same
 equations and state layout as the monolithic backend
 (:meth:`sims.model.closed_loop.ClosedLoop.assemble` wires them); agreement to
-rounding. :class:`BatchedBackend` evaluates the MX graph in CasADi's VM,
-:class:`BatchedCompiledBackend` compiles it (loops over dense blocks, compiled
-in seconds) into a cached library.
+rounding. :class:`BatchedBackend` evaluates the MX graph in CasADi's VM and
+hands it to the integrators behind a non-differentiable wrapper, so CVODES
+calls it from C with no Python callback and no compiler;
+:class:`BatchedCompiledBackend` compiles it (one loop per matrix operation,
+compiled in seconds) into a cached library.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ import numpy as np
 from lbgnn_sym.compiled import compile_functions
 
 from .base import Backend
-from .kernels import _rows, check_supported, ego_members, padded_members
+from .kernels import REDUCED_ROWS_MAX_FRACTION, _rows, check_supported, ego_members, padded_members
 
 __all__ = [
     "stack_rows",
@@ -224,6 +231,20 @@ def _gat_inputs(net, Kbar):
     return Kbar[:, members.tolist()], Kbar[:, pidx[members].T.reshape(-1).tolist()]
 
 
+def _input_symbol(name: str, value):
+    """A symbol for the input ``value`` of an inner Function: with ``value``'s structural zeros when they are many.
+
+    Kept when at most :data:`~sims.backends.kernels.REDUCED_ROWS_MAX_FRACTION`
+    of the entries are structurally nonzero (Φ2's input R_i is nonzero only on
+    the blocks of N̄_i, so the batched layers then skip the rest); otherwise
+    dense, since sparse operations cost more per entry than dense ones.
+    """
+    sp = value.sparsity()
+    if sp.nnz() <= REDUCED_ROWS_MAX_FRACTION * sp.numel():
+        return ca.MX.sym(name, sp)
+    return ca.MX.sym(name, *value.shape)
+
+
 def _activation_slope(net, X):
     """σ'(X) element-wise (exact AD of the activation; the Jacobian of an element-wise map is diagonal)."""
     x = ca.MX.sym("x", *X.shape)
@@ -270,7 +291,8 @@ def _gnn_terms(net, kappa, theta, w):
     l0_rows, rest_rows = _rows(net)
     abar = ca.sparsify(ca.DM(net.adjacency_self.astype(float)))
     W0, rest = ca.MX.sym("W0", len(l0_rows), N), ca.MX.sym("rest", len(rest_rows), N)
-    Z0, w_s = ca.MX.sym("Z0", rows0, N), ca.MX.sym("w", net.d_out, N)
+    Z = ca.mtimes(ca.vertcat(kappa, ca.MX.ones(1, N)), abar)
+    Z0, w_s = _input_symbol("Z0", Z), ca.MX.sym("w", net.d_out, N)
     X0 = batched_matvec(W0, rows0, cols0, Z0)
     S0 = _activation_slope(net, X0)
     by_r = [r for _ in range(cols0) for r in range(rows0)]  # entry r + rows0 c of vec W0 meets z0[r] and s[c]
@@ -282,7 +304,6 @@ def _gnn_terms(net, kappa, theta, w):
     phi, corr, g_rest, g_z1 = upper(rest, z1, ca.vertcat(tangent, ca.MX.zeros(1, N)), w_s)
     grad = stack_rows([G * g_z1[by_c, :], g_rest], [l0_rows, rest_rows], net.n_params)
     inner = ca.Function("gnn_batched_terms", [W0, rest, Z0, w_s], [phi, corr, grad], {"cse": True})
-    Z = ca.mtimes(ca.vertcat(kappa, ca.MX.ones(1, N)), abar)
     return inner(theta[l0_rows, :], theta[rest_rows, :], Z, w)
 
 
@@ -294,7 +315,7 @@ def _gat_terms(net, kappa, theta, w):
     own, inner_in = _gat_inputs(net, ca.vertcat(kappa, ca.MX.ones(1, N)))
     L0, L0own = ca.MX.sym("L0", len(l0_rows), members.size), ca.MX.sym("L0own", len(l0_rows), members.size)
     rest, w_s = ca.MX.sym("rest", len(rest_rows), N), ca.MX.sym("w", net.d_out, N)
-    own_s, inner_s = ca.MX.sym("own", *own.shape), ca.MX.sym("inner", *inner_in.shape)
+    own_s, inner_s = _input_symbol("own", own), _input_symbol("inner", inner_in)
     phi = _gat_upper(net, _gat_layer0(net, L0, own_s, inner_s), rest, mask)
     objective = ca.dot(w_s, phi)
     outs = [phi, ca.jtimes(phi, L0, L0own - L0), ca.mtimes(ca.gradient(objective, L0), S)]
@@ -310,9 +331,10 @@ def _gat_terms(net, kappa, theta, w):
 def _dnn_terms(net, kappa, theta, w):
     """(φ, 0, ∇_θ Σ_i w_iᵀφ_i) of a DNN of any depth, MX."""
     N = net.n_nodes
+    kbar = ca.vertcat(kappa, ca.MX.ones(1, N))
     th, Kbar, wsym = (
         ca.MX.sym("theta", net.n_params, N),
-        ca.MX.sym("kbar", net.d_in + 1, N),
+        _input_symbol("kbar", kbar),
         ca.MX.sym("w", net.d_out, N),
     )
     h = Kbar
@@ -321,7 +343,7 @@ def _dnn_terms(net, kappa, theta, w):
         x = batched_matvec(th[b.start : b.stop, :], net.widths[layer] + 1, net.widths[layer + 1], h)
         h = x if layer == net.depth else _sigma_bar(net, x)
     inner = ca.Function("dnn_batched_terms", [th, Kbar, wsym], [h, ca.gradient(ca.dot(wsym, h), th)], {"cse": True})
-    phi, grad = inner(theta, ca.vertcat(kappa, ca.MX.ones(1, N)), w)
+    phi, grad = inner(theta, kbar, w)
     return phi, ca.MX(net.d_out, N), grad
 
 
