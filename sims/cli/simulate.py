@@ -64,7 +64,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "--rhs",
         default=None,
         help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} "
-        "(default monolithic; local-compiled needs gcc and caches under $LBGNN_CACHE_DIR)",
+        "(default batched; local-compiled and batched-compiled need gcc and cache under $LBGNN_CACHE_DIR)",
     )
     p.add_argument(
         "--save-weights",

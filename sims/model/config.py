@@ -25,6 +25,7 @@ __all__ = [
     "INTERACTIONS",
     "METHODS",
     "RHS_FORMULATIONS",
+    "RHS_DEFAULT",
     "SAVE_WEIGHTS_DEFAULT",
     "parse_save_weights",
 ]
@@ -34,10 +35,12 @@ INTERACTIONS = ("regularized", "paper")
 # (default), CVODES BDF with a GMRES Krylov solver, fixed-step classical RK4.
 METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
 # Formulations of the right-hand side: the backends of sims.backends (same equations, wired once in
-# sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (default), per-agent local
+# sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (the reference), per-agent local
 # kernels mapped in an MX Function, the same compiled with gcc and cached, every layer batched over the
-# agents as dense matrix operations (MX, in the VM), the same compiled with gcc and cached.
+# agents as dense matrix operations (MX, in the VM; the default), the same compiled with gcc and cached.
 RHS_FORMULATIONS = ("monolithic", "local", "local-compiled", "batched", "batched-compiled")
+#: SimConfig.rhs when none is given: no compiler needed; docs/performance.md has the measurements behind it.
+RHS_DEFAULT = "batched"
 # Which output samples keep the weights θ̂1, θ̂2 (see SimConfig.save_weights); the final state's are always kept.
 SAVE_WEIGHTS_DEFAULT = "every:1"
 
@@ -146,19 +149,22 @@ class SimConfig:
         For ``method="rk4"``: RK4 steps per output interval dt_out.
     rhs
         Formulation of the right-hand side, one of :data:`RHS_FORMULATIONS`
-        (same equations, agree to rounding): ``"monolithic"`` (default) one
-        SX Function for the whole vector field, evaluated by CasADi's VM;
+        (same equations, agree to rounding): ``"monolithic"`` one SX Function
+        for the whole vector field, evaluated by CasADi's VM (the reference);
         ``"local"`` per-agent local network kernels ``map``-ped over the
         agents (:mod:`sims.backends.local`; GNN/GAT with two hidden layers, DNN of
         any depth); ``"local-compiled"`` the same compiled with gcc and
         cached under ``$LBGNN_CACHE_DIR`` (a second build loads the cache);
-        ``"batched"`` every layer of all agents as a few dense matrix
-        operations in one MX Function evaluated by CasADi's VM, no compiler
-        needed (:mod:`sims.backends.batched`; the same networks as
-        ``"local"``); ``"batched-compiled"`` the same compiled with gcc and
-        cached like ``"local-compiled"``.
-        Omitted from :meth:`to_dict` when it is the default, so configurations
-        stored before this field existed still compare equal.
+        ``"batched"`` (default, :data:`RHS_DEFAULT`) every layer of all agents
+        as a few dense matrix operations in one MX Function evaluated by
+        CasADi's VM, no compiler needed (:mod:`sims.backends.batched`; the same
+        networks as ``"local"``, the monolithic backend for the others);
+        ``"batched-compiled"`` the same compiled with gcc and cached like
+        ``"local-compiled"``. Omitted from :meth:`to_dict` when it is the
+        default, so configurations stored before this field existed still
+        compare equal: a stored configuration without it reads as the
+        default, whose runs agree with every other formulation's to the
+        certificate's tolerance spread.
     chunk_time
         Simulated seconds per integrator call (the progress bar updates and a
         failure keeps everything up to the failing chunk, then the chunk is
@@ -205,7 +211,7 @@ class SimConfig:
     max_num_steps: int = 2000
     rk_substeps: int = 4
     chunk_time: float = 1.0
-    rhs: str = "monolithic"
+    rhs: str = RHS_DEFAULT
     save_weights: str = SAVE_WEIGHTS_DEFAULT
 
     n_dim = paper.N_DIM  # the paper's f and h are 3-D
@@ -326,7 +332,7 @@ class SimConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["pinned"] = list(self.pinned_agents)
-        if d["rhs"] == "monolithic":  # the default: keep stored configurations comparable (see ``rhs``)
+        if d["rhs"] == RHS_DEFAULT:  # the default: keep stored configurations comparable (see ``rhs``)
             del d["rhs"]
         if d["save_weights"] == SAVE_WEIGHTS_DEFAULT:  # likewise: configurations stored before it compare equal
             del d["save_weights"]

@@ -18,7 +18,7 @@ from sims.backends import make_backend
 from sims.backends.compiled import CompiledBackend
 from sims.backends.kernels import check_supported
 from sims.model.closed_loop import ClosedLoop
-from sims.model.config import SimConfig
+from sims.model.config import RHS_DEFAULT, SimConfig
 from sims.solve.adapter import VectorField
 from sims.solve.integrate import simulate
 from sims.solve.methods import method_for
@@ -86,7 +86,7 @@ def test_depth_other_than_two_is_refused_for_message_passing():
 
 
 def test_short_run_local_matches_monolithic():
-    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, **SMALL)
+    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, rhs="monolithic", **SMALL)
     mono = simulate(base, progress=False)
     local = simulate(base.with_(rhs="local"), progress=False)
     assert mono.completed and local.completed
@@ -108,6 +108,7 @@ def test_local_jacobian_vector_products_drive_bdf_gmres():
         method="cvodes-bdf-gmres",
         n_agents=3,
         hidden_gnn=(3, 2),
+        rhs="monolithic",
     )
     mono = simulate(base, progress=False)
     local = simulate(base.with_(rhs="local"), progress=False)
@@ -150,7 +151,8 @@ def test_config_field_validation_and_backward_compatible_dict():
     assert "rhs" not in SimConfig().to_dict()  # stored pre-field configurations still compare equal
     d = SimConfig(rhs="local").to_dict()
     assert d["rhs"] == "local" and SimConfig.from_dict(d).rhs == "local"
-    assert SimConfig.from_dict(SimConfig().to_dict()).rhs == "monolithic"
+    assert SimConfig.from_dict(SimConfig().to_dict()).rhs == RHS_DEFAULT == "batched"
+    assert SimConfig(rhs="monolithic").to_dict()["rhs"] == "monolithic"
 
 
 def test_cli_accepts_rhs(tmp_path, capsys):

@@ -79,6 +79,18 @@ def test_batched_rhs_equals_the_monolithic_rhs_on_small_graphs(phi1, phi2, topol
     _assert_agrees(loop, backend.ode_function, seed=8)
 
 
+@pytest.mark.parametrize("phi1, phi2", [("gnn", "gnn"), ("gnn", "gat"), ("dnn", "dnn")])
+def test_batched_rhs_keeps_the_structural_zeros_of_the_masked_inputs(phi1, phi2):
+    """Ring N = 12: Φ2's layer-0 inputs are at most half nonzero, so their symbols keep the structural zeros."""
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", n_agents=12, hidden_gnn=(3, 2), hidden_dnn=(3,)))
+    _assert_agrees(loop, _backend(loop, "batched").rhs_function, seed=9)
+
+
+def test_the_default_formulation_is_batched():
+    assert SimConfig().rhs == "batched" and "rhs" not in SimConfig().to_dict()
+    assert isinstance(make_backend(SimConfig().rhs, ClosedLoop(SimConfig(**SMALL))), BatchedBackend)
+
+
 @pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
 def test_batched_network_terms_equal_the_reference_terms(arch):
     """φ, the correction and the update-law product each (not only their sum in the RHS)."""
@@ -120,7 +132,7 @@ def test_integrators_call_the_vm_from_c_without_a_jacobian_pattern():
 
 
 def test_short_runs_match_the_monolithic_run():
-    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, **SMALL)
+    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, rhs="monolithic", **SMALL)
     mono = simulate(base, progress=False)
     fast = simulate(base.with_(rhs="batched"), progress=False)
     assert mono.completed and fast.completed and fast.stats["rhs_called_from"] == "C"
