@@ -45,8 +45,11 @@ def test_ci_runs_the_readme_test_command():
 
 
 def test_jacobian_command_printed_gat_is_flagged(capsys):
-    # the corrected closed form agrees with AD; Table II as printed does not (see lbgnn_sym.closed_form)
-    assert main(["jacobian", "--arch", "gat", "--graph", "ring", "--N", "4", "--hidden", "3,3", "--json"]) == 0
+    # the corrected closed form agrees with AD; Table II as printed (the default) does not (lbgnn_sym.closed_form)
+    corrected = ["--variant", "corrected"]
+    assert (
+        main(["jacobian", "--arch", "gat", "--graph", "ring", "--N", "4", "--hidden", "3,3", *corrected, "--json"]) == 0
+    )
     good = json.loads(capsys.readouterr().out)
     assert good["verdict"] == "holds" and good["max_rel_error_paper"] < 1e-10
     assert (
