@@ -1029,13 +1029,16 @@ def _decomposition_check(dev: dict, decomp: list[dict], hood: list[int], i: int,
         Verdict.VIOLATED,
         dev,
         reason=(
-            f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: relative gap up to {worst['rel_gap']:.3g}; "
+            f"φ_i(θ*) − φ_i(θ̂) − Σ_j∇_{{θ_j}}φ_iθ̃_j ≠ Σ_j T_j: the largest relative gap "
+            f"‖full − Σ_j T_j‖/‖full‖ over {len(decomp)} random draws of (κ, θ̂, θ*) is {worst['rel_gap']:.3g} "
+            "(a sampled maximum: the gap depends on the direction θ̃ of each draw and bounds nothing); "
             "the mixed blocks ∇_{θ_j}∇_{θ_l}φ_i (j ≠ l) are missing from eq. taylor-approx"
         ),
         counterexample={
             "seed": seed,
             "i": i,
             "gap": worst["gap"],
+            "n_draws": len(decomp),
             "norm_full": worst["norm_full"],
             "kappa": worst["kappa"],
             "theta_hat": worst["theta_hat"],

@@ -179,7 +179,7 @@ def test_one_neuron_one_layer_against_the_closed_form(theta_bar, r, slack):
         assert v <= bound[q][0] <= v * (1 + slack), (q, v, bound[q][0])
 
 
-def test_interval_bound_is_sound_and_can_be_tight():
+def test_interval_bound_is_sound_on_tiny_networks():
     net = make_network("gnn", np.zeros((1, 1)), 1, 1, (1,))
     exact = _one_neuron_sup(2.0, 3.0)
     res = interval_bounds(net, 0, 0, 2.0, "layer", [3.0], settings=IntervalSettings(max_boxes=3000))
@@ -298,3 +298,51 @@ def test_cli_upper_json_and_exit_status():
     assert data["verdict"] == "holds" and len(data["rows"]) == 2
     bad = subprocess.run(cmd[:-1] + ["--max-boxes", "0"], capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "max-boxes" in bad.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
+def test_certified_bounds_exceed_ipopt_maximisation_on_20_random_networks(arch):
+    """The bracket's own attained values (sampling, continuation, IPOPT) never exceed the certified bounds."""
+    rng = np.random.default_rng({"gnn": 21, "gat": 22, "dnn": 23}[arch])
+    for case in range(20):
+        n = int(rng.integers(1, 4))
+        graph = str(rng.choice(["path", "complete", "star"])) if n > 1 else "path"
+        hidden = tuple(int(w) for w in rng.integers(1, 3, int(rng.integers(1, 3))))
+        config = BracketConfig(
+            arch=arch,
+            graph=graph,
+            n_nodes=n,
+            d_in=int(rng.integers(1, 3)),
+            d_out=int(rng.integers(1, 3)),
+            hidden=hidden,
+            theta_bar=float(rng.uniform(0.5, 4)),
+            ball=str(rng.choice(["node", "layer"])),
+            radii=(0.3, 3.0, 20.0),
+            node_i=int(rng.integers(n)),
+            n_samples=200,
+            n_starts=3,
+            max_boxes=300,
+            seed=case,
+        )
+        res = compute_bracket(config)
+        assert res.checks[0].verdict == "holds", (case, config, res.checks[0].reason)
+
+
+def test_aligned_points_are_feasible_and_nearly_attain_the_bound():
+    from verification.remainder import NormEvaluator
+    from verification.remainder_bounds.bracket import aligned_points
+
+    for arch in ("gnn", "dnn"):
+        net = make_network(arch, named_graph("path", 3), 2, 1, (4, 4))
+        ev = NormEvaluator(net, 1, 1)
+        for ball in ("node", "layer"):
+            bound = analytic_bounds(net, 1, 1, 5.0, ball, [10.0])["hessian_fro"][0]
+            points = aligned_points(net, 1, 10.0, 5.0, ball)
+            assert points
+            for kappa, theta in points:
+                assert np.linalg.norm(kappa) <= 10.0 * (1 + 1e-12)
+                groups = [slice(0, net.n_params)] if ball == "node" else [slice(b.start, b.stop) for b in net.blocks]
+                assert all(np.linalg.norm(theta[g, 1]) <= 5.0 * (1 + 1e-12) for g in groups)
+            best = max(ev(kappa, theta)[0] for kappa, theta in points)
+            assert bound / 30 <= best <= bound

@@ -143,6 +143,8 @@ def _run_upper(args) -> Report:
             n_starts=min(config.n_starts, quick.n_starts),
             ipopt_max_iter=quick.ipopt_max_iter,
             max_boxes=min(config.max_boxes, quick.max_boxes),
+            split_tol=quick.split_tol,
+            split_cells=quick.split_cells,
         )
     result = compute_bracket(config)
     summary = result.summary() + f"\noverall verdict: {result.verdict.value}"

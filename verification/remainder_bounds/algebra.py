@@ -74,6 +74,13 @@ class Numeric:
         """min(a, c) with c a constant bound."""
         return np.minimum(a, c)
 
+    def min_of(self, first, *others):
+        """The smallest of several bounds of one quantity."""
+        out = first
+        for o in others:
+            out = np.minimum(out, o)
+        return out
+
     def block_norm(self, h):
         """Spectral-norm bound of a symmetric non-negative block matrix ``h`` (nb, nb, ...)."""
         m = np.moveaxis(np.maximum(h, np.swapaxes(h, 0, 1)), (0, 1), (-2, -1))
@@ -125,8 +132,16 @@ class Poly(Numeric):
         out[..., 0] = c
         return out
 
+    def min_of(self, first, *others):
+        """A polynomial ≥ the smallest of several: the mean of ``others`` (each is ≥ the minimum; a
+        coefficientwise minimum would not be a bound), or ``first`` alone."""
+        if not others:
+            return first
+        self.ops += 1 + len(others)
+        return sum(others[1:], start=others[0]) / len(others)
+
     def block_norm(self, h):
-        m = np.moveaxis(np.maximum(h, np.swapaxes(h, 0, 1)), (0, 1, -1), (-3, -2, 0))  # (K, ..., nb, nb)
+        m = np.moveaxis(np.maximum(h, np.swapaxes(h, 0, 1)), (0, 1, -1), (-2, -1, 0))  # (K, ..., nb, nb)
         self.ops += 4 + h.shape[0]
         return np.moveaxis(perron_upper(m), 0, -1)
 

@@ -39,7 +39,6 @@ __all__ = [
     "ActivationBounds",
     "KNOWN_ACTIVATIONS",
     "activation_bounds",
-    "NORMS",
     "QUANTITIES",
     "propagate",
     "analytic_bounds",
@@ -47,7 +46,6 @@ __all__ = [
     "split_cover",
 ]
 
-NORMS = ("fro", "spec")
 #: the four bounded quantities: (Hessian or gradient, norm)
 QUANTITIES = ("hessian_fro", "hessian_spec", "gradient_fro", "gradient_spec")
 
@@ -96,32 +94,57 @@ class _Tri:
 
 
 def _outer(A: Numeric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return A.mul(a[:, None], b[None, :])
+    """Per norm, the block outer product a[q, b] b[q, c] of arrays (2, nb, ...) → (2, nb, nb, ...)."""
+    return A.mul(a[:, :, None], b[:, None, :])
 
 
-def _matmul(A: Numeric, y: _Tri, t, d: int, norm: str, block: int | None) -> _Tri:
-    """x = Wᵀ ȳ with ‖W‖_F ≤ t, d outputs (eq. ``rule-matmul``); ``block`` is W's index in θ_z if W ∈ θ_z."""
+def _per_norm(fro: float, spec: float, ndim: int) -> np.ndarray:
+    """The pair (Frobenius constant, operator-norm constant) shaped to broadcast over an array of ndim axes."""
+    return np.array([fro, spec]).reshape((2,) + (1,) * (ndim - 1))
+
+
+def _matmul(A: Numeric, y: _Tri, t, d: int, block: int | None) -> _Tri:
+    """x = Wᵀ ȳ with ‖W‖_F ≤ t, d outputs (eq. ``rule-matmul``); ``block`` is W's index in θ_z if W ∈ θ_z.
+
+    The Frobenius Jacobian uses ‖WᵀJ‖_F ≤ min(‖W‖₂‖J‖_F, ‖W‖_F‖J‖₂) ≤ t·min(j_F, j₂).
+    """
     yn = A.hyp([y.v, A.const(y.ones)])
     j, h = A.scale(y.j, t), A.scale(y.h, t)
+    j = np.stack([A.min_of(j[0], j[1]), j[1]])  # ‖WᵀJ‖_F ≤ min(‖W‖₂‖J‖_F, ‖W‖_F‖J‖₂)
     if block is not None:
-        c = math.sqrt(d) if norm == "fro" else 1.0
+        c = math.sqrt(d)
         j, h = j.copy(), h.copy()
-        j[block] = A.add(j[block], A.scale(yn, c))
-        cross = A.scale(y.j, c)
-        h[block] = A.add(h[block], cross)
+        target = j[:, block]
+        j[:, block] = A.add(target, np.broadcast_to(yn, target.shape[1:])[None] * _per_norm(c, 1.0, target.ndim))
+        cross = y.j * _per_norm(c, 1.0, y.j.ndim)
         h[:, block] = A.add(h[:, block], cross)
+        h[:, :, block] = A.add(h[:, :, block], cross)
     return _Tri(A.scale(yn, t), 0.0, j, h)
 
 
 def _sigma(A: Numeric, x: _Tri, d: int, act: ActivationBounds) -> _Tri:
-    """y = σ(x) element-wise, d outputs (eq. ``rule-sigma``)."""
+    """y = σ(x) element-wise, d outputs (eq. ``rule-sigma``).
+
+    The σ'' term per norm: operator norm σ̄''·j₂[b]·j₂[c]; Frobenius
+    σ̄''·(Σ_k ‖J_k^b‖²‖J_k^c‖²)^{1/2} ≤ σ̄''·min(j_F[b] j_F[c], j₂[b] j_F[c], j_F[b] j₂[c])
+    (a row norm ‖J_k‖ is at most the operator norm).
+    """
     v = A.cap(A.add(A.scale(x.v, act.d1), A.const(math.sqrt(d) * act.at_zero)), math.sqrt(d) * act.sup)
-    h = A.add(A.scale(x.h, act.d1), A.scale(_outer(A, x.j, x.j), act.d2))
+    jf, js = x.j[0], x.j[1]
+    ff, ss = A.mul(jf[:, None], jf[None, :]), A.mul(js[:, None], js[None, :])
+    sf, fs = A.mul(js[:, None], jf[None, :]), A.mul(jf[:, None], js[None, :])
+    second = np.stack([A.min_of(ff, sf, fs), ss])
+    h = A.add(A.scale(x.h, act.d1), A.scale(second, act.d2))
     return _Tri(v, 1.0, A.scale(x.j, act.d1), h)
 
 
 def _stack(A: Numeric, a: _Tri, b: _Tri) -> _Tri:
     return _Tri(A.hyp([a.v, b.v]), math.hypot(a.ones, b.ones), A.hyp([a.j, b.j]), A.hyp([a.h, b.h]))
+
+
+def _spread(A: Numeric, parts: list[np.ndarray]) -> np.ndarray:
+    """Over the members n: √Σ_n x_n² for the Frobenius index, max_n x_n for the operator-norm index."""
+    return np.stack([A.hyp([x[0] for x in parts]), A.max([x[1] for x in parts])])
 
 
 def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
@@ -132,10 +155,9 @@ def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, c
     tw = ctx["tz"][wb] if own else ctx["theta_bar"]
     ta = ctx["tz"][ab] if own else ctx["theta_bar"]
     d = net.hidden[layer]
-    g = {n: _matmul(A, prev[n], tw, d, ctx["norm"], wb if own else None) for n in members}
-    logits = [_matmul(A, _stack(A, g[m], g[n]), ta, 1, ctx["norm"], ab if own else None) for n in members]
-    agg = A.hyp if ctx["norm"] == "fro" else A.max
-    jc, hc = agg([c.j for c in logits]), agg([c.h for c in logits])
+    g = {n: _matmul(A, prev[n], tw, d, wb if own else None) for n in members}
+    logits = [_matmul(A, _stack(A, g[m], g[n]), ta, 1, ab if own else None) for n in members]
+    jc, hc = _spread(A, [c.j for c in logits]), _spread(A, [c.h for c in logits])
     mx_v = A.max([prev[n].v for n in members])
     mx_j, mx_h = A.max([prev[n].j for n in members]), A.max([prev[n].h for n in members])
     r1 = mx_v
@@ -159,34 +181,37 @@ def _aggregate(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, c
     return _Tri(v, float(len(members)) * prev[members[0]].ones, j, h)
 
 
-def propagate(A: Numeric, net: Network, i: int, z: int, norm: str, act: ActivationBounds, tz, theta_bar, inputs):
-    """Bounds of (‖∇²_{θ_z}φ_i‖, ‖∇_{θ_z}φ_i‖) in ``norm`` for block radii ``tz`` (nb, ...) of θ_z.
+def propagate(A: Numeric, net: Network, i: int, z: int, act: ActivationBounds, tz, theta_bar, inputs) -> dict:
+    """Bounds of the four QUANTITIES (‖∇²_{θ_z}φ_i‖, ‖∇_{θ_z}φ_i‖; Frobenius and operator norm).
 
-    ``inputs`` = (v0, agg0, diam0) from :func:`_ball_inputs` / :func:`_box_inputs`. Shapes
-    broadcast between the cells of ``tz`` and the radii in ``inputs``; with :class:`Poly`
-    the results are polynomial coefficient arrays.
+    ``tz`` (nb, ...) are the block radii of θ_z; ``inputs`` = (v0, agg0, diam0) from
+    :func:`_ball_inputs` / :func:`_box_inputs`. The Frobenius and operator-norm bounds are
+    carried together (axis 0 of every j, h: index 0 Frobenius, 1 operator norm) since the
+    σ'' rule uses both. Shapes broadcast between the cells of ``tz`` and the radii; with
+    :class:`Poly` the results are polynomial coefficient arrays.
     """
     v0, agg0, diam0 = inputs
     nb = len(net.blocks)
     shape = np.broadcast_shapes(np.shape(tz[0]), *(np.shape(v)[: np.ndim(v) - A.poly] for v in v0))
-    ctx = {"z": z, "tz": tz, "theta_bar": theta_bar, "norm": norm, "agg0": agg0, "diam0": diam0}
-    prev = [_Tri(v0[n], 1.0, A.zeros((nb, *shape)), A.zeros((nb, nb, *shape))) for n in range(net.n_nodes)]
+    ctx = {"z": z, "tz": tz, "theta_bar": theta_bar, "agg0": agg0, "diam0": diam0}
+    prev = [_Tri(v0[n], 1.0, A.zeros((2, nb, *shape)), A.zeros((2, nb, nb, *shape))) for n in range(net.n_nodes)]
     for layer in range(net.depth):
         d = net.hidden[layer]
         cur = []
         for m in range(net.n_nodes):
             zagg = _aggregate(A, net, prev, m, layer, ctx)
             t = tz[layer] if m == z else theta_bar
-            cur.append(_sigma(A, _matmul(A, zagg, t, d, norm, layer if m == z else None), d, act))
+            cur.append(_sigma(A, _matmul(A, zagg, t, d, layer if m == z else None), d, act))
         prev = cur
     k = net.depth
-    out = _matmul(A, prev[i], tz[k] if i == z else theta_bar, net.d_out, norm, k if i == z else None)
-    if norm == "fro":
-        hess = A.hyp(out.h.reshape((nb * nb, *out.h.shape[2:])))
-    else:
-        hess = A.block_norm(out.h)
-    grad = A.hyp(out.j)
-    return hess * A.safety(), grad * A.safety()
+    out = _matmul(A, prev[i], tz[k] if i == z else theta_bar, net.d_out, k if i == z else None)
+    safety = A.safety()
+    return {
+        "hessian_fro": A.hyp(out.h[0].reshape((nb * nb, *out.h.shape[3:]))) * safety,
+        "hessian_spec": A.block_norm(out.h[1]) * safety,
+        "gradient_fro": A.hyp(out.j[0]) * safety,
+        "gradient_spec": A.hyp(out.j[1]) * safety,
+    }
 
 
 def _ball_inputs(A: Numeric, net: Network, r) -> tuple:
@@ -317,22 +342,24 @@ def analytic_bounds(
         if kappa_box is not None
         else _ball_inputs(A, net, np.asarray(radii, float))
     )
-    for norm in NORMS:
 
-        def evaluate(tz, which, norm=norm):
-            with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive below
-                return propagate(A, net, i, z, norm, act, tz, theta_bar, inputs)[which].reshape(tz.shape[1], -1)
+    def evaluate(tz, q="hessian_fro"):
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive below
+            res = propagate(A, net, i, z, act, tz, theta_bar, inputs)
+        return {k: v.reshape(tz.shape[1], -1) for k, v in res.items()} if q is None else res[q].reshape(tz.shape[1], -1)
 
-        for which, name in ((0, "hessian"), (1, "gradient")):
-            if ball == "layer":
-                vals = evaluate(_weight_radii(net, theta_bar, ball), which)[0]
-                lower = vals
-            else:
-                vals, lower, _ = split_cover(
-                    lambda t, w=which: evaluate(t, w), len(net.blocks), theta_bar, tol, max_cells
-                )
-            out[f"{name}_{norm}"] = vals
-            out[f"{name}_{norm}_split_lower"] = lower
+    if ball == "layer":
+        for q, v in evaluate(_weight_radii(net, theta_bar, ball), None).items():
+            out[q] = out[f"{q}_split_lower"] = v[0]
+    else:
+        # the split is refined for sup‖∇²φ‖_F; its cover bounds every quantity (each is monotone in t)
+        out["hessian_fro"], out["hessian_fro_split_lower"], corners = split_cover(
+            evaluate, len(net.blocks), theta_bar, tol, max_cells
+        )
+        out["hessian_fro_cover"] = corners
+        at_corners = evaluate(corners.T[..., None], None)
+        for q in QUANTITIES[1:]:
+            out[q] = np.max(at_corners[q], axis=0)
     if not all(np.all(np.isfinite(out[q])) for q in QUANTITIES):
         return _inconclusive("NaN or overflow in the analytic bound", n_reg)
     return out
@@ -351,14 +378,17 @@ def analytic_polynomial(
     ball: str,
     quantity: str = "hessian_fro",
     activation: ActivationBounds | None = None,
-    grid: int = 6,
+    corners: np.ndarray | None = None,
+    max_cells: int = 4096,
 ) -> dict:
     """ρ(r) = Σ_j c_j r^j ≥ the analytic bound of ``quantity`` for every r ≥ 0 (‖κ‖ ≤ r).
 
     The recursion runs in the :class:`~verification.remainder_bounds.algebra.Poly`
     arithmetic; for ``ball="node"`` the coefficients are maxima over the upper
-    corners of a uniform cover of the split set ({t ≥ 0, ‖t‖ ≤ θ̄} in ``grid``
-    steps per block), each coefficient being non-decreasing in every t_b.
+    corners of a cover of the split set {t ≥ 0, ‖t‖ ≤ θ̄} (each coefficient is
+    non-decreasing in every t_b): ``corners`` (n_cells, nb), the cover that
+    :func:`analytic_bounds` refined (its ``<quantity>_cover``), or else a uniform grid
+    of at most ``max_cells`` boxes.
 
     Returns
     -------
@@ -380,16 +410,16 @@ def analytic_polynomial(
     nb = len(net.blocks)
     if ball == "layer":
         tz = np.full((nb, 1), float(theta_bar))
+    elif corners is not None:
+        tz = np.asarray(corners, dtype=float).T
     else:
+        grid = max(2, int(max_cells ** (1.0 / nb)))
         steps = np.arange(grid) * (theta_bar / grid)
         lo = np.stack(np.meshgrid(*[steps] * nb, indexing="ij"), axis=-1).reshape(-1, nb)
         lo = lo[np.sum(lo * lo, axis=1) <= theta_bar * theta_bar * (1 + 1e-12)]
         tz = _upper_corners(lo, np.minimum(lo + theta_bar / grid, theta_bar), theta_bar).T
-    which = 0 if quantity.startswith("hessian") else 1
     with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive below
-        coef = propagate(A, net, i, z, quantity.split("_")[1], act, tz, theta_bar, _ball_inputs(A, net, A.monomial(1)))[
-            which
-        ]
+        coef = propagate(A, net, i, z, act, tz, theta_bar, _ball_inputs(A, net, A.monomial(1)))[quantity]
     coef = np.max(coef.reshape(-1, coef.shape[-1]), axis=0)
     if not np.all(np.isfinite(coef)):
         return {

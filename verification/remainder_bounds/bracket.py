@@ -39,6 +39,8 @@ __all__ = [
     "BracketResult",
     "compute_bracket",
     "lower_values",
+    "scaled_family_points",
+    "aligned_points",
     "upper_bracket_configs",
     "upper_bracket_checks",
     "upper_bracket_section",
@@ -57,7 +59,7 @@ class BracketConfig:
     node_i, node_z : output and perturbed node (default z = i).
     n_samples, n_starts, ipopt_max_iter : budget of the attained values (per radius).
     interval : run the interval method; max_boxes its budget per radius.
-    split_tol : relative gap of the analytic split search.
+    split_tol, split_cells : relative gap and box budget of the analytic split search.
     seed : every random draw derives from it.
     """
 
@@ -78,6 +80,7 @@ class BracketConfig:
     interval: bool = True
     max_boxes: int = 2000
     split_tol: float = 0.01
+    split_cells: int = 8192
     seed: int = 0
 
     def __post_init__(self):
@@ -109,6 +112,7 @@ class BracketConfig:
         check_int(self.ipopt_max_iter, "ipopt_max_iter", minimum=1)
         check_int(self.max_boxes, "max_boxes", minimum=1)
         check_positive(self.split_tol, "split_tol", maximum=1.0)
+        check_int(self.split_cells, "split_cells", minimum=1)
         check_int(self.seed, "seed", minimum=0)
         self._check_memory()
 
@@ -150,21 +154,41 @@ def _spectral_at(net: Network, i: int, z: int, kappa: np.ndarray, theta: np.ndar
     return float(max(np.linalg.norm(H[o], 2) for o in range(net.d_out))), float(np.linalg.norm(J, 2))
 
 
+#: scalings (of W^(0), of a^(0)) applied to the attention family: large W^(0) with small a^(0) keeps the
+#: softmax unsaturated while ∂c/∂a grows with ‖W^(0)‖ (the family itself has both at 1)
+FAMILY_SCALINGS = ((1.0, 1.0), (10.0, 0.1), (30.0, 0.03), (10.0, 0.01), (3.0, 0.3))
+
+
+def scaled_family_points(net: Network, r: float, theta_bar: float, ball: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The GAT attention family (:func:`verification.remainder.attention_family_point`) with W^(0) and a^(0)
+    scaled by FAMILY_SCALINGS, each point projected into the weight set; empty for a network without attention."""
+    from verification.remainder import _project, attention_family_point
+
+    base = attention_family_point(net, r, theta_bar, ball)
+    if base is None:
+        return []
+    kappa, theta = base
+    w0 = next(b for b in net.blocks if b.kind == "W" and b.layer == 0)
+    a0 = next(b for b in net.blocks if b.kind == "a" and b.layer == 0)
+    points = []
+    for sw, sa in FAMILY_SCALINGS:
+        th = theta.copy()
+        th[w0.start : w0.stop] *= sw
+        th[a0.start : a0.stop] *= sa
+        points.append((kappa, _project(net, th, theta_bar, ball)))
+    return points
+
+
 def lower_values(net: Network, config: BracketConfig) -> list[dict]:
     """Attained values of the four QUANTITIES at every radius, with their maximisers.
 
     :func:`verification.remainder.maximise_norms` on ‖κ‖ = r (the sphere lies in the
-    ball), warm-started from the previous radius's maximisers (``rescale_point``) and
-    the GAT attention family; the spectral values are those at the Frobenius maximisers.
+    ball), warm-started from the previous radius's maximisers (``rescale_point``), the GAT
+    attention family scaled (:func:`scaled_family_points`) and the rank-one points of
+    :func:`aligned_points`; the spectral values are those at the Frobenius maximisers.
     Each value is attained at a feasible point: a lower bound of the supremum.
     """
-    from verification.remainder import (
-        NormEvaluator,
-        attention_family_point,
-        ipopt_solvers,
-        maximise_norms,
-        rescale_point,
-    )
+    from verification.remainder import NormEvaluator, ipopt_solvers, maximise_norms, rescale_point
 
     i, z = config.node_i, config.z
     evaluator = NormEvaluator(net, i, z)
@@ -182,9 +206,8 @@ def lower_values(net: Network, config: BracketConfig) -> list[dict]:
                 arg = prev["argmax"][kind]
                 if arg is not None:
                     extra.append(rescale_point(net, arg["kappa"], arg["theta"], r / prev["r"]))
-        fam = attention_family_point(net, r, config.theta_bar, config.ball)
-        if fam is not None:
-            extra.append(fam)
+        extra += scaled_family_points(net, r, config.theta_bar, config.ball)
+        extra += aligned_points(net, i, r, config.theta_bar, config.ball)
         rng = np.random.default_rng([config.seed, 7, li])
         res = maximise_norms(net, evaluator, r, config, rng, solvers, extra)
         row: dict = {"r": r, "argmax": {}, "method": {}}
@@ -228,7 +251,10 @@ class BracketResult:
                 "config": asdict(self.config),
                 "verdict": self.verdict,
                 "rows": rows,
-                "methods": {m: {k: v for k, v in d.items() if k != "activation"} for m, d in self.methods.items()},
+                "methods": {
+                    m: {k: v for k, v in d.items() if k != "activation" and not k.endswith("_cover")}
+                    for m, d in self.methods.items()
+                },
                 "polynomial": self.polynomial,
                 "checks": [c.to_dict() for c in self.checks],
                 "timings_s": self.timings,
@@ -274,10 +300,14 @@ def _best(methods: dict, quantity: str, k: int) -> tuple[float, str]:
     return best, name
 
 
-def compute_bracket(config: BracketConfig = BracketConfig(), *, lower: bool = True) -> BracketResult:
+def compute_bracket(
+    config: BracketConfig = BracketConfig(), *, lower: bool = True, attained: list[dict] | None = None
+) -> BracketResult:
     """Attained values, certified upper bounds, their ratio and ρ(r) at every radius of ``config``.
 
     ``lower=False`` skips the attained values (the bounds alone; the soundness check is then inconclusive).
+    ``attained`` gives them instead (one dict per radius with the four QUANTITIES, as an earlier run's
+    ``rows[k]["lower"]``; their maximisers are then not known).
     """
     if not isinstance(config, BracketConfig):
         raise ValueError(f"config: expected a BracketConfig, got {type(config).__name__}")
@@ -294,11 +324,26 @@ def compute_bracket(config: BracketConfig = BracketConfig(), *, lower: bool = Tr
         methods["interval"] = interval_bounds(net, i, z, config.theta_bar, config.ball, config.radii, settings=settings)
         timings["interval"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    poly = analytic_polynomial(net, i, z, config.theta_bar, config.ball, "hessian_fro")
+    cover = methods["analytic"].get("hessian_fro_cover")
+    poly = analytic_polynomial(net, i, z, config.theta_bar, config.ball, "hessian_fro", corners=cover)
     poly["claimed_degree"] = config.claimed_degree()
     timings["polynomial"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    lows = lower_values(net, config) if lower else [None] * len(config.radii)
+    lows: list[dict | None]
+    if attained is not None:
+        if len(attained) != len(config.radii):
+            raise ValueError(f"attained: expected {len(config.radii)} radii, got {len(attained)}")
+        lows = [
+            {
+                **{q: float(a[q]) for q in QUANTITIES},
+                "argmax": {"hessian": None, "gradient": None},
+                "method": {"hessian": "given", "gradient": "given"},
+            }
+            for a in attained
+        ]
+    else:
+        lows = list(lower_values(net, config)) if lower else [None] * len(config.radii)
+    lower = lower or attained is not None
     timings["lower"] = time.perf_counter() - t0
     rows = [_row(config, methods, poly, lows[k], k) for k in range(len(config.radii))]
     checks = [_soundness_check(config, rows, lower), _degree_check(config, poly)]
@@ -406,7 +451,16 @@ def upper_bracket_configs(quick: bool) -> list[BracketConfig]:
     """The audit's settings: GNN k=2, GAT k=2, GAT k=1 on the complete graph (N=3, d_in=2, width 3, θ̄=5)."""
     base = BracketConfig(radii=(0.1, 1.0, 10.0, 100.0))
     if quick:
-        base = replace(base, radii=(1.0, 10.0, 100.0), n_samples=8, n_starts=1, ipopt_max_iter=60, max_boxes=400)
+        base = replace(
+            base,
+            radii=(1.0, 10.0, 100.0),
+            n_samples=8,
+            n_starts=1,
+            ipopt_max_iter=60,
+            max_boxes=400,
+            split_tol=0.05,
+            split_cells=1024,
+        )
     return [replace(base, arch="gnn"), replace(base, arch="gat"), replace(base, arch="gat", hidden=(3,))]
 
 
@@ -423,3 +477,58 @@ def upper_bracket_section(quick: bool = False) -> tuple[list[Check], str]:
 def upper_bracket_checks(quick: bool = False) -> list[Check]:
     """The checks of :func:`upper_bracket_section` alone."""
     return upper_bracket_section(quick)[0]
+
+
+#: σ'' of tanh is extreme at tanh x = 1/√3: x = atanh(1/√3)
+_X_SIGMA2 = float(np.arctanh(1 / np.sqrt(3)))
+
+
+def aligned_points(net: Network, i: int, r: float, theta_bar: float, ball: str, n_split: int = 5) -> list:
+    """Rank-one points where the norm products of the analytic bound are nearly attained (sum aggregation).
+
+    Node i's inputs and weights only (every other node's weights are 0, the κ_n of N̄_i equal and of norm
+    r/√|N̄_i|): every column of W_i^(0) is the unit aggregate times x*/‖z̄‖, so all first pre-activations
+    sit at x* = atanh(1/√3) where |tanh''| is largest; each later W_i^(ℓ) = t_ℓ a_ℓ e_1ᵀ with a_ℓ = [e_1; c]
+    normalised, c putting the active pre-activation at 0 (σ' = 1) or at x* (σ'' largest); W_i^(k) = t_k e_1 e_1ᵀ.
+    The radii t_1 … t_k are spread over ``n_split`` splits of what the ball leaves. Empty for the GAT and for
+    k = 0. Each point is feasible, so its value is a lower bound of the supremum.
+    """
+    if net.uses_attention or net.depth == 0:
+        return []
+    members = net._members[i] if net.uses_message_passing else (i,)
+    kappa = np.zeros((net.d_in, net.n_nodes))
+    for n in members:
+        kappa[0, n] = r / np.sqrt(len(members))
+    zbar = np.zeros(net.d_in + 1)
+    zbar[0], zbar[-1] = r * np.sqrt(len(members)), len(members)
+    k = net.depth
+    angles = np.linspace(0.15, 0.85, n_split) * (np.pi / 2)
+    out = []
+    for angle in angles if k >= 2 else [0.0]:
+        w = np.array([np.cos(angle)] + [np.sin(angle) / np.sqrt(max(k - 1, 1))] * (k - 1))
+        for target in (0.0, _X_SIGMA2):
+            out.append(_aligned_point(net, i, kappa, zbar, theta_bar, ball, w, target, len(members)))
+    return out
+
+
+def _aligned_point(net, i, kappa, zbar, theta_bar, ball, w, target, n_members):
+    """One point of :func:`aligned_points`: radii ∝ w for W^(1) … W^(k) (last entry W^(k)), hidden targets."""
+    W = [np.zeros((b.shape[0], b.shape[1])) for b in net.blocks if b.kind == "W"]
+    W[0][:, :] = (zbar / np.linalg.norm(zbar) * (_X_SIGMA2 / np.linalg.norm(zbar)))[:, None]
+    room = np.sqrt(max(theta_bar**2 - np.sum(W[0] ** 2), 0.0)) if ball == "node" else theta_bar
+    t = room * (w[::-1] / np.linalg.norm(w)) if ball == "node" else np.full(len(w), theta_bar)
+    feat = np.tanh(W[0].T @ zbar)
+    for layer in range(1, net.depth):
+        a = np.zeros(W[layer].shape[0])
+        a[0] = 1.0
+        a[-1] = (target / t[layer - 1] - feat[0]) / n_members
+        a /= np.linalg.norm(a)
+        W[layer][:, 0] = t[layer - 1] * a
+        x = W[layer].T @ np.concatenate([feat, [n_members]])
+        feat = np.tanh(x)
+        n_members = n_members if net.uses_message_passing else 1
+    W[net.depth][0, 0] = t[-1]
+    col = net.pack(W, [])
+    theta = np.zeros((net.n_params, net.n_nodes))
+    theta[:, i] = col
+    return kappa, theta
