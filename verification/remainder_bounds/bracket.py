@@ -371,7 +371,7 @@ def _row(config: BracketConfig, methods: dict, poly: dict, low: dict | None, k: 
 
 def _soundness_check(config: BracketConfig, rows: list[dict], lower: bool) -> Check:
     """``remainder-upper-bound``: every certified bound is ≥ the value attained at a feasible point."""
-    name = f"remainder-upper-bound ({config.arch}): certified ≥ attained"
+    name = f"remainder-upper-bound ({config.arch}, k={len(config.hidden)}): certified ≥ attained"
     ev = {
         "radii": [r["r"] for r in rows],
         "upper": [r["upper"] for r in rows],
@@ -418,7 +418,7 @@ def _soundness_check(config: BracketConfig, rows: list[dict], lower: bool) -> Ch
 
 def _degree_check(config: BracketConfig, poly: dict) -> Check:
     """The certified ρ's degree against the lemma's: ``holds`` certifies the lemma's degree for this network."""
-    name = f"remainder-upper-bound ({config.arch}): degree of the certified ρ"
+    name = f"remainder-upper-bound ({config.arch}, k={len(config.hidden)}): degree of the certified ρ"
     claimed = poly.get("claimed_degree")
     ev = {k: poly.get(k) for k in ("coefficients", "degree", "claimed_degree", "status", "reason")}
     if poly.get("status") != "upper_bound":
