@@ -128,6 +128,11 @@ def _feasible(lo: np.ndarray, hi: np.ndarray, groups) -> np.ndarray:
 
 def _box_bounds(prob: _Problem, lo: np.ndarray, hi: np.ndarray, spectral: bool) -> dict:
     """Upper bounds of the four QUANTITIES on every box (rows of lo, hi); NaN where no enclosure."""
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive
+        return _box_bounds_raw(prob, lo, hi, spectral)
+
+
+def _box_bounds_raw(prob: _Problem, lo: np.ndarray, hi: np.ndarray, spectral: bool) -> dict:
     (hlo, hhi), (jlo, jhi) = prob.fn([lo.T], [hi.T])
     out = {"hessian_fro": frobenius_upper(hlo, hhi, axis=0), "gradient_fro": frobenius_upper(jlo, jhi, axis=0)}
     if spectral:
@@ -191,7 +196,7 @@ def interval_bounds(
         out["n_boxes"].append(res["n_boxes"])
         out["n_live"].append(res["n_live"])
         if res["nan"]:
-            out["status"], out["reason"] = "inconclusive", "a NaN enclosure remained after the budget"
+            out["status"], out["reason"] = "inconclusive", "a NaN or infinite enclosure remained after the budget"
     if out["status"] != "upper_bound":
         for q in QUANTITIES:
             out[q] = nan.copy()
@@ -229,6 +234,6 @@ def _branch_and_bound(net, prob, theta_bar, ball, radius, kappa_box, settings, s
         lo, hi = np.concatenate([lo[keep], kid_lo]), np.concatenate([hi[keep], kid_hi])
         vals = {q: np.concatenate([vals[q][keep], kid_vals[q]]) for q in vals}
         n_boxes += 2 * take.size
-    has_nan = bool(any(np.any(np.isnan(v)) for v in vals.values()))
+    has_nan = bool(any(np.any(~np.isfinite(v)) for v in vals.values()))  # NaN, or an overflow to ±inf
     res = {q: float(np.max(v)) if v.size else 0.0 for q, v in vals.items()}
     return {**res, "n_boxes": n_boxes, "n_live": int(len(lo)), "nan": has_nan}
