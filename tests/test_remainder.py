@@ -99,10 +99,10 @@ def test_g_constant_hand_values():
 def test_degree_checks_real_values_and_planted_violation():
     r = np.geomspace(0.1, 100, 7)
     held = check_degree("quadratic", r, 3 + 2 * r**2, 2, 0.25)
-    assert held.verdict is Verdict.HOLDS and held.evidence["tight"]
+    assert held.verdict is Verdict.INCONCLUSIVE and held.evidence["tight"]
     assert fit_degree(r, 3 + 2 * r**2)["slope_lsq"] == pytest.approx(2.0, abs=0.01)
     slow = check_degree("linear vs 4", r, 1 + r, 4, 0.25)
-    assert slow.verdict is Verdict.HOLDS and not slow.evidence["tight"]
+    assert slow.verdict is Verdict.INCONCLUSIVE and not slow.evidence["tight"]
     bad = check_degree("cubic vs 2", r, r**3, 2, 0.25, argmax=[{"r": float(x)} for x in r])
     assert bad.verdict is Verdict.VIOLATED
     assert bad.counterexample["kappa_norms"] == pytest.approx(r[-2:].tolist())
@@ -112,7 +112,7 @@ def test_degree_checks_real_values_and_planted_violation():
 def test_gradient_constant_planted_too_small_constant():
     r = np.geomspace(0.1, 100, 7)
     v = 4.0 * r + 1.0
-    assert check_gradient_constant(r, v, 5.0).verdict is Verdict.HOLDS
+    assert check_gradient_constant(r, v, 5.0).verdict is Verdict.INCONCLUSIVE
     bad = check_gradient_constant(r, v, 3.0)
     assert bad.verdict is Verdict.VIOLATED
     assert bad.counterexample["sampled_slope"] == pytest.approx(4.0)
@@ -147,7 +147,9 @@ def test_quick_run_gnn_one_layer():
     decomposition = res.checks[names.index("taylor-approx-decomposition")]
     assert decomposition.verdict is Verdict.HOLDS  # k = 1: N̄_i^0 = {i}, no mixed blocks
     degree = res.checks[2 + 1]
-    assert degree.verdict is Verdict.HOLDS  # GNN: degree 2 (quadratic), the rescaling continuation reaches it
+    assert (
+        degree.verdict is Verdict.INCONCLUSIVE and degree.evidence["observed_degree"] < 2.25
+    )  # no faster growth sampled; GNN: degree 2 (quadratic), the rescaling continuation reaches it
     assert 1.5 < degree.evidence["slope_lsq"] < 2.25
     data = res.to_dict()
     json.dumps(data, allow_nan=False)
@@ -205,3 +207,33 @@ def test_unresolved_quadrature_is_inconclusive_not_a_counterexample():
     assert node_remainder(cfg.network(), *_point(cfg.network(), 0), np.zeros((cfg.network().n_params, 1)), 0)[
         "resolution"
     ] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_a_violated_degree_replays_verbatim(capsys):
+    """The GAT k = 1 counterexample's printed command reruns the same case and gives the same values."""
+    import json
+    import shlex
+
+    from lbgnn_sym.cli import main
+
+    res = check_remainder(RemainderConfig(arch="gat", hidden=(3,)), quick=True)
+    (degree,) = [c for c in res.checks if c.name.startswith("lagrange-remainder-gat: degree")]
+    assert degree.verdict is Verdict.VIOLATED
+    replay = degree.counterexample["replay"]
+    assert replay == "lbgnn remainder --arch gat --hidden 3 --quick"
+    assert main([*shlex.split(replay)[1:], "--json"]) == 1
+    again = json.loads(capsys.readouterr().out)
+    (rerun,) = [c for c in again["checks"] if c["name"] == degree.name]
+    assert rerun["verdict"] == "violated"
+    assert rerun["evidence"]["sup_lower_estimate"] == pytest.approx(degree.evidence["sup_lower_estimate"], rel=1e-9)
+
+
+def test_replay_command_names_every_non_default_field_or_none():
+    from dataclasses import replace
+
+    from verification.remainder import replay_command
+
+    assert replay_command(RemainderConfig(), quick=False) == "lbgnn remainder"
+    cfg = RemainderConfig(arch="gat", n_nodes=4, theta_bar=2.5, node_z=1, seed=3)
+    assert replay_command(cfg, quick=True) == "lbgnn remainder --arch gat --N 4 --theta-bar 2.5 --z 1 --seed 3 --quick"
+    assert replay_command(replace(cfg, ipopt_max_iter=10), quick=False) is None  # no option sets it

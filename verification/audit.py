@@ -114,6 +114,17 @@ class _Checks:
         return {"title": self.title, "checks": [c.to_dict() for c in self.checks]}
 
 
+class _Bracket(_Checks):
+    """The certified upper bracket's checks, summarised by its printed tables."""
+
+    def __init__(self, checks: list, text: str):
+        super().__init__(checks, "certified upper bounds (verification.remainder_bounds)")
+        self.text = text
+
+    def summary(self) -> str:
+        return self.text
+
+
 # ----------------------------------------------------------------- sections
 def section_eigen(quick: bool) -> Section:
     from lbgnn_sym.graph import named_graph
@@ -183,11 +194,15 @@ def section_jacobians(quick: bool) -> Section:
 
 def section_remainder(quick: bool) -> Section:
     from verification.remainder import check_remainder, default_audit_configs
+    from verification.remainder_bounds import upper_bracket_section
 
-    results = [
+    results: list[tuple[str, Any]] = [
         (f"{cfg.arch} hidden {cfg.hidden}", check_remainder(cfg, quick=quick)) for cfg in default_audit_configs()
     ]
-    return _as_section("lagrange-remainder", "Lagrange-remainder Lemmas (growth of the Hessian in ‖κ‖)", *results)
+    upper_checks, upper_text = upper_bracket_section(quick)
+    results.append(("certified", _Bracket(upper_checks, upper_text)))
+    title = "Lagrange-remainder Lemmas (growth of the Hessian in ‖κ‖: attained values and certified upper bounds)"
+    return _as_section("lagrange-remainder", title, *results)
 
 
 def section_assumptions(quick: bool, L: float | None) -> Section:

@@ -105,14 +105,26 @@ STATEMENTS: tuple[Statement, ...] = (
     Statement(
         "gat-degree",
         "lagrange-remainder",
-        "Lemma lagrange-remainder-gat: ρ of degree 2k in ‖κ‖",
+        "Lemma lagrange-remainder-gat: ρ of degree 2k in ‖κ‖, from attained values",
         ("lagrange-remainder-gat",),
     ),
     Statement(
         "gnn-degree",
         "lagrange-remainder",
-        "Lemma lagrange-remainder-gnn: ρ of degree 2 in ‖κ‖",
+        "Lemma lagrange-remainder-gnn: ρ of degree 2 in ‖κ‖, from attained values",
         ("lagrange-remainder-gnn", "gradient-constant"),
+    ),
+    Statement(
+        "gnn-certified",
+        "lagrange-remainder",
+        "Lemma lagrange-remainder-gnn: ρ of degree 2, from a certified upper bound (small networks)",
+        ("remainder-upper-bound (gnn",),
+    ),
+    Statement(
+        "gat-certified",
+        "lagrange-remainder",
+        "Lemma lagrange-remainder-gat with k = 2: ρ of degree 2k, from a certified upper bound (small networks)",
+        ("remainder-upper-bound (gat, k=2)",),
     ),
     Statement(
         "lb-equality",

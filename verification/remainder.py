@@ -664,21 +664,19 @@ def check_degree(
     if slope <= claimed + margin:
         return Check(
             name,
-            Verdict.HOLDS,
+            Verdict.INCONCLUSIVE,
             ev,
-            reason=f"{what} grows with observed degree {slope:.2f} ≤ claimed {claimed} (+{margin}); "
-            + ("about tight" if ev["tight"] else "the lemma holds as a bound, not tight")
-            + " over the measured range",
+            reason=f"no faster growth sampled: {what} grows with observed degree {slope:.2f} ≤ claimed {claimed} "
+            f"(+{margin}) over the measured range"
+            + (", about tight" if ev["tight"] else "")
+            + "; attained values are lower estimates and cannot prove the lemma's bound "
+            "(the certified upper bound of lbgnn remainder --upper can)",
         )
     cex = {"kappa_norms": list(map(float, norms[-2:])), "values": list(map(float, values[-2:])), "fitted_degree": slope}
     if argmax is not None:
         cex["argmax"] = argmax[-2:]
     if probe:
         cex.update(probe)
-        cex["replay"] = (
-            "NormEvaluator(net, i, z)(*rescale_point(net, argmax[-1]['kappa'], argmax[-1]['theta'], factor)) "
-            "or attention_family_point(net, r, theta_bar, ball)"
-        )
     return Check(
         name,
         Verdict.VIOLATED,
@@ -695,7 +693,7 @@ def check_degree(
 def check_gradient_constant(
     norms, grad_values, bound_slope: float, margin: float = 0.01, argmax=None, probe: dict | None = None
 ) -> Check:
-    """Sampled slope of sup‖∇_{θ_z}φ_i‖_F in ‖κ‖ vs the paper's θ̄ g^(k−1).
+    """Sampled slope of sup‖∇_{θ_z}φ_i‖_F in ‖κ‖ vs the paper's θ̄ g^(k−1): ``violated`` or ``inconclusive``.
 
     The slope is the least-squares slope of value vs r over the upper half of
     the levels (the bound is c₁‖κ‖ + c₀ with c₁ ≤ θ̄ g^(k−1) and an unknown
@@ -732,9 +730,10 @@ def check_gradient_constant(
     if slope <= bound_slope * (1 + margin):
         return Check(
             "gradient-constant (gnn-gradient-bound)",
-            Verdict.HOLDS,
+            Verdict.INCONCLUSIVE,
             ev,
-            reason=f"sampled slope {slope:.4g} ≤ θ̄ g^(k−1) = {bound_slope:.4g} (slack ×{ev['slack_factor']:.3g})",
+            reason=f"no counterexample sampled: slope {slope:.4g} ≤ θ̄ g^(k−1) = {bound_slope:.4g} "
+            f"(slack ×{ev['slack_factor']:.3g}); a sampled slope is a lower estimate and cannot prove the constant",
         )
     cex = {
         "kappa_norms": r[half].tolist(),
@@ -1086,6 +1085,62 @@ def _with_probe(chk: Check, probe: dict) -> Check:
     return Check(chk.name, chk.verdict, {**chk.evidence, **probe}, reason, chk.counterexample)
 
 
+#: RemainderConfig fields and the ``lbgnn remainder`` options that set them.
+_CLI_OPTIONS = {
+    "arch": "--arch",
+    "graph": "--graph",
+    "n_nodes": "--N",
+    "d_in": "--d-in",
+    "d_out": "--d-out",
+    "hidden": "--hidden",
+    "theta_bar": "--theta-bar",
+    "ball": "--ball",
+    "kappa_min": "--kappa-min",
+    "kappa_max": "--kappa-max",
+    "n_levels": "--levels",
+    "n_samples": "--samples",
+    "n_starts": "--starts",
+    "node_i": "--i",
+    "node_z": "--z",
+    "seed": "--seed",
+}
+
+
+def replay_command(config: RemainderConfig, quick: bool) -> str | None:
+    """The ``lbgnn remainder`` command that reruns ``config`` (``quick`` as given), or None if no command can.
+
+    Every field that differs from :class:`RemainderConfig`'s default is
+    written out; a field the command line cannot set makes it None.
+    """
+    import shlex
+    from dataclasses import fields
+
+    default = RemainderConfig()
+    parts = ["lbgnn", "remainder"]
+    for f in fields(RemainderConfig):
+        value, base = getattr(config, f.name), getattr(default, f.name)
+        if value == base:
+            continue
+        if f.name not in _CLI_OPTIONS:
+            return None
+        text = (
+            ",".join(map(str, value))
+            if isinstance(value, tuple)
+            else f"{value:g}"
+            if isinstance(value, float)
+            else str(value)
+        )
+        parts += [_CLI_OPTIONS[f.name], shlex.quote(text)]
+    return " ".join(parts + (["--quick"] if quick else []))
+
+
+def _with_replay(chk: Check, replay: str | None) -> Check:
+    """A violated check's counterexample carries the command that reproduces it (when one can)."""
+    if chk.counterexample is None or replay is None:
+        return chk
+    return Check(chk.name, chk.verdict, chk.evidence, chk.reason, {**chk.counterexample, "replay": replay})
+
+
 # --------------------------------------------------------------------------- driver
 @dataclass
 class RemainderResult:
@@ -1176,6 +1231,7 @@ def check_remainder(
     """
     if not isinstance(config, RemainderConfig):
         raise ValueError(f"config: expected a RemainderConfig, got {type(config).__name__}")
+    replay = replay_command(config, quick)
     if quick:
         config = _quick(config)
     net = config.network()
@@ -1201,7 +1257,7 @@ def check_remainder(
     chk = check_degree(
         f"{lemma}: degree of sup‖∇²φ‖_F in ‖κ‖", r, h_vals, deg, config.degree_margin, h_arg, probe=probes["hessian"]
     )
-    checks.append(_with_probe(chk, probes["hessian"]))
+    checks.append(_with_replay(_with_probe(chk, probes["hessian"]), replay))
     gdeg = lemma_gradient_degree(config.arch, config.depth)
     chk = check_degree(
         f"{lemma} (proof): degree of sup‖∇_θzφ_i‖_F in ‖κ‖",
@@ -1213,7 +1269,7 @@ def check_remainder(
         what="sup‖∇_{θ_z}φ_i‖_F",
         probe=probes["gradient"],
     )
-    checks.append(_with_probe(chk, probes["gradient"]))
+    checks.append(_with_replay(_with_probe(chk, probes["gradient"]), replay))
     spb = sigma_prime_bar(net)
     constants: dict[str, Any] = {"sigma_prime_bar": spb, "lemma_degree": deg, "proof_gradient_degree": gdeg}
     if config.arch == "gnn":
