@@ -138,7 +138,7 @@ TABLE: dict[str, dict[str, list[str] | None]] = {
         "inconclusive": None,
     },
     "remainder": {
-        "holds": "remainder --N 1 --quick".split(),
+        "holds": "remainder --N 1 --quick --upper".split(),  # sampled growth alone can only be inconclusive
         "violated": "remainder --quick".split(),
         "inconclusive": "remainder --N 1 --quick --theta-bar 1e150".split(),
     },

@@ -134,7 +134,9 @@ phi1 = "gnn"
 phi2 = "gnn"
 chunk_time = 0.2
 t_final = 300.0
+rhs = "monolithic"
 """
+# monolithic through the Python callback: slow enough that a run is still in flight when the signal arrives
 
 
 def _lbgnn(*args: str) -> list[str]:

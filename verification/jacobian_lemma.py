@@ -822,7 +822,7 @@ def check_jacobians(
         else list(range(min(config.n_graphs, 10) if quick else config.n_graphs))
     )
     records = []
-    with Progress(len(case_ids), f"check-jacobians ({config.arch})", unit=" cases") as bar:
+    with Progress(len(case_ids), f"check-jacobians ({config.arch})", unit=" cases", announce=True) as bar:
         for c in case_ids:
             records.append(evaluate_case(config, make_case(config, c)))
             bar.update(len(records))

@@ -1308,7 +1308,7 @@ def _measure_levels(net: Network, evaluator: NormEvaluator, config: RemainderCon
     by :func:`rescale_point` (and, for the GAT, the :func:`attention_family_point`)."""
     levels: list[dict] = []
     radii = config.levels()
-    with Progress(len(radii), "remainder: ‖κ‖ levels", unit=" levels") as bar:
+    with Progress(len(radii), "remainder: ‖κ‖ levels", unit=" levels", announce=True) as bar:
         for li, r in enumerate(radii):
             levels.append(_measure_level(net, evaluator, config, solvers, levels, li, float(r)))
             bar.update(li + 1)

@@ -305,7 +305,7 @@ def search_bounds(
         )
     rng = np.random.default_rng(seed)
     t_all = time.perf_counter()
-    with Progress(len(ns) * budget, "search", unit=" evaluations") as bar:
+    with Progress(len(ns) * budget, "search", unit=" evaluations", announce=True) as bar:
         cases = []
         for done, n in enumerate(ns):
 

@@ -152,7 +152,7 @@ def _enumerate_trees(n: int) -> tuple[np.ndarray, list[str]]:
     total = tree_count(n)
     adj = np.zeros((int(total), n, n), dtype=bool)
     g6 = []
-    with Progress(total, f"trees on N={n}", unit=" trees") as bar:
+    with Progress(total, f"trees on N={n}", unit=" trees", announce=True) as bar:
         for t, tree in enumerate(nx.nonisomorphic_trees(n)):
             adj[t] = nx.to_numpy_array(tree, nodelist=range(n), weight=None, dtype=bool)
             g6.append(nx.to_graph6_bytes(tree, nodes=range(n), header=False).decode().strip())
