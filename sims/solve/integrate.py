@@ -312,11 +312,16 @@ def samples_per_chunk(config: SimConfig, state_size: int) -> int:
 def _build_stepper(
     backend: Backend, config: SimConfig, n_total: int, stop: StopFlag | None
 ) -> tuple[ChunkStepper, float]:
-    """The chunk stepper with its first integrator built, and the build time (s) including the backend's graphs."""
+    """The chunk stepper with its first integrator built, and the build time (s) including the backend's graphs.
+
+    Graphs built before this call count through ``model.build_time_s``; those built inside it (a compiled
+    backend's library, say) are already in the elapsed time and are not added a second time.
+    """
+    earlier = backend.model.build_time_s
     build0 = time.perf_counter()
     stepper = ChunkStepper.for_backend(backend, config, samples_per_chunk(config, backend.model.layout.size), stop)
     stepper.caller(min(stepper.per_chunk, n_total))
-    return stepper, backend.model.build_time_s + (time.perf_counter() - build0)
+    return stepper, earlier + (time.perf_counter() - build0)
 
 
 def _integrate(

@@ -226,3 +226,23 @@ def test_chunks_shrink_only_for_very_large_states():
     assert samples_per_chunk(cfg, 15_090) == 100  # the paper's size: unchanged
     assert samples_per_chunk(cfg, 1_605_006) == MAX_CHUNK_BYTES // (8 * 1_605_006) == 20  # ring N = 100
     assert samples_per_chunk(cfg, 10**9) == 1
+
+
+def test_build_time_counts_graphs_built_inside_the_stepper_once(monkeypatch):
+    """A backend graph built while the stepper is made adds its time once, not once per clock."""
+    import time as _time
+
+    from sims.solve import integrate as integ
+
+    cfg = SimConfig(n_agents=3, hidden_gnn=(3, 3), phi1="gnn", phi2="gnn", t_final=0.05, dt_out=0.01)
+    real = integ.ChunkStepper.for_backend
+
+    def slow_for_backend(backend, *args, **kwargs):
+        backend.model.timed(lambda: _time.sleep(0.5))  # a build of 0.5 s inside the window
+        return real(backend, *args, **kwargs)
+
+    plain = integ.simulate(cfg, progress=False).stats["build_time_s"]
+    monkeypatch.setattr(integ.ChunkStepper, "for_backend", staticmethod(slow_for_backend))
+    slowed = integ.simulate(cfg, progress=False).stats
+    assert slowed["build_time_s"] - plain == pytest.approx(0.5, abs=0.2)  # counted twice it would be 1.0
+    assert slowed["build_time_s"] <= slowed["wall_time_s"]
