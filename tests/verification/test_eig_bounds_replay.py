@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
+from lbgnn_sym.verdict import Verdict
 from verification import eigen_bounds as eb
 from verification.eigen_bounds.graphs import replay_command
 
@@ -87,3 +88,21 @@ def test_graph6_strings_are_shell_quoted():
     assert replay_command("E{CW", [0, 3]) == "lbgnn eig-bounds --graph6 'E{CW' --pinned 0,3"
     assert replay_command("B?", [1], n_dim=3) == "lbgnn eig-bounds --graph6 'B?' --pinned 1 --n-dim 3"
     assert shlex.split(replay_command("C`", [0]))[3] == "C`"
+
+
+def test_weight_interaction_counterexample_python_replay_runs(monkeypatch):
+    """A planted failure of the 𝒥 check: its printed Python replay evaluates the same graph and p."""
+    from verification.eigen_bounds import configuration
+
+    A = eb.adjacency_from_graph6("E{CW")
+    real_eigvalsh = configuration.np.linalg.eigvalsh
+    monkeypatch.setattr(configuration.np.linalg, "eigvalsh", lambda M: real_eigvalsh(M) + 1.0)  # planted: λ_min ≠ 0
+    bad = eb.weight_interaction_check(A, 2)
+    assert bad.verdict is Verdict.VIOLATED
+    monkeypatch.undo()
+    namespace = {
+        "weight_interaction_check": eb.weight_interaction_check,
+        "adjacency_from_graph6": eb.adjacency_from_graph6,
+    }
+    again = eval(bad.counterexample["replay_python"], namespace)  # noqa: S307 - the tool's own printed recipe
+    assert again.verdict is Verdict.HOLDS and again.evidence["expected_zero_eigenvalues"] == 2
