@@ -21,13 +21,14 @@ from lbgnn_sym.interrupts import Interrupted, StopFlag, stop_on_signals
 
 
 def test_first_signal_sets_the_flag_second_aborts():
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN under a background shell
     with stop_on_signals() as stop:
         os.kill(os.getpid(), signal.SIGINT)
         assert stop.requested and stop.signum == signal.SIGINT and stop.exit_status == 130
         with pytest.raises(Interrupted) as info:
             os.kill(os.getpid(), signal.SIGTERM)
         assert info.value.exit_status == 130  # the first signal names the stop
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 def test_immediate_flag_aborts_on_the_first_signal_and_is_not_an_exception():
