@@ -225,25 +225,7 @@ def simulate(
     The weights are kept at the samples of ``config.save_weights`` and at the
     last one (``t_weights``); their norms, like every other array, at every
     sample (``theta_norm``).
-    ``stats`` holds ``wall_time_s``, ``build_time_s``,
-    ``integrate_time_s`` (the chunk loop without the time spent on the
-    finished blocks), ``signals_time_s`` (the signals of the blocks),
-    ``save_weights``, ``n_weight_samples`` (Kw), ``n_steps``, ``n_rhs`` (vector-
-    field evaluations, counted at the call; BDF-GMRES's Jacobian-vector
-    products are not included; when the integrator calls the compiled
-    library from C, taken from CVODES's ``nfevals`` or 4 per RK4 step),
-    ``rhs_called_from`` (``"C"`` or ``"Python callback"``),
-    ``rhs_time_per_call_s`` and ``rhs_time_total_s`` (wall time inside those
-    calls; None when called from C), ``rhs_time_median_s`` (measured at
-    x(0)), ``rhs`` (``config.rhs``), ``rhs_compile`` (for ``"local-compiled"``:
-    ``cached``, ``codegen_time_s``, ``compile_time_s``, ``load_time_s``,
-    ``library``; else None), ``n_states``, ``method``, ``rtol``, ``atol``,
-    ``t_stop``, ``integrator`` (summed CVODES statistics) and the monitors
-    ``max_norm_q0``, ``final_norm_q0``, ``max_norm_q0d``,
-    ``min_level_distance`` (min over samples and neighbours of |y_i − y_j|)
-    with ``min_level_time``/``min_level_pair``, ``max_theta1_norm``,
-    ``max_theta2_norm`` (max over samples and agents of ‖θ̂1,i‖, ‖θ̂2,i‖), ``theta_bar``, ``projection_active_fraction``
-    ([Φ1, Φ2]) and ``projection_first_active_time``.
+    ``stats``: timings, call counts, storage and monitors, listed at :class:`sims.solve.result.SimResult`.
     """
     if not isinstance(config, SimConfig):
         raise ValueError(f"config: expected a sims.model.config.SimConfig, got {type(config).__name__}")
