@@ -1,8 +1,8 @@
 """``python -m benchmarks.remainder_bounds [--quick] [--json out.json]``: the bracket of sup‖∇²φ‖ at the paper's sizes.
 
 For every case (path N = 6, hidden (24, 24), d_out = 3: Φ1 GAT and GNN with d_in = 6,
-Φ2 GNN with d_in = 36, and a DNN of the same widths; the paper's 6 x 24 Lb-DNN has p = 3243 and one
-exact Hessian evaluation takes about 12 s here, too slow for the sampler) and θ̄ ∈ {50, 5}
+Φ2 GNN with d_in = 36, and a DNN of the same widths; the paper's 6 x 24 Lb-DNN, p = 3243, is left out:
+its exact Hessian is too slow for the sampler, see docs/remainder-bounds.md) and θ̄ ∈ {50, 5}
 (node ball ‖θ_j‖ ≤ θ̄, eq. ``proj``), at ‖κ‖ ∈ {1, 10, 100}: the attained value
 (sampling + continuation + the GAT families; no IPOPT at these p), the certified upper
 bound and its method, their ratio, the certified polynomial ρ(r), and the wall time of each

@@ -15,6 +15,14 @@ import numpy as np
 __all__ = ["Activation", "TANH"]
 
 
+def _default_name(fn: Callable) -> str:
+    """``"tanh"`` for ``casadi.tanh``; else the function's name if it is an identifier; else ``"custom"``."""
+    if fn is ca.tanh:
+        return "tanh"
+    name = getattr(fn, "__name__", "")
+    return name if name.isidentifier() else "custom"
+
+
 class Activation:
     """An element-wise activation given as a CasADi-compatible callable.
 
@@ -24,8 +32,10 @@ class Activation:
         Maps a CasADi SX/MX scalar or matrix element-wise (e.g. ``casadi.tanh``
         or ``lambda x: x / casadi.sqrt(1 + x**2)``). Its first and second
         derivatives are obtained by automatic differentiation.
-    name : str
-        Used in reports and in the cache key of compiled kernels.
+    name : str, optional
+        Used in reports and in the cache key of compiled kernels (default
+        ``"tanh"`` for ``casadi.tanh``, else the function's ``__name__`` when it
+        is an identifier, else ``"custom"``).
 
     Notes
     -----
@@ -34,11 +44,11 @@ class Activation:
     common mistakes (identity, ReLU-like, softplus).
     """
 
-    def __init__(self, fn: Callable = ca.tanh, name: str = "tanh"):
+    def __init__(self, fn: Callable = ca.tanh, name: str | None = None):
         if not callable(fn):
             raise ValueError(f"activation: expected a callable, got {fn!r}")
         self.fn = fn
-        self.name = str(name)
+        self.name = str(name) if name is not None else _default_name(fn)
         x = ca.SX.sym("x")
         try:
             y = fn(x)

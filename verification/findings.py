@@ -117,14 +117,27 @@ STATEMENTS: tuple[Statement, ...] = (
     Statement(
         "gnn-certified",
         "lagrange-remainder",
-        "Lemma lagrange-remainder-gnn: ρ of degree 2, from a certified upper bound (small networks)",
-        ("remainder-upper-bound (gnn",),
+        "Lemma lagrange-remainder-gnn: ρ of degree 2, from a certified upper bound (small networks, z = i)",
+        ("remainder-upper-bound (gnn, k=2): degree of the certified",),
     ),
     Statement(
         "gat-certified",
         "lagrange-remainder",
-        "Lemma lagrange-remainder-gat with k = 2: ρ of degree 2k, from a certified upper bound (small networks)",
-        ("remainder-upper-bound (gat, k=2)",),
+        "Lemma lagrange-remainder-gat with k = 2: ρ of degree 2k, from a certified upper bound (small networks, z = i)",
+        ("remainder-upper-bound (gat, k=2): degree of the certified",),
+    ),
+    Statement(
+        "gat1-certified",
+        "lagrange-remainder",
+        "Lemma lagrange-remainder-gat with k = 1: ρ of degree 2k, from a certified upper bound (small networks, z = i)",
+        ("remainder-upper-bound (gat, k=1): degree of the certified",),
+    ),
+    Statement(
+        "bracket-sound",
+        "lagrange-remainder",
+        "the toolkit's certified bounds lie above every attained value (a failure is a toolkit bug, not the paper's)",
+        ("remainder-upper-bound",),
+        ours=True,
     ),
     Statement(
         "lb-equality",
@@ -312,8 +325,8 @@ def _brief_threshold(symbol: str, given_name: str):
 def _brief_k1(f: Finding) -> str:
     return (
         _brief_threshold("eq. k1", "k1")(f)
-        + " at L = 1, our choice (the paper gives no Lipschitz constant; even L = 0 does not rescue k1 = 6.5, "
-        "see the gains section)"
+        + " at the audit's Lipschitz constant (L = 1 unless --L is given: the paper gives none; "
+        "the gains section says what L = 0 needs)"
     )
 
 

@@ -1086,11 +1086,3 @@ def _floor_finding(g: GainInputs, mode: str, lam_min: float, lam_max: float, flo
         f"{_any_gains_floor(lam_min, lam_max):.4g} theta_bar remains (at least 2 theta_bar on any graph with N >= 2)"
         + (f"; with these gains lambda3 = {lam3:.4g} <= 0, so no lambda4 is admissible at all" if lam3 <= 0 else "")
     )
-    return (
-        f"for every admissible lambda4 < lambda3 <= min(k3,k4)/2, the radius of U exceeds "
-        f"theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) = {floor:.4g} theta_bar "
-        f"(the theta_bar term of eq. upsilon-ball; {where}: lambda_H in [{lam_min:.4g}, {lam_max:.4g}], "
-        f"k3 = {g.k3:g}, k4 = {g.k4:g}, Gamma1 = {g.gamma1:g} I, "
-        f"Gamma2 = {g.gamma2:g} I); "
-        "over all gains and graphs lambda2 >= lambda1 and (k3+k4)/min(k3,k4) >= 2 leave sqrt(2) theta_bar"
-    )

@@ -359,7 +359,7 @@ def batched_network_terms(net, kappa, theta, w):
     -------
     ``(phi, correction, gradient)``: MX ``d_out x N``, ``d_out x N``, ``p x N``.
     """
-    check_supported(net)
+    check_supported(net, "batched")
     if net.arch == "dnn":
         return _dnn_terms(net, kappa, theta, w)
     if not net.uses_attention:
@@ -397,8 +397,8 @@ class BatchedBackend(Backend):
     SHARED_PARTS = ("expressions", "rhs_function", "signals_function", "vm_ode_function")
 
     def check_supported(self) -> None:
-        check_supported(self.model.net1)
-        check_supported(self.model.net2)
+        check_supported(self.model.net1, self.name)
+        check_supported(self.model.net2, self.name)
 
     def _function_name(self, what: str) -> str:
         return f"lbgnn_{what}_batched"

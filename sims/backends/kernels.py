@@ -141,12 +141,12 @@ def output_kernel(net, sym=ca.SX.sym) -> ca.Function:
     return ca.Function(f"{net.arch}_out", [w, z], [ca.mtimes(ca.reshape(w, rows, cols).T, z)])
 
 
-def check_supported(net) -> None:
-    """``ValueError`` unless the local kernel covers ``net`` (DNN of any depth; GNN/GAT with two hidden layers)."""
+def check_supported(net, rhs: str = "local") -> None:
+    """``ValueError`` unless formulation ``rhs`` covers ``net``: DNN of any depth, GNN/GAT with two hidden layers."""
     if net.arch != "dnn" and net.depth != 2:
         raise ValueError(
-            f"rhs: the local kernel covers GNN/GAT with two hidden layers, got {net.arch} with "
-            f"{net.depth}; use rhs='monolithic'"
+            f"rhs: {rhs!r} covers GNN/GAT with two hidden layers (the paper's), got {net.arch} with {net.depth}; "
+            "use --rhs monolithic (rhs = 'monolithic') for other depths"
         )
 
 

@@ -33,8 +33,8 @@ class LocalBackend(Backend):
         return f"lbgnn_{what}_local_{self.parallelization}"
 
     def check_supported(self) -> None:
-        check_supported(self.model.net1)
-        check_supported(self.model.net2)
+        check_supported(self.model.net1, self.name)
+        check_supported(self.model.net2, self.name)
 
     def network_terms(self, net, kappa, theta, w):
         return local_network_terms(net, kappa, theta, w, self.parallelization)

@@ -35,7 +35,7 @@ def test_one_row_per_statement_with_every_setting_and_the_threshold_range():
     assert "1.13·10⁴ (path pinned [0, 2, 4]) … 1.25·10⁶ (decentralised)" in row.evidence
     (line,) = summary_lines([row])
     assert line.startswith("1. **Theorem 1's sufficient gain conditions, with the paper's gains**")
-    assert "at L = 1, our choice" in line
+    assert "L = 1 unless --L is given" in line
     assert "k1 = 6.5 where eq. k1 needs more than 1.13·10⁴ to 1.25·10⁶ (2 graph settings)" in line
 
 

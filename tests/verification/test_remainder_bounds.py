@@ -346,3 +346,22 @@ def test_aligned_points_are_feasible_and_nearly_attain_the_bound():
                 assert all(np.linalg.norm(theta[g, 1]) <= 5.0 * (1 + 1e-12) for g in groups)
             best = max(ev(kappa, theta)[0] for kappa, theta in points)
             assert bound / 30 <= best <= bound
+
+
+def test_a_custom_activation_named_tanh_gets_no_tanh_bounds():
+    """3·tanh named "tanh" exceeds tanh's derivative bounds: it must be inconclusive, never certified."""
+    import casadi as ca
+
+    from lbgnn_sym.activation import Activation
+    from lbgnn_sym.networks import DNN
+    from verification.remainder_bounds.analytic import analytic_bounds
+
+    net = DNN(np.zeros((1, 1)), 1, 1, (1,), Activation(lambda x: 3 * ca.tanh(x), "tanh"))
+    kappa = np.array([[1.0]])
+    theta = np.zeros((net.n_params, 1))
+    theta[3, 0] = 2.0  # W^(1) = [2, 0]ᵀ, W^(0) = 0, ‖θ‖ = 2: ‖∇²φ‖_F = sqrt(2 (3√2)²) = 6 exactly
+    attained = float(np.linalg.norm(net.hessian(kappa, theta, 0, 0)))
+    assert attained == pytest.approx(6.0)
+    bound = analytic_bounds(net, 0, 0, 2.0, "node", [1.0])
+    assert bound["status"] == "inconclusive"
+    assert Activation(lambda x: 3 * ca.tanh(x)).name == "custom"

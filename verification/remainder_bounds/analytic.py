@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from lbgnn_sym.intervals import up
@@ -75,12 +76,16 @@ KNOWN_ACTIVATIONS = {
 
 
 def activation_bounds(net: Network, given: ActivationBounds | None = None) -> ActivationBounds | None:
-    """The bounds of ``net.activation`` (``given`` if passed, else by name from KNOWN_ACTIVATIONS; None if unknown)."""
+    """The bounds of ``net.activation``: ``given`` if passed, else KNOWN_ACTIVATIONS' (None if unknown).
+
+    An activation is known by its function, not its name: only ``casadi.tanh`` itself gets tanh's
+    bounds (a custom function named "tanh" could exceed them).
+    """
     if given is not None:
         if not isinstance(given, ActivationBounds):
             raise ValueError(f"activation: expected ActivationBounds, got {type(given).__name__}")
         return given
-    return KNOWN_ACTIVATIONS.get(net.activation.name)
+    return KNOWN_ACTIVATIONS["tanh"] if net.activation.fn is ca.tanh else None
 
 
 @dataclass

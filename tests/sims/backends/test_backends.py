@@ -80,7 +80,7 @@ def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
 
 def test_depth_other_than_two_is_refused_for_message_passing():
     loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), rhs="local", n_agents=3))
-    with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
+    with pytest.raises(ValueError, match="covers GNN/GAT with two hidden layers"):
         _ = _backend(loop).ode_function
     check_supported(ClosedLoop(SimConfig(phi1="dnn", phi2="dnn", hidden_dnn=(2, 2, 2), n_agents=3)).net1)
 

@@ -146,7 +146,7 @@ def test_short_runs_match_the_monolithic_run():
 
 def test_depth_other_than_two_is_refused_for_message_passing():
     loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), n_agents=3))
-    with pytest.raises(ValueError, match="rhs: the local kernel covers GNN/GAT with two hidden layers"):
+    with pytest.raises(ValueError, match="covers GNN/GAT with two hidden layers"):
         _ = BatchedBackend(loop).rhs_function
 
 
