@@ -159,3 +159,16 @@ def test_compiled_variant_agrees_and_hits_the_cache(tmp_path):
     warm = make_backend("batched-compiled", ClosedLoop(cfg), cache_dir=tmp_path).ode_function
     assert warm.compile_info.cached is True
     _assert_agrees(cold_loop, warm, seed=11)
+
+
+@pytest.mark.parametrize("phi1, phi2", [("gnn", "gnn"), ("gat", "gnn")])
+def test_batched_rhs_equals_the_monolithic_rhs_with_the_projection_active(phi1, phi2):
+    """θ̄ = 1.5 below the random weights' norms: the projection (eq. proj) acts, and both formulations agree."""
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", theta_bar=1.5, **SMALL))
+    free = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", **SMALL))
+    _assert_agrees(loop, _backend(loop, "batched").rhs_function, seed=9)
+    wb = slice(loop.layout.theta1.start, None)
+    x = _random_states(loop, seed=9)[0]
+    projected = np.asarray(_backend(loop, "batched").rhs_function(x), dtype=float).ravel()[wb]
+    unprojected = np.asarray(_backend(free, "batched").rhs_function(x), dtype=float).ravel()[wb]
+    assert np.max(np.abs(projected - unprojected)) > 1e-3 * np.max(np.abs(unprojected))  # the projection acted
