@@ -315,7 +315,9 @@ def compute_bracket(
     i, z, timings = config.node_i, config.z, {}
     t0 = time.perf_counter()
     methods = {
-        "analytic": analytic_bounds(net, i, z, config.theta_bar, config.ball, config.radii, tol=config.split_tol)
+        "analytic": analytic_bounds(
+            net, i, z, config.theta_bar, config.ball, config.radii, tol=config.split_tol, max_cells=config.split_cells
+        )
     }
     timings["analytic"] = time.perf_counter() - t0
     if config.interval:
