@@ -45,3 +45,33 @@ def test_every_python_example_of_the_readme_runs():
     sim = next(ns for ns in spaces if "result" in ns)
     assert sim["x0"].shape == (15090,) and sim["backend"].rhs(sim["x0"]).shape == (15090,)
     assert sim["result"].status == "completed" and sim["result"].t[-1] == 2.0
+
+
+def _readme_commands() -> list[str]:
+    """Every ``lbgnn …`` command the README shows in code spans, optional ``[…]`` parts both left out and put in."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    spans = re.findall(r"`(lbgnn [^`]+)`", text)
+    out = []
+    for span in spans:
+        if "…" in span or "<" in span:
+            continue  # an elided or templated example, not a command to run
+        out.append(re.sub(r"\s*\[[^\]]*\]", "", span).strip())
+        if "[" in span:
+            out.append(re.sub(r"\[([^\]]*)\]", r"\1", span).replace(" / ", " ").strip())
+    return sorted(set(out))
+
+
+def test_every_lbgnn_command_of_the_readme_parses_verbatim():
+    """The README's commands are accepted as written (argument names and values), without running their work."""
+    import shlex
+
+    from lbgnn_sym.cli import build_parser
+
+    parser = build_parser()
+    commands = _readme_commands()
+    assert len(commands) >= 15
+    for cmd in commands:
+        try:
+            parser.parse_args(shlex.split(cmd)[1:])
+        except SystemExit as exc:  # argparse's way of refusing (status 2), or of --version (status 0)
+            assert exc.code == 0, f"README command does not parse: {cmd}"
