@@ -163,7 +163,7 @@ STATEMENTS: tuple[Statement, ...] = (
 )
 
 TOPICS: tuple[Topic, ...] = (
-    Topic("Theorem 1's sufficient gain conditions, with the paper's gains", ("k1", "k2")),
+    Topic("Theorem 1's sufficient gain conditions, with the paper's gains", ("k1", "k2", "lambda3")),
     Topic("The stability proof's algebra", ("lyap-dot", "ensemble")),
     Topic("The abstract's improvement figures", ("claims",)),
     Topic("Table II (the GAT Jacobian) as printed", ("table2",)),
@@ -330,6 +330,14 @@ def _brief_k1(f: Finding) -> str:
     )
 
 
+def _brief_lambda3(f: Finding) -> str:
+    values = sorted(float(c.evidence["lhs"]) for _, c in f.checks if c.verdict is Verdict.VIOLATED)
+    return (
+        f"and λ3 = {fmt(values[0])} to {fmt(values[-1])} ≤ 0 at the ε we choose (eq. lambda-3; "
+        "the maximiser of λ3 where one is admissible, else a point next to k1's infimum)"
+    )
+
+
 def _brief_lyap(f: Finding) -> str:
     return "eq. lyap-dot has the sign of α1‖q̃‖² wrong (exact, sympy), and eq. lyap-dot-simplified inherits it"
 
@@ -418,6 +426,7 @@ def _brief_reason(f: Finding) -> str:
 _BRIEFS = {
     "k1": _brief_k1,
     "k2": _brief_threshold("eq. k2", "k2"),
+    "lambda3": _brief_lambda3,
     "lyap-dot": _brief_lyap,
     "ensemble": _brief_ensemble,
     "table2": _brief_table2,
