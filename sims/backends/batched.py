@@ -49,9 +49,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym.compiled import compile_functions
-
 from .base import Backend
+from .compiled import CompiledLibrary
 from .kernels import REDUCED_ROWS_MAX_FRACTION, _rows, check_supported, ego_members, padded_members
 
 __all__ = [
@@ -423,7 +422,7 @@ class BatchedBackend(Backend):
         return True
 
 
-class BatchedCompiledBackend(BatchedBackend):
+class BatchedCompiledBackend(CompiledLibrary, BatchedBackend):
     """The batched formulation compiled with gcc into one cached library (``rhs="batched-compiled"``).
 
     ``cache_dir``: where libraries are cached (default ``$LBGNN_CACHE_DIR``,
@@ -431,47 +430,9 @@ class BatchedCompiledBackend(BatchedBackend):
     The generated C holds one loop per matrix operation, so it compiles in
     seconds. :attr:`rhs_function` stays the uncompiled MX Function (the source
     of exact JVPs); :attr:`ode_function` and :attr:`signals_function` are the
-    library's; the library's right-hand side declares a diagonal Jacobian
-    pattern and loads with ``enable_fd`` (as in
-    :class:`~sims.backends.compiled.CompiledBackend`). Building raises
+    library's (:class:`~sims.backends.compiled.CompiledLibrary`). Building raises
     ``RuntimeError`` when the compiler is missing or fails.
     """
 
     name = "batched-compiled"
-    SHARED_PARTS = ("expressions", "rhs_function", "batched_signals_function", "library")
-
-    def __init__(self, model, *, cache_dir=None, optimization: str = "-O3"):
-        super().__init__(model)
-        self.cache_dir = cache_dir
-        self.optimization = optimization
-
-    @cached_property
-    def batched_signals_function(self) -> ca.Function:
-        """The uncompiled MX signals Function."""
-        return self.build_signals_function()
-
-    @cached_property
-    def library(self) -> tuple[ca.Function, ca.Function]:
-        """``(rhs, signals)`` loaded from the compiled, cached library."""
-        rhs, sig = self.rhs_function, self.batched_signals_function
-        declared = {rhs.name(): ca.Sparsity.diag(self.model.layout.size)}
-
-        def build():
-            out = compile_functions(
-                [rhs, sig],
-                cache_dir=self.cache_dir,
-                optimization=self.optimization,
-                declared_jacobian_sparsity=declared,
-                load_options={"enable_fd": True},
-            )
-            return out[0], out[1]
-
-        return self.model.timed(build)
-
-    @property
-    def signals_function(self) -> ca.Function:
-        return self.library[1]
-
-    @property
-    def ode_function(self) -> ca.Function:
-        return self.library[0]
+    default_optimization = "-O3"

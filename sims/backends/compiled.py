@@ -15,42 +15,47 @@ uncompiled MX Function (:attr:`CompiledBackend.jvp_source`). Building raises
 from __future__ import annotations
 
 from functools import cached_property
+from typing import ClassVar
 
 import casadi as ca
 
 from lbgnn_sym.compiled import compile_functions
 
+from .base import Backend
 from .local import LocalBackend
 
-__all__ = ["CompiledBackend"]
+__all__ = ["CompiledLibrary", "CompiledBackend"]
 
 
-class CompiledBackend(LocalBackend):
-    """The local kernels compiled with gcc (``rhs="local-compiled"``).
+class CompiledLibrary(Backend):
+    """A backend's right-hand side and signals compiled with gcc into one cached library.
 
-    ``cache_dir``: where libraries are cached (default ``$LBGNN_CACHE_DIR``,
-    else the user's cache directory); ``optimization``: gcc's ``-O`` flag.
-    :attr:`rhs_function` stays the uncompiled MX Function; :attr:`ode_function`
-    and :attr:`signals_function` are the library's (with ``compile_info``).
+    Put before a formulation in the bases (``class X(CompiledLibrary, Formulation)``):
+    :attr:`rhs_function` stays the formulation's uncompiled Function (the source
+    of exact JVPs); :attr:`ode_function` and :attr:`signals_function` are the
+    library's. The library's right-hand side declares a diagonal Jacobian
+    pattern and loads with ``enable_fd``. ``cache_dir``: where libraries are
+    cached (default ``$LBGNN_CACHE_DIR``, else the user's cache directory);
+    ``optimization``: gcc's ``-O`` flag (default :attr:`default_optimization`).
     """
 
-    name = "local-compiled"
-    SHARED_PARTS = ("expressions", "rhs_function", "local_signals_function", "library")
+    SHARED_PARTS = ("expressions", "rhs_function", "uncompiled_signals_function", "library")
+    default_optimization: ClassVar[str] = "-O1"
 
-    def __init__(self, model, *, cache_dir=None, optimization: str = "-O1"):
+    def __init__(self, model, *, cache_dir=None, optimization: str | None = None):
         super().__init__(model)
         self.cache_dir = cache_dir
-        self.optimization = optimization
+        self.optimization = self.default_optimization if optimization is None else optimization
 
     @cached_property
-    def local_signals_function(self) -> ca.Function:
-        """The uncompiled MX signals Function."""
+    def uncompiled_signals_function(self) -> ca.Function:
+        """The formulation's signals Function, before compilation."""
         return self.build_signals_function()
 
     @cached_property
     def library(self) -> tuple[ca.Function, ca.Function]:
         """``(rhs, signals)`` loaded from the compiled, cached library."""
-        rhs, sig = self.rhs_function, self.local_signals_function
+        rhs, sig = self.rhs_function, self.uncompiled_signals_function
         declared = {rhs.name(): ca.Sparsity.diag(self.model.layout.size)}
 
         def build():
@@ -76,3 +81,10 @@ class CompiledBackend(LocalBackend):
     @property
     def callable_from_c(self) -> bool:
         return True
+
+
+class CompiledBackend(CompiledLibrary, LocalBackend):
+    """The local kernels compiled with gcc (``rhs="local-compiled"``, :class:`CompiledLibrary`)."""
+
+    name = "local-compiled"
+    default_optimization = "-O1"
