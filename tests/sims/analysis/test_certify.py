@@ -12,6 +12,7 @@ from helpers import synthetic  # noqa: E402
 import sims.analysis.certify as certify_mod  # noqa: E402
 from lbgnn_sym.verdict import Check, Verdict  # noqa: E402
 from sims.analysis.certify import CertifyOptions, certify  # noqa: E402
+from sims.solve.result import ARRAY_FIELDS  # noqa: E402
 
 
 def test_clean_run_items_and_overall_is_the_combination():
@@ -58,25 +59,7 @@ def test_stopped_run_is_violated():
     res = replace(
         res,
         t=res.t[:50],
-        **{
-            k: getattr(res, k)[:50]
-            for k in (
-                "q",
-                "qd",
-                "qhat0",
-                "qhat0d",
-                "u",
-                "q0",
-                "q0d",
-                "theta1",
-                "theta2",
-                "phi1",
-                "phi2",
-                "projection_active",
-                "t_weights",
-                "theta_norm",
-            )
-        },
+        **{k: getattr(res, k)[:50] for k in ARRAY_FIELDS if k not in ("t", "adjacency", "b")},
         status="stopped",
         message="right-hand side non-finite",
     )
