@@ -9,7 +9,10 @@ from lbgnn_sym.graph import as_adjacency, named_graph
 from sims.model.config import SimConfig
 from sims.solve.result import SimResult
 
-__all__ = ["random_connected_graph", "synthetic"]
+__all__ = ["SMALL_LOOP", "random_connected_graph", "random_states", "synthetic"]
+
+#: A closed loop small enough for fast formulation tests (SimConfig keywords).
+SMALL_LOOP = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
 
 
 def random_connected_graph(n: int, seed: int) -> np.ndarray:
@@ -39,3 +42,17 @@ def synthetic(t_final=60.0, dt=0.5, topology="path", interaction="regularized", 
     for k, v in arrays.items():
         base[k] = v(t) if callable(v) else v
     return SimResult(config=cfg, t=t, adjacency=cfg.adjacency(), b=cfg.pin_vector(), status=status, message="", **base)
+
+
+def random_states(loop, seed, count=3):
+    """x(0) perturbed: positions/velocities O(1), weights with std 0.3 (tanh far from saturation and from 0)."""
+    rng = np.random.default_rng(seed)
+    x0 = loop.initial_state()
+    n_small = loop.layout.theta1.start
+    out = []
+    for _ in range(count):
+        x = x0.copy()
+        x[:n_small] += rng.normal(size=n_small)
+        x[n_small:] = 0.3 * rng.normal(size=x.size - n_small)
+        out.append(x)
+    return out

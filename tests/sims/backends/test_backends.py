@@ -13,6 +13,7 @@ import shutil
 import casadi as ca
 import numpy as np
 import pytest
+from helpers import SMALL_LOOP, random_states
 
 from sims.backends import make_backend
 from sims.backends.compiled import CompiledBackend
@@ -22,22 +23,6 @@ from sims.model.config import RHS_DEFAULT, SimConfig
 from sims.solve.adapter import VectorField
 from sims.solve.integrate import simulate
 from sims.solve.methods import method_for
-
-SMALL = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
-
-
-def _random_states(loop, seed, count=3):
-    """x(0) perturbed: positions/velocities O(1), weights with std 0.3 (tanh far from saturation and from 0)."""
-    rng = np.random.default_rng(seed)
-    x0 = loop.initial_state()
-    n_small = loop.layout.theta1.start
-    out = []
-    for _ in range(count):
-        x = x0.copy()
-        x[:n_small] += rng.normal(size=n_small)
-        x[n_small:] = 0.3 * rng.normal(size=x.size - n_small)
-        out.append(x)
-    return out
 
 
 def _backend(loop, name=None):
@@ -65,10 +50,10 @@ def _max_rel(a, b):
     ],
 )
 def test_local_rhs_equals_the_monolithic_rhs(phi1, phi2, topology):
-    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, rhs="local", **SMALL))
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, rhs="local", **SMALL_LOOP))
     ref, fast = _backend(loop, "monolithic").rhs_function, _backend(loop).ode_function
     assert fast is _backend(loop, "local").rhs_function
-    for x in _random_states(loop, seed=7):
+    for x in random_states(loop, seed=7):
         a = np.asarray(fast(x), dtype=float).ravel()
         b = np.asarray(ref(x), dtype=float).ravel()
         assert np.all(np.isfinite(b)) and np.max(np.abs(b)) > 1e-3  # a non-trivial comparison
@@ -86,7 +71,7 @@ def test_depth_other_than_two_is_refused_for_message_passing():
 
 
 def test_short_run_local_matches_monolithic():
-    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, rhs="monolithic", **SMALL)
+    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, rhs="monolithic", **SMALL_LOOP)
     mono = simulate(base, progress=False)
     local = simulate(base.with_(rhs="local"), progress=False)
     assert mono.completed and local.completed
@@ -115,7 +100,7 @@ def test_local_jacobian_vector_products_drive_bdf_gmres():
     assert mono.completed and local.completed
     assert np.max(np.abs(local.theta2 - mono.theta2)) < 1e-8
     loop = ClosedLoop(base.with_(rhs="local"))
-    x = _random_states(loop, seed=3, count=1)[0]
+    x = random_states(loop, seed=3, count=1)[0]
     v = np.random.default_rng(4).normal(size=x.size)
     fwd = VectorField(_backend(loop), method_for("cvodes-bdf-gmres")).callback.get_forward(1, "", [], [], {})
     jv = np.asarray(fwd(x, _backend(loop).ode_function(x), v), dtype=float).ravel()
@@ -136,7 +121,7 @@ def test_compiled_variant_agrees_and_hits_the_cache(tmp_path, monkeypatch):
     assert str(tmp_path) in cold.compile_info.library
     warm = _backend(ClosedLoop(cfg)).ode_function
     assert warm.compile_info.cached is True and warm.compile_info.compile_time_s == 0.0
-    for x in _random_states(cold_loop, seed=11, count=2):
+    for x in random_states(cold_loop, seed=11, count=2):
         ref = np.asarray(_backend(cold_loop, "monolithic").rhs_function(x), dtype=float).ravel()
         assert _max_rel(np.asarray(warm(x), dtype=float).ravel(), ref) < 1e-12
     # the same through the library entry point and through simulate
@@ -171,9 +156,9 @@ def test_local_signals_match_the_monolithic_ones_with_the_projection_on():
     from sims.model.closed_loop import SIGNAL_NAMES
 
     # θ̄ = 2 puts the random weights (norm ≈ 2.5–3.7) outside the ball, so the flags switch on where θᵀℵ > 0
-    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
+    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL_LOOP)
     loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
-    X = np.stack(_random_states(loop, seed=21, count=4))
+    X = np.stack(random_states(loop, seed=21, count=4))
     got, ref = _backend(loop).signals(X), _backend(mono).signals(X)
     for k in ("u", "phi1", "phi2", "qhat0dd", "h"):
         assert got[k].shape == (4, cfg.n_agents, 3) and _max_rel(got[k], ref[k]) < 1e-12, k
@@ -185,7 +170,9 @@ def test_local_signals_match_the_monolithic_ones_with_the_projection_on():
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 def test_library_called_from_c_equals_the_callback_path(tmp_path, monkeypatch):
     monkeypatch.setenv("LBGNN_CACHE_DIR", str(tmp_path))
-    cfg = SimConfig(phi1="gnn", phi2="gnn", rhs="local-compiled", t_final=0.2, dt_out=0.05, chunk_time=0.1, **SMALL)
+    cfg = SimConfig(
+        phi1="gnn", phi2="gnn", rhs="local-compiled", t_final=0.2, dt_out=0.05, chunk_time=0.1, **SMALL_LOOP
+    )
     direct = simulate(cfg, progress=False)
     assert direct.stats["rhs_called_from"] == "C" and direct.stats["n_rhs"] >= direct.stats["n_steps"] > 0
     # the same library through the Python callback (forced), same arithmetic -> identical trajectory
@@ -219,7 +206,7 @@ def test_gnn_kernel_on_masked_rows_matches_the_monolithic_rhs(topology, n_agents
     Z = ca.mtimes(R, ca.sparsify(ca.DM(loop.net2.adjacency_self.astype(float))))
     rows = structural_rows(Z.sparsity())
     assert max(len(r) for r in rows) == 6 * 5 + 1 < 6 * n_agents + 1  # 2-hop closed neighbourhood of 5 agents + bias
-    for x in _random_states(loop, seed=31, count=2):
+    for x in random_states(loop, seed=31, count=2):
         ref = np.asarray(_backend(loop, "monolithic").rhs_function(x), dtype=float).ravel()
         got = np.asarray(_backend(loop, "local").rhs_function(x), dtype=float).ravel()
         assert _max_rel(got, ref) < 1e-12
@@ -232,10 +219,10 @@ def test_projection_as_mx_loops_equals_the_sx_kernel(monkeypatch):
     import sims.backends.kernels as kernels
 
     monkeypatch.setattr(kernels, "SX_PROJECTION_MAX_WEIGHTS", 10)  # every network here has more weights
-    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL)
+    cfg = SimConfig(phi1="gat", phi2="gnn", rhs="local", theta_bar=2.0, **SMALL_LOOP)
     loop, mono = ClosedLoop(cfg), ClosedLoop(cfg.with_(rhs="monolithic"))
     assert "lbgnn_proj_" not in str(_backend(loop, "local").expressions["ode"])  # no SX projection kernel in the graph
-    X = np.stack(_random_states(loop, seed=41, count=3))
+    X = np.stack(random_states(loop, seed=41, count=3))
     for x in X:
         assert (
             _max_rel(

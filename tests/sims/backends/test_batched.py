@@ -14,6 +14,7 @@ import shutil
 import casadi as ca
 import numpy as np
 import pytest
+from helpers import SMALL_LOOP, random_states
 
 from sims.backends import make_backend
 from sims.backends.batched import BatchedBackend, batched_terms_function
@@ -23,22 +24,6 @@ from sims.model.config import SimConfig
 from sims.solve.adapter import VectorField
 from sims.solve.integrate import simulate
 from sims.solve.methods import method_for
-
-SMALL = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
-
-
-def _random_states(loop, seed, count=3):
-    """x(0) perturbed: positions/velocities O(1), weights with std 0.3 (tanh far from saturation and from 0)."""
-    rng = np.random.default_rng(seed)
-    x0 = loop.initial_state()
-    n_small = loop.layout.theta1.start
-    out = []
-    for _ in range(count):
-        x = x0.copy()
-        x[:n_small] += rng.normal(size=n_small)
-        x[n_small:] = 0.3 * rng.normal(size=x.size - n_small)
-        out.append(x)
-    return out
 
 
 @functools.cache
@@ -53,7 +38,7 @@ def _max_rel(a, b):
 def _assert_agrees(loop, fast, seed):
     ref = _backend(loop, "monolithic").rhs_function
     wb = slice(loop.layout.theta1.start, None)
-    for x in _random_states(loop, seed=seed):
+    for x in random_states(loop, seed=seed):
         a = np.asarray(fast(x), dtype=float).ravel()
         b = np.asarray(ref(x), dtype=float).ravel()
         assert np.all(np.isfinite(b)) and np.max(np.abs(b[wb])) > 1e-4  # the weight block is exercised
@@ -73,7 +58,7 @@ def test_batched_rhs_equals_the_monolithic_rhs_on_the_papers_path(phi1, phi2):
 )
 def test_batched_rhs_equals_the_monolithic_rhs_on_small_graphs(phi1, phi2, topology):
     """Rings (no padding) and a star (members padded to the centre's six)."""
-    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, **SMALL))
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology=topology, **SMALL_LOOP))
     backend = _backend(loop, "batched")
     _assert_agrees(loop, backend.rhs_function, seed=7)
     _assert_agrees(loop, backend.ode_function, seed=8)
@@ -88,13 +73,13 @@ def test_batched_rhs_keeps_the_structural_zeros_of_the_masked_inputs(phi1, phi2)
 
 def test_the_default_formulation_is_batched():
     assert SimConfig().rhs == "batched" and "rhs" not in SimConfig().to_dict()
-    assert isinstance(make_backend(SimConfig().rhs, ClosedLoop(SimConfig(**SMALL))), BatchedBackend)
+    assert isinstance(make_backend(SimConfig().rhs, ClosedLoop(SimConfig(**SMALL_LOOP))), BatchedBackend)
 
 
 @pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
 def test_batched_network_terms_equal_the_reference_terms(arch):
     """φ, the correction and the update-law product each (not only their sum in the RHS)."""
-    loop = ClosedLoop(SimConfig(phi1=arch, phi2="gnn", topology="path", **SMALL))
+    loop = ClosedLoop(SimConfig(phi1=arch, phi2="gnn", topology="path", **SMALL_LOOP))
     net = loop.net1
     rng = np.random.default_rng(3)
     kappa = rng.normal(size=(net.d_in, net.n_nodes))
@@ -111,9 +96,9 @@ def test_batched_network_terms_equal_the_reference_terms(arch):
 
 
 def test_batched_signals_match_the_monolithic_ones_with_the_projection_on():
-    cfg = SimConfig(phi1="gat", phi2="gnn", theta_bar=2.0, **SMALL)  # random weights sit outside the ball
+    cfg = SimConfig(phi1="gat", phi2="gnn", theta_bar=2.0, **SMALL_LOOP)  # random weights sit outside the ball
     loop = ClosedLoop(cfg)
-    X = np.stack(_random_states(loop, seed=21, count=4))
+    X = np.stack(random_states(loop, seed=21, count=4))
     got, ref = _backend(loop, "batched").signals(X), _backend(loop, "monolithic").signals(X)
     for k in ("u", "phi1", "phi2", "qhat0dd", "h"):
         assert _max_rel(got[k], ref[k]) < 1e-12, k
@@ -123,7 +108,7 @@ def test_batched_signals_match_the_monolithic_ones_with_the_projection_on():
 
 
 def test_integrators_call_the_vm_from_c_without_a_jacobian_pattern():
-    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL))
+    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL_LOOP))
     backend = _backend(loop, "batched")
     assert backend.callable_from_c and backend.ode_function.sparsity_jac(0, 0).nnz() == 0
     assert VectorField(backend, method_for("cvodes-adams")).from_c is True
@@ -132,7 +117,7 @@ def test_integrators_call_the_vm_from_c_without_a_jacobian_pattern():
 
 
 def test_short_runs_match_the_monolithic_run():
-    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, rhs="monolithic", **SMALL)
+    base = SimConfig(phi1="gat", phi2="gnn", t_final=0.3, dt_out=0.05, chunk_time=0.3, rhs="monolithic", **SMALL_LOOP)
     mono = simulate(base, progress=False)
     fast = simulate(base.with_(rhs="batched"), progress=False)
     assert mono.completed and fast.completed and fast.stats["rhs_called_from"] == "C"
@@ -164,11 +149,11 @@ def test_compiled_variant_agrees_and_hits_the_cache(tmp_path):
 @pytest.mark.parametrize("phi1, phi2", [("gnn", "gnn"), ("gat", "gnn")])
 def test_batched_rhs_equals_the_monolithic_rhs_with_the_projection_active(phi1, phi2):
     """θ̄ = 1.5 below the random weights' norms: the projection (eq. proj) acts, and both formulations agree."""
-    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", theta_bar=1.5, **SMALL))
-    free = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", **SMALL))
+    loop = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", theta_bar=1.5, **SMALL_LOOP))
+    free = ClosedLoop(SimConfig(phi1=phi1, phi2=phi2, topology="ring", **SMALL_LOOP))
     _assert_agrees(loop, _backend(loop, "batched").rhs_function, seed=9)
     wb = slice(loop.layout.theta1.start, None)
-    x = _random_states(loop, seed=9)[0]
+    x = random_states(loop, seed=9)[0]
     projected = np.asarray(_backend(loop, "batched").rhs_function(x), dtype=float).ravel()[wb]
     unprojected = np.asarray(_backend(free, "batched").rhs_function(x), dtype=float).ravel()[wb]
     assert np.max(np.abs(projected - unprojected)) > 1e-3 * np.max(np.abs(unprojected))  # the projection acted
