@@ -72,26 +72,30 @@ def _run(args) -> Report:
     if args.no_interval or args.max_boxes != 2000:
         raise ValueError("--no-interval, --max-boxes: only with --upper")
     config = RemainderConfig(
-        arch=args.arch,
-        graph=args.graph,
-        n_nodes=args.N,
-        d_in=args.d_in,
-        d_out=args.d_out,
-        hidden=tuple(args.hidden),
-        theta_bar=args.theta_bar,
-        ball=args.ball,
-        kappa_min=args.kappa_min,
-        kappa_max=args.kappa_max,
-        n_levels=args.levels,
-        n_samples=args.samples,
-        n_starts=args.starts,
-        node_i=args.i,
-        node_z=args.z,
-        seed=args.seed,
+        **_shared_options(args), kappa_min=args.kappa_min, kappa_max=args.kappa_max, n_levels=args.levels
     )
     result = check_remainder(config, quick=args.quick)
     summary = result.summary() + f"\noverall verdict: {result.verdict.value}"
     return Report(summary, result.to_dict(), exit_status(result.verdict))
+
+
+def _shared_options(args) -> dict:
+    """The options both RemainderConfig and BracketConfig take, from the command line."""
+    return {
+        "arch": args.arch,
+        "graph": args.graph,
+        "n_nodes": args.N,
+        "d_in": args.d_in,
+        "d_out": args.d_out,
+        "hidden": tuple(args.hidden),
+        "theta_bar": args.theta_bar,
+        "ball": args.ball,
+        "node_i": args.i,
+        "node_z": args.z,
+        "n_samples": args.samples,
+        "n_starts": args.starts,
+        "seed": args.seed,
+    }
 
 
 def _radii(args) -> tuple[float, ...]:
@@ -118,22 +122,7 @@ def _run_upper(args) -> Report:
 
     check_int(args.max_boxes, "max-boxes", minimum=1)
     config = BracketConfig(
-        arch=args.arch,
-        graph=args.graph,
-        n_nodes=args.N,
-        d_in=args.d_in,
-        d_out=args.d_out,
-        hidden=tuple(args.hidden),
-        theta_bar=args.theta_bar,
-        ball=args.ball,
-        radii=_radii(args),
-        node_i=args.i,
-        node_z=args.z,
-        n_samples=args.samples,
-        n_starts=args.starts,
-        interval=not args.no_interval,
-        max_boxes=args.max_boxes,
-        seed=args.seed,
+        **_shared_options(args), radii=_radii(args), interval=not args.no_interval, max_boxes=args.max_boxes
     )
     if args.quick:
         quick = upper_bracket_configs(True)[0]
