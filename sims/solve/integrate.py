@@ -45,7 +45,7 @@ from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig, parse_save_weights
 
 from .adapter import ChunkOutcome, ChunkStepper
-from .result import SimResult
+from .result import ARRAY_FIELDS, SimResult
 
 __all__ = ["simulate", "output_grid", "weight_grid", "default_backend", "RunRecorder"]
 
@@ -380,28 +380,17 @@ def _call_stats(stepper: ChunkStepper, config: SimConfig, K: int) -> dict:
 
 
 def _result(loop: ClosedLoop, t, stored: dict, status: str, message: str, stats: dict) -> SimResult:
+    sampled = {k: stored[k] for k in ARRAY_FIELDS if k not in ("t", "adjacency", "b", "t_weights")}
     return SimResult(
         config=loop.config,
         t=t,
-        q=stored["q"],
-        qd=stored["qd"],
-        qhat0=stored["qhat0"],
-        qhat0d=stored["qhat0d"],
-        u=stored["u"],
-        q0=stored["q0"],
-        q0d=stored["q0d"],
-        theta1=stored["theta1"],
-        theta2=stored["theta2"],
-        phi1=stored["phi1"],
-        phi2=stored["phi2"],
-        projection_active=stored["projection_active"],
+        **sampled,
         adjacency=loop.adjacency.copy(),
         b=loop.b.copy(),
         status=status,
         message=message,
         stats=stats,
         t_weights=t[stored["weight_index"]],
-        theta_norm=stored["theta_norm"],
     )
 
 
