@@ -32,6 +32,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from lbgnn_sym._validation import check_positive
+
 __all__ = [
     "METRICS",
     "METRIC_LABELS",
@@ -249,8 +251,8 @@ def start_speed_floor(horizon: float = 60.0, radius: float = 10.0, q0_initial=(-
         ``v_min_mean_square`` and ``v_min_root`` (m/s), each valid when at
         least ``d_max / horizon`` (``valid``).
     """
-    horizon = _positive(horizon, "horizon")
-    radius = _positive(radius, "radius")
+    horizon = check_positive(horizon, "horizon")
+    radius = check_positive(radius, "radius")
     q0 = [float(x) for x in q0_initial]
     if len(q0) != 3 or not all(math.isfinite(x) for x in q0):
         raise ValueError(f"q0_initial: expected 3 finite coordinates, got {q0_initial!r}")
@@ -274,10 +276,3 @@ def start_speed_floor(horizon: float = 60.0, radius: float = 10.0, q0_initial=(-
                 }
             )
     return {"m0": m0, "d_max": d_max, "horizon_s": horizon, "radius_m": radius, "q0_initial": q0, "rows": rows}
-
-
-def _positive(value, name: str) -> float:
-    x = float(value)
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name}: expected a positive finite number, got {value!r}")
-    return x
