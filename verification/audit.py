@@ -102,27 +102,17 @@ def _as_section(key: str, title: str, *results) -> Section:
 
 @dataclass
 class _Checks:
-    """Adapter for a bare list of checks."""
+    """Adapter for a bare list of checks (``text``: a printed summary, else one line per check)."""
 
     checks: list
     title: str
+    text: str = ""
 
     def summary(self) -> str:
-        return "\n".join(f"[{c.verdict.value:>12}] {c.name}: {c.reason}" for c in self.checks)
+        return self.text or "\n".join(f"[{c.verdict.value:>12}] {c.name}: {c.reason}" for c in self.checks)
 
     def to_dict(self) -> dict:
         return {"title": self.title, "checks": [c.to_dict() for c in self.checks]}
-
-
-class _Bracket(_Checks):
-    """The certified upper bracket's checks, summarised by its printed tables."""
-
-    def __init__(self, checks: list, text: str):
-        super().__init__(checks, "certified upper bounds (verification.remainder_bounds)")
-        self.text = text
-
-    def summary(self) -> str:
-        return self.text
 
 
 # ----------------------------------------------------------------- sections
@@ -200,7 +190,9 @@ def section_remainder(quick: bool) -> Section:
         (f"{cfg.arch} hidden {cfg.hidden}", check_remainder(cfg, quick=quick)) for cfg in default_audit_configs()
     ]
     upper_checks, upper_text = upper_bracket_section(quick)
-    results.append(("certified", _Bracket(upper_checks, upper_text)))
+    results.append(
+        ("certified", _Checks(upper_checks, "certified upper bounds (verification.remainder_bounds)", upper_text))
+    )
     title = "Lagrange-remainder Lemmas (growth of the Hessian in ‖κ‖: attained values and certified upper bounds)"
     return _as_section("lagrange-remainder", title, *results)
 
