@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from lbgnn_sym._validation import check_int, check_positive
-from lbgnn_sym.paper.dynamics import drift_expression, drift_jacobian, interaction
+from lbgnn_sym.paper.dynamics import drift_expression, drift_jacobian, interaction, target_drift
 from lbgnn_sym.paper.setting import Q0_INITIAL as PAPER_Q0
 from lbgnn_sym.paper.setting import Q0D_INITIAL as PAPER_Q0D
 from lbgnn_sym.verdict import Check, Verdict, combine
@@ -80,13 +80,6 @@ def target_trajectory(
     return TargetTrajectory(grid, np.vstack([x0, sol]))
 
 
-def _drift_norm(Q0: np.ndarray) -> np.ndarray:
-    """‖f(Q0)‖ (m/s², eq. ``target-dynamics``) at each row of ``Q0`` (K, 6)."""
-    x = ca.SX.sym("Q0", 6)
-    f = ca.Function("f", [x], [drift_expression(x)])
-    return np.linalg.norm(np.asarray(f.map(Q0.shape[0])(Q0.T)), axis=0)
-
-
 def _value_at(traj: TargetTrajectory, values: np.ndarray, t: float) -> float:
     return float(values[int(np.argmin(np.abs(traj.t - t)))])
 
@@ -116,7 +109,7 @@ def check_target_bound(
     tail = traj.t >= 0.8 * t_end
     still_growing = bool(np.all(np.diff(pos[tail]) > 0))
     slope = float(np.polyfit(np.log(traj.t[tail]), np.log(pos[tail]), 1)[0])
-    f_max = float(_drift_norm(traj.Q0[in_horizon]).max())
+    f_max = float(np.linalg.norm(target_drift(traj.Q0[in_horizon]), axis=1).max())  # eq. target-dynamics
     evidence = {
         "q0_norm_initial": float(pos[0]),
         "max_q0_norm_within_horizon": float(pos[in_horizon].max()),
