@@ -1085,8 +1085,8 @@ def _with_probe(chk: Check, probe: dict) -> Check:
     return Check(chk.name, chk.verdict, {**chk.evidence, **probe}, reason, chk.counterexample)
 
 
-#: RemainderConfig fields and the ``lbgnn remainder`` options that set them.
-_CLI_OPTIONS = {
+#: RemainderConfig fields and the ``lbgnn remainder`` options that set them (one home for both directions).
+CLI_OPTIONS = {
     "arch": "--arch",
     "graph": "--graph",
     "n_nodes": "--N",
@@ -1121,7 +1121,7 @@ def replay_command(config: RemainderConfig, quick: bool) -> str | None:
         value, base = getattr(config, f.name), getattr(default, f.name)
         if value == base:
             continue
-        if f.name not in _CLI_OPTIONS:
+        if f.name not in CLI_OPTIONS:
             return None
         text = (
             ",".join(map(str, value))
@@ -1130,7 +1130,7 @@ def replay_command(config: RemainderConfig, quick: bool) -> str | None:
             if isinstance(value, float)
             else str(value)
         )
-        parts += [_CLI_OPTIONS[f.name], shlex.quote(text)]
+        parts += [CLI_OPTIONS[f.name], shlex.quote(text)]
     return " ".join(parts + (["--quick"] if quick else []))
 
 

@@ -80,22 +80,17 @@ def _run(args) -> Report:
 
 
 def _shared_options(args) -> dict:
-    """The options both RemainderConfig and BracketConfig take, from the command line."""
-    return {
-        "arch": args.arch,
-        "graph": args.graph,
-        "n_nodes": args.N,
-        "d_in": args.d_in,
-        "d_out": args.d_out,
-        "hidden": tuple(args.hidden),
-        "theta_bar": args.theta_bar,
-        "ball": args.ball,
-        "node_i": args.i,
-        "node_z": args.z,
-        "n_samples": args.samples,
-        "n_starts": args.starts,
-        "seed": args.seed,
-    }
+    """The options both RemainderConfig and BracketConfig take, from the command line.
+
+    Read through :data:`verification.remainder.CLI_OPTIONS` (field → option), the same map its
+    replay commands are written with.
+    """
+    from verification.remainder import CLI_OPTIONS
+
+    shared = "arch graph n_nodes d_in d_out hidden theta_bar ball node_i node_z n_samples n_starts seed".split()
+    out = {f: getattr(args, CLI_OPTIONS[f].lstrip("-").replace("-", "_")) for f in shared}
+    out["hidden"] = tuple(out["hidden"])
+    return out
 
 
 def _radii(args) -> tuple[float, ...]:
