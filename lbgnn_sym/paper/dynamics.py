@@ -14,7 +14,8 @@ Target (eq. ``target-dynamics``, q̈0 = f(Q0), Q0 = [x0, y0, z0, ẋ0, ẏ0, ż0
 This f is not bounded along its own solutions from the paper's initial
 condition: |q0| grows to about 10³ m over 60 s, so Assumption
 ``target-bound`` fails. f is kept as printed; the checks of the assumptions
-report the growth.
+report the growth. :mod:`lbgnn_sym.targets` puts it behind one interface with
+a bounded alternative (a harmonic oscillator) that runs may select.
 
 Agents (eq. ``agent-dynamics``, q̈_i = h(R_i) + u_i): with q_i = [x_i, y_i, z_i]
 
