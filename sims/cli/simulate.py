@@ -35,7 +35,7 @@ from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
-from sims.model.config import INTERACTIONS, METHODS, RHS_FORMULATIONS, SimConfig
+from sims.model.config import INTERACTIONS, METHODS, RHS_FORMULATIONS, TARGETS, SimConfig
 
 __all__ = ["COMMANDS", "SIMULATE", "config_from_args", "add_run_arguments"]
 
@@ -57,6 +57,13 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, help="seed of the initial weights (default 0)")
     p.add_argument("--interaction", default=None, help=f"{'|'.join(INTERACTIONS)} (default regularized)")
     p.add_argument("--theta-bar", type=float, default=None, help="projection radius θ̄ (default 50)")
+    p.add_argument(
+        "--target",
+        default=None,
+        help=f"target drift f: {'|'.join(TARGETS)} (default paper; oscillator: q̈0 = −ω² q0, bounded, "
+        "with proven bounds q̄0, q̄̇0 and Lipschitz constant ω²)",
+    )
+    p.add_argument("--target-omega", type=float, default=None, help="ω of the oscillator target in rad/s (default 0.5)")
     p.add_argument("--method", default=None, help=f"integrator: {'|'.join(METHODS)} (default cvodes-adams)")
     p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6)")
     p.add_argument("--atol", type=float, default=None, help="absolute tolerance (default 1e-8)")
@@ -89,6 +96,8 @@ _FIELDS = {
     "atol": "atol",
     "rhs": "rhs",
     "save_weights": "save_weights",
+    "target": "target",
+    "target_omega": "target_omega",
 }
 
 
@@ -99,7 +108,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     for attr, name in _FIELDS.items():
         value = getattr(args, attr, None)
         if value is not None:
-            changes[name] = value.lower() if isinstance(value, str) and name in ("topology", "phi1", "phi2") else value
+            lower = isinstance(value, str) and name in ("topology", "phi1", "phi2", "target")
+            changes[name] = value.lower() if lower else value
     if args.pinned is not None:
         n = changes.get("n_agents", base.n_agents)
         changes["pinned"] = tuple(parse_node_list(args.pinned, n))
@@ -161,6 +171,11 @@ def _run(args) -> Report:
     return Report(_summary(result, data), data, exit_status(outputs["verdict"], completed=result.completed))
 
 
+def _target_label(c) -> str:
+    """``target=oscillator(ω=0.5 rad/s) `` for a run whose target is not the paper's, else ``""``."""
+    return "" if c.target == "paper" else f"target={c.target}(ω={c.target_omega:g} rad/s) "
+
+
 def _seconds(t) -> str:
     """``t`` in s with 6 significant digits (``0.3 s``, not ``0.30000000000000004s``), or "—" when None."""
     return "—" if t is None else f"{float(t):.6g} s"
@@ -172,7 +187,7 @@ def _summary(result, data) -> str:
     rhs = st.get("rhs_time_per_call_s")
     lines = [
         f"lbgnn simulate: {c.topology} N={c.n_agents} {c.phi1.upper()}+{c.phi2.upper()} seed={c.seed} "
-        f"interaction={c.interaction} t_final={c.t_final:g}s -> {result.status}",
+        f"interaction={c.interaction} {_target_label(c)}t_final={c.t_final:g}s -> {result.status}",
         f"  {result.message}",
         f"  wall {total:.1f}s for the command: run {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, "
         f"integrate {st['integrate_time_s']:.1f}s), certificate and files {total - st['wall_time_s']:.1f}s; "

@@ -23,7 +23,9 @@ N = 6) the state has 72 + 6 + 6·2502 = 15,090 entries.
 
 Right-hand side (labels of the paper), assembled by :meth:`ClosedLoop.assemble`:
 
-* q̈0 = f(Q0) (``target-dynamics``, :func:`lbgnn_sym.paper.dynamics.target_drift_terms`);
+* q̈0 = f(Q0) (``target-dynamics``) with the f of the configured target
+  (``config.target``: :meth:`lbgnn_sym.targets.PaperTarget.drift_terms`, the
+  paper's f, or :meth:`lbgnn_sym.targets.OscillatorTarget.drift_terms`);
 * q̈_i = h(R_i) + u_i (``agent-dynamics``), u_i from ``controller``;
 * q̂̈0,i from ``observer``; θ̂̇1,i, θ̂̇2,i from ``update-law-1``/``update-law-2``
   with ℵ from ``aleph-1-i``/``aleph-2-i`` and the projection (``proj``),
@@ -57,7 +59,7 @@ import numpy as np
 
 from lbgnn_sym._validation import as_float_array
 from lbgnn_sym.networks import make_network
-from lbgnn_sym.paper.dynamics import CASADI, interaction_symbolic, target_drift_terms
+from lbgnn_sym.paper.dynamics import CASADI, interaction_symbolic
 from lbgnn_sym.paper.setting import initial_positions
 
 from . import control
@@ -274,7 +276,7 @@ class ClosedLoop:
 
         Inputs: the small state, s1 and r2 from :attr:`error_stage` and the
         network terms (``3 x N`` each); outputs:
-        ẋ on the small state ``(small_size,)`` — [q̇; h + u; q̂̇0; q̂̈0; q̇0; f(Q0)] —
+        ẋ on the small state ``(small_size,)`` — [q̇; h + u; q̂̇0; q̂̈0; q̇0; f(Q0)], f of ``config.target`` —
         and u (eq. ``controller``), q̂̈0 (eq. ``observer``), h (eq. ``agent-dynamics``), ``3 x N``.
         """
 
@@ -291,7 +293,8 @@ class ClosedLoop:
             qhat0dd = control.observer_acceleration(phi1, corr1, s1, g.k1)
             u = control.control_input(qhat0dd, phi2, corr2, r2, g.k2)
             h = ca.horzcat(*interaction_symbolic(q, qd, self.adjacency, c.interaction))
-            q0dd = ca.vertcat(*target_drift_terms(q0[0], q0[1], q0[2], q0d[0], q0d[1], q0d[2], ops=CASADI))
+            drift = c.target_model().drift_terms
+            q0dd = ca.vertcat(*drift(q0[0], q0[1], q0[2], q0d[0], q0d[1], q0d[2], ops=CASADI))
             small_ode = ca.vertcat(ca.vec(qd), ca.vec(h + u), ca.vec(qhat0d), ca.vec(qhat0dd), q0d, q0dd)
             ins = [xs, s1, r2, phi1, corr1, phi2, corr2]
             return ca.Function("lbgnn_post", ins, [small_ode, u, qhat0dd, h])

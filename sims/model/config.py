@@ -17,6 +17,7 @@ from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
 from lbgnn_sym.networks import ARCHITECTURES
 from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.paper.setting import Gains, default_pinned
+from lbgnn_sym.targets import OSCILLATOR_OMEGA, TARGETS, OscillatorTarget, PaperTarget, make_target
 
 __all__ = [
     "Gains",
@@ -27,6 +28,8 @@ __all__ = [
     "RHS_FORMULATIONS",
     "RHS_DEFAULT",
     "SAVE_WEIGHTS_DEFAULT",
+    "TARGETS",
+    "TARGET_DEFAULT",
     "parse_save_weights",
 ]
 
@@ -43,6 +46,8 @@ RHS_FORMULATIONS = ("monolithic", "local", "local-compiled", "batched", "batched
 RHS_DEFAULT = "batched"
 # Which output samples keep the weights θ̂1, θ̂2 (see SimConfig.save_weights); the final state's are always kept.
 SAVE_WEIGHTS_DEFAULT = "every:1"
+#: SimConfig.target when none is given: the paper's f (see lbgnn_sym.targets for the bounded alternative).
+TARGET_DEFAULT = TARGETS[0]
 
 
 def parse_save_weights(spec) -> tuple[str, float | None]:
@@ -182,6 +187,15 @@ class SimConfig:
         states). Default ``"every:1"``; stored in normal form (``"every:1.0"``
         becomes ``"every:1"``) and, like ``rhs``, omitted from :meth:`to_dict`
         when it is the default.
+    target, target_omega
+        The target's drift f of eq. ``target-dynamics`` (:mod:`lbgnn_sym.targets`):
+        ``"paper"`` (default) the paper's f, unbounded along its solutions
+        (Assumption ``target-bound`` fails); ``"oscillator"`` the harmonic
+        oscillator q̈0 = −ω² q0 with ω = ``target_omega`` (rad/s, > 0, default
+        0.5; used by the oscillator only), whose energy gives proven bounds q̄0,
+        q̄̇0 and whose Lipschitz constant is ω². Either starts from ``q0``,
+        ``q0d``. Like ``rhs``, each is omitted from :meth:`to_dict` when it is
+        the default, so configurations stored before they existed compare equal.
     """
 
     topology: str = "path"
@@ -213,6 +227,8 @@ class SimConfig:
     chunk_time: float = 1.0
     rhs: str = RHS_DEFAULT
     save_weights: str = SAVE_WEIGHTS_DEFAULT
+    target: str = TARGET_DEFAULT
+    target_omega: float = OSCILLATOR_OMEGA
 
     n_dim = paper.N_DIM  # the paper's f and h are 3-D
 
@@ -269,6 +285,9 @@ class SimConfig:
                 raise ValueError(f"{name}: expected 3 finite numbers, got {getattr(self, name)!r}")
             object.__setattr__(self, name, tuple(_finite(x, name) for x in given))
         object.__setattr__(self, "hexagon_phase_deg", _finite(self.hexagon_phase_deg, "hexagon_phase_deg"))
+        if self.target not in TARGETS:
+            raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {self.target!r}")
+        object.__setattr__(self, "target_omega", check_positive(self.target_omega, "target_omega"))
 
     # ------------------------------------------------------------------ derived
     @property
@@ -317,6 +336,10 @@ class SimConfig:
         per_chunk = max(1, int(round(self.chunk_time / self.dt_out)))
         return 8 * (4 * N * N + (10 + per_chunk) * S)
 
+    def target_model(self) -> PaperTarget | OscillatorTarget:
+        """The run's target (:mod:`lbgnn_sym.targets`): its f for the closed loop, the metrics and the certificate."""
+        return make_target(self.target, self.target_omega)
+
     def hidden_for(self, arch: str) -> tuple[int, ...]:
         return self.hidden_dnn if arch == "dnn" else self.hidden_gnn
 
@@ -336,6 +359,10 @@ class SimConfig:
             del d["rhs"]
         if d["save_weights"] == SAVE_WEIGHTS_DEFAULT:  # likewise: configurations stored before it compare equal
             del d["save_weights"]
+        if d["target"] == TARGET_DEFAULT:  # likewise for the target and its ω
+            del d["target"]
+        if d["target_omega"] == OSCILLATOR_OMEGA:
+            del d["target_omega"]
         return d
 
     def to_json(self) -> str:

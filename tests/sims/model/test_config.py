@@ -65,3 +65,44 @@ def test_the_output_estimate_bounds_the_written_result(tmp_path):
     cfg = SimConfig(n_agents=4, hidden_gnn=(4, 3), phi1="gnn", t_final=1.0, save_weights="all")
     path = simulate(cfg, progress=False).save(tmp_path)
     assert path.stat().st_size <= estimated_run_bytes(cfg)
+
+
+# ------------------------------------------------------------------ the target scenario (lbgnn_sym.targets)
+def test_target_fields_round_trip_and_are_omitted_at_their_defaults():
+    from lbgnn_sym.targets import OscillatorTarget, PaperTarget
+
+    default = SimConfig()
+    d = default.to_dict()
+    assert "target" not in d and "target_omega" not in d  # stored configurations from before compare equal
+    assert SimConfig.from_dict(d).to_dict() == d and isinstance(default.target_model(), PaperTarget)
+    for cfg in (SimConfig(target="oscillator"), SimConfig(target="oscillator", target_omega=0.8)):
+        d = cfg.to_dict()
+        assert d["target"] == "oscillator" and ("target_omega" in d) == (cfg.target_omega != 0.5)
+        back = SimConfig.from_dict(d)
+        assert back.to_dict() == d and back.to_json() == cfg.to_json()
+        assert back.target_model() == OscillatorTarget(omega=cfg.target_omega)
+    assert SimConfig.from_dict({"target": "paper", "target_omega": 0.5}).to_dict() == default.to_dict()
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"target": "foo"}, "target"),
+        ({"target": 3}, "target"),
+        ({"target_omega": -1.0}, "target_omega"),
+        ({"target_omega": 0.0}, "target_omega"),
+        ({"target_omega": float("nan")}, "target_omega"),
+        ({"target_omega": "fast"}, "target_omega"),
+        ({"target": "oscillator", "target_omega": float("inf")}, "target_omega"),
+    ],
+)
+def test_bad_target_settings_name_the_field(kwargs, name):
+    with pytest.raises(ValueError, match=f"^{name}: "):
+        SimConfig(**kwargs)
+
+
+def test_the_loop_key_tells_the_targets_apart():
+    from sims.batch.engine import loop_key
+
+    keys = {loop_key(SimConfig(target=t, target_omega=w)) for t, w in (("paper", 0.5), ("oscillator", 0.5))}
+    assert len(keys | {loop_key(SimConfig(target="oscillator", target_omega=0.9))}) == 3
