@@ -35,14 +35,18 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     run cannot establish boundedness on [t0, ∞): ``inconclusive`` — unless
     ‖q0‖ more than doubles over the run and is still growing at the end (the
     paper's f does this), which is reported as ``violated`` by the paper's
-    own setting, with the numbers.
+    own setting, with the numbers. A run with the oscillator target
+    (``config.target = "oscillator"``, :mod:`lbgnn_sym.targets`) is held,
+    when no bounds are given, to the bounds its energy invariant proves
+    (:func:`target_constants`), with a slack of ``state_rtol`` for the
+    integration error.
 ``lipschitz`` (Assumption ``lipschitz``)
-    An estimate of the Lipschitz constant of f over the visited set
+    An estimate of the Lipschitz constant of the run's f over the visited set
     {Q0(t)} ∪ {Q̂0,i(t)}: the largest ‖∂f/∂Q‖₂ along it (exact
     AD) and the largest difference quotient over sampled pairs —
     both lower bounds of the true constant on that set. Compared with the L
     used in the gain check when one is given (the paper gives none:
-    ``inconclusive``).
+    ``inconclusive``); the oscillator's proven L = ω² is used when none is given.
 ``input-sets``
     The GNN input sets 𝒴1,i (eq. ``y1-i-1``: ‖Q̂0,i‖ ≤ 2(q̄0 + q̄̇0) +
     c_ζ(2 + α1)) and 𝒴2,i (‖R_i‖ ≤ N(q̄0 + q̄̇0 + c_ζ(3 + α1 + α2))):
@@ -51,7 +55,7 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     unless c_ζ, q̄0 and q̄̇0 are given.
 ``gain-conditions``
     The theorem's gain conditions via :mod:`verification.gains`, decentralised and for the run's actual
-    graph and pinning.
+    graph and pinning, at the given L (or the target's proven one).
 
 The overall verdict is ``holds`` only if every item holds ("certified").
 """
@@ -64,12 +68,13 @@ from typing import Any
 
 import numpy as np
 
-from lbgnn_sym.paper.dynamics import INTERACTION_GAIN, drift_jacobian
+from lbgnn_sym.paper.dynamics import INTERACTION_GAIN
+from lbgnn_sym.targets import PaperTarget
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
-from sims.analysis.metrics import compute_metrics, paper_drift
+from sims.analysis.metrics import compute_metrics, run_drift
 from verification.gains import GainInputs, verify_gains
 
-__all__ = ["CertifyOptions", "Certificate", "certify", "CERTIFIED_MEANS", "ITEM_NAMES"]
+__all__ = ["CertifyOptions", "Certificate", "certify", "target_constants", "CERTIFIED_MEANS", "ITEM_NAMES"]
 
 ITEM_NAMES = (
     "run-completed",
@@ -402,11 +407,14 @@ def check_singularity(result) -> Check:
     )
 
 
-def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
+def check_target_bound(result, q0_bar=None, q0d_bar=None, *, slack: float = 0.0, source: str = "given") -> Check:
     """Assumption ``target-bound`` along the run: max ‖q0‖, max ‖q̇0‖ against q̄0 (m), q̄̇0 (m/s) when given.
 
-    Without bounds: ``violated`` when ‖q0‖ more than doubles and is still
-    growing at the end (see the module docstring), else ``inconclusive``.
+    ``slack`` (a fraction of each bound) allows for integration error when the
+    bounds hold for the exact solution (``source`` says where they come from,
+    e.g. the oscillator's energy, :func:`target_constants`). Without bounds:
+    ``violated`` when ‖q0‖ more than doubles and is still growing at the end
+    with the paper's target (see the module docstring), else ``inconclusive``.
     """
     t = _arr(result, "t")
     nq = np.linalg.norm(_arr(result, "q0"), axis=1)
@@ -421,9 +429,10 @@ def check_target_bound(result, q0_bar=None, q0d_bar=None) -> Check:
     kq, kv = int(np.argmax(nq)), int(np.argmax(nv))
     slope = _final_slope(t, nq)
     ev = _target_evidence(t, nq, nv, kq, kv, slope, q0_bar, q0d_bar)
+    ev.update({"target": result.config.target, "bounds_source": source, "slack": slack})
     if q0_bar is not None or q0d_bar is not None:
-        return _target_against_bounds(t, nq, nv, kq, kv, q0_bar, q0d_bar, ev)
-    return _target_without_bounds(t, nq, nv, kq, kv, slope, ev)
+        return _target_against_bounds(t, nq, nv, kq, kv, q0_bar, q0d_bar, ev, slack, source)
+    return _target_without_bounds(t, nq, nv, kq, kv, slope, ev, paper_target=result.config.target == "paper")
 
 
 def _final_slope(t: np.ndarray, nq: np.ndarray) -> float:
@@ -453,8 +462,10 @@ def _target_evidence(t, nq, nv, kq: int, kv: int, slope: float, q0_bar, q0d_bar)
     }
 
 
-def _target_against_bounds(t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dict) -> Check:
-    """max ‖q0‖ ≤ q̄0 and max ‖q̇0‖ ≤ q̄̇0 for the bounds that are given; the first one violated decides."""
+def _target_against_bounds(
+    t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dict, slack: float = 0.0, source: str = "given"
+) -> Check:
+    """max ‖q0‖ ≤ q̄0 (1 + slack), max ‖q̇0‖ ≤ q̄̇0 (1 + slack) for the bounds given; the first violated decides."""
     checks = []
     if q0_bar is not None:
         checks.append(
@@ -463,6 +474,7 @@ def _target_against_bounds(t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dic
                 float(nq[kq]),
                 "<=",
                 float(q0_bar),
+                margin=slack * float(q0_bar),
                 evidence=ev,
                 counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar},
             )
@@ -474,6 +486,7 @@ def _target_against_bounds(t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dic
                 float(nv[kv]),
                 "<=",
                 float(q0d_bar),
+                margin=slack * float(q0d_bar),
                 evidence=ev,
                 counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar},
             )
@@ -489,13 +502,26 @@ def _target_against_bounds(t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dic
         "target-bound",
         Verdict.HOLDS,
         ev,
-        reason=f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the given bounds on [0, {t[-1]:g}] s",
+        reason=(
+            f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the bounds on [0, {t[-1]:g}] s"
+            + _bounds_text(q0_bar, q0d_bar, source)
+        ),
     )
 
 
-def _target_without_bounds(t, nq, nv, kq: int, kv: int, slope: float, ev: dict) -> Check:
-    """No bounds given: ``violated`` when ‖q0‖ has more than doubled and still grows at the end, else inconclusive."""
-    growing = nq[-1] >= 0.99 * nq[kq] and slope > 0 and nq[kq] > 2 * nq[0]
+def _bounds_text(q0_bar, q0d_bar, source: str) -> str:
+    """`` (q̄0 = …, q̄̇0 = …, <source>)``: the bounds a target-bound verdict used and where they come from."""
+    parts = [f"q̄0 = {q0_bar:.6g} m"] if q0_bar is not None else []
+    parts += [f"q̄̇0 = {q0d_bar:.6g} m/s"] if q0d_bar is not None else []
+    return f" ({', '.join(parts)}, {source})"
+
+
+def _target_without_bounds(t, nq, nv, kq: int, kv: int, slope: float, ev: dict, *, paper_target: bool = True) -> Check:
+    """No bounds given: ``violated`` when ‖q0‖ has more than doubled and still grows at the end, else inconclusive.
+
+    Only with the paper's target (``paper_target``): another target's growth over a finite run proves nothing.
+    """
+    growing = paper_target and nq[-1] >= 0.99 * nq[kq] and slope > 0 and nq[kq] > 2 * nq[0]
     if growing:
         return Check(
             "target-bound",
@@ -525,12 +551,14 @@ def _target_without_bounds(t, nq, nv, kq: int, kv: int, slope: float, ev: dict) 
     )
 
 
-def drift_jacobian_norms(points) -> np.ndarray:
-    """Spectral norms of ∂f/∂Q0 at the rows of ``points`` (M, 6) -> (M,), by exact AD.
+def drift_jacobian_norms(points, target=None) -> np.ndarray:
+    """Spectral norms of ∂f/∂Q0 at the rows of ``points`` (M, 6) -> (M,) (1/s²).
 
-    From :func:`lbgnn_sym.paper.dynamics.drift_jacobian`.
+    From ``target.drift_jacobian`` (:mod:`lbgnn_sym.targets`; default the
+    paper's target, whose Jacobian is exact AD).
     """
-    return np.linalg.norm(drift_jacobian(np.asarray(points, float)), ord=2, axis=(1, 2))
+    target = target if target is not None else PaperTarget()
+    return np.linalg.norm(target.drift_jacobian(np.asarray(points, float)), ord=2, axis=(1, 2))
 
 
 def _visited_set(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -552,9 +580,24 @@ def _visited_set(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return Q0, pts[ok], labels[ok]
 
 
-def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> Check:
-    """Assumption ``lipschitz``: a sampled lower bound of f's Lipschitz constant on the visited set, against ``L``."""
-    drift = paper_drift
+#: What the Lipschitz item says about the structure of each target's ∂f/∂Q0.
+_LIPSCHITZ_NOTES = {
+    "paper": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the "
+    "target velocity; both numbers are sampled lower bounds of the constant on the visited set",
+    "oscillator": "f = −ω² (q0 − c) is linear, ∂f/∂Q0 = [−ω² I, 0] everywhere: its Lipschitz constant is ω² on "
+    "R^6 (attained for equal velocities); the sampled numbers only check the evaluation",
+}
+
+
+def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0, source: str = "given") -> Check:
+    """Assumption ``lipschitz``: a sampled lower bound of f's Lipschitz constant on the visited set, against ``L``.
+
+    f is the run's target's (``result.config.target``). ``source`` says where
+    ``L`` comes from; a proven ``L`` (the oscillator's ω², attained by the
+    samples up to rounding) is compared with a rounding slack of 1e-9 L.
+    """
+    target = result.config.target_model()
+    drift = run_drift(result.config)
     t = _arr(result, "t")
     Q0, pts, labels = _visited_set(result)
     ev = {"L_given": L, "n_visited": int(pts.shape[0])}
@@ -562,7 +605,7 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> C
         return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
     rng = np.random.default_rng(seed)
     sel = rng.choice(pts.shape[0], size=min(n_points, pts.shape[0]), replace=False)
-    jn = drift_jacobian_norms(pts[sel])
+    jn = drift_jacobian_norms(pts[sel], target)
     kj = int(np.argmax(jn))
     a = rng.integers(0, pts.shape[0], size=n_pairs)
     b = rng.integers(0, pts.shape[0], size=n_pairs)
@@ -575,7 +618,7 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> C
     else:
         pair_max, kp = math.nan, None
     # the Jacobian norm along the target's own trajectory (grows with the velocity through −ż0, −ẋ0)
-    jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)])
+    jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)], target)
     worst_label = labels[sel][kj]
     worst = {
         "state": pts[sel][kj].tolist(),
@@ -595,26 +638,35 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0) -> C
             "target_jacobian_norm_initial": float(jn_target[0]) if jn_target.size else math.nan,
             "target_jacobian_norm_max": float(jn_target.max()) if jn_target.size else math.nan,
             "target_jacobian_norm_final": float(jn_target[-1]) if jn_target.size else math.nan,
-            "note": "∂z̈0/∂ẋ0 = −ż0 and ∂z̈0/∂ż0 = −ẋ0: the local Lipschitz constant of f grows with the "
-            "target velocity; both numbers are sampled lower bounds of the constant on the visited set",
+            "note": _LIPSCHITZ_NOTES[target.name],
+            "target": target.name,
+            "L_source": source if L is not None else "not given",
         }
     )
+    return _lipschitz_verdict(ev, estimate, jn[kj], worst, L, source)
+
+
+def _lipschitz_verdict(ev: dict, estimate: float, jn_max: float, worst: dict, L, source: str) -> Check:
+    """The ``lipschitz`` item from the sampled ``estimate`` (1/s²) and the L (given, proven or None) it is held to."""
     if L is None:
         return Check(
             "lipschitz",
             Verdict.INCONCLUSIVE,
             ev,
             reason=(
-                f"the paper gives no L; estimated L over the visited set ≥ {estimate:.4g} (max ‖∂f/∂Q‖ = "
-                f"{jn[kj]:.4g} at t = {worst['t']:g} s; along the target {ev['target_jacobian_norm_initial']:.3g} → "
-                f"{ev['target_jacobian_norm_final']:.3g})"
+                f"the paper gives no L; estimated L over the visited set ≥ {estimate:.4g} "
+                f"(max ‖∂f/∂Q‖ = {jn_max:.4g} at t = {worst['t']:g} s; along the target "
+                f"{ev['target_jacobian_norm_initial']:.3g} → {ev['target_jacobian_norm_final']:.3g})"
             ),
         )
-    chk = compare("lipschitz", estimate, "<=", float(L), evidence=ev, counterexample=worst)
+    proven = source != "given"
+    margin = 1e-9 * float(L) if proven else 0.0
+    chk = compare("lipschitz", estimate, "<=", float(L), margin=margin, evidence=ev, counterexample=worst)
     if chk.holds:
+        why = f"L {source}; the estimate only checks the evaluation" if proven else "lower bound only: not a proof"
         return replace(
             chk,
-            reason=f"sampled estimate {estimate:.4g} ≤ L = {L:g} on the visited set (lower bound only: not a proof)",
+            reason=f"sampled estimate {estimate:.4g} ≤ L = {L:g} on the visited set ({why})",
         )
     return replace(
         chk,
@@ -664,12 +716,13 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
         "(α1 + 2)c_ζ + q̄0 + q̄̇0 (no factor 2); both implied minima are reported",
     }
     if c_zeta is None or q0_bar is None or q0d_bar is None:
+        missing = " (and q̄0, q̄̇0)" if q0_bar is None or q0d_bar is None else ""
         return Check(
             "input-sets",
             Verdict.INCONCLUSIVE,
             ev,
             reason=(
-                f"c_ζ (and q̄0, q̄̇0) not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
+                f"c_ζ{missing} not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
                 f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, "
                 f"{ev['c_zeta_min_Y2']:.3g}"
             ),
@@ -698,7 +751,7 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
     )
 
 
-def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
+def check_gain_conditions(config, L=None, L_estimate=None, *, L_source: str = "given") -> Check:
     """The theorem's sufficient gain conditions via :mod:`verification.gains`.
 
     Evaluated decentralised (Lemma ``lambda-bounds``, N only) and for the
@@ -709,7 +762,8 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
     violated for every admissible L — inf k1 increases with L and inf k2 does
     not depend on L (:mod:`verification.gains`) — otherwise ``inconclusive``.
     The Theorem-1 constants (υ, radii) need inputs the paper does not give;
-    they are in the evidence, not in the verdict.
+    they are in the evidence, not in the verdict. ``L_source`` says where a
+    given ``L`` comes from (e.g. proven by the run's target, :func:`target_constants`).
     """
     g = config.gains
     given = L is not None
@@ -742,7 +796,7 @@ def check_gain_conditions(config, L=None, L_estimate=None) -> Check:
             {"error": str(exc)},
             reason=f"the gain conditions cannot be evaluated: {exc}",
         )
-    ev = {"L_given": L, "L_used": L_used, "L_source": "given" if given else "sampled Lipschitz estimate (lower bound)"}
+    ev = {"L_given": L, "L_used": L_used, "L_source": L_source if given else "sampled Lipschitz estimate (lower bound)"}
     failed = {}
     for mode, rep in reports.items():
         ev[mode] = rep.to_dict()
@@ -913,18 +967,28 @@ def certify(result, *, rerun=True, options: CertifyOptions | None = None, metric
     :func:`sims.solve.integrate.simulate` for the rerun (tests).
     """
     opt = options or CertifyOptions()
+    k = target_constants(result.config, opt)
     conv, _ = check_convergence(result, rerun=rerun, simulate=simulate, metrics=metrics, options=opt)
-    lip = check_lipschitz(result, opt.L, n_points=opt.lipschitz_points, n_pairs=opt.lipschitz_pairs, seed=opt.seed)
+    lip = check_lipschitz(
+        result, k["L"], n_points=opt.lipschitz_points, n_pairs=opt.lipschitz_pairs, seed=opt.seed, source=k["L_source"]
+    )
+    proven_bounds = k["q0_bar"] is not None and k["bounds_source"] != "given"
     items = (
         check_run_completed(result),
         conv,
         check_finite(result),
         check_projection(result, opt.projection_slack),
         check_singularity(result),
-        check_target_bound(result, opt.q0_bar, opt.q0d_bar),
+        check_target_bound(
+            result,
+            k["q0_bar"],
+            k["q0d_bar"],
+            slack=opt.state_rtol if proven_bounds else 0.0,
+            source=k["bounds_source"],
+        ),
         lip,
-        check_input_sets(result, opt.q0_bar, opt.q0d_bar, opt.c_zeta),
-        check_gain_conditions(result.config, opt.L, lip.evidence.get("estimate")),
+        check_input_sets(result, k["q0_bar"], k["q0d_bar"], opt.c_zeta),
+        check_gain_conditions(result.config, k["L"], lip.evidence.get("estimate"), L_source=k["L_source"]),
     )
     cfg = result.config
     run = {
@@ -935,5 +999,36 @@ def certify(result, *, rerun=True, options: CertifyOptions | None = None, metric
         "t_final": cfg.t_final,
         "interaction": cfg.interaction,
         "status": result.status,
+        "target": cfg.target,
     }
+    if cfg.target != "paper":
+        run["target_omega"] = cfg.target_omega
     return Certificate(items, combine(items), run, jsonable(opt))
+
+
+def target_constants(config, options: CertifyOptions | None = None) -> dict[str, Any]:
+    """q̄0 (m), q̄̇0 (m/s) and L (1/s²) the certificate holds the run to, and where each comes from.
+
+    A constant given in ``options`` is used as given (``"given"``). One that is
+    not given is taken from the run's target when the target proves it
+    (:mod:`lbgnn_sym.targets`): the oscillator's energy bounds from
+    ``config.q0``, ``config.q0d`` (Assumption ``target-bound``) and its global
+    Lipschitz constant ω² (Assumption ``lipschitz``). The paper's target proves
+    none, so they stay ``None`` ("not given"). Returns ``{"q0_bar", "q0d_bar",
+    "L", "bounds_source", "L_source"}``; ``bounds_source`` is ``"given"`` when
+    either bound is given (the other is then not replaced).
+    """
+    opt = options or CertifyOptions()
+    target = config.target_model()
+    out: dict[str, Any] = {"q0_bar": opt.q0_bar, "q0d_bar": opt.q0d_bar, "L": opt.L}
+    out["bounds_source"] = "given" if opt.q0_bar is not None or opt.q0d_bar is not None else "not given"
+    out["L_source"] = "given" if opt.L is not None else "not given"
+    proven = target.proven_bounds(np.concatenate([config.q0, config.q0d]))
+    if out["bounds_source"] == "not given" and proven is not None:
+        out["q0_bar"], out["q0d_bar"] = proven
+        out["bounds_source"] = f"proven by the {target.name} target's energy invariant from q0(0), q̇0(0)"
+    L_proven = target.proven_lipschitz()
+    if opt.L is None and L_proven is not None:
+        out["L"] = L_proven
+        out["L_source"] = f"proven: the {target.name} target's global Lipschitz constant"
+    return out

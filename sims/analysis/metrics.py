@@ -17,7 +17,8 @@ The signals (all (K, N, 3), per agent):
 
 * ``e``    e_i = q0 − q_i                       (position tracking error)
 * ``edot`` ė_i = q̇0 − q̇_i                       (velocity tracking error)
-* ``phi1`` Φ̃1,i = φ̂1,i − f(Q0)                (sec:simulation: Φ̃1 ≜ Φ̂1 − F(Q0))
+* ``phi1`` Φ̃1,i = φ̂1,i − f(Q0)                (sec:simulation: Φ̃1 ≜ Φ̂1 − F(Q0)),
+  with the f of the run's target (``config.target``, :func:`run_drift`)
 * ``phi2`` Φ̃2,i = φ̂2,i − h(R_i)               (Φ̃2 ≜ Φ̂2 − H(R))
 * ``u``    u_i                                   (control effort)
 
@@ -40,7 +41,9 @@ what was computed and flagged.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,6 +57,7 @@ __all__ = [
     "window_mask",
     "signals",
     "paper_drift",
+    "run_drift",
     "paper_interaction_series",
     "compute_metrics",
 ]
@@ -111,16 +115,35 @@ def window_mask(t, start: float, stop: float, *, horizon: float = TABLE_HORIZON)
     return mask
 
 
-def paper_drift(Q) -> np.ndarray:
-    """The paper's f on any stack of states ``Q`` (..., 6) → (..., 3); NaN propagates (no check)."""
-    from lbgnn_sym.paper.dynamics import NUMPY, target_drift_terms
+def _drift_series(target, Q) -> np.ndarray:
+    """``target``'s f on any stack of states ``Q`` (..., 6) → (..., 3) (m/s²); NaN propagates (no check)."""
+    from lbgnn_sym.paper.dynamics import NUMPY
 
     Q = np.asarray(Q, dtype=float)
     if Q.shape[-1] != 6:
         raise ValueError(f"Q: expected last axis of length 6, got shape {Q.shape}")
     x0, y0, z0, xd0, yd0, zd0 = (Q[..., c] for c in range(6))
     with np.errstate(all="ignore"):
-        return np.stack(target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=NUMPY), axis=-1)
+        terms = target.drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=NUMPY)
+        return np.stack([np.broadcast_to(c, Q.shape[:-1]) for c in terms], axis=-1)
+
+
+def paper_drift(Q) -> np.ndarray:
+    """The paper's f on any stack of states ``Q`` (..., 6) → (..., 3); NaN propagates (no check)."""
+    from lbgnn_sym.targets import PaperTarget
+
+    return _drift_series(PaperTarget(), Q)
+
+
+def run_drift(config) -> Callable[[np.ndarray], np.ndarray]:
+    """The f of ``config``'s target (``config.target``, eq. ``target-dynamics``) as a function (..., 6) → (..., 3).
+
+    :func:`paper_drift` for the paper's target; for the oscillator
+    −ω² (q0 − c) (:class:`lbgnn_sym.targets.OscillatorTarget`). States in m
+    and m/s, f in m/s²; NaN propagates (no check), as in :func:`paper_drift`.
+    """
+    target = config.target_model()
+    return functools.partial(_drift_series, target)
 
 
 def paper_interaction_series(q, qd, adjacency, mode: str) -> np.ndarray:
@@ -148,13 +171,14 @@ def signals(result, *, drift=None, interaction=None) -> dict:
     """The Table III signals of a run, each (K, N, 3).
 
     ``drift(Q)`` maps (..., 6) → (..., 3) and ``interaction(q, qd, adjacency,
-    mode)`` maps (K, N, 3), (K, N, 3) to (K, N, 3); they default to the
-    paper's f and h (:func:`paper_drift`, :func:`paper_interaction_series`,
-    built on :mod:`lbgnn_sym.paper.dynamics`). Returns ``e``, ``edot``, ``phi1``
-    (Φ̂1 − f(Q0)), ``phi1_at_estimate`` (Φ̂1,i − f(Q̂0,i)), ``phi2``
+    mode)`` maps (K, N, 3), (K, N, 3) to (K, N, 3); they default to the f of
+    the run's target (:func:`run_drift`: the paper's f unless
+    ``result.config.target`` selects another) and the paper's h
+    (:func:`paper_interaction_series`, built on :mod:`lbgnn_sym.paper.dynamics`).
+    Returns ``e``, ``edot``, ``phi1`` (Φ̂1 − f(Q0)), ``phi1_at_estimate`` (Φ̂1,i − f(Q̂0,i)), ``phi2``
     (Φ̂2 − h(R_i)) and ``u``.
     """
-    drift = drift or paper_drift
+    drift = drift or run_drift(result.config)
     interaction = interaction or paper_interaction_series
     q, qd = np.asarray(result.q, float), np.asarray(result.qd, float)
     if q.ndim != 3:
@@ -306,7 +330,7 @@ def compute_metrics(result, *, drift=None, interaction=None) -> Metrics:
     """Table III metrics of ``result`` (a :class:`sims.solve.result.SimResult` or anything with its arrays).
 
     See the module docstring for the definitions; ``drift``/``interaction``
-    override the paper's f and h (tests).
+    override the run's target f (:func:`run_drift`) and the paper's h (tests).
     """
     t = np.asarray(result.t, dtype=float)
     if t.ndim != 1:

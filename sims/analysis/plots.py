@@ -80,7 +80,8 @@ def _pyplot():
 
 def _title(result) -> str:
     c = result.config
-    return f"{c.phi1.upper()}+{c.phi2.upper()}, {c.topology} graph, $N={c.n_agents}$, seed {c.seed}"
+    target = "" if c.target == "paper" else f", {c.target} target ($\\omega={c.target_omega:g}$ rad/s)"
+    return f"{c.phi1.upper()}+{c.phi2.upper()}, {c.topology} graph, $N={c.n_agents}$, seed {c.seed}{target}"
 
 
 def run_figures(result) -> dict:
@@ -239,11 +240,11 @@ def _network_output_figure(plt, result):
     """Mean φ̂1,i against f(Q0) and mean φ̂2,i against mean h(R_i), per component (``fig:function-approx-error``)."""
     from matplotlib.lines import Line2D
 
-    from sims.analysis.metrics import paper_drift, paper_interaction_series
+    from sims.analysis.metrics import paper_interaction_series, run_drift
 
     t = np.asarray(result.t, float)
     q, q0 = np.asarray(result.q, float), np.asarray(result.q0, float)
-    f_true = paper_drift(np.concatenate([q0, np.asarray(result.q0d, float)], axis=1))
+    f_true = run_drift(result.config)(np.concatenate([q0, np.asarray(result.q0d, float)], axis=1))
     h_true = paper_interaction_series(
         q, np.asarray(result.qd, float), result.adjacency, result.config.interaction
     ).mean(axis=1)

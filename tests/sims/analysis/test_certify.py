@@ -140,7 +140,7 @@ def test_all_items_holding_certifies(monkeypatch):
     monkeypatch.setattr(
         certify_mod,
         "check_gain_conditions",
-        lambda cfg, L=None, L_est=None: Check("gain-conditions", Verdict.HOLDS, {}, "planted"),
+        lambda cfg, L=None, L_est=None, **_: Check("gain-conditions", Verdict.HOLDS, {}, "planted"),
     )
     q = np.zeros((121, 6, 3))
     q[:, :, 1] = np.arange(6) + 1.0
@@ -199,3 +199,42 @@ def test_a_run_written_to_a_relative_out_is_complete(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     write_run_outputs(synthetic(), "runs/run", certify=False, plots=False)
     assert run_is_complete("runs/run") and run_is_complete(tmp_path / "runs" / "run")
+
+
+# ------------------------------------------------------------------ the oscillator target's proven constants
+def _oscillator(res, omega=0.5):
+    return replace(res, config=res.config.with_(target="oscillator", target_omega=omega))
+
+
+def test_oscillator_runs_are_held_to_the_proven_bounds_and_lipschitz_constant():
+    res = _oscillator(synthetic(t_final=10.0))
+    target = res.config.target_model()
+    start = np.concatenate([res.config.q0, res.config.q0d])
+    k = certify_mod.target_constants(res.config)
+    assert (k["q0_bar"], k["q0d_bar"]) == target.proven_bounds(start) and k["L"] == target.lipschitz_constant()
+    cert = certify(res, rerun=False)
+    assert cert.item("target-bound").holds and cert.item("lipschitz").holds
+    assert cert.item("gain-conditions").evidence["L_used"] == 0.25
+    # given constants win over the proven ones; the paper's target proves none
+    given = certify_mod.target_constants(res.config, CertifyOptions(q0_bar=1.0, L=2.0))
+    assert (given["q0_bar"], given["q0d_bar"], given["L"], given["bounds_source"]) == (1.0, None, 2.0, "given")
+    paper = certify_mod.target_constants(synthetic().config)
+    assert (paper["q0_bar"], paper["q0d_bar"], paper["L"]) == (None, None, None)
+
+
+def test_an_oscillator_state_beyond_its_proven_bound_is_violated():
+    res = _oscillator(synthetic(t_final=10.0))
+    q_bar = res.config.target_model().position_bound(np.concatenate([res.config.q0, res.config.q0d]))
+    q0 = np.zeros_like(res.q0)
+    q0[7] = [0.0, 0.0, 1.02 * q_bar]  # beyond the integration slack state_rtol = 1 %
+    chk = certify(replace(res, q0=q0), rerun=False).item("target-bound")
+    assert chk.verdict is Verdict.VIOLATED and chk.counterexample["t"] == pytest.approx(3.5)
+    q0[7] = [0.0, 0.0, 1.005 * q_bar]  # within it
+    assert certify(replace(res, q0=q0), rerun=False).item("target-bound").holds
+
+
+def test_growth_of_another_target_without_bounds_is_not_called_the_papers_divergence():
+    grow = np.outer(np.linspace(1.0, 5.0, 121), [1.0, 0.0, 0.0])  # ‖q0‖ grows fivefold, still growing
+    paper = synthetic(q0=grow)
+    assert certify_mod.check_target_bound(paper).verdict is Verdict.VIOLATED
+    assert certify_mod.check_target_bound(_oscillator(paper)).verdict is Verdict.INCONCLUSIVE

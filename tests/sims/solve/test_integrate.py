@@ -246,3 +246,53 @@ def test_build_time_counts_graphs_built_inside_the_stepper_once(monkeypatch):
     slowed = integ.simulate(cfg, progress=False).stats
     assert slowed["build_time_s"] - plain == pytest.approx(0.5, abs=0.2)  # counted twice it would be 1.0
     assert slowed["build_time_s"] <= slowed["wall_time_s"]
+
+
+# ------------------------------------------------------------------ the oscillator target
+def test_cli_oscillator_run_follows_the_exact_solution(tmp_path, capsys):
+    """``--target oscillator``: the closed loop, the metrics and the certificate all use q̈0 = −ω² q0."""
+    import json
+
+    from sims.analysis.metrics import run_drift
+    from sims.solve.result import SimResult
+
+    out = tmp_path / "osc"
+    argv = ["simulate", "--target", "oscillator", "--target-omega", "0.8", "--t-final", "0.5"]
+    code = main([*argv, "--no-rerun", "--no-plots", "--out", str(out), "--json"], commands=[SIMULATE])
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "completed" and code == (0 if data["certificate"]["verdict"] == "holds" else 1)
+    assert data["config"]["target"] == "oscillator" and data["config"]["target_omega"] == 0.8
+    r = SimResult.load(out / "result.npz")
+    target = r.config.target_model()
+    exact = target.exact_solution(np.concatenate([r.config.q0, r.config.q0d]), r.t)
+    assert np.max(np.abs(exact - np.concatenate([r.q0, r.q0d], axis=1))) < 1e-5
+    assert np.array_equal(run_drift(r.config)(exact), target.drift(exact))
+    items = {i["name"]: i for i in data["certificate"]["items"]}
+    bound = items["target-bound"]
+    assert bound["verdict"] == "holds" and "energy invariant" in bound["evidence"]["bounds_source"]
+    assert bound["evidence"]["q0_bar"] == pytest.approx(target.position_bound(exact[0]))
+    assert items["lipschitz"]["verdict"] == "holds" and items["lipschitz"]["evidence"]["estimate"] == pytest.approx(
+        0.64, rel=1e-12
+    )
+    assert items["gain-conditions"]["evidence"]["L_used"] == pytest.approx(0.64)
+    assert data["certificate"]["run"]["target"] == "oscillator"
+
+
+def test_oscillator_run_measures_phi1_against_the_oscillator_drift():
+    from sims.analysis.metrics import signals
+
+    r = simulate(SimConfig(t_final=0.2, dt_out=0.05, target="oscillator", **SMALL), progress=False)
+    Q0 = np.concatenate([r.q0, r.q0d], axis=1)
+    want = r.phi1 - r.config.target_model().drift(Q0)[:, None, :]
+    assert np.array_equal(signals(r)["phi1"], want)
+
+
+def test_cli_bad_target_exits_2_naming_the_option(tmp_path, capsys):
+    for argv, name in (
+        (["--target-omega", "-1"], "target_omega"),
+        (["--target-omega", "nan"], "target_omega"),
+        (["--target", "foo"], "target"),
+    ):
+        assert main(["simulate", *argv, "--out", str(tmp_path / "a")], commands=[SIMULATE]) == EXIT_BAD_INPUT
+        assert f"error: {name}: " in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
