@@ -143,7 +143,9 @@ class Poly(Numeric):
     def block_norm(self, h):
         m = np.moveaxis(np.maximum(h, np.swapaxes(h, 0, 1)), (0, 1, -1), (-2, -1, 0))  # (K, ..., nb, nb)
         self.ops += 4 + h.shape[0]
-        return np.moveaxis(perron_upper(m), 0, -1)
+        # the Perron root of a zero matrix is exactly 0 (perron_upper would round it up to a subnormal)
+        nonzero = np.any(m != 0, axis=(-2, -1))
+        return np.moveaxis(np.where(nonzero, perron_upper(m), 0.0), 0, -1)
 
     def zeros(self, shape) -> np.ndarray:
         return np.zeros(tuple(shape) + (POLY_TERMS,))

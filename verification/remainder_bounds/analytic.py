@@ -155,13 +155,12 @@ def _spread(A: Numeric, parts: list[np.ndarray]) -> np.ndarray:
 def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
     """z_m = Σ_n β_{m,n} φ̄_n (eq. ``rule-attention``), the logits c_{m,n} = a_mᵀ[W_mᵀφ̄_m; W_mᵀφ̄_n]."""
     members = net._members[m]
-    own = m == ctx["z"]
     wb, ab = layer, net.depth + 1 + layer
-    tw = ctx["tz"][wb] if own else ctx["theta_bar"]
-    ta = ctx["tz"][ab] if own else ctx["theta_bar"]
+    tw, bw = _own(ctx, m, wb)
+    ta, ba = _own(ctx, m, ab)
     d = net.hidden[layer]
-    g = {n: _matmul(A, prev[n], tw, d, wb if own else None) for n in members}
-    logits = [_matmul(A, _stack(A, g[m], g[n]), ta, 1, ab if own else None) for n in members]
+    g = {n: _matmul(A, prev[n], tw, d, bw) for n in members}
+    logits = [_matmul(A, _stack(A, g[m], g[n]), ta, 1, ba) for n in members]
     jc, hc = _spread(A, [c.j for c in logits]), _spread(A, [c.h for c in logits])
     mx_v = A.max([prev[n].v for n in members])
     mx_j, mx_h = A.max([prev[n].j for n in members]), A.max([prev[n].h for n in members])
@@ -186,33 +185,48 @@ def _aggregate(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, c
     return _Tri(v, float(len(members)) * prev[members[0]].ones, j, h)
 
 
-def propagate(A: Numeric, net: Network, i: int, z: int, act: ActivationBounds, tz, theta_bar, inputs) -> dict:
+def _own(ctx: dict, m: int, b: int) -> tuple:
+    """(radius t, derivative block index or None) of block b of node m's weights."""
+    offset = ctx["offsets"].get(m)
+    if offset is None:
+        return ctx["theta_bar"], None
+    return ctx["tz"][b], offset + b
+
+
+def propagate(A: Numeric, net: Network, i: int, z, act: ActivationBounds, tz, theta_bar, inputs) -> dict:
     """Bounds of the four QUANTITIES (‖∇²_{θ_z}φ_i‖, ‖∇_{θ_z}φ_i‖; Frobenius and operator norm).
 
-    ``tz`` (nb, ...) are the block radii of θ_z; ``inputs`` = (v0, agg0, diam0) from
+    ``z`` is one node, or a sequence of nodes whose weights are differentiated
+    jointly (the derivative blocks are node-major: block b of the k-th node of
+    ``z`` has index k·nb + b, nb = ``len(net.blocks)``). ``tz`` (nb, ...) are the
+    block radii of every differentiated node; ``inputs`` = (v0, agg0, diam0) from
     :func:`_ball_inputs` / :func:`_box_inputs`. The Frobenius and operator-norm bounds are
     carried together (axis 0 of every j, h: index 0 Frobenius, 1 operator norm) since the
     σ'' rule uses both. Shapes broadcast between the cells of ``tz`` and the radii; with
     :class:`Poly` the results are polynomial coefficient arrays.
     """
     v0, agg0, diam0 = inputs
+    nodes = (int(z),) if np.ndim(z) == 0 else tuple(int(m) for m in z)
     nb = len(net.blocks)
+    offsets = {m: k * nb for k, m in enumerate(nodes)}
+    n_blocks = nb * len(nodes)
     shape = np.broadcast_shapes(np.shape(tz[0]), *(np.shape(v)[: np.ndim(v) - A.poly] for v in v0))
-    ctx = {"z": z, "tz": tz, "theta_bar": theta_bar, "agg0": agg0, "diam0": diam0}
-    prev = [_Tri(v0[n], 1.0, A.zeros((2, nb, *shape)), A.zeros((2, nb, nb, *shape))) for n in range(net.n_nodes)]
+    ctx = {"offsets": offsets, "tz": tz, "theta_bar": theta_bar, "agg0": agg0, "diam0": diam0}
+    zeros_j, zeros_h = (2, n_blocks, *shape), (2, n_blocks, n_blocks, *shape)
+    prev = [_Tri(v0[n], 1.0, A.zeros(zeros_j), A.zeros(zeros_h)) for n in range(net.n_nodes)]
     for layer in range(net.depth):
         d = net.hidden[layer]
         cur = []
         for m in range(net.n_nodes):
             zagg = _aggregate(A, net, prev, m, layer, ctx)
-            t = tz[layer] if m == z else theta_bar
-            cur.append(_sigma(A, _matmul(A, zagg, t, d, layer if m == z else None), d, act))
+            t, block = _own(ctx, m, layer)
+            cur.append(_sigma(A, _matmul(A, zagg, t, d, block), d, act))
         prev = cur
-    k = net.depth
-    out = _matmul(A, prev[i], tz[k] if i == z else theta_bar, net.d_out, k if i == z else None)
+    t, block = _own(ctx, i, net.depth)
+    out = _matmul(A, prev[i], t, net.d_out, block)
     safety = A.safety()
     return {
-        "hessian_fro": A.hyp(out.h[0].reshape((nb * nb, *out.h.shape[3:]))) * safety,
+        "hessian_fro": A.hyp(out.h[0].reshape((n_blocks * n_blocks, *out.h.shape[3:]))) * safety,
         "hessian_spec": A.block_norm(out.h[1]) * safety,
         "gradient_fro": A.hyp(out.j[0]) * safety,
         "gradient_spec": A.hyp(out.j[1]) * safety,
