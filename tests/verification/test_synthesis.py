@@ -1,0 +1,127 @@
+"""verification.synthesis: planted admissible and inadmissible cases, the necessary bound as an upper bound."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lbgnn_sym.graph import named_graph
+from lbgnn_sym.networks import make_network
+from lbgnn_sym.verdict import Verdict
+from verification.synthesis import (
+    ApproximationBounds,
+    SynthesisProblem,
+    ZetaStart,
+    construct,
+    necessary_bound,
+    synthesize,
+)
+from verification.theorem_rho import joint_hessian_bound
+
+OMEGA = 0.5
+
+
+def _problem(theta_bar: float, offset: float, n_agents: int = 2, hidden=(2,), **kw) -> SynthesisProblem:
+    """Two agents a distance ``offset`` from an oscillating target (ω = 0.5, |q0| ≈ 0.1 m) on a path."""
+    A = named_graph("path", n_agents)
+    net1 = make_network("gnn", A, 6, 3, hidden)
+    net2 = make_network("gnn", A, 6 * n_agents, 3, hidden)
+    q0, q0d = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.05, 0.0])
+    energy = q0d @ q0d + OMEGA**2 * q0 @ q0
+    offsets = np.zeros((3, n_agents))
+    offsets[0] = np.linspace(-offset, offset, n_agents)
+    start = ZetaStart(
+        qtilde=-offsets,
+        qtilde_dot=np.repeat(q0d[:, None], n_agents, axis=1),
+        ehat=np.zeros((3, n_agents)),
+        ehat_dot=np.zeros((3, n_agents)),
+        theta_tilde_upper=math.sqrt(2 * n_agents) * theta_bar,
+    )
+    deg = int(A.sum(axis=1).max())
+    approx = ApproximationBounds(
+        drift_sup=lambda R: OMEGA**2 * R,
+        interaction_sup=lambda R: deg * math.sqrt(1 + 4 * R * R + 2 * R),
+        phi1_sup=theta_bar * math.sqrt(hidden[-1] + 1),
+        phi2_sup=theta_bar * math.sqrt(hidden[-1] + 1),
+    )
+    return SynthesisProblem(
+        adjacency=A,
+        pinned=(0,),
+        L=OMEGA**2,
+        theta_bar=theta_bar,
+        q_bar=math.sqrt(energy) / OMEGA,
+        qd_bar=math.sqrt(energy),
+        hessian1=joint_hessian_bound(net1, theta_bar),
+        hessian2=joint_hessian_bound(net2, theta_bar),
+        start=start,
+        approx=approx,
+        **kw,
+    )
+
+
+def _radius_S_by_hand(c) -> float:
+    """Eqs. lambda1, lambda2, upsilon-ball, compact-domain, initial-conditions written out again."""
+    g = c.inputs
+    H = np.array([[2.0, -1.0], [-1.0, 1.0]])  # path of 2 with agent 0 pinned, n = 1
+    lmin, lmax = np.linalg.eigvalsh(H)[[0, -1]]
+    lam1 = 0.5 * min(1, lmin, 1 / g.gamma1, 1 / g.gamma2)
+    lam2 = 0.5 * max(1, lmax, 1 / g.gamma1, 1 / g.gamma2)
+    ups = (
+        lmax**2 * g.eps_bar1**2 / (2 * lmin**2 * g.k1)
+        + g.eps_bar2**2 / (2 * g.k2)
+        + (g.k3 + g.k4) / 2 * g.theta_bar**2
+        + g.N / (2 * g.eps4) * (1 + lmax)
+    )
+    lam3 = c.report.lambda3
+    target = lam3 - g.lambda4
+    lo, hi = 0.0, 1.0
+    while g.rho(hi) < target:
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if g.rho(mid) < target else (lo, mid)
+    return math.sqrt(lam1 / lam2) * lo - math.sqrt(ups / g.lambda4)
+
+
+def test_planted_admissible_case_finds_gains_with_every_margin():
+    result = synthesize(_problem(theta_bar=0.01, offset=0.01))
+    assert result.verdict is Verdict.HOLDS
+    best = result.best
+    assert best is not None and best.report.verdict is Verdict.HOLDS
+    assert all(c.verdict is Verdict.HOLDS for c in best.report.checks)
+    assert best.radius_S == pytest.approx(_radius_S_by_hand(best), rel=1e-9)
+    assert best.zeta0_upper < best.radius_S
+    assert best.radius_U < best.c_zeta  # 𝒰 inside 𝒟
+
+
+def test_planted_inadmissible_case_is_refused_for_any_gains_with_the_binding_inequality():
+    result = synthesize(_problem(theta_bar=0.1, offset=0.01))
+    check = result.checks[0]
+    assert check.verdict is Verdict.VIOLATED
+    assert "with any lambda3 > 0" in check.name
+    assert "sqrt(lambda1/lambda2) c_zeta > sqrt(upsilon/lambda4) + ||zeta(t0)||" in check.reason
+    ev = check.evidence
+    assert ev["domain_term"] <= ev["upsilon_term"] + ev["zeta0_term"]
+    assert ev["low_tail_bound"] <= 0 and ev["high_tail_bound"] <= 0
+
+
+@pytest.mark.parametrize("m, t, delta", [(0.3, 0.2, 0.1), (0.8, 0.2, 0.3), (2.0, 0.5, 0.01), (0.05, 0.9, 0.3)])
+def test_necessary_bound_is_above_every_constructed_margin(m, t, delta):
+    problem = _problem(theta_bar=0.01, offset=0.01)
+    lam = (0.5 * (3 - math.sqrt(5)), 0.5 * (3 + math.sqrt(5)))
+    cand = construct(problem, lam, m, t, delta)
+    assert cand.report.lambda3 == pytest.approx(m, rel=1e-6)
+    assert cand.margin <= necessary_bound(problem, lam, (m, m, t, t)) + 1e-12
+
+
+def test_bad_input_names_the_argument():
+    with pytest.raises(ValueError, match="lambda3_range"):
+        _problem(0.01, 0.01, lambda3_range=(1.0, 0.5))
+    with pytest.raises(ValueError, match="eta"):
+        _problem(0.01, 0.01, eta=1.5)
+    with pytest.raises(ValueError, match="qtilde_dot"):
+        ZetaStart(np.zeros((3, 2)), np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((3, 2)), 0.0)
+    with pytest.raises(ValueError, match="theta_tilde_upper"):
+        ZetaStart(np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), float("nan"))

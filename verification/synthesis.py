@@ -1,0 +1,446 @@
+"""Gain synthesis for Theorem 1: admissible gains with every margin, or a proof that none exist.
+
+The hypotheses of Theorem ``thm:stability-result`` are the sufficient conditions
+(eqs. ``epsilon3`` … ``k2``), λ3 > λ4 + ρ(radius of 𝒰), and ζ(t0) ∈ 𝒮 (eq.
+``initial-conditions``); with ρ from :mod:`verification.theorem_rho` (ρ(0) = 0)
+the domain radius is c_ζ = ρ⁻¹(λ3 − λ4) (eq. ``compact-domain``). ``docs/theorem.md``
+derives the search below.
+
+**A necessary condition** (used for the proof of non-existence). Every admissible
+choice has λ3 ≤ min(α1, α2, k3/2, k4/2) (eq. ``lambda-3``), so with m = λ3 and
+t = λ4/m ∈ (0, 1): α1, α2 ≥ m, k3 + k4 ≥ 4m, hence υ ≥ 2mθ̄² (eq. ``upsilon-ball``);
+ρ is non-decreasing in α1, α2 (they only widen the inputs), so c_ζ ≤ ρ_m⁻¹(m(1 − t))
+with ρ_m the ρ at α1 = α2 = m; λ1/λ2 ≤ r_ℋ = min(1, λ̲_ℋ)/max(1, λ̄_ℋ) (eqs. ``lambda1``,
+``lambda2``); and ‖ζ(t0)‖ ≥ Z(m) = its smallest value over α1, α2 ≥ m. Hence
+
+    radius(𝒮) − ‖ζ(t0)‖ ≤ U(m, t) = √r_ℋ ρ_m⁻¹(m(1 − t)) − θ̄ √(2/t) − Z(m).
+
+On a cell [m_a, m_b] × (t_a, t_b] every term is monotone, so
+U ≤ √r_ℋ ρ_{m_a}⁻¹(m_b(1 − t_a)) − θ̄√(2/t_b) − Z(m_a): if this is ≤ 0 on every cell
+of a cover of [m_lo, m_hi] × (0, 1), no gains with λ3 in [m_lo, m_hi] satisfy the
+hypotheses — whatever ε1…ε4, k1, k2, Γ and L.
+
+**A construction** (used where U > 0). At a point (m, t): α1 = α2 = m/(1 − η),
+k3 = k4 = 2m, λ4 = tm, ε1, ε2, ε3 that cost each of the first two λ3-terms a
+fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
+ε̄-terms of υ at most a fraction δ of 2mθ̄², ε4 such that N(1 + λ̄)/(2ε4) is too,
+Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of c_ζ (from
+:class:`ApproximationBounds`). The candidate is then checked by
+:func:`verification.gains.verify_gains` (the one home of every formula) and by
+‖ζ(t0)‖ < radius(𝒮).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
+from lbgnn_sym.verdict import Check, Verdict, format_pair
+
+from .gains import GainInputs, GainReport, Rho, verify_gains
+from .theorem_rho import JointHessianBound, TheoremRho, input_gains, theorem_rho
+
+__all__ = [
+    "ZetaStart",
+    "ApproximationBounds",
+    "SynthesisProblem",
+    "Candidate",
+    "SynthesisResult",
+    "necessary_bound",
+    "construct",
+    "synthesize",
+]
+
+
+@dataclass(frozen=True)
+class ZetaStart:
+    """The parts of ζ(t0) that the state fixes, and a bound on the rest.
+
+    ``qtilde``, ``qtilde_dot``, ``ehat``, ``ehat_dot``: q̃(t0), its derivative, ê(t0) and its
+    derivative, each ``n x N`` (metres, m/s). ``theta_tilde_upper``: an upper bound of
+    ‖[θ̃1(t0); θ̃2(t0)]‖ (θ* is unknown; with θ* in the search space, Σ_j (θ̄ + ‖θ̂_j(t0)‖)²
+    under the square root bounds it). r1 = q̃̇ + α1 q̃ and r2 = ê̇ + α2 ê depend on α.
+    """
+
+    qtilde: np.ndarray
+    qtilde_dot: np.ndarray
+    ehat: np.ndarray
+    ehat_dot: np.ndarray
+    theta_tilde_upper: float
+
+    def __post_init__(self):
+        shape = None
+        for name in ("qtilde", "qtilde_dot", "ehat", "ehat_dot"):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.ndim != 2 or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name}: expected a finite n x N array, got shape {a.shape}")
+            if shape is not None and a.shape != shape:
+                raise ValueError(f"{name}: expected shape {shape} like qtilde, got {a.shape}")
+            shape = a.shape
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "theta_tilde_upper", check_nonnegative(self.theta_tilde_upper, "theta_tilde_upper"))
+
+    def norm(self, alpha1: float, alpha2: float) -> float:
+        """‖ζ(t0)‖ with the θ̃ part at its upper bound (an upper bound of ‖ζ(t0)‖)."""
+        r1 = self.qtilde_dot + alpha1 * self.qtilde
+        r2 = self.ehat_dot + alpha2 * self.ehat
+        parts = [self.qtilde, self.ehat, r1, r2]
+        return math.sqrt(sum(float(np.sum(p * p)) for p in parts) + self.theta_tilde_upper**2)
+
+    def known_norm_lower(self, alpha_min: float) -> float:
+        """min over α1, α2 ≥ alpha_min of ‖(q̃, ê, r1, r2)‖ — Z(m) without the unknown θ̃ part."""
+        base = float(np.sum(self.qtilde**2) + np.sum(self.ehat**2))
+        return math.sqrt(
+            base + _min_sq(self.qtilde_dot, self.qtilde, alpha_min) + _min_sq(self.ehat_dot, self.ehat, alpha_min)
+        )
+
+
+def _min_sq(d: np.ndarray, x: np.ndarray, alpha_min: float) -> float:
+    """min over α ≥ alpha_min of ‖d + α x‖² (a convex quadratic in α)."""
+    xx = float(np.sum(x * x))
+    best = alpha_min if xx == 0 else max(alpha_min, -float(np.sum(d * x)) / xx)
+    return float(np.sum((d + best * x) ** 2))
+
+
+@dataclass(frozen=True)
+class ApproximationBounds:
+    """Upper bounds of ε̄1, ε̄2 as functions of the per-node input radii (Remark ``rem:univ-approx``).
+
+    ``drift_sup(R)`` ≥ sup ‖f(Q)‖ over ‖Q‖ ≤ R (m/s²); ``interaction_sup(R)`` ≥ sup ‖h(R_i)‖
+    over node inputs whose every agent block has ‖Q_m‖ ≤ R; ``phi1_sup``, ``phi2_sup`` ≥
+    sup ‖φ_{y,i}‖ over the weight set. Then ε̄_y ≤ √N (sup‖target‖ + sup‖φ_y‖), valid for
+    every θ* in the search space.
+    """
+
+    drift_sup: Callable[[float], float]
+    interaction_sup: Callable[[float], float]
+    phi1_sup: float
+    phi2_sup: float
+
+    def eps_bars(self, n_agents: int, radius1: float, radius2: float) -> tuple[float, float]:
+        root = math.sqrt(n_agents) * (1 + 1e-15)
+        e1 = root * (float(self.drift_sup(radius1)) + self.phi1_sup)
+        e2 = root * (float(self.interaction_sup(radius2)) + self.phi2_sup)
+        return e1 * (1 + 4e-16), e2 * (1 + 4e-16)
+
+
+@dataclass(frozen=True)
+class SynthesisProblem:
+    """Everything the search needs; validated here.
+
+    ``adjacency`` (N x N) and ``pinned`` fix λ̲_ℋ, λ̄_ℋ (centralised mode); ``L`` the Lipschitz
+    bound on 𝒴1; ``theta_bar`` θ̄; ``q_bar``, ``qd_bar`` q̄0, q̄̇0; ``hessian1``, ``hessian2``
+    the joint Hessian bounds of Φ1, Φ2; ``start`` ζ(t0); ``approx`` the ε̄ bounds;
+    ``lambda3_range`` the searched λ3 = m; ``eta`` the fraction of α1, α2 the ε-terms may
+    cost; ``deltas`` the fractions of 2mθ̄² tried for the ε̄- and ε4-terms of υ
+    (larger: smaller k1, k2).
+    """
+
+    adjacency: np.ndarray
+    pinned: tuple[int, ...]
+    L: float
+    theta_bar: float
+    q_bar: float
+    qd_bar: float
+    hessian1: JointHessianBound
+    hessian2: JointHessianBound
+    start: ZetaStart
+    approx: ApproximationBounds
+    lambda3_range: tuple[float, float] = (1e-4, 1e4)
+    eta: float = 1e-3
+    deltas: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01, 1e-3)
+    max_cells: int = 20000
+
+    def __post_init__(self):
+        a = np.asarray(self.adjacency, dtype=float)
+        object.__setattr__(self, "adjacency", a)
+        object.__setattr__(self, "pinned", tuple(check_int(p, "pinned", minimum=0) for p in self.pinned))
+        for name in ("L", "q_bar", "qd_bar"):
+            object.__setattr__(self, name, check_nonnegative(getattr(self, name), name))
+        object.__setattr__(self, "theta_bar", check_positive(self.theta_bar, "theta_bar"))
+        lo, hi = (check_positive(v, "lambda3_range") for v in self.lambda3_range)
+        if not lo < hi:
+            raise ValueError(f"lambda3_range: expected lo < hi, got {self.lambda3_range}")
+        if not 0 < self.eta < 1:
+            raise ValueError(f"eta: expected 0 < eta < 1, got {self.eta}")
+        if not self.deltas or not all(0 < d for d in self.deltas):
+            raise ValueError(f"deltas: expected positive fractions, got {self.deltas}")
+        if self.start.qtilde.shape[1] != a.shape[0]:
+            raise ValueError(f"start: expected n x {a.shape[0]} arrays, got {self.start.qtilde.shape}")
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.adjacency.shape[0])
+
+    @property
+    def closed_degree(self) -> int:
+        return int(np.max(np.sum(self.adjacency != 0, axis=1))) + 1
+
+    def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
+        return theorem_rho(
+            self.hessian1,
+            self.hessian2,
+            lam_max=lam_max,
+            alpha1=alpha1,
+            alpha2=alpha2,
+            q_bar=self.q_bar,
+            qd_bar=self.qd_bar,
+            n_agents=self.n_agents,
+            closed_degree=self.closed_degree,
+        )
+
+
+# --------------------------------------------------------------------------- the necessary condition
+def _inverse(rho: Rho, y: float) -> float:
+    return rho.bar_inverse(y) if y > 0 else 0.0
+
+
+def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -> dict:
+    """The three terms of the cell bound of U over ``(m_a, m_b, t_a, t_b)``; ``lam`` = (λ̲_ℋ, λ̄_ℋ).
+
+    ``domain_term`` ≥ √(λ1/λ2)·c_ζ, ``upsilon_term`` ≤ √(υ/λ4), ``zeta0_term`` ≤ ‖ζ(t0)‖
+    (known part only); ``bound`` = domain − upsilon − zeta0 ≥ radius(𝒮) − ‖ζ(t0)‖.
+    """
+    m_a, m_b, t_a, t_b = cell
+    r_h = min(1.0, lam[0]) / max(1.0, lam[1])
+    rho = problem.rho_at(m_a, m_a, lam[1]).rho
+    domain = math.sqrt(r_h) * _inverse(rho, m_b * (1 - t_a))
+    ups = problem.theta_bar * math.sqrt(2 / t_b)
+    z0 = _z_lower(problem, m_a)
+    return {"domain_term": domain, "upsilon_term": ups, "zeta0_term": z0, "bound": domain - ups - z0}
+
+
+def necessary_bound(problem: SynthesisProblem, lam: tuple[float, float], cell) -> float:
+    """Upper bound of radius(𝒮) − ‖ζ(t0)‖ over the cell (see :func:`necessary_parts`)."""
+    return necessary_parts(problem, lam, cell)["bound"]
+
+
+def tail_parts(problem: SynthesisProblem, lam: tuple[float, float]) -> dict:
+    """The cell bound on the two tails λ3 ≤ m_lo and λ3 ≥ m_hi of the searched range.
+
+    Below m_lo: ρ is smallest as α → 0, so c_ζ ≤ ρ_0⁻¹(m_lo). Above m_hi: with M_y(r) ≥
+    M_{y,1} r + M_{y,2} r² and σ1, σ2 ≥ α ≥ m, ρ_m(s) ≥ C1 m s² and ρ_m(s) ≥ C2 m² s³, so
+    c_ζ ≤ min(1/√C1, (C2 m_hi)^(-1/3)). Both use υ/λ4 > 2θ̄² (t < 1). ``bound`` = inf
+    when a tail cannot be closed (no quadratic or cubic term).
+    """
+    lo, hi = problem.lambda3_range
+    r_h = math.sqrt(min(1.0, lam[0]) / max(1.0, lam[1]))
+    ups = problem.theta_bar * math.sqrt(2.0)
+    rho0 = problem.rho_at(1e-300, 1e-300, lam[1]).rho
+    low = r_h * _inverse(rho0, lo) - ups - _z_lower(problem, 0.0)
+    c1, c2 = _tail_constants(problem, lam[1])
+    caps = ([1 / math.sqrt(c1)] if c1 > 0 else []) + ([(c2 * hi) ** (-1 / 3)] if c2 > 0 else [])
+    high = r_h * min(caps) - ups - _z_lower(problem, hi) if caps else math.inf
+    return {"low_tail_bound": low, "high_tail_bound": high}
+
+
+def _tail_constants(problem: SynthesisProblem, lam_max: float) -> tuple[float, float]:
+    """(C1, C2) with ρ_m(s) ≥ C1 m s² and ≥ C2 m² s³ for α1 = α2 = m (rounded down)."""
+    h1, h2 = problem.hessian1, problem.hessian2
+    w1, w2 = lam_max * h1.dependency, h2.dependency * math.sqrt(problem.closed_degree)
+    coef = [
+        (w1 * _coef(h1, 1), w1 * _coef(h1, 2)),
+        (w2 * _coef(h2, 1), w2 * _coef(h2, 2) * math.sqrt(problem.closed_degree)),
+    ]
+    scale = 1 / (3 * math.sqrt(3)) * (1 - 1e-12)
+    return max(c[0] for c in coef) * scale, max(c[1] for c in coef) * scale
+
+
+def _coef(h: JointHessianBound, j: int) -> float:
+    return h.coefficients[j] if len(h.coefficients) > j else 0.0
+
+
+def _z_lower(problem: SynthesisProblem, alpha_min: float) -> float:
+    """Z(m): ‖ζ(t0)‖ over α ≥ m from below; θ̃(t0) = θ* − θ̂(t0) is unknown, so only the known part counts."""
+    return problem.start.known_norm_lower(alpha_min)
+
+
+def _at_centre(problem: SynthesisProblem, lam: tuple[float, float], cell) -> float:
+    """U(m, t) at the cell's centre (the bound of a degenerate cell): > 0 marks a promising point."""
+    m_a, m_b, t_a, t_b = cell
+    m, t = math.sqrt(m_a * m_b), 0.5 * (t_a + t_b)
+    return necessary_bound(problem, lam, (m, m, t, t))
+
+
+def _cover(problem: SynthesisProblem, lam: tuple[float, float]) -> tuple[list, list]:
+    """Branch and bound over (m, t): cells whose bound is > 0 are split until small; returns (open, closed) cells."""
+    lo, hi = (math.log(v) for v in problem.lambda3_range)
+    edges = np.linspace(lo, hi, 41)
+    t_edges = [0.0, 1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0]
+    cells = [
+        (a, b, ta, tb)
+        for a, b in zip(edges[:-1], edges[1:], strict=True)
+        for ta, tb in zip(t_edges[:-1], t_edges[1:], strict=True)
+    ]
+    closed: list = []
+    open_: list = []
+    while cells and len(closed) + len(cells) < problem.max_cells:
+        a, b, ta, tb = cells.pop()
+        cell = (math.exp(a), math.exp(b), ta, tb)
+        bound = necessary_bound(problem, lam, cell)
+        if bound <= 0:
+            closed.append((cell, bound))
+        elif _at_centre(problem, lam, cell) > 0 or (b - a < 1e-3 and tb - ta < 1e-3):
+            open_.append((cell, bound))
+        else:
+            mid, tmid = 0.5 * (a + b), 0.5 * (ta + tb)
+            cells += [(a, mid, ta, tmid), (mid, b, ta, tmid), (a, mid, tmid, tb), (mid, b, tmid, tb)]
+    open_ += [((math.exp(a), math.exp(b), ta, tb), math.inf) for a, b, ta, tb in cells]
+    return open_, closed
+
+
+# --------------------------------------------------------------------------- the construction
+@dataclass(frozen=True)
+class Candidate:
+    """One constructed set of gains with its report and the ζ(t0) ∈ 𝒮 margin."""
+
+    inputs: GainInputs
+    report: GainReport
+    rho: TheoremRho
+    zeta0_upper: float
+    radius_S: float
+    c_zeta: float
+    radius_U: float
+    input_radius1: float
+    input_radius2: float
+
+    @property
+    def admissible(self) -> bool:
+        return self.report.verdict is Verdict.HOLDS and self.zeta0_upper < self.radius_S
+
+    @property
+    def margin(self) -> float:
+        return self.radius_S - self.zeta0_upper
+
+
+def _eps_choice(m: float, eta: float, n: int, L: float, lam: tuple[float, float]) -> dict:
+    """α's, ε1, ε2, ε3 and the k1, k2 that make every gain λ3-term ≥ m (eq. ``lambda-3``)."""
+    lmin, lmax = lam
+    alpha = m / (1 - eta)
+    a, b, c = 1 + alpha**2 * lmax, 1 + alpha**2, n * L * lmax * (1 + alpha)
+    eps1 = a / (eta * alpha)
+    eps3 = c / (eta * alpha) if c > 0 else 1.0
+    eps2 = 2 * eta * alpha / b
+    k1 = 2 * (m + alpha * lmax + a * eps1 / 2 + c * eps3 / 2 + n * L * lmax) / lmin**2
+    k2 = 2 * (m + alpha + b / (2 * eps2))
+    return {"alpha": alpha, "eps1": eps1, "eps2": eps2, "eps3": eps3, "k1": k1, "k2": k2}
+
+
+def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: float, delta: float) -> Candidate:
+    """The construction of the module docstring at λ3 = m, λ4 = t·m and υ-fraction ``delta``."""
+    n, th = problem.n_agents, problem.theta_bar
+    e = _eps_choice(m, problem.eta, n, problem.L, lam)
+    alpha = e["alpha"]
+    rho = problem.rho_at(alpha, alpha, lam[1])
+    lam4 = t * m
+    c_zeta = _inverse(rho.rho, m - lam4)
+    s1, s2 = input_gains(alpha, alpha)
+    big_q = math.hypot(problem.q_bar, problem.qd_bar)
+    radius1 = (big_q + s1 * c_zeta) * (1 + 1e-15)
+    radius2 = (big_q + s2 * c_zeta) * (1 + 1e-15)
+    eb1, eb2 = problem.approx.eps_bars(n, radius1, radius2)
+    budget = delta * 2 * m * th**2
+    k1 = max(e["k1"], lam[1] ** 2 * eb1**2 / (2 * lam[0] ** 2 * budget)) * (1 + 1e-6)
+    k2 = max(e["k2"], eb2**2 / (2 * budget)) * (1 + 1e-6)
+    eps4 = n * (1 + lam[1]) / (2 * budget)
+    inputs = GainInputs(
+        N=n, n=problem.start.qtilde.shape[0], L=problem.L, alpha1=alpha, alpha2=alpha, k1=k1, k2=k2,
+        k3=2 * m, k4=2 * m, gamma1=1.0, gamma2=1.0, eps1=e["eps1"], eps2=e["eps2"], eps3=e["eps3"],
+        eps_bar1=eb1, eps_bar2=eb2, theta_bar=th, eps4=eps4, lambda4=lam4, rho=rho.rho,
+    )  # fmt: skip
+    report = verify_gains(inputs, problem.adjacency, problem.pinned)
+    r_s = float(report.constants.get("radius_S", math.nan))
+    r_u = float(report.constants.get("radius_U", math.nan))
+    z0 = problem.start.norm(alpha, alpha)
+    return Candidate(inputs, report, rho, z0, r_s, c_zeta, r_u, radius1, radius2)
+
+
+# --------------------------------------------------------------------------- the search
+@dataclass(frozen=True)
+class SynthesisResult:
+    """Admissible gains (the one with the smallest k1), or the proof that none exist in the range."""
+
+    problem: SynthesisProblem
+    lambda_H: tuple[float, float]
+    best: Candidate | None
+    closest: Candidate | None
+    proof_cells: int
+    open_cells: int
+    best_necessary: float
+    checks: tuple[Check, ...] = field(default_factory=tuple)
+    tails: dict = field(default_factory=dict)
+
+    @property
+    def verdict(self) -> Verdict:
+        from lbgnn_sym.verdict import combine
+
+        return combine(self.checks)
+
+
+def _candidates(problem, lam, open_cells) -> list[Candidate]:
+    pts = sorted(open_cells, key=lambda c: -c[1])[:40]
+    out = []
+    for (m_a, m_b, t_a, t_b), _ in pts:
+        m, t = math.sqrt(m_a * m_b), 0.5 * (t_a + t_b)
+        for delta in problem.deltas:
+            out.append(construct(problem, lam, m, t, delta))
+    return out
+
+
+def synthesize(problem: SynthesisProblem) -> SynthesisResult:
+    """Search the λ3 range: a proof of non-existence over a cover, else constructed candidates."""
+    from .gains import lambda_h_exact
+
+    lam = lambda_h_exact(problem.adjacency, _pin(problem), 1)
+    open_cells, closed = _cover(problem, lam)
+    best_nec = max([b for _, b in open_cells] + [b for _, b in closed])
+    cands = _candidates(problem, lam, open_cells) if open_cells else []
+    ok = [c for c in cands if c.admissible]
+    best = min(ok, key=lambda c: c.inputs.k1) if ok else None
+    closest = max(cands, key=lambda c: c.margin if math.isfinite(c.margin) else -math.inf) if cands else None
+    tails = tail_parts(problem, lam) if not open_cells else {}
+    check = _verdict_check(problem, lam, best, closest, open_cells, closed, tails)
+    return SynthesisResult(problem, lam, best, closest, len(closed), len(open_cells), best_nec, (check,), tails)
+
+
+def _pin(problem: SynthesisProblem) -> np.ndarray:
+    b = np.zeros(problem.n_agents)
+    b[list(problem.pinned)] = 1.0
+    return b
+
+
+def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Check:
+    lo, hi = problem.lambda3_range
+    everywhere = bool(tails) and tails["low_tail_bound"] <= 0 and tails["high_tail_bound"] <= 0
+    region = "with any lambda3 > 0" if everywhere else f"with lambda3 in [{lo:g}, {hi:g}]"
+    name = f"Theorem 1 hypotheses satisfiable by some gains {region}"
+    if best is not None:
+        ev = {"radius_S": best.radius_S, "zeta0_upper": best.zeta0_upper, "k1": best.inputs.k1}
+        z0, r_s = format_pair(best.zeta0_upper, best.radius_S)
+        reason = f"admissible gains found: ||zeta(t0)|| <= {z0} < {r_s} = radius_S, every sufficient condition holds"
+        return Check(name, Verdict.HOLDS, ev, reason=reason)
+    if not open_cells:
+        (m_a, m_b, t_a, t_b), bound = max(closed, key=lambda c: c[1])
+        parts = necessary_parts(problem, lam, (m_a, m_b, t_a, t_b))
+        reason = (
+            f"no admissible gains {region}: zeta(t0) in S needs "
+            "sqrt(lambda1/lambda2) c_zeta > sqrt(upsilon/lambda4) + ||zeta(t0)||, and on every one of the "
+            f"{len(closed)} cells covering lambda3 in [{lo:g}, {hi:g}] x lambda4/lambda3 in (0, 1) the left side is "
+            f"at most the right; closest cell lambda3 in [{m_a:.4g}, {m_b:.4g}], "
+            f"lambda4/lambda3 in ({t_a:g}, {t_b:g}]: "
+            f"{parts['domain_term']:.6g} <= {parts['upsilon_term']:.6g} + {parts['zeta0_term']:.6g}; tails below "
+            f"{lo:g} and above {hi:g}: bounds {tails['low_tail_bound']:.6g}, {tails['high_tail_bound']:.6g}"
+            + ("" if everywhere else " (a tail is not excluded)")
+        )
+        ev = {"largest_cell_bound": bound, "cells": len(closed), **parts, **tails}
+        return Check(name, Verdict.VIOLATED, ev, reason=reason, counterexample={"cell": [m_a, m_b, t_a, t_b]})
+    margin = closest.margin if closest is not None else math.nan
+    reason = (
+        f"{len(open_cells)} cells not excluded by the necessary condition but no constructed candidate was "
+        f"admissible (closest: radius_S - ||zeta(t0)|| = {margin:.6g})"
+    )
+    return Check(name, Verdict.INCONCLUSIVE, {"open_cells": len(open_cells)}, reason=reason)
