@@ -29,7 +29,7 @@ from typing import ClassVar, Protocol
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import as_float_array, check_finite, check_positive
+from lbgnn_sym._validation import as_float_array, check_finite, check_nonnegative, check_positive
 from lbgnn_sym.paper import dynamics as paper_dynamics
 from lbgnn_sym.paper.dynamics import NUMPY, Ops
 
@@ -64,6 +64,8 @@ class Target(Protocol):
     def proven_bounds(self, Q0_initial) -> tuple[float, float] | None: ...
 
     def proven_lipschitz(self) -> float | None: ...
+
+    def drift_norm_bound(self, radius: float) -> float | None: ...
 
 
 def _states(Q0, name: str) -> np.ndarray:
@@ -122,6 +124,10 @@ class PaperTarget:
 
     def proven_lipschitz(self) -> float | None:
         """``None``: the paper gives no Lipschitz constant L of its f (Assumption ``ass:lipschitz``)."""
+        return None
+
+    def drift_norm_bound(self, radius: float) -> float | None:
+        """``None``: no bound of ‖f‖ on a ball is derived for the paper's f."""
         return None
 
 
@@ -304,6 +310,12 @@ class OscillatorTarget:
     def proven_lipschitz(self) -> float:
         """The proven L of Assumption ``ass:lipschitz``: :meth:`lipschitz_constant`."""
         return self.lipschitz_constant()
+
+    def drift_norm_bound(self, radius: float) -> float:
+        """sup ‖f(Q0)‖ over ‖Q0‖ ≤ ``radius`` (m/s²), from above: ω²(radius + ‖c‖) (‖q0 − c‖ ≤ ‖q0‖ + ‖c‖)."""
+        r = check_nonnegative(radius, "radius")
+        value = self.omega**2 * (r + float(np.linalg.norm(self.centre)))
+        return float(np.nextafter(value * (1 + 4 * np.finfo(float).eps), np.inf))
 
     # ------------------------------------------------------------------ solution
     def exact_solution(self, Q0_initial, t) -> np.ndarray:

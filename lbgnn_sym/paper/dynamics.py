@@ -54,6 +54,7 @@ __all__ = [
     "interaction",
     "pair_interaction",
     "interaction_symbolic",
+    "interaction_norm_bound",
     "level_neighbours",
     "drift_jacobian",
     "drift_expression",
@@ -190,6 +191,24 @@ def interaction(q, qd, adjacency, mode: str = "regularized") -> np.ndarray:
             for j in np.flatnonzero(A[i]):
                 out[i] += np.array(pair_interaction(q[i], qd[i], q[j], qd[j], mode, NUMPY), dtype=float)
     return out
+
+
+def interaction_norm_bound(speed: float, degree: int, mode: str = "regularized") -> float:
+    """An upper bound of ‖h(R_i)‖ (m/s²) when every agent's speed ‖q̇_m‖ is at most ``speed`` (m/s).
+
+    Per neighbour j of the ``degree`` neighbours, with |Δż|, |Δẋ| ≤ 2·speed:
+    |h_x| ≤ 1 (regularized), |h_y| ≤ |Δż| ≤ 2v and |h_z| ≤ |Δẋ|/sqrt(1 + |Δẋ|) ≤ 2v/sqrt(1 + 2v)
+    (increasing in |Δẋ|), so ‖h(R_i)‖ ≤ degree·sqrt(1 + 4v² + 4v²/(1 + 2v)), rounded up.
+    The printed interaction (``mode="paper"``) is unbounded near level neighbours: ``inf``.
+    """
+    _check_mode(mode)
+    if mode == "paper":
+        return float("inf")
+    v = float(speed)
+    if not (np.isfinite(v) and v >= 0):
+        raise ValueError(f"speed: expected a finite number >= 0, got {speed!r}")
+    value = degree * np.sqrt(1 + 4 * v * v + 4 * v * v / (1 + 2 * v))
+    return float(np.nextafter(value * (1 + 8 * np.finfo(float).eps), np.inf))
 
 
 def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") -> list:

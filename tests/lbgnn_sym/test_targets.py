@@ -160,3 +160,18 @@ def test_the_paper_target_delegates_and_proves_nothing():
     assert isinstance(osc, OscillatorTarget) and osc.omega == 0.8 and osc.centre == (0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="^target: "):
         make_target("foo")
+
+
+def test_drift_norm_bound_covers_the_ball_and_is_attained():
+    """sup ‖f‖ over ‖Q0‖ ≤ R is ω²(R + ‖c‖), reached at q0 = −R c/‖c‖, q̇0 = 0."""
+    target = OscillatorTarget(omega=0.7, centre=(1.0, -2.0, 0.5))
+    c = np.array(target.centre)
+    R = 3.0
+    rng = np.random.default_rng(4)
+    Q = rng.standard_normal((2000, 6))
+    Q *= R * rng.uniform(0, 1, (2000, 1)) ** (1 / 6) / np.linalg.norm(Q, axis=1, keepdims=True)
+    bound = target.drift_norm_bound(R)
+    assert np.linalg.norm(target.drift(Q), axis=1).max() <= bound
+    worst = np.concatenate([-R * c / np.linalg.norm(c), np.zeros(3)])
+    assert np.linalg.norm(target.drift(worst)) == pytest.approx(bound, rel=1e-14)
+    assert PaperTarget().drift_norm_bound(R) is None

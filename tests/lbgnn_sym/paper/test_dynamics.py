@@ -76,3 +76,23 @@ def test_default_hexagon_keeps_every_pair_at_distinct_y():
     q0 = initial_positions(6, 10.0, 0.0)
     d, pair = level_neighbours(q0, named_graph("path", 6))
     assert d < 1e-12 and pair in ((1, 2), (4, 5))
+
+
+def test_interaction_norm_bound_covers_random_states_with_the_speed_bound():
+    """‖h(R_i)‖ ≤ degree·sqrt(1 + 4v² + 4v²/(1+2v)) whenever every ‖q̇_m‖ ≤ v; the printed h has no bound."""
+    from lbgnn_sym.graph import named_graph
+    from lbgnn_sym.paper.dynamics import interaction, interaction_norm_bound
+
+    A = named_graph("star", 5)
+    rng = np.random.default_rng(2)
+    v = 1.7
+    worst = 0.0
+    for _ in range(300):
+        q = rng.standard_normal((5, 3))
+        qd = rng.standard_normal((5, 3))
+        qd *= v * rng.uniform(0.5, 1, (5, 1)) / np.linalg.norm(qd, axis=1, keepdims=True)
+        h = np.linalg.norm(interaction(q, qd, A), axis=1)
+        bounds = np.array([interaction_norm_bound(v, int(d)) for d in A.sum(axis=1)])
+        worst = max(worst, float(np.max(h / bounds)))
+    assert 0.1 < worst <= 1.0
+    assert interaction_norm_bound(v, 2, mode="paper") == float("inf")
