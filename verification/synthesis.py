@@ -111,9 +111,9 @@ class ApproximationBounds:
     """Upper bounds of ε̄1, ε̄2 as functions of the per-node input radii (Remark ``rem:univ-approx``).
 
     ``drift_sup(R)`` ≥ sup ‖f(Q)‖ over ‖Q‖ ≤ R (m/s²); ``interaction_sup(R)`` ≥ sup ‖h(R_i)‖
-    over node inputs whose every agent block has ‖Q_m‖ ≤ R; ``phi1_sup``, ``phi2_sup`` ≥
-    sup ‖φ_{y,i}‖ over the weight set. Then ε̄_y ≤ √N (sup‖target‖ + sup‖φ_y‖), valid for
-    every θ* in the search space.
+    when every agent has ‖Q_m‖ ≤ R; ``phi1_sup``, ``phi2_sup`` ≥ sup ‖Φ_y(κ, θ)‖ of the
+    ensemble over the weight set (e.g. :func:`verification.ideal_weights.output_bound`).
+    Then ε̄_y ≤ √N sup‖target‖ + sup‖Φ_y‖, valid for every θ* in the search space.
     """
 
     drift_sup: Callable[[float], float]
@@ -123,8 +123,8 @@ class ApproximationBounds:
 
     def eps_bars(self, n_agents: int, radius1: float, radius2: float) -> tuple[float, float]:
         root = math.sqrt(n_agents) * (1 + 1e-15)
-        e1 = root * (float(self.drift_sup(radius1)) + self.phi1_sup)
-        e2 = root * (float(self.interaction_sup(radius2)) + self.phi2_sup)
+        e1 = root * float(self.drift_sup(radius1)) + self.phi1_sup
+        e2 = root * float(self.interaction_sup(radius2)) + self.phi2_sup
         return e1 * (1 + 4e-16), e2 * (1 + 4e-16)
 
 

@@ -43,8 +43,8 @@ def _problem(theta_bar: float, offset: float, n_agents: int = 2, hidden=(2,), **
     approx = ApproximationBounds(
         drift_sup=lambda R: OMEGA**2 * R,
         interaction_sup=lambda R: deg * math.sqrt(1 + 4 * R * R + 2 * R),
-        phi1_sup=theta_bar * math.sqrt(hidden[-1] + 1),
-        phi2_sup=theta_bar * math.sqrt(hidden[-1] + 1),
+        phi1_sup=math.sqrt(n_agents) * theta_bar * math.sqrt(hidden[-1] + 1),
+        phi2_sup=math.sqrt(n_agents) * theta_bar * math.sqrt(hidden[-1] + 1),
     )
     return SynthesisProblem(
         adjacency=A,
