@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import shlex
+import sys
+from pathlib import Path
+
 import networkx as nx
 import numpy as np
 
@@ -9,10 +13,19 @@ from lbgnn_sym.graph import as_adjacency, named_graph
 from sims.model.config import SimConfig
 from sims.solve.result import SimResult
 
-__all__ = ["SMALL_LOOP", "random_connected_graph", "random_states", "synthetic"]
+__all__ = ["SMALL_LOOP", "lbgnn_argv", "random_connected_graph", "random_states", "synthetic"]
 
 #: A closed loop small enough for fast formulation tests (SimConfig keywords).
 SMALL_LOOP = dict(n_agents=5, hidden_gnn=(4, 3), hidden_dnn=(3, 4, 2))
+
+
+def lbgnn_argv(command: str) -> list[str]:
+    """``lbgnn …`` as printed -> the argv of the installed entry point (or ``python -m lbgnn_sym.cli``)."""
+    words = shlex.split(command)
+    assert words[0] == "lbgnn", command
+    script = Path(sys.executable).with_name("lbgnn")
+    head = [str(script)] if script.exists() else [sys.executable, "-m", "lbgnn_sym.cli"]
+    return [*head, *words[1:]]
 
 
 def random_connected_graph(n: int, seed: int) -> np.ndarray:

@@ -11,13 +11,11 @@ from __future__ import annotations
 import json
 import os
 import re
-import shlex
 import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import pytest
+from helpers import lbgnn_argv
 
 import verification.jacobian_lemma as jl
 from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians, make_case, replay_command
@@ -30,18 +28,9 @@ SWEEP = (
 WORST = re.compile(r"worst: case (\d+) \(.*?\) i=(\d+) j=(\d+) block (\S+): (\S+)\s+\[(lbgnn [^\]]+)\]")
 
 
-def _argv(command: str) -> list[str]:
-    """``lbgnn …`` as printed -> the argv of the installed entry point (or ``python -m lbgnn_sym.cli``)."""
-    words = shlex.split(command)
-    assert words[0] == "lbgnn", command
-    script = Path(sys.executable).with_name("lbgnn")
-    head = [str(script)] if script.exists() else [sys.executable, "-m", "lbgnn_sym.cli"]
-    return [*head, *words[1:]]
-
-
 def _run(command: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        _argv(command),
+        lbgnn_argv(command),
         capture_output=True,
         text=True,
         env={**os.environ, "LBGNN_PROGRESS": "0"},
