@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from enum import Enum, StrEnum
 from typing import Any
 
-__all__ = ["Verdict", "Check", "compare", "combine", "format_pair", "jsonable"]
+__all__ = ["Verdict", "Check", "compare", "combine", "format_pair", "jsonable", "markdown_cell"]
 
 
 class Verdict(StrEnum):
@@ -131,6 +131,11 @@ def format_pair(a: float, b: float, digits: int = 6) -> tuple[str, str]:
         if a == b or sa != sb:
             return sa, sb
     return repr(a), repr(b)
+
+
+def markdown_cell(text: str) -> str:
+    """``text`` safe inside a Markdown table cell (``|`` escaped, newlines as spaces)."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
 
 
 def combine(verdicts: Iterable[Verdict | str | Check]) -> Verdict:

@@ -32,7 +32,7 @@ from typing import Any, Protocol
 from lbgnn_sym.files import check_output_dir, write_text
 from lbgnn_sym.interrupts import Interrupted, StopFlag
 from lbgnn_sym.progress import Progress
-from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
+from lbgnn_sym.verdict import Check, Verdict, combine, jsonable, markdown_cell
 
 __all__ = ["Section", "AuditReport", "run_audit", "SECTIONS"]
 
@@ -354,8 +354,9 @@ class AuditReport:
         for f in findings:
             n = f.counts
             lines.append(
-                f"| {_cell(f.label)} | **{f.verdict.value}** | {n['holds']} / {n['violated']} / {n['inconclusive']} "
-                f"| {_cell(f.evidence)} | {_cell(', '.join(f.settings))} |"
+                f"| {markdown_cell(f.label)} | **{f.verdict.value}** "
+                f"| {n['holds']} / {n['violated']} / {n['inconclusive']} "
+                f"| {markdown_cell(f.evidence)} | {markdown_cell(', '.join(f.settings))} |"
             )
         return lines
 
@@ -371,17 +372,12 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
-def _cell(text: str) -> str:
-    """Text safe inside a Markdown table cell."""
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
 def _section_markdown(s: Section) -> list[str]:
     """One section in full: its verdict, every check with its reason, and its text block."""
     lines = ["", f"## {s.title}", "", f"Verdict: **{s.verdict.value}** ({_plural(len(s.checks), 'check')}, "]
     lines[-1] += f"{s.runtime_s:.1f} s)"
     lines += ["", "| check | verdict | reason |", "|---|---|---|"]
-    lines += [f"| `{ch.name}` | {ch.verdict.value} | {_cell(ch.reason)} |" for ch in s.checks]
+    lines += [f"| `{ch.name}` | {ch.verdict.value} | {markdown_cell(ch.reason)} |" for ch in s.checks]
     if s.text:
         lines += ["", "```", s.text.rstrip(), "```"]
     return lines

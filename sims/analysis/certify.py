@@ -70,7 +70,7 @@ import numpy as np
 
 from lbgnn_sym.paper.dynamics import INTERACTION_GAIN
 from lbgnn_sym.targets import PaperTarget
-from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
+from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable, markdown_cell
 from sims.analysis.metrics import compute_metrics, run_drift
 from verification.gains import GainInputs, verify_gains
 
@@ -198,8 +198,7 @@ class Certificate:
             "|---|---|---|",
         ]
         for c in self.items:
-            reason = c.reason.replace("|", "\\|").replace("\n", " ")
-            lines.append(f"| {c.name} | `{c.verdict.value}` | {reason} |")
+            lines.append(f"| {c.name} | `{c.verdict.value}` | {markdown_cell(c.reason)} |")
         return "\n".join(lines) + "\n"
 
 

@@ -36,3 +36,9 @@ def test_combine():
 def test_jsonable_is_strict_json():
     out = jsonable({"a": np.float64(np.nan), "b": np.arange(3), "c": Verdict.HOLDS, "d": (np.int64(2), np.inf)})
     assert json.loads(json.dumps(out, allow_nan=False)) == {"a": "nan", "b": [0, 1, 2], "c": "holds", "d": [2, "inf"]}
+
+
+def test_markdown_cell_escapes_pipes_and_newlines():
+    from lbgnn_sym.verdict import markdown_cell
+
+    assert markdown_cell("||zeta|| <= 1\nnext") == "\\|\\|zeta\\|\\| <= 1 next"
