@@ -32,6 +32,7 @@ fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -53,6 +54,9 @@ __all__ = [
     "necessary_bound",
     "construct",
     "synthesize",
+    "InitialSetBracket",
+    "initial_set_bracket",
+    "rho_relaxation",
 ]
 
 
@@ -154,6 +158,8 @@ class SynthesisProblem:
     eta: float = 1e-3
     deltas: tuple[float, ...] = (0.3, 0.1, 0.03, 0.01, 1e-3)
     max_cells: int = 20000
+    #: ρ is divided by this in the necessary condition only (:func:`rho_relaxation`); 1 = the certified ρ
+    rho_divisor: float = 1.0
 
     def __post_init__(self):
         a = np.asarray(self.adjacency, dtype=float)
@@ -181,6 +187,7 @@ class SynthesisProblem:
         return int(np.max(np.sum(self.adjacency != 0, axis=1))) + 1
 
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
+        """ρ of :func:`verification.theorem_rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
         return theorem_rho(
             self.hessian1,
             self.hessian2,
@@ -199,6 +206,10 @@ def _inverse(rho: Rho, y: float) -> float:
     return rho.bar_inverse(y) if y > 0 else 0.0
 
 
+def _divided(rho: Rho, divisor: float) -> Rho:
+    return rho if divisor == 1.0 else Rho(tuple(c / divisor for c in rho.coefficients))
+
+
 def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -> dict:
     """The three terms of the cell bound of U over ``(m_a, m_b, t_a, t_b)``; ``lam`` = (λ̲_ℋ, λ̄_ℋ).
 
@@ -207,7 +218,7 @@ def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -
     """
     m_a, m_b, t_a, t_b = cell
     r_h = min(1.0, lam[0]) / max(1.0, lam[1])
-    rho = problem.rho_at(m_a, m_a, lam[1]).rho
+    rho = _divided(problem.rho_at(m_a, m_a, lam[1]).rho, problem.rho_divisor)
     domain = math.sqrt(r_h) * _inverse(rho, m_b * (1 - t_a))
     ups = problem.theta_bar * math.sqrt(2 / t_b)
     z0 = _z_lower(problem, m_a)
@@ -230,7 +241,7 @@ def tail_parts(problem: SynthesisProblem, lam: tuple[float, float]) -> dict:
     lo, hi = problem.lambda3_range
     r_h = math.sqrt(min(1.0, lam[0]) / max(1.0, lam[1]))
     ups = problem.theta_bar * math.sqrt(2.0)
-    rho0 = problem.rho_at(1e-300, 1e-300, lam[1]).rho
+    rho0 = _divided(problem.rho_at(1e-300, 1e-300, lam[1]).rho, problem.rho_divisor)
     low = r_h * _inverse(rho0, lo) - ups - _z_lower(problem, 0.0)
     c1, c2 = _tail_constants(problem, lam[1])
     caps = ([1 / math.sqrt(c1)] if c1 > 0 else []) + ([(c2 * hi) ** (-1 / 3)] if c2 > 0 else [])
@@ -246,7 +257,7 @@ def _tail_constants(problem: SynthesisProblem, lam_max: float) -> tuple[float, f
         (w1 * _coef(h1, 1), w1 * _coef(h1, 2)),
         (w2 * _coef(h2, 1), w2 * _coef(h2, 2) * math.sqrt(problem.closed_degree)),
     ]
-    scale = 1 / (3 * math.sqrt(3)) * (1 - 1e-12)
+    scale = 1 / (3 * math.sqrt(3)) * (1 - 1e-12) / problem.rho_divisor
     return max(c[0] for c in coef) * scale, max(c[1] for c in coef) * scale
 
 
@@ -403,6 +414,8 @@ def synthesize(problem: SynthesisProblem) -> SynthesisResult:
     best = min(ok, key=lambda c: c.inputs.k1) if ok else None
     closest = max(cands, key=lambda c: c.margin if math.isfinite(c.margin) else -math.inf) if cands else None
     tails = tail_parts(problem, lam) if not open_cells else {}
+    if tails:
+        tails["rho_relaxation"] = rho_relaxation(problem)
     check = _verdict_check(problem, lam, best, closest, open_cells, closed, tails)
     return SynthesisResult(problem, lam, best, closest, len(closed), len(open_cells), best_nec, (check,), tails)
 
@@ -413,11 +426,17 @@ def _pin(problem: SynthesisProblem) -> np.ndarray:
     return b
 
 
+def _relaxation_text(f: float | None) -> str:
+    if f is None:
+        return "; no smaller rho helps either (not even rho/1e30 leaves room)"
+    return f"; a valid rho would have to be {f:.3g} times smaller than the certified one to leave room"
+
+
 def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Check:
     lo, hi = problem.lambda3_range
     everywhere = bool(tails) and tails["low_tail_bound"] <= 0 and tails["high_tail_bound"] <= 0
     region = "with any lambda3 > 0" if everywhere else f"with lambda3 in [{lo:g}, {hi:g}]"
-    name = f"Theorem 1 hypotheses satisfiable by some gains {region}"
+    name = f"Theorem 1 hypotheses, with the certified rho, satisfiable by some gains {region}"
     if best is not None:
         ev = {"radius_S": best.radius_S, "zeta0_upper": best.zeta0_upper, "k1": best.inputs.k1}
         z0, r_s = format_pair(best.zeta0_upper, best.radius_S)
@@ -435,6 +454,7 @@ def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Ch
             f"{parts['domain_term']:.6g} <= {parts['upsilon_term']:.6g} + {parts['zeta0_term']:.6g}; tails below "
             f"{lo:g} and above {hi:g}: bounds {tails['low_tail_bound']:.6g}, {tails['high_tail_bound']:.6g}"
             + ("" if everywhere else " (a tail is not excluded)")
+            + _relaxation_text(tails.get("rho_relaxation"))
         )
         ev = {"largest_cell_bound": bound, "cells": len(closed), **parts, **tails}
         return Check(name, Verdict.VIOLATED, ev, reason=reason, counterexample={"cell": [m_a, m_b, t_a, t_b]})
@@ -444,3 +464,74 @@ def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Ch
         f"admissible (closest: radius_S - ||zeta(t0)|| = {margin:.6g})"
     )
     return Check(name, Verdict.INCONCLUSIVE, {"open_cells": len(open_cells)}, reason=reason)
+
+
+def rho_relaxation(problem: SynthesisProblem, max_divisor: float = 1e30) -> float | None:
+    """The smallest f (to a factor 1.1) for which ρ/f no longer excludes every cell (None: not even ``max_divisor``).
+
+    How far the certified ρ is from letting the theorem cover ζ(t0): a tighter valid ρ must be
+    at least this many times smaller before the necessary condition leaves any room.
+    """
+    from .gains import lambda_h_exact
+
+    lam = lambda_h_exact(problem.adjacency, _pin(problem), 1)
+
+    def closed(f: float) -> bool:
+        p = dataclasses.replace(problem, rho_divisor=f, max_cells=2000)
+        open_cells, _ = _cover(p, lam)
+        return not open_cells
+
+    if not closed(1.0):
+        return 1.0
+    if closed(max_divisor):
+        return None
+    lo, hi = 0.0, math.log(max_divisor)
+    while hi - lo > math.log(1.1):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if closed(math.exp(mid)) else (lo, mid)
+    return math.exp(hi)
+
+
+# --------------------------------------------------------------------------- how large 𝒮 can be
+@dataclass(frozen=True)
+class InitialSetBracket:
+    """sup over all gains (λ3 in the range) of the radius of 𝒮, bracketed: ``lower`` ≤ sup ≤ ``upper``.
+
+    ``lower`` is attained by constructed gains (``at``: their λ3, λ4/λ3, δ); ``upper`` is the
+    largest cell bound of the necessary condition without the ‖ζ(t0)‖ term, over a grid
+    of cells covering the range and both tails. An initial condition with ‖ζ(t0)‖ ≥ ``upper``
+    is outside 𝒮 for every choice of gains.
+    """
+
+    lower: float
+    upper: float
+    at: tuple[float, float, float] | None
+
+
+def initial_set_bracket(problem: SynthesisProblem, n_m: int = 80, n_t: int = 24) -> InitialSetBracket:
+    """Bracket the largest radius of 𝒮 any gains give (see :class:`InitialSetBracket`)."""
+    from .gains import lambda_h_exact
+
+    n = problem.start.qtilde.shape
+    free = ZetaStart(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), 0.0)
+    bare = dataclasses.replace(problem, start=free)
+    lam = lambda_h_exact(problem.adjacency, _pin(problem), 1)
+    m_edges = np.geomspace(*problem.lambda3_range, n_m + 1)
+    t_edges = np.concatenate(
+        [[0.0], np.geomspace(1e-6, 0.5, n_t // 2), 1 - np.geomspace(0.5, 1e-4, n_t // 2)[1:], [1.0]]
+    )
+    upper = max(
+        necessary_bound(bare, lam, (a, b, ta, tb))
+        for a, b in zip(m_edges[:-1], m_edges[1:], strict=True)
+        for ta, tb in zip(t_edges[:-1], t_edges[1:], strict=True)
+    )
+    tails = tail_parts(bare, lam)
+    upper = max(upper, tails["low_tail_bound"], tails["high_tail_bound"])
+    lower, at = -math.inf, None
+    for m in np.sqrt(m_edges[:-1] * m_edges[1:])[:: max(1, n_m // 40)]:
+        for t in (0.05, 0.2, 0.4, 0.6, 0.8):
+            for delta in problem.deltas:
+                c = construct(bare, lam, float(m), t, delta)
+                if c.report.verdict is Verdict.HOLDS and c.radius_S > lower:
+                    lower, at = c.radius_S, (float(m), t, delta)
+    return InitialSetBracket(max(lower, 0.0) if at else 0.0, max(upper, 0.0), at)

@@ -125,3 +125,28 @@ def test_bad_input_names_the_argument():
         ZetaStart(np.zeros((3, 2)), np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((3, 2)), 0.0)
     with pytest.raises(ValueError, match="theta_tilde_upper"):
         ZetaStart(np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), float("nan"))
+
+
+def test_rho_relaxation_is_the_factor_that_opens_the_cover():
+    """θ̄ = 0.1 is refused with the certified ρ; ρ/f for the reported f leaves room, ρ/(f/1.2) does not."""
+    import dataclasses
+
+    from verification.synthesis import _cover, rho_relaxation
+
+    problem = _problem(theta_bar=0.1, offset=0.01)
+    f = rho_relaxation(problem)
+    assert f is not None and f > 1
+    lam = (0.5 * (3 - math.sqrt(5)), 0.5 * (3 + math.sqrt(5)))
+    assert _cover(dataclasses.replace(problem, rho_divisor=f, max_cells=2000), lam)[0]
+    assert not _cover(dataclasses.replace(problem, rho_divisor=f / 1.2, max_cells=2000), lam)[0]
+
+
+def test_initial_set_bracket_contains_every_synthesized_radius():
+    from verification.synthesis import initial_set_bracket
+
+    problem = _problem(theta_bar=0.01, offset=0.01)
+    bracket = initial_set_bracket(problem)
+    best = synthesize(problem).best
+    assert best is not None
+    assert 0 < bracket.lower <= bracket.upper
+    assert best.radius_S <= bracket.upper
