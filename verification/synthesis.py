@@ -4,30 +4,35 @@ The hypotheses of Theorem ``thm:stability-result`` are the sufficient conditions
 (eqs. ``epsilon3`` … ``k2``), λ3 > λ4 + ρ(radius of 𝒰), and ζ(t0) ∈ 𝒮 (eq.
 ``initial-conditions``); with ρ from :mod:`verification.theorem_rho` (ρ(0) = 0)
 the domain radius is c_ζ = ρ⁻¹(λ3 − λ4) (eq. ``compact-domain``). ``docs/theorem.md``
-derives the search below.
+derives the search below. Two corrections to the paper's constants are applied
+throughout: υ's θ̄² becomes θ̄_υ² = N(1 + λ_max(L_G))θ̄*² (:attr:`SynthesisProblem.upsilon_theta_bar`:
+the 𝒥θ* term that eq. ``aleph-ensemble-1`` drops, and the per-node search space), and
+θ* lies in the projection's inner ball (radius θ̄* = θ̄/√(1 + ε)).
 
 **A necessary condition** (used for the proof of non-existence). Every admissible
 choice has λ3 ≤ min(α1, α2, k3/2, k4/2) (eq. ``lambda-3``), so with m = λ3 and
-t = λ4/m ∈ (0, 1): α1, α2 ≥ m, k3 + k4 ≥ 4m, hence υ ≥ 2mθ̄² (eq. ``upsilon-ball``);
+t = λ4/m ∈ (0, 1): α1, α2 ≥ m, k3 + k4 ≥ 4m, hence υ ≥ 2mθ̄_υ² (eq. ``upsilon-ball``);
 ρ is non-decreasing in α1, α2 (they only widen the inputs), so c_ζ ≤ ρ_m⁻¹(m(1 − t))
 with ρ_m the ρ at α1 = α2 = m; λ1/λ2 ≤ r_ℋ = min(1, λ̲_ℋ)/max(1, λ̄_ℋ) (eqs. ``lambda1``,
 ``lambda2``); and ‖ζ(t0)‖ ≥ Z(m) = its smallest value over α1, α2 ≥ m. Hence
 
-    radius(𝒮) − ‖ζ(t0)‖ ≤ U(m, t) = √r_ℋ ρ_m⁻¹(m(1 − t)) − θ̄ √(2/t) − Z(m).
+    radius(𝒮) − ‖ζ(t0)‖ ≤ U(m, t) = √r_ℋ ρ_m⁻¹(m(1 − t)) − θ̄_υ √(2/t) − Z(m).
 
 On a cell [m_a, m_b] × (t_a, t_b] every term is monotone, so
-U ≤ √r_ℋ ρ_{m_a}⁻¹(m_b(1 − t_a)) − θ̄√(2/t_b) − Z(m_a): if this is ≤ 0 on every cell
+U ≤ √r_ℋ ρ_{m_a}⁻¹(m_b(1 − t_a)) − θ̄_υ√(2/t_b) − Z(m_a): if this is ≤ 0 on every cell
 of a cover of [m_lo, m_hi] × (0, 1), no gains with λ3 in [m_lo, m_hi] satisfy the
-hypotheses — whatever ε1…ε4, k1, k2, Γ and L.
+hypotheses with this ρ — whatever ε1…ε4, k1, k2, Γ and L. Where ρ does not cover the
+term G of :mod:`verification.theorem_rho` (networks of two or more hidden layers),
+adding G only raises ρ and υ, so the proof stands.
 
 **A construction** (used where U > 0). At a point (m, t): α1 = α2 = m/(1 − η),
 k3 = k4 = 2m, λ4 = tm, ε1, ε2, ε3 that cost each of the first two λ3-terms a
 fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
-ε̄-terms of υ at most a fraction δ of 2mθ̄², ε4 such that N(1 + λ̄)/(2ε4) is too,
+ε̄-terms of υ at most a fraction δ of 2mθ̄_υ², ε4 such that N(1 + λ̄)/(2ε4) is too,
 Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of c_ζ (from
 :class:`ApproximationBounds`). The candidate is then checked by
-:func:`verification.gains.verify_gains` (the one home of every formula) and by
-‖ζ(t0)‖ < radius(𝒮).
+:func:`verification.gains.verify_gains` (the one home of every formula, given θ̄_υ as
+its θ̄) and by ‖ζ(t0)‖ < radius(𝒮); it is admissible only when ρ is complete.
 """
 
 from __future__ import annotations
@@ -137,10 +142,12 @@ class SynthesisProblem:
     """Everything the search needs; validated here.
 
     ``adjacency`` (N x N) and ``pinned`` fix λ̲_ℋ, λ̄_ℋ (centralised mode); ``L`` the Lipschitz
-    bound on 𝒴1; ``theta_bar`` θ̄; ``q_bar``, ``qd_bar`` q̄0, q̄̇0; ``hessian1``, ``hessian2``
-    the joint Hessian bounds of Φ1, Φ2; ``start`` ζ(t0); ``approx`` the ε̄ bounds;
+    bound on 𝒴1; ``theta_bar`` θ̄, the projection radius ‖θ̂_j‖ ≤ θ̄ (eq. ``proj``);
+    ``theta_star_bar`` the per-node radius of θ*'s search space (≤ θ̄; the projection's
+    bound of eqs. ``proj-bound-1/2`` needs θ* inside its inner ball); ``q_bar``, ``qd_bar``
+    q̄0, q̄̇0; ``hessian1``, ``hessian2`` the joint Hessian bounds of Φ1, Φ2; ``start`` ζ(t0); ``approx`` the ε̄ bounds;
     ``lambda3_range`` the searched λ3 = m; ``eta`` the fraction of α1, α2 the ε-terms may
-    cost; ``deltas`` the fractions of 2mθ̄² tried for the ε̄- and ε4-terms of υ
+    cost; ``deltas`` the fractions of 2mθ̄_υ² tried for the ε̄- and ε4-terms of υ
     (larger: smaller k1, k2).
     """
 
@@ -148,6 +155,7 @@ class SynthesisProblem:
     pinned: tuple[int, ...]
     L: float
     theta_bar: float
+    theta_star_bar: float
     q_bar: float
     qd_bar: float
     hessian1: JointHessianBound
@@ -168,6 +176,10 @@ class SynthesisProblem:
         for name in ("L", "q_bar", "qd_bar"):
             object.__setattr__(self, name, check_nonnegative(getattr(self, name), name))
         object.__setattr__(self, "theta_bar", check_positive(self.theta_bar, "theta_bar"))
+        star = check_positive(self.theta_star_bar, "theta_star_bar")
+        if star > self.theta_bar:
+            raise ValueError(f"theta_star_bar: expected at most theta_bar = {self.theta_bar:g}, got {star:g}")
+        object.__setattr__(self, "theta_star_bar", star)
         lo, hi = (check_positive(v, "lambda3_range") for v in self.lambda3_range)
         if not lo < hi:
             raise ValueError(f"lambda3_range: expected lo < hi, got {self.lambda3_range}")
@@ -186,6 +198,19 @@ class SynthesisProblem:
     def closed_degree(self) -> int:
         return int(np.max(np.sum(self.adjacency != 0, axis=1))) + 1
 
+    @property
+    def upsilon_theta_bar(self) -> float:
+        """The θ̄ that eq. ``upsilon-ball`` needs: √(N (1 + λ_max(L_G))) θ̄*.
+
+        The per-node laws (eqs. ``aleph-1-i``, ``aleph-2-i``) leak through M = (L_G + I) ⊗ I_p,
+        so V̇ ∋ k3 θ̃ᵀMθ̂ = k3 θ̃ᵀMθ* − k3 θ̃ᵀMθ̃ ≤ −(k3/2)‖θ̃‖² + (k3/2) λ_max(M) ‖θ*‖² (Young in
+        the M-inner product, M ⪰ I); eq. ``aleph-ensemble-1`` drops the 𝒥θ* part, and
+        ‖θ*‖² ≤ N θ̄*² for the per-node search space. The paper's υ has θ̄² there.
+        """
+        lap = np.diag(self.adjacency.sum(axis=1)) - self.adjacency
+        lam = float(np.linalg.eigvalsh(lap).max()) if self.n_agents > 1 else 0.0
+        return float(math.sqrt(self.n_agents * (1.0 + lam)) * self.theta_star_bar * (1 + 1e-12))
+
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
         """ρ of :func:`verification.theorem_rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
         return theorem_rho(
@@ -203,7 +228,8 @@ class SynthesisProblem:
 
 # --------------------------------------------------------------------------- the necessary condition
 def _inverse(rho: Rho, y: float) -> float:
-    return rho.bar_inverse(y) if y > 0 else 0.0
+    """ρ̄⁻¹(y) from above (the bisection's midpoint, raised past its 1e-15 relative width)."""
+    return rho.bar_inverse(y) * (1 + 1e-12) if y > 0 else 0.0
 
 
 def _divided(rho: Rho, divisor: float) -> Rho:
@@ -220,7 +246,7 @@ def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -
     r_h = min(1.0, lam[0]) / max(1.0, lam[1])
     rho = _divided(problem.rho_at(m_a, m_a, lam[1]).rho, problem.rho_divisor)
     domain = math.sqrt(r_h) * _inverse(rho, m_b * (1 - t_a))
-    ups = problem.theta_bar * math.sqrt(2 / t_b)
+    ups = problem.upsilon_theta_bar * math.sqrt(2 / t_b)
     z0 = _z_lower(problem, m_a)
     return {"domain_term": domain, "upsilon_term": ups, "zeta0_term": z0, "bound": domain - ups - z0}
 
@@ -240,7 +266,7 @@ def tail_parts(problem: SynthesisProblem, lam: tuple[float, float]) -> dict:
     """
     lo, hi = problem.lambda3_range
     r_h = math.sqrt(min(1.0, lam[0]) / max(1.0, lam[1]))
-    ups = problem.theta_bar * math.sqrt(2.0)
+    ups = problem.upsilon_theta_bar * math.sqrt(2.0)
     rho0 = _divided(problem.rho_at(1e-300, 1e-300, lam[1]).rho, problem.rho_divisor)
     low = r_h * _inverse(rho0, lo) - ups - _z_lower(problem, 0.0)
     c1, c2 = _tail_constants(problem, lam[1])
@@ -278,29 +304,33 @@ def _at_centre(problem: SynthesisProblem, lam: tuple[float, float], cell) -> flo
 
 
 def _cover(problem: SynthesisProblem, lam: tuple[float, float]) -> tuple[list, list]:
-    """Branch and bound over (m, t): cells whose bound is > 0 are split until small; returns (open, closed) cells."""
-    lo, hi = (math.log(v) for v in problem.lambda3_range)
-    edges = np.linspace(lo, hi, 41)
+    """Branch and bound over (m, t): cells whose bound is > 0 are split until small; returns (open, closed) cells.
+
+    The cells tile [lo, hi] × [0, 1] exactly (outer edges pinned to the range), geometric in m.
+    """
+    lo, hi = problem.lambda3_range
+    edges = np.geomspace(lo, hi, 41)
+    edges[0], edges[-1] = lo, hi
     t_edges = [0.0, 1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0]
     cells = [
-        (a, b, ta, tb)
+        (float(a), float(b), ta, tb)
         for a, b in zip(edges[:-1], edges[1:], strict=True)
         for ta, tb in zip(t_edges[:-1], t_edges[1:], strict=True)
     ]
     closed: list = []
     open_: list = []
     while cells and len(closed) + len(cells) < problem.max_cells:
-        a, b, ta, tb = cells.pop()
-        cell = (math.exp(a), math.exp(b), ta, tb)
+        cell = cells.pop()
+        m_a, m_b, ta, tb = cell
         bound = necessary_bound(problem, lam, cell)
         if bound <= 0:
             closed.append((cell, bound))
-        elif _at_centre(problem, lam, cell) > 0 or (b - a < 1e-3 and tb - ta < 1e-3):
+        elif _at_centre(problem, lam, cell) > 0 or (math.log(m_b / m_a) < 1e-3 and tb - ta < 1e-3):
             open_.append((cell, bound))
         else:
-            mid, tmid = 0.5 * (a + b), 0.5 * (ta + tb)
-            cells += [(a, mid, ta, tmid), (mid, b, ta, tmid), (a, mid, tmid, tb), (mid, b, tmid, tb)]
-    open_ += [((math.exp(a), math.exp(b), ta, tb), math.inf) for a, b, ta, tb in cells]
+            mid, tmid = math.sqrt(m_a * m_b), 0.5 * (ta + tb)
+            cells += [(m_a, mid, ta, tmid), (mid, m_b, ta, tmid), (m_a, mid, tmid, tb), (mid, m_b, tmid, tb)]
+    open_ += [(cell, math.inf) for cell in cells]
     return open_, closed
 
 
@@ -318,10 +348,13 @@ class Candidate:
     radius_U: float
     input_radius1: float
     input_radius2: float
+    theta_bar: float
+    theta_star_bar: float
 
     @property
     def admissible(self) -> bool:
-        return self.report.verdict is Verdict.HOLDS and self.zeta0_upper < self.radius_S
+        """Every condition holds, ζ(t0) ∈ 𝒮, and ρ covers all of χ (:attr:`TheoremRho.complete`)."""
+        return self.rho.complete and self.report.verdict is Verdict.HOLDS and self.zeta0_upper < self.radius_S
 
     @property
     def margin(self) -> float:
@@ -343,7 +376,7 @@ def _eps_choice(m: float, eta: float, n: int, L: float, lam: tuple[float, float]
 
 def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: float, delta: float) -> Candidate:
     """The construction of the module docstring at λ3 = m, λ4 = t·m and υ-fraction ``delta``."""
-    n, th = problem.n_agents, problem.theta_bar
+    n, th = problem.n_agents, problem.upsilon_theta_bar
     e = _eps_choice(m, problem.eta, n, problem.L, lam)
     alpha = e["alpha"]
     rho = problem.rho_at(alpha, alpha, lam[1])
@@ -367,7 +400,9 @@ def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: 
     r_s = float(report.constants.get("radius_S", math.nan))
     r_u = float(report.constants.get("radius_U", math.nan))
     z0 = problem.start.norm(alpha, alpha)
-    return Candidate(inputs, report, rho, z0, r_s, c_zeta, r_u, radius1, radius2)
+    return Candidate(
+        inputs, report, rho, z0, r_s, c_zeta, r_u, radius1, radius2, problem.theta_bar, problem.theta_star_bar
+    )
 
 
 # --------------------------------------------------------------------------- the search

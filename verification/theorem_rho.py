@@ -20,7 +20,8 @@ in four steps (``docs/theorem.md`` gives the derivation):
 2. **Remainder of the ensemble.** With the integral form of Taylor's theorem on the
    segment between θ̂ and θ* (inside the convex weight set),
    ‖χ_{y,i}‖ ≤ ½ M_y ‖θ̃_{y,dep(i)}‖², and ‖χ_y‖ ≤ ½ M_y c_y ‖θ̃_y‖², where dep(i)
-   are the nodes whose weights φ_i depends on and c_y = min(√N, max_j #{i : j ∈ dep(i)}).
+   are the nodes whose weights φ_i depends on and c_y = √(max_j #{i : j ∈ dep(i)})
+   (Σ_i x_i² ≤ max_i x_i · Σ_i x_i with x_i = ‖θ̃_{dep(i)}‖² ≤ ‖θ̃‖²).
 3. **Budget.** With a1 = ‖r1‖, b1 = ‖θ̃1‖, a2 = ‖r2‖, b2 = ‖θ̃2‖ and Σ a² + b² ≤ s²,
    λ̄_ℋ a1 (½M1c1) b1² + a2 (½M2c2) b2² ≤ max(λ̄_ℋ M1 c1, M2 c2) s³ / (3√3)
    (the maximum of a b² on a² + b² = s² is 2s³/(3√3); the sum of two such terms
@@ -33,6 +34,15 @@ in four steps (``docs/theorem.md`` gives the derivation):
 
 So ρ(s) = s·max(λ̄_ℋ c1 M1(√N Q̄ + σ1 s), c2 M2(√d̄ (√N Q̄ + σ2 s)))/(3√3), a polynomial
 with non-negative coefficients and ρ(0) = 0; every coefficient is rounded upward.
+
+**What it does not cover.** The observer and controller use node i's own error θ̃_i
+with the summed Jacobian Σ_j ∇_{θ̂_j}φ̂_i (eqs. ``observer-sub``, ``controller-sub``), so
+the χ of the closed loop is the remainder above *plus* G_{y,i} = Σ_j ∇_{θ̂_j}φ̂_{y,i}
+(θ*_j − θ*_i), a term of order one unless the ideal weights agree across each
+neighbourhood. G vanishes when every φ_i depends on θ_i alone (one hidden layer, or
+the DNN): :attr:`TheoremRho.complete`. Otherwise this ρ is only a part of what the
+proof needs (the paper's ε4-terms are there for G), and the part only grows when G is
+added, so a proof that 𝒮 is empty with this ρ stays a proof.
 """
 
 from __future__ import annotations
@@ -66,23 +76,30 @@ _U = np.finfo(float).eps / 2
 class JointHessianBound:
     """M(r) = Σ_j c_j r^j ≥ max_i sup ‖∇²_θ φ_i‖₂ over ‖κ‖_F ≤ r and block norms ≤ θ̄.
 
-    ``coefficients`` (c_0, …, c_D); ``dependency`` = c of step 2 (the factor from
-    per-node remainders to the ensemble's); ``status`` "upper_bound" or
-    "inconclusive" with ``reason``.
+    ``coefficients`` (c_0, …, c_D); ``reach`` = max_j #{i : φ_i depends on θ_j}, and
+    ``dependency`` = √reach, c of step 2 (the factor from per-node remainders to the
+    ensemble's); ``status`` "upper_bound" or "inconclusive" with ``reason``.
     """
 
     coefficients: tuple[float, ...]
-    dependency: float
+    reach: int
     theta_bar: float
     status: str
     reason: str = ""
+
+    @property
+    def dependency(self) -> float:
+        if self.reach <= 0:
+            return math.nan
+        root = math.isqrt(self.reach)
+        return float(root) if root * root == self.reach else float(up(math.sqrt(self.reach)))
 
     def __call__(self, r: float) -> float:
         return float(sum(c * r**j for j, c in enumerate(self.coefficients)))
 
 
-def _dependency(net: Network, act, theta_bar: float) -> float:
-    """min(√N, max_j #{i : φ_i depends on θ_j}), from which gradient bounds are nonzero."""
+def _reach(net: Network, act, theta_bar: float) -> int:
+    """max_j #{i : φ_i depends on θ_j}, from which gradient bounds are nonzero."""
     A = Numeric()
     inputs = _ball_inputs(A, net, np.array([1.0]))
     tz = np.full((len(net.blocks), 1, 1), float(theta_bar))
@@ -91,7 +108,7 @@ def _dependency(net: Network, act, theta_bar: float) -> float:
         for j in range(net.n_nodes):
             g = propagate(A, net, i, j, act, tz, theta_bar, inputs)["gradient_spec"]
             counts[j] += bool(np.any(g > 0))
-    return min(math.sqrt(net.n_nodes), float(counts.max()))
+    return int(counts.max())
 
 
 def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
@@ -100,7 +117,7 @@ def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
     act = activation_bounds(net)
     if act is None:
         reason = f"no certified derivative bounds for activation {net.activation.name!r}"
-        return JointHessianBound((), math.nan, theta_bar, "inconclusive", reason)
+        return JointHessianBound((), 0, theta_bar, "inconclusive", reason)
     A = Poly()
     tz = np.full((len(net.blocks), 1), theta_bar)
     nodes = tuple(range(net.n_nodes))
@@ -109,12 +126,10 @@ def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
         per_node = [propagate(A, net, i, nodes, act, tz, theta_bar, inputs)["hessian_spec"] for i in nodes]
     coef = np.max(np.stack([p.reshape(-1, POLY_TERMS).max(axis=0) for p in per_node]), axis=0)
     if not np.all(np.isfinite(coef)):
-        return JointHessianBound((), math.nan, theta_bar, "inconclusive", "NaN or overflow in the Hessian bound")
+        return JointHessianBound((), 0, theta_bar, "inconclusive", "NaN or overflow in the Hessian bound")
     nz = np.flatnonzero(coef > 0)
     coef = coef[: int(nz[-1]) + 1] if nz.size else coef[:1]
-    return JointHessianBound(
-        tuple(float(c) for c in up(coef)), _dependency(net, act, theta_bar), theta_bar, "upper_bound"
-    )
+    return JointHessianBound(tuple(float(c) for c in up(coef)), _reach(net, act, theta_bar), theta_bar, "upper_bound")
 
 
 def input_gains(alpha1: float, alpha2: float) -> tuple[float, float]:
@@ -148,6 +163,11 @@ class TheoremRho:
     hessian1: JointHessianBound
     hessian2: JointHessianBound
 
+    @property
+    def complete(self) -> bool:
+        """True when ρ covers all of χ: every φ_i depends on θ_i alone in both networks (G ≡ 0)."""
+        return self.hessian1.reach == 1 and self.hessian2.reach == 1
+
     def to_dict(self) -> dict:
         return {
             "rho_coefficients": list(self.rho.coefficients),
@@ -156,7 +176,8 @@ class TheoremRho:
             "hessian1_coefficients": list(self.hessian1.coefficients),
             "hessian2_coefficients": list(self.hessian2.coefficients),
             "dependency": [self.hessian1.dependency, self.hessian2.dependency],
-            "kind": "upper_bound",
+            "complete": self.complete,
+            "kind": "upper_bound" if self.complete else "upper_bound of the remainder part only (G not covered)",
         }
 
 

@@ -51,6 +51,7 @@ def _problem(theta_bar: float, offset: float, n_agents: int = 2, hidden=(2,), **
         pinned=(0,),
         L=OMEGA**2,
         theta_bar=theta_bar,
+        theta_star_bar=theta_bar / math.sqrt(1.1),
         q_bar=math.sqrt(energy) / OMEGA,
         qd_bar=math.sqrt(energy),
         hessian1=joint_hessian_bound(net1, theta_bar),
@@ -150,3 +151,23 @@ def test_initial_set_bracket_contains_every_synthesized_radius():
     assert best is not None
     assert 0 < bracket.lower <= bracket.upper
     assert best.radius_S <= bracket.upper
+
+
+def test_upsilon_theta_bar_covers_the_consensus_leak_that_the_paper_drops():
+    """The per-node laws put k θ̃ᵀMθ̂ into V̇, M = (L_G + I) (eq. aleph-ensemble-1 drops the 𝒥θ* part).
+
+    The proof needs k θ̃ᵀMθ̂ ≤ −(k/2)‖θ̃‖² + (k/2)θ̄_υ². Planted on a 3-node path: θ* along the top
+    eigenvector of L_G with every node inside the search space, θ̂ = θ̃ = θ*/2 (projection inactive).
+    The corrected θ̄_υ covers it; the paper's θ̄ (the per-node radius) does not.
+    """
+    problem = _problem(theta_bar=0.01, offset=0.01, n_agents=3)
+    A = problem.adjacency
+    lap = np.diag(A.sum(axis=1)) - A
+    top = np.linalg.eigh(lap)[1][:, -1]
+    star = problem.theta_star_bar * top / np.abs(top).max()  # one weight per node: M acts across nodes
+    tilde = hat = star / 2
+    k = 1.7
+    leak = k * float(tilde @ (lap + np.eye(3)) @ hat)
+    decay = -k / 2 * float(tilde @ tilde)
+    assert leak <= decay + k / 2 * problem.upsilon_theta_bar**2
+    assert leak > decay + k / 2 * problem.theta_star_bar**2

@@ -53,12 +53,24 @@ def test_joint_bound_dominates_the_exact_hessian_of_every_node(arch, hidden):
 
 
 def test_dependency_counts_the_nodes_a_weight_reaches():
-    """Two hidden GNN layers on a path: θ_j reaches φ_{j−1}, φ_j, φ_{j+1} (3 nodes), capped by √N."""
+    """Two hidden GNN layers on a path: θ_j reaches φ_{j−1}, φ_j, φ_{j+1} (3 nodes); one layer: φ_j only."""
     net = make_network("gnn", named_graph("path", 6), 2, 1, (2, 2))
-    assert joint_hessian_bound(net, 1.0).dependency == pytest.approx(math.sqrt(6))
-    one_layer = make_network("gnn", named_graph("path", 6), 2, 1, (2,))
-    assert joint_hessian_bound(one_layer, 1.0).dependency == 1.0
-    assert joint_hessian_bound(make_network("gnn", named_graph("path", 16), 2, 1, (2, 2)), 1.0).dependency == 3.0
+    two = joint_hessian_bound(net, 1.0)
+    assert two.reach == 3 and two.dependency == pytest.approx(math.sqrt(3))
+    one_layer = joint_hessian_bound(make_network("gnn", named_graph("path", 6), 2, 1, (2,)), 1.0)
+    assert one_layer.reach == 1 and one_layer.dependency == 1.0
+    star = joint_hessian_bound(make_network("gnn", named_graph("star", 5), 2, 1, (2, 2)), 1.0)
+    assert star.reach == 5  # the centre's weights reach every node
+
+
+def test_rho_is_complete_only_when_every_output_depends_on_its_own_weights():
+    A = named_graph("path", 3)
+    kw = dict(lam_max=2.0, alpha1=1.0, alpha2=1.0, q_bar=0.1, qd_bar=0.1, n_agents=3, closed_degree=3)
+    one = joint_hessian_bound(make_network("gnn", A, 2, 1, (2,)), 1.0)
+    two = joint_hessian_bound(make_network("gnn", A, 2, 1, (2, 2)), 1.0)
+    assert theorem_rho(one, one, **kw).complete
+    assert not theorem_rho(two, one, **kw).complete
+    assert "G not covered" in theorem_rho(one, two, **kw).to_dict()["kind"]
 
 
 def test_compose_affine_matches_direct_evaluation():
