@@ -532,13 +532,14 @@ def rho_relaxation(problem: SynthesisProblem, max_divisor: float = 1e30) -> floa
 class InitialSetBracket:
     """sup over all gains (λ3 in the range) of the radius of 𝒮, bracketed: ``lower`` ≤ sup ≤ ``upper``.
 
-    ``lower`` is attained by constructed gains (``at``: their λ3, λ4/λ3, δ); ``upper`` is the
+    ``lower`` is attained by constructed gains (``at``: their λ3, λ4/λ3, δ; ``None`` when ρ does
+    not cover all of χ, so no constructed radius is certified); ``upper`` is the
     largest cell bound of the necessary condition without the ‖ζ(t0)‖ term, over a grid
     of cells covering the range and both tails. An initial condition with ‖ζ(t0)‖ ≥ ``upper``
     is outside 𝒮 for every choice of gains.
     """
 
-    lower: float
+    lower: float | None
     upper: float
     at: tuple[float, float, float] | None
 
@@ -562,6 +563,8 @@ def initial_set_bracket(problem: SynthesisProblem, n_m: int = 80, n_t: int = 24)
     )
     tails = tail_parts(bare, lam)
     upper = max(upper, tails["low_tail_bound"], tails["high_tail_bound"])
+    if not problem.rho_at(1.0, 1.0, lam[1]).complete:
+        return InitialSetBracket(None, max(upper, 0.0), None)
     lower, at = -math.inf, None
     for m in np.sqrt(m_edges[:-1] * m_edges[1:])[:: max(1, n_m // 40)]:
         for t in (0.05, 0.2, 0.4, 0.6, 0.8):
