@@ -13,5 +13,6 @@ COMMANDS = collect_commands(
         "sims.cli.simulate",
         "sims.cli.reproduce",
         "sims.cli.sweep",
+        "sims.cli.certify_theorem",
     )
 )

@@ -201,3 +201,35 @@ def test_audit_stops_on_sigterm_with_the_finished_sections(tmp_path):
     assert "stopped by SIGTERM" in done.stdout
     report = (tmp_path / "a" / "report.md").read_text()
     assert "interrupted by SIGTERM" in report
+
+
+def test_a_signal_stops_certify_theorem_and_keeps_the_synthesis(tmp_path):
+    """SIGINT during the run: exit 130, theorem.json written with the gains and the run marked interrupted."""
+    import json
+
+    out = tmp_path / "th"
+    env = {**os.environ, "LBGNN_PROGRESS": "1"}
+    cmd = [*_lbgnn("certify-theorem", "--t-final", "5000", "--no-plots", "--out", str(out))]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    seen = b""
+
+    def read() -> None:
+        nonlocal seen
+        assert proc.stderr is not None
+        while chunk := os.read(proc.stderr.fileno(), 4096):
+            seen += chunk
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    while b"steps" not in seen:
+        assert proc.poll() is None, seen.decode()[-2000:]
+        assert time.monotonic() < deadline, seen.decode()[-2000:]
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=60)
+    reader.join(timeout=5)
+    assert proc.returncode == 130, seen.decode()[-2000:]
+    data = json.loads((out / "theorem.json").read_text())
+    assert data["run"]["status"] == "interrupted" and "gains" in data["synthesis"]
+    assert not [p.name for p in out.iterdir() if ".tmp" in p.name]

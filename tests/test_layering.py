@@ -2,7 +2,8 @@
 
 ``lbgnn_sym`` (the core, with the paper's setting in ``lbgnn_sym.paper``) imports
 neither ``verification`` nor ``sims``; ``verification`` never imports ``sims``;
-``sims`` takes from ``verification`` only the public gain checks; no module
+``sims`` takes from ``verification`` only the public Theorem-1 modules (the gain
+checks, the synthesis of gains, its ρ and the ideal-weight bounds); no module
 imports itself back through others; ``benchmarks`` uses only public names.
 Imports inside functions count as imports.
 """
@@ -99,9 +100,18 @@ def test_lower_layers_never_import_upper_ones(lower, upper):
     assert not bad, f"{lower} imports {upper}: {bad}"
 
 
-def test_sims_takes_only_the_gain_checks_from_verification():
+#: what sims may import from verification: the theorem's constants and gains, never a check's internals
+SIMS_MAY_USE = {
+    "verification.gains",
+    "verification.synthesis",
+    "verification.theorem_rho",
+    "verification.ideal_weights",
+}
+
+
+def test_sims_takes_only_the_theorem_modules_from_verification():
     used = {t for m, found in IMPORTS.items() if m.startswith("sims") for t, _ in found if t.startswith("verification")}
-    assert used <= {"verification.gains"}, used
+    assert used <= SIMS_MAY_USE, used
 
 
 def test_no_import_cycles_between_modules():

@@ -1,0 +1,223 @@
+"""Theorem 1's conclusion checked at every output sample of a run.
+
+ζ = [q̃; ê; r1; r2; θ̃1; θ̃2] (layout in ``docs/theorem.md``): q̃_i = q0 − q̂0,i,
+ê_i = q̂0,i − q_i, r1 = q̃̇ + α1 q̃, r2 = ê̇ + α2 ê come from the state; θ̃ = θ* − θ̂
+needs the ideal weights θ*, which are only known up to their search space
+(‖θ*_j‖ ≤ θ̄*, the projection's inner ball). So the bound of eq. ``norm-zeta``,
+
+    ‖ζ(t)‖² ≤ (λ2/λ1)(υ/λ4 + e^{−λ4 t/λ2}(‖ζ(t0)‖² − υ/λ4)),
+
+is decided for **every** θ* at once: with d_j = ‖θ*_j − θ̂_j(t0)‖ ∈ [0, D_j],
+D_j = θ̄* + ‖θ̂_j(t0)‖ (θ̄* the search space's per-node radius), and
+δ_j(t) = ‖θ̂_j(t) − θ̂_j(t0)‖, the triangle inequality gives
+|d_j − δ_j| ≤ ‖θ̃_j(t)‖ ≤ d_j + δ_j. With K(t) the known part of ‖ζ(t)‖ and
+c(t) = (λ2/λ1)e^{−λ4 t/λ2}, the bound holds for every θ* when
+
+    K(t)² + Σ_j max_{d ∈ [0, D_j]} ((d + δ_j)² − c d²) ≤ (λ2/λ1)(υ/λ4)(1 − e^{−λ4 t/λ2}) + c K(t0)²,
+
+and fails for every θ* when K(t)² + Σ_j min_d (max(0, d − δ_j)² − c d²) exceeds the same
+right side (both extrema over an interval of a piecewise quadratic: endpoints and
+stationary points). Integration error enters through ``slack``: the largest change of
+these quantities between the run and a tighter-tolerance rerun, required as margin.
+The other items: ζ(t) ∈ 𝒟 (eq. ``compact-domain``), the networks' inputs inside the
+radii the synthesis used for ε̄ (eqs. ``y1-i-1``, 𝒴2), the weights inside the projection
+ball; with a fitted θ* (a local minimiser of the sampled loss, not the paper's argmin),
+‖ζ(t)‖, the bound and V(t) of eq. ``lyap`` against eq. ``lyap-almost-there`` as well.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lbgnn_sym.graph import interaction_matrix
+from lbgnn_sym.verdict import Check, Verdict, combine
+from sims.solve.result import SimResult
+from verification.synthesis import Candidate
+
+__all__ = ["TheoremTrace", "known_parts", "theorem_trace", "check_run"]
+
+
+def known_parts(result: SimResult, alpha1: float, alpha2: float) -> dict:
+    """Per sample: K(t) = ‖(q̃, ê, r1, r2)‖, max_i ‖Q̂0,i‖ (Φ1's inputs), max_m ‖Q_m‖ (agents), r1 (K, N, n)."""
+    qt = result.q0[:, None, :] - result.qhat0
+    qt_dot = result.q0d[:, None, :] - result.qhat0d
+    eh = result.qhat0 - result.q
+    eh_dot = result.qhat0d - result.qd
+    r1, r2 = qt_dot + alpha1 * qt, eh_dot + alpha2 * eh
+    known = np.sqrt(sum(np.sum(a * a, axis=(1, 2)) for a in (qt, eh, r1, r2)))
+    phi1_in = np.linalg.norm(np.concatenate([result.qhat0, result.qhat0d], axis=2), axis=2).max(axis=1)
+    agents = np.linalg.norm(np.concatenate([result.q, result.qd], axis=2), axis=2).max(axis=1)
+    return {"known": known, "phi1_input": phi1_in, "agent_state": agents, "r1": r1, "r2": r2, "qtilde": qt, "ehat": eh}
+
+
+def _weights(result: SimResult) -> np.ndarray:
+    """θ̂ of both networks per sample and node, (K, 2N, p_max) zero-padded; needs weights at every sample."""
+    tw = result.t_weights
+    if tw is None or len(tw) != len(result.t) or not np.allclose(tw, result.t):
+        raise ValueError("save_weights: the theorem check needs the weights at every sample (save_weights='all')")
+    p = max(result.theta1.shape[2], result.theta2.shape[2])
+    pad = [np.pad(th, ((0, 0), (0, 0), (0, p - th.shape[2]))) for th in (result.theta1, result.theta2)]
+    return np.concatenate(pad, axis=1)
+
+
+def _given(value: float | None, name: str) -> float:
+    """A constant the candidate must carry (its construction always sets it)."""
+    if value is None:
+        raise ValueError(f"candidate: {name} is missing")
+    return float(value)
+
+
+def _extremes(delta: np.ndarray, D: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample Σ_j max and Σ_j min over d ∈ [0, D_j] of (d+δ)² − c d² and of max(0, d−δ)² − c d²."""
+    cc = c[:, None]
+    cands_hi = [np.zeros_like(delta), np.broadcast_to(D, delta.shape)]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cands_hi.append(np.where(cc > 1, np.clip(delta / (cc - 1), 0, D), 0.0))
+        cands_lo = [np.zeros_like(delta), np.minimum(delta, D), np.broadcast_to(D, delta.shape)]
+        cands_lo.append(np.where(cc < 1, np.clip(delta / (1 - cc), 0, D), 0.0))
+    hi = np.max([(d + delta) ** 2 - cc * d * d for d in cands_hi], axis=0)
+    lo = np.min([np.maximum(0.0, d - delta) ** 2 - cc * d * d for d in cands_lo], axis=0)
+    return hi.sum(axis=1), lo.sum(axis=1)
+
+
+@dataclass(frozen=True)
+class TheoremTrace:
+    """The per-sample quantities of the check (all arrays (K,), SI units of ζ)."""
+
+    t: np.ndarray
+    known: np.ndarray
+    zeta_upper: np.ndarray
+    rhs: np.ndarray
+    hold_margin: np.ndarray
+    fail_margin: np.ndarray
+    phi1_input: np.ndarray
+    agent_state: np.ndarray
+    theta_norm_max: np.ndarray
+    fitted: dict = field(default_factory=dict)
+
+
+def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
+    """The quantities of the module docstring along ``result`` for the gains and constants of ``candidate``."""
+    g, const = candidate.inputs, candidate.report.constants
+    lam1, lam2, ups, lam4 = const["lambda1"], const["lambda2"], const["upsilon"], _given(g.lambda4, "lambda4")
+    parts = known_parts(result, g.alpha1, g.alpha2)
+    th = _weights(result)
+    D = candidate.theta_star_bar + np.linalg.norm(th[0], axis=1)
+    delta = np.linalg.norm(th - th[0][None], axis=2)
+    decay = np.exp(-lam4 * (result.t - result.t[0]) / lam2)
+    c = lam2 / lam1 * decay
+    rhs_sq = lam2 / lam1 * ups / lam4 * (1 - decay) + c * parts["known"][0] ** 2
+    hi, lo = _extremes(delta, D, c)
+    known_sq = parts["known"] ** 2
+    upper_sq = known_sq + np.sum((D + delta) ** 2, axis=1)
+    theta_norm = np.linalg.norm(th, axis=2).max(axis=1)
+    return TheoremTrace(
+        t=result.t,
+        known=parts["known"],
+        zeta_upper=np.sqrt(upper_sq),
+        rhs=np.sqrt(np.maximum(rhs_sq, 0.0)),
+        hold_margin=rhs_sq - (known_sq + hi),
+        fail_margin=known_sq + lo - rhs_sq,
+        phi1_input=parts["phi1_input"],
+        agent_state=parts["agent_state"],
+        theta_norm_max=theta_norm,
+    )
+
+
+def _first(mask: np.ndarray) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if idx.size else None
+
+
+def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
+    """eq. norm-zeta at every sample, for every θ* in the search space, with ``slack`` (in ζ² units) as margin."""
+    name = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* in the search space"
+    ev = {
+        "samples": int(trace.t.size),
+        "smallest_hold_margin": float(trace.hold_margin.min()),
+        "largest_fail_margin": float(trace.fail_margin.max()),
+        "slack": slack,
+    }
+    bad = _first(trace.fail_margin > slack)
+    if bad is not None:
+        ce = {
+            "t": float(trace.t[bad]),
+            "known_norm": float(trace.known[bad]),
+            "bound": float(trace.rhs[bad]),
+            "replay": replay,
+        }
+        return Check(
+            name,
+            Verdict.VIOLATED,
+            ev,
+            reason=f"above the bound for every theta* at t = {trace.t[bad]:g} s",
+            counterexample=ce,
+        )
+    if np.all(trace.hold_margin > slack):
+        return Check(
+            name, Verdict.HOLDS, ev, reason="the worst theta* still leaves a margin larger than the integration slack"
+        )
+    k = int(np.argmin(trace.hold_margin))
+    return Check(
+        name,
+        Verdict.INCONCLUSIVE,
+        ev,
+        reason=f"at t = {trace.t[k]:g} s the bound holds for some theta* but not all (or within the slack)",
+    )
+
+
+def _max_check(name: str, values: np.ndarray, limit: float, t: np.ndarray, replay: str) -> Check:
+    worst = int(np.argmax(values))
+    ev = {"largest": float(values[worst]), "limit": float(limit), "at_t": float(t[worst])}
+    if values[worst] <= limit:
+        return Check(name, Verdict.HOLDS, ev, reason=f"largest {values[worst]:.6g} <= {limit:.6g}")
+    ce = {"t": float(t[worst]), "value": float(values[worst]), "replay": replay}
+    return Check(
+        name, Verdict.VIOLATED, ev, reason=f"{values[worst]:.6g} > {limit:.6g} at t = {t[worst]:g} s", counterexample=ce
+    )
+
+
+def check_run(trace: TheoremTrace, candidate: Candidate, *, slack: float, replay: str) -> tuple[Check, ...]:
+    """Every item of the module docstring as a :class:`~lbgnn_sym.verdict.Check`."""
+    ball = candidate.theta_bar * (1 + 1e-9)
+    t = trace.t
+    return (
+        _bound_check(trace, slack, replay),
+        _max_check(
+            "compact-domain: ||zeta(t)|| <= c_zeta (every theta*)", trace.zeta_upper, candidate.c_zeta, t, replay
+        ),
+        _max_check(
+            "y1-i-1: Phi1 inputs inside eps_bar1's radius", trace.phi1_input, candidate.input_radius1, t, replay
+        ),
+        _max_check("Y2: agent states inside eps_bar2's radius", trace.agent_state, candidate.input_radius2, t, replay),
+        _max_check("proj: ||theta_hat_j(t)|| <= theta_bar", trace.theta_norm_max, ball, t, replay),
+    )
+
+
+def lyapunov_values(result: SimResult, candidate: Candidate, theta1_star: np.ndarray, theta2_star: np.ndarray) -> dict:
+    """With fitted θ* (p × N each): ‖ζ(t)‖, the bound, V(t) (eq. ``lyap``) and its bound (eq. ``lyap-almost-there``)."""
+    g, const = candidate.inputs, candidate.report.constants
+    lam1, lam2, ups, lam4 = const["lambda1"], const["lambda2"], const["upsilon"], _given(g.lambda4, "lambda4")
+    parts = known_parts(result, g.alpha1, g.alpha2)
+    tt1 = theta1_star.T[None] - result.theta1
+    tt2 = theta2_star.T[None] - result.theta2
+    n = result.q.shape[2]
+    H = interaction_matrix(result.adjacency, result.b, n)
+    r1 = parts["r1"].reshape(len(result.t), -1)
+    quad = np.einsum("ki,ij,kj->k", r1, H, r1)
+    sq = lambda a: np.sum(a * a, axis=tuple(range(1, a.ndim)))  # noqa: E731
+    V = 0.5 * (
+        sq(parts["qtilde"]) + sq(parts["ehat"]) + quad + sq(parts["r2"]) + sq(tt1) / g.gamma1 + sq(tt2) / g.gamma2
+    )
+    zeta = np.sqrt(parts["known"] ** 2 + sq(tt1) + sq(tt2))
+    decay = np.exp(-lam4 * (result.t - result.t[0]) / lam2)
+    bound = np.sqrt(lam2 / lam1 * (ups / lam4 + decay * (zeta[0] ** 2 - ups / lam4)))
+    V_bound = V[0] * decay + lam2 * ups / lam4 * (1 - decay)
+    return {"zeta": zeta, "bound": bound, "V": V, "V_bound": V_bound, "radius_U": math.sqrt(lam2 * ups / (lam1 * lam4))}
+
+
+def verdict(checks) -> Verdict:
+    return combine(checks)

@@ -1,0 +1,98 @@
+"""``theorem.md``, ``theorem.json`` and the figure of ‖ζ(t)‖ against the bound of eq. ``norm-zeta``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from lbgnn_sym.files import write_json, write_text
+from lbgnn_sym.verdict import Check, combine, jsonable, markdown_cell
+from sims.analysis import plots
+from verification.synthesis import Candidate, SynthesisResult
+
+from .check import TheoremTrace
+
+__all__ = ["gains_table", "conservatism", "write_report", "figure"]
+
+
+def gains_table(c: Candidate) -> list[tuple[str, float]]:
+    """The gains and constants of a candidate, in the paper's notation."""
+    g, k = c.inputs, c.report.constants
+    rows = [(name, getattr(g, name)) for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4", "gamma1", "gamma2")]
+    rows += [(name, getattr(g, name)) for name in ("eps1", "eps2", "eps3", "eps4", "lambda4", "eps_bar1", "eps_bar2")]
+    rows += [("lambda1", k["lambda1"]), ("lambda2", k["lambda2"]), ("lambda3", c.report.lambda3)]
+    rows += [("upsilon", k["upsilon"]), ("c_zeta", c.c_zeta), ("radius_S", c.radius_S), ("radius_U", c.radius_U)]
+    rows += [("||zeta(t0)|| (upper)", c.zeta0_upper)]
+    return rows
+
+
+def conservatism(trace: TheoremTrace, radius_U: float) -> dict:
+    """Bound / ‖ζ‖ over time (with the known part of ζ, a lower bound of ‖ζ‖) and the times to reach 𝒰."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = trace.rhs / trace.known
+    inside = np.flatnonzero(trace.zeta_upper <= radius_U)
+    near = np.flatnonzero(trace.rhs <= 1.1 * radius_U)
+    return {
+        "bound_over_known_median": float(np.nanmedian(ratio)),
+        "bound_over_known_max": float(np.nanmax(ratio)),
+        "observed_entry_time_upper_zeta": float(trace.t[inside[0]]) if inside.size else None,
+        "predicted_time_bound_within_10pct_of_radius_U": float(trace.t[near[0]]) if near.size else None,
+    }
+
+
+def _rows(checks: tuple[Check, ...]) -> list[str]:
+    out = ["| check | verdict | reason |", "|---|---|---|"]
+    for c in checks:
+        out.append(f"| {markdown_cell(c.name)} | {c.verdict} | {markdown_cell(c.reason)} |")
+    return out
+
+
+def _markdown(data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, ...]) -> str:
+    lines = [f"# Theorem 1 on the {data['scenario']} scenario", "", f"**Overall verdict: {data['verdict']}**", ""]
+    lines += ["## Can the hypotheses hold?", ""] + _rows(synthesis.checks) + [""]
+    best = synthesis.best
+    if best is not None:
+        lines += ["### The gains found (every sufficient condition and eq. initial-conditions hold)", ""]
+        lines += ["| quantity | value |", "|---|---|"] + [
+            f"| {markdown_cell(k)} | {v:.6g} |" for k, v in gains_table(best)
+        ]
+        lines += ["", "### The checks of verify-gains at these gains", ""] + _rows(best.report.checks) + [""]
+    if run_checks:
+        lines += ["## The run: Theorem 1's conclusion at every output sample", ""] + _rows(run_checks) + [""]
+        lines += ["### Conservatism", ""] + [f"- {k}: {v}" for k, v in data["conservatism"].items()] + [""]
+        if data.get("fitted"):
+            lines += ["### With the fitted θ* (a local minimiser of the sampled loss, not the paper's argmin)", ""]
+            lines += [f"- {k}: {v}" for k, v in data["fitted"].items()] + [""]
+    lines += ["## Replay", "", f"    {data['replay']}", ""]
+    return "\n".join(lines)
+
+
+def write_report(directory: Path, data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, ...]) -> dict:
+    """Write ``theorem.json`` and ``theorem.md``; returns their paths."""
+    data = dict(data, verdict=str(combine(synthesis.checks + run_checks)))
+    json_path = write_json(directory / "theorem.json", jsonable(data))
+    md_path = write_text(directory / "theorem.md", _markdown(data, synthesis, run_checks))
+    return {"theorem_json": str(json_path), "theorem_md": str(md_path)}
+
+
+def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: dict | None) -> dict:
+    """‖ζ(t)‖ (its known part and its upper value over θ*) against the bound, log scale; PNG + PDF."""
+    if not plots.available():
+        return {"skipped": plots.MISSING_MESSAGE}
+    plt = plots._pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogy(trace.t, trace.rhs, "k-", label=r"bound of eq. norm-zeta, $\|\zeta(t_0)\|$ from the known part")
+    ax.semilogy(trace.t, trace.zeta_upper, "C3--", label=r"$\|\zeta(t)\|$, largest over $\theta^*$ in the search space")
+    ax.semilogy(trace.t, trace.known, "C0-", label=r"$\|(\tilde q, \hat e, r_1, r_2)\|$ (known part)")
+    if fitted:
+        ax.semilogy(trace.t, fitted["zeta"], "C2-", lw=1, label=r"$\|\zeta(t)\|$ with the fitted $\theta^*$")
+        ax.semilogy(trace.t, fitted["bound"], "C2:", lw=1, label="bound with the fitted θ*")
+    ax.axhline(radius_U, color="0.5", lw=0.8, ls="-.", label=r"radius of $\mathcal{U}$")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(r"$\|\zeta\|$ (m, m/s and weights, mixed)")
+    ax.legend(fontsize=7, loc="best")
+    finite = np.concatenate([trace.known[trace.known > 0], trace.rhs, trace.zeta_upper])
+    ax.set_ylim(max(float(finite.min()) / 3, 1e-12), float(finite.max()) * 3 if math.isfinite(finite.max()) else None)
+    return plots.save_figure(fig, directory / "theorem_zeta")

@@ -1,0 +1,108 @@
+"""sims.theorem and ``lbgnn certify-theorem``: a real run that holds, a planted crossing, the extrema, the command."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from helpers import lbgnn_argv
+
+from lbgnn_sym.verdict import Verdict
+from sims.solve.integrate import simulate
+from sims.theorem import check
+from sims.theorem.setup import config_with_gains, scenario_config, theorem_problem
+from verification.synthesis import synthesize
+
+
+@pytest.fixture(scope="module")
+def bounded_run():
+    config = scenario_config("bounded", t_final=1.0)
+    best = synthesize(theorem_problem(config)).best
+    assert best is not None
+    run = config_with_gains(config, best).with_(method="cvodes-bdf-gmres", max_num_steps=100000)
+    return simulate(run, progress=False), best
+
+
+def test_the_bounded_run_meets_the_bound_for_every_theta_star(bounded_run):
+    result, best = bounded_run
+    trace = check.theorem_trace(result, best)
+    checks = check.check_run(trace, best, slack=1e-9, replay="lbgnn certify-theorem")
+    assert [c.verdict for c in checks] == [Verdict.HOLDS] * len(checks)
+    assert trace.hold_margin.min() > 0 and trace.fail_margin.max() < 0
+
+
+def test_a_planted_crossing_is_a_violation_with_its_time_and_replay(bounded_run):
+    result, best = bounded_run
+    q = result.q.copy()
+    late = result.t >= 0.5
+    q[late] += 5.0  # every agent jumps 5 m away from the target: ê and r2 far above the bound
+    planted = dataclasses.replace(result, q=q)
+    trace = check.theorem_trace(planted, best)
+    bound = check.check_run(trace, best, slack=1e-9, replay="lbgnn certify-theorem --scenario bounded")[0]
+    assert bound.verdict is Verdict.VIOLATED
+    assert bound.counterexample["t"] == pytest.approx(result.t[late][0])
+    assert bound.counterexample["replay"].startswith("lbgnn certify-theorem")
+
+
+def test_extremes_match_a_dense_grid():
+    rng = np.random.default_rng(0)
+    delta, D = rng.uniform(0, 2, (6, 4)), rng.uniform(0.1, 3, 4)
+    c = np.array([0.2, 0.9, 1.0, 1.1, 3.0, 10.0])
+    hi, lo = check._extremes(delta, D, c)
+    grid = np.linspace(0, 1, 20001)[None, None, :] * D[None, :, None]
+    g_hi = ((grid + delta[..., None]) ** 2 - c[:, None, None] * grid**2).max(axis=2).sum(axis=1)
+    g_lo = (np.maximum(0, grid - delta[..., None]) ** 2 - c[:, None, None] * grid**2).min(axis=2).sum(axis=1)
+    assert np.allclose(hi, g_hi, rtol=1e-6, atol=1e-7) and np.all(hi >= g_hi - 1e-12)
+    assert np.allclose(lo, g_lo, rtol=1e-6, atol=1e-7) and np.all(lo <= g_lo + 1e-12)
+
+
+def _cli(command: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "LBGNN_PROGRESS": "0"}
+    return subprocess.run(lbgnn_argv(command), capture_output=True, text=True, env=env, timeout=600)
+
+
+def test_the_command_and_its_printed_replay(tmp_path):
+    out = tmp_path / "th"
+    proc = _cli(f"lbgnn certify-theorem --scenario bounded --t-final 0.5 --out {out} --no-plots --json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["verdict"] == "holds" and (out / "theorem.md").exists()
+    replay = _cli(data["replay"])  # the command the report prints, run as printed
+    assert replay.returncode == 0, replay.stderr
+    assert "overall verdict: holds" in replay.stdout
+
+
+def test_paper_size_is_refused_for_any_gains_and_exits_1(tmp_path):
+    proc = _cli(f"lbgnn certify-theorem --scenario paper-size --out {tmp_path / 'p'} --json")
+    assert proc.returncode == 1, proc.stderr
+    data = json.loads(proc.stdout)
+    check0 = data["synthesis"]["checks"][0]
+    assert check0["verdict"] == "violated" and "with any lambda3 > 0" in check0["name"]
+    assert "run" not in data
+
+
+def test_bad_horizon_exits_2_naming_it(tmp_path):
+    proc = _cli(f"lbgnn certify-theorem --t-final -1 --out {tmp_path / 'b'}")
+    assert proc.returncode == 2
+    assert "t_final" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_interaction_target_matches_the_closed_loop_interaction():
+    """H read from the masked R equals lbgnn_sym.paper.dynamics.interaction on the same agent states."""
+    from lbgnn_sym.graph import named_graph
+    from lbgnn_sym.paper.dynamics import interaction
+    from sims.theorem.setup import interaction_target
+
+    A = named_graph("star", 4)
+    rng = np.random.default_rng(1)
+    q, qd = rng.standard_normal((4, 3)), rng.standard_normal((4, 3))
+    R = np.zeros((24, 4))
+    for i in range(4):
+        for m in range(4):
+            if m == i or A[i, m]:
+                R[6 * m : 6 * m + 6, i] = np.concatenate([q[m], qd[m]])
+    assert np.allclose(interaction_target(A)(R), interaction(q, qd, A).T, rtol=1e-14, atol=1e-14)
