@@ -203,6 +203,14 @@ def section_assumptions(quick: bool, L: float | None) -> Section:
     return _as_section("assumptions", "The paper's simulation setting against its assumptions", check_assumptions(L=L))
 
 
+def section_approximation(quick: bool) -> Section:
+    from verification.approximation import LeafFloorConfig, check_leaf_floor
+
+    checks = [check_leaf_floor(LeafFloorConfig(arch=arch)) for arch in ("gat", "gnn")]
+    title = "Remark univ-approx for the paper's Φ1 (k = 2, path)"
+    return _as_section("approximation", title, _Checks(checks, title))
+
+
 def section_claims(quick: bool) -> Section:
     from lbgnn_sym.paper.table3 import improvement_analysis
 
@@ -266,6 +274,7 @@ SECTIONS: tuple[tuple[str, Callable], ...] = (
     ("jacobian-lemmas", lambda q, L: section_jacobians(q)),
     ("lagrange-remainder", lambda q, L: section_remainder(q)),
     ("assumptions", section_assumptions),
+    ("approximation", lambda q, L: section_approximation(q)),
     ("claims", lambda q, L: section_claims(q)),
 )
 

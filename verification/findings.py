@@ -153,6 +153,12 @@ STATEMENTS: tuple[Statement, ...] = (
         ("lambda_min >= bound", "lambda_min(L_G+B)", "lambda_max(L_G+B)", "search lambda_"),
     ),
     Statement("target", "assumptions", "Assumption target-bound: q0, q̇0 bounded", ("target-bound",)),
+    Statement(
+        "univ-approx",
+        "approximation",
+        "Remark univ-approx: Φ1 (the paper's k = 2 GNN, GAT) reaches any prescribed ε̄1",
+        ("univ-approx",),
+    ),
     Statement("lipschitz", "assumptions", "Assumption lipschitz: f Lipschitz with a given L", ("lipschitz",)),
     Statement(
         "h",
@@ -169,6 +175,7 @@ TOPICS: tuple[Topic, ...] = (
     Topic("Table II (the GAT Jacobian) as printed", ("table2",)),
     Topic("The remainder lemmas and eq. taylor-approx", ("gat-degree", "gnn-degree", "taylor")),
     Topic("Lemma lambda-bounds and its proof", ("lb-equality", "lb-proof", "lb-bounds")),
+    Topic("The approximation remark for the paper's networks", ("univ-approx",)),
     Topic("The simulation study against the theorem's assumptions", ("target", "h")),
 )
 
@@ -419,6 +426,16 @@ def _brief_h(f: Finding) -> str:
     return "the printed h is infinite when two neighbours are level, so it is not continuous (eq. agent-dynamics)"
 
 
+def _brief_univ_approx(f: Finding) -> str:
+    _, c = _first(f)
+    ev = c.evidence
+    return (
+        f"at the path's end node, φ_0 cannot tell κ_0 from κ_1 (symmetric, k = 2), so for every width and θ "
+        f"sup‖F − Φ1‖ ≥ {fmt(ev['floor_m_s2'])} m/s² on 𝒴1 (the paper's f on the ball of radius "
+        f"{fmt(ev['radius'])}), for both GAT and GNN"
+    )
+
+
 def _brief_reason(f: Finding) -> str:
     return _shorten(next(c for _, c in f.checks if c.verdict is Verdict.INCONCLUSIVE).reason, 300)
 
@@ -440,6 +457,7 @@ _BRIEFS = {
     "theorem": _brief_reason,
     "start": _brief_reason,
     "lipschitz": _brief_reason,
+    "univ-approx": _brief_univ_approx,
 }
 
 
