@@ -71,8 +71,8 @@ class ZetaStart:
 
     ``qtilde``, ``qtilde_dot``, ``ehat``, ``ehat_dot``: q̃(t0), its derivative, ê(t0) and its
     derivative, each ``n x N`` (metres, m/s). ``theta_tilde_upper``: an upper bound of
-    ‖[θ̃1(t0); θ̃2(t0)]‖ (θ* is unknown; with θ* in the search space, Σ_j (θ̄ + ‖θ̂_j(t0)‖)²
-    under the square root bounds it). r1 = q̃̇ + α1 q̃ and r2 = ê̇ + α2 ê depend on α.
+    ‖[θ̃1(t0); θ̃2(t0)]‖ (θ* is unknown; with ‖θ*_j‖ ≤ θ̄*, the square root of Σ_j (θ̄* + ‖θ̂_j(t0)‖)²
+    over the nodes of both networks bounds it). r1 = q̃̇ + α1 q̃ and r2 = ê̇ + α2 ê depend on α.
     """
 
     qtilde: np.ndarray
@@ -463,7 +463,7 @@ def _pin(problem: SynthesisProblem) -> np.ndarray:
 
 def _relaxation_text(f: float | None) -> str:
     if f is None:
-        return "; no smaller rho helps either (not even rho/1e30 leaves room)"
+        return "; no rho/s with s <= 1e30 leaves room either"
     return f"; a valid rho would have to be {f:.3g} times smaller than the certified one to leave room"
 
 
@@ -502,7 +502,7 @@ def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Ch
 
 
 def rho_relaxation(problem: SynthesisProblem, max_divisor: float = 1e30) -> float | None:
-    """The smallest f (to a factor 1.1) for which ρ/f no longer excludes every cell (None: not even ``max_divisor``).
+    """The smallest f (to a factor 1.1) for which ρ/f no longer excludes every cell (None: no f ≤ ``max_divisor``).
 
     How far the certified ρ is from letting the theorem cover ζ(t0): a tighter valid ρ must be
     at least this many times smaller before the necessary condition leaves any room.

@@ -17,6 +17,7 @@ and every conclusion check holds, 1 otherwise (or when the run stopped).
 from __future__ import annotations
 
 import argparse
+import shlex
 import time
 from pathlib import Path
 
@@ -25,7 +26,7 @@ import numpy as np
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.progress import Progress
-from lbgnn_sym.verdict import combine
+from lbgnn_sym.verdict import Verdict, combine
 
 __all__ = ["COMMANDS", "CERTIFY_THEOREM", "replay_command"]
 
@@ -34,10 +35,10 @@ RERUN_TIGHTENING = 1e-3
 
 
 def replay_command(args: argparse.Namespace) -> str:
-    """The command that recomputes this report."""
-    parts = ["lbgnn certify-theorem", f"--scenario {args.scenario}", f"--out {args.out}"]
+    """The command that recomputes this report (the horizon in full precision, the folder shell-quoted)."""
+    parts = ["lbgnn certify-theorem", f"--scenario {args.scenario}", f"--out {shlex.quote(str(args.out))}"]
     if args.t_final is not None:
-        parts.append(f"--t-final {args.t_final:g}")
+        parts.append(f"--t-final {args.t_final!r}")
     return " ".join(parts)
 
 
@@ -71,7 +72,9 @@ def _runs(config, candidate, stop):
     from sims.solve.integrate import simulate
     from sims.theorem.setup import config_with_gains
 
-    run_cfg = config_with_gains(config, candidate).with_(method="cvodes-bdf-gmres", max_num_steps=100000)
+    run_cfg = config_with_gains(config, candidate).with_(
+        method="cvodes-bdf-gmres", max_num_steps=100000, save_weights="all"
+    )
     result = simulate(run_cfg, progress=None, stop=stop, label="certify-theorem run")
     if not result.completed:
         return result, None
@@ -91,7 +94,7 @@ def _fit(config, candidate) -> dict:
     target = config.target_model()
     star = theta_star_radius(config)
     closed = int(loop.adjacency.sum(axis=1).max()) + 1
-    r2 = candidate.input_radius2 * math.sqrt(closed)
+    r2 = candidate.input_radius2 * math.sqrt(closed)  # ‖R_i‖ ≤ √|N̄_i| max_m ‖Q_m‖: a ball around 𝒴2's set
     with _step("fit of the ideal weights theta1*, theta2*") as bar:
         fit1 = fit_ideal_weights(loop.net1, per_node(target.drift), radius=candidate.input_radius1, theta_bar=star)
         mask = closed_neighbourhood_mask(loop.adjacency, 6)
@@ -103,13 +106,16 @@ def _fit(config, candidate) -> dict:
 
 
 def _fitted_summary(values: dict, fits: dict) -> dict:
-    """What the fitted θ* shows (not a verdict: θ* is a local minimiser of the sampled loss)."""
+    """What the fitted θ* shows (not a verdict: θ* is a local minimiser of the sampled loss).
+
+    The ratios are maxima over t > t0 (at t0 they are √(λ1/λ2) and 1 by construction).
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
-        zeta_ratio = float(np.nanmax(values["zeta"] / values["bound"]))
-        v_ratio = float(np.nanmax(values["V"] / values["V_bound"]))
+        zeta_ratio = float(np.nanmax(values["zeta"][1:] / values["bound"][1:]))
+        v_ratio = float(np.nanmax(values["V"][1:] / values["V_bound"][1:]))
     return {
-        "max_zeta_over_bound": zeta_ratio,
-        "max_V_over_its_bound": v_ratio,
+        "max_zeta_over_bound_after_t0": zeta_ratio,
+        "max_V_over_its_bound_after_t0": v_ratio,
         "zeta_t0": float(values["zeta"][0]),
         "zeta_final": float(values["zeta"][-1]),
         "eps1_sampled_lower": fits["fit1"].eps_heldout,
@@ -125,8 +131,32 @@ def _slack(trace, ref) -> float:
     return float(2.0 * max(float(d.max()) for d in diffs))
 
 
-def _run(args) -> Report:
+def _certify_run(args, config, best, out: Path, replay: str, data: dict) -> tuple[tuple, bool]:
+    """Run, rerun, check, fit and draw for the admissible gains ``best``; returns (checks, completed)."""
     from sims.theorem import check, report
+
+    result, ref = _runs(config, best, getattr(args, "stop", None))
+    data["run"] = {"status": result.status, "message": result.message, "stats": result.stats}
+    data["run"]["rerun_status"] = None if ref is None else ref.status
+    done = check.runs_completed(result, ref)
+    if done.verdict is not Verdict.HOLDS:
+        return (done,), False
+    assert ref is not None
+    trace, ref_trace = check.theorem_trace(result, best), check.theorem_trace(ref, best)
+    slack = _slack(trace, ref_trace)
+    checks = (done, *check.check_run(trace, best, slack=slack, replay=replay, rerun=ref_trace))
+    data["run"]["slack"] = slack
+    data["run"]["config"] = result.config.to_dict()
+    data["conservatism"] = report.conservatism(trace, best.radius_U)
+    fits = _fit(config, best)
+    values = check.lyapunov_values(result, best, fits["fit1"].theta, fits["fit2"].theta)
+    data["fitted"] = _fitted_summary(values, fits)
+    data["files"] = {} if args.no_plots else report.figure(out, trace, best.radius_U, values)
+    return checks, True
+
+
+def _run(args) -> Report:
+    from sims.theorem import report
 
     wall0 = time.perf_counter()
     out = check_output_dir(args.out)
@@ -139,20 +169,8 @@ def _run(args) -> Report:
     best = synthesis.best
     if best is not None:
         data["synthesis"]["gains"] = dict(report.gains_table(best))
-        result, ref = _runs(config, best, getattr(args, "stop", None))
-        completed = ref is not None and ref.completed
-        data["run"] = {"status": result.status, "message": result.message, "stats": result.stats}
-        if completed:
-            trace = check.theorem_trace(result, best)
-            slack = _slack(trace, check.theorem_trace(ref, best))
-            run_checks = check.check_run(trace, best, slack=slack, replay=replay)
-            data["run"]["slack"] = slack
-            data["checks"] = [c.__dict__ for c in run_checks]
-            data["conservatism"] = report.conservatism(trace, best.radius_U)
-            fits = _fit(config, best)
-            values = check.lyapunov_values(result, best, fits["fit1"].theta, fits["fit2"].theta)
-            data["fitted"] = _fitted_summary(values, fits)
-            data["files"] = {} if args.no_plots else report.figure(Path(out), trace, best.radius_U, values)
+        run_checks, completed = _certify_run(args, config, best, Path(out), replay, data)
+        data["checks"] = [c.__dict__ for c in run_checks]
     verdict = combine(synthesis.checks + run_checks)
     data["verdict"] = str(verdict)
     data["command_wall_time_s"] = time.perf_counter() - wall0

@@ -10,15 +10,17 @@ needs the ideal weights θ*, which are only known up to their search space
 is decided for **every** θ* at once: with d_j = ‖θ*_j − θ̂_j(t0)‖ ∈ [0, D_j],
 D_j = θ̄* + ‖θ̂_j(t0)‖ (θ̄* the search space's per-node radius), and
 δ_j(t) = ‖θ̂_j(t) − θ̂_j(t0)‖, the triangle inequality gives
-|d_j − δ_j| ≤ ‖θ̃_j(t)‖ ≤ d_j + δ_j. With K(t) the known part of ‖ζ(t)‖ and
+max(|d_j − δ_j|, ‖θ̂_j(t)‖ − θ̄*) ≤ ‖θ̃_j(t)‖ ≤ min(d_j + δ_j, θ̄* + ‖θ̂_j(t)‖). With K(t) the known part of ‖ζ(t)‖ and
 c(t) = (λ2/λ1)e^{−λ4 t/λ2}, the bound holds for every θ* when
 
-    K(t)² + Σ_j max_{d ∈ [0, D_j]} ((d + δ_j)² − c d²) ≤ (λ2/λ1)(υ/λ4)(1 − e^{−λ4 t/λ2}) + c K(t0)²,
+    K(t)² + Σ_j max_{d ∈ [0, D_j]} (u_j(d)² − c d²) ≤ (λ2/λ1)(υ/λ4)(1 − e^{−λ4 t/λ2}) + c K(t0)²,
 
-and fails for every θ* when K(t)² + Σ_j min_d (max(0, d − δ_j)² − c d²) exceeds the same
-right side (both extrema over an interval of a piecewise quadratic: endpoints and
-stationary points). Integration error enters through ``slack``: the largest change of
-these quantities between the run and a tighter-tolerance rerun, required as margin.
+u_j, l_j the upper and lower bounds above, and fails for every θ* when
+K(t)² + Σ_j min_d (l_j(d)² − c d²) exceeds the same right side (extrema of piecewise
+quadratics on an interval: ends, breakpoints, stationary points). This is decided at the
+output samples only. Integration error enters through ``slack``: twice the largest change
+of these margins between the run and a rerun at tighter tolerances — an estimate of the
+error, not a bound — required as margin; the other items get the same kind of allowance.
 The other items: ζ(t) ∈ 𝒟 (eq. ``compact-domain``), the networks' inputs inside the
 radii the synthesis used for ε̄ (eqs. ``y1-i-1``, 𝒴2), the weights inside the projection
 ball; with a fitted θ* (a local minimiser of the sampled loss, not the paper's argmin),
@@ -33,11 +35,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lbgnn_sym.graph import interaction_matrix
-from lbgnn_sym.verdict import Check, Verdict, combine
+from lbgnn_sym.verdict import Check, Verdict
 from sims.solve.result import SimResult
 from verification.synthesis import Candidate
 
-__all__ = ["TheoremTrace", "known_parts", "theorem_trace", "check_run"]
+__all__ = ["TheoremTrace", "known_parts", "theorem_trace", "check_run", "runs_completed", "lyapunov_values"]
 
 
 def known_parts(result: SimResult, alpha1: float, alpha2: float) -> dict:
@@ -70,16 +72,23 @@ def _given(value: float | None, name: str) -> float:
     return float(value)
 
 
-def _extremes(delta: np.ndarray, D: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample Σ_j max and Σ_j min over d ∈ [0, D_j] of (d+δ)² − c d² and of max(0, d−δ)² − c d²."""
+def _extremes(delta, D, c, top, floor) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample Σ_j max and Σ_j min over d ∈ [0, D_j] of the two sides' θ̃_j-terms.
+
+    Upper: min(d + δ, top)² − c d²; lower: max(|d − δ|, floor)² − c d², with ``top`` =
+    θ̄* + ‖θ̂_j(t)‖ ≥ ‖θ̃_j(t)‖ ≥ ``floor`` = max(0, ‖θ̂_j(t)‖ − θ̄*). Both are piecewise
+    quadratics in d; their extrema lie at the interval's ends, the breakpoints and the
+    stationary points δ/(c − 1) (upper, c > 1) and δ/(1 − c) (lower, c < 1), all evaluated.
+    """
     cc = c[:, None]
-    cands_hi = [np.zeros_like(delta), np.broadcast_to(D, delta.shape)]
+    Dm = np.broadcast_to(D, delta.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
-        cands_hi.append(np.where(cc > 1, np.clip(delta / (cc - 1), 0, D), 0.0))
-        cands_lo = [np.zeros_like(delta), np.minimum(delta, D), np.broadcast_to(D, delta.shape)]
-        cands_lo.append(np.where(cc < 1, np.clip(delta / (1 - cc), 0, D), 0.0))
-    hi = np.max([(d + delta) ** 2 - cc * d * d for d in cands_hi], axis=0)
-    lo = np.min([np.maximum(0.0, d - delta) ** 2 - cc * d * d for d in cands_lo], axis=0)
+        up_c = [np.zeros_like(delta), Dm, np.clip(top - delta, 0, Dm)]
+        up_c.append(np.where(cc > 1, np.clip(delta / (cc - 1), 0, Dm), 0.0))
+        lo_c = [np.zeros_like(delta), Dm] + [np.clip(delta + k * floor, 0, Dm) for k in (-1, 0, 1)]
+        lo_c.append(np.where(cc < 1, np.clip(delta / (1 - cc), 0, Dm), 0.0))
+    hi = np.max([np.minimum(d + delta, top) ** 2 - cc * d * d for d in up_c], axis=0)
+    lo = np.min([np.maximum(np.abs(d - delta), floor) ** 2 - cc * d * d for d in lo_c], axis=0)
     return hi.sum(axis=1), lo.sum(axis=1)
 
 
@@ -105,15 +114,18 @@ def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
     lam1, lam2, ups, lam4 = const["lambda1"], const["lambda2"], const["upsilon"], _given(g.lambda4, "lambda4")
     parts = known_parts(result, g.alpha1, g.alpha2)
     th = _weights(result)
-    D = candidate.theta_star_bar + np.linalg.norm(th[0], axis=1)
+    norms = np.linalg.norm(th, axis=2)  # (K, 2N)
+    D = candidate.theta_star_bar + norms[0]
+    top = candidate.theta_star_bar + norms
+    floor = np.maximum(0.0, norms - candidate.theta_star_bar)
     delta = np.linalg.norm(th - th[0][None], axis=2)
     decay = np.exp(-lam4 * (result.t - result.t[0]) / lam2)
     c = lam2 / lam1 * decay
     rhs_sq = lam2 / lam1 * ups / lam4 * (1 - decay) + c * parts["known"][0] ** 2
-    hi, lo = _extremes(delta, D, c)
+    hi, lo = _extremes(delta, D, c, top, floor)
     known_sq = parts["known"] ** 2
-    upper_sq = known_sq + np.sum((D + delta) ** 2, axis=1)
-    theta_norm = np.linalg.norm(th, axis=2).max(axis=1)
+    upper_sq = known_sq + np.sum(np.minimum(D + delta, top) ** 2, axis=1)
+    theta_norm = norms.max(axis=1)
     return TheoremTrace(
         t=result.t,
         known=parts["known"],
@@ -134,7 +146,7 @@ def _first(mask: np.ndarray) -> int | None:
 
 def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
     """eq. norm-zeta at every sample, for every θ* in the search space, with ``slack`` (in ζ² units) as margin."""
-    name = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* in the search space"
+    name = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* (up to the slack)"
     ev = {
         "samples": int(trace.t.size),
         "smallest_hold_margin": float(trace.hold_margin.min()),
@@ -147,19 +159,25 @@ def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
             "t": float(trace.t[bad]),
             "known_norm": float(trace.known[bad]),
             "bound": float(trace.rhs[bad]),
+            "fail_margin": float(trace.fail_margin[bad]),
             "replay": replay,
         }
         return Check(
             name,
             Verdict.VIOLATED,
             ev,
-            reason=f"above the bound for every theta* at t = {trace.t[bad]:g} s",
+            reason=(
+                f"above the bound for every theta* at t = {trace.t[bad]:g} s: ||zeta||^2 - bound^2 >= "
+                f"{trace.fail_margin[bad]:.4g} > slack {slack:.2g}"
+            ),
             counterexample=ce,
         )
     if np.all(trace.hold_margin > slack):
-        return Check(
-            name, Verdict.HOLDS, ev, reason="the worst theta* still leaves a margin larger than the integration slack"
+        reason = (
+            f"at all {trace.t.size} samples even the worst theta* leaves bound^2 - ||zeta||^2 >= "
+            f"{trace.hold_margin.min():.4g}, above the estimated integration error {slack:.2g}"
         )
+        return Check(name, Verdict.HOLDS, ev, reason=reason)
     k = int(np.argmin(trace.hold_margin))
     return Check(
         name,
@@ -169,31 +187,57 @@ def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
     )
 
 
-def _max_check(name: str, values: np.ndarray, limit: float, t: np.ndarray, replay: str) -> Check:
+def _max_check(name: str, values: np.ndarray, allowance: float, limit: float, t: np.ndarray, replay: str) -> Check:
+    """max_t values + allowance ≤ limit (``allowance``: the estimated integration error of ``values``)."""
     worst = int(np.argmax(values))
-    ev = {"largest": float(values[worst]), "limit": float(limit), "at_t": float(t[worst])}
-    if values[worst] <= limit:
-        return Check(name, Verdict.HOLDS, ev, reason=f"largest {values[worst]:.6g} <= {limit:.6g}")
+    top = float(values[worst]) + allowance
+    ev = {"largest": float(values[worst]), "allowance": allowance, "limit": float(limit), "at_t": float(t[worst])}
+    if top <= limit:
+        return Check(name, Verdict.HOLDS, ev, reason=f"largest {values[worst]:.6g} (+ {allowance:.2g}) <= {limit:.6g}")
+    if values[worst] - allowance <= limit:
+        return Check(
+            name, Verdict.INCONCLUSIVE, ev, reason=f"{values[worst]:.6g} is within {allowance:.2g} of {limit:.6g}"
+        )
     ce = {"t": float(t[worst]), "value": float(values[worst]), "replay": replay}
-    return Check(
-        name, Verdict.VIOLATED, ev, reason=f"{values[worst]:.6g} > {limit:.6g} at t = {t[worst]:g} s", counterexample=ce
-    )
+    reason = f"{values[worst]:.6g} > {limit:.6g} at t = {t[worst]:g} s"
+    return Check(name, Verdict.VIOLATED, ev, reason=reason, counterexample=ce)
 
 
-def check_run(trace: TheoremTrace, candidate: Candidate, *, slack: float, replay: str) -> tuple[Check, ...]:
-    """Every item of the module docstring as a :class:`~lbgnn_sym.verdict.Check`."""
-    ball = candidate.theta_bar * (1 + 1e-9)
+def _allowance(a: TheoremTrace, b: TheoremTrace | None, name: str) -> float:
+    """Twice the largest change of ``name`` between the run and its rerun (0 without a rerun)."""
+    if b is None:
+        return 0.0
+    return float(2.0 * np.max(np.abs(getattr(a, name) - getattr(b, name))))
+
+
+def check_run(
+    trace: TheoremTrace, candidate: Candidate, *, slack: float, replay: str, rerun: TheoremTrace | None = None
+) -> tuple[Check, ...]:
+    """Every item of the module docstring as a :class:`~lbgnn_sym.verdict.Check` (``rerun``: for the allowances)."""
     t = trace.t
-    return (
-        _bound_check(trace, slack, replay),
-        _max_check(
-            "compact-domain: ||zeta(t)|| <= c_zeta (every theta*)", trace.zeta_upper, candidate.c_zeta, t, replay
-        ),
-        _max_check(
-            "y1-i-1: Phi1 inputs inside eps_bar1's radius", trace.phi1_input, candidate.input_radius1, t, replay
-        ),
-        _max_check("Y2: agent states inside eps_bar2's radius", trace.agent_state, candidate.input_radius2, t, replay),
-        _max_check("proj: ||theta_hat_j(t)|| <= theta_bar", trace.theta_norm_max, ball, t, replay),
+    c_zeta_low = candidate.c_zeta / (1 + 1e-11)  # Candidate.c_zeta is ρ̄⁻¹ from above
+    items = (
+        ("compact-domain: ||zeta(t)|| <= c_zeta (every theta*)", "zeta_upper", c_zeta_low),
+        ("y1-i-1: Phi1 inputs inside eps_bar1's radius", "phi1_input", candidate.input_radius1),
+        ("Y2: agent states inside eps_bar2's radius", "agent_state", candidate.input_radius2),
+        ("proj: ||theta_hat_j(t)|| <= theta_bar", "theta_norm_max", candidate.theta_bar),
+    )
+    checks = [_bound_check(trace, slack, replay)]
+    for name, field_name, limit in items:
+        values = getattr(trace, field_name)
+        checks.append(_max_check(name, values, _allowance(trace, rerun, field_name), limit, t, replay))
+    return tuple(checks)
+
+
+def runs_completed(result: SimResult | None, rerun: SimResult | None) -> Check:
+    """Both the run and its tighter rerun reached the final time (else nothing below was checked)."""
+    status = [getattr(r, "status", "not run") for r in (result, rerun)]
+    ev = {"run": status[0], "rerun": status[1]}
+    name = "run and tight rerun completed"
+    if status == ["completed", "completed"]:
+        return Check(name, Verdict.HOLDS, ev, reason="both reached the final time")
+    return Check(
+        name, Verdict.INCONCLUSIVE, ev, reason=f"run {status[0]}, rerun {status[1]}: the bound was not checked"
     )
 
 
@@ -217,7 +261,3 @@ def lyapunov_values(result: SimResult, candidate: Candidate, theta1_star: np.nda
     bound = np.sqrt(lam2 / lam1 * (ups / lam4 + decay * (zeta[0] ** 2 - ups / lam4)))
     V_bound = V[0] * decay + lam2 * ups / lam4 * (1 - decay)
     return {"zeta": zeta, "bound": bound, "V": V, "V_bound": V_bound, "radius_U": math.sqrt(lam2 * ups / (lam1 * lam4))}
-
-
-def verdict(checks) -> Verdict:
-    return combine(checks)

@@ -29,17 +29,29 @@ def gains_table(c: Candidate) -> list[tuple[str, float]]:
 
 
 def conservatism(trace: TheoremTrace, radius_U: float) -> dict:
-    """Bound / ‖ζ‖ over time (with the known part of ζ, a lower bound of ‖ζ‖) and the times to reach 𝒰."""
+    """How far below the bound the run stays, and when it enters 𝒰 (all at the output samples).
+
+    ``bound_over_zeta_*``: the smallest bound over θ* divided by the largest ‖ζ‖ over θ*, a
+    lower estimate of bound/‖ζ‖ for every θ*. ``entered_U_for_every_theta_star``: the
+    first time after which even the largest ‖ζ‖ stays inside 𝒰. ``smallest_bound_within_10pct``:
+    when the smallest bound over θ* (θ̃(t0) = 0) comes within 10 % of radius(𝒰).
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = trace.rhs / trace.known
-    inside = np.flatnonzero(trace.zeta_upper <= radius_U)
+        ratio = trace.rhs / trace.zeta_upper
+    outside = np.flatnonzero(trace.zeta_upper > radius_U)
+    last_out = int(outside[-1]) if outside.size else -1
     near = np.flatnonzero(trace.rhs <= 1.1 * radius_U)
+    entered = float(trace.t[last_out + 1]) if last_out + 1 < trace.t.size else None
     return {
-        "bound_over_known_median": float(np.nanmedian(ratio)),
-        "bound_over_known_max": float(np.nanmax(ratio)),
-        "observed_entry_time_upper_zeta": float(trace.t[inside[0]]) if inside.size else None,
-        "predicted_time_bound_within_10pct_of_radius_U": float(trace.t[near[0]]) if near.size else None,
+        "bound_over_zeta_median": float(np.nanmedian(ratio)),
+        "bound_over_zeta_min": float(np.nanmin(ratio)),
+        "entered_U_for_every_theta_star_s": entered,
+        "smallest_bound_within_10pct_of_radius_U_s": float(trace.t[near[0]]) if near.size else None,
     }
+
+
+def _number(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def _rows(checks: tuple[Check, ...]) -> list[str]:
@@ -49,22 +61,44 @@ def _rows(checks: tuple[Check, ...]) -> list[str]:
     return out
 
 
+def _setting_lines(data: dict) -> list[str]:
+    c = data["config"]
+    gnn = c.get("hidden_gnn")
+    return [
+        f"Setting: {c.get('n_agents')} agents on a {c.get('topology')} graph (pinned {c.get('pinned')}), "
+        f"Φ1 = {c.get('phi1')}, Φ2 = {c.get('phi2')} (hidden {gnn}), θ̄ = {c.get('theta_bar')}, "
+        f"target {c.get('target', 'paper')} (ω = {c.get('target_omega', 0.5)} rad/s, the paper's f has no q̄0, q̄̇0), "
+        f"horizon {c.get('t_final')} s sampled every {c.get('dt_out')} s.",
+        "",
+    ]
+
+
 def _markdown(data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, ...]) -> str:
     lines = [f"# Theorem 1 on the {data['scenario']} scenario", "", f"**Overall verdict: {data['verdict']}**", ""]
-    lines += ["## Can the hypotheses hold?", ""] + _rows(synthesis.checks) + [""]
+    lines += _setting_lines(data)
+    lines += [
+        "Theorem 1 is checked in two steps: can its hypotheses hold (with the certified ρ and the corrected υ of",
+        "docs/theorem.md), and, for gains where they do, does its bound hold along a run. `violated` in the first",
+        "step means no gains satisfy the hypotheses with that ρ, not that the theorem's conclusion failed.",
+        "",
+        "## Can the hypotheses hold?",
+        "",
+    ]
+    lines += _rows(synthesis.checks) + [""]
     best = synthesis.best
     if best is not None:
         lines += ["### The gains found (every sufficient condition and eq. initial-conditions hold)", ""]
-        lines += ["| quantity | value |", "|---|---|"] + [
-            f"| {markdown_cell(k)} | {v:.6g} |" for k, v in gains_table(best)
-        ]
+        lines += ["| quantity | value |", "|---|---|"]
+        lines += [f"| {markdown_cell(k)} | {v:.6g} |" for k, v in gains_table(best)]
         lines += ["", "### The checks of verify-gains at these gains", ""] + _rows(best.report.checks) + [""]
     if run_checks:
         lines += ["## The run: Theorem 1's conclusion at every output sample", ""] + _rows(run_checks) + [""]
-        lines += ["### Conservatism", ""] + [f"- {k}: {v}" for k, v in data["conservatism"].items()] + [""]
+        if "conservatism" in data:
+            lines += ["### Conservatism", ""] + [f"- {k}: {_number(v)}" for k, v in data["conservatism"].items()]
+            lines += [""]
         if data.get("fitted"):
             lines += ["### With the fitted θ* (a local minimiser of the sampled loss, not the paper's argmin)", ""]
-            lines += [f"- {k}: {v}" for k, v in data["fitted"].items()] + [""]
+            lines += [f"- {k}: {_number(v)}" for k, v in data["fitted"].items() if not isinstance(v, list)] + [""]
     lines += ["## Replay", "", f"    {data['replay']}", ""]
     return "\n".join(lines)
 
@@ -83,8 +117,10 @@ def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: dict |
         return {"skipped": plots.MISSING_MESSAGE}
     plt = plots._pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.semilogy(trace.t, trace.rhs, "k-", label=r"bound of eq. norm-zeta, $\|\zeta(t_0)\|$ from the known part")
-    ax.semilogy(trace.t, trace.zeta_upper, "C3--", label=r"$\|\zeta(t)\|$, largest over $\theta^*$ in the search space")
+    ax.semilogy(
+        trace.t, trace.rhs, "k-", label=r"bound of eq. norm-zeta, smallest over $\theta^*$ ($\tilde\theta(t_0)=0$)"
+    )
+    ax.semilogy(trace.t, trace.zeta_upper, "C3--", label=r"$\|\zeta(t)\|$, an upper bound over every $\theta^*$")
     ax.semilogy(trace.t, trace.known, "C0-", label=r"$\|(\tilde q, \hat e, r_1, r_2)\|$ (known part)")
     if fitted:
         ax.semilogy(trace.t, fitted["zeta"], "C2-", lw=1, label=r"$\|\zeta(t)\|$ with the fitted $\theta^*$")

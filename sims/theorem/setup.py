@@ -115,6 +115,8 @@ def _approximation_bounds(loop: ClosedLoop) -> ApproximationBounds:
     degree = int(np.max(np.sum(loop.adjacency != 0, axis=1)))
     sups = []
     for net in (loop.net1, loop.net2):
+        if net.depth == 0:  # output_bound's radius-free form needs a hidden layer
+            raise ValueError("hidden_gnn: Theorem 1 runs need at least one hidden layer (hidden=() is linear in κ)")
         value, reason = output_bound(net, c.theta_bar, 1.0)
         if value is None:
             raise ValueError(f"phi1/phi2: no bound of the network output: {reason}")

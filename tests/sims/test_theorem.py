@@ -51,13 +51,16 @@ def test_a_planted_crossing_is_a_violation_with_its_time_and_replay(bounded_run)
 def test_extremes_match_a_dense_grid():
     rng = np.random.default_rng(0)
     delta, D = rng.uniform(0, 2, (6, 4)), rng.uniform(0.1, 3, 4)
+    top = D + rng.uniform(-0.5, 1.5, (6, 4)).clip(-D + 0.05)
+    floor = rng.uniform(0, 1, (6, 4))
     c = np.array([0.2, 0.9, 1.0, 1.1, 3.0, 10.0])
-    hi, lo = check._extremes(delta, D, c)
+    hi, lo = check._extremes(delta, D, c, top, floor)
     grid = np.linspace(0, 1, 20001)[None, None, :] * D[None, :, None]
-    g_hi = ((grid + delta[..., None]) ** 2 - c[:, None, None] * grid**2).max(axis=2).sum(axis=1)
-    g_lo = (np.maximum(0, grid - delta[..., None]) ** 2 - c[:, None, None] * grid**2).min(axis=2).sum(axis=1)
-    assert np.allclose(hi, g_hi, rtol=1e-6, atol=1e-7) and np.all(hi >= g_hi - 1e-12)
-    assert np.allclose(lo, g_lo, rtol=1e-6, atol=1e-7) and np.all(lo <= g_lo + 1e-12)
+    cg = c[:, None, None] * grid**2
+    g_hi = (np.minimum(grid + delta[..., None], top[..., None]) ** 2 - cg).max(axis=2).sum(axis=1)
+    g_lo = (np.maximum(np.abs(grid - delta[..., None]), floor[..., None]) ** 2 - cg).min(axis=2).sum(axis=1)
+    assert np.allclose(hi, g_hi, atol=1e-3) and np.all(hi >= g_hi - 1e-12)  # the grid misses kinks by ~1e-4
+    assert np.allclose(lo, g_lo, atol=1e-3) and np.all(lo <= g_lo + 1e-12)
 
 
 def _cli(command: str) -> subprocess.CompletedProcess:
@@ -71,9 +74,10 @@ def test_the_command_and_its_printed_replay(tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     assert data["verdict"] == "holds" and (out / "theorem.md").exists()
-    replay = _cli(data["replay"])  # the command the report prints, run as printed
+    replay = _cli(data["replay"])  # the command the report prints, run as printed (with the figure)
     assert replay.returncode == 0, replay.stderr
     assert "overall verdict: holds" in replay.stdout
+    assert (out / "theorem_zeta.png").stat().st_size > 0 and (out / "theorem_zeta.pdf").exists()
 
 
 def test_paper_size_is_refused_for_any_gains_and_exits_1(tmp_path):
@@ -106,3 +110,19 @@ def test_interaction_target_matches_the_closed_loop_interaction():
             if m == i or A[i, m]:
                 R[6 * m : 6 * m + 6, i] = np.concatenate([q[m], qd[m]])
     assert np.allclose(interaction_target(A)(R), interaction(q, qd, A).T, rtol=1e-14, atol=1e-14)
+
+
+def test_a_stopped_run_is_inconclusive_not_holds(tmp_path, monkeypatch):
+    """If the run (or its rerun) does not complete, nothing is checked: exit 1 and the report says why."""
+    import argparse
+    import types
+
+    from sims.cli import certify_theorem as ct
+
+    stopped = types.SimpleNamespace(status="stopped", message="integrator failure at t = 0.1 s", stats={})
+    monkeypatch.setattr(ct, "_runs", lambda config, candidate, stop: (stopped, None))
+    args = argparse.Namespace(scenario="bounded", out=str(tmp_path / "s"), t_final=0.2, no_plots=True, stop=None)
+    report = ct._run(args)
+    assert report.exit_code == 1 and report.data["verdict"] == "inconclusive"
+    assert report.data["run"]["status"] == "stopped" and report.data["run"]["rerun_status"] is None
+    assert "run stopped, rerun not run" in (tmp_path / "s" / "theorem.md").read_text()
