@@ -37,8 +37,15 @@ RERUN_TIGHTENING = 1e-3
 def replay_command(args: argparse.Namespace) -> str:
     """The command that recomputes this report (the horizon in full precision, the folder shell-quoted)."""
     parts = ["lbgnn certify-theorem", f"--scenario {args.scenario}", f"--out {shlex.quote(str(args.out))}"]
-    if args.t_final is not None:
-        parts.append(f"--t-final {args.t_final!r}")
+    for option, value in (
+        ("--t-final", args.t_final),
+        ("--theta-bar", args.theta_bar),
+        ("--weight-std", args.weight_std),
+    ):
+        if value is not None:
+            parts.append(f"{option} {value!r}")
+    if args.frontier:
+        parts.append("--frontier")
     return " ".join(parts)
 
 
@@ -48,6 +55,15 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", choices=SCENARIOS, default="bounded", help="the setting (default: bounded)")
     p.add_argument("--out", default="runs/theorem", help="output folder (default: runs/theorem)")
     p.add_argument("--t-final", type=float, default=None, help="horizon in s (default: the scenario's)")
+    p.add_argument("--theta-bar", type=float, default=None, help="projection radius θ̄ (default: the scenario's)")
+    p.add_argument(
+        "--weight-std", type=float, default=None, help="std of the initial weights (default: the scenario's)"
+    )
+    p.add_argument(
+        "--frontier",
+        action="store_true",
+        help="also bracket the largest 𝒮 any gains give and, when none are admissible, how much smaller ρ must be",
+    )
     p.add_argument("--no-plots", action="store_true", help="no figure")
 
 
@@ -59,12 +75,36 @@ def _synthesis(args):
     from sims.theorem.setup import scenario_config, theorem_problem
     from verification.synthesis import synthesize
 
-    overrides = {} if args.t_final is None else {"t_final": args.t_final}
+    names = {"t_final": args.t_final, "theta_bar": args.theta_bar, "weight_std": args.weight_std}
+    overrides = {k: v for k, v in names.items() if v is not None}
+    if args.weight_std is not None:
+        overrides["gat_weight_std"] = args.weight_std
     config = scenario_config(args.scenario, **overrides)
     with _step("synthesis of the gains") as bar:
-        result = synthesize(theorem_problem(config))
+        problem = theorem_problem(config)
+        result = synthesize(problem)
         bar.update(1.0)
-    return config, result
+    return config, problem, result
+
+
+def _frontier(problem, synthesis) -> dict:
+    """``initial_set_bracket`` and, when no gains are admissible, ``rho_relaxation`` (see verification.synthesis)."""
+    from verification.synthesis import initial_set_bracket, rho_relaxation
+
+    with _step("frontier: the largest S and the rho relaxation") as bar:
+        bracket = initial_set_bracket(problem)
+        relax = None
+        if synthesis.best is None:  # synthesize already searched it when every cell was excluded
+            relax = (
+                synthesis.tails["rho_relaxation"] if "rho_relaxation" in synthesis.tails else rho_relaxation(problem)
+            )
+        bar.update(1.0)
+    return {
+        "largest_radius_S_upper": bracket.upper,
+        "largest_radius_S_attained": bracket.lower,
+        "attained_at_lambda3_t_delta": bracket.at,
+        "rho_relaxation": relax,
+    }
 
 
 def _runs(config, candidate, stop):
@@ -160,10 +200,12 @@ def _run(args) -> Report:
 
     wall0 = time.perf_counter()
     out = check_output_dir(args.out)
-    config, synthesis = _synthesis(args)
+    config, problem, synthesis = _synthesis(args)
     replay = replay_command(args)
     data: dict = {"scenario": args.scenario, "replay": replay, "config": config.to_dict()}
     data["synthesis"] = {"checks": [c.__dict__ for c in synthesis.checks]}
+    if args.frontier:
+        data["frontier"] = _frontier(problem, synthesis)
     run_checks: tuple = ()
     completed = True
     best = synthesis.best

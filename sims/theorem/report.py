@@ -85,6 +85,9 @@ def _markdown(data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, .
         "",
     ]
     lines += _rows(synthesis.checks) + [""]
+    if data.get("frontier"):
+        lines += ["### Frontier (upper bounds over every choice of gains; see docs/theorem.md)", ""]
+        lines += [f"- {k}: {_number(v)}" for k, v in data["frontier"].items()] + [""]
     best = synthesis.best
     if best is not None:
         lines += ["### The gains found (every sufficient condition and eq. initial-conditions hold)", ""]

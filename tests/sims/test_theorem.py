@@ -126,3 +126,14 @@ def test_a_stopped_run_is_inconclusive_not_holds(tmp_path, monkeypatch):
     assert report.exit_code == 1 and report.data["verdict"] == "inconclusive"
     assert report.data["run"]["status"] == "stopped" and report.data["run"]["rerun_status"] is None
     assert "run stopped, rerun not run" in (tmp_path / "s" / "theorem.md").read_text()
+
+
+def test_frontier_brackets_the_radius_the_synthesis_found(tmp_path):
+    out = tmp_path / "f"
+    proc = _cli(f"lbgnn certify-theorem --t-final 0.2 --frontier --no-plots --json --out {out}")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    front, gains = data["frontier"], data["synthesis"]["gains"]
+    assert gains["radius_S"] <= front["largest_radius_S_upper"]
+    assert 0 < front["largest_radius_S_attained"] <= front["largest_radius_S_upper"]
+    assert front["rho_relaxation"] is None  # gains were found: nothing to relax
