@@ -181,21 +181,36 @@ def main(argv: list[str] | None = None, commands: list[Command] | None = None, *
 def _run_command(cmd: Command, args: argparse.Namespace, stop: StopFlag) -> int:
     try:
         report = cmd.run(args)
-    except ValueError as exc:
-        print(f"lbgnn {cmd.name}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
     except Interrupted as exc:
         print(f"lbgnn {cmd.name}: {exc}", file=sys.stderr)
         return exc.exit_status
-    except OSError as exc:  # a file could not be written or read after the work started (e.g. a full disk)
-        where = f" ({exc.filename})" if exc.filename else ""
-        print(f"lbgnn {cmd.name}: error: {exc.strerror or exc}{where}", file=sys.stderr)
-        return EXIT_FAILED
+    except Exception as exc:
+        return _failure_status(cmd, exc, stop)
     _print_report(report, args.json)
     if stop.exit_status is not None:  # stopped by a signal: the report holds what was done
         print(f"lbgnn {cmd.name}: interrupted by {stop.signal_name}", file=sys.stderr)
         return stop.exit_status
     return report.exit_code
+
+
+def _failure_status(cmd: Command, exc: Exception, stop: StopFlag) -> int:
+    """The exit status of a command that raised ``exc``: abort, bad input (2) or a failed write (1); else re-raise.
+
+    A second signal aborts by raising :class:`Interrupted`; raised inside a C extension's
+    callback it can surface as another exception (e.g. a SystemError from CasADi's buffer
+    protocol), so once the flag says the work was aborted any exception is the abort.
+    """
+    if stop.aborted and stop.exit_status is not None:
+        print(f"lbgnn {cmd.name}: aborted by a second signal ({type(exc).__name__})", file=sys.stderr)
+        return stop.exit_status
+    if isinstance(exc, ValueError):
+        print(f"lbgnn {cmd.name}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if isinstance(exc, OSError):  # a file could not be written or read after the work started (e.g. a full disk)
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"lbgnn {cmd.name}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_FAILED
+    raise exc
 
 
 def run() -> None:

@@ -68,6 +68,11 @@ class StopFlag:
         return None if self.signum is None else signal.Signals(self.signum).name
 
     @property
+    def aborted(self) -> bool:
+        """A second signal arrived (or, with ``immediate``, the first): the work was aborted, not stopped."""
+        return self.count >= 2 or (self.immediate and self.count >= 1)
+
+    @property
     def exit_status(self) -> int | None:
         """130 after SIGINT, 143 after SIGTERM, None when no stop was requested."""
         return None if self.signum is None else 128 + self.signum

@@ -233,3 +233,27 @@ def test_a_signal_stops_certify_theorem_and_keeps_the_synthesis(tmp_path):
     data = json.loads((out / "theorem.json").read_text())
     assert data["run"]["status"] == "interrupted" and "gains" in data["synthesis"]
     assert not [p.name for p in out.iterdir() if ".tmp" in p.name]
+
+
+def test_an_abort_that_surfaces_as_another_exception_still_exits_with_the_signal():
+    """A second signal inside a C extension's callback can come back as e.g. SystemError: still 130, no traceback."""
+    from lbgnn_sym.cli import Command, main
+
+    def run(args):
+        args.stop.request(signal.SIGINT)
+        args.stop.request(signal.SIGINT)  # the second signal: what handle_signal records before raising
+        raise SystemError("<method 'get' of 'dict' objects> returned a result with an exception set")
+
+    cmd = Command("boom", "raises after an abort", lambda p: None, run, cooperative=True)
+    assert main(["boom"], commands=[cmd]) == 130
+
+
+def test_an_exception_without_an_abort_is_not_hidden():
+    from lbgnn_sym.cli import Command, main
+
+    def run(args):
+        raise SystemError("a real bug")
+
+    cmd = Command("bug", "raises", lambda p: None, run, cooperative=True)
+    with pytest.raises(SystemError, match="a real bug"):
+        main(["bug"], commands=[cmd])
