@@ -121,7 +121,10 @@ def test_a_stopped_run_is_inconclusive_not_holds(tmp_path, monkeypatch):
 
     stopped = types.SimpleNamespace(status="stopped", message="integrator failure at t = 0.1 s", stats={})
     monkeypatch.setattr(ct, "_runs", lambda config, candidate, stop: (stopped, None))
-    args = argparse.Namespace(scenario="bounded", out=str(tmp_path / "s"), t_final=0.2, no_plots=True, stop=None)
+    args = argparse.Namespace(
+        scenario="bounded", out=str(tmp_path / "s"), t_final=0.2, theta_bar=None, weight_std=None,
+        frontier=False, no_plots=True, stop=None,
+    )  # fmt: skip
     report = ct._run(args)
     assert report.exit_code == 1 and report.data["verdict"] == "inconclusive"
     assert report.data["run"]["status"] == "stopped" and report.data["run"]["rerun_status"] is None
