@@ -163,7 +163,9 @@ class SimConfig:
         ``"batched"`` (default, :data:`RHS_DEFAULT`) every layer of all agents
         as a few dense matrix operations in one MX Function evaluated by
         CasADi's VM, no compiler needed (:mod:`sims.backends.batched`; the same
-        networks as ``"local"``, the monolithic backend for the others);
+        networks as ``"local"``: GNN/GAT of other depths are refused with a
+        ``ValueError`` naming ``rhs``, there is no silent fallback, and
+        ``"monolithic"`` runs them);
         ``"batched-compiled"`` the same compiled with gcc and cached like
         ``"local-compiled"``. Omitted from :meth:`to_dict` when it is the
         default, so configurations stored before this field existed still
