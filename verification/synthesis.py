@@ -45,9 +45,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
+from lbgnn_sym.graph import laplacian, pinning
 from lbgnn_sym.verdict import Check, Verdict, format_pair
 
-from .gains import GainInputs, GainReport, Rho, verify_gains
+from .gains import GainInputs, GainReport, Rho, lambda_h_exact, verify_gains
 from .theorem_rho import JointHessianBound, TheoremRho, input_gains, theorem_rho
 
 __all__ = [
@@ -207,9 +208,13 @@ class SynthesisProblem:
         the M-inner product, M ⪰ I); eq. ``aleph-ensemble-1`` drops the 𝒥θ* part, and
         ‖θ*‖² ≤ N θ̄*² for the per-node search space. The paper's υ has θ̄² there.
         """
-        lap = np.diag(self.adjacency.sum(axis=1)) - self.adjacency
-        lam = float(np.linalg.eigvalsh(lap).max()) if self.n_agents > 1 else 0.0
+        lam = float(np.linalg.eigvalsh(laplacian(self.adjacency)).max()) if self.n_agents > 1 else 0.0
         return float(math.sqrt(self.n_agents * (1.0 + lam)) * self.theta_star_bar * (1 + 1e-12))
+
+    @property
+    def lambda_H(self) -> tuple[float, float]:
+        """(λ̲_ℋ, λ̄_ℋ) of this graph and pinning (centralised, :func:`verification.gains.lambda_h_exact`)."""
+        return lambda_h_exact(self.adjacency, np.diag(pinning(self.pinned, self.n_agents)), 1)
 
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
         """ρ of :func:`verification.theorem_rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
@@ -247,7 +252,7 @@ def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -
     rho = _divided(problem.rho_at(m_a, m_a, lam[1]).rho, problem.rho_divisor)
     domain = math.sqrt(r_h) * _inverse(rho, m_b * (1 - t_a))
     ups = problem.upsilon_theta_bar * math.sqrt(2 / t_b)
-    z0 = _z_lower(problem, m_a)
+    z0 = problem.start.known_norm_lower(m_a)
     return {"domain_term": domain, "upsilon_term": ups, "zeta0_term": z0, "bound": domain - ups - z0}
 
 
@@ -268,10 +273,10 @@ def tail_parts(problem: SynthesisProblem, lam: tuple[float, float]) -> dict:
     r_h = math.sqrt(min(1.0, lam[0]) / max(1.0, lam[1]))
     ups = problem.upsilon_theta_bar * math.sqrt(2.0)
     rho0 = _divided(problem.rho_at(1e-300, 1e-300, lam[1]).rho, problem.rho_divisor)
-    low = r_h * _inverse(rho0, lo) - ups - _z_lower(problem, 0.0)
+    low = r_h * _inverse(rho0, lo) - ups - problem.start.known_norm_lower(0.0)
     c1, c2 = _tail_constants(problem, lam[1])
     caps = ([1 / math.sqrt(c1)] if c1 > 0 else []) + ([(c2 * hi) ** (-1 / 3)] if c2 > 0 else [])
-    high = r_h * min(caps) - ups - _z_lower(problem, hi) if caps else math.inf
+    high = r_h * min(caps) - ups - problem.start.known_norm_lower(hi) if caps else math.inf
     return {"low_tail_bound": low, "high_tail_bound": high}
 
 
@@ -289,11 +294,6 @@ def _tail_constants(problem: SynthesisProblem, lam_max: float) -> tuple[float, f
 
 def _coef(h: JointHessianBound, j: int) -> float:
     return h.coefficients[j] if len(h.coefficients) > j else 0.0
-
-
-def _z_lower(problem: SynthesisProblem, alpha_min: float) -> float:
-    """Z(m): ‖ζ(t0)‖ over α ≥ m from below; θ̃(t0) = θ* − θ̂(t0) is unknown, so only the known part counts."""
-    return problem.start.known_norm_lower(alpha_min)
 
 
 def _at_centre(problem: SynthesisProblem, lam: tuple[float, float], cell) -> float:
@@ -439,9 +439,7 @@ def _candidates(problem, lam, open_cells) -> list[Candidate]:
 
 def synthesize(problem: SynthesisProblem) -> SynthesisResult:
     """Search the λ3 range: a proof of non-existence over a cover, else constructed candidates."""
-    from .gains import lambda_h_exact
-
-    lam = lambda_h_exact(problem.adjacency, _pin(problem), 1)
+    lam = problem.lambda_H
     open_cells, closed = _cover(problem, lam)
     best_nec = max([b for _, b in open_cells] + [b for _, b in closed])
     cands = _candidates(problem, lam, open_cells) if open_cells else []
@@ -453,12 +451,6 @@ def synthesize(problem: SynthesisProblem) -> SynthesisResult:
         tails["rho_relaxation"] = rho_relaxation(problem)
     check = _verdict_check(problem, lam, best, closest, open_cells, closed, tails)
     return SynthesisResult(problem, lam, best, closest, len(closed), len(open_cells), best_nec, (check,), tails)
-
-
-def _pin(problem: SynthesisProblem) -> np.ndarray:
-    b = np.zeros(problem.n_agents)
-    b[list(problem.pinned)] = 1.0
-    return b
 
 
 def _relaxation_text(f: float | None) -> str:
@@ -507,9 +499,7 @@ def rho_relaxation(problem: SynthesisProblem, max_divisor: float = 1e30) -> floa
     How far the certified ρ is from letting the theorem cover ζ(t0): a tighter valid ρ must be
     at least this many times smaller before the necessary condition leaves any room.
     """
-    from .gains import lambda_h_exact
-
-    lam = lambda_h_exact(problem.adjacency, _pin(problem), 1)
+    lam = problem.lambda_H
 
     def closed(f: float) -> bool:
         p = dataclasses.replace(problem, rho_divisor=f, max_cells=2000)
@@ -546,12 +536,10 @@ class InitialSetBracket:
 
 def initial_set_bracket(problem: SynthesisProblem, n_m: int = 80, n_t: int = 24) -> InitialSetBracket:
     """Bracket the largest radius of 𝒮 any gains give (see :class:`InitialSetBracket`)."""
-    from .gains import lambda_h_exact
-
     n = problem.start.qtilde.shape
     free = ZetaStart(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), 0.0)
     bare = dataclasses.replace(problem, start=free)
-    lam = lambda_h_exact(problem.adjacency, _pin(problem), 1)
+    lam = problem.lambda_H
     m_edges = np.geomspace(*problem.lambda3_range, n_m + 1)
     t_edges = np.concatenate(
         [[0.0], np.geomspace(1e-6, 0.5, n_t // 2), 1 - np.geomspace(0.5, 1e-4, n_t // 2)[1:], [1.0]]
