@@ -122,7 +122,7 @@ def _runs(config, candidate, stop):
     return result, simulate(tight, progress=None, stop=stop, label="certify-theorem rerun (tight tolerances)")
 
 
-def _fit(config, candidate) -> dict:
+def _fit(config, problem, candidate) -> dict:
     """θ1*, θ2* fitted on the input balls the synthesis used (a local minimiser of the sampled loss)."""
     import math
 
@@ -133,8 +133,9 @@ def _fit(config, candidate) -> dict:
     loop = ClosedLoop(config)
     target = config.target_model()
     star = theta_star_radius(config)
-    closed = int(loop.adjacency.sum(axis=1).max()) + 1
-    r2 = candidate.input_radius2 * math.sqrt(closed)  # ‖R_i‖ ≤ √|N̄_i| max_m ‖Q_m‖: a ball around 𝒴2's set
+    r2 = candidate.input_radius2 * math.sqrt(
+        problem.closed_degree
+    )  # ‖R_i‖ ≤ √|N̄_i| max_m ‖Q_m‖: a ball around 𝒴2's set
     with _step("fit of the ideal weights theta1*, theta2*") as bar:
         fit1 = fit_ideal_weights(loop.net1, per_node(target.drift), radius=candidate.input_radius1, theta_bar=star)
         mask = closed_neighbourhood_mask(loop.adjacency, 6)
@@ -165,13 +166,7 @@ def _fitted_summary(values: dict, fits: dict) -> dict:
     }
 
 
-def _slack(trace, ref) -> float:
-    """Largest change of the margins between the run and the tight rerun (ζ² units), doubled."""
-    diffs = [np.abs(trace.hold_margin - ref.hold_margin), np.abs(trace.fail_margin - ref.fail_margin)]
-    return float(2.0 * max(float(d.max()) for d in diffs))
-
-
-def _certify_run(args, config, best, out: Path, replay: str, data: dict) -> tuple[tuple, bool]:
+def _certify_run(args, config, problem, best, out: Path, replay: str, data: dict) -> tuple[tuple, bool]:
     """Run, rerun, check, fit and draw for the admissible gains ``best``; returns (checks, completed)."""
     from sims.theorem import check, report
 
@@ -183,12 +178,12 @@ def _certify_run(args, config, best, out: Path, replay: str, data: dict) -> tupl
         return (done,), False
     assert ref is not None
     trace, ref_trace = check.theorem_trace(result, best), check.theorem_trace(ref, best)
-    slack = _slack(trace, ref_trace)
+    slack = check.integration_slack(trace, ref_trace)
     checks = (done, *check.check_run(trace, best, slack=slack, replay=replay, rerun=ref_trace))
     data["run"]["slack"] = slack
     data["run"]["config"] = result.config.to_dict()
     data["conservatism"] = report.conservatism(trace, best.radius_U)
-    fits = _fit(config, best)
+    fits = _fit(config, problem, best)
     values = check.lyapunov_values(result, best, fits["fit1"].theta, fits["fit2"].theta)
     data["fitted"] = _fitted_summary(values, fits)
     data["files"] = {} if args.no_plots else report.figure(out, trace, best.radius_U, values)
@@ -211,7 +206,7 @@ def _run(args) -> Report:
     best = synthesis.best
     if best is not None:
         data["synthesis"]["gains"] = dict(report.gains_table(best))
-        run_checks, completed = _certify_run(args, config, best, Path(out), replay, data)
+        run_checks, completed = _certify_run(args, config, problem, best, Path(out), replay, data)
         data["checks"] = [c.__dict__ for c in run_checks]
     verdict = combine(synthesis.checks + run_checks)
     data["verdict"] = str(verdict)

@@ -39,7 +39,15 @@ from lbgnn_sym.verdict import Check, Verdict
 from sims.solve.result import SimResult
 from verification.synthesis import Candidate
 
-__all__ = ["TheoremTrace", "known_parts", "theorem_trace", "check_run", "runs_completed", "lyapunov_values"]
+__all__ = [
+    "TheoremTrace",
+    "known_parts",
+    "theorem_trace",
+    "check_run",
+    "integration_slack",
+    "runs_completed",
+    "lyapunov_values",
+]
 
 
 def known_parts(result: SimResult, alpha1: float, alpha2: float) -> dict:
@@ -208,6 +216,11 @@ def _allowance(a: TheoremTrace, b: TheoremTrace | None, name: str) -> float:
     if b is None:
         return 0.0
     return float(2.0 * np.max(np.abs(getattr(a, name) - getattr(b, name))))
+
+
+def integration_slack(trace: TheoremTrace, rerun: TheoremTrace) -> float:
+    """The slack of the bound check (ζ² units): the larger allowance of its two margins."""
+    return max(_allowance(trace, rerun, "hold_margin"), _allowance(trace, rerun, "fail_margin"))
 
 
 def check_run(
