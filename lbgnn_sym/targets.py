@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from lbgnn_sym._validation import as_float_array, check_finite, check_nonnegative, check_positive
+from lbgnn_sym.intervals import up
 from lbgnn_sym.paper import dynamics as paper_dynamics
 from lbgnn_sym.paper.dynamics import NUMPY, Ops
 
@@ -315,7 +316,7 @@ class OscillatorTarget:
         """sup ‖f(Q0)‖ over ‖Q0‖ ≤ ``radius`` (m/s²), from above: ω²(radius + ‖c‖) (‖q0 − c‖ ≤ ‖q0‖ + ‖c‖)."""
         r = check_nonnegative(radius, "radius")
         value = self.omega**2 * (r + float(np.linalg.norm(self.centre)))
-        return float(np.nextafter(value * (1 + 4 * np.finfo(float).eps), np.inf))
+        return float(up(value * (1 + 4 * np.finfo(float).eps)))
 
     # ------------------------------------------------------------------ solution
     def exact_solution(self, Q0_initial, t) -> np.ndarray:

@@ -43,6 +43,7 @@ import numpy as np
 
 from lbgnn_sym._validation import as_float_array
 from lbgnn_sym.graph import as_adjacency
+from lbgnn_sym.intervals import up
 
 __all__ = [
     "Ops",
@@ -208,7 +209,7 @@ def interaction_norm_bound(speed: float, degree: int, mode: str = "regularized")
     if not (np.isfinite(v) and v >= 0):
         raise ValueError(f"speed: expected a finite number >= 0, got {speed!r}")
     value = degree * np.sqrt(1 + 4 * v * v + 4 * v * v / (1 + 2 * v))
-    return float(np.nextafter(value * (1 + 8 * np.finfo(float).eps), np.inf))
+    return float(up(value * (1 + 8 * np.finfo(float).eps)))
 
 
 def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") -> list:
