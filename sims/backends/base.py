@@ -34,6 +34,8 @@ from lbgnn_sym.fast_call import BufferedFunction
 from sims.model import control
 from sims.model.closed_loop import SIGNAL_NAMES, ClosedLoop
 
+from .choice import RhsChoice
+
 __all__ = ["Backend", "SIGNAL_NAMES"]
 
 
@@ -41,7 +43,10 @@ class Backend(ABC):
     """One formulation of the closed loop's right-hand side for one :class:`~sims.model.closed_loop.ClosedLoop`.
 
     Attributes: ``name`` (the registry's key), ``symbolic`` (``casadi.SX`` or
-    ``casadi.MX``: the type of the state symbol), ``model`` (the loop).
+    ``casadi.MX``: the type of the state symbol), ``model`` (the loop),
+    ``choice`` (a :class:`~sims.backends.choice.RhsChoice`: what
+    :func:`~sims.backends.registry.make_backend` was asked for and why this
+    backend runs).
     Everything symbolic is built on first use and timed into
     ``model.build_time_s``.
     """
@@ -53,6 +58,7 @@ class Backend(ABC):
 
     def __init__(self, model: ClosedLoop):
         self.model = model
+        self.choice = RhsChoice(self.name, self.name, "requested")
 
     # ------------------------------------------------------------ what a backend decides
     @abstractmethod

@@ -341,10 +341,11 @@ def loop_key(config: SimConfig) -> str:
 class LoopCache:
     """Per-process reuse of the closed loop's graphs and Functions across runs with equal :func:`loop_key`.
 
-    ``make(config)`` returns a fresh backend (``config.rhs``) on a fresh
+    ``make(config)`` returns a fresh backend (``config.rhs``, resolved by
+    :func:`sims.backends.make_backend`) on a fresh
     :class:`sims.model.closed_loop.ClosedLoop` for ``config``, whose symbolic
     parts (:meth:`sims.backends.Backend.share_symbolic_parts`) are taken from
-    the first backend built for the same key, so seeds, horizons and
+    the first backend of the same name built for the same key, so seeds, horizons and
     tolerances (the certificate's rerun too) do not rebuild the graph. The
     integrators and their call counters are per run. ``built``/``reused``
     count the two cases.
@@ -359,8 +360,8 @@ class LoopCache:
     def make(self, config: SimConfig):
         from sims.solve.integrate import default_backend
 
-        key = loop_key(config)
         backend = default_backend(config)
+        key = (loop_key(config), backend.name)  # "auto" may pick another backend for another horizon
         template = self._templates.get(key)
         if template is None:
             self.built += 1

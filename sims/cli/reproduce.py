@@ -22,7 +22,7 @@ def _list(text: str) -> list[str]:
 
 def _configure(p: argparse.ArgumentParser) -> None:
     from lbgnn_sym.paper.table3 import PAIRS, TOPOLOGIES
-    from sims.model.config import RHS_DEFAULT, RHS_FORMULATIONS
+    from sims.model.config import RHS_CHOICES, RHS_DEFAULT
 
     p.add_argument("--out", default="runs/table3", help="output directory (default runs/table3)")
     p.add_argument(
@@ -42,7 +42,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rhs",
         default=None,
-        help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} (default {RHS_DEFAULT})",
+        help=f"right-hand-side formulation: {'|'.join(RHS_CHOICES)} (default {RHS_DEFAULT}: see lbgnn simulate --help)",
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: the number of CPUs)")
     p.add_argument("--no-rerun", action="store_true", help="skip the 10x-tighter-tolerance rerun of each certificate")

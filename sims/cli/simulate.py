@@ -35,7 +35,7 @@ from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
-from sims.model.config import INTERACTIONS, METHODS, RHS_FORMULATIONS, TARGETS, SimConfig
+from sims.model.config import INTERACTIONS, METHODS, RHS_CHOICES, TARGETS, SimConfig
 
 __all__ = ["COMMANDS", "SIMULATE", "config_from_args", "add_run_arguments"]
 
@@ -70,8 +70,9 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rhs",
         default=None,
-        help=f"right-hand-side formulation: {'|'.join(RHS_FORMULATIONS)} "
-        "(default batched; local-compiled and batched-compiled need gcc and cache under $LBGNN_CACHE_DIR)",
+        help=f"right-hand-side formulation: {'|'.join(RHS_CHOICES)} (default auto: batched, compiled with gcc "
+        "when it is on PATH and t_final >= 20 s, local kernels above 12 agents; the compiled ones cache "
+        "under $LBGNN_CACHE_DIR)",
     )
     p.add_argument(
         "--save-weights",
@@ -181,6 +182,14 @@ def _seconds(t) -> str:
     return "—" if t is None else f"{float(t):.6g} s"
 
 
+def _rhs_label(stats: dict, config) -> str:
+    """The backend that ran, with ``config.rhs`` and the reason when ``"auto"`` chose it."""
+    name = stats.get("rhs", config.rhs)
+    if stats.get("rhs_requested", name) == name:
+        return name
+    return f"{name} ({stats['rhs_requested']}: {stats.get('rhs_reason', '')})"
+
+
 def _summary(result, data) -> str:
     st, c = result.stats, result.config
     total = data["command_wall_time_s"]
@@ -191,7 +200,8 @@ def _summary(result, data) -> str:
         f"  {result.message}",
         f"  wall {total:.1f}s for the command: run {st['wall_time_s']:.1f}s (build {st['build_time_s']:.1f}s, "
         f"integrate {st['integrate_time_s']:.1f}s), certificate and files {total - st['wall_time_s']:.1f}s; "
-        f"{c.method} rtol={c.rtol:g} atol={c.atol:g} rhs={c.rhs}: {st['n_steps']} steps, {st['n_rhs']} RHS evaluations"
+        f"{c.method} rtol={c.rtol:g} atol={c.atol:g} rhs={_rhs_label(st, c)}: {st['n_steps']} steps, "
+        f"{st['n_rhs']} RHS evaluations"
         + (
             f", {rhs * 1e3:.2f} ms per RHS"
             if rhs

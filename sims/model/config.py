@@ -26,6 +26,8 @@ __all__ = [
     "INTERACTIONS",
     "METHODS",
     "RHS_FORMULATIONS",
+    "RHS_AUTO",
+    "RHS_CHOICES",
     "RHS_DEFAULT",
     "SAVE_WEIGHTS_DEFAULT",
     "TARGETS",
@@ -40,10 +42,14 @@ METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
 # Formulations of the right-hand side: the backends of sims.backends (same equations, wired once in
 # sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (the reference), per-agent local
 # kernels mapped in an MX Function, the same compiled with gcc and cached, every layer batched over the
-# agents as dense matrix operations (MX, in the VM; the default), the same compiled with gcc and cached.
+# agents as dense matrix operations (MX, in the VM), the same compiled with gcc and cached.
 RHS_FORMULATIONS = ("monolithic", "local", "local-compiled", "batched", "batched-compiled")
-#: SimConfig.rhs when none is given: no compiler needed; docs/performance.md has the measurements behind it.
-RHS_DEFAULT = "batched"
+#: SimConfig.rhs that lets sims.backends.choice.choose_rhs pick one of RHS_FORMULATIONS for the run.
+RHS_AUTO = "auto"
+#: Every value SimConfig.rhs accepts.
+RHS_CHOICES = (*RHS_FORMULATIONS, RHS_AUTO)
+#: SimConfig.rhs when none is given; docs/performance.md has the measurements behind the choice it makes.
+RHS_DEFAULT = RHS_AUTO
 # Which output samples keep the weights θ̂1, θ̂2 (see SimConfig.save_weights); the final state's are always kept.
 SAVE_WEIGHTS_DEFAULT = "every:1"
 #: SimConfig.target when none is given: the paper's f (see lbgnn_sym.targets for the bounded alternative).
@@ -154,24 +160,26 @@ class SimConfig:
         For ``method="rk4"``: RK4 steps per output interval dt_out.
     rhs
         Formulation of the right-hand side, one of :data:`RHS_FORMULATIONS`
-        (same equations, agree to rounding): ``"monolithic"`` one SX Function
-        for the whole vector field, evaluated by CasADi's VM (the reference);
-        ``"local"`` per-agent local network kernels ``map``-ped over the
-        agents (:mod:`sims.backends.local`; GNN/GAT with two hidden layers, DNN of
-        any depth); ``"local-compiled"`` the same compiled with gcc and
-        cached under ``$LBGNN_CACHE_DIR`` (a second build loads the cache);
-        ``"batched"`` (default, :data:`RHS_DEFAULT`) every layer of all agents
-        as a few dense matrix operations in one MX Function evaluated by
-        CasADi's VM, no compiler needed (:mod:`sims.backends.batched`; the same
+        or ``"auto"`` (same equations, agree to rounding): ``"monolithic"``
+        one SX Function for the whole vector field, evaluated by CasADi's VM
+        (the reference); ``"local"`` per-agent local network kernels
+        ``map``-ped over the agents (:mod:`sims.backends.local`; GNN/GAT with
+        two hidden layers, DNN of any depth); ``"local-compiled"`` the same
+        compiled with gcc and cached under ``$LBGNN_CACHE_DIR`` (a second
+        build loads the cache); ``"batched"`` every layer of all agents as a
+        few dense matrix operations in one MX Function evaluated by CasADi's
+        VM, no compiler needed (:mod:`sims.backends.batched`; the same
         networks as ``"local"``: GNN/GAT of other depths are refused with a
-        ``ValueError`` naming ``rhs``, there is no silent fallback, and
-        ``"monolithic"`` runs them);
-        ``"batched-compiled"`` the same compiled with gcc and cached like
-        ``"local-compiled"``. Omitted from :meth:`to_dict` when it is the
-        default, so configurations stored before this field existed still
-        compare equal: a stored configuration without it reads as the
-        default, whose runs agree with every other formulation's to the
-        certificate's tolerance spread.
+        ``ValueError`` naming ``rhs``); ``"batched-compiled"`` the same
+        compiled with gcc and cached like ``"local-compiled"``; ``"auto"``
+        (default, :data:`RHS_DEFAULT`) one of these chosen by
+        :func:`sims.backends.choice.choose_rhs` from the networks, N,
+        ``t_final`` and whether gcc is on PATH (the run's ``stats`` record
+        which and why). Omitted from :meth:`to_dict` when it is the default,
+        so configurations stored before this field existed still compare
+        equal: a stored configuration without it reads as the default, whose
+        runs agree with every other formulation's to the certificate's
+        tolerance spread.
     chunk_time
         Simulated seconds per integrator call (the progress bar updates and a
         failure keeps everything up to the failing chunk, then the chunk is
@@ -273,8 +281,8 @@ class SimConfig:
         check_int(self.max_num_steps, "max_num_steps", minimum=1)
         check_int(self.rk_substeps, "rk_substeps", minimum=1)
         check_positive(self.chunk_time, "chunk_time")
-        if self.rhs not in RHS_FORMULATIONS:
-            raise ValueError(f"rhs: expected one of {', '.join(RHS_FORMULATIONS)}, got {self.rhs!r}")
+        if self.rhs not in RHS_CHOICES:
+            raise ValueError(f"rhs: expected one of {', '.join(RHS_CHOICES)}, got {self.rhs!r}")
         check_int(self.seed, "seed", minimum=0)
         object.__setattr__(self, "save_weights", _canonical_save_weights(self.save_weights))
         if self.dt_out > self.t_final:

@@ -54,7 +54,7 @@ _SIGNAL_KEYS = ("u", "phi1", "phi2", "projection_active")
 
 
 def default_backend(config: SimConfig) -> Backend:
-    """The backend ``config.rhs`` names, on a new :class:`~sims.model.closed_loop.ClosedLoop` for ``config``."""
+    """The backend ``config.rhs`` names (``"auto"``: the one it picks) on a new closed loop for ``config``."""
     return make_backend(config.rhs, ClosedLoop(config))
 
 
@@ -345,7 +345,9 @@ def _run_stats(backend: Backend, stepper: ChunkStepper, config: SimConfig, t: np
         "p1": layout.p1,
         "p2": layout.p2,
         "method": config.method,
-        "rhs": config.rhs,
+        "rhs": backend.name,
+        "rhs_requested": backend.choice.requested,
+        "rhs_reason": backend.choice.reason,
         "rhs_compile": _compile_stats(backend.ode_function),
         "rtol": config.rtol,
         "atol": config.atol,

@@ -104,7 +104,9 @@ class SimResult:
     ``rhs_called_from`` (``"C"`` or ``"Python callback"``),
     ``rhs_time_per_call_s`` and ``rhs_time_total_s`` (wall time inside those
     calls; None when called from C), ``rhs_time_median_s`` (measured at
-    x(0)), ``rhs`` (``config.rhs``), ``rhs_compile`` (for ``"local-compiled"``:
+    x(0)), ``rhs`` (the backend that ran), ``rhs_requested`` (``config.rhs``,
+    e.g. ``"auto"``), ``rhs_reason`` (why that backend:
+    :func:`sims.backends.choice.choose_rhs`), ``rhs_compile`` (for the compiled backends:
     ``cached``, ``codegen_time_s``, ``compile_time_s``, ``load_time_s``,
     ``library``; else None), ``n_states``, ``method``, ``rtol``, ``atol``,
     ``t_stop``, ``integrator`` (summed CVODES statistics) and the monitors

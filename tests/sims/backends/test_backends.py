@@ -136,7 +136,7 @@ def test_config_field_validation_and_backward_compatible_dict():
     assert "rhs" not in SimConfig().to_dict()  # stored pre-field configurations still compare equal
     d = SimConfig(rhs="local").to_dict()
     assert d["rhs"] == "local" and SimConfig.from_dict(d).rhs == "local"
-    assert SimConfig.from_dict(SimConfig().to_dict()).rhs == RHS_DEFAULT == "batched"
+    assert SimConfig.from_dict(SimConfig().to_dict()).rhs == RHS_DEFAULT == "auto"
     assert SimConfig(rhs="monolithic").to_dict()["rhs"] == "monolithic"
 
 

@@ -71,9 +71,9 @@ def test_batched_rhs_keeps_the_structural_zeros_of_the_masked_inputs(phi1, phi2)
     _assert_agrees(loop, _backend(loop, "batched").rhs_function, seed=9)
 
 
-def test_the_default_formulation_is_batched():
-    assert SimConfig().rhs == "batched" and "rhs" not in SimConfig().to_dict()
-    assert isinstance(make_backend(SimConfig().rhs, ClosedLoop(SimConfig(**SMALL_LOOP))), BatchedBackend)
+def test_the_default_runs_the_batched_formulation_on_short_runs():
+    assert SimConfig().rhs == "auto" and "rhs" not in SimConfig().to_dict()
+    assert isinstance(make_backend(SimConfig().rhs, ClosedLoop(SimConfig(t_final=1.0, **SMALL_LOOP))), BatchedBackend)
 
 
 @pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])

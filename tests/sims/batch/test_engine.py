@@ -48,7 +48,7 @@ def _counting_simulate(calls: list):
 
 def test_expand_applies_pair_and_gains_and_drops_repeated_names():
     runs = expand(TINY, [{"pair": "gat+gnn", "gains.k1": 7.0}, {"seed": 1}, {"seed": 1}], _name)
-    assert [r.name for r in runs] == ["path-gat-gnn-s0-t0.3-batched", "path-gat-gnn-s1-t0.3-batched"]
+    assert [r.name for r in runs] == ["path-gat-gnn-s0-t0.3-auto", "path-gat-gnn-s1-t0.3-auto"]
     assert (runs[0].config.phi1, runs[0].config.phi2, runs[0].config.gains.k1) == ("gat", "gnn", 7.0)
     assert runs[0].params == {"pair": "gat+gnn", "gains.k1": 7.0}
     assert runs[1].config.gains.k1 == SimConfig().gains.k1

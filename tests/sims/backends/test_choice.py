@@ -1,0 +1,107 @@
+"""sims.backends.choice and ``rhs="auto"``: which backend runs, why, and the fall-back when compiling fails."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+from helpers import SMALL_LOOP
+
+import sims.backends.choice as choice_module
+from sims.backends import make_backend
+from sims.backends.batched import BatchedBackend, BatchedCompiledBackend
+from sims.backends.choice import AUTO_BATCHED_MAX_AGENTS, AUTO_COMPILE_MIN_SECONDS, choose_rhs
+from sims.model.closed_loop import ClosedLoop
+from sims.model.config import SimConfig
+from sims.solve.integrate import simulate
+
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+
+
+def test_auto_is_the_default_and_an_explicit_name_is_kept():
+    assert SimConfig().rhs == "auto" and "rhs" not in SimConfig().to_dict()
+    for name in ("monolithic", "local", "batched-compiled"):
+        c = choose_rhs(SimConfig(rhs=name), compiler_found=False)
+        assert (c.name, c.requested, c.reason) == (name, name, "requested")
+
+
+@pytest.mark.parametrize(
+    "changes, found, name, words",
+    [
+        ({}, True, "batched-compiled", ["N = 6 ≤ 12 agents", "gcc found", "t_final = 60 s ≥ 20 s"]),
+        ({}, False, "batched", ["no gcc on PATH"]),
+        ({"t_final": 19.99}, True, "batched", ["t_final = 19.99 s < 20 s"]),
+        ({"t_final": 20.0}, True, "batched-compiled", ["t_final = 20 s ≥ 20 s"]),
+        ({"topology": "ring", "n_agents": 13}, True, "local-compiled", ["N = 13 > 12 agents"]),
+        ({"topology": "ring", "n_agents": 13, "t_final": 5.0}, True, "local", ["t_final = 5 s < 20 s"]),
+        ({"topology": "ring", "n_agents": 12}, False, "batched", ["N = 12 ≤ 12 agents"]),
+        ({"phi1": "gnn", "hidden_gnn": (4, 4, 4)}, True, "monolithic", ["phi1 is a GNN with 3 hidden layers"]),
+        ({"phi1": "dnn", "hidden_gnn": (4,)}, True, "monolithic", ["phi2 is a GNN with 1 hidden layers"]),
+        ({"phi1": "dnn", "phi2": "dnn", "hidden_dnn": (3, 4, 2)}, True, "batched-compiled", ["gcc found"]),
+    ],
+)
+def test_auto_picks_by_networks_size_horizon_and_compiler(changes, found, name, words):
+    c = choose_rhs(SimConfig(**changes), compiler_found=found)
+    assert c.name == name and c.requested == "auto"
+    for w in words:
+        assert w in c.reason, (w, c.reason)
+    assert AUTO_BATCHED_MAX_AGENTS == 12 and AUTO_COMPILE_MIN_SECONDS == 20.0  # the constants the words name
+
+
+def test_auto_looks_up_the_compiler_on_path(monkeypatch):
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
+    assert choose_rhs(SimConfig()).name == "batched"
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: "/usr/bin/gcc" if name == "gcc" else None)
+    assert choose_rhs(SimConfig()).name == "batched-compiled"
+
+
+def test_make_backend_auto_without_compiler_gives_the_vm_backend_and_drops_compiler_options(monkeypatch):
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
+    backend = make_backend("auto", ClosedLoop(SimConfig(**SMALL_LOOP)), cache_dir="/nonexistent", optimization="-O1")
+    assert type(backend) is BatchedBackend and backend.choice.name == "batched"
+    assert make_backend("batched", ClosedLoop(SimConfig(**SMALL_LOOP))).choice.reason == "requested"
+    with pytest.raises(ValueError, match="rhs: expected one of monolithic, .*auto, got 'fast'"):
+        make_backend("fast", ClosedLoop(SimConfig(**SMALL_LOOP)))
+
+
+@needs_gcc
+def test_make_backend_auto_compiles_and_falls_back_when_compiling_fails(tmp_path, monkeypatch):
+    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL_LOOP))
+    compiled = make_backend("auto", loop, cache_dir=tmp_path)
+    assert type(compiled) is BatchedCompiledBackend and compiled.ode_function.compile_info.mode == "compiled"
+    # a cache directory that is a file cannot hold the library: the uncompiled backend runs, and says why
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    fallback = make_backend("auto", ClosedLoop(loop.config), cache_dir=blocker)
+    assert type(fallback) is BatchedBackend and fallback.choice.name == "batched"
+    assert "compiling failed (cache_dir" in fallback.choice.reason and fallback.choice.reason.endswith("batched runs")
+    x = loop.initial_state()
+    np.testing.assert_array_equal(fallback.rhs(x), compiled.rhs(x))  # the same arithmetic
+
+
+def test_a_run_records_the_backend_auto_chose_and_why(monkeypatch, capsys):
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
+    res = simulate(SimConfig(t_final=0.05, dt_out=0.05, **SMALL_LOOP), progress=False)
+    assert res.stats["rhs"] == "batched" and res.stats["rhs_requested"] == "auto"
+    assert res.stats["rhs_reason"] == "N = 5 ≤ 12 agents; no gcc on PATH, so not compiled"
+    from sims.cli.simulate import _rhs_label
+
+    assert _rhs_label(res.stats, res.config) == "batched (auto: N = 5 ≤ 12 agents; no gcc on PATH, so not compiled)"
+    assert _rhs_label({"rhs": "local", "rhs_requested": "local"}, res.config) == "local"
+
+
+def test_the_loop_cache_keeps_backends_of_different_choices_apart(monkeypatch):
+    from sims.batch.engine import LoopCache
+
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
+    cache = LoopCache()
+    short = cache.make(SimConfig(t_final=1.0, **SMALL_LOOP))
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: "/usr/bin/gcc")
+    monkeypatch.setattr(choice_module, "AUTO_COMPILE_MIN_SECONDS", 1e9)  # so that no compiler runs here
+    long_ = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))
+    assert type(short) is type(long_) is BatchedBackend and cache.reused == 1
+    monkeypatch.setattr(choice_module, "AUTO_COMPILE_MIN_SECONDS", 20.0)
+    monkeypatch.setattr(BatchedCompiledBackend, "library", property(lambda self: (None, None)))
+    compiled = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))
+    assert type(compiled) is BatchedCompiledBackend and cache.built == 2  # not a BatchedBackend's template
