@@ -56,7 +56,7 @@ def parse_args(argv=None):
         "--runs",
         default=",".join(RUN_BACKENDS),
         help=f"comma list of rhs backends of the full runs beside the reference (default {','.join(RUN_BACKENDS)}); "
-        "compiled ones run on a cold and then a warm cache",
+        "compiled ones and auto (the default) run on a cold and then a warm cache",
     )
     ap.add_argument(
         "--rhs-compile-up-to",
@@ -156,7 +156,8 @@ def rhs_table(rows) -> str:
             ch = run.get("metric_rel_change_vs_reference") or {}
             worst = max((v for v in ch.values() if v is not None), default=None)
             lines.append(
-                f"    run {run['run']:46s} wall {run['wall_s']:7.1f} s ×{run['speedup_vs_reference']:5.2f} "
+                f"    run {run['run']:30s} {'[' + str(run.get('rhs')) + ']':18s} wall {run['wall_s']:7.1f} s "
+                f"×{run['speedup_vs_reference']:5.2f} "
                 f"(build {run['build_s']:.1f}, integrate {run['integrate_s']:.1f}, signals {run['signals_s']:.1f}); "
                 f"{run['n_steps']} steps, {run['n_rhs']} RHS, "
                 f"peak RSS so far {run.get('peak_rss_mib_so_far', 0):.0f} MiB"

@@ -27,8 +27,10 @@ not timed. Medians are of calls through :class:`lbgnn_sym.fast_call.BufferedFunc
 
 ``sim_seconds > 0`` adds full runs (:func:`sims.solve.integrate.simulate`) of that horizon:
 the reference (``rhs="monolithic"``) and each backend of ``run_backends`` (default
-``local-compiled`` and ``batched``); a compiled one on a cold cache (fresh
-``$LBGNN_CACHE_DIR``, so gcc runs) and again warm. Each with wall time, its
+``local-compiled``, the fast path before the batched formulation; ``batched``, the VM
+path; ``auto``, the default, which picks its backend with
+:func:`sims.backends.choice.choose_rhs`); a compiled one, and ``auto``, on a cold
+cache (fresh ``$LBGNN_CACHE_DIR``, so gcc runs) and again warm. Each with wall time, its
 parts, steps and RHS evaluations, the speed-up over the reference, and the
 relative change of the Table III metrics (:func:`sims.analysis.metrics.compute_metrics`)
 against the reference run.
@@ -53,7 +55,7 @@ __all__ = ["run_rhs", "PAIRS", "RUN_BACKENDS", "TOLERANCE"]
 
 PAIRS = (("gat", "gnn"), ("gnn", "gnn"))
 #: Backends of the full runs beside the reference (``sim_seconds > 0``).
-RUN_BACKENDS = ("local-compiled", "batched")
+RUN_BACKENDS = ("local-compiled", "batched", "auto")
 #: gcc flag of each compiled backend's rows (its backend's default).
 COMPILED_OPTIMIZATION = {"local-compiled": "-O1", "batched-compiled": "-O3"}
 
@@ -303,6 +305,8 @@ def _run_summary(res) -> dict:
         "signals_s": st["signals_time_s"],
         "n_steps": st["n_steps"],
         "n_rhs": st["n_rhs"],
+        "rhs": st.get("rhs"),
+        "rhs_reason": st.get("rhs_reason"),
         "rhs_called_from": st.get("rhs_called_from"),
         "compile": st.get("rhs_compile"),
         "t_stop": st["t_stop"],
@@ -322,8 +326,8 @@ def _metric_change(res, ref_metrics) -> dict:
 
 
 def _run_labels(name: str) -> tuple[str, ...]:
-    """The full runs of backend ``name``: a compiled one cold and warm, a VM one once."""
-    if name in COMPILED_OPTIMIZATION:
+    """The full runs of backend ``name``: compiled ones and ``"auto"`` (it may compile) cold and warm, a VM one once."""
+    if name in COMPILED_OPTIMIZATION or name == "auto":
         return (f"{name}, cold cache", f"{name}, warm cache")
     return (f"{name}, no compiler",)
 
@@ -349,7 +353,7 @@ def _full_runs(config, seconds: float, backends, log) -> list[dict]:
     for r in out:
         r["speedup_vs_reference"] = out[0]["wall_s"] / r["wall_s"]
         log(
-            f"  run {config.phi1}+{config.phi2} {seconds:g} s {r['run']:48s} wall {r['wall_s']:7.1f} s "
+            f"  run {config.phi1}+{config.phi2} {seconds:g} s {r['run']:32s} [{r['rhs']}] wall {r['wall_s']:7.1f} s "
             f"(build {r['build_s']:.1f}, integrate {r['integrate_s']:.1f}, signals {r['signals_s']:.1f}) "
             f"steps {r['n_steps']} RHS {r['n_rhs']} ×{r['speedup_vs_reference']:.2f}"
         )
