@@ -2,7 +2,7 @@
 
 The reference is ``make_backend("monolithic", loop).rhs_function`` (one SX Function from
 ``sims.model.control.network_terms`` with whole-graph ``jtimes``), written independently of
-the batched layers, the hand-derived GNN layer-0 products and the pair copies under test.
+the batched layers, the hand-derived GNN layer-0 products and the GAT's hand-written sweeps under test.
 Agreement is required to 1e-12 relative per call, on random states that exercise every block.
 """
 
@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from helpers import SMALL_LOOP, random_states
 
+from lbgnn_sym.networks import make_network
 from sims.backends import make_backend
 from sims.backends.batched import BatchedBackend, batched_terms_function
 from sims.model import control
@@ -76,12 +77,9 @@ def test_the_default_runs_the_batched_formulation_on_short_runs():
     assert isinstance(make_backend(SimConfig().rhs, ClosedLoop(SimConfig(t_final=1.0, **SMALL_LOOP))), BatchedBackend)
 
 
-@pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
-def test_batched_network_terms_equal_the_reference_terms(arch):
-    """φ, the correction and the update-law product each (not only their sum in the RHS)."""
-    loop = ClosedLoop(SimConfig(phi1=arch, phi2="gnn", topology="path", **SMALL_LOOP))
-    net = loop.net1
-    rng = np.random.default_rng(3)
+def _assert_terms_agree(net, seed, nonzero=("phi", "correction", "gradient")):
+    """φ, the correction and the update-law product of the batched terms against the reference, each to 1e-12."""
+    rng = np.random.default_rng(seed)
     kappa = rng.normal(size=(net.d_in, net.n_nodes))
     theta = 0.3 * rng.normal(size=(net.n_params, net.n_nodes))
     w = rng.normal(size=(net.d_out, net.n_nodes))
@@ -91,8 +89,39 @@ def test_batched_network_terms_equal_the_reference_terms(arch):
     for name, a, b in zip(("phi", "correction", "gradient"), got, ref, strict=True):
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
         assert _max_rel(a, b) < 1e-12, name
-        if not (arch == "dnn" and name == "correction"):  # the DNN's correction is exactly 0
+        if name in nonzero:
             assert np.max(np.abs(b)) > 1e-6, name
+
+
+@pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
+def test_batched_network_terms_equal_the_reference_terms(arch):
+    """φ, the correction and the update-law product each (not only their sum in the RHS)."""
+    loop = ClosedLoop(SimConfig(phi1=arch, phi2="gnn", topology="path", **SMALL_LOOP))
+    _assert_terms_agree(
+        loop.net1, seed=3, nonzero=("phi", "gradient") if arch == "dnn" else ("phi", "correction", "gradient")
+    )
+
+
+def algebraic_sigmoid(x):
+    """A bounded activation other than tanh, x / √(1 + x²)."""
+    return x / ca.sqrt(1 + x**2)
+
+
+@pytest.mark.parametrize(
+    "edges, n_nodes, activation",
+    [
+        ([(0, m) for m in range(1, 6)], 6, None),  # star: the centre has 6 members, every leaf 2 (padded to 6)
+        ([(0, 1), (1, 2), (1, 3), (3, 4)], 6, algebraic_sigmoid),  # degrees 1 to 3, node 5 isolated
+        ([], 3, None),  # no edges: the correction is exactly 0
+    ],
+)
+def test_batched_gat_terms_on_neighbourhoods_of_unequal_size(edges, n_nodes, activation):
+    """The GAT's pair lists: real neighbour pairs only, per-agent sums over N̄_i of different sizes, any σ."""
+    adjacency = np.zeros((n_nodes, n_nodes))
+    for i, j in edges:
+        adjacency[i, j] = adjacency[j, i] = 1.0
+    net = make_network("gat", adjacency, d_in=4, d_out=3, hidden=(5, 4), activation=activation)
+    _assert_terms_agree(net, seed=13, nonzero=("phi", "gradient") if not edges else ("phi", "correction", "gradient"))
 
 
 def test_batched_signals_match_the_monolithic_ones_with_the_projection_on():
