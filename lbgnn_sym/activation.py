@@ -15,12 +15,17 @@ import numpy as np
 __all__ = ["Activation", "TANH"]
 
 
+def _usable_name(name: str) -> bool:
+    """Whether ``name`` can be part of a CasADi Function's name: an identifier not starting with ``_``."""
+    return name.isidentifier() and not name.startswith("_")
+
+
 def _default_name(fn: Callable) -> str:
-    """``"tanh"`` for ``casadi.tanh``; else the function's name if it is an identifier; else ``"custom"``."""
+    """``"tanh"`` for ``casadi.tanh``; else the function's name if :func:`_usable_name`; else ``"custom"``."""
     if fn is ca.tanh:
         return "tanh"
     name = getattr(fn, "__name__", "")
-    return name if name.isidentifier() else "custom"
+    return name if _usable_name(name) else "custom"
 
 
 class Activation:
@@ -33,9 +38,12 @@ class Activation:
         or ``lambda x: x / casadi.sqrt(1 + x**2)``). Its first and second
         derivatives are obtained by automatic differentiation.
     name : str, optional
-        Used in reports and in the cache key of compiled kernels (default
-        ``"tanh"`` for ``casadi.tanh``, else the function's ``__name__`` when it
-        is an identifier, else ``"custom"``).
+        Used in reports, in the names of the CasADi Functions built from it and
+        in the cache key of compiled kernels, so it must be an identifier that
+        does not start with ``_`` (``ValueError`` naming ``activation``
+        otherwise). Default ``"tanh"`` for ``casadi.tanh``, else the
+        function's ``__name__`` when it is such a name (not for a lambda),
+        else ``"custom"``.
 
     Notes
     -----
@@ -49,6 +57,8 @@ class Activation:
             raise ValueError(f"activation: expected a callable, got {fn!r}")
         self.fn = fn
         self.name = str(name) if name is not None else _default_name(fn)
+        if not _usable_name(self.name):
+            raise ValueError(f"activation: name must be an identifier not starting with '_', got {self.name!r}")
         x = ca.SX.sym("x")
         try:
             y = fn(x)

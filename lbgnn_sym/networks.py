@@ -113,7 +113,7 @@ class Network:
         if activation is None:
             activation = TANH
         elif not isinstance(activation, Activation):
-            activation = Activation(activation, getattr(activation, "__name__", "custom"))
+            activation = Activation(activation)
         self.activation = activation
         self.depth = len(self.hidden)  # k
         self.widths = (self.d_in, *self.hidden, self.d_out)  # d^(-1), d^(0..k-1), d^(k)

@@ -218,6 +218,19 @@ def test_custom_activation_is_used_and_differentiated():
     assert np.allclose(soft.numpy(x, 1), (1 + x**2) ** -1.5)
 
 
+def test_a_lambda_or_underscore_named_activation_builds_a_network():
+    def _private(x):
+        return x / ca.sqrt(1 + x**2)
+
+    kappa = np.array([[0.3, -0.2, 0.5]])
+    for fn in (lambda x: x / ca.sqrt(1 + x**2), _private):
+        net = make_network("gat", named_graph("path", 3), 1, 1, (2, 2), activation=fn)
+        assert net.activation.name == "custom"
+        assert np.all(np.isfinite(net.forward(kappa, np.full((net.n_params, 3), 0.1))))
+    with pytest.raises(ValueError, match="activation: name must be an identifier not starting with '_', got 'my act'"):
+        Activation(ca.tanh, "my act")
+
+
 def test_unbounded_activation_rejected_by_check():
     with pytest.raises(ValueError, match="bounded"):
         Activation(lambda x: x, "identity").check_bounded()
