@@ -203,6 +203,22 @@ def _recorder(loop, config, n_samples: int, x0: np.ndarray):
     return recorder
 
 
+class _Samples:
+    """The positions q (K, N, 3) at every sample and, with ``signals``, a :func:`_recorder`, filled block by block."""
+
+    def __init__(self, loop, config, n_samples: int, x0: np.ndarray, signals: bool):
+        self.rows, self.n_agents = loop.layout.q, config.n_agents
+        self.q = np.empty((n_samples, self.n_agents, 3))
+        self.q[0] = x0[self.rows].reshape(self.n_agents, 3)
+        self.recorder = _recorder(loop, config, n_samples, x0) if signals else None
+
+    def add(self, first: int, block: np.ndarray) -> None:
+        """Store samples first … first + m − 1 from their states ``block`` (m, size)."""
+        self.q[first : first + len(block)] = block[:, self.rows].reshape(len(block), self.n_agents, 3)
+        if self.recorder is not None:
+            self.recorder.add(first, block)
+
+
 def _sim_result(loop, config, recorder, t: np.ndarray, status: str, message: str, stats: dict):
     """The recorded samples as a :class:`sims.solve.result.SimResult` (what :func:`compute_metrics` reads)."""
     from sims.solve.result import ARRAY_FIELDS, SimResult
@@ -284,37 +300,32 @@ def run_diffrax(
     jax.config.update("jax_enable_x64", True)
     config = loop.config.with_(t_final=opts["t_final"], dt_out=opts["dt_out"])
     t_grid, x0 = output_grid(config), loop.initial_state()
-    L, N = loop.layout, config.n_agents
-    q = np.empty((len(t_grid), N, 3))
-    q[0] = x0[L.q].reshape(N, 3)
-    recorder = _recorder(loop, config, len(t_grid), x0) if signals else None
-    counted = [0]
-
-    def on_block(first, block):
-        q[first : first + len(block)] = block[:, L.q].reshape(len(block), N, 3)
-        if recorder is not None:
-            recorder.add(first, block)
-
-    def count():
-        counted[0] += 1
-
-    f = jax_rhs_function(loop)
+    samples = _Samples(loop, config, len(t_grid), x0, signals)
+    calls: list[None] = []
+    counter = (lambda: calls.append(None)) if count_rhs else None
     solve = _chunk_solve(
-        f, solver, controller, opts["rtol"], opts["atol"], opts["max_steps"], count if count_rhs else None
+        jax_rhs_function(loop), solver, controller, opts["rtol"], opts["atol"], opts["max_steps"], counter
     )
-    run = _integrate_chunks(solve, x0, t_grid, opts["per_chunk"], opts["max_steps"], on_block)
+    run = _integrate_chunks(solve, x0, t_grid, opts["per_chunk"], opts["max_steps"], samples.add)
     K = run.pop("samples")
-    out: dict[str, Any] = {"pair": f"{config.phi1}+{config.phi2}", "topology": config.topology, "n_states": L.size}
-    out.update(solver=solver, controller=controller, pcoeff=CONTROLLERS[controller][0])
-    out.update(icoeff=CONTROLLERS[controller][1], chunk_s=opts["per_chunk"] * opts["dt_out"], **opts)
-    out.update(run, rhs_evals=(SOLVERS[solver] - 1) * run["attempted"] + run["chunks"], t=t_grid[:K], q=q[:K])
+    out = _run_record(config, loop.layout.size, solver, controller, opts, run) | {"t": t_grid[:K], "q": samples.q[:K]}
     out.update(signals_s=None, jax=jax.__version__, diffrax=diffrax.__version__)
     if count_rhs:
-        out["rhs_evals_counted"] = counted[0]
-    if recorder is not None:
+        out["rhs_evals_counted"] = len(calls)
+    if (recorder := samples.recorder) is not None:
         out["signals_s"] = recorder.signals_time_s
         stats = {k: out[k] for k in ("compile_s", "integrate_s", "steps", "rejected", "rhs_evals", "solver")}
         out["result"] = _sim_result(loop, config, recorder, t_grid[:K], run["status"], run["message"], stats)
+    return out
+
+
+def _run_record(config, n_states: int, solver: str, controller: str, opts: dict, run: dict) -> dict[str, Any]:
+    """The options and counts of one run, with ``rhs_evals`` = (stages − 1) · attempted + chunks."""
+    pcoeff, icoeff = CONTROLLERS[controller]
+    out: dict[str, Any] = {"pair": f"{config.phi1}+{config.phi2}", "topology": config.topology, "n_states": n_states}
+    out.update(solver=solver, controller=controller, pcoeff=pcoeff, icoeff=icoeff, **opts)
+    out.update(run, chunk_s=opts["per_chunk"] * opts["dt_out"])
+    out["rhs_evals"] = (SOLVERS[solver] - 1) * run["attempted"] + run["chunks"]
     return out
 
 
