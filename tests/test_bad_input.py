@@ -36,6 +36,8 @@ def _bad_cases(tmp: Path) -> dict[str, tuple[list[str], str, dict]]:
     big_label = _edge_list(tmp, "big.txt", "0 1000000000\n")
     three_columns = _edge_list(tmp, "three.txt", "0 1 2.5\n1 2 1.0\n")
     a_file = _edge_list(tmp, "not-a-dir", "x")
+    no_programs = tmp / "no-programs"
+    no_programs.mkdir(exist_ok=True)
     out = str(tmp / "out")
     cases: dict[str, tuple[list[str], str, dict]] = {
         # info / jacobian (lbgnn_sym.commands)
@@ -101,6 +103,12 @@ def _bad_cases(tmp: Path) -> dict[str, tuple[list[str], str, dict]]:
             ["simulate", "--rhs", "local-compiled", "--t-final", "0.1", "--out", out],
             "LBGNN_CACHE_DIR",
             {"LBGNN_CACHE_DIR": a_file},
+        ),
+        # a compiled right-hand side asked for on a machine without gcc (an empty PATH)
+        "compiled-without-gcc": (
+            ["simulate", "--rhs", "batched-compiled", "--t-final", "0.1", "--out", out],
+            "rhs",
+            {"PATH": str(no_programs)},
         ),
     }
     return cases

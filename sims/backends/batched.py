@@ -623,7 +623,7 @@ class BatchedCompiledBackend(CompiledLibrary, BatchedBackend):
     seconds. :attr:`rhs_function` stays the uncompiled MX Function (the source
     of exact JVPs); :attr:`ode_function` and :attr:`signals_function` are the
     library's (:class:`~sims.backends.compiled.CompiledLibrary`). Building raises
-    ``RuntimeError`` when the compiler is missing or fails.
+    ``ValueError`` naming ``rhs`` when the compiler is not on PATH and ``RuntimeError`` when it fails.
     """
 
     name = "batched-compiled"

@@ -15,11 +15,14 @@ choice is one of cost only. ``"auto"`` picks, in this order:
    :data:`AUTO_COMPILE_MIN_SECONDS` long, so that a cold build (gcc) is paid
    back within the run; the VM backend otherwise, which needs no compiler.
 
-The batched VM and compiled backends perform the same arithmetic and take the
-same steps; between the families the trajectories differ by rounding, which the
-closed loop amplifies after about 10 s to within the tolerance spread that the
-certificate checks. docs/performance.md has the measurements behind both
-constants.
+A family's VM and compiled backends evaluate the same graph, and the library is
+built without contracting multiply-adds (:data:`sims.backends.compiled.EXTRA_FLAGS`),
+so they perform the same operations and take the same steps (bit for bit on
+this project's x86-64 machine; the elementary functions come from the C
+library either way). Between the families the trajectories differ by
+rounding, which the closed loop amplifies after about 10 s to within the
+tolerance spread that the certificate checks. docs/performance.md ("What
+``rhs="auto"`` picks") has the measurements behind both constants.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def _unsupported(config: SimConfig) -> str | None:
     for label, arch in (("phi1", config.phi1), ("phi2", config.phi2)):
         depth = len(config.hidden_for(arch))
         if arch != "dnn" and depth != 2:
-            return f"{label} is a {arch.upper()} with {depth} hidden layers"
+            return f"{label} is a {arch.upper()} with {depth} hidden layer{'s' if depth != 1 else ''}"
     return None
 
 

@@ -9,11 +9,13 @@ with ``enable_fd``, so an integrator that never differentiates the vector
 field can embed it directly, without a Python callback and without forming
 the closed loop's full Jacobian pattern. Its derivatives come from the
 uncompiled MX Function (:attr:`CompiledBackend.jvp_source`). Building raises
-``RuntimeError`` when the compiler is missing or fails.
+``ValueError`` naming ``rhs`` when the compiler is not on PATH and
+``RuntimeError`` when it fails.
 """
 
 from __future__ import annotations
 
+import shutil
 from functools import cached_property
 from typing import ClassVar
 
@@ -22,9 +24,14 @@ import casadi as ca
 from lbgnn_sym.compiled import compile_functions
 
 from .base import Backend
+from .choice import COMPILER
 from .local import LocalBackend
 
-__all__ = ["CompiledLibrary", "CompiledBackend"]
+__all__ = ["CompiledLibrary", "CompiledBackend", "EXTRA_FLAGS"]
+
+#: Compiler flags beside ``-O``: no contraction of a*b + c into fused multiply-adds (gcc does it by default where the
+#: target has them), so that a library computes what CasADi's VM computes from the same graph, operation by operation.
+EXTRA_FLAGS = ("-ffp-contract=off",)
 
 
 class CompiledLibrary(Backend):
@@ -36,7 +43,8 @@ class CompiledLibrary(Backend):
     library's. The library's right-hand side declares a diagonal Jacobian
     pattern and loads with ``enable_fd``. ``cache_dir``: where libraries are
     cached (default ``$LBGNN_CACHE_DIR``, else the user's cache directory);
-    ``optimization``: gcc's ``-O`` flag (default :attr:`default_optimization`).
+    ``optimization``: gcc's ``-O`` flag (default :attr:`default_optimization`);
+    the other flags are :data:`EXTRA_FLAGS`.
     """
 
     SHARED_PARTS = ("expressions", "rhs_function", "uncompiled_signals_function", "library")
@@ -58,11 +66,19 @@ class CompiledLibrary(Backend):
         rhs, sig = self.rhs_function, self.uncompiled_signals_function
         declared = {rhs.name(): ca.Sparsity.diag(self.model.layout.size)}
 
+        if shutil.which(COMPILER) is None:
+            raise ValueError(
+                f"rhs: {self.name!r} needs the C compiler {COMPILER}, which is not on PATH; "
+                f"use rhs 'auto' (the default) or {self.name.removesuffix('-compiled')!r}, which need none"
+            )
+
         def build():
             out = compile_functions(
                 [rhs, sig],
                 cache_dir=self.cache_dir,
                 optimization=self.optimization,
+                compiler=COMPILER,
+                extra_flags=EXTRA_FLAGS,
                 declared_jacobian_sparsity=declared,
                 load_options={"enable_fd": True},
             )

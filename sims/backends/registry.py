@@ -31,8 +31,8 @@ def make_backend(name: str, model, **options) -> Backend:
     ``optimization`` for the compiled backends; with ``"auto"`` they are
     dropped when it picks an uncompiled one). When ``"auto"`` picks a compiled
     backend, its library is built here, and if that fails (compiler error,
-    unwritable cache) the family's uncompiled backend runs instead, with the
-    failure in ``choice.reason``. ``ValueError`` naming ``rhs`` for an unknown
+    unusable cache directory) the family's uncompiled backend runs instead, on
+    the same loop, with the failure in ``choice.reason``. ``ValueError`` naming ``rhs`` for an unknown
     name.
     """
     if name == RHS_AUTO:
@@ -53,9 +53,11 @@ def _auto_backend(model, options: dict) -> Backend:
     compiled = cls(model, **options)
     try:
         compiled.library  # noqa: B018 - build (or load) the library now, so that a failure can fall back
-    except (RuntimeError, ValueError, OSError) as exc:
+    except (RuntimeError, OSError, ValueError) as exc:
+        if isinstance(exc, ValueError) and not str(exc).startswith(("cache_dir", "LBGNN_CACHE_DIR")):
+            raise  # a bad option, not an unusable cache: report it
         uncompiled = choice.name.removesuffix("-compiled")
-        backend = BACKENDS[uncompiled](model)
+        backend = BACKENDS[uncompiled](model)  # the same loop: its stages are not built again
         reason = f"{choice.reason}, but compiling failed ({str(exc).splitlines()[0]}), so {uncompiled} runs"
         backend.choice = RhsChoice(uncompiled, RHS_AUTO, reason)
         return backend

@@ -358,19 +358,25 @@ class LoopCache:
         self.reused = 0
 
     def make(self, config: SimConfig):
+        from sims.backends.choice import choose_rhs
+        from sims.model.closed_loop import ClosedLoop
         from sims.solve.integrate import default_backend
 
-        backend = default_backend(config)
-        key = (loop_key(config), backend.name)  # "auto" may pick another backend for another horizon
+        choice = choose_rhs(config)
+        key = (loop_key(config), choice.name)  # "auto" may pick another backend for another horizon
         template = self._templates.get(key)
         if template is None:
+            backend = default_backend(config)  # a compiled "auto" choice builds its library here, or falls back
             self.built += 1
             if len(self._templates) >= self.maxsize:
                 self._templates.pop(next(iter(self._templates)))
             self._templates[key] = backend
-        else:
-            self.reused += 1
-            backend.share_symbolic_parts(template)
+            return backend
+        self.reused += 1
+        backend = type(template)(ClosedLoop(config))
+        # the template's class is the choice's, or its uncompiled fall-back after a failed compile (not retried)
+        backend.choice = choice if type(template).name == choice.name else template.choice
+        backend.share_symbolic_parts(template)
         return backend
 
 

@@ -71,8 +71,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
         "--rhs",
         default=None,
         help=f"right-hand-side formulation: {'|'.join(RHS_CHOICES)} (default auto: batched, compiled with gcc "
-        "when it is on PATH and t_final >= 20 s, local kernels above 12 agents; the compiled ones cache "
-        "under $LBGNN_CACHE_DIR)",
+        "when it is on PATH and t_final >= 20 s, local kernels above 12 agents, monolithic for GNN/GAT depths "
+        "other than two; the compiled ones cache under $LBGNN_CACHE_DIR)",
     )
     p.add_argument(
         "--save-weights",

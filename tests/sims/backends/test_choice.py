@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 
+import casadi as ca
 import numpy as np
 import pytest
 from helpers import SMALL_LOOP
@@ -37,7 +38,7 @@ def test_auto_is_the_default_and_an_explicit_name_is_kept():
         ({"topology": "ring", "n_agents": 13, "t_final": 5.0}, True, "local", ["t_final = 5 s < 20 s"]),
         ({"topology": "ring", "n_agents": 12}, False, "batched", ["N = 12 ≤ 12 agents"]),
         ({"phi1": "gnn", "hidden_gnn": (4, 4, 4)}, True, "monolithic", ["phi1 is a GNN with 3 hidden layers"]),
-        ({"phi1": "dnn", "hidden_gnn": (4,)}, True, "monolithic", ["phi2 is a GNN with 1 hidden layers"]),
+        ({"phi1": "dnn", "hidden_gnn": (4,)}, True, "monolithic", ["phi2 is a GNN with 1 hidden layer,"]),
         ({"phi1": "dnn", "phi2": "dnn", "hidden_dnn": (3, 4, 2)}, True, "batched-compiled", ["gcc found"]),
     ],
 )
@@ -97,11 +98,64 @@ def test_the_loop_cache_keeps_backends_of_different_choices_apart(monkeypatch):
     monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
     cache = LoopCache()
     short = cache.make(SimConfig(t_final=1.0, **SMALL_LOOP))
-    monkeypatch.setattr(choice_module.shutil, "which", lambda name: "/usr/bin/gcc")
-    monkeypatch.setattr(choice_module, "AUTO_COMPILE_MIN_SECONDS", 1e9)  # so that no compiler runs here
-    long_ = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))
-    assert type(short) is type(long_) is BatchedBackend and cache.reused == 1
-    monkeypatch.setattr(choice_module, "AUTO_COMPILE_MIN_SECONDS", 20.0)
-    monkeypatch.setattr(BatchedCompiledBackend, "library", property(lambda self: (None, None)))
-    compiled = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))
-    assert type(compiled) is BatchedCompiledBackend and cache.built == 2  # not a BatchedBackend's template
+    long_ = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))  # no compiler: the same choice, so reused
+    assert type(short) is type(long_) is BatchedBackend and (cache.built, cache.reused) == (1, 1)
+    assert long_.choice.reason.endswith("no gcc on PATH, so not compiled")
+
+
+@needs_gcc
+def test_the_loop_cache_reuses_a_compiled_library_and_does_not_retry_a_failed_compile(tmp_path, monkeypatch):
+    import sims.backends.compiled as compiled_module
+    from sims.batch.engine import LoopCache
+
+    calls = []
+    real = compiled_module.compile_functions
+    monkeypatch.setattr(compiled_module, "compile_functions", lambda *a, **k: calls.append(1) or real(*a, **k))
+    cache = LoopCache()
+    first = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))
+    again = cache.make(SimConfig(t_final=40.0, seed=3, **SMALL_LOOP))
+    assert type(first) is type(again) is BatchedCompiledBackend and (cache.built, cache.reused) == (1, 1)
+    assert again.__dict__["library"] is first.__dict__["library"] and len(calls) == 1  # loaded once, not rebuilt
+    assert "t_final = 40 s" in again.choice.reason
+    # a cache directory that is a file: the first run falls back, the next ones reuse the fall-back, no retry
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("LBGNN_CACHE_DIR", str(blocker))
+    failed = LoopCache()
+    one = failed.make(SimConfig(t_final=30.0, **SMALL_LOOP))
+    two = failed.make(SimConfig(t_final=30.0, seed=1, **SMALL_LOOP))
+    assert type(one) is type(two) is BatchedBackend and (failed.built, failed.reused) == (1, 1)
+    assert len(calls) == 2 and "compiling failed" in two.choice.reason
+
+
+def test_an_explicit_compiled_backend_without_compiler_names_rhs(monkeypatch):
+    import sims.backends.compiled as compiled_module
+
+    monkeypatch.setattr(compiled_module.shutil, "which", lambda name: None)
+    backend = make_backend("batched-compiled", ClosedLoop(SimConfig(**SMALL_LOOP)))
+    with pytest.raises(ValueError, match="rhs: 'batched-compiled' needs the C compiler gcc, which is not on PATH"):
+        backend.ode_function  # noqa: B018 - building the library is what fails
+
+
+def test_the_gat_own_attention_half_has_an_exactly_zero_product():
+    """a1 adds one constant to all of an agent's logits, so the softmax cancels it (eq. attention-coeff)."""
+    from sims.backends.batched import batched_terms_function
+    from sims.model.control import network_terms
+
+    loop = ClosedLoop(SimConfig(phi1="gat", phi2="gnn", **SMALL_LOOP))
+    net = loop.net1
+    rng = np.random.default_rng(4)
+    kappa = rng.standard_normal((net.d_in, net.n_nodes))
+    theta = 0.5 * rng.standard_normal((net.n_params, net.n_nodes))
+    w = rng.standard_normal((net.d_out, net.n_nodes))
+    got = np.asarray(batched_terms_function(net)(kappa, theta, w)[2])
+    ref = np.asarray(ca_evaluate(network_terms, net, kappa, theta, w)[2])
+    own = [r for b in net.blocks if b.kind == "a" for r in range(b.start, b.start + (b.stop - b.start) // 2)]
+    assert own and np.all(got[own, :] == 0.0)
+    assert np.max(np.abs(ref[own, :])) <= 1e-15 * max(1.0, np.max(np.abs(ref)))
+
+
+def ca_evaluate(terms, net, kappa, theta, w):
+    """``terms(net, K, T, W)`` on MX symbols, evaluated at numpy values (the reference triple)."""
+    K, T, W = (ca.SX.sym(n, *v.shape) for n, v in (("k", kappa), ("t", theta), ("w", w)))
+    return ca.Function("ref", [K, T, W], list(terms(net, K, T, W)))(kappa, theta, w)
