@@ -298,13 +298,6 @@ def _input_symbol(name: str, value):
     return ca.MX.sym(name, *value.shape)
 
 
-def _activation_slope(net, X):
-    """σ'(X) element-wise (exact AD of the activation; the Jacobian of an element-wise map is diagonal)."""
-    x = ca.MX.sym("x", *X.shape)
-    slope = ca.Function("sigma_slope", [x], [ca.jtimes(net.activation(x), x, ca.MX.ones(*X.shape))])
-    return slope(X)
-
-
 def _upper_terms(net, n_rest: int, z1_shape, upper) -> ca.Function:
     """``(rest, z1, dz1, w) -> (φ, ∂φ/∂z1·dz1, ∇_rest w·φ, ∇_z1 w·φ)`` for ``φ = upper(rest, z1)`` (MX AD)."""
     N = net.n_nodes
@@ -347,12 +340,12 @@ def _gnn_terms(net, kappa, theta, w):
     Z = ca.mtimes(ca.vertcat(kappa, ca.MX.ones(1, N)), abar)
     Z0, w_s = _input_symbol("Z0", Z), ca.MX.sym("w", net.d_out, N)
     X0 = batched_matvec(W0, rows0, cols0, Z0)
-    S0 = _activation_slope(net, X0)
+    sigma0, S0 = _activation_pair(net, X0)
     by_r = [r for _ in range(cols0) for r in range(rows0)]  # entry r + rows0 c of vec W0 meets z0[r] and s[c]
     by_c = [c for c in range(cols0) for _ in range(rows0)]
     G = ca.mtimes(Z0[by_r, :] * S0[by_c, :], abar)
     tangent = ca.reshape(ca.sum1(ca.reshape(W0 * G, rows0, cols0 * N)), cols0, N) - ca.mtimes(S0 * X0, abar)
-    z1 = ca.mtimes(_sigma_bar(net, X0), abar)
+    z1 = ca.mtimes(_append_row(sigma0), abar)
     upper = _upper_terms(net, len(rest_rows), z1.shape, lambda r, z: _gnn_upper(net, r, z))
     phi, corr, g_rest, g_z1 = upper(rest, z1, ca.vertcat(tangent, ca.MX.zeros(1, N)), w_s)
     grad = stack_rows([G * g_z1[by_c, :], g_rest], [l0_rows, rest_rows], net.n_params)
@@ -405,7 +398,7 @@ def _gat_forward(net, theta, inner, lay: dict):
     layer 1 from H0 = h0[:, members] (``(d0+1) x M N``, slot m of agent i in
     column m N + i); the linear output layer. Returns ``(phi, f)``, ``f`` the
     dict of the weights (W^(ℓ) blocks as :func:`_weights`, ``…t`` transposed,
-    ``a…`` the neighbour halves of a^(ℓ)), the attention parts ``q``, ``beta``,
+    ``a2_ℓ`` the neighbour half a2 of a^(ℓ)), the attention parts ``q``, ``beta``,
     ``z`` of each layer, the slopes σ'(x) and H0, h1.
     """
     N = net.n_nodes
@@ -413,12 +406,12 @@ def _gat_forward(net, theta, inner, lay: dict):
     agents = list(range(N))
     f = {f"W{layer}": _weights(net, theta, layer) for layer in range(3)}
     f.update({f"W{layer}t": _weights(net, theta, layer, transpose=True) for layer in range(3)})
-    f.update({f"a{layer}": _neighbour_attention(net, theta, layer) for layer in range(2)})
-    f["q0"], f["beta0"], f["z0"] = _gat_attention(f["W0"], d[0] + 1, d[1], f["a0"], inner, lay["inner_mask"])
+    f.update({f"a2_{layer}": _neighbour_attention(net, theta, layer) for layer in range(2)})
+    f["q0"], f["beta0"], f["z0"] = _gat_attention(f["W0"], d[0] + 1, d[1], f["a2_0"], inner, lay["inner_mask"])
     f["x0"] = _block_products(f["W0t"], d[1], d[0] + 1, f["z0"], agents)
     s0, f["slope0"] = _activation_pair(net, f["x0"])
     f["H0"] = _append_row(s0)[:, lay["members"]]
-    f["q1"], f["beta1"], f["z1"] = _gat_attention(f["W1"], d[1] + 1, d[2], f["a1"], f["H0"], lay["mask"])
+    f["q1"], f["beta1"], f["z1"] = _gat_attention(f["W1"], d[1] + 1, d[2], f["a2_1"], f["H0"], lay["mask"])
     s1, f["slope1"] = _activation_pair(net, _block_products(f["W1t"], d[2], d[1] + 1, f["z1"], agents))
     f["h1"] = _append_row(s1)
     return _block_products(f["W2t"], d[3], d[2] + 1, f["h1"], agents), f
@@ -444,7 +437,7 @@ def _gat_correction(net, f: dict, inner, lay: dict):
     P, M0 = len(cols), lay["inner_mask"].shape[0]
     js, owners = [lay["members"][c] for c in cols], [c % N for c in cols]
     kp, beta = _pair_inputs(inner, f["beta0"], lay, cols)
-    W0, W0t, a0 = f["W0"], f["W0t"], f["a0"]
+    W0, W0t, a0 = f["W0"], f["W0t"], f["a2_0"]  # a0: the neighbour half a2 of a^(0)
     dq = _block_products(W0, r0, d0, a0[:, js], owners) - f["q0"][:, js]
     dq = dq + _block_products(W0, r0, d0, a0[:, owners] - a0[:, js], js)
     dbeta = _softmax_product(beta, _logits(dq, kp, P, M0), P, M0)
@@ -480,7 +473,7 @@ def _gat_product(net, f: dict, inner, w, lay: dict):
     zh1 = _block_products(f["W1"], r1, d1, xh1, agents)
     ch1 = _softmax_product(f["beta1"], _logits(zh1, f["H0"], N, M), N, M)
     v1 = _mix(ch1, f["H0"], N, M)
-    gW1 = _outer_sums(ca.horzcat(f["z1"], v1), ca.horzcat(xh1, f["a1"]), agents + agents, N)
+    gW1 = _outer_sums(ca.horzcat(f["z1"], v1), ca.horzcat(xh1, f["a2_1"]), agents + agents, N)
     ga1 = _block_products(f["W1t"], d1, r1, v1, agents)
     tile = _tile(N, M)
     hh = _rows_of(f["beta1"], d0) * zh1[:d0, tile] + _rows_of(ch1, d0) * f["q1"][:d0, tile]  # d0 x M N
@@ -491,7 +484,7 @@ def _gat_product(net, f: dict, inner, w, lay: dict):
     xh0 = f["slope0"][:, js] * hh[:, cols]
     zh0 = _block_products(f["W0"], r0, d0, xh0, js)
     v0 = _mix(_softmax_product(beta, _logits(zh0, kp, R, M0), R, M0), kp, R, M0)
-    gW0 = _outer_sums(ca.horzcat(f["z0"][:, js], v0), ca.horzcat(xh0, f["a0"][:, js]), owners + owners, N)
+    gW0 = _outer_sums(ca.horzcat(f["z0"][:, js], v0), ca.horzcat(xh0, f["a2_0"][:, js]), owners + owners, N)
     ga0 = _block_products(f["W0t"], d0, r0, v0, js, owners, N)
     blocks = {("W", 0): gW0, ("W", 1): gW1, ("W", 2): gW2, ("a", 0): ga0, ("a", 1): ga1}
     parts, rows = [], []
