@@ -6,23 +6,24 @@ choice is one of cost only. ``"auto"`` picks, in this order:
 1. ``"monolithic"`` when a network is a GNN/GAT whose depth is not two hidden
    layers: the only formulation that covers it
    (:func:`sims.backends.kernels.check_supported`).
-2. The family: the batched formulation (:mod:`sims.backends.batched`) for at
-   most :data:`AUTO_BATCHED_MAX_AGENTS` agents, the local kernels
-   (:mod:`sims.backends.local`) above it, where they work on Φ2's structurally
-   nonzero rows only and the batched layers were measured slower.
-3. Compiled or not: the family's compiled backend when the C compiler
-   (:data:`COMPILER`) is on PATH and the run is at least
-   :data:`AUTO_COMPILE_MIN_SECONDS` long, so that a cold build (gcc) is paid
-   back within the run; the VM backend otherwise, which needs no compiler.
+2. ``"batched"`` (:mod:`sims.backends.batched`, in CasADi's VM) for at most
+   :data:`AUTO_BATCHED_MAX_AGENTS` agents. It is not compiled: the compiled
+   library (``"batched-compiled"``) was measured no faster per call and per run
+   on this project's machine, so a compiler would only add its build.
+3. The local kernels (:mod:`sims.backends.local`) above that, where they work on
+   Φ2's structurally nonzero rows only and the batched layers were measured
+   slower: ``"local-compiled"`` when the C compiler (:data:`COMPILER`) is on
+   PATH and the run is at least :data:`AUTO_COMPILE_MIN_SECONDS` long, so that
+   a cold build is paid back within the run; ``"local"`` in the VM otherwise,
+   which needs no compiler.
 
-A family's VM and compiled backends evaluate the same graph, and the library is
-built without contracting multiply-adds (:data:`sims.backends.compiled.EXTRA_FLAGS`),
-so they perform the same operations and take the same steps (bit for bit on
-this project's x86-64 machine; the elementary functions come from the C
-library either way). Between the families the trajectories differ by
-rounding, which the closed loop amplifies after about 10 s to within the
-tolerance spread that the certificate checks. docs/performance.md ("What
-``rhs="auto"`` picks") has the measurements behind both constants.
+Between the formulations the trajectories differ by rounding, which the closed
+loop amplifies after about 10 s to within the tolerance spread that the
+certificate checks; a formulation's VM and compiled backends evaluate the same
+graph and, built without contracting multiply-adds
+(:data:`sims.backends.compiled.EXTRA_FLAGS`), perform the same operations.
+docs/performance.md ("What ``rhs="auto"`` picks") has the measurements behind
+the rule and both constants.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ __all__ = ["AUTO_BATCHED_MAX_AGENTS", "AUTO_COMPILE_MIN_SECONDS", "COMPILER", "R
 
 #: Most agents for which ``"auto"`` takes the batched family (measured faster than the local kernels at N = 6, 12).
 AUTO_BATCHED_MAX_AGENTS = 12
-#: Shortest run (simulated s) for which ``"auto"`` compiles: a cold gcc build is then paid back within the run.
+#: Shortest run (simulated s) for which ``"auto"`` compiles the local kernels: a cold build then pays back in the run.
 AUTO_COMPILE_MIN_SECONDS = 20.0
 #: The compiler the compiled backends call (:func:`lbgnn_sym.compiled.compile_functions`'s default).
 COMPILER = "gcc"
@@ -76,14 +77,16 @@ def choose_rhs(config: SimConfig, compiler_found: bool | None = None) -> RhsChoi
     if unsupported is not None:
         return RhsChoice("monolithic", RHS_AUTO, f"{unsupported}, which only the monolithic formulation covers")
     n = config.n_agents
-    family = "batched" if n <= AUTO_BATCHED_MAX_AGENTS else "local"
-    size = f"N = {n} {'≤' if family == 'batched' else '>'} {AUTO_BATCHED_MAX_AGENTS} agents"
+    if n <= AUTO_BATCHED_MAX_AGENTS:
+        reason = f"N = {n} ≤ {AUTO_BATCHED_MAX_AGENTS} agents; in the VM, since compiling it was measured no faster"
+        return RhsChoice("batched", RHS_AUTO, reason)
+    size = f"N = {n} > {AUTO_BATCHED_MAX_AGENTS} agents"
     if compiler_found is None:
         compiler_found = shutil.which(COMPILER) is not None
     if not compiler_found:
-        return RhsChoice(family, RHS_AUTO, f"{size}; no {COMPILER} on PATH, so not compiled")
+        return RhsChoice("local", RHS_AUTO, f"{size}; no {COMPILER} on PATH, so not compiled")
     if config.t_final < AUTO_COMPILE_MIN_SECONDS:
         why = f"t_final = {config.t_final:g} s < {AUTO_COMPILE_MIN_SECONDS:g} s, too short to pay for a cold build"
-        return RhsChoice(family, RHS_AUTO, f"{size}; {why}")
+        return RhsChoice("local", RHS_AUTO, f"{size}; {why}")
     why = f"{COMPILER} found and t_final = {config.t_final:g} s ≥ {AUTO_COMPILE_MIN_SECONDS:g} s"
-    return RhsChoice(f"{family}-compiled", RHS_AUTO, f"{size}; {why}")
+    return RhsChoice("local-compiled", RHS_AUTO, f"{size}; {why}")

@@ -70,9 +70,9 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rhs",
         default=None,
-        help=f"right-hand-side formulation: {'|'.join(RHS_CHOICES)} (default auto: batched, compiled with gcc "
-        "when it is on PATH and t_final >= 20 s, local kernels above 12 agents, monolithic for GNN/GAT depths "
-        "other than two; the compiled ones cache under $LBGNN_CACHE_DIR)",
+        help=f"right-hand-side formulation: {'|'.join(RHS_CHOICES)} (default auto: batched in CasADi's VM up to "
+        "12 agents; above, the local kernels, compiled with gcc when it is on PATH and t_final >= 20 s; monolithic "
+        "for GNN/GAT depths other than two; the compiled ones cache under $LBGNN_CACHE_DIR)",
     )
     p.add_argument(
         "--save-weights",

@@ -11,8 +11,10 @@ from helpers import SMALL_LOOP
 
 import sims.backends.choice as choice_module
 from sims.backends import make_backend
-from sims.backends.batched import BatchedBackend, BatchedCompiledBackend
+from sims.backends.batched import BatchedBackend
 from sims.backends.choice import AUTO_BATCHED_MAX_AGENTS, AUTO_COMPILE_MIN_SECONDS, choose_rhs
+from sims.backends.compiled import CompiledBackend
+from sims.backends.local import LocalBackend
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
 from sims.solve.integrate import simulate
@@ -27,19 +29,24 @@ def test_auto_is_the_default_and_an_explicit_name_is_kept():
         assert (c.name, c.requested, c.reason) == (name, name, "requested")
 
 
+RING13 = dict(topology="ring", n_agents=13)
+#: A small loop above AUTO_BATCHED_MAX_AGENTS, where "auto" takes the local kernels (compiled in a few seconds).
+LOCAL_LOOP = dict(topology="ring", n_agents=13, phi1="gnn", phi2="gnn", hidden_gnn=(2, 2))
+
+
 @pytest.mark.parametrize(
     "changes, found, name, words",
     [
-        ({}, True, "batched-compiled", ["N = 6 ≤ 12 agents", "gcc found", "t_final = 60 s ≥ 20 s"]),
-        ({}, False, "batched", ["no gcc on PATH"]),
-        ({"t_final": 19.99}, True, "batched", ["t_final = 19.99 s < 20 s"]),
-        ({"t_final": 20.0}, True, "batched-compiled", ["t_final = 20 s ≥ 20 s"]),
-        ({"topology": "ring", "n_agents": 13}, True, "local-compiled", ["N = 13 > 12 agents"]),
-        ({"topology": "ring", "n_agents": 13, "t_final": 5.0}, True, "local", ["t_final = 5 s < 20 s"]),
-        ({"topology": "ring", "n_agents": 12}, False, "batched", ["N = 12 ≤ 12 agents"]),
+        ({}, True, "batched", ["N = 6 ≤ 12 agents", "in the VM, since compiling it was measured no faster"]),
+        ({}, False, "batched", ["N = 6 ≤ 12 agents"]),
+        ({"topology": "ring", "n_agents": 12}, True, "batched", ["N = 12 ≤ 12 agents"]),
+        (RING13, True, "local-compiled", ["N = 13 > 12 agents", "gcc found", "t_final = 60 s ≥ 20 s"]),
+        (RING13, False, "local", ["N = 13 > 12 agents", "no gcc on PATH"]),
+        ({**RING13, "t_final": 19.99}, True, "local", ["t_final = 19.99 s < 20 s, too short"]),
+        ({**RING13, "t_final": 20.0}, True, "local-compiled", ["t_final = 20 s ≥ 20 s"]),
         ({"phi1": "gnn", "hidden_gnn": (4, 4, 4)}, True, "monolithic", ["phi1 is a GNN with 3 hidden layers"]),
         ({"phi1": "dnn", "hidden_gnn": (4,)}, True, "monolithic", ["phi2 is a GNN with 1 hidden layer,"]),
-        ({"phi1": "dnn", "phi2": "dnn", "hidden_dnn": (3, 4, 2)}, True, "batched-compiled", ["gcc found"]),
+        ({"phi1": "dnn", "phi2": "dnn", "hidden_dnn": (3, 4, 2)}, True, "batched", ["N = 6"]),
     ],
 )
 def test_auto_picks_by_networks_size_horizon_and_compiler(changes, found, name, words):
@@ -52,43 +59,44 @@ def test_auto_picks_by_networks_size_horizon_and_compiler(changes, found, name, 
 
 def test_auto_looks_up_the_compiler_on_path(monkeypatch):
     monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
-    assert choose_rhs(SimConfig()).name == "batched"
+    assert choose_rhs(SimConfig(**RING13)).name == "local"
     monkeypatch.setattr(choice_module.shutil, "which", lambda name: "/usr/bin/gcc" if name == "gcc" else None)
-    assert choose_rhs(SimConfig()).name == "batched-compiled"
+    assert choose_rhs(SimConfig(**RING13)).name == "local-compiled"
 
 
-def test_make_backend_auto_without_compiler_gives_the_vm_backend_and_drops_compiler_options(monkeypatch):
-    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
+def test_make_backend_auto_gives_the_vm_backend_and_drops_compiler_options(monkeypatch):
     backend = make_backend("auto", ClosedLoop(SimConfig(**SMALL_LOOP)), cache_dir="/nonexistent", optimization="-O1")
     assert type(backend) is BatchedBackend and backend.choice.name == "batched"
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
+    local = make_backend("auto", ClosedLoop(SimConfig(**LOCAL_LOOP)), cache_dir="/nonexistent")
+    assert type(local) is LocalBackend and local.choice.reason.endswith("no gcc on PATH, so not compiled")
     assert make_backend("batched", ClosedLoop(SimConfig(**SMALL_LOOP))).choice.reason == "requested"
     with pytest.raises(ValueError, match="rhs: expected one of monolithic, .*auto, got 'fast'"):
         make_backend("fast", ClosedLoop(SimConfig(**SMALL_LOOP)))
 
 
 @needs_gcc
-def test_make_backend_auto_compiles_and_falls_back_when_compiling_fails(tmp_path, monkeypatch):
-    loop = ClosedLoop(SimConfig(phi1="gnn", phi2="gnn", **SMALL_LOOP))
+def test_make_backend_auto_compiles_and_falls_back_when_compiling_fails(tmp_path):
+    loop = ClosedLoop(SimConfig(**LOCAL_LOOP))
     compiled = make_backend("auto", loop, cache_dir=tmp_path)
-    assert type(compiled) is BatchedCompiledBackend and compiled.ode_function.compile_info.mode == "compiled"
+    assert type(compiled) is CompiledBackend and compiled.ode_function.compile_info.mode == "compiled"
     # a cache directory that is a file cannot hold the library: the uncompiled backend runs, and says why
     blocker = tmp_path / "a-file"
     blocker.write_text("")
     fallback = make_backend("auto", ClosedLoop(loop.config), cache_dir=blocker)
-    assert type(fallback) is BatchedBackend and fallback.choice.name == "batched"
-    assert "compiling failed (cache_dir" in fallback.choice.reason and fallback.choice.reason.endswith("batched runs")
+    assert type(fallback) is LocalBackend and fallback.choice.name == "local"
+    assert "compiling failed (cache_dir" in fallback.choice.reason and fallback.choice.reason.endswith("local runs")
     x = loop.initial_state()
-    np.testing.assert_array_equal(fallback.rhs(x), compiled.rhs(x))  # the same arithmetic
+    np.testing.assert_array_equal(fallback.rhs(x), compiled.rhs(x))  # the same operations
 
 
-def test_a_run_records_the_backend_auto_chose_and_why(monkeypatch, capsys):
-    monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
-    res = simulate(SimConfig(t_final=0.05, dt_out=0.05, **SMALL_LOOP), progress=False)
-    assert res.stats["rhs"] == "batched" and res.stats["rhs_requested"] == "auto"
-    assert res.stats["rhs_reason"] == "N = 5 ≤ 12 agents; no gcc on PATH, so not compiled"
+def test_a_run_records_the_backend_auto_chose_and_why():
     from sims.cli.simulate import _rhs_label
 
-    assert _rhs_label(res.stats, res.config) == "batched (auto: N = 5 ≤ 12 agents; no gcc on PATH, so not compiled)"
+    res = simulate(SimConfig(t_final=0.05, dt_out=0.05, **SMALL_LOOP), progress=False)
+    why = "N = 5 ≤ 12 agents; in the VM, since compiling it was measured no faster"
+    assert res.stats["rhs"] == "batched" and res.stats["rhs_requested"] == "auto" and res.stats["rhs_reason"] == why
+    assert _rhs_label(res.stats, res.config) == f"batched (auto: {why})"
     assert _rhs_label({"rhs": "local", "rhs_requested": "local"}, res.config) == "local"
 
 
@@ -97,10 +105,14 @@ def test_the_loop_cache_keeps_backends_of_different_choices_apart(monkeypatch):
 
     monkeypatch.setattr(choice_module.shutil, "which", lambda name: None)
     cache = LoopCache()
-    short = cache.make(SimConfig(t_final=1.0, **SMALL_LOOP))
-    long_ = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))  # no compiler: the same choice, so reused
-    assert type(short) is type(long_) is BatchedBackend and (cache.built, cache.reused) == (1, 1)
+    short = cache.make(SimConfig(t_final=1.0, **LOCAL_LOOP))
+    long_ = cache.make(SimConfig(t_final=30.0, **LOCAL_LOOP))  # no compiler: the same choice, so reused
+    assert type(short) is type(long_) is LocalBackend and (cache.built, cache.reused) == (1, 1)
     assert long_.choice.reason.endswith("no gcc on PATH, so not compiled")
+    monkeypatch.setattr(choice_module.shutil, "which", lambda name: "/usr/bin/gcc")
+    monkeypatch.setattr(CompiledBackend, "library", property(lambda self: (None, None)))  # no compiler runs here
+    compiled = cache.make(SimConfig(t_final=30.0, **LOCAL_LOOP))
+    assert type(compiled) is CompiledBackend and cache.built == 2  # not the LocalBackend's template
 
 
 @needs_gcc
@@ -112,9 +124,9 @@ def test_the_loop_cache_reuses_a_compiled_library_and_does_not_retry_a_failed_co
     real = compiled_module.compile_functions
     monkeypatch.setattr(compiled_module, "compile_functions", lambda *a, **k: calls.append(1) or real(*a, **k))
     cache = LoopCache()
-    first = cache.make(SimConfig(t_final=30.0, **SMALL_LOOP))
-    again = cache.make(SimConfig(t_final=40.0, seed=3, **SMALL_LOOP))
-    assert type(first) is type(again) is BatchedCompiledBackend and (cache.built, cache.reused) == (1, 1)
+    first = cache.make(SimConfig(t_final=30.0, **LOCAL_LOOP))
+    again = cache.make(SimConfig(t_final=40.0, seed=3, **LOCAL_LOOP))
+    assert type(first) is type(again) is CompiledBackend and (cache.built, cache.reused) == (1, 1)
     assert again.__dict__["library"] is first.__dict__["library"] and len(calls) == 1  # loaded once, not rebuilt
     assert "t_final = 40 s" in again.choice.reason
     # a cache directory that is a file: the first run falls back, the next ones reuse the fall-back, no retry
@@ -122,9 +134,9 @@ def test_the_loop_cache_reuses_a_compiled_library_and_does_not_retry_a_failed_co
     blocker.write_text("")
     monkeypatch.setenv("LBGNN_CACHE_DIR", str(blocker))
     failed = LoopCache()
-    one = failed.make(SimConfig(t_final=30.0, **SMALL_LOOP))
-    two = failed.make(SimConfig(t_final=30.0, seed=1, **SMALL_LOOP))
-    assert type(one) is type(two) is BatchedBackend and (failed.built, failed.reused) == (1, 1)
+    one = failed.make(SimConfig(t_final=30.0, **LOCAL_LOOP))
+    two = failed.make(SimConfig(t_final=30.0, seed=1, **LOCAL_LOOP))
+    assert type(one) is type(two) is LocalBackend and (failed.built, failed.reused) == (1, 1)
     assert len(calls) == 2 and "compiling failed" in two.choice.reason
 
 
