@@ -219,25 +219,6 @@ class _Samples:
             self.recorder.add(first, block)
 
 
-def _sim_result(loop, config, recorder, t: np.ndarray, status: str, message: str, stats: dict):
-    """The recorded samples as a :class:`sims.solve.result.SimResult` (what :func:`compute_metrics` reads)."""
-    from sims.solve.result import ARRAY_FIELDS, SimResult
-
-    stored = recorder.arrays()
-    sampled = {k: stored[k] for k in ARRAY_FIELDS if k not in ("t", "adjacency", "b", "t_weights")}
-    return SimResult(
-        config=config,
-        t=t,
-        **sampled,
-        adjacency=loop.adjacency.copy(),
-        b=loop.b.copy(),
-        status=status,
-        message=message,
-        stats=stats,
-        t_weights=t[stored["weight_index"]],
-    )
-
-
 def run_diffrax(
     loop,
     t_final: float,
@@ -293,7 +274,7 @@ def run_diffrax(
     import diffrax
     import jax
 
-    from sims.solve.integrate import output_grid
+    from sims.solve.integrate import output_grid, result_from_samples
 
     from .jax_rhs import jax_rhs_function
 
@@ -315,7 +296,8 @@ def run_diffrax(
     if (recorder := samples.recorder) is not None:
         out["signals_s"] = recorder.signals_time_s
         stats = {k: out[k] for k in ("compile_s", "integrate_s", "steps", "rejected", "rhs_evals", "solver")}
-        out["result"] = _sim_result(loop, config, recorder, t_grid[:K], run["status"], run["message"], stats)
+        stored = recorder.arrays()
+        out["result"] = result_from_samples(loop, t_grid[:K], stored, run["status"], run["message"], stats, config)
     return out
 
 

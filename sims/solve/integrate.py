@@ -47,7 +47,7 @@ from sims.model.config import SimConfig, parse_save_weights
 from .adapter import ChunkOutcome, ChunkStepper
 from .result import ARRAY_FIELDS, SimResult
 
-__all__ = ["simulate", "output_grid", "weight_grid", "default_backend", "RunRecorder"]
+__all__ = ["simulate", "output_grid", "weight_grid", "default_backend", "RunRecorder", "result_from_samples"]
 
 _SMALL_NAMES = ("q", "qd", "qhat0", "qhat0d", "q0", "q0d")
 _SIGNAL_KEYS = ("u", "phi1", "phi2", "projection_active")
@@ -251,7 +251,7 @@ def simulate(
     }
     stats = _all_stats(backend, stepper, t, stored, timings)
     stats["wall_time_s"] = time.perf_counter() - wall0
-    return _result(loop, t, stored, status, message, stats)
+    return result_from_samples(loop, t, stored, status, message, stats)
 
 
 def _all_stats(backend: Backend, stepper: ChunkStepper, t: np.ndarray, stored: dict, timings: dict) -> dict:
@@ -381,10 +381,16 @@ def _call_stats(stepper: ChunkStepper, config: SimConfig, K: int) -> dict:
     }
 
 
-def _result(loop: ClosedLoop, t, stored: dict, status: str, message: str, stats: dict) -> SimResult:
+def result_from_samples(
+    loop: ClosedLoop, t, stored: dict, status: str, message: str, stats: dict, config: SimConfig | None = None
+) -> SimResult:
+    """A :class:`SimResult` from the samples a :class:`RunRecorder` stored (``stored = recorder.arrays()``).
+
+    ``t`` (K,) the sample times in s; ``config`` the run's configuration (default ``loop.config``).
+    """
     sampled = {k: stored[k] for k in ARRAY_FIELDS if k not in ("t", "adjacency", "b", "t_weights")}
     return SimResult(
-        config=loop.config,
+        config=loop.config if config is None else config,
         t=t,
         **sampled,
         adjacency=loop.adjacency.copy(),
