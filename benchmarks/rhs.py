@@ -33,11 +33,14 @@ path; ``auto``, the default, which picks its backend with
 cache (fresh ``$LBGNN_CACHE_DIR``, so gcc runs) and again warm. Each with wall time, its
 parts, steps and RHS evaluations, the speed-up over the reference, and the
 relative change of the Table III metrics (:func:`sims.analysis.metrics.compute_metrics`)
-against the reference run.
+against the reference run; then, when jax and diffrax are importable, the JAX + diffrax
+peer's run of the same configuration (:mod:`benchmarks.jax_run`, Tsit5 with diffrax's
+PID controller at the same tolerances; its build is XLA's compilation).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 import time
@@ -137,7 +140,7 @@ def run_rhs(
             log=log,
         )
         if sim_seconds > 0:
-            row["runs"] = _full_runs(config, sim_seconds, run_backends, log)
+            row["runs"] = _full_runs(config, sim_seconds, run_backends, log, jax=jax)
         rows.append(row)
     return rows
 
@@ -315,13 +318,14 @@ def _run_summary(res) -> dict:
 
 
 def _metric_change(res, ref_metrics) -> dict:
+    """|m − m_ref| / |m_ref| per Table III metric; None where the reference is 0 or not finite (a window past t)."""
     from sims.analysis.metrics import compute_metrics
 
     m = compute_metrics(res).caption
     return {
-        k: (abs(m[k] - ref_metrics[k]) / abs(ref_metrics[k]) if ref_metrics.get(k) else None)
-        for k in ref_metrics
-        if isinstance(ref_metrics[k], float)
+        k: (abs(m[k] - ref) / abs(ref) if math.isfinite(ref) and ref != 0 else None)
+        for k, ref in ref_metrics.items()
+        if isinstance(ref, float)
     }
 
 
@@ -332,8 +336,45 @@ def _run_labels(name: str) -> tuple[str, ...]:
     return (f"{name}, no compiler",)
 
 
-def _full_runs(config, seconds: float, backends, log) -> list[dict]:
-    """Reference, then each of ``backends`` (compiled ones cold, then warm): full ``simulate`` runs."""
+def _diffrax_run(config, ref_metrics) -> dict | None:
+    """The JAX + diffrax peer's run of ``config`` (:func:`benchmarks.jax_run.run_diffrax`: Tsit5, PID), or None.
+
+    None when jax or diffrax is not importable. ``wall_s`` is the whole call
+    (XLA compilation, the chunk solves, the signals), ``build_s`` the compilation.
+    """
+    try:
+        import diffrax  # noqa: F401  # type: ignore[import-not-found]  # only to learn whether it is there
+
+        from . import jax_run
+    except ImportError:
+        return None
+    from sims.model.closed_loop import ClosedLoop
+
+    t0 = time.perf_counter()
+    out = jax_run.run_diffrax(ClosedLoop(config), config.t_final, signals=True)
+    res = out["result"]
+    return {
+        "run": "JAX + diffrax peer (Tsit5, PID)",
+        "status": out["status"],
+        "wall_s": time.perf_counter() - t0,
+        "build_s": out["compile_s"],
+        "integrate_s": out["integrate_s"],
+        "signals_s": out["signals_s"],
+        "n_steps": out["steps"],
+        "n_rhs": out["rhs_evals"],
+        "rhs": "jax+diffrax",
+        "rhs_reason": f"rejected steps {out['rejected']}",
+        "t_stop": float(res.t[-1]),
+        "peak_rss_mib_so_far": peak_rss_mib(),
+        "metric_rel_change_vs_reference": _metric_change(res, ref_metrics),
+    }
+
+
+def _full_runs(config, seconds: float, backends, log, *, jax: bool = True) -> list[dict]:
+    """Reference, then each of ``backends`` (compiled ones cold, then warm), then the diffrax peer: full runs.
+
+    The peer (:func:`_diffrax_run`) only with ``jax`` and when jax and diffrax are importable.
+    """
     from sims.analysis.metrics import compute_metrics
     from sims.solve.integrate import simulate
 
@@ -350,6 +391,9 @@ def _full_runs(config, seconds: float, backends, log) -> list[dict]:
                 change = _metric_change(res, ref_metrics)
                 out.append({"run": label, **_run_summary(res), "metric_rel_change_vs_reference": change})
                 del res
+    peer = _diffrax_run(cfg, ref_metrics) if jax else None
+    if peer is not None:
+        out.append(peer)
     for r in out:
         r["speedup_vs_reference"] = out[0]["wall_s"] / r["wall_s"]
         log(

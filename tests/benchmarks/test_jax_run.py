@@ -131,3 +131,20 @@ def test_command_writes_json(tmp_path, capsys):
     assert pair["short"][0]["vs_ours"]["max_abs_dq"] <= Q_TOLERANCE
     printed = capsys.readouterr().out
     assert "compile" in printed and "RHS evals" in printed and "max|Δq|" in printed
+
+
+def test_the_benchmark_runs_the_peer_beside_ours():
+    from benchmarks.rhs import _full_runs
+
+    cfg = SimConfig(phi1="gnn", phi2="gnn", **SMALL)
+    rows = _full_runs(cfg, 0.1, ("batched",), lambda msg: None)
+    assert [r["run"] for r in rows] == [
+        "reference (monolithic SX, VM, Python callback)",
+        "batched, no compiler",
+        "JAX + diffrax peer (Tsit5, PID)",
+    ]
+    peer = rows[-1]
+    assert peer["rhs"] == "jax+diffrax" and peer["status"] == "completed" and peer["t_stop"] == pytest.approx(0.1)
+    assert peer["n_rhs"] >= peer["n_steps"] > 0 and peer["wall_s"] >= peer["build_s"] > 0
+    assert all(v is None or v < 1e-3 for v in peer["metric_rel_change_vs_reference"].values())
+    assert _full_runs(cfg, 0.1, (), lambda msg: None, jax=False)[-1]["run"].startswith("reference")
