@@ -17,7 +17,10 @@ layer is computed once per agent and shared with the neighbours that read it.
 * GNN (:func:`_gnn_terms`): layer 0 of every agent once; its part of the
   correction and of the update-law product by hand, both through
   G_i = Σ_{j∈N̄_i} z0_j σ'(x0_j)ᵀ, one sparse product with Ā for all agents;
-  the layers above by forward and reverse sweeps of CasADi's AD.
+  the layers above written out too (:func:`_gnn_upper` and its sweeps): the
+  correction's tangent δz1 carried by δx1 = W1ᵀ δz1, δφ = W2ᵀ [σ'(x1) ∘ δx1; 0],
+  and the reverse sweep of w_iᵀφ_i, x̂1 = σ'(x1) ∘ (W2 w)[:d1], ∇W2 = h1 wᵀ,
+  ∇W1 = z1 x̂1ᵀ (:func:`_outer_products`), W1 x̂1 handed to layer 0.
 * GAT (:func:`_gat_terms`): every layer once per agent, layer 1 reading its
   members' layer-0 outputs through one gather H0 = h0[:, members] (slot m of
   agent i in column m N + i, padded to M = max |N̄_i| with i itself and
@@ -58,7 +61,7 @@ import numpy as np
 
 from .base import Backend
 from .compiled import CompiledLibrary
-from .kernels import REDUCED_ROWS_MAX_FRACTION, _rows, check_supported, ego_members, padded_members
+from .kernels import REDUCED_ROWS_MAX_FRACTION, check_supported, ego_members, padded_members
 
 __all__ = [
     "stack_rows",
@@ -146,6 +149,16 @@ def _outer_sums(U, V, owners, n_out: int):
     return ca.reshape(ca.sparsity_cast(product, ca.Sparsity.dense(rows * cols * n_out, 1)), rows * cols, n_out)
 
 
+def _outer_products(U, V):
+    """[vec(u_k v_kᵀ)]_k (``(rows·cols) x K``) for ``U`` MX ``rows x K`` and ``V`` MX ``cols x K``.
+
+    Column k is the vec (column-major) of u_k v_kᵀ, the layout of a W_k block:
+    two gathers and one element-wise product.
+    """
+    rows, cols = U.shape[0], V.shape[0]
+    return U[[r for _ in range(cols) for r in range(rows)], :] * V[[c for c in range(cols) for _ in range(rows)], :]
+
+
 def _rows_of(v, n: int):
     """The ``1 x K`` row ``v`` repeated as ``n x K`` (one gather, not n copies)."""
     return v[[0] * n, :]
@@ -181,12 +194,6 @@ def _sigma_bar(net, X):
 
 def _block(net, kind: str, layer: int):
     return next(b for b in net.blocks if b.kind == kind and b.layer == layer)
-
-
-def _positions(rows, b) -> list[int]:
-    """Positions of block ``b``'s rows of θ_i inside a matrix holding the θ rows ``rows`` (in order)."""
-    pos = {r: k for k, r in enumerate(rows)}
-    return [pos[r] for r in range(b.start, b.stop)]
 
 
 def _slot_sum(X, K: int, M: int):
@@ -298,28 +305,34 @@ def _input_symbol(name: str, value):
     return ca.MX.sym(name, *value.shape)
 
 
-def _upper_terms(net, n_rest: int, z1_shape, upper) -> ca.Function:
-    """``(rest, z1, dz1, w) -> (φ, ∂φ/∂z1·dz1, ∇_rest w·φ, ∇_z1 w·φ)`` for ``φ = upper(rest, z1)`` (MX AD)."""
+def _gnn_upper(net, W, z1):
+    """The layers above layer 0 of a two-hidden-layer GNN by hand: ``(φ, h1, σ'(x1))``.
+
+    Eq. ``deep-gnn-architecture`` from layer 1's aggregate ``z1`` (``(d0+1) x N``):
+    x1 = W1ᵀ z1 (``d1 x N``), h1 = [σ(x1); 1] and φ = W2ᵀ h1 (``d_out x N``),
+    per agent with the blocks ``W`` of :func:`_gnn_weights`.
+    """
     N = net.n_nodes
-    rest, z1 = ca.MX.sym("rest", n_rest, N), ca.MX.sym("z1", *z1_shape)
-    dz1, w = ca.MX.sym("dz1", *z1_shape), ca.MX.sym("w", net.d_out, N)
-    phi = upper(rest, z1)
-    objective = ca.dot(w, phi)
-    outs = [phi, ca.jtimes(phi, z1, dz1), ca.gradient(objective, rest), ca.gradient(objective, z1)]
-    return ca.Function(f"{net.arch}_batched_upper", [rest, z1, dz1, w], outs, {"cse": True})
+    agents = list(range(N))
+    _, _, r1, d1, r2, d2 = _gat_sizes(net)
+    x1 = _block_products(W["W1t"], d1, r1, z1, agents)
+    sigma1, slope1 = _activation_pair(net, x1)
+    h1 = _append_row(sigma1)
+    return _block_products(W["W2t"], d2, r2, h1, agents), h1, slope1
 
 
-def _gnn_upper(net, rest, z1):
-    """φ of a two-hidden-layer GNN from layer 1's aggregate ``z1`` (``(d0+1) x N``) and the blocks above layer 0."""
-    rest_rows = _rows(net)[1]
-    W1 = rest[_positions(rest_rows, _block(net, "W", 1)), :]
-    W2 = rest[_positions(rest_rows, _block(net, "W", 2)), :]
-    h1 = _sigma_bar(net, batched_matvec(W1, net.widths[1] + 1, net.widths[2], z1))
-    return batched_matvec(W2, net.widths[2] + 1, net.widths[3], h1)
+def _gnn_weights(net, theta) -> dict:
+    """The GNN's W^(ℓ) blocks of all agents from θ (``p x N``), as :func:`_weights`.
+
+    ``W0``, ``W1``, ``W2`` (column k = vec W_k) and ``W1t``, ``W2t`` (vec W_kᵀ).
+    """
+    W = {f"W{layer}": _weights(net, theta, layer) for layer in range(3)}
+    W.update({f"W{layer}t": _weights(net, theta, layer, transpose=True) for layer in (1, 2)})
+    return W
 
 
 def _gnn_terms(net, kappa, theta, w):
-    """(φ, correction, product) of a two-hidden-layer GNN, MX: layer 0 by hand, the layers above by AD.
+    """(φ, correction, product) of a two-hidden-layer GNN, MX: every layer once per agent, both sweeps by hand.
 
     With z0_j = Σ_{l∈N̄_j} κ̄_l, x0_j = W0_jᵀ z0_j, s_j = σ'(x0_j) and the
     layer-1 aggregate z1_i = Σ_{j∈N̄_i} σ̄(x0_j), φ_i depends on W0_j only
@@ -328,29 +341,37 @@ def _gnn_terms(net, kappa, theta, w):
 
     * the correction's layer-1 tangent is
       δz1_i = Σ_{j∈N̄_i} s_j ∘ (W0_i − W0_j)ᵀ z0_j = colsum(W0_i ∘ G_i) − Σ_{j∈N̄_i} s_j ∘ x0_j
-      (zero bias row), pushed through the upper layers by a forward sweep;
-    * the update-law product's W^(0) block is Σ_{j∈N̄_i} z0_j (s_j ∘ g_i)ᵀ = G_i ∘ (1 g_iᵀ),
-      g_i the first d0 entries of ∇_{z1_i}(w_iᵀφ_i) (a reverse sweep).
+      (zero bias row), carried on by the forward sweep
+      δx1 = W1ᵀ δz1, δφ = W2ᵀ [σ'(x1) ∘ δx1; 0];
+    * the update-law product is the reverse sweep of w_iᵀφ_i: ∇W2 = h1 wᵀ,
+      x̂1 = σ'(x1) ∘ (W2 w)[:d1], ∇W1 = z1 x̂1ᵀ, g_i = (W1 x̂1)[:d0], and its
+      W^(0) block Σ_{j∈N̄_i} z0_j (s_j ∘ g_i)ᵀ = G_i ∘ (1 g_iᵀ).
     """
     N = net.n_nodes
-    rows0, cols0 = net.d_in + 1, net.widths[1]
-    l0_rows, rest_rows = _rows(net)
+    agents = list(range(N))
+    r0, d0, r1, d1, r2, d2 = _gat_sizes(net)
     abar = ca.sparsify(ca.DM(net.adjacency_self.astype(float)))
-    W0, rest = ca.MX.sym("W0", len(l0_rows), N), ca.MX.sym("rest", len(rest_rows), N)
+    th, w_s = ca.MX.sym("theta", net.n_params, N), ca.MX.sym("w", net.d_out, N)
     Z = ca.mtimes(ca.vertcat(kappa, ca.MX.ones(1, N)), abar)
-    Z0, w_s = _input_symbol("Z0", Z), ca.MX.sym("w", net.d_out, N)
-    X0 = batched_matvec(W0, rows0, cols0, Z0)
+    Z0 = _input_symbol("Z0", Z)
+    W = _gnn_weights(net, th)
+    X0 = batched_matvec(W["W0"], r0, d0, Z0)
     sigma0, S0 = _activation_pair(net, X0)
-    by_r = [r for _ in range(cols0) for r in range(rows0)]  # entry r + rows0 c of vec W0 meets z0[r] and s[c]
-    by_c = [c for c in range(cols0) for _ in range(rows0)]
+    by_r = [r for _ in range(d0) for r in range(r0)]  # entry r + r0 c of vec W0 meets z0[r] and s[c]
+    by_c = [c for c in range(d0) for _ in range(r0)]
     G = ca.mtimes(Z0[by_r, :] * S0[by_c, :], abar)
-    tangent = ca.reshape(ca.sum1(ca.reshape(W0 * G, rows0, cols0 * N)), cols0, N) - ca.mtimes(S0 * X0, abar)
+    tangent = ca.reshape(ca.sum1(ca.reshape(W["W0"] * G, r0, d0 * N)), d0, N) - ca.mtimes(S0 * X0, abar)
     z1 = ca.mtimes(_append_row(sigma0), abar)
-    upper = _upper_terms(net, len(rest_rows), z1.shape, lambda r, z: _gnn_upper(net, r, z))
-    phi, corr, g_rest, g_z1 = upper(rest, z1, ca.vertcat(tangent, ca.MX.zeros(1, N)), w_s)
-    grad = stack_rows([G * g_z1[by_c, :], g_rest], [l0_rows, rest_rows], net.n_params)
-    inner = ca.Function("gnn_batched_terms", [W0, rest, Z0, w_s], [phi, corr, grad], {"cse": True})
-    return inner(theta[l0_rows, :], theta[rest_rows, :], Z, w)
+    phi, h1, slope1 = _gnn_upper(net, W, z1)
+    dx1 = slope1 * _block_products(W["W1t"], d1, r1, _append_row(tangent, ca.MX.zeros), agents)
+    corr = _block_products(W["W2t"], d2, r2, _append_row(dx1, ca.MX.zeros), agents)
+    xh1 = slope1 * _block_products(W["W2"], r2, d2, w_s, agents)[:d1, :]
+    g = _block_products(W["W1"], r1, d1, xh1, agents)[:d0, :]
+    grads = {0: G * g[by_c, :], 1: _outer_products(z1, xh1), 2: _outer_products(h1, w_s)}
+    blocks = [_block(net, "W", layer) for layer in range(3)]
+    grad = stack_rows([grads[b.layer] for b in blocks], [range(b.start, b.stop) for b in blocks], net.n_params)
+    inner = ca.Function("gnn_batched_terms", [th, Z0, w_s], [phi, corr, grad], {"cse": True})
+    return inner(theta, Z, w)
 
 
 def _gat_layout(net) -> dict:

@@ -2,7 +2,7 @@
 
 The reference is ``make_backend("monolithic", loop).rhs_function`` (one SX Function from
 ``sims.model.control.network_terms`` with whole-graph ``jtimes``), written independently of
-the batched layers, the hand-derived GNN layer-0 products and the GAT's hand-written sweeps under test.
+the batched layers, the GNN's and the GAT's hand-written sweeps under test.
 Agreement is required to 1e-12 relative per call, on random states that exercise every block.
 """
 
@@ -115,12 +115,16 @@ def algebraic_sigmoid(x):
         ([], 3, None),  # no edges: the correction is exactly 0
     ],
 )
-def test_batched_gat_terms_on_neighbourhoods_of_unequal_size(edges, n_nodes, activation):
-    """The GAT's pair lists: real neighbour pairs only, per-agent sums over N̄_i of different sizes, any σ."""
+@pytest.mark.parametrize("arch", ["gnn", "gat"])
+def test_batched_message_passing_terms_on_neighbourhoods_of_unequal_size(edges, n_nodes, activation, arch):
+    """Both hand-written sweeps: per-agent sums over N̄_i of different sizes, any σ, hidden widths 5 ≠ 4.
+
+    For the GAT also its pair lists (real neighbour pairs only).
+    """
     adjacency = np.zeros((n_nodes, n_nodes))
     for i, j in edges:
         adjacency[i, j] = adjacency[j, i] = 1.0
-    net = make_network("gat", adjacency, d_in=4, d_out=3, hidden=(5, 4), activation=activation)
+    net = make_network(arch, adjacency, d_in=4, d_out=3, hidden=(5, 4), activation=activation)
     _assert_terms_agree(net, seed=13, nonzero=("phi", "gradient") if not edges else ("phi", "correction", "gradient"))
 
 
