@@ -58,7 +58,7 @@ from lbgnn_sym.networks import Network
 
 from .gains import Rho
 from .remainder_bounds.algebra import POLY_TERMS, Numeric, Poly
-from .remainder_bounds.analytic import _ball_inputs, activation_bounds, propagate
+from .remainder_bounds.analytic import activation_bounds, ball_inputs, propagate
 
 __all__ = [
     "JointHessianBound",
@@ -101,7 +101,7 @@ class JointHessianBound:
 def _reach(net: Network, act, theta_bar: float) -> int:
     """max_j #{i : φ_i depends on θ_j}, from which gradient bounds are nonzero."""
     A = Numeric()
-    inputs = _ball_inputs(A, net, np.array([1.0]))
+    inputs = ball_inputs(A, net, np.array([1.0]))
     tz = np.full((len(net.blocks), 1, 1), float(theta_bar))
     counts = np.zeros(net.n_nodes)
     for i in range(net.n_nodes):
@@ -121,7 +121,7 @@ def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
     A = Poly()
     tz = np.full((len(net.blocks), 1), theta_bar)
     nodes = tuple(range(net.n_nodes))
-    inputs = _ball_inputs(A, net, A.monomial(1))
+    inputs = ball_inputs(A, net, A.monomial(1))
     with np.errstate(over="ignore", invalid="ignore"):
         per_node = [propagate(A, net, i, nodes, act, tz, theta_bar, inputs)["hessian_spec"] for i in nodes]
     coef = np.max(np.stack([p.reshape(-1, POLY_TERMS).max(axis=0) for p in per_node]), axis=0)

@@ -28,6 +28,7 @@ __all__ = [
     "PNG_DPI",
     "FORMATS",
     "available",
+    "pyplot",
     "run_figures",
     "save_figure",
     "plot_run",
@@ -67,7 +68,8 @@ def available() -> bool:
     return True
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend; ``RuntimeError`` (:data:`MISSING_MESSAGE`) without it."""
     if not available():
         raise RuntimeError(MISSING_MESSAGE)
     import matplotlib
@@ -97,7 +99,7 @@ def run_figures(result) -> dict:
     RuntimeError
         When matplotlib is not installed (the message is :data:`MISSING_MESSAGE`).
     """
-    plt = _pyplot()
+    plt = pyplot()
     return {
         "trajectories_3d": _trajectories_figure(plt, result),
         "tracking_error": _tracking_error_figure(plt, result),
@@ -114,7 +116,7 @@ def save_figure(fig, stem) -> dict:
     """
     from lbgnn_sym.files import atomic_path
 
-    plt = _pyplot()
+    plt = pyplot()
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = {}
@@ -294,7 +296,7 @@ def table3_figure(rows: dict, *, metric: str = "e", warning: str | None = None):
     """
     from lbgnn_sym.paper.table3 import PAIRS
 
-    plt = _pyplot()
+    plt = pyplot()
     tops = list(rows)
     pairs = [p for p in PAIRS if any(p in rows[t] for t in tops)]  # a legend entry only for a pair with bars
     fig, ax = plt.subplots(figsize=(9, 4))

@@ -118,7 +118,7 @@ def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: dict |
     """‖ζ(t)‖ (its known part and its upper value over θ*) against the bound, log scale; PNG + PDF."""
     if not plots.available():
         return {"skipped": plots.MISSING_MESSAGE}
-    plt = plots._pyplot()
+    plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogy(
         trace.t, trace.rhs, "k-", label=r"bound of eq. norm-zeta, smallest over $\theta^*$ ($\tilde\theta(t_0)=0$)"

@@ -42,6 +42,7 @@ __all__ = [
     "activation_bounds",
     "QUANTITIES",
     "propagate",
+    "ball_inputs",
     "analytic_bounds",
     "analytic_polynomial",
     "split_cover",
@@ -200,7 +201,7 @@ def propagate(A: Numeric, net: Network, i: int, z, act: ActivationBounds, tz, th
     jointly (the derivative blocks are node-major: block b of the k-th node of
     ``z`` has index k·nb + b, nb = ``len(net.blocks)``). ``tz`` (nb, ...) are the
     block radii of every differentiated node; ``inputs`` = (v0, agg0, diam0) from
-    :func:`_ball_inputs` / :func:`_box_inputs`. The Frobenius and operator-norm bounds are
+    :func:`ball_inputs` / :func:`_box_inputs`. The Frobenius and operator-norm bounds are
     carried together (axis 0 of every j, h: index 0 Frobenius, 1 operator norm) since the
     σ'' rule uses both. Shapes broadcast between the cells of ``tz`` and the radii; with
     :class:`Poly` the results are polynomial coefficient arrays.
@@ -233,8 +234,12 @@ def propagate(A: Numeric, net: Network, i: int, z, act: ActivationBounds, tz, th
     }
 
 
-def _ball_inputs(A: Numeric, net: Network, r) -> tuple:
-    """Per-node bounds for ‖κ‖ ≤ r: ‖κ_n‖ ≤ r, ‖Σ_{n∈N̄_m} κ_n‖ ≤ √|N̄_m| r, ‖κ_n − κ_n'‖ ≤ √2 r."""
+def ball_inputs(A: Numeric, net: Network, r) -> tuple:
+    """The ``inputs`` of :func:`propagate` when every node's input lies in the ball ‖κ‖ ≤ r.
+
+    ``r``: a number or a polynomial of ``A``. Per-node bounds: ‖κ_n‖ ≤ r,
+    ‖Σ_{n∈N̄_m} κ_n‖ ≤ √|N̄_m| r, ‖κ_n − κ_n'‖ ≤ √2 r.
+    """
     sizes = [len(net._members[m]) if net.uses_message_passing else 1 for m in range(net.n_nodes)]
     v0 = [r] * net.n_nodes
     agg0 = [A.scale(r, math.sqrt(s)) for s in sizes]
@@ -359,7 +364,7 @@ def analytic_bounds(
     inputs = (
         _box_inputs(A, net, np.abs(kappa_box))
         if kappa_box is not None
-        else _ball_inputs(A, net, np.asarray(radii, float))
+        else ball_inputs(A, net, np.asarray(radii, float))
     )
 
     def evaluate(tz, q="hessian_fro"):
@@ -438,7 +443,7 @@ def analytic_polynomial(
         lo = lo[np.sum(lo * lo, axis=1) <= theta_bar * theta_bar * (1 + 1e-12)]
         tz = _upper_corners(lo, np.minimum(lo + theta_bar / grid, theta_bar), theta_bar).T
     with np.errstate(over="ignore", invalid="ignore"):  # overflow → inf/NaN → inconclusive below
-        coef = propagate(A, net, i, z, act, tz, theta_bar, _ball_inputs(A, net, A.monomial(1)))[quantity]
+        coef = propagate(A, net, i, z, act, tz, theta_bar, ball_inputs(A, net, A.monomial(1)))[quantity]
     coef = np.max(coef.reshape(-1, coef.shape[-1]), axis=0)
     if not np.all(np.isfinite(coef)):
         return {
