@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 from sims.model.config import RHS_AUTO, SimConfig
 
+from .kernels import covers
+
 __all__ = ["AUTO_BATCHED_MAX_AGENTS", "AUTO_COMPILE_MIN_SECONDS", "COMPILER", "RhsChoice", "choose_rhs"]
 
 #: Most agents for which ``"auto"`` takes the batched family (measured faster than the local kernels at N = 6, 12).
@@ -60,7 +62,7 @@ def _unsupported(config: SimConfig) -> str | None:
     """The first of Φ1, Φ2 that only ``"monolithic"`` covers (a GNN/GAT not of two hidden layers), as text."""
     for label, arch in (("phi1", config.phi1), ("phi2", config.phi2)):
         depth = len(config.hidden_for(arch))
-        if arch != "dnn" and depth != 2:
+        if not covers(arch, depth):
             return f"{label} is a {arch.upper()} with {depth} hidden layer{'s' if depth != 1 else ''}"
     return None
 

@@ -45,6 +45,7 @@ import numpy as np
 from sims.model import control
 
 __all__ = [
+    "covers",
     "padded_members",
     "ego_members",
     "local_network_terms",
@@ -141,9 +142,14 @@ def output_kernel(net, sym=ca.SX.sym) -> ca.Function:
     return ca.Function(f"{net.arch}_out", [w, z], [ca.mtimes(ca.reshape(w, rows, cols).T, z)])
 
 
+def covers(arch: str, depth: int) -> bool:
+    """Whether the local and batched formulations cover a network: DNN of any depth, GNN/GAT with two hidden layers."""
+    return arch == "dnn" or depth == 2
+
+
 def check_supported(net, rhs: str = "local") -> None:
-    """``ValueError`` unless formulation ``rhs`` covers ``net``: DNN of any depth, GNN/GAT with two hidden layers."""
-    if net.arch != "dnn" and net.depth != 2:
+    """``ValueError`` unless formulation ``rhs`` covers ``net`` (:func:`covers`)."""
+    if not covers(net.arch, net.depth):
         raise ValueError(
             f"rhs: {rhs!r} covers GNN/GAT with two hidden layers (the paper's), got {net.arch} with {net.depth}; "
             "use --rhs monolithic (rhs = 'monolithic') for other depths"
