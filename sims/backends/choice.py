@@ -8,8 +8,8 @@ choice is one of cost only. ``"auto"`` picks, in this order:
    (:func:`sims.backends.kernels.check_supported`).
 2. ``"batched"`` (:mod:`sims.backends.batched`, in CasADi's VM) for at most
    :data:`AUTO_BATCHED_MAX_AGENTS` agents. It is not compiled: the compiled
-   library (``"batched-compiled"``) was measured no faster per call and per run
-   on this project's machine, so a compiler would only add its build.
+   library (``"batched-compiled"``) was not consistently faster per call or
+   per run on this project's machine, so a compiler would mostly add its build.
 3. The local kernels (:mod:`sims.backends.local`) above that, where they work on
    Φ2's structurally nonzero rows only and the batched layers were measured
    slower: ``"local-compiled"`` when the C compiler (:data:`COMPILER`) is on
@@ -80,7 +80,8 @@ def choose_rhs(config: SimConfig, compiler_found: bool | None = None) -> RhsChoi
         return RhsChoice("monolithic", RHS_AUTO, f"{unsupported}, which only the monolithic formulation covers")
     n = config.n_agents
     if n <= AUTO_BATCHED_MAX_AGENTS:
-        reason = f"N = {n} ≤ {AUTO_BATCHED_MAX_AGENTS} agents; in the VM, since compiling it was measured no faster"
+        size = f"N = {n} ≤ {AUTO_BATCHED_MAX_AGENTS} agents"
+        reason = f"{size}; in the VM, since compiling it was not consistently faster"
         return RhsChoice("batched", RHS_AUTO, reason)
     size = f"N = {n} > {AUTO_BATCHED_MAX_AGENTS} agents"
     if compiler_found is None:

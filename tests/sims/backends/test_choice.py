@@ -37,7 +37,7 @@ LOCAL_LOOP = dict(topology="ring", n_agents=13, phi1="gnn", phi2="gnn", hidden_g
 @pytest.mark.parametrize(
     "changes, found, name, words",
     [
-        ({}, True, "batched", ["N = 6 ≤ 12 agents", "in the VM, since compiling it was measured no faster"]),
+        ({}, True, "batched", ["N = 6 ≤ 12 agents", "in the VM, since compiling it was not consistently faster"]),
         ({}, False, "batched", ["N = 6 ≤ 12 agents"]),
         ({"topology": "ring", "n_agents": 12}, True, "batched", ["N = 12 ≤ 12 agents"]),
         (RING13, True, "local-compiled", ["N = 13 > 12 agents", "gcc found", "t_final = 60 s ≥ 20 s"]),
@@ -94,7 +94,7 @@ def test_a_run_records_the_backend_auto_chose_and_why():
     from sims.cli.simulate import _rhs_label
 
     res = simulate(SimConfig(t_final=0.05, dt_out=0.05, **SMALL_LOOP), progress=False)
-    why = "N = 5 ≤ 12 agents; in the VM, since compiling it was measured no faster"
+    why = "N = 5 ≤ 12 agents; in the VM, since compiling it was not consistently faster"
     assert res.stats["rhs"] == "batched" and res.stats["rhs_requested"] == "auto" and res.stats["rhs_reason"] == why
     assert _rhs_label(res.stats, res.config) == f"batched (auto: {why})"
     assert _rhs_label({"rhs": "local", "rhs_requested": "local"}, res.config) == "local"
