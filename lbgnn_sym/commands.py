@@ -8,12 +8,12 @@ import platform
 
 import numpy as np
 
-from ._validation import check_int, check_memory, check_positive, format_bytes
 from .cli import Command, Report, exit_status
 from .closed_form import VARIANTS, paper_jacobian
 from .graph import NAMED_GRAPHS, graph_from_spec
 from .networks import ARCHITECTURES, make_network
 from .progress import Progress
+from .validation import check_int, check_memory, check_positive, format_bytes
 from .verdict import Verdict
 
 __all__ = [

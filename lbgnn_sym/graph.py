@@ -28,7 +28,7 @@ from collections.abc import Iterable
 import networkx as nx
 import numpy as np
 
-from ._validation import check_index, check_int, check_memory
+from .validation import check_index, check_int, check_memory
 
 __all__ = [
     "as_adjacency",

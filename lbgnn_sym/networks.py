@@ -39,9 +39,9 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from ._validation import as_float_array, check_index, check_int, check_positive
 from .activation import TANH, Activation
 from .graph import adjacency_self, as_adjacency, hop_mask
+from .validation import as_float_array, check_index, check_int, check_positive
 
 __all__ = ["GNN", "GAT", "DNN", "Network", "WeightBlock", "make_network", "ARCHITECTURES"]
 

@@ -29,10 +29,10 @@ from typing import ClassVar, Protocol
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import as_float_array, check_finite, check_nonnegative, check_positive
 from lbgnn_sym.intervals import up
 from lbgnn_sym.paper import dynamics as paper_dynamics
 from lbgnn_sym.paper.dynamics import NUMPY, Ops
+from lbgnn_sym.validation import as_float_array, check_finite, check_nonnegative, check_positive
 
 __all__ = [
     "TARGETS",

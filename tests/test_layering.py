@@ -2,8 +2,8 @@
 
 ``lbgnn_sym`` (the core, with the paper's setting in ``lbgnn_sym.paper``) imports
 neither ``verification`` nor ``sims``; ``verification`` never imports ``sims``;
-``sims`` takes from ``verification`` only the public Theorem-1 modules (the gain
-checks, the synthesis of gains, its ρ and the ideal-weight bounds); no module
+``sims`` takes from ``verification`` only the public surface of Theorem 1
+(``verification.theorem``'s ``__all__``); no module
 imports itself back through others; ``benchmarks`` uses only public names.
 Imports inside functions count as imports.
 """
@@ -85,7 +85,7 @@ def test_the_parser_sees_the_known_imports():
     """A guard for the test itself: it must find imports that exist (relative, absolute, inside functions)."""
     edges = set(_edges())
     assert ("sims.model.closed_loop", "sims.model.control") in edges
-    assert ("sims.analysis.certify", "verification.gains") in edges
+    assert ("sims.analysis.certify", "verification.theorem") in edges
     assert ("sims.batch.engine", "sims.solve.integrate") in edges  # an import inside a function
 
 
@@ -100,18 +100,21 @@ def test_lower_layers_never_import_upper_ones(lower, upper):
     assert not bad, f"{lower} imports {upper}: {bad}"
 
 
-#: what sims may import from verification: the theorem's constants and gains, never a check's internals
-SIMS_MAY_USE = {
-    "verification.gains",
-    "verification.synthesis",
-    "verification.theorem_rho",
-    "verification.ideal_weights",
-}
+def test_sims_takes_only_the_public_theorem_surface_from_verification():
+    """sims imports ``verification.theorem`` itself (never its modules) and only names its ``__all__`` lists."""
+    import verification.theorem
 
-
-def test_sims_takes_only_the_theorem_modules_from_verification():
-    used = {t for m, found in IMPORTS.items() if m.startswith("sims") for t, _ in found if t.startswith("verification")}
-    assert used <= SIMS_MAY_USE, used
+    found = [
+        (m, t, names)
+        for m, imports in IMPORTS.items()
+        if m.startswith("sims")
+        for t, names in imports
+        if t.startswith("verification")
+    ]
+    assert found, "the parser found no import of verification in sims"
+    assert {t for _, t, _ in found} == {"verification.theorem"}, found
+    names = {n for _, _, ns in found for n in ns}
+    assert names <= set(verification.theorem.__all__), names - set(verification.theorem.__all__)
 
 
 def test_no_import_cycles_between_modules():

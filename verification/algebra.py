@@ -7,7 +7,7 @@ Two reports:
   λ3 (eq. ``lambda-3``) whose positivity it is meant to ensure: the threshold
   is solved from ``term = 0`` with sympy and compared with the printed one
   (exact match, conservative, or wrong with a numeric counterexample), plus
-  the closed-form infima of k1 and k2 used by :mod:`verification.gains`.
+  the closed-form infima of k1 and k2 used by :mod:`verification.theorem.gains`.
 * :func:`check_bound_chain` — the Lyapunov derivative eq. ``lyap-dot`` against
   the closed loop eq. ``ensemble-closed-loop`` with P = blkdiag(I_{2nN}, H,
   I_{nN}, Γ1⁻¹, Γ2⁻¹) (sympy, N = 2, n = p = 1, symbolic symmetric H), the
@@ -307,7 +307,7 @@ def _condition_by_sign(cond: SufficientCondition, evidence: dict, exact: sp.Expr
 
 
 def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
-    """The closed-form infima of eqs. k1/k2 and the λ3 maximiser used by verification.gains."""
+    """The closed-form infima of eqs. k1/k2 and the λ3 maximiser used by verification.theorem.gains."""
     return [
         _k2_infimum_check(rng, samples),
         _k1_infimum_check(rng, samples),
@@ -318,7 +318,7 @@ def _infimum_checks(rng: np.random.Generator, samples: int) -> list[Check]:
 
 def _k2_infimum_check(rng: np.random.Generator, samples: int) -> Check:
     """eq. k2: the threshold decreases in ε2, so its infimum is the limit ε2 → 2α2/(1+α2²); vs gains.k2_infimum."""
-    from verification import gains as G
+    from verification.theorem import gains as G
 
     thr2 = PAPER_CONDITIONS[4].printed
     lim = sp.simplify(thr2.subs(e2, 2 * a2 / (1 + a2**2)))
@@ -341,7 +341,7 @@ def _k2_infimum_check(rng: np.random.Generator, samples: int) -> Check:
 
 def _k1_infimum_check(rng: np.random.Generator, samples: int) -> Check:
     """eq. k1 with ε1 at its bound (eq. epsilon1), minimised over ε3 > its bound (eq. epsilon3); vs gains.k1_infimum."""
-    from verification import gains as G
+    from verification.theorem import gains as G
 
     thr1 = PAPER_CONDITIONS[3].printed.subs(e1, PAPER_CONDITIONS[1].printed)
     crit = [s for s in sp.solve(sp.diff(thr1, e3), e3) if sp.simplify(2 * a1 * s - _C).is_positive]
@@ -385,11 +385,11 @@ def _k1_infimum_check(rng: np.random.Generator, samples: int) -> Check:
 
 
 def _lambda3_terms_at(v: dict, x1: float, x2: float, x3: float):
-    """λ3's terms (``verification.gains.lambda3_terms``) at the sampled parameters ``v``.
+    """λ3's terms (``verification.theorem.gains.lambda3_terms``) at the sampled parameters ``v``.
 
     k3 = k4 = 1e9 (terms 5 and 6 out of the way) and ε = (x1, x2, x3).
     """
-    from verification import gains as G
+    from verification.theorem import gains as G
 
     return G.lambda3_terms(
         v["N"], v["L"], v["alpha1"], v["alpha2"], v["k1"], v["k2"], 1e9, 1e9, v["lam_min"], v["lam_max"], x1, x2, x3
@@ -402,7 +402,7 @@ def _lambda3_maximiser_check(rng: np.random.Generator, samples: int) -> Check:
     Compared: min(T1, T3) and min(T2, T4) of λ3's terms at the maximiser and at
     20 log-normal perturbations of it, for ``samples // 10`` parameter draws.
     """
-    from verification import gains as G
+    from verification.theorem import gains as G
 
     worst_gain, ce = -np.inf, None
     for _ in range(samples // 10 or 1):
@@ -421,7 +421,7 @@ def _lambda3_maximiser_check(rng: np.random.Generator, samples: int) -> Check:
     ev = {"max_improvement_found": worst_gain, "tol": tol}
     if worst_gain <= tol * 10:
         return Check(
-            "lambda3 maximiser (closed form in verification.gains)",
+            "lambda3 maximiser (closed form in verification.theorem.gains)",
             Verdict.HOLDS,
             ev,
             reason=f"no perturbed point improves min(T1,T3) or min(T2,T4) by more than {tol}",
@@ -440,7 +440,7 @@ def _theorem_equivalence_check(rng: np.random.Generator, samples: int) -> Check:
 
     Algebra: sqrt(λ1/λ2) r_U = sqrt(υ/λ4), so r_S > 0 ⇔ c_ζ > r_U ⇔ ρ̄(r_U) < λ3 − λ4 − ρ(0).
     """
-    from verification import gains as G
+    from verification.theorem import gains as G
 
     bad = None
     n = max(50, samples // 4)

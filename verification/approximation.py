@@ -31,11 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_positive
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.paper.dynamics import target_drift
+from lbgnn_sym.validation import check_int, check_positive
 from lbgnn_sym.verdict import Check, Verdict
 
 __all__ = ["LeafFloorConfig", "leaf_symmetry_residual", "leaf_floor", "check_leaf_floor"]

@@ -27,10 +27,10 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_positive
 from lbgnn_sym.paper.dynamics import drift_expression, drift_jacobian, interaction, target_drift
 from lbgnn_sym.paper.setting import Q0_INITIAL as PAPER_Q0
 from lbgnn_sym.paper.setting import Q0D_INITIAL as PAPER_Q0D
+from lbgnn_sym.validation import check_int, check_positive
 from lbgnn_sym.verdict import Check, Verdict, combine
 
 __all__ = [

@@ -4,7 +4,7 @@ Sections (each runs one module of :mod:`verification` with the paper's data;
 N = 6, n = 3, the gains of Section VI, its architectures):
 
 1. Lemma ``lambda-bounds`` — :mod:`verification.eigen_bounds`
-2. Gain conditions of Theorem ``thm:stability-result`` — :mod:`verification.gains`
+2. Gain conditions of Theorem ``thm:stability-result`` — :mod:`verification.theorem.gains`
 3. Algebra of the stability proof — :mod:`verification.algebra`
 4. Jacobian Lemmas ``deep-jacobian``, ``deep-gat-jacobian`` — :mod:`verification.jacobian_lemma`
 5. Lagrange-remainder Lemmas — :mod:`verification.remainder`
@@ -134,7 +134,7 @@ def section_eigen(quick: bool) -> Section:
 
 def section_gains(quick: bool, L: float | None) -> Section:
     from lbgnn_sym.graph import named_graph
-    from verification.gains import GainInputs, verify_gains
+    from verification.theorem.gains import GainInputs, verify_gains
 
     inputs = GainInputs.paper(**({} if L is None else {"L": L}))
     reports = [verify_gains(inputs)]

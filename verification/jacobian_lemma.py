@@ -43,10 +43,10 @@ import casadi as ca
 import networkx as nx
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_memory, check_positive, format_bytes
 from lbgnn_sym.graph import as_adjacency
 from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
 from lbgnn_sym.progress import Progress
+from lbgnn_sym.validation import check_int, check_memory, check_positive, format_bytes
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
 __all__ = [

@@ -38,7 +38,10 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import (
+from lbgnn_sym.graph import graph_from_spec
+from lbgnn_sym.networks import Network, make_network
+from lbgnn_sym.progress import Progress
+from lbgnn_sym.validation import (
     check_index,
     check_int,
     check_memory,
@@ -46,9 +49,6 @@ from lbgnn_sym._validation import (
     check_positive,
     format_bytes,
 )
-from lbgnn_sym.graph import graph_from_spec
-from lbgnn_sym.networks import Network, make_network
-from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
 __all__ = [

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import as_float_array
 from lbgnn_sym.graph import as_adjacency
 from lbgnn_sym.intervals import up
+from lbgnn_sym.validation import as_float_array
 
 __all__ = [
     "Ops",

@@ -15,8 +15,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .._validation import check_int, check_positive
 from ..graph import NAMED_GRAPHS
+from ..validation import check_int, check_positive
 
 __all__ = [
     "Gains",

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from lbgnn_sym._validation import check_positive
+from lbgnn_sym.validation import check_positive
 
 __all__ = [
     "METRICS",

@@ -54,7 +54,7 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     constant of the analysis the paper never evaluates → ``inconclusive``
     unless c_ζ, q̄0 and q̄̇0 are given.
 ``gain-conditions``
-    The theorem's gain conditions via :mod:`verification.gains`, decentralised and for the run's actual
+    The theorem's gain conditions via :mod:`verification.theorem.gains`, decentralised and for the run's actual
     graph and pinning, at the given L (or the target's proven one).
 
 The overall verdict is ``holds`` only if every item holds ("certified").
@@ -72,7 +72,7 @@ from lbgnn_sym.paper.dynamics import INTERACTION_GAIN
 from lbgnn_sym.targets import PaperTarget
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable, markdown_cell
 from sims.analysis.metrics import compute_metrics, run_drift
-from verification.gains import GainInputs, verify_gains
+from verification.theorem import GainInputs, verify_gains
 
 __all__ = ["CertifyOptions", "Certificate", "certify", "target_constants", "CERTIFIED_MEANS", "ITEM_NAMES"]
 
@@ -134,7 +134,7 @@ class CertifyOptions:
     projection_slack: float = 1e-6
 
     def __post_init__(self):
-        from lbgnn_sym._validation import check_int, check_positive
+        from lbgnn_sym.validation import check_int, check_positive
 
         for name in ("metric_rtol", "metric_atol", "state_rtol", "projection_slack"):
             check_positive(getattr(self, name), name)
@@ -751,7 +751,7 @@ def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
 
 
 def check_gain_conditions(config, L=None, L_estimate=None, *, L_source: str = "given") -> Check:
-    """The theorem's sufficient gain conditions via :mod:`verification.gains`.
+    """The theorem's sufficient gain conditions via :mod:`verification.theorem.gains`.
 
     Evaluated decentralised (Lemma ``lambda-bounds``, N only) and for the
     run's graph and pinned set. With ``L`` given the verdict is that of the
@@ -759,7 +759,7 @@ def check_gain_conditions(config, L=None, L_estimate=None, *, L_source: str = "g
     ``L_estimate`` (the sampled Lipschitz estimate, a lower bound of any valid
     L; 0 when there is none): a violated "exists ε" condition is then
     violated for every admissible L — inf k1 increases with L and inf k2 does
-    not depend on L (:mod:`verification.gains`) — otherwise ``inconclusive``.
+    not depend on L (:mod:`verification.theorem.gains`) — otherwise ``inconclusive``.
     The Theorem-1 constants (υ, radii) need inputs the paper does not give;
     they are in the evidence, not in the verdict. ``L_source`` says where a
     given ``L`` comes from (e.g. proven by the run's target, :func:`target_constants`).

@@ -29,8 +29,8 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import as_float_array
 from lbgnn_sym.fast_call import BufferedFunction
+from lbgnn_sym.validation import as_float_array
 from sims.model import control
 from sims.model.closed_loop import SIGNAL_NAMES, ClosedLoop
 

@@ -131,7 +131,7 @@ def reproduce(
     (the bar chart's PNG and PDF, key → path; or ``skipped``/``error`` saying why; ``{}`` without
     ``plots``), ``counts``.
     """
-    from lbgnn_sym._validation import check_int
+    from lbgnn_sym.validation import check_int
 
     runs = run_specs(topologies, pairs, base_config)
     out = make_out_dir(out)

@@ -226,7 +226,7 @@ def run_sweep(
     dict with ``rows`` (:func:`sims.batch.engine.collect_row` per run, spec order), ``counts``
     (done/skipped/failed), ``executor``, ``wall_time_s`` (s), ``summary``, ``files``.
     """
-    from lbgnn_sym._validation import check_int
+    from lbgnn_sym.validation import check_int
 
     if not isinstance(spec, dict):
         spec = load_spec(spec)

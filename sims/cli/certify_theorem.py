@@ -2,7 +2,7 @@
 
 Steps: the scenario's :class:`~sims.model.config.SimConfig`
 (:func:`sims.theorem.setup.scenario_config`); its synthesis problem and
-:func:`verification.synthesis.synthesize` (admissible gains, or the proof that
+:func:`verification.theorem.synthesis.synthesize` (admissible gains, or the proof that
 none exist); with gains, the run (CVODES BDF with GMRES: large k1, k2 make the
 loop stiff) and a rerun at tolerances a thousand times tighter whose difference
 is the check's slack; the checks of :mod:`sims.theorem.check`; ``theorem.md``,
@@ -73,7 +73,7 @@ def _step(label: str):
 
 def _synthesis(args):
     from sims.theorem.setup import scenario_config, theorem_problem
-    from verification.synthesis import synthesize
+    from verification.theorem import synthesize
 
     names = {"t_final": args.t_final, "theta_bar": args.theta_bar, "weight_std": args.weight_std}
     overrides = {k: v for k, v in names.items() if v is not None}
@@ -88,8 +88,8 @@ def _synthesis(args):
 
 
 def _frontier(problem, synthesis) -> dict:
-    """``initial_set_bracket`` and, when no gains are admissible, ``rho_relaxation`` (see verification.synthesis)."""
-    from verification.synthesis import initial_set_bracket, rho_relaxation
+    """``initial_set_bracket`` and, if no gains are admissible, ``rho_relaxation`` (verification.theorem.synthesis)."""
+    from verification.theorem import initial_set_bracket, rho_relaxation
 
     with _step("frontier: the largest S and the rho relaxation") as bar:
         bracket = initial_set_bracket(problem)
@@ -128,7 +128,7 @@ def _fit(config, problem, candidate) -> dict:
 
     from sims.model.closed_loop import ClosedLoop
     from sims.theorem.setup import interaction_target, theta_star_radius
-    from verification.ideal_weights import ball_sampler, closed_neighbourhood_mask, fit_ideal_weights, per_node
+    from verification.theorem import ball_sampler, closed_neighbourhood_mask, fit_ideal_weights, per_node
 
     loop = ClosedLoop(config)
     target = config.target_model()

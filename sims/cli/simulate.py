@@ -30,11 +30,11 @@ import functools
 import time
 from typing import Any
 
-from lbgnn_sym._validation import check_memory
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.files import check_output_dir
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
 from lbgnn_sym.networks import ARCHITECTURES
+from lbgnn_sym.validation import check_memory
 from sims.model.config import INTERACTIONS, METHODS, RHS_CHOICES, TARGETS, SimConfig
 
 __all__ = ["COMMANDS", "SIMULATE", "config_from_args", "add_run_arguments"]

@@ -57,10 +57,10 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import as_float_array
 from lbgnn_sym.networks import make_network
 from lbgnn_sym.paper.dynamics import CASADI, interaction_symbolic
 from lbgnn_sym.paper.setting import initial_positions
+from lbgnn_sym.validation import as_float_array
 
 from . import control
 from .config import SimConfig

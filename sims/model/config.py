@@ -12,12 +12,12 @@ import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
-from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
 from lbgnn_sym.networks import ARCHITECTURES
 from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.paper.setting import Gains, default_pinned
 from lbgnn_sym.targets import OSCILLATOR_OMEGA, TARGETS, OscillatorTarget, PaperTarget, make_target
+from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 
 __all__ = [
     "Gains",

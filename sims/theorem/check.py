@@ -37,7 +37,7 @@ import numpy as np
 from lbgnn_sym.graph import interaction_matrix
 from lbgnn_sym.verdict import Check, Verdict
 from sims.solve.result import SimResult
-from verification.synthesis import Candidate
+from verification.theorem import Candidate
 
 __all__ = [
     "TheoremTrace",

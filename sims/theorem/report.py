@@ -10,7 +10,7 @@ import numpy as np
 from lbgnn_sym.files import write_json, write_text
 from lbgnn_sym.verdict import Check, combine, jsonable, markdown_cell
 from sims.analysis import plots
-from verification.synthesis import Candidate, SynthesisResult
+from verification.theorem import Candidate, SynthesisResult
 
 from .check import TheoremTrace
 

@@ -12,7 +12,7 @@ Two scenarios (:data:`SCENARIOS`):
   which has no q̄0, q̄̇0 (Assumption ``ass:target-bound``).
 
 :func:`theorem_problem` turns a :class:`~sims.model.config.SimConfig` into the
-:class:`verification.synthesis.SynthesisProblem` of its closed loop: the networks'
+:class:`verification.theorem.synthesis.SynthesisProblem` of its closed loop: the networks'
 joint Hessian bounds, the target's proven constants, ζ(t0) from the initial state
 (``docs/theorem.md`` gives the layout of ζ), and upper bounds of ε̄1, ε̄2.
 """
@@ -29,9 +29,14 @@ from lbgnn_sym.paper.dynamics import NUMPY, interaction_norm_bound, pair_interac
 from lbgnn_sym.paper.setting import Gains
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
-from verification.ideal_weights import output_bound
-from verification.synthesis import ApproximationBounds, Candidate, SynthesisProblem, ZetaStart
-from verification.theorem_rho import joint_hessian_bound
+from verification.theorem import (
+    ApproximationBounds,
+    Candidate,
+    SynthesisProblem,
+    ZetaStart,
+    joint_hessian_bound,
+    output_bound,
+)
 
 __all__ = [
     "SCENARIOS",

@@ -15,7 +15,7 @@ from lbgnn_sym.verdict import Verdict
 from sims.solve.integrate import simulate
 from sims.theorem import check
 from sims.theorem.setup import config_with_gains, scenario_config, theorem_problem
-from verification.synthesis import synthesize
+from verification.theorem.synthesis import synthesize
 
 
 @pytest.fixture(scope="module")

@@ -23,10 +23,10 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lbgnn_sym._validation import check_int, check_memory
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.commands import check_graph_size
 from lbgnn_sym.graph import NAMED_GRAPHS, graph_from_spec, parse_node_list
+from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import combine, jsonable
 from verification import eigen_bounds as eb
 from verification.eigen_bounds.trees import check_tree_sizes

@@ -1,16 +1,16 @@
 """``lbgnn verify-gains`` and ``lbgnn check-algebra``: thin front ends of
-:mod:`verification.gains` and :mod:`verification.algebra`."""
+:mod:`verification.theorem.gains` and :mod:`verification.algebra`."""
 
 from __future__ import annotations
 
 import argparse
 from dataclasses import replace
 
-from lbgnn_sym._validation import check_int
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.commands import check_graph_size
 from lbgnn_sym.graph import graph_from_spec, parse_node_list
 from lbgnn_sym.paper import setting as paper
+from lbgnn_sym.validation import check_int
 from lbgnn_sym.verdict import combine
 
 __all__ = ["COMMANDS", "VERIFY_GAINS", "CHECK_ALGEBRA"]
@@ -40,7 +40,9 @@ def _configure_gains(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gamma1", type=float, default=None, help="Γ1 = gamma1 I_p (overrides --gamma)")
     p.add_argument("--gamma2", type=float, default=None, help="Γ2 = gamma2 I_p (overrides --gamma)")
     for name in ("eps1", "eps2", "eps3"):
-        p.add_argument(f"--{name}", type=float, default=None, help=f"{name} (default: chosen, see verification.gains)")
+        p.add_argument(
+            f"--{name}", type=float, default=None, help=f"{name} (default: chosen, see verification.theorem.gains)"
+        )
     p.add_argument("--eps-bar1", type=float, default=None, help="bound ε̄1 on the observer's approximation error")
     p.add_argument("--eps-bar2", type=float, default=None, help="bound ε̄2 on the controller's approximation error")
     p.add_argument("--theta-bar", type=float, default=None, help="weight bound θ̄")
@@ -54,7 +56,7 @@ def _configure_gains(p: argparse.ArgumentParser) -> None:
 
 
 def _run_gains(args) -> Report:
-    from verification.gains import GainInputs, Rho, verify_gains
+    from verification.theorem.gains import GainInputs, Rho, verify_gains
 
     if args.rho is not None and args.rho0 is not None:
         raise ValueError("rho: give either --rho or --rho0, not both")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from lbgnn_sym._validation import check_int
 from lbgnn_sym.cli import Command, Report, exit_status
+from lbgnn_sym.validation import check_int
 from lbgnn_sym.verdict import combine
 
 __all__ = ["COMMANDS", "CHECK_JACOBIANS"]

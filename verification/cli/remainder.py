@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from lbgnn_sym._validation import check_index, check_int
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.commands import check_graph_size
+from lbgnn_sym.validation import check_index, check_int
 
 __all__ = ["COMMANDS", "REMAINDER"]
 
@@ -97,7 +97,7 @@ def _radii(args) -> tuple[float, ...]:
     """The --levels log-spaced radii from --kappa-min to --kappa-max (one level: --kappa-max)."""
     import numpy as np
 
-    from lbgnn_sym._validation import check_positive
+    from lbgnn_sym.validation import check_positive
 
     check_positive(args.kappa_min, "kappa-min", maximum=1e150)
     check_positive(args.kappa_max, "kappa-max", maximum=1e150)

@@ -25,7 +25,7 @@ from fractions import Fraction
 import numpy as np
 import sympy as sp
 
-from lbgnn_sym._validation import check_int
+from lbgnn_sym.validation import check_int
 
 __all__ = ["X", "MARGIN_FACTOR", "paper_bound_min", "paper_bound_max", "float_margin", "AlgebraicNumber", "algebraic"]
 

@@ -18,8 +18,8 @@ import networkx as nx
 import numpy as np
 import sympy as sp
 
-from lbgnn_sym._validation import check_int, check_memory
 from lbgnn_sym.graph import as_adjacency, laplacian, weight_interaction_matrix
+from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds.bounds import (
     AlgebraicNumber,

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_memory
+from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds import graphs
 from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min

@@ -19,8 +19,8 @@ from collections.abc import Iterable, Sequence
 import networkx as nx
 import numpy as np
 
-from lbgnn_sym._validation import check_int
 from lbgnn_sym.graph import as_adjacency, is_connected, laplacian, named_graph
+from lbgnn_sym.validation import check_int
 
 __all__ = [
     "ATLAS_MAX_N",

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from lbgnn_sym._validation import check_int
 from lbgnn_sym.graph import laplacian
+from lbgnn_sym.validation import check_int
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
 from verification.eigen_bounds.bounds import paper_bound_min
 from verification.eigen_bounds.exact import _describe_root, integer_charpoly

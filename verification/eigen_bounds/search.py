@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_memory
 from lbgnn_sym.progress import Progress
+from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
 from verification.eigen_bounds.decide import _decide_single

@@ -16,8 +16,8 @@ import networkx as nx
 import numpy as np
 import sympy as sp
 
-from lbgnn_sym._validation import check_int, check_memory
 from lbgnn_sym.progress import Progress
+from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check
 from verification.eigen_bounds.bounds import _bound_value, paper_bound_min
 from verification.eigen_bounds.decide import decide_bounds_on_stack

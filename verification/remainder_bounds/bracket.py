@@ -26,9 +26,9 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from lbgnn_sym._validation import check_index, check_int, check_positive
 from lbgnn_sym.graph import graph_from_spec
 from lbgnn_sym.networks import Network, make_network
+from lbgnn_sym.validation import check_index, check_int, check_positive
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
 from .analytic import QUANTITIES, analytic_bounds, analytic_polynomial
@@ -118,7 +118,7 @@ class BracketConfig:
 
     def _check_memory(self) -> None:
         """Refuse, before any work, a network whose Hessian or graph would not fit in memory."""
-        from lbgnn_sym._validation import check_memory, format_bytes
+        from lbgnn_sym.validation import check_memory, format_bytes
         from verification.remainder import remainder_memory
 
         est = remainder_memory(self)

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import check_int
 from lbgnn_sym.intervals import IntervalError, IntervalFunction, frobenius_upper, perron_upper
 from lbgnn_sym.networks import GAT, Network
+from lbgnn_sym.validation import check_int
 
 from .analytic import QUANTITIES
 

@@ -155,7 +155,7 @@ def test_all_items_holding_certifies(monkeypatch):
 def test_gain_conditions_from_verification():
     from sims.model.config import SimConfig
 
-    pytest.importorskip("verification.gains")
+    pytest.importorskip("verification.theorem.gains")
     cfg = SimConfig()
     chk = certify_mod.check_gain_conditions(cfg, L=None, L_estimate=0.0)
     # inf k2 = 2α2 + (1 + α2²)²/(2α2) = 4.9 + 7.0025²/4.9 ≈ 14.9 > k2 = 3.85 whatever L is

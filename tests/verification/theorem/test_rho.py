@@ -1,4 +1,4 @@
-"""verification.theorem_rho: the joint Hessian bound and ρ against exact derivatives and remainders."""
+"""verification.theorem.rho: the joint Hessian bound and ρ against exact derivatives and remainders."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from lbgnn_sym.graph import interaction_matrix, named_graph
 from lbgnn_sym.networks import make_network
-from verification.theorem_rho import compose_affine, input_gains, joint_hessian_bound, theorem_rho
+from verification.theorem.rho import compose_affine, input_gains, joint_hessian_bound, theorem_rho
 
 THETA_BAR = 0.7
 

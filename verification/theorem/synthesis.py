@@ -2,7 +2,7 @@
 
 The hypotheses of Theorem ``thm:stability-result`` are the sufficient conditions
 (eqs. ``epsilon3`` … ``k2``), λ3 > λ4 + ρ(radius of 𝒰), and ζ(t0) ∈ 𝒮 (eq.
-``initial-conditions``); with ρ from :mod:`verification.theorem_rho` (ρ(0) = 0)
+``initial-conditions``); with ρ from :mod:`verification.theorem.rho` (ρ(0) = 0)
 the domain radius is c_ζ = ρ⁻¹(λ3 − λ4) (eq. ``compact-domain``). ``docs/theorem.md``
 derives the search below. Two corrections to the paper's constants are applied
 throughout: υ's θ̄² becomes θ̄_υ² = N(1 + λ_max(L_G))θ̄*² (:attr:`SynthesisProblem.upsilon_theta_bar`:
@@ -22,7 +22,7 @@ On a cell [m_a, m_b] × (t_a, t_b] every term is monotone, so
 U ≤ √r_ℋ ρ_{m_a}⁻¹(m_b(1 − t_a)) − θ̄_υ√(2/t_b) − Z(m_a): if this is ≤ 0 on every cell
 of a cover of [m_lo, m_hi] × (0, 1), no gains with λ3 in [m_lo, m_hi] satisfy the
 hypotheses with this ρ — whatever ε1…ε4, k1, k2, Γ and L. Where ρ does not cover the
-term G of :mod:`verification.theorem_rho` (networks of two or more hidden layers),
+term G of :mod:`verification.theorem.rho` (networks of two or more hidden layers),
 adding G only raises ρ and υ, so the proof stands.
 
 **A construction** (used where U > 0). At a point (m, t): α1 = α2 = m/(1 − η),
@@ -31,7 +31,7 @@ fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
 ε̄-terms of υ at most a fraction δ of 2mθ̄_υ², ε4 such that N(1 + λ̄)/(2ε4) is too,
 Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of c_ζ (from
 :class:`ApproximationBounds`). The candidate is then checked by
-:func:`verification.gains.verify_gains` (the one home of every formula, given θ̄_υ as
+:func:`verification.theorem.gains.verify_gains` (the one home of every formula, given θ̄_υ as
 its θ̄) and by ‖ζ(t0)‖ < radius(𝒮); it is admissible only when ρ is complete.
 """
 
@@ -44,12 +44,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import laplacian, pinning
+from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.verdict import Check, Verdict, format_pair
 
 from .gains import GainInputs, GainReport, Rho, lambda_h_exact, verify_gains
-from .theorem_rho import JointHessianBound, TheoremRho, input_gains, theorem_rho
+from .rho import JointHessianBound, TheoremRho, input_gains, theorem_rho
 
 __all__ = [
     "ZetaStart",
@@ -122,7 +122,7 @@ class ApproximationBounds:
 
     ``drift_sup(R)`` ≥ sup ‖f(Q)‖ over ‖Q‖ ≤ R (m/s²); ``interaction_sup(R)`` ≥ sup ‖h(R_i)‖
     when every agent has ‖Q_m‖ ≤ R; ``phi1_sup``, ``phi2_sup`` ≥ sup ‖Φ_y(κ, θ)‖ of the
-    ensemble over the weight set (e.g. :func:`verification.ideal_weights.output_bound`).
+    ensemble over the weight set (e.g. :func:`verification.theorem.ideal_weights.output_bound`).
     Then ε̄_y ≤ √N sup‖target‖ + sup‖Φ_y‖, valid for every θ* in the search space.
     """
 
@@ -213,11 +213,11 @@ class SynthesisProblem:
 
     @property
     def lambda_H(self) -> tuple[float, float]:
-        """(λ̲_ℋ, λ̄_ℋ) of this graph and pinning (centralised, :func:`verification.gains.lambda_h_exact`)."""
+        """(λ̲_ℋ, λ̄_ℋ) of this graph and pinning (centralised, :func:`verification.theorem.gains.lambda_h_exact`)."""
         return lambda_h_exact(self.adjacency, np.diag(pinning(self.pinned, self.n_agents)), 1)
 
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
-        """ρ of :func:`verification.theorem_rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
+        """ρ of :func:`verification.theorem.rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
         return theorem_rho(
             self.hessian1,
             self.hessian2,

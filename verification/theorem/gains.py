@@ -49,9 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from lbgnn_sym._validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.graph import as_adjacency, interaction_matrix, is_connected
 from lbgnn_sym.paper import setting as paper
+from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, format_pair, jsonable
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""verification.synthesis: planted admissible and inadmissible cases, the necessary bound as an upper bound."""
+"""verification.theorem.synthesis: planted admissible and inadmissible cases, the necessary bound as an upper bound."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 from lbgnn_sym.verdict import Verdict
-from verification.synthesis import (
+from verification.theorem.rho import joint_hessian_bound
+from verification.theorem.synthesis import (
     ApproximationBounds,
     SynthesisProblem,
     ZetaStart,
@@ -18,7 +19,6 @@ from verification.synthesis import (
     necessary_bound,
     synthesize,
 )
-from verification.theorem_rho import joint_hessian_bound
 
 OMEGA = 0.5
 
@@ -132,7 +132,7 @@ def test_rho_relaxation_is_the_factor_that_opens_the_cover():
     """θ̄ = 0.1 is refused with the certified ρ; ρ/f for the reported f leaves room, ρ/(f/1.2) does not."""
     import dataclasses
 
-    from verification.synthesis import _cover, rho_relaxation
+    from verification.theorem.synthesis import _cover, rho_relaxation
 
     problem = _problem(theta_bar=0.1, offset=0.01)
     f = rho_relaxation(problem)
@@ -143,7 +143,7 @@ def test_rho_relaxation_is_the_factor_that_opens_the_cover():
 
 
 def test_initial_set_bracket_contains_every_synthesized_radius():
-    from verification.synthesis import initial_set_bracket
+    from verification.theorem.synthesis import initial_set_bracket
 
     problem = _problem(theta_bar=0.01, offset=0.01)
     bracket = initial_set_bracket(problem)

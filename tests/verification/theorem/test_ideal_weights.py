@@ -1,4 +1,4 @@
-"""Ideal weights θ* and the approximation errors ε̄ (verification.ideal_weights)."""
+"""Ideal weights θ* and the approximation errors ε̄ (verification.theorem.ideal_weights)."""
 
 import json
 import math
@@ -11,7 +11,7 @@ from lbgnn_sym.activation import Activation
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 from lbgnn_sym.verdict import Verdict
-from verification import ideal_weights as iw
+from verification.theorem import ideal_weights as iw
 
 PATH2 = named_graph("path", 2)
 PATH3 = named_graph("path", 3)

@@ -52,13 +52,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lbgnn_sym._validation import check_nonnegative, check_positive
 from lbgnn_sym.intervals import up
 from lbgnn_sym.networks import Network
+from lbgnn_sym.validation import check_nonnegative, check_positive
+from verification.remainder_bounds.algebra import POLY_TERMS, Numeric, Poly
+from verification.remainder_bounds.analytic import activation_bounds, ball_inputs, propagate
 
 from .gains import Rho
-from .remainder_bounds.algebra import POLY_TERMS, Numeric, Poly
-from .remainder_bounds.analytic import activation_bounds, ball_inputs, propagate
 
 __all__ = [
     "JointHessianBound",

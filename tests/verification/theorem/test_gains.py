@@ -1,4 +1,4 @@
-"""verification.gains: formulas against hand-computed values, planted violations, bad input, NaN."""
+"""verification.theorem.gains: formulas against hand-computed values, planted violations, bad input, NaN."""
 
 import json
 import math
@@ -9,8 +9,8 @@ import pytest
 from lbgnn_sym.cli import main
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.verdict import Verdict
-from verification import gains as G
-from verification.gains import GainInputs, Rho, final_set_radius, upsilon, verify_gains
+from verification.theorem import gains as G
+from verification.theorem.gains import GainInputs, Rho, final_set_radius, upsilon, verify_gains
 
 # Hand example: N = 1 (one pinned agent: L_G + B = [1]), lemma bounds λ̲ = 2(1 + cos(2π/3)) = 1, λ̄ ≤ 2,
 # L = 1, α1 = α2 = 1  =>  a = 1 + α1²λ̄ = 3, c = N L λ̄ (1 + α1) = 4, b = 1 + α2² = 2.

@@ -97,7 +97,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym._validation import (
+from lbgnn_sym.fast_call import BufferedFunction
+from lbgnn_sym.graph import hop_mask
+from lbgnn_sym.intervals import up
+from lbgnn_sym.networks import Network
+from lbgnn_sym.validation import (
     as_float_array,
     check_int,
     check_memory,
@@ -105,10 +109,6 @@ from lbgnn_sym._validation import (
     check_positive,
     format_bytes,
 )
-from lbgnn_sym.fast_call import BufferedFunction
-from lbgnn_sym.graph import hop_mask
-from lbgnn_sym.intervals import up
-from lbgnn_sym.networks import Network
 from lbgnn_sym.verdict import Check, Verdict, jsonable
 
 __all__ = [

@@ -1,0 +1,74 @@
+"""Theorem ``thm:stability-result`` (Theorem 1): its mathematics in one place.
+
+Modules, each with one idea:
+
+* :mod:`~verification.theorem.gains` — the sufficient gain conditions (eqs. ``epsilon3`` …
+  ``k2``) and the constants of the analysis: λ1 … λ4, υ, c_ζ, the sets 𝒟, 𝒮, 𝒰
+  (eqs. ``lambda1`` … ``upsilon-ball``, ``compact-domain``, ``initial-conditions``).
+* :mod:`~verification.theorem.rho` — a certified ρ: the joint Hessian bound of the
+  networks and the nondecreasing bound of the remainder terms of eq. ``aleph-ensemble-1``.
+* :mod:`~verification.theorem.ideal_weights` — the ideal weights θ* (eqs.
+  ``theta-star-1``, ``theta-star-2``), the approximation errors ε̄ and Assumption
+  ``convex-loss``.
+* :mod:`~verification.theorem.synthesis` — gains that satisfy every hypothesis, or the
+  proof that none do with this ρ.
+
+The names below are the subpackage's public surface: the packages above
+``verification`` (``sims``) import Theorem 1 from here and from nowhere else in
+``verification``. ``docs/theorem.md`` derives what the modules compute.
+"""
+
+from __future__ import annotations
+
+from .gains import GainInputs, GainReport, Rho, lambda_h_exact, verify_gains
+from .ideal_weights import (
+    FitResult,
+    ball_sampler,
+    closed_neighbourhood_mask,
+    fit_ideal_weights,
+    output_bound,
+    per_node,
+)
+from .rho import JointHessianBound, TheoremRho, joint_hessian_bound, theorem_rho
+from .synthesis import (
+    ApproximationBounds,
+    Candidate,
+    InitialSetBracket,
+    SynthesisProblem,
+    SynthesisResult,
+    ZetaStart,
+    initial_set_bracket,
+    rho_relaxation,
+    synthesize,
+)
+
+__all__ = [
+    # gain conditions and constants
+    "GainInputs",
+    "GainReport",
+    "Rho",
+    "lambda_h_exact",
+    "verify_gains",
+    # the certified rho
+    "JointHessianBound",
+    "TheoremRho",
+    "joint_hessian_bound",
+    "theorem_rho",
+    # ideal weights and approximation errors
+    "FitResult",
+    "ball_sampler",
+    "closed_neighbourhood_mask",
+    "fit_ideal_weights",
+    "output_bound",
+    "per_node",
+    # synthesis
+    "ApproximationBounds",
+    "Candidate",
+    "InitialSetBracket",
+    "SynthesisProblem",
+    "SynthesisResult",
+    "ZetaStart",
+    "initial_set_bracket",
+    "rho_relaxation",
+    "synthesize",
+]
