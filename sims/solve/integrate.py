@@ -226,6 +226,18 @@ def simulate(
     last one (``t_weights``); their norms, like every other array, at every
     sample (``theta_norm``).
     ``stats``: timings, call counts, storage and monitors, listed at :class:`sims.solve.result.SimResult`.
+
+    Examples
+    --------
+    Two agents on a path with one-hidden-layer GNNs, for 0.1 s (samples every
+    ``dt_out`` = 0.01 s; positions ``q`` are ``(samples, N, 3)`` in m):
+
+    >>> from sims.model.config import SimConfig
+    >>> from sims.solve.integrate import simulate
+    >>> config = SimConfig(t_final=0.1, topology="path", n_agents=2, phi1="gnn", phi2="gnn", hidden_gnn=(2,))
+    >>> result = simulate(config, progress=False)
+    >>> result.status, result.t.shape, result.q.shape
+    ('completed', (11,), (11, 2, 3))
     """
     if not isinstance(config, SimConfig):
         raise ValueError(f"config: expected a sims.model.config.SimConfig, got {type(config).__name__}")
