@@ -92,7 +92,7 @@ def test_exhaustive_small_values_and_tightness():
         )  # N = 1: the bound is the rational 1
         assert c.n == 1 or c.decided_by["lambda_max"]["exact-descartes"] >= 1
         A = eb.adjacency_from_graph6(c.argmin["graph6"])
-        assert eb._is_path_pinned_at_end(A, c.argmin["pinned"])
+        assert eb.is_path_pinned_at_end(A, c.argmin["pinned"])
         assert c.max_lambda_max == pytest.approx(c.n + 1 if c.n > 1 else 1.0)
         assert c.tight_max == (c.n > 1)  # N = 1: λ_max = 1 < 2
         assert c.pin_sets == c.graphs * (2**c.n - 1)
@@ -206,7 +206,7 @@ def test_exact_helpers_agree_with_each_other():
 def test_graph6_vectorised_decoder_matches_networkx():
     adj, g6, _ = eb.connected_graphs(6)
     lines = [s.encode() for s in g6]
-    assert np.array_equal(eb._decode_graph6_stack(lines, 6), adj)
+    assert np.array_equal(eb.decode_graph6_stack(lines, 6), adj)
 
 
 def test_proof_steps_findings():

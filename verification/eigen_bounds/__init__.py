@@ -99,9 +99,9 @@ from verification.eigen_bounds.graphs import (
     geng_binary,
     graph6_of,
 )
-from verification.eigen_bounds.graphs import _decode_graph6_stack as _decode_graph6_stack
-from verification.eigen_bounds.graphs import _is_path_pinned_at_end as _is_path_pinned_at_end
+from verification.eigen_bounds.graphs import decode_graph6_stack as decode_graph6_stack
 from verification.eigen_bounds.graphs import interaction_matrix_base as interaction_matrix_base
+from verification.eigen_bounds.graphs import is_path_pinned_at_end as is_path_pinned_at_end
 from verification.eigen_bounds.proof_steps import ProofStepsResult, lemma_proof_steps
 from verification.eigen_bounds.search import GENERATORS as GENERATORS
 from verification.eigen_bounds.search import SearchCase, SearchResult, search_bounds, search_memory
@@ -143,6 +143,9 @@ __all__ = [
     "geng_binary",
     "graph6_of",
     "adjacency_from_graph6",
+    "decode_graph6_stack",
+    "is_path_pinned_at_end",
+    "interaction_matrix_base",
     "ATLAS_MAX_N",
     "GENG_MAX_N",
     "EXACT_MAX_N",

@@ -27,7 +27,16 @@ import sympy as sp
 
 from lbgnn_sym.validation import check_int
 
-__all__ = ["X", "MARGIN_FACTOR", "paper_bound_min", "paper_bound_max", "float_margin", "AlgebraicNumber", "algebraic"]
+__all__ = [
+    "X",
+    "MARGIN_FACTOR",
+    "paper_bound_min",
+    "paper_bound_max",
+    "float_margin",
+    "AlgebraicNumber",
+    "algebraic",
+    "bound_value",
+]
 
 X = sp.Symbol("x")
 MARGIN_FACTOR = 1e-9
@@ -133,5 +142,25 @@ def algebraic(value) -> AlgebraicNumber:
     return AlgebraicNumber(expr)
 
 
-def _bound_value(bound_fn: Callable[[int], object], n: int) -> AlgebraicNumber:
+def bound_value(bound_fn: Callable[[int], object], n: int) -> AlgebraicNumber:
+    """A bound evaluated at ``n`` agents, as an exact algebraic number.
+
+    Parameters
+    ----------
+    bound_fn : callable
+        ``n -> bound`` (e.g. :func:`paper_bound_min`), returning a sympy
+        expression or a finite number.
+    n : int
+        Number of agents N.
+
+    Returns
+    -------
+    AlgebraicNumber
+        ``algebraic(bound_fn(n))``.
+
+    Raises
+    ------
+    ValueError
+        If ``bound_fn(n)`` is not a finite real number.
+    """
     return algebraic(bound_fn(n))

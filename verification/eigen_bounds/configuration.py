@@ -24,12 +24,12 @@ from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds.bounds import (
     AlgebraicNumber,
     X,
-    _bound_value,
+    bound_value,
     float_margin,
     paper_bound_max,
     paper_bound_min,
 )
-from verification.eigen_bounds.decide import _decide_single
+from verification.eigen_bounds.decide import decide_single
 from verification.eigen_bounds.exact import EXACT_MAX_N, integer_charpoly
 from verification.eigen_bounds.graphs import graph6_of, replay_command
 
@@ -243,10 +243,10 @@ def spectrum_report(
     b[pins] = 1.0
     M = laplacian(A) + np.diag(b)
     ev = np.linalg.eigvalsh(M)
-    cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
+    cmin, cmax = bound_value(bound_min, n), bound_value(bound_max, n)
     paper_min = bound_min is paper_bound_min
-    smin, mmin = _decide_single(A.astype(bool), b, cmin, "min", float(ev[0]), paper_min)
-    smax, mmax = _decide_single(A.astype(bool), b, cmax, "max", float(ev[-1]), False)
+    smin, mmin = decide_single(A.astype(bool), b, cmin, "min", float(ev[0]), paper_min)
+    smax, mmax = decide_single(A.astype(bool), b, cmax, "max", float(ev[-1]), False)
     charpoly, exact = _exact_spectrum(M) if n <= EXACT_MAX_N else ("", [])
     g6 = graph6_of(A)
     witness = {"graph6": g6, "pinned": pins, "charpoly": charpoly}

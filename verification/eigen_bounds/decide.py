@@ -39,17 +39,17 @@ from lbgnn_sym.verdict import Check, Verdict
 from verification.eigen_bounds.bounds import AlgebraicNumber, X, algebraic, float_margin
 from verification.eigen_bounds.exact import (
     EXACT_MAX_N,
-    _describe_root,
-    _exact_extreme,
     charpoly_coefficients,
+    describe_root,
+    exact_extreme,
     extreme_state,
     rational_extreme_position,
     real_rooted_position,
     root_position,
 )
-from verification.eigen_bounds.graphs import _is_path_pinned_at_end, replay_command
+from verification.eigen_bounds.graphs import is_path_pinned_at_end, replay_command
 
-__all__ = ["StackDecision", "decide_bounds_on_stack"]
+__all__ = ["StackDecision", "decide_bounds_on_stack", "decide_single"]
 
 _CHUNK = 150_000  # matrices per eigvalsh call
 _MAX_EXACT_TIES = 20_000
@@ -283,11 +283,11 @@ def _stack_counterexample(stack: _Stack, bad: list, c: AlgebraicNumber, which: s
         "n_violations": len(bad),
     }
     if stack.integer[worst] and stack.mats.shape[1] <= stack.exact_max_n:
-        state, p = _exact_extreme(stack.mats[worst], c, which)
+        state, p = exact_extreme(stack.mats[worst], c, which)
         cex.update(
             {
                 "charpoly": str(p.as_expr()),
-                f"lambda_{which}_exact": _describe_root(p, which),
+                f"lambda_{which}_exact": describe_root(p, which),
                 "exact_relation": state,
             }
         )
@@ -322,16 +322,33 @@ def _unviolated_check(
     )
 
 
-def _decide_single(
+def decide_single(
     A: np.ndarray, pins: np.ndarray, c: AlgebraicNumber, which: str, value: float, paper_min: bool
 ) -> tuple[str, str]:
-    """Decide one configuration's λ_min (``which='min'``) or λ_max vs c: returns (state, method).
+    """Decide where one configuration's λ_min or λ_max of ``L_G + B`` lies relative to a bound.
 
-    ``A`` is the bool adjacency (N × N), ``pins`` the 0/1 pin vector (N,) and
-    ``value`` the float eigenvalue; state is 'below' | 'equal' | 'above' |
-    'undecided', method the rule that decided it (float-margin, exact-sympy,
-    exact-inertia, exact-yueh or none). ``paper_min``: c is the lemma's own
-    λ_min bound, so Yueh's theorem decides the path pinned at one end.
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Bool adjacency of shape ``(N, N)``.
+    pins : numpy.ndarray
+        0/1 pin vector of shape ``(N,)`` (the diagonal of B).
+    c : AlgebraicNumber
+        The bound.
+    which : {"min", "max"}
+        Decide λ_min (``"min"``) or λ_max (``"max"``).
+    value : float
+        The float eigenvalue being decided.
+    paper_min : bool
+        c is the lemma's own λ_min bound, so Yueh's theorem decides the path
+        pinned at one end.
+
+    Returns
+    -------
+    tuple of (str, str)
+        ``(state, method)``: state is ``'below'``, ``'equal'``, ``'above'`` or
+        ``'undecided'``; method the rule that decided it (``float-margin``,
+        ``exact-sympy``, ``exact-inertia``, ``exact-yueh`` or ``none``).
     """
     M = np.diag(A.sum(axis=1) + pins) - A
     delta = float(float_margin(np.abs(M).sum(axis=1).max()))
@@ -342,10 +359,10 @@ def _decide_single(
     if gap < -delta:
         return ("below" if which == "min" else "above"), "float-margin"
     if A.shape[0] <= EXACT_MAX_N:
-        state, _ = _exact_extreme(M.astype(np.int64), c, which)
+        state, _ = exact_extreme(M.astype(np.int64), c, which)
         return state, "exact-sympy"
     if c.expr.is_Rational and A.shape[0] <= 400:
         return rational_extreme_position(M.astype(np.int64), c.expr, which), "exact-inertia"
-    if which == "min" and paper_min and _is_path_pinned_at_end(A.astype(float), np.flatnonzero(pins).tolist()):
+    if which == "min" and paper_min and is_path_pinned_at_end(A.astype(float), np.flatnonzero(pins).tolist()):
         return "equal", "exact-yueh"
     return "undecided", "none"

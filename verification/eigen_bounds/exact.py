@@ -32,6 +32,8 @@ __all__ = [
     "real_rooted_position",
     "rational_extreme_position",
     "extreme_state",
+    "exact_extreme",
+    "describe_root",
 ]
 
 EXACT_MAX_N = 16  # exact characteristic polynomials up to this size
@@ -189,8 +191,24 @@ def rational_extreme_position(M_int, c, which: str) -> str:
     return "equal" if singular else ("above" if which == "min" else "below")
 
 
-def _exact_extreme(M_int: np.ndarray, c: AlgebraicNumber, which: str) -> tuple[str, sp.Poly]:
-    """'below' | 'equal' | 'above' of λ_min (which='min') or λ_max (which='max') relative to c, exactly."""
+def exact_extreme(M_int: np.ndarray, c: AlgebraicNumber, which: str) -> tuple[str, sp.Poly]:
+    """Position of λ_min or λ_max of an integer matrix relative to an algebraic number, decided exactly.
+
+    Parameters
+    ----------
+    M_int : numpy.ndarray
+        Symmetric integer matrix of shape ``(n, n)`` (n ≤ EXACT_MAX_N).
+    c : AlgebraicNumber
+        The bound compared with.
+    which : {"min", "max"}
+        Compare λ_min (``"min"``) or λ_max (``"max"``).
+
+    Returns
+    -------
+    tuple of (str, sympy.Poly)
+        ``'below'``, ``'equal'`` or ``'above'`` for the extreme eigenvalue
+        relative to c, and the integer characteristic polynomial used.
+    """
     p = integer_charpoly(M_int)
     return extreme_state(which, *root_position(p, c)), p
 
@@ -202,7 +220,21 @@ def extreme_state(which: str, below: int, equal: int, above: int) -> str:
     return "above" if above else ("equal" if equal else "below")
 
 
-def _describe_root(p: sp.Poly, which: str) -> str:
+def describe_root(p: sp.Poly, which: str) -> str:
+    """The smallest (``which="min"``) or largest real root of ``p`` as sympy's exact text.
+
+    Parameters
+    ----------
+    p : sympy.Poly
+        A real-rooted polynomial in :data:`X` (a characteristic polynomial).
+    which : {"min", "max"}
+        Which extreme root.
+
+    Returns
+    -------
+    str
+        The root as sympy prints it (a rational or a ``CRootOf`` expression).
+    """
     roots = sp.Poly(p, X).real_roots()
     r = roots[0] if which == "min" else roots[-1]
     return str(r)

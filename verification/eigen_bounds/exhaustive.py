@@ -15,20 +15,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lbgnn_sym.graph import named_graph
 from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 from verification.eigen_bounds import graphs
-from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
+from verification.eigen_bounds.bounds import AlgebraicNumber, bound_value, paper_bound_max, paper_bound_min
 from verification.eigen_bounds.configuration import kronecker_check, weight_interaction_check
 from verification.eigen_bounds.decide import StackDecision, decide_bounds_on_stack
 from verification.eigen_bounds.graphs import (
     ATLAS_MAX_N,
     GENG_MAX_N,
-    _atlas_by_n,
-    _laplacian_stack,
-    _named,
+    atlas_by_n,
     connected_graphs,
     interaction_matrix_base,
+    laplacian_stack,
 )
 
 __all__ = ["NCase", "ExhaustiveResult", "exhaustive_bounds", "exhaustive_memory", "CONNECTED_GRAPHS"]
@@ -101,8 +101,8 @@ def _case_for_graphs(
     """Decide both bounds for every graph of ``adj`` (G, n, n) × every nonempty pin set (or, pruned, lemma P's)."""
     t0 = time.perf_counter()
     G = adj.shape[0]
-    cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
-    laps = _laplacian_stack(adj)
+    cmin, cmax = bound_value(bound_min, n), bound_value(bound_max, n)
+    laps = laplacian_stack(adj)
     full = _nonempty_pin_sets(n)
     if prune is None:
         prune = G * full.shape[0] > _FULL_PIN_LIMIT
@@ -163,7 +163,7 @@ def _label_from(check: Check) -> dict:
 
 
 def _inconclusive_case(n: int, reason: str, bound_min, bound_max) -> NCase:
-    cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
+    cmin, cmax = bound_value(bound_min, n), bound_value(bound_max, n)
     chk = Check(f"lambda bounds (N={n})", Verdict.INCONCLUSIVE, {"n": n}, reason=reason)
     nan = float("nan")
     return NCase(
@@ -297,7 +297,7 @@ def exhaustive_bounds(
         )
     t0 = time.perf_counter()
     cases, notes = [], []
-    atlas = _atlas_by_n()
+    atlas = atlas_by_n()
     for n in range(n_min, n_max + 1):
         try:
             adj, g6, source = connected_graphs(n, atlas)
@@ -313,7 +313,7 @@ def exhaustive_bounds(
     for name, pins in (("path", [0]), ("star", [1]), ("complete", list(range(ref)))):
         k = kronecker_check(interaction_matrix_base(name, ref, pins), 3)
         checks.append(Check(f"{k.name} [{name}, N={ref}, n=3]", k.verdict, k.evidence, k.reason, k.counterexample))
-        w = weight_interaction_check(_named(name, ref), 3)
+        w = weight_interaction_check(named_graph(name, ref), 3)
         checks.append(Check(f"{w.name} [{name}, N={ref}, p=3]", w.verdict, w.evidence, w.reason, w.counterexample))
     if any(c.tight_max is False and c.n == 1 for c in cases):
         notes.append("N = 1: λ_max = 1 < N + 1 = 2, the upper bound is not attained")

@@ -31,6 +31,10 @@ __all__ = [
     "geng_binary",
     "connected_graphs",
     "interaction_matrix_base",
+    "decode_graph6_stack",
+    "atlas_by_n",
+    "laplacian_stack",
+    "is_path_pinned_at_end",
 ]
 
 ATLAS_MAX_N = 7  # networkx's graph atlas holds every graph on ≤ 7 nodes
@@ -77,8 +81,28 @@ def geng_binary() -> str | None:
     return None
 
 
-def _decode_graph6_stack(lines: Sequence[bytes], n: int) -> np.ndarray:
-    """Vectorised graph6 decoding of many graphs on ``n ≤ 62`` nodes -> bool ``(G, n, n)``."""
+def decode_graph6_stack(lines: Sequence[bytes], n: int) -> np.ndarray:
+    """Decode many graph6 strings of graphs on the same number of nodes at once.
+
+    Parameters
+    ----------
+    lines : sequence of bytes
+        graph6 strings without header or newline, all of the same length
+        (as printed by ``nauty-geng``), one graph each.
+    n : int
+        Number of nodes of every graph (``n ≤ 62``, the one-byte graph6 size field).
+
+    Returns
+    -------
+    numpy.ndarray
+        Bool adjacency stack of shape ``(G, n, n)``, ``G = len(lines)``, node
+        order as encoded; ``(0, n, n)`` when ``lines`` is empty.
+
+    Raises
+    ------
+    ValueError
+        If a string's size field is not ``n``.
+    """
     if not lines:
         return np.zeros((0, n, n), dtype=bool)
     width = len(lines[0])
@@ -95,8 +119,16 @@ def _decode_graph6_stack(lines: Sequence[bytes], n: int) -> np.ndarray:
     return A
 
 
-def _atlas_by_n() -> dict:
-    """Connected graphs of networkx's atlas grouped by number of nodes (one pass over the atlas)."""
+def atlas_by_n() -> dict:
+    """Connected graphs of networkx's atlas grouped by number of nodes.
+
+    Returns
+    -------
+    dict
+        ``{n: [networkx.Graph, …]}`` for n = 1 … ATLAS_MAX_N, each list in atlas
+        order; built in one pass over the atlas, so callers that need several
+        sizes build it once and pass it to :func:`connected_graphs`.
+    """
     out: dict = {}
     for g in nx.graph_atlas_g():
         if g.number_of_nodes() and nx.is_connected(g):
@@ -114,7 +146,7 @@ def connected_graphs(n: int, atlas: dict | None = None) -> tuple[np.ndarray, lis
     n = check_int(n, "n", minimum=1)
     if n <= ATLAS_MAX_N:
         mats, g6 = [], []
-        for g in (atlas if atlas is not None else _atlas_by_n()).get(n, []):
+        for g in (atlas if atlas is not None else atlas_by_n()).get(n, []):
             mats.append(nx.to_numpy_array(g, nodelist=range(n), weight=None, dtype=bool))
             g6.append(nx.to_graph6_bytes(g, nodes=range(n), header=False).decode().strip())
         return np.array(mats, dtype=bool).reshape(-1, n, n), g6, "networkx-atlas"
@@ -131,30 +163,50 @@ def connected_graphs(n: int, atlas: dict | None = None) -> tuple[np.ndarray, lis
         )
     out = subprocess.run([geng, "-c", "-q", str(n)], capture_output=True, check=True).stdout
     lines = out.split()
-    return _decode_graph6_stack(lines, n), [s.decode() for s in lines], "nauty-geng"
+    return decode_graph6_stack(lines, n), [s.decode() for s in lines], "nauty-geng"
 
 
-def _laplacian_stack(adj: np.ndarray) -> np.ndarray:
-    """Laplacians ``D − A`` (float, (G, n, n)) of a stack of adjacency matrices ``adj`` (G, n, n)."""
+def laplacian_stack(adj: np.ndarray) -> np.ndarray:
+    """Laplacians ``L = D − A`` of a stack of adjacency matrices.
+
+    Parameters
+    ----------
+    adj : numpy.ndarray
+        Adjacency stack of shape ``(G, n, n)`` (bool or numeric, symmetric).
+
+    Returns
+    -------
+    numpy.ndarray
+        Float64 stack of shape ``(G, n, n)``: ``diag(A 1) − A`` for each matrix.
+    """
     A = adj.astype(np.float64)
     return np.einsum("gij,ij->gij", np.broadcast_to(A.sum(axis=2)[:, :, None], A.shape), np.eye(A.shape[1])) - A
 
 
-def _named(name: str, n: int) -> np.ndarray:
-    """Adjacency (n × n) of a named topology (path, ring, star, complete, tree)."""
-    return named_graph(name, n)
-
-
 def interaction_matrix_base(name: str, n: int, pinned: Iterable[int]) -> np.ndarray:
     """``L_G + B`` for a named graph and a pin list (helper for checks)."""
-    A = _named(name, n)
+    A = named_graph(name, n)
     b = np.zeros(n)
     b[list(pinned)] = 1.0
     return laplacian(A) + np.diag(b)
 
 
-def _is_path_pinned_at_end(A: np.ndarray, pinned: Sequence[int]) -> bool:
-    """Whether adjacency ``A`` (n × n) is a path with exactly one pin, at one of its ends (Yueh's extremal case)."""
+def is_path_pinned_at_end(A: np.ndarray, pinned: Sequence[int]) -> bool:
+    """Whether a configuration is the path pinned at one end (Yueh's extremal case).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Adjacency matrix of shape ``(n, n)``.
+    pinned : sequence of int
+        Indices of the pinned nodes.
+
+    Returns
+    -------
+    bool
+        True when ``A`` is a path on n nodes and ``pinned`` holds exactly one
+        node, of degree 1 (for n = 1, the single pinned node).
+    """
     n = A.shape[0]
     deg = A.sum(axis=1)
     if len(pinned) != 1:

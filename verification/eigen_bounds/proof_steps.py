@@ -15,17 +15,16 @@ from typing import Any
 
 import numpy as np
 
-from lbgnn_sym.graph import laplacian
+from lbgnn_sym.graph import laplacian, named_graph
 from lbgnn_sym.validation import check_int
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable
 from verification.eigen_bounds.bounds import paper_bound_min
-from verification.eigen_bounds.exact import _describe_root, integer_charpoly
+from verification.eigen_bounds.exact import describe_root, integer_charpoly
 from verification.eigen_bounds.graphs import (
-    _atlas_by_n,
-    _laplacian_stack,
-    _named,
+    atlas_by_n,
     connected_graphs,
     interaction_matrix_base,
+    laplacian_stack,
     replay_command,
 )
 
@@ -111,7 +110,7 @@ def _step_statement() -> Check:
     """1. The equality as stated, against K_6 with B = I and the paper's own path with pins {0, 2, 4}."""
     n = 6
     c = float(paper_bound_min(n))
-    kn = laplacian(_named("complete", n)) + np.eye(n)
+    kn = laplacian(named_graph("complete", n)) + np.eye(n)
     own = interaction_matrix_base("path", n, [0, 2, 4])
     return Check(
         "statement: λ_min(H) equals 2(1+cos(2Nπ/(2N+1))) for every connected G and B ≠ 0",
@@ -139,10 +138,10 @@ def _step_statement() -> Check:
 
 def _connectivity_pair() -> dict | None:
     """Two graphs on ≤ 6 nodes with a(G1) < a(G2) but min_i λ_min(L_G1 + e_ie_iᵀ) > that of G2 (None if none)."""
-    atlas = _atlas_by_n()
+    atlas = atlas_by_n()
     for m in range(3, 7):
         adj, g6, _ = connected_graphs(m, atlas)
-        laps = _laplacian_stack(adj)
+        laps = laplacian_stack(adj)
         a = np.linalg.eigvalsh(laps)[:, 1]
         per_pin = np.linalg.eigvalsh(laps[:, None] + np.eye(m)[None, :, :, None] * np.eye(m)[None, :, None, :])[..., 0]
         grounded, pin = per_pin.min(axis=1), per_pin.argmin(axis=1)
@@ -273,8 +272,8 @@ def _step_shifted_weyl(rows5: list[dict], ns: list[int]) -> Check:
         **ex,
         "charpoly_F1": str(p1.as_expr()),
         "charpoly_Fk": str(pk.as_expr()),
-        "lambda_min_F1_exact": _describe_root(p1, "min"),
-        "lambda_min_Fk_exact": _describe_root(pk, "min"),
+        "lambda_min_F1_exact": describe_root(p1, "min"),
+        "lambda_min_Fk_exact": describe_root(pk, "min"),
     }
     return Check(
         "step: λ_min(F(1)) + 1 ≤ λ_min(F(k)), 1 < k < N, on the path",
@@ -345,13 +344,13 @@ def _yueh_reason(ordering_bad: dict, set_ok: bool, n_max: int) -> str:
 
 def _step_lambda_max() -> Check:
     """8. The λ_max part: true, with an implicit step (lemma E) and a non-unique maximiser (the star)."""
-    star = laplacian(_named("star", 6))
+    star = laplacian(named_graph("star", 6))
     return Check(
         "step: λ_max part (B = I maximises; K_N has the largest λ_max(L); λ_max(L(K_N)+I) ≤ N+1)",
         Verdict.HOLDS,
         {
             "lambda_max_L_star6": float(np.linalg.eigvalsh(star)[-1]),
-            "lambda_max_L_K6": float(np.linalg.eigvalsh(laplacian(_named("complete", 6)))[-1]),
+            "lambda_max_L_K6": float(np.linalg.eigvalsh(laplacian(named_graph("complete", 6)))[-1]),
             "N1_lambda_max": 1.0,
             "N1_bound": 2.0,
         },

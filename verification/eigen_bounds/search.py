@@ -18,8 +18,8 @@ import numpy as np
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
-from verification.eigen_bounds.bounds import AlgebraicNumber, _bound_value, paper_bound_max, paper_bound_min
-from verification.eigen_bounds.decide import _decide_single
+from verification.eigen_bounds.bounds import AlgebraicNumber, bound_value, paper_bound_max, paper_bound_min
+from verification.eigen_bounds.decide import decide_single
 from verification.eigen_bounds.graphs import graph6_of, replay_command
 
 __all__ = ["GENERATORS", "SearchCase", "SearchResult", "search_bounds", "search_memory"]
@@ -342,12 +342,12 @@ def _search_case(
     ``progress(evaluations)`` is called after each descent and each λ_max draw.
     """
     t0 = time.perf_counter()
-    cmin, cmax = _bound_value(bound_min, n), _bound_value(bound_max, n)
+    cmin, cmax = bound_value(bound_min, n), bound_value(bound_max, n)
     paper_min = bound_min is paper_bound_min
     (vmin, Amin, pmin), evals, gen_i, starts = _search_min(n, rng, int(0.8 * budget), patience, progress)
     (vmax, Amax, pmax), evals = _search_max(n, rng, budget, evals, gen_i, progress)
-    smin, mmin = _decide_single(Amin, pmin, cmin, "min", vmin, paper_min)
-    smax, mmax = _decide_single(Amax, pmax, cmax, "max", vmax, False)
+    smin, mmin = decide_single(Amin, pmin, cmin, "min", vmin, paper_min)
+    smax, mmax = decide_single(Amax, pmax, cmax, "max", vmax, False)
     argmin = {"graph6": graph6_of(Amin.astype(float)), "pinned": np.flatnonzero(pmin).tolist()}
     argmax = {"graph6": graph6_of(Amax.astype(float)), "pinned": np.flatnonzero(pmax).tolist()}
     checks = [

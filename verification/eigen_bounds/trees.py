@@ -19,13 +19,13 @@ import sympy as sp
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.validation import check_int, check_memory
 from lbgnn_sym.verdict import Check
-from verification.eigen_bounds.bounds import _bound_value, paper_bound_min
+from verification.eigen_bounds.bounds import bound_value, paper_bound_min
 from verification.eigen_bounds.decide import decide_bounds_on_stack
 from verification.eigen_bounds.graphs import (
-    _is_path_pinned_at_end,
-    _laplacian_stack,
     adjacency_from_graph6,
     graph6_of,
+    is_path_pinned_at_end,
+    laplacian_stack,
 )
 
 __all__ = ["tree_bounds", "tree_count", "tree_enumeration_estimate", "check_tree_sizes"]
@@ -106,7 +106,7 @@ def tree_bounds(
     for n in check_tree_sizes(n_values):
         t0 = time.perf_counter()
         adj, g6 = _enumerate_trees(n)
-        laps = _laplacian_stack(adj)
+        laps = laplacian_stack(adj)
         mats = (laps[:, None] + np.eye(n)[None, :, :, None] * np.eye(n)[None, :, None, :]).reshape(-1, n, n)
 
         def label(k, n=n, g6=g6):
@@ -115,13 +115,13 @@ def tree_bounds(
 
         # only the λ_min side is used here; the λ_max side gets a bound far above any tree (≤ 2n) and is ignored
         d = decide_bounds_on_stack(
-            mats, _bound_value(bound_min, n), sp.Integer(10 * n + 10), label=label, name=f" over trees (N={n})"
+            mats, bound_value(bound_min, n), sp.Integer(10 * n + 10), label=label, name=f" over trees (N={n})"
         )
         at = d.check_min.evidence.get("at", {})
         is_path_end = False
         if at:
             A = adjacency_from_graph6(at["graph6"])
-            is_path_end = _is_path_pinned_at_end(A, at["pinned"])
+            is_path_end = is_path_pinned_at_end(A, at["pinned"])
         ev = {
             **d.check_min.evidence,
             "n": n,
