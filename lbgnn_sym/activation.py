@@ -52,7 +52,7 @@ class Activation:
     common mistakes (identity, ReLU-like, softplus).
     """
 
-    def __init__(self, fn: Callable = ca.tanh, name: str | None = None):
+    def __init__(self, fn: Callable = ca.tanh, name: str | None = None) -> None:
         if not callable(fn):
             raise ValueError(f"activation: expected a callable, got {fn!r}")
         self.fn = fn
@@ -71,7 +71,7 @@ class Activation:
         ddy = ca.jacobian(dy, x)
         self._f = ca.Function(f"sigma_{self.name}", [x], [y, dy, ddy])
 
-    def __call__(self, x):
+    def __call__(self, x: ca.SX | ca.MX) -> ca.SX | ca.MX:
         """Apply σ element-wise to a CasADi expression (no appended 1)."""
         return self.fn(x)
 

@@ -36,12 +36,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib import metadata
 
 from .interrupts import Interrupted, StopFlag, stop_on_signals
-from .verdict import jsonable
+from .verdict import Verdict, jsonable
 
 __all__ = [
     "Command",
@@ -59,7 +59,7 @@ EXIT_FAILED = 1  # what was checked is violated or inconclusive, or a run stoppe
 EXIT_BAD_INPUT = 2
 
 
-def exit_status(verdict, *, completed: bool = True) -> int:
+def exit_status(verdict: Verdict | str | None, *, completed: bool = True) -> int:
     """0 when ``verdict`` is ``holds`` and the work ``completed``, else 1 (``violated``, ``inconclusive``, stopped).
 
     ``verdict``: a :class:`~lbgnn_sym.verdict.Verdict`, its string, or None
@@ -96,7 +96,7 @@ class Command:
     cooperative: bool = False
 
 
-def collect_commands(module_names) -> list[Command]:
+def collect_commands(module_names: Iterable[str]) -> list[Command]:
     """The ``COMMANDS`` lists of the named front-end modules, concatenated.
 
     A module that does not exist (a front end that is not installed) is skipped;
@@ -117,7 +117,8 @@ def collect_commands(module_names) -> list[Command]:
 
 
 def _discover() -> list[Command]:
-    commands, seen = [], set()
+    commands: list[Command] = []
+    seen: set[str] = set()
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         if ep.name in seen:
             continue

@@ -47,6 +47,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -96,7 +97,7 @@ class CompileInfo:
     def total_time_s(self) -> float:
         return self.codegen_time_s + self.compile_time_s + self.load_time_s
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["flags"] = list(self.flags)
         d["total_time_s"] = self.total_time_s
@@ -113,7 +114,7 @@ def default_cache_dir() -> Path:
     return base / "lbgnn-sym"
 
 
-def _cache_root(cache_dir) -> Path:
+def _cache_root(cache_dir: str | os.PathLike[str] | None) -> Path:
     """The cache directory, created if needed; ``ValueError`` naming where it came from when it cannot be used.
 
     A path that exists but is not a directory (e.g. ``LBGNN_CACHE_DIR`` pointing at a file), one
@@ -163,7 +164,7 @@ def _resolve_compiler(compiler: str) -> str:
     return os.path.realpath(found)
 
 
-def _check_flags(optimization, extra_flags) -> tuple[str, ...]:
+def _check_flags(optimization: str, extra_flags: Iterable[str]) -> tuple[str, ...]:
     if not isinstance(optimization, str) or not optimization.startswith("-O"):
         raise ValueError(f"optimization: expected a flag like '-O0', '-O1', '-O2', '-O3', got {optimization!r}")
     extra = tuple(extra_flags)
@@ -208,7 +209,7 @@ def _cache_entry_problem(lib: Path, meta: Path) -> str:
     return ""
 
 
-def _generate_source(functions, declared: dict) -> str:
+def _generate_source(functions: Sequence[ca.Function], declared: dict[str, ca.Sparsity]) -> str:
     cg = ca.CodeGenerator(f"{functions[0].name()}.c", {"with_header": False})
     for f in functions:
         cg.add(f)
@@ -252,7 +253,7 @@ def _jacobian_sparsity_source(name: str, sparsity: ca.Sparsity) -> str:
     )
 
 
-def compile_function(f: ca.Function, **kwargs) -> ca.Function:
+def compile_function(f: ca.Function, **kwargs: Any) -> ca.Function:
     """Compiled (and cached) equivalent of the CasADi Function ``f``.
 
     ``compile_functions([f], **kwargs)[0]``; see :func:`compile_functions`
@@ -266,18 +267,18 @@ def compile_function(f: ca.Function, **kwargs) -> ca.Function:
 
 
 def compile_functions(
-    functions,
+    functions: Sequence[ca.Function],
     *,
-    cache_dir=None,
+    cache_dir: str | os.PathLike[str] | None = None,
     optimization: str = "-O2",
     compiler: str = "gcc",
-    extra_flags=(),
+    extra_flags: Iterable[str] = (),
     force: bool = False,
     mode: str = "compiled",
     timeout_s: float | None = None,
-    declared_jacobian_sparsity: dict | None = None,
-    load_options: dict | None = None,
-) -> list:
+    declared_jacobian_sparsity: Mapping[str, ca.Sparsity] | None = None,
+    load_options: dict[str, Any] | None = None,
+) -> list[ca.Function]:
     """Compiled (and cached) equivalents of CasADi Functions, built into one library.
 
     One C file and one compiler run for all of ``functions``; Functions they
@@ -346,13 +347,18 @@ def compile_functions(
     return loaded
 
 
-def _timed_source(functions, declared) -> tuple[str, float]:
+def _timed_source(functions: Sequence[ca.Function], declared: dict[str, ca.Sparsity]) -> tuple[str, float]:
     """The library's C source (:func:`_generate_source`) and the seconds it took to generate."""
     t0 = time.perf_counter()
     return _generate_source(functions, declared), time.perf_counter() - t0
 
 
-def _checked_arguments(functions, mode, declared_jacobian_sparsity, load_options) -> tuple[list, list[str], dict]:
+def _checked_arguments(
+    functions: Sequence[ca.Function],
+    mode: str,
+    declared_jacobian_sparsity: Mapping[str, ca.Sparsity] | None,
+    load_options: dict[str, Any] | None,
+) -> tuple[list[ca.Function], list[str], dict[str, ca.Sparsity]]:
     """Validate the arguments of :func:`compile_functions`; return ``(functions, names, declared)``."""
     functions = list(functions) if isinstance(functions, (list, tuple)) else functions
     if not isinstance(functions, list) or not functions:
@@ -372,7 +378,7 @@ def _checked_arguments(functions, mode, declared_jacobian_sparsity, load_options
     return functions, names, declared
 
 
-def _check_declared_sparsity(declared: dict, by_name: dict) -> None:
+def _check_declared_sparsity(declared: dict[str, ca.Sparsity], by_name: dict[str, ca.Function]) -> None:
     """Each declared pattern names one of the Functions, has one input and one output, and is nnz_out x nnz_in."""
     names = list(by_name)
     for name, sparsity in declared.items():
@@ -396,7 +402,7 @@ def _check_declared_sparsity(declared: dict, by_name: dict) -> None:
             )
 
 
-def _as_vm(functions: list) -> list:
+def _as_vm(functions: list[ca.Function]) -> list[ca.Function]:
     """Mode ``"vm"``: the Functions themselves, each tagged with a vm :class:`CompileInfo`."""
     for f in functions:
         _attach_compile_info(f, CompileInfo(name=f.name(), mode="vm", cached=False))
@@ -513,7 +519,7 @@ def _write_metadata(target: _LibraryTarget, digest: str, compile_time: float) ->
     _atomic_write(target.meta, json.dumps(record, indent=1).encode())
 
 
-def _load_library(target: _LibraryTarget, load_options: dict | None) -> tuple[list, float]:
+def _load_library(target: _LibraryTarget, load_options: dict[str, Any] | None) -> tuple[list[ca.Function], float]:
     """Every Function of the library via :func:`casadi.external`, and the time that took (s)."""
     t0 = time.perf_counter()
     loaded = [ca.external(name, str(target.lib), dict(load_options or {})) for name in target.names]

@@ -13,8 +13,11 @@ no conversion, only one copy of each output.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["BufferedFunction", "EvaluationError"]
 
@@ -43,7 +46,9 @@ class BufferedFunction:
     column-major order: pass ``x.ravel(order="F")`` for a matrix).
     """
 
-    def __init__(self, f: ca.Function, inputs=None, outputs=None):
+    def __init__(
+        self, f: ca.Function, inputs: Iterable[int] | None = None, outputs: Iterable[int] | None = None
+    ) -> None:
         if not isinstance(f, ca.Function):
             raise ValueError(f"f: expected a casadi.Function, got {type(f).__name__}")
         self.function = f
@@ -54,7 +59,7 @@ class BufferedFunction:
             if bad:
                 raise ValueError(f"{name}: indices {bad} out of range for {f.name()!r} with {n}")
         self._buffer, self._eval = f.buffer()
-        self._res = []
+        self._res: list[np.ndarray] = []
         for i in self.outputs:
             out = np.zeros(f.nnz_out(i))
             # Third-party stubs: casadi's lists the byte size that its typemap reads from the buffer
@@ -63,7 +68,7 @@ class BufferedFunction:
             self._res.append(out)
         self._args: list = [None] * len(self.inputs)
 
-    def __call__(self, *args) -> list[np.ndarray]:
+    def __call__(self, *args: ArrayLike) -> list[np.ndarray]:
         f = self.function
         if len(args) != len(self.inputs):
             raise ValueError(

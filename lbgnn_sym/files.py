@@ -23,7 +23,7 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +45,12 @@ __all__ = [
 MANIFEST = "manifest.json"
 _TMP_PREFIX = ".lbgnn-tmp-"
 
+#: What the functions here accept as a path.
+StrPath = str | os.PathLike[str]
+
 
 @contextlib.contextmanager
-def atomic_path(path) -> Iterator[Path]:
+def atomic_path(path: StrPath) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``, on failure remove it.
 
     The temporary keeps ``path``'s suffix (writers such as ``numpy.savez`` or
@@ -73,7 +76,7 @@ def _umask() -> int:
     return mask
 
 
-def write_text(path, text: str) -> Path:
+def write_text(path: StrPath, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically; returns ``path``."""
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -81,12 +84,12 @@ def write_text(path, text: str) -> Path:
     return path
 
 
-def write_json(path, data) -> Path:
+def write_json(path: StrPath, data: object) -> Path:
     """Strict JSON (non-finite numbers as strings, :func:`lbgnn_sym.verdict.jsonable`), written atomically."""
     return write_text(path, json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
-def check_output_dir(path, *, needed_bytes: int = 0, name: str = "out") -> Path:
+def check_output_dir(path: StrPath, *, needed_bytes: int = 0, name: str = "out") -> Path:
     """Create the folder ``path`` if needed and check it can take ``needed_bytes`` more; returns it.
 
     ``ValueError`` naming ``name`` when the path is a file, cannot be created,
@@ -113,7 +116,7 @@ def check_output_dir(path, *, needed_bytes: int = 0, name: str = "out") -> Path:
     return path
 
 
-def file_digest(path, chunk: int = 1 << 20) -> str:
+def file_digest(path: StrPath, chunk: int = 1 << 20) -> str:
     """SHA-256 of the file at ``path`` (hex)."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -122,13 +125,13 @@ def file_digest(path, chunk: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
-def remove_manifest(directory) -> None:
+def remove_manifest(directory: StrPath) -> None:
     """Remove ``directory``'s manifest (first step before its files are rewritten)."""
     with contextlib.suppress(FileNotFoundError):
         (Path(directory) / MANIFEST).unlink()
 
 
-def write_manifest(directory, files, **fields: Any) -> Path:
+def write_manifest(directory: StrPath, files: Iterable[StrPath], **fields: Any) -> Path:
     """Write ``directory/manifest.json``: ``fields`` plus each file of ``files`` with its size and digest.
 
     ``files``: paths inside ``directory`` (absolute or relative to it). Call it
@@ -136,14 +139,14 @@ def write_manifest(directory, files, **fields: Any) -> Path:
     finished folder.
     """
     directory = Path(directory)
-    listed = {}
+    listed: dict[str, dict[str, int | str]] = {}
     for f in files:
         p = Path(f) if Path(f).is_absolute() else directory / f
         listed[p.name] = {"bytes": p.stat().st_size, "sha256": file_digest(p)}
     return write_json(directory / MANIFEST, {**fields, "files": listed})
 
 
-def read_manifest(directory) -> dict | None:
+def read_manifest(directory: StrPath) -> dict | None:
     """The manifest of ``directory`` when it parses and every file it lists has its recorded size and digest.
 
     None otherwise (no manifest, unreadable, a file missing or changed).

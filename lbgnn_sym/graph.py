@@ -24,9 +24,11 @@ Named topologies used in the paper's simulation study are built by
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import TypeAlias
 
 import networkx as nx
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .validation import check_index, check_int, check_memory
 
@@ -49,8 +51,11 @@ __all__ = [
 
 NAMED_GRAPHS = ("path", "ring", "star", "complete", "tree")
 
+#: What :func:`as_adjacency` accepts: a networkx graph or an ``N x N`` 0/1 array (nested lists too).
+GraphLike: TypeAlias = nx.Graph | ArrayLike
 
-def as_adjacency(graph, *, require_connected: bool = False, name: str = "graph") -> np.ndarray:
+
+def as_adjacency(graph: GraphLike, *, require_connected: bool = False, name: str = "graph") -> np.ndarray:
     """Validate ``graph`` and return its adjacency matrix as an ``N x N`` float array.
 
     Parameters
@@ -109,13 +114,13 @@ def as_adjacency(graph, *, require_connected: bool = False, name: str = "graph")
     return A
 
 
-def adjacency_self(graph) -> np.ndarray:
+def adjacency_self(graph: GraphLike) -> np.ndarray:
     """Ā = A + I, the adjacency with self loops (Section III-A)."""
     A = as_adjacency(graph)
     return A + np.eye(A.shape[0])
 
 
-def hop_mask(graph, k: int) -> np.ndarray:
+def hop_mask(graph: GraphLike, k: int) -> np.ndarray:
     """Boolean ``N x N`` matrix, entry ``(i, m)`` true iff ``m ∈ N̄_i^k`` (hop distance ≤ k)."""
     A = as_adjacency(graph)
     k = check_int(k, "k", minimum=0)
@@ -127,21 +132,21 @@ def hop_mask(graph, k: int) -> np.ndarray:
     return reach
 
 
-def neighbors(graph, i: int) -> list[int]:
+def neighbors(graph: GraphLike, i: int) -> list[int]:
     """N_i, the neighbours of node ``i`` (without ``i``), sorted."""
     A = as_adjacency(graph)
     i = check_index(i, "i", A.shape[0])
     return np.flatnonzero(A[i]).tolist()
 
 
-def closed_neighbors(graph, i: int, k: int = 1) -> list[int]:
+def closed_neighbors(graph: GraphLike, i: int, k: int = 1) -> list[int]:
     """N̄_i^k = {i} ∪ N_i^k, the nodes within ``k`` hops of ``i`` (``k = 0`` gives ``[i]``)."""
     A = as_adjacency(graph)
     i = check_index(i, "i", A.shape[0])
     return np.flatnonzero(hop_mask(A, k)[i]).tolist()
 
 
-def is_connected(graph) -> bool:
+def is_connected(graph: GraphLike) -> bool:
     """True iff the undirected graph is connected.
 
     Breadth-first search from node 0 on the dense adjacency (each node's row is
@@ -159,13 +164,13 @@ def is_connected(graph) -> bool:
     return bool(seen.all())
 
 
-def laplacian(graph) -> np.ndarray:
+def laplacian(graph: GraphLike) -> np.ndarray:
     """L_G = D - A with D = diag(A 1) (Section II-B)."""
     A = as_adjacency(graph)
     return np.diag(A.sum(axis=1)) - A
 
 
-def pinning(b, n_agents: int | None = None) -> np.ndarray:
+def pinning(b: Iterable[float], n_agents: int | None = None) -> np.ndarray:
     """B = diag(b_1, ..., b_N) from a 0/1 vector ``b`` (Assumption ``binary``).
 
     ``b`` may also be an iterable of pinned node indices when ``n_agents`` is given.
@@ -183,14 +188,14 @@ def pinning(b, n_agents: int | None = None) -> np.ndarray:
     return np.diag(vec)
 
 
-def _pin_vector(b, n: int) -> np.ndarray:
+def _pin_vector(b: ArrayLike, n: int) -> np.ndarray:
     vec = np.asarray(b, dtype=float)
     if vec.shape != (n,) or not np.all((vec == 0) | (vec == 1)):
         raise ValueError(f"b: expected a 0/1 vector of length {n}, got {np.asarray(b)!r}")
     return vec
 
 
-def interaction_matrix(graph, b, n_dim: int = 1) -> np.ndarray:
+def interaction_matrix(graph: GraphLike, b: ArrayLike, n_dim: int = 1) -> np.ndarray:
     """H = (L_G + B) ⊗ I_n, eq. ``graph-interaction-matrix``.
 
     Parameters
@@ -211,7 +216,7 @@ def interaction_matrix(graph, b, n_dim: int = 1) -> np.ndarray:
     return np.kron(laplacian(A) + np.diag(vec), np.eye(n_dim))
 
 
-def weight_interaction_matrix(graph, n_params: int) -> np.ndarray:
+def weight_interaction_matrix(graph: GraphLike, n_params: int) -> np.ndarray:
     """𝒥 = L_G ⊗ I_p, the weight interaction matrix of the proof of Theorem 1."""
     A = as_adjacency(graph)
     n_params = check_int(n_params, "n_params", minimum=1)
@@ -235,7 +240,7 @@ def named_graph(name: str, n_agents: int) -> np.ndarray:
     check_memory(8.0 * n * n, "n_agents", f"the {n} x {n} adjacency matrix")
     A = np.zeros((n, n))
 
-    def link(edges: Iterable[tuple[int, int]]):
+    def link(edges: Iterable[tuple[int, int]]) -> None:
         for a, c in edges:
             A[a, c] = A[c, a] = 1.0
 
@@ -313,7 +318,7 @@ def parse_node_list(text: str, n_agents: int, name: str = "pinned") -> list[int]
     """Parse ``"0,2,4"`` into a sorted list of distinct node indices in 0…N-1."""
     if text is None or str(text).strip() == "":
         raise ValueError(f"{name}: expected a comma-separated list of node indices, got an empty value")
-    out = set()
+    out: set[int] = set()
     for part in str(text).split(","):
         part = part.strip()
         try:

@@ -23,6 +23,7 @@ import signal
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from types import FrameType
 
 __all__ = ["Interrupted", "StopFlag", "stop_on_signals", "SIGNALS"]
 
@@ -36,7 +37,7 @@ class Interrupted(KeyboardInterrupt):
     A :class:`KeyboardInterrupt`, so ``except Exception`` never swallows it.
     """
 
-    def __init__(self, signum: int, message: str = ""):
+    def __init__(self, signum: int, message: str = "") -> None:
         self.signum = int(signum)
         super().__init__(message or f"interrupted by {signal.Signals(self.signum).name}")
 
@@ -88,7 +89,7 @@ class StopFlag:
         if self.signum is not None:
             raise Interrupted(self.signum)
 
-    def handle_signal(self, signum, frame) -> None:
+    def handle_signal(self, signum: int, frame: FrameType | None) -> None:
         """A ``signal.signal`` handler: the first signal requests the stop (or, with ``immediate``, aborts),
         a second one raises :class:`Interrupted`."""
         first = self.signum is None

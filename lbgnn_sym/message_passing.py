@@ -59,11 +59,17 @@ of diameter ≥ k.
 
 from __future__ import annotations
 
+from collections.abc import Hashable, Iterable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .validation import check_int
+
+if TYPE_CHECKING:
+    from .networks import Network
 
 __all__ = [
     "SCHEDULES",
@@ -81,7 +87,7 @@ DICTIONARIES = ("A", "O", "W")
 class MissingMessage(LookupError):
     """An agent needed a dictionary entry it never received (the schedule is incomplete)."""
 
-    def __init__(self, agent: int, dictionary: str, key):
+    def __init__(self, agent: int, dictionary: str, key: Hashable) -> None:
         self.agent, self.dictionary, self.key = agent, dictionary, key
         super().__init__(f"agent {agent} needs D^{dictionary}[{key!r}] but never received it")
 
@@ -103,7 +109,7 @@ class Agent:
     def dictionary(self, name: str) -> dict:
         return {"A": self.D_A, "O": self.D_O, "W": self.D_W}[name]
 
-    def read(self, name: str, key, used_rounds: set):
+    def read(self, name: str, key: Hashable, used_rounds: set[int]) -> np.ndarray:
         store = self.dictionary(name)
         if key not in store:
             raise MissingMessage(self.node, name, key)
@@ -131,16 +137,16 @@ class MessagePassingResult:
     phi: np.ndarray
     rounds: int
     rounds_used: int
-    exchange_after: tuple
+    exchange_after: tuple[int, ...]
     messages: int
-    entries_sent: dict
-    dictionary_sizes: dict
+    entries_sent: dict[str, int]
+    dictionary_sizes: dict[str, tuple[int, ...]]
     schedule: str
-    dictionaries: tuple
-    agents: tuple = field(default=(), repr=False, compare=False)
+    dictionaries: tuple[str, ...]
+    agents: tuple[Agent, ...] = field(default=(), repr=False, compare=False)
 
 
-def _local_layer(net, agent: Agent, layer: int, theta_i_parts: dict, used: set) -> np.ndarray:
+def _local_layer(net: Network, agent: Agent, layer: int, theta_i_parts: dict, used: set[int]) -> np.ndarray:
     """Agent-local update of layer ℓ < k from its own dictionaries (lines 4–5)."""
     i = agent.node
     W = agent.read("W", (i, layer), used)
@@ -164,7 +170,13 @@ def _local_layer(net, agent: Agent, layer: int, theta_i_parts: dict, used: set) 
     return np.concatenate([net.activation.numpy(W.T @ z), [1.0]])
 
 
-def _exchange(agents, adjacency, dictionaries, round_index, counters) -> None:
+def _exchange(
+    agents: list[Agent],
+    adjacency: np.ndarray,
+    dictionaries: tuple[str, ...],
+    round_index: int,
+    counters: dict[str, int],
+) -> None:
     """One synchronous round: every agent merges the snapshots of its neighbours (lines 13–20)."""
     snapshots = [{name: dict(ag.dictionary(name)) for name in dictionaries} for ag in agents]
     for ag in agents:
@@ -181,11 +193,11 @@ def _exchange(agents, adjacency, dictionaries, round_index, counters) -> None:
 
 
 def run_algorithm1(
-    net,
-    kappa,
-    theta,
+    net: Network,
+    kappa: ArrayLike,
+    theta: ArrayLike,
     schedule: str = "minimal",
-    dictionaries=DICTIONARIES,
+    dictionaries: Iterable[str] = DICTIONARIES,
     initial_exchange: bool = True,
     max_rounds: int | None = None,
 ) -> MessagePassingResult:
@@ -214,7 +226,7 @@ def run_algorithm1(
     parts = [net.unpack(theta[:, i]) for i in range(net.n_nodes)]
     agents = _initial_agents(net, kappa)
     rounds = _Rounds(agents, net.adjacency, dictionaries, max_rounds)
-    used: set = set()
+    used: set[int] = set()
     if (schedule == "minimal" and net.uses_message_passing and k > 0) or (schedule == "printed" and initial_exchange):
         rounds.communicate(-1)
     for layer in range(k + 1):  # line 1
@@ -224,7 +236,9 @@ def run_algorithm1(
     return _result(agents, k, rounds, used, schedule, dictionaries)
 
 
-def _checked_options(schedule, dictionaries, initial_exchange, max_rounds) -> tuple[tuple, int | None]:
+def _checked_options(
+    schedule: str, dictionaries: Iterable[str], initial_exchange: bool, max_rounds: int | None
+) -> tuple[tuple[str, ...], int | None]:
     """Validate the options of :func:`run_algorithm1`; return ``(dictionaries, max_rounds)`` normalised."""
     if schedule not in SCHEDULES:
         raise ValueError(f"schedule: expected one of {', '.join(SCHEDULES)}, got {schedule!r}")
@@ -241,7 +255,7 @@ def _checked_options(schedule, dictionaries, initial_exchange, max_rounds) -> tu
     return dictionaries, max_rounds
 
 
-def _initial_agents(net, kappa: np.ndarray) -> list[Agent]:
+def _initial_agents(net: Network, kappa: np.ndarray) -> list[Agent]:
     """Initialisation: agent i knows its adjacency row, D_i^A = {i: A_i}, and its input, D_i^O = {(i, -1): κ̄_i}."""
     agents = []
     for i in range(net.n_nodes):
@@ -255,7 +269,9 @@ def _initial_agents(net, kappa: np.ndarray) -> list[Agent]:
 class _Rounds:
     """The synchronous rounds of one run: performs them (at most ``max_rounds``) and counts what they carry."""
 
-    def __init__(self, agents: list[Agent], adjacency: np.ndarray, dictionaries: tuple, max_rounds: int | None):
+    def __init__(
+        self, agents: list[Agent], adjacency: np.ndarray, dictionaries: tuple[str, ...], max_rounds: int | None
+    ) -> None:
         self.agents, self.adjacency, self.dictionaries, self.max_rounds = agents, adjacency, dictionaries, max_rounds
         self.counters = {"messages": 0, "A": 0, "O": 0, "W": 0}
         self.exchange_after: list[int] = []
@@ -268,7 +284,7 @@ class _Rounds:
         _exchange(self.agents, self.adjacency, self.dictionaries, len(self.exchange_after), self.counters)
 
 
-def _forward_layer(net, agents: list[Agent], layer: int, parts: list[dict], used: set) -> None:
+def _forward_layer(net: Network, agents: list[Agent], layer: int, parts: list[dict], used: set[int]) -> None:
     """Layer ℓ at every agent (lines 2–11), in parallel: all agents read, then all store φ_i^(ℓ) in D_i^O.
 
     Layers ℓ < k aggregate (:func:`_local_layer`); the output layer ℓ = k is
@@ -288,7 +304,7 @@ def _forward_layer(net, agents: list[Agent], layer: int, parts: list[dict], used
 
 
 def _result(
-    agents: list[Agent], k: int, rounds: _Rounds, used: set, schedule: str, dictionaries: tuple
+    agents: list[Agent], k: int, rounds: _Rounds, used: set[int], schedule: str, dictionaries: tuple[str, ...]
 ) -> MessagePassingResult:
     """The :class:`MessagePassingResult` of a finished run: outputs φ_i = D_i^O[(i, k)] and the round counts."""
     phi = np.column_stack([ag.D_O[(ag.node, k)] for ag in agents])

@@ -47,7 +47,7 @@ class Progress:
         enabled: bool | None = None,
         rate_limit: float = 4.0,
         announce: bool = False,
-    ):
+    ) -> None:
         self.total = float(total)
         self.label = label
         self.unit = unit
@@ -85,7 +85,7 @@ class Progress:
         sys.stderr.write(msg[:160])
         sys.stderr.flush()
 
-    def __exit__(self, exc_type, *exc) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
         if self.announce:
             elapsed = time.perf_counter() - self._start
             sys.stderr.write(f"{self.label}: {'done in' if exc_type is None else 'stopped after'} {elapsed:.1f} s\n")

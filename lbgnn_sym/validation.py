@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from numbers import Integral, Real
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "as_float_array",
@@ -28,7 +29,7 @@ __all__ = [
 
 
 def as_float_array(
-    value,
+    value: ArrayLike,
     name: str,
     shape: Sequence[int | None] | None = None,
     *,
@@ -64,7 +65,7 @@ def as_float_array(
     return arr
 
 
-def check_int(value, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
+def check_int(value: object, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
     """Return ``value`` as an ``int``; reject bools, floats and values outside ``minimum`` … ``maximum``."""
     if isinstance(value, bool) or not isinstance(value, Integral):
         raise ValueError(f"{name}: expected an integer, got {value!r}")
@@ -76,7 +77,7 @@ def check_int(value, name: str, *, minimum: int | None = None, maximum: int | No
     return value
 
 
-def check_index(value, name: str, size: int) -> int:
+def check_index(value: object, name: str, size: int) -> int:
     """Return ``value`` as an index in ``range(size)``."""
     value = check_int(value, name)
     if not 0 <= value < size:
@@ -84,7 +85,7 @@ def check_index(value, name: str, size: int) -> int:
     return value
 
 
-def _check_real(value, name: str) -> float:
+def _check_real(value: object, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
         raise ValueError(f"{name}: expected a real number, got {value!r}")
     value = float(value)
@@ -99,12 +100,12 @@ def _check_maximum(value: float, name: str, maximum: float | None, why: str) -> 
     return value
 
 
-def check_finite(value, name: str) -> float:
+def check_finite(value: object, name: str) -> float:
     """Return ``value`` as a finite float (NaN and ±Inf rejected)."""
     return _check_real(value, name)
 
 
-def check_positive(value, name: str, *, maximum: float | None = None, why: str = "") -> float:
+def check_positive(value: object, name: str, *, maximum: float | None = None, why: str = "") -> float:
     """Return ``value`` as a finite float > 0 (and ≤ ``maximum``; ``why`` is added to that message)."""
     value = _check_real(value, name)
     if value <= 0:
@@ -112,7 +113,7 @@ def check_positive(value, name: str, *, maximum: float | None = None, why: str =
     return _check_maximum(value, name, maximum, why)
 
 
-def check_nonnegative(value, name: str, *, maximum: float | None = None, why: str = "") -> float:
+def check_nonnegative(value: object, name: str, *, maximum: float | None = None, why: str = "") -> float:
     """Return ``value`` as a finite float >= 0 (and ≤ ``maximum``; ``why`` is added to that message)."""
     value = _check_real(value, name)
     if value < 0:

@@ -52,7 +52,7 @@ class Check:
     reason: str = ""
     counterexample: dict | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "verdict", Verdict(self.verdict))
         if self.verdict is Verdict.INCONCLUSIVE and not self.reason:
             raise ValueError(f"{self.name}: an inconclusive verdict needs a reason")
@@ -64,7 +64,7 @@ class Check:
         return self.verdict is Verdict.HOLDS
 
     def to_dict(self) -> dict:
-        out = {
+        out: dict[str, Any] = {
             "name": self.name,
             "verdict": self.verdict.value,
             "reason": self.reason,
