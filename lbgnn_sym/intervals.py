@@ -28,10 +28,12 @@ interval containing 0) is propagated as NaN, never replaced by a number, and
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import TypeAlias, overload
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "IntervalError",
@@ -52,28 +54,39 @@ TRANSCENDENTAL_ULPS = 16
 _EPS = np.finfo(float).eps
 _TINY = np.finfo(float).smallest_subnormal
 
+#: An interval per entry: the arrays of lower and upper ends, of one shape.
+Interval: TypeAlias = tuple[np.ndarray, np.ndarray]
+
 
 class IntervalError(ValueError):
     """The Function holds an instruction that :class:`IntervalFunction` cannot enclose."""
 
 
-def down(x) -> np.ndarray:
+@overload
+def down(x: float) -> np.float64: ...
+@overload
+def down(x: np.ndarray) -> np.ndarray: ...
+def down(x: float | np.ndarray) -> np.float64 | np.ndarray:
     """One ulp towards −∞ (elementwise)."""
     return np.nextafter(x, -np.inf)
 
 
-def up(x) -> np.ndarray:
+@overload
+def up(x: float) -> np.float64: ...
+@overload
+def up(x: np.ndarray) -> np.ndarray: ...
+def up(x: float | np.ndarray) -> np.float64 | np.ndarray:
     """One ulp towards +∞ (elementwise)."""
     return np.nextafter(x, np.inf)
 
 
-def _widen(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _widen(lo: np.ndarray, hi: np.ndarray) -> Interval:
     """Move both ends outward by TRANSCENDENTAL_ULPS ulps (relative) plus the smallest subnormal."""
     k = TRANSCENDENTAL_ULPS * _EPS
     return lo - np.abs(lo) * k - _TINY, hi + np.abs(hi) * k + _TINY
 
 
-def _mul(alo, ahi, blo, bhi):
+def _mul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> Interval:
     with np.errstate(invalid="ignore", over="ignore"):
         p = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
     nan = np.any(np.isnan(p), axis=0)
@@ -82,14 +95,14 @@ def _mul(alo, ahi, blo, bhi):
     return lo, hi
 
 
-def _sq(lo, hi):
+def _sq(lo: np.ndarray, hi: np.ndarray) -> Interval:
     with np.errstate(over="ignore"):
         a, b = lo * lo, hi * hi
     low = np.where((lo <= 0) & (hi >= 0), 0.0, down(np.minimum(a, b)))
     return np.maximum(low, 0.0), up(np.maximum(a, b))
 
 
-def _inv(lo, hi):
+def _inv(lo: np.ndarray, hi: np.ndarray) -> Interval:
     """1/[lo, hi]; NaN where the interval contains 0."""
     with np.errstate(divide="ignore", invalid="ignore"):
         a, b = 1.0 / hi, 1.0 / lo
@@ -99,7 +112,7 @@ def _inv(lo, hi):
     return rlo, rhi
 
 
-def _div(alo, ahi, blo, bhi):
+def _div(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> Interval:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         q = np.stack([alo / blo, alo / bhi, ahi / blo, ahi / bhi])
     bad = ((blo <= 0) & (bhi >= 0)) | np.any(np.isnan(q), axis=0)
@@ -108,7 +121,12 @@ def _div(alo, ahi, blo, bhi):
     return lo, hi
 
 
-def _monotone(fn, lo, hi, clip=(-np.inf, np.inf)):
+def _monotone(
+    fn: Callable[[np.ndarray], np.ndarray],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    clip: tuple[float, float] = (-np.inf, np.inf),
+) -> Interval:
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         flo, fhi = _widen(fn(lo), fn(hi))
     return np.clip(flo, *clip), np.clip(fhi, *clip)
@@ -119,7 +137,7 @@ def _nan_of(*ends: np.ndarray) -> np.ndarray:
     return np.where(np.any(np.isnan(np.stack(ends)), axis=0), np.nan, 0.0)
 
 
-def _compare(strict: bool, alo, ahi, blo, bhi):
+def _compare(strict: bool, alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> Interval:
     """Interval of the indicator a < b (strict) or a ≤ b; NaN operands give NaN."""
     true = ahi < blo if strict else ahi <= blo
     false = alo >= bhi if strict else alo > bhi
@@ -154,7 +172,7 @@ class IntervalFunction:
     back the same way, ``(nnz_out, B)`` per output, with structural zeros left out.
     """
 
-    def __init__(self, fn: ca.Function):
+    def __init__(self, fn: ca.Function) -> None:
         if not isinstance(fn, ca.Function):
             raise ValueError(f"fn: expected a casadi.Function, got {type(fn).__name__}")
         if not fn.is_a("SXFunction"):
@@ -204,7 +222,9 @@ class IntervalFunction:
                 w_lo[res[0]], w_hi[res[0]] = self._apply(op, args, w_lo, w_hi)
         return out
 
-    def _check_inputs(self, lo, hi):
+    def _check_inputs(
+        self, lo: Sequence[ArrayLike], hi: Sequence[ArrayLike]
+    ) -> tuple[list[np.ndarray], list[np.ndarray], int]:
         fn = self.fn
         if len(lo) != fn.n_in() or len(hi) != fn.n_in():
             raise ValueError(f"lo, hi: expected {fn.n_in()} inputs each")
@@ -218,7 +238,7 @@ class IntervalFunction:
                 raise ValueError(f"lo[{k}], hi[{k}]: expected finite ends with lo <= hi")
         return lo_in, hi_in, batch
 
-    def _apply(self, op, args, w_lo, w_hi):
+    def _apply(self, op: int, args: list[int], w_lo: list[np.ndarray], w_hi: list[np.ndarray]) -> Interval:
         if op in _MONOTONE:
             f, clip = _MONOTONE[op]
             return _monotone(f, w_lo[args[0]], w_hi[args[0]], clip)
@@ -230,27 +250,27 @@ class IntervalFunction:
         return _BINARY[op](w_lo[a], w_hi[a], w_lo[b], w_hi[b])
 
 
-def _add(alo, ahi, blo, bhi):
+def _add(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> Interval:
     with np.errstate(invalid="ignore", over="ignore"):
         return down(alo + blo), up(ahi + bhi)
 
 
-def _sub(alo, ahi, blo, bhi):
+def _sub(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> Interval:
     with np.errstate(invalid="ignore", over="ignore"):
         return down(alo - bhi), up(ahi - blo)
 
 
-def _fabs(lo, hi):
+def _fabs(lo: np.ndarray, hi: np.ndarray) -> Interval:
     low = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi))) + _nan_of(lo, hi)
     return low, np.maximum(np.abs(lo), np.abs(hi))
 
 
-def _twice(lo, hi):
+def _twice(lo: np.ndarray, hi: np.ndarray) -> Interval:
     with np.errstate(over="ignore"):
         return 2.0 * lo, 2.0 * hi  # exact (or ±inf)
 
 
-def _if_else_zero(clo, chi, xlo, xhi):
+def _if_else_zero(clo: np.ndarray, chi: np.ndarray, xlo: np.ndarray, xhi: np.ndarray) -> Interval:
     zero = (clo == 0) & (chi == 0)
     surely = (clo > 0) | (chi < 0)
     nan = _nan_of(clo, chi, xlo, xhi)
@@ -259,14 +279,14 @@ def _if_else_zero(clo, chi, xlo, xhi):
     return lo, hi
 
 
-def _logical_not(lo, hi):
+def _logical_not(lo: np.ndarray, hi: np.ndarray) -> Interval:
     is_zero = (lo == 0) & (hi == 0)
     nonzero = (lo > 0) | (hi < 0)
     nan = _nan_of(lo, hi)
     return np.where(is_zero, 1.0, 0.0) + nan, np.where(nonzero, 0.0, 1.0) + nan
 
 
-_UNARY = {
+_UNARY: dict[int, Callable[[np.ndarray, np.ndarray], Interval]] = {
     ca.OP_NEG: lambda lo, hi: (-hi, -lo),
     ca.OP_SQ: _sq,
     ca.OP_TWICE: _twice,
@@ -276,7 +296,7 @@ _UNARY = {
     ca.OP_ASSIGN: lambda lo, hi: (lo, hi),
 }
 
-_BINARY = {
+_BINARY: dict[int, Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], Interval]] = {
     ca.OP_ADD: _add,
     ca.OP_SUB: _sub,
     ca.OP_MUL: _mul,

@@ -24,14 +24,15 @@ target a run selects in the same way:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Protocol
+from typing import ClassVar, Protocol, TypeVar
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lbgnn_sym.intervals import up
 from lbgnn_sym.paper import dynamics as paper_dynamics
-from lbgnn_sym.paper.dynamics import NUMPY, Ops
+from lbgnn_sym.paper.dynamics import NUMPY, Ops, Symbolic, Term
 from lbgnn_sym.validation import as_float_array, check_finite, check_nonnegative, check_positive
 
 __all__ = [
@@ -48,28 +49,33 @@ TARGETS = ("paper", "oscillator")
 #: ω of the oscillator when none is given (rad/s): see :class:`OscillatorTarget` for the choice.
 OSCILLATOR_OMEGA = 0.5
 
+#: A CasADi matrix type the oscillator's f is evaluated on: symbols (SX, MX) or numbers (DM).
+Matrix = TypeVar("Matrix", ca.SX, ca.MX, ca.DM)
+
 
 class Target(Protocol):
     """What a run needs from its target: f in every form, and its proven constants when it has any."""
 
     name: ClassVar[str]
 
-    def drift_terms(self, x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY) -> tuple: ...
+    def drift_terms(
+        self, x0: Term, y0: Term, z0: Term, xd0: Term, yd0: Term, zd0: Term, ops: Ops = NUMPY
+    ) -> tuple[Term, Term, Term]: ...
 
-    def drift(self, Q0) -> np.ndarray: ...
+    def drift(self, Q0: ArrayLike) -> np.ndarray: ...
 
-    def drift_expression(self, Q0): ...
+    def drift_expression(self, Q0: Symbolic) -> Symbolic: ...
 
-    def drift_jacobian(self, Q0) -> np.ndarray: ...
+    def drift_jacobian(self, Q0: ArrayLike) -> np.ndarray: ...
 
-    def proven_bounds(self, Q0_initial) -> tuple[float, float] | None: ...
+    def proven_bounds(self, Q0_initial: ArrayLike) -> tuple[float, float] | None: ...
 
     def proven_lipschitz(self) -> float | None: ...
 
     def drift_norm_bound(self, radius: float) -> float | None: ...
 
 
-def _states(Q0, name: str) -> np.ndarray:
+def _states(Q0: ArrayLike, name: str) -> np.ndarray:
     """``Q0`` as a finite float array of shape (6,) or (M, 6); ValueError naming ``name`` otherwise."""
     arr = as_float_array(Q0, name, finite=False)
     if arr.ndim not in (1, 2) or arr.shape[-1] != 6:
@@ -77,12 +83,12 @@ def _states(Q0, name: str) -> np.ndarray:
     return as_float_array(arr, name)
 
 
-def _state(Q0, name: str) -> np.ndarray:
+def _state(Q0: ArrayLike, name: str) -> np.ndarray:
     """``Q0`` as a finite float array of shape (6,); ValueError naming ``name`` otherwise."""
     return as_float_array(Q0, name, (6,))
 
 
-def _jacobian_points(Q0) -> np.ndarray:
+def _jacobian_points(Q0: ArrayLike) -> np.ndarray:
     """``Q0`` as a float array of shape (K, 6) (the rows where a Jacobian is wanted)."""
     arr = np.asarray(Q0, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 6:
@@ -102,23 +108,25 @@ class PaperTarget:
 
     name: ClassVar[str] = "paper"
 
-    def drift_terms(self, x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY) -> tuple:
+    def drift_terms(
+        self, x0: Term, y0: Term, z0: Term, xd0: Term, yd0: Term, zd0: Term, ops: Ops = NUMPY
+    ) -> tuple[Term, Term, Term]:
         """(ẍ0, ÿ0, z̈0) in m/s² of eq. ``target-dynamics``; see :func:`lbgnn_sym.paper.dynamics.target_drift_terms`."""
         return paper_dynamics.target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=ops)
 
-    def drift(self, Q0) -> np.ndarray:
+    def drift(self, Q0: ArrayLike) -> np.ndarray:
         """f(Q0) (m/s²), Q0 of shape (6,) or (M, 6) → (3,) or (M, 3); :func:`lbgnn_sym.paper.dynamics.target_drift`."""
         return paper_dynamics.target_drift(Q0)
 
-    def drift_expression(self, Q0):
+    def drift_expression(self, Q0: Symbolic) -> Symbolic:
         """f(Q0) as a CasADi ``3 x 1`` expression of a ``6 x 1`` symbol ``Q0`` (SX or MX)."""
         return paper_dynamics.drift_expression(Q0)
 
-    def drift_jacobian(self, Q0) -> np.ndarray:
+    def drift_jacobian(self, Q0: ArrayLike) -> np.ndarray:
         """∂f/∂Q0 (K, 3, 6) at the rows of ``Q0`` (K, 6), exact AD: :func:`lbgnn_sym.paper.dynamics.drift_jacobian`."""
         return paper_dynamics.drift_jacobian(Q0)
 
-    def proven_bounds(self, Q0_initial) -> tuple[float, float] | None:
+    def proven_bounds(self, Q0_initial: ArrayLike) -> tuple[float, float] | None:
         """``None``: the paper's f has no bounds q̄0, q̄̇0 (Assumption ``ass:target-bound`` fails along it)."""
         _state(Q0_initial, "Q0_initial")
         return None
@@ -171,7 +179,9 @@ class OscillatorTarget:
         object.__setattr__(self, "centre", tuple(check_finite(x, "centre") for x in c))
 
     # ------------------------------------------------------------------ f
-    def drift_terms(self, x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY) -> tuple:
+    def drift_terms(
+        self, x0: Term, y0: Term, z0: Term, xd0: Term, yd0: Term, zd0: Term, ops: Ops = NUMPY
+    ) -> tuple[Term, Term, Term]:
         """The three components of f = −ω² (q0 − c) (eq. ``target-dynamics``), for any backend.
 
         Parameters
@@ -193,7 +203,7 @@ class OscillatorTarget:
         cx, cy, cz = self.centre
         return -w2 * (x0 - cx), -w2 * (y0 - cy), -w2 * (z0 - cz)
 
-    def drift(self, Q0) -> np.ndarray:
+    def drift(self, Q0: ArrayLike) -> np.ndarray:
         """f(Q0) = −ω² (q0 − c) (eq. ``target-dynamics``), numpy.
 
         Parameters
@@ -208,11 +218,13 @@ class OscillatorTarget:
         arr = _states(Q0, "Q0")
         return -(self.omega**2) * (arr[..., :3] - np.asarray(self.centre))
 
-    def drift_expression(self, Q0):
+    def drift_expression(self, Q0: Matrix) -> Matrix:
         """f(Q0) as a CasADi ``3 x 1`` expression of a ``6 x 1`` symbol or matrix ``Q0`` = [q0; q̇0] (SX, MX or DM)."""
-        return ca.vertcat(*self.drift_terms(*[Q0[k] for k in range(6)]))
+        x0, y0, z0, xd0, yd0, zd0 = (Q0[k] for k in range(6))
+        terms: tuple[Matrix, Matrix, Matrix] = self.drift_terms(x0, y0, z0, xd0, yd0, zd0)
+        return ca.vertcat(*terms)
 
-    def drift_jacobian(self, Q0) -> np.ndarray:
+    def drift_jacobian(self, Q0: ArrayLike) -> np.ndarray:
         """∂f/∂Q0 = [−ω² I_3, 0_3] at the rows of ``Q0`` (K, 6) → (K, 3, 6) (1/s²; the velocity block is 0)."""
         arr = _jacobian_points(Q0)
         J = np.zeros((arr.shape[0], 3, 6))
@@ -220,7 +232,7 @@ class OscillatorTarget:
         return J
 
     # ------------------------------------------------------------------ invariants and bounds
-    def energy(self, Q0) -> float | np.ndarray:
+    def energy(self, Q0: ArrayLike) -> float | np.ndarray:
         """E = ‖q̇0‖² + ω² ‖q0 − c‖² (m²/s²), invariant along every solution of eq. ``target-dynamics``.
 
         dE/dt = 2 q̇0ᵀ q̈0 + 2 ω² (q0 − c)ᵀ q̇0 = 2 q̇0ᵀ (−ω² (q0 − c)) + 2 ω² (q0 − c)ᵀ q̇0 = 0.
@@ -239,7 +251,7 @@ class OscillatorTarget:
         E = np.sum(arr[..., 3:] ** 2, axis=-1) + self.omega**2 * np.sum(d * d, axis=-1)
         return float(E) if arr.ndim == 1 else E
 
-    def position_bound(self, Q0_initial) -> float:
+    def position_bound(self, Q0_initial: ArrayLike) -> float:
         """q̄0 = ‖c‖ + sqrt(E)/ω (m) of Assumption ``ass:target-bound``: PROVEN for all t, not a trajectory maximum.
 
         Proof: E is invariant (:meth:`energy`), so ω² ‖q0(t) − c‖² ≤ E(t) = E(0)
@@ -257,7 +269,7 @@ class OscillatorTarget:
         E = self.energy(_state(Q0_initial, "Q0_initial"))
         return float(np.linalg.norm(self.centre) + np.sqrt(E) / self.omega)
 
-    def speed_bound(self, Q0_initial) -> float:
+    def speed_bound(self, Q0_initial: ArrayLike) -> float:
         """q̄̇0 = sqrt(E) (m/s) of Assumption ``ass:target-bound``: PROVEN for all t, not a trajectory maximum.
 
         Proof: E is invariant (:meth:`energy`), so ‖q̇0(t)‖² ≤ ‖q̇0(t)‖² +
@@ -274,11 +286,11 @@ class OscillatorTarget:
         """
         return float(np.sqrt(self.energy(_state(Q0_initial, "Q0_initial"))))
 
-    def proven_bounds(self, Q0_initial) -> tuple[float, float]:
+    def proven_bounds(self, Q0_initial: ArrayLike) -> tuple[float, float]:
         """(q̄0 (m), q̄̇0 (m/s)) of Assumption ``ass:target-bound``: :meth:`position_bound`, :meth:`speed_bound`."""
         return self.position_bound(Q0_initial), self.speed_bound(Q0_initial)
 
-    def orbit_extent(self, Q0_initial) -> tuple[float, float]:
+    def orbit_extent(self, Q0_initial: ArrayLike) -> tuple[float, float]:
         """The exact suprema over t of ‖q0(t) − c‖ (m) and ‖q̇0(t)‖ (m/s), attained on every period.
 
         With a = q0(0) − c and b = q̇0(0), q0(t) − c = a cos ωt + (b/ω) sin ωt
@@ -319,7 +331,7 @@ class OscillatorTarget:
         return float(up(value * (1 + 4 * np.finfo(float).eps)))
 
     # ------------------------------------------------------------------ solution
-    def exact_solution(self, Q0_initial, t) -> np.ndarray:
+    def exact_solution(self, Q0_initial: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Q0(t) of eq. ``target-dynamics`` in closed form, from Q0(0) = ``Q0_initial``.
 
         q0(t) = c + (q0(0) − c) cos ωt + q̇0(0)/ω sin ωt,

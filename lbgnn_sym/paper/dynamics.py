@@ -37,11 +37,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeAlias, TypeVar
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
-from lbgnn_sym.graph import as_adjacency
+from lbgnn_sym.graph import GraphLike, as_adjacency
 from lbgnn_sym.intervals import up
 from lbgnn_sym.validation import as_float_array
 
@@ -63,6 +65,12 @@ __all__ = [
 
 INTERACTION_GAIN = 20000.0  # the 20,000 of the paper's h_x
 
+#: A component f and h are evaluated on: a numpy array, a CasADi SX/MX expression or a JAX array,
+#: whichever the :class:`Ops` in use accept. No common static type covers the three.
+Term: TypeAlias = Any
+#: A CasADi symbolic type: the expressions of one call are all SX or all MX.
+Symbolic = TypeVar("Symbolic", ca.SX, ca.MX)
+
 
 @dataclass(frozen=True)
 class Ops:
@@ -79,7 +87,9 @@ NUMPY = Ops(np.cos, np.sin, np.sqrt, np.abs, np.maximum)
 CASADI = Ops(ca.cos, ca.sin, ca.sqrt, ca.fabs, ca.fmax)
 
 
-def target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY):
+def target_drift_terms(
+    x0: Term, y0: Term, z0: Term, xd0: Term, yd0: Term, zd0: Term, ops: Ops = NUMPY
+) -> tuple[Term, Term, Term]:
     """The three components of the paper's f (section ``sec:simulation``), for any backend.
 
     Arguments are the target's position (m) and velocity (m/s) components
@@ -91,7 +101,7 @@ def target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops: Ops = NUMPY):
     return ax, ay, az
 
 
-def target_drift(Q0) -> np.ndarray:
+def target_drift(Q0: ArrayLike) -> np.ndarray:
     """f(Q0), eq. ``target-dynamics`` with the paper's f.
 
     Parameters
@@ -112,12 +122,14 @@ def target_drift(Q0) -> np.ndarray:
     return np.stack([ax, ay, az], axis=-1)
 
 
-def drift_expression(Q0):
+def drift_expression(Q0: Symbolic) -> Symbolic:
     """f(Q0) as a CasADi ``3 x 1`` expression of a ``6 x 1`` symbol ``Q0`` = [q0; q̇0]."""
-    return ca.vertcat(*target_drift_terms(*[Q0[c] for c in range(6)], ops=CASADI))
+    x0, y0, z0, xd0, yd0, zd0 = (Q0[c] for c in range(6))
+    terms: tuple[Symbolic, Symbolic, Symbolic] = target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=CASADI)
+    return ca.vertcat(*terms)
 
 
-def drift_jacobian(Q0) -> np.ndarray:
+def drift_jacobian(Q0: ArrayLike) -> np.ndarray:
     """∂f/∂Q0 of the paper's f by CasADi's exact AD (eq. ``target-dynamics``).
 
     Parameters
@@ -141,7 +153,9 @@ def drift_jacobian(Q0) -> np.ndarray:
     return flat.reshape(3, arr.shape[0], 6).transpose(1, 0, 2)
 
 
-def pair_interaction(qi, qdi, qj, qdj, mode: str = "regularized", ops: Ops = NUMPY):
+def pair_interaction(
+    qi: Term, qdi: Term, qj: Term, qdj: Term, mode: str = "regularized", ops: Ops = NUMPY
+) -> tuple[Term, Term, Term]:
     """Contribution of neighbour j to h(R_i): the summand of the paper's h, for any backend.
 
     ``qi, qdi, qj, qdj`` are sequences of 3 components (numpy arrays of one
@@ -159,12 +173,12 @@ def pair_interaction(qi, qdi, qj, qdj, mode: str = "regularized", ops: Ops = NUM
     return hx, hy, hz
 
 
-def _check_mode(mode):
+def _check_mode(mode: str) -> None:
     if mode not in ("regularized", "paper"):
         raise ValueError(f"interaction: expected 'regularized' or 'paper', got {mode!r}")
 
 
-def interaction(q, qd, adjacency, mode: str = "regularized") -> np.ndarray:
+def interaction(q: ArrayLike, qd: ArrayLike, adjacency: GraphLike, mode: str = "regularized") -> np.ndarray:
     """h(R_i) for every agent (numpy), eq. ``agent-dynamics`` with the paper's h.
 
     Parameters
@@ -212,7 +226,9 @@ def interaction_norm_bound(speed: float, degree: int, mode: str = "regularized")
     return float(up(value * (1 + 8 * np.finfo(float).eps)))
 
 
-def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") -> list:
+def interaction_symbolic(
+    q_cols: Symbolic, qd_cols: Symbolic, adjacency: GraphLike, mode: str = "regularized"
+) -> list[Symbolic | ca.DM]:
     """h(R_i) for every agent as CasADi expressions.
 
     ``q_cols``, ``qd_cols``: CasADi ``3 x N`` matrices (column i = agent i).
@@ -220,11 +236,11 @@ def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") 
     """
     _check_mode(mode)
     A = as_adjacency(adjacency, name="adjacency")
-    out = []
+    out: list[Symbolic | ca.DM] = []  # an agent without neighbours gets the DM zeros
     for i in range(A.shape[0]):
-        acc = [0, 0, 0]
-        for j in np.flatnonzero(A[i]):
-            terms = pair_interaction(
+        acc: list[Symbolic | int] = [0, 0, 0]
+        for j in np.flatnonzero(A[i]).tolist():
+            terms: tuple[Symbolic, Symbolic, Symbolic] = pair_interaction(
                 [q_cols[c, i] for c in range(3)],
                 [qd_cols[c, i] for c in range(3)],
                 [q_cols[c, j] for c in range(3)],
@@ -237,7 +253,7 @@ def interaction_symbolic(q_cols, qd_cols, adjacency, mode: str = "regularized") 
     return out
 
 
-def level_neighbours(q, adjacency) -> tuple[float, tuple[int, int] | None]:
+def level_neighbours(q: ArrayLike, adjacency: GraphLike) -> tuple[float, tuple[int, int] | None]:
     """Smallest |y_i − y_j| over neighbouring pairs and the pair that attains it.
 
     ``q``: shape (N, 3). Returns ``(distance_m, (i, j))`` (``(inf, None)`` without edges).

@@ -30,6 +30,7 @@ improvement beside it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from lbgnn_sym.validation import check_positive
@@ -66,7 +67,7 @@ PAIRS = ("dnn+dnn", "gnn+gnn", "gat+gnn")
 PAIR_ARCHS = {"dnn+dnn": ("dnn", "dnn"), "gnn+gnn": ("gnn", "gnn"), "gat+gnn": ("gat", "gnn")}
 
 
-def _row(*values):
+def _row(*values: float) -> dict[str, float]:
     if len(values) != len(METRICS):  # pragma: no cover - guards the transcription
         raise AssertionError("a Table III row has 7 entries")
     return dict(zip(METRICS, values, strict=True))
@@ -110,7 +111,7 @@ def _sqrt(x: float) -> float:
 
 
 #: Candidate definitions of "X improves on the baseline D by ... %" (as fractions).
-IMPROVEMENT_FORMULAS = {
+IMPROVEMENT_FORMULAS: dict[str, tuple[str, Callable[[float, float], float]]] = {
     "relative": ("(D − X)/D", lambda d, x: (d - x) / d),
     "relative_to_other": ("(D − X)/X", lambda d, x: (d - x) / x),
     "symmetric": ("(D − X)/((D + X)/2)", lambda d, x: (d - x) / ((d + x) / 2)),
@@ -157,7 +158,7 @@ def paper_value(topology: str, pair: str, metric: str) -> float:
     return PAPER_TABLE3[topology][pair][metric]
 
 
-def improvement_analysis(metric: str = "e", tolerance: float = 0.05) -> dict:
+def improvement_analysis(metric: str = "e", tolerance: float = 0.05) -> dict[str, Any]:
     """Which formula turns Table III into the claimed 20.8 % / 48.1 %?
 
     Evaluates every formula of :data:`IMPROVEMENT_FORMULAS` for GNN+GNN and
@@ -209,7 +210,9 @@ def improvement_analysis(metric: str = "e", tolerance: float = 0.05) -> dict:
     }
 
 
-def start_speed_floor(horizon: float = 60.0, radius: float = 10.0, q0_initial=(-3.0, 2.0, 10.0)) -> dict:
+def start_speed_floor(
+    horizon: float = 60.0, radius: float = 10.0, q0_initial: Iterable[float] = (-3.0, 2.0, 10.0)
+) -> dict[str, Any]:
     """What the stated start alone implies for Table III's e_RMS: a floor on the agents' relative speed.
 
     From the paper's start only (``sec:simulation``: target at ``q0_initial``
