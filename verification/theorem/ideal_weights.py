@@ -90,15 +90,16 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lbgnn_sym.fast_call import BufferedFunction
-from lbgnn_sym.graph import hop_mask
+from lbgnn_sym.graph import GraphLike, hop_mask
 from lbgnn_sym.intervals import up
 from lbgnn_sym.networks import Network
 from lbgnn_sym.validation import (
@@ -192,7 +193,7 @@ class IdealWeightsConfig:
     target_bound: float | None = None
     active_tol: float = 1e-6
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "radius", check_positive(self.radius, "radius", maximum=1e150))
         object.__setattr__(self, "theta_bar", check_positive(self.theta_bar, "theta_bar", maximum=1e150))
         object.__setattr__(self, "sigma", check_nonnegative(self.sigma, "sigma", maximum=1e150))
@@ -229,7 +230,7 @@ class CurvatureConfig:
     z_score: float = 4.0
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_int(self.dense_max_params, "dense_max_params", minimum=0)
         check_int(self.lanczos_steps, "lanczos_steps", minimum=2)
         object.__setattr__(self, "rel_tol", check_positive(self.rel_tol, "rel_tol", maximum=1.0))
@@ -237,7 +238,7 @@ class CurvatureConfig:
         check_int(self.seed, "seed", minimum=0)
 
 
-def _config(config: IdealWeightsConfig | None, settings: dict) -> IdealWeightsConfig:
+def _config(config: IdealWeightsConfig | None, settings: dict[str, Any]) -> IdealWeightsConfig:
     """``config`` with ``settings`` applied (or a config built from them); unknown names are rejected."""
     known = {f.name for f in fields(IdealWeightsConfig)}
     for name in settings:
@@ -270,7 +271,7 @@ def per_node(f: Callable[[np.ndarray], Any]) -> Target:
     return target
 
 
-def closed_neighbourhood_mask(graph, block_size: int) -> np.ndarray:
+def closed_neighbourhood_mask(graph: GraphLike, block_size: int) -> np.ndarray:
     """Rows of R_i that can be non-zero: ``(block_size·N, N)`` bool, column i true on the blocks m ∈ N̄_i.
 
     R_i = [1_{N̄_i}(m) Q_mᵀ]_{m∈V}ᵀ (Section ``sec:prob-form``), with blocks of ``block_size`` = 2n rows.
@@ -280,7 +281,7 @@ def closed_neighbourhood_mask(graph, block_size: int) -> np.ndarray:
     return np.repeat(closed.T, block_size, axis=0)
 
 
-def ball_sampler(radius: float, mask) -> Sampler:
+def ball_sampler(radius: float, mask: ArrayLike) -> Sampler:
     """Sampler ``(rng, n) -> (n, d_in, N)``, every node column uniform in a ball of radius ``radius``.
 
     Column i is uniform in the ball of the subspace of its true rows in ``mask``
@@ -302,7 +303,7 @@ def ball_sampler(radius: float, mask) -> Sampler:
     return sample
 
 
-def _check_samples(kappa, name: str, net: Network, radius: float) -> np.ndarray:
+def _check_samples(kappa: ArrayLike, name: str, net: Network, radius: float) -> np.ndarray:
     """Samples as ``(S, d_in, N)`` float array, every node column in the ball of ``radius``."""
     arr = as_float_array(kappa, name, (None, net.d_in, net.n_nodes))
     if arr.shape[0] < 1:
@@ -350,7 +351,7 @@ class MonteCarloLoss:
     sigma: float
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.net, Network):
             raise ValueError(f"net: expected a lbgnn_sym Network, got {type(self.net).__name__}")
         kappa = as_float_array(self.kappa, "kappa", (None, self.net.d_in, self.net.n_nodes))
@@ -392,7 +393,7 @@ class MonteCarloLoss:
             }
         return self._cache["sample"]
 
-    def _mapped(self, key, fn: ca.Function, *args: np.ndarray) -> np.ndarray:
+    def _mapped(self, key: Hashable, fn: ca.Function, *args: np.ndarray) -> np.ndarray:
         """``fn`` mapped over the samples and evaluated on numpy ``args``: its (first) output.
 
         The map is built once and called through :class:`lbgnn_sym.fast_call.BufferedFunction`
@@ -417,29 +418,29 @@ class MonteCarloLoss:
             self._cache["mx"] = (x, fit + self.sigma * ca.sumsqr(x), fit)
         return self._cache["mx"]
 
-    def _theta(self, theta) -> np.ndarray:
+    def _theta(self, theta: ArrayLike) -> np.ndarray:
         return self.net.check_theta(theta)
 
-    def outputs(self, theta) -> np.ndarray:
+    def outputs(self, theta: ArrayLike) -> np.ndarray:
         """Φ(κ_s, θ) for every sample, ``(S, d_out, N)``."""
         K, _ = self._stacked()
         out = self._mapped("phi", self.net.function(), K, self._theta(theta))
         return out.reshape(self.net.d_out, self.n_samples, self.net.n_nodes).transpose(1, 0, 2)
 
-    def residuals(self, theta) -> np.ndarray:
+    def residuals(self, theta: ArrayLike) -> np.ndarray:
         """F(κ_s) − Φ(κ_s, θ), ``(S, d_out, N)``."""
         return self.values - self.outputs(theta)
 
-    def error_norms(self, theta) -> np.ndarray:
+    def error_norms(self, theta: ArrayLike) -> np.ndarray:
         """‖F(κ_s) − Φ(κ_s, θ)‖ (ensemble Euclidean norm) per sample, ``(S,)``."""
         return np.sqrt(np.sum(self.residuals(theta) ** 2, axis=(1, 2)))
 
-    def parts(self, theta) -> tuple[float, float]:
+    def parts(self, theta: ArrayLike) -> tuple[float, float]:
         """(data fit (1/S) Σ_s ‖F_s − Φ_s‖², regularisation σ‖θ‖²)."""
         theta = self._theta(theta)
         return float(np.mean(np.sum(self.residuals(theta) ** 2, axis=(1, 2)))), self.sigma * float(np.sum(theta**2))
 
-    def value(self, theta) -> float:
+    def value(self, theta: ArrayLike) -> float:
         """L̂(θ)."""
         fit, reg = self.parts(theta)
         return fit + reg
@@ -450,7 +451,7 @@ class MonteCarloLoss:
         T = ca.reshape(x, self.net.n_params, self.net.n_nodes)
         return {"x": x, "f": f, "g": ca.vertcat(*[ca.sumsqr(T[:, j]) for j in range(self.net.n_nodes)])}
 
-    def gradient(self, theta) -> np.ndarray:
+    def gradient(self, theta: ArrayLike) -> np.ndarray:
         """∇L̂(θ) as (p, N)."""
         if "grad" not in self._cache:
             x, f, _ = self._mx()
@@ -458,7 +459,7 @@ class MonteCarloLoss:
         p, N = self.net.n_params, self.net.n_nodes
         return np.asarray(self._cache["grad"](_vec(self._theta(theta))), dtype=float).reshape(p, N, order="F")
 
-    def hvp(self, theta, v) -> np.ndarray:
+    def hvp(self, theta: ArrayLike, v: ArrayLike) -> np.ndarray:
         """∇²L̂(θ) v for ``v`` of shape (p, N), returned as (p, N)."""
         if "hvp" not in self._cache:
             x, f, _ = self._mx()
@@ -469,7 +470,7 @@ class MonteCarloLoss:
         out = self._cache["hvp"](_vec(self._theta(theta)), _vec(v))
         return np.asarray(out, dtype=float).reshape(p, N, order="F")
 
-    def hessian(self, theta) -> np.ndarray:
+    def hessian(self, theta: ArrayLike) -> np.ndarray:
         """The exact ∇²L̂(θ), ``(pN, pN)`` in the order of vec(θ) (column-major)."""
         check_memory(8.0 * 4 * self.n_total**2, "theta", f"the dense {self.n_total} x {self.n_total} Hessian")
         if "hess" not in self._cache:
@@ -478,13 +479,13 @@ class MonteCarloLoss:
         H = np.asarray(ca.DM(self._cache["hess"](_vec(self._theta(theta)))), dtype=float)
         return 0.5 * (H + H.T)
 
-    def sample_curvatures(self, theta, v) -> np.ndarray:
+    def sample_curvatures(self, theta: ArrayLike, v: ArrayLike) -> np.ndarray:
         """vᵀ∇²_θ(‖F_s − Φ_s‖² + σ‖θ‖²)v for every sample, ``(S,)``; their mean is vᵀ∇²L̂ v."""
         v = as_float_array(v, "v", (self.net.n_params, self.net.n_nodes))
         K, F = self._stacked()
         return self._mapped("curv", self._sample_functions()["curv"], K, F, self._theta(theta), v).reshape(-1)
 
-    def gauss_newton(self, theta) -> tuple[np.ndarray, np.ndarray]:
+    def gauss_newton(self, theta: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(B, ∇L̂): B = (2/S) Σ_s JᵀJ + 2σI from the exact Jacobians, and the exact gradient.
 
         B is ``(N, p, p)`` (one block per node) when no φ_i depends on another node's
@@ -528,7 +529,7 @@ class MonteCarloLoss:
         return self._cache["jac"]
 
 
-def _weight_index(members: list[int], p: int):
+def _weight_index(members: list[int], p: int) -> slice | np.ndarray:
     """Positions of θ_j, j ∈ ``members`` (sorted), in vec(θ): a slice when the nodes are consecutive."""
     if members == list(range(members[0], members[-1] + 1)):
         return slice(members[0] * p, (members[-1] + 1) * p)
@@ -546,8 +547,8 @@ def make_losses(
     config: IdealWeightsConfig,
     *,
     sampler: Sampler | None = None,
-    samples=None,
-    heldout=None,
+    samples: ArrayLike | None = None,
+    heldout: ArrayLike | None = None,
 ) -> tuple[MonteCarloLoss, MonteCarloLoss]:
     """The training and held-out Monte Carlo losses of ``config`` (the same ones for the same seed).
 
@@ -769,7 +770,17 @@ def _quadratic(B: np.ndarray, delta: np.ndarray, p: int) -> float:
     return float(delta @ B @ delta)
 
 
-def _lm_trial(loss: MonteCarloLoss, theta, L, B, grad, shift, lam, nu, theta_bar):
+def _lm_trial(
+    loss: MonteCarloLoss,
+    theta: np.ndarray,
+    L: float,
+    B: np.ndarray,
+    grad: np.ndarray,
+    shift: np.ndarray,
+    lam: float,
+    nu: float,
+    theta_bar: float,
+) -> tuple[np.ndarray, float, float, float, float] | None:
     """Raise the damping until a projected step decreases L̂ with a positive gain ratio.
 
     Returns (candidate, L̂ there, gain ratio, λ, ν), or None when λ exceeds 1e16 first.
@@ -886,7 +897,7 @@ class FitResult:
     config: IdealWeightsConfig
     time_s: float
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary; the three ε fields are labelled with what they are."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if not f.name.startswith("eps_")}
         of = "sup over the set of ‖F − Φ(θ*)‖ (ensemble Euclidean norm)"
@@ -902,7 +913,7 @@ class FitResult:
         return jsonable(out)
 
 
-def _starts(net: Network, config: IdealWeightsConfig, theta0) -> list[np.ndarray]:
+def _starts(net: Network, config: IdealWeightsConfig, theta0: ArrayLike | None) -> list[np.ndarray]:
     rng = np.random.default_rng(np.random.SeedSequence(config.seed).spawn(3)[2])
     draws = [_initial_theta(net, config, rng) for _ in range(config.n_starts)]
     if theta0 is not None:
@@ -910,7 +921,9 @@ def _starts(net: Network, config: IdealWeightsConfig, theta0) -> list[np.ndarray
     return draws
 
 
-def _run_starts(loss: MonteCarloLoss, config: IdealWeightsConfig, starts: list[np.ndarray], method: str) -> list:
+def _run_starts(
+    loss: MonteCarloLoss, config: IdealWeightsConfig, starts: list[np.ndarray], method: str
+) -> list[_Start]:
     if method == "lm":
         check_memory(
             8.0 * 3 * loss.n_total**2,
@@ -936,10 +949,10 @@ def fit_ideal_weights(
     config: IdealWeightsConfig | None = None,
     *,
     sampler: Sampler | None = None,
-    samples=None,
-    heldout=None,
-    theta0=None,
-    **settings,
+    samples: ArrayLike | None = None,
+    heldout: ArrayLike | None = None,
+    theta0: ArrayLike | None = None,
+    **settings: Any,
 ) -> FitResult:
     """Minimise the Monte Carlo loss over ‖θ_j‖ ≤ θ̄ (eqs. ``first-loss``, ``theta-star-1``; ``theta-star-2``).
 
@@ -1001,7 +1014,9 @@ def fit_ideal_weights(
 
 
 # --------------------------------------------------------------------------- convexity (ass:convex-loss)
-def _lanczos(matvec: Callable[[np.ndarray], np.ndarray], n: int, steps: int, rng: np.random.Generator):
+def _lanczos(
+    matvec: Callable[[np.ndarray], np.ndarray], n: int, steps: int, rng: np.random.Generator
+) -> tuple[float, np.ndarray, float]:
     """Extreme Ritz pairs of a symmetric operator: (θ_min, unit y_min, θ_max), full reorthogonalisation.
 
     Ritz values lie in the spectrum's hull: θ_min ≥ λ_min (an upper estimate of it) and
@@ -1031,7 +1046,9 @@ def _lanczos(matvec: Callable[[np.ndarray], np.ndarray], n: int, steps: int, rng
     return float(vals[0]), y / np.linalg.norm(y), float(vals[-1])
 
 
-def _extreme_curvature(loss: MonteCarloLoss, theta: np.ndarray, curvature: CurvatureConfig):
+def _extreme_curvature(
+    loss: MonteCarloLoss, theta: np.ndarray, curvature: CurvatureConfig
+) -> tuple[float, np.ndarray, float, str]:
     """(λ_min or its Lanczos upper estimate, unit eigenvector (p, N), λ_max estimate, method)."""
     p, N = loss.net.n_params, loss.net.n_nodes
     if loss.n_total <= curvature.dense_max_params:
@@ -1056,14 +1073,14 @@ def _second_difference(loss: MonteCarloLoss, theta: np.ndarray, v: np.ndarray) -
 def convex_loss_check(
     net: Network,
     target: Target,
-    theta,
+    theta: ArrayLike,
     config: IdealWeightsConfig | None = None,
     *,
     curvature: CurvatureConfig | None = None,
     sampler: Sampler | None = None,
-    samples=None,
-    heldout=None,
-    **settings,
+    samples: ArrayLike | None = None,
+    heldout: ArrayLike | None = None,
+    **settings: Any,
 ) -> Check:
     """Assumption ``ass:convex-loss`` tested at θ: the spectrum of the Monte Carlo loss Hessian ∇²L̂(θ).
 
@@ -1126,7 +1143,15 @@ def convex_loss_check(
     return _negative_curvature(train, held, theta, v, config, curvature, evidence)
 
 
-def _negative_curvature(train, held, theta, v, config, curvature, evidence) -> Check:
+def _negative_curvature(
+    train: MonteCarloLoss,
+    held: MonteCarloLoss,
+    theta: np.ndarray,
+    v: np.ndarray,
+    config: IdealWeightsConfig,
+    curvature: CurvatureConfig,
+    evidence: dict[str, Any],
+) -> Check:
     """The verdict when the training Hessian has a clearly negative eigenvalue: confirm it on held-out samples."""
     q = held.sample_curvatures(theta, v)
     mean = float(np.mean(q))
@@ -1159,7 +1184,7 @@ def _negative_curvature(train, held, theta, v, config, curvature, evidence) -> C
 
 
 # --------------------------------------------------------------------------- hidden-unit symmetry
-def swap_units(net: Network, theta, layer: int, u: int, v: int) -> np.ndarray:
+def swap_units(net: Network, theta: ArrayLike, layer: int, u: int, v: int) -> np.ndarray:
     """Pθ: hidden units u and v of hidden layer ``layer`` exchanged at every node, ``(p, N)``.
 
     Columns u, v of W_j^(ℓ), rows u, v of W_j^(ℓ+1) and, for the GAT, entries u, v of
@@ -1206,15 +1231,15 @@ def _unit_pairs(net: Network, theta: np.ndarray, max_pairs: int) -> list[tuple[f
 def symmetry_convexity_check(
     net: Network,
     target: Target,
-    theta,
+    theta: ArrayLike,
     config: IdealWeightsConfig | None = None,
     *,
     max_pairs: int = 64,
     z_score: float = 4.0,
     sampler: Sampler | None = None,
-    samples=None,
-    heldout=None,
-    **settings,
+    samples: ArrayLike | None = None,
+    heldout: ArrayLike | None = None,
+    **settings: Any,
 ) -> Check:
     """Assumption ``ass:convex-loss`` tested on the segments from θ to its unit swaps Pθ (Jensen's inequality).
 
@@ -1262,7 +1287,7 @@ def symmetry_convexity_check(
     return _symmetry_verdict(net, train, held, theta, (layer, u, v), gap, dist, len(pairs), z_score, config)
 
 
-def _in_search_space(net: Network, theta, theta_bar: float) -> np.ndarray:
+def _in_search_space(net: Network, theta: ArrayLike, theta_bar: float) -> np.ndarray:
     theta = net.check_theta(theta)
     norms = np.linalg.norm(theta, axis=0)
     if np.max(norms) > theta_bar:
@@ -1271,7 +1296,18 @@ def _in_search_space(net: Network, theta, theta_bar: float) -> np.ndarray:
     return theta
 
 
-def _symmetry_verdict(net, train, held, theta, pair, gap, dist, n_pairs, z_score, config) -> Check:
+def _symmetry_verdict(
+    net: Network,
+    train: MonteCarloLoss,
+    held: MonteCarloLoss,
+    theta: np.ndarray,
+    pair: tuple[int, int, int],
+    gap: float,
+    dist: float,
+    n_pairs: int,
+    z_score: float,
+    config: IdealWeightsConfig,
+) -> Check:
     layer, u, v = pair
     swapped = swap_units(net, theta, layer, u, v)
     mid = 0.5 * (theta + swapped)
