@@ -30,6 +30,7 @@ __all__ = [
     "RHS_CHOICES",
     "RHS_DEFAULT",
     "SAVE_WEIGHTS_DEFAULT",
+    "check_rhs",
     "TARGETS",
     "TARGET_DEFAULT",
     "parse_save_weights",
@@ -43,6 +44,8 @@ METHODS = ("cvodes-adams", "cvodes-bdf-gmres", "rk4")
 # sims.model.closed_loop.ClosedLoop.assemble): one monolithic SX Function (the reference), per-agent local
 # kernels mapped in an MX Function, the same compiled with gcc and cached, every layer batched over the
 # agents as dense matrix operations (MX, in the VM), the same compiled with gcc and cached.
+# The one list of the backends' names: sims.backends.registry.BACKENDS has exactly these keys, in this order
+# (tests/sims/backends/test_registry.py checks it; this module sits below sims.backends and cannot import it).
 RHS_FORMULATIONS = ("monolithic", "local", "local-compiled", "batched", "batched-compiled")
 #: SimConfig.rhs that lets sims.backends.choice.choose_rhs pick one of RHS_FORMULATIONS for the run.
 RHS_AUTO = "auto"
@@ -54,6 +57,17 @@ RHS_DEFAULT = RHS_AUTO
 SAVE_WEIGHTS_DEFAULT = "every:1"
 #: SimConfig.target when none is given: the paper's f (see lbgnn_sym.targets for the bounded alternative).
 TARGET_DEFAULT = TARGETS[0]
+
+
+def check_rhs(value) -> str:
+    """``value`` if it is one of :data:`RHS_CHOICES` (a backend's name or ``"auto"``), else ValueError naming ``rhs``.
+
+    The one check of a backend's name: :class:`SimConfig` and
+    :func:`sims.backends.registry.make_backend` both call it.
+    """
+    if not isinstance(value, str) or value not in RHS_CHOICES:
+        raise ValueError(f"rhs: expected one of {', '.join(RHS_CHOICES)}, got {value!r}")
+    return value
 
 
 def parse_save_weights(spec) -> tuple[str, float | None]:
@@ -281,8 +295,7 @@ class SimConfig:
         check_int(self.max_num_steps, "max_num_steps", minimum=1)
         check_int(self.rk_substeps, "rk_substeps", minimum=1)
         check_positive(self.chunk_time, "chunk_time")
-        if self.rhs not in RHS_CHOICES:
-            raise ValueError(f"rhs: expected one of {', '.join(RHS_CHOICES)}, got {self.rhs!r}")
+        check_rhs(self.rhs)
         check_int(self.seed, "seed", minimum=0)
         object.__setattr__(self, "save_weights", _canonical_save_weights(self.save_weights))
         if self.dt_out > self.t_final:
