@@ -43,6 +43,15 @@ neighbourhood. G vanishes when every φ_i depends on θ_i alone (one hidden laye
 the DNN): :attr:`TheoremRho.complete`. Otherwise this ρ is only a part of what the
 proof needs (the paper's ε4-terms are there for G), and the part only grows when G is
 added, so a proof that 𝒮 is empty with this ρ stays a proof.
+
+**With the projection** (``theorem_rho(..., projection_radius=T)``, T = θ̄ + θ̄*): the
+projection (eq. ``proj``) keeps every ‖θ̂_j‖ ≤ θ̄ and θ* lies in its inner ball, so every
+‖θ̃_j‖ ≤ T and step 2 also gives ‖χ_y‖ ≤ ½ M_y c_y √D_y T ‖θ̃_y‖ (D_y = the largest number
+of nodes whose weights one φ_i depends on, :attr:`JointHessianBound.fan_in`); step 3 with
+a_y b_y ≤ (a_y² + b_y²)/2 gives ρ_P(s) = T·max(λ̄_ℋ c1 √D1 M1(·), c2 √D2 M2(·))/4, and
+ρ = min(ρ_T, ρ_P) (:class:`ProjectedRho`) with ρ_T the polynomial above. It is
+nondecreasing with ρ(0) = ρ_T(0) = 0, and its generalized inverse is the larger of the
+two inverses (:meth:`ProjectedRho.bar_inverse`, :meth:`TheoremRho.inverse`).
 """
 
 from __future__ import annotations
@@ -52,9 +61,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lbgnn_sym.intervals import up
+from lbgnn_sym.intervals import down, up
 from lbgnn_sym.networks import Network
-from lbgnn_sym.validation import check_nonnegative, check_positive
+from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 from verification.remainder_bounds.algebra import POLY_TERMS, Numeric, Poly
 from verification.remainder_bounds.analytic import activation_bounds, ball_inputs, propagate
 
@@ -67,6 +76,9 @@ __all__ = [
     "compose_affine",
     "TheoremRho",
     "theorem_rho",
+    "ProjectedRho",
+    "certified_inverse",
+    "projection_lower_constants",
 ]
 
 _U = np.finfo(float).eps / 2
@@ -79,6 +91,8 @@ class JointHessianBound:
     ``coefficients`` (c_0, …, c_D); ``reach`` = max_j #{i : φ_i depends on θ_j}, and
     ``dependency`` = √reach, c of step 2 (the factor from per-node remainders to the
     ensemble's); ``status`` "upper_bound" or "inconclusive" with ``reason``.
+    ``fan_in`` = max_i #{j : φ_i depends on θ_j} (D of the projection-aware ρ,
+    :func:`theorem_rho` with ``projection_radius``); 0 when not computed.
     """
 
     coefficients: tuple[float, ...]
@@ -86,6 +100,7 @@ class JointHessianBound:
     theta_bar: float
     status: str
     reason: str = ""
+    fan_in: int = 0
 
     @property
     def dependency(self) -> float:
@@ -111,6 +126,24 @@ def _reach(net: Network, act, theta_bar: float) -> int:
     return int(counts.max())
 
 
+def _fan_in(net: Network, act, theta_bar: float) -> int:
+    """max_i #{j : φ_i depends on θ_j} (D of :func:`theorem_rho`'s projection part), from nonzero gradient bounds.
+
+    A zero gradient bound proves that φ_i does not depend on θ_j, so the count is an upper bound.
+    """
+    A = Numeric()
+    inputs = ball_inputs(A, net, np.array([1.0]))
+    tz = np.full((len(net.blocks), 1, 1), float(theta_bar))
+    best = 0
+    for i in range(net.n_nodes):
+        count = 0
+        for j in range(net.n_nodes):
+            g = propagate(A, net, i, j, act, tz, theta_bar, inputs)["gradient_spec"]
+            count += bool(np.any(g > 0))
+        best = max(best, count)
+    return best
+
+
 def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
     """The polynomial M(r) of step 1 for ``net`` (any architecture and depth) and θ̄ > 0."""
     theta_bar = check_positive(theta_bar, "theta_bar")
@@ -129,7 +162,13 @@ def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
         return JointHessianBound((), 0, theta_bar, "inconclusive", "NaN or overflow in the Hessian bound")
     nz = np.flatnonzero(coef > 0)
     coef = coef[: int(nz[-1]) + 1] if nz.size else coef[:1]
-    return JointHessianBound(tuple(float(c) for c in up(coef)), _reach(net, act, theta_bar), theta_bar, "upper_bound")
+    return JointHessianBound(
+        tuple(float(c) for c in up(coef)),
+        _reach(net, act, theta_bar),
+        theta_bar,
+        "upper_bound",
+        fan_in=_fan_in(net, act, theta_bar),
+    )
 
 
 def input_gains(alpha1: float, alpha2: float) -> tuple[float, float]:
@@ -151,9 +190,190 @@ def compose_affine(coefficients, offset: float, slope: float) -> np.ndarray:
     return np.asarray(up(out * (1 + 2 * ops * _U)), dtype=float)
 
 
+def _root(count: int) -> float:
+    """√count, exact for perfect squares and rounded up otherwise (count ≥ 1)."""
+    root = math.isqrt(count)
+    return float(root) if root * root == count else float(up(math.sqrt(count)))
+
+
+@dataclass(frozen=True)
+class ProjectedRho(Rho):
+    """ρ(s) = min(ρ_T(s), ρ_P(s)): the remainder polynomial and the projection's, both with non-negative coefficients.
+
+    ``coefficients`` are those of ρ_T (the polynomial of the module docstring, eqs.
+    ``chi-lagrange-1``/``-2`` without the projection) and ``projection`` those of ρ_P
+    (valid where every ‖θ̃_j‖ ≤ θ̄ + θ̄*, which the projection of eq. ``proj`` keeps). The
+    minimum of two nondecreasing functions is nondecreasing, and it bounds the remainder
+    terms of eq. ``lyap-dot-lambda-3`` wherever each of the two does.
+    :meth:`bar_inverse` is the generalized inverse the domain radius of eq.
+    ``compact-domain`` needs: sup{s ≥ 0 : ρ(s) − ρ(0) ≤ y} = the larger of the two parts'
+    inverses at y + ρ(0). Code that reads ``coefficients`` alone sees ρ_T, which is ≥ ρ
+    (a valid but looser bound, and *not* a lower bound of ρ).
+    """
+
+    projection: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        super().__post_init__()
+        proj = tuple(check_nonnegative(c, f"projection[{j}]") for j, c in enumerate(self.projection))
+        if not proj:
+            raise ValueError("projection: expected at least one coefficient (c0, c1, ...)")
+        object.__setattr__(self, "projection", proj)
+
+    @property
+    def remainder_part(self) -> Rho:
+        """ρ_T as a :class:`~verification.theorem.gains.Rho`."""
+        return Rho(self.coefficients)
+
+    @property
+    def projection_part(self) -> Rho:
+        """ρ_P as a :class:`~verification.theorem.gains.Rho`."""
+        return Rho(self.projection)
+
+    @property
+    def parts(self) -> tuple[Rho, Rho]:
+        return self.remainder_part, self.projection_part
+
+    @property
+    def is_constant(self) -> bool:
+        """True when min(ρ_T, ρ_P) is constant on [0, ∞) (then ρ̄ ≡ 0)."""
+        a, b = self.parts
+        if a.is_constant and b.is_constant:
+            return True
+        return (a.is_constant and a(0.0) <= b(0.0)) or (b.is_constant and b(0.0) <= a(0.0))
+
+    def __call__(self, s: float) -> float:
+        a, b = self.parts
+        return min(a(s), b(s))
+
+    def bar(self, s: float) -> float:
+        """ρ̄(s) = ρ(s) − ρ(0)."""
+        return self(s) - self(0.0)
+
+    def bar_inverse(self, y: float) -> float:
+        """sup{s ≥ 0 : ρ̄(s) ≤ y} for y ≥ 0: the larger of the parts' inverses at level y + ρ(0).
+
+        {s : min(ρ_T, ρ_P)(s) ≤ v} = {s : ρ_T(s) ≤ v} ∪ {s : ρ_P(s) ≤ v}, a union of two
+        intervals [0, ·] (a part with ρ_·(0) > v contributes nothing). Each part is inverted by
+        :meth:`~verification.theorem.gains.Rho.bar_inverse` (bisection midpoint, the same
+        accuracy as for a polynomial ρ); ``inf`` when a constant part stays at or below the level,
+        ``nan`` for y < 0 or NaN.
+        """
+        if not math.isfinite(y) or y < 0:
+            return float("nan")
+        level = y + self(0.0)
+        best = 0.0
+        for part in self.parts:
+            base = part(0.0)
+            if base > level:
+                continue
+            if part.is_constant:
+                return float("inf")
+            best = max(best, part.bar_inverse(level - base))
+        return best
+
+
+def _value_bounds(rho: Rho, s: float) -> tuple[float, float]:
+    """(lower, upper) bounds of the exact value of ρ at s ≥ 0, around its floating-point evaluation.
+
+    For a polynomial with non-negative coefficients and s ≥ 0 nothing cancels: each term
+    c_j·s^j carries at most three roundings (pow within an ulp), and the sum of the terms
+    one per term, so a relative widening of 8(n + 2)u covers the error (n coefficients).
+    For :class:`ProjectedRho` the bounds of the two parts are combined by min.
+    """
+    parts = rho.parts if isinstance(rho, ProjectedRho) else (rho,)
+    lows, highs = [], []
+    for part in parts:
+        value = Rho._sum(part, s, 0)
+        k = 8 * (len(part.coefficients) + 2) * _U
+        lows.append(float(down(value * (1 - k))) if math.isfinite(value) else value)
+        highs.append(float(up(value * (1 + k))) if math.isfinite(value) else value)
+    return max(0.0, min(lows)), min(highs)
+
+
+def certified_inverse(rho: Rho, value: float, side: str = "below") -> float:
+    """c = sup{s ≥ 0 : ρ(s) ≤ value} bounded from one side (eq. ``compact-domain``: c_ζ at value = λ3 − λ4).
+
+    ``rho`` is a :class:`~verification.theorem.gains.Rho` or a :class:`ProjectedRho`, nondecreasing and
+    continuous on s ≥ 0, so {ρ ≤ value} = [0, c]. ``side="below"`` returns s with ρ(s) ≤ value
+    certified (outward-rounded evaluation, :func:`_value_bounds`), hence s ≤ c: a domain radius
+    on which ρ ≤ λ3 − λ4 holds (the sufficient conditions). ``side="above"`` returns s with
+    ρ(s) > value certified, hence s > c (the necessary condition's upper bound of c_ζ). The
+    bisection stops at a relative width of 4u. ``nan`` when value < 0 or NaN, or when the
+    set cannot be certified non-empty (below: the upper bound of ρ(0) exceeds value) or is
+    certainly empty (above: the lower bound of ρ(0) exceeds value); ``inf`` below only when a
+    constant part stays at or below value, ``inf`` above when ρ stays ≤ value up to 1e300.
+
+    Note ρ(0) is not subtracted: with ρ(0) = 0 (:func:`theorem_rho`) this is ρ̄⁻¹(value − ρ(0)).
+    """
+    if side not in ("below", "above"):
+        raise ValueError(f"side: expected 'below' or 'above', got {side!r}")
+    if not math.isfinite(value) or value < 0:
+        return float("nan")
+    pick = 1 if side == "below" else 0  # the upper evaluation certifies ρ ≤ value, the lower ρ > value
+
+    def fits(s: float) -> bool:
+        return _value_bounds(rho, s)[pick] <= value
+
+    if not fits(0.0):
+        return float("nan")
+    lo, hi = 0.0, 1.0
+    while fits(hi):
+        lo, hi = hi, 2.0 * hi
+        if hi > 1e300:
+            if side == "above":
+                return float("inf")
+            parts = rho.parts if isinstance(rho, ProjectedRho) else (rho,)
+            constant = any(p.is_constant and _value_bounds(p, 0.0)[1] <= value for p in parts)
+            return float("inf") if constant else lo
+    for _ in range(2000):
+        if hi - lo <= 4 * _U * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return lo if side == "below" else hi
+
+
+def projection_lower_constants(
+    h1: JointHessianBound,
+    h2: JointHessianBound,
+    *,
+    lam_max: float,
+    closed_degree: int,
+    projection_radius: float,
+    fan_in: tuple[int, int],
+) -> tuple[float, float]:
+    """(P1, P2) with ρ_P(s) ≥ P1·m·s and ρ_P(s) ≥ P2·m²·s² when α1, α2 ≥ m (rounded down).
+
+    The projection part of :func:`theorem_rho` is ρ_P(s) = T·max(λ̄_ℋ c1 √D1 M1(r1), c2 √D2 M2(r2))/4
+    with r1 ≥ σ1 s, r2 ≥ √d̄ σ2 s and σ1, σ2 ≥ m (the singular values of step 4 dominate a
+    row or column norm ≥ α), and M_y(r) ≥ M_{y,1} r + M_{y,2} r². The necessary condition's high
+    tail needs these because ρ_P, unlike ρ_T, grows only like s·M(s): a lower bound of
+    ρ_T is no lower bound of min(ρ_T, ρ_P).
+    """
+    t = check_positive(projection_radius, "projection_radius")
+    d1, d2 = (_root(check_int(d, "fan_in", minimum=1)) for d in fan_in)
+    root_d = math.sqrt(closed_degree)
+
+    def coef(h: JointHessianBound, j: int) -> float:
+        return h.coefficients[j] if len(h.coefficients) > j else 0.0
+
+    w1 = lam_max * h1.dependency * d1
+    w2 = h2.dependency * d2
+    p1 = max(w1 * coef(h1, 1), w2 * root_d * coef(h2, 1))
+    p2 = max(w1 * coef(h1, 2), w2 * closed_degree * coef(h2, 2))
+    scale = t / 4 * (1 - 16 * _U)
+    return float(down(p1 * scale)), float(down(p2 * scale))
+
+
 @dataclass(frozen=True)
 class TheoremRho:
-    """ρ(s) of the module docstring with the pieces it came from (all upper bounds)."""
+    """ρ(s) of the module docstring with the pieces it came from (all upper bounds).
+
+    With the projection (:func:`theorem_rho` with ``projection_radius``) ``rho`` is a
+    :class:`ProjectedRho`, ``projection_radius`` = T = θ̄ + θ̄* and ``fan_in`` = (D1, D2);
+    otherwise ``rho`` is the polynomial ρ_T and both are ``None``.
+    """
 
     rho: Rho
     input_offset1: float
@@ -162,6 +382,16 @@ class TheoremRho:
     input_slope2: float
     hessian1: JointHessianBound
     hessian2: JointHessianBound
+    projection_radius: float | None = None
+    fan_in: tuple[int, int] | None = None
+
+    def inverse(self, value: float, side: str = "below") -> float:
+        """sup{s ≥ 0 : ρ(s) ≤ value} from one side (:func:`certified_inverse`); c_ζ at value = λ3 − λ4.
+
+        For the projection-aware ρ = min(ρ_T, ρ_P) this is the larger of the two parts'
+        inverses (eq. ``compact-domain``; ρ(0) = 0, so it is ρ̄⁻¹(λ3 − λ4 − ρ(0))).
+        """
+        return certified_inverse(self.rho, value, side)
 
     @property
     def complete(self) -> bool:
@@ -178,6 +408,17 @@ class TheoremRho:
             "dependency": [self.hessian1.dependency, self.hessian2.dependency],
             "complete": self.complete,
             "kind": "upper_bound" if self.complete else "upper_bound of the remainder part only (G not covered)",
+        } | self._projection_dict()
+
+    def _projection_dict(self) -> dict:
+        """The projection part's entries of :meth:`to_dict` (none without the projection)."""
+        if not isinstance(self.rho, ProjectedRho):
+            return {}
+        return {
+            "rho_form": "min(rho_coefficients, projection_rho_coefficients)",
+            "projection_rho_coefficients": list(self.rho.projection),
+            "projection_radius": self.projection_radius,
+            "fan_in": list(self.fan_in) if self.fan_in is not None else None,
         }
 
 
@@ -192,11 +433,24 @@ def theorem_rho(
     qd_bar: float,
     n_agents: int,
     closed_degree: int,
+    projection_radius: float | None = None,
+    fan_in: tuple[int, int] | None = None,
 ) -> TheoremRho:
     """ρ(s) for Theorem 1 from the joint Hessian bounds of Φ1 (``h1``) and Φ2 (``h2``).
 
     ``lam_max`` = λ̄_ℋ, ``q_bar``/``qd_bar`` = q̄0, q̄̇0 (Assumption ``target-bound``, m and
     m/s), ``closed_degree`` = d̄ (max_m |N̄_m|). Raises ValueError if a bound is inconclusive.
+
+    ``projection_radius`` = T ≥ every ‖θ̃_{y,j}‖ (θ̄ + θ̄* when θ̂ stays in the projection
+    ball of eq. ``proj`` and θ* lies in its inner ball): the result's ``rho`` is then the
+    :class:`ProjectedRho` min(ρ_T, ρ_P) with
+
+        ρ_P(s) = T · max(λ̄_ℋ c1 √D1 M1(√N Q̄ + σ1 s), c2 √D2 M2(√d̄ (√N Q̄ + σ2 s))) / 4,
+
+    coefficients rounded up; ρ_T (the polynomial without it) is unchanged. ``fan_in`` = (D1, D2),
+    D_y ≥ max_i #{j : φ_{y,i} depends on θ_j}; by default each bound's
+    :attr:`JointHessianBound.fan_in`, or ``n_agents`` when that is not computed (always valid).
+    ``docs/theorem.md`` derives ρ_P.
     """
     for h, name in ((h1, "h1"), (h2, "h2")):
         if h.status != "upper_bound":
@@ -212,4 +466,16 @@ def theorem_rho(
     size = max(len(p1), len(p2))
     merged = np.maximum(np.pad(p1, (0, size - len(p1))), np.pad(p2, (0, size - len(p2))))
     coeffs = up(np.concatenate([[0.0], merged / (3 * math.sqrt(3))]) * (1 + 16 * _U))
-    return TheoremRho(Rho(tuple(float(c) for c in coeffs)), big_q, s1, off2, slope2, h1, h2)
+    if projection_radius is None:
+        return TheoremRho(Rho(tuple(float(c) for c in coeffs)), big_q, s1, off2, slope2, h1, h2)
+    t = check_positive(projection_radius, "projection_radius")
+    given = fan_in if fan_in is not None else (h1.fan_in or n_agents, h2.fan_in or n_agents)
+    fans = (check_int(given[0], "fan_in", minimum=1), check_int(given[1], "fan_in", minimum=1))
+    # ρ_P: the same polynomials as ρ_T's, weighted by √D_y, times T/4 (no factor s: linear in ‖θ̃‖)
+    q1 = p1 * _root(fans[0])
+    q2 = p2 * _root(fans[1])
+    size = max(len(q1), len(q2))
+    qmerged = np.maximum(np.pad(q1, (0, size - len(q1))), np.pad(q2, (0, size - len(q2))))
+    proj = up(qmerged * (t / 4) * (1 + 16 * _U))
+    rho = ProjectedRho(tuple(float(c) for c in coeffs), projection=tuple(float(c) for c in proj))
+    return TheoremRho(rho, big_q, s1, off2, slope2, h1, h2, t, fans)
