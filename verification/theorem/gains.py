@@ -44,7 +44,7 @@ are not errors but a ``violated`` verdict.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import InitVar, asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -179,6 +179,14 @@ class GainInputs:
     λ4 > 0 and ρ (a :class:`Rho` or its coefficient tuple). Without the
     optional constants λ1, λ2 are still computed; υ, the radii of 𝒰, 𝒟, 𝒮
     and the Theorem-1 condition are reported ``inconclusive``.
+
+    ``theta_bar`` is the radius in the (k3 + k4)θ̄²/2 term of eq. ``upsilon-ball`` and
+    nothing else: the paper's θ̄ as printed, or the corrected radius
+    θ̄_υ = √(N(1 + λ_max(L_G))) θ̄* of :mod:`verification.theorem.synthesis`
+    (θ̄* the per-node radius of θ*'s search space). A caller that passes the latter
+    says so with the keyword ``theta_bar_upsilon``, which is stored in ``theta_bar``
+    (it is not a field of its own, so :meth:`GainReport.to_dict` is unchanged);
+    giving both is a ``ValueError``.
     """
 
     N: int
@@ -201,8 +209,13 @@ class GainInputs:
     eps4: float | None = None
     lambda4: float | None = None
     rho: Rho | None = None
+    theta_bar_upsilon: InitVar[float | None] = None
 
-    def __post_init__(self):
+    def __post_init__(self, theta_bar_upsilon: float | None = None):
+        if theta_bar_upsilon is not None:
+            if self.theta_bar is not None:
+                raise ValueError("theta_bar_upsilon: give theta_bar or theta_bar_upsilon (the same radius), not both")
+            object.__setattr__(self, "theta_bar", check_nonnegative(theta_bar_upsilon, "theta_bar_upsilon"))
         object.__setattr__(self, "N", check_int(self.N, "N", minimum=1, maximum=MAX_AGENTS))
         object.__setattr__(self, "n", check_int(self.n, "n", minimum=1))
         object.__setattr__(self, "L", check_nonnegative(self.L, "L"))
@@ -672,7 +685,14 @@ def _choose_eps(g: GainInputs, lam_min: float, lam_max: float) -> tuple[float, f
     return e1, e2, e3, choice
 
 
-def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str | None = None) -> GainReport:
+def verify_gains(
+    inputs: GainInputs,
+    graph=None,
+    pinned=None,
+    *,
+    graph_spec: str | None = None,
+    lambda_H: tuple[float, float] | None = None,
+) -> GainReport:
     """Evaluate the paper's sufficient gain conditions and Theorem-1 constants.
 
     Parameters
@@ -686,6 +706,12 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
         paper's study pins half the agents).
     graph_spec : str, optional
         Label for the report (e.g. ``"path"``).
+    lambda_H : (float, float), optional
+        (λ_min(H), λ_max(H)) of H = (L_G + B) ⊗ I_n for ``graph`` and ``pinned``
+        (eq. ``graph-interaction-matrix``), when the caller has them already
+        (:attr:`verification.theorem.synthesis.SynthesisProblem.lambda_H`, computed by
+        :func:`lambda_h_exact` as here): the eigendecomposition is then skipped. Only with
+        a graph; 0 < λ_min ≤ λ_max.
     """
     if not isinstance(inputs, GainInputs):
         raise ValueError(f"inputs: expected a GainInputs, got {type(inputs).__name__}")
@@ -693,10 +719,12 @@ def verify_gains(inputs: GainInputs, graph=None, pinned=None, *, graph_spec: str
     if graph is None:
         if pinned is not None:
             raise ValueError("pinned: only meaningful with a graph (centralised mode)")
+        if lambda_H is not None:
+            raise ValueError("lambda_H: only meaningful with a graph (centralised mode)")
         lam_min, lam_max = lambda_h_bounds(g.N)
         mode, ginfo = "decentralised", None
     else:
-        lam_min, lam_max, ginfo = _centralised_eigenvalues(g, graph, pinned, graph_spec)
+        lam_min, lam_max, ginfo = _centralised_eigenvalues(g, graph, pinned, graph_spec, lambda_H)
         mode = "centralised"
 
     try:
@@ -815,8 +843,25 @@ def _out_of_range_report(
     )
 
 
-def _centralised_eigenvalues(g: GainInputs, graph, pinned, graph_spec: str | None) -> tuple[float, float, dict]:
-    """λ_min(H), λ_max(H) of ``graph`` with ``pinned`` (default: the even agents) and the report's graph entry."""
+def _given_lambda_h(lambda_H) -> tuple[float, float]:
+    """``lambda_H`` = (λ_min(H), λ_max(H)) as given to :func:`verify_gains`, checked (0 < λ_min ≤ λ_max)."""
+    try:
+        lo, hi = lambda_H
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"lambda_H: expected (lambda_min, lambda_max), got {lambda_H!r}") from exc
+    lo, hi = check_positive(lo, "lambda_H"), check_positive(hi, "lambda_H")
+    if not lo <= hi:
+        raise ValueError(f"lambda_H: expected lambda_min <= lambda_max, got {lambda_H!r}")
+    return lo, hi
+
+
+def _centralised_eigenvalues(
+    g: GainInputs, graph, pinned, graph_spec: str | None, lambda_H: tuple[float, float] | None = None
+) -> tuple[float, float, dict]:
+    """λ_min(H), λ_max(H) of ``graph`` with ``pinned`` (default: the even agents) and the report's graph entry.
+
+    ``lambda_H``: the two eigenvalues when the caller has them (no eigendecomposition then).
+    """
     A = as_adjacency(graph)
     if A.shape[0] != g.N:
         raise ValueError(f"graph: expected {g.N} nodes (N), got {A.shape[0]}")
@@ -826,7 +871,7 @@ def _centralised_eigenvalues(g: GainInputs, graph, pinned, graph_spec: str | Non
             raise ValueError(f"pinned: expected node indices in 0..{g.N - 1}, got {p}")
     b = np.zeros(g.N)
     b[pins] = 1.0
-    lam_min, lam_max = lambda_h_exact(A, b, g.n)
+    lam_min, lam_max = lambda_h_exact(A, b, g.n) if lambda_H is None else _given_lambda_h(lambda_H)
     bmin, bmax = lambda_h_bounds(g.N)
     ginfo = {
         "spec": graph_spec or "adjacency",

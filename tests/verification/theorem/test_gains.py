@@ -355,3 +355,29 @@ def test_rho_overflow_is_inf():
     rho = Rho((0.0, 0.0, 0.0, 1.0))
     assert rho(1e200) == math.inf and rho.bar(1e200) == math.inf and rho(2.0) == 8.0
     assert Rho((1.0, 0.0)).bar(math.inf) == 0.0  # a zero coefficient times inf is not NaN
+
+
+def test_theta_bar_upsilon_is_the_radius_of_upsilon_under_its_own_name():
+    """GainInputs(theta_bar_upsilon=r) is GainInputs(theta_bar=r): same report, same JSON keys; not both."""
+    given = dict(HAND, eps_bar1=0.1, eps_bar2=0.2, eps4=5.0, lambda4=0.05, rho=(0.0, 1.0))
+    named = verify_gains(GainInputs(**given, theta_bar_upsilon=0.03))
+    plain = verify_gains(GainInputs(**given, theta_bar=0.03))
+    assert named.to_dict() == plain.to_dict()
+    assert "theta_bar_upsilon" not in named.to_dict()["inputs"]
+    with pytest.raises(ValueError, match="theta_bar_upsilon"):
+        GainInputs(**given, theta_bar=0.03, theta_bar_upsilon=0.03)
+    with pytest.raises(ValueError, match="theta_bar_upsilon"):
+        GainInputs(**given, theta_bar_upsilon=-1.0)
+
+
+def test_given_lambda_h_skips_the_eigendecomposition_with_the_same_report(monkeypatch):
+    A = named_graph("path", 3)
+    g = GainInputs(**dict(HAND, N=3, n=3), eps_bar1=0.1, eps_bar2=0.2, theta_bar=0.01, eps4=5.0, lambda4=0.05)
+    own = verify_gains(g, A, [0])
+    lam = G.lambda_h_exact(A, [1.0, 0.0, 0.0], 3)
+    monkeypatch.setattr(G, "lambda_h_exact", lambda *a, **k: pytest.fail("recomputed lambda_H"))
+    assert verify_gains(g, A, [0], lambda_H=lam).to_dict() == own.to_dict()
+    with pytest.raises(ValueError, match="lambda_H"):
+        verify_gains(g, A, [0], lambda_H=(2.0, 1.0))
+    with pytest.raises(ValueError, match="lambda_H"):
+        verify_gains(g, lambda_H=lam)
