@@ -9,7 +9,9 @@ supplies the right-hand side, the signals and the source of Jacobian-vector prod
 * ``"batched"`` (:mod:`.batched`): every layer of all agents as dense matrix operations (MX, VM);
 * ``"batched-compiled"`` (:mod:`.batched`): the same compiled with gcc into one cached library.
 
-:func:`make_backend` is the only place that maps a name to a backend.
+:func:`make_backend` is the only place that maps a name to a backend and constructs one, its
+:class:`~sims.backends.choice.RhsChoice` given to the constructor; the names are
+:data:`sims.model.config.RHS_FORMULATIONS`.
 """
 
 from sims.model.closed_loop import SIGNAL_NAMES

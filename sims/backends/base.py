@@ -17,7 +17,10 @@ into CasADi Functions. It supplies
 
 A new backend subclasses :class:`Backend`, implements :meth:`network_terms`
 (and, if it wants, :meth:`project`, :attr:`ode_function`, :attr:`jvp_source`),
-and registers its name in :mod:`sims.backends.registry`.
+adds its name to :data:`sims.model.config.RHS_FORMULATIONS` and its class to
+:data:`sims.backends.registry.BACKENDS`. Backends are made by
+:func:`sims.backends.registry.make_backend`, which passes the
+:class:`~sims.backends.choice.RhsChoice` to the constructor.
 """
 
 from __future__ import annotations
@@ -46,7 +49,8 @@ class Backend(ABC):
     ``casadi.MX``: the type of the state symbol), ``model`` (the loop),
     ``choice`` (a :class:`~sims.backends.choice.RhsChoice`: what
     :func:`~sims.backends.registry.make_backend` was asked for and why this
-    backend runs).
+    backend runs; given to the constructor, by default ``name`` requested by
+    name, and never changed afterwards).
     Everything symbolic is built on first use and timed into
     ``model.build_time_s``.
     """
@@ -56,9 +60,18 @@ class Backend(ABC):
     #: Cached attributes that depend only on the graph-defining configuration (shared across seeds).
     SHARED_PARTS: ClassVar[tuple[str, ...]] = ("expressions", "rhs_function", "signals_function")
 
-    def __init__(self, model: ClosedLoop):
+    def __init__(self, model: ClosedLoop, *, choice: RhsChoice | None = None):
+        if choice is None:
+            choice = RhsChoice(self.name, self.name, "requested")
+        elif choice.name != self.name:
+            raise ValueError(f"choice: expected a choice of {self.name!r}, got one of {choice.name!r}")
         self.model = model
-        self.choice = RhsChoice(self.name, self.name, "requested")
+        self._choice = choice
+
+    @property
+    def choice(self) -> RhsChoice:
+        """What was asked for and why this backend runs (set by the constructor; read-only)."""
+        return self._choice
 
     # ------------------------------------------------------------ what a backend decides
     @abstractmethod

@@ -50,12 +50,15 @@ class RhsChoice:
     """The backend a run uses: ``name`` (a key of :data:`sims.backends.registry.BACKENDS`), what was asked, why.
 
     ``requested`` is ``SimConfig.rhs`` (``"auto"`` or ``name`` itself);
-    ``reason`` one sentence (``"requested"`` for an explicit name).
+    ``reason`` one sentence (``"requested"`` for an explicit name);
+    ``instead_of`` the compiled backend ``"auto"`` chose when compiling it
+    failed and ``name``, its uncompiled formulation, runs instead (else None).
     """
 
     name: str
     requested: str
     reason: str
+    instead_of: str | None = None
 
 
 def _unsupported(config: SimConfig) -> str | None:

@@ -24,7 +24,7 @@ import casadi as ca
 from lbgnn_sym.compiled import compile_functions
 
 from .base import Backend
-from .choice import COMPILER
+from .choice import COMPILER, RhsChoice
 from .local import LocalBackend
 
 __all__ = ["CompiledLibrary", "CompiledBackend", "EXTRA_FLAGS"]
@@ -50,8 +50,8 @@ class CompiledLibrary(Backend):
     SHARED_PARTS = ("expressions", "rhs_function", "uncompiled_signals_function", "library")
     default_optimization: ClassVar[str] = "-O1"
 
-    def __init__(self, model, *, cache_dir=None, optimization: str | None = None):
-        super().__init__(model)
+    def __init__(self, model, *, choice: RhsChoice | None = None, cache_dir=None, optimization: str | None = None):
+        super().__init__(model, choice=choice)
         self.cache_dir = cache_dir
         self.optimization = self.default_optimization if optimization is None else optimization
 

@@ -1,8 +1,17 @@
-"""The one place that maps a backend's name (``SimConfig.rhs``) to its class."""
+"""The one place that makes a backend: ``SimConfig.rhs`` -> its class, its choice and, for ``"auto"``, its library.
+
+The names are :data:`sims.model.config.RHS_FORMULATIONS`, the one list of
+them. That module lies below this package (``sims.model`` does not import
+``sims.backends``), so :data:`BACKENDS` is built from the classes' ``name``
+attributes and a test checks that its keys are that tuple, in its order;
+:func:`sims.model.config.check_rhs` is the one check of a name, for
+``SimConfig`` and for :func:`make_backend`. Every backend is constructed here,
+with its :class:`~sims.backends.choice.RhsChoice` given to the constructor.
+"""
 
 from __future__ import annotations
 
-from sims.model.config import RHS_AUTO, RHS_FORMULATIONS
+from sims.model.config import RHS_AUTO, check_rhs
 
 from .base import Backend
 from .batched import BatchedBackend, BatchedCompiledBackend
@@ -13,15 +22,15 @@ from .monolithic import MonolithicBackend
 
 __all__ = ["BACKENDS", "make_backend"]
 
-#: Name -> backend class; the names are :data:`sims.model.config.RHS_FORMULATIONS`.
+#: Name -> backend class; the keys are :data:`sims.model.config.RHS_FORMULATIONS`, in order (a test checks it).
 BACKENDS: dict[str, type[Backend]] = {
     cls.name: cls for cls in (MonolithicBackend, LocalBackend, CompiledBackend, BatchedBackend, BatchedCompiledBackend)
 }
-if tuple(BACKENDS) != RHS_FORMULATIONS:  # pragma: no cover - guards the two lists against drift
-    raise ImportError(f"sims.backends: BACKENDS {tuple(BACKENDS)} differ from RHS_FORMULATIONS {RHS_FORMULATIONS}")
+#: Suffix of a compiled backend's name; without it, the name of the uncompiled backend of the same formulation.
+COMPILED_SUFFIX = "-compiled"
 
 
-def make_backend(name: str, model, **options) -> Backend:
+def make_backend(name: str, model, *, template: Backend | None = None, **options) -> Backend:
     """The backend called ``name`` for ``model`` (:class:`sims.model.closed_loop.ClosedLoop`).
 
     ``name`` is a key of :data:`BACKENDS` or ``"auto"``, which takes
@@ -32,34 +41,57 @@ def make_backend(name: str, model, **options) -> Backend:
     dropped when it picks an uncompiled one). When ``"auto"`` picks a compiled
     backend, its library is built here, and if that fails (compiler error,
     unusable cache directory) the family's uncompiled backend runs instead, on
-    the same loop, with the failure in ``choice.reason``. ``ValueError`` naming ``rhs`` for an unknown
-    name.
+    the same loop, with the failure in ``choice.reason``.
+
+    ``template``: a backend made here for a loop with the same graph
+    (:func:`sims.batch.engine.loop_key`) and the same choice, whose built parts
+    (its library too) the new backend takes (:meth:`Backend.share_symbolic_parts`)
+    instead of building them; when it is the uncompiled fall-back of a failed
+    compile, the fall-back is made again, with its reason, and nothing is compiled.
+
+    ``ValueError`` naming ``rhs`` for an unknown name, naming ``template`` for a
+    template of another backend.
     """
-    if name == RHS_AUTO:
-        return _auto_backend(model, options)
-    if name not in BACKENDS:
-        raise ValueError(f"rhs: expected one of {', '.join((*BACKENDS, RHS_AUTO))}, got {name!r}")
-    return BACKENDS[name](model, **options)
+    check_rhs(name)
+    config = model.config if model.config.rhs == name else model.config.with_(rhs=name)
+    choice = choose_rhs(config)
+    if template is not None:
+        return _from_template(model, choice, template, options)
+    backend = _construct(BACKENDS[choice.name], model, choice, options)
+    if choice.requested == RHS_AUTO and isinstance(backend, CompiledLibrary):
+        return _built_or_fallback(backend, options)
+    return backend
 
 
-def _auto_backend(model, options: dict) -> Backend:
-    """The backend ``"auto"`` picks for ``model`` (see :func:`make_backend`)."""
-    choice = choose_rhs(model.config.with_(rhs=RHS_AUTO))
-    cls = BACKENDS[choice.name]
-    if not issubclass(cls, CompiledLibrary):
-        backend = cls(model)
-        backend.choice = choice
-        return backend
-    compiled = cls(model, **options)
+def _construct(cls: type[Backend], model, choice: RhsChoice, options: dict) -> Backend:
+    """``cls(model, choice=choice, **options)``; an uncompiled backend that ``"auto"`` picked gets no options."""
+    if choice.requested == RHS_AUTO and not issubclass(cls, CompiledLibrary):
+        options = {}
+    return cls(model, choice=choice, **options)
+
+
+def _built_or_fallback(compiled: CompiledLibrary, options: dict) -> Backend:
+    """``compiled`` with its library built (or loaded), or the uncompiled backend on its loop if that fails."""
     try:
         compiled.library  # noqa: B018 - build (or load) the library now, so that a failure can fall back
     except (RuntimeError, OSError, ValueError) as exc:
         if isinstance(exc, ValueError) and not str(exc).startswith(("cache_dir", "LBGNN_CACHE_DIR")):
             raise  # a bad option, not an unusable cache: report it
-        uncompiled = choice.name.removesuffix("-compiled")
-        backend = BACKENDS[uncompiled](model)  # the same loop: its stages are not built again
-        reason = f"{choice.reason}, but compiling failed ({str(exc).splitlines()[0]}), so {uncompiled} runs"
-        backend.choice = RhsChoice(uncompiled, RHS_AUTO, reason)
-        return backend
-    compiled.choice = choice
+        uncompiled = compiled.name.removesuffix(COMPILED_SUFFIX)
+        why = f"but compiling failed ({str(exc).splitlines()[0]}), so {uncompiled} runs"
+        choice = RhsChoice(uncompiled, RHS_AUTO, f"{compiled.choice.reason}, {why}", instead_of=compiled.name)
+        return _construct(BACKENDS[uncompiled], compiled.model, choice, options)  # the same loop: stages kept
     return compiled
+
+
+def _from_template(model, choice: RhsChoice, template: Backend, options: dict) -> Backend:
+    """A backend of ``template``'s class for ``model`` with ``template``'s built parts (see :func:`make_backend`)."""
+    was = template.choice
+    if was.name == choice.name:
+        backend = _construct(type(template), model, choice, options)
+    elif (was.instead_of, was.requested) == (choice.name, choice.requested):
+        backend = _construct(type(template), model, was, options)  # a failed compile is not retried
+    else:
+        raise ValueError(f"template: expected a {choice.name!r} backend or its fall-back, got {was.name!r}")
+    backend.share_symbolic_parts(template)
+    return backend

@@ -341,13 +341,15 @@ def loop_key(config: SimConfig) -> str:
 class LoopCache:
     """Per-process reuse of the closed loop's graphs and Functions across runs with equal :func:`loop_key`.
 
-    ``make(config)`` returns a fresh backend (``config.rhs``, resolved by
-    :func:`sims.backends.make_backend`) on a fresh
-    :class:`sims.model.closed_loop.ClosedLoop` for ``config``, whose symbolic
-    parts (:meth:`sims.backends.Backend.share_symbolic_parts`) are taken from
-    the first backend of the same name built for the same key, so seeds, horizons and
-    tolerances (the certificate's rerun too) do not rebuild the graph. The
-    integrators and their call counters are per run. ``built``/``reused``
+    ``make(config)`` returns a fresh backend for ``config.rhs`` on a fresh
+    :class:`sims.model.closed_loop.ClosedLoop` for ``config``, made by
+    :func:`sims.backends.registry.make_backend`: the first one for a key
+    (:func:`loop_key` and the backend ``config.rhs`` resolves to) becomes that
+    key's template, and the later ones take its built parts (its compiled
+    library, or its fall-back after a failed compile, which is not retried), so
+    seeds, horizons and tolerances (the certificate's rerun too) do not rebuild
+    the graph. The integrators and their call counters are per run. At most
+    ``maxsize`` templates are kept (the oldest dropped first); ``built``/``reused``
     count the two cases.
     """
 
@@ -358,25 +360,20 @@ class LoopCache:
         self.reused = 0
 
     def make(self, config: SimConfig):
+        from sims.backends import registry
         from sims.backends.choice import choose_rhs
         from sims.model.closed_loop import ClosedLoop
-        from sims.solve.integrate import default_backend
 
-        choice = choose_rhs(config)
-        key = (loop_key(config), choice.name)  # "auto" may pick another backend for another horizon
+        key = (loop_key(config), choose_rhs(config).name)  # "auto" may pick another backend for another horizon
         template = self._templates.get(key)
-        if template is None:
-            backend = default_backend(config)  # a compiled "auto" choice builds its library here, or falls back
-            self.built += 1
-            if len(self._templates) >= self.maxsize:
-                self._templates.pop(next(iter(self._templates)))
-            self._templates[key] = backend
+        backend = registry.make_backend(config.rhs, ClosedLoop(config), template=template)
+        if template is not None:
+            self.reused += 1
             return backend
-        self.reused += 1
-        backend = type(template)(ClosedLoop(config))
-        # the template's class is the choice's, or its uncompiled fall-back after a failed compile (not retried)
-        backend.choice = choice if type(template).name == choice.name else template.choice
-        backend.share_symbolic_parts(template)
+        self.built += 1
+        if len(self._templates) >= self.maxsize:
+            self._templates.pop(next(iter(self._templates)))
+        self._templates[key] = backend
         return backend
 
 

@@ -165,7 +165,7 @@ def test_short_runs_match_the_monolithic_run():
 def test_depth_other_than_two_is_refused_for_message_passing():
     loop = ClosedLoop(SimConfig(hidden_gnn=(3, 3, 3), n_agents=3))
     with pytest.raises(ValueError, match="covers GNN/GAT with two hidden layers"):
-        _ = BatchedBackend(loop).rhs_function
+        _ = make_backend("batched", loop).rhs_function
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")

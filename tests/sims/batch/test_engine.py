@@ -212,3 +212,41 @@ def test_a_full_horizon_reproduce_with_dnn_has_no_horizon_warning(tmp_path):
     assert table["warnings"] == ["this selection covers 2 of Table III's 15 cells"] and not table["short_horizon"]
     md = (tmp_path / "table3.md").read_text()
     assert "runs end at" not in md and "| path | gat+gnn |" in md and "Not computed" not in md
+
+
+def test_the_loop_cache_makes_every_backend_through_the_registry(monkeypatch):
+    """LoopCache.make calls make_backend once per run (with the key's template after the first) and
+    constructs no backend itself; the later runs take the template's built graph."""
+    from helpers import SMALL_LOOP
+
+    from sims.backends import Backend, registry
+    from sims.batch.engine import LoopCache
+
+    calls, outside, inside = [], [], []
+    real_make, real_init = registry.make_backend, Backend.__init__
+
+    def counting_make(name, model, **kw):
+        calls.append((name, model.config.seed, kw.get("template")))
+        inside.append(True)
+        try:
+            return real_make(name, model, **kw)
+        finally:
+            inside.pop()
+
+    def watched_init(self, model, **kw):
+        if not inside:
+            outside.append(type(self).__name__)
+        real_init(self, model, **kw)
+
+    monkeypatch.setattr(registry, "make_backend", counting_make)
+    monkeypatch.setattr(Backend, "__init__", watched_init)
+    cache = LoopCache()
+    first = cache.make(SimConfig(t_final=1.0, **SMALL_LOOP))
+    rhs = first.rhs_function
+    second = cache.make(SimConfig(t_final=2.0, seed=5, **SMALL_LOOP))
+    other = cache.make(SimConfig(t_final=1.0, rhs="local", **SMALL_LOOP))
+    assert outside == [] and (cache.built, cache.reused) == (2, 1)
+    assert calls == [("auto", 0, None), ("auto", 5, first), ("local", 0, None)]
+    assert second.rhs_function is rhs and second.model is not first.model
+    assert second.choice == first.choice and second.choice.requested == "auto"
+    assert type(other).name == "local" and other.choice.reason == "requested"
