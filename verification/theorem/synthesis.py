@@ -32,7 +32,8 @@ fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
 Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of c_ζ (from
 :class:`ApproximationBounds`). The candidate is then checked by
 :func:`verification.theorem.gains.verify_gains` (the one home of every formula, given θ̄_υ as
-its θ̄) and by ‖ζ(t0)‖ < radius(𝒮); it is admissible only when ρ is complete.
+``theta_bar_upsilon``, the radius of υ's θ̄-term, and the problem's λ̲_ℋ, λ̄_ℋ) and by
+‖ζ(t0)‖ < radius(𝒮); it is admissible only when ρ is complete.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -57,6 +59,8 @@ __all__ = [
     "SynthesisProblem",
     "Candidate",
     "SynthesisResult",
+    "TailBounds",
+    "TheoremConstants",
     "necessary_bound",
     "construct",
     "synthesize",
@@ -199,7 +203,7 @@ class SynthesisProblem:
     def closed_degree(self) -> int:
         return int(np.max(np.sum(self.adjacency != 0, axis=1))) + 1
 
-    @property
+    @cached_property
     def upsilon_theta_bar(self) -> float:
         """The θ̄ that eq. ``upsilon-ball`` needs: √(N (1 + λ_max(L_G))) θ̄*.
 
@@ -211,10 +215,16 @@ class SynthesisProblem:
         lam = float(np.linalg.eigvalsh(laplacian(self.adjacency)).max()) if self.n_agents > 1 else 0.0
         return float(math.sqrt(self.n_agents * (1.0 + lam)) * self.theta_star_bar * (1 + 1e-12))
 
-    @property
+    @cached_property
     def lambda_H(self) -> tuple[float, float]:
-        """(λ̲_ℋ, λ̄_ℋ) of this graph and pinning (centralised, :func:`verification.theorem.gains.lambda_h_exact`)."""
-        return lambda_h_exact(self.adjacency, np.diag(pinning(self.pinned, self.n_agents)), 1)
+        """(λ̲_ℋ, λ̄_ℋ) of H = (L_G + B) ⊗ I_n for this graph and pinning, computed once per problem.
+
+        Centralised, by :func:`verification.theorem.gains.lambda_h_exact` with n the spatial
+        dimension of ``start``: the very call :func:`~verification.theorem.gains.verify_gains`
+        would make, so the candidates' reports, which are given these values, are unchanged.
+        """
+        n_dim = int(self.start.qtilde.shape[0])
+        return lambda_h_exact(self.adjacency, np.diag(pinning(self.pinned, self.n_agents)), n_dim)
 
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
         """ρ of :func:`verification.theorem.rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
@@ -336,6 +346,22 @@ def _cover(problem: SynthesisProblem, lam: tuple[float, float]) -> tuple[list, l
 
 # --------------------------------------------------------------------------- the construction
 @dataclass(frozen=True)
+class TheoremConstants:
+    """The constants of Theorem 1 at a candidate's gains (all > 0).
+
+    λ1, λ2 (eqs. ``lambda1``, ``lambda2``), λ3 (eq. ``lambda-3``), λ4 (the chosen decay,
+    λ4 < λ3) and υ (eq. ``upsilon-ball``, with the corrected θ̄_υ), units of ζ² per second
+    for λ3, λ4 and of ζ² for υ; eq. ``norm-zeta`` bounds ‖ζ(t)‖² with them.
+    """
+
+    lambda1: float
+    lambda2: float
+    lambda3: float
+    lambda4: float
+    upsilon: float
+
+
+@dataclass(frozen=True)
 class Candidate:
     """One constructed set of gains with its report and the ζ(t0) ∈ 𝒮 margin."""
 
@@ -360,6 +386,20 @@ class Candidate:
     def margin(self) -> float:
         return self.radius_S - self.zeta0_upper
 
+    @property
+    def constants(self) -> TheoremConstants:
+        """λ1 … λ4 and υ of :attr:`report` (ValueError naming the one a report without υ or λ4 lacks)."""
+        k = self.report.constants
+        for name in ("lambda1", "lambda2", "upsilon"):
+            if name not in k:
+                raise ValueError(f"candidate: {name} is missing")
+        if self.inputs.lambda4 is None:
+            raise ValueError("candidate: lambda4 is missing")
+        return TheoremConstants(
+            float(k["lambda1"]), float(k["lambda2"]), float(self.report.lambda3), float(self.inputs.lambda4),
+            float(k["upsilon"]),
+        )  # fmt: skip
+
 
 def _eps_choice(m: float, eta: float, n: int, L: float, lam: tuple[float, float]) -> dict:
     """α's, ε1, ε2, ε3 and the k1, k2 that make every gain λ3-term ≥ m (eq. ``lambda-3``)."""
@@ -375,7 +415,11 @@ def _eps_choice(m: float, eta: float, n: int, L: float, lam: tuple[float, float]
 
 
 def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: float, delta: float) -> Candidate:
-    """The construction of the module docstring at λ3 = m, λ4 = t·m and υ-fraction ``delta``."""
+    """The construction of the module docstring at λ3 = m, λ4 = t·m and υ-fraction ``delta``.
+
+    ``lam`` is ``problem.lambda_H`` (λ̲_ℋ, λ̄_ℋ), handed on to the candidate's
+    :func:`~verification.theorem.gains.verify_gains` so that it does not recompute them.
+    """
     n, th = problem.n_agents, problem.upsilon_theta_bar
     e = _eps_choice(m, problem.eta, n, problem.L, lam)
     alpha = e["alpha"]
@@ -394,9 +438,9 @@ def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: 
     inputs = GainInputs(
         N=n, n=problem.start.qtilde.shape[0], L=problem.L, alpha1=alpha, alpha2=alpha, k1=k1, k2=k2,
         k3=2 * m, k4=2 * m, gamma1=1.0, gamma2=1.0, eps1=e["eps1"], eps2=e["eps2"], eps3=e["eps3"],
-        eps_bar1=eb1, eps_bar2=eb2, theta_bar=th, eps4=eps4, lambda4=lam4, rho=rho.rho,
+        eps_bar1=eb1, eps_bar2=eb2, theta_bar_upsilon=th, eps4=eps4, lambda4=lam4, rho=rho.rho,
     )  # fmt: skip
-    report = verify_gains(inputs, problem.adjacency, problem.pinned)
+    report = verify_gains(inputs, problem.adjacency, problem.pinned, lambda_H=lam)
     r_s = float(report.constants.get("radius_S", math.nan))
     r_u = float(report.constants.get("radius_U", math.nan))
     z0 = problem.start.norm(alpha, alpha)
@@ -407,8 +451,37 @@ def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: 
 
 # --------------------------------------------------------------------------- the search
 @dataclass(frozen=True)
+class TailBounds:
+    """The cell bound on the λ3 tails outside the searched range, and the ρ relaxation (:func:`tail_parts`).
+
+    ``low_tail_bound`` (λ3 ≤ m_lo) and ``high_tail_bound`` (λ3 ≥ m_hi) bound radius(𝒮) − ‖ζ(t0)‖
+    there (≤ 0: no gains); ``rho_relaxation`` is :func:`rho_relaxation`'s factor (None: none ≤ 1e30).
+    """
+
+    low_tail_bound: float
+    high_tail_bound: float
+    rho_relaxation: float | None
+
+    @property
+    def excluded(self) -> bool:
+        """Both tails are excluded: with the searched range, no λ3 > 0 admits gains."""
+        return self.low_tail_bound <= 0 and self.high_tail_bound <= 0
+
+    def to_dict(self) -> dict:
+        return {
+            "low_tail_bound": self.low_tail_bound,
+            "high_tail_bound": self.high_tail_bound,
+            "rho_relaxation": self.rho_relaxation,
+        }
+
+
+@dataclass(frozen=True)
 class SynthesisResult:
-    """Admissible gains (the one with the smallest k1), or the proof that none exist in the range."""
+    """Admissible gains (the one with the smallest k1), or the proof that none exist in the range.
+
+    ``tails``: the bounds outside the range and the ρ relaxation, only when every cell of the
+    range was excluded (None otherwise).
+    """
 
     problem: SynthesisProblem
     lambda_H: tuple[float, float]
@@ -418,7 +491,7 @@ class SynthesisResult:
     open_cells: int
     best_necessary: float
     checks: tuple[Check, ...] = field(default_factory=tuple)
-    tails: dict = field(default_factory=dict)
+    tails: TailBounds | None = None
 
     @property
     def verdict(self) -> Verdict:
@@ -446,9 +519,10 @@ def synthesize(problem: SynthesisProblem) -> SynthesisResult:
     ok = [c for c in cands if c.admissible]
     best = min(ok, key=lambda c: c.inputs.k1) if ok else None
     closest = max(cands, key=lambda c: c.margin if math.isfinite(c.margin) else -math.inf) if cands else None
-    tails = tail_parts(problem, lam) if not open_cells else {}
-    if tails:
-        tails["rho_relaxation"] = rho_relaxation(problem)
+    tails = None
+    if not open_cells:
+        parts = tail_parts(problem, lam)
+        tails = TailBounds(parts["low_tail_bound"], parts["high_tail_bound"], rho_relaxation(problem))
     check = _verdict_check(problem, lam, best, closest, open_cells, closed, tails)
     return SynthesisResult(problem, lam, best, closest, len(closed), len(open_cells), best_nec, (check,), tails)
 
@@ -459,9 +533,9 @@ def _relaxation_text(f: float | None) -> str:
     return f"; a valid rho would have to be {f:.3g} times smaller than the certified one to leave room"
 
 
-def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Check:
+def _verdict_check(problem, lam, best, closest, open_cells, closed, tails: TailBounds | None) -> Check:
     lo, hi = problem.lambda3_range
-    everywhere = bool(tails) and tails["low_tail_bound"] <= 0 and tails["high_tail_bound"] <= 0
+    everywhere = tails is not None and tails.excluded
     region = "with any lambda3 > 0" if everywhere else f"with lambda3 in [{lo:g}, {hi:g}]"
     name = f"Theorem 1 hypotheses, with the certified rho, satisfiable by some gains {region}"
     if best is not None:
@@ -470,6 +544,7 @@ def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Ch
         reason = f"admissible gains found: ||zeta(t0)|| <= {z0} < {r_s} = radius_S, every sufficient condition holds"
         return Check(name, Verdict.HOLDS, ev, reason=reason)
     if not open_cells:
+        assert tails is not None  # synthesize bounds the tails whenever every cell is closed
         (m_a, m_b, t_a, t_b), bound = max(closed, key=lambda c: c[1])
         parts = necessary_parts(problem, lam, (m_a, m_b, t_a, t_b))
         reason = (
@@ -479,11 +554,11 @@ def _verdict_check(problem, lam, best, closest, open_cells, closed, tails) -> Ch
             f"at most the right; closest cell lambda3 in [{m_a:.4g}, {m_b:.4g}], "
             f"lambda4/lambda3 in ({t_a:g}, {t_b:g}]: "
             f"{parts['domain_term']:.6g} <= {parts['upsilon_term']:.6g} + {parts['zeta0_term']:.6g}; tails below "
-            f"{lo:g} and above {hi:g}: bounds {tails['low_tail_bound']:.6g}, {tails['high_tail_bound']:.6g}"
+            f"{lo:g} and above {hi:g}: bounds {tails.low_tail_bound:.6g}, {tails.high_tail_bound:.6g}"
             + ("" if everywhere else " (a tail is not excluded)")
-            + _relaxation_text(tails.get("rho_relaxation"))
+            + _relaxation_text(tails.rho_relaxation)
         )
-        ev = {"largest_cell_bound": bound, "cells": len(closed), **parts, **tails}
+        ev = {"largest_cell_bound": bound, "cells": len(closed), **parts, **tails.to_dict()}
         return Check(name, Verdict.VIOLATED, ev, reason=reason, counterexample={"cell": [m_a, m_b, t_a, t_b]})
     margin = closest.margin if closest is not None else math.nan
     reason = (

@@ -171,3 +171,52 @@ def test_upsilon_theta_bar_covers_the_consensus_leak_that_the_paper_drops():
     decay = -k / 2 * float(tilde @ tilde)
     assert leak <= decay + k / 2 * problem.upsilon_theta_bar**2
     assert leak > decay + k / 2 * problem.theta_star_bar**2
+
+
+def test_lambda_h_is_computed_once_per_synthesis_and_handed_to_every_report(monkeypatch):
+    """synthesize computes λ̲_ℋ, λ̄_ℋ once (SynthesisProblem.lambda_H); the candidates' verify_gains reuse them."""
+    from verification.theorem import gains, synthesis
+
+    calls = []
+    exact = gains.lambda_h_exact
+
+    def counted(*args, **kwargs):
+        calls.append(args)
+        return exact(*args, **kwargs)
+
+    monkeypatch.setattr(synthesis, "lambda_h_exact", counted)
+    monkeypatch.setattr(gains, "lambda_h_exact", counted)  # what verify_gains would call per candidate
+    problem = _problem(theta_bar=0.01, offset=0.01)
+    result = synthesize(problem)
+    assert result.best is not None and len(calls) == 1
+    report = result.best.report
+    assert (report.lambda_H_min, report.lambda_H_max) == result.lambda_H == problem.lambda_H
+    # the report is the one verify_gains computes by itself, to the last bit
+    monkeypatch.undo()
+    alone = gains.verify_gains(result.best.inputs, problem.adjacency, problem.pinned)
+    assert alone.to_dict() == report.to_dict()
+
+
+def test_construct_gives_verify_gains_the_upsilon_radius():
+    """The candidate's θ̄ in eq. upsilon-ball is θ̄_υ = √(N(1 + λ_max(L_G))) θ̄*, not the projection's θ̄."""
+    problem = _problem(theta_bar=0.01, offset=0.01)
+    cand = construct(problem, problem.lambda_H, 0.3, 0.2, 0.1)
+    assert cand.inputs.theta_bar == problem.upsilon_theta_bar
+    assert cand.inputs.theta_bar == pytest.approx(math.sqrt(2 * (1 + 2)) * problem.theta_star_bar, rel=1e-11)
+    k = cand.constants
+    assert (k.lambda1, k.lambda2, k.upsilon) == tuple(
+        cand.report.constants[n] for n in ("lambda1", "lambda2", "upsilon")
+    )
+    assert k.lambda3 == cand.report.lambda3 and k.lambda4 == cand.inputs.lambda4 == pytest.approx(0.2 * 0.3)
+
+
+def test_a_refused_problem_carries_typed_tail_bounds():
+    from verification.theorem import TailBounds
+
+    result = synthesize(_problem(theta_bar=0.1, offset=0.01))
+    tails = result.tails
+    assert isinstance(tails, TailBounds) and tails.excluded
+    assert tails.rho_relaxation is not None and tails.rho_relaxation > 1
+    ev = result.checks[0].evidence
+    assert {k: ev[k] for k in ("low_tail_bound", "high_tail_bound", "rho_relaxation")} == tails.to_dict()
+    assert synthesize(_problem(theta_bar=0.01, offset=0.01)).tails is None  # cells left open: no tails
