@@ -47,6 +47,7 @@ __all__ = [
     "integration_slack",
     "runs_completed",
     "lyapunov_values",
+    "LyapunovValues",
 ]
 
 
@@ -71,13 +72,6 @@ def _weights(result: SimResult) -> np.ndarray:
     p = max(result.theta1.shape[2], result.theta2.shape[2])
     pad = [np.pad(th, ((0, 0), (0, 0), (0, p - th.shape[2]))) for th in (result.theta1, result.theta2)]
     return np.concatenate(pad, axis=1)
-
-
-def _given(value: float | None, name: str) -> float:
-    """A constant the candidate must carry (its construction always sets it)."""
-    if value is None:
-        raise ValueError(f"candidate: {name} is missing")
-    return float(value)
 
 
 def _extremes(delta, D, c, top, floor) -> tuple[np.ndarray, np.ndarray]:
@@ -118,8 +112,8 @@ class TheoremTrace:
 
 def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
     """The quantities of the module docstring along ``result`` for the gains and constants of ``candidate``."""
-    g, const = candidate.inputs, candidate.report.constants
-    lam1, lam2, ups, lam4 = const["lambda1"], const["lambda2"], const["upsilon"], _given(g.lambda4, "lambda4")
+    g, const = candidate.inputs, candidate.constants
+    lam1, lam2, ups, lam4 = const.lambda1, const.lambda2, const.upsilon, const.lambda4
     parts = known_parts(result, g.alpha1, g.alpha2)
     th = _weights(result)
     norms = np.linalg.norm(th, axis=2)  # (K, 2N)
@@ -254,10 +248,27 @@ def runs_completed(result: SimResult | None, rerun: SimResult | None) -> Check:
     )
 
 
-def lyapunov_values(result: SimResult, candidate: Candidate, theta1_star: np.ndarray, theta2_star: np.ndarray) -> dict:
+@dataclass(frozen=True)
+class LyapunovValues:
+    """Along a run with fitted θ*: ‖ζ(t)‖ and the bound of eq. ``norm-zeta``, V(t) (eq. ``lyap``) and its bound.
+
+    ``zeta``, ``bound``, ``V``, ``V_bound``: (K,) at the output samples (ζ units, ζ² units for V);
+    ``radius_U`` the radius of 𝒰, √(λ2 υ/(λ1 λ4)) (eq. ``final-set``).
+    """
+
+    zeta: np.ndarray
+    bound: np.ndarray
+    V: np.ndarray
+    V_bound: np.ndarray
+    radius_U: float
+
+
+def lyapunov_values(
+    result: SimResult, candidate: Candidate, theta1_star: np.ndarray, theta2_star: np.ndarray
+) -> LyapunovValues:
     """With fitted θ* (p × N each): ‖ζ(t)‖, the bound, V(t) (eq. ``lyap``) and its bound (eq. ``lyap-almost-there``)."""
-    g, const = candidate.inputs, candidate.report.constants
-    lam1, lam2, ups, lam4 = const["lambda1"], const["lambda2"], const["upsilon"], _given(g.lambda4, "lambda4")
+    g, const = candidate.inputs, candidate.constants
+    lam1, lam2, ups, lam4 = const.lambda1, const.lambda2, const.upsilon, const.lambda4
     parts = known_parts(result, g.alpha1, g.alpha2)
     tt1 = theta1_star.T[None] - result.theta1
     tt2 = theta2_star.T[None] - result.theta2
@@ -273,4 +284,4 @@ def lyapunov_values(result: SimResult, candidate: Candidate, theta1_star: np.nda
     decay = np.exp(-lam4 * (result.t - result.t[0]) / lam2)
     bound = np.sqrt(lam2 / lam1 * (ups / lam4 + decay * (zeta[0] ** 2 - ups / lam4)))
     V_bound = V[0] * decay + lam2 * ups / lam4 * (1 - decay)
-    return {"zeta": zeta, "bound": bound, "V": V, "V_bound": V_bound, "radius_U": math.sqrt(lam2 * ups / (lam1 * lam4))}
+    return LyapunovValues(zeta, bound, V, V_bound, math.sqrt(lam2 * ups / (lam1 * lam4)))

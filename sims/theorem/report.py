@@ -8,27 +8,28 @@ from pathlib import Path
 import numpy as np
 
 from lbgnn_sym.files import write_json, write_text
-from lbgnn_sym.verdict import Check, combine, jsonable, markdown_cell
+from lbgnn_sym.verdict import Check, jsonable, markdown_cell
 from sims.analysis import plots
-from verification.theorem import Candidate, SynthesisResult
+from verification.theorem import Candidate
 
-from .check import TheoremTrace
+from .check import LyapunovValues, TheoremTrace
+from .result import Conservatism, TheoremResult
 
 __all__ = ["gains_table", "conservatism", "write_report", "figure"]
 
 
 def gains_table(c: Candidate) -> list[tuple[str, float]]:
     """The gains and constants of a candidate, in the paper's notation."""
-    g, k = c.inputs, c.report.constants
+    g, k = c.inputs, c.constants
     rows = [(name, getattr(g, name)) for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4", "gamma1", "gamma2")]
     rows += [(name, getattr(g, name)) for name in ("eps1", "eps2", "eps3", "eps4", "lambda4", "eps_bar1", "eps_bar2")]
-    rows += [("lambda1", k["lambda1"]), ("lambda2", k["lambda2"]), ("lambda3", c.report.lambda3)]
-    rows += [("upsilon", k["upsilon"]), ("c_zeta", c.c_zeta), ("radius_S", c.radius_S), ("radius_U", c.radius_U)]
+    rows += [("lambda1", k.lambda1), ("lambda2", k.lambda2), ("lambda3", k.lambda3)]
+    rows += [("upsilon", k.upsilon), ("c_zeta", c.c_zeta), ("radius_S", c.radius_S), ("radius_U", c.radius_U)]
     rows += [("||zeta(t0)|| (upper)", c.zeta0_upper)]
     return rows
 
 
-def conservatism(trace: TheoremTrace, radius_U: float) -> dict:
+def conservatism(trace: TheoremTrace, radius_U: float) -> Conservatism:
     """How far below the bound the run stays, and when it enters 𝒰 (all at the output samples).
 
     ``bound_over_zeta_*``: the smallest bound over θ* divided by the largest ‖ζ‖ over θ*, a
@@ -42,12 +43,12 @@ def conservatism(trace: TheoremTrace, radius_U: float) -> dict:
     last_out = int(outside[-1]) if outside.size else -1
     near = np.flatnonzero(trace.rhs <= 1.1 * radius_U)
     entered = float(trace.t[last_out + 1]) if last_out + 1 < trace.t.size else None
-    return {
-        "bound_over_zeta_median": float(np.nanmedian(ratio)),
-        "bound_over_zeta_min": float(np.nanmin(ratio)),
-        "entered_U_for_every_theta_star_s": entered,
-        "smallest_bound_within_10pct_of_radius_U_s": float(trace.t[near[0]]) if near.size else None,
-    }
+    return Conservatism(
+        bound_over_zeta_median=float(np.nanmedian(ratio)),
+        bound_over_zeta_min=float(np.nanmin(ratio)),
+        entered_U_for_every_theta_star_s=entered,
+        smallest_bound_within_10pct_of_radius_U_s=float(trace.t[near[0]]) if near.size else None,
+    )
 
 
 def _number(v) -> str:
@@ -61,8 +62,7 @@ def _rows(checks: tuple[Check, ...]) -> list[str]:
     return out
 
 
-def _setting_lines(data: dict) -> list[str]:
-    c = data["config"]
+def _setting_lines(c: dict) -> list[str]:
     gnn = c.get("hidden_gnn")
     return [
         f"Setting: {c.get('n_agents')} agents on a {c.get('topology')} graph (pinned {c.get('pinned')}), "
@@ -73,9 +73,10 @@ def _setting_lines(data: dict) -> list[str]:
     ]
 
 
-def _markdown(data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, ...]) -> str:
-    lines = [f"# Theorem 1 on the {data['scenario']} scenario", "", f"**Overall verdict: {data['verdict']}**", ""]
-    lines += _setting_lines(data)
+def _markdown(result: TheoremResult) -> str:
+    synthesis, run_checks = result.synthesis, result.run_checks
+    lines = [f"# Theorem 1 on the {result.scenario} scenario", "", f"**Overall verdict: {str(result.verdict)}**", ""]
+    lines += _setting_lines(result.config.to_dict())
     lines += [
         "Theorem 1 is checked in two steps: can its hypotheses hold (with the certified ρ and the corrected υ of",
         "docs/theorem.md), and, for gains where they do, does its bound hold along a run. `violated` in the first",
@@ -85,9 +86,9 @@ def _markdown(data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, .
         "",
     ]
     lines += _rows(synthesis.checks) + [""]
-    if data.get("frontier"):
+    if result.frontier is not None:
         lines += ["### Frontier (upper bounds over every choice of gains; see docs/theorem.md)", ""]
-        lines += [f"- {k}: {_number(v)}" for k, v in data["frontier"].items()] + [""]
+        lines += [f"- {k}: {_number(v)}" for k, v in result.frontier.to_dict().items()] + [""]
     best = synthesis.best
     if best is not None:
         lines += ["### The gains found (every sufficient condition and eq. initial-conditions hold)", ""]
@@ -96,25 +97,25 @@ def _markdown(data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, .
         lines += ["", "### The checks of verify-gains at these gains", ""] + _rows(best.report.checks) + [""]
     if run_checks:
         lines += ["## The run: Theorem 1's conclusion at every output sample", ""] + _rows(run_checks) + [""]
-        if "conservatism" in data:
-            lines += ["### Conservatism", ""] + [f"- {k}: {_number(v)}" for k, v in data["conservatism"].items()]
-            lines += [""]
-        if data.get("fitted"):
+        if result.conservatism is not None:
+            items = result.conservatism.to_dict().items()
+            lines += ["### Conservatism", ""] + [f"- {k}: {_number(v)}" for k, v in items] + [""]
+        if result.fitted is not None:
+            items = result.fitted.to_dict().items()
             lines += ["### With the fitted θ* (a local minimiser of the sampled loss, not the paper's argmin)", ""]
-            lines += [f"- {k}: {_number(v)}" for k, v in data["fitted"].items() if not isinstance(v, list)] + [""]
-    lines += ["## Replay", "", f"    {data['replay']}", ""]
+            lines += [f"- {k}: {_number(v)}" for k, v in items if not isinstance(v, list)] + [""]
+    lines += ["## Replay", "", f"    {result.replay}", ""]
     return "\n".join(lines)
 
 
-def write_report(directory: Path, data: dict, synthesis: SynthesisResult, run_checks: tuple[Check, ...]) -> dict:
-    """Write ``theorem.json`` and ``theorem.md``; returns their paths."""
-    data = dict(data, verdict=str(combine(synthesis.checks + run_checks)))
-    json_path = write_json(directory / "theorem.json", jsonable(data))
-    md_path = write_text(directory / "theorem.md", _markdown(data, synthesis, run_checks))
+def write_report(directory: Path, result: TheoremResult) -> dict:
+    """Write ``theorem.json`` (:meth:`TheoremResult.to_dict`) and ``theorem.md``; returns their paths."""
+    json_path = write_json(directory / "theorem.json", jsonable(result.to_dict()))
+    md_path = write_text(directory / "theorem.md", _markdown(result))
     return {"theorem_json": str(json_path), "theorem_md": str(md_path)}
 
 
-def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: dict | None) -> dict:
+def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: LyapunovValues | None) -> dict:
     """‖ζ(t)‖ (its known part and its upper value over θ*) against the bound, log scale; PNG + PDF."""
     if not plots.available():
         return {"skipped": plots.MISSING_MESSAGE}
@@ -125,9 +126,9 @@ def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: dict |
     )
     ax.semilogy(trace.t, trace.zeta_upper, "C3--", label=r"$\|\zeta(t)\|$, an upper bound over every $\theta^*$")
     ax.semilogy(trace.t, trace.known, "C0-", label=r"$\|(\tilde q, \hat e, r_1, r_2)\|$ (known part)")
-    if fitted:
-        ax.semilogy(trace.t, fitted["zeta"], "C2-", lw=1, label=r"$\|\zeta(t)\|$ with the fitted $\theta^*$")
-        ax.semilogy(trace.t, fitted["bound"], "C2:", lw=1, label="bound with the fitted θ*")
+    if fitted is not None:
+        ax.semilogy(trace.t, fitted.zeta, "C2-", lw=1, label=r"$\|\zeta(t)\|$ with the fitted $\theta^*$")
+        ax.semilogy(trace.t, fitted.bound, "C2:", lw=1, label="bound with the fitted θ*")
     ax.axhline(radius_U, color="0.5", lw=0.8, ls="-.", label=r"radius of $\mathcal{U}$")
     ax.set_xlabel("t (s)")
     ax.set_ylabel(r"$\|\zeta\|$ (m, m/s and weights, mixed)")

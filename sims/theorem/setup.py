@@ -90,9 +90,15 @@ def theta_star_radius(config: SimConfig) -> float:
     return config.theta_bar / math.sqrt(1.0 + config.projection_margin)
 
 
-def zeta_start(loop: ClosedLoop) -> ZetaStart:
-    """ζ(t0)'s known parts from the loop's initial state; θ̃(t0) bounded by Σ_j (θ̄* + ‖θ̂_j(t0)‖)² (θ* unknown)."""
+def zeta_start(loop: ClosedLoop, theta_star_bar: float | None = None) -> ZetaStart:
+    """ζ(t0)'s known parts from the loop's initial state; θ̃(t0) bounded by Σ_j (θ̄* + ‖θ̂_j(t0)‖)² (θ* unknown).
+
+    ``theta_star_bar``: θ̄* when the caller has it (default :func:`theta_star_radius` of the loop's
+    configuration). ValueError naming ``theta_bar`` when an initial weight lies outside the
+    projection ball (Theorem 1's projection needs ‖θ̂_j(t0)‖ ≤ θ̄).
+    """
     c = loop.config
+    star = theta_star_radius(c) if theta_star_bar is None else theta_star_bar
     x = loop.layout.split(loop.initial_state())
     norms = np.concatenate([np.linalg.norm(x["theta1"], axis=1), np.linalg.norm(x["theta2"], axis=1)])
     if np.any(norms > c.theta_bar):
@@ -106,7 +112,7 @@ def zeta_start(loop: ClosedLoop) -> ZetaStart:
         qtilde_dot=(q0d - x["qhat0d"]).T,
         ehat=(x["qhat0"] - x["q"]).T,
         ehat_dot=(x["qhat0d"] - x["qd"]).T,
-        theta_tilde_upper=float(math.sqrt(np.sum((theta_star_radius(c) + norms) ** 2)) * (1 + 1e-15)),
+        theta_tilde_upper=float(math.sqrt(np.sum((star + norms) ** 2)) * (1 + 1e-15)),
     )
 
 
@@ -134,9 +140,19 @@ def _approximation_bounds(loop: ClosedLoop) -> ApproximationBounds:
     )
 
 
-def theorem_problem(config: SimConfig, *, lambda3_range: tuple[float, float] = (1e-4, 1e4)) -> SynthesisProblem:
-    """The synthesis problem of ``config``'s closed loop (ValueError naming the field when Theorem 1 cannot apply)."""
-    loop = ClosedLoop(config)
+def theorem_problem(
+    config: SimConfig, *, loop: ClosedLoop | None = None, lambda3_range: tuple[float, float] = (1e-4, 1e4)
+) -> SynthesisProblem:
+    """The synthesis problem of ``config``'s closed loop (ValueError naming the field when Theorem 1 cannot apply).
+
+    ``loop``: that closed loop when the caller has built it (its configuration must be ``config``);
+    θ̄* (:func:`theta_star_radius`) is computed here once and is the problem's ``theta_star_bar``.
+    """
+    if loop is None:
+        loop = ClosedLoop(config)
+    elif loop.config is not config:
+        raise ValueError("loop: expected the closed loop of this config (loop.config is config)")
+    star = theta_star_radius(config)
     target = config.target_model()
     Q0 = np.concatenate([np.asarray(config.q0, float), np.asarray(config.q0d, float)])
     bounds, L = target.proven_bounds(Q0), target.proven_lipschitz()
@@ -149,12 +165,12 @@ def theorem_problem(config: SimConfig, *, lambda3_range: tuple[float, float] = (
         pinned=tuple(config.pinned_agents),
         L=L,
         theta_bar=config.theta_bar,
-        theta_star_bar=theta_star_radius(config),
+        theta_star_bar=star,
         q_bar=bounds[0],
         qd_bar=bounds[1],
         hessian1=joint_hessian_bound(loop.net1, config.theta_bar),
         hessian2=joint_hessian_bound(loop.net2, config.theta_bar),
-        start=zeta_start(loop),
+        start=zeta_start(loop, star),
         approx=_approximation_bounds(loop),
         lambda3_range=lambda3_range,
     )

@@ -118,9 +118,10 @@ def test_a_stopped_run_is_inconclusive_not_holds(tmp_path, monkeypatch):
     import types
 
     from sims.cli import certify_theorem as ct
+    from sims.theorem import pipeline
 
     stopped = types.SimpleNamespace(status="stopped", message="integrator failure at t = 0.1 s", stats={})
-    monkeypatch.setattr(ct, "_runs", lambda config, candidate, stop: (stopped, None))
+    monkeypatch.setattr(pipeline, "_runs", lambda run_cfg, stop: (stopped, None))
     args = argparse.Namespace(
         scenario="bounded", out=str(tmp_path / "s"), t_final=0.2, theta_bar=None, weight_std=None,
         frontier=False, no_plots=True, stop=None,
@@ -140,3 +141,65 @@ def test_frontier_brackets_the_radius_the_synthesis_found(tmp_path):
     assert gains["radius_S"] <= front["largest_radius_S_upper"]
     assert 0 < front["largest_radius_S_attained"] <= front["largest_radius_S_upper"]
     assert front["rho_relaxation"] is None  # gains were found: nothing to relax
+
+
+RESULT_KEYS = [
+    "scenario", "replay", "config", "synthesis", "run", "conservatism", "fitted", "files", "checks", "verdict",
+    "command_wall_time_s",
+]  # fmt: skip
+
+
+def test_certify_theorem_builds_each_thing_once(tmp_path, monkeypatch):
+    """Per call: two loops (the synthesis', the run's, whose graph has the gains), one backend, θ̄* once."""
+    from sims.model.closed_loop import ClosedLoop
+    from sims.theorem import pipeline, setup
+    from sims.theorem.result import TheoremResult
+
+    loops, backends, stars = [], [], []
+    init, make, star = ClosedLoop.__init__, pipeline.default_backend, setup.theta_star_radius
+
+    def counted_init(self, config):
+        loops.append(config)
+        init(self, config)
+
+    monkeypatch.setattr(ClosedLoop, "__init__", counted_init)
+    monkeypatch.setattr(pipeline, "default_backend", lambda config: backends.append(config) or make(config))
+    monkeypatch.setattr(setup, "theta_star_radius", lambda config: stars.append(config) or star(config))
+    result = pipeline.certify_theorem("bounded", t_final=0.5, out=tmp_path, plots=False)
+    assert isinstance(result, TheoremResult) and result.verdict is Verdict.HOLDS and result.completed
+    assert len(loops) == 2 and loops[0].gains != loops[1].gains  # before and after the synthesis
+    assert len(backends) == 1 and backends[0] is loops[1]
+    assert len(stars) == 1 and result.synthesis.problem.theta_star_bar == star(loops[0])
+    data = result.to_dict()
+    assert list(data) == RESULT_KEYS
+    assert list(data["run"]) == ["status", "message", "stats", "rerun_status", "slack", "config"]
+    assert data["run"]["rerun_status"] == "completed" and data["run"]["slack"] == result.run.slack > 0
+    assert [c["verdict"] for c in data["checks"]] == ["holds"] * 6
+    assert set(data["files"]) == {"theorem_json", "theorem_md"}
+    assert data["replay"] == f"lbgnn certify-theorem --scenario bounded --out {tmp_path} --t-final 0.5"
+    on_disk = json.loads((tmp_path / "theorem.json").read_text())
+    assert "files" in on_disk and on_disk["files"] == {} and on_disk["verdict"] == "holds"  # written before itself
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.completed = False  # type: ignore[misc]
+
+
+def test_a_refused_scenario_has_no_run_and_typed_tails(tmp_path):
+    from sims.theorem import pipeline
+    from verification.theorem import TailBounds
+
+    result = pipeline.certify_theorem("paper-size", out=tmp_path, frontier=True)
+    assert result.verdict is Verdict.VIOLATED and result.run is None and result.run_checks == ()
+    assert isinstance(result.synthesis.tails, TailBounds)
+    assert result.frontier is not None and result.frontier.rho_relaxation == result.synthesis.tails.rho_relaxation
+    data = result.to_dict()
+    assert list(data) == [
+        "scenario",
+        "replay",
+        "config",
+        "synthesis",
+        "frontier",
+        "verdict",
+        "command_wall_time_s",
+        "files",
+    ]
+    assert "gains" not in data["synthesis"] and set(data["files"]) == {"theorem_json", "theorem_md"}
