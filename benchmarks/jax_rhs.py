@@ -70,10 +70,17 @@ a process-wide JAX setting.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from lbgnn_sym.networks import Network, WeightBlock
+    from lbgnn_sym.paper.dynamics import Ops
+    from sims.model.closed_loop import ClosedLoop
 
 __all__ = [
     "jax_ops",
@@ -91,8 +98,16 @@ from .harness import TOLERANCE, as_vector, check_count, check_positive, relative
 
 _ARCHS = ("gat", "gnn", "dnn")
 
+#: A JAX array (``jax.Array``, traced or concrete). jax is optional and imported inside the
+#: functions, so no jax type is available to mypy here; the alias says what the value is.
+Array: TypeAlias = Any
+#: ``terms(kappa, theta, w) -> (phi, corr, grad)`` of one network (:func:`local_terms`).
+Terms: TypeAlias = Callable[[Array, Array, Array], tuple[Array, Array, Array]]
+#: The state split into its blocks (:func:`_split_state`).
+State: TypeAlias = dict[str, Array]
 
-def jax_ops():
+
+def jax_ops() -> Ops:
     """A :class:`lbgnn_sym.paper.dynamics.Ops` of ``jax.numpy`` functions (cos, sin, sqrt, abs, maximum)."""
     import jax.numpy as jnp
 
@@ -101,7 +116,7 @@ def jax_ops():
     return Ops(jnp.cos, jnp.sin, jnp.sqrt, jnp.abs, jnp.maximum)
 
 
-def _check_loop(loop):
+def _check_loop(loop: ClosedLoop) -> None:
     from sims.model.closed_loop import ClosedLoop
 
     if not isinstance(loop, ClosedLoop):
@@ -118,7 +133,7 @@ def _check_loop(loop):
         raise ValueError(f"config.n_dim: the paper's f and h are 3-dimensional, got {c.n_dim}")
 
 
-def _support_rows(net, kappa_support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _support_rows(net: Network, kappa_support: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of κ̄ that can be nonzero in layer 0 of node m, padded: indices (N x S) and mask (N x S).
 
     Row r of node m's layer-0 input (Σ_{l∈N̄_m} κ̄_l for the GNN, the
@@ -139,7 +154,7 @@ def _support_rows(net, kappa_support: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return idx, mask
 
 
-def _masked_softmax(c, mask):
+def _masked_softmax(c: Array, mask: Array) -> Array:
     """Softmax over the entries with mask 1 (masked entries get exactly 0).
 
     As in :func:`sims.backends.kernels.gat_kernel`.
@@ -151,7 +166,7 @@ def _masked_softmax(c, mask):
     return e / jnp.sum(e)
 
 
-def local_terms(net, kappa_support=None):
+def local_terms(net: Network, kappa_support: ArrayLike | None = None) -> Terms:
     """JAX ``terms(kappa, theta, w) -> (phi, corr, grad)`` from one per-agent kernel ``vmap``-ped over the agents.
 
     Same meaning as :func:`sims.model.control.network_terms` (shapes ``d_in x N``,
@@ -179,7 +194,7 @@ def local_terms(net, kappa_support=None):
     agent = _agent_terms(net)
     N = net.n_nodes
 
-    def terms(kappa, theta, w):
+    def terms(kappa: Array, theta: Array, w: Array) -> tuple[Array, Array, Array]:
         kbar = jnp.concatenate([kappa, jnp.ones((1, N))], axis=0)  # (d_in + 1) x N
         thT = theta.T  # N x p
         blocks, own_blocks, data = _member_inputs(net, ix, kbar, thT)
@@ -192,7 +207,7 @@ def local_terms(net, kappa_support=None):
     return terms
 
 
-def _checked_support(net, kappa_support) -> np.ndarray:
+def _checked_support(net: Network, kappa_support: ArrayLike | None) -> np.ndarray:
     """``kappa_support`` as ``d_in x N`` booleans (default all True); ``ValueError`` for another shape."""
     N, d_in = net.n_nodes, net.d_in
     support = np.ones((d_in, N), dtype=bool) if kappa_support is None else np.asarray(kappa_support, bool)
@@ -217,7 +232,7 @@ class _LocalIndex:
     a0: slice | None = None  # GAT: a^(0) in θ; None for the GNN
 
 
-def _local_index(net, kappa_support: np.ndarray) -> _LocalIndex:
+def _local_index(net: Network, kappa_support: np.ndarray) -> _LocalIndex:
     """Index arrays of the members, their support rows and their W^(0) rows in θ (see :class:`_LocalIndex`)."""
     import jax.numpy as jnp
 
@@ -227,7 +242,7 @@ def _local_index(net, kappa_support: np.ndarray) -> _LocalIndex:
     ego, ego_mask = ego_members(net)  # N x M
     rows, row_mask = _support_rows(net, kappa_support)  # N x S
     flat0 = W0.start + rows[ego][..., None] + W0.shape[0] * np.arange(W0.shape[1])
-    attention = {}
+    attention: dict[str, Any] = {}
     if net.uses_attention:
         a0 = next(b for b in net.blocks if b.kind == "a" and b.layer == 0)
         pidx, pmask = padded_members(net)  # N x M0
@@ -248,7 +263,9 @@ def _local_index(net, kappa_support: np.ndarray) -> _LocalIndex:
     )
 
 
-def _member_inputs(net, ix: _LocalIndex, kbar, thT):
+def _member_inputs(
+    net: Network, ix: _LocalIndex, kbar: Array, thT: Array
+) -> tuple[tuple[Array, ...], tuple[Array, ...], Array | tuple[Array, Array, Array]]:
     """Per agent and member: the layer-0 blocks of θ_m, the same positions of θ_i, and m's layer-0 input data.
 
     ``kbar``: κ with the appended row of ones, ``(d_in + 1) x N``; ``thT``: θᵀ, ``N x p``.
@@ -271,32 +288,36 @@ def _member_inputs(net, ix: _LocalIndex, kbar, thT):
     return (W0_members, a_members), (W0_own, a_own), (P, own_in, ix.member_pmask)
 
 
-def _block_matrix(theta_i, b):
+def _block_matrix(theta_i: Array, b: WeightBlock) -> Array:
     """Weight block ``b`` of one agent's θ as its matrix (column-major, docs/conventions.md)."""
     return theta_i[b.start : b.stop].reshape(b.shape, order="F")
 
 
-def _sigma_bar(x):
+def _sigma_bar(x: Array) -> Array:
     """σ̄(x) = [tanh(x); 1]."""
     import jax.numpy as jnp
 
     return jnp.concatenate([jnp.tanh(x), jnp.ones(1)])
 
 
-def _gat_layer(Wl, a, P, mask, own):
+def _gat_layer(Wl: Array, a: Array, P: Array, mask: Array, own: Array) -> Array:
     """σ̄(Wᵀ Σ_m β_m P_m) with β the masked softmax of eq. ``attention-coeff`` (no LeakyReLU)."""
     d = Wl.shape[1]
     c = a[:d] @ (Wl.T @ own) + a[d:] @ (Wl.T @ P)
     return _sigma_bar(Wl.T @ (P @ _masked_softmax(c, mask)))
 
 
-def _local_phi(net, own, blocks, mask1, data):
+def _local_phi(
+    net: Network, own: Array, blocks: tuple[Array, ...], mask1: Array, data: Array | tuple[Array, Array, Array]
+) -> Array:
     """φ_i from θ_i (``own``) and its members' layer-0 blocks (own first); inputs as :func:`_member_inputs`."""
     import jax
 
     W = {b.layer: b for b in net.blocks if b.kind == "W"}
 
-    def layer0(blocks_m, data_m):  # member m's hidden layer 0 on its support rows; W0: S x d1
+    def layer0(
+        blocks_m: tuple[Array, ...], data_m: Array | tuple[Array, Array, Array]
+    ) -> Array:  # member m's hidden layer 0 on its support rows; W0: S x d1
         if net.uses_attention:
             (W0, a), (P, own_in, mask0) = blocks_m, data_m
             return _gat_layer(W0, a, P, mask0, own_in)
@@ -312,7 +333,7 @@ def _local_phi(net, own, blocks, mask1, data):
     return _block_matrix(own, W[2]).T @ h1
 
 
-def _agent_terms(net):
+def _agent_terms(net: Network) -> Callable[..., tuple[Array, Array, Array, Array]]:
     """``agent(own, blocks, own_blocks, mask1, data, w_i) -> (φ_i, correction_i, ∇_own, ∇_blocks)`` for one agent.
 
     The correction is one ``jvp`` of φ_i in the direction θ_i − θ_m on the member
@@ -321,8 +342,15 @@ def _agent_terms(net):
     import jax
     import jax.numpy as jnp
 
-    def agent(own, blocks, own_blocks, mask1, data, w_i):
-        def phi(o, bl):
+    def agent(
+        own: Array,
+        blocks: tuple[Array, ...],
+        own_blocks: tuple[Array, ...],
+        mask1: Array,
+        data: Array | tuple[Array, Array, Array],
+        w_i: Array,
+    ) -> tuple[Array, Array, Array, Array]:
+        def phi(o: Array, bl: tuple[Array, ...]) -> Array:
             return _local_phi(net, o, bl, mask1, data)
 
         direction = jax.tree_util.tree_map(lambda mine, theirs: mine - theirs, own_blocks, blocks)  # θ_i − θ_m
@@ -337,7 +365,7 @@ def _agent_terms(net):
 FORMULATIONS = ("local", "replicas")
 
 
-def jax_rhs_function(loop, formulation: str = "local"):
+def jax_rhs_function(loop: ClosedLoop, formulation: str = "local") -> Callable[[Array], Array]:
     """``jax.jit``-compiled ``f(x) -> ẋ`` equal to ``make_backend("monolithic", loop).rhs_function`` (float64).
 
     Parameters
@@ -369,7 +397,7 @@ def jax_rhs_function(loop, formulation: str = "local"):
     return jax.jit(_vector_field(loop, formulation))
 
 
-def _vector_field(loop, formulation: str):
+def _vector_field(loop: ClosedLoop, formulation: str) -> Callable[[Array], Array]:
     """The un-jitted ``rhs(x) -> ẋ``: error stage, network terms, output stage, update laws, in ``assemble``'s order."""
     import jax.numpy as jnp
 
@@ -381,7 +409,7 @@ def _vector_field(loop, formulation: str):
     outputs = _output_stage(loop, ops)
     laws = _update_laws(loop, ops)
 
-    def rhs(x):
+    def rhs(x: Array) -> Array:
         if x.shape != (size,):
             raise ValueError(f"x: expected shape ({size},), got {x.shape}")
         st = _split_state(loop, x)
@@ -395,7 +423,7 @@ def _vector_field(loop, formulation: str):
     return rhs
 
 
-def _split_state(loop, x) -> dict:
+def _split_state(loop: ClosedLoop, x: Array) -> State:
     """q, q̇, q̂0, q̂̇0 (3 x N, column i = agent i: the CasADi reshape of the agent-major block), q0, q̇0 (3,),
     and the weights agent-major, ``rows1``/``rows2`` (N x p, row i = θ̂_i: the memory order of x)."""
     L, N = loop.layout, loop.config.n_agents
@@ -406,7 +434,7 @@ def _split_state(loop, x) -> dict:
     return st
 
 
-def _pack(st, qdd, qhat0dd, q0dd, th1d, th2d):
+def _pack(st: State, qdd: Array, qhat0dd: Array, q0dd: Array, th1d: Array, th2d: Array) -> Array:
     """ẋ in the state layout from the agent blocks (3 x N), the target's (3,) and the weights' (N x p)."""
     import jax.numpy as jnp
 
@@ -424,13 +452,13 @@ def _pack(st, qdd, qhat0dd, q0dd, th1d, th2d):
     )
 
 
-def _phi2_support(loop) -> np.ndarray:
+def _phi2_support(loop: ClosedLoop) -> np.ndarray:
     """Φ2's input mask (6N x N): entry (6m + r, i) is 1 iff m ∈ N̄_i (``ClosedLoop.controller_input``)."""
     abar = np.asarray(loop.net2.adjacency_self, dtype=float)
     return np.repeat(abar.T, 6, axis=0)
 
 
-def _network_terms(net, kappa_support, formulation: str):
+def _network_terms(net: Network, kappa_support: np.ndarray | None, formulation: str) -> Terms:
     """``terms(kappa, theta, w)`` of ``net``: :func:`local_terms` where it applies and asked for, else the replicas."""
     from benchmarks.formulations import jax_functions
 
@@ -439,7 +467,7 @@ def _network_terms(net, kappa_support, formulation: str):
     return jax_functions(net)["terms"]
 
 
-def _error_stage(loop):
+def _error_stage(loop: ClosedLoop) -> Callable[[State], tuple[Array, Array, Array]]:
     """``errors(st) -> (s1, r2, R)``: s1 (eq. ``observer``), r2 (``aux-state-est-reg-error``), Φ2's masked input R."""
     import jax.numpy as jnp
 
@@ -452,7 +480,7 @@ def _error_stage(loop):
     b = jnp.asarray(np.asarray(loop.b, dtype=float))
     rmask = jnp.asarray(_phi2_support(loop))
 
-    def errors(st):
+    def errors(st: State) -> tuple[Array, Array, Array]:
         q, qd, qhat0, qhat0d = st["q"], st["qd"], st["qhat0"], st["qhat0d"]
         pinned = (st["q0d"][:, None] - qhat0d) + g.alpha1 * (st["q0"][:, None] - qhat0)
         s1 = qhat0d @ nbr + g.alpha1 * (qhat0 @ nbr) + b * pinned
@@ -463,7 +491,9 @@ def _error_stage(loop):
     return errors
 
 
-def _output_stage(loop, ops):
+def _output_stage(
+    loop: ClosedLoop, ops: Ops
+) -> Callable[[State, Array, Array, Array, Array, Array, Array], tuple[Array, Array, Array]]:
     """``outputs(st, s1, r2, φ1, corr1, φ2, corr2) -> (q̈, q̂̈0, q̈0)``: eqs. ``observer``, ``controller``,
     ``agent-dynamics`` (q̈ = h + u) and ``target-dynamics``, with the paper's f and h called unchanged."""
     import jax.numpy as jnp
@@ -474,18 +504,22 @@ def _output_stage(loop, ops):
     g = loop.config.gains
     interaction = _edge_interaction(loop, ops)
 
-    def outputs(st, s1, r2, phi1, corr1, phi2, corr2):
+    def outputs(
+        st: State, s1: Array, r2: Array, phi1: Array, corr1: Array, phi2: Array, corr2: Array
+    ) -> tuple[Array, Array, Array]:
         qhat0dd = observer_acceleration(phi1, corr1, s1, g.k1)
         u = control_input(qhat0dd, phi2, corr2, r2, g.k2)
         qdd = interaction(st["q"], st["qd"]) + u
         q0, q0d = st["q0"], st["q0d"]
-        q0dd = jnp.stack(target_drift_terms(*(q0[k] for k in range(3)), *(q0d[k] for k in range(3)), ops=ops))
+        x0, y0, z0 = (q0[k] for k in range(3))
+        xd0, yd0, zd0 = (q0d[k] for k in range(3))
+        q0dd = jnp.stack(target_drift_terms(x0, y0, z0, xd0, yd0, zd0, ops=ops))
         return qdd, qhat0dd, q0dd
 
     return outputs
 
 
-def _edge_interaction(loop, ops):
+def _edge_interaction(loop: ClosedLoop, ops: Ops) -> Callable[[Array, Array], Array]:
     """``interaction(q, qd) -> h`` (3 x N): the sum over directed edges of the paper's pair term.
 
     The pair term is :func:`lbgnn_sym.paper.dynamics.pair_interaction`, called unchanged with JAX ops.
@@ -498,7 +532,7 @@ def _edge_interaction(loop, ops):
     rows, cols = np.nonzero(np.asarray(loop.adjacency, dtype=float))  # edges i -> j: neighbour j acts on agent i
     edge_i, edge_j = jnp.asarray(rows), jnp.asarray(cols)
 
-    def interaction(q, qd):
+    def interaction(q: Array, qd: Array) -> Array:
         comps = pair_interaction(
             [q[k, edge_i] for k in range(3)],
             [qd[k, edge_i] for k in range(3)],
@@ -512,14 +546,14 @@ def _edge_interaction(loop, ops):
     return interaction
 
 
-def _update_laws(loop, ops):
+def _update_laws(loop: ClosedLoop, ops: Ops) -> Callable[[Array, Array, Array, Array], tuple[Array, Array]]:
     """``laws(rows1, grad1, rows2, grad2) -> (θ̂̇1, θ̂̇2)`` (N x p each): ℵ of eqs. ``aleph-1-i``/``aleph-2-i``
     and the projection (eq. ``proj``), agent-major."""
     c, g = loop.config, loop.config.gains
     leak = _consensus_leak(np.asarray(loop.adjacency, dtype=float))
     project = _projection(float(c.theta_bar), float(c.projection_margin), ops)
 
-    def laws(rows1, grad1, rows2, grad2):
+    def laws(rows1: Array, grad1: Array, rows2: Array, grad2: Array) -> tuple[Array, Array]:
         al1 = g.gamma1 * (-g.k3 * leak(rows1) + grad1.T)  # eq. aleph-1-i, row i = ℵ1,i
         al2 = g.gamma2 * (-g.k4 * leak(rows2) - grad2.T)  # eq. aleph-2-i
         return project(rows1, al1), project(rows2, al2)
@@ -527,7 +561,7 @@ def _update_laws(loop, ops):
     return laws
 
 
-def _consensus_leak(A: np.ndarray):
+def _consensus_leak(A: np.ndarray) -> Callable[[Array], Array]:
     """``leak(rows) -> (θ (L_G + I))ᵀ`` from ``rows = θᵀ`` (N x p), as a padded neighbour gather.
 
     The weights stay agent-major (row i = θ̂_i, the memory order of x), so the
@@ -545,7 +579,7 @@ def _consensus_leak(A: np.ndarray):
     nbr_mask = jnp.asarray(np.array([[1.0] * len(r) + [0.0] * (dmax - len(r)) for r in nbr_lists]))
     deg1 = jnp.asarray(deg + 1.0)
 
-    def leak(rows):
+    def leak(rows: Array) -> Array:
         out = rows * deg1[:, None]
         for slot in range(dmax):
             out = out - rows[nbr_idx[:, slot]] * nbr_mask[:, slot, None]
@@ -554,7 +588,7 @@ def _consensus_leak(A: np.ndarray):
     return leak
 
 
-def _projection(theta_bar: float, margin: float, ops):
+def _projection(theta_bar: float, margin: float, ops: Ops) -> Callable[[Array, Array], Array]:
     """``project(theta, y)``: eq. ``proj`` per agent, rows = agents (N x p).
 
     :func:`sims.model.control.projection` in ``jnp`` (its numpy path calls
@@ -565,7 +599,7 @@ def _projection(theta_bar: float, margin: float, ops):
 
     from sims.model.control import projection_boundary
 
-    def project(theta, y):
+    def project(theta: Array, y: Array) -> Array:
         norm_sq = jnp.sum(theta * theta, axis=1, keepdims=True)
         inner = jnp.sum(theta * y, axis=1, keepdims=True)
         f = projection_boundary(norm_sq, theta_bar, margin)
@@ -575,7 +609,7 @@ def _projection(theta_bar: float, margin: float, ops):
     return project
 
 
-def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
+def random_states(loop: ClosedLoop, n_states: int = 3, seed: int = 0) -> np.ndarray:
     """``(n_states, size)`` states: x(0) with positions/velocities (q, q̇, q̂0, q̂̇0, q0, q̇0) moved by N(0, 1)
     (m, m/s) and weights by N(0, 0.3²), from ``numpy.random.default_rng(seed)``."""
     n_states = check_count(n_states, "n_states", minimum=1)
@@ -589,7 +623,13 @@ def random_states(loop, n_states: int = 3, seed: int = 0) -> np.ndarray:
     return X
 
 
-def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: str = "local") -> float:
+def check_jax_rhs(
+    loop: ClosedLoop,
+    n_states: int = 3,
+    seed: int = 0,
+    fn: Callable[[Array], Array] | None = None,
+    formulation: str = "local",
+) -> float:
     """Largest relative error of the JAX right-hand side against the monolithic one on random states.
 
     The reference is ``make_backend("monolithic", loop).rhs_function``.
@@ -615,7 +655,13 @@ def check_jax_rhs(loop, n_states: int = 3, seed: int = 0, fn=None, formulation: 
     return worst
 
 
-def time_jax_rhs(loop, budget_s: float = 0.5, x=None, fn=None, formulation: str = "local") -> dict:
+def time_jax_rhs(
+    loop: ClosedLoop,
+    budget_s: float = 0.5,
+    x: ArrayLike | None = None,
+    fn: Callable[[Array], Array] | None = None,
+    formulation: str = "local",
+) -> dict[str, Any]:
     """Compile and call times of the JAX right-hand side.
 
     Parameters
