@@ -10,6 +10,9 @@ Modules, each with one idea:
 * :mod:`~verification.theorem.ideal_weights` — the ideal weights θ* (eqs.
   ``theta-star-1``, ``theta-star-2``), the approximation errors ε̄ and Assumption
   ``convex-loss``.
+* :mod:`~verification.theorem.assumptions` — Assumptions ``ass:target-bound``,
+  ``ass:lipschitz``, the input sets of eq. ``y1-i-1`` and 𝒴2,i and the continuity of h
+  (eq. ``agent-dynamics``) judged on sampled arrays, one rule per check name.
 * :mod:`~verification.theorem.synthesis` — gains that satisfy every hypothesis, or the
   proof that none do with this ρ.
 
@@ -20,6 +23,15 @@ The names below are the subpackage's public surface: the packages above
 
 from __future__ import annotations
 
+from .assumptions import (
+    check_input_sets,
+    check_interaction_finite,
+    check_lipschitz,
+    check_target_bound,
+    check_target_growth,
+    input_set_radii,
+    interaction_input_norms,
+)
 from .gains import GainInputs, GainReport, Rho, lambda_h_exact, verify_gains
 from .ideal_weights import (
     FitResult,
@@ -45,6 +57,14 @@ from .synthesis import (
 )
 
 __all__ = [
+    # Theorem 1's assumptions on sampled arrays (one rule per check name)
+    "check_input_sets",
+    "check_interaction_finite",
+    "check_lipschitz",
+    "check_target_bound",
+    "check_target_growth",
+    "input_set_radii",
+    "interaction_input_norms",
     # gain conditions and constants
     "GainInputs",
     "GainReport",
