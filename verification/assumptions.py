@@ -5,24 +5,28 @@ run inherits:
 
 * :func:`check_target_bound` — Assumption ``target-bound`` (‖q0(t)‖ ≤ q̄0,
   ‖q̇0(t)‖ ≤ q̄̇0 for all t) along the target's own trajectory q̈0 = f(Q0)
-  from q0(0) = [−3, 2, 10], q̇0(0) = [−1, 0, −2];
+  from q0(0) = [−3, 2, 10], q̇0(0) = [−1, 0, −2]; the paper gives no bounds, so
+  this is the check ``target-growth``;
 * :func:`check_lipschitz_along_target` — Assumption ``lipschitz`` (f Lipschitz
   with a known L on 𝒴1,i): the local Lipschitz constant ‖∂f/∂Q0‖₂ along that
   trajectory;
 * :func:`check_interaction_continuity` — eq. ``agent-dynamics`` requires h to be
-  continuous; the printed h_x = Σ 1/(20000 (y_i − y_j)²) is not;
+  continuous (check ``h-continuous``); the printed h_x = Σ 1/(20000 (y_i − y_j)²) is not;
 * :func:`check_initial_levels` — which phases of the regular N-gon put two
   agents level (the paper does not give the phase).
 
-A finite simulation cannot prove that a trajectory is unbounded; the target
-check reports growth over the horizon and calls the assumption ``violated``
-only when the growth leaves every ball of practical relevance (see
-``growth_factor``), stating so in its reason.
+The rules behind the names ``target-growth``, ``lipschitz`` and ``h-continuous``
+are those of :mod:`verification.theorem.assumptions` (shared with the run
+certificate); this module supplies the paper's arrays and adds context to the
+evidence. A finite simulation cannot prove that a trajectory is unbounded:
+``target-growth`` is ``violated`` only when ‖q0‖ grows by more than 10× and is
+still growing at the end, and says so in its reason.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -32,6 +36,7 @@ from lbgnn_sym.paper.setting import Q0_INITIAL as PAPER_Q0
 from lbgnn_sym.paper.setting import Q0D_INITIAL as PAPER_Q0D
 from lbgnn_sym.validation import check_int, check_positive
 from lbgnn_sym.verdict import Check, Verdict, combine
+from verification.theorem import check_interaction_finite, check_lipschitz, check_target_growth
 
 __all__ = [
     "TargetTrajectory",
@@ -84,149 +89,89 @@ def _value_at(traj: TargetTrajectory, values: np.ndarray, t: float) -> float:
     return float(values[int(np.argmin(np.abs(traj.t - t)))])
 
 
-def check_target_bound(
-    traj: TargetTrajectory | None = None, *, horizon: float = 60.0, growth_factor: float = 10.0
-) -> Check:
-    """Assumption ``target-bound`` along the paper's own target.
+def check_target_bound(traj: TargetTrajectory | None = None, *, horizon: float = 60.0) -> Check:
+    """Assumption ``target-bound`` along the paper's own target: the ``target-growth`` rule.
 
-    ``violated`` when ‖q0‖ grows by more than ``growth_factor`` over the
-    paper's 60 s horizon and keeps growing over the extended horizon (the
-    trajectory has not settled): any admissible q̄0 must then exceed the
-    observed maximum, and with it the sets 𝒴1, 𝒴2 of the analysis. A finite
-    horizon cannot prove unboundedness; the reason says so.
+    The paper gives no q̄0, q̄̇0, so the rule of
+    :func:`verification.theorem.check_target_growth` applies (growth by more
+    than 10× within the paper's 60 s ``horizon`` and still growing at every
+    sample of the last 20 % of the extended trajectory → ``violated``; never
+    ``holds``). Added evidence: the sampled maximum of ‖f(Q0)‖ on the horizon
+    (eq. ``target-dynamics``), ‖q0‖ ~ t^slope over the tail, and samples at
+    0, 10, 30 s, the horizon and the end; the counterexample adds the initial
+    state to replay.
     """
     traj = traj if traj is not None else target_trajectory()
+    chk = check_target_growth(traj.t, traj.Q0[:, :3], traj.Q0[:, 3:], horizon=horizon)
     pos, vel = traj.position_norm, traj.velocity_norm
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))):
-        return Check("target-bound", Verdict.INCONCLUSIVE, {}, reason="the target trajectory is not finite")
-    t_end = float(traj.t[-1])
-    samples = {
-        f"{t:g}": {"q0_norm": _value_at(traj, pos, t), "q0d_norm": _value_at(traj, vel, t)}
-        for t in (0, 10, 30, horizon, t_end)
-    }
+    if "growth_in_window" not in chk.evidence:  # non-finite trajectory
+        return chk
     in_horizon = traj.t <= horizon + 1e-9
-    growth = float(pos[in_horizon].max() / pos[0])
-    tail = traj.t >= 0.8 * t_end
-    still_growing = bool(np.all(np.diff(pos[tail]) > 0))
-    slope = float(np.polyfit(np.log(traj.t[tail]), np.log(pos[tail]), 1)[0])
-    f_max = float(np.linalg.norm(target_drift(traj.Q0[in_horizon]), axis=1).max())  # eq. target-dynamics
-    evidence = {
-        "q0_norm_initial": float(pos[0]),
-        "max_q0_norm_within_horizon": float(pos[in_horizon].max()),
-        "max_q0d_norm_within_horizon": float(vel[in_horizon].max()),
+    tail = traj.t >= 0.8 * float(traj.t[-1])
+    dt = float(traj.t[1] - traj.t[0])
+    f_max = float(np.linalg.norm(target_drift(traj.Q0[in_horizon]), axis=1).max())
+    extra = {
         "max_f_norm_within_horizon": f_max,
-        "horizon_s": horizon,
-        "extended_horizon_s": t_end,
-        "growth_factor_within_horizon": growth,
-        "loglog_slope_tail": slope,
-        "monotone_growth_tail": still_growing,
-        "samples": samples,
+        "extended_horizon_s": float(traj.t[-1]),
+        "loglog_slope_tail": float(np.polyfit(np.log(traj.t[tail]), np.log(pos[tail]), 1)[0]),
+        "samples": {
+            f"{t:g}": {"q0_norm": _value_at(traj, pos, t), "q0d_norm": _value_at(traj, vel, t)}
+            for t in (0, 10, 30, horizon, float(traj.t[-1]))
+        },
     }
-    if growth > growth_factor and still_growing:
-        return Check(
-            "target-bound",
-            Verdict.VIOLATED,
-            evidence,
-            reason=(
-                f"‖q0‖ grows from {pos[0]:.3g} m to {pos[in_horizon].max():.4g} m within {horizon:g} s and is still "
-                f"growing monotonically at {t_end:g} s (‖q0‖ ~ t^{slope:.2f}); ‖q̇0‖ reaches "
-                f"{vel[in_horizon].max():.3g} m/s. The drift itself does not grow with it: its sampled maximum on the "
-                f"horizon is ‖f(Q0)‖ = {f_max:.3g} m/s² (every {traj.t[1] - traj.t[0]:.3g} s); it is the state q0, "
-                "q̇0 that grows. A finite horizon cannot prove unboundedness, "
-                "but any q̄0 the analysis uses must exceed the observed maximum, and 𝒴1, 𝒴2 and L grow with it."
-            ),
-            counterexample={
-                "q0": list(PAPER_Q0),
-                "q0d": list(PAPER_Q0D),
-                "t": horizon,
-                "q0_norm": float(pos[in_horizon].max()),
-            },
-        )
-    return Check(
-        "target-bound",
-        Verdict.INCONCLUSIVE,
-        evidence,
-        reason=(
-            f"‖q0‖ stays within {growth:.3g}× its initial value over {horizon:g} s; "
-            "boundedness for all t cannot be decided numerically"
-        ),
+    drift = (
+        f". The drift itself does not grow with it: its sampled maximum on the {horizon:g} s horizon is "
+        f"‖f(Q0)‖ = {f_max:.3g} m/s² (every {dt:.3g} s); it is the state q0, q̇0 that grows "
+        f"(‖q0‖ ~ t^{extra['loglog_slope_tail']:.2f} at the end)"
     )
+    ce = None if chk.counterexample is None else chk.counterexample | {"q0": list(PAPER_Q0), "q0d": list(PAPER_Q0D)}
+    return replace(chk, evidence=chk.evidence | extra, reason=chk.reason + drift, counterexample=ce)
 
 
 def check_lipschitz_along_target(
     traj: TargetTrajectory | None = None, L: float | None = None, *, horizon: float = 60.0
 ) -> Check:
-    """Assumption ``lipschitz``: is the L of the gain conditions at least ‖∂f/∂Q0‖₂ along the target?
+    """Assumption ``lipschitz`` along the target: ‖∂f/∂Q0‖₂ at its states on [0, ``horizon``] s.
 
-    The local Lipschitz constant of f on a set is at least the largest
-    ‖∂f/∂Q0‖₂ on it; the visited target states are in 𝒴1,i (up to the
-    estimation error), so an L below this maximum is ``violated``. With no L
-    given (the paper prints none) the item is ``inconclusive`` and reports the
-    smallest L the trajectory allows.
+    The rule of :func:`verification.theorem.check_lipschitz`: the visited
+    target states are in 𝒴1,i (up to the estimation error), so an L below
+    their largest local constant is ``violated``; an L at or above it is
+    ``inconclusive`` (samples cannot prove an upper bound; the paper proves
+    none), as is no L (the paper prints none): the evidence gives the smallest
+    L the trajectory allows.
     """
     traj = traj if traj is not None else target_trajectory()
     keep = traj.t <= horizon + 1e-9
-    norms = np.array([np.linalg.norm(J, 2) for J in drift_jacobian(traj.Q0[keep])])
-    if not np.all(np.isfinite(norms)):
-        return Check("lipschitz", Verdict.INCONCLUSIVE, {}, reason="non-finite drift Jacobian along the trajectory")
-    k = int(np.argmax(norms))
-    evidence = {
-        "max_local_lipschitz": float(norms[k]),
-        "at_time_s": float(traj.t[keep][k]),
-        "initial_local_lipschitz": float(norms[0]),
-        "L_used": L,
-        "horizon_s": horizon,
-    }
-    if L is None:
-        return Check(
-            "lipschitz",
-            Verdict.INCONCLUSIVE,
-            evidence,
-            reason=(
-                f"the paper gives no L; along its own target trajectory L must be at least {norms[k]:.4g} "
-                f"(at t = {traj.t[keep][k]:.3g} s, from {norms[0]:.3g} at t = 0)"
-            ),
-        )
-    L = float(L)
-    if L >= norms[k]:
-        return Check(
-            "lipschitz", Verdict.HOLDS, evidence, reason=f"L = {L:g} ≥ max ‖∂f/∂Q0‖₂ = {norms[k]:.4g} along the target"
-        )
-    return Check(
-        "lipschitz",
-        Verdict.VIOLATED,
-        evidence,
-        reason=f"L = {L:g} < ‖∂f/∂Q0‖₂ = {norms[k]:.4g} at t = {traj.t[keep][k]:.3g} s on the target's own trajectory",
-        counterexample={"Q0": traj.Q0[keep][k].tolist(), "t": float(traj.t[keep][k]), "jacobian_norm": float(norms[k])},
-    )
+    points = traj.Q0[keep]
+    norms = np.array([np.linalg.norm(J, 2) for J in drift_jacobian(points)])
+    where = f"along the paper's target on [0, {horizon:g}] s"
+    chk = check_lipschitz(points, norms, L, times=traj.t[keep], where=where)
+    extra = {"initial_local_lipschitz": float(norms[0]) if norms.size else math.nan, "horizon_s": horizon}
+    return replace(chk, evidence=chk.evidence | extra)
 
 
 def check_interaction_continuity() -> Check:
     """eq. ``agent-dynamics`` asks for a continuous h; the printed h_x is singular at y_i = y_j.
 
-    Counterexample: two neighbours at the same height; the regularized
-    variant (``+1`` in the denominator) is finite there.
+    The rule of :func:`verification.theorem.check_interaction_finite` at one
+    planted configuration: two neighbours at the same height; the evidence
+    adds the regularized variant (``+1`` in the denominator), finite there.
     """
-
     A = np.array([[0.0, 1.0], [1.0, 0.0]])
     q = np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
     qd = np.zeros((2, 3))
+    chk = check_interaction_finite(q[None], qd[None], A, mode="paper")
     with np.errstate(divide="ignore", invalid="ignore"):
         literal = interaction(q, qd, A, mode="paper")
     regular = interaction(q, qd, A, mode="regularized")
-    evidence = {"h_paper_agent0": literal[0].tolist(), "h_regularized_agent0": regular[0].tolist()}
-    if np.all(np.isfinite(literal)):
-        return Check("h-continuous", Verdict.HOLDS, evidence, reason="the printed h is finite at y_i = y_j")
-    return Check(
-        "h-continuous",
-        Verdict.VIOLATED,
-        evidence,
-        reason=(
+    extra = {"h_paper_agent0": literal[0].tolist(), "h_regularized_agent0": regular[0].tolist()}
+    reason = chk.reason
+    if chk.verdict is Verdict.VIOLATED:
+        reason = (
             "the printed h_x = Σ 1/(20000 (y_i − y_j)²) is infinite when two neighbours are level, "
             "so h is not continuous (eq. agent-dynamics assumes it is)"
-        ),
-        counterexample={"q": q.tolist(), "qd": qd.tolist(), "adjacency": A.tolist()},
-    )
+        )
+    return replace(chk, evidence=chk.evidence | extra, reason=reason)
 
 
 def level_phases(n_agents: int = 6) -> list[float]:

@@ -152,7 +152,7 @@ STATEMENTS: tuple[Statement, ...] = (
         "Lemma lambda-bounds read as bounds: λ_min(H) ≥ 2(1+cos(2Nπ/(2N+1))), λ_max(H) ≤ N+1",
         ("lambda_min >= bound", "lambda_min(L_G+B)", "lambda_max(L_G+B)", "search lambda_"),
     ),
-    Statement("target", "assumptions", "Assumption target-bound: q0, q̇0 bounded", ("target-bound",)),
+    Statement("target", "assumptions", "Assumption target-bound: q0, q̇0 bounded", ("target-bound", "target-growth")),
     Statement(
         "univ-approx",
         "approximation",
@@ -416,9 +416,9 @@ def _brief_target(f: Finding) -> str:
     _, c = _first(f)
     ev = c.evidence
     return (
-        f"‖q0‖ grows from {fmt(float(ev['q0_norm_initial']))} m to {fmt(float(ev['max_q0_norm_within_horizon']))} m "
-        f"in {ev['horizon_s']:g} s (Assumption target-bound), while the sampled maximum of ‖f‖ on that horizon is "
-        f"{fmt(float(ev['max_f_norm_within_horizon']))} m/s²"
+        f"‖q0‖ grows from {fmt(float(ev['initial_norm_q0']))} m to {fmt(float(ev['max_norm_q0_in_window']))} m "
+        f"in {ev['growth_window_s']:g} s (Assumption target-bound), while the sampled maximum of ‖f‖ on that "
+        f"horizon is {fmt(float(ev['max_f_norm_within_horizon']))} m/s²"
     )
 
 

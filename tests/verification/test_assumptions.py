@@ -12,9 +12,11 @@ def traj():
 
 def test_target_grows_without_bound_on_the_papers_horizon(traj):
     chk = asm.check_target_bound(traj)
+    assert chk.name == "target-growth"  # the paper gives no q̄0, q̄̇0: the rule for no known bounds
     assert chk.verdict is Verdict.VIOLATED
-    assert chk.evidence["max_q0_norm_within_horizon"] > 500  # the paper's own target reaches about 1e3 m
-    assert chk.counterexample["t"] == 60.0
+    assert chk.evidence["max_norm_q0_in_window"] > 500  # the paper's own target reaches about 1e3 m
+    assert chk.evidence["growth_in_window"] > 10 and chk.evidence["monotone_growth_tail"]
+    assert chk.counterexample["t"] == 60.0 and chk.counterexample["q0"] == [-3.0, 2.0, 10.0]
 
 
 def test_the_drift_stays_bounded_while_the_state_grows(traj):
@@ -24,7 +26,7 @@ def test_the_drift_stays_bounded_while_the_state_grows(traj):
     acc = np.diff(traj.Q0[in_h, 3:], axis=0) / np.diff(traj.t[in_h])[:, None]
     fd_max = float(np.linalg.norm(acc, axis=1).max())
     assert chk.evidence["max_f_norm_within_horizon"] == pytest.approx(fd_max, rel=0.02)
-    assert chk.evidence["max_f_norm_within_horizon"] < 5 < chk.evidence["max_q0d_norm_within_horizon"]
+    assert chk.evidence["max_f_norm_within_horizon"] < 5 < float(np.linalg.norm(traj.Q0[in_h, 3:], axis=1).max())
     assert "sampled maximum" in chk.reason and "3.73 m/s²" in chk.reason
 
 
@@ -61,14 +63,19 @@ def test_drift_jacobian_matches_finite_differences():
 def test_lipschitz_against_a_given_L(traj):
     est = asm.check_lipschitz_along_target(traj)
     assert est.verdict is Verdict.INCONCLUSIVE
-    need = est.evidence["max_local_lipschitz"]
-    assert asm.check_lipschitz_along_target(traj, L=1.0).verdict is Verdict.VIOLATED  # the verify-gains example L
-    assert asm.check_lipschitz_along_target(traj, L=need * 1.01).verdict is Verdict.HOLDS
+    need = est.evidence["estimate"]
+    assert need == est.evidence["max_jacobian_norm"] and est.evidence["max_jacobian_at"]["t"] == pytest.approx(17.05)
+    low = asm.check_lipschitz_along_target(traj, L=1.0)  # the verify-gains example L
+    assert low.verdict is Verdict.VIOLATED and low.counterexample["t"] == pytest.approx(17.05)
+    # an L above the sampled lower bound is consistent, not proven: inconclusive (it was 'holds' before)
+    above = asm.check_lipschitz_along_target(traj, L=need * 1.01)
+    assert above.verdict is Verdict.INCONCLUSIVE and "cannot show" in above.reason
 
 
 def test_interaction_is_not_continuous():
     chk = asm.check_interaction_continuity()
-    assert chk.verdict is Verdict.VIOLATED
+    assert chk.name == "h-continuous" and chk.verdict is Verdict.VIOLATED
+    assert chk.counterexample["agent"] == 0 and chk.counterexample["q"] == [[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]
     assert np.isfinite(chk.evidence["h_regularized_agent0"]).all()
 
 
