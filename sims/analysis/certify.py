@@ -30,26 +30,33 @@ Every item is a :class:`lbgnn_sym.verdict.Check` with the verdict ``holds``,
     (``interaction="paper"``) it must stay positive and the term finite; the
     regularised model has no singularity (the item reports the distance and
     what the literal term would have reached).
-``target-bound`` (Assumption ``target-bound``)
-    max ‖q0‖, max ‖q̇0‖ against q̄0, q̄̇0 when given. Without bounds a finite
-    run cannot establish boundedness on [t0, ∞): ``inconclusive`` — unless
-    ‖q0‖ more than doubles over the run and is still growing at the end (the
-    paper's f does this), which is reported as ``violated`` by the paper's
-    own setting, with the numbers. A run with the oscillator target
-    (``config.target = "oscillator"``, :mod:`lbgnn_sym.targets`) is held,
-    when no bounds are given, to the bounds its energy invariant proves
+``target-bound`` / ``target-growth`` (Assumption ``ass:target-bound``)
+    The rules of :mod:`verification.theorem.assumptions` (shared with the
+    audit). With q̄0, q̄̇0 known the item is ``target-bound``: every sample
+    within the bounds (``holds``), the first sample beyond one (``violated``),
+    or one bound missing (``inconclusive``). A run with the oscillator target
+    (``config.target = "oscillator"``, :mod:`lbgnn_sym.targets`) is held, when
+    no bounds are given, to the bounds its energy invariant proves
     (:func:`target_constants`), with a slack of ``state_rtol`` for the
-    integration error.
-``lipschitz`` (Assumption ``lipschitz``)
-    An estimate of the Lipschitz constant of the run's f over the visited set
-    {Q0(t)} ∪ {Q̂0,i(t)}: the largest ‖∂f/∂Q‖₂ along it (exact
-    AD) and the largest difference quotient over sampled pairs —
-    both lower bounds of the true constant on that set. Compared with the L
-    used in the gain check when one is given (the paper gives none:
-    ``inconclusive``); the oscillator's proven L = ω² is used when none is given.
+    integration error. With no bound known (the paper's target) the item is
+    ``target-growth``: never ``holds``; ``violated`` when ‖q0‖ grows by more
+    than 10× and still increases at every sample of the last 20 % of the run
+    (no bound of the setting's size in sight: a finite run cannot prove
+    unboundedness), else ``inconclusive``.
+``lipschitz`` (Assumption ``ass:lipschitz``)
+    The rule of :mod:`verification.theorem.assumptions` on probes of the
+    run's f over the visited set {Q0(t)} ∪ {Q̂0,i(t)}: the largest
+    ‖∂f/∂Q‖₂ at sampled visited states and along the target (exact AD) and
+    the largest difference quotient over sampled pairs — lower bounds of the
+    true constant on that set. Above the L used (beyond a 10⁻⁹ L rounding
+    margin): ``violated``. At or below it: ``holds`` only when L is proven
+    (the oscillator's ω², used when none is given), else ``inconclusive`` (a
+    lower estimate cannot show an upper bound); no L (the paper gives none):
+    ``inconclusive``.
 ``input-sets``
     The GNN input sets 𝒴1,i (eq. ``y1-i-1``: ‖Q̂0,i‖ ≤ 2(q̄0 + q̄̇0) +
-    c_ζ(2 + α1)) and 𝒴2,i (‖R_i‖ ≤ N(q̄0 + q̄̇0 + c_ζ(3 + α1 + α2))):
+    c_ζ(2 + α1)) and 𝒴2,i (‖R_i‖ ≤ N(q̄0 + q̄̇0 + c_ζ(3 + α1 + α2))), the rule
+    of :mod:`verification.theorem.assumptions`:
     observed maxima and the smallest c_ζ consistent with them; c_ζ is a
     constant of the analysis the paper never evaluates → ``inconclusive``
     unless c_ζ, q̄0 and q̄̇0 are given.
@@ -73,9 +80,22 @@ from lbgnn_sym.targets import PaperTarget
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, jsonable, markdown_cell
 from sims.analysis.metrics import compute_metrics, run_drift
 from verification.theorem import GainInputs, verify_gains
+from verification.theorem import check_input_sets as input_sets_rule
+from verification.theorem import check_lipschitz as lipschitz_rule
+from verification.theorem import check_target_bound as target_bound
+from verification.theorem import check_target_growth as target_growth
 
-__all__ = ["CertifyOptions", "Certificate", "certify", "target_constants", "CERTIFIED_MEANS", "ITEM_NAMES"]
+__all__ = [
+    "CertifyOptions",
+    "Certificate",
+    "certify",
+    "target_constants",
+    "CERTIFIED_MEANS",
+    "ITEM_NAMES",
+    "TARGET_GROWTH",
+]
 
+#: The items in order; the target's item is ``target-bound`` when q̄0 or q̄̇0 is known, else :data:`TARGET_GROWTH`.
 ITEM_NAMES = (
     "run-completed",
     "numerical-convergence",
@@ -87,6 +107,8 @@ ITEM_NAMES = (
     "input-sets",
     "gain-conditions",
 )
+#: The name of the target's item when no bound is known (a different rule: see the module docstring).
+TARGET_GROWTH = "target-growth"
 
 CERTIFIED_MEANS = (
     "A run is certified (overall verdict 'holds') only if every item holds: it reached its horizon; its Table III "
@@ -94,8 +116,8 @@ CERTIFIED_MEANS = (
     "states are finite and the weights stay in the projection ball at every output time; the interaction is away "
     "from its singularity; the paper's assumptions (target bound, Lipschitz constant, input sets) hold along the "
     "trajectory with the constants supplied; and the theorem's gain conditions hold. Checks are made at the output "
-    "samples only, and the Lipschitz numbers are sampled lower bounds, so 'holds' is evidence along this "
-    "trajectory, not a proof for all time."
+    "samples only, so 'holds' is evidence along this trajectory, not a proof for all time; the Lipschitz numbers "
+    "are sampled lower bounds, so that item holds only with a proven L."
 )
 
 _STATE_ARRAYS = ("q", "qd", "qhat0", "qhat0d", "q0", "q0d", "theta1", "theta2")
@@ -407,147 +429,21 @@ def check_singularity(result) -> Check:
 
 
 def check_target_bound(result, q0_bar=None, q0d_bar=None, *, slack: float = 0.0, source: str = "given") -> Check:
-    """Assumption ``target-bound`` along the run: max ‖q0‖, max ‖q̇0‖ against q̄0 (m), q̄̇0 (m/s) when given.
+    """The run's target item: ``target-bound`` against q̄0 (m), q̄̇0 (m/s) when either is known, else ``target-growth``.
 
+    The rules are those of :func:`verification.theorem.check_target_bound` and
+    :func:`verification.theorem.check_target_growth` (see the module docstring).
     ``slack`` (a fraction of each bound) allows for integration error when the
-    bounds hold for the exact solution (``source`` says where they come from,
-    e.g. the oscillator's energy, :func:`target_constants`). Without bounds:
-    ``violated`` when ‖q0‖ more than doubles and is still growing at the end
-    with the paper's target (see the module docstring), else ``inconclusive``.
+    bounds hold for the exact solution; ``source`` says where they come from
+    (e.g. the oscillator's energy, :func:`target_constants`).
     """
-    t = _arr(result, "t")
-    nq = np.linalg.norm(_arr(result, "q0"), axis=1)
-    nv = np.linalg.norm(_arr(result, "q0d"), axis=1)
-    if not (np.all(np.isfinite(nq)) and np.all(np.isfinite(nv))) or t.size < 2:
-        return Check(
-            "target-bound",
-            Verdict.INCONCLUSIVE,
-            {"n_samples": int(t.size)},
-            reason="target state non-finite or fewer than 2 samples",
-        )
-    kq, kv = int(np.argmax(nq)), int(np.argmax(nv))
-    slope = _final_slope(t, nq)
-    ev = _target_evidence(t, nq, nv, kq, kv, slope, q0_bar, q0d_bar)
-    ev.update({"target": result.config.target, "bounds_source": source, "slack": slack})
-    if q0_bar is not None or q0d_bar is not None:
-        return _target_against_bounds(t, nq, nv, kq, kv, q0_bar, q0d_bar, ev, slack, source)
-    return _target_without_bounds(t, nq, nv, kq, kv, slope, ev, paper_target=result.config.target == "paper")
-
-
-def _final_slope(t: np.ndarray, nq: np.ndarray) -> float:
-    """d‖q0‖/dt (m/s) at the end: a line fitted to the last 10 % of the run, or the last difference."""
-    tail = t >= t[0] + 0.9 * (t[-1] - t[0])
-    if tail.sum() >= 2:
-        return float(np.polyfit(t[tail], nq[tail], 1)[0])
-    return float((nq[-1] - nq[-2]) / (t[-1] - t[-2]))
-
-
-def _target_evidence(t, nq, nv, kq: int, kv: int, slope: float, q0_bar, q0d_bar) -> dict[str, Any]:
-    """The numbers behind the target-bound verdict: ‖q0‖ (m) and ‖q̇0‖ (m/s) at their maxima and at the end."""
-    return {
-        "q0_bar": q0_bar,
-        "q0d_bar": q0d_bar,
-        "initial_norm_q0": float(nq[0]),
-        "max_norm_q0": float(nq[kq]),
-        "max_norm_q0_t": float(t[kq]),
-        "final_norm_q0": float(nq[-1]),
-        "max_norm_q0d": float(nv[kv]),
-        "max_norm_q0d_t": float(t[kv]),
-        "final_norm_q0d": float(nv[-1]),
-        "growth_factor_q0": float(nq[kq] / nq[0]) if nq[0] > 0 else math.inf,
-        "final_slope_norm_q0_m_per_s": slope,
-        "horizon_s": float(t[-1] - t[0]),
-        "norm_q0_every_10pct": [float(nq[int(round(f * (len(nq) - 1)))]) for f in np.linspace(0, 1, 11)],
-    }
-
-
-def _target_against_bounds(
-    t, nq, nv, kq: int, kv: int, q0_bar, q0d_bar, ev: dict, slack: float = 0.0, source: str = "given"
-) -> Check:
-    """max ‖q0‖ ≤ q̄0 (1 + slack), max ‖q̇0‖ ≤ q̄̇0 (1 + slack) for the bounds given; the first violated decides."""
-    checks = []
-    if q0_bar is not None:
-        checks.append(
-            compare(
-                "target-bound",
-                float(nq[kq]),
-                "<=",
-                float(q0_bar),
-                margin=slack * float(q0_bar),
-                evidence=ev,
-                counterexample={"t": float(t[kq]), "norm_q0": float(nq[kq]), "q0_bar": q0_bar},
-            )
-        )
-    if q0d_bar is not None:
-        checks.append(
-            compare(
-                "target-bound",
-                float(nv[kv]),
-                "<=",
-                float(q0d_bar),
-                margin=slack * float(q0d_bar),
-                evidence=ev,
-                counterexample={"t": float(t[kv]), "norm_q0d": float(nv[kv]), "q0d_bar": q0d_bar},
-            )
-        )
-    bad = [c for c in checks if not c.holds]
-    if bad:
-        return replace(
-            bad[0],
-            evidence=ev,
-            reason="on the run: " + bad[0].reason + f" (max ‖q0‖, ‖q̇0‖ = {nq[kq]:.4g} m, {nv[kv]:.4g} m/s)",
-        )
-    return Check(
-        "target-bound",
-        Verdict.HOLDS,
-        ev,
-        reason=(
-            f"max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s within the bounds on [0, {t[-1]:g}] s"
-            + _bounds_text(q0_bar, q0d_bar, source)
-        ),
-    )
-
-
-def _bounds_text(q0_bar, q0d_bar, source: str) -> str:
-    """`` (q̄0 = …, q̄̇0 = …, <source>)``: the bounds a target-bound verdict used and where they come from."""
-    parts = [f"q̄0 = {q0_bar:.6g} m"] if q0_bar is not None else []
-    parts += [f"q̄̇0 = {q0d_bar:.6g} m/s"] if q0d_bar is not None else []
-    return f" ({', '.join(parts)}, {source})"
-
-
-def _target_without_bounds(t, nq, nv, kq: int, kv: int, slope: float, ev: dict, *, paper_target: bool = True) -> Check:
-    """No bounds given: ``violated`` when ‖q0‖ has more than doubled and still grows at the end, else inconclusive.
-
-    Only with the paper's target (``paper_target``): another target's growth over a finite run proves nothing.
-    """
-    growing = paper_target and nq[-1] >= 0.99 * nq[kq] and slope > 0 and nq[kq] > 2 * nq[0]
-    if growing:
-        return Check(
-            "target-bound",
-            Verdict.VIOLATED,
-            ev,
-            reason=(
-                f"the target does not settle: ‖q0‖ grows from {nq[0]:.4g} m to {nq[-1]:.4g} m over "
-                f"{t[-1] - t[0]:g} s and is still growing at {slope:.3g} m/s at the end (max ‖q̇0‖ = {nv[kv]:.4g} m/s); "
-                f"with the paper's f and initial state this is the paper's own setting breaking Assumption "
-                f"target-bound (a finite run cannot prove unboundedness, but no bound is in sight)"
-            ),
-            counterexample={
-                "t": float(t[-1]),
-                "norm_q0": float(nq[-1]),
-                "initial_norm_q0": float(nq[0]),
-                "slope_m_per_s": slope,
-            },
-        )
-    return Check(
-        "target-bound",
-        Verdict.INCONCLUSIVE,
-        ev,
-        reason=(
-            f"no q̄0, q̄̇0 given; observed max ‖q0‖ = {nq[kq]:.4g} m, max ‖q̇0‖ = {nv[kv]:.4g} m/s on [0, {t[-1]:g}] s "
-            f"(a finite run cannot establish a bound for all t)"
-        ),
-    )
+    t, q0, q0d = _arr(result, "t"), _arr(result, "q0"), _arr(result, "q0d")
+    if q0_bar is None and q0d_bar is None:
+        chk = target_growth(t, q0, q0d)
+    else:
+        chk = target_bound(t, q0, q0d, q0_bar, q0d_bar, slack=slack, source=source)
+    context = {"target": result.config.target, "bounds_source": source, "slack": slack}
+    return replace(chk, evidence=chk.evidence | context)
 
 
 def drift_jacobian_norms(points, target=None) -> np.ndarray:
@@ -588,165 +484,94 @@ _LIPSCHITZ_NOTES = {
 }
 
 
-def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0, source: str = "given") -> Check:
-    """Assumption ``lipschitz``: a sampled lower bound of f's Lipschitz constant on the visited set, against ``L``.
+def _lipschitz_probes(result, n_points: int, n_pairs: int, seed: int, target) -> dict[str, Any]:
+    """Probes of the run's f: Jacobian norms at ``n_points`` visited states and along the target, ``n_pairs`` quotients.
 
-    f is the run's target's (``result.config.target``). ``source`` says where
-    ``L`` comes from; a proven ``L`` (the oscillator's ω², attained by the
-    samples up to rounding) is compared with a rounding slack of 1e-9 L.
+    Returns the arrays of :func:`verification.theorem.check_lipschitz` (points
+    (M, 6), jacobian_norms (M,), times (M,), pairs (P, 2, 6), pair_quotients
+    (P,)), the agent of each point (−1: the target) and the target's norms.
     """
-    target = result.config.target_model()
     drift = run_drift(result.config)
     t = _arr(result, "t")
     Q0, pts, labels = _visited_set(result)
-    ev = {"L_given": L, "n_visited": int(pts.shape[0])}
-    if pts.shape[0] < 2:
-        return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
     rng = np.random.default_rng(seed)
     sel = rng.choice(pts.shape[0], size=min(n_points, pts.shape[0]), replace=False)
-    jn = drift_jacobian_norms(pts[sel], target)
-    kj = int(np.argmax(jn))
     a = rng.integers(0, pts.shape[0], size=n_pairs)
     b = rng.integers(0, pts.shape[0], size=n_pairs)
     keep = np.linalg.norm(pts[a] - pts[b], axis=1) > 1e-9
     a, b = a[keep], b[keep]
-    if a.size:
-        ratio = np.linalg.norm(drift(pts[a]) - drift(pts[b]), axis=1) / np.linalg.norm(pts[a] - pts[b], axis=1)
-        kp = int(np.argmax(ratio))
-        pair_max = float(ratio[kp])
-    else:
-        pair_max, kp = math.nan, None
+    quotients = np.linalg.norm(drift(pts[a]) - drift(pts[b]), axis=1) / np.linalg.norm(pts[a] - pts[b], axis=1)
     # the Jacobian norm along the target's own trajectory (grows with the velocity through −ż0, −ẋ0)
-    jn_target = drift_jacobian_norms(Q0[np.all(np.isfinite(Q0), axis=1)], target)
-    worst_label = labels[sel][kj]
-    worst = {
-        "state": pts[sel][kj].tolist(),
-        "jacobian_norm": float(jn[kj]),
-        "t": _time_at(t, int(worst_label[0])),
-        "agent_estimate": int(worst_label[1]) if worst_label[1] >= 0 else None,
+    finite = np.all(np.isfinite(Q0), axis=1)
+    jn_target = drift_jacobian_norms(Q0[finite], target)
+    k_target = np.flatnonzero(finite)
+    return {
+        "points": np.concatenate([pts[sel], Q0[finite]]),
+        "jacobian_norms": np.concatenate([drift_jacobian_norms(pts[sel], target), jn_target]),
+        "times": np.concatenate([t[labels[sel][:, 0]], t[k_target]]),
+        "agents": np.concatenate([labels[sel][:, 1], -np.ones(k_target.size, int)]),
+        "pairs": np.stack([pts[a], pts[b]], axis=1),
+        "pair_quotients": quotients,
+        "target_norms": jn_target,
     }
-    estimate = float(np.nanmax([jn[kj], pair_max, jn_target.max() if jn_target.size else math.nan]))
-    ev.update(
-        {
-            "max_jacobian_norm": float(jn[kj]),
-            "max_jacobian_at": worst,
-            "max_pair_quotient": pair_max,
-            "n_jacobian_points": int(sel.size),
-            "n_pairs": int(a.size),
-            "estimate": estimate,
-            "target_jacobian_norm_initial": float(jn_target[0]) if jn_target.size else math.nan,
-            "target_jacobian_norm_max": float(jn_target.max()) if jn_target.size else math.nan,
-            "target_jacobian_norm_final": float(jn_target[-1]) if jn_target.size else math.nan,
-            "note": _LIPSCHITZ_NOTES[target.name],
-            "target": target.name,
-            "L_source": source if L is not None else "not given",
-        }
-    )
-    return _lipschitz_verdict(ev, estimate, jn[kj], worst, L, source)
 
 
-def _lipschitz_verdict(ev: dict, estimate: float, jn_max: float, worst: dict, L, source: str) -> Check:
-    """The ``lipschitz`` item from the sampled ``estimate`` (1/s²) and the L (given, proven or None) it is held to."""
-    if L is None:
-        return Check(
-            "lipschitz",
-            Verdict.INCONCLUSIVE,
-            ev,
-            reason=(
-                f"the paper gives no L; estimated L over the visited set ≥ {estimate:.4g} "
-                f"(max ‖∂f/∂Q‖ = {jn_max:.4g} at t = {worst['t']:g} s; along the target "
-                f"{ev['target_jacobian_norm_initial']:.3g} → {ev['target_jacobian_norm_final']:.3g})"
-            ),
-        )
-    proven = source != "given"
-    margin = 1e-9 * float(L) if proven else 0.0
-    chk = compare("lipschitz", estimate, "<=", float(L), margin=margin, evidence=ev, counterexample=worst)
-    if chk.holds:
-        why = f"L {source}; the estimate only checks the evaluation" if proven else "lower bound only: not a proof"
-        return replace(
-            chk,
-            reason=f"sampled estimate {estimate:.4g} ≤ L = {L:g} on the visited set ({why})",
-        )
-    return replace(
-        chk,
-        reason=(
-            f"f's Lipschitz constant on the visited set is at least {estimate:.4g} > L = {L:g} "
-            f"(state at t = {worst['t']:g} s)"
-        ),
+def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0, source: str = "given") -> Check:
+    """Assumption ``lipschitz`` on the visited set: the rule of :func:`verification.theorem.check_lipschitz`.
+
+    f is the run's target's (``result.config.target``). ``source`` says where
+    ``L`` comes from; any ``source`` but ``"given"`` is a proof (the
+    oscillator's ω²), the only case in which the item can hold.
+    """
+    target = result.config.target_model()
+    _, pts, _ = _visited_set(result)
+    if pts.shape[0] < 2:
+        ev = {"L_given": L, "n_visited": int(pts.shape[0])}
+        return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
+    p = _lipschitz_probes(result, n_points, n_pairs, seed, target)
+    chk = lipschitz_rule(
+        p["points"],
+        p["jacobian_norms"],
+        L,
+        times=p["times"],
+        pairs=p["pairs"],
+        pair_quotients=p["pair_quotients"],
+        L_proven=L is not None and source != "given",
+        L_source=source,
+        where="over the visited set {Q0(t)} ∪ {Q̂0,i(t)}",
     )
+    jn_target = p["target_norms"]
+    ev = dict(chk.evidence) | {"n_visited": int(pts.shape[0]), "note": _LIPSCHITZ_NOTES[target.name]}
+    ev |= {"target": target.name}
+    for key, pick in (("initial", 0), ("max", None), ("final", -1)):
+        value = (jn_target.max() if pick is None else jn_target[pick]) if jn_target.size else math.nan
+        ev[f"target_jacobian_norm_{key}"] = float(value)
+    ce = chk.counterexample
+    if "max_jacobian_at" in ev:  # the same argmax as the rule's: which agent's estimate (None: the target)
+        agent = int(p["agents"][int(np.argmax(p["jacobian_norms"]))])
+        ev["max_jacobian_at"] = ev["max_jacobian_at"] | {"agent_estimate": agent if agent >= 0 else None}
+        if ce is not None and "state" in ce:
+            ce = ce | {"agent_estimate": ev["max_jacobian_at"]["agent_estimate"]}
+    return replace(chk, evidence=ev, counterexample=ce)
 
 
 def check_input_sets(result, q0_bar=None, q0d_bar=None, c_zeta=None) -> Check:
-    cfg = result.config
-    a1, a2 = cfg.gains.alpha1, cfg.gains.alpha2
-    t = _arr(result, "t")
-    Qhat = np.concatenate([_arr(result, "qhat0"), _arr(result, "qhat0d")], axis=2)
-    Q = np.concatenate([_arr(result, "q"), _arr(result, "qd")], axis=2)  # (K, N, 6)
-    K, N = Q.shape[:2]
-    A = np.asarray(result.adjacency, float)
-    Abar = (A + np.eye(N)) > 0
-    sq = np.sum(Q * Q, axis=2)  # (K, N)
-    nR = np.sqrt(sq @ Abar.T.astype(float))  # ‖R_i‖² = Σ_{m∈N̄_i} ‖Q_m‖²
-    nQ = np.linalg.norm(Qhat, axis=2)
-    if not (np.all(np.isfinite(nR)) and np.all(np.isfinite(nQ))):
-        return Check(
-            "input-sets", Verdict.INCONCLUSIVE, {}, reason="non-finite states: the input sets cannot be checked"
-        )
-    k1, i1 = np.unravel_index(int(np.argmax(nQ)), nQ.shape)
-    k2, i2 = np.unravel_index(int(np.argmax(nR)), nR.shape)
-    q0b_obs = float(np.linalg.norm(_arr(result, "q0"), axis=1).max())
-    q0db_obs = float(np.linalg.norm(_arr(result, "q0d"), axis=1).max())
-    qb = q0b_obs if q0_bar is None else float(q0_bar)
-    qdb = q0db_obs if q0d_bar is None else float(q0d_bar)
-    max1, max2 = float(nQ[k1, i1]), float(nR[k2, i2])
-    ev = {
-        "max_norm_Qhat0": max1,
-        "max_norm_Qhat0_at": {"t": _time_at(t, int(k1)), "agent": int(i1)},
-        "max_norm_R": max2,
-        "max_norm_R_at": {"t": _time_at(t, int(k2)), "agent": int(i2)},
-        "q0_bar_used": qb,
-        "q0d_bar_used": qdb,
-        "bounds_observed": q0_bar is None or q0d_bar is None,
-        "c_zeta": c_zeta,
-        "c_zeta_min_Y1": max(0.0, (max1 - 2 * (qb + qdb)) / (2 + a1)),
-        "c_zeta_min_Y1_proof_form": max(0.0, (max1 - (qb + qdb)) / (2 + a1)),
-        "c_zeta_min_Y2": max(0.0, (max2 / N - (qb + qdb)) / (3 + a1 + a2)),
-        "note": "eq. y1-i-1 has 2(q̄0 + q̄̇0) + c_ζ(2 + α1) while the proof of thm:stability-result bounds ‖Q̂0,i‖ by "
-        "(α1 + 2)c_ζ + q̄0 + q̄̇0 (no factor 2); both implied minima are reported",
-    }
-    if c_zeta is None or q0_bar is None or q0d_bar is None:
-        missing = " (and q̄0, q̄̇0)" if q0_bar is None or q0d_bar is None else ""
-        return Check(
-            "input-sets",
-            Verdict.INCONCLUSIVE,
-            ev,
-            reason=(
-                f"c_ζ{missing} not given — the paper never evaluates c_ζ; observed max ‖Q̂0,i‖ = {max1:.4g}, "
-                f"max ‖R_i‖ = {max2:.4g}; they fit 𝒴1, 𝒴2 for c_ζ ≥ {ev['c_zeta_min_Y1']:.3g}, "
-                f"{ev['c_zeta_min_Y2']:.3g}"
-            ),
-        )
-    r1 = 2 * (qb + qdb) + c_zeta * (2 + a1)
-    r2 = N * (qb + qdb + c_zeta * (3 + a1 + a2))
-    ev.update({"radius_Y1": r1, "radius_Y2": r2})
-    if max1 > r1:
-        return Check(
-            "input-sets",
-            Verdict.VIOLATED,
-            ev,
-            reason=f"‖Q̂0,{i1}‖ = {max1:.4g} > radius of 𝒴1,i = {r1:.4g} at t = {t[k1]:g} s",
-            counterexample=ev["max_norm_Qhat0_at"] | {"norm": max1, "radius": r1},
-        )
-    if max2 > r2:
-        return Check(
-            "input-sets",
-            Verdict.VIOLATED,
-            ev,
-            reason=f"‖R_{i2}‖ = {max2:.4g} > radius of 𝒴2,i = {r2:.4g} at t = {t[k2]:g} s",
-            counterexample=ev["max_norm_R_at"] | {"norm": max2, "radius": r2},
-        )
-    return Check(
-        "input-sets", Verdict.HOLDS, ev, reason=f"max ‖Q̂0,i‖ = {max1:.4g} ≤ {r1:.4g}, max ‖R_i‖ = {max2:.4g} ≤ {r2:.4g}"
+    """𝒴1,i and 𝒴2,i along the run: the rule of :func:`verification.theorem.check_input_sets`."""
+    g = result.config.gains
+    return input_sets_rule(
+        _arr(result, "t"),
+        _arr(result, "q0"),
+        _arr(result, "q0d"),
+        _arr(result, "qhat0"),
+        _arr(result, "qhat0d"),
+        _arr(result, "q"),
+        _arr(result, "qd"),
+        result.adjacency,
+        alpha1=g.alpha1,
+        alpha2=g.alpha2,
+        q0_bar=q0_bar,
+        q0d_bar=q0d_bar,
+        c_zeta=c_zeta,
     )
 
 

@@ -27,7 +27,9 @@ def test_clean_run_items_and_overall_is_the_combination():
     assert "not run" in cert.item("numerical-convergence").reason
     assert cert.verdict is not Verdict.HOLDS and not cert.certified
     d = cert.to_dict()
-    assert [i["name"] for i in d["items"]] == list(certify_mod.ITEM_NAMES)
+    # the paper's target, no bounds known: the target's item is target-growth
+    growth_slot = [certify_mod.TARGET_GROWTH if n == "target-bound" else n for n in certify_mod.ITEM_NAMES]
+    assert [i["name"] for i in d["items"]] == growth_slot
     assert "| projection-bound | `holds` |" in cert.markdown()
 
 
@@ -100,17 +102,21 @@ def test_convergence_holds_when_unchanged_and_violated_when_metrics_move():
 
 def test_target_bound_with_and_without_bounds():
     t = np.linspace(0, 60, 121)
-    growing = np.stack([t, 2 + t**2 / 10, 10 - t], 1)
-    chk = certify(synthetic(q0=growing), rerun=False).item("target-bound")
+    growing = np.stack([t, 2 + t**2 / 10, 10 - t], 1)  # 36x and still growing
+    chk = certify(synthetic(q0=growing), rerun=False).item("target-growth")
     assert chk.verdict is Verdict.VIOLATED and chk.evidence["final_norm_q0"] == pytest.approx(
         np.linalg.norm(growing[-1])
     )
     steady = np.tile([3.0, 4.0, 0.0], (121, 1))
-    assert certify(synthetic(q0=steady), rerun=False).item("target-bound").verdict is Verdict.INCONCLUSIVE
+    assert certify(synthetic(q0=steady), rerun=False).item("target-growth").verdict is Verdict.INCONCLUSIVE
     opt = CertifyOptions(q0_bar=5.0 + 1e-9, q0d_bar=1.0)
     assert certify(synthetic(q0=steady), rerun=False, options=opt).item("target-bound").holds
     opt = CertifyOptions(q0_bar=4.9, q0d_bar=1.0)
-    assert certify(synthetic(q0=steady), rerun=False, options=opt).item("target-bound").verdict is Verdict.VIOLATED
+    chk = certify(synthetic(q0=steady), rerun=False, options=opt).item("target-bound")
+    assert chk.verdict is Verdict.VIOLATED and chk.counterexample["index"] == 0
+    # one bound known: the other is missing, so the assumption is not confirmed
+    opt = CertifyOptions(q0_bar=6.0)
+    assert certify(synthetic(q0=steady), rerun=False, options=opt).item("target-bound").verdict is Verdict.INCONCLUSIVE
 
 
 def test_lipschitz_estimate_at_the_origin_against_hand_jacobian():
@@ -120,8 +126,10 @@ def test_lipschitz_estimate_at_the_origin_against_hand_jacobian():
     cert = certify(synthetic(), rerun=False, options=CertifyOptions(L=norm - 0.1))
     chk = cert.item("lipschitz")
     assert chk.evidence["max_jacobian_norm"] == pytest.approx(norm, rel=1e-6)
-    assert chk.verdict is Verdict.VIOLATED
-    assert certify(synthetic(), rerun=False, options=CertifyOptions(L=norm + 0.1)).item("lipschitz").holds
+    assert chk.verdict is Verdict.VIOLATED and chk.counterexample["jacobian_norm"] == pytest.approx(norm, rel=1e-6)
+    # a given L above the sampled lower bound is consistent, not proven (this was 'holds' before)
+    above = certify(synthetic(), rerun=False, options=CertifyOptions(L=norm + 0.1)).item("lipschitz")
+    assert above.verdict is Verdict.INCONCLUSIVE and above.evidence["estimate"] <= norm + 0.1
     assert certify(synthetic(), rerun=False).item("lipschitz").verdict is Verdict.INCONCLUSIVE
 
 
@@ -145,8 +153,9 @@ def test_all_items_holding_certifies(monkeypatch):
     q = np.zeros((121, 6, 3))
     q[:, :, 1] = np.arange(6) + 1.0
     q0 = np.tile([0.0, 3.0, 0.0], (121, 1))
-    opt = CertifyOptions(q0_bar=3.5, q0d_bar=1.0, L=10.0, c_zeta=10.0)
-    res = synthetic(q=q, q0=q0, qhat0=np.tile([0.0, 3.0, 0.0], (121, 6, 1)))
+    # a given L cannot hold on sampled lower bounds: the oscillator's proven L (and bounds) are used
+    opt = CertifyOptions(c_zeta=10.0)
+    res = _oscillator(synthetic(q=q, q0=q0, qhat0=np.tile([0.0, 3.0, 0.0], (121, 6, 1))))
     cert = certify(res, options=opt, simulate=lambda cfg: replace(res, config=cfg))
     assert [c.name for c in cert.items if not c.holds] == []
     assert cert.certified
@@ -233,8 +242,13 @@ def test_an_oscillator_state_beyond_its_proven_bound_is_violated():
     assert certify(replace(res, q0=q0), rerun=False).item("target-bound").holds
 
 
-def test_growth_of_another_target_without_bounds_is_not_called_the_papers_divergence():
-    grow = np.outer(np.linspace(1.0, 5.0, 121), [1.0, 0.0, 0.0])  # ‖q0‖ grows fivefold, still growing
-    paper = synthetic(q0=grow)
-    assert certify_mod.check_target_bound(paper).verdict is Verdict.VIOLATED
-    assert certify_mod.check_target_bound(_oscillator(paper)).verdict is Verdict.INCONCLUSIVE
+def test_growth_without_bounds_is_judged_on_the_samples_by_one_rule():
+    """target-growth: more than 10x and growing to the end; the same rule whatever target made the samples."""
+    five = synthetic(q0=np.outer(np.linspace(1.0, 5.0, 121), [1.0, 0.0, 0.0]))  # fivefold, still growing
+    twenty = synthetic(q0=np.outer(np.linspace(1.0, 20.0, 121), [1.0, 0.0, 0.0]))  # twentyfold, still growing
+    for res in (five, _oscillator(five)):  # below 10x: inconclusive (it was 'violated' for the paper's target)
+        assert certify_mod.check_target_bound(res).verdict is Verdict.INCONCLUSIVE
+    for res in (twenty, _oscillator(twenty)):
+        chk = certify_mod.check_target_bound(res)
+        assert chk.name == "target-growth" and chk.verdict is Verdict.VIOLATED
+        assert chk.counterexample["t"] == pytest.approx(60.0) and chk.counterexample["growth"] == pytest.approx(20.0)
