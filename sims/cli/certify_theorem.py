@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lbgnn_sym.cli import Command, Report, exit_status
 from lbgnn_sym.files import check_output_dir
+
+if TYPE_CHECKING:
+    from sims.theorem.result import TheoremResult
 
 __all__ = ["COMMANDS", "CERTIFY_THEOREM", "replay_command"]
 
@@ -74,7 +78,7 @@ def _run(args) -> Report:
     return Report(_summary(result, data), data, exit_status(result.verdict, completed=result.completed))
 
 
-def _summary(result, data: dict) -> str:
+def _summary(result: TheoremResult, data: dict) -> str:
     """The printed summary of a :class:`sims.theorem.result.TheoremResult` (``data``: its ``to_dict()``)."""
     lines = [f"certify-theorem: scenario {result.scenario}"]
     for c in result.checks:
