@@ -17,6 +17,7 @@ from verification.theorem.rho import (
     compose_affine,
     input_gains,
     joint_hessian_bound,
+    projection_lower_constants,
     theorem_rho,
 )
 
@@ -368,3 +369,19 @@ def test_projection_aware_rho_bounds_the_remainder_terms_of_v_dot_under_attack(r
     rho = _projected(*setting[2:4], setting[4]).rho
     worst = _attack(radius, 3, np.random.default_rng(17), setting, rho)
     assert 0 < worst <= 1.0
+
+
+@pytest.mark.parametrize("m", [1e-3, 0.5, 3.0, 40.0])
+def test_projection_lower_constants_are_below_rho_p(m):
+    """ρ_P(s) ≥ P1·m·s and ≥ P2·m²·s² at α1 = α2 = m (what the necessary condition's high tail may use)."""
+    _, _, net1, net2, kw = _loop_setting()
+    h1, h2 = joint_hessian_bound(net1, THETA_BAR), joint_hessian_bound(net2, THETA_BAR)
+    kw = kw | dict(alpha1=m, alpha2=m)
+    rho = theorem_rho(h1, h2, **kw, projection_radius=PROJECTION_RADIUS).rho
+    p1, p2 = projection_lower_constants(
+        h1, h2, lam_max=kw["lam_max"], closed_degree=2, projection_radius=PROJECTION_RADIUS, fan_in=(1, 1)
+    )
+    assert p1 > 0 and p2 > 0
+    for s in np.geomspace(1e-4, 1e4, 50):
+        proj = rho.projection_part(s)
+        assert proj >= p1 * m * s and proj >= p2 * m * m * s * s
