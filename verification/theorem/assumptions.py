@@ -66,6 +66,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lbgnn_sym.paper.dynamics import interaction
 from lbgnn_sym.verdict import Check, Verdict
@@ -107,7 +108,7 @@ LIPSCHITZ_ROUNDING = 1e-9
 
 
 # ------------------------------------------------------------------ target bound and growth
-def _target_norms(t, q0, q0d) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def _target_norms(t: ArrayLike, q0: ArrayLike, q0d: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(t (K,), ‖q0‖ (K,), ‖q̇0‖ (K,)), or None when a sample is non-finite or there is none."""
     t = np.asarray(t, dtype=float)
     nq = np.linalg.norm(np.asarray(q0, dtype=float).reshape(t.size, -1), axis=1)
@@ -127,7 +128,9 @@ def _final_slope(t: np.ndarray, nq: np.ndarray) -> float:
     return float((nq[-1] - nq[-2]) / (t[-1] - t[-2]))
 
 
-def target_evidence(t, nq, nv, q0_bar=None, q0d_bar=None) -> dict[str, Any]:
+def target_evidence(
+    t: np.ndarray, nq: np.ndarray, nv: np.ndarray, q0_bar: float | None = None, q0d_bar: float | None = None
+) -> dict[str, Any]:
     """‖q0‖ (m) and ‖q̇0‖ (m/s) at their maxima and at the end, for samples ``t`` (K,), ``nq``, ``nv`` (K,)."""
     kq, kv = int(np.argmax(nq)), int(np.argmax(nv))
     return {
@@ -147,12 +150,12 @@ def target_evidence(t, nq, nv, q0_bar=None, q0d_bar=None) -> dict[str, Any]:
     }
 
 
-def _non_finite(name: str, t) -> Check:
+def _non_finite(name: str, t: ArrayLike) -> Check:
     n = int(np.asarray(t).size)
     return Check(name, Verdict.INCONCLUSIVE, {"n_samples": n}, reason="target state non-finite or no samples")
 
 
-def _first_crossing(t, norms, bar: float, slack: float, what: str) -> Check | None:
+def _first_crossing(t: np.ndarray, norms: np.ndarray, bar: float, slack: float, what: str) -> Check | None:
     """The ``violated`` check at the first sample with ``norms`` > bar (1 + slack), or None (``what``: q0 or q0d)."""
     over = np.flatnonzero(norms > bar * (1.0 + slack))
     if not over.size:
@@ -167,7 +170,16 @@ def _first_crossing(t, norms, bar: float, slack: float, what: str) -> Check | No
     return Check("target-bound", Verdict.VIOLATED, {}, reason=reason, counterexample=ce)
 
 
-def check_target_bound(t, q0, q0d, q0_bar=None, q0d_bar=None, *, slack: float = 0.0, source: str = "given") -> Check:
+def check_target_bound(
+    t: ArrayLike,
+    q0: ArrayLike,
+    q0d: ArrayLike,
+    q0_bar: float | None = None,
+    q0d_bar: float | None = None,
+    *,
+    slack: float = 0.0,
+    source: str = "given",
+) -> Check:
     """``target-bound`` (module docstring): samples ``q0`` (K, n) m, ``q0d`` (K, n) m/s at ``t`` (K,) s vs q̄0, q̄̇0.
 
     ``slack``: allowed excess as a fraction of each bound (integration error);
@@ -224,7 +236,7 @@ def _growth_numbers(t: np.ndarray, nq: np.ndarray, horizon: float | None) -> dic
     }
 
 
-def check_target_growth(t, q0, q0d, *, horizon: float | None = None) -> Check:
+def check_target_growth(t: ArrayLike, q0: ArrayLike, q0d: ArrayLike, *, horizon: float | None = None) -> Check:
     """``target-growth`` (module docstring): no q̄0, q̄̇0 known; never ``holds``.
 
     ``t`` (K,) s, ``q0`` (K, n) m, ``q0d`` (K, n) m/s; ``horizon`` (s after
@@ -273,7 +285,13 @@ def check_target_growth(t, q0, q0d, *, horizon: float | None = None) -> Check:
 
 
 # ------------------------------------------------------------------ Lipschitz constant
-def _lipschitz_probes(points, jacobian_norms, times, pairs, pair_quotients):
+def _lipschitz_probes(
+    points: ArrayLike,
+    jacobian_norms: ArrayLike,
+    times: ArrayLike | None,
+    pairs: ArrayLike | None,
+    pair_quotients: ArrayLike | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Arrays of the probes as floats: points (M, d), norms (M,), times (M,), pairs (P, 2, d), quotients (P,)."""
     jn = np.asarray(jacobian_norms, dtype=float).reshape(-1)
     pts = np.asarray(points, dtype=float)
@@ -289,13 +307,13 @@ def _lipschitz_probes(points, jacobian_norms, times, pairs, pair_quotients):
 
 
 def check_lipschitz(
-    points,
-    jacobian_norms,
+    points: ArrayLike,
+    jacobian_norms: ArrayLike,
     L: float | None = None,
     *,
-    times=None,
-    pairs=None,
-    pair_quotients=None,
+    times: ArrayLike | None = None,
+    pairs: ArrayLike | None = None,
+    pair_quotients: ArrayLike | None = None,
     L_proven: bool = False,
     L_source: str = "given",
     where: str = "at the sampled states",
@@ -359,7 +377,9 @@ def check_lipschitz(
 
 
 # ------------------------------------------------------------------ interaction: input sets and continuity
-def input_set_radii(q0_bar: float, q0d_bar: float, c_zeta: float, alpha1: float, alpha2: float, n_agents: int):
+def input_set_radii(
+    q0_bar: float, q0d_bar: float, c_zeta: float, alpha1: float, alpha2: float, n_agents: int
+) -> tuple[float, float]:
     """Radii of 𝒴1,i (eq. ``y1-i-1``) and 𝒴2,i (eq. ``omega-2-1``), in the units of ‖[q, q̇]‖.
 
     Returns (2(q̄0 + q̄̇0) + c_ζ(2 + α1), N(q̄0 + q̄̇0 + c_ζ(3 + α1 + α2))).
@@ -368,7 +388,7 @@ def input_set_radii(q0_bar: float, q0d_bar: float, c_zeta: float, alpha1: float,
     return 2 * s + c_zeta * (2 + alpha1), n_agents * (s + c_zeta * (3 + alpha1 + alpha2))
 
 
-def interaction_input_norms(q, qd, adjacency) -> np.ndarray:
+def interaction_input_norms(q: ArrayLike, qd: ArrayLike, adjacency: ArrayLike) -> np.ndarray:
     """‖R_i(t)‖ (K, N): R_i stacks Q_m = [q_m, q̇_m] for m in the closed neighbourhood N̄_i; q, qd (K, N, n)."""
     Q = np.concatenate([np.asarray(q, dtype=float), np.asarray(qd, dtype=float)], axis=2)
     A = np.asarray(adjacency, dtype=float)
@@ -376,7 +396,17 @@ def interaction_input_norms(q, qd, adjacency) -> np.ndarray:
     return np.sqrt(np.sum(Q * Q, axis=2) @ closed.T)
 
 
-def _input_set_evidence(t, nQ, nR, qb, qdb, observed, c_zeta, a1, a2) -> dict[str, Any]:
+def _input_set_evidence(
+    t: np.ndarray,
+    nQ: np.ndarray,
+    nR: np.ndarray,
+    qb: float,
+    qdb: float,
+    observed: bool,
+    c_zeta: float | None,
+    a1: float,
+    a2: float,
+) -> dict[str, Any]:
     """Maxima of ‖Q̂0,i‖ and ‖R_i‖, where they occur, and the smallest c_ζ each radius allows."""
     N = nR.shape[1]
     k1, i1 = np.unravel_index(int(np.argmax(nQ)), nQ.shape)
@@ -400,7 +430,20 @@ def _input_set_evidence(t, nQ, nR, qb, qdb, observed, c_zeta, a1, a2) -> dict[st
 
 
 def check_input_sets(
-    t, q0, q0d, qhat0, qhat0d, q, qd, adjacency, *, alpha1: float, alpha2: float, q0_bar=None, q0d_bar=None, c_zeta=None
+    t: ArrayLike,
+    q0: ArrayLike,
+    q0d: ArrayLike,
+    qhat0: ArrayLike,
+    qhat0d: ArrayLike,
+    q: ArrayLike,
+    qd: ArrayLike,
+    adjacency: ArrayLike,
+    *,
+    alpha1: float,
+    alpha2: float,
+    q0_bar: float | None = None,
+    q0d_bar: float | None = None,
+    c_zeta: float | None = None,
 ) -> Check:
     """``input-sets`` (module docstring): ‖Q̂0,i‖ in 𝒴1,i and ‖R_i‖ in 𝒴2,i at every sample.
 
@@ -454,7 +497,7 @@ def check_input_sets(
     )
 
 
-def check_interaction_finite(q, qd, adjacency, *, mode: str = "paper") -> Check:
+def check_interaction_finite(q: ArrayLike, qd: ArrayLike, adjacency: ArrayLike, *, mode: str = "paper") -> Check:
     """``h-continuous`` (module docstring): h(R_i) of eq. ``agent-dynamics`` at M configurations.
 
     ``q``, ``qd`` (M, N, 3) agent positions (m) and velocities (m/s);
