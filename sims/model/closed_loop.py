@@ -200,6 +200,34 @@ class ClosedLoop:
         self.layout = StateLayout(N, self.net1.n_params, self.net2.n_params, n)
         self.build_time_s = 0.0
 
+    def with_config(self, config: SimConfig) -> ClosedLoop:
+        """The loop of ``config`` on this loop's graph, networks and layout (built once, shared).
+
+        For a configuration that differs from :attr:`config` only in what the
+        networks and the graph do not depend on — gains, initial conditions,
+        horizon, integrator settings — as the run of a synthesis' gains does.
+        The equations' stages (:attr:`error_stage`, :attr:`output_stage`), which
+        contain the gains, are built anew for ``config``. ``ValueError`` naming
+        ``config`` when it defines another graph, pinning or networks.
+        """
+        if not isinstance(config, SimConfig):
+            raise ValueError(f"config: expected a sims.model.config.SimConfig, got {type(config).__name__}")
+        c = self.config
+        same = (
+            np.array_equal(config.adjacency(), self.adjacency)
+            and np.array_equal(config.pin_vector(), self.b)
+            and (config.phi1, config.phi2, config.n_dim) == (c.phi1, c.phi2, c.n_dim)
+            and config.hidden_for(config.phi1) == c.hidden_for(c.phi1)
+            and config.hidden_for(config.phi2) == c.hidden_for(c.phi2)
+        )
+        if not same:
+            raise ValueError("config: with_config needs the same graph, pinning and networks as the loop's")
+        loop = object.__new__(ClosedLoop)
+        loop.config, loop.adjacency, loop.b = config, self.adjacency, self.b
+        loop.net1, loop.net2, loop.layout = self.net1, self.net2, self.layout
+        loop.build_time_s = 0.0
+        return loop
+
     # ------------------------------------------------------------ initial state
     def initial_weights(self) -> tuple[np.ndarray, np.ndarray]:
         """θ̂1(0), θ̂2(0) as ``p x N``: every agent the same seeded N(0, σ²) draw.

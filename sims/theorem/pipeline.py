@@ -17,9 +17,10 @@
    fitted on the synthesis' input balls and what they show (eqs. ``lyap``, ``lyap-almost-there``);
 5. ``theorem.json``, ``theorem.md`` and the figure ``theorem_zeta.png``/``.pdf`` under ``out``.
 
-The run's loop is a second :class:`ClosedLoop`: its right-hand side contains the gains
-(α1, α2 in :attr:`ClosedLoop.error_stage`, k1, k2 in :attr:`ClosedLoop.output_stage`, Γ, k3,
-k4 in :meth:`ClosedLoop.assemble`), which only the synthesis on the first loop yields.
+The run's loop is the synthesis' loop with the gains (:meth:`ClosedLoop.with_config`): the
+graph, the networks and the state layout are shared, and only the equations' stages, which
+contain the gains (α1, α2 in :attr:`ClosedLoop.error_stage`, k1, k2 in
+:attr:`ClosedLoop.output_stage`, Γ, k3, k4 in :meth:`ClosedLoop.assemble`), are built for the run.
 """
 
 from __future__ import annotations
@@ -35,9 +36,10 @@ import numpy as np
 from lbgnn_sym.interrupts import StopFlag
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict
+from sims.backends import make_backend
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
-from sims.solve.integrate import default_backend, simulate
+from sims.solve.integrate import simulate
 from sims.solve.result import SimResult
 from verification.theorem import (
     Candidate,
@@ -112,12 +114,13 @@ def _frontier(problem: SynthesisProblem, synthesis: SynthesisResult) -> Frontier
     return Frontier(bracket.upper, bracket.lower, bracket.at, relax)
 
 
-def _runs(run_cfg: SimConfig, stop: StopFlag | None) -> tuple[SimResult, SimResult | None]:
-    """The run of ``run_cfg`` and its rerun at tightened tolerances on the same backend (None if the run stopped).
+def _runs(loop: ClosedLoop, stop: StopFlag | None) -> tuple[SimResult, SimResult | None]:
+    """The run of ``loop`` and its rerun at tightened tolerances on the same backend (None if the run stopped).
 
     The rerun's result carries its own configuration and tolerances (the backend's loop holds the run's).
     """
-    backend = default_backend(run_cfg)
+    run_cfg = loop.config
+    backend = make_backend(run_cfg.rhs, loop)
     result = simulate(run_cfg, progress=None, stop=stop, label="certify-theorem run", backend_factory=lambda _: backend)
     if not result.completed:
         return result, None
@@ -170,7 +173,7 @@ def _certify_run(
     run_cfg = config_with_gains(base.config, best).with_(
         method="cvodes-bdf-gmres", max_num_steps=100000, save_weights="all"
     )
-    result, ref = _runs(run_cfg, stop)
+    result, ref = _runs(loop.with_config(run_cfg), stop)
     record = RunRecord(result.status, result.message, result.stats, None if ref is None else ref.status)
     done = check.runs_completed(result, ref)
     if done.verdict is not Verdict.HOLDS:

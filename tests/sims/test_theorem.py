@@ -150,25 +150,35 @@ RESULT_KEYS = [
 
 
 def test_certify_theorem_builds_each_thing_once(tmp_path, monkeypatch):
-    """Per call: two loops (the synthesis', the run's, whose graph has the gains), one backend, θ̄* once."""
+    """Per call: one loop (the run's shares its graph and networks), one backend, θ̄* once."""
+    from sims.backends import make_backend
     from sims.model.closed_loop import ClosedLoop
     from sims.theorem import pipeline, setup
     from sims.theorem.result import TheoremResult
 
-    loops, backends, stars = [], [], []
-    init, make, star = ClosedLoop.__init__, pipeline.default_backend, setup.theta_star_radius
+    loops, derived, backends, stars = [], [], [], []
+    init, derive, star = ClosedLoop.__init__, ClosedLoop.with_config, setup.theta_star_radius
+
+    loops_net1 = []
 
     def counted_init(self, config):
         loops.append(config)
         init(self, config)
+        loops_net1.append(self.net1)
+
+    def counted_derive(self, config):
+        derived.append(derive(self, config))
+        return derived[-1]
 
     monkeypatch.setattr(ClosedLoop, "__init__", counted_init)
-    monkeypatch.setattr(pipeline, "default_backend", lambda config: backends.append(config) or make(config))
+    monkeypatch.setattr(ClosedLoop, "with_config", counted_derive)
+    monkeypatch.setattr(pipeline, "make_backend", lambda name, loop: backends.append(loop) or make_backend(name, loop))
     monkeypatch.setattr(setup, "theta_star_radius", lambda config: stars.append(config) or star(config))
     result = pipeline.certify_theorem("bounded", t_final=0.5, out=tmp_path, plots=False)
     assert isinstance(result, TheoremResult) and result.verdict is Verdict.HOLDS and result.completed
-    assert len(loops) == 2 and loops[0].gains != loops[1].gains  # before and after the synthesis
-    assert len(backends) == 1 and backends[0] is loops[1]
+    assert len(loops) == 1 and len(derived) == 1 and derived[0].config.gains != loops[0].gains
+    assert len(backends) == 1 and backends[0] is derived[0]
+    assert derived[0].net1 is loops_net1[0]  # the networks are the synthesis loop's
     assert len(stars) == 1 and result.synthesis.problem.theta_star_bar == star(loops[0])
     data = result.to_dict()
     assert list(data) == RESULT_KEYS

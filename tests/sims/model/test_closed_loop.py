@@ -172,3 +172,24 @@ def test_signals_of_a_batch_equal_the_signals_of_each_state(rhs):
         for name in ("u", "phi1", "phi2", "qhat0dd", "h"):
             np.testing.assert_allclose(batch[name][k], one[name], rtol=1e-13, atol=1e-13)
         np.testing.assert_array_equal(batch["projection_active"][k], one["projection_active"])
+
+
+def test_with_config_shares_the_graph_and_networks_and_rebuilds_the_gain_stages():
+    """A loop derived for other gains reuses net1, net2 and the layout; its stages carry the new gains."""
+    from lbgnn_sym.paper.setting import Gains
+    from sims.backends import make_backend
+
+    base = SimConfig(topology="path", n_agents=2, phi1="gnn", phi2="gnn", hidden_gnn=(2,), rhs="monolithic")
+    loop = ClosedLoop(base)
+    make_backend("monolithic", loop).rhs(loop.initial_state())  # builds the base stages
+    other = base.with_(gains=Gains(k1=2 * base.gains.k1, alpha1=2 * base.gains.alpha1), rtol=1e-9)
+    derived = loop.with_config(other)
+    assert derived.config is other and derived.net1 is loop.net1 and derived.net2 is loop.net2
+    assert derived.layout is loop.layout and "error_stage" not in derived.__dict__
+    x0 = derived.initial_state()
+    expected = make_backend("monolithic", ClosedLoop(other)).rhs(x0)
+    np.testing.assert_array_equal(make_backend("monolithic", derived).rhs(x0), expected)
+    assert not np.array_equal(make_backend("monolithic", loop).rhs(x0), expected)  # the gains matter
+    for bad in (base.with_(n_agents=3), base.with_(phi2="dnn"), base.with_(pinned=(1,))):
+        with pytest.raises(ValueError, match="config"):
+            loop.with_config(bad)
