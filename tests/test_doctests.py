@@ -15,6 +15,7 @@ import pytest
 #: (module, qualified name) of every public entry point whose docstring carries examples
 ENTRY_POINTS = [
     ("sims.solve.integrate", "simulate"),
+    ("sims.backends.registry", "make_backend"),
 ]
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

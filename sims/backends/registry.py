@@ -51,6 +51,27 @@ def make_backend(name: str, model, *, template: Backend | None = None, **options
 
     ``ValueError`` naming ``rhs`` for an unknown name, naming ``template`` for a
     template of another backend.
+
+    Examples
+    --------
+    Three agents on a path with two-hidden-layer GNNs: ``"auto"`` picks the
+    batched formulation, which agrees with the monolithic reference per call
+    (ẋ has the state's shape, here 420 entries):
+
+    >>> import numpy as np
+    >>> from sims.backends import make_backend
+    >>> from sims.model.closed_loop import ClosedLoop
+    >>> from sims.model.config import SimConfig
+    >>> loop = ClosedLoop(SimConfig(topology="path", n_agents=3, phi1="gnn", phi2="gnn", hidden_gnn=(3, 3)))
+    >>> backend = make_backend("auto", loop)
+    >>> backend.name, backend.choice.requested
+    ('batched', 'auto')
+    >>> x0 = loop.initial_state()
+    >>> xdot = backend.rhs(x0)
+    >>> xdot.shape
+    (420,)
+    >>> bool(np.max(np.abs(xdot - make_backend("monolithic", loop).rhs(x0))) < 1e-12)
+    True
     """
     check_rhs(name)
     config = model.config if model.config.rhs == name else model.config.with_(rhs=name)
