@@ -467,7 +467,7 @@ def jacobian_terms(net, kappa, theta, i: int, j: int, block: str, variant: str =
     """
     variant = _check_variant(variant)
     kappa, theta = _validated(net, kappa, theta)
-    i, j = net._node(i), net._node(j, "j")
+    i, j = net.node_index(i), net.node_index(j, "j")
     trace = forward_trace(net, kappa, theta)
     out = _block_terms(net, trace, i, j, _block(net, block), variant)
     out["trace"] = trace
@@ -478,7 +478,7 @@ def paper_jacobian_blocks(net, kappa, theta, i: int, j: int, variant: str = "pri
     """∇_{θ_j}φ_i by the closed form, one ``d_out x size`` array per block name (layout order)."""
     variant = _check_variant(variant)
     kappa, theta = _validated(net, kappa, theta)
-    i, j = net._node(i), net._node(j, "j")
+    i, j = net.node_index(i), net.node_index(j, "j")
     trace = forward_trace(net, kappa, theta)
     return {b.name: _block_terms(net, trace, i, j, b, variant)["jacobian"] for b in net.blocks}
 

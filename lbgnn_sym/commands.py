@@ -25,6 +25,7 @@ __all__ = [
     "network_memory",
     "jacobian_memory",
     "check_graph_size",
+    "named_edge_count",
 ]
 
 
@@ -51,8 +52,23 @@ def add_network_arguments(p: argparse.ArgumentParser) -> None:
 _SX_BYTES = 200.0
 
 
-def _named_edges(name: str, n: int) -> int:
-    """Number of edges of the named topology on ``n`` nodes (see :func:`lbgnn_sym.graph.named_graph`)."""
+def named_edge_count(name: str, n: int) -> int:
+    """Number of edges of a named topology on ``n`` nodes, for memory estimates.
+
+    Parameters
+    ----------
+    name : str
+        A topology of :func:`lbgnn_sym.graph.named_graph` (``"path"``, ``"ring"``,
+        ``"star"``, ``"complete"``, ``"tree"``).
+    n : int
+        Number of nodes.
+
+    Returns
+    -------
+    int
+        ``n (n - 1) / 2`` for ``"complete"``, ``n`` for ``"ring"`` and
+        ``max(n - 1, 0)`` for the others (paths, stars and trees are trees).
+    """
     return n * (n - 1) // 2 if name == "complete" else (n if name == "ring" else max(n - 1, 0))
 
 
@@ -168,7 +184,7 @@ def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.
         raise ValueError(f"{name}: a ring needs at least 3 nodes, got {n}")
     if spec in NAMED_GRAPHS:
         check_memory(
-            network_memory(n, _named_edges(spec, n)) + extra_bytes,
+            network_memory(n, named_edge_count(spec, n)) + extra_bytes,
             name,
             f"a {spec} graph on {name} = {n} nodes (dense {n} x {n} adjacency and its copies{extra_what})",
             hint=f"use a smaller {name}",
@@ -284,8 +300,8 @@ def _run_jacobian(args) -> Report:
     kappa_scale = check_positive(args.kappa_scale, "kappa_scale")
     net = network_from_args(args, memory=_jacobian_memory_check)
     N = net.n_nodes
-    i = net._node(args.i)
-    js = net.weight_neighbourhood(i) if args.j is None else [net._node(args.j, "j")]
+    i = net.node_index(args.i)
+    js = net.weight_neighbourhood(i) if args.j is None else [net.node_index(args.j, "j")]
     rng = np.random.default_rng(args.seed)
     with np.errstate(over="ignore", invalid="ignore"):  # a huge scale overflows to inf: reported below, not raised
         kappa = rng.standard_normal((net.d_in, N)) * kappa_scale

@@ -120,7 +120,9 @@ class Network:
         self.blocks = self._layout()
         self.n_params = self.blocks[-1].stop if self.blocks else 0
         abar = adjacency_self(self.adjacency)
-        self._members = tuple(tuple(np.flatnonzero(abar[i]).tolist()) for i in range(self.n_nodes))
+        self._members: tuple[tuple[int, ...], ...] = tuple(
+            tuple(np.flatnonzero(abar[i]).tolist()) for i in range(self.n_nodes)
+        )
         self._cache: dict = {}
 
     # ------------------------------------------------------------------ layout
@@ -152,6 +154,21 @@ class Network:
     def adjacency_self(self) -> np.ndarray:
         """Ā = A + I."""
         return adjacency_self(self.adjacency)
+
+    @property
+    def members(self) -> tuple[tuple[int, ...], ...]:
+        """The one-hop closed neighbourhoods N̄_i = {i} ∪ N_i that message passing aggregates over.
+
+        Returns
+        -------
+        tuple of tuple of int
+            Entry ``i`` lists the nodes of N̄_i in ascending index order (the
+            order of the aggregation sums and of the GAT's softmax entries
+            β_{i,·}); it contains ``i`` itself. Length N. The neighbourhoods
+            come from the graph alone: a DNN, which does not aggregate, still
+            reports them.
+        """
+        return self._members
 
     def layer_shapes(self) -> list[tuple[int, int]]:
         """Shapes of W^(0), …, W^(k)."""
@@ -199,7 +216,26 @@ class Network:
     def check_theta(self, theta) -> np.ndarray:
         return as_float_array(theta, "theta", (self.n_params, self.n_nodes))
 
-    def _node(self, i, name="i") -> int:
+    def node_index(self, i, name: str = "i") -> int:
+        """Validate a node index.
+
+        Parameters
+        ----------
+        i : int
+            Node index, ``0 ≤ i < N``.
+        name : str, optional
+            Argument name used in the error message (default ``"i"``).
+
+        Returns
+        -------
+        int
+            ``i`` as a Python int.
+
+        Raises
+        ------
+        ValueError
+            If ``i`` is not an integer in ``[0, N)``; the message names ``name``.
+        """
         return check_index(i, name, self.n_nodes)
 
     # ----------------------------------------------------------- forward map
@@ -248,7 +284,21 @@ class Network:
         theta = ca.SX.sym("theta", self.n_params, self.n_nodes)
         return kappa, theta, self.expression(kappa, theta)
 
-    def _cached(self, key, build):
+    def cached(self, key, build):
+        """Memoise a per-network object (typically a casadi.Function) under ``key``.
+
+        Parameters
+        ----------
+        key : hashable
+            Cache key, unique per object kind and arguments, e.g. ``("jac", i, j)``.
+        build : callable
+            ``() -> object``, called only the first time ``key`` is requested.
+
+        Returns
+        -------
+        object
+            ``build()``'s result, the same object on every later call with ``key``.
+        """
         if key not in self._cache:
             self._cache[key] = build()
         return self._cache[key]
@@ -260,18 +310,18 @@ class Network:
             kappa, theta, phi = self.symbols
             return ca.Function(f"{self.arch}_phi", [kappa, theta], [phi], ["kappa", "theta"], ["phi"])
 
-        return self._cached("phi", build)
+        return self.cached("phi", build)
 
     def jacobian_function(self, i: int, j: int) -> ca.Function:
         """Function ``(kappa, theta) -> ∇_{θ_j} φ_i`` of shape ``d_out x p`` (exact AD)."""
-        i, j = self._node(i), self._node(j, "j")
+        i, j = self.node_index(i), self.node_index(j, "j")
 
         def build():
             kappa, theta, phi = self.symbols
             jac = ca.jacobian(phi[:, i], theta[:, j])
             return ca.Function(f"{self.arch}_jac_{i}_{j}", [kappa, theta], [jac], ["kappa", "theta"], ["jac"])
 
-        return self._cached(("jac", i, j), build)
+        return self.cached(("jac", i, j), build)
 
     def jacobian_blocks_function(self) -> ca.Function:
         """Function ``(kappa, theta) -> ∂vec(Φ)/∂vec(θ)``, sparse ``(d_out N) x (p N)``.
@@ -285,7 +335,7 @@ class Network:
             jac = ca.jacobian(ca.vec(phi), ca.vec(theta))
             return ca.Function(f"{self.arch}_jac_all", [kappa, theta], [jac], ["kappa", "theta"], ["jac"])
 
-        return self._cached("jac_all", build)
+        return self.cached("jac_all", build)
 
     def hvp_function(self, i: int, j: int) -> ca.Function:
         """Function ``(kappa, theta, v[p]) -> [∇²_{θ_j}φ_{i,o} v]_o`` of shape ``p x d_out``.
@@ -293,7 +343,7 @@ class Network:
         Hessian-vector products by forward-over-reverse AD; cost a small
         multiple of one forward pass.
         """
-        i, j = self._node(i), self._node(j, "j")
+        i, j = self.node_index(i), self.node_index(j, "j")
 
         def build():
             kappa, theta, phi = self.symbols
@@ -304,7 +354,7 @@ class Network:
                 f"{self.arch}_hvp_{i}_{j}", [kappa, theta, v], [ca.horzcat(*cols)], ["kappa", "theta", "v"], ["hvp"]
             )
 
-        return self._cached(("hvp", i, j), build)
+        return self.cached(("hvp", i, j), build)
 
     def hessian_function(self, i: int, j: int) -> ca.Function:
         """Function ``(kappa, theta) -> ∇²_{θ_j} φ_i`` stacked as ``(d_out p) x p``.
@@ -313,7 +363,7 @@ class Network:
         from :meth:`hvp_function` mapped over the unit vectors, which is far
         cheaper to construct than a symbolic dense Hessian for p ~ 10³.
         """
-        i, j = self._node(i), self._node(j, "j")
+        i, j = self.node_index(i), self.node_index(j, "j")
 
         def build():
             p, d = self.n_params, self.d_out
@@ -323,7 +373,7 @@ class Network:
             hess = ca.vertcat(*[raw[:, list(range(o, p * d, d))] for o in range(d)])
             return ca.Function(f"{self.arch}_hess_{i}_{j}", [kappa, theta], [hess], ["kappa", "theta"], ["hess"])
 
-        return self._cached(("hess", i, j), build)
+        return self.cached(("hess", i, j), build)
 
     def jvp_function(self) -> ca.Function:
         """Function ``(kappa, theta, v[p x N]) -> [Σ_j ∇_{θ_j}φ_i v_j]_i`` (``d_out x N``)."""
@@ -334,7 +384,7 @@ class Network:
             out = ca.reshape(ca.jtimes(ca.vec(phi), ca.vec(theta), ca.vec(v)), self.d_out, self.n_nodes)
             return ca.Function(f"{self.arch}_jvp", [kappa, theta, v], [out], ["kappa", "theta", "v"], ["jvp"])
 
-        return self._cached("jvp", build)
+        return self.cached("jvp", build)
 
     def vjp_function(self) -> ca.Function:
         """Function ``(kappa, theta, w[d_out x N]) -> [Σ_i ∇_{θ_j}φ_iᵀ w_i]_j`` (``p x N``)."""
@@ -345,7 +395,7 @@ class Network:
             out = ca.reshape(ca.jtimes(ca.vec(phi), ca.vec(theta), ca.vec(w), True), self.n_params, self.n_nodes)
             return ca.Function(f"{self.arch}_vjp", [kappa, theta, w], [out], ["kappa", "theta", "w"], ["vjp"])
 
-        return self._cached("vjp", build)
+        return self.cached("vjp", build)
 
     def summed_jvp_function(self) -> ca.Function:
         """Function ``(kappa, theta, v[p x N]) -> [(Σ_{j∈N̄_i^{k-1}} ∇_{θ_j}φ_i) v_i]_i``.
@@ -365,7 +415,7 @@ class Network:
             out = ca.horzcat(*cols)
             return ca.Function(f"{self.arch}_sjvp", [kappa, theta, v], [out], ["kappa", "theta", "v"], ["sjvp"])
 
-        return self._cached("sjvp", build)
+        return self.cached("sjvp", build)
 
     def summed_vjp_function(self) -> ca.Function:
         """Function ``(kappa, theta, w[d_out x N]) -> [(Σ_{j} ∇_{θ_j}φ_i)ᵀ w_i]_i`` (``p x N``).
@@ -384,7 +434,7 @@ class Network:
             out = ca.horzcat(*cols)
             return ca.Function(f"{self.arch}_svjp", [kappa, theta, w], [out], ["kappa", "theta", "w"], ["svjp"])
 
-        return self._cached("svjp", build)
+        return self.cached("svjp", build)
 
     # ----------------------------------------------------------- numerics
     @staticmethod
@@ -412,7 +462,7 @@ class Network:
 
     def summed_jacobian(self, kappa, theta, i: int) -> np.ndarray:
         """Σ_{j∈N̄_i^{k-1}} ∇_{θ_j} φ_i, ``d_out x p`` (the i-th block of ∇_{θ̂}Φ̂)."""
-        i = self._node(i)
+        i = self.node_index(i)
         kappa, theta = self.check_kappa(kappa), self.check_theta(theta)
         zero = np.zeros((self.d_out, self.n_params))
         return sum((self.jacobian(kappa, theta, i, j) for j in self.weight_neighbourhood(i)), start=zero)
@@ -457,19 +507,24 @@ class Network:
         if not isinstance(variant, str) or variant not in VARIANTS:
             raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
         return paper_jacobian(
-            self, self.check_kappa(kappa), self.check_theta(theta), self._node(i), self._node(j, "j"), variant=variant
+            self,
+            self.check_kappa(kappa),
+            self.check_theta(theta),
+            self.node_index(i),
+            self.node_index(j, "j"),
+            variant=variant,
         )
 
     # ----------------------------------------------------------- structure
     def input_neighbourhood(self, i: int) -> list[int]:
         """Nodes m whose input κ_m can influence φ_i: N̄_i^k (N̄_i^0 = {i} for the DNN)."""
-        i = self._node(i)
+        i = self.node_index(i)
         hops = self.depth if self.uses_message_passing else 0
         return np.flatnonzero(hop_mask(self.adjacency, hops)[i]).tolist()
 
     def weight_neighbourhood(self, i: int) -> list[int]:
         """Nodes j whose weights θ_j can influence φ_i: N̄_i^{k-1} ({i} for the DNN)."""
-        i = self._node(i)
+        i = self.node_index(i)
         hops = max(self.depth - 1, 0) if self.uses_message_passing else 0
         return np.flatnonzero(hop_mask(self.adjacency, hops)[i]).tolist()
 

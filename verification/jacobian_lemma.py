@@ -442,7 +442,7 @@ def _kappa_jacobian_function(net: Network) -> ca.Function:
         kappa, theta, phi = net.symbols
         return ca.Function("dphi_dkappa", [kappa, theta], [ca.jacobian(ca.vec(phi), ca.vec(kappa))])
 
-    return net._cached("dphi_dkappa", build)
+    return net.cached("dphi_dkappa", build)
 
 
 def _relation(i: int, j: int, hood: list[int], hop: int) -> str:

@@ -33,23 +33,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import casadi as ca
 import numpy as np
 
-from lbgnn_sym.graph import graph_from_spec
-from lbgnn_sym.networks import Network, make_network
+from lbgnn_sym.networks import Network
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.validation import (
     check_index,
     check_int,
-    check_memory,
     check_nonnegative,
     check_positive,
-    format_bytes,
 )
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
+from verification.remainder_bounds.setting import MAX_SCALE, SQUARED_REASON, NetworkSetting, check_ball
 
 __all__ = [
     "RemainderConfig",
@@ -66,171 +64,65 @@ __all__ = [
     "SamplingBudget",
     "rescale_point",
     "attention_family_point",
+    "project_to_ball",
     "check_degree",
     "check_gradient_constant",
     "check_remainder",
     "default_audit_configs",
 ]
 
-BALLS = ("node", "layer")
 SYMBOLIC_MAX_PARAMS = 160  # per node; above this the dense symbolic Hessian (and IPOPT) is not used
-
-#: largest θ̄ and ‖κ‖ accepted: their squares bound the weight and input balls (IPOPT's constraints)
-MAX_SCALE = 1e150
-_SQUARED = " (its square bounds the ball and must be a finite double)"
 
 
 @dataclass(frozen=True)
-class RemainderConfig:
+class RemainderConfig(NetworkSetting):
     """Settings of :func:`check_remainder` (frozen; validated on construction).
 
-    arch : "gnn" | "gat"
-    graph : topology name or edge-list file; the proof assumes ``"complete"``.
-    n_nodes, d_in, d_out, hidden : network size (N, d^(in), d^(out), widths).
-    theta_bar : θ̄, radius of the weight ball.
-    ball : ``"node"`` samples ‖θ_j‖ ≤ θ̄ for every node j (the projection set 𝕗
-        of eqs. ``update-law-1``/``update-law-2``, what the lemma assumes);
-        ``"layer"`` samples ‖W_j^(ℓ)‖_F ≤ θ̄ and ‖a_j^(ℓ)‖ ≤ θ̄ per block (the
-        weaker assumption used in the Appendix proof; a larger set).
+    The network, weight set and nodes are those of
+    :class:`~verification.remainder_bounds.setting.NetworkSetting` (validated there), with
+    arch "gnn" or "gat" (the lemmas cover these). ``ball="node"`` samples ‖θ_j‖ ≤ θ̄ for
+    every node j (the projection set 𝕗 of eqs. ``update-law-1``/``update-law-2``, what the
+    lemma assumes); ``"layer"`` samples ‖W_j^(ℓ)‖_F ≤ θ̄ and ‖a_j^(ℓ)‖ ≤ θ̄ per block (the
+    weaker assumption used in the Appendix proof; a larger set).
+
     kappa_min, kappa_max, n_levels : the log-spaced input norms r (‖κ‖ = r).
     n_samples : random draws per level; n_starts : IPOPT starts per level
         (from the best draws; only when p ≤ SYMBOLIC_MAX_PARAMS); ipopt_max_iter.
-    node_i, node_z : output node i and perturbed node z (default z = i).
     n_identity_draws : random (κ, θ̂, θ*) for the identity/decomposition checks.
     degree_margin : slack on the fitted log-log slope before ``violated``.
     seed : every random draw derives from it.
     """
 
-    arch: str = "gnn"
-    graph: str = "complete"
-    n_nodes: int = 3
-    d_in: int = 2
-    d_out: int = 1
-    hidden: tuple[int, ...] = (3, 3)
-    theta_bar: float = 5.0
-    ball: str = "node"
+    ARCHS: ClassVar[tuple[str, ...]] = ("gnn", "gat")
+    TASK: ClassVar[str] = "the remainder check"
+
     kappa_min: float = 0.1
     kappa_max: float = 100.0
     n_levels: int = 7
     n_samples: int = 24
     n_starts: int = 3
     ipopt_max_iter: int = 150
-    node_i: int = 0
-    node_z: int | None = None
     n_identity_draws: int = 4
     degree_margin: float = 0.25
     seed: int = 0
 
     def __post_init__(self):
-        if not isinstance(self.arch, str) or self.arch.lower() not in ("gnn", "gat"):
-            raise ValueError(f"arch: expected 'gnn' or 'gat' (the lemmas cover these), got {self.arch!r}")
-        object.__setattr__(self, "arch", self.arch.lower())
-        check_int(self.n_nodes, "n_nodes", minimum=1)
-        check_int(self.d_in, "d_in", minimum=1)
-        check_int(self.d_out, "d_out", minimum=1)
-        try:
-            hidden = tuple(check_int(h, "hidden", minimum=1) for h in self.hidden)
-        except TypeError as exc:
-            raise ValueError(f"hidden: expected a sequence of positive widths, got {self.hidden!r}") from exc
-        if not hidden:
-            raise ValueError("hidden: expected at least one hidden layer (k >= 1)")
-        object.__setattr__(self, "hidden", hidden)
-        check_positive(self.theta_bar, "theta_bar", maximum=MAX_SCALE, why=_SQUARED)
-        if self.ball not in BALLS:
-            raise ValueError(f"ball: expected one of {BALLS}, got {self.ball!r}")
-        check_positive(self.kappa_min, "kappa_min", maximum=MAX_SCALE, why=_SQUARED)
-        check_positive(self.kappa_max, "kappa_max", maximum=MAX_SCALE, why=_SQUARED)
+        super().__post_init__()
+        check_positive(self.kappa_min, "kappa_min", maximum=MAX_SCALE, why=SQUARED_REASON)
+        check_positive(self.kappa_max, "kappa_max", maximum=MAX_SCALE, why=SQUARED_REASON)
         if self.kappa_max <= self.kappa_min:
             raise ValueError(f"kappa_max: expected > kappa_min = {self.kappa_min}, got {self.kappa_max}")
         check_int(self.n_levels, "n_levels", minimum=3)
         check_int(self.n_samples, "n_samples", minimum=1)
         check_int(self.n_starts, "n_starts", minimum=0)
         check_int(self.ipopt_max_iter, "ipopt_max_iter", minimum=1)
-        check_index(self.node_i, "node_i", self.n_nodes)
-        if self.node_z is not None:
-            check_index(self.node_z, "node_z", self.n_nodes)
         check_int(self.n_identity_draws, "n_identity_draws", minimum=1)
         check_nonnegative(self.degree_margin, "degree_margin")
         check_int(self.seed, "seed", minimum=0)
-        est = remainder_memory(self)
-        check_memory(
-            est["total"],
-            est["dominant"],
-            f"the remainder check of a {self.arch.upper()} on N = {self.n_nodes} nodes with p = {est['p']} weights "
-            f"per node (Hessian ∇²_θzφ_i: {format_bytes(est['hessian'])}; network and graph: "
-            f"{format_bytes(est['network'])})",
-            hint="use a smaller N or narrower --hidden/--d-in",
-        )
-
-    @property
-    def z(self) -> int:
-        return self.node_i if self.node_z is None else self.node_z
-
-    @property
-    def depth(self) -> int:
-        return len(self.hidden)
 
     def levels(self) -> np.ndarray:
         """The input norms r, log-spaced from kappa_min to kappa_max."""
         return np.geomspace(self.kappa_min, self.kappa_max, self.n_levels)
-
-    def network(self) -> Network:
-        A = graph_from_spec(self.graph, self.n_nodes)
-        if A.shape[0] != self.n_nodes:
-            raise ValueError(f"graph: has {A.shape[0]} nodes, expected n_nodes = {self.n_nodes}")
-        return make_network(self.arch, A, self.d_in, self.d_out, self.hidden)
-
-
-#: bytes per entry of the dense d_out x p x p Hessian ∇²_θzφ_i: its SX expression, Function and values
-#: (fitted: 126-146 B at p = 641 … 3901)
-_HESSIAN_BYTES = 160.0
-
-
-class NetworkSize(Protocol):
-    """The network size :func:`remainder_memory` reads (a :class:`RemainderConfig` has it)."""
-
-    @property
-    def arch(self) -> str: ...
-
-    @property
-    def graph(self) -> str: ...
-
-    @property
-    def n_nodes(self) -> int: ...
-
-    @property
-    def d_in(self) -> int: ...
-
-    @property
-    def d_out(self) -> int: ...
-
-    @property
-    def hidden(self) -> tuple[int, ...]: ...
-
-
-def remainder_memory(config: NetworkSize) -> dict:
-    """Estimated peak bytes of :func:`check_remainder`: the interpreter, the network on its graph, the Hessian.
-
-    The Hessian ∇²_{θ_z}φ_i (d_out x p x p, dense: symbolically for p ≤ SYMBOLIC_MAX_PARAMS, else
-    from Hessian-vector products) dominates for wide layers; the network's CasADi graph and the
-    dense adjacency for many nodes (:func:`lbgnn_sym.commands.jacobian_memory`, without the
-    closed form; an edge-list file is counted as complete). ``dominant`` names ``N`` or ``hidden``.
-    """
-    from lbgnn_sym.commands import _named_edges, jacobian_memory
-
-    n = config.n_nodes
-    edges = _named_edges(config.graph, n) if config.graph in ("path", "ring", "star", "complete", "tree") else n * n
-    net = jacobian_memory(config.arch, n, edges, config.d_in, config.hidden, config.d_out)
-    p = net["p"]
-    hessian = _HESSIAN_BYTES * config.d_out * p * p
-    network = net["weights"] + net["sx"] + net["graph"]
-    return {
-        "total": 100e6 + hessian + network,
-        "hessian": hessian,
-        "network": network,
-        "p": p,
-        "dominant": "hidden" if hessian >= network else "N",
-    }
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -307,7 +199,7 @@ def node_remainder(net: Network, kappa, theta_hat, theta_tilde, i: int, nodes=No
     cols = range(net.n_nodes) if nodes is None else list(nodes)
     for c in cols:
         V[:, c] = theta_tilde[:, c]
-    fn = net._cached(("directional", i), lambda: _directional_function(net, i))
+    fn = net.cached(("directional", i), lambda: _directional_function(net, i))
     phi0, d10, _ = (np.asarray(v).ravel() for v in fn(kappa, theta_hat, V, 0.0))
     phi1 = np.asarray(fn(kappa, theta_hat, V, 1.0)[0]).ravel()
     T = phi1 - phi0 - d10
@@ -350,11 +242,39 @@ def _draw_point(net: Network, rng, kappa_norm: float, theta_bar: float, ball: st
         if b.kind == "W" and b.layer == 0 and shrink_input:
             scale = scale / max(1.0, kappa_norm / level_scale)
         theta[b.start : b.stop] *= scale
-    return kappa, _project(net, theta, theta_bar, ball, rng)
+    return kappa, project_to_ball(net, theta, theta_bar, ball, rng)
 
 
-def _project(net: Network, theta: np.ndarray, theta_bar: float, ball: str, rng=None) -> np.ndarray:
-    """Radially place θ in the ball (random radius if ``rng`` is given, else only shrink)."""
+def project_to_ball(net: Network, theta: np.ndarray, theta_bar: float, ball: str, rng=None) -> np.ndarray:
+    """Place weights in the weight set by radial scaling.
+
+    Parameters
+    ----------
+    net : Network
+        The network (its weight blocks define the ``"layer"`` groups).
+    theta : numpy.ndarray
+        Weights, shape ``(p, N)`` (one column per node).
+    theta_bar : float
+        θ̄, the radius of the set.
+    ball : {"node", "layer"}
+        ``"node"``: each column θ_j is scaled; ``"layer"``: each block W_j^(ℓ), a_j^(ℓ) of
+        each column is scaled.
+    rng : numpy.random.Generator, optional
+        Without it every group is only shrunk, to norm min(‖·‖, θ̄) (a point inside stays);
+        with it every group is scaled to a random radius: θ̄ with probability ½, else
+        uniform in [0, θ̄).
+
+    Returns
+    -------
+    numpy.ndarray
+        A new ``(p, N)`` array in the set (groups of norm 0 stay 0).
+
+    Raises
+    ------
+    ValueError
+        If ``ball`` is not "node" or "layer".
+    """
+    check_ball(ball)
     theta = theta.copy()
     groups = [slice(0, net.n_params)] if ball == "node" else [slice(b.start, b.stop) for b in net.blocks]
     for g in groups:
@@ -373,6 +293,7 @@ def ipopt_solvers(net: Network, evaluator: NormEvaluator, ball: str, max_iter: i
 
     Only for a symbolic evaluator (p ≤ SYMBOLIC_MAX_PARAMS); the argument ``solvers`` of :func:`maximise_norms`.
     """
+    check_ball(ball)
     if not evaluator.symbolic:
         raise ValueError(
             f"evaluator: IPOPT needs the symbolic Hessian (p ≤ {SYMBOLIC_MAX_PARAMS}), got p = {net.n_params}"
@@ -432,6 +353,7 @@ def attention_family_point(
     W^(0)[:,1]ᵀκ̄_m with slope ~ r, so ∂y/∂W^(0) ~ r·r and the Hessian gets
     σ''(y)(∂y)² ~ r⁴. Needs the GAT, d_in ≥ 1, d^(0) ≥ 2, N ≥ 2.
     """
+    check_ball(ball)
     if not net.uses_attention or net.hidden[0] < 2 or net.n_nodes < 2:
         return None
     kappa = np.zeros((net.d_in, net.n_nodes))
@@ -444,7 +366,7 @@ def attention_family_point(
     a[0][net.hidden[0] + 1] = 1.0
     col = net.pack(W, a)
     theta = np.repeat(col[:, None], net.n_nodes, axis=1)
-    return kappa, _project(net, theta, theta_bar, ball)
+    return kappa, project_to_ball(net, theta, theta_bar, ball)
 
 
 class SamplingBudget(Protocol):
@@ -525,7 +447,7 @@ def maximise_norms(
                 if nrm == 0:
                     continue
                 kap = kap * (kappa_norm / nrm)
-                th = _project(net, th, config.theta_bar, config.ball)
+                th = project_to_ball(net, th, config.theta_bar, config.ball)
                 val = evaluator(kap, th)[idx]
                 if np.isfinite(val) and val > best["value"]:
                     best = {"value": val, "kappa": kap, "theta": th, "method": "ipopt"}

@@ -77,7 +77,7 @@ REDUCED_ROWS_MAX_FRACTION = 0.5
 # ---------------------------------------------------------------- small kernels
 def padded_members(net) -> tuple[np.ndarray, np.ndarray]:
     """Closed neighbourhoods N̄_i (sorted) padded to M = max |N̄_i|: indices (N x M) and mask (N x M, 1 = real)."""
-    members = net._members
+    members = net.members
     M = max(len(m) for m in members)
     idx = np.array([list(m) + [m[0]] * (M - len(m)) for m in members], dtype=int)
     mask = np.array([[1.0] * len(m) + [0.0] * (M - len(m)) for m in members])
@@ -87,7 +87,7 @@ def padded_members(net) -> tuple[np.ndarray, np.ndarray]:
 def ego_members(net) -> tuple[np.ndarray, np.ndarray]:
     """N̄_i with i first, padded with i to M = max |N̄_i|: indices (N x M) and mask (N x M)."""
     N = net.n_nodes
-    lists = [[i] + [m for m in net._members[i] if m != i] for i in range(N)]
+    lists = [[i] + [m for m in net.members[i] if m != i] for i in range(N)]
     M = max(len(m) for m in lists)
     idx = np.array([m + [m[0]] * (M - len(m)) for m in lists], dtype=int)
     mask = np.array([[1.0] * len(m) + [0.0] * (M - len(m)) for m in lists])

@@ -307,3 +307,43 @@ def test_paper_sizes_all_jacobians_fast():
         elapsed = time.perf_counter() - start
         assert phi.shape == (3, 6) and J.shape == (6, 6, 3, net.n_params)
         assert elapsed < 0.5, elapsed
+
+
+@pytest.mark.parametrize("cls", ARCHS)
+def test_members_of_a_path_are_the_closed_one_hop_neighbourhoods_in_ascending_order(cls):
+    net = cls(named_graph("path", 5), 2, 1, (3, 3))  # depth k = 2
+    assert net.members == ((0, 1), (0, 1, 2), (1, 2, 3), (2, 3, 4), (3, 4))
+    assert all(i in net.members[i] for i in range(5))
+    if net.uses_message_passing:  # at depth k = 2 the weights of N̄_i^1 = N̄_i reach φ_i
+        assert [tuple(net.weight_neighbourhood(i)) for i in range(5)] == list(net.members)
+    deeper = cls(named_graph("path", 5), 2, 1, (3, 3, 3))  # k = 3: the members do not depend on k
+    assert deeper.members == net.members
+    if deeper.uses_message_passing:
+        assert deeper.weight_neighbourhood(2) == [0, 1, 2, 3, 4]
+        assert deeper.weight_neighbourhood(0) == [0, 1, 2]
+
+
+def test_node_index_validates_and_names_the_argument():
+    net = GNN(named_graph("path", 4), 1, 1, (2,))
+    assert net.node_index(3) == 3 and net.node_index(np.int64(0)) == 0
+    with pytest.raises(ValueError, match="^i: .*4"):
+        net.node_index(4)
+    with pytest.raises(ValueError, match="^j: "):
+        net.node_index(-1, "j")
+    with pytest.raises(ValueError, match="^node: "):
+        net.node_index(1.5, "node")
+
+
+def test_cached_builds_once_per_key():
+    net = GNN(named_graph("path", 3), 1, 1, (2,))
+    calls = []
+
+    def build():
+        calls.append(1)
+        return object()
+
+    first = net.cached(("test", 1), build)
+    assert net.cached(("test", 1), build) is first and len(calls) == 1
+    assert net.cached(("test", 2), build) is not first and len(calls) == 2
+    phi = net.function()
+    assert net.cached("phi", build) is phi and len(calls) == 2  # the network's own Functions share the memo

@@ -138,10 +138,11 @@ def test_analytic_bound_exceeds_sampling_and_local_ascent_on_20_random_networks(
         theta_bar, r = float(rng.uniform(0.5, 4)), float(10 ** rng.uniform(-1, 1.3))
         ball = str(rng.choice(["node", "layer"]))
         bound = analytic_bounds(net, i, z, theta_bar, ball, [r], tol=0.05, max_cells=512)
-        assert bound["status"] == "upper_bound"
+        assert bound.status == "upper_bound"
         seen = _sampled_max(net, i, z, r, theta_bar, ball, seed=case, n=1500, ascent=15)
         for q in QUANTITIES:
-            assert seen[q] <= bound[q][0] * (1 + 1e-9), (case, net, i, z, theta_bar, r, ball, q, seen[q], bound[q])
+            bound_q = bound.value(q)
+            assert seen[q] <= bound_q[0] * (1 + 1e-9), (case, net, i, z, theta_bar, r, ball, q, seen[q], bound_q)
 
 
 def test_box_variant_exceeds_sampling():
@@ -152,7 +153,7 @@ def test_box_variant_exceeds_sampling():
         bound = analytic_bounds(net, 1, 1, 2.0, "node", kappa_box=box, tol=0.05, max_cells=512)
         seen = _sampled_max(net, 1, 1, float(np.linalg.norm(box)), 2.0, "node", seed=3, n=2000, box=box, ascent=10)
         for q in QUANTITIES:
-            assert seen[q] <= bound[q][0] * (1 + 1e-9)
+            assert seen[q] <= bound.value(q)[0] * (1 + 1e-9)
 
 
 def _one_neuron_sup(theta_bar, r):
@@ -176,26 +177,26 @@ def test_one_neuron_one_layer_against_the_closed_form(theta_bar, r, slack):
     bound = analytic_bounds(net, 0, 0, theta_bar, "layer", [r])
     exact = _one_neuron_sup(theta_bar, r)
     for q, v in exact.items():
-        assert v <= bound[q][0] <= v * (1 + slack), (q, v, bound[q][0])
+        assert v <= bound.value(q)[0] <= v * (1 + slack), (q, v, bound.value(q)[0])
 
 
 def test_interval_bound_is_sound_on_tiny_networks():
     net = make_network("gnn", np.zeros((1, 1)), 1, 1, (1,))
     exact = _one_neuron_sup(2.0, 3.0)
     res = interval_bounds(net, 0, 0, 2.0, "layer", [3.0], settings=IntervalSettings(max_boxes=3000))
-    assert res["status"] == "upper_bound"
+    assert res.status == "upper_bound"
     for q, v in exact.items():
-        assert res[q][0] >= v
+        assert res.value(q)[0] >= v
     rng = np.random.default_rng(4)
     for arch in ("gnn", "gat", "dnn"):
         small = make_network(arch, named_graph("path", 2), 1, 1, (2,))
         res = interval_bounds(small, 0, 0, 1.0, "node", [1.0], settings=IntervalSettings(max_boxes=400))
-        if res["status"] != "upper_bound":
-            assert res["status"] == "inconclusive" and np.all(np.isnan(res["hessian_fro"]))
+        if res.status != "upper_bound":
+            assert res.status == "inconclusive" and np.all(np.isnan(res.hessian_fro))
             continue
         seen = _sampled_max(small, 0, 0, 1.0, 1.0, "node", seed=int(rng.integers(100)), n=2000, ascent=10)
         for q in QUANTITIES:
-            assert seen[q] <= res[q][0] * (1 + 1e-9)
+            assert seen[q] <= res.value(q)[0] * (1 + 1e-9)
 
 
 def test_softmax_gat_is_the_same_function():
@@ -211,13 +212,11 @@ def test_polynomial_rho_bounds_the_numeric_bound_for_all_r_and_has_the_lemma_deg
     for arch, hidden, degree in (("gnn", (2, 2), 2), ("gat", (2,), 4), ("gat", (2, 2), 4), ("dnn", (2,), 2)):
         net = make_network(arch, named_graph("complete", 3), 2, 1, hidden)
         poly = analytic_polynomial(net, 0, 0, 3.0, "node")
-        assert poly["status"] == "upper_bound" and poly["degree"] == degree
+        assert poly.status == "upper_bound" and poly.degree == degree
         radii = np.geomspace(1e-3, 1e3, 13)
-        num = analytic_bounds(net, 0, 0, 3.0, "layer", radii)["hessian_fro"]  # the layer ball contains the node ball
-        node = analytic_bounds(net, 0, 0, 3.0, "node", radii, tol=0.05, max_cells=256)[
-            "split_lower" and "hessian_fro_split_lower"
-        ]
-        rho = evaluate(poly["coefficients"], radii)
+        num = analytic_bounds(net, 0, 0, 3.0, "layer", radii).hessian_fro  # the layer ball contains the node ball
+        node = analytic_bounds(net, 0, 0, 3.0, "node", radii, tol=0.05, max_cells=256).split_lower["hessian_fro"]
+        rho = evaluate(list(poly.coefficients), radii)
         assert np.all(rho >= node)
         assert np.all(num > 0)
 
@@ -225,7 +224,7 @@ def test_polynomial_rho_bounds_the_numeric_bound_for_all_r_and_has_the_lemma_deg
 def test_nan_or_overflow_is_inconclusive_never_a_number():
     net = make_network("gat", named_graph("path", 2), 1, 1, (2,))
     bound = analytic_bounds(net, 0, 0, 1e150, "layer", [1e150])
-    assert bound["status"] == "inconclusive" and np.all(np.isnan(bound["hessian_fro"]))
+    assert bound.status == "inconclusive" and np.all(np.isnan(bound.hessian_fro))
     res = compute_bracket(
         BracketConfig(
             arch="gat",
@@ -247,9 +246,9 @@ def test_nan_or_overflow_is_inconclusive_never_a_number():
         "gnn", named_graph("path", 2), 1, 1, (2,), activation=Activation(lambda x: x / ca.sqrt(1 + x**2), "isru")
     )
     bound = analytic_bounds(odd, 0, 0, 1.0, "node", [1.0])
-    assert bound["status"] == "inconclusive" and "isru" in bound["reason"]
+    assert bound.status == "inconclusive" and "isru" in bound.reason
     given = ActivationBounds("isru", 1.0, 1.0, 1.0, 0.0)  # |σ''| = 3|x|/(1+x²)^{5/2} ≤ 0.86
-    assert analytic_bounds(odd, 0, 0, 1.0, "node", [1.0], activation=given)["status"] == "upper_bound"
+    assert analytic_bounds(odd, 0, 0, 1.0, "node", [1.0], activation=given).status == "upper_bound"
 
 
 def test_bracket_holds_and_reports_the_polynomial():
@@ -337,7 +336,7 @@ def test_aligned_points_are_feasible_and_nearly_attain_the_bound():
         net = make_network(arch, named_graph("path", 3), 2, 1, (4, 4))
         ev = NormEvaluator(net, 1, 1)
         for ball in ("node", "layer"):
-            bound = analytic_bounds(net, 1, 1, 5.0, ball, [10.0])["hessian_fro"][0]
+            bound = analytic_bounds(net, 1, 1, 5.0, ball, [10.0]).hessian_fro[0]
             points = aligned_points(net, 1, 10.0, 5.0, ball)
             assert points
             for kappa, theta in points:
@@ -363,5 +362,104 @@ def test_a_custom_activation_named_tanh_gets_no_tanh_bounds():
     attained = float(np.linalg.norm(net.hessian(kappa, theta, 0, 0)))
     assert attained == pytest.approx(6.0)
     bound = analytic_bounds(net, 0, 0, 2.0, "node", [1.0])
-    assert bound["status"] == "inconclusive"
+    assert bound.status == "inconclusive"
     assert Activation(lambda x: 3 * ca.tanh(x)).name == "custom"
+
+
+# --------------------------------------------------------------------------- the shared setting and the typed results
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"arch": "mlp"}, "arch"),
+        ({"n_nodes": 0}, "n_nodes"),
+        ({"d_in": 0}, "d_in"),
+        ({"d_out": 1.5}, "d_out"),
+        ({"hidden": ()}, "hidden"),
+        ({"hidden": (3, 0)}, "hidden"),
+        ({"hidden": 3}, "hidden"),
+        ({"theta_bar": 0.0}, "theta_bar"),
+        ({"theta_bar": 1e200}, "theta_bar"),
+        ({"ball": "box"}, "ball"),
+        ({"node_i": 3}, "node_i"),
+        ({"node_z": -1}, "node_z"),
+    ],
+)
+def test_both_configurations_validate_the_network_setting_alike(kwargs, name):
+    from verification.remainder import RemainderConfig
+    from verification.remainder_bounds import NetworkSetting
+
+    for cls in (NetworkSetting, RemainderConfig, BracketConfig):
+        with pytest.raises(ValueError, match=f"^{name}: "):
+            cls(**kwargs)
+
+
+def test_the_setting_is_shared_and_only_the_lemma_check_refuses_the_dnn():
+    from verification.remainder import RemainderConfig
+    from verification.remainder_bounds import NetworkSetting
+
+    assert issubclass(RemainderConfig, NetworkSetting) and issubclass(BracketConfig, NetworkSetting)
+    assert BracketConfig(arch="DNN").arch == "dnn"
+    with pytest.raises(ValueError, match="^arch: .*'gnn', 'gat'"):
+        RemainderConfig(arch="dnn")
+    setting = NetworkSetting(arch="gat", graph="path", n_nodes=4, hidden=[2, 2], node_i=1)
+    assert setting.hidden == (2, 2) and setting.z == 1 and setting.depth == 2
+    assert setting.network().members[1] == (0, 1, 2)
+
+
+def test_ball_is_validated_where_it_enters():
+    from verification.remainder import project_to_ball
+
+    net = make_network("gnn", named_graph("path", 2), 1, 1, (2,))
+    for call in (
+        lambda: analytic_bounds(net, 0, 0, 1.0, "box", [1.0]),
+        lambda: analytic_polynomial(net, 0, 0, 1.0, "box"),
+        lambda: interval_bounds(net, 0, 0, 1.0, "box", [1.0]),
+        lambda: project_to_ball(net, np.ones((net.n_params, 2)), 1.0, "box"),
+    ):
+        with pytest.raises(ValueError, match="^ball: "):
+            call()
+
+
+def test_project_to_ball_shrinks_into_either_set():
+    from verification.remainder import project_to_ball
+
+    net = make_network("gat", named_graph("path", 2), 1, 1, (2,))
+    theta = np.full((net.n_params, 2), 3.0)
+    theta[:, 1] = 0.0
+    node = project_to_ball(net, theta, 2.0, "node")
+    assert np.linalg.norm(node[:, 0]) == pytest.approx(2.0) and np.all(node[:, 1] == 0)
+    layer = project_to_ball(net, theta, 2.0, "layer")
+    assert all(np.linalg.norm(layer[b.start : b.stop, 0]) == pytest.approx(2.0) for b in net.blocks)
+    inside = 0.01 * theta
+    assert np.array_equal(project_to_ball(net, inside, 2.0, "node"), inside)
+
+
+def test_bound_results_are_typed_and_their_records_keep_the_json_keys():
+    from verification.remainder_bounds import RhoPolynomial, UpperBounds
+
+    net = make_network("gnn", named_graph("path", 2), 1, 1, (2,))
+    node = analytic_bounds(net, 0, 0, 1.0, "node", [1.0, 2.0], tol=0.1, max_cells=64)
+    assert isinstance(node, UpperBounds) and node.certified and node.value("hessian_fro").shape == (2,)
+    assert node.cover is not None and node.cover.shape[1] == len(net.blocks)
+    assert list(node.to_dict()) == [
+        "method",
+        "status",
+        "reason",
+        "hessian_fro",
+        "hessian_fro_split_lower",
+        "hessian_spec",
+        "gradient_fro",
+        "gradient_spec",
+    ]
+    layer = analytic_bounds(net, 0, 0, 1.0, "layer", [1.0]).to_dict()
+    assert all(f"{q}_split_lower" in layer for q in QUANTITIES)
+    box = interval_bounds(net, 0, 0, 1.0, "layer", [1.0], settings=IntervalSettings(max_boxes=20)).to_dict()
+    assert box["method"] == "interval" and len(box["n_boxes"]) == len(box["n_live"]) == 1
+    poly = analytic_polynomial(net, 0, 0, 1.0, "node", corners=node.cover)
+    assert isinstance(poly, RhoPolynomial) and poly.status == "upper_bound"
+    assert poly(2.0) == pytest.approx(evaluate(list(poly.coefficients), 2.0))
+    assert list(poly.to_dict()) == ["status", "reason", "coefficients", "degree"]
+    with pytest.raises(ValueError, match="^quantity: "):
+        node.value("hessian")
+    with pytest.raises(ValueError, match="^status: "):
+        RhoPolynomial("maybe", "")

@@ -9,6 +9,10 @@ Modules (one method each, plus what they share)
     between blocks by branch and bound; ρ(r) as an explicit polynomial.
 :mod:`~verification.remainder_bounds.interval` — :func:`interval_bounds`
     outward-rounded interval arithmetic on the exact SX Hessian, branch and bound on boxes.
+:mod:`~verification.remainder_bounds.setting` — :class:`NetworkSetting`
+    the network, weight set and nodes both configurations share, validated once.
+:mod:`~verification.remainder_bounds.results` — :class:`UpperBounds`, :class:`RhoPolynomial`
+    what the methods return (frozen; ``to_dict()`` is the JSON record).
 :mod:`~verification.remainder_bounds.bracket` — :func:`compute_bracket`, :func:`upper_bracket_checks`
     [attained, certified] per radius, the ratio, ρ's degree against the lemma's, the audit's section.
 
@@ -20,6 +24,8 @@ derivation and the measured brackets: ``docs/remainder-bounds.md``.
 from .analytic import KNOWN_ACTIVATIONS, ActivationBounds, analytic_bounds, analytic_polynomial
 from .bracket import BracketConfig, BracketResult, compute_bracket, upper_bracket_checks, upper_bracket_section
 from .interval import IntervalSettings, interval_bounds
+from .results import QUANTITIES, RhoPolynomial, UpperBounds
+from .setting import BALLS, NetworkSetting, check_ball
 
 __all__ = [
     "ActivationBounds",
@@ -33,4 +39,10 @@ __all__ = [
     "compute_bracket",
     "upper_bracket_checks",
     "upper_bracket_section",
+    "QUANTITIES",
+    "UpperBounds",
+    "RhoPolynomial",
+    "BALLS",
+    "NetworkSetting",
+    "check_ball",
 ]

@@ -35,6 +35,8 @@ from lbgnn_sym.intervals import up
 from lbgnn_sym.networks import Network
 
 from .algebra import Numeric, Poly
+from .results import QUANTITIES, RhoPolynomial, UpperBounds
+from .setting import check_ball
 
 __all__ = [
     "ActivationBounds",
@@ -47,9 +49,6 @@ __all__ = [
     "analytic_polynomial",
     "split_cover",
 ]
-
-#: the four bounded quantities: (Hessian or gradient, norm)
-QUANTITIES = ("hessian_fro", "hessian_spec", "gradient_fro", "gradient_spec")
 
 
 @dataclass(frozen=True)
@@ -155,7 +154,7 @@ def _spread(A: Numeric, parts: list[np.ndarray]) -> np.ndarray:
 
 def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
     """z_m = Σ_n β_{m,n} φ̄_n (eq. ``rule-attention``), the logits c_{m,n} = a_mᵀ[W_mᵀφ̄_m; W_mᵀφ̄_n]."""
-    members = net._members[m]
+    members = net.members[m]
     wb, ab = layer, net.depth + 1 + layer
     tw, bw = _own(ctx, m, wb)
     ta, ba = _own(ctx, m, ab)
@@ -177,7 +176,7 @@ def _aggregate(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, c
     """z_m^(ℓ): the sum over N̄_m (GNN, eq. ``rule-sum``), the attention aggregate (GAT), φ̄_m itself (DNN)."""
     if net.uses_attention:
         return _attention(A, net, prev, m, layer, ctx)
-    members = net._members[m] if net.uses_message_passing else (m,)
+    members = net.members[m] if net.uses_message_passing else (m,)
     v, j, h = prev[members[0]].v, prev[members[0]].j, prev[members[0]].h
     for n in members[1:]:
         v, j, h = A.add(v, prev[n].v), A.add(j, prev[n].j), A.add(h, prev[n].h)
@@ -240,7 +239,7 @@ def ball_inputs(A: Numeric, net: Network, r) -> tuple:
     ``r``: a number or a polynomial of ``A``. Per-node bounds: ‖κ_n‖ ≤ r,
     ‖Σ_{n∈N̄_m} κ_n‖ ≤ √|N̄_m| r, ‖κ_n − κ_n'‖ ≤ √2 r.
     """
-    sizes = [len(net._members[m]) if net.uses_message_passing else 1 for m in range(net.n_nodes)]
+    sizes = [len(net.members[m]) if net.uses_message_passing else 1 for m in range(net.n_nodes)]
     v0 = [r] * net.n_nodes
     agg0 = [A.scale(r, math.sqrt(s)) for s in sizes]
     diam0 = [A.scale(r, math.sqrt(2.0) if s > 1 else 0.0) for s in sizes]
@@ -252,7 +251,7 @@ def _box_inputs(A: Numeric, net: Network, box: np.ndarray) -> tuple:
     v0 = [A.const(np.linalg.norm(box[:, n])) for n in range(net.n_nodes)]
     agg0, diam0 = [], []
     for m in range(net.n_nodes):
-        members = net._members[m] if net.uses_message_passing else (m,)
+        members = net.members[m] if net.uses_message_passing else (m,)
         agg0.append(A.const(np.linalg.norm(box[:, list(members)].sum(axis=1))))
         pairs = [np.linalg.norm(box[:, a] + box[:, b]) for a in members for b in members if a != b]
         diam0.append(A.const(max(pairs, default=0.0)))
@@ -308,7 +307,8 @@ def split_cover(evaluate, nb: int, theta_bar: float, tol: float = 0.01, max_cell
     return np.max(upper, axis=0), np.max(lower, axis=0), _upper_corners(lo, hi, theta_bar)
 
 
-def _weight_radii(net: Network, theta_bar: float, ball: str) -> np.ndarray:
+def _layer_ball_radii(net: Network, theta_bar: float) -> np.ndarray:
+    """Block radii (n_blocks, 1, 1) of the layer ball: every t_b = θ̄."""
     return np.full((len(net.blocks), 1, 1), float(theta_bar))
 
 
@@ -323,7 +323,7 @@ def analytic_bounds(
     activation: ActivationBounds | None = None,
     tol: float = 0.01,
     max_cells: int = 8192,
-) -> dict:
+) -> UpperBounds:
     """Certified upper bounds of the four QUANTITIES over the weight set and the input set.
 
     Parameters
@@ -346,11 +346,17 @@ def analytic_bounds(
 
     Returns
     -------
-    dict
-        ``status`` ("upper_bound" or "inconclusive"), ``reason``, per quantity an
-        array over the regions, ``split_lower`` (the bound function's best value at a
-        feasible split: how much the split search left open), ``method`` = "analytic".
+    UpperBounds
+        ``method="analytic"``, ``status`` ("upper_bound" or "inconclusive"), ``reason``,
+        per quantity an array over the regions, ``split_lower`` (the bound function's best
+        value at a feasible split: how much the split search left open) and ``cover`` (``ball="node"``).
+
+    Raises
+    ------
+    ValueError
+        If ``ball`` is not "node" or "layer".
     """
+    check_ball(ball)
     act = activation_bounds(net, activation)
     n_reg = 1 if kappa_box is not None else len(np.atleast_1d(radii))
     if act is None:
@@ -359,7 +365,6 @@ def analytic_bounds(
             "(pass ActivationBounds with certified sup|σ|, sup|σ'|, sup|σ''|)",
             n_reg,
         )
-    out: dict = {"method": "analytic", "status": "upper_bound", "reason": "", "activation": act}
     A = Numeric()
     inputs = (
         _box_inputs(A, net, np.abs(kappa_box))
@@ -372,26 +377,37 @@ def analytic_bounds(
             res = propagate(A, net, i, z, act, tz, theta_bar, inputs)
         return {k: v.reshape(tz.shape[1], -1) for k, v in res.items()} if q is None else res[q].reshape(tz.shape[1], -1)
 
+    values: dict = {}
+    split_lower: dict = {}
+    cover = None
     if ball == "layer":
-        for q, v in evaluate(_weight_radii(net, theta_bar, ball), None).items():
-            out[q] = out[f"{q}_split_lower"] = v[0]
+        for q, v in evaluate(_layer_ball_radii(net, theta_bar), None).items():
+            values[q] = split_lower[q] = v[0]
     else:
         # the split is refined for sup‖∇²φ‖_F; its cover bounds every quantity (each is monotone in t)
-        out["hessian_fro"], out["hessian_fro_split_lower"], corners = split_cover(
+        values["hessian_fro"], split_lower["hessian_fro"], cover = split_cover(
             evaluate, len(net.blocks), theta_bar, tol, max_cells
         )
-        out["hessian_fro_cover"] = corners
-        at_corners = evaluate(corners.T[..., None], None)
+        at_corners = evaluate(cover.T[..., None], None)
         for q in QUANTITIES[1:]:
-            out[q] = np.max(at_corners[q], axis=0)
-    if not all(np.all(np.isfinite(out[q])) for q in QUANTITIES):
+            values[q] = np.max(at_corners[q], axis=0)
+    if not all(np.all(np.isfinite(values[q])) for q in QUANTITIES):
         return _inconclusive("NaN or overflow in the analytic bound", n_reg)
-    return out
+    return UpperBounds(
+        "analytic",
+        "upper_bound",
+        "",
+        values["hessian_fro"],
+        values["hessian_spec"],
+        values["gradient_fro"],
+        values["gradient_spec"],
+        split_lower=split_lower,
+        cover=cover,
+    )
 
 
-def _inconclusive(reason: str, n: int) -> dict:
-    nan = np.full(n, np.nan)
-    return {"method": "analytic", "status": "inconclusive", "reason": reason, **{q: nan for q in QUANTITIES}}
+def _inconclusive(reason: str, n: int) -> UpperBounds:
+    return UpperBounds.unavailable("analytic", "inconclusive", reason, n)
 
 
 def analytic_polynomial(
@@ -404,7 +420,7 @@ def analytic_polynomial(
     activation: ActivationBounds | None = None,
     corners: np.ndarray | None = None,
     max_cells: int = 4096,
-) -> dict:
+) -> RhoPolynomial:
     """ρ(r) = Σ_j c_j r^j ≥ the analytic bound of ``quantity`` for every r ≥ 0 (‖κ‖ ≤ r).
 
     The recursion runs in the :class:`~verification.remainder_bounds.algebra.Poly`
@@ -416,20 +432,21 @@ def analytic_polynomial(
 
     Returns
     -------
-    dict
+    RhoPolynomial
         ``coefficients`` (c_0 … c_D, trailing zeros removed), ``degree`` D,
         ``status`` and ``reason``.
+
+    Raises
+    ------
+    ValueError
+        If ``ball`` is not "node" or "layer", or ``quantity`` not one of QUANTITIES.
     """
+    check_ball(ball)
     act = activation_bounds(net, activation)
     if quantity not in QUANTITIES:
         raise ValueError(f"quantity: expected one of {QUANTITIES}, got {quantity!r}")
     if act is None:
-        return {
-            "status": "inconclusive",
-            "reason": f"no derivative bounds for {net.activation.name!r}",
-            "coefficients": [],
-            "degree": None,
-        }
+        return RhoPolynomial("inconclusive", f"no derivative bounds for {net.activation.name!r}")
     A = Poly()
     nb = len(net.blocks)
     if ball == "layer":
@@ -446,12 +463,7 @@ def analytic_polynomial(
         coef = propagate(A, net, i, z, act, tz, theta_bar, ball_inputs(A, net, A.monomial(1)))[quantity]
     coef = np.max(coef.reshape(-1, coef.shape[-1]), axis=0)
     if not np.all(np.isfinite(coef)):
-        return {
-            "status": "inconclusive",
-            "reason": "NaN or overflow in the polynomial bound",
-            "coefficients": [],
-            "degree": None,
-        }
+        return RhoPolynomial("inconclusive", "NaN or overflow in the polynomial bound")
     nz = np.flatnonzero(coef > 0)
     deg = int(nz[-1]) if nz.size else 0
-    return {"status": "upper_bound", "reason": "", "coefficients": coef[: deg + 1].tolist(), "degree": deg}
+    return RhoPolynomial("upper_bound", "", tuple(coef[: deg + 1].tolist()), deg)

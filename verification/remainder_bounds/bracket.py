@@ -23,16 +23,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 
-from lbgnn_sym.graph import graph_from_spec
-from lbgnn_sym.networks import Network, make_network
-from lbgnn_sym.validation import check_index, check_int, check_positive
+from lbgnn_sym.networks import Network
+from lbgnn_sym.validation import check_int, check_positive
 from lbgnn_sym.verdict import Check, Verdict, combine, jsonable
 
-from .analytic import QUANTITIES, analytic_bounds, analytic_polynomial
+from .analytic import analytic_bounds, analytic_polynomial
 from .interval import IntervalSettings, interval_bounds
+from .results import QUANTITIES, RhoPolynomial, UpperBounds
+from .setting import MAX_SCALE, SQUARED_REASON, NetworkSetting, check_ball
 
 __all__ = [
     "BracketConfig",
@@ -46,34 +48,23 @@ __all__ = [
     "upper_bracket_section",
 ]
 
-ARCHS = ("gnn", "gat", "dnn")
-
 
 @dataclass(frozen=True)
-class BracketConfig:
+class BracketConfig(NetworkSetting):
     """Settings of :func:`compute_bracket` (frozen; validated on construction).
 
-    arch : "gnn" | "gat" | "dnn"; graph, n_nodes, d_in, d_out, hidden : the network.
-    theta_bar : θ̄; ball : "node" (‖θ_j‖ ≤ θ̄) or "layer" (per block).
-    radii : the input radii r (‖κ‖ ≤ r).
-    node_i, node_z : output and perturbed node (default z = i).
+    The network, weight set and nodes are those of :class:`~.setting.NetworkSetting`
+    (validated there; arch "gnn", "gat" or "dnn").
+    radii : the input radii r (‖κ‖ ≤ r), increasing, in (0, MAX_SCALE].
     n_samples, n_starts, ipopt_max_iter : budget of the attained values (per radius).
     interval : run the interval method; max_boxes its budget per radius.
     split_tol, split_cells : relative gap and box budget of the analytic split search.
     seed : every random draw derives from it.
     """
 
-    arch: str = "gnn"
-    graph: str = "complete"
-    n_nodes: int = 3
-    d_in: int = 2
-    d_out: int = 1
-    hidden: tuple[int, ...] = (3, 3)
-    theta_bar: float = 5.0
-    ball: str = "node"
+    TASK: ClassVar[str] = "the upper bracket"
+
     radii: tuple[float, ...] = (0.1, 1.0, 10.0, 100.0)
-    node_i: int = 0
-    node_z: int | None = None
     n_samples: int = 24
     n_starts: int = 3
     ipopt_max_iter: int = 150
@@ -84,29 +75,14 @@ class BracketConfig:
     seed: int = 0
 
     def __post_init__(self):
-        if not isinstance(self.arch, str) or self.arch.lower() not in ARCHS:
-            raise ValueError(f"arch: expected one of {ARCHS}, got {self.arch!r}")
-        object.__setattr__(self, "arch", self.arch.lower())
-        for name in ("n_nodes", "d_in", "d_out"):
-            check_int(getattr(self, name), name, minimum=1)
+        super().__post_init__()
         try:
-            hidden = tuple(check_int(h, "hidden", minimum=1) for h in self.hidden)
-        except TypeError as exc:
-            raise ValueError(f"hidden: expected a sequence of positive widths, got {self.hidden!r}") from exc
-        object.__setattr__(self, "hidden", hidden)
-        check_positive(self.theta_bar, "theta_bar", maximum=1e150)
-        if self.ball not in ("node", "layer"):
-            raise ValueError(f"ball: expected 'node' or 'layer', got {self.ball!r}")
-        try:
-            radii = tuple(check_positive(r, "radii", maximum=1e150) for r in self.radii)
+            radii = tuple(check_positive(r, "radii", maximum=MAX_SCALE, why=SQUARED_REASON) for r in self.radii)
         except TypeError as exc:
             raise ValueError(f"radii: expected a sequence of positive numbers, got {self.radii!r}") from exc
         if not radii or list(radii) != sorted(set(radii)):
             raise ValueError(f"radii: expected increasing distinct radii, got {self.radii!r}")
         object.__setattr__(self, "radii", radii)
-        check_index(self.node_i, "node_i", self.n_nodes)
-        if self.node_z is not None:
-            check_index(self.node_z, "node_z", self.n_nodes)
         check_int(self.n_samples, "n_samples", minimum=1)
         check_int(self.n_starts, "n_starts", minimum=0)
         check_int(self.ipopt_max_iter, "ipopt_max_iter", minimum=1)
@@ -114,31 +90,6 @@ class BracketConfig:
         check_positive(self.split_tol, "split_tol", maximum=1.0)
         check_int(self.split_cells, "split_cells", minimum=1)
         check_int(self.seed, "seed", minimum=0)
-        self._check_memory()
-
-    def _check_memory(self) -> None:
-        """Refuse, before any work, a network whose Hessian or graph would not fit in memory."""
-        from lbgnn_sym.validation import check_memory, format_bytes
-        from verification.remainder import remainder_memory
-
-        est = remainder_memory(self)
-        check_memory(
-            est["total"],
-            est["dominant"],
-            f"the upper bracket of a {self.arch.upper()} on N = {self.n_nodes} nodes with p = {est['p']} weights "
-            f"per node (Hessian ∇²_θzφ_i: {format_bytes(est['hessian'])})",
-            hint="use a smaller N or narrower --hidden/--d-in",
-        )
-
-    @property
-    def z(self) -> int:
-        return self.node_i if self.node_z is None else self.node_z
-
-    def network(self) -> Network:
-        A = graph_from_spec(self.graph, self.n_nodes)
-        if A.shape[0] != self.n_nodes:
-            raise ValueError(f"graph: has {A.shape[0]} nodes, expected n_nodes = {self.n_nodes}")
-        return make_network(self.arch, A, self.d_in, self.d_out, self.hidden)
 
     def claimed_degree(self) -> int | None:
         """The lemma's degree of ρ: 2 (GNN), 2k (GAT); None for the DNN (no lemma)."""
@@ -162,7 +113,7 @@ FAMILY_SCALINGS = ((1.0, 1.0), (10.0, 0.1), (30.0, 0.03), (10.0, 0.01), (3.0, 0.
 def scaled_family_points(net: Network, r: float, theta_bar: float, ball: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """The GAT attention family (:func:`verification.remainder.attention_family_point`) with W^(0) and a^(0)
     scaled by FAMILY_SCALINGS, each point projected into the weight set; empty for a network without attention."""
-    from verification.remainder import _project, attention_family_point
+    from verification.remainder import attention_family_point, project_to_ball
 
     base = attention_family_point(net, r, theta_bar, ball)
     if base is None:
@@ -175,7 +126,7 @@ def scaled_family_points(net: Network, r: float, theta_bar: float, ball: str) ->
         th = theta.copy()
         th[w0.start : w0.stop] *= sw
         th[a0.start : a0.stop] *= sa
-        points.append((kappa, _project(net, th, theta_bar, ball)))
+        points.append((kappa, project_to_ball(net, th, theta_bar, ball)))
     return points
 
 
@@ -224,18 +175,33 @@ def lower_values(net: Network, config: BracketConfig) -> list[dict]:
 
 @dataclass
 class BracketResult:
-    """Outcome of :func:`compute_bracket`: per radius the attained and certified values, ρ, checks."""
+    """Outcome of :func:`compute_bracket`: per radius the attained and certified values, ρ, checks.
+
+    ``bounds`` maps each method run ("analytic", "interval") to its :class:`UpperBounds`;
+    ``rho`` is the certified polynomial. :attr:`methods` and :attr:`polynomial` are their
+    JSON records (as in :meth:`to_dict`).
+    """
 
     config: BracketConfig
     rows: list[dict]
-    methods: dict
-    polynomial: dict
+    bounds: dict[str, UpperBounds]
+    rho: RhoPolynomial
     checks: list[Check]
     timings: dict = field(default_factory=dict)
 
     @property
     def verdict(self) -> Verdict:
         return combine(self.checks)
+
+    @property
+    def methods(self) -> dict[str, dict]:
+        """Per method, the JSON record of its bounds (:meth:`UpperBounds.to_dict`)."""
+        return {m: b.to_dict() for m, b in self.bounds.items()}
+
+    @property
+    def polynomial(self) -> dict:
+        """The JSON record of ρ (:meth:`RhoPolynomial.to_dict`) with the lemma's ``claimed_degree``."""
+        return {**self.rho.to_dict(), "claimed_degree": self.config.claimed_degree()}
 
     def to_dict(self) -> dict:
         rows = []
@@ -251,10 +217,7 @@ class BracketResult:
                 "config": asdict(self.config),
                 "verdict": self.verdict,
                 "rows": rows,
-                "methods": {
-                    m: {k: v for k, v in d.items() if k != "activation" and not k.endswith("_cover")}
-                    for m, d in self.methods.items()
-                },
+                "methods": self.methods,
                 "polynomial": self.polynomial,
                 "checks": [c.to_dict() for c in self.checks],
                 "timings_s": self.timings,
@@ -276,25 +239,25 @@ class BracketResult:
                 f"{row['lower']['hessian_spec']:>13.5g} {row['upper']['hessian_spec']:>11.5g} | "
                 f"{row['lower']['gradient_fro']:>13.5g} {row['upper']['gradient_fro']:>11.5g}"
             )
-        poly = self.polynomial
-        if poly.get("coefficients"):
-            terms = " + ".join(f"{cf:.4g}·r^{j}" for j, cf in enumerate(poly["coefficients"]))
-            lines.append(f"certified ρ(r) = {terms} (degree {poly['degree']}; lemma: {poly['claimed_degree']})")
-        for m, d in self.methods.items():
-            if d["status"] != "upper_bound":
-                lines.append(f"  {m}: {d['status']} ({d['reason']})")
+        rho = self.rho
+        if rho.coefficients:
+            terms = " + ".join(f"{cf:.4g}·r^{j}" for j, cf in enumerate(rho.coefficients))
+            lines.append(f"certified ρ(r) = {terms} (degree {rho.degree}; lemma: {self.config.claimed_degree()})")
+        for m, b in self.bounds.items():
+            if not b.certified:
+                lines.append(f"  {m}: {b.status} ({b.reason})")
         lines.append("(attained values are lower bounds of the suprema; upper bounds are certified)")
         for chk in self.checks:
             lines.append(f"  [{chk.verdict.value:>12}] {chk.name}: {chk.reason}")
         return "\n".join(lines)
 
 
-def _best(methods: dict, quantity: str, k: int) -> tuple[float, str]:
+def _best(bounds: dict[str, UpperBounds], quantity: str, k: int) -> tuple[float, str]:
     """The smallest sound upper bound of ``quantity`` at region k and its method (NaN if none)."""
     best, name = float("nan"), "none"
-    for m, d in methods.items():
-        if d["status"] == "upper_bound":
-            v = float(d[quantity][k])
+    for m, b in bounds.items():
+        if b.certified:
+            v = float(b.value(quantity)[k])
             if np.isfinite(v) and not (v >= best):
                 best, name = v, m
     return best, name
@@ -314,7 +277,7 @@ def compute_bracket(
     net = config.network()
     i, z, timings = config.node_i, config.z, {}
     t0 = time.perf_counter()
-    methods = {
+    bounds = {
         "analytic": analytic_bounds(
             net, i, z, config.theta_bar, config.ball, config.radii, tol=config.split_tol, max_cells=config.split_cells
         )
@@ -323,12 +286,10 @@ def compute_bracket(
     if config.interval:
         t0 = time.perf_counter()
         settings = IntervalSettings(max_boxes=config.max_boxes)
-        methods["interval"] = interval_bounds(net, i, z, config.theta_bar, config.ball, config.radii, settings=settings)
+        bounds["interval"] = interval_bounds(net, i, z, config.theta_bar, config.ball, config.radii, settings=settings)
         timings["interval"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cover = methods["analytic"].get("hessian_fro_cover")
-    poly = analytic_polynomial(net, i, z, config.theta_bar, config.ball, "hessian_fro", corners=cover)
-    poly["claimed_degree"] = config.claimed_degree()
+    rho = analytic_polynomial(net, i, z, config.theta_bar, config.ball, "hessian_fro", corners=bounds["analytic"].cover)
     timings["polynomial"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     lows: list[dict | None]
@@ -347,20 +308,19 @@ def compute_bracket(
         lows = list(lower_values(net, config)) if lower else [None] * len(config.radii)
     lower = lower or attained is not None
     timings["lower"] = time.perf_counter() - t0
-    rows = [_row(config, methods, poly, lows[k], k) for k in range(len(config.radii))]
-    checks = [_soundness_check(config, rows, lower), _degree_check(config, poly)]
-    return BracketResult(config, rows, methods, poly, checks, timings)
+    rows = [_row(config, bounds, rho, lows[k], k) for k in range(len(config.radii))]
+    checks = [_soundness_check(config, rows, lower), _degree_check(config, rho)]
+    return BracketResult(config, rows, bounds, rho, checks, timings)
 
 
-def _row(config: BracketConfig, methods: dict, poly: dict, low: dict | None, k: int) -> dict:
+def _row(config: BracketConfig, bounds: dict[str, UpperBounds], rho: RhoPolynomial, low: dict | None, k: int) -> dict:
     r = config.radii[k]
     row: dict = {"r": r, "lower": {}, "upper": {}, "upper_method": {}, "ratio": {}}
     for q in QUANTITIES:
-        row["upper"][q], row["upper_method"][q] = _best(methods, q, k)
+        row["upper"][q], row["upper_method"][q] = _best(bounds, q, k)
         row["lower"][q] = float(low[q]) if low is not None else float("nan")
         row["ratio"][q] = row["upper"][q] / row["lower"][q] if row["lower"][q] > 0 else float("nan")
-    cf = poly.get("coefficients") or []
-    row["rho"] = float(sum(c * r**j for j, c in enumerate(cf))) * (1 + 1e-12) if cf else float("nan")
+    row["rho"] = rho(r) * (1 + 1e-12) if rho.coefficients else float("nan")
     if np.isfinite(row["rho"]) and not (row["rho"] >= row["upper"]["hessian_fro"]):
         row["upper"]["hessian_fro"], row["upper_method"]["hessian_fro"] = row["rho"], "ρ(r)"
         row["ratio"]["hessian_fro"] = (
@@ -418,22 +378,23 @@ def _soundness_check(config: BracketConfig, rows: list[dict], lower: bool) -> Ch
     )
 
 
-def _degree_check(config: BracketConfig, poly: dict) -> Check:
+def _degree_check(config: BracketConfig, rho: RhoPolynomial) -> Check:
     """The certified ρ's degree against the lemma's: ``holds`` certifies the lemma's degree for this network."""
     name = f"remainder-upper-bound ({config.arch}, k={len(config.hidden)}): degree of the certified ρ"
-    claimed = poly.get("claimed_degree")
-    ev = {k: poly.get(k) for k in ("coefficients", "degree", "claimed_degree", "status", "reason")}
-    if poly.get("status") != "upper_bound":
-        return Check(name, Verdict.INCONCLUSIVE, ev, reason=f"no polynomial bound: {poly.get('reason')}")
+    claimed = config.claimed_degree()
+    poly = {**rho.to_dict(), "claimed_degree": claimed}
+    ev = {k: poly[k] for k in ("coefficients", "degree", "claimed_degree", "status", "reason")}
+    if rho.status != "upper_bound":
+        return Check(name, Verdict.INCONCLUSIVE, ev, reason=f"no polynomial bound: {rho.reason}")
     if claimed is None:
-        return Check(name, Verdict.HOLDS, ev, reason=f"certified ρ of degree {poly['degree']} (no lemma for the DNN)")
-    if poly["degree"] <= claimed:
+        return Check(name, Verdict.HOLDS, ev, reason=f"certified ρ of degree {rho.degree} (no lemma for the DNN)")
+    if rho.degree is not None and rho.degree <= claimed:
         return Check(
             name,
             Verdict.HOLDS,
             ev,
             reason=(
-                f"sup‖∇²φ‖_F ≤ ρ(‖κ‖) with ρ of degree {poly['degree']} ≤ claimed {claimed}, "
+                f"sup‖∇²φ‖_F ≤ ρ(‖κ‖) with ρ of degree {rho.degree} ≤ claimed {claimed}, "
                 "certified for every ‖κ‖ ≥ 0 on this network and weight set"
             ),
         )
@@ -442,7 +403,7 @@ def _degree_check(config: BracketConfig, poly: dict) -> Check:
         Verdict.INCONCLUSIVE,
         ev,
         reason=(
-            f"the certified ρ has degree {poly['degree']} > claimed {claimed}: an upper bound of higher degree neither "
+            f"the certified ρ has degree {rho.degree} > claimed {claimed}: an upper bound of higher degree neither "
             "proves nor refutes the claim (the attained-degree check of lbgnn remainder decides refutations)"
         ),
     )
@@ -495,9 +456,10 @@ def aligned_points(net: Network, i: int, r: float, theta_bar: float, ball: str, 
     The radii t_1 … t_k are spread over ``n_split`` splits of what the ball leaves. Empty for the GAT and for
     k = 0. Each point is feasible, so its value is a lower bound of the supremum.
     """
+    check_ball(ball)
     if net.uses_attention or net.depth == 0:
         return []
-    members = net._members[i] if net.uses_message_passing else (i,)
+    members = net.members[i] if net.uses_message_passing else (i,)
     kappa = np.zeros((net.d_in, net.n_nodes))
     for n in members:
         kappa[0, n] = r / np.sqrt(len(members))

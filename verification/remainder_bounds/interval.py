@@ -28,7 +28,8 @@ from lbgnn_sym.intervals import IntervalError, IntervalFunction, frobenius_upper
 from lbgnn_sym.networks import GAT, Network
 from lbgnn_sym.validation import check_int
 
-from .analytic import QUANTITIES
+from .results import QUANTITIES, UpperBounds
+from .setting import check_ball
 
 __all__ = ["IntervalSettings", "SoftmaxGAT", "interval_problem", "interval_bounds"]
 
@@ -57,7 +58,7 @@ class SoftmaxGAT(GAT):
     """The GAT with β_{m,n} = 1/Σ_{n'} exp(c_{m,n'} − c_{m,n}) (the same function, no max shift)."""
 
     def attention(self, layer: int, i: int, prev: list, W, a):
-        members = self._members[i]
+        members = self.members[i]
         d = W.shape[1]
         own = ca.mtimes(a[:d].T, ca.mtimes(W.T, prev[i]))
         c = [own + ca.mtimes(a[d:].T, ca.mtimes(W.T, prev[m])) for m in members]
@@ -162,7 +163,7 @@ def interval_bounds(
     kappa_box: np.ndarray | None = None,
     settings: IntervalSettings = IntervalSettings(),
     spectral: bool = True,
-) -> dict:
+) -> UpperBounds:
     """Interval branch-and-bound upper bounds of the QUANTITIES, per input radius (or for one box).
 
     Parameters are those of :func:`~verification.remainder_bounds.analytic.analytic_bounds`;
@@ -170,12 +171,18 @@ def interval_bounds(
 
     Returns
     -------
-    dict
-        ``status``: "upper_bound", "inconclusive" (a NaN enclosure remained) or
-        "not_applicable" (too many variables or instructions, or an instruction without
-        an interval rule), ``reason``, per quantity an array over the regions, and
+    UpperBounds
+        ``method="interval"``, ``status``: "upper_bound", "inconclusive" (a NaN enclosure
+        remained) or "not_applicable" (too many variables or instructions, or an instruction
+        without an interval rule), ``reason``, per quantity an array over the regions, and
         ``n_boxes`` (boxes evaluated) and ``n_live`` (boxes in the final cover) per region.
+
+    Raises
+    ------
+    ValueError
+        If ``ball`` is not "node" or "layer".
     """
+    check_ball(ball)
     regions = [None] if kappa_box is not None else [float(r) for r in np.atleast_1d(radii)]
     nan = np.full(len(regions), np.nan)
     n_var = net.d_in * len(net.input_neighbourhood(i)) + net.n_params * len(net.weight_neighbourhood(i))
@@ -187,24 +194,34 @@ def interval_bounds(
         return _not_run(str(exc), nan)
     if prob.fn.n_instructions > settings.max_instructions:
         return _not_run(f"{prob.fn.n_instructions} instructions > max_instructions", nan)
-    out: dict = {"method": "interval", "status": "upper_bound", "reason": "", **{q: nan.copy() for q in QUANTITIES}}
-    out["n_boxes"], out["n_live"] = [], []
+    values = {q: nan.copy() for q in QUANTITIES}
+    n_boxes, n_live = [], []
+    status, reason = "upper_bound", ""
     for k, radius in enumerate(regions):
         res = _branch_and_bound(net, prob, theta_bar, ball, radius, kappa_box, settings, spectral)
         for q in QUANTITIES:
-            out[q][k] = res.get(q, np.nan)
-        out["n_boxes"].append(res["n_boxes"])
-        out["n_live"].append(res["n_live"])
+            values[q][k] = res.get(q, np.nan)
+        n_boxes.append(res["n_boxes"])
+        n_live.append(res["n_live"])
         if res["nan"]:
-            out["status"], out["reason"] = "inconclusive", "a NaN or infinite enclosure remained after the budget"
-    if out["status"] != "upper_bound":
-        for q in QUANTITIES:
-            out[q] = nan.copy()
-    return out
+            status, reason = "inconclusive", "a NaN or infinite enclosure remained after the budget"
+    if status != "upper_bound":
+        values = {q: nan.copy() for q in QUANTITIES}
+    return UpperBounds(
+        "interval",
+        status,
+        reason,
+        values["hessian_fro"],
+        values["hessian_spec"],
+        values["gradient_fro"],
+        values["gradient_spec"],
+        n_boxes=tuple(n_boxes),
+        n_live=tuple(n_live),
+    )
 
 
-def _not_run(reason: str, nan: np.ndarray) -> dict:
-    return {"method": "interval", "status": "not_applicable", "reason": reason, **{q: nan.copy() for q in QUANTITIES}}
+def _not_run(reason: str, nan: np.ndarray) -> UpperBounds:
+    return UpperBounds.unavailable("interval", "not_applicable", reason, len(nan))
 
 
 def _branch_and_bound(net, prob, theta_bar, ball, radius, kappa_box, settings, spectral) -> dict:
