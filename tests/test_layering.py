@@ -139,3 +139,48 @@ def test_benchmarks_use_only_public_names():
         if n.startswith("_") or any(part.startswith("_") for part in t.split("."))
     )
     assert not private, private
+
+
+def test_package_modules_use_no_private_name_of_another_module():
+    """No ``from x import _y`` of another module, and no ``obj._attr`` read of an attribute the module does not define.
+
+    An attribute counts as the module's own when the module defines or assigns that name (a function, a class,
+    an assignment target, a keyword argument such as ``set_defaults(_command=...)``); ``self`` and ``cls`` are
+    always allowed. ``import x as _x`` aliases of public names are fine.
+    """
+
+    def own_names(tree: ast.AST) -> set[str]:
+        names: set[str] = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                names.add(node.name)
+            elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+                names.add(node.attr)
+            elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                names.add(node.id)
+            elif isinstance(node, ast.keyword) and node.arg:
+                names.add(node.arg)
+        return names
+
+    # reads in modules whose owners are reworking them; each entry goes when its module is fixed
+    pending = {("verification.theorem.rho", "Rho._sum")}
+    bad = []
+    for pkg in ("lbgnn_sym", "verification", "sims"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            module = _module_name(path)
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            own = own_names(tree)
+            for node in ast.walk(tree):
+                if isinstance(node, ast.ImportFrom):
+                    target = _resolve(module, path.name == "__init__.py", node)
+                    bad += [
+                        (module, node.lineno, f"from {target} import {a.name}")
+                        for a in node.names
+                        if a.name.startswith("_") and not a.name.startswith("__") and _ours(target)
+                    ]
+                elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Load):
+                    private = node.attr.startswith("_") and not node.attr.startswith("__")
+                    mine = isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")
+                    if private and not mine and node.attr not in own:
+                        bad.append((module, node.lineno, ast.unparse(node)))
+    assert not [b for b in bad if (b[0], b[2]) not in pending], bad
