@@ -162,8 +162,6 @@ def test_package_modules_use_no_private_name_of_another_module():
                 names.add(node.arg)
         return names
 
-    # reads in modules whose owners are reworking them; each entry goes when its module is fixed
-    pending = {("verification.theorem.rho", "Rho._sum")}
     bad = []
     for pkg in ("lbgnn_sym", "verification", "sims"):
         for path in sorted((ROOT / pkg).rglob("*.py")):
@@ -183,4 +181,4 @@ def test_package_modules_use_no_private_name_of_another_module():
                     mine = isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")
                     if private and not mine and node.attr not in own:
                         bad.append((module, node.lineno, ast.unparse(node)))
-    assert not [b for b in bad if (b[0], b[2]) not in pending], bad
+    assert not bad, bad

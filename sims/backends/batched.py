@@ -314,7 +314,7 @@ def _gnn_upper(net, W, z1):
     """
     N = net.n_nodes
     agents = list(range(N))
-    _, _, r1, d1, r2, d2 = _gat_sizes(net)
+    _, _, r1, d1, r2, d2 = _layer_sizes(net)
     x1 = _block_products(W["W1t"], d1, r1, z1, agents)
     sigma1, slope1 = _activation_pair(net, x1)
     h1 = _append_row(sigma1)
@@ -349,7 +349,7 @@ def _gnn_terms(net, kappa, theta, w):
     """
     N = net.n_nodes
     agents = list(range(N))
-    r0, d0, r1, d1, r2, d2 = _gat_sizes(net)
+    r0, d0, r1, d1, r2, d2 = _layer_sizes(net)
     abar = ca.sparsify(ca.DM(net.adjacency_self.astype(float)))
     th, w_s = ca.MX.sym("theta", net.n_params, N), ca.MX.sym("w", net.d_out, N)
     Z = ca.mtimes(ca.vertcat(kappa, ca.MX.ones(1, N)), abar)
@@ -398,7 +398,7 @@ def _gat_layout(net) -> dict:
     }
 
 
-def _gat_sizes(net) -> tuple[int, ...]:
+def _layer_sizes(net) -> tuple[int, ...]:
     """Rows and columns of W^(0), W^(1), W^(2): (d_in+1, d0, d0+1, d1, d1+1, d_out)."""
     d = net.widths
     return d[0] + 1, d[1], d[1] + 1, d[2], d[2] + 1, d[3]
@@ -451,7 +451,7 @@ def _gat_correction(net, f: dict, inner, lay: dict):
     δz1 = Σ_m δβ1_m h_m + β1_m δh_m, δφ = W2ᵀ [σ'(x1) ∘ W1ᵀ δz1; 0].
     """
     N, M = net.n_nodes, len(lay["mask"])
-    r0, d0, r1, d1, r2, d2 = _gat_sizes(net)
+    r0, d0, r1, d1, r2, d2 = _layer_sizes(net)
     cols = lay["neighbours"]
     if not cols:  # no edges: φ_i depends on θ_i only
         return ca.MX.zeros(d2, N)
@@ -488,7 +488,7 @@ def _gat_product(net, f: dict, inner, w, lay: dict):
     """
     N, M = net.n_nodes, len(lay["mask"])
     agents = list(range(N))
-    r0, d0, r1, d1, r2, d2 = _gat_sizes(net)
+    r0, d0, r1, d1, r2, d2 = _layer_sizes(net)
     gW2 = _outer_sums(f["h1"], w, agents, N)
     xh1 = f["slope1"] * _block_products(f["W2"], r2, d2, w, agents)[:d1, :]
     zh1 = _block_products(f["W1"], r1, d1, xh1, agents)

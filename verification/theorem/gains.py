@@ -122,8 +122,11 @@ class Rho:
     def is_constant(self) -> bool:
         return all(c == 0 for c in self.coefficients[1:])
 
-    def _sum(self, s: float, first: int) -> float:
-        """Σ_{j ≥ first} c_j s^j for s ≥ 0; ``inf`` when a power overflows (zero coefficients skipped, so no 0·inf)."""
+    def polynomial(self, s: float, first: int = 0) -> float:
+        """Σ_{j ≥ first} c_j s^j for s ≥ 0; ``inf`` when a power overflows (zero coefficients skipped, so no 0·inf).
+
+        The polynomial of :attr:`coefficients` itself, also where a subclass defines ρ otherwise.
+        """
         total = 0.0
         for j, c in enumerate(self.coefficients):
             if j < first or c == 0:
@@ -135,11 +138,11 @@ class Rho:
         return float(total)
 
     def __call__(self, s: float) -> float:
-        return self._sum(s, 0)
+        return self.polynomial(s, 0)
 
     def bar(self, s: float) -> float:
         """ρ̄(s) = ρ(s) − ρ(0)."""
-        return self._sum(s, 1)
+        return self.polynomial(s, 1)
 
     def bar_inverse(self, y: float) -> float:
         """ρ̄⁻¹(y) for y ≥ 0 by bisection (ρ̄ is increasing; nan for y < 0 or NaN)."""

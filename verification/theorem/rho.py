@@ -284,7 +284,7 @@ def _value_bounds(rho: Rho, s: float) -> tuple[float, float]:
     parts = rho.parts if isinstance(rho, ProjectedRho) else (rho,)
     lows, highs = [], []
     for part in parts:
-        value = Rho._sum(part, s, 0)
+        value = Rho.polynomial(part, s, 0)
         k = 8 * (len(part.coefficients) + 2) * _U
         lows.append(float(down(value * (1 - k))) if math.isfinite(value) else value)
         highs.append(float(up(value * (1 + k))) if math.isfinite(value) else value)
