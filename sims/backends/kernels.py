@@ -350,7 +350,10 @@ def _gnn_reduced_terms(net, Z, rows_per_node, theta, w, idx, mask, parallelizati
     real = np.array(
         [[1.0] * len(rows_per_node[idx[i, m]]) + [0.0] * (R - len(rows_per_node[idx[i, m]])) for i, m in cols]
     ).T  # R x N·M
-    member_w, own_w, z_idx, scatter_rows = [], [], [], []
+    member_w: list[int] = []
+    own_w: list[int] = []
+    z_idx: list[int] = []
+    scatter_rows: list[int] = []
     for k, (i, m) in enumerate(cols):
         j = idx[i, m]
         for c in range(d1):
