@@ -9,8 +9,9 @@ the operator norm of the (bi)linear map. The rules (eqs. ``rule-matmul``,
 ``rule-sigma``, ``rule-sum``, ``rule-attention`` of ``docs/remainder-bounds.md``)
 are the product and chain rules with the triangle inequality, ‖W‖₂ ≤ ‖W‖_F ≤ t,
 |σ'| ≤ σ̄', |σ''| ≤ σ̄'', and for the softmax aggregate its covariance form:
-∂(Σ_n β_n φ_n) = Σ_n β_n ∂φ_n + Cov_β(φ, ∂c), whose norms are bounded with
-Var_β ≤ (range/2)² and E_β‖φ − φ̄‖² ≤ max_n ‖φ_n‖².
+∂(Σ_n β_n φ_n) = Σ_n β_n ∂φ_n + Cov_β(φ, ∂c), whose norms are bounded from the softmax's
+structure (eq. ``rule-softmax``, :mod:`~verification.remainder_bounds.attention`: the own
+attention half and the bias row cancel, Var_β φ ≤ ½ Σ_n ‖φ_n‖² and ≤ (M − 1)/(2M)·diam²).
 
 The weight set enters through the block radii t_b ≥ ‖θ_{z,b}‖: for ``ball="layer"``
 every t_b = θ̄; for ``ball="node"`` (‖θ_z‖ ≤ θ̄, eq. ``proj``) the bound is maximised
@@ -35,6 +36,7 @@ from lbgnn_sym.intervals import up
 from lbgnn_sym.networks import Network
 
 from .algebra import Numeric, Poly
+from .attention import softmax_aggregate
 from .results import QUANTITIES, RhoPolynomial, UpperBounds
 from .setting import check_ball
 
@@ -98,11 +100,6 @@ class _Tri:
     h: np.ndarray
 
 
-def _outer(A: Numeric, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Per norm, the block outer product a[q, b] b[q, c] of arrays (2, nb, ...) → (2, nb, nb, ...)."""
-    return A.mul(a[:, :, None], b[:, None, :])
-
-
 def _per_norm(fro: float, spec: float, ndim: int) -> np.ndarray:
     """The pair (Frobenius constant, operator-norm constant) shaped to broadcast over an array of ndim axes."""
     return np.array([fro, spec]).reshape((2,) + (1,) * (ndim - 1))
@@ -143,33 +140,19 @@ def _sigma(A: Numeric, x: _Tri, d: int, act: ActivationBounds) -> _Tri:
     return _Tri(v, 1.0, A.scale(x.j, act.d1), h)
 
 
-def _stack(A: Numeric, a: _Tri, b: _Tri) -> _Tri:
-    return _Tri(A.hyp([a.v, b.v]), math.hypot(a.ones, b.ones), A.hyp([a.j, b.j]), A.hyp([a.h, b.h]))
-
-
-def _spread(A: Numeric, parts: list[np.ndarray]) -> np.ndarray:
-    """Over the members n: √Σ_n x_n² for the Frobenius index, max_n x_n for the operator-norm index."""
-    return np.stack([A.hyp([x[0] for x in parts]), A.max([x[1] for x in parts])])
-
-
 def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
-    """z_m = Σ_n β_{m,n} φ̄_n (eq. ``rule-attention``), the logits c_{m,n} = a_mᵀ[W_mᵀφ̄_m; W_mᵀφ̄_n]."""
+    """z_m = Σ_n β_{m,n} φ̄_n (eq. ``rule-softmax``): β = softmax(a_2ᵀW_topᵀφ_n), bounded by
+    :func:`~verification.remainder_bounds.attention.softmax_aggregate` (the own half a_1 and the bias row cancel)."""
     members = net.members[m]
-    wb, ab = layer, net.depth + 1 + layer
-    tw, bw = _own(ctx, m, wb)
-    ta, ba = _own(ctx, m, ab)
-    d = net.hidden[layer]
-    g = {n: _matmul(A, prev[n], tw, d, bw) for n in members}
-    logits = [_matmul(A, _stack(A, g[m], g[n]), ta, 1, ba) for n in members]
-    jc, hc = _spread(A, [c.j for c in logits]), _spread(A, [c.h for c in logits])
-    mx_v = A.max([prev[n].v for n in members])
-    mx_j, mx_h = A.max([prev[n].j for n in members]), A.max([prev[n].h for n in members])
-    r1 = mx_v
-    r3 = ctx["diam0"][m] if layer == 0 else A.scale(mx_v, 2.0)
-    j = A.add(mx_j, A.mul(r1, jc))
-    h = A.add(mx_h, A.add(_outer(A, mx_j, jc), _outer(A, jc, mx_j)))
-    h = A.add(h, A.add(A.mul(r1, hc), A.mul(r3, _outer(A, jc, jc))))
-    return _Tri(mx_v, 1.0, j, h)
+    tw, bw = _own(ctx, m, layer)
+    ta, ba = _own(ctx, m, net.depth + 1 + layer)
+    parts = [prev[n] for n in members]
+    diam = ctx["diam0"][m] if layer == 0 else A.scale(A.max([p.v for p in parts]), 2.0)
+    sumsq = ctx["ssq0"][m] if layer == 0 and ctx["ssq0"] is not None else None
+    own = (bw, ba) if bw is not None else None
+    values = ([p.v for p in parts], [p.j for p in parts], [p.h for p in parts])
+    v, j, h = softmax_aggregate(A, *values, diam, (tw, ta), own, net.hidden[layer], sumsq)
+    return _Tri(v, 1.0, j, h)
 
 
 def _aggregate(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:
@@ -199,19 +182,20 @@ def propagate(A: Numeric, net: Network, i: int, z, act: ActivationBounds, tz, th
     ``z`` is one node, or a sequence of nodes whose weights are differentiated
     jointly (the derivative blocks are node-major: block b of the k-th node of
     ``z`` has index k·nb + b, nb = ``len(net.blocks)``). ``tz`` (nb, ...) are the
-    block radii of every differentiated node; ``inputs`` = (v0, agg0, diam0) from
-    :func:`ball_inputs` / :func:`_box_inputs`. The Frobenius and operator-norm bounds are
+    block radii of every differentiated node; ``inputs`` = (v0, agg0, diam0, ssq0) from
+    :func:`ball_inputs` / :func:`_box_inputs` (``ssq0`` may be left out). The Frobenius and operator-norm bounds are
     carried together (axis 0 of every j, h: index 0 Frobenius, 1 operator norm) since the
     σ'' rule uses both. Shapes broadcast between the cells of ``tz`` and the radii; with
     :class:`Poly` the results are polynomial coefficient arrays.
     """
-    v0, agg0, diam0 = inputs
+    v0, agg0, diam0, *ssq0 = inputs
     nodes = (int(z),) if np.ndim(z) == 0 else tuple(int(m) for m in z)
     nb = len(net.blocks)
     offsets = {m: k * nb for k, m in enumerate(nodes)}
     n_blocks = nb * len(nodes)
     shape = np.broadcast_shapes(np.shape(tz[0]), *(np.shape(v)[: np.ndim(v) - A.poly] for v in v0))
     ctx = {"offsets": offsets, "tz": tz, "theta_bar": theta_bar, "agg0": agg0, "diam0": diam0}
+    ctx["ssq0"] = ssq0[0] if ssq0 else None
     zeros_j, zeros_h = (2, n_blocks, *shape), (2, n_blocks, n_blocks, *shape)
     prev = [_Tri(v0[n], 1.0, A.zeros(zeros_j), A.zeros(zeros_h)) for n in range(net.n_nodes)]
     for layer in range(net.depth):
@@ -237,25 +221,26 @@ def ball_inputs(A: Numeric, net: Network, r) -> tuple:
     """The ``inputs`` of :func:`propagate` when every node's input lies in the ball ‖κ‖ ≤ r.
 
     ``r``: a number or a polynomial of ``A``. Per-node bounds: ‖κ_n‖ ≤ r,
-    ‖Σ_{n∈N̄_m} κ_n‖ ≤ √|N̄_m| r, ‖κ_n − κ_n'‖ ≤ √2 r.
+    ‖Σ_{n∈N̄_m} κ_n‖ ≤ √|N̄_m| r, ‖κ_n − κ_n'‖ ≤ √2 r, (Σ_{n∈N̄_m} ‖κ_n‖²)^{1/2} ≤ r.
     """
     sizes = [len(net.members[m]) if net.uses_message_passing else 1 for m in range(net.n_nodes)]
     v0 = [r] * net.n_nodes
     agg0 = [A.scale(r, math.sqrt(s)) for s in sizes]
     diam0 = [A.scale(r, math.sqrt(2.0) if s > 1 else 0.0) for s in sizes]
-    return v0, agg0, diam0
+    return v0, agg0, diam0, [r] * net.n_nodes
 
 
 def _box_inputs(A: Numeric, net: Network, box: np.ndarray) -> tuple:
-    """Per-node bounds for |κ_{a,n}| ≤ K_{a,n}: ‖K_n‖, ‖Σ_{n∈N̄_m} K_n‖, max_{n≠n'} ‖K_n + K_n'‖."""
+    """Per-node bounds for |κ_{a,n}| ≤ K_{a,n}: ‖K_n‖, ‖Σ_{n∈N̄_m} K_n‖, max_{n≠n'} ‖K_n + K_n'‖, ‖K_{N̄_m}‖_F."""
     v0 = [A.const(np.linalg.norm(box[:, n])) for n in range(net.n_nodes)]
-    agg0, diam0 = [], []
+    agg0, diam0, ssq0 = [], [], []
     for m in range(net.n_nodes):
         members = net.members[m] if net.uses_message_passing else (m,)
         agg0.append(A.const(np.linalg.norm(box[:, list(members)].sum(axis=1))))
         pairs = [np.linalg.norm(box[:, a] + box[:, b]) for a in members for b in members if a != b]
         diam0.append(A.const(max(pairs, default=0.0)))
-    return v0, agg0, diam0
+        ssq0.append(A.const(np.linalg.norm(box[:, list(members)])))
+    return v0, agg0, diam0, ssq0
 
 
 # --------------------------------------------------------------------------- the split of θ̄ between blocks
