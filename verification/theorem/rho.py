@@ -79,6 +79,9 @@ __all__ = [
     "ProjectedRho",
     "certified_inverse",
     "projection_lower_constants",
+    "CrossNodeBound",
+    "cross_node_bound",
+    "cross_node_polynomial",
 ]
 
 _U = np.finfo(float).eps / 2
@@ -169,6 +172,93 @@ def joint_hessian_bound(net: Network, theta_bar: float) -> JointHessianBound:
         "upper_bound",
         fan_in=_fan_in(net, act, theta_bar),
     )
+
+
+@dataclass(frozen=True)
+class CrossNodeBound:
+    """g(r) = Σ_k c_k r^k ≥ ‖G_i‖ for every node i of one network: its cross-node term bounded.
+
+    G_i = Σ_{j≠i} ∇_{θ̂_j}φ̂_i (θ*_j − θ*_i) (a d_out-vector) is what the observer's and the
+    controller's linearisation leave in ṙ1,i and ṙ2,i besides the Lagrange remainder
+    (eqs. ``observer-sub``, ``controller-sub``; ``docs/theorem.md``). With ‖θ*_j‖ ≤ θ̄*,
+    ‖G_i‖ ≤ 2θ̄* Σ_{j≠i} ‖∇_{θ_j}φ_i‖₂, and the sum is bounded over every ensemble input
+    ‖κ‖_F ≤ r and every weight vector whose blocks have norm ≤ θ̄ (a superset of the projection
+    ball) by the certified operator-norm gradient bounds of
+    :func:`~verification.remainder_bounds.analytic.propagate`.
+
+    ``gradient_sum`` (γ_0, γ_1, …): Γ(r) ≥ max_i Σ_{j≠i} sup ‖∇_{θ_j}φ_i‖₂ (output units per
+    weight unit); ``coefficients`` = 2θ̄*·Γ's, rounded up (output units, m/s² for Φ1). Both are
+    polynomials in r with non-negative coefficients, so g is nondecreasing. ``status``
+    "upper_bound" or "inconclusive" (then both are empty) with ``reason``.
+    """
+
+    coefficients: tuple[float, ...]
+    gradient_sum: tuple[float, ...]
+    theta_bar: float
+    theta_star_bar: float
+    status: str
+    reason: str = ""
+
+    @property
+    def vanishes(self) -> bool:
+        """True when the bound proves G ≡ 0: every φ_i is independent of every θ_j, j ≠ i (depth ≤ 1, DNN)."""
+        return self.status == "upper_bound" and not any(c > 0 for c in self.coefficients)
+
+    def __call__(self, r: float) -> float:
+        """g(r) ≥ max_i ‖G_i‖ over ‖κ‖_F ≤ r, rounded up (r ≥ 0)."""
+        if not self.coefficients:
+            return math.nan
+        return _value_bounds(Rho(self.coefficients), float(r))[1]
+
+    def ensemble(self, r: float, n_agents: int) -> float:
+        """‖G‖ = (Σ_i ‖G_i‖²)^{1/2} ≤ √N g(r), rounded up: the whole network's cross-node term."""
+        return float(up(_root(check_int(n_agents, "n_agents", minimum=1)) * self(r) * (1 + 2 * _U)))
+
+
+def _up_positive(x) -> np.ndarray:
+    """One ulp up where x > 0; exact zeros (sums and products of zeros) stay 0."""
+    x = np.asarray(x, dtype=float)
+    return np.where(x > 0, up(x), x)
+
+
+def _gradient_sum(net: Network, act, theta_bar: float) -> np.ndarray:
+    """Coefficients (POLY_TERMS,) of Γ(r) ≥ max_i Σ_{j≠i} sup ‖∇_{θ_j}φ_i‖₂ (partial sums rounded up)."""
+    A = Poly()
+    tz = np.full((len(net.blocks), 1), float(theta_bar))
+    inputs = ball_inputs(A, net, A.monomial(1))
+    best = np.zeros(POLY_TERMS)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(net.n_nodes):
+            acc = np.zeros(POLY_TERMS)
+            for j in range(net.n_nodes):
+                if j != i:
+                    g = propagate(A, net, i, j, act, tz, theta_bar, inputs)["gradient_spec"]
+                    acc = acc + np.asarray(g).reshape(-1, POLY_TERMS).max(axis=0)
+                    acc = _up_positive(acc)
+            best = np.maximum(best, acc)
+    return best
+
+
+def cross_node_bound(net: Network, theta_bar: float, theta_star_bar: float) -> CrossNodeBound:
+    """The bound g(r) of :class:`CrossNodeBound` for ``net`` (any architecture and depth).
+
+    ``theta_bar`` θ̄ > 0 bounds ‖θ̂_j‖ (the projection ball of eq. ``proj``), ``theta_star_bar``
+    θ̄* ≥ 0 bounds ‖θ*_j‖ (θ*'s search space, eqs. ``theta-star-1``/``-2``). For one hidden layer
+    and the DNN every gradient bound with j ≠ i is zero, and so is g.
+    """
+    theta_bar = check_positive(theta_bar, "theta_bar")
+    star = check_nonnegative(theta_star_bar, "theta_star_bar")
+    act = activation_bounds(net)
+    if act is None:
+        reason = f"no certified derivative bounds for activation {net.activation.name!r}"
+        return CrossNodeBound((), (), theta_bar, star, "inconclusive", reason)
+    total = _gradient_sum(net, act, theta_bar)
+    if not np.all(np.isfinite(total)):
+        return CrossNodeBound((), (), theta_bar, star, "inconclusive", "NaN or overflow in the gradient bound")
+    nz = np.flatnonzero(total > 0)
+    total = total[: int(nz[-1]) + 1] if nz.size else total[:1]
+    coef = _up_positive(total * (2.0 * star) * (1 + 4 * _U))
+    return CrossNodeBound(tuple(float(c) for c in coef), tuple(float(c) for c in total), theta_bar, star, "upper_bound")
 
 
 def input_gains(alpha1: float, alpha2: float) -> tuple[float, float]:
@@ -366,6 +456,44 @@ def projection_lower_constants(
     return float(down(p1 * scale)), float(down(p2 * scale))
 
 
+def _square(coefficients: np.ndarray) -> np.ndarray:
+    """Coefficients of p(s)² for p with non-negative coefficients (rounded up)."""
+    c = np.asarray(coefficients, dtype=float)
+    return _up_positive(np.convolve(c, c) * (1 + 2 * (len(c) + 1) * _U))
+
+
+def _padded_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    size = max(len(a), len(b))
+    return np.maximum(np.pad(a, (0, size - len(a))), np.pad(b, (0, size - len(b))))
+
+
+def _padded_sum(a, b) -> np.ndarray:
+    """a + b coefficient-wise, rounded up (non-negative coefficients)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    size = max(len(a), len(b))
+    return _up_positive(np.pad(a, (0, size - len(a))) + np.pad(b, (0, size - len(b))))
+
+
+def cross_node_polynomial(
+    g1: CrossNodeBound,
+    g2: CrossNodeBound,
+    *,
+    lam_max: float,
+    inputs1: tuple[float, float],
+    inputs2: tuple[float, float],
+) -> np.ndarray:
+    """Coefficients of K(s) = ½·max(λ̄_ℋ g1(r1(s))², g2(r2(s))²), ρ_G = ε4·K (rounded up).
+
+    ``inputs1`` = (offset, slope) of Φ1's input radius r1(s) = √N Q̄ + σ1 s, ``inputs2`` the same
+    for Φ2 (step 4 of the module docstring). Young's inequality with ε4 (eqs. ``chi-lagrange-1``/``-2``)
+    gives λ̄_ℋ‖r1‖‖G1‖ + ‖r2‖‖G2‖ ≤ ε4·K(‖ζ‖)‖ζ‖² + N(1 + λ̄_ℋ)/(2ε4) when ‖G_y‖ ≤ √N g_y
+    (``docs/theorem.md``, *The cross-node term G*).
+    """
+    a = _square(compose_affine(g1.coefficients, *inputs1)) * lam_max
+    b = _square(compose_affine(g2.coefficients, *inputs2))
+    return _up_positive(_padded_max(a, b) * 0.5 * (1 + 4 * _U))
+
+
 @dataclass(frozen=True)
 class TheoremRho:
     """ρ(s) of the module docstring with the pieces it came from (all upper bounds).
@@ -384,6 +512,9 @@ class TheoremRho:
     hessian2: JointHessianBound
     projection_radius: float | None = None
     fan_in: tuple[int, int] | None = None
+    cross_node: tuple[CrossNodeBound, CrossNodeBound] | None = None
+    epsilon4: float | None = None
+    cross_node_coefficients: tuple[float, ...] = ()
 
     def inverse(self, value: float, side: str = "below") -> float:
         """sup{s ≥ 0 : ρ(s) ≤ value} from one side (:func:`certified_inverse`); c_ζ at value = λ3 − λ4.
@@ -394,21 +525,55 @@ class TheoremRho:
         return certified_inverse(self.rho, value, side)
 
     @property
+    def covers_cross_node(self) -> bool:
+        """True when ``rho`` includes ρ_G = ε4·K for both networks' cross-node terms G (or they vanish)."""
+        return self.cross_node is not None and all(g.status == "upper_bound" for g in self.cross_node)
+
+    @property
     def complete(self) -> bool:
-        """True when ρ covers all of χ: every φ_i depends on θ_i alone in both networks (G ≡ 0)."""
-        return self.hessian1.reach == 1 and self.hessian2.reach == 1
+        """True when ρ covers all of χ: G ≡ 0 (every φ_i depends on θ_i alone) or ρ_G is included."""
+        return (self.hessian1.reach == 1 and self.hessian2.reach == 1) or self.covers_cross_node
+
+    def upsilon_floor(self, n_agents: int, lam_max: float, gap: float) -> float:
+        """N(1 + λ̄_ℋ)K(0)/(2·gap) rounded down: υ's ε4-term is above it for every ε4 with ρ_G(0) < gap.
+
+        ρ(0) ≥ ρ_G(0) = ε4 K(0), so λ3 − λ4 − ρ(0) > 0 (eq. ``compact-domain``) needs ε4 < gap/K(0)
+        with gap = λ3 − λ4, and then N(1 + λ̄_ℋ)/(2ε4) (eq. ``upsilon-ball``) exceeds this floor; 0
+        when K(0) = 0 (G vanishes). ``lam_max`` is the λ̄_ℋ of υ.
+        """
+        k0 = self.cross_node_coefficients[0] if self.cross_node_coefficients else 0.0
+        if k0 == 0.0:
+            return 0.0
+        gap = check_positive(gap, "gap")
+        return float(down(n_agents * (1 + lam_max) * k0 / (2 * gap) * (1 - 8 * _U)))
 
     def to_dict(self) -> dict:
+        return (
+            {
+                "rho_coefficients": list(self.rho.coefficients),
+                "phi1_input_radius": {"offset": self.input_offset1, "slope": self.input_slope1},
+                "phi2_input_radius": {"offset": self.input_offset2, "slope": self.input_slope2},
+                "hessian1_coefficients": list(self.hessian1.coefficients),
+                "hessian2_coefficients": list(self.hessian2.coefficients),
+                "dependency": [self.hessian1.dependency, self.hessian2.dependency],
+                "complete": self.complete,
+                "kind": "upper_bound" if self.complete else "upper_bound of the remainder part only (G not covered)",
+            }
+            | self._projection_dict()
+            | self._cross_node_dict()
+        )
+
+    def _cross_node_dict(self) -> dict:
+        """The cross-node entries of :meth:`to_dict` (none without ``cross_node``)."""
+        if self.cross_node is None:
+            return {}
         return {
-            "rho_coefficients": list(self.rho.coefficients),
-            "phi1_input_radius": {"offset": self.input_offset1, "slope": self.input_slope1},
-            "phi2_input_radius": {"offset": self.input_offset2, "slope": self.input_slope2},
-            "hessian1_coefficients": list(self.hessian1.coefficients),
-            "hessian2_coefficients": list(self.hessian2.coefficients),
-            "dependency": [self.hessian1.dependency, self.hessian2.dependency],
-            "complete": self.complete,
-            "kind": "upper_bound" if self.complete else "upper_bound of the remainder part only (G not covered)",
-        } | self._projection_dict()
+            "covers_cross_node": self.covers_cross_node,
+            "epsilon4": self.epsilon4,
+            "cross_node_rho_per_epsilon4": list(self.cross_node_coefficients),
+            "cross_node_bound1": list(self.cross_node[0].coefficients),
+            "cross_node_bound2": list(self.cross_node[1].coefficients),
+        }
 
     def _projection_dict(self) -> dict:
         """The projection part's entries of :meth:`to_dict` (none without the projection)."""
@@ -435,6 +600,8 @@ def theorem_rho(
     closed_degree: int,
     projection_radius: float | None = None,
     fan_in: tuple[int, int] | None = None,
+    cross_node: tuple[CrossNodeBound, CrossNodeBound] | None = None,
+    epsilon4: float | None = None,
 ) -> TheoremRho:
     """ρ(s) for Theorem 1 from the joint Hessian bounds of Φ1 (``h1``) and Φ2 (``h2``).
 
@@ -451,6 +618,14 @@ def theorem_rho(
     D_y ≥ max_i #{j : φ_{y,i} depends on θ_j}; by default each bound's
     :attr:`JointHessianBound.fan_in`, or ``n_agents`` when that is not computed (always valid).
     ``docs/theorem.md`` derives ρ_P.
+
+    ``cross_node`` = (g1, g2), the :func:`cross_node_bound` of Φ1 and Φ2, adds the cross-node
+    term G: ρ_G(s) = ε4·K(s) (:func:`cross_node_polynomial`) is added to every part of ρ
+    (min(ρ_T, ρ_P) + ρ_G = min(ρ_T + ρ_G, ρ_P + ρ_G)), so ρ(0) = ε4 K(0) > 0 unless G vanishes, and
+    υ's N(1 + λ̄_ℋ)/(2ε4) term (eq. ``upsilon-ball``, as printed) pays for it. ``epsilon4`` > 0 is
+    then required unless both bounds vanish (then ρ's numbers are unchanged). The result is
+    :attr:`TheoremRho.complete` for networks of any depth. Raises ValueError for an
+    inconclusive bound.
     """
     for h, name in ((h1, "h1"), (h2, "h2")):
         if h.status != "upper_bound":
@@ -466,8 +641,15 @@ def theorem_rho(
     size = max(len(p1), len(p2))
     merged = np.maximum(np.pad(p1, (0, size - len(p1))), np.pad(p2, (0, size - len(p2))))
     coeffs = up(np.concatenate([[0.0], merged / (3 * math.sqrt(3))]) * (1 + 16 * _U))
+    cross = _cross_node_part(cross_node, epsilon4, lam_max, (big_q, s1), (off2, slope2))
+    rho_g = None if cross is None else cross[1]
+    if rho_g is not None:
+        coeffs = _padded_sum(coeffs, rho_g)
+    extra = (
+        {} if cross is None else {"cross_node": cross_node, "epsilon4": cross[0], "cross_node_coefficients": cross[2]}
+    )
     if projection_radius is None:
-        return TheoremRho(Rho(tuple(float(c) for c in coeffs)), big_q, s1, off2, slope2, h1, h2)
+        return TheoremRho(Rho(tuple(float(c) for c in coeffs)), big_q, s1, off2, slope2, h1, h2, **extra)
     t = check_positive(projection_radius, "projection_radius")
     given = fan_in if fan_in is not None else (h1.fan_in or n_agents, h2.fan_in or n_agents)
     fans = (check_int(given[0], "fan_in", minimum=1), check_int(given[1], "fan_in", minimum=1))
@@ -477,5 +659,28 @@ def theorem_rho(
     size = max(len(q1), len(q2))
     qmerged = np.maximum(np.pad(q1, (0, size - len(q1))), np.pad(q2, (0, size - len(q2))))
     proj = up(qmerged * (t / 4) * (1 + 16 * _U))
+    if rho_g is not None:
+        proj = _padded_sum(proj, rho_g)
     rho = ProjectedRho(tuple(float(c) for c in coeffs), projection=tuple(float(c) for c in proj))
-    return TheoremRho(rho, big_q, s1, off2, slope2, h1, h2, t, fans)
+    return TheoremRho(rho, big_q, s1, off2, slope2, h1, h2, t, fans, **extra)
+
+
+def _cross_node_part(cross_node, epsilon4, lam_max: float, inputs1, inputs2):
+    """(ε4, ρ_G coefficients or None when G vanishes, K coefficients) of :func:`theorem_rho`; None without G."""
+    if cross_node is None:
+        return None
+    g1, g2 = cross_node
+    for g, name in ((g1, "cross_node[0]"), (g2, "cross_node[1]")):
+        if not isinstance(g, CrossNodeBound):
+            raise ValueError(f"{name}: expected a CrossNodeBound, got {type(g).__name__}")
+        if g.status != "upper_bound":
+            raise ValueError(f"{name}: the cross-node bound is {g.status}: {g.reason}")
+    if g1.vanishes and g2.vanishes:
+        e4 = None if epsilon4 is None else check_positive(epsilon4, "epsilon4")
+        return e4, None, (0.0,)
+    if epsilon4 is None:
+        raise ValueError("epsilon4: required when a cross-node bound does not vanish (rho_G = epsilon4 K)")
+    e4 = check_positive(epsilon4, "epsilon4")
+    k = cross_node_polynomial(g1, g2, lam_max=lam_max, inputs1=inputs1, inputs2=inputs2)
+    rho_g = _up_positive(k * e4 * (1 + 2 * _U))
+    return e4, rho_g, tuple(float(c) for c in k)
