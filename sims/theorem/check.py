@@ -222,9 +222,10 @@ def check_run(
 ) -> tuple[Check, ...]:
     """Every item of the module docstring as a :class:`~lbgnn_sym.verdict.Check` (``rerun``: for the allowances)."""
     t = trace.t
-    c_zeta_low = candidate.c_zeta / (1 + 1e-11)  # Candidate.c_zeta is ρ̄⁻¹ from above
+    # the radius of the domain the candidate uses: the given cap c, or c_ζ (a bisection value) a little lowered
+    domain = candidate.domain_radius if candidate.capped else candidate.domain_radius / (1 + 1e-11)
     items = (
-        ("compact-domain: ||zeta(t)|| <= c_zeta (every theta*)", "zeta_upper", c_zeta_low),
+        ("compact-domain: ||zeta(t)|| <= c, the domain radius (every theta*)", "zeta_upper", domain),
         ("y1-i-1: Phi1 inputs inside eps_bar1's radius", "phi1_input", candidate.input_radius1),
         ("Y2: agent states inside eps_bar2's radius", "agent_state", candidate.input_radius2),
         ("proj: ||theta_hat_j(t)|| <= theta_bar", "theta_norm_max", candidate.theta_bar),

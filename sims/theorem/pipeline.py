@@ -104,14 +104,25 @@ def theorem_config(
 
 
 def _frontier(problem: SynthesisProblem, synthesis: SynthesisResult) -> Frontier:
-    """The bracket of the largest 𝒮 and, if no gains are admissible, the ρ relaxation (reused from the synthesis)."""
+    """The bracket of the largest 𝒮 (with and without the projection) and, without gains, the ρ relaxation.
+
+    The relaxation is reused from the synthesis when it searched it (every cell excluded).
+    """
     with _step("frontier: the largest S and the rho relaxation") as bar:
         bracket = initial_set_bracket(problem)
+        plain = initial_set_bracket(dataclasses.replace(problem, projection=False)) if problem.projection else None
         relax = None
         if synthesis.best is None:  # synthesize already searched it when every cell was excluded
             relax = synthesis.tails.rho_relaxation if synthesis.tails is not None else rho_relaxation(problem)
         bar.update(1.0)
-    return Frontier(bracket.upper, bracket.lower, bracket.at, relax)
+    return Frontier(
+        bracket.upper,
+        bracket.lower,
+        bracket.at,
+        relax,
+        None if plain is None else plain.upper,
+        None if plain is None else plain.lower,
+    )
 
 
 def _runs(loop: ClosedLoop, stop: StopFlag | None) -> tuple[SimResult, SimResult | None]:

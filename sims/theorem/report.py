@@ -19,13 +19,19 @@ __all__ = ["gains_table", "conservatism", "write_report", "figure"]
 
 
 def gains_table(c: Candidate) -> list[tuple[str, float]]:
-    """The gains and constants of a candidate, in the paper's notation."""
+    """The gains and constants of a candidate, in the paper's notation.
+
+    ``c_zeta`` is the maximal domain radius, ``domain radius c`` the one the candidate uses (its
+    ε̄ cover 𝒟_c, and radius_S is 𝒮_c's); ``radius_S without the projection`` is 𝒮's radius for
+    the same gains and ε̄ with ρ_T alone (:attr:`~verification.theorem.synthesis.Candidate.radius_S_without_projection`).
+    """
     g, k = c.inputs, c.constants
     rows = [(name, getattr(g, name)) for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4", "gamma1", "gamma2")]
     rows += [(name, getattr(g, name)) for name in ("eps1", "eps2", "eps3", "eps4", "lambda4", "eps_bar1", "eps_bar2")]
     rows += [("lambda1", k.lambda1), ("lambda2", k.lambda2), ("lambda3", k.lambda3)]
-    rows += [("upsilon", k.upsilon), ("c_zeta", c.c_zeta), ("radius_S", c.radius_S), ("radius_U", c.radius_U)]
-    rows += [("||zeta(t0)|| (upper)", c.zeta0_upper)]
+    rows += [("upsilon", k.upsilon), ("c_zeta", c.c_zeta), ("domain radius c", c.domain_radius)]
+    rows += [("radius_S", c.radius_S), ("radius_S without the projection", c.radius_S_without_projection)]
+    rows += [("radius_U", c.radius_U), ("||zeta(t0)|| (upper)", c.zeta0_upper)]
     return rows
 
 

@@ -25,12 +25,16 @@ class Frontier:
     ``initial-conditions``; :class:`verification.theorem.InitialSetBracket`), the latter at
     ``attained_at_lambda3_t_delta`` = (λ3, λ4/λ3, δ); ``rho_relaxation``: the factor of
     :func:`verification.theorem.rho_relaxation` when no gains are admissible (else None).
+    Both brackets use the maximal domain c_ζ and ρ = min(ρ_T, ρ_P); the ``*_without_projection``
+    pair is the same bracket with ρ_T alone (None when not computed).
     """
 
     largest_radius_S_upper: float
     largest_radius_S_attained: float | None
     attained_at_lambda3_t_delta: tuple[float, float, float] | None
     rho_relaxation: float | None
+    largest_radius_S_upper_without_projection: float | None = None
+    largest_radius_S_attained_without_projection: float | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -38,6 +42,8 @@ class Frontier:
             "largest_radius_S_attained": self.largest_radius_S_attained,
             "attained_at_lambda3_t_delta": self.attained_at_lambda3_t_delta,
             "rho_relaxation": self.rho_relaxation,
+            "largest_radius_S_upper_without_projection": self.largest_radius_S_upper_without_projection,
+            "largest_radius_S_attained_without_projection": self.largest_radius_S_attained_without_projection,
         }
 
 

@@ -6,7 +6,8 @@ Modules, each with one idea:
   ``k2``) and the constants of the analysis: λ1 … λ4, υ, c_ζ, the sets 𝒟, 𝒮, 𝒰
   (eqs. ``lambda1`` … ``upsilon-ball``, ``compact-domain``, ``initial-conditions``).
 * :mod:`~verification.theorem.rho` — a certified ρ: the joint Hessian bound of the
-  networks and the nondecreasing bound of the remainder terms of eq. ``aleph-ensemble-1``.
+  networks and the nondecreasing bound of the remainder terms of eq. ``aleph-ensemble-1``,
+  with the projection's bound min(ρ_T, ρ_P) (:class:`ProjectedRho`), which the synthesis uses.
 * :mod:`~verification.theorem.ideal_weights` — the ideal weights θ* (eqs.
   ``theta-star-1``, ``theta-star-2``), the approximation errors ε̄ and Assumption
   ``convex-loss``.
@@ -14,7 +15,8 @@ Modules, each with one idea:
   ``ass:lipschitz``, the input sets of eq. ``y1-i-1`` and 𝒴2,i and the continuity of h
   (eq. ``agent-dynamics``) judged on sampled arrays, one rule per check name.
 * :mod:`~verification.theorem.synthesis` — gains that satisfy every hypothesis, or the
-  proof that none do with this ρ.
+  proof that none do with this ρ; a candidate may use a domain radius c below the maximal
+  c_ζ (``GainInputs.domain_radius``), so that its ε̄ cover only the domain ζ(t0) needs.
 
 The names below are the subpackage's public surface: the packages above
 ``verification`` (``sims``) import Theorem 1 from here and from nowhere else in
@@ -41,7 +43,15 @@ from .ideal_weights import (
     output_bound,
     per_node,
 )
-from .rho import JointHessianBound, TheoremRho, joint_hessian_bound, theorem_rho
+from .rho import (
+    JointHessianBound,
+    ProjectedRho,
+    TheoremRho,
+    certified_inverse,
+    joint_hessian_bound,
+    projection_lower_constants,
+    theorem_rho,
+)
 from .synthesis import (
     ApproximationBounds,
     Candidate,
@@ -73,8 +83,11 @@ __all__ = [
     "verify_gains",
     # the certified rho
     "JointHessianBound",
+    "ProjectedRho",
     "TheoremRho",
+    "certified_inverse",
     "joint_hessian_bound",
+    "projection_lower_constants",
     "theorem_rho",
     # ideal weights and approximation errors
     "FitResult",

@@ -183,6 +183,12 @@ class GainInputs:
     optional constants λ1, λ2 are still computed; υ, the radii of 𝒰, 𝒟, 𝒮
     and the Theorem-1 condition are reported ``inconclusive``.
 
+    ``domain_radius`` = c caps the domain 𝒟_c = {‖z‖ ≤ c} below the maximal
+    c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)) of eq. ``compact-domain`` (``None``: c = c_ζ, the paper's 𝒟).
+    Any 0 < c ≤ c_ζ serves the proof: ρ is nondecreasing, so ρ(‖ζ‖) ≤ λ3 − λ4 on 𝒟_c, and
+    𝒮_c = {‖z‖ < √(λ1/λ2) c − √(υ/λ4)} is forward-invariant by the same argument, with ε̄1, ε̄2
+    needed only on 𝒟_c's input sets. A c above c_ζ is reported ``violated``.
+
     ``theta_bar`` is the radius in the (k3 + k4)θ̄²/2 term of eq. ``upsilon-ball`` and
     nothing else: the paper's θ̄ as printed, or the corrected radius
     θ̄_υ = √(N(1 + λ_max(L_G))) θ̄* of :mod:`verification.theorem.synthesis`
@@ -212,6 +218,7 @@ class GainInputs:
     eps4: float | None = None
     lambda4: float | None = None
     rho: Rho | None = None
+    domain_radius: float | None = None
     theta_bar_upsilon: InitVar[float | None] = None
 
     def __post_init__(self, theta_bar_upsilon: float | None = None):
@@ -224,7 +231,7 @@ class GainInputs:
         object.__setattr__(self, "L", check_nonnegative(self.L, "L"))
         for name in ("alpha1", "alpha2", "k1", "k2", "k3", "k4", "gamma1", "gamma2"):
             object.__setattr__(self, name, check_positive(getattr(self, name), name))
-        for name in ("eps1", "eps2", "eps3", "eps4", "lambda4"):
+        for name in ("eps1", "eps2", "eps3", "eps4", "lambda4", "domain_radius"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, check_positive(getattr(self, name), name))
         for name in ("eps_bar1", "eps_bar2", "theta_bar"):
@@ -543,6 +550,10 @@ class GainReport:
 
         inp = {f.name: getattr(self.inputs, f.name) for f in fields(self.inputs)}
         inp["rho"] = None if self.inputs.rho is None else list(self.inputs.rho.coefficients)
+        projection = getattr(self.inputs.rho, "projection", None)  # ρ = min(ρ_T, ρ_P): ρ_P's coefficients too
+        if projection is not None:
+            inp["rho_projection"] = list(projection)
+            inp["rho_form"] = "min(rho, rho_projection)"
         return jsonable(
             {
                 "mode": self.mode,
@@ -979,7 +990,8 @@ def _theorem_constants(
 ) -> tuple[float, float]:
     """Add υ, the radius of 𝒰, λ3 − λ4 − ρ(0), c_ζ and the radius of 𝒮 to ``constants`` as far as the inputs allow.
 
-    Returns ``(radius_U, radius_S)``, NaN where not computed.
+    𝒮 is 𝒮_c with c = ``g.domain_radius`` when given (also under ``domain_radius``; radius_S NaN
+    when c > c_ζ), else c = c_ζ. Returns ``(radius_U, radius_S)``, NaN where not computed.
     """
     ups = r_U = r_S = float("nan")
     if not any(k in missing for k in _UPSILON_INPUTS):
@@ -993,14 +1005,29 @@ def _theorem_constants(
         constants["lambda3_minus_lambda4_minus_rho0"] = lam3 - g.lambda4 - g.rho(0.0)
         cz = compact_domain_radius(lam3, g.lambda4, g.rho)
         constants["c_zeta"] = cz
+        c = cz
+        if g.domain_radius is not None:
+            constants["domain_radius"] = g.domain_radius
+            c = g.domain_radius if g.domain_radius <= cz else float("nan")  # NaN ≤ cz is False: nan
         if "upsilon" in constants:
             r_S = (
-                initial_set_radius(lam1, lam2, cz, ups, g.lambda4)
-                if math.isfinite(cz)
-                else (float("inf") if cz == float("inf") else float("nan"))
+                initial_set_radius(lam1, lam2, c, ups, g.lambda4)
+                if math.isfinite(c)
+                else (float("inf") if c == float("inf") else float("nan"))
             )
             constants["radius_S"] = r_S
     return r_U, r_S
+
+
+def _domain_radius_check(c: float, c_zeta: float) -> Check:
+    """The given domain radius c against the maximal c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)): 𝒟_c ⊂ 𝒟 needs c ≤ c_ζ."""
+    return compare(
+        "compact-domain: domain radius c <= c_zeta = rho-bar^-1(lambda3 - lambda4 - rho(0))",
+        c,
+        "<=",
+        c_zeta,
+        evidence={"domain_radius": c, "c_zeta": c_zeta},
+    )
 
 
 def _theorem_checks(
@@ -1011,6 +1038,8 @@ def _theorem_checks(
     if g.rho is not None and g.lambda4 is not None:
         arg = constants["lambda3_minus_lambda4_minus_rho0"]
         theorem.append(compare("compact-domain nonempty: lambda3 - lambda4 - rho(0) > 0", arg, ">", 0.0))
+        if g.domain_radius is not None:
+            theorem.append(_domain_radius_check(g.domain_radius, constants["c_zeta"]))
     reason_missing = "missing inputs: " + ", ".join(missing)
     if "radius_U" in constants and not math.isfinite(r_U) and g.rho is not None:
         theorem.append(

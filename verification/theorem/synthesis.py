@@ -47,11 +47,29 @@ from functools import cached_property
 import numpy as np
 
 from lbgnn_sym.graph import laplacian, pinning
+from lbgnn_sym.intervals import up
 from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.verdict import Check, Verdict, format_pair
 
-from .gains import GainInputs, GainReport, Rho, lambda_h_exact, verify_gains
-from .rho import JointHessianBound, TheoremRho, input_gains, theorem_rho
+from .gains import (
+    GainInputs,
+    GainReport,
+    Rho,
+    compact_domain_radius,
+    initial_set_radius,
+    lambda1,
+    lambda2,
+    lambda_h_exact,
+    verify_gains,
+)
+from .rho import (
+    JointHessianBound,
+    ProjectedRho,
+    TheoremRho,
+    input_gains,
+    projection_lower_constants,
+    theorem_rho,
+)
 
 __all__ = [
     "ZetaStart",
@@ -173,6 +191,10 @@ class SynthesisProblem:
     max_cells: int = 20000
     #: ρ is divided by this in the necessary condition only (:func:`rho_relaxation`); 1 = the certified ρ
     rho_divisor: float = 1.0
+    #: ρ = min(ρ_T, ρ_P) with the projection's bound (:meth:`rho_at`); False: ρ_T alone (for comparisons)
+    projection: bool = True
+    #: relative margins over c_need of the capped domains tried besides the maximal one (:func:`construct`)
+    domain_margins: tuple[float, ...] = (0.1,)
 
     def __post_init__(self):
         a = np.asarray(self.adjacency, dtype=float)
@@ -192,6 +214,8 @@ class SynthesisProblem:
             raise ValueError(f"eta: expected 0 < eta < 1, got {self.eta}")
         if not self.deltas or not all(0 < d for d in self.deltas):
             raise ValueError(f"deltas: expected positive fractions, got {self.deltas}")
+        if not all(0 < d for d in self.domain_margins):
+            raise ValueError(f"domain_margins: expected positive margins, got {self.domain_margins}")
         if self.start.qtilde.shape[1] != a.shape[0]:
             raise ValueError(f"start: expected n x {a.shape[0]} arrays, got {self.start.qtilde.shape}")
 
@@ -226,8 +250,18 @@ class SynthesisProblem:
         n_dim = int(self.start.qtilde.shape[0])
         return lambda_h_exact(self.adjacency, np.diag(pinning(self.pinned, self.n_agents)), n_dim)
 
+    @property
+    def projection_radius(self) -> float:
+        """T = θ̄ + θ̄*: every ‖θ̃_j‖ ≤ T (θ̂_j in the projection ball, θ* in its inner ball)."""
+        return float(up(self.theta_bar + self.theta_star_bar))  # one rounding of the sum, ≤ ½ ulp
+
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
-        """ρ of :func:`verification.theorem.rho.theorem_rho` at these α's (certified: no ``rho_divisor``)."""
+        """ρ of :func:`verification.theorem.rho.theorem_rho` at these α's (certified: no ``rho_divisor``).
+
+        With :attr:`projection` (the default) ρ = min(ρ_T, ρ_P), a
+        :class:`~verification.theorem.rho.ProjectedRho` with T = :attr:`projection_radius`;
+        otherwise the polynomial ρ_T alone.
+        """
         return theorem_rho(
             self.hessian1,
             self.hessian2,
@@ -238,6 +272,7 @@ class SynthesisProblem:
             qd_bar=self.qd_bar,
             n_agents=self.n_agents,
             closed_degree=self.closed_degree,
+            projection_radius=self.projection_radius if self.projection else None,
         )
 
 
@@ -248,7 +283,13 @@ def _inverse(rho: Rho, y: float) -> float:
 
 
 def _divided(rho: Rho, divisor: float) -> Rho:
-    return rho if divisor == 1.0 else Rho(tuple(c / divisor for c in rho.coefficients))
+    """ρ/f; for min(ρ_T, ρ_P) both parts are divided (min(ρ_T, ρ_P)/f = min(ρ_T/f, ρ_P/f))."""
+    if divisor == 1.0:
+        return rho
+    scaled = tuple(c / divisor for c in rho.coefficients)
+    if isinstance(rho, ProjectedRho):
+        return ProjectedRho(scaled, projection=tuple(c / divisor for c in rho.projection))
+    return Rho(scaled)
 
 
 def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -> dict:
@@ -275,19 +316,55 @@ def tail_parts(problem: SynthesisProblem, lam: tuple[float, float]) -> dict:
     """The cell bound on the two tails λ3 ≤ m_lo and λ3 ≥ m_hi of the searched range.
 
     Below m_lo: ρ is smallest as α → 0, so c_ζ ≤ ρ_0⁻¹(m_lo). Above m_hi: with M_y(r) ≥
-    M_{y,1} r + M_{y,2} r² and σ1, σ2 ≥ α ≥ m, ρ_m(s) ≥ C1 m s² and ρ_m(s) ≥ C2 m² s³, so
-    c_ζ ≤ min(1/√C1, (C2 m_hi)^(-1/3)). Both use υ/λ4 > 2θ̄² (t < 1). ``bound`` = inf
-    when a tail cannot be closed (no quadratic or cubic term).
+    M_{y,1} r + M_{y,2} r² and σ1, σ2 ≥ α ≥ m, ρ_T(s) ≥ C1 m s² and ≥ C2 m² s³, so
+    {ρ_T ≤ m} ⊂ [0, min(1/√C1, (C2 m)^(-1/3))]. With the projection, ρ_P(s) ≥ P1 m s and
+    ≥ P2 m² s² (:func:`~verification.theorem.rho.projection_lower_constants`), so
+    {ρ_P ≤ m} ⊂ [0, min(1/P1, (P2 m)^(-1/2))], and {min(ρ_T, ρ_P) ≤ m} is the union: c_ζ is
+    at most the larger of the two caps at m = m_hi (both decrease in m). Both tails use
+    υ/λ4 > 2θ̄_υ² (t < 1). ``bound`` = inf when a tail cannot be closed (a part without a
+    linear or quadratic term in M).
     """
     lo, hi = problem.lambda3_range
     r_h = math.sqrt(min(1.0, lam[0]) / max(1.0, lam[1]))
     ups = problem.upsilon_theta_bar * math.sqrt(2.0)
     rho0 = _divided(problem.rho_at(1e-300, 1e-300, lam[1]).rho, problem.rho_divisor)
     low = r_h * _inverse(rho0, lo) - ups - problem.start.known_norm_lower(0.0)
-    c1, c2 = _tail_constants(problem, lam[1])
-    caps = ([1 / math.sqrt(c1)] if c1 > 0 else []) + ([(c2 * hi) ** (-1 / 3)] if c2 > 0 else [])
-    high = r_h * min(caps) - ups - problem.start.known_norm_lower(hi) if caps else math.inf
+    cap = _high_tail_cap(problem, lam[1])
+    high = r_h * cap - ups - problem.start.known_norm_lower(hi) if math.isfinite(cap) else math.inf
     return {"low_tail_bound": low, "high_tail_bound": high}
+
+
+def _high_tail_cap(problem: SynthesisProblem, lam_max: float) -> float:
+    """An upper bound of c_ζ for every λ3 ≥ m_hi (:func:`tail_parts`); inf when none is proven."""
+    hi = problem.lambda3_range[1]
+    c1, c2 = _tail_constants(problem, lam_max)
+    cap = _smallest([1 / math.sqrt(c1) if c1 > 0 else math.inf, (c2 * hi) ** (-1 / 3) if c2 > 0 else math.inf])
+    if not problem.projection:
+        return cap
+    p1, p2 = _projection_tail_constants(problem, lam_max)
+    cap_p = _smallest([1 / p1 if p1 > 0 else math.inf, (p2 * hi) ** (-1 / 2) if p2 > 0 else math.inf])
+    return max(cap, cap_p)
+
+
+def _smallest(caps: list[float]) -> float:
+    """The smallest cap, raised past the rounding of its division and power (relative 1e-12)."""
+    best = min(caps)
+    return best * (1 + 1e-12) if math.isfinite(best) else math.inf
+
+
+def _projection_tail_constants(problem: SynthesisProblem, lam_max: float) -> tuple[float, float]:
+    """(P1, P2) with ρ_P(s)/f ≥ P1 m s and ≥ P2 m² s² for α1 = α2 = m (f = ``rho_divisor``; rounded down)."""
+    fan_in = problem.rho_at(1.0, 1.0, lam_max).fan_in or (problem.n_agents, problem.n_agents)
+    p1, p2 = projection_lower_constants(
+        problem.hessian1,
+        problem.hessian2,
+        lam_max=lam_max,
+        closed_degree=problem.closed_degree,
+        projection_radius=problem.projection_radius,
+        fan_in=fan_in,
+    )
+    scale = (1 - 1e-15) / problem.rho_divisor
+    return p1 * scale, p2 * scale
 
 
 def _tail_constants(problem: SynthesisProblem, lam_max: float) -> tuple[float, float]:
@@ -363,7 +440,13 @@ class TheoremConstants:
 
 @dataclass(frozen=True)
 class Candidate:
-    """One constructed set of gains with its report and the ζ(t0) ∈ 𝒮 margin."""
+    """One constructed set of gains with its report and the ζ(t0) ∈ 𝒮 margin.
+
+    ``c_zeta`` is the maximal domain radius ρ̄⁻¹(λ3 − λ4 − ρ(0)) (eq. ``compact-domain``, from
+    above); ``domain_radius`` the radius c ≤ c_ζ of the domain 𝒟_c the candidate uses: the one
+    its ε̄1, ε̄2 cover (input radii ``input_radius1``, ``input_radius2``) and its radius(𝒮) is
+    computed with (``GainInputs.domain_radius``; c_ζ itself when the domain is not capped).
+    """
 
     inputs: GainInputs
     report: GainReport
@@ -376,6 +459,7 @@ class Candidate:
     input_radius2: float
     theta_bar: float
     theta_star_bar: float
+    domain_radius: float = math.nan
 
     @property
     def admissible(self) -> bool:
@@ -385,6 +469,26 @@ class Candidate:
     @property
     def margin(self) -> float:
         return self.radius_S - self.zeta0_upper
+
+    @property
+    def capped(self) -> bool:
+        """The domain is capped below the maximal c_ζ (``GainInputs.domain_radius`` given)."""
+        return self.inputs.domain_radius is not None
+
+    @property
+    def radius_S_without_projection(self) -> float:
+        """radius(𝒮) for the same gains and ε̄ with ρ_T alone: its domain is min(c, ρ_T⁻¹(λ3 − λ4)).
+
+        The ε̄ cover 𝒟_c only, so without the projection the domain is the smaller of c and
+        ρ_T's own radius; NaN when the report has no υ or λ4.
+        """
+        rho = self.inputs.rho
+        if rho is None or "upsilon" not in self.report.constants or self.inputs.lambda4 is None:
+            return math.nan
+        rho_t = rho.remainder_part if isinstance(rho, ProjectedRho) else rho
+        k = self.constants
+        c = min(self.domain_radius, compact_domain_radius(k.lambda3, k.lambda4, rho_t))
+        return initial_set_radius(k.lambda1, k.lambda2, c, k.upsilon, k.lambda4)
 
     @property
     def constants(self) -> TheoremConstants:
@@ -414,11 +518,21 @@ def _eps_choice(m: float, eta: float, n: int, L: float, lam: tuple[float, float]
     return {"alpha": alpha, "eps1": eps1, "eps2": eps2, "eps3": eps3, "k1": k1, "k2": k2}
 
 
-def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: float, delta: float) -> Candidate:
+def construct(
+    problem: SynthesisProblem,
+    lam: tuple[float, float],
+    m: float,
+    t: float,
+    delta: float,
+    domain_margin: float | None = None,
+) -> Candidate:
     """The construction of the module docstring at λ3 = m, λ4 = t·m and υ-fraction ``delta``.
 
     ``lam`` is ``problem.lambda_H`` (λ̲_ℋ, λ̄_ℋ), handed on to the candidate's
     :func:`~verification.theorem.gains.verify_gains` so that it does not recompute them.
+    ``domain_margin`` = μ > 0 caps the domain at c = (1 + μ)·c_need (:func:`_needed_domain`)
+    when that is below the maximal c_ζ, so that ε̄1, ε̄2 cover only 𝒟_c; None (or a c_need
+    at or above c_ζ) keeps the maximal domain.
     """
     n, th = problem.n_agents, problem.upsilon_theta_bar
     e = _eps_choice(m, problem.eta, n, problem.L, lam)
@@ -426,12 +540,18 @@ def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: 
     rho = problem.rho_at(alpha, alpha, lam[1])
     lam4 = t * m
     c_zeta = _inverse(rho.rho, m - lam4)
+    budget = delta * 2 * m * th**2
+    z0 = problem.start.norm(alpha, alpha)
+    cap = None
+    if domain_margin is not None:
+        need = _needed_domain(lam, z0, 2 * m * th**2 + 3 * budget, lam4) * (1 + domain_margin)
+        cap = need if need < c_zeta / (1 + 1e-9) else None
+    radius = c_zeta if cap is None else cap
     s1, s2 = input_gains(alpha, alpha)
     big_q = math.hypot(problem.q_bar, problem.qd_bar)
-    radius1 = (big_q + s1 * c_zeta) * (1 + 1e-15)
-    radius2 = (big_q + s2 * c_zeta) * (1 + 1e-15)
+    radius1 = (big_q + s1 * radius) * (1 + 1e-15)
+    radius2 = (big_q + s2 * radius) * (1 + 1e-15)
     eb1, eb2 = problem.approx.eps_bars(n, radius1, radius2)
-    budget = delta * 2 * m * th**2
     k1 = max(e["k1"], lam[1] ** 2 * eb1**2 / (2 * lam[0] ** 2 * budget)) * (1 + 1e-6)
     k2 = max(e["k2"], eb2**2 / (2 * budget)) * (1 + 1e-6)
     eps4 = n * (1 + lam[1]) / (2 * budget)
@@ -439,14 +559,29 @@ def construct(problem: SynthesisProblem, lam: tuple[float, float], m: float, t: 
         N=n, n=problem.start.qtilde.shape[0], L=problem.L, alpha1=alpha, alpha2=alpha, k1=k1, k2=k2,
         k3=2 * m, k4=2 * m, gamma1=1.0, gamma2=1.0, eps1=e["eps1"], eps2=e["eps2"], eps3=e["eps3"],
         eps_bar1=eb1, eps_bar2=eb2, theta_bar_upsilon=th, eps4=eps4, lambda4=lam4, rho=rho.rho,
+        domain_radius=cap,
     )  # fmt: skip
     report = verify_gains(inputs, problem.adjacency, problem.pinned, lambda_H=lam)
-    r_s = float(report.constants.get("radius_S", math.nan))
-    r_u = float(report.constants.get("radius_U", math.nan))
-    z0 = problem.start.norm(alpha, alpha)
+    k = report.constants
+    r_s = float(k.get("radius_S", math.nan))
+    r_u = float(k.get("radius_U", math.nan))
+    used = float(k.get("domain_radius", k.get("c_zeta", math.nan)))
     return Candidate(
-        inputs, report, rho, z0, r_s, c_zeta, r_u, radius1, radius2, problem.theta_bar, problem.theta_star_bar
+        inputs, report, rho, z0, r_s, c_zeta, r_u, radius1, radius2, problem.theta_bar, problem.theta_star_bar, used
     )
+
+
+def _needed_domain(lam: tuple[float, float], zeta0: float, upsilon_upper: float, lam4: float) -> float:
+    """c_need: the c with ‖ζ(t0)‖ = √(λ1/λ2) c − √(υ/λ4) (eq. ``initial-conditions``), Γ1 = Γ2 = I.
+
+    ``upsilon_upper`` ≥ υ of the construction: its ε̄-terms are at most the budget each (k1, k2
+    are chosen so), its ε4-term is the budget and its θ̄-term (k3 + k4)θ̄_υ²/2 = 2mθ̄_υ², so
+    υ ≤ 2mθ̄_υ² + 3·budget whatever ε̄1, ε̄2 are: c_need does not depend on the domain it
+    sizes. Any c above it puts ζ(t0) in 𝒮_c; the candidate is re-verified by
+    :func:`~verification.theorem.gains.verify_gains` with the υ it actually has.
+    """
+    l1, l2 = lambda1(lam[0], 1.0, 1.0), lambda2(lam[1], 1.0, 1.0)
+    return math.sqrt(l2 / l1) * (zeta0 + math.sqrt(upsilon_upper / lam4)) * (1 + 1e-12)
 
 
 # --------------------------------------------------------------------------- the search
@@ -480,7 +615,9 @@ class SynthesisResult:
     """Admissible gains (the one with the smallest k1), or the proof that none exist in the range.
 
     ``tails``: the bounds outside the range and the ρ relaxation, only when every cell of the
-    range was excluded (None otherwise).
+    range was excluded (None otherwise). ``widest``: the admissible candidate with the largest
+    radius(𝒮) (None without one), which can differ from ``best`` when the smallest k1 comes
+    with a capped domain.
     """
 
     problem: SynthesisProblem
@@ -492,6 +629,7 @@ class SynthesisResult:
     best_necessary: float
     checks: tuple[Check, ...] = field(default_factory=tuple)
     tails: TailBounds | None = None
+    widest: Candidate | None = None
 
     @property
     def verdict(self) -> Verdict:
@@ -501,12 +639,15 @@ class SynthesisResult:
 
 
 def _candidates(problem, lam, open_cells) -> list[Candidate]:
+    """Constructions at the centres of the 40 most promising open cells, every δ, the maximal and the capped domains."""
     pts = sorted(open_cells, key=lambda c: -c[1])[:40]
     out = []
     for (m_a, m_b, t_a, t_b), _ in pts:
         m, t = math.sqrt(m_a * m_b), 0.5 * (t_a + t_b)
         for delta in problem.deltas:
             out.append(construct(problem, lam, m, t, delta))
+            capped = (construct(problem, lam, m, t, delta, mu) for mu in problem.domain_margins)
+            out += [c for c in capped if c.capped]
     return out
 
 
@@ -517,14 +658,17 @@ def synthesize(problem: SynthesisProblem) -> SynthesisResult:
     best_nec = max([b for _, b in open_cells] + [b for _, b in closed])
     cands = _candidates(problem, lam, open_cells) if open_cells else []
     ok = [c for c in cands if c.admissible]
-    best = min(ok, key=lambda c: c.inputs.k1) if ok else None
+    best = min(ok, key=lambda c: (c.inputs.k1, c.inputs.k2)) if ok else None  # k1 ties (λ3-term-bound): smaller k2
+    widest = max(ok, key=lambda c: c.radius_S) if ok else None
+    full = [c for c in ok if not c.capped]
+    uncapped = min(full, key=lambda c: (c.inputs.k1, c.inputs.k2)) if full else None
     closest = max(cands, key=lambda c: c.margin if math.isfinite(c.margin) else -math.inf) if cands else None
     tails = None
     if not open_cells:
         parts = tail_parts(problem, lam)
         tails = TailBounds(parts["low_tail_bound"], parts["high_tail_bound"], rho_relaxation(problem))
-    check = _verdict_check(problem, lam, best, closest, open_cells, closed, tails)
-    return SynthesisResult(problem, lam, best, closest, len(closed), len(open_cells), best_nec, (check,), tails)
+    check = _verdict_check(problem, lam, best, closest, open_cells, closed, tails, (widest, uncapped))
+    return SynthesisResult(problem, lam, best, closest, len(closed), len(open_cells), best_nec, (check,), tails, widest)
 
 
 def _relaxation_text(f: float | None) -> str:
@@ -533,16 +677,60 @@ def _relaxation_text(f: float | None) -> str:
     return f"; a valid rho would have to be {f:.3g} times smaller than the certified one to leave room"
 
 
-def _verdict_check(problem, lam, best, closest, open_cells, closed, tails: TailBounds | None) -> Check:
+def _found_evidence(best: Candidate, others: tuple[Candidate | None, Candidate | None]) -> dict:
+    """The holds-check's evidence: the kept gains' radii with and without the projection, and two other candidates.
+
+    ``others`` = (the admissible candidate with the widest 𝒮, the smallest-k1 one on the maximal
+    domain c_ζ), each reported with its radius(𝒮) with and without the projection and its k1, k2.
+    """
+    ev = {
+        "radius_S": best.radius_S,
+        "zeta0_upper": best.zeta0_upper,
+        "k1": best.inputs.k1,
+        "domain_radius": best.domain_radius,
+        "domain_capped": best.capped,
+        "c_zeta": best.c_zeta,
+        "radius_S_without_projection": best.radius_S_without_projection,
+        "rho_form": "min(rho_T, rho_P)" if isinstance(best.inputs.rho, ProjectedRho) else "rho_T",
+    }
+    for prefix, c in zip(("widest", "maximal_domain"), others, strict=True):
+        if c is not None:
+            ev[f"{prefix}_radius_S"] = c.radius_S
+            ev[f"{prefix}_radius_S_without_projection"] = c.radius_S_without_projection
+            ev[f"{prefix}_k1"] = c.inputs.k1
+            ev[f"{prefix}_k2"] = c.inputs.k2
+    return ev
+
+
+def _verdict_check(
+    problem,
+    lam,
+    best,
+    closest,
+    open_cells,
+    closed,
+    tails: TailBounds | None,
+    others: tuple[Candidate | None, Candidate | None] = (None, None),
+) -> Check:
     lo, hi = problem.lambda3_range
     everywhere = tails is not None and tails.excluded
     region = "with any lambda3 > 0" if everywhere else f"with lambda3 in [{lo:g}, {hi:g}]"
     name = f"Theorem 1 hypotheses, with the certified rho, satisfiable by some gains {region}"
     if best is not None:
-        ev = {"radius_S": best.radius_S, "zeta0_upper": best.zeta0_upper, "k1": best.inputs.k1}
         z0, r_s = format_pair(best.zeta0_upper, best.radius_S)
-        reason = f"admissible gains found: ||zeta(t0)|| <= {z0} < {r_s} = radius_S, every sufficient condition holds"
-        return Check(name, Verdict.HOLDS, ev, reason=reason)
+        where = (
+            f"domain capped at c = {best.domain_radius:.4g} <= c_zeta = {best.c_zeta:.4g}"
+            if best.capped
+            else (f"maximal domain c_zeta = {best.c_zeta:.4g}")
+        )
+        reason = (
+            f"admissible gains found: ||zeta(t0)|| <= {z0} < {r_s} = radius_S ({where}), every sufficient "
+            "condition holds"
+        )
+        widest = others[0]
+        if widest is not None and widest is not best:
+            reason += f"; the widest S found has radius {widest.radius_S:.4g} (k1 = {widest.inputs.k1:.3g})"
+        return Check(name, Verdict.HOLDS, _found_evidence(best, others), reason=reason)
     if not open_cells:
         assert tails is not None  # synthesize bounds the tails whenever every cell is closed
         (m_a, m_b, t_a, t_b), bound = max(closed, key=lambda c: c[1])

@@ -63,7 +63,10 @@ def _problem(theta_bar: float, offset: float, n_agents: int = 2, hidden=(2,), **
 
 
 def _radius_S_by_hand(c) -> float:
-    """Eqs. lambda1, lambda2, upsilon-ball, compact-domain, initial-conditions written out again."""
+    """Eqs. lambda1, lambda2, upsilon-ball, compact-domain, initial-conditions written out again.
+
+    With a capped domain (``domain_radius`` c) the radius is 𝒮_c's, and c must lie below c_ζ.
+    """
     g = c.inputs
     H = np.array([[2.0, -1.0], [-1.0, 1.0]])  # path of 2 with agent 0 pinned, n = 1
     lmin, lmax = np.linalg.eigvalsh(H)[[0, -1]]
@@ -83,7 +86,9 @@ def _radius_S_by_hand(c) -> float:
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if g.rho(mid) < target else (lo, mid)
-    return math.sqrt(lam1 / lam2) * lo - math.sqrt(ups / g.lambda4)
+    c = lo if g.domain_radius is None else g.domain_radius
+    assert c <= lo * (1 + 1e-12)
+    return math.sqrt(lam1 / lam2) * c - math.sqrt(ups / g.lambda4)
 
 
 def test_planted_admissible_case_finds_gains_with_every_margin():
@@ -94,7 +99,7 @@ def test_planted_admissible_case_finds_gains_with_every_margin():
     assert all(c.verdict is Verdict.HOLDS for c in best.report.checks)
     assert best.radius_S == pytest.approx(_radius_S_by_hand(best), rel=1e-9)
     assert best.zeta0_upper < best.radius_S
-    assert best.radius_U < best.c_zeta  # 𝒰 inside 𝒟
+    assert best.radius_U < best.domain_radius <= best.c_zeta  # 𝒰 inside 𝒟_c inside 𝒟
 
 
 def test_planted_inadmissible_case_is_refused_for_any_gains_with_the_binding_inequality():
