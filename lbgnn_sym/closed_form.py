@@ -136,10 +136,14 @@ proof alternates b, c and d for the attention logits and ρ for ϱ.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .activation import Activation
 
 __all__ = [
     "VARIANTS",
@@ -159,6 +163,98 @@ VARIANTS = ("corrected", "printed", "appendix")
 """``corrected``: readings 1–11 and the corrections 12–13; ``printed``: Table II
 literally (reading 12 not applied); ``appendix``: ``printed`` plus the proof's
 eq. ``deep-att-deriv`` (reading 13)."""
+
+
+class BlockLike(Protocol):
+    """What the recursions read from a block of θ_s (:class:`lbgnn_sym.networks.WeightBlock`)."""
+
+    @property
+    def kind(self) -> str:
+        """``"W"`` (a layer matrix) or ``"a"`` (an attention vector)."""
+        ...
+
+    @property
+    def layer(self) -> int:
+        """The layer ℓ of the block."""
+        ...
+
+    @property
+    def name(self) -> str:
+        """``"W^(ℓ)"`` or ``"a^(ℓ)"``."""
+        ...
+
+
+class NetworkLike(Protocol):
+    """What the closed forms read from a network; :class:`lbgnn_sym.networks.Network` has all of it.
+
+    (A protocol rather than ``Network`` itself: :mod:`lbgnn_sym.networks` imports this
+    module, so this module does not import it back.)
+    """
+
+    @property
+    def arch(self) -> str:
+        """``"gnn"``, ``"gat"`` or ``"dnn"``."""
+        ...
+
+    @property
+    def uses_attention(self) -> bool:
+        """Whether θ_i carries attention blocks a^(ℓ) (GAT)."""
+        ...
+
+    @property
+    def uses_message_passing(self) -> bool:
+        """Whether the layers aggregate over N̄_i (GNN, GAT) or not (DNN)."""
+        ...
+
+    @property
+    def activation(self) -> Activation:
+        """σ."""
+        ...
+
+    @property
+    def n_nodes(self) -> int:
+        """N."""
+        ...
+
+    @property
+    def depth(self) -> int:
+        """k, the number of message-passing layers."""
+        ...
+
+    @property
+    def widths(self) -> tuple[int, ...]:
+        """(d_in, d^(0), …, d^(k-1), d_out)."""
+        ...
+
+    @property
+    def blocks(self) -> Sequence[BlockLike]:
+        """The blocks of θ_i in layout order."""
+        ...
+
+    @property
+    def adjacency_self(self) -> np.ndarray:
+        """Ā = A + I, N x N."""
+        ...
+
+    def unpack(self, theta_i: np.ndarray) -> dict[str, list[np.ndarray]]:
+        """θ_i (length p) split into ``{"W": [W^(0), …], "a": [a^(0), …]}``."""
+        ...
+
+    def check_kappa(self, kappa: ArrayLike) -> np.ndarray:
+        """``kappa`` validated as ``d_in x N``."""
+        ...
+
+    def check_theta(self, theta: ArrayLike) -> np.ndarray:
+        """``theta`` validated as ``p x N``."""
+        ...
+
+    def node_index(self, i: int, name: str = "i") -> int:
+        """``i`` validated as a node index."""
+        ...
+
+
+#: The recorded terms of one recursion: symbol name -> {(layer, m) or (layer, m, m'): array}.
+_Terms: TypeAlias = dict[str, dict[tuple[int, ...], np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -184,29 +280,29 @@ class ForwardTrace:
 
     arch: str
     aggregation: np.ndarray
-    phi: tuple
-    z: tuple
-    x: tuple
-    W: tuple
-    a: tuple
-    logits: tuple
-    gamma: tuple
-    epsilon: tuple
-    eta: tuple
-    beta: tuple
-    attention_shift: tuple
+    phi: tuple[np.ndarray, ...]
+    z: tuple[np.ndarray, ...]
+    x: tuple[np.ndarray, ...]
+    W: tuple[tuple[np.ndarray, ...], ...]
+    a: tuple[tuple[np.ndarray, ...], ...]
+    logits: tuple[np.ndarray, ...]
+    gamma: tuple[np.ndarray, ...]
+    epsilon: tuple[np.ndarray, ...]
+    eta: tuple[np.ndarray, ...]
+    beta: tuple[np.ndarray, ...]
+    attention_shift: tuple[np.ndarray, ...]
     output: np.ndarray
 
 
-def _sigma_bar(net, x: np.ndarray) -> np.ndarray:
+def _sigma_bar(net: NetworkLike, x: np.ndarray) -> np.ndarray:
     return np.vstack([net.activation.numpy(x), np.ones((1, x.shape[1]))])
 
 
-def _validated(net, kappa, theta) -> tuple[np.ndarray, np.ndarray]:
+def _validated(net: NetworkLike, kappa: ArrayLike, theta: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return net.check_kappa(kappa), net.check_theta(theta)
 
 
-def forward_trace(net, kappa, theta) -> ForwardTrace:
+def forward_trace(net: NetworkLike, kappa: ArrayLike, theta: ArrayLike) -> ForwardTrace:
     """Numpy forward pass of ``net`` keeping every intermediate (see :class:`ForwardTrace`).
 
     ``kappa`` is ``d_in x N``, ``theta`` is ``p x N``. Written from
@@ -221,7 +317,14 @@ def forward_trace(net, kappa, theta) -> ForwardTrace:
     a = tuple(tuple(p["a"]) for p in params)
     mask = agg > 0
     phi = [np.vstack([kappa, np.ones((1, N))])]
-    zs, xs, logits, gammas, eps, etas, betas, shifts = [], [], [], [], [], [], [], []
+    zs: list[np.ndarray] = []
+    xs: list[np.ndarray] = []
+    logits: list[np.ndarray] = []
+    gammas: list[np.ndarray] = []
+    eps: list[np.ndarray] = []
+    etas: list[np.ndarray] = []
+    betas: list[np.ndarray] = []
+    shifts: list[np.ndarray] = []
     for layer in range(k):
         prev = phi[-1]
         if net.uses_attention:
@@ -268,7 +371,7 @@ def forward_trace(net, kappa, theta) -> ForwardTrace:
 
 
 # ----------------------------------------------------------------- Table II terms
-def pi_term(net, trace: ForwardTrace, layer: int, m: int) -> np.ndarray:
+def pi_term(net: NetworkLike, trace: ForwardTrace, layer: int, m: int) -> np.ndarray:
     """π_m^(ℓ) = [diag σ'(x_m^(ℓ)); 0ᵀ], shape (d^(ℓ)+1) x d^(ℓ)."""
     ds = net.activation.numpy(trace.x[layer][:, m], order=1)
     return np.vstack([np.diag(ds), np.zeros((1, ds.size))])
@@ -296,16 +399,16 @@ def tau_term(trace: ForwardTrace, layer: int, m: int) -> np.ndarray:
     return np.kron(trace.aggregation[m][None, :], np.eye(D))
 
 
-def delta_term(net, trace: ForwardTrace, layer: int, m: int) -> np.ndarray:
+def delta_term(net: NetworkLike, trace: ForwardTrace, layer: int, m: int) -> np.ndarray:
     """Δ_m^(ℓ) = π_m^(ℓ) W_m^(ℓ)ᵀ τ_m^(ℓ), shape (d^(ℓ)+1) x N(d^(ℓ-1)+1)."""
     return pi_term(net, trace, layer, m) @ trace.W[m][layer].T @ tau_term(trace, layer, m)
 
 
 # ----------------------------------------------------------------- recursions
-def _gnn_W(net, trace, s, j, variant, terms):
+def _gnn_W(net: NetworkLike, trace: ForwardTrace, s: int, j: int, variant: str, terms: _Terms) -> list[np.ndarray]:
     """φ-recursion (varphi) for vec(W_s^(j)), j < k; returns [varphi_m^(k-1)]_m."""
     N = net.n_nodes
-    cur = []
+    cur: list[np.ndarray] = []
     for m in range(N):
         pi, iota = pi_term(net, trace, j, m), iota_term(trace, j, m, variant)
         terms["pi"][(j, m)], terms["iota"][(j, m)] = pi, iota
@@ -322,11 +425,19 @@ def _gnn_W(net, trace, s, j, variant, terms):
     return cur
 
 
-def _softmax_derivative(trace, layer, m, kappa_row, name_in, name_out, terms):
+def _softmax_derivative(
+    trace: ForwardTrace,
+    layer: int,
+    m: int,
+    kappa_row: Sequence[np.ndarray],
+    name_in: str,
+    name_out: str,
+    terms: _Terms,
+) -> list[np.ndarray]:
     """Υ/ϑ_{m,m'} = η_m (ε_m ϰ_{m,m'} - γ_{m,m'} Ā_m [ϰ_{m,m''}]_{m''}) for all m'."""
     gamma, eps, eta = trace.gamma[layer][m], trace.epsilon[layer][m], trace.eta[layer][m]
     summed = trace.aggregation[m] @ np.vstack(kappa_row)  # Ā_m [ϰ_{m,m''}]_{m''}
-    out = []
+    out: list[np.ndarray] = []
     for mp, kap in enumerate(kappa_row):
         terms[name_in][(layer, m, mp)] = kap
         out.append(eta * (eps * kap - gamma[mp] * summed))
@@ -334,12 +445,12 @@ def _softmax_derivative(trace, layer, m, kappa_row, name_in, name_out, terms):
     return out
 
 
-def _gat_W(net, trace, s, j, variant, terms):
+def _gat_W(net: NetworkLike, trace: ForwardTrace, s: int, j: int, variant: str, terms: _Terms) -> list[np.ndarray]:
     """Λ/Υ/ϰ recursion for vec(W_s^(j)), j < k; returns [Λ_m^(k-1)]_m."""
     N = net.n_nodes
     prev = trace.phi[j]
     xis = [xi_term(trace, j, m) for m in range(N)]
-    cur = []
+    cur: list[np.ndarray] = []
     for m in range(N):
         terms["xi"][(j, m)] = xis[m]
         Wm, am, gam = trace.W[m][j], trace.a[m][j], trace.gamma[j][m]
@@ -353,15 +464,15 @@ def _gat_W(net, trace, s, j, variant, terms):
     return _gat_upper_layers(net, trace, j, cur, ("varkappa", "Upsilon", "Lambda"), terms)
 
 
-def _gat_a(net, trace, s, j, variant, terms):
+def _gat_a(net: NetworkLike, trace: ForwardTrace, s: int, j: int, variant: str, terms: _Terms) -> list[np.ndarray]:
     """ς/ϑ/ϱ recursion for a_s^(j), j < k; returns [ς_m^(k-1)]_m."""
     N = net.n_nodes
     prev = trace.phi[j]
-    cur = []
+    cur: list[np.ndarray] = []
     for m in range(N):
         Wm, gam = trace.W[m][j], trace.gamma[j][m]
         own = Wm.T @ prev[:, m]
-        rho = []
+        rho: list[np.ndarray] = []
         for mp in range(N):
             Wsecond = trace.W[mp][j] if variant == "appendix" else Wm  # reading 13
             rho.append(gam[mp] * float(s == m) * np.concatenate([own, Wsecond.T @ prev[:, mp]]))
@@ -374,7 +485,14 @@ def _gat_a(net, trace, s, j, variant, terms):
     return _gat_upper_layers(net, trace, j, cur, ("varrho", "vartheta", "varsigma"), terms)
 
 
-def _gat_upper_layers(net, trace, j, cur, names, terms):
+def _gat_upper_layers(
+    net: NetworkLike,
+    trace: ForwardTrace,
+    j: int,
+    cur: list[np.ndarray],
+    names: tuple[str, str, str],
+    terms: _Terms,
+) -> list[np.ndarray]:
     """Layers ℓ = j+1 … k-1 of the GAT recursions, shared by Λ (with ϰ, Υ) and ς (with ϱ, ϑ).
 
     Table II gives the two recursions the same form above the base layer,
@@ -416,21 +534,23 @@ _TERM_NAMES = (
 )
 
 
-def _check_variant(variant) -> str:
+def _check_variant(variant: str) -> str:
     if variant not in VARIANTS:
         raise ValueError(f"variant: expected one of {', '.join(VARIANTS)}, got {variant!r}")
     return variant
 
 
-def _block(net, name: str):
+def _block(net: NetworkLike, name: str) -> BlockLike:
     for b in net.blocks:
         if b.name == name:
             return b
     raise ValueError(f"block: expected one of {', '.join(b.name for b in net.blocks)}, got {name!r}")
 
 
-def _block_terms(net, trace, i, s, block, variant) -> dict[str, Any]:
-    terms: dict[str, dict] = {key: {} for key in _TERM_NAMES}
+def _block_terms(
+    net: NetworkLike, trace: ForwardTrace, i: int, s: int, block: BlockLike, variant: str
+) -> dict[str, Any]:
+    terms: _Terms = {key: {} for key in _TERM_NAMES}
     k = net.depth
     Wk = trace.W[i][k]
     if block.kind == "W" and block.layer == k:
@@ -448,7 +568,9 @@ def _block_terms(net, trace, i, s, block, variant) -> dict[str, Any]:
     return out
 
 
-def jacobian_terms(net, kappa, theta, i: int, j: int, block: str, variant: str = "corrected") -> dict:
+def jacobian_terms(
+    net: NetworkLike, kappa: ArrayLike, theta: ArrayLike, i: int, j: int, block: str, variant: str = "corrected"
+) -> dict[str, Any]:
     """Every term of the recursion for one block of ∇_{θ_j}φ_i, for inspection.
 
     Parameters
@@ -474,7 +596,9 @@ def jacobian_terms(net, kappa, theta, i: int, j: int, block: str, variant: str =
     return out
 
 
-def paper_jacobian_blocks(net, kappa, theta, i: int, j: int, variant: str = "printed") -> dict[str, np.ndarray]:
+def paper_jacobian_blocks(
+    net: NetworkLike, kappa: ArrayLike, theta: ArrayLike, i: int, j: int, variant: str = "printed"
+) -> dict[str, np.ndarray]:
     """∇_{θ_j}φ_i by the closed form, one ``d_out x size`` array per block name (layout order)."""
     variant = _check_variant(variant)
     kappa, theta = _validated(net, kappa, theta)
@@ -483,7 +607,9 @@ def paper_jacobian_blocks(net, kappa, theta, i: int, j: int, variant: str = "pri
     return {b.name: _block_terms(net, trace, i, j, b, variant)["jacobian"] for b in net.blocks}
 
 
-def paper_jacobian(net, kappa, theta, i: int, j: int, variant: str = "printed") -> np.ndarray:
+def paper_jacobian(
+    net: NetworkLike, kappa: ArrayLike, theta: ArrayLike, i: int, j: int, variant: str = "printed"
+) -> np.ndarray:
     """∇_{θ_j}φ_i (``d_out x p``) from Tables I/II, assembled in the contract's layout.
 
     ``i`` is the output node, ``j`` the node whose weights θ_j are

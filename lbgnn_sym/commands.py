@@ -5,13 +5,16 @@ from __future__ import annotations
 import argparse
 import math
 import platform
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .cli import Command, Report, exit_status
 from .closed_form import VARIANTS, paper_jacobian
 from .graph import NAMED_GRAPHS, graph_from_spec
-from .networks import ARCHITECTURES, make_network
+from .networks import ARCHITECTURES, Network, make_network
 from .progress import Progress
 from .validation import check_int, check_memory, check_positive, format_bytes
 from .verdict import Verdict
@@ -101,7 +104,7 @@ def jacobian_memory(
     *,
     n_weight_nodes: int = 1,
     n_input_nodes: int | None = None,
-) -> dict:
+) -> dict[str, float]:
     """Estimated peak bytes of ``lbgnn jacobian`` (∇_{θ_j}φ_i by AD and by the closed form), by part.
 
     ``n_weight_nodes`` is the number of j evaluated (|N̄_i^(k-1)| by default in the
@@ -170,7 +173,9 @@ def _hop_counts(A: np.ndarray, i: int, hops: int) -> list[int]:
     return counts
 
 
-def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.0, extra_what: str = "") -> None:
+def check_graph_size(
+    spec: str, n_agents: int | None, *, name: str = "N", extra_bytes: float = 0.0, extra_what: str = ""
+) -> None:
     """Validate the node count ``n_agents`` of a command-line graph ``spec`` before the graph is built.
 
     ``n_agents`` (``--N``; may be None for an edge-list file) must be an integer >= 1
@@ -191,11 +196,14 @@ def check_graph_size(spec, n_agents, *, name: str = "N", extra_bytes: float = 0.
         )
 
 
-def network_from_args(args: argparse.Namespace, *, memory=None):
+def network_from_args(
+    args: argparse.Namespace, *, memory: Callable[[argparse.Namespace, np.ndarray], None] | None = None
+) -> Network:
     """The network of ``--arch --graph --N --d-in --d-out --hidden``, its size checked before it is built.
 
-    ``memory(arch, A)`` (optional) returns the command's estimated peak bytes for the
-    adjacency ``A``; it is checked too (``ValueError`` naming the dominant argument).
+    ``memory(args, A)`` (optional) checks the command's estimated peak bytes for the
+    adjacency ``A`` (``N x N``) before the network is built, and raises ``ValueError``
+    naming the dominant argument when they do not fit.
     """
     check_graph_size(args.graph, args.N)
     check_int(args.d_in, "d_in", minimum=1)
@@ -208,7 +216,7 @@ def network_from_args(args: argparse.Namespace, *, memory=None):
     return make_network(args.arch, A, args.d_in, args.d_out, args.hidden)
 
 
-def _versions() -> dict:
+def _versions() -> dict[str, str]:
     import casadi
     import networkx
     import sympy
@@ -225,9 +233,9 @@ def _versions() -> dict:
     }
 
 
-def _run_info(args) -> Report:
+def _run_info(args: argparse.Namespace) -> Report:
     net = network_from_args(args)
-    data = {"versions": _versions(), "network": net.describe()}
+    data: dict[str, Any] = {"versions": _versions(), "network": net.describe()}
     lines = [
         "lbgnn-sym "
         + data["versions"]["lbgnn_sym"]
@@ -246,7 +254,7 @@ def _run_info(args) -> Report:
     return Report("\n".join(lines), data, exit_status(None))  # info checks nothing
 
 
-def _configure_info(p):
+def _configure_info(p: argparse.ArgumentParser) -> None:
     add_network_arguments(p)
 
 
@@ -289,11 +297,11 @@ def _jacobian_memory_check(args: argparse.Namespace, A: np.ndarray) -> None:
     )
 
 
-def _finite(*arrays) -> bool:
+def _finite(*arrays: ArrayLike) -> bool:
     return all(bool(np.all(np.isfinite(a))) for a in arrays)
 
 
-def _run_jacobian(args) -> Report:
+def _run_jacobian(args: argparse.Namespace) -> Report:
     check_int(args.seed, "seed", minimum=0)
     tol = check_positive(args.tol, "tol")
     theta_std = check_positive(args.theta_std, "theta_std")
@@ -310,7 +318,7 @@ def _run_jacobian(args) -> Report:
         raise ValueError("theta_std, kappa_scale: the random weights or inputs overflow double precision")
     with np.errstate(all="ignore"):
         phi = net.forward(kappa, theta)
-    rows = []
+    rows: list[dict[str, float]] = []
     worst = 0.0
     nonfinite: list[int] = []
     with Progress(len(js), f"∇θjφ{i}: closed form vs AD", unit=" blocks", announce=True) as bar:
@@ -346,7 +354,7 @@ def _run_jacobian(args) -> Report:
         verdict, reason = Verdict.HOLDS, f"max relative difference {worst:.3g} <= tol {tol:g}"
     else:
         verdict, reason = Verdict.VIOLATED, f"max relative difference {worst:.3g} > tol {tol:g}"
-    data = {
+    data: dict[str, Any] = {
         "arch": net.arch,
         "variant": args.variant,
         "seed": args.seed,
@@ -370,7 +378,7 @@ def _run_jacobian(args) -> Report:
     return Report("\n".join(lines), data, exit_status(verdict))
 
 
-def _configure_jacobian(p):
+def _configure_jacobian(p: argparse.ArgumentParser) -> None:
     add_network_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="seed for κ and θ (default 0)")
     p.add_argument("--i", type=int, default=0, help="output node i (default 0)")

@@ -32,18 +32,25 @@ All derivatives are exact (CasADi algorithmic differentiation on SX graphs).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any, TypeVar, cast, overload
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .activation import TANH, Activation
-from .graph import adjacency_self, as_adjacency, hop_mask
+from .graph import GraphLike, adjacency_self, as_adjacency, hop_mask
 from .validation import as_float_array, check_index, check_int, check_positive
 
 __all__ = ["GNN", "GAT", "DNN", "Network", "WeightBlock", "make_network", "ARCHITECTURES"]
+
+#: A CasADi matrix type a network's expressions are built on: symbols (SX, MX) or numbers (DM).
+Matrix = TypeVar("Matrix", ca.SX, ca.MX, ca.DM)
+#: What a build function given to :meth:`Network.cached` returns.
+_Built = TypeVar("_Built")
 
 
 @dataclass(frozen=True)
@@ -69,7 +76,7 @@ class WeightBlock:
         return self.stop - self.start
 
 
-def _concat_columns(columns):
+def _concat_columns(columns: Sequence[Matrix]) -> Matrix:
     return ca.horzcat(*columns)
 
 
@@ -95,12 +102,12 @@ class Network:
 
     def __init__(
         self,
-        graph,
+        graph: GraphLike,
         d_in: int,
         d_out: int,
         hidden: Sequence[int] = (24, 24),
-        activation: Activation | None = None,
-    ):
+        activation: Activation | Callable[..., Any] | None = None,
+    ) -> None:
         self.adjacency = as_adjacency(graph)
         self.n_nodes = self.adjacency.shape[0]
         self.d_in = check_int(d_in, "d_in", minimum=1)
@@ -114,7 +121,7 @@ class Network:
             activation = TANH
         elif not isinstance(activation, Activation):
             activation = Activation(activation)
-        self.activation = activation
+        self.activation: Activation = activation
         self.depth = len(self.hidden)  # k
         self.widths = (self.d_in, *self.hidden, self.d_out)  # d^(-1), d^(0..k-1), d^(k)
         self.blocks = self._layout()
@@ -123,11 +130,12 @@ class Network:
         self._members: tuple[tuple[int, ...], ...] = tuple(
             tuple(np.flatnonzero(abar[i]).tolist()) for i in range(self.n_nodes)
         )
-        self._cache: dict = {}
+        self._cache: dict[Hashable, Any] = {}
 
     # ------------------------------------------------------------------ layout
     def _layout(self) -> tuple[WeightBlock, ...]:
-        blocks, offset = [], 0
+        blocks: list[WeightBlock] = []
+        offset = 0
         for layer in range(self.depth + 1):
             shape = (self.widths[layer] + 1, self.widths[layer + 1])
             size = shape[0] * shape[1]
@@ -174,26 +182,28 @@ class Network:
         """Shapes of W^(0), …, W^(k)."""
         return [(b.shape[0], b.shape[1]) for b in self.blocks if b.kind == "W"]
 
-    def unpack(self, theta_i) -> dict[str, list]:
-        """Split θ_i (length p) into ``{"W": [W^(0), …], "a": [a^(0), …]}`` (numpy or CasADi)."""
+    @overload
+    def unpack(self, theta_i: Matrix) -> dict[str, list[Matrix]]: ...
+    @overload
+    def unpack(self, theta_i: ArrayLike) -> dict[str, list[np.ndarray]]: ...
+    def unpack(self, theta_i: ca.SX | ca.MX | ca.DM | ArrayLike) -> dict[str, list[Any]]:
+        """Split θ_i (length p) into ``{"W": [W^(0), …], "a": [a^(0), …]}`` (numpy or CasADi).
+
+        A CasADi ``p x 1`` column (SX, MX or DM) gives blocks of its own type; anything
+        else is read as a float array of shape ``(p,)`` and gives numpy blocks. W^(ℓ) has
+        shape (d^(ℓ-1)+1) x d^(ℓ) (filled column-major), a^(ℓ) (GAT only) length 2 d^(ℓ).
+        """
+        out: dict[str, list[Any]] = {"W": [], "a": []}
         if isinstance(theta_i, (ca.SX, ca.MX, ca.DM)):
             if theta_i.shape != (self.n_params, 1):
                 raise ValueError(f"theta_i: expected shape ({self.n_params}, 1), got {theta_i.shape}")
-            symbolic = theta_i
-
-            def get(b: WeightBlock):
-                block = symbolic[b.start : b.stop]
-                return ca.reshape(block, *b.shape) if b.kind == "W" else block
-
+            for b in self.blocks:
+                block = theta_i[b.start : b.stop]
+                out[b.kind].append(ca.reshape(block, b.shape[0], b.shape[1]) if b.kind == "W" else block)
         else:
             values = as_float_array(theta_i, "theta_i", (self.n_params,))
-
-            def get(b: WeightBlock):
-                return values[b.start : b.stop].reshape(b.shape, order="F")
-
-        out: dict[str, list] = {"W": [], "a": []}
-        for b in self.blocks:
-            out[b.kind].append(get(b))
+            for b in self.blocks:
+                out[b.kind].append(values[b.start : b.stop].reshape(b.shape, order="F"))
         return out
 
     def pack(self, W: Sequence[np.ndarray], a: Sequence[np.ndarray] = ()) -> np.ndarray:
@@ -202,7 +212,7 @@ class Network:
         want_a = self.depth if self.uses_attention else 0
         if len(W) != self.depth + 1 or len(a) != want_a:
             raise ValueError(f"W, a: expected {self.depth + 1} layer matrices and {want_a} attention vectors")
-        parts = []
+        parts: list[np.ndarray] = []
         for b in self.blocks:
             src = W[b.layer] if b.kind == "W" else a[b.layer]
             arr = as_float_array(src, f"{b.kind}[{b.layer}]", b.shape)
@@ -210,13 +220,15 @@ class Network:
         return np.concatenate(parts)
 
     # ----------------------------------------------------------- validation
-    def check_kappa(self, kappa) -> np.ndarray:
+    def check_kappa(self, kappa: ArrayLike) -> np.ndarray:
+        """``kappa`` as a ``d_in x N`` float array (ValueError naming ``kappa`` otherwise)."""
         return as_float_array(kappa, "kappa", (self.d_in, self.n_nodes))
 
-    def check_theta(self, theta) -> np.ndarray:
+    def check_theta(self, theta: ArrayLike) -> np.ndarray:
+        """``theta`` as a ``p x N`` float array (ValueError naming ``theta`` otherwise)."""
         return as_float_array(theta, "theta", (self.n_params, self.n_nodes))
 
-    def node_index(self, i, name: str = "i") -> int:
+    def node_index(self, i: int, name: str = "i") -> int:
         """Validate a node index.
 
         Parameters
@@ -239,14 +251,18 @@ class Network:
         return check_index(i, name, self.n_nodes)
 
     # ----------------------------------------------------------- forward map
-    def _aggregate(self, layer: int, i: int, prev: list, W, a):
+    def _aggregate(self, layer: int, i: int, prev: list[Matrix], W: Matrix, a: Matrix | None) -> Matrix:
         """Aggregate z_i^(ℓ) of the previous layer outputs ``prev`` (one column per node)."""
         raise NotImplementedError
 
-    def _sigma_bar(self, x):
-        return ca.vertcat(self.activation(x), 1)
+    def _sigma_bar(self, x: Matrix) -> Matrix:
+        """σ̄(x) = [σ(x); 1], of the CasADi type of ``x``."""
+        # σ is applied element-wise by CasADi, so it returns the type it is given
+        # (Activation's annotation, SX | MX -> SX | MX, does not carry that).
+        sigma = cast(Callable[[Matrix], Matrix], self.activation)
+        return ca.vertcat(sigma(x), 1)
 
-    def layer_outputs(self, kappa, theta) -> list[list]:
+    def layer_outputs(self, kappa: Matrix, theta: Matrix) -> list[list[Matrix]]:
         """Symbolic layer outputs [[φ_i^(-1)]_i, [φ_i^(0)]_i, …, [φ_i^(k)]_i].
 
         ``kappa`` (d_in x N) and ``theta`` (p x N) may be SX, MX or DM; the
@@ -257,7 +273,7 @@ class Network:
         prev = [ca.vertcat(kappa[:, i], 1) for i in range(N)]
         outputs = [prev]
         for layer in range(self.depth):
-            cur = []
+            cur: list[Matrix] = []
             for i in range(N):
                 W = params[i]["W"][layer]
                 a = params[i]["a"][layer] if self.uses_attention else None
@@ -268,7 +284,7 @@ class Network:
         outputs.append([ca.mtimes(params[i]["W"][self.depth].T, prev[i]) for i in range(N)])
         return outputs
 
-    def expression(self, kappa, theta):
+    def expression(self, kappa: Matrix, theta: Matrix) -> Matrix:
         """Symbolic Φ = [φ_1 … φ_N] (``d_out x N``) for CasADi inputs ``kappa``, ``theta``."""
         if kappa.shape != (self.d_in, self.n_nodes):
             raise ValueError(f"kappa: expected shape ({self.d_in}, {self.n_nodes}), got {kappa.shape}")
@@ -284,7 +300,7 @@ class Network:
         theta = ca.SX.sym("theta", self.n_params, self.n_nodes)
         return kappa, theta, self.expression(kappa, theta)
 
-    def cached(self, key, build):
+    def cached(self, key: Hashable, build: Callable[[], _Built]) -> _Built:
         """Memoise a per-network object (typically a casadi.Function) under ``key``.
 
         Parameters
@@ -306,7 +322,7 @@ class Network:
     def function(self) -> ca.Function:
         """casadi.Function ``phi(kappa[d_in x N], theta[p x N]) -> phi[d_out x N]``."""
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             return ca.Function(f"{self.arch}_phi", [kappa, theta], [phi], ["kappa", "theta"], ["phi"])
 
@@ -316,7 +332,7 @@ class Network:
         """Function ``(kappa, theta) -> ∇_{θ_j} φ_i`` of shape ``d_out x p`` (exact AD)."""
         i, j = self.node_index(i), self.node_index(j, "j")
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             jac = ca.jacobian(phi[:, i], theta[:, j])
             return ca.Function(f"{self.arch}_jac_{i}_{j}", [kappa, theta], [jac], ["kappa", "theta"], ["jac"])
@@ -330,7 +346,7 @@ class Network:
         is ∇_{θ_j} φ_i; blocks with j ∉ N̄_i^{k-1} are structurally zero.
         """
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             jac = ca.jacobian(ca.vec(phi), ca.vec(theta))
             return ca.Function(f"{self.arch}_jac_all", [kappa, theta], [jac], ["kappa", "theta"], ["jac"])
@@ -345,7 +361,7 @@ class Network:
         """
         i, j = self.node_index(i), self.node_index(j, "j")
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             tj = theta[:, j]
             v = ca.SX.sym("v", self.n_params)
@@ -365,7 +381,7 @@ class Network:
         """
         i, j = self.node_index(i), self.node_index(j, "j")
 
-        def build():
+        def build() -> ca.Function:
             p, d = self.n_params, self.d_out
             kappa = ca.MX.sym("kappa", self.d_in, self.n_nodes)
             theta = ca.MX.sym("theta", p, self.n_nodes)
@@ -378,7 +394,7 @@ class Network:
     def jvp_function(self) -> ca.Function:
         """Function ``(kappa, theta, v[p x N]) -> [Σ_j ∇_{θ_j}φ_i v_j]_i`` (``d_out x N``)."""
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             v = ca.SX.sym("v", self.n_params, self.n_nodes)
             out = ca.reshape(ca.jtimes(ca.vec(phi), ca.vec(theta), ca.vec(v)), self.d_out, self.n_nodes)
@@ -389,7 +405,7 @@ class Network:
     def vjp_function(self) -> ca.Function:
         """Function ``(kappa, theta, w[d_out x N]) -> [Σ_i ∇_{θ_j}φ_iᵀ w_i]_j`` (``p x N``)."""
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             w = ca.SX.sym("w", self.d_out, self.n_nodes)
             out = ca.reshape(ca.jtimes(ca.vec(phi), ca.vec(theta), ca.vec(w), True), self.n_params, self.n_nodes)
@@ -405,7 +421,7 @@ class Network:
         the sum may run over all j since ∇_{θ_j}φ_i = 0 outside N̄_i^{k-1}.
         """
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             v = ca.SX.sym("v", self.n_params, self.n_nodes)
             cols = []
@@ -424,7 +440,7 @@ class Network:
         laws, eqs. ``aleph-1-i`` and ``aleph-2-i``.
         """
 
-        def build():
+        def build() -> ca.Function:
             kappa, theta, phi = self.symbols
             w = ca.SX.sym("w", self.d_out, self.n_nodes)
             cols = []
@@ -438,52 +454,54 @@ class Network:
 
     # ----------------------------------------------------------- numerics
     @staticmethod
-    def _np(x) -> np.ndarray:
+    def _np(x: ca.DM) -> np.ndarray:
         return np.asarray(ca.DM(x), dtype=float)
 
-    def forward(self, kappa, theta) -> np.ndarray:
+    def forward(self, kappa: ArrayLike, theta: ArrayLike) -> np.ndarray:
         """Φ(κ, θ) as a ``d_out x N`` numpy array."""
         return self._np(self.function()(self.check_kappa(kappa), self.check_theta(theta)))
 
-    def jacobian(self, kappa, theta, i: int, j: int) -> np.ndarray:
+    def jacobian(self, kappa: ArrayLike, theta: ArrayLike, i: int, j: int) -> np.ndarray:
         """∇_{θ_j} φ_i, ``d_out x p``, exact."""
         return self._np(self.jacobian_function(i, j)(self.check_kappa(kappa), self.check_theta(theta)))
 
-    def hessian(self, kappa, theta, i: int, j: int) -> np.ndarray:
+    def hessian(self, kappa: ArrayLike, theta: ArrayLike, i: int, j: int) -> np.ndarray:
         """∇²_{θ_j} φ_i, ``d_out x p x p``, exact."""
         flat = self._np(self.hessian_function(i, j)(self.check_kappa(kappa), self.check_theta(theta)))
         return flat.reshape(self.d_out, self.n_params, self.n_params)
 
-    def all_jacobians(self, kappa, theta) -> np.ndarray:
+    def all_jacobians(self, kappa: ArrayLike, theta: ArrayLike) -> np.ndarray:
         """Every ∇_{θ_j} φ_i at once: array ``(N, N, d_out, p)`` indexed ``[i, j]``."""
         full = self._np(self.jacobian_blocks_function()(self.check_kappa(kappa), self.check_theta(theta)))
         N, d, p = self.n_nodes, self.d_out, self.n_params
         return full.reshape(N, d, N, p).transpose(0, 2, 1, 3)
 
-    def summed_jacobian(self, kappa, theta, i: int) -> np.ndarray:
+    def summed_jacobian(self, kappa: ArrayLike, theta: ArrayLike, i: int) -> np.ndarray:
         """Σ_{j∈N̄_i^{k-1}} ∇_{θ_j} φ_i, ``d_out x p`` (the i-th block of ∇_{θ̂}Φ̂)."""
         i = self.node_index(i)
         kappa, theta = self.check_kappa(kappa), self.check_theta(theta)
         zero = np.zeros((self.d_out, self.n_params))
         return sum((self.jacobian(kappa, theta, i, j) for j in self.weight_neighbourhood(i)), start=zero)
 
-    def jvp(self, kappa, theta, v) -> np.ndarray:
+    def jvp(self, kappa: ArrayLike, theta: ArrayLike, v: ArrayLike) -> np.ndarray:
         v = as_float_array(v, "v", (self.n_params, self.n_nodes))
         return self._np(self.jvp_function()(self.check_kappa(kappa), self.check_theta(theta), v))
 
-    def vjp(self, kappa, theta, w) -> np.ndarray:
+    def vjp(self, kappa: ArrayLike, theta: ArrayLike, w: ArrayLike) -> np.ndarray:
         w = as_float_array(w, "w", (self.d_out, self.n_nodes))
         return self._np(self.vjp_function()(self.check_kappa(kappa), self.check_theta(theta), w))
 
-    def summed_jvp(self, kappa, theta, v) -> np.ndarray:
+    def summed_jvp(self, kappa: ArrayLike, theta: ArrayLike, v: ArrayLike) -> np.ndarray:
         v = as_float_array(v, "v", (self.n_params, self.n_nodes))
         return self._np(self.summed_jvp_function()(self.check_kappa(kappa), self.check_theta(theta), v))
 
-    def summed_vjp(self, kappa, theta, w) -> np.ndarray:
+    def summed_vjp(self, kappa: ArrayLike, theta: ArrayLike, w: ArrayLike) -> np.ndarray:
         w = as_float_array(w, "w", (self.d_out, self.n_nodes))
         return self._np(self.summed_vjp_function()(self.check_kappa(kappa), self.check_theta(theta), w))
 
-    def paper_jacobian(self, kappa, theta, i: int, j: int, variant: str = "printed") -> np.ndarray:
+    def paper_jacobian(
+        self, kappa: ArrayLike, theta: ArrayLike, i: int, j: int, variant: str = "printed"
+    ) -> np.ndarray:
         """∇_{θ_j} φ_i by the paper's closed form (Tables ``tab:deep-jacobians`` and ``tab:jacobian-terms``).
 
         Parameters
@@ -552,7 +570,7 @@ class Network:
         theta = rng.standard_normal((self.n_params, cols)) * scale[:, None]
         return np.repeat(theta, self.n_nodes, axis=1) if shared else theta
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         """Architecture summary (used by ``lbgnn info``)."""
         return {
             "arch": self.arch,
@@ -577,7 +595,7 @@ class GNN(Network):
 
     arch = "gnn"
 
-    def _aggregate(self, layer, i, prev, W, a):
+    def _aggregate(self, layer: int, i: int, prev: list[Matrix], W: Matrix, a: Matrix | None) -> Matrix:
         members = self._members[i]
         z = prev[members[0]]
         for m in members[1:]:
@@ -591,8 +609,12 @@ class GAT(Network):
     arch = "gat"
     uses_attention = True
 
-    def attention(self, layer: int, i: int, prev: list, W, a):
-        """Symbolic softmax weights β_{i,m}^(ℓ) for m ∈ N̄_i (returned with the members)."""
+    def attention(self, layer: int, i: int, prev: list[Matrix], W: Matrix, a: Matrix) -> tuple[tuple[int, ...], Matrix]:
+        """Symbolic softmax weights β_{i,m}^(ℓ) for m ∈ N̄_i (returned with the members).
+
+        ``prev`` holds φ_m^(ℓ-1) of every node, ``W`` = W_i^(ℓ), ``a`` = a_i^(ℓ) (length
+        2 d^(ℓ)). Returns N̄_i in ascending order and the column of the |N̄_i| weights β.
+        """
         members = self._members[i]
         d = W.shape[1]
         own = ca.mtimes(a[:d].T, ca.mtimes(W.T, prev[i]))
@@ -603,7 +625,8 @@ class GAT(Network):
         e = ca.exp(c - shift)
         return members, e / ca.sum1(e)
 
-    def _aggregate(self, layer, i, prev, W, a):
+    def _aggregate(self, layer: int, i: int, prev: list[Matrix], W: Matrix, a: Matrix | None) -> Matrix:
+        assert a is not None, "a GAT layer has attention weights a_i^(ℓ)"
         members, beta = self.attention(layer, i, prev, W, a)
         z = beta[0] * prev[members[0]]
         for r, m in enumerate(members[1:], start=1):
@@ -617,14 +640,21 @@ class DNN(Network):
     arch = "dnn"
     uses_message_passing = False
 
-    def _aggregate(self, layer, i, prev, W, a):
+    def _aggregate(self, layer: int, i: int, prev: list[Matrix], W: Matrix, a: Matrix | None) -> Matrix:
         return prev[i]
 
 
-ARCHITECTURES = {"gnn": GNN, "gat": GAT, "dnn": DNN}
+ARCHITECTURES: dict[str, type[Network]] = {"gnn": GNN, "gat": GAT, "dnn": DNN}
 
 
-def make_network(arch: str, graph, d_in: int, d_out: int, hidden=(24, 24), activation=None) -> Network:
+def make_network(
+    arch: str,
+    graph: GraphLike,
+    d_in: int,
+    d_out: int,
+    hidden: Sequence[int] = (24, 24),
+    activation: Activation | Callable[..., Any] | None = None,
+) -> Network:
     """Build a network by name (``"gnn"``, ``"gat"`` or ``"dnn"``)."""
     if not isinstance(arch, str) or arch.lower() not in ARCHITECTURES:
         raise ValueError(f"arch: expected one of {', '.join(ARCHITECTURES)}, got {arch!r}")
