@@ -591,7 +591,41 @@ class Network:
 
 
 class GNN(Network):
-    """Message-passing GNN, eq. ``deep-gnn-architecture`` (sum aggregation over N̄_i)."""
+    """Message-passing GNN, eq. ``deep-gnn-architecture`` (sum aggregation over N̄_i).
+
+    The parameters are those of :class:`Network`.
+
+    Examples
+    --------
+    Two hidden layers of width 3 (k = 2) on the path 0-1-2, two inputs and one
+    output per node: W^(0) is 3 x 3, W^(1) 4 x 3 and W^(2) 4 x 1, so
+    p = 3·(2+1) + 3·(3+1) + 1·(3+1) = 25 weights per node.
+
+    >>> import numpy as np
+    >>> from lbgnn_sym.graph import named_graph
+    >>> from lbgnn_sym.networks import GNN
+    >>> net = GNN(named_graph("path", 3), d_in=2, d_out=1, hidden=(3, 3))
+    >>> net.n_params
+    25
+    >>> kappa = np.random.default_rng(0).standard_normal((2, 3))  # d_in x N
+    >>> theta = net.init_theta(seed=1, std=0.5, shared=False)  # p x N
+    >>> net.forward(kappa, theta).shape  # d_out x N
+    (1, 3)
+
+    ∇_{θ_j}φ_i (here i = 1, j = 0) is ``d_out x p`` and agrees with a central
+    finite difference in θ_j:
+
+    >>> J = net.jacobian(kappa, theta, i=1, j=0)
+    >>> J.shape
+    (1, 25)
+    >>> h, fd = 1e-6, np.empty_like(J)
+    >>> for c in range(net.n_params):
+    ...     e = np.zeros_like(theta)
+    ...     e[c, 0] = h
+    ...     fd[:, c] = (net.forward(kappa, theta + e) - net.forward(kappa, theta - e))[:, 1] / (2 * h)
+    >>> np.allclose(fd, J, rtol=0, atol=1e-6)
+    True
+    """
 
     arch = "gnn"
 
@@ -604,7 +638,42 @@ class GNN(Network):
 
 
 class GAT(Network):
-    """Graph attention network, eqs. ``deep-gat-architecture`` and ``attention-coeff``."""
+    """Graph attention network, eqs. ``deep-gat-architecture`` and ``attention-coeff``.
+
+    The parameters are those of :class:`Network`.
+
+    Examples
+    --------
+    The GNN's layers (p_GNN = 25 for two hidden layers of width 3, two inputs and
+    one output) plus an attention vector a^(ℓ) of length 2 d^(ℓ) per hidden layer:
+    p_ATT = 2·3 + 2·3 = 12, p = 37, with the a blocks after all W blocks.
+
+    >>> import numpy as np
+    >>> from lbgnn_sym.graph import named_graph
+    >>> from lbgnn_sym.networks import GAT
+    >>> net = GAT(named_graph("path", 3), d_in=2, d_out=1, hidden=(3, 3))
+    >>> net.n_layer_params, net.n_attention_params, net.n_params
+    (25, 12, 37)
+    >>> [(b.name, b.start, b.stop) for b in net.blocks if b.kind == "a"]
+    [('a^(0)', 25, 31), ('a^(1)', 31, 37)]
+    >>> kappa = np.random.default_rng(0).standard_normal((2, 3))  # d_in x N
+    >>> theta = net.init_theta(seed=1, std=0.5, shared=False)  # p x N
+    >>> net.forward(kappa, theta).shape  # d_out x N
+    (1, 3)
+
+    ∇_{θ_1}φ_0, attention blocks included, against a central finite difference:
+
+    >>> J = net.jacobian(kappa, theta, i=0, j=1)
+    >>> J.shape
+    (1, 37)
+    >>> h, fd = 1e-6, np.empty_like(J)
+    >>> for c in range(net.n_params):
+    ...     e = np.zeros_like(theta)
+    ...     e[c, 1] = h
+    ...     fd[:, c] = (net.forward(kappa, theta + e) - net.forward(kappa, theta - e))[:, 0] / (2 * h)
+    >>> np.allclose(fd, J, rtol=0, atol=1e-6)
+    True
+    """
 
     arch = "gat"
     uses_attention = True
@@ -635,7 +704,44 @@ class GAT(Network):
 
 
 class DNN(Network):
-    """Per-node deep network without message passing (the paper's Lb-DNN baseline)."""
+    """Per-node deep network without message passing (the paper's Lb-DNN baseline).
+
+    The parameters are those of :class:`Network`; the graph fixes N only.
+
+    Examples
+    --------
+    The layer layout of the GNN (p = 3·(2+1) + 3·(3+1) + 1·(3+1) = 25 for two
+    hidden layers of width 3, two inputs and one output), but φ_i depends on θ_i
+    alone, so ∇_{θ_j}φ_i = 0 for j ≠ i:
+
+    >>> import numpy as np
+    >>> from lbgnn_sym.graph import named_graph
+    >>> from lbgnn_sym.networks import DNN
+    >>> net = DNN(named_graph("path", 3), d_in=2, d_out=1, hidden=(3, 3))
+    >>> net.n_params
+    25
+    >>> kappa = np.random.default_rng(0).standard_normal((2, 3))  # d_in x N
+    >>> theta = net.init_theta(seed=1, std=0.5, shared=False)  # p x N
+    >>> net.forward(kappa, theta).shape  # d_out x N
+    (1, 3)
+    >>> net.weight_neighbourhood(1)
+    [1]
+    >>> bool(np.all(net.jacobian(kappa, theta, i=1, j=0) == 0))
+    True
+
+    ∇_{θ_1}φ_1 against a central finite difference:
+
+    >>> J = net.jacobian(kappa, theta, i=1, j=1)
+    >>> J.shape
+    (1, 25)
+    >>> h, fd = 1e-6, np.empty_like(J)
+    >>> for c in range(net.n_params):
+    ...     e = np.zeros_like(theta)
+    ...     e[c, 1] = h
+    ...     fd[:, c] = (net.forward(kappa, theta + e) - net.forward(kappa, theta - e))[:, 1] / (2 * h)
+    >>> np.allclose(fd, J, rtol=0, atol=1e-6)
+    True
+    """
 
     arch = "dnn"
     uses_message_passing = False
@@ -655,7 +761,65 @@ def make_network(
     hidden: Sequence[int] = (24, 24),
     activation: Activation | Callable[..., Any] | None = None,
 ) -> Network:
-    """Build a network by name (``"gnn"``, ``"gat"`` or ``"dnn"``)."""
+    """Build a network by name (``"gnn"``, ``"gat"`` or ``"dnn"``).
+
+    Parameters
+    ----------
+    arch : str
+        ``"gnn"`` (:class:`GNN`), ``"gat"`` (:class:`GAT`) or ``"dnn"`` (:class:`DNN`),
+        in any letter case.
+    graph, d_in, d_out, hidden, activation
+        As for :class:`Network`.
+
+    Returns
+    -------
+    Network
+        The network, with ``p = net.n_params`` weights per node in the layout that
+        ``net.blocks`` lists (``docs/conventions.md``).
+
+    Raises
+    ------
+    ValueError
+        An unknown ``arch`` (naming ``arch``), or an invalid graph or size (naming it).
+
+    Examples
+    --------
+    A GNN with k = 2 hidden layers of width 3 on the path 0-1-2, two inputs and
+    one output per node: p = Σ_j d^(j)(d^(j-1)+1) = 3·(2+1) + 3·(3+1) + 1·(3+1) = 25.
+
+    >>> import numpy as np
+    >>> from lbgnn_sym.graph import named_graph
+    >>> from lbgnn_sym.networks import make_network
+    >>> net = make_network("gnn", named_graph("path", 3), d_in=2, d_out=1, hidden=(3, 3))
+    >>> net.n_params
+    25
+    >>> [(b.name, b.start, b.stop) for b in net.blocks]
+    [('W^(0)', 0, 9), ('W^(1)', 9, 21), ('W^(2)', 21, 25)]
+    >>> kappa = np.random.default_rng(0).standard_normal((2, 3))  # d_in x N
+    >>> theta = net.init_theta(seed=1, std=0.5, shared=False)  # p x N
+    >>> net.forward(kappa, theta).shape  # d_out x N
+    (1, 3)
+
+    ∇_{θ_j}φ_i is ``d_out x p``, and zero unless j ∈ N̄_i^{k-1} (N̄_0 = {0, 1} here):
+
+    >>> net.weight_neighbourhood(0)
+    [0, 1]
+    >>> bool(np.all(net.jacobian(kappa, theta, i=0, j=2) == 0))
+    True
+    >>> J = net.jacobian(kappa, theta, i=0, j=1)
+    >>> J.shape
+    (1, 25)
+
+    It agrees with a central finite difference in θ_1:
+
+    >>> h, fd = 1e-6, np.empty_like(J)
+    >>> for c in range(net.n_params):
+    ...     e = np.zeros_like(theta)
+    ...     e[c, 1] = h
+    ...     fd[:, c] = (net.forward(kappa, theta + e) - net.forward(kappa, theta - e))[:, 0] / (2 * h)
+    >>> np.allclose(fd, J, rtol=0, atol=1e-6)
+    True
+    """
     if not isinstance(arch, str) or arch.lower() not in ARCHITECTURES:
         raise ValueError(f"arch: expected one of {', '.join(ARCHITECTURES)}, got {arch!r}")
     return ARCHITECTURES[arch.lower()](graph, d_in, d_out, hidden, activation)

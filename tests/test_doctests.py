@@ -16,6 +16,10 @@ import pytest
 ENTRY_POINTS = [
     ("sims.solve.integrate", "simulate"),
     ("sims.backends.registry", "make_backend"),
+    ("lbgnn_sym.networks", "make_network"),
+    ("lbgnn_sym.networks", "GNN"),
+    ("lbgnn_sym.networks", "GAT"),
+    ("lbgnn_sym.networks", "DNN"),
 ]
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
