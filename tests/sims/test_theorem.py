@@ -141,6 +141,11 @@ def test_frontier_brackets_the_radius_the_synthesis_found(tmp_path):
     assert gains["radius_S"] <= front["largest_radius_S_upper"]
     assert 0 < front["largest_radius_S_attained"] <= front["largest_radius_S_upper"]
     assert front["rho_relaxation"] is None  # gains were found: nothing to relax
+    # the same bracket with rho_T alone: the projection only widens it
+    plain_upper = front["largest_radius_S_upper_without_projection"]
+    assert 0 < front["largest_radius_S_attained_without_projection"] <= plain_upper <= front["largest_radius_S_upper"]
+    assert front["largest_radius_S_attained"] > plain_upper  # the projection's 𝒮 exceeds any without it
+    assert 0 < gains["radius_S without the projection"] <= gains["radius_S"]
 
 
 RESULT_KEYS = [
@@ -185,6 +190,11 @@ def test_certify_theorem_builds_each_thing_once(tmp_path, monkeypatch):
     assert list(data["run"]) == ["status", "message", "stats", "rerun_status", "slack", "config"]
     assert data["run"]["rerun_status"] == "completed" and data["run"]["slack"] == result.run.slack > 0
     assert [c["verdict"] for c in data["checks"]] == ["holds"] * 6
+    ev = data["synthesis"]["checks"][0]["evidence"]  # both radii, for the kept gains and the widest S found
+    assert ev["rho_form"] == "min(rho_T, rho_P)"
+    assert 0 < ev["radius_S_without_projection"] <= ev["radius_S"] == data["synthesis"]["gains"]["radius_S"]
+    assert ev["domain_radius"] <= ev["c_zeta"] and ev["zeta0_upper"] < ev["radius_S"]
+    assert ev["widest_radius_S_without_projection"] < ev["widest_radius_S"]
     assert set(data["files"]) == {"theorem_json", "theorem_md"}
     assert data["replay"] == f"lbgnn certify-theorem --scenario bounded --out {tmp_path} --t-final 0.5"
     on_disk = json.loads((tmp_path / "theorem.json").read_text())

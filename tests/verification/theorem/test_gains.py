@@ -381,3 +381,52 @@ def test_given_lambda_h_skips_the_eigendecomposition_with_the_same_report(monkey
         verify_gains(g, A, [0], lambda_H=(2.0, 1.0))
     with pytest.raises(ValueError, match="lambda_H"):
         verify_gains(g, lambda_H=lam)
+
+
+# The hand example of test_verify_gains_given_eps_all_hold_with_theorem_constants: λ1 = ½, λ2 = 1,
+# υ = 2.05, λ4 = 0.05, c_ζ = ρ̄⁻¹(0.04) = 40, radius(𝒮) = √½·40 − √41.
+CAPPABLE = dict(**HAND, eps1=4.0, eps2=0.5, eps3=4.0, eps_bar1=1.0, eps_bar2=2.0, theta_bar=1.0, eps4=1.0, lambda4=0.05)
+
+
+def test_a_domain_radius_below_c_zeta_shrinks_S_as_predicted():
+    """𝒮_c = {‖z‖ < √(λ1/λ2)c − √(υ/λ4)}: with c = 20 instead of c_ζ = 40 the radius drops by √½·20."""
+    full = verify_gains(GainInputs(**CAPPABLE, rho=(0.01, 0.001)))
+    capped = verify_gains(GainInputs(**CAPPABLE, rho=(0.01, 0.001), domain_radius=20.0))
+    assert capped.verdict is Verdict.HOLDS
+    k = capped.constants
+    assert k["c_zeta"] == pytest.approx(40.0, rel=1e-9) and k["domain_radius"] == 20.0
+    assert k["radius_S"] == pytest.approx(math.sqrt(0.5) * 20 - math.sqrt(41.0), rel=1e-12)
+    assert full.constants["radius_S"] - k["radius_S"] == pytest.approx(math.sqrt(0.5) * 20, rel=1e-9)
+    assert k["radius_U"] == full.constants["radius_U"]  # 𝒰 does not depend on the domain
+    check = next(c for c in capped.theorem if "domain radius" in c.name)
+    assert check.verdict is Verdict.HOLDS and check.evidence["rhs"] == k["c_zeta"]
+    assert "domain_radius" not in full.constants and not any("domain radius" in c.name for c in full.theorem)
+
+
+def test_a_domain_radius_above_c_zeta_is_violated_with_the_numbers():
+    r = verify_gains(GainInputs(**CAPPABLE, rho=(0.01, 0.001), domain_radius=41.0))
+    assert r.satisfied and r.verdict is Verdict.VIOLATED and not r.exit_ok
+    check = next(c for c in r.theorem if "domain radius" in c.name)
+    assert check.verdict is Verdict.VIOLATED
+    assert check.evidence["lhs"] == 41.0 and check.evidence["rhs"] == pytest.approx(40.0, rel=1e-9)
+    assert "41 <= 40" in check.reason and "is false" in check.reason
+    assert math.isnan(r.constants["radius_S"])  # no 𝒮 is claimed for an inadmissible domain
+    json.dumps(r.to_dict())  # NaN is written as null by jsonable
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_a_domain_radius_that_is_not_a_positive_number_is_bad_input(bad):
+    with pytest.raises(ValueError, match="domain_radius"):
+        GainInputs(**CAPPABLE, rho=(0.01, 0.001), domain_radius=bad)
+
+
+def test_the_report_lists_both_parts_of_a_projection_aware_rho():
+    """ρ = min(ρ_T, ρ_P): ``inputs.rho`` has ρ_T's coefficients, ``inputs.rho_projection`` ρ_P's."""
+    from verification.theorem.rho import ProjectedRho
+
+    rho = ProjectedRho((0.0, 0.0, 1.0), projection=(0.0, 0.001))  # ρ_T = s², ρ_P = 0.001 s
+    r = verify_gains(GainInputs(**CAPPABLE, rho=rho))
+    inputs = r.to_dict()["inputs"]
+    assert inputs["rho"] == [0.0, 0.0, 1.0] and inputs["rho_projection"] == [0.0, 0.001]
+    assert r.constants["c_zeta"] == pytest.approx(50.0, rel=1e-9)  # ρ_P⁻¹(0.05) = 50 > ρ_T⁻¹(0.05) ≈ 0.22
+    assert "rho_projection" not in verify_gains(GainInputs(**CAPPABLE, rho=(0.01, 0.001))).to_dict()["inputs"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from lbgnn_sym.graph import named_graph
 from lbgnn_sym.networks import make_network
 from lbgnn_sym.verdict import Verdict
-from verification.theorem.rho import joint_hessian_bound
+from verification.theorem.rho import ProjectedRho, joint_hessian_bound
 from verification.theorem.synthesis import (
     ApproximationBounds,
     SynthesisProblem,
@@ -153,7 +154,7 @@ def test_initial_set_bracket_contains_every_synthesized_radius():
     problem = _problem(theta_bar=0.01, offset=0.01)
     bracket = initial_set_bracket(problem)
     best = synthesize(problem).best
-    assert best is not None
+    assert best is not None and bracket.lower is not None
     assert 0 < bracket.lower <= bracket.upper
     assert best.radius_S <= bracket.upper
 
@@ -225,3 +226,91 @@ def test_a_refused_problem_carries_typed_tail_bounds():
     ev = result.checks[0].evidence
     assert {k: ev[k] for k in ("low_tail_bound", "high_tail_bound", "rho_relaxation")} == tails.to_dict()
     assert synthesize(_problem(theta_bar=0.01, offset=0.01)).tails is None  # cells left open: no tails
+
+
+# --------------------------------------------------------------------------- the projection-aware ρ
+def test_the_synthesis_uses_the_projection_aware_rho_and_still_refuses_and_finds():
+    """Planted infeasible (θ̄ = 0.1): no gains, also with min(ρ_T, ρ_P); planted feasible (θ̄ = 0.01): gains."""
+    refused = synthesize(_problem(theta_bar=0.1, offset=0.01))
+    assert refused.verdict is Verdict.VIOLATED and refused.tails is not None and refused.tails.excluded
+    found = synthesize(_problem(theta_bar=0.01, offset=0.01))
+    assert found.verdict is Verdict.HOLDS and found.best is not None
+    assert isinstance(found.best.inputs.rho, ProjectedRho) and isinstance(found.best.rho.rho, ProjectedRho)
+    plain = _problem(theta_bar=0.01, offset=0.01, projection=False)
+    assert not isinstance(plain.rho_at(1.0, 1.0, 2.0).rho, ProjectedRho)
+    # ρ ≤ ρ_T, so the projection can only widen the domain
+    p = found.problem
+    assert p.rho_at(1.0, 1.0, 2.0).rho.bar_inverse(1.0) >= plain.rho_at(1.0, 1.0, 2.0).rho.bar_inverse(1.0)
+
+
+def test_the_high_tail_with_the_projection_is_at_least_the_one_without_and_an_upper_bound():
+    """ρ = min(ρ_T, ρ_P) ≤ ρ_T widens {ρ ≤ m}, so the sound relation is: the tail bound can only grow.
+
+    Attack: for m ≥ m_hi and every s above the cap, ρ_m(s) > m (then c_ζ ≤ cap), and the margin
+    radius(𝒮) − ‖ζ(t0)‖ of constructed gains with λ3 = m ≥ m_hi stays below the tail bound.
+    """
+    from verification.theorem.synthesis import _high_tail_cap, tail_parts
+
+    hi = 0.5
+    with_p = _problem(theta_bar=0.01, offset=0.01, lambda3_range=(1e-4, hi))
+    without = dataclasses.replace(with_p, projection=False)
+    lam = with_p.lambda_H
+    bound = tail_parts(with_p, lam)["high_tail_bound"]
+    assert bound >= tail_parts(without, lam)["high_tail_bound"]
+    assert _high_tail_cap(with_p, lam[1]) > _high_tail_cap(without, lam[1])  # ρ_P binds here
+    cap = _high_tail_cap(with_p, lam[1])
+    rng = np.random.default_rng(3)
+    for m in hi * np.exp(rng.uniform(0, math.log(200), 30)):
+        rho = with_p.rho_at(float(m), float(m), lam[1]).rho
+        for s in cap * np.exp(rng.uniform(1e-9, 3, 10)):
+            assert rho(float(s)) > m
+    for m in (hi, 1.0, 3.0):
+        for t in (0.2, 0.6, 0.9):
+            cand = construct(with_p, lam, m, t, 0.3)
+            assert cand.margin <= bound
+
+
+def test_the_high_tail_uses_the_larger_cap_of_the_two_parts():
+    """c_ζ ≤ max(min(1/√C1, (C2 m)^(-1/3)), min(1/P1, (P2 m)^(-1/2))), by hand from the constants."""
+    from verification.theorem.synthesis import _high_tail_cap, _projection_tail_constants, _tail_constants
+
+    problem = _problem(theta_bar=0.01, offset=0.01, lambda3_range=(1e-4, 0.5))
+    lam_max = problem.lambda_H[1]
+    c1, c2 = _tail_constants(problem, lam_max)
+    p1, p2 = _projection_tail_constants(problem, lam_max)
+    cap_t = min(1 / math.sqrt(c1), (c2 * 0.5) ** (-1 / 3))
+    cap_p = min(1 / p1, (p2 * 0.5) ** (-1 / 2))
+    assert _high_tail_cap(problem, lam_max) == pytest.approx(max(cap_t, cap_p), rel=1e-11)
+    assert _high_tail_cap(problem, lam_max) >= max(cap_t, cap_p)
+
+
+# --------------------------------------------------------------------------- the capped domain
+def test_a_capped_candidate_covers_only_the_domain_zeta0_needs():
+    """c = 1.1 c_need with c_need = √(λ2/λ1)(‖ζ(t0)‖ + √(υ_max/λ4)), υ_max = 2mθ̄_υ²(1 + 3δ): 𝒮_c ∋ ζ(t0)."""
+    problem = _problem(theta_bar=0.01, offset=0.01)
+    lam = problem.lambda_H
+    m, t, delta = 0.8, 0.5, 0.3
+    full = construct(problem, lam, m, t, delta)
+    capped = construct(problem, lam, m, t, delta, 0.1)
+    assert full.admissible and capped.admissible and capped.capped and not full.capped
+    l1, l2 = 0.5 * min(1, lam[0]), 0.5 * max(1, lam[1])
+    ups_max = 2 * m * problem.upsilon_theta_bar**2 * (1 + 3 * delta)
+    assert capped.report.constants["upsilon"] <= ups_max
+    need = math.sqrt(l2 / l1) * (capped.zeta0_upper + math.sqrt(ups_max / (t * m)))
+    assert capped.domain_radius == pytest.approx(1.1 * need, rel=1e-11) and capped.domain_radius < full.c_zeta
+    assert capped.radius_S == pytest.approx(_radius_S_by_hand(capped), rel=1e-9)
+    assert capped.zeta0_upper < capped.radius_S < full.radius_S
+    assert capped.inputs.eps_bar1 < full.inputs.eps_bar1 and capped.inputs.k1 <= full.inputs.k1
+    assert capped.input_radius1 < full.input_radius1
+    # no cap when c_need is not below c_ζ: a huge margin gives the maximal domain
+    assert not construct(problem, lam, m, t, delta, 1e12).capped
+
+
+def test_the_kept_gains_have_the_smallest_k1_over_both_domains():
+    result = synthesize(_problem(theta_bar=0.01, offset=0.01))
+    best, ev = result.best, result.checks[0].evidence
+    assert best is not None and result.widest is not None
+    assert best.inputs.k1 <= ev["maximal_domain_k1"] and best.inputs.k1 <= result.widest.inputs.k1
+    assert result.widest.radius_S >= best.radius_S
+    assert ev["radius_S_without_projection"] <= ev["radius_S"] and ev["domain_capped"] == best.capped
+    assert ev["widest_radius_S_without_projection"] <= ev["widest_radius_S"]
