@@ -76,10 +76,16 @@ Approximation errors (Remark ``rem:univ-approx``: ε̄ ≥ sup over the set of �
 
 The convexity of Assumption ``ass:convex-loss`` is tested locally by
 :func:`convex_loss_check` (the Hessian at one θ) and along segments by
-:func:`symmetry_convexity_check`: swapping two hidden units of a layer at every node
-(:func:`swap_units`) maps 𝕗 onto itself and leaves Φ, hence L, unchanged, so a
-strictly convex L would have a minimiser that no swap changes, and
-L((θ + Pθ)/2) > L(θ) = L(Pθ) for any θ ≠ Pθ refutes convexity.
+:func:`symmetry_convexity_check`. Swapping two hidden units of a layer at every node
+(:func:`swap_units`) maps 𝕗 onto itself and leaves Φ, hence L, unchanged; so does
+flipping, at every node, the signs of one unit's incoming weights and bias, its
+outgoing weights and, for the GAT, its attention entries (tanh is odd). This symmetry
+does not make the assumption false; it lets it hold only degenerately: a strictly
+convex L has a single minimiser, which every swap and every flip must leave
+unchanged, so all its hidden units are zero and Φ(θ*) is constant in κ (a convex L
+has such a point among its minimisers). What refutes convexity is a measured gap
+L((θ + Pθ)/2) > L(θ) = L(Pθ) on a segment with θ ≠ Pθ (Jensen's inequality), which
+:func:`symmetry_convexity_check` looks for.
 
 Seeds: ``np.random.SeedSequence(seed).spawn(3)`` gives the independent streams of
 the training samples, the held-out samples and the starts (each through
@@ -1247,15 +1253,19 @@ def symmetry_convexity_check(
     ``violated`` when the Monte Carlo gap L̂(mid) − L̂(θ) is positive beyond rounding
     and the held-out samples confirm it for the integral (mean − z·SE of the per-sample
     gap > 0). The pairs tried are the ``max_pairs`` most different ones (‖θ − Pθ‖).
-    A θ that no swap changes, or no positive gap, is ``inconclusive``.
+    A θ that no swap changes, or no positive gap, is ``inconclusive``. The symmetry
+    alone never gives ``violated``: with it, convexity can still hold, degenerately
+    (all hidden units of the minimiser zero, Φ(θ*) constant; module docstring).
 
     Parameters
     ----------
     net, target, config, sampler, samples, heldout, **settings
         As for :func:`fit_ideal_weights`.
     theta : (p, N) array
-        A point of 𝕗, normally θ* (a minimiser with two different units of a layer
-        is itself a contradiction to strict convexity: Pθ* is a second minimiser).
+        A point of 𝕗, normally the θ* found (under strict convexity the minimiser is
+        unique, so it has no two different units of a layer; a θ with two different
+        units gives a segment θ → Pθ to test, and only a positive gap on it refutes
+        convexity).
     max_pairs : int
         Number of unit pairs (over all hidden layers) whose segments are tested.
     z_score : float
@@ -1339,6 +1349,8 @@ def _symmetry_verdict(
     counterexample = {"theta": theta, "swapped": swapped, "midpoint_gap": gap, "config": asdict(config), **evidence}
     reason = (
         f"L((θ + Pθ)/2) exceeds L(θ) = L(Pθ) (gap {gap:.6g}; held-out {mean:.6g}, standard error {se:.3g}) "
-        f"for the swap of units {u}, {v} of hidden layer {layer}: the loss is not convex on 𝕗"
+        f"for the swap of units {u}, {v} of hidden layer {layer}: Jensen's inequality fails on this segment, "
+        "so the loss is not convex on 𝕗 (the unit symmetry alone would not refute convexity: it lets the "
+        "assumption hold only degenerately, with every hidden unit of the minimiser zero and Φ(θ*) constant)"
     )
     return Check(name, Verdict.VIOLATED, evidence, reason=reason, counterexample=counterexample)

@@ -319,7 +319,38 @@ def test_a_fitted_network_and_its_unit_swap_refute_convexity_along_their_segment
     assert ev["jensen_gap"] > 1.0 and ev["heldout_gap_mean"] - 4 * ev["heldout_gap_se"] > 0
     assert held.value(mid) - held.value(fit.theta) == pytest.approx(ev["heldout_gap_mean"], rel=1e-9)
     assert np.all(np.linalg.norm(mid, axis=0) <= 5.0)  # the midpoint lies in 𝕗
+    assert "Jensen's inequality fails" in chk.reason and "only degenerately" in chk.reason
     json.dumps(chk.to_dict(), allow_nan=False)
+
+
+def _flip_unit(net, theta, layer, u):
+    """Unit u of hidden layer ``layer`` with the signs of its in-, out- and attention weights flipped at every node."""
+    out = theta.copy()
+    for b in net.blocks:
+        if b.kind == "W" and b.layer in (layer, layer + 1):
+            W = theta[b.start : b.stop].reshape(*b.shape, net.n_nodes, order="F").copy()
+            if b.layer == layer:
+                W[:, u] *= -1
+            else:
+                W[u, :] *= -1
+            out[b.start : b.stop] = W.reshape(b.size, net.n_nodes, order="F")
+        elif b.kind == "a" and b.layer == layer:
+            for off in (0, net.hidden[layer]):
+                out[b.start + off + u] *= -1
+    return out
+
+
+@pytest.mark.parametrize("arch", ["gnn", "gat", "dnn"])
+@pytest.mark.parametrize(("layer", "u"), [(0, 1), (1, 3)])
+def test_flipping_one_units_signs_leaves_the_network_and_the_norms_unchanged(arch, layer, u):
+    """The module docstring's second symmetry (tanh is odd): a unique minimiser must have every hidden unit zero."""
+    net = make_network(arch, PATH3, 2, 2, (3, 4))
+    theta = np.random.default_rng(0).standard_normal((net.n_params, 3))
+    kappa = np.random.default_rng(1).standard_normal((2, 3))
+    flipped = _flip_unit(net, theta, layer, u)
+    assert np.linalg.norm(flipped - theta) > 0.1
+    np.testing.assert_allclose(net.forward(kappa, flipped), net.forward(kappa, theta), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(np.linalg.norm(flipped, axis=0), np.linalg.norm(theta, axis=0), rtol=1e-15)
 
 
 def test_weights_that_no_swap_changes_are_only_inconclusive():
