@@ -17,11 +17,16 @@ fails on any graph with a leaf (a node ℓ of degree 1, neighbour m; the paper's
   exchanged; both lie in 𝒴1 when ‖a‖, ‖b‖ ≤ the radius of 𝒴1,i. Then φ_ℓ(κ) = φ_ℓ(κ') = φ
   while F_ℓ(κ) = f(a), F_ℓ(κ') = f(b), so for every θ1 and every width
   max(‖f(a) − φ‖, ‖f(b) − φ‖) ≥ ½‖f(a) − f(b)‖, and sup ‖F − Φ1‖ ≥ ½‖f(a) − f(b)‖.
+  Every such pair gives a lower bound, not the supremum itself.
 
 Whatever the unknown constants, 𝒴1,i contains the ball of radius ‖Q0(t0)‖ (its radius
 2(q̄0 + q̄̇0) + c_ζ(2 + α1) exceeds ‖q0(t0)‖ + ‖q̇0(t0)‖), so a, b are drawn there. The
 symmetry is proved above and confirmed numerically at random weights and inputs; the
-floor is then exact arithmetic on two evaluations of f.
+floor is then ½‖f(a) − f(b)‖ in floating point for the best of the sampled pairs (shrunk
+by a relative 10⁻¹⁵ for rounding, not outward-rounded): a lower bound of sup ‖F − Φ1‖,
+not its value. It is not even the largest floor of this kind: the best pair over the
+ball (an optimiser over a, b) gives more (about 60 m/s² where the sampled pairs give
+46.5 at the paper's start), and for a given θ the supremum can be larger still.
 """
 
 from __future__ import annotations
@@ -109,7 +114,11 @@ def leaf_symmetry_residual(config: LeafFloorConfig) -> float:
 
 
 def leaf_floor(config: LeafFloorConfig) -> dict:
-    """The pair (a, b) in the ball with the largest ‖f(a) − f(b)‖ found, and the floor ½‖f(a) − f(b)‖ (m/s²)."""
+    """The sampled pair (a, b) in the ball with the largest ‖f(a) − f(b)‖, and its floor ½‖f(a) − f(b)‖ (m/s²).
+
+    A lower bound of sup ‖F − Φ1‖ from 2·``pairs`` random pairs, not the supremum and
+    not the largest such floor (no optimisation over a, b).
+    """
     rng = np.random.default_rng(config.seed)
     x = rng.standard_normal((config.pairs, 6))
     x *= config.ball / np.linalg.norm(x, axis=1, keepdims=True)
@@ -141,7 +150,8 @@ def check_leaf_floor(config: LeafFloorConfig | None = None) -> Check:
     reason = (
         f"phi_{c.leaf} is symmetric in (kappa_{c.leaf}, kappa_{c.neighbour}) (residual {residual:.1e} at random "
         f"weights), so for every width and every theta: sup ||F - Phi1|| >= |f(a) - f(b)|/2 = {floor['floor']:.4g} "
-        f"m/s^2 with |a|, |b| <= {floor['radius']:.4g} (inside Y1 whatever its constants)"
+        f"m/s^2 with |a|, |b| <= {floor['radius']:.4g} (inside Y1 whatever its constants); a lower bound from "
+        f"the best of {2 * c.pairs} sampled pairs (a, b), not the supremum"
     )
     if not math.isfinite(floor["floor"]) or floor["floor"] <= 0:
         return Check(name, Verdict.INCONCLUSIVE, ev, reason="no pair with f(a) != f(b) found")

@@ -9,7 +9,9 @@ N = 6, n = 3, the gains of Section VI, its architectures):
 4. Jacobian Lemmas ``deep-jacobian``, ``deep-gat-jacobian`` — :mod:`verification.jacobian_lemma`
 5. Lagrange-remainder Lemmas — :mod:`verification.remainder`
 6. The simulation setting vs the assumptions — :mod:`verification.assumptions`
-7. The reported results (the 20.8 % / 48.1 % claims vs Table III) — :mod:`lbgnn_sym.paper.table3`
+7. Remark ``rem:univ-approx`` for the paper's Φ1 (a lower bound of sup‖F − Φ1‖ at the
+   path's end node, from sampled input pairs) — :mod:`verification.approximation`
+8. The reported results (the 20.8 % / 48.1 % claims vs Table III) — :mod:`lbgnn_sym.paper.table3`
 
 A section whose module fails is reported ``inconclusive`` with the error,
 never skipped. The overall verdict is :func:`lbgnn_sym.verdict.combine` of

@@ -432,7 +432,7 @@ def _brief_univ_approx(f: Finding) -> str:
     return (
         f"at the path's end node, φ_0 cannot tell κ_0 from κ_1 (symmetric, k = 2), so for every width and θ "
         f"sup‖F − Φ1‖ ≥ {fmt(ev['floor_m_s2'])} m/s² on 𝒴1 (the paper's f on the ball of radius "
-        f"{fmt(ev['radius'])}), for both GAT and GNN"
+        f"{fmt(ev['radius'])}), for both GAT and GNN; a lower bound from sampled pairs of inputs, not the supremum"
     )
 
 
