@@ -85,8 +85,10 @@ PAPER_NOTES = (
     "it is a lower bound over graphs/pinnings "
     "(attained by a path pinned at one end), e.g. 0.0581 for N = 6 while the paper's path pinned {0,2,4} has 0.382.",
     "eq. aleph-ensemble-1/2 drop −k3 J theta1* / −k4 J theta2* of the per-node laws eq. aleph-1-i/aleph-2-i "
-    "(see the check): the proof needs identical ideal weights across agents (J theta* = 0), "
-    "which the paper does not assume (chi1 keeps theta*_j − theta*_i).",
+    "(see the check): the printed chain holds only with identical ideal weights across agents (J theta* = 0), "
+    "which the paper does not assume (chi1 keeps theta*_j − theta*_i); otherwise upsilon must also cover "
+    "k3 theta~1ᵀJ theta1* + k4 theta~2ᵀJ theta2*, e.g. with theta_bar² replaced by "
+    "N(1 + lambda_max(L_G)) theta_bar*² (verification.theorem.synthesis): a sufficient correction, not the smallest.",
     "lambda3 <= min(k3, k4)/2 (terms 5, 6), and upsilon contains (k3+k4) theta_bar²/2, "
     "so for every admissible lambda4 < lambda3 the "
     "radius of U exceeds theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) — "
