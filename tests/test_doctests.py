@@ -15,6 +15,9 @@ import pytest
 #: (module, qualified name) of every public entry point whose docstring carries examples
 ENTRY_POINTS = [
     ("sims.solve.integrate", "simulate"),
+    ("verification.theorem.gains", "verify_gains"),
+    ("verification.theorem.synthesis", "synthesize"),
+    ("sims.theorem.pipeline", "certify_theorem"),
     ("sims.backends.registry", "make_backend"),
     ("lbgnn_sym.networks", "make_network"),
     ("lbgnn_sym.networks", "GNN"),

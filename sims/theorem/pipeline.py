@@ -241,6 +241,21 @@ def certify_theorem(
     -------
     TheoremResult, its ``report_files`` written. ``ValueError`` naming the field for bad input
     or a setting where Theorem 1 cannot apply.
+
+    Examples
+    --------
+    The paper-size scenario is refused before any run (no gains satisfy the hypotheses with
+    the certified ρ), so this is quick; the reports are written all the same:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from sims.theorem.pipeline import certify_theorem
+    >>> out = Path(tempfile.mkdtemp())
+    >>> result = certify_theorem("paper-size", out=out, plots=False)
+    >>> print(result.verdict, result.run is None, result.synthesis.tails.excluded)
+    violated True True
+    >>> sorted(p.name for p in out.iterdir())
+    ['theorem.json', 'theorem.md']
     """
     wall0 = time.perf_counter()
     config = theorem_config(scenario, t_final=t_final, theta_bar=theta_bar, weight_std=weight_std)

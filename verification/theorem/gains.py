@@ -726,6 +726,36 @@ def verify_gains(
         (:attr:`verification.theorem.synthesis.SynthesisProblem.lambda_H`, computed by
         :func:`lambda_h_exact` as here): the eigendecomposition is then skipped. Only with
         a graph; 0 < λ_min ≤ λ_max.
+
+    Returns
+    -------
+    GainReport
+        The conditions, Theorem 1's checks (eqs. ``compact-domain``, ``initial-conditions`` and
+        λ3 > λ4 + ρ(radius of 𝒰); with ``inputs.domain_radius`` also c ≤ c_ζ) and the constants.
+
+    Examples
+    --------
+    One pinned agent (λ̲_H = 1, λ̄_H ≤ 2 from N alone), given ε's, ρ(s) = 0.01 + 0.001 s:
+    λ3 = 0.1, c_ζ = ρ̄⁻¹(0.1 − 0.05 − 0.01) = 40 and radius(𝒮) = √(λ1/λ2)·40 − √(υ/λ4).
+
+    >>> import dataclasses
+    >>> from verification.theorem.gains import GainInputs, verify_gains
+    >>> g = GainInputs(N=1, n=1, L=1.0, alpha1=1.0, alpha2=1.0, k1=40.0, k2=10.0, k3=0.2, k4=0.4,
+    ...                gamma1=0.5, gamma2=0.5, eps1=4.0, eps2=0.5, eps3=4.0, eps_bar1=1.0, eps_bar2=2.0,
+    ...                theta_bar=1.0, eps4=1.0, lambda4=0.05, rho=(0.01, 0.001))
+    >>> report = verify_gains(g)
+    >>> report.verdict.value, round(report.lambda3, 9), round(report.constants["c_zeta"], 6)
+    ('holds', 0.1, 40.0)
+    >>> round(report.constants["radius_S"], 4)
+    21.8811
+
+    A domain capped at c = 20 ≤ c_ζ gives the smaller 𝒮_c; a c above c_ζ is violated:
+
+    >>> capped = verify_gains(dataclasses.replace(g, domain_radius=20.0))
+    >>> capped.verdict.value, round(capped.constants["radius_S"], 4)
+    ('holds', 7.739)
+    >>> verify_gains(dataclasses.replace(g, domain_radius=41.0)).verdict.value
+    'violated'
     """
     if not isinstance(inputs, GainInputs):
         raise ValueError(f"inputs: expected a GainInputs, got {type(inputs).__name__}")

@@ -652,7 +652,44 @@ def _candidates(problem, lam, open_cells) -> list[Candidate]:
 
 
 def synthesize(problem: SynthesisProblem) -> SynthesisResult:
-    """Search the λ3 range: a proof of non-existence over a cover, else constructed candidates."""
+    """Search the λ3 range: a proof of non-existence over a cover, else constructed candidates.
+
+    The cover uses the necessary condition of the module docstring (with ρ = min(ρ_T, ρ_P)
+    when ``problem.projection``); where cells stay open, :func:`construct` builds candidates on
+    the maximal domain and on the capped ones of ``problem.domain_margins``, each re-verified
+    by :func:`~verification.theorem.gains.verify_gains`. The admissible one with the smallest
+    k1 (then k2) is ``best``; the one with the largest radius(𝒮) is ``widest``.
+
+    Examples
+    --------
+    Two agents on a path, one-hidden-layer GNNs of width 2, θ̄ = 0.01, the agents 1 cm off an
+    oscillating target (ω = 0.5 rad/s), λ3 searched in [0.1, 10]:
+
+    >>> import math
+    >>> import numpy as np
+    >>> from lbgnn_sym.graph import named_graph
+    >>> from lbgnn_sym.networks import make_network
+    >>> from verification.theorem.rho import joint_hessian_bound
+    >>> from verification.theorem.synthesis import ApproximationBounds, SynthesisProblem, ZetaStart, synthesize
+    >>> A = named_graph("path", 2)
+    >>> h1 = joint_hessian_bound(make_network("gnn", A, 6, 3, (2,)), 0.01)
+    >>> h2 = joint_hessian_bound(make_network("gnn", A, 12, 3, (2,)), 0.01)
+    >>> qtilde, qtilde_dot, zero = np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2))
+    >>> qtilde[0], qtilde_dot[1] = (0.01, -0.01), 0.05
+    >>> start = ZetaStart(qtilde, qtilde_dot, zero, zero, theta_tilde_upper=0.02)
+    >>> approx = ApproximationBounds(lambda r: 0.25 * r, lambda r: math.sqrt(1 + 4 * r * r + 2 * r), 0.025, 0.025)
+    >>> problem = SynthesisProblem(A, (0,), L=0.25, theta_bar=0.01, theta_star_bar=0.01 / math.sqrt(1.1),
+    ...     q_bar=0.1415, qd_bar=0.0708, hessian1=h1, hessian2=h2, start=start, approx=approx,
+    ...     lambda3_range=(0.1, 10.0), deltas=(0.3,))
+    >>> result = synthesize(problem)
+    >>> best = result.best
+    >>> result.verdict.value, type(best.inputs.rho).__name__, best.capped
+    ('holds', 'ProjectedRho', True)
+    >>> best.zeta0_upper < best.radius_S, best.domain_radius < best.c_zeta
+    (True, True)
+    >>> result.widest.radius_S > best.radius_S  # a wider 𝒮, paid for with larger gains
+    True
+    """
     lam = problem.lambda_H
     open_cells, closed = _cover(problem, lam)
     best_nec = max([b for _, b in open_cells] + [b for _, b in closed])
