@@ -35,14 +35,17 @@ in four steps (``docs/theorem.md`` gives the derivation):
 So ρ(s) = s·max(λ̄_ℋ c1 M1(√N Q̄ + σ1 s), c2 M2(√d̄ (√N Q̄ + σ2 s)))/(3√3), a polynomial
 with non-negative coefficients and ρ(0) = 0; every coefficient is rounded upward.
 
-**What it does not cover.** The observer and controller use node i's own error θ̃_i
-with the summed Jacobian Σ_j ∇_{θ̂_j}φ̂_i (eqs. ``observer-sub``, ``controller-sub``), so
-the χ of the closed loop is the remainder above *plus* G_{y,i} = Σ_j ∇_{θ̂_j}φ̂_{y,i}
-(θ*_j − θ*_i), a term of order one unless the ideal weights agree across each
-neighbourhood. G vanishes when every φ_i depends on θ_i alone (one hidden layer, or
-the DNN): :attr:`TheoremRho.complete`. Otherwise this ρ is only a part of what the
-proof needs (the paper's ε4-terms are there for G), and the part only grows when G is
-added, so a proof that 𝒮 is empty with this ρ stays a proof.
+**The cross-node term.** The observer and controller use node i's own error θ̃_i with the
+summed Jacobian Σ_j ∇_{θ̂_j}φ̂_i (eqs. ``observer-sub``, ``controller-sub``), so the χ of the
+closed loop is the remainder above *plus* G_{y,i} = Σ_{j≠i} ∇_{θ̂_j}φ̂_{y,i} (θ*_j − θ*_i), a term
+of order one unless the ideal weights agree across each neighbourhood. G vanishes when every
+φ_i depends on θ_i alone (one hidden layer, or the DNN). Otherwise :func:`cross_node_bound`
+bounds ‖G_i‖ ≤ g(r) = 2θ̄*·max_i Σ_{j≠i} sup‖∇_{θ_j}φ_i‖₂, and ``theorem_rho(...,
+cross_node=(g1, g2), epsilon4=ε4)`` absorbs it with Young's inequality (eqs. ``chi-lagrange-1``/``-2``):
+ρ gains ρ_G(s) = ε4·½max(λ̄_ℋ g1(r1(s))², g2(r2(s))²), so ρ(0) > 0, and υ keeps its
+N(1 + λ̄_ℋ)/(2ε4) term. :attr:`TheoremRho.complete` is True when G vanishes or is included.
+Without ``cross_node`` the ρ of a deeper network is only a part of what the proof needs, and
+the part only grows when G is added, so a proof that 𝒮 is empty with it stays a proof.
 
 **With the projection** (``theorem_rho(..., projection_radius=T)``, T = θ̄ + θ̄*): the
 projection (eq. ``proj``) keeps every ‖θ̂_j‖ ≤ θ̄ and θ* lies in its inner ball, so every
@@ -394,7 +397,8 @@ def certified_inverse(rho: Rho, value: float, side: str = "below") -> float:
     certainly empty (above: the lower bound of ρ(0) exceeds value); ``inf`` below only when a
     constant part stays at or below value, ``inf`` above when ρ stays ≤ value up to 1e300.
 
-    Note ρ(0) is not subtracted: with ρ(0) = 0 (:func:`theorem_rho`) this is ρ̄⁻¹(value − ρ(0)).
+    Note ρ(0) is not subtracted: sup{ρ ≤ value} = ρ̄⁻¹(value − ρ(0)) for any ρ(0), including the
+    ρ(0) = ε4 K(0) > 0 of the cross-node term (:func:`theorem_rho` with ``cross_node``).
     """
     if side not in ("below", "above"):
         raise ValueError(f"side: expected 'below' or 'above', got {side!r}")
@@ -520,7 +524,7 @@ class TheoremRho:
         """sup{s ≥ 0 : ρ(s) ≤ value} from one side (:func:`certified_inverse`); c_ζ at value = λ3 − λ4.
 
         For the projection-aware ρ = min(ρ_T, ρ_P) this is the larger of the two parts'
-        inverses (eq. ``compact-domain``; ρ(0) = 0, so it is ρ̄⁻¹(λ3 − λ4 − ρ(0))).
+        inverses (eq. ``compact-domain``: ρ̄⁻¹(λ3 − λ4 − ρ(0)), also when ρ(0) > 0 with ``cross_node``).
         """
         return certified_inverse(self.rho, value, side)
 
