@@ -231,6 +231,7 @@ def test_rho_with_g_is_complete_positive_at_zero_and_linear_in_eps4():
     one = theorem_rho(h, h, **kw, cross_node=(g, g), epsilon4=1.0)
     two = theorem_rho(h, h, **kw, cross_node=(g, g), epsilon4=2.0)
     assert one.complete and one.covers_cross_node and one.to_dict()["covers_cross_node"]
+    assert "covers_cross_node" not in plain.to_dict() and plain.to_dict()["kind"].endswith("(G not covered)")
     k0 = one.cross_node_coefficients[0]
     # K(0) = ½ max(λ̄ g1(√N Q̄)², g2(√d̄ √N Q̄)²) > 0
     assert k0 >= 0.5 * KW["lam_max"] * g(one.input_offset1) ** 2 * (1 - 1e-12) and k0 > 0
