@@ -6,9 +6,11 @@ the scenario's :class:`~sims.model.config.SimConfig`, its synthesis problem and
 checks of :mod:`sims.theorem.check`, ``theorem.md``, ``theorem.json`` and the figure
 ``theorem_zeta.png``/``.pdf`` under ``--out``) and prints its result.
 
-JSON keys (``--json``): ``scenario``, ``verdict``, ``synthesis`` (its checks and,
-when found, ``gains``), ``run`` (status, stats, ``slack``), ``checks``,
-``conservatism``, ``files``, ``replay``. Exit status 0 when the hypotheses hold
+JSON keys (``--json``): ``scenario``, ``verdict``, ``synthesis`` (its checks, whose
+evidence gives radius(𝒮) with and without the projection-aware ρ, and, when found,
+``gains``), ``frontier`` (with ``--frontier``: the largest 𝒮 with and without the
+projection), ``run`` (status, stats, ``slack``), ``checks``, ``conservatism``, ``files``,
+``replay``. Exit status 0 when the hypotheses hold
 and every conclusion check holds, 1 otherwise (or when the run stopped).
 """
 

@@ -1,5 +1,9 @@
 """Gain conditions and constants of the stability analysis (Section V of the paper).
 
+The domain 𝒟 is the paper's (radius c_ζ, eq. ``compact-domain``) unless
+``GainInputs.domain_radius`` caps it at a smaller c, validated against c_ζ; 𝒮 is then
+𝒮_c (``docs/theorem.md``, *A domain radius below the maximal one*).
+
 One home for each formula, each citing its equation label. Notation:
 ``lam_min`` = λ̲_H = λ_min(H), ``lam_max`` = λ̄_H = λ_max(H) (H of eq.
 ``graph-interaction-matrix``); the short-hands ``a = 1 + α1² λ̄_H`` and
@@ -186,8 +190,9 @@ class GainInputs:
     ``domain_radius`` = c caps the domain 𝒟_c = {‖z‖ ≤ c} below the maximal
     c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)) of eq. ``compact-domain`` (``None``: c = c_ζ, the paper's 𝒟).
     Any 0 < c ≤ c_ζ serves the proof: ρ is nondecreasing, so ρ(‖ζ‖) ≤ λ3 − λ4 on 𝒟_c, and
-    𝒮_c = {‖z‖ < √(λ1/λ2) c − √(υ/λ4)} is forward-invariant by the same argument, with ε̄1, ε̄2
-    needed only on 𝒟_c's input sets. A c above c_ζ is reported ``violated``.
+    the chain of eqs. ``lyap-dot-small`` … ``s-def`` with c in place of c_ζ keeps every solution
+    from 𝒮_c = {‖z‖ < √(λ1/λ2) c − √(υ/λ4)} inside 𝒟_c, with ε̄1, ε̄2 needed only on 𝒟_c's
+    input sets. A c above c_ζ is reported ``violated`` (and radius_S is then NaN).
 
     ``theta_bar`` is the radius in the (k3 + k4)θ̄²/2 term of eq. ``upsilon-ball`` and
     nothing else: the paper's θ̄ as printed, or the corrected radius

@@ -3,11 +3,26 @@
 The hypotheses of Theorem ``thm:stability-result`` are the sufficient conditions
 (eqs. ``epsilon3`` … ``k2``), λ3 > λ4 + ρ(radius of 𝒰), and ζ(t0) ∈ 𝒮 (eq.
 ``initial-conditions``); with ρ from :mod:`verification.theorem.rho` (ρ(0) = 0)
-the domain radius is c_ζ = ρ⁻¹(λ3 − λ4) (eq. ``compact-domain``). ``docs/theorem.md``
-derives the search below. Two corrections to the paper's constants are applied
-throughout: υ's θ̄² becomes θ̄_υ² = N(1 + λ_max(L_G))θ̄*² (:attr:`SynthesisProblem.upsilon_theta_bar`:
-the 𝒥θ* term that eq. ``aleph-ensemble-1`` drops, and the per-node search space), and
-θ* lies in the projection's inner ball (radius θ̄* = θ̄/√(1 + ε)).
+the domain radius is c_ζ = ρ⁻¹(λ3 − λ4) (eq. ``compact-domain``). ρ is the
+projection-aware min(ρ_T, ρ_P) (:class:`~verification.theorem.rho.ProjectedRho`, T = θ̄ + θ̄*;
+``SynthesisProblem.projection=False`` gives ρ_T alone), everywhere below: 𝒟, 𝒮, 𝒰, the
+cells, both tails and :func:`rho_relaxation`. ``docs/theorem.md`` derives the search below.
+
+**A domain below the maximal one.** The paper's 𝒟 takes the maximal c_ζ. Any
+0 < c ≤ c_ζ serves the proof as well (``GainInputs.domain_radius``): ρ is nondecreasing, so
+ρ(‖ζ‖) ≤ λ3 − λ4 on 𝒟_c = {‖z‖ ≤ c} and eq. ``lyap-dot-small`` holds while ζ ∈ 𝒟_c; the
+chain to eq. ``norm-zeta-upper-bound`` is unchanged, and eq. ``s-def`` with c in place of c_ζ,
+i.e. ζ(t0) ∈ 𝒮_c = {‖z‖ < √(λ1/λ2)c − √(υ/λ4)}, gives ‖ζ(t)‖ < c: ζ never leaves 𝒟_c, and
+ε̄1, ε̄2 are needed only on the input sets of 𝒟_c. Since radius(𝒮_c) ≤ radius(𝒮), the
+necessary condition below covers every c. The construction
+therefore also tries c = (1 + μ)c_need (μ in ``SynthesisProblem.domain_margins``), with
+c_need the c at which ζ(t0) reaches the boundary of 𝒮_c for the construction's largest υ,
+so that the smallest-k1 candidate does not pay for a domain it does not need.
+
+Two corrections to the paper's constants are applied throughout: υ's θ̄² becomes
+θ̄_υ² = N(1 + λ_max(L_G))θ̄*² (:attr:`SynthesisProblem.upsilon_theta_bar`: the 𝒥θ* term
+that eq. ``aleph-ensemble-1`` drops, and the per-node search space), and θ* lies in the
+projection's inner ball (radius θ̄* = θ̄/√(1 + ε)).
 
 **A necessary condition** (used for the proof of non-existence). Every admissible
 choice has λ3 ≤ min(α1, α2, k3/2, k4/2) (eq. ``lambda-3``), so with m = λ3 and
@@ -29,7 +44,7 @@ adding G only raises ρ and υ, so the proof stands.
 k3 = k4 = 2m, λ4 = tm, ε1, ε2, ε3 that cost each of the first two λ3-terms a
 fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
 ε̄-terms of υ at most a fraction δ of 2mθ̄_υ², ε4 such that N(1 + λ̄)/(2ε4) is too,
-Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of c_ζ (from
+Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of 𝒟_c, c = c_ζ or the cap (from
 :class:`ApproximationBounds`). The candidate is then checked by
 :func:`verification.theorem.gains.verify_gains` (the one home of every formula, given θ̄_υ as
 ``theta_bar_upsilon``, the radius of υ's θ̄-term, and the problem's λ̲_ℋ, λ̄_ℋ) and by
