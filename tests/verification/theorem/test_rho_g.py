@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -19,7 +20,7 @@ from verification.theorem.rho import (
 )
 
 THETA_BAR, THETA_STAR = 0.7, 0.6
-KW = dict(lam_max=2.0, alpha1=1.0, alpha2=1.0, q_bar=0.1, qd_bar=0.1)
+KW: dict[str, Any] = dict(lam_max=2.0, alpha1=1.0, alpha2=1.0, q_bar=0.1, qd_bar=0.1)
 
 
 def _ball_point(rng, shape, radius):
@@ -204,8 +205,9 @@ def test_planted_g_vanishes_for_one_hidden_layer_on_two_nodes():
     g = cross_node_bound(net, THETA_BAR, THETA_STAR)
     assert g.vanishes
     h = joint_hessian_bound(net, THETA_BAR)
-    kw = KW | dict(n_agents=2, closed_degree=2)
-    for extra in ({}, {"projection_radius": THETA_BAR + THETA_STAR}):
+    kw: dict[str, Any] = KW | dict(n_agents=2, closed_degree=2)
+    extras: list[dict[str, Any]] = [{}, {"projection_radius": THETA_BAR + THETA_STAR}]
+    for extra in extras:
         plain = theorem_rho(h, h, **kw, **extra)
         with_g = theorem_rho(h, h, **kw, **extra, cross_node=(g, g), epsilon4=3.0)
         assert with_g.rho == plain.rho and with_g.complete and plain.complete
@@ -223,7 +225,7 @@ def _deep_pair(n=3):
 
 def test_rho_with_g_is_complete_positive_at_zero_and_linear_in_eps4():
     _, net, h, g = _deep_pair()
-    kw = KW | dict(n_agents=3, closed_degree=3)
+    kw: dict[str, Any] = KW | dict(n_agents=3, closed_degree=3)
     plain = theorem_rho(h, h, **kw)
     assert not plain.complete
     with pytest.raises(ValueError, match="epsilon4"):
@@ -261,10 +263,12 @@ def test_rho_with_g_bounds_the_closed_loop_terms_of_v_dot_on_random_states():
     net2 = make_network("gnn", A, 2 * n * N, n, (2, 2))
     cross = (cross_node_bound(net1, THETA_BAR, THETA_STAR), cross_node_bound(net2, THETA_BAR, THETA_STAR))
     h1, h2 = joint_hessian_bound(net1, THETA_BAR), joint_hessian_bound(net2, THETA_BAR)
-    kw = dict(lam_max=lam_max, alpha1=alpha1, alpha2=alpha2, q_bar=q_bar, qd_bar=qd_bar, n_agents=N, closed_degree=3)
+    kw: dict[str, Any] = dict(
+        lam_max=lam_max, alpha1=alpha1, alpha2=alpha2, q_bar=q_bar, qd_bar=qd_bar, n_agents=N, closed_degree=3
+    )
     jac1, jac2 = _jacobian(net1), _jacobian(net2)
     rng = np.random.default_rng(8)
-    worst = {}
+    worst: dict[float, float] = {}
     for eps4 in (0.05, 1.0, 20.0):
         rho = theorem_rho(h1, h2, **kw, cross_node=cross, epsilon4=eps4).rho
         ups = N * (1 + lam_max) / (2 * eps4)
