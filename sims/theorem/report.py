@@ -79,6 +79,24 @@ def _setting_lines(c: dict) -> list[str]:
     ]
 
 
+_RADII = (
+    ("kept gains", ""),
+    ("smallest-k1 gains on the maximal domain", "maximal_domain_"),
+    ("widest S found", "widest_"),
+)
+
+
+def _radii_lines(evidence: dict) -> list[str]:
+    """radius(𝒮) with ρ = min(ρ_T, ρ_P) and with ρ_T alone, for the same gains and ε̄ (the synthesis evidence)."""
+    out = ["### radius(S) with and without the projection-aware rho (same gains and eps_bar)", ""]
+    out += ["| gains | k1 | radius_S | radius_S with rho_T alone |", "|---|---|---|---|"]
+    for label, prefix in _RADII:
+        if f"{prefix}radius_S" in evidence:
+            k1, r, r_t = (evidence[f"{prefix}{k}"] for k in ("k1", "radius_S", "radius_S_without_projection"))
+            out.append(f"| {label} | {_number(k1)} | {_number(r)} | {_number(r_t)} |")
+    return out + [""]
+
+
 def _markdown(result: TheoremResult) -> str:
     synthesis, run_checks = result.synthesis, result.run_checks
     lines = [f"# Theorem 1 on the {result.scenario} scenario", "", f"**Overall verdict: {str(result.verdict)}**", ""]
@@ -97,6 +115,7 @@ def _markdown(result: TheoremResult) -> str:
         lines += [f"- {k}: {_number(v)}" for k, v in result.frontier.to_dict().items()] + [""]
     best = synthesis.best
     if best is not None:
+        lines += _radii_lines(synthesis.checks[0].evidence)
         lines += ["### The gains found (every sufficient condition and eq. initial-conditions hold)", ""]
         lines += ["| quantity | value |", "|---|---|"]
         lines += [f"| {markdown_cell(k)} | {v:.6g} |" for k, v in gains_table(best)]

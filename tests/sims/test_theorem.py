@@ -146,6 +146,8 @@ def test_frontier_brackets_the_radius_the_synthesis_found(tmp_path):
     assert 0 < front["largest_radius_S_attained_without_projection"] <= plain_upper <= front["largest_radius_S_upper"]
     assert front["largest_radius_S_attained"] > plain_upper  # the projection's 𝒮 exceeds any without it
     assert 0 < gains["radius_S without the projection"] <= gains["radius_S"]
+    md = (out / "theorem.md").read_text()
+    assert "radius(S) with and without the projection-aware rho" in md and "| kept gains |" in md
 
 
 RESULT_KEYS = [
