@@ -237,3 +237,28 @@ def test_the_softmax_rules_are_strictly_below_the_earlier_bound_on_the_audit_gat
     )
     before = np.array(_BEFORE[hidden])
     assert np.all(now < before / 3), (now, before)
+
+
+@pytest.mark.parametrize("ball", ["node", "layer"])
+def test_two_pole_points_are_feasible_below_the_bound_and_nearly_attain_it_for_k1(ball):
+    """The structured lower-estimate points: feasible, never above the certified bound, and on the audit's
+    one-layer GAT at r = 100 within a factor 2 of it (the bracket there is [attained, 1.3 x attained])."""
+    from verification.remainder import NormEvaluator
+    from verification.remainder_bounds.softmax_points import two_pole_points
+
+    for hidden, r, close in (((3,), 100.0, 2.0), ((3, 3), 10.0, None), ((2, 2), 30.0, None)):
+        net = make_network("gat", named_graph("complete", 3), 2, 1, hidden)
+        ev = NormEvaluator(net, 0, 0)
+        bound = _value(analytic_bounds(net, 0, 0, 5.0, ball, [r], tol=0.05, max_cells=1024), "hessian_fro")[0]
+        points = two_pole_points(net, 0, 0, r, 5.0, ball)
+        assert points
+        groups = [slice(0, net.n_params)] if ball == "node" else [slice(b.start, b.stop) for b in net.blocks]
+        best = 0.0
+        for kappa, theta in points:
+            assert np.linalg.norm(kappa) <= r * (1 + 1e-12)
+            assert all(np.linalg.norm(theta[g, n]) <= 5.0 * (1 + 1e-12) for g in groups for n in range(3))
+            best = max(best, ev(kappa, theta)[0])
+        assert best <= bound
+        if close is not None and ball == "node":
+            assert bound <= close * best, (bound, best)
+    assert two_pole_points(net, 0, 1, r, 5.0, "node") == []  # only for z = i

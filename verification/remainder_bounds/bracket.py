@@ -35,6 +35,7 @@ from .analytic import analytic_bounds, analytic_polynomial
 from .interval import IntervalSettings, interval_bounds
 from .results import QUANTITIES, RhoPolynomial, UpperBounds
 from .setting import MAX_SCALE, SQUARED_REASON, NetworkSetting, check_ball
+from .softmax_points import two_pole_points
 
 __all__ = [
     "BracketConfig",
@@ -135,8 +136,10 @@ def lower_values(net: Network, config: BracketConfig) -> list[dict]:
 
     :func:`verification.remainder.maximise_norms` on ‖κ‖ = r (the sphere lies in the
     ball), warm-started from the previous radius's maximisers (``rescale_point``), the GAT
-    attention family scaled (:func:`scaled_family_points`) and the rank-one points of
-    :func:`aligned_points`; the spectral values are those at the Frobenius maximisers.
+    attention family scaled (:func:`scaled_family_points`), the rank-one points of
+    :func:`aligned_points` and the GAT's two-pole points
+    (:func:`~verification.remainder_bounds.softmax_points.two_pole_points`); the spectral values
+    are those at the Frobenius maximisers.
     Each value is attained at a feasible point: a lower bound of the supremum.
     """
     from verification.remainder import NormEvaluator, ipopt_solvers, maximise_norms, rescale_point
@@ -159,6 +162,7 @@ def lower_values(net: Network, config: BracketConfig) -> list[dict]:
                     extra.append(rescale_point(net, arg["kappa"], arg["theta"], r / prev["r"]))
         extra += scaled_family_points(net, r, config.theta_bar, config.ball)
         extra += aligned_points(net, i, r, config.theta_bar, config.ball)
+        extra += two_pole_points(net, i, z, r, config.theta_bar, config.ball)
         rng = np.random.default_rng([config.seed, 7, li])
         res = maximise_norms(net, evaluator, r, config, rng, solvers, extra)
         row: dict = {"r": r, "argmax": {}, "method": {}}
