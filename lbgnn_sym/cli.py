@@ -40,7 +40,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib import metadata
 
-from .interrupts import Interrupted, StopFlag, stop_on_signals
+from .interrupts import Interrupted, StopFlag, install_early_handlers, stop_on_signals
 from .verdict import Verdict, jsonable
 
 __all__ = [
@@ -215,12 +215,18 @@ def _failure_status(cmd: Command, exc: Exception, stop: StopFlag) -> int:
 
 
 def run() -> None:
-    """Console-script entry point: :func:`main`, then exit with its status; signals after the work are ignored."""
+    """Console-script entry point: :func:`main`, then exit with its status; signals after the work are ignored.
+
+    A signal before the subcommand's own handlers are in place (while the subcommands are imported
+    and the arguments parsed) aborts at once with 130 or 143 (:func:`~lbgnn_sym.interrupts.install_early_handlers`).
+    """
     import signal
 
+    install_early_handlers()  # first: importing the subcommands takes a while
     try:
         code = main(restore_signals=False)
-    except Interrupted as exc:  # a second signal while the report was being printed
+    except Interrupted as exc:  # a signal before the work started, or a second one while the report was printed
+        print(f"lbgnn: {exc}", file=sys.stderr)
         code = exc.exit_status
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)

@@ -5,10 +5,19 @@
   temporary is removed on any failure (a full disk, an interrupt), so a
   final name never holds a half-written file and no temporary is left behind.
   :func:`write_text` and :func:`write_json` are built on it.
-* :func:`check_output_dir` creates an output folder and checks that it is
-  writable and has room for the expected size, before any long work starts;
-  it raises ``ValueError`` naming the argument, which the ``lbgnn`` command
-  reports as bad input (exit 2).
+* :func:`check_output_dir` is the storage check of every command that
+  writes: before anything is created it refuses an empty name, a name or
+  path longer than the file system allows, a path through a file, a
+  read-only or unwritable folder and too little room for the expected size;
+  then it creates the folder and probes it. It raises ``ValueError`` naming
+  the argument, which the ``lbgnn`` command reports as bad input (exit 2).
+* :func:`output_dir` is that check plus :class:`OutputLock` held for a
+  ``with`` block: one writer per output folder. The lock file
+  (:data:`LOCK`, holding the writer's pid and host) is locked with
+  ``fcntl.flock`` (created with ``O_CREAT | O_EXCL`` where ``fcntl`` is
+  missing); a second writer is refused with ``ValueError`` naming the folder,
+  and a lock left by a process that no longer runs is taken over with a
+  message on stderr. Locks are re-entrant within a process.
 * :func:`write_manifest` records, last, the files of a finished piece of work
   with their sizes and SHA-256 digests; :func:`read_manifest` returns it only
   when every listed file still matches, so a folder whose files were
@@ -18,10 +27,13 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
 import shutil
+import socket
+import sys
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -34,6 +46,9 @@ __all__ = [
     "write_text",
     "write_json",
     "check_output_dir",
+    "output_dir",
+    "OutputLock",
+    "LOCK",
     "file_digest",
     "write_manifest",
     "read_manifest",
@@ -43,6 +58,10 @@ __all__ = [
 
 #: The manifest's file name inside an output folder.
 MANIFEST = "manifest.json"
+#: The lock file's name inside an output folder (:class:`OutputLock`).
+LOCK = ".lbgnn.lock"
+#: Room (characters) kept below the file system's path limit for the names written inside a folder.
+PATH_MARGIN = 96
 _TMP_PREFIX = ".lbgnn-tmp-"
 
 #: What the functions here accept as a path.
@@ -89,19 +108,71 @@ def write_json(path: StrPath, data: object) -> Path:
     return write_text(path, json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
-def check_output_dir(path: StrPath, *, needed_bytes: int = 0, name: str = "out") -> Path:
-    """Create the folder ``path`` if needed and check it can take ``needed_bytes`` more; returns it.
+def _nearest_existing(path: Path) -> Path:
+    """The deepest of ``path`` and its parents that exists (``.`` for a relative path with none)."""
+    for p in (path, *path.parents):
+        try:
+            os.stat(p)
+        except OSError:  # missing, through a file, or a name too long: look further up
+            continue
+        return p
+    return Path(".")
 
-    ``ValueError`` naming ``name`` when the path is a file, cannot be created,
-    is not writable (a probe file is created and removed) or has less free
-    space than ``needed_bytes``.
+
+def _check_name_lengths(path: Path, existing: Path, name: str) -> None:
+    """ValueError when a component of ``path`` or the whole path is longer than ``existing``'s file system allows."""
+    try:
+        name_max = os.pathconf(existing, "PC_NAME_MAX")
+        path_max = os.pathconf(existing, "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):  # no pathconf (Windows) or no answer
+        name_max, path_max = 255, 4096
+    for part in path.parts:
+        n = len(os.fsencode(part))
+        if part not in ("/", "") and name_max and n > name_max:
+            raise ValueError(
+                f"{name}: cannot write to {path}: the name {part[:24]}… has {n} bytes, "
+                f"longer than the {name_max} this file system allows"
+            )
+    full = len(os.fsencode(os.path.abspath(path)))
+    if path_max and full + PATH_MARGIN > path_max:
+        raise ValueError(
+            f"{name}: cannot write to {path}: the path has {full} bytes; with the files written inside it "
+            f"it would pass the {path_max} this file system allows"
+        )
+
+
+def _read_only(existing: Path) -> bool:
+    """``existing`` lies on a file system mounted read-only."""
+    try:
+        return bool(os.statvfs(existing).f_flag & getattr(os, "ST_RDONLY", 1))
+    except (OSError, AttributeError):
+        return False
+
+
+def check_output_dir(path: StrPath, *, needed_bytes: int = 0, name: str = "out") -> Path:
+    """The storage check of a command that writes into the folder ``path``: create it if needed; returns it.
+
+    ``ValueError`` naming ``name``, before anything is created, when ``path``
+    is empty, a component is longer than the file system's name limit or the
+    path (with room for the files written inside it) longer than its path
+    limit, a part of it is a file, the nearest existing folder is read-only
+    (a read-only file system, or no write permission) or has less free space
+    than ``needed_bytes``; after creating the folder, when a probe file cannot
+    be created and removed in it.
     """
+    if not str(path).strip():
+        raise ValueError(f"{name}: expected a folder path, got {str(path)!r}")
     path = Path(path)
-    if path.exists() and not path.is_dir():
+    existing = _nearest_existing(path)
+    _check_name_lengths(path, existing, name)
+    if existing == path and not path.is_dir():
         raise ValueError(f"{name}: {path} exists and is not a directory")
-    existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
     if not existing.is_dir():
         raise ValueError(f"{name}: cannot write to {path}: {existing} is not a directory")
+    if _read_only(existing):
+        raise ValueError(f"{name}: cannot write to {path}: Read-only file system ({existing} is mounted read-only)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"{name}: cannot write to {path}: Permission denied ({existing} is not writable)")
     free = shutil.disk_usage(existing).free
     if needed_bytes > free:  # checked before anything is created
         raise ValueError(
@@ -114,6 +185,180 @@ def check_output_dir(path: StrPath, *, needed_bytes: int = 0, name: str = "out")
     except OSError as exc:
         raise ValueError(f"{name}: cannot write to {path}: {exc.strerror or exc}") from exc
     return path
+
+
+def _pid_alive(pid: int) -> bool:
+    """A process ``pid`` exists on this host (a zombie counts as ended)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, another user's
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rsplit(")", 1)[-1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def _lock_holder(text: str) -> tuple[int, str]:
+    """(pid, host) recorded in a lock file's ``text``; (0, "?") when it does not parse."""
+    try:
+        data = json.loads(text)
+        return int(data["pid"]), str(data["host"])
+    except (ValueError, KeyError, TypeError):
+        return 0, "?"
+
+
+#: Locks held by this process: resolved folder → [lock, depth].
+_HELD: dict[str, list] = {}
+
+
+class OutputLock:
+    """The exclusive lock of one output folder (the file :data:`LOCK` inside it, with pid and host).
+
+    :meth:`acquire` raises ``ValueError`` naming ``name`` and the folder when
+    a live process holds it; a lock whose holder no longer runs is taken over
+    with a message on stderr. With ``fcntl`` the lock is ``flock`` on the
+    file, released by the system when the holder dies; without it the file is
+    created with ``O_CREAT | O_EXCL`` and a holder is judged by its pid. Within
+    one process acquiring a held folder again nests (:meth:`release` undoes
+    one level); processes forked while it is held share it.
+    """
+
+    def __init__(self, directory: StrPath, *, name: str = "out") -> None:
+        self.directory = Path(directory)
+        self.path = self.directory / LOCK
+        self.name = name
+        self._fd: int | None = None
+        self._owner = 0
+
+    def __enter__(self) -> OutputLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    @property
+    def _key(self) -> str:
+        return os.path.realpath(self.directory)
+
+    def acquire(self) -> OutputLock:
+        """Take the lock (see the class docstring); returns ``self``."""
+        held = _HELD.get(self._key)
+        if held is not None:
+            held[1] += 1
+            self._fd, self._owner = held[0]._fd, -1  # nested: the outer lock does the release
+            return self
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - no fcntl (Windows)
+            self._acquire_exclusive()
+        else:
+            self._acquire_flock(fcntl)
+        self._owner = os.getpid()
+        _HELD[self._key] = [self, 1]
+        return self
+
+    def _record(self) -> bytes:
+        return (json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n").encode()
+
+    def _refuse(self, text: str) -> ValueError:
+        pid, host = _lock_holder(text)
+        who = f"pid {pid} on {host}" if pid else "another process"
+        return ValueError(
+            f"{self.name}: {self.directory} is being written by another lbgnn command ({who}); "
+            f"wait until it ends or choose another folder"
+        )
+
+    def _stale_message(self, text: str) -> None:
+        pid, host = _lock_holder(text)
+        if pid and pid != os.getpid():
+            gone = "no longer runs" if host != socket.gethostname() or not _pid_alive(pid) else "no longer holds it"
+            print(
+                f"lbgnn: {self.directory}: taking over the stale lock of pid {pid} on {host} ({gone})",
+                file=sys.stderr,
+            )
+
+    def _acquire_flock(self, fcntl: Any) -> None:
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                text = _read_fd(fd)
+                os.close(fd)
+                if exc.errno in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                    raise self._refuse(text) from None
+                raise ValueError(f"{self.name}: cannot lock {self.directory}: {exc.strerror or exc}") from exc
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:  # the previous holder removed the file between our open and flock: lock the new one
+                os.close(fd)
+                continue
+            self._stale_message(_read_fd(fd))
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, self._record(), 0)
+            self._fd = fd
+            return
+
+    def _acquire_exclusive(self) -> None:  # pragma: no cover - exercised only without fcntl
+        for _ in range(5):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                try:
+                    text = self.path.read_text(encoding="utf-8")
+                except OSError:
+                    continue
+                pid, host = _lock_holder(text)
+                if host == socket.gethostname() and not _pid_alive(pid):
+                    self._stale_message(text)
+                    with contextlib.suppress(FileNotFoundError):
+                        self.path.unlink()
+                    continue
+                raise self._refuse(text) from None
+            os.write(fd, self._record())
+            self._fd = fd
+            return
+        raise ValueError(f"{self.name}: cannot lock {self.directory}: its lock file keeps changing")
+
+    def release(self) -> None:
+        """Undo one :meth:`acquire`; the outermost one removes the lock file and unlocks it."""
+        held = _HELD.get(self._key)
+        if self._owner == -1:  # a nested acquire
+            if held is not None:
+                held[1] -= 1
+            self._owner = 0
+            return
+        if self._fd is None or self._owner != os.getpid():  # not held, or inherited by a forked process
+            return
+        _HELD.pop(self._key, None)
+        with contextlib.suppress(OSError):
+            self.path.unlink()  # removed while still locked: a waiting opener sees the inode change
+        with contextlib.suppress(OSError):
+            os.close(self._fd)
+        self._fd = None
+
+
+def _read_fd(fd: int) -> str:
+    try:
+        return os.pread(fd, 4096, 0).decode("utf-8", errors="replace")
+    except OSError:
+        return ""
+
+
+@contextlib.contextmanager
+def output_dir(path: StrPath, *, needed_bytes: int = 0, name: str = "out") -> Iterator[Path]:
+    """:func:`check_output_dir`, then hold the folder's :class:`OutputLock` for the block; yields the folder."""
+    directory = check_output_dir(path, needed_bytes=needed_bytes, name=name)
+    with OutputLock(directory, name=name):
+        yield directory
 
 
 def file_digest(path: StrPath, chunk: int = 1 << 20) -> str:

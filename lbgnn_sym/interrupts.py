@@ -13,6 +13,11 @@ handlers for SIGINT and SIGTERM for the duration of a ``with`` block:
 The exit status of an interrupted command is 128 + the signal number: 130
 for SIGINT, 143 for SIGTERM (:attr:`StopFlag.exit_status`).
 
+:func:`install_early_handlers` covers the start of a command, before its
+own handlers are installed (while the subcommands are imported and the
+arguments parsed): a signal then aborts at once with the same statuses,
+instead of ending the process with the system's default action.
+
 Outside the main thread signal handlers cannot be installed; the flag then
 stays unset unless :meth:`StopFlag.request` is called.
 """
@@ -25,7 +30,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 
-__all__ = ["Interrupted", "StopFlag", "stop_on_signals", "SIGNALS"]
+__all__ = ["Interrupted", "StopFlag", "stop_on_signals", "install_early_handlers", "SIGNALS"]
 
 #: The signals that stop work: Ctrl-C and the polite termination request.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -121,3 +126,17 @@ def stop_on_signals(flag: StopFlag | None = None, *, restore: bool = True) -> It
         if restore:
             for s, handler in previous.items():
                 signal.signal(s, handler)
+
+
+def install_early_handlers() -> StopFlag:
+    """Make the first SIGINT/SIGTERM raise :class:`Interrupted` until other handlers replace these; returns their flag.
+
+    For a command's start, before the work has its own handlers (:func:`stop_on_signals`): there is
+    nothing to keep yet, so the signal aborts at once and the status is still 130 or 143. Nothing is
+    installed outside the main thread.
+    """
+    flag = StopFlag(immediate=True)
+    if threading.current_thread() is threading.main_thread():
+        for s in SIGNALS:
+            signal.signal(s, flag.handle_signal)
+    return flag

@@ -15,7 +15,12 @@ configuration under the same name is a ``ValueError``; anything else is (re)done
 One run (:func:`execute_run`) is done exactly like ``lbgnn simulate``
 (:func:`sims.solve.integrate.simulate`, then :func:`sims.analysis.outputs.write_run_outputs`)
 and never raises: a failure is written to ``out/<name>/error.json`` and the
-batch goes on. :func:`run_batch` does the runs still to do sequentially, on a
+batch goes on. A run whose integration or certificate rerun was interrupted is
+recorded ``interrupted`` and redone on resume. With ``LBGNN_PROGRESS`` set, each
+run prints ``lbgnn: run <name> started (pid <pid>)`` on stderr when it starts.
+The workers of a local process pool end when the batch's process dies (also by
+``kill -9``): ``PR_SET_PDEATHSIG`` on Linux, and everywhere a thread that
+watches the parent pid. :func:`run_batch` does the runs still to do sequentially, on a
 local process pool or on Dask (an existing scheduler or a ``LocalCluster``),
 with a progress bar, and returns one record per run.
 
@@ -64,6 +69,8 @@ __all__ = [
     "horizon_warning",
     "claims_text",
     "make_out_dir",
+    "batch_bytes",
+    "exit_with_parent",
     "check_param_keys",
     "config_with",
     "expand",
@@ -202,9 +209,18 @@ def claims_text() -> str:
     return " and ".join(f"{c[p]} % ({p.upper()})" for p in PAIRS if p in c) + f" on the {c['topology']} graph"
 
 
-def make_out_dir(out) -> Path:
-    """Create ``out`` and check it is writable (ValueError naming ``out`` otherwise); return it as a Path."""
-    return check_output_dir(out)
+def make_out_dir(out, needed_bytes: int = 0) -> Path:
+    """Create ``out`` after the storage check (:func:`lbgnn_sym.files.check_output_dir`: ValueError naming
+    ``out``); return it as a Path."""
+    return check_output_dir(out, needed_bytes=needed_bytes)
+
+
+def batch_bytes(runs: Iterable[RunSpec], out) -> int:
+    """Room (bytes) the runs of ``runs`` not yet complete in ``out`` need
+    (:func:`sims.analysis.outputs.estimated_run_bytes`), for the storage check before a batch."""
+    from sims.analysis.outputs import estimated_run_bytes, run_is_complete
+
+    return sum(estimated_run_bytes(r.config) for r in runs if not run_is_complete(r.directory(out)))
 
 
 # ----------------------------------------------------------------------------- expanding
@@ -389,13 +405,62 @@ def worker_stop_flag() -> StopFlag:
     return StopFlag()
 
 
-def _init_worker() -> None:
-    """Process-pool initializer: SIGINT/SIGTERM stop the worker's current run at its next chunk."""
+def _init_worker(parent_pid: int | None = None) -> None:
+    """Process-pool initializer: SIGINT/SIGTERM stop the worker's current run at its next chunk, and the
+    worker ends when its parent (``parent_pid``, the batch's process) dies (:func:`exit_with_parent`)."""
     import signal
 
     flag = worker_stop_flag()
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, flag.handle_signal)
+    exit_with_parent(parent_pid)
+
+
+#: How often (s) a worker's watcher thread checks that its parent still runs.
+PARENT_POLL_S = 0.5
+
+
+def exit_with_parent(parent_pid: int | None = None, poll_s: float = PARENT_POLL_S) -> None:
+    """Make this process end when its parent dies, instead of running on as an orphan.
+
+    On Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` (through ctypes) has the kernel kill it; on every
+    system a daemon thread polls ``os.getppid()`` every ``poll_s`` s and exits the process once it
+    changes (the parent died and the process was re-parented). ``parent_pid``: the parent's pid as
+    the parent saw it; a process whose parent is already gone exits at once. Files are written
+    atomically, so an exit in the middle of a run leaves no half-written file.
+    """
+    import signal
+    import threading
+
+    watched = os.getppid()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError, TypeError):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if parent_pid is not None and watched != parent_pid:  # re-parented (or a fork server's child)
+        try:
+            os.kill(parent_pid, 0)
+        except ProcessLookupError:  # the parent died before prctl took effect
+            os._exit(1)
+        except OSError:
+            pass
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != watched:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="lbgnn-parent-watch", daemon=True).start()
+
+
+def _announce_start(name: str) -> None:
+    """``lbgnn: run <name> started (pid <pid>)`` on stderr when ``LBGNN_PROGRESS`` asks for progress."""
+    if os.environ.get("LBGNN_PROGRESS", "0") not in ("0", "", "false", "no"):
+        print(f"lbgnn: run {name} started (pid {os.getpid()})", file=sys.stderr, flush=True)
 
 
 def execute_run(
@@ -414,8 +479,9 @@ def execute_run(
     ``simulate`` replaces :func:`sims.solve.integrate.simulate` (then no :class:`LoopCache`).
     ``stop`` (default: this worker's :func:`worker_stop_flag`) ends the run at its next chunk with
     ``status = "interrupted"``; its partial files are written and the certificate's rerun skipped.
-    Returns ``{"name", "ok": True, "status", "verdict", "wall_time_s", "build_time_s",
-    "loops_reused", "pid"}`` or, on failure, ``{"name", "ok": False, "error", "traceback",
+    Returns ``{"name", "ok": True, "status", "complete", "verdict", "wall_time_s", "build_time_s",
+    "loops_reused", "pid"}`` (``complete``: neither the run nor its certificate's rerun was
+    interrupted) or, on failure, ``{"name", "ok": False, "error", "traceback",
     "wall_time_s"}`` (also written to ``error.json``; times in s).
     """
     from sims.analysis.outputs import write_json, write_run_outputs
@@ -425,6 +491,7 @@ def execute_run(
     if stop.requested:  # a run handed to this worker after the stop: do not start it
         return {"name": name, "ok": False, "cancelled": True}
     t0 = time.perf_counter()
+    _announce_start(name)
     cache = worker_loop_cache()
     reused0 = cache.reused
     try:
@@ -445,6 +512,7 @@ def execute_run(
             "name": name,
             "ok": True,
             "status": result.status,
+            "complete": bool(outputs.get("complete", True)),
             "verdict": outputs["verdict"],
             "wall_time_s": time.perf_counter() - t0,
             "build_time_s": result.stats.get("build_time_s"),
@@ -485,7 +553,7 @@ class _Recorder:
         ok = bool(info.get("ok"))
         if info.get("cancelled"):
             state = "cancelled"
-        elif info.get("status") == "interrupted":
+        elif info.get("status") == "interrupted" or (ok and info.get("complete") is False):
             state = "interrupted"
         else:
             state = "done" if ok else "failed"
@@ -513,7 +581,7 @@ def _run_processes(
 ) -> str:
     """A local process pool; on a stop, queued runs are cancelled and the workers' current runs stopped."""
     n = min(workers, len(todo))
-    with ProcessPoolExecutor(max_workers=n, initializer=_init_worker) as pool:
+    with ProcessPoolExecutor(max_workers=n, initializer=_init_worker, initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(execute_run, *_args(r, out, settings)): r for r in todo}
         pending = set(futures)
         forwarded = False

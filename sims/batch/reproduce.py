@@ -26,6 +26,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from lbgnn_sym.files import output_dir
 from lbgnn_sym.paper.table3 import (
     METRIC_LABELS,
     METRICS,
@@ -41,10 +42,10 @@ from sims.batch.engine import (
     RunSettings,
     RunSpec,
     as_float,
+    batch_bytes,
     claims_text,
     format_number,
     horizon_warning,
-    make_out_dir,
     read_error,
     read_metrics,
     read_verdict,
@@ -112,7 +113,8 @@ def reproduce(
 
     Parameters
     ----------
-    out : directory (created)
+    out : directory (created after the storage check, :func:`lbgnn_sym.files.check_output_dir`; locked
+        against a second writer while the runs and the table are written, :func:`lbgnn_sym.files.output_dir`)
     topologies, pairs : subsets of :data:`lbgnn_sym.paper.table3.TOPOLOGIES`, :data:`lbgnn_sym.paper.table3.PAIRS`
     base_config : SimConfig whose topology/phi1/phi2 are replaced per run (default ``SimConfig()``)
     jobs : worker processes (default ``os.cpu_count()``); 1 runs in this process
@@ -134,19 +136,19 @@ def reproduce(
     from lbgnn_sym.validation import check_int
 
     runs = run_specs(topologies, pairs, base_config)
-    out = make_out_dir(out)
     jobs = check_int((os.cpu_count() or 1) if jobs is None else jobs, "jobs", minimum=1)
-    batch = run_batch(
-        runs,
-        out,
-        settings=RunSettings(rerun=rerun, plots=plots, options=options, simulate=simulate),
-        executor=Executor("processes", workers=jobs),
-        label="reproduce Table III",
-        progress=progress,
-        stop=stop,
-    )
-    table = collect_table(out, runs)
-    files, figures = _write_table_files(out, table, plots)
+    with output_dir(out, needed_bytes=batch_bytes(runs, out)) as out:  # one writer from here to the table
+        batch = run_batch(
+            runs,
+            out,
+            settings=RunSettings(rerun=rerun, plots=plots, options=options, simulate=simulate),
+            executor=Executor("processes", workers=jobs),
+            label="reproduce Table III",
+            progress=progress,
+            stop=stop,
+        )
+        table = collect_table(out, runs)
+        files, figures = _write_table_files(out, table, plots)
     return {
         "out": str(out),
         "runs": batch.records,

@@ -50,6 +50,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from lbgnn_sym.files import atomic_path, output_dir, write_text
 from lbgnn_sym.paper.table3 import METRIC_LABELS, METRICS, PAPER_CLAIMED_IMPROVEMENT, improvement
 from sims.batch.engine import (
     LOOP_INDEPENDENT_FIELDS,
@@ -57,6 +58,7 @@ from sims.batch.engine import (
     LoopCache,
     RunSettings,
     RunSpec,
+    batch_bytes,
     check_param_keys,
     claims_text,
     collect_row,
@@ -66,7 +68,6 @@ from sims.batch.engine import (
     format_number,
     horizon_warning,
     loop_key,
-    make_out_dir,
     run_batch,
     worker_loop_cache,
 )
@@ -161,7 +162,34 @@ def _spec_tables(spec) -> tuple[dict, dict, list]:
         raise ValueError("spec: base and grid must be tables")
     if not isinstance(extra, list) or not all(isinstance(r, dict) for r in extra):
         raise ValueError("spec: runs must be an array of tables ([[runs]])")
+    if not (base or grid or extra):
+        raise ValueError("spec: empty: expected a [base] table, a [grid] table or [[runs]] tables with settings")
     return base, grid, extra
+
+
+#: Most runs one spec may expand to (a grid's cartesian product and its [[runs]]).
+MAX_SWEEP_RUNS = 100_000
+
+
+def _check_spec_values(base: dict, grid: dict, extra: list) -> None:
+    """Type checks made before any value is used: ``base`` as a SimConfig, ``pair`` a string, a bounded grid.
+
+    A TOML datetime, a nested table or a value of the wrong type in ``base`` is a ValueError
+    naming it (SimConfig checks every field's type); so is a ``pair`` that is not a string.
+    """
+    try:
+        SimConfig.from_dict(base)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"base: {exc}") from exc
+    grid_pairs = grid.get("pair", [])
+    pairs = [("grid", v) for v in (grid_pairs if isinstance(grid_pairs, list) else [grid_pairs])]
+    pairs += [(f"runs[{i}]", r["pair"]) for i, r in enumerate(extra) if "pair" in r]
+    for where, value in pairs:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: pair: expected a string such as 'gat+gnn', got {value!r}")
+    size = math.prod(len(v) if isinstance(v, list) else 1 for v in grid.values()) + len(extra)
+    if size > MAX_SWEEP_RUNS:
+        raise ValueError(f"grid: the spec expands to {size:,} runs, more than {MAX_SWEEP_RUNS:,}")
 
 
 def expand_spec(spec: dict, name: Callable[[SimConfig], str] = run_name) -> list[RunSpec]:
@@ -172,6 +200,7 @@ def expand_spec(spec: dict, name: Callable[[SimConfig], str] = run_name) -> list
     settings SimConfig rejects (the message names the grid point).
     """
     base, grid, extra = _spec_tables(spec)
+    _check_spec_values(base, grid, extra)
     config_with(base, {}, "base")  # validates base on its own (SimConfig.from_dict names unknown keys)
     check_param_keys(grid, "grid")
     for key, values in grid.items():
@@ -207,7 +236,8 @@ def run_sweep(
     Parameters
     ----------
     spec : dict (parsed TOML) or path of a TOML file
-    out : directory (created)
+    out : directory (created after the storage check, :func:`lbgnn_sym.files.check_output_dir`; locked
+        against a second writer while the runs, results and summary are written)
     scheduler : address of an existing Dask scheduler (``tcp://host:8786``); None starts a
         ``LocalCluster(n_workers=workers, threads_per_worker=1, processes=True)``. The workers
         of an existing scheduler need this project installed and ``out`` on a shared
@@ -232,21 +262,21 @@ def run_sweep(
         spec = load_spec(spec)
     runs = expand_spec(spec)
     workers = check_int(workers, "workers", minimum=1)
-    out = make_out_dir(out)
     t0 = time.perf_counter()
     kind = "dask" if use_dask else "sequential"
-    batch = run_batch(
-        runs,
-        out,
-        settings=RunSettings(rerun=rerun, plots=plots, options=options),
-        executor=Executor(kind, workers=workers, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout_s),
-        label="sweep",
-        progress=progress,
-        stop=stop,
-    )
-    rows = [collect_row(out, r, rec["state"], rec) for r, rec in zip(runs, batch.records, strict=True)]
-    summary = summarize(runs, rows)
-    files = _write_outputs(out, rows, summary)
+    with output_dir(out, needed_bytes=batch_bytes(runs, out)) as out:  # one writer from here to the summary
+        batch = run_batch(
+            runs,
+            out,
+            settings=RunSettings(rerun=rerun, plots=plots, options=options),
+            executor=Executor(kind, workers=workers, scheduler=scheduler, scheduler_timeout_s=scheduler_timeout_s),
+            label="sweep",
+            progress=progress,
+            stop=stop,
+        )
+        rows = [collect_row(out, r, rec["state"], rec) for r, rec in zip(runs, batch.records, strict=True)]
+        summary = summarize(runs, rows)
+        files = _write_outputs(out, rows, summary)
     return {
         "out": str(out),
         "rows": rows,
@@ -264,16 +294,16 @@ def _write_outputs(out: Path, rows: list[dict], summary: dict) -> dict:
     from sims.analysis.outputs import write_json
 
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    with open(out / "results.csv", "w", newline="", encoding="utf-8") as fh:
+    with atomic_path(out / "results.csv") as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=columns)
         w.writeheader()
         for r in rows:
             w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
-    with open(out / "results.jsonl", "w", encoding="utf-8") as fh:
+    with atomic_path(out / "results.jsonl") as tmp, open(tmp, "w", encoding="utf-8") as fh:
         for r in rows:
             fh.write(json.dumps(jsonable(r), allow_nan=False) + "\n")
     write_json(out / "summary.json", summary)
-    (out / "summary.md").write_text(summary_markdown(summary), encoding="utf-8")
+    write_text(out / "summary.md", summary_markdown(summary))
     return {k: str(out / k) for k in ("results.csv", "results.jsonl", "summary.json", "summary.md")}
 
 
