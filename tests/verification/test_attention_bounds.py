@@ -262,3 +262,24 @@ def test_two_pole_points_are_feasible_below_the_bound_and_nearly_attain_it_for_k
         if close is not None and ball == "node":
             assert bound <= close * best, (bound, best)
     assert two_pole_points(net, 0, 1, r, 5.0, "node") == []  # only for z = i
+
+
+def test_amplifier_points_are_feasible_below_the_bound_and_far_above_the_two_pole_ones_at_large_theta():
+    """At θ̄ = 50 the layer-1 amplifier design reaches > 100 times the two-pole points (path-6, width 3)."""
+    from verification.remainder import NormEvaluator
+    from verification.remainder_bounds import softmax_points as sp
+
+    net = make_network("gat", named_graph("path", 6), 2, 1, (3, 3))
+    ev = NormEvaluator(net, 2, 2)
+    bound = _value(analytic_bounds(net, 2, 2, 50.0, "node", [10.0], tol=0.05, max_cells=512), "hessian_fro")[0]
+    points = sp.two_pole_points(net, 2, 2, 10.0, 50.0, "node")
+    n_amp = len(sp.AMPLIFIER_SHARES) * sum(1 for s, L in sp.POLE_SETTINGS if L / (s * s) <= 5.0)
+    values = [ev(kappa, theta)[0] for kappa, theta in points]
+    for kappa, theta in points:
+        assert np.linalg.norm(kappa) <= 10.0 * (1 + 1e-12)
+        assert np.all(np.linalg.norm(theta, axis=0) <= 50.0 * (1 + 1e-12))
+    assert max(values) <= bound
+    per_setting = len(points) // (n_amp // len(sp.AMPLIFIER_SHARES))
+    amp = [v for q, v in enumerate(values) if q % per_setting >= per_setting - len(sp.AMPLIFIER_SHARES)]
+    poles = [v for q, v in enumerate(values) if q % per_setting < per_setting - len(sp.AMPLIFIER_SHARES)]
+    assert max(amp) > 100 * max(poles), (max(amp), max(poles))

@@ -14,7 +14,15 @@ largest) and the attention vector is small:
   attention reads unit 2 (saturated near 1 on node i, 0 elsewhere) so that node i gets most
   of the weight; the last layer reads unit 1 with t_k; every other node's weights are 0.
 
-The radii follow the maximiser of t⁴·Π_ℓ t_ℓ on t² + Σ_ℓ t_ℓ² = const (t² about 4/(4 + k) of
+For k ≥ 2 an *amplifier* design adds points where layer 1's attention multiplies the input
+layer's derivative: its logit u = a·g·e_1 reads node i's moving unit 1 (equal on every member,
+so β^(1) stays uniform), while a third unit, saturated at +tanh b3 on node i and −tanh b3 on
+its neighbours, spreads the members apart; then ∂z^(1)_3 = Cov_β(φ_3, ∂δ) ∝ a·g·∂φ_{i,1} and
+layer 1 reads unit 3 with weight α at x*. The σ'' term grows like α²g²a²t⁴ (t the radius of
+W^(0)): on the path-6 GAT of width 3 at θ̄ = 50 these points reach about 10⁴ times the
+two-pole ones, which shows that the certified bound's high powers of θ̄ are largely real.
+
+The two-pole radii follow the maximiser of t⁴·Π_ℓ t_ℓ on t² + Σ_ℓ t_ℓ² = const (t² about 4/(4 + k) of
 it), with four values of (s = α, L) and, for k ≥ 2, two of the later layers' (target, tag): at
 most eight points per radius (twelve for k = 1, with three radius shares). Each point is feasible
 (projected into the weight set), so its value is a lower bound of the supremum, never an upper bound.
@@ -43,6 +51,9 @@ LATER_SETTINGS = ((X_STAR, 1.5), (X_STAR, 3.0))
 #: offsets of W^(0)'s radius share from 4/(4 + k): (k ≥ 2, k = 1)
 _FRACS = ((-0.05,), (-0.1, 0.0, 0.1))
 
+#: shares of W^(0)'s radius in the amplifier design (against 2 for each of α, g, a and 1 for the output)
+AMPLIFIER_SHARES = (4.0, 6.0)
+
 
 def two_pole_points(net: Network, i: int, z: int, r: float, theta_bar: float, ball: str) -> list:
     """The points of the module docstring for output node i = perturbed node z at ‖κ‖ = r.
@@ -70,7 +81,56 @@ def two_pole_points(net: Network, i: int, z: int, r: float, theta_bar: float, ba
             theta = np.zeros((net.n_params, net.n_nodes))
             theta[:, i] = _weights(net, len(members), (s, 4.0 / (4.0 + k) + frac, target, tag), theta_bar, ball)
             out.append((kappa, project_to_ball(net, theta, theta_bar, ball)))
+        if k >= 2 and net.hidden[0] >= 3 and net.hidden[1] >= 2:
+            for first in AMPLIFIER_SHARES:
+                theta = _amplifier(net, i, s, min(3.0, 0.3 * theta_bar), first, theta_bar)
+                out.append((kappa, project_to_ball(net, theta, theta_bar, ball)))
     return out
+
+
+def _amplifier(net: Network, i: int, s: float, b3: float, first: float, theta_bar: float) -> np.ndarray:
+    """θ (p, N) of the amplifier design (module docstring): layer 1's logit reads node i's moving unit 1.
+
+    Node i: W^(0) as the two-pole design plus a bias b3 on unit 3; W^(1) reads unit 3 into unit 1
+    (weight α, bias putting it at x*) and unit 1 into unit 2 (weight g), a^(1) has a on unit 2 of its
+    neighbour half (so u = a·g·e_1); later layers pass unit 1 on; the last reads it. Every neighbour
+    has unit 1 at x* and unit 3 at −b3 (biases only), so β^(1) is uniform while unit 3 differs.
+    The free radii share what the node ball leaves in proportion to the exponents of the σ'' term
+    (first : 2 : 2 : 2 : 2 per later layer : 1), scaled down so that the bias fits.
+    """
+    k, members = net.depth, net.members[i]
+    n_m, y3 = len(members), math.tanh(b3)
+    shares = np.array([first, 2.0, 2.0, 2.0] + [2.0] * (k - 2) + [1.0])
+    fixed = 2 * s * s + X_STAR**2 + b3 * b3
+    free = np.sqrt(max(theta_bar**2 - fixed, 0.0) * shares / shares.sum())
+    shift = y3 * (n_m - 2) / n_m  # −E_β φ_3 under uniform β: unit 3 is y3 on node i, −y3 elsewhere
+
+    def norm2(c: float) -> float:
+        return fixed + c * c * float(free @ free) + (X_STAR + c * free[1] * shift) ** 2
+
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if norm2(mid) <= theta_bar**2 else (lo, mid)
+    t0, alpha, g, a, *rest = lo * free
+    W = [np.zeros(b.shape) for b in net.blocks if b.kind == "W"]
+    att = [np.zeros(b.shape) for b in net.blocks if b.kind == "a"]
+    W[0][0, 0], W[0][1, 1], W[0][-1, 0], W[0][-1, 2] = t0, s, X_STAR, b3
+    att[0][net.hidden[0] + 1] = s
+    W[1][2, 0], W[1][0, 1], W[1][-1, 0] = alpha, g, X_STAR + alpha * shift
+    att[1][net.hidden[1] + 1] = a
+    for layer in range(2, k):
+        W[layer][0, 0] = rest[layer - 2]
+        W[layer][-1, 0] = -rest[layer - 2] * math.tanh(X_STAR) / n_m  # x_1 = 0 under uniform β
+    W[k][0, 0] = rest[-1]
+    theta = np.zeros((net.n_params, net.n_nodes))
+    theta[:, i] = net.pack(W, att)
+    for n in members:
+        if n != i:
+            Wn = [np.zeros(b.shape) for b in net.blocks if b.kind == "W"]
+            Wn[0][-1, 0], Wn[0][-1, 2] = X_STAR, -b3
+            theta[:, n] = net.pack(Wn, [np.zeros(b.shape) for b in net.blocks if b.kind == "a"])
+    return theta
 
 
 def _weights(net: Network, n_members: int, setting: tuple, theta_bar: float, ball: str) -> np.ndarray:
