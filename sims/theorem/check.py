@@ -25,12 +25,17 @@ The other items: ζ(t) ∈ 𝒟 (eq. ``compact-domain``), the networks' inputs i
 radii the synthesis used for ε̄ (eqs. ``y1-i-1``, 𝒴2), the weights inside the projection
 ball; with a fitted θ* (a local minimiser of the sampled loss, not the paper's argmin),
 ‖ζ(t)‖, the bound and V(t) of eq. ``lyap`` against eq. ``lyap-almost-there`` as well.
+
+The margins follow from K(t), ‖θ̂_j(t)‖, δ_j(t) and the constants alone (:func:`bound_margins`);
+``theorem_arrays.npz`` stores them (names and units: :data:`THEOREM_ARRAYS`) and
+:func:`verdict_from_arrays` recomputes eq. ``norm-zeta``'s verdict from that file.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -42,12 +47,16 @@ from verification.theorem import Candidate
 __all__ = [
     "TheoremTrace",
     "known_parts",
+    "bound_margins",
     "theorem_trace",
     "check_run",
     "integration_slack",
     "runs_completed",
     "lyapunov_values",
     "LyapunovValues",
+    "THEOREM_ARRAYS",
+    "VERDICT_INPUTS",
+    "verdict_from_arrays",
 ]
 
 
@@ -96,7 +105,16 @@ def _extremes(delta, D, c, top, floor) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class TheoremTrace:
-    """The per-sample quantities of the check (all arrays (K,), SI units of ζ)."""
+    """The per-sample quantities of the check (arrays (K,) unless noted, SI units of ζ).
+
+    ``known`` K(t); ``zeta_upper`` ‖ζ(t)‖ maximised over θ*; ``rhs`` the bound of eq.
+    ``norm-zeta`` minimised over θ* (θ̃(t0) = 0); ``hold_margin``, ``fail_margin`` (ζ²
+    units) the two sides of the module docstring. ``zeta_lower`` ‖ζ(t)‖ minimised over θ*;
+    ``theta_norm`` ‖θ̂_j(t)‖ and ``theta_drift`` δ_j(t), (K, 2N) (Φ1's N nodes, then Φ2's);
+    ``constants``: ``theta_star_bar``, ``lambda1``, ``lambda2``, ``lambda4``, ``upsilon``.
+    The margins follow from ``t``, ``known``, ``theta_norm``, ``theta_drift`` and
+    ``constants`` alone (:func:`bound_margins`).
+    """
 
     t: np.ndarray
     known: np.ndarray
@@ -108,36 +126,78 @@ class TheoremTrace:
     agent_state: np.ndarray
     theta_norm_max: np.ndarray
     fitted: dict = field(default_factory=dict)
+    zeta_lower: np.ndarray | None = None
+    theta_norm: np.ndarray | None = None
+    theta_drift: np.ndarray | None = None
+    constants: dict = field(default_factory=dict)
+
+
+def bound_margins(
+    t: np.ndarray,
+    known: np.ndarray,
+    theta_norm: np.ndarray,
+    theta_drift: np.ndarray,
+    *,
+    theta_star_bar: float,
+    lambda1: float,
+    lambda2: float,
+    lambda4: float,
+    upsilon: float,
+) -> dict[str, np.ndarray]:
+    """The quantities of eq. ``norm-zeta``'s check from K(t), ‖θ̂_j(t)‖ and δ_j(t) (module docstring).
+
+    ``t``, ``known``: (K,), s and ζ units; ``theta_norm``, ``theta_drift``: (K, 2N). Returns
+    (K,) arrays: ``zeta_upper``, ``zeta_lower`` (‖ζ(t)‖ maximised and minimised over θ*),
+    ``rhs`` (the bound minimised over θ*), ``hold_margin``, ``fail_margin`` (ζ² units).
+    """
+    D = theta_star_bar + theta_norm[0]
+    top = theta_star_bar + theta_norm
+    floor = np.maximum(0.0, theta_norm - theta_star_bar)
+    decay = np.exp(-lambda4 * (t - t[0]) / lambda2)
+    c = lambda2 / lambda1 * decay
+    rhs_sq = lambda2 / lambda1 * upsilon / lambda4 * (1 - decay) + c * known[0] ** 2
+    hi, lo = _extremes(theta_drift, D, c, top, floor)
+    known_sq = known**2
+    upper_sq = known_sq + np.sum(np.minimum(D + theta_drift, top) ** 2, axis=1)
+    lower_sq = known_sq + np.sum(np.maximum(np.maximum(theta_drift - D, 0.0), floor) ** 2, axis=1)
+    return {
+        "zeta_upper": np.sqrt(upper_sq),
+        "zeta_lower": np.sqrt(lower_sq),
+        "rhs": np.sqrt(np.maximum(rhs_sq, 0.0)),
+        "hold_margin": rhs_sq - (known_sq + hi),
+        "fail_margin": known_sq + lo - rhs_sq,
+    }
 
 
 def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
     """The quantities of the module docstring along ``result`` for the gains and constants of ``candidate``."""
     g, const = candidate.inputs, candidate.constants
-    lam1, lam2, ups, lam4 = const.lambda1, const.lambda2, const.upsilon, const.lambda4
+    constants = {
+        "theta_star_bar": float(candidate.theta_star_bar),
+        "lambda1": float(const.lambda1),
+        "lambda2": float(const.lambda2),
+        "lambda4": float(const.lambda4),
+        "upsilon": float(const.upsilon),
+    }
     parts = known_parts(result, g.alpha1, g.alpha2)
     th = _weights(result)
     norms = np.linalg.norm(th, axis=2)  # (K, 2N)
-    D = candidate.theta_star_bar + norms[0]
-    top = candidate.theta_star_bar + norms
-    floor = np.maximum(0.0, norms - candidate.theta_star_bar)
     delta = np.linalg.norm(th - th[0][None], axis=2)
-    decay = np.exp(-lam4 * (result.t - result.t[0]) / lam2)
-    c = lam2 / lam1 * decay
-    rhs_sq = lam2 / lam1 * ups / lam4 * (1 - decay) + c * parts["known"][0] ** 2
-    hi, lo = _extremes(delta, D, c, top, floor)
-    known_sq = parts["known"] ** 2
-    upper_sq = known_sq + np.sum(np.minimum(D + delta, top) ** 2, axis=1)
-    theta_norm = norms.max(axis=1)
+    m = bound_margins(result.t, parts["known"], norms, delta, **constants)
     return TheoremTrace(
         t=result.t,
         known=parts["known"],
-        zeta_upper=np.sqrt(upper_sq),
-        rhs=np.sqrt(np.maximum(rhs_sq, 0.0)),
-        hold_margin=rhs_sq - (known_sq + hi),
-        fail_margin=known_sq + lo - rhs_sq,
+        zeta_upper=m["zeta_upper"],
+        rhs=m["rhs"],
+        hold_margin=m["hold_margin"],
+        fail_margin=m["fail_margin"],
         phi1_input=parts["phi1_input"],
         agent_state=parts["agent_state"],
-        theta_norm_max=theta_norm,
+        theta_norm_max=norms.max(axis=1),
+        zeta_lower=m["zeta_lower"],
+        theta_norm=norms,
+        theta_drift=delta,
+        constants=constants,
     )
 
 
@@ -187,6 +247,123 @@ def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
         ev,
         reason=f"at t = {trace.t[k]:g} s the bound holds for some theta* but not all (or within the slack)",
     )
+
+
+#: The arrays of ``theorem_arrays.npz`` (:func:`sims.theorem.report.write_arrays`): name → unit and meaning.
+#: K is the number of output samples, N the number of agents; ζ units are those of ζ's stacked
+#: components (m, m/s and the networks' weights, mixed), ζ² units their squares.
+THEOREM_ARRAYS: dict[str, str] = {
+    "t": "(K,) s: the output samples",
+    "zeta_known": "(K,) zeta units: K(t) = ||(q_tilde, e_hat, r1, r2)||, the part of ||zeta(t)|| without theta_tilde",
+    "zeta_worst": "(K,) zeta units: ||zeta(t)|| maximised over theta* (an upper value, the worst case)",
+    "zeta_best": "(K,) zeta units: ||zeta(t)|| minimised over theta* (a lower value, the best case)",
+    "bound_best": "(K,) zeta units: the bound of eq. norm-zeta minimised over theta* (theta_tilde(t0) = 0)",
+    "hold_margin": (
+        "(K,) zeta^2 units: a lower value over theta* of bound^2 - ||zeta||^2; "
+        "the bound holds for every theta* at a sample where it exceeds slack"
+    ),
+    "fail_margin": (
+        "(K,) zeta^2 units: a lower value over theta* of ||zeta||^2 - bound^2; "
+        "the bound fails for every theta* at a sample where it exceeds slack"
+    ),
+    "slack": "() zeta^2 units: the slack used, 2 max |margin(run) - margin(rerun)| over both margins",
+    "hold_margin_rerun": "(K,) zeta^2 units: hold_margin along the rerun at tightened tolerances",
+    "fail_margin_rerun": "(K,) zeta^2 units: fail_margin along the rerun at tightened tolerances",
+    "theta_hat_norm": "(K, 2N) weight units: ||theta_hat_j(t)||, Phi1's N nodes then Phi2's",
+    "theta_hat_drift": "(K, 2N) weight units: delta_j(t) = ||theta_hat_j(t) - theta_hat_j(t0)||",
+    "theta_star_bar": "() weight units: the radius per node of the search space of theta*",
+    "lambda1": "() dimensionless: lambda1 ||zeta||^2 <= V (eq. rayleigh-ritz)",
+    "lambda2": "() dimensionless: V <= lambda2 ||zeta||^2 (eq. rayleigh-ritz)",
+    "lambda4": "() 1/s: V-dot <= -(lambda4 / lambda2) V + upsilon (eq. lyap-dot-small)",
+    "upsilon": "() zeta^2 units per s: upsilon of eq. lyap-dot-small",
+    "zeta_fitted": "(K,) zeta units: ||zeta(t)|| with the fitted theta* (a local minimiser of the sampled loss)",
+    "bound_fitted": "(K,) zeta units: the bound of eq. norm-zeta with the fitted theta*",
+    "V_fitted": "(K,) zeta^2 units: V(t) of eq. lyap with the fitted theta*",
+    "V_bound_fitted": "(K,) zeta^2 units: V's bound (eq. lyap-almost-there) with the fitted theta*",
+    "radius_U": "() zeta units: the radius of the final set U, sqrt(lambda2 upsilon / (lambda1 lambda4))",
+    "replay": "() text: the command that recomputes the run",
+}
+
+#: The arrays :func:`verdict_from_arrays` decides from (the margins are recomputed from them).
+VERDICT_INPUTS = (
+    "t",
+    "zeta_known",
+    "theta_hat_norm",
+    "theta_hat_drift",
+    "slack",
+    "theta_star_bar",
+    "lambda1",
+    "lambda2",
+    "lambda4",
+    "upsilon",
+)
+_CONSTANTS = ("theta_star_bar", "lambda1", "lambda2", "lambda4", "upsilon")
+_MARGINS = ("hold_margin", "fail_margin")
+
+
+def verdict_from_arrays(path: str | Path) -> Check:
+    """Eq. ``norm-zeta``'s check of a run recomputed from its ``theorem_arrays.npz`` alone.
+
+    The margins are recomputed (:func:`bound_margins`) from ``t``, ``zeta_known``,
+    ``theta_hat_norm``, ``theta_hat_drift`` and the constants, then decided with the
+    stored ``slack`` as the run decides them: ``violated`` at the first sample whose
+    ``fail_margin`` exceeds the slack (the counterexample names it), ``holds`` when every
+    ``hold_margin`` exceeds it, else ``inconclusive``. A non-finite value in those arrays
+    or in the stored margins gives ``inconclusive`` naming the array and sample. The
+    evidence adds the file, the largest difference between the stored margins and the
+    recomputed ones (0 for a file as written) and, with the rerun's margins in the file,
+    the slack they give (``slack_from_rerun_margins``, equal to ``slack`` as written); a
+    counterexample adds its ``sample`` index. ``ValueError`` for a file without these arrays
+    or with shapes that disagree; ``OSError`` when it cannot be read.
+    """
+    path = Path(path)
+    with np.load(path, allow_pickle=False) as data:
+        missing = [n for n in (*VERDICT_INPUTS, *_MARGINS) if n not in data.files]
+        if missing:
+            raise ValueError(f"{path}: not a theorem arrays file, missing {', '.join(missing)}")
+        a = {n: np.asarray(data[n], dtype=float) for n in (*VERDICT_INPUTS, *_MARGINS)}
+        replay = str(data["replay"]) if "replay" in data.files else f"the run recorded in {path}"
+        rerun = [np.asarray(data[f"{n}_rerun"], dtype=float) for n in _MARGINS if f"{n}_rerun" in data.files]
+    k = a["t"].shape
+    if len(k) != 1 or k[0] == 0 or any(a[n].shape != k for n in ("zeta_known", *_MARGINS)):
+        raise ValueError(f"{path}: t, zeta_known and the margins must be (K,) with K >= 1")
+    if a["theta_hat_norm"].ndim != 2 or a["theta_hat_norm"].shape[0] != k[0]:
+        raise ValueError(f"{path}: theta_hat_norm must be (K, 2N), got {a['theta_hat_norm'].shape}")
+    if a["theta_hat_drift"].shape != a["theta_hat_norm"].shape:
+        raise ValueError(f"{path}: theta_hat_drift {a['theta_hat_drift'].shape} != theta_hat_norm's shape")
+    if any(a[n].shape != () for n in ("slack", *_CONSTANTS)):
+        raise ValueError(f"{path}: slack and the constants must be scalars")
+    name = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* (up to the slack)"
+    for n in (*VERDICT_INPUTS, *_MARGINS):
+        bad = np.flatnonzero(~np.isfinite(a[n]).reshape(k[0] if a[n].ndim else 1, -1).all(axis=1))
+        if bad.size:
+            at = f" at sample {int(bad[0])} (t = {a['t'].flat[int(bad[0])]:g} s)" if a[n].ndim else ""
+            where = {"file": str(path), "non_finite": n, "sample": int(bad[0]) if a[n].ndim else None}
+            return Check(name, Verdict.INCONCLUSIVE, where, reason=f"{path.name}: {n} is not finite{at}")
+    m = bound_margins(
+        a["t"], a["zeta_known"], a["theta_hat_norm"], a["theta_hat_drift"], **{n: float(a[n]) for n in _CONSTANTS}
+    )
+    trace = TheoremTrace(
+        t=a["t"],
+        known=a["zeta_known"],
+        zeta_upper=m["zeta_upper"],
+        rhs=m["rhs"],
+        hold_margin=m["hold_margin"],
+        fail_margin=m["fail_margin"],
+        phi1_input=np.zeros(k),
+        agent_state=np.zeros(k),
+        theta_norm_max=a["theta_hat_norm"].max(axis=1),
+    )
+    check = _bound_check(trace, float(a["slack"]), replay)
+    diff = max(float(np.max(np.abs(m[n] - a[n]))) for n in _MARGINS)
+    ev: dict = {"file": str(path), "stored_margins_max_difference": diff}
+    if len(rerun) == 2 and all(r.shape == k for r in rerun):  # the slack as the run computed it
+        pairs = zip(_MARGINS, rerun, strict=True)
+        ev["slack_from_rerun_margins"] = max(float(2.0 * np.max(np.abs(a[n] - r))) for n, r in pairs)
+    if check.counterexample is not None:  # the sample _bound_check reports (its first fail_margin above slack)
+        sample = _first(trace.fail_margin > float(a["slack"]))
+        check = replace(check, counterexample={**check.counterexample, "sample": sample})
+    return replace(check, evidence={**check.evidence, **ev})
 
 
 def _max_check(name: str, values: np.ndarray, allowance: float, limit: float, t: np.ndarray, replay: str) -> Check:
