@@ -14,5 +14,6 @@ COMMANDS = collect_commands(
         "sims.cli.reproduce",
         "sims.cli.sweep",
         "sims.cli.certify_theorem",
+        "sims.cli.theorem_frontier",
     )
 )

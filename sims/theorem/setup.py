@@ -10,6 +10,11 @@ Two scenarios (:data:`SCENARIOS`):
 * ``"paper-size"`` — the paper's networks and start (GAT+GNN, 2 × 24 hidden, six agents
   on a 10 m hexagon, θ̄ = 50) with the oscillator in place of the paper's unbounded f,
   which has no q̄0, q̄̇0 (Assumption ``ass:target-bound``).
+* ``"frontier"`` — the paper's graph and depth (six agents on a path, pinned {0, 2, 4},
+  GAT+GNN with two hidden layers) on the oscillator target, which starts at the origin
+  moving at 1 cm/s, so that every agent starts at distance ``radius`` (m) from it; the widths
+  (``hidden_gnn``), θ̄ (``theta_bar``) and ``radius`` are the parameters that
+  :mod:`sims.theorem.frontier` varies.
 
 :func:`theorem_problem` turns a :class:`~sims.model.config.SimConfig` into the
 :class:`verification.theorem.synthesis.SynthesisProblem` of its closed loop: the networks'
@@ -48,7 +53,7 @@ __all__ = [
     "interaction_target",
 ]
 
-SCENARIOS = ("bounded", "paper-size")
+SCENARIOS = ("bounded", "paper-size", "frontier")
 
 _BOUNDED: dict[str, Any] = dict(
     topology="path",
@@ -71,12 +76,34 @@ _BOUNDED: dict[str, Any] = dict(
 
 _PAPER_SIZE: dict[str, Any] = dict(target="oscillator", target_omega=0.5)
 
+_FRONTIER: dict[str, Any] = dict(
+    topology="path",
+    n_agents=6,
+    pinned=(0, 2, 4),
+    phi1="gat",
+    phi2="gnn",
+    hidden_gnn=(2, 2),
+    theta_bar=0.001,
+    weight_std=1e-6,
+    gat_weight_std=1e-6,
+    target="oscillator",
+    target_omega=0.5,
+    q0=(0.0, 0.0, 0.0),
+    q0d=(0.0, 0.01, 0.0),
+    radius=0.01,
+    rhs="monolithic",
+    t_final=20.0,
+    save_weights="all",
+)
+
+_BASES: dict[str, dict[str, Any]] = {"bounded": _BOUNDED, "paper-size": _PAPER_SIZE, "frontier": _FRONTIER}
+
 
 def scenario_config(name: str, **overrides) -> SimConfig:
     """The :class:`SimConfig` of scenario ``name`` (see the module docstring), with ``overrides`` on top."""
     if name not in SCENARIOS:
         raise ValueError(f"scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}")
-    base: dict[str, Any] = dict(_BOUNDED if name == "bounded" else _PAPER_SIZE)
+    base: dict[str, Any] = dict(_BASES[name])
     base.update(overrides)
     return SimConfig(**base)
 
