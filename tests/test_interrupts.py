@@ -1,13 +1,19 @@
-"""Interrupts: the two-stage handlers, and real signals sent to a real ``lbgnn simulate``.
+"""Interrupts: the two-stage handlers, and real signals sent to real ``lbgnn`` commands.
 
 The first SIGINT/SIGTERM stops a cooperative command at its next check and
 keeps what it computed (exit 130/143, ``status = "interrupted"``); a second
-one aborts; a non-cooperative command is aborted by the first.
+one aborts; a non-cooperative command is aborted by the first. Pool workers
+end when their parent is killed.
+
+Every signal is sent when the child says its work is in flight (a progress
+line, or a run's ``lbgnn: run <name> started (pid <pid>)`` line on stderr),
+never after a fixed delay, so the tests do not depend on the machine's speed.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -144,15 +150,55 @@ def _lbgnn(*args: str) -> list[str]:
     return [sys.executable, "-m", "lbgnn_sym.cli", *args]
 
 
-def _interrupt_after(cmd: list[str], seconds: float, signum: int) -> tuple[subprocess.CompletedProcess, float]:
-    """Run ``cmd``, send ``signum`` after ``seconds``; returns the finished process and the seconds it took to exit."""
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(seconds)
-    assert proc.poll() is None, "the command ended before the signal; make the runs longer"
-    sent = time.monotonic()
-    proc.send_signal(signum)
-    out, err = proc.communicate(timeout=60)
-    return subprocess.CompletedProcess(cmd, proc.returncode, out, err), time.monotonic() - sent
+#: What a batch run prints on stderr when it starts (with ``LBGNN_PROGRESS`` set).
+STARTED = re.compile(rb"lbgnn: run (\S+) started \(pid (\d+)\)")
+
+
+class _Child:
+    """A command in a subprocess, its stdout and stderr collected by threads; :meth:`wait_for` a stderr line."""
+
+    def __init__(self, cmd: list[str], *, progress: bool = True):
+        env = dict(os.environ)
+        if progress:
+            env["LBGNN_PROGRESS"] = "1"
+        else:
+            env.pop("LBGNN_PROGRESS", None)
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        self.out = {"stdout": b"", "stderr": b""}
+        self._readers = [threading.Thread(target=self._read, args=(key,), daemon=True) for key in ("stdout", "stderr")]
+        for t in self._readers:
+            t.start()
+
+    def _read(self, key: str) -> None:
+        stream = getattr(self.proc, key)
+        while chunk := os.read(stream.fileno(), 4096):
+            self.out[key] += chunk
+
+    @property
+    def stderr(self) -> str:
+        return self.out["stderr"].decode(errors="replace")
+
+    def wait_for(self, pattern: re.Pattern, count: int = 1, timeout: float = 180.0) -> list[re.Match]:
+        """Until ``pattern`` occurs ``count`` times on stderr (the child still running); returns the matches."""
+        deadline = time.monotonic() + timeout
+        while len(found := list(pattern.finditer(self.out["stderr"]))) < count:
+            assert self.proc.poll() is None, f"the command ended before the signal: {self.stderr[-2000:]}"
+            assert time.monotonic() < deadline, (
+                f"not seen within {timeout} s: {pattern.pattern!r}: {self.stderr[-2000:]}"
+            )
+            time.sleep(0.05)
+        return found[:count]
+
+    def signal_and_finish(self, signum: int, timeout: float = 60.0) -> tuple[subprocess.CompletedProcess, float]:
+        """Send ``signum``; the finished process (text output) and the seconds it took to exit."""
+        sent = time.monotonic()
+        self.proc.send_signal(signum)
+        self.proc.wait(timeout=timeout)
+        took = time.monotonic() - sent
+        for t in self._readers:
+            t.join(timeout=10)
+        out, err = (self.out[k].decode(errors="replace") for k in ("stdout", "stderr"))
+        return subprocess.CompletedProcess(self.proc.args, self.proc.returncode, out, err), took
 
 
 def test_reproduce_stops_on_sigint_keeps_what_finished_and_resumes(tmp_path):
@@ -163,7 +209,9 @@ def test_reproduce_stops_on_sigint_keeps_what_finished_and_resumes(tmp_path):
     out = tmp_path / "t3"
     args = ["reproduce", "--config", str(spec), "--topologies", "path,ring,star", "--pairs", "gnn+gnn"]
     cmd = _lbgnn(*args, "--jobs", "2", "--no-rerun", "--no-plots", "--out", str(out))
-    done, took = _interrupt_after(cmd, 4.0, signal.SIGINT)
+    child = _Child(cmd)
+    child.wait_for(STARTED, count=2)  # both workers' runs in flight
+    done, took = child.signal_and_finish(signal.SIGINT)
     assert done.returncode == 130, done.stderr[-2000:]
     assert took < 10.0
     assert "2 interrupted, 1 not started" in done.stdout and "Traceback" not in done.stderr
@@ -173,6 +221,7 @@ def test_reproduce_stops_on_sigint_keeps_what_finished_and_resumes(tmp_path):
     for d in stopped:
         assert SimResult.load(d).status == "interrupted"
         assert not [p.name for p in d.iterdir() if p.name.startswith(".lbgnn-tmp-")]
+    assert not (out / ".lbgnn.lock").exists()  # released
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 1, again.stderr[-2000:]  # completed, certificates violated (not holds)
     assert "3 run, 0 already complete, 0 failed" in again.stdout
@@ -184,7 +233,9 @@ def test_sweep_stops_on_sigterm_and_resumes(tmp_path):
     spec.write_text(BATCH_RUN.replace("[run]", "[base]") + "\n[grid]\nseed = [0, 1, 2]\n")
     out = tmp_path / "sw"
     cmd = _lbgnn("sweep", "--spec", str(spec), "--out", str(out), "--sequential")
-    done, took = _interrupt_after(cmd, 4.0, signal.SIGTERM)
+    child = _Child(cmd)
+    child.wait_for(STARTED)  # the first run in flight
+    done, took = child.signal_and_finish(signal.SIGTERM)
     assert done.returncode == 143, done.stderr[-2000:]
     assert took < 10.0
     assert "1 interrupted, 2 not started" in done.stdout
@@ -194,8 +245,53 @@ def test_sweep_stops_on_sigterm_and_resumes(tmp_path):
     assert "3 run, 0 already complete, 0 failed" in again.stdout
 
 
+def _alive(pid: int) -> bool:
+    """``pid`` runs (a zombie, dead but not yet reaped by its new parent, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rsplit(")", 1)[-1].split()[0] != "Z"
+    except (FileNotFoundError, IndexError):
+        return False
+
+
+def _children(pid: int) -> set[int]:
+    """The pids whose parent is ``pid`` (a scan of /proc)."""
+    kids = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat", encoding="ascii", errors="replace") as fh:
+                    if int(fh.read().rsplit(")", 1)[-1].split()[1]) == pid:
+                        kids.add(int(entry))
+            except (OSError, IndexError, ValueError):
+                continue
+    return kids
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="scans /proc for the workers")
+def test_pool_workers_die_with_a_killed_reproduce(tmp_path):
+    """``kill -9`` of ``lbgnn reproduce --jobs 2`` while its runs are in flight: no worker is left running."""
+    spec = tmp_path / "run.toml"
+    spec.write_text(BATCH_RUN)
+    out = tmp_path / "t3"
+    args = ["reproduce", "--config", str(spec), "--topologies", "path,ring,star", "--pairs", "gnn+gnn"]
+    child = _Child(_lbgnn(*args, "--jobs", "2", "--no-rerun", "--no-plots", "--out", str(out)))
+    workers = {int(m.group(2)) for m in child.wait_for(STARTED, count=2)}
+    assert workers <= _children(child.proc.pid), "the runs' pids are the pool's worker processes"
+    child.proc.kill()
+    child.proc.wait(timeout=30)
+    deadline = time.monotonic() + 10.0
+    while (left := {pid for pid in workers if _alive(pid)}) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for pid in left:  # do not leave them behind if the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"workers {sorted(left)} still alive 10 s after their parent was killed"
+
+
 def test_audit_stops_on_sigterm_with_the_finished_sections(tmp_path):
-    done, took = _interrupt_after(_lbgnn("audit", "--out", str(tmp_path / "a")), 2.0, signal.SIGTERM)
+    child = _Child(_lbgnn("audit", "--out", str(tmp_path / "a")), progress=False)  # "working: …" lines
+    child.wait_for(re.compile(rb": done in "))  # a part finished, the audit still at work
+    done, took = child.signal_and_finish(signal.SIGTERM)
     assert done.returncode == 143, done.stderr[-2000:]
     assert took < 10.0
     assert "stopped by SIGTERM" in done.stdout
