@@ -15,7 +15,10 @@
 4. the checks of :mod:`sims.theorem.check` (eq. ``norm-zeta`` for every θ* and the domain,
    input and projection items), the conservatism of the bound, the ideal weights θ1*, θ2*
    fitted on the synthesis' input balls and what they show (eqs. ``lyap``, ``lyap-almost-there``);
-5. ``theorem.json``, ``theorem.md`` and the figure ``theorem_zeta.png``/``.pdf`` under ``out``.
+5. ``theorem.json``, ``theorem.md``, the figure ``theorem_zeta.png``/``.pdf``, the run's
+   per-sample arrays ``theorem_arrays.npz`` (from which
+   :func:`sims.theorem.check.verdict_from_arrays` recomputes eq. ``norm-zeta``'s verdict) and,
+   last, ``manifest.json`` under ``out`` (:mod:`sims.theorem.report`).
 
 The run's loop is the synthesis' loop with the gains (:meth:`ClosedLoop.with_config`): the
 graph, the networks and the state layout are shared, and only the equations' stages, which
@@ -33,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lbgnn_sym.files import OutputLock, remove_manifest
 from lbgnn_sym.interrupts import StopFlag
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict
@@ -195,6 +199,7 @@ def _certify_run(
     checks: tuple[Check, ...] = (done, *check.check_run(trace, best, slack=slack, replay=base.replay, rerun=ref_trace))
     fit1, fit2 = _fit(loop, problem, best)
     values = check.lyapunov_values(result, best, fit1.theta, fit2.theta)
+    arrays = report.write_arrays(out, trace, slack=slack, rerun=ref_trace, fitted=values, replay=base.replay)
     return dataclasses.replace(
         base,
         run=dataclasses.replace(record, slack=slack, config=result.config.to_dict()),
@@ -202,6 +207,8 @@ def _certify_run(
         conservatism=report.conservatism(trace, best.radius_U),
         fitted=_fitted_summary(values, fit1, fit2),
         figure_files=report.figure(out, trace, best.radius_U, values) if plots else {},
+        arrays_file=str(arrays),
+        arrays=report.arrays_summary(trace),
     )
 
 
@@ -224,7 +231,9 @@ def certify_theorem(
     scenario : str
         One of :data:`sims.theorem.setup.SCENARIOS`.
     out : Path
-        An existing output folder (``theorem.json``, ``theorem.md``, the figure).
+        An existing output folder (``theorem.json``, ``theorem.md``, the figure, with a completed
+        run ``theorem_arrays.npz``, and last ``manifest.json``), locked while they are written
+        (:class:`lbgnn_sym.files.OutputLock`; ``ValueError`` when another process holds it).
     replay : str, optional
         The command that recomputes this result (printed in the report and in counterexamples;
         default :func:`replay_command` of these arguments).
@@ -255,7 +264,7 @@ def certify_theorem(
     >>> print(result.verdict, result.run is None, result.synthesis.tails.excluded)
     violated True True
     >>> sorted(p.name for p in out.iterdir())
-    ['theorem.json', 'theorem.md']
+    ['manifest.json', 'theorem.json', 'theorem.md']
     """
     wall0 = time.perf_counter()
     config = theorem_config(scenario, t_final=t_final, theta_bar=theta_bar, weight_std=weight_std)
@@ -263,16 +272,19 @@ def certify_theorem(
         replay = replay_command(
             scenario, out, t_final=t_final, theta_bar=theta_bar, weight_std=weight_std, frontier=frontier
         )
-    with _step("synthesis of the gains") as bar:
-        loop = ClosedLoop(config)
-        problem = theorem_problem(config, loop=loop)
-        synthesis = synthesize(problem)
-        bar.update(1.0)
-    result = TheoremResult(scenario=scenario, replay=replay, config=config, synthesis=synthesis)
-    if frontier:
-        result = dataclasses.replace(result, frontier=_frontier(problem, synthesis))
-    if synthesis.best is not None:
-        result = dataclasses.replace(result, gains=tuple(report.gains_table(synthesis.best)))
-        result = _certify_run(result, loop, problem, Path(out), plots, stop)
-    result = dataclasses.replace(result, wall_time_s=time.perf_counter() - wall0)
-    return dataclasses.replace(result, report_files=report.write_report(Path(out), result))
+    with OutputLock(out):  # one writer from the manifest's removal to the new manifest (nests in the command's)
+        remove_manifest(out)  # a folder being rewritten never passes for a finished one
+        (Path(out) / report.ARRAYS_FILE).unlink(missing_ok=True)  # nor keeps an earlier run's arrays
+        with _step("synthesis of the gains") as bar:
+            loop = ClosedLoop(config)
+            problem = theorem_problem(config, loop=loop)
+            synthesis = synthesize(problem)
+            bar.update(1.0)
+        result = TheoremResult(scenario=scenario, replay=replay, config=config, synthesis=synthesis)
+        if frontier:
+            result = dataclasses.replace(result, frontier=_frontier(problem, synthesis))
+        if synthesis.best is not None:
+            result = dataclasses.replace(result, gains=tuple(report.gains_table(synthesis.best)))
+            result = _certify_run(result, loop, problem, Path(out), plots, stop)
+        result = dataclasses.replace(result, wall_time_s=time.perf_counter() - wall0)
+        return dataclasses.replace(result, report_files=report.write_report(Path(out), result))

@@ -1,21 +1,35 @@
-"""``theorem.md``, ``theorem.json`` and the figure of ‖ζ(t)‖ against the bound of eq. ``norm-zeta``."""
+"""``theorem.md``, ``theorem.json``, the figure of ‖ζ(t)‖ against the bound of eq. ``norm-zeta``,
+the run's per-sample arrays ``theorem_arrays.npz`` and the folder's ``manifest.json``.
+
+``theorem_arrays.npz`` (:func:`write_arrays`, names and units in
+:data:`sims.theorem.check.THEOREM_ARRAYS`) holds what eq. ``norm-zeta``'s verdict is decided
+from, so that :func:`sims.theorem.check.verdict_from_arrays` recomputes it from the file
+alone; ``theorem.json`` names it (``files.theorem_arrays``) and documents its arrays
+(``arrays``). The manifest (:func:`lbgnn_sym.files.write_manifest`) is written last and
+lists every file above with its size and SHA-256.
+"""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from lbgnn_sym.files import write_json, write_text
+from lbgnn_sym.files import atomic_path, write_json, write_manifest, write_text
 from lbgnn_sym.verdict import Check, jsonable, markdown_cell
 from sims.analysis import plots
+from sims.analysis.outputs import config_digest
 from verification.theorem import Candidate
 
-from .check import LyapunovValues, TheoremTrace
+from .check import THEOREM_ARRAYS, VERDICT_INPUTS, LyapunovValues, TheoremTrace
 from .result import Conservatism, TheoremResult
 
-__all__ = ["gains_table", "conservatism", "write_report", "figure"]
+__all__ = ["ARRAYS_FILE", "gains_table", "conservatism", "write_report", "write_arrays", "arrays_summary", "figure"]
+
+#: The per-sample arrays' file name inside the output folder.
+ARRAYS_FILE = "theorem_arrays.npz"
 
 
 def gains_table(c: Candidate) -> list[tuple[str, float]]:
@@ -129,15 +143,98 @@ def _markdown(result: TheoremResult) -> str:
             items = result.fitted.to_dict().items()
             lines += ["### With the fitted θ* (a local minimiser of the sampled loss, not the paper's argmin)", ""]
             lines += [f"- {k}: {_number(v)}" for k, v in items if not isinstance(v, list)] + [""]
+        if result.arrays is not None:
+            lines += [
+                "### The per-sample arrays",
+                "",
+                f"`{result.arrays['file']}` holds the {result.arrays['samples']} samples of the check (names and",
+                "units under `arrays` in theorem.json); `sims.theorem.check.verdict_from_arrays(path)` recomputes",
+                "the verdict of eq. norm-zeta from it alone.",
+                "",
+            ]
     lines += ["## Replay", "", f"    {result.replay}", ""]
     return "\n".join(lines)
 
 
+def write_arrays(
+    directory: Path,
+    trace: TheoremTrace,
+    *,
+    slack: float,
+    rerun: TheoremTrace,
+    fitted: LyapunovValues,
+    replay: str,
+) -> Path:
+    """Write ``directory/theorem_arrays.npz`` (compressed, atomically): the arrays of :data:`THEOREM_ARRAYS`.
+
+    ``trace`` and ``rerun``: the run's and its rerun's :class:`TheoremTrace` (K samples,
+    2N network nodes); ``slack`` (ζ² units) the slack the check used; ``fitted`` the values
+    with the fitted θ*. Besides the table's arrays, ``doc`` holds the table as JSON text.
+    """
+    if trace.theta_norm is None or trace.theta_drift is None or trace.zeta_lower is None:
+        raise ValueError("trace: built without its per-node arrays (use sims.theorem.check.theorem_trace)")
+    entries: dict[str, np.ndarray] = {
+        "t": trace.t,
+        "zeta_known": trace.known,
+        "zeta_worst": trace.zeta_upper,
+        "zeta_best": trace.zeta_lower,
+        "bound_best": trace.rhs,
+        "hold_margin": trace.hold_margin,
+        "fail_margin": trace.fail_margin,
+        "slack": np.asarray(float(slack)),
+        "hold_margin_rerun": rerun.hold_margin,
+        "fail_margin_rerun": rerun.fail_margin,
+        "theta_hat_norm": trace.theta_norm,
+        "theta_hat_drift": trace.theta_drift,
+        **{k: np.asarray(float(v)) for k, v in trace.constants.items()},
+        "zeta_fitted": fitted.zeta,
+        "bound_fitted": fitted.bound,
+        "V_fitted": fitted.V,
+        "V_bound_fitted": fitted.V_bound,
+        "radius_U": np.asarray(float(fitted.radius_U)),
+        "replay": np.asarray(replay),
+    }
+    assert set(entries) == set(THEOREM_ARRAYS), sorted(set(entries) ^ set(THEOREM_ARRAYS))
+    entries["doc"] = np.asarray(json.dumps(THEOREM_ARRAYS, indent=1))
+    path = Path(directory) / ARRAYS_FILE
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **{k: np.asarray(v) for k, v in entries.items()})  # type: ignore[arg-type]
+    return path
+
+
+def arrays_summary(trace: TheoremTrace) -> dict:
+    """The ``arrays`` entry of ``theorem.json``: the file, its sample and node counts, each array's unit and meaning."""
+    return {
+        "file": ARRAYS_FILE,
+        "samples": int(trace.t.size),
+        "network_nodes": None if trace.theta_norm is None else int(trace.theta_norm.shape[1]),
+        "names": dict(THEOREM_ARRAYS),
+        "verdict_inputs": list(VERDICT_INPUTS),
+        "replay_check": "sims.theorem.check.verdict_from_arrays",
+    }
+
+
 def write_report(directory: Path, result: TheoremResult) -> dict:
-    """Write ``theorem.json`` (:meth:`TheoremResult.to_dict`) and ``theorem.md``; returns their paths."""
+    """Write ``theorem.json`` (:meth:`TheoremResult.to_dict`), ``theorem.md`` and, last, ``manifest.json``.
+
+    The manifest lists the figure, the arrays and the two reports with sizes and digests,
+    with the scenario, the verdict, ``complete`` (the run was not stopped) and the
+    scenario configuration's ``config_sha256`` (:func:`sims.analysis.outputs.config_digest`).
+    Returns the three paths (``theorem_json``, ``theorem_md``, ``manifest``).
+    """
     json_path = write_json(directory / "theorem.json", jsonable(result.to_dict()))
     md_path = write_text(directory / "theorem.md", _markdown(result))
-    return {"theorem_json": str(json_path), "theorem_md": str(md_path)}
+    listed = [Path(p).name for k, p in result.files.items() if k not in ("skipped", "error")]
+    manifest = write_manifest(
+        directory,
+        [*listed, json_path.name, md_path.name],
+        command="certify-theorem",
+        scenario=result.scenario,
+        verdict=str(result.verdict),
+        complete=result.completed,
+        config_sha256=config_digest(result.config),
+    )
+    return {"theorem_json": str(json_path), "theorem_md": str(md_path), "manifest": str(manifest)}
 
 
 def figure(directory: Path, trace: TheoremTrace, radius_U: float, fitted: LyapunovValues | None) -> dict:

@@ -135,8 +135,11 @@ class TheoremResult:
     ``gains``: the table of :func:`sims.theorem.report.gains_table` for ``synthesis.best``
     (empty without gains). ``run``, ``run_checks``, ``conservatism``, ``fitted``: None or empty
     when no gains were found or the run did not complete (``completed`` False when it stopped).
-    ``figure_files``: the figure's files, None when the run's checks did not run; ``report_files``:
-    ``theorem.json`` and ``theorem.md`` once written. :meth:`to_dict` gives the command's JSON.
+    ``figure_files``: the figure's files, None when the run's checks did not run; ``arrays_file``:
+    the path of the run's per-sample arrays (``theorem_arrays.npz``) and ``arrays`` their
+    description (:func:`sims.theorem.report.arrays_summary`: names, units, sample count), both
+    None when the run's checks did not run; ``report_files``: ``theorem.json``, ``theorem.md``
+    and ``manifest.json`` once written. :meth:`to_dict` gives the command's JSON.
     """
 
     scenario: str
@@ -153,6 +156,8 @@ class TheoremResult:
     figure_files: dict | None = None
     report_files: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
+    arrays_file: str | None = None
+    arrays: dict | None = None
 
     @property
     def checks(self) -> tuple[Check, ...]:
@@ -165,8 +170,11 @@ class TheoremResult:
 
     @property
     def files(self) -> dict:
-        """The figure's files and the report's, by name."""
-        return {**(self.figure_files or {}), **self.report_files}
+        """The figure's files, the arrays' (``theorem_arrays``) and the report's, by name."""
+        return {**(self.figure_files or {}), **self._arrays_files(), **self.report_files}
+
+    def _arrays_files(self) -> dict:
+        return {} if self.arrays_file is None else {"theorem_arrays": self.arrays_file}
 
     def to_dict(self) -> dict:
         """The JSON of ``lbgnn certify-theorem --json`` (keys: the docstring of :mod:`sims.cli.certify_theorem`)."""
@@ -184,7 +192,9 @@ class TheoremResult:
         if self.fitted is not None:
             d["fitted"] = self.fitted.to_dict()
         if self.figure_files is not None:
-            d["files"] = dict(self.figure_files)
+            d["files"] = {**self.figure_files, **self._arrays_files()}
+        if self.arrays is not None:
+            d["arrays"] = self.arrays
         if self.synthesis.best is not None:
             d["checks"] = [c.__dict__ for c in self.run_checks]
         d["verdict"] = str(self.verdict)
