@@ -18,7 +18,7 @@ import argparse
 from pathlib import Path
 
 from lbgnn_sym.cli import Command, Report, exit_status
-from lbgnn_sym.files import check_output_dir
+from lbgnn_sym.files import output_dir
 
 __all__ = ["COMMANDS", "THEOREM_FRONTIER", "configure", "run", "frontier_options"]
 
@@ -54,9 +54,9 @@ def run(args: argparse.Namespace) -> Report:
     from sims.theorem.frontier import frontier, summary, write_files
 
     config = frontier_options(args)
-    out = check_output_dir(args.out)
     stop = getattr(args, "stop", None)
-    result = write_files(Path(out), frontier(config, stop=stop), plots=not args.no_plots)
+    with output_dir(args.out) as out:  # the storage check, then one writer until the files are written
+        result = write_files(Path(out), frontier(config, stop=stop), plots=not args.no_plots)
     return Report(summary(result), result.to_dict(), exit_status(result.verdict, completed=not result.stopped))
 
 

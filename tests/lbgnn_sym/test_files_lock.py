@@ -126,6 +126,7 @@ WRITERS = [
     ["reproduce", "--topologies", "path", "--pairs", "gnn+gnn", "--t-final", "1", "--no-plots", "--jobs", "1"],
     ["certify-theorem", "--t-final", "1", "--no-plots"],
     ["audit", "--only", "claims"],
+    ["theorem-frontier", "--no-plots"],
 ]
 
 
