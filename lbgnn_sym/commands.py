@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 from .cli import Command, Report, exit_status
 from .closed_form import VARIANTS, paper_jacobian
 from .graph import NAMED_GRAPHS, graph_from_spec
+from .limits import MAX_COUNT
 from .networks import ARCHITECTURES, Network, make_network
 from .progress import Progress
 from .validation import check_int, check_memory, check_positive, format_bytes
@@ -206,14 +207,33 @@ def network_from_args(
     naming the dominant argument when they do not fit.
     """
     check_graph_size(args.graph, args.N)
-    check_int(args.d_in, "d_in", minimum=1)
-    check_int(args.d_out, "d_out", minimum=1)
+    check_int(args.d_in, "d_in", minimum=1, maximum=MAX_COUNT)
+    check_int(args.d_out, "d_out", minimum=1, maximum=MAX_COUNT)
     for h in args.hidden:
-        check_int(h, "hidden", minimum=1)
+        check_int(h, "hidden", minimum=1, maximum=MAX_COUNT)
     A = graph_from_spec(args.graph, args.N)
-    if memory is not None:
-        memory(args, A)
+    (memory or _network_memory_check)(args, A)
     return make_network(args.arch, A, args.d_in, args.d_out, args.hidden)
+
+
+def _network_memory_check(args: argparse.Namespace, A: np.ndarray) -> None:
+    """Refuse a network whose weights and CasADi expression do not fit (names the widest size or N)."""
+    est = jacobian_memory(
+        args.arch, A.shape[0], int(np.count_nonzero(A)) // 2, args.d_in, tuple(args.hidden), args.d_out
+    )
+    sizes = {
+        "N": A.shape[0] / 6,
+        "d_in": args.d_in / 6,
+        "d_out": args.d_out / 3,
+        "hidden": max(args.hidden, default=1) / 24,
+    }
+    check_memory(
+        est["weights"] + est["sx"] + est["graph"],
+        max(sizes, key=lambda key: sizes[key]),
+        f"a {args.arch.upper()} on N = {A.shape[0]} nodes with p = {est['p']} weights per node "
+        f"(weights {format_bytes(est['weights'])}, CasADi graph {format_bytes(est['sx'])})",
+        hint="use a smaller N or narrower --d-in/--hidden/--d-out",
+    )
 
 
 def _versions() -> dict[str, str]:

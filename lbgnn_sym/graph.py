@@ -289,8 +289,14 @@ def graph_from_spec(spec: str, n_agents: int | None = None) -> np.ndarray:
         n_agents = check_int(n_agents, "n_agents", minimum=1)
         if n_agents > n:
             n, name = n_agents, "n_agents"
-    # the dense adjacency and networkx's per-node dicts, checked before either is built
-    check_memory(8.0 * n * n + 500.0 * n, name, f"the {n} x {n} adjacency of edge list {spec!r}")
+    # the dense adjacency with the copies the networks make of it (lbgnn_sym.commands.network_memory)
+    # and networkx's per-node dicts, checked before either is built
+    check_memory(
+        6 * 8.0 * n * n + 500.0 * n,
+        name,
+        f"the {n} x {n} adjacency of edge list {spec!r} (nodes 0 … {n - 1}) and its copies",
+        hint="number the nodes 0 … N-1 without gaps",
+    )
     g.add_nodes_from(range(n))
     return as_adjacency(g, name="graph")
 

@@ -161,17 +161,21 @@ def format_bytes(n: float) -> str:
 
 
 def check_memory(nbytes: float, name: str, what: str, *, hint: str = "") -> None:
-    """Refuse (``ValueError`` naming ``name``) work whose estimated memory ``nbytes`` exceeds what is available.
+    """Refuse (``ValueError`` naming ``name``) work whose estimated memory ``nbytes`` exceeds the usable share.
 
-    ``what`` says what needs the memory (e.g. ``"the 100000 x 100000 adjacency"``);
-    ``hint`` how to make it smaller. Nothing is refused when the available memory is
-    unknown. Estimates are upper estimates of the peak, made before anything is allocated.
+    Usable: :data:`lbgnn_sym.limits.MEMORY_FRACTION` of what is available. ``what`` says
+    what needs the memory (e.g. ``"the 100000 x 100000 adjacency"``); ``hint`` how to make
+    it smaller. Nothing is refused when the available memory is unknown. Estimates are
+    upper estimates of the peak, made before anything is allocated.
     """
+    from .limits import MEMORY_FRACTION
+
     avail = available_memory()
-    if avail is None or nbytes <= avail:
+    if avail is None or nbytes <= MEMORY_FRACTION * avail:
         return
     msg = (
         f"{name}: {what} needs an estimated {format_bytes(nbytes)} of memory, more than the "
-        f"{format_bytes(avail)} available (MemAvailable)"
+        f"{format_bytes(MEMORY_FRACTION * avail)} usable ({MEMORY_FRACTION:.0%} of the {format_bytes(avail)} "
+        "available, MemAvailable)"
     )
     raise ValueError(msg + (f"; {hint}" if hint else ""))
