@@ -1044,9 +1044,34 @@ def check_bound_chain(
     return AlgebraReport("bound chain lyap-dot … lyap-dot-simplified", tuple(checks))
 
 
+#: Seconds of the sympy part of :func:`run_all` and of one numeric sample of every search (measured on 2 busy
+#: cores: 3.1 s for 100 samples, 18.2 s for 4000).
+_ALGEBRA_BASE_S = 3.0
+_ALGEBRA_SAMPLE_S = 4e-3
+
+
+def check_samples(samples: object, name: str = "samples") -> int:
+    """``samples`` as an int >= 1 whose estimated run time is within :func:`lbgnn_sym.limits.time_bound`."""
+    from lbgnn_sym.limits import check_count, check_time
+
+    n = check_count(samples, name)
+    check_time(
+        _ALGEBRA_BASE_S + n * _ALGEBRA_SAMPLE_S,
+        name,
+        f"check-algebra with {n:,} samples per numeric search",
+        hint="use fewer samples",
+    )
+    return n
+
+
 def run_all(*, seed: int = 0, samples: int = 2000) -> AlgebraReport:
-    """Both reports, as ``lbgnn check-algebra`` prints them (progress on stderr, see :mod:`lbgnn_sym.progress`)."""
+    """Both reports, as ``lbgnn check-algebra`` prints them (progress on stderr, see :mod:`lbgnn_sym.progress`).
+
+    ``samples`` is refused (ValueError) when its estimated run time is past the bound (:func:`check_samples`).
+    """
     from lbgnn_sym.progress import Progress
+
+    samples = check_samples(samples)
 
     label = "check-algebra (sympy: sufficient conditions vs λ3, bound chain)"
     with Progress(2, label, unit=" parts", announce=True) as bar:

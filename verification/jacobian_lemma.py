@@ -44,6 +44,7 @@ import networkx as nx
 import numpy as np
 
 from lbgnn_sym.graph import as_adjacency
+from lbgnn_sym.limits import MAX_COUNT, check_time, format_seconds
 from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.validation import check_int, check_memory, check_positive, format_bytes
@@ -114,10 +115,10 @@ class JacobianCheckConfig:
         if not isinstance(self.arch, str) or self.arch.lower() not in ARCHITECTURES:
             raise ValueError(f"arch: expected one of {', '.join(ARCHITECTURES)}, got {self.arch!r}")
         object.__setattr__(self, "arch", self.arch.lower())
-        check_int(self.n_graphs, "n_graphs", minimum=1)
+        check_int(self.n_graphs, "n_graphs", minimum=1, maximum=MAX_COUNT)
         check_int(self.seed, "seed", minimum=0)
         check_int(self.n_min, "n_min", minimum=1)
-        check_int(self.n_max, "n_max", minimum=self.n_min)
+        check_int(self.n_max, "n_max", minimum=self.n_min, maximum=MAX_COUNT)
         try:
             depths = tuple(check_int(k, "depths", minimum=1) for k in self.depths)
         except TypeError as exc:
@@ -125,7 +126,7 @@ class JacobianCheckConfig:
         if not depths:
             raise ValueError("depths: expected at least one depth")
         object.__setattr__(self, "depths", depths)
-        check_int(self.max_width, "max_width", minimum=1)
+        check_int(self.max_width, "max_width", minimum=1, maximum=MAX_COUNT)
         check_int(self.d_in_max, "d_in_max", minimum=1)
         check_int(self.d_out_max, "d_out_max", minimum=1)
         check_positive(self.theta_std, "theta_std")
@@ -151,11 +152,42 @@ class JacobianCheckConfig:
             f"{format_bytes(est['jacobian'])})",
             hint="use a smaller --n-max, --max-width or --depths",
         )
+        self._check_time(est)
+
+    def _check_time(self, est: dict) -> None:
+        """Refuse a case that would run too long to be interrupted, or cases that would all run past the bound."""
+        per_case = case_seconds(est)
+        check_time(
+            per_case * _UNINTERRUPTIBLE_FACTOR,
+            est["dominant"],
+            f"the largest case this run can draw (one CasADi build that a signal cannot stop, "
+            f"{format_seconds(per_case)} estimated)",
+            hint="use a smaller --n-max, --max-width or --depths",
+        )
+        check_time(
+            self.n_graphs * per_case,
+            "n_graphs",
+            f"{self.n_graphs:,} cases of up to {format_seconds(per_case)} each",
+            hint="use fewer cases",
+        )
 
 
 #: bytes per (output row, weight entry, node of the chain) of CasADi's SX Jacobian of Φ, fitted on
 #: N = 20 … 40 complete graphs (GNN 14-26, GAT 360-385, DNN as GNN without the neighbourhood)
 _JACOBIAN_BYTES = {"gnn": 30.0, "dnn": 30.0, "gat": 400.0}
+
+
+#: Seconds of a case at the defaults, and bytes of the case's estimate (:func:`case_memory`) built per second
+#: beyond them; measured on 2 cores under load (complete N = 20, GAT, depth 10: 0.35-0.5 s per case).
+_CASE_BASE_S = 0.04
+_CASE_BYTES_PER_S = 20e6
+#: A single case must end within time_bound() / this factor: a CasADi build does not see the stop flag.
+_UNINTERRUPTIBLE_FACTOR = 360.0
+
+
+def case_seconds(est: dict) -> float:
+    """Estimated seconds of the largest case, from its :func:`case_memory` estimate ``est``."""
+    return _CASE_BASE_S + (est["total"] - 100e6) / _CASE_BYTES_PER_S
 
 
 def case_memory(config: JacobianCheckConfig) -> dict:

@@ -129,10 +129,10 @@ def _configure_algebra(p: argparse.ArgumentParser) -> None:
 
 
 def _run_algebra(args) -> Report:
-    from verification.algebra import run_all
+    from verification.algebra import check_samples, run_all
 
     check_int(args.seed, "seed", minimum=0)
-    check_int(args.samples, "samples", minimum=1)
+    check_samples(args.samples)
     rep = run_all(seed=args.seed, samples=args.samples)
     summary = rep.summary() + f"\noverall verdict: {rep.verdict.value}"
     return Report(summary, rep.to_dict(), exit_status(rep.verdict))

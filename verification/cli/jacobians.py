@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from lbgnn_sym.cli import Command, Report, exit_status
-from lbgnn_sym.validation import check_int
+from lbgnn_sym.limits import check_count
 from lbgnn_sym.verdict import combine
 
 __all__ = ["COMMANDS", "CHECK_JACOBIANS"]
@@ -51,8 +51,21 @@ def _configure(p: argparse.ArgumentParser) -> None:
 def _run(args) -> Report:
     from verification.jacobian_lemma import JacobianCheckConfig, check_jacobians
 
-    check_int(args.graphs, "graphs", minimum=1)  # the config calls it n_graphs
-    config = JacobianCheckConfig(
+    check_count(args.graphs, "graphs")  # the config calls it n_graphs
+    if args.replay is not None:
+        check_count(args.replay, "replay", minimum=0)
+    try:
+        config = _config(args, JacobianCheckConfig)
+    except ValueError as exc:
+        text = str(exc)
+        raise ValueError("graphs:" + text[len("n_graphs:") :] if text.startswith("n_graphs:") else text) from exc
+    result = check_jacobians(config, quick=args.quick, replay=args.replay)
+    return _report(args, result)
+
+
+def _config(args, cls):
+    """The :class:`verification.jacobian_lemma.JacobianCheckConfig` of the options (validated, sizes bounded)."""
+    return cls(
         arch=args.arch,
         n_graphs=args.graphs,
         seed=args.seed,
@@ -63,7 +76,10 @@ def _run(args) -> Report:
         tol=args.tol,
         variants=args.variants,
     )
-    result = check_jacobians(config, quick=args.quick, replay=args.replay)
+
+
+def _report(args, result) -> Report:
+    """The printed summary and the data of a finished check, with the overall verdict of every check."""
     summary = result.summary()
     if args.replay is not None and result.cases:
         rec = result.cases[0]
