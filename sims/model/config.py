@@ -13,11 +13,12 @@ import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
 from lbgnn_sym.graph import NAMED_GRAPHS, named_graph
+from lbgnn_sym.limits import MAX_COUNT, MAX_OUTPUT_SAMPLES
 from lbgnn_sym.networks import ARCHITECTURES
 from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.paper.setting import Gains, default_pinned
 from lbgnn_sym.targets import OSCILLATOR_OMEGA, TARGETS, OscillatorTarget, PaperTarget, make_target
-from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
+from lbgnn_sym.validation import check_int, check_memory, check_nonnegative, check_positive
 
 __all__ = [
     "Gains",
@@ -102,6 +103,10 @@ def _canonical_save_weights(spec: str) -> str:
         return spec.strip().lower()
     assert seconds is not None
     return f"every:{int(seconds)}" if seconds.is_integer() else f"every:{seconds!r}"
+
+
+#: SimConfig fields that hold a name (checked to be strings before they are looked up).
+_TEXT_FIELDS = ("topology", "phi1", "phi2", "interaction", "method", "rhs", "save_weights", "target")
 
 
 def _sequence(value, name: str) -> tuple:
@@ -257,9 +262,12 @@ class SimConfig:
     n_dim = paper.N_DIM  # the paper's f and h are 3-D
 
     def __post_init__(self):
+        for name in _TEXT_FIELDS:  # before any lookup: a list or a table is not hashable
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"{name}: expected a string, got {getattr(self, name)!r}")
         if self.topology not in NAMED_GRAPHS:
             raise ValueError(f"topology: expected one of {', '.join(NAMED_GRAPHS)}, got {self.topology!r}")
-        check_int(self.n_agents, "n_agents", minimum=1)
+        check_int(self.n_agents, "n_agents", minimum=1, maximum=MAX_COUNT)
         if self.topology == "ring" and self.n_agents < 3:
             raise ValueError(f"n_agents: a ring needs at least 3 agents, got {self.n_agents}")
         for name in ("phi1", "phi2"):
@@ -311,6 +319,42 @@ class SimConfig:
         if self.target not in TARGETS:
             raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {self.target!r}")
         object.__setattr__(self, "target_omega", check_positive(self.target_omega, "target_omega"))
+        self._check_sizes()
+
+    def _check_sizes(self) -> None:
+        """Refuse a horizon, grid, weight stride or agent count whose run cannot fit (ValueError naming it)."""
+        samples = self.t_final / self.dt_out + 1
+        if samples > MAX_OUTPUT_SAMPLES:
+            name = "dt_out" if self.dt_out < 0.01 else "t_final"
+            raise ValueError(
+                f"{name}: t_final / dt_out = {self.t_final:g} / {self.dt_out:g} gives {samples:.3g} output samples, "
+                f"more than {MAX_OUTPUT_SAMPLES:,}; use a shorter t_final or a coarser dt_out"
+            )
+        kind, seconds = parse_save_weights(self.save_weights)
+        if kind == "every" and seconds is not None and seconds / self.dt_out > MAX_COUNT:
+            raise ValueError(f"save_weights: every:{seconds:g} is more than 2^53 output intervals of {self.dt_out:g} s")
+        check_memory(
+            self.memory_floor_bytes() + self.samples_bytes(),
+            self._dominant_size(samples),
+            f"a run of {self.n_agents} agents with {self.state_size():,} states and {int(samples):,} output samples",
+            hint="use fewer agents, narrower networks or fewer output samples",
+        )
+
+    def _dominant_size(self, samples: float) -> str:
+        """The size setting furthest above the paper's (named when a run does not fit)."""
+        growth = {
+            "n_agents": self.n_agents / paper.N_AGENTS,
+            "hidden_gnn": max(self.hidden_gnn, default=1) / max(paper.HIDDEN_GNN),
+            "hidden_dnn": max(self.hidden_dnn, default=1) / max(paper.HIDDEN_DNN),
+            "t_final": samples / (paper.T_FINAL / 0.01 + 1),
+        }
+        return max(growth, key=lambda key: growth[key])
+
+    def samples_bytes(self) -> int:
+        """Bytes of the arrays kept at every output sample (state before the weights, signals, flags, norms, t)."""
+        K = int(self.t_final / self.dt_out + 1e-9) + 1
+        N = self.n_agents
+        return 8 * K * (4 * self.n_dim * N + 2 * self.n_dim + 13 * N + 1)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -356,7 +400,7 @@ class SimConfig:
         than this is certain; one that needs less may still not fit.
         """
         N, S = self.n_agents, self.state_size()
-        per_chunk = max(1, int(round(self.chunk_time / self.dt_out)))
+        per_chunk = max(1, int(round(min(self.chunk_time, self.t_final) / self.dt_out)))
         return 8 * (4 * N * N + (10 + per_chunk) * S)
 
     def target_model(self) -> PaperTarget | OscillatorTarget:
@@ -422,6 +466,6 @@ class SimConfig:
         try:
             with open(path, "rb") as fh:
                 data = tomllib.load(fh)
-        except (OSError, tomllib.TOMLDecodeError) as exc:
+        except (OSError, ValueError) as exc:  # TOMLDecodeError, a NUL in the path and bad UTF-8 are ValueErrors
             raise ValueError(f"config: cannot read {path!s}: {exc}") from exc
         return cls.from_dict(data.get("run", data))
