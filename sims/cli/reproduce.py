@@ -67,10 +67,14 @@ def certify_options_from_args(args):
 
 
 def _run(args) -> Report:
+    from lbgnn_sym.limits import check_count, check_output_path
     from sims.batch.engine import batch_outcome, counts_text
     from sims.batch.reproduce import reproduce
     from sims.model.config import SimConfig
 
+    check_output_path(args.out)
+    if args.jobs is not None:
+        check_count(args.jobs, "jobs", maximum=1024)
     base = SimConfig.from_toml(args.config) if args.config else SimConfig()
     changes = {
         k: v

@@ -36,11 +36,14 @@ def _configure(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args) -> Report:
+    from lbgnn_sym.limits import check_count, check_output_path
     from sims.batch.engine import batch_outcome, counts_text
     from sims.batch.sweep import run_sweep
 
     from .reproduce import certify_options_from_args
 
+    check_output_path(args.out)
+    check_count(args.workers, "workers", maximum=1024)
     out = run_sweep(
         args.spec,
         args.out,
