@@ -151,8 +151,8 @@ def test_frontier_brackets_the_radius_the_synthesis_found(tmp_path):
 
 
 RESULT_KEYS = [
-    "scenario", "replay", "config", "synthesis", "run", "conservatism", "fitted", "files", "checks", "verdict",
-    "command_wall_time_s",
+    "scenario", "replay", "config", "synthesis", "run", "conservatism", "fitted", "files", "arrays", "checks",
+    "verdict", "command_wall_time_s",
 ]  # fmt: skip
 
 
@@ -197,10 +197,11 @@ def test_certify_theorem_builds_each_thing_once(tmp_path, monkeypatch):
     assert 0 < ev["radius_S_without_projection"] <= ev["radius_S"] == data["synthesis"]["gains"]["radius_S"]
     assert ev["domain_radius"] <= ev["c_zeta"] and ev["zeta0_upper"] < ev["radius_S"]
     assert ev["widest_radius_S_without_projection"] < ev["widest_radius_S"]
-    assert set(data["files"]) == {"theorem_json", "theorem_md"}
+    assert set(data["files"]) == {"theorem_arrays", "theorem_json", "theorem_md", "manifest"}
     assert data["replay"] == f"lbgnn certify-theorem --scenario bounded --out {tmp_path} --t-final 0.5"
     on_disk = json.loads((tmp_path / "theorem.json").read_text())
-    assert "files" in on_disk and on_disk["files"] == {} and on_disk["verdict"] == "holds"  # written before itself
+    assert on_disk["files"] == {"theorem_arrays": str(tmp_path / "theorem_arrays.npz")}  # written before itself
+    assert on_disk["verdict"] == "holds"
     with pytest.raises(dataclasses.FrozenInstanceError):
         result.completed = False  # type: ignore[misc]
 
@@ -224,4 +225,4 @@ def test_a_refused_scenario_has_no_run_and_typed_tails(tmp_path):
         "command_wall_time_s",
         "files",
     ]
-    assert "gains" not in data["synthesis"] and set(data["files"]) == {"theorem_json", "theorem_md"}
+    assert "gains" not in data["synthesis"] and set(data["files"]) == {"theorem_json", "theorem_md", "manifest"}
