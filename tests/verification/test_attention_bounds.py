@@ -203,7 +203,7 @@ def test_first_layer_rule_holds_block_by_block_at_adversarial_points():
         tw, ta = float(np.linalg.norm(W)), float(np.linalg.norm(a))
         zero_j, zero_h = np.zeros((2, 2, 1)), np.zeros((2, 2, 2, 1))
         v = [np.array([r])] * M
-        _, jb, hb = softmax_aggregate(
+        _, jb, hb, _, _ = softmax_aggregate(
             A, v, [zero_j] * M, [zero_h] * M, np.array([math.sqrt(2) * r]), (tw, ta), (0, 1), d, np.array([r])
         )
         je, he = _first_layer_exact(kappa, W, a)
@@ -283,3 +283,31 @@ def test_amplifier_points_are_feasible_below_the_bound_and_far_above_the_two_pol
     amp = [v for q, v in enumerate(values) if q % per_setting >= per_setting - len(sp.AMPLIFIER_SHARES)]
     poles = [v for q, v in enumerate(values) if q % per_setting < per_setting - len(sp.AMPLIFIER_SHARES)]
     assert max(amp) > 100 * max(poles), (max(amp), max(poles))
+
+
+def test_the_fused_softmax_matmul_inequality_at_random_and_saturated_points():
+    """‖W_topᵀ Σ_n β_n e_n uᵀX_n‖ ≤ ‖W‖_F (c_M max_n‖X_n‖ + ½‖W‖_F‖a_2‖ Σ_n β_n‖e_n‖‖X_n‖),
+    u = W_top a_2, β = softmax(uᵀφ_n), c_M = (2/e)(M − 1)^{1/2} ≥ (Var_β δ)^{1/2} (eq. rule-softmax-matmul)."""
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for case in range(3000):
+        dp, d, M, p = (int(x) for x in rng.integers(1, 5, 4))
+        M += 1
+        W, a2 = rng.standard_normal((dp, d)), rng.standard_normal(d) * 10 ** rng.uniform(-2, 2)
+        phi = rng.standard_normal((M, dp)) * 10 ** rng.uniform(-1, 1)
+        if case % 3 == 0:
+            W = np.outer(rng.standard_normal(dp), rng.standard_normal(d))  # rank one: e ∥ u
+        u = W @ a2
+        delta = phi @ u
+        beta = np.exp(delta - delta.max())
+        beta /= beta.sum()
+        e = phi - beta @ phi
+        X = rng.standard_normal((M, dp, p))
+        lhs = np.linalg.norm(W.T @ np.einsum("n,ni,n...->i...", beta, e, np.einsum("i,nip->np", u, X)))
+        xn = np.linalg.norm(X, 2, axis=(1, 2))
+        c_m = 2 / math.e * math.sqrt(M - 1)
+        tw, ta = np.linalg.norm(W), np.linalg.norm(a2)
+        rhs = tw * (c_m * xn.max() + 0.5 * tw * ta * np.sum(beta * np.linalg.norm(e, axis=1) * xn))
+        assert lhs <= rhs * (1 + 1e-9) + 1e-12, (case, lhs, rhs)
+        worst = max(worst, lhs / rhs)
+    assert worst > 0.05  # the draws reach the inequality's scale

@@ -98,6 +98,9 @@ class _Tri:
     ones: float
     j: np.ndarray
     h: np.ndarray
+    #: bounds that the next matmul multiplies by t instead of j, h (the softmax aggregate's, rule-softmax-matmul)
+    wj: np.ndarray | None = None
+    wh: np.ndarray | None = None
 
 
 def _per_norm(fro: float, spec: float, ndim: int) -> np.ndarray:
@@ -111,7 +114,7 @@ def _matmul(A: Numeric, y: _Tri, t, d: int, block: int | None) -> _Tri:
     The Frobenius Jacobian uses ‖WᵀJ‖_F ≤ min(‖W‖₂‖J‖_F, ‖W‖_F‖J‖₂) ≤ t·min(j_F, j₂).
     """
     yn = A.hyp([y.v, A.const(y.ones)])
-    j, h = A.scale(y.j, t), A.scale(y.h, t)
+    j, h = A.scale(y.j if y.wj is None else y.wj, t), A.scale(y.h if y.wh is None else y.wh, t)
     j = np.stack([A.min_of(j[0], j[1]), j[1]])  # ‖WᵀJ‖_F ≤ min(‖W‖₂‖J‖_F, ‖W‖_F‖J‖₂)
     if block is not None:
         c = math.sqrt(d)
@@ -151,8 +154,8 @@ def _attention(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, c
     sumsq = ctx["ssq0"][m] if layer == 0 and ctx["ssq0"] is not None else None
     own = (bw, ba) if bw is not None else None
     values = ([p.v for p in parts], [p.j for p in parts], [p.h for p in parts])
-    v, j, h = softmax_aggregate(A, *values, diam, (tw, ta), own, net.hidden[layer], sumsq)
-    return _Tri(v, 1.0, j, h)
+    v, j, h, wj, wh = softmax_aggregate(A, *values, diam, (tw, ta), own, net.hidden[layer], sumsq)
+    return _Tri(v, 1.0, j, h, wj, wh)
 
 
 def _aggregate(A: Numeric, net: Network, prev: list[_Tri], m: int, layer: int, ctx: dict) -> _Tri:

@@ -93,11 +93,13 @@ def softmax_aggregate(
     Returns
     -------
     tuple
-        v_z ≥ ‖z‖ (without the appended 1), j_z (2, nb, ...), h_z (2, nb, nb, ...).
+        v_z ≥ ‖z‖ (without the appended 1), j_z (2, nb, ...), h_z (2, nb, nb, ...), and
+        wj, wh of the same shapes with t_W·wj ≥ ‖W_topᵀ∂z‖, t_W·wh ≥ ‖W_topᵀ∂²z‖ for the
+        matmul x = W_mᵀz̄ that follows (eq. ``rule-softmax-matmul``).
     """
     mv, mj, mh = A.max(v), A.max(j), A.max(h)
     if len(v) == 1:
-        return mv, mj, mh
+        return mv, mj, mh, mj, mh
     s = _deviation(A, mv, diam, len(v), sumsq)
     var, quarter = A.mul(s, s), A.scale(diam, 0.25)
     sj, sh = _total(A, j), _total(A, h)
@@ -109,17 +111,23 @@ def softmax_aggregate(
     ku = _placed(A, mj[1], {own[0]: A.const(ta), own[1]: A.const(tw)} if own else {})
     sigma = A.add(A.mul(s, ku), A.scale(cj, tu))
     sigma2, ku2 = np.stack([sigma, sigma]), np.stack([ku, ku])
-    jz = A.add(mj, np.stack([A.add(A.mul(var, ku), A.scale(lj[1], tu))] * 2))
+    c_m = float(up(2.0 / math.e * math.sqrt(len(v) - 1)))  # ≥ (Var_β δ)^{1/2} for β = softmax(δ)
+    spread, fused = A.scale(lj[1], tu), A.add(A.scale(mj[1], c_m), A.scale(lj[1], tu / 2))
+    jz = A.add(mj, np.stack([A.add(A.mul(var, ku), spread)] * 2))
+    wj = A.add(mj, np.stack([A.add(A.mul(var, ku), A.min_of(spread, fused))] * 2))
     hz = A.add(mh, A.add(_outer(A, mj, sigma2), _outer(A, sigma2, mj)))
     hz = A.add(hz, A.add(_outer(A, ku2, lj), _outer(A, lj, ku2)))
-    hz = A.add(hz, A.add(A.scale(lh, tu), A.mul(diam, _outer(A, sigma2, sigma2))))
+    hz = A.add(hz, A.mul(diam, _outer(A, sigma2, sigma2)))
+    spread, fused = A.scale(lh, tu), A.add(A.scale(mh, c_m), A.scale(lh, tu / 2))
+    hz, wh = A.add(hz, spread), A.add(hz, A.min_of(spread, fused))
     if own:
         bw, ba = own
         for q, c in ((0, math.sqrt(width)), (1, 1.0)):
             cross = np.broadcast_to(A.scale(var, c), hz.shape[3:])
-            hz[q, bw, ba] = A.add(hz[q, bw, ba], cross)
-            hz[q, ba, bw] = A.add(hz[q, ba, bw], cross)
-    return mv, jz, hz
+            for arr in (hz, wh):
+                arr[q, bw, ba] = A.add(arr[q, bw, ba], cross)
+                arr[q, ba, bw] = A.add(arr[q, ba, bw], cross)
+    return mv, jz, hz, wj, wh
 
 
 def _deviation(A: Numeric, mv, diam, n_members: int, sumsq):
