@@ -18,7 +18,8 @@ Two scenarios (:data:`SCENARIOS`):
 
 :func:`theorem_problem` turns a :class:`~sims.model.config.SimConfig` into the
 :class:`verification.theorem.synthesis.SynthesisProblem` of its closed loop: the networks'
-joint Hessian bounds, the target's proven constants, ζ(t0) from the initial state
+joint Hessian bounds and cross-node bounds (the term G of networks with two or more hidden
+layers), the target's proven constants, ζ(t0) from the initial state
 (``docs/theorem.md`` gives the layout of ζ), and upper bounds of ε̄1, ε̄2.
 """
 
@@ -39,6 +40,7 @@ from verification.theorem import (
     Candidate,
     SynthesisProblem,
     ZetaStart,
+    cross_node_bound,
     joint_hessian_bound,
     output_bound,
 )
@@ -197,6 +199,8 @@ def theorem_problem(
         qd_bar=bounds[1],
         hessian1=joint_hessian_bound(loop.net1, config.theta_bar),
         hessian2=joint_hessian_bound(loop.net2, config.theta_bar),
+        cross1=cross_node_bound(loop.net1, config.theta_bar, star),
+        cross2=cross_node_bound(loop.net2, config.theta_bar, star),
         start=zeta_start(loop, star),
         approx=_approximation_bounds(loop),
         lambda3_range=lambda3_range,

@@ -7,7 +7,9 @@ Modules, each with one idea:
   (eqs. ``lambda1`` … ``upsilon-ball``, ``compact-domain``, ``initial-conditions``).
 * :mod:`~verification.theorem.rho` — a certified ρ: the joint Hessian bound of the
   networks and the nondecreasing bound of the remainder terms of eq. ``aleph-ensemble-1``,
-  with the projection's bound min(ρ_T, ρ_P) (:class:`ProjectedRho`), which the synthesis uses.
+  with the projection's bound min(ρ_T, ρ_P) (:class:`ProjectedRho`) and, for networks of two
+  or more hidden layers, the cross-node term G (:func:`cross_node_bound`, ρ_G = ε4 K), which
+  the synthesis uses.
 * :mod:`~verification.theorem.ideal_weights` — the ideal weights θ* (eqs.
   ``theta-star-1``, ``theta-star-2``), the approximation errors ε̄ and Assumption
   ``convex-loss``.
@@ -44,10 +46,12 @@ from .ideal_weights import (
     per_node,
 )
 from .rho import (
+    CrossNodeBound,
     JointHessianBound,
     ProjectedRho,
     TheoremRho,
     certified_inverse,
+    cross_node_bound,
     joint_hessian_bound,
     projection_lower_constants,
     theorem_rho,
@@ -82,10 +86,12 @@ __all__ = [
     "lambda_h_exact",
     "verify_gains",
     # the certified rho
+    "CrossNodeBound",
     "JointHessianBound",
     "ProjectedRho",
     "TheoremRho",
     "certified_inverse",
+    "cross_node_bound",
     "joint_hessian_bound",
     "projection_lower_constants",
     "theorem_rho",

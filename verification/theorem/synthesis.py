@@ -2,8 +2,9 @@
 
 The hypotheses of Theorem ``thm:stability-result`` are the sufficient conditions
 (eqs. ``epsilon3`` … ``k2``), λ3 > λ4 + ρ(radius of 𝒰), and ζ(t0) ∈ 𝒮 (eq.
-``initial-conditions``); with ρ from :mod:`verification.theorem.rho` (ρ(0) = 0)
-the domain radius is c_ζ = ρ⁻¹(λ3 − λ4) (eq. ``compact-domain``). ρ is the
+``initial-conditions``); with ρ from :mod:`verification.theorem.rho` the domain radius is
+c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)) (eq. ``compact-domain``; ρ(0) = 0 unless ρ covers the cross-node
+term G, below). ρ is the
 projection-aware min(ρ_T, ρ_P) (:class:`~verification.theorem.rho.ProjectedRho`, T = θ̄ + θ̄*;
 ``SynthesisProblem.projection=False`` gives ρ_T alone), everywhere below: 𝒟, 𝒮, 𝒰, the
 cells, both tails and :func:`rho_relaxation`. ``docs/theorem.md`` derives the search below.
@@ -36,19 +37,27 @@ with ρ_m the ρ at α1 = α2 = m; λ1/λ2 ≤ r_ℋ = min(1, λ̲_ℋ)/max(1, �
 On a cell [m_a, m_b] × (t_a, t_b] every term is monotone, so
 U ≤ √r_ℋ ρ_{m_a}⁻¹(m_b(1 − t_a)) − θ̄_υ√(2/t_b) − Z(m_a): if this is ≤ 0 on every cell
 of a cover of [m_lo, m_hi] × (0, 1), no gains with λ3 in [m_lo, m_hi] satisfy the
-hypotheses with this ρ — whatever ε1…ε4, k1, k2, Γ and L. Where ρ does not cover the
-term G of :mod:`verification.theorem.rho` (networks of two or more hidden layers),
-adding G only raises ρ and υ, so the proof stands.
+hypotheses with this ρ — whatever ε1…ε4, k1, k2, Γ and L.
+
+**The cross-node term G** (networks of two or more hidden layers; ``SynthesisProblem.cross1``,
+``cross2``). The certified ρ is then ρ + ρ_G with ρ_G = ε4 K (:mod:`verification.theorem.rho`),
+so ρ(0) = ε4 K(0) > 0 and 𝒟 needs ε4 K(0) < λ3 − λ4. The necessary condition keeps ρ without
+ρ_G, a lower bound of ρ for every ε4, and adds υ's floor: ε4 < m_b(1 − t_a)/K(0) on the cell, so
+υ's ε4-term exceeds F = N(1 + λ̄)K(0)/(2 m_b(1 − t_a)) and the υ-term becomes
+√(2θ̄_υ²/t_b + F/(t_b m_b)). Without cross-node bounds (``cross1 = cross2 = None``) the floor is
+0, which is still sound for refusing: adding G only raises ρ and υ.
 
 **A construction** (used where U > 0). At a point (m, t): α1 = α2 = m/(1 − η),
 k3 = k4 = 2m, λ4 = tm, ε1, ε2, ε3 that cost each of the first two λ3-terms a
 fraction η, k1 and k2 just above what makes their λ3-terms equal m *and* the
-ε̄-terms of υ at most a fraction δ of 2mθ̄_υ², ε4 such that N(1 + λ̄)/(2ε4) is too,
-Γ1 = Γ2 = I. ε̄1, ε̄2 are upper bounds on the input sets of 𝒟_c, c = c_ζ or the cap (from
-:class:`ApproximationBounds`). The candidate is then checked by
+ε̄-terms of υ at most a fraction δ of 2mθ̄_υ², ε4 such that N(1 + λ̄)/(2ε4) is too unless
+ρ_G(0) = ε4 K(0) would then exceed ``g_share``·(λ3 − λ4) (then ε4 = g_share·(λ3 − λ4)/K(0)),
+Γ1 = Γ2 = I, and c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)) with the complete ρ. ε̄1, ε̄2 are upper bounds
+on the input sets of 𝒟_c, c = c_ζ or the cap (from :class:`ApproximationBounds`). The candidate is then checked by
 :func:`verification.theorem.gains.verify_gains` (the one home of every formula, given θ̄_υ as
 ``theta_bar_upsilon``, the radius of υ's θ̄-term, and the problem's λ̲_ℋ, λ̄_ℋ) and by
-‖ζ(t0)‖ < radius(𝒮); it is admissible only when ρ is complete.
+‖ζ(t0)‖ < radius(𝒮); it is admissible only when ρ is complete (G vanishes, or ρ_G is
+included: :attr:`~verification.theorem.rho.TheoremRho.complete`).
 """
 
 from __future__ import annotations
@@ -78,6 +87,7 @@ from .gains import (
     verify_gains,
 )
 from .rho import (
+    CrossNodeBound,
     JointHessianBound,
     ProjectedRho,
     TheoremRho,
@@ -208,6 +218,11 @@ class SynthesisProblem:
     rho_divisor: float = 1.0
     #: ρ = min(ρ_T, ρ_P) with the projection's bound (:meth:`rho_at`); False: ρ_T alone (for comparisons)
     projection: bool = True
+    #: the cross-node bounds g1, g2 of Φ1, Φ2 (:func:`verification.theorem.rho.cross_node_bound`); None: G not covered
+    cross1: CrossNodeBound | None = None
+    cross2: CrossNodeBound | None = None
+    #: the largest fraction of λ3 − λ4 that ρ_G(0) = ε4 K(0) may take in :func:`construct` (0 < g_share < 1)
+    g_share: float = 0.5
     #: relative margins over c_need of the capped domains tried besides the maximal one (:func:`construct`)
     domain_margins: tuple[float, ...] = (0.1,)
 
@@ -229,6 +244,11 @@ class SynthesisProblem:
             raise ValueError(f"eta: expected 0 < eta < 1, got {self.eta}")
         if not self.deltas or not all(0 < d for d in self.deltas):
             raise ValueError(f"deltas: expected positive fractions, got {self.deltas}")
+        if not 0 < self.g_share < 1:
+            raise ValueError(f"g_share: expected 0 < g_share < 1, got {self.g_share}")
+        for name in ("cross1", "cross2"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), CrossNodeBound):
+                raise ValueError(f"{name}: expected a CrossNodeBound or None, got {type(getattr(self, name)).__name__}")
         if not all(0 < d for d in self.domain_margins):
             raise ValueError(f"domain_margins: expected positive margins, got {self.domain_margins}")
         if self.start.qtilde.shape[1] != a.shape[0]:
@@ -270,13 +290,44 @@ class SynthesisProblem:
         """T = θ̄ + θ̄*: every ‖θ̃_j‖ ≤ T (θ̂_j in the projection ball, θ* in its inner ball)."""
         return float(up(self.theta_bar + self.theta_star_bar))  # one rounding of the sum, ≤ ½ ulp
 
-    def rho_at(self, alpha1: float, alpha2: float, lam_max: float) -> TheoremRho:
+    @property
+    def cross_node(self) -> tuple[CrossNodeBound, CrossNodeBound] | None:
+        """(g1, g2) when both cross-node bounds are given and certified, else None (then ρ does not cover G).
+
+        An inconclusive bound (``status`` not "upper_bound") counts as not given: the necessary
+        condition then has no floor (still sound) and a deep network's candidates are not admissible.
+        """
+        if self.cross1 is None or self.cross2 is None:
+            return None
+        if self.cross1.status != "upper_bound" or self.cross2.status != "upper_bound":
+            return None
+        return self.cross1, self.cross2
+
+    def cross_floor(self, lam_max: float, gap: float) -> float:
+        """A lower bound of υ's ε4-term N(1 + λ̄)/(2ε4) for every ε4 with ε4 K(0) < ``gap`` (0 without G).
+
+        ρ(0) ≥ ρ_G(0) = ε4 K(0) and 𝒟 needs λ3 − λ4 − ρ(0) > 0 (eq. ``compact-domain``), so with
+        gap ≥ λ3 − λ4 every admissible ε4 is below gap/K(0) and the term is above
+        N(1 + λ̄)K(0)/(2·gap) (:meth:`~verification.theorem.rho.TheoremRho.upsilon_floor`, rounded
+        down). K(0) does not depend on α. With ``rho_divisor`` f (ρ/f, :func:`rho_relaxation`) the
+        floor is divided by f too: a ρ f times smaller has ρ_G(0) f times smaller.
+        """
+        if self.cross_node is None:
+            return 0.0
+        floor = self.rho_at(1.0, 1.0, lam_max, epsilon4=1.0).upsilon_floor(self.n_agents, lam_max, gap)
+        return floor / self.rho_divisor * (1 - 1e-15)
+
+    def rho_at(self, alpha1: float, alpha2: float, lam_max: float, epsilon4: float | None = None) -> TheoremRho:
         """ρ of :func:`verification.theorem.rho.theorem_rho` at these α's (certified: no ``rho_divisor``).
 
         With :attr:`projection` (the default) ρ = min(ρ_T, ρ_P), a
         :class:`~verification.theorem.rho.ProjectedRho` with T = :attr:`projection_radius`;
-        otherwise the polynomial ρ_T alone.
+        otherwise the polynomial ρ_T alone. With ``epsilon4`` and :attr:`cross_node`, ρ also
+        contains ρ_G = ε4 K (``cross_node``): it is then complete for networks of any depth, with
+        ρ(0) = ε4 K(0). Without ``epsilon4`` it is ρ without ρ_G, a lower bound of ρ for every
+        ε4 > 0 (ρ_G ≥ 0), which is what the necessary condition and the tails use.
         """
+        cross = self.cross_node if epsilon4 is not None else None
         return theorem_rho(
             self.hessian1,
             self.hessian2,
@@ -288,6 +339,8 @@ class SynthesisProblem:
             n_agents=self.n_agents,
             closed_degree=self.closed_degree,
             projection_radius=self.projection_radius if self.projection else None,
+            cross_node=cross,
+            epsilon4=epsilon4 if cross is not None else None,
         )
 
 
@@ -310,14 +363,18 @@ def _divided(rho: Rho, divisor: float) -> Rho:
 def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -> dict:
     """The three terms of the cell bound of U over ``(m_a, m_b, t_a, t_b)``; ``lam`` = (λ̲_ℋ, λ̄_ℋ).
 
-    ``domain_term`` ≥ √(λ1/λ2)·c_ζ, ``upsilon_term`` ≤ √(υ/λ4), ``zeta0_term`` ≤ ‖ζ(t0)‖
-    (known part only); ``bound`` = domain − upsilon − zeta0 ≥ radius(𝒮) − ‖ζ(t0)‖.
+    ``domain_term`` ≥ √(λ1/λ2)·c_ζ (with ρ without ρ_G, a lower bound of ρ for every ε4),
+    ``upsilon_term`` ≤ √(υ/λ4) = √(2θ̄_υ²/t_b + F/(t_b m_b)) with F the floor of υ's ε4-term for
+    λ3 − λ4 ≤ m_b(1 − t_a) (:meth:`SynthesisProblem.cross_floor`, 0 when G vanishes or is not
+    covered), ``zeta0_term`` ≤ ‖ζ(t0)‖ (known part only); ``bound`` = domain − upsilon − zeta0
+    ≥ radius(𝒮) − ‖ζ(t0)‖.
     """
     m_a, m_b, t_a, t_b = cell
     r_h = min(1.0, lam[0]) / max(1.0, lam[1])
     rho = _divided(problem.rho_at(m_a, m_a, lam[1]).rho, problem.rho_divisor)
     domain = math.sqrt(r_h) * _inverse(rho, m_b * (1 - t_a))
-    ups = problem.upsilon_theta_bar * math.sqrt(2 / t_b)
+    floor = problem.cross_floor(lam[1], m_b * (1 - t_a)) if t_a < 1 else 0.0
+    ups = math.sqrt(2 * problem.upsilon_theta_bar**2 / t_b + floor / (t_b * m_b)) * (1 - 1e-15)
     z0 = problem.start.known_norm_lower(m_a)
     return {"domain_term": domain, "upsilon_term": ups, "zeta0_term": z0, "bound": domain - ups - z0}
 
@@ -336,14 +393,17 @@ def tail_parts(problem: SynthesisProblem, lam: tuple[float, float]) -> dict:
     ≥ P2 m² s² (:func:`~verification.theorem.rho.projection_lower_constants`), so
     {ρ_P ≤ m} ⊂ [0, min(1/P1, (P2 m)^(-1/2))], and {min(ρ_T, ρ_P) ≤ m} is the union: c_ζ is
     at most the larger of the two caps at m = m_hi (both decrease in m). Both tails use
-    υ/λ4 > 2θ̄_υ² (t < 1). ``bound`` = inf when a tail cannot be closed (a part without a
-    linear or quadratic term in M).
+    υ/λ4 > 2θ̄_υ² (t < 1); below m_lo, υ's ε4-term adds F/(t m) with F the floor at gap
+    m(1 − t) (:meth:`SynthesisProblem.cross_floor`, F ∝ 1/gap), and t(1 − t) ≤ ¼, m ≤ m_lo give
+    υ/λ4 ≥ 2θ̄_υ² + 4F(m_lo)/m_lo. ρ here is without ρ_G (a lower bound for every ε4).
+    ``bound`` = inf when a tail cannot be closed (a part without a linear or quadratic term in M).
     """
     lo, hi = problem.lambda3_range
     r_h = math.sqrt(min(1.0, lam[0]) / max(1.0, lam[1]))
     ups = problem.upsilon_theta_bar * math.sqrt(2.0)
+    ups_low = math.sqrt(ups**2 + 4 * problem.cross_floor(lam[1], lo) / lo) * (1 - 1e-15)
     rho0 = _divided(problem.rho_at(1e-300, 1e-300, lam[1]).rho, problem.rho_divisor)
-    low = r_h * _inverse(rho0, lo) - ups - problem.start.known_norm_lower(0.0)
+    low = r_h * _inverse(rho0, lo) - ups_low - problem.start.known_norm_lower(0.0)
     cap = _high_tail_cap(problem, lam[1])
     high = r_h * cap - ups - problem.start.known_norm_lower(hi) if math.isfinite(cap) else math.inf
     return {"low_tail_bound": low, "high_tail_bound": high}
@@ -552,14 +612,17 @@ def construct(
     n, th = problem.n_agents, problem.upsilon_theta_bar
     e = _eps_choice(m, problem.eta, n, problem.L, lam)
     alpha = e["alpha"]
-    rho = problem.rho_at(alpha, alpha, lam[1])
     lam4 = t * m
-    c_zeta = _inverse(rho.rho, m - lam4)
     budget = delta * 2 * m * th**2
+    eps4 = _eps4_choice(problem, lam, alpha, m - lam4, budget)
+    rho = problem.rho_at(alpha, alpha, lam[1], epsilon4=eps4)
+    gap = m - lam4 - rho.rho(0.0)
+    c_zeta = _inverse(rho.rho, gap) if gap > 0 else math.nan
     z0 = problem.start.norm(alpha, alpha)
     cap = None
     if domain_margin is not None:
-        need = _needed_domain(lam, z0, 2 * m * th**2 + 3 * budget, lam4) * (1 + domain_margin)
+        upsilon_upper = 2 * m * th**2 + 2 * budget + n * (1 + lam[1]) / (2 * eps4)
+        need = _needed_domain(lam, z0, upsilon_upper * (1 + 1e-12), lam4) * (1 + domain_margin)
         cap = need if need < c_zeta / (1 + 1e-9) else None
     radius = c_zeta if cap is None else cap
     s1, s2 = input_gains(alpha, alpha)
@@ -569,7 +632,6 @@ def construct(
     eb1, eb2 = problem.approx.eps_bars(n, radius1, radius2)
     k1 = max(e["k1"], lam[1] ** 2 * eb1**2 / (2 * lam[0] ** 2 * budget)) * (1 + 1e-6)
     k2 = max(e["k2"], eb2**2 / (2 * budget)) * (1 + 1e-6)
-    eps4 = n * (1 + lam[1]) / (2 * budget)
     inputs = GainInputs(
         N=n, n=problem.start.qtilde.shape[0], L=problem.L, alpha1=alpha, alpha2=alpha, k1=k1, k2=k2,
         k3=2 * m, k4=2 * m, gamma1=1.0, gamma2=1.0, eps1=e["eps1"], eps2=e["eps2"], eps3=e["eps3"],
@@ -586,13 +648,30 @@ def construct(
     )
 
 
+def _eps4_choice(problem: SynthesisProblem, lam: tuple[float, float], alpha: float, gap: float, budget: float) -> float:
+    """ε4 = min(N(1 + λ̄)/(2·budget), g_share·gap/K(0)): υ's ε4-term at most the budget, ρ_G(0) a share of λ3 − λ4.
+
+    ``gap`` = λ3 − λ4 > 0. Without G (or when it vanishes, K(0) = 0) the first alone: υ's ε4-term
+    is then exactly the budget. With G the second keeps ρ(0) = ε4 K(0) ≤ g_share·(λ3 − λ4)
+    (up to rounding), so 𝒟 is not empty (eq. ``compact-domain``); υ's ε4-term is then larger than
+    the budget, and :func:`construct`'s c_need uses the term itself.
+    """
+    eps4 = problem.n_agents * (1 + lam[1]) / (2 * budget)
+    if problem.cross_node is None:
+        return eps4
+    k = problem.rho_at(alpha, alpha, lam[1], epsilon4=1.0).cross_node_coefficients
+    k0 = k[0] if k else 0.0
+    return min(eps4, problem.g_share * gap / k0) if k0 > 0 else eps4
+
+
 def _needed_domain(lam: tuple[float, float], zeta0: float, upsilon_upper: float, lam4: float) -> float:
     """c_need: the c with ‖ζ(t0)‖ = √(λ1/λ2) c − √(υ/λ4) (eq. ``initial-conditions``), Γ1 = Γ2 = I.
 
     ``upsilon_upper`` ≥ υ of the construction: its ε̄-terms are at most the budget each (k1, k2
-    are chosen so), its ε4-term is the budget and its θ̄-term (k3 + k4)θ̄_υ²/2 = 2mθ̄_υ², so
-    υ ≤ 2mθ̄_υ² + 3·budget whatever ε̄1, ε̄2 are: c_need does not depend on the domain it
-    sizes. Any c above it puts ζ(t0) in 𝒮_c; the candidate is re-verified by
+    are chosen so), its ε4-term is N(1 + λ̄)/(2ε4) (the budget when G vanishes, larger when
+    ε4 is held down by ρ_G(0), :func:`_eps4_choice`) and its θ̄-term (k3 + k4)θ̄_υ²/2 = 2mθ̄_υ², so
+    υ ≤ 2mθ̄_υ² + 2·budget + N(1 + λ̄)/(2ε4) whatever ε̄1, ε̄2 are: c_need does not depend on
+    the domain it sizes. Any c above it puts ζ(t0) in 𝒮_c; the candidate is re-verified by
     :func:`~verification.theorem.gains.verify_gains` with the υ it actually has.
     """
     l1, l2 = lambda1(lam[0], 1.0, 1.0), lambda2(lam[1], 1.0, 1.0)
@@ -837,11 +916,13 @@ def rho_relaxation(problem: SynthesisProblem, max_divisor: float = 1e30) -> floa
 class InitialSetBracket:
     """sup over all gains (λ3 in the range) of the radius of 𝒮, bracketed: ``lower`` ≤ sup ≤ ``upper``.
 
-    ``lower`` is attained by constructed gains (``at``: their λ3, λ4/λ3, δ; ``None`` when ρ does
-    not cover all of χ, so no constructed radius is certified); ``upper`` is the
-    largest cell bound of the necessary condition without the ‖ζ(t0)‖ term, over a grid
-    of cells covering the range and both tails. An initial condition with ‖ζ(t0)‖ ≥ ``upper``
-    is outside 𝒮 for every choice of gains.
+    ``lower`` is attained by constructed gains (``at``: their λ3, λ4/λ3, δ; ``None`` when ρ cannot
+    cover all of χ, i.e. G does not vanish and the problem has no cross-node bounds, so no
+    constructed radius is certified); ``upper`` is the largest cell bound of the necessary
+    condition without the ‖ζ(t0)‖ term, over a grid of cells covering the range and both tails:
+    ρ without ρ_G (a lower bound of ρ for every ε4) and υ's ε4-floor, so it bounds radius(𝒮)
+    from above for every ε4. An initial condition with ‖ζ(t0)‖ ≥ ``upper`` is outside 𝒮 for
+    every choice of gains.
     """
 
     lower: float | None
@@ -866,13 +947,13 @@ def initial_set_bracket(problem: SynthesisProblem, n_m: int = 80, n_t: int = 24)
     )
     tails = tail_parts(bare, lam)
     upper = max(upper, tails["low_tail_bound"], tails["high_tail_bound"])
-    if not problem.rho_at(1.0, 1.0, lam[1]).complete:
+    if not problem.rho_at(1.0, 1.0, lam[1], epsilon4=1.0).complete:  # completeness does not depend on ε4
         return InitialSetBracket(None, max(upper, 0.0), None)
     lower, at = -math.inf, None
     for m in np.sqrt(m_edges[:-1] * m_edges[1:])[:: max(1, n_m // 40)]:
         for t in (0.05, 0.2, 0.4, 0.6, 0.8):
             for delta in problem.deltas:
                 c = construct(bare, lam, float(m), t, delta)
-                if c.report.verdict is Verdict.HOLDS and c.radius_S > lower:
+                if c.rho.complete and c.report.verdict is Verdict.HOLDS and c.radius_S > lower:
                     lower, at = c.radius_S, (float(m), t, delta)
     return InitialSetBracket(max(lower, 0.0) if at else 0.0, max(upper, 0.0), at)

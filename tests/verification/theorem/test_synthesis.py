@@ -314,3 +314,134 @@ def test_the_kept_gains_have_the_smallest_k1_over_both_domains():
     assert result.widest.radius_S >= best.radius_S
     assert ev["radius_S_without_projection"] <= ev["radius_S"] and ev["domain_capped"] == best.capped
     assert ev["widest_radius_S_without_projection"] <= ev["widest_radius_S"]
+
+
+# --------------------------------------------------------------------------- the cross-node term G
+def _deep_problem(theta_bar: float, offset: float, **kw) -> SynthesisProblem:
+    """Three agents on a path, GNNs with two hidden layers of width 2, with their certified cross-node bounds."""
+    from verification.theorem.rho import cross_node_bound
+
+    problem = _problem(theta_bar, offset, n_agents=3, hidden=(2, 2), **kw)
+    A = named_graph("path", 3)
+    g1 = cross_node_bound(make_network("gnn", A, 6, 3, (2, 2)), theta_bar, problem.theta_star_bar)
+    g2 = cross_node_bound(make_network("gnn", A, 18, 3, (2, 2)), theta_bar, problem.theta_star_bar)
+    return dataclasses.replace(problem, cross1=g1, cross2=g2)
+
+
+def test_a_planted_feasible_two_layer_problem_gets_gains_whose_rho_covers_g():
+    """θ̄ = 0.001: gains found, their ρ includes ρ_G = ε4 K (ρ(0) > 0), re-verified with every margin."""
+    problem = _deep_problem(0.001, 0.01, lambda3_range=(0.01, 100.0), deltas=(0.3,))
+    assert not problem.cross1.vanishes and not problem.cross2.vanishes  # G is there at depth two
+    result = synthesize(problem)
+    best = result.best
+    assert result.verdict is Verdict.HOLDS and best is not None and best.admissible
+    assert best.rho.covers_cross_node and best.rho.complete and best.rho.epsilon4 == best.inputs.eps4
+    assert all(c.verdict is Verdict.HOLDS for c in best.report.checks)
+    k0 = best.rho.cross_node_coefficients[0]
+    gap = best.report.lambda3 - best.inputs.lambda4
+    assert 0 < best.inputs.eps4 * k0 <= best.inputs.rho(0.0) <= problem.g_share * gap * (1 + 1e-9)
+    assert best.zeta0_upper < best.radius_S and best.domain_radius <= best.c_zeta
+    # the same problem without the cross-node bounds: ρ incomplete, nothing admissible
+    bare = dataclasses.replace(problem, cross1=None, cross2=None)
+    cand = construct(bare, bare.lambda_H, 1.0, 0.5, 0.3)
+    assert not cand.rho.complete and not cand.admissible
+
+
+def test_a_planted_infeasible_two_layer_problem_is_refused():
+    result = synthesize(_deep_problem(0.1, 0.01, lambda3_range=(0.01, 100.0), deltas=(0.3,)))
+    check = result.checks[0]
+    assert check.verdict is Verdict.VIOLATED and "with any lambda3 > 0" in check.name
+    assert result.tails is not None and result.tails.excluded
+
+
+def _planted_g(problem: SynthesisProblem, c: tuple[float, ...]) -> SynthesisProblem:
+    """``problem`` with a planted cross-node bound g1 = g2 = Σ c_k r^k (a valid bound of a larger G)."""
+    from verification.theorem.rho import CrossNodeBound
+
+    g = CrossNodeBound(c, tuple(x / (2 * problem.theta_star_bar) for x in c), problem.theta_bar,
+                       problem.theta_star_bar, "upper_bound")  # fmt: skip
+    return dataclasses.replace(problem, cross1=g, cross2=g)
+
+
+def _attack_gains(problem: SynthesisProblem, rng: np.random.Generator, m: float):
+    """Random gains around λ3 ≈ m (ε4 log-uniform up to its admissible limit), verified with the complete ρ.
+
+    Returns (λ3, λ4/λ3, radius(𝒮) − ‖(q̃, ê, r1, r2)(t0)‖) or None when λ3 ≤ 0 or 𝒮 is not computed.
+    ε̄1 = ε̄2 = 0: the smallest υ, so the largest radius(𝒮) any ε̄ allows.
+    """
+    from verification.theorem.gains import GainInputs, verify_gains
+    from verification.theorem.synthesis import _eps_choice
+
+    lam = problem.lambda_H
+    e = _eps_choice(m, problem.eta, problem.n_agents, problem.L, lam)
+    a1, a2 = e["alpha"] * rng.uniform(1, 1.1), e["alpha"] * rng.uniform(1, 1.1)
+    base = dict(N=problem.n_agents, n=3, L=problem.L, alpha1=a1, alpha2=a2, k1=e["k1"] * rng.uniform(1.5, 3),
+                k2=e["k2"] * rng.uniform(1.5, 3), k3=2 * m * rng.uniform(1, 1.1), k4=2 * m * rng.uniform(1, 1.1),
+                gamma1=1.0, gamma2=1.0, eps1=e["eps1"], eps2=e["eps2"], eps3=e["eps3"])  # fmt: skip
+    lam3 = verify_gains(GainInputs(**base), problem.adjacency, problem.pinned, lambda_H=lam).lambda3
+    if not lam3 > 0:
+        return None
+    t = float(rng.uniform(0.05, 0.95))
+    k0 = problem.rho_at(a1, a2, lam[1], epsilon4=1.0).cross_node_coefficients[0]
+    eps4 = float(np.exp(rng.uniform(math.log(0.01), math.log(0.999)))) * lam3 * (1 - t) / k0
+    rho = problem.rho_at(a1, a2, lam[1], epsilon4=eps4).rho
+    inputs = GainInputs(**base, eps_bar1=0.0, eps_bar2=0.0, theta_bar_upsilon=problem.upsilon_theta_bar,
+                        eps4=eps4, lambda4=t * lam3, rho=rho)  # fmt: skip
+    r_s = float(verify_gains(inputs, problem.adjacency, problem.pinned, lambda_H=lam).constants["radius_S"])
+    known = dataclasses.replace(problem.start, theta_tilde_upper=0.0).norm(a1, a2)
+    return (lam3, t, r_s - known) if math.isfinite(r_s) else None
+
+
+def test_the_necessary_condition_with_the_upsilon_floor_is_an_upper_bound_under_attack():
+    """Gains sampled with the complete ρ (ε4 up to its admissible limit): radius(𝒮) − ‖ζ(t0)‖ ≤ the bound.
+
+    A planted constant G bound (g1 = g2 = 0.05) makes υ's floor N(1 + λ̄)K(0)/(2(λ3 − λ4)) larger than
+    the θ̄_υ-term at λ3 − λ4 = 1, so the floor takes part; the cell bound at (λ3, λ3, t, t) and the
+    low tail (λ3 below the range) are attacked, and the closest sample comes nearer the bound with
+    the floor than without it.
+    """
+    from verification.theorem.synthesis import tail_parts
+
+    problem = _planted_g(_problem(theta_bar=0.01, offset=0.0, lambda3_range=(0.3, 10.0)), (0.05,))
+    lam = problem.lambda_H
+    without = dataclasses.replace(problem, cross1=None, cross2=None)
+    assert problem.cross_floor(lam[1], 1.0) > problem.upsilon_theta_bar**2
+    low = tail_parts(problem, lam)["low_tail_bound"]
+    assert low < tail_parts(without, lam)["low_tail_bound"]
+    rng = np.random.default_rng(11)
+    closest = closest_without = -math.inf
+    lows = 0
+    for m in np.exp(rng.uniform(math.log(0.03), math.log(5.0), 150)):
+        got = _attack_gains(problem, rng, float(m))
+        if got is None:
+            continue
+        lam3, t, margin = got
+        if lam3 < 0.3:
+            assert margin <= low
+            lows += 1
+            continue
+        bound = necessary_bound(problem, lam, (lam3, lam3, t, t))
+        assert margin <= bound + 1e-12
+        closest = max(closest, margin - bound)
+        closest_without = max(closest_without, margin - necessary_bound(without, lam, (lam3, lam3, t, t)))
+    assert lows > 10 and -0.5 < closest_without < closest < 0
+
+
+def test_construct_holds_rho_g_at_zero_to_its_share_when_eps4_would_exceed_it():
+    """With a large K(0), ε4 = g_share·(λ3 − λ4)/K(0) < N(1 + λ̄)/(2·budget); c_need uses that ε4-term."""
+    problem = _planted_g(_problem(theta_bar=0.01, offset=0.01), (0.05, 0.01))
+    lam = problem.lambda_H
+    m, t, delta = 0.8, 0.5, 0.3
+    cand = construct(problem, lam, m, t, delta, 0.1)
+    budget = delta * 2 * m * problem.upsilon_theta_bar**2
+    gap = cand.report.lambda3 - cand.inputs.lambda4
+    assert cand.inputs.eps4 < problem.n_agents * (1 + lam[1]) / (2 * budget)
+    assert cand.inputs.rho(0.0) == pytest.approx(problem.g_share * (m - t * m), rel=1e-9) and cand.inputs.rho(0.0) < gap
+    assert cand.rho.covers_cross_node and cand.report.constants["lambda3_minus_lambda4_minus_rho0"] > 0
+    ups = cand.report.constants["upsilon"]
+    ups_upper = (
+        2 * m * problem.upsilon_theta_bar**2 + 2 * budget + problem.n_agents * (1 + lam[1]) / (2 * cand.inputs.eps4)
+    )
+    assert ups <= ups_upper * (1 + 1e-12)
+    if cand.capped:
+        assert cand.zeta0_upper < cand.radius_S and cand.domain_radius <= cand.c_zeta
