@@ -101,11 +101,11 @@ class FrontierConfig:
     weights per node); ``lambda3_range``: the λ3 searched by the synthesis.
     """
 
-    widths: tuple[int, ...] = (2, 4, 8, 16, 24)
+    widths: tuple[int, ...] = (2, 8, 24)
     pairs: tuple[str, ...] = ("gnn+gnn", "gat+gnn")
     depth: int = 2
     n_agents: int = 6
-    theta_bar_range: tuple[float, float] = (1e-6, 10.0)
+    theta_bar_range: tuple[float, float] = (1e-4, 1.0)
     theta_bar_tolerance: float = 1.25
     start: float = 0.01
     start_range: tuple[float, float] = (1e-3, 10.0)
@@ -257,7 +257,7 @@ def _binding(result: SynthesisResult) -> tuple[str, dict]:
         b = result.best
         return f"zeta(t0) in S: ||zeta(t0)|| <= {b.zeta0_upper:.4g} < {b.radius_S:.4g} = radius(S)", {}
     if check.verdict is Verdict.VIOLATED:
-        d, u, z = ev["domain_term"], ev["upsilon_term"], ev["zeta0_term"]
+        d, u, z = (float(ev.get(k, math.nan)) for k in ("domain_term", "upsilon_term", "zeta0_term"))
         which = "upsilon's theta_bar term alone" if u >= d else "the start zeta(t0) (with upsilon)"
         text = f"sqrt(l1/l2) c_zeta <= sqrt(upsilon/l4) + ||zeta(t0)||: {d:.4g} <= {u:.4g} + {z:.4g} ({which})"
         return text, {"domain_term": d, "upsilon_term": u, "zeta0_term": z}
@@ -282,7 +282,8 @@ def evaluate(pair: str, width: int, theta_bar: float, start: float, config: Fron
     numbers = dict(extra)
     if result.best is not None:
         numbers.update(_candidate_numbers(problem, result.best))
-    numbers["rho_complete"] = bool(problem.rho_at(1.0, 1.0, result.lambda_H[1]).complete)
+    built = result.best if result.best is not None else result.closest  # None: no candidate was constructed
+    numbers["rho_complete"] = None if built is None else bool(built.rho.complete)
     return FramePoint(float(theta_bar), float(start), check.verdict.value, excluded, check.reason, binding, numbers)
 
 
@@ -544,13 +545,14 @@ class FrontierResult:
 
     @property
     def bounds(self) -> dict:
-        """Per pair and width: ρ complete (covers G) at the evaluated points, and the ρ form of any gains."""
+        """Per pair and width: whether the constructed candidates' ρ was complete (covers G; None: no candidate
+        constructed, every cell excluded), and the ρ form of any gains."""
         out = {}
         for f in self.frontiers:
             pts = f.points
             forms = sorted({str(p.numbers["rho_form"]) for p in pts if "rho_form" in p.numbers})
             out[f"{f.pair} width {f.width}"] = {
-                "rho_complete": sorted({bool(p.numbers.get("rho_complete")) for p in pts}),
+                "rho_complete": sorted({str(p.numbers.get("rho_complete")) for p in pts}),
                 "rho_forms_with_gains": forms,
             }
         return out
