@@ -111,7 +111,7 @@ def softmax_aggregate(
     ku = _placed(A, mj[1], {own[0]: A.const(ta), own[1]: A.const(tw)} if own else {})
     sigma = A.add(A.mul(s, ku), A.scale(cj, tu))
     sigma2, ku2 = np.stack([sigma, sigma]), np.stack([ku, ku])
-    c_m = float(up(2.0 / math.e * math.sqrt(len(v) - 1)))  # ≥ (Var_β δ)^{1/2} for β = softmax(δ)
+    c_m = _outward(2.0 / math.e * math.sqrt(len(v) - 1))  # ≥ (Var_β δ)^{1/2} for β = softmax(δ)
     spread, fused = A.scale(lj[1], tu), A.add(A.scale(mj[1], c_m), A.scale(lj[1], tu / 2))
     jz = A.add(mj, np.stack([A.add(A.mul(var, ku), spread)] * 2))
     wj = A.add(mj, np.stack([A.add(A.mul(var, ku), A.min_of(spread, fused))] * 2))
@@ -122,7 +122,7 @@ def softmax_aggregate(
     hz, wh = A.add(hz, spread), A.add(hz, A.min_of(spread, fused))
     if own:
         bw, ba = own
-        for q, c in ((0, math.sqrt(width)), (1, 1.0)):
+        for q, c in ((0, _outward(math.sqrt(width))), (1, 1.0)):
             cross = np.broadcast_to(A.scale(var, c), hz.shape[3:])
             for arr in (hz, wh):
                 arr[q, bw, ba] = A.add(arr[q, bw, ba], cross)
@@ -132,8 +132,8 @@ def softmax_aggregate(
 
 def _deviation(A: Numeric, mv, diam, n_members: int, sumsq):
     """s ≥ (Var_β φ)^{1/2}: the smallest of max_n‖φ_n‖, ((M − 1)/(2M))^{1/2}·D and (½ Σ_n‖φ_n‖²)^{1/2}."""
-    s = A.min_of(A.scale(diam, math.sqrt((n_members - 1) / (2.0 * n_members))), mv)
-    return s if sumsq is None else A.min_of(s, A.scale(sumsq, math.sqrt(0.5)))
+    s = A.min_of(A.scale(diam, _outward(math.sqrt((n_members - 1) / (2.0 * n_members)))), mv)
+    return s if sumsq is None else A.min_of(s, A.scale(sumsq, _outward(math.sqrt(0.5))))
 
 
 def _total(A: Numeric, parts: list):
@@ -142,3 +142,8 @@ def _total(A: Numeric, parts: list):
     for x in parts[1:]:
         out = A.add(out, x)
     return out
+
+
+def _outward(c: float) -> float:
+    """A constant computed with a few roundings, moved up by a relative 1e-12 (far more than their error)."""
+    return float(up(c * (1.0 + 1e-12)))
