@@ -95,15 +95,18 @@ def _amplifier(net: Network, i: int, s: float, b3: float, first: float, theta_ba
     (weight α, bias putting it at x*) and unit 1 into unit 2 (weight g), a^(1) has a on unit 2 of its
     neighbour half (so u = a·g·e_1); later layers pass unit 1 on; the last reads it. Every neighbour
     has unit 1 at x* and unit 3 at −b3 (biases only), so β^(1) is uniform while unit 3 differs.
+    With room in the ball, units 3 … 2 + n_s (n_s ≤ d^(0) − 2 spread units, each costing b3²) all do
+    so and W^(1) reads each with α/√n_s: the spread ‖e_i‖ grows like √n_s.
     The free radii share what the node ball leaves in proportion to the exponents of the σ'' term
     (first : 2 : 2 : 2 : 2 per later layer : 1), scaled down so that the bias fits.
     """
     k, members = net.depth, net.members[i]
     n_m, y3 = len(members), math.tanh(b3)
+    n_s = max(1, min(net.hidden[0] - 2, int(0.25 * theta_bar**2 / (b3 * b3))))
     shares = np.array([first, 2.0, 2.0, 2.0] + [2.0] * (k - 2) + [1.0])
-    fixed = 2 * s * s + X_STAR**2 + b3 * b3
+    fixed = 2 * s * s + X_STAR**2 + n_s * b3 * b3
     free = np.sqrt(max(theta_bar**2 - fixed, 0.0) * shares / shares.sum())
-    shift = y3 * (n_m - 2) / n_m  # −E_β φ_3 under uniform β: unit 3 is y3 on node i, −y3 elsewhere
+    shift = y3 * (n_m - 2) / n_m * math.sqrt(n_s)  # −E_β(Σ_spread φ_k)/√n_s under uniform β
 
     def norm2(c: float) -> float:
         return fixed + c * c * float(free @ free) + (X_STAR + c * free[1] * shift) ** 2
@@ -115,9 +118,12 @@ def _amplifier(net: Network, i: int, s: float, b3: float, first: float, theta_ba
     t0, alpha, g, a, *rest = lo * free
     W = [np.zeros(b.shape) for b in net.blocks if b.kind == "W"]
     att = [np.zeros(b.shape) for b in net.blocks if b.kind == "a"]
-    W[0][0, 0], W[0][1, 1], W[0][-1, 0], W[0][-1, 2] = t0, s, X_STAR, b3
+    spread = slice(2, 2 + n_s)
+    W[0][0, 0], W[0][1, 1], W[0][-1, 0] = t0, s, X_STAR
+    W[0][-1, spread] = b3
     att[0][net.hidden[0] + 1] = s
-    W[1][2, 0], W[1][0, 1], W[1][-1, 0] = alpha, g, X_STAR + alpha * shift
+    W[1][spread, 0] = alpha / math.sqrt(n_s)
+    W[1][0, 1], W[1][-1, 0] = g, X_STAR + alpha * shift
     att[1][net.hidden[1] + 1] = a
     for layer in range(2, k):
         W[layer][0, 0] = rest[layer - 2]
@@ -128,7 +134,8 @@ def _amplifier(net: Network, i: int, s: float, b3: float, first: float, theta_ba
     for n in members:
         if n != i:
             Wn = [np.zeros(b.shape) for b in net.blocks if b.kind == "W"]
-            Wn[0][-1, 0], Wn[0][-1, 2] = X_STAR, -b3
+            Wn[0][-1, 0] = X_STAR
+            Wn[0][-1, spread] = -b3
             theta[:, n] = net.pack(Wn, [np.zeros(b.shape) for b in net.blocks if b.kind == "a"])
     return theta
 
