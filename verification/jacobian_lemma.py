@@ -44,7 +44,7 @@ import networkx as nx
 import numpy as np
 
 from lbgnn_sym.graph import as_adjacency
-from lbgnn_sym.limits import MAX_COUNT, check_time, format_seconds
+from lbgnn_sym.limits import MAX_COUNT, check_time, format_seconds, time_bound
 from lbgnn_sym.networks import ARCHITECTURES, Network, make_network
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.validation import check_int, check_memory, check_positive, format_bytes
@@ -120,7 +120,7 @@ class JacobianCheckConfig:
         check_int(self.n_min, "n_min", minimum=1)
         check_int(self.n_max, "n_max", minimum=self.n_min, maximum=MAX_COUNT)
         try:
-            depths = tuple(check_int(k, "depths", minimum=1) for k in self.depths)
+            depths = tuple(check_int(k, "depths", minimum=1, maximum=MAX_DEPTH) for k in self.depths)
         except TypeError as exc:
             raise ValueError(f"depths: expected a sequence of integers >= 1, got {self.depths!r}") from exc
         if not depths:
@@ -157,13 +157,14 @@ class JacobianCheckConfig:
     def _check_time(self, est: dict) -> None:
         """Refuse a case that would run too long to be interrupted, or cases that would all run past the bound."""
         per_case = case_seconds(est)
-        check_time(
-            per_case * _UNINTERRUPTIBLE_FACTOR,
-            est["dominant"],
-            f"the largest case this run can draw (one CasADi build that a signal cannot stop, "
-            f"{format_seconds(per_case)} estimated)",
-            hint="use a smaller --n-max, --max-width or --depths",
-        )
+        longest = time_bound() / _UNINTERRUPTIBLE_FACTOR
+        if per_case > longest:
+            raise ValueError(
+                f"{est['dominant']}: the largest case this run can draw would take an estimated "
+                f"{format_seconds(per_case)} in one CasADi build that a signal cannot stop, more than "
+                f"{format_seconds(longest)} (LBGNN_TIME_BOUND_S / {_UNINTERRUPTIBLE_FACTOR:g}); "
+                "use a smaller --n-max, --max-width or --depths"
+            )
         check_time(
             self.n_graphs * per_case,
             "n_graphs",
@@ -177,17 +178,25 @@ class JacobianCheckConfig:
 _JACOBIAN_BYTES = {"gnn": 30.0, "dnn": 30.0, "gat": 400.0}
 
 
+#: Deepest network a case may draw (the size estimates list its layers).
+MAX_DEPTH = 1000
 #: Seconds of a case at the defaults, and bytes of the case's estimate (:func:`case_memory`) built per second
 #: beyond them; measured on 2 cores under load (complete N = 20, GAT, depth 10: 0.35-0.5 s per case).
 _CASE_BASE_S = 0.04
 _CASE_BYTES_PER_S = 20e6
+_CASE_DEPTH_S = 1e-3
 #: A single case must end within time_bound() / this factor: a CasADi build does not see the stop flag.
 _UNINTERRUPTIBLE_FACTOR = 360.0
 
 
 def case_seconds(est: dict) -> float:
-    """Estimated seconds of the largest case, from its :func:`case_memory` estimate ``est``."""
-    return _CASE_BASE_S + (est["total"] - 100e6) / _CASE_BYTES_PER_S
+    """Estimated seconds of the largest case, from its :func:`case_memory` estimate ``est``.
+
+    The differentiation through k layers grows like k² (measured on N = 3: 0.9 s per case at
+    k = 30, 10 s at k = 100), on top of the time to build what the memory estimate counts.
+    """
+    chain = _CASE_DEPTH_S * est["depth"] ** 2 * max(est["n"] / 3, 1.0)
+    return _CASE_BASE_S + (est["total"] - 100e6) / _CASE_BYTES_PER_S + chain
 
 
 def case_memory(config: JacobianCheckConfig) -> dict:
@@ -212,7 +221,15 @@ def case_memory(config: JacobianCheckConfig) -> dict:
     # the setting furthest above its default drives the estimate
     growth = {"n_max": n / 8, "max_width": config.max_width / 4, "depths": k / 3}
     dominant = max(growth, key=lambda key: growth[key])
-    return {"total": total, "jacobian": jacobian, "closed_form": base["total"], "p": p, "dominant": dominant}
+    return {
+        "total": total,
+        "jacobian": jacobian,
+        "closed_form": base["total"],
+        "p": p,
+        "dominant": dominant,
+        "depth": k,
+        "n": n,
+    }
 
 
 @dataclass(frozen=True)
