@@ -21,9 +21,9 @@ c_need the c at which ζ(t0) reaches the boundary of 𝒮_c for the construction
 so that the smallest-k1 candidate does not pay for a domain it does not need.
 
 Two corrections to the paper's constants are applied throughout: υ's θ̄² becomes
-θ̄_υ² = N(1 + λ_max(L_G))θ̄*² (:attr:`SynthesisProblem.upsilon_theta_bar`: the 𝒥θ* term
-that eq. ``aleph-ensemble-1`` drops, and the per-node search space), and θ* lies in the
-projection's inner ball (radius θ̄* = θ̄/√(1 + ε)).
+θ̄_υ² = N(1 + λ)²/(1 + 2λ)·θ̄*², λ = λ_max(L_G) (:attr:`SynthesisProblem.upsilon_theta_bar`:
+the 𝒥θ* term that eq. ``aleph-ensemble-1`` drops, and the per-node search space), and θ*
+lies in the projection's inner ball (radius θ̄* = θ̄/√(1 + ε)).
 
 **A necessary condition** (used for the proof of non-existence). Every admissible
 choice has λ3 ≤ min(α1, α2, k3/2, k4/2) (eq. ``lambda-3``), so with m = λ3 and
@@ -264,15 +264,26 @@ class SynthesisProblem:
 
     @cached_property
     def upsilon_theta_bar(self) -> float:
-        """The θ̄ that eq. ``upsilon-ball`` needs: √(N (1 + λ_max(L_G))) θ̄*.
+        """The θ̄ that eq. ``upsilon-ball`` needs: θ̄_υ = √(N (1 + λ)²/(1 + 2λ)) θ̄*, λ = λ_max(L_G).
 
         The per-node laws (eqs. ``aleph-1-i``, ``aleph-2-i``) leak through M = (L_G + I) ⊗ I_p,
-        so V̇ ∋ k3 θ̃ᵀMθ̂ = k3 θ̃ᵀMθ* − k3 θ̃ᵀMθ̃ ≤ −(k3/2)‖θ̃‖² + (k3/2) λ_max(M) ‖θ*‖² (Young in
-        the M-inner product, M ⪰ I); eq. ``aleph-ensemble-1`` drops the 𝒥θ* part, and
-        ‖θ*‖² ≤ N θ̄*² for the per-node search space. The paper's υ has θ̄² there.
+        which eq. ``aleph-ensemble-1`` drops (its 𝒥θ* part). With V ∋ ½θ̃ᵀΓ⁻¹θ̃ and ℵ = Γ(… − k3Mθ̂)
+        (eq. ``proj-bound-1``), V̇ ∋ k3 θ̃ᵀMθ̂ = −k3 θ̃ᵀMθ̃ + k3 θ̃ᵀMθ*; the paper keeps −(k3/2)‖θ̃‖²
+        for λ3 (its k3/2 term) and puts the rest into υ. Its maximum over θ̃ is
+        (k3/4) θ*ᵀM(M − I/2)⁻¹Mθ* ≤ (k3/4) max_μ μ²/(μ − ½) ‖θ*‖² over the eigenvalues μ ∈ [1, 1 + λ]
+        of M, and μ²/(μ − ½) increases on μ ≥ 1, so it is at most (k3/2)(1 + λ)²/(1 + 2λ)‖θ*‖², with
+        ‖θ*‖² ≤ N θ̄*² for the per-node search space. The same holds for k4, θ̃2. The paper's υ has θ̄²
+        there; N(1 + λ)θ̄*² (Young's inequality in the M-inner product) is a looser sufficient radius.
+        The adjacency must be symmetric (L_G symmetric; ValueError otherwise). λ is raised past the
+        eigensolver's error and the result past its rounding.
         """
-        lam = float(np.linalg.eigvalsh(laplacian(self.adjacency)).max()) if self.n_agents > 1 else 0.0
-        return float(math.sqrt(self.n_agents * (1.0 + lam)) * self.theta_star_bar * (1 + 1e-12))
+        lap = laplacian(self.adjacency)
+        if not np.allclose(lap, lap.T, rtol=0.0, atol=0.0):
+            raise ValueError("adjacency: expected a symmetric (undirected) graph for the consensus leak bound")
+        lam = float(np.linalg.eigvalsh(lap).max()) if self.n_agents > 1 else 0.0
+        lam = max(lam, 0.0) * (1 + 1e-12) + 1e-12
+        factor = (1.0 + lam) ** 2 / (1.0 + 2.0 * lam)
+        return float(math.sqrt(self.n_agents * factor) * self.theta_star_bar * (1 + 1e-12))
 
     @cached_property
     def lambda_H(self) -> tuple[float, float]:

@@ -104,7 +104,7 @@ def test_planted_admissible_case_finds_gains_with_every_margin():
 
 
 def test_planted_inadmissible_case_is_refused_for_any_gains_with_the_binding_inequality():
-    result = synthesize(_problem(theta_bar=0.1, offset=0.01))
+    result = synthesize(_problem(theta_bar=0.2, offset=0.01))
     check = result.checks[0]
     assert check.verdict is Verdict.VIOLATED
     assert "with any lambda3 > 0" in check.name
@@ -135,12 +135,12 @@ def test_bad_input_names_the_argument():
 
 
 def test_rho_relaxation_is_the_factor_that_opens_the_cover():
-    """θ̄ = 0.1 is refused with the certified ρ; ρ/f for the reported f leaves room, ρ/(f/1.2) does not."""
+    """θ̄ = 0.2 is refused with the certified ρ; ρ/f for the reported f leaves room, ρ/(f/1.2) does not."""
     import dataclasses
 
     from verification.theorem.synthesis import _cover, rho_relaxation
 
-    problem = _problem(theta_bar=0.1, offset=0.01)
+    problem = _problem(theta_bar=0.2, offset=0.01)
     f = rho_relaxation(problem)
     assert f is not None and f > 1
     lam = (0.5 * (3 - math.sqrt(5)), 0.5 * (3 + math.sqrt(5)))
@@ -179,6 +179,62 @@ def test_upsilon_theta_bar_covers_the_consensus_leak_that_the_paper_drops():
     assert leak > decay + k / 2 * problem.theta_star_bar**2
 
 
+def _random_graph(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A connected undirected graph on n nodes: a random spanning tree plus random extra edges."""
+    A = np.zeros((n, n))
+    order = rng.permutation(n)
+    for k in range(1, n):
+        i, j = order[k], order[int(rng.integers(0, k))]
+        A[i, j] = A[j, i] = 1.0
+    extra = np.triu(rng.random((n, n)) < 0.3, 1)
+    return np.maximum(A, extra + extra.T)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_upsilon_theta_bar_is_the_maximum_of_the_leak_terms_over_the_search_sphere(seed):
+    """max over θ̃ of −θ̃ᵀMθ̃ + θ̃ᵀMθ* + ½‖θ̃‖² (V̇'s θ-terms per unit k3 with λ3's ½‖θ̃‖² put back),
+    then over θ* on ‖θ*‖² = Nθ̄*² (an eigenvalue problem), equals ½θ̄_υ² on random graphs.
+
+    The inner maximum is also found by a generic optimiser (BFGS on the negated quadratic), and random
+    θ* on the sphere stay below it. M = (L_G + I) ⊗ I_p. The former N(1 + λ)θ̄*² is larger.
+    """
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(seed)
+    n, p = int(rng.integers(2, 7)), int(rng.integers(1, 4))
+    problem = dataclasses.replace(_problem(0.01, 0.01, n_agents=2), adjacency=_random_graph(rng, n),
+                                  start=_zero_start(n))  # fmt: skip
+    A = problem.adjacency
+    M = np.kron(np.diag(A.sum(axis=1)) - A + np.eye(n), np.eye(p))
+    I = np.eye(n * p)
+
+    def leak(tt: np.ndarray, ts: np.ndarray) -> float:
+        return float(-tt @ M @ tt + tt @ M @ ts + 0.5 * tt @ tt)
+
+    inner = 0.25 * M @ np.linalg.solve(M - 0.5 * I, M)  # θ*ᵀ(inner)θ* = max over θ̃
+    vals, vecs = np.linalg.eigh(0.5 * (inner + inner.T))
+    sphere = n * problem.theta_star_bar**2
+    worst = vals[-1] * sphere
+    assert worst <= 0.5 * problem.upsilon_theta_bar**2
+    assert worst == pytest.approx(0.5 * problem.upsilon_theta_bar**2, rel=1e-9)
+    ts = vecs[:, -1] * math.sqrt(sphere)
+    found = minimize(lambda x: -leak(x, ts), rng.standard_normal(n * p) * 0.01, method="BFGS", options={"gtol": 1e-14})
+    assert -found.fun == pytest.approx(worst, rel=1e-6) and -found.fun <= 0.5 * problem.upsilon_theta_bar**2 * (
+        1 + 1e-9
+    )
+    for _ in range(50):
+        x = rng.standard_normal(n * p)
+        x *= math.sqrt(sphere) / np.linalg.norm(x)
+        assert float(x @ inner @ x) <= worst * (1 + 1e-12)
+    lam = float(np.linalg.eigvalsh(np.diag(A.sum(axis=1)) - A).max())
+    assert problem.upsilon_theta_bar**2 < n * (1 + lam) * problem.theta_star_bar**2
+
+
+def _zero_start(n: int) -> ZetaStart:
+    zero = np.zeros((3, n))
+    return ZetaStart(zero, zero, zero, zero, 0.0)
+
+
 def test_lambda_h_is_computed_once_per_synthesis_and_handed_to_every_report(monkeypatch):
     """synthesize computes λ̲_ℋ, λ̄_ℋ once (SynthesisProblem.lambda_H); the candidates' verify_gains reuse them."""
     from verification.theorem import gains, synthesis
@@ -204,11 +260,11 @@ def test_lambda_h_is_computed_once_per_synthesis_and_handed_to_every_report(monk
 
 
 def test_construct_gives_verify_gains_the_upsilon_radius():
-    """The candidate's θ̄ in eq. upsilon-ball is θ̄_υ = √(N(1 + λ_max(L_G))) θ̄*, not the projection's θ̄."""
+    """The candidate's θ̄ in eq. upsilon-ball is θ̄_υ = √(N(1 + λ)²/(1 + 2λ)) θ̄* (λ = λ_max(L_G) = 2), not θ̄."""
     problem = _problem(theta_bar=0.01, offset=0.01)
     cand = construct(problem, problem.lambda_H, 0.3, 0.2, 0.1)
     assert cand.inputs.theta_bar == problem.upsilon_theta_bar
-    assert cand.inputs.theta_bar == pytest.approx(math.sqrt(2 * (1 + 2)) * problem.theta_star_bar, rel=1e-11)
+    assert cand.inputs.theta_bar == pytest.approx(math.sqrt(2 * 9 / 5) * problem.theta_star_bar, rel=1e-11)
     k = cand.constants
     assert (k.lambda1, k.lambda2, k.upsilon) == tuple(
         cand.report.constants[n] for n in ("lambda1", "lambda2", "upsilon")
@@ -219,7 +275,7 @@ def test_construct_gives_verify_gains_the_upsilon_radius():
 def test_a_refused_problem_carries_typed_tail_bounds():
     from verification.theorem import TailBounds
 
-    result = synthesize(_problem(theta_bar=0.1, offset=0.01))
+    result = synthesize(_problem(theta_bar=0.2, offset=0.01))
     tails = result.tails
     assert isinstance(tails, TailBounds) and tails.excluded
     assert tails.rho_relaxation is not None and tails.rho_relaxation > 1
@@ -230,8 +286,8 @@ def test_a_refused_problem_carries_typed_tail_bounds():
 
 # --------------------------------------------------------------------------- the projection-aware ρ
 def test_the_synthesis_uses_the_projection_aware_rho_and_still_refuses_and_finds():
-    """Planted infeasible (θ̄ = 0.1): no gains, also with min(ρ_T, ρ_P); planted feasible (θ̄ = 0.01): gains."""
-    refused = synthesize(_problem(theta_bar=0.1, offset=0.01))
+    """Planted infeasible (θ̄ = 0.2): no gains, also with min(ρ_T, ρ_P); planted feasible (θ̄ = 0.01): gains."""
+    refused = synthesize(_problem(theta_bar=0.2, offset=0.01))
     assert refused.verdict is Verdict.VIOLATED and refused.tails is not None and refused.tails.excluded
     found = synthesize(_problem(theta_bar=0.01, offset=0.01))
     assert found.verdict is Verdict.HOLDS and found.best is not None
