@@ -25,7 +25,7 @@ __all__ = ["COMMANDS", "THEOREM_FRONTIER", "configure", "run", "frontier_options
 
 def configure(p: argparse.ArgumentParser, *, out_option: bool = True) -> None:
     """The frontier's options (``out_option=False`` when the parser already has ``--out`` and ``--no-plots``)."""
-    p.add_argument("--widths", default=None, help="hidden widths, comma-separated (default: 2,8,24)")
+    p.add_argument("--widths", default=None, help="hidden widths, comma-separated (default: 2,24)")
     p.add_argument("--pairs", default=None, help="network pairs, comma-separated (default: gnn+gnn,gat+gnn)")
     p.add_argument("--n-agents", type=int, default=None, help="agents on the path (default: 6)")
     p.add_argument("--depth", type=int, default=None, help="hidden layers of every network (default: 2)")

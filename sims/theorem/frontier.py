@@ -101,15 +101,15 @@ class FrontierConfig:
     weights per node); ``lambda3_range``: the λ3 searched by the synthesis.
     """
 
-    widths: tuple[int, ...] = (2, 8, 24)
+    widths: tuple[int, ...] = (2, 24)
     pairs: tuple[str, ...] = ("gnn+gnn", "gat+gnn")
     depth: int = 2
     n_agents: int = 6
     theta_bar_range: tuple[float, float] = (1e-4, 1.0)
-    theta_bar_tolerance: float = 1.25
+    theta_bar_tolerance: float = 1.5
     start: float = 0.01
-    start_range: tuple[float, float] = (1e-3, 10.0)
-    start_tolerance: float = 1.5
+    start_range: tuple[float, float] = (1e-3, 100.0)
+    start_tolerance: float = 2.0
     below: tuple[float, ...] = (1.0, 0.1)
     weight_fraction: float = 0.01
     lambda3_range: tuple[float, float] = (1e-4, 1e4)
@@ -358,10 +358,19 @@ def _not_excluded(p: FramePoint) -> bool:
 
 
 def boundary_search(
-    run: Callable[[float], FramePoint], grid: list[float], tolerance: float, stop: StopFlag | None, bar: Progress
+    run: Callable[[float], FramePoint],
+    grid: list[float],
+    tolerance: float,
+    stop: StopFlag | None,
+    bar: Progress,
+    known: dict[float, FramePoint] | None = None,
 ) -> tuple[Boundary, Boundary, tuple[FramePoint, ...], bool]:
-    """Both boundaries of one 1-D search (admissible, not excluded), every evaluated point, and whether it stopped."""
+    """Both boundaries of one 1-D search (admissible, not excluded), every evaluated point, and whether it stopped.
+
+    ``known``: points already evaluated, by x (not evaluated again).
+    """
     s = _Search(run, stop, bar)
+    s.points.update(known or {})
     for x in reversed(grid):
         if s.at(x) is None:
             break
@@ -475,13 +484,22 @@ def _margin(p: FramePoint | None) -> str:
 
 
 def _start_search(
-    pair: str, width: int, theta_bar: float, config: FrontierConfig, stop: StopFlag | None, bar: Progress
+    pair: str,
+    width: int,
+    theta_bar: float,
+    config: FrontierConfig,
+    stop: StopFlag | None,
+    bar: Progress,
+    known: FramePoint | None,
 ) -> StartFrontier:
+    """Search (b) at ``theta_bar``; ``known``: the θ̄ search's point there (at the start of search (a)), if any."""
+
     def run(x: float) -> FramePoint:
         return evaluate(pair, width, theta_bar, x, config)
 
     grid = decade_grid(*config.start_range)
-    a, o, points, _ = boundary_search(run, grid, config.start_tolerance, stop, bar)
+    seed = {known.start: known} if known is not None and known.theta_bar == theta_bar else None
+    a, o, points, _ = boundary_search(run, grid, config.start_tolerance, stop, bar, seed)
     return StartFrontier(theta_bar, a, o, points)
 
 
@@ -499,7 +517,10 @@ def pair_frontier(pair: str, width: int, config: FrontierConfig, stop: StopFlag 
         for frac in config.below if not stopped else ():
             if top is None:
                 break
-            s = _start_search(pair, width, top * frac, config, stop, bar)
+            theta = top if frac == 1.0 else top * frac
+            s = _start_search(
+                pair, width, theta, config, stop, bar, next((p for p in points if p.theta_bar == theta), None)
+            )
             starts.append(s)
             if stop is not None and stop.requested:
                 stopped = True
