@@ -17,6 +17,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -39,7 +40,62 @@ def _bad_cases(tmp: Path) -> dict[str, tuple[list[str], str, dict]]:
     no_programs = tmp / "no-programs"
     no_programs.mkdir(exist_ok=True)
     out = str(tmp / "out")
+    refused = str(tmp / "refused")  # no refused command line may create it (test_refusals_create_nothing)
+    gap_label = _edge_list(tmp, "gap.txt", "0 30000\n")
+    toml = {
+        key: _edge_list(tmp, f"{key}.toml", text)
+        for key, text in {
+            "phi1-list": "[run]\nphi1 = [0, 2, 4]\n",
+            "n-agents-huge": "[run]\nn_agents = 9223372036854775807\n",
+            "gains-3": "[run]\ngains = 3\n",
+            "gains-list": "[run]\ngains = [0.0]\n",
+            "spec-datetime": "[base]\nt_final = 1979-05-27T07:32:00Z\n[grid]\nseed = [0]\n",
+            "spec-gains-3": "[base]\ngains = 3\n[grid]\nseed = [0]\n",
+            "spec-gains-list": "[base]\ngains = [0.0]\n",
+            "spec-pair-list": "[grid]\npair = [[1]]\n",
+            "spec-empty": "",
+            "spec-ok": "[grid]\nseed = [0]\n",
+        }.items()
+    }
+    deep = "/".join([str(tmp / "deep")] + ["d"] * 2000)
     cases: dict[str, tuple[list[str], str, dict]] = {
+        # sizes bounded before allocation (lbgnn_sym.limits), overflowing numbers, TOML types
+        "jacobians-depths-huge": (
+            ["check-jacobians", "--graphs", "2", "--n-max", "4", "--depths", "100000"],
+            "depths",
+            {},
+        ),
+        "jacobians-graphs-2^31": (["check-jacobians", "--graphs", "2147483648"], "graphs", {}),
+        "jacobians-graphs-10^20": (["check-jacobians", "--graphs", "99999999999999999999"], "graphs", {}),
+        "algebra-samples-2^31": (["check-algebra", "--samples", "2147483648"], "samples", {}),
+        "info-edge-list-gap": (["info", "--graph", gap_label], "graph", {}),
+        "jacobian-edge-list-gap": (["jacobian", "--graph", gap_label], "graph", {}),
+        "theorem-t-final-1e5": (["certify-theorem", "--t-final", "1e5", "--out", refused], "t_final", {}),
+        "theorem-t-final-1e308": (["certify-theorem", "--t-final", "1e308", "--out", refused], "t_final", {}),
+        "theorem-t-final-nan": (["certify-theorem", "--t-final", "nan", "--out", refused], "t_final", {}),
+        "simulate-t-final-1e308": (["simulate", "--t-final", "1e308", "--out", refused], "t_final", {}),
+        "simulate-dt-out-1e-320": (["simulate", "--dt-out", "1e-320", "--out", refused], "dt_out", {}),
+        "simulate-save-weights-1e308": (
+            ["simulate", "--save-weights", "every:1e308", "--out", refused],
+            "save_weights",
+            {},
+        ),
+        "simulate-n-agents-huge": (["simulate", "--config", toml["n-agents-huge"], "--out", refused], "n_agents", {}),
+        "simulate-phi1-list": (["simulate", "--config", toml["phi1-list"], "--out", refused], "phi1", {}),
+        "simulate-gains-3": (["simulate", "--config", toml["gains-3"], "--out", refused], "gains", {}),
+        "simulate-gains-list": (["simulate", "--config", toml["gains-list"], "--out", refused], "gains", {}),
+        "sweep-datetime": (["sweep", "--spec", toml["spec-datetime"], "--out", refused], "base", {}),
+        "sweep-gains-3": (["sweep", "--spec", toml["spec-gains-3"], "--out", refused], "base", {}),
+        "sweep-gains-list": (["sweep", "--spec", toml["spec-gains-list"], "--out", refused], "base", {}),
+        "sweep-pair-list": (["sweep", "--spec", toml["spec-pair-list"], "--out", refused], "grid", {}),
+        "sweep-empty": (["sweep", "--spec", toml["spec-empty"], "--out", refused], "spec", {}),
+        "audit-only-bogus": (["audit", "--only", "bogus", "--out", refused], "only", {}),
+        "reproduce-jobs-0": (["reproduce", "--jobs", "0", "--out", refused], "jobs", {}),
+        "simulate-out-deep": (["simulate", "--out", deep], "out", {}),
+        "theorem-out-deep": (["certify-theorem", "--out", deep], "out", {}),
+        "audit-out-deep": (["audit", "--out", deep], "out", {}),
+        "reproduce-out-deep": (["reproduce", "--out", deep], "out", {}),
+        "sweep-out-deep": (["sweep", "--spec", toml["spec-ok"], "--out", deep], "out", {}),
         # info / jacobian (lbgnn_sym.commands)
         "info-N-0": (["info", "--N", "0"], "N", {}),
         "info-N-huge": (["info", "--N", BIG], "N", {}),
@@ -106,7 +162,7 @@ def _bad_cases(tmp: Path) -> dict[str, tuple[list[str], str, dict]]:
         ),
         # a compiled right-hand side asked for on a machine without gcc (an empty PATH)
         "compiled-without-gcc": (
-            ["simulate", "--rhs", "batched-compiled", "--t-final", "0.1", "--out", out],
+            ["simulate", "--rhs", "batched-compiled", "--t-final", "0.1", "--out", out + "-gcc"],
             "rhs",
             {"PATH": str(no_programs)},
         ),
@@ -158,7 +214,8 @@ VERDICT_LINE = re.compile(r"(?:overall verdict: |-> )(holds|violated|inconclusiv
 
 def _run(argv: list[str], env: dict, cwd: Path) -> subprocess.CompletedProcess:
     full_env = {**os.environ, "LBGNN_PROGRESS": "0", **env}
-    return subprocess.run(
+    start = time.perf_counter()
+    done = subprocess.run(
         [sys.executable, "-m", "lbgnn_sym.cli", *argv],
         capture_output=True,
         text=True,
@@ -166,6 +223,8 @@ def _run(argv: list[str], env: dict, cwd: Path) -> subprocess.CompletedProcess:
         cwd=cwd,
         timeout=300,
     )
+    done.seconds = time.perf_counter() - start  # type: ignore[attr-defined]
+    return done
 
 
 @pytest.fixture(scope="module")
@@ -201,6 +260,18 @@ def test_bad_input_exits_2_naming_the_argument(runs, key):
     assert p.returncode == 2, (argv, p.returncode, p.stdout[-500:], p.stderr[-500:])
     assert f"error: {name}:" in p.stderr, p.stderr
     assert p.stdout == "", "bad input prints no report"
+
+
+def test_refusals_create_nothing(runs):
+    """No refused command line created its output folder (or any part of a deep one)."""
+    assert not (runs["tmp"] / "refused").exists()
+    assert not (runs["tmp"] / "deep").exists()
+
+
+def test_refusals_come_within_seconds(runs):
+    """Sizes are refused from the arguments, before any work: each refusal takes the interpreter's start-up."""
+    slow = {k: round(p.seconds, 1) for k, p in runs["results"].items() if k.startswith("bad:") and p.seconds > 60}
+    assert not slow, slow
 
 
 def test_memory_refusals_state_the_estimate(runs):
