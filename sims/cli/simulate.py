@@ -31,8 +31,9 @@ import time
 from typing import Any
 
 from lbgnn_sym.cli import Command, Report, exit_status
-from lbgnn_sym.files import check_output_dir
+from lbgnn_sym.files import output_dir
 from lbgnn_sym.graph import NAMED_GRAPHS, parse_node_list
+from lbgnn_sym.limits import check_output_path
 from lbgnn_sym.networks import ARCHITECTURES
 from lbgnn_sym.validation import check_memory
 from sims.model.config import INTERACTIONS, METHODS, RHS_CHOICES, TARGETS, SimConfig
@@ -103,7 +104,17 @@ _FIELDS = {
 
 
 def config_from_args(args: argparse.Namespace) -> SimConfig:
-    """The validated SimConfig for the parsed options (ValueError on bad input)."""
+    """The validated SimConfig for the parsed options (ValueError on bad input, naming ``--N`` as ``N``)."""
+    try:
+        return _config_from_args(args)
+    except ValueError as exc:
+        text = str(exc)
+        if text.startswith("n_agents:") and getattr(args, "n_agents", None) is not None:
+            raise ValueError("N:" + text[len("n_agents:") :]) from exc
+        raise
+
+
+def _config_from_args(args: argparse.Namespace) -> SimConfig:
     base = SimConfig.from_toml(args.config) if args.config else SimConfig()
     changes: dict[str, Any] = {}
     for attr, name in _FIELDS.items():
@@ -124,6 +135,7 @@ RERUN_LABEL = "certificate rerun, 10x tighter tolerances"
 def _run(args) -> Report:
     wall0 = time.perf_counter()
     config = config_from_args(args)  # bad input raises here, before any integration
+    check_output_path(args.out)
     from sims.analysis.outputs import estimated_run_bytes, write_run_outputs
 
     check_memory(
@@ -132,20 +144,21 @@ def _run(args) -> Report:
         f"a run of {config.n_agents} agents with {config.state_size():,} states",
         hint="use fewer agents or narrower networks",
     )
-    out = check_output_dir(args.out, needed_bytes=estimated_run_bytes(config))  # before any integration
     from sims.solve.integrate import simulate
 
     stop = getattr(args, "stop", None)
-    result = simulate(config, progress=None, stop=stop)
-    rerun = not args.no_rerun and result.status != "interrupted"
-    outputs = write_run_outputs(
-        result,
-        out,
-        certify=True,
-        plots=not args.no_plots,
-        rerun=rerun,
-        simulate=functools.partial(simulate, progress=None, stop=stop, label=RERUN_LABEL),
-    )
+    # the storage check and the folder's lock before any integration; one writer until the manifest is written
+    with output_dir(args.out, needed_bytes=estimated_run_bytes(config)) as out:
+        result = simulate(config, progress=None, stop=stop)
+        rerun = not args.no_rerun and result.status != "interrupted"
+        outputs = write_run_outputs(
+            result,
+            out,
+            certify=True,
+            plots=not args.no_plots,
+            rerun=rerun,
+            simulate=functools.partial(simulate, progress=None, stop=stop, label=RERUN_LABEL),
+        )
     st = result.stats
     data = {
         "status": result.status,
