@@ -48,12 +48,14 @@ are not errors but a ``violated`` verdict.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import InitVar, asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from lbgnn_sym.graph import as_adjacency, interaction_matrix, is_connected
+from lbgnn_sym.graph import GraphLike, as_adjacency, interaction_matrix, is_connected
 from lbgnn_sym.paper import setting as paper
 from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 from lbgnn_sym.verdict import Check, Verdict, combine, compare, format_pair, jsonable
@@ -116,7 +118,7 @@ class Rho:
 
     coefficients: tuple[float, ...]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         coeffs = tuple(check_nonnegative(c, f"rho[{j}]") for j, c in enumerate(self.coefficients))
         if not coeffs:
             raise ValueError("rho: expected at least one coefficient (c0, c1, ...)")
@@ -226,7 +228,7 @@ class GainInputs:
     domain_radius: float | None = None
     theta_bar_upsilon: InitVar[float | None] = None
 
-    def __post_init__(self, theta_bar_upsilon: float | None = None):
+    def __post_init__(self, theta_bar_upsilon: float | None = None) -> None:
         if theta_bar_upsilon is not None:
             if self.theta_bar is not None:
                 raise ValueError("theta_bar_upsilon: give theta_bar or theta_bar_upsilon (the same radius), not both")
@@ -250,7 +252,7 @@ class GainInputs:
             object.__setattr__(self, "rho", Rho(coeffs))
 
     @classmethod
-    def paper(cls, **overrides) -> GainInputs:
+    def paper(cls, **overrides: Any) -> GainInputs:
         """The simulation study's gains (:mod:`lbgnn_sym.paper.setting`; N = 6, n = 3).
 
         L = 1 is *not* from the paper, which gives none.
@@ -282,7 +284,7 @@ def lambda_h_bounds(N: int) -> tuple[float, float]:
     return lam_min, float(N + 1)
 
 
-def lambda_h_exact(A, b, n_dim: int = 1) -> tuple[float, float]:
+def lambda_h_exact(A: ArrayLike, b: ArrayLike, n_dim: int = 1) -> tuple[float, float]:
     """Centralised (λ_min(H), λ_max(H)) of H = (L_G + B) ⊗ I_n, eq. ``graph-interaction-matrix``.
 
     ``A``: N × N adjacency; ``b``: 0/1 pinning vector of length N. Raises
@@ -301,20 +303,20 @@ def lambda_h_exact(A, b, n_dim: int = 1) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------- sufficient conditions
-def _c(N, L, alpha1, lam_max):
+def _c(N: float, L: float, alpha1: float, lam_max: float) -> float:
     return N * L * lam_max * (1.0 + alpha1)
 
 
-def _a(alpha1, lam_max):
+def _a(alpha1: float, lam_max: float) -> float:
     return 1.0 + alpha1**2 * lam_max
 
 
-def epsilon3_min(N, L, alpha1, lam_max) -> float:
+def epsilon3_min(N: float, L: float, alpha1: float, lam_max: float) -> float:
     """Eq. ``epsilon3``: ε3 must exceed N L λ̄_H (1/(2α1) + 1/2)."""
     return N * L * lam_max * (1.0 / (2.0 * alpha1) + 0.5)
 
 
-def epsilon1_min(N, L, alpha1, lam_max, eps3) -> float:
+def epsilon1_min(N: float, L: float, alpha1: float, lam_max: float, eps3: float) -> float:
     """Eq. ``epsilon1``: ε1 must exceed (1 + α1²λ̄_H) / (2α1 − N L λ̄_H (1+α1)/ε3).
 
     Needs ε3 above :func:`epsilon3_min` (else the denominator is ≤ 0).
@@ -328,24 +330,24 @@ def epsilon1_min(N, L, alpha1, lam_max, eps3) -> float:
     return _a(alpha1, lam_max) / den
 
 
-def epsilon2_max(alpha2) -> float:
+def epsilon2_max(alpha2: float) -> float:
     """Eq. ``epsilon2``: ε2 must be below 2α2/(1 + α2²)."""
     return 2.0 * alpha2 / (1.0 + alpha2**2)
 
 
-def k1_min(N, L, alpha1, lam_min, lam_max, eps1, eps3) -> float:
+def k1_min(N: float, L: float, alpha1: float, lam_min: float, lam_max: float, eps1: float, eps3: float) -> float:
     """Eq. ``k1``: k1 > (λ̄/λ̲²)(2α1 + α1²ε1 + NL(2 + ε3 + α1ε3)) + ε1/λ̲²."""
     return (
         lam_max / lam_min**2 * (2 * alpha1 + alpha1**2 * eps1 + N * L * (2 + eps3 + alpha1 * eps3)) + eps1 / lam_min**2
     )
 
 
-def k2_min(alpha2, eps2) -> float:
+def k2_min(alpha2: float, eps2: float) -> float:
     """Eq. ``k2``: k2 > 2α2 + (1 + α2²)/ε2."""
     return 2 * alpha2 + (1 + alpha2**2) / eps2
 
 
-def k1_infimum(N, L, alpha1, lam_min, lam_max) -> tuple[float, float, float]:
+def k1_infimum(N: float, L: float, alpha1: float, lam_min: float, lam_max: float) -> tuple[float, float, float]:
     """inf of eq. ``k1``'s threshold over the admissible (ε1, ε3) of eqs. ``epsilon3``, ``epsilon1``.
 
     Returns ``(inf_k1, eps1*, eps3*)`` with ε1* = ε3* = (a + c)/(2α1) and
@@ -361,13 +363,27 @@ def k1_infimum(N, L, alpha1, lam_min, lam_max) -> tuple[float, float, float]:
     return inf, e, e
 
 
-def k2_infimum(alpha2) -> tuple[float, float]:
+def k2_infimum(alpha2: float) -> tuple[float, float]:
     """inf over ε2 < 2α2/(1+α2²) of eq. ``k2``: 2α2 + (1+α2²)²/(2α2), approached as ε2 ↑ ε2_max."""
     b = 1 + alpha2**2
     return 2 * alpha2 + b**2 / (2 * alpha2), epsilon2_max(alpha2)
 
 
-def lambda3_terms(N, L, alpha1, alpha2, k1, k2, k3, k4, lam_min, lam_max, eps1, eps2, eps3) -> tuple[float, ...]:
+def lambda3_terms(
+    N: float,
+    L: float,
+    alpha1: float,
+    alpha2: float,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    lam_min: float,
+    lam_max: float,
+    eps1: float,
+    eps2: float,
+    eps3: float,
+) -> tuple[float, ...]:
     """The six terms of eq. ``lambda-3`` in the paper's order; λ3 is their minimum."""
     a, c, b = _a(alpha1, lam_max), _c(N, L, alpha1, lam_max), 1 + alpha2**2
     return (
@@ -380,13 +396,15 @@ def lambda3_terms(N, L, alpha1, alpha2, k1, k2, k3, k4, lam_min, lam_max, eps1, 
     )
 
 
-def _positive_root(s, q):
+def _positive_root(s: float, q: float) -> float:
     """Positive root of s x² + 2 q x − s = 0 (s > 0), computed without cancellation."""
     r = math.hypot(q, s)
     return s / (q + r) if q >= 0 else (r - q) / s
 
 
-def lambda3_maximising_eps(N, L, alpha1, alpha2, k1, k2, lam_min, lam_max) -> tuple[float, float, float]:
+def lambda3_maximising_eps(
+    N: float, L: float, alpha1: float, alpha2: float, k1: float, k2: float, lam_min: float, lam_max: float
+) -> tuple[float, float, float]:
     """(ε1, ε2, ε3) > 0 maximising λ3 of eq. ``lambda-3`` (closed form).
 
     T1 increases and T3 decreases in (ε1, ε3); the KKT conditions give
@@ -401,7 +419,7 @@ def lambda3_maximising_eps(N, L, alpha1, alpha2, k1, k2, lam_min, lam_max) -> tu
     return e, eps2, e
 
 
-def tolerable_L(N, alpha1, k1, lam_min, lam_max) -> float | None:
+def tolerable_L(N: float, alpha1: float, k1: float, lam_min: float, lam_max: float) -> float | None:
     """Supremum of the L ≥ 0 for which some admissible (ε1, ε3) satisfies eq. ``k1`` with this k1.
 
     Solves inf_k1(L) = k1 (:func:`k1_infimum` increases in L) for x = NLλ̄:
@@ -421,17 +439,29 @@ def tolerable_L(N, alpha1, k1, lam_min, lam_max) -> float | None:
 
 
 # ---------------------------------------------------------------- constants
-def lambda1(lam_min, gamma1_max, gamma2_max) -> float:
+def lambda1(lam_min: float, gamma1_max: float, gamma2_max: float) -> float:
     """Eq. ``lambda1``: ½ min{1, λ_min(H), 1/λ_max(Γ1), 1/λ_max(Γ2)}."""
     return 0.5 * min(1.0, lam_min, 1.0 / gamma1_max, 1.0 / gamma2_max)
 
 
-def lambda2(lam_max, gamma1_min, gamma2_min) -> float:
+def lambda2(lam_max: float, gamma1_min: float, gamma2_min: float) -> float:
     """Eq. ``lambda2``: ½ max{1, λ_max(H), 1/λ_min(Γ1), 1/λ_min(Γ2)}."""
     return 0.5 * max(1.0, lam_max, 1.0 / gamma1_min, 1.0 / gamma2_min)
 
 
-def upsilon(N, lam_min, lam_max, k1, k2, k3, k4, eps_bar1, eps_bar2, theta_bar, eps4) -> float:
+def upsilon(
+    N: float,
+    lam_min: float,
+    lam_max: float,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    eps_bar1: float,
+    eps_bar2: float,
+    theta_bar: float,
+    eps4: float,
+) -> float:
     """Eq. ``upsilon-ball``: λ̄²ε̄1²/(2λ̲²k1) + ε̄2²/(2k2) + (k3+k4)θ̄²/2 + N(1+λ̄)/(2ε4)."""
     return (
         lam_max**2 * eps_bar1**2 / (2 * lam_min**2 * k1)
@@ -441,17 +471,17 @@ def upsilon(N, lam_min, lam_max, k1, k2, k3, k4, eps_bar1, eps_bar2, theta_bar, 
     )
 
 
-def final_set_radius(lam1, lam2, ups, lam4) -> float:
+def final_set_radius(lam1: float, lam2: float, ups: float, lam4: float) -> float:
     """Radius of 𝒰, eq. ``final-set``: sqrt(λ2 υ/(λ1 λ4)) (the paper prints ``z ≤``; read ‖z‖ ≤)."""
     return math.sqrt(lam2 * ups / (lam1 * lam4))
 
 
-def compact_domain_radius(lam3, lam4, rho: Rho) -> float:
+def compact_domain_radius(lam3: float, lam4: float, rho: Rho) -> float:
     """c_ζ = ρ̄⁻¹(λ3 − λ4 − ρ(0)), eq. ``compact-domain`` (nan when the argument is negative: 𝒟 empty)."""
     return rho.bar_inverse(lam3 - lam4 - rho(0.0))
 
 
-def initial_set_radius(lam1, lam2, c_zeta, ups, lam4) -> float:
+def initial_set_radius(lam1: float, lam2: float, c_zeta: float, ups: float, lam4: float) -> float:
     """Radius of 𝒮, eq. ``initial-conditions``: sqrt(λ1/λ2) c_ζ − sqrt(υ/λ4) (𝒮 empty when ≤ 0)."""
     return math.sqrt(lam1 / lam2) * c_zeta - math.sqrt(ups / lam4)
 
@@ -706,8 +736,8 @@ def _choose_eps(g: GainInputs, lam_min: float, lam_max: float) -> tuple[float, f
 
 def verify_gains(
     inputs: GainInputs,
-    graph=None,
-    pinned=None,
+    graph: GraphLike | None = None,
+    pinned: Iterable[int] | None = None,
     *,
     graph_spec: str | None = None,
     lambda_H: tuple[float, float] | None = None,
@@ -827,7 +857,16 @@ def verify_gains(
     )
 
 
-def _theorem_part(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants) -> tuple[list[Check], float]:
+def _theorem_part(
+    g: GainInputs,
+    lam_min: float,
+    lam_max: float,
+    lam3: float,
+    lam1: float,
+    lam2: float,
+    missing: list[str],
+    constants: dict[str, Any],
+) -> tuple[list[Check], float]:
     """Theorem 1's checks and the floor of radius_U / θ̄ (also into ``constants``); ``inconclusive``/NaN on overflow."""
     try:
         r_U, r_S = _theorem_constants(g, lam_min, lam_max, lam3, lam1, lam2, missing, constants)
@@ -892,7 +931,7 @@ def _out_of_range_report(
     )
 
 
-def _given_lambda_h(lambda_H) -> tuple[float, float]:
+def _given_lambda_h(lambda_H: Any) -> tuple[float, float]:
     """``lambda_H`` = (λ_min(H), λ_max(H)) as given to :func:`verify_gains`, checked (0 < λ_min ≤ λ_max)."""
     try:
         lo, hi = lambda_H
@@ -905,7 +944,11 @@ def _given_lambda_h(lambda_H) -> tuple[float, float]:
 
 
 def _centralised_eigenvalues(
-    g: GainInputs, graph, pinned, graph_spec: str | None, lambda_H: tuple[float, float] | None = None
+    g: GainInputs,
+    graph: GraphLike | None,
+    pinned: Iterable[int] | None,
+    graph_spec: str | None,
+    lambda_H: tuple[float, float] | None = None,
 ) -> tuple[float, float, dict]:
     """λ_min(H), λ_max(H) of ``graph`` with ``pinned`` (default: the even agents) and the report's graph entry.
 

@@ -63,12 +63,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lbgnn_sym.intervals import down, up
 from lbgnn_sym.networks import Network
 from lbgnn_sym.validation import check_int, check_nonnegative, check_positive
 from verification.remainder_bounds.algebra import POLY_TERMS, Numeric, Poly
-from verification.remainder_bounds.analytic import activation_bounds, ball_inputs, propagate
+from verification.remainder_bounds.analytic import ActivationBounds, activation_bounds, ball_inputs, propagate
 
 from .gains import Rho
 
@@ -119,7 +120,7 @@ class JointHessianBound:
         return float(sum(c * r**j for j, c in enumerate(self.coefficients)))
 
 
-def _reach(net: Network, act, theta_bar: float) -> int:
+def _reach(net: Network, act: ActivationBounds, theta_bar: float) -> int:
     """max_j #{i : φ_i depends on θ_j}, from which gradient bounds are nonzero."""
     A = Numeric()
     inputs = ball_inputs(A, net, np.array([1.0]))
@@ -132,7 +133,7 @@ def _reach(net: Network, act, theta_bar: float) -> int:
     return int(counts.max())
 
 
-def _fan_in(net: Network, act, theta_bar: float) -> int:
+def _fan_in(net: Network, act: ActivationBounds, theta_bar: float) -> int:
     """max_i #{j : φ_i depends on θ_j} (D of :func:`theorem_rho`'s projection part), from nonzero gradient bounds.
 
     A zero gradient bound proves that φ_i does not depend on θ_j, so the count is an upper bound.
@@ -218,13 +219,13 @@ class CrossNodeBound:
         return float(up(_root(check_int(n_agents, "n_agents", minimum=1)) * self(r) * (1 + 2 * _U)))
 
 
-def _up_positive(x) -> np.ndarray:
+def _up_positive(x: ArrayLike) -> np.ndarray:
     """One ulp up where x > 0; exact zeros (sums and products of zeros) stay 0."""
     x = np.asarray(x, dtype=float)
     return np.where(x > 0, up(x), x)
 
 
-def _gradient_sum(net: Network, act, theta_bar: float) -> np.ndarray:
+def _gradient_sum(net: Network, act: ActivationBounds, theta_bar: float) -> np.ndarray:
     """Coefficients (POLY_TERMS,) of Γ(r) ≥ max_i Σ_{j≠i} sup ‖∇_{θ_j}φ_i‖₂ (partial sums rounded up)."""
     A = Poly()
     tz = np.full((len(net.blocks), 1), float(theta_bar))
@@ -272,7 +273,7 @@ def input_gains(alpha1: float, alpha2: float) -> tuple[float, float]:
     return float(up(s1 * (1 + 8 * _U))), float(up(s2 * (1 + 8 * _U)))
 
 
-def compose_affine(coefficients, offset: float, slope: float) -> np.ndarray:
+def compose_affine(coefficients: ArrayLike, offset: float, slope: float) -> np.ndarray:
     """Coefficients of p(offset + slope·s) for p with non-negative coefficients, offset, slope ≥ 0 (rounded up)."""
     c = np.asarray(coefficients, dtype=float)
     out = np.zeros(len(c))
@@ -306,7 +307,7 @@ class ProjectedRho(Rho):
 
     projection: tuple[float, ...] = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         super().__post_init__()
         proj = tuple(check_nonnegative(c, f"projection[{j}]") for j, c in enumerate(self.projection))
         if not proj:
@@ -471,7 +472,7 @@ def _padded_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.maximum(np.pad(a, (0, size - len(a))), np.pad(b, (0, size - len(b))))
 
 
-def _padded_sum(a, b) -> np.ndarray:
+def _padded_sum(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """a + b coefficient-wise, rounded up (non-negative coefficients)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     size = max(len(a), len(b))
@@ -649,11 +650,11 @@ def theorem_rho(
     rho_g = None if cross is None else cross[1]
     if rho_g is not None:
         coeffs = _padded_sum(coeffs, rho_g)
-    extra = (
-        {} if cross is None else {"cross_node": cross_node, "epsilon4": cross[0], "cross_node_coefficients": cross[2]}
-    )
+    e4, k_coef = (None, ()) if cross is None else (cross[0], cross[2])
+    node = None if cross is None else cross_node
     if projection_radius is None:
-        return TheoremRho(Rho(tuple(float(c) for c in coeffs)), big_q, s1, off2, slope2, h1, h2, **extra)
+        rho_t = Rho(tuple(float(c) for c in coeffs))
+        return TheoremRho(rho_t, big_q, s1, off2, slope2, h1, h2, None, None, node, e4, k_coef)
     t = check_positive(projection_radius, "projection_radius")
     given = fan_in if fan_in is not None else (h1.fan_in or n_agents, h2.fan_in or n_agents)
     fans = (check_int(given[0], "fan_in", minimum=1), check_int(given[1], "fan_in", minimum=1))
@@ -666,10 +667,16 @@ def theorem_rho(
     if rho_g is not None:
         proj = _padded_sum(proj, rho_g)
     rho = ProjectedRho(tuple(float(c) for c in coeffs), projection=tuple(float(c) for c in proj))
-    return TheoremRho(rho, big_q, s1, off2, slope2, h1, h2, t, fans, **extra)
+    return TheoremRho(rho, big_q, s1, off2, slope2, h1, h2, t, fans, node, e4, k_coef)
 
 
-def _cross_node_part(cross_node, epsilon4, lam_max: float, inputs1, inputs2):
+def _cross_node_part(
+    cross_node: tuple[CrossNodeBound, CrossNodeBound] | None,
+    epsilon4: float | None,
+    lam_max: float,
+    inputs1: tuple[float, float],
+    inputs2: tuple[float, float],
+) -> tuple[float | None, np.ndarray | None, tuple[float, ...]] | None:
     """(ε4, ρ_G coefficients or None when G vanishes, K coefficients) of :func:`theorem_rho`; None without G."""
     if cross_node is None:
         return None

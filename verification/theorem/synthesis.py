@@ -96,6 +96,11 @@ from .rho import (
     theorem_rho,
 )
 
+#: a cell (m_a, m_b, t_a, t_b) of the necessary condition's cover: λ3 ∈ [m_a, m_b], λ4/λ3 ∈ (t_a, t_b]
+Cell = tuple[float, float, float, float]
+#: a cell with its bound of radius(𝒮) − ‖ζ(t0)‖ (inf for a cell left unexamined)
+Bounded = tuple[Cell, float]
+
 __all__ = [
     "ZetaStart",
     "ApproximationBounds",
@@ -129,7 +134,7 @@ class ZetaStart:
     ehat_dot: np.ndarray
     theta_tilde_upper: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         shape = None
         for name in ("qtilde", "qtilde_dot", "ehat", "ehat_dot"):
             a = np.asarray(getattr(self, name), dtype=float)
@@ -226,7 +231,7 @@ class SynthesisProblem:
     #: relative margins over c_need of the capped domains tried besides the maximal one (:func:`construct`)
     domain_margins: tuple[float, ...] = (0.1,)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         a = np.asarray(self.adjacency, dtype=float)
         object.__setattr__(self, "adjacency", a)
         object.__setattr__(self, "pinned", tuple(check_int(p, "pinned", minimum=0) for p in self.pinned))
@@ -371,7 +376,7 @@ def _divided(rho: Rho, divisor: float) -> Rho:
     return Rho(scaled)
 
 
-def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -> dict:
+def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell: Cell) -> dict[str, float]:
     """The three terms of the cell bound of U over ``(m_a, m_b, t_a, t_b)``; ``lam`` = (λ̲_ℋ, λ̄_ℋ).
 
     ``domain_term`` ≥ √(λ1/λ2)·c_ζ (with ρ without ρ_G, a lower bound of ρ for every ε4),
@@ -390,7 +395,7 @@ def necessary_parts(problem: SynthesisProblem, lam: tuple[float, float], cell) -
     return {"domain_term": domain, "upsilon_term": ups, "zeta0_term": z0, "bound": domain - ups - z0}
 
 
-def necessary_bound(problem: SynthesisProblem, lam: tuple[float, float], cell) -> float:
+def necessary_bound(problem: SynthesisProblem, lam: tuple[float, float], cell: Cell) -> float:
     """Upper bound of radius(𝒮) − ‖ζ(t0)‖ over the cell (see :func:`necessary_parts`)."""
     return necessary_parts(problem, lam, cell)["bound"]
 
@@ -469,14 +474,14 @@ def _coef(h: JointHessianBound, j: int) -> float:
     return h.coefficients[j] if len(h.coefficients) > j else 0.0
 
 
-def _at_centre(problem: SynthesisProblem, lam: tuple[float, float], cell) -> float:
+def _at_centre(problem: SynthesisProblem, lam: tuple[float, float], cell: Cell) -> float:
     """U(m, t) at the cell's centre (the bound of a degenerate cell): > 0 marks a promising point."""
     m_a, m_b, t_a, t_b = cell
     m, t = math.sqrt(m_a * m_b), 0.5 * (t_a + t_b)
     return necessary_bound(problem, lam, (m, m, t, t))
 
 
-def _cover(problem: SynthesisProblem, lam: tuple[float, float]) -> tuple[list, list]:
+def _cover(problem: SynthesisProblem, lam: tuple[float, float]) -> tuple[list[Bounded], list[Bounded]]:
     """Branch and bound over (m, t): cells whose bound is > 0 are split until small; returns (open, closed) cells.
 
     The cells tile [lo, hi] × [0, 1] exactly (outer edges pinned to the range), geometric in m.
@@ -485,13 +490,13 @@ def _cover(problem: SynthesisProblem, lam: tuple[float, float]) -> tuple[list, l
     edges = np.geomspace(lo, hi, 41)
     edges[0], edges[-1] = lo, hi
     t_edges = [0.0, 1e-6, 1e-4, 1e-2, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99, 1.0]
-    cells = [
+    cells: list[Cell] = [
         (float(a), float(b), ta, tb)
         for a, b in zip(edges[:-1], edges[1:], strict=True)
         for ta, tb in zip(t_edges[:-1], t_edges[1:], strict=True)
     ]
-    closed: list = []
-    open_: list = []
+    closed: list[Bounded] = []
+    open_: list[Bounded] = []
     while cells and len(closed) + len(cells) < problem.max_cells:
         cell = cells.pop()
         m_a, m_b, ta, tb = cell
@@ -743,7 +748,7 @@ class SynthesisResult:
         return combine(self.checks)
 
 
-def _candidates(problem, lam, open_cells) -> list[Candidate]:
+def _candidates(problem: SynthesisProblem, lam: tuple[float, float], open_cells: list[Bounded]) -> list[Candidate]:
     """Constructions at the centres of the 40 most promising open cells, every δ, the maximal and the capped domains."""
     pts = sorted(open_cells, key=lambda c: -c[1])[:40]
     out = []
@@ -845,12 +850,12 @@ def _found_evidence(best: Candidate, others: tuple[Candidate | None, Candidate |
 
 
 def _verdict_check(
-    problem,
-    lam,
-    best,
-    closest,
-    open_cells,
-    closed,
+    problem: SynthesisProblem,
+    lam: tuple[float, float],
+    best: Candidate | None,
+    closest: Candidate | None,
+    open_cells: list[Bounded],
+    closed: list[Bounded],
     tails: TailBounds | None,
     others: tuple[Candidate | None, Candidate | None] = (None, None),
 ) -> Check:
