@@ -6,8 +6,9 @@ at that θ̄ and below it, each bracketed by the largest value the synthesis' ne
 condition does not exclude), prints the frontier table and writes ``frontier.json``,
 ``frontier.md`` and ``frontier.png``/``.pdf`` under ``--out``.
 
-:func:`configure` and :func:`run` are also what ``lbgnn certify-theorem --scenario frontier``
-uses. Exit status 0 when every searched synthesis was decided (gains found, or none by the
+``lbgnn certify-theorem --scenario frontier`` certifies the same scenario at one point (GAT+GNN
+2 × 2, θ̄ = 10⁻³, start 1 cm) with a run; this command searches over θ̄, the start and the
+widths without runs. Exit status 0 when every searched synthesis was decided (gains found, or none by the
 necessary condition), 1 when one was inconclusive or the search stopped, 2 for bad input
 (the argument named), 130/143 on SIGINT/SIGTERM (the files hold what was computed).
 """
@@ -24,7 +25,7 @@ __all__ = ["COMMANDS", "THEOREM_FRONTIER", "configure", "run", "frontier_options
 
 
 def configure(p: argparse.ArgumentParser, *, out_option: bool = True) -> None:
-    """The frontier's options (``out_option=False`` when the parser already has ``--out`` and ``--no-plots``)."""
+    """The frontier's options (``out_option=False`` for a parser that already has ``--out`` and ``--no-plots``)."""
     p.add_argument("--widths", default=None, help="hidden widths, comma-separated (default: 2,24)")
     p.add_argument("--pairs", default=None, help="network pairs, comma-separated (default: gnn+gnn,gat+gnn)")
     p.add_argument("--n-agents", type=int, default=None, help="agents on the path (default: 6)")
