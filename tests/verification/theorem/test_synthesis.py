@@ -462,6 +462,8 @@ def test_the_necessary_condition_with_the_upsilon_floor_is_an_upper_bound_under_
     lam = problem.lambda_H
     without = dataclasses.replace(problem, cross1=None, cross2=None)
     assert problem.cross_floor(lam[1], 1.0) > problem.upsilon_theta_bar**2
+    k0 = {problem.rho_at(a, a, lam[1], epsilon4=1.0).cross_node_coefficients[0] for a in (1e-3, 1.0, 1e3)}
+    assert len(k0) == 1  # K(0) does not depend on α: one floor serves every α of a cell
     low = tail_parts(problem, lam)["low_tail_bound"]
     assert low < tail_parts(without, lam)["low_tail_bound"]
     rng = np.random.default_rng(11)
