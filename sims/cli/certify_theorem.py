@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from lbgnn_sym.cli import Command, Report, exit_status
-from lbgnn_sym.files import check_output_dir
+from lbgnn_sym.files import output_dir
+from lbgnn_sym.limits import check_output_path
 
 if TYPE_CHECKING:
     from sims.theorem.result import TheoremResult
@@ -62,20 +63,23 @@ def _configure(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args) -> Report:
-    from sims.theorem.pipeline import certify_theorem
+    from sims.theorem.pipeline import certify_theorem, theorem_config
 
-    out = check_output_dir(args.out)
-    result = certify_theorem(
-        args.scenario,
-        out=Path(out),
-        replay=replay_command(args),
-        t_final=args.t_final,
-        theta_bar=args.theta_bar,
-        weight_std=args.weight_std,
-        frontier=args.frontier,
-        plots=not args.no_plots,
-        stop=getattr(args, "stop", None),
-    )
+    # every argument first (the scenario's SimConfig bounds the horizon and sizes), then the folder
+    check_output_path(args.out)
+    theorem_config(args.scenario, t_final=args.t_final, theta_bar=args.theta_bar, weight_std=args.weight_std)
+    with output_dir(args.out) as out:  # the storage check, then one writer until the files are written
+        result = certify_theorem(
+            args.scenario,
+            out=Path(out),
+            replay=replay_command(args),
+            t_final=args.t_final,
+            theta_bar=args.theta_bar,
+            weight_std=args.weight_std,
+            frontier=args.frontier,
+            plots=not args.no_plots,
+            stop=getattr(args, "stop", None),
+        )
     data = result.to_dict()
     return Report(_summary(result, data), data, exit_status(result.verdict, completed=result.completed))
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 from lbgnn_sym.cli import Command, Report, exit_status
-from lbgnn_sym.files import check_output_dir
+from lbgnn_sym.files import output_dir
+from lbgnn_sym.limits import check_output_path
 
 from ..audit import SECTIONS, run_audit
 
@@ -22,6 +23,14 @@ def _configure(p):
     p.add_argument("--only", default=None, help="comma-separated sections: " + ",".join(k for k, _ in SECTIONS))
 
 
+def _check_sections(only: tuple[str, ...] | None) -> None:
+    """ValueError naming ``only`` when it lists a section that does not exist (checked before the folder)."""
+    keys = [k for k, _ in SECTIONS]
+    bad = sorted(set(only or ()) - set(keys))
+    if bad:
+        raise ValueError(f"only: unknown sections {bad}; expected some of {keys}")
+
+
 def _run(args) -> Report:
     from verification.findings import collect_findings, summary_lines
 
@@ -32,9 +41,11 @@ def _run(args) -> Report:
         )
     if args.L is not None and not (math.isfinite(args.L) and args.L >= 0):
         raise ValueError(f"L: expected a finite non-negative Lipschitz constant, got {args.L}")
-    check_output_dir(args.out)  # writable, before the work
-    report = run_audit(quick=not args.full, L=args.L, only=only, stop=getattr(args, "stop", None))
-    md, js = report.write(args.out)
+    _check_sections(only)
+    check_output_path(args.out)
+    with output_dir(args.out):  # the storage check before the work, then one writer until the report is written
+        report = run_audit(quick=not args.full, L=args.L, only=only, stop=getattr(args, "stop", None))
+        md, js = report.write(args.out)
     counts = report.counts()
     lines = [
         f"lbgnn audit: {report.verdict.value} ({counts['holds']} hold, {counts['violated']} violated, "
