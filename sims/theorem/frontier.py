@@ -724,7 +724,7 @@ def markdown(result: FrontierResult) -> str:
 
 
 def figure(out: Any, result: FrontierResult) -> dict[str, Any]:
-    """``frontier.png``/``.pdf``: θ̄ against the largest certified start (solid) and not excluded (dashed), log axes.
+    """``frontier.png``/``.pdf``: θ̄ against the largest certified start (solid) and not excluded (dotted), log axes.
 
     Returns name → path; {} with a message on stderr when matplotlib is missing.
     """
@@ -742,9 +742,10 @@ def figure(out: Any, result: FrontierResult) -> dict[str, Any]:
     drawn = _draw_lines(ax, result)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(plt.NullFormatter())
     ax.set_xlabel(r"projection radius $\bar\theta$")
     ax.set_ylabel("agents' start distance from the target (m)")
-    ax.set_title("Theorem 1: largest start with admissible gains (solid) / not excluded (dashed)", fontsize=10)
+    ax.set_title("Theorem 1: largest start with admissible gains (solid) / not excluded (dotted)", fontsize=10)
     if drawn:
         ax.legend(fontsize=8, ncol=2, loc="best")
     else:
@@ -762,15 +763,22 @@ def figure(out: Any, result: FrontierResult) -> dict[str, Any]:
 
 
 def _draw_lines(ax: Any, result: FrontierResult) -> int:
-    """One solid line (certified) and one dashed line (not excluded) per pair and width; the number drawn."""
+    """One solid line (certified) and one dotted line (not excluded) per pair and width; the number drawn.
+
+    Colour: pair and width; filled circles: the first pair, open squares: the others (so equal lines stay visible).
+    """
     drawn = 0
     for k, f in enumerate(result.frontiers):
-        color = f"C{k % 10}"
-        for attr, style, tag in (("admissible", "-o", ""), ("not_excluded", "--", " (not excluded)")):
+        color, first = f"C{k % 10}", f.pair == result.config.pairs[0]
+        marker = dict(marker="o", markersize=7) if first else dict(marker="s", markersize=5, markerfacecolor="none")
+        for attr, line, tag in (
+            ("admissible", dict(ls="-", lw=1.8), ""),
+            ("not_excluded", dict(ls=":", lw=1.2), " not excl."),
+        ):
             pts = sorted((s.theta_bar, getattr(s, attr).largest) for s in f.starts if getattr(s, attr).largest)
             if pts:
                 xs, ys = zip(*pts, strict=True)
-                ax.plot(xs, ys, style, color=color, label=f"{f.pair} d={f.width}{tag}", markersize=4)
+                ax.plot(xs, ys, color=color, label=f"{f.pair} d={f.width}{tag}", **line, **marker)
                 drawn += 1
     return drawn
 
