@@ -88,7 +88,9 @@ PAPER_NOTES = (
     "(see the check): the printed chain holds only with identical ideal weights across agents (J theta* = 0), "
     "which the paper does not assume (chi1 keeps theta*_j − theta*_i); otherwise upsilon must also cover "
     "k3 theta~1ᵀJ theta1* + k4 theta~2ᵀJ theta2*, e.g. with theta_bar² replaced by "
-    "N(1 + lambda_max(L_G)) theta_bar*² (verification.theorem.synthesis): a sufficient correction, not the smallest.",
+    "N (1 + lambda)²/(1 + 2 lambda) theta_bar*², lambda = lambda_max(L_G) (verification.theorem.synthesis): "
+    "a sufficient correction (the exact maximum over theta~ for theta* on the sphere ‖theta*‖² = N theta_bar*²), "
+    "not the smallest for the per-node search space.",
     "lambda3 <= min(k3, k4)/2 (terms 5, 6), and upsilon contains (k3+k4) theta_bar²/2, "
     "so for every admissible lambda4 < lambda3 the "
     "radius of U exceeds theta_bar sqrt(lambda2 (k3+k4)/(lambda1 min(k3,k4))) — "
