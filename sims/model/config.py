@@ -262,6 +262,7 @@ class SimConfig:
     n_dim = paper.N_DIM  # the paper's f and h are 3-D
 
     def __post_init__(self):
+        check_rhs(self.rhs)  # the one check of a backend's name, the same message as make_backend's
         for name in _TEXT_FIELDS:  # before any lookup: a list or a table is not hashable
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"{name}: expected a string, got {getattr(self, name)!r}")
@@ -303,7 +304,6 @@ class SimConfig:
         check_int(self.max_num_steps, "max_num_steps", minimum=1)
         check_int(self.rk_substeps, "rk_substeps", minimum=1)
         check_positive(self.chunk_time, "chunk_time")
-        check_rhs(self.rhs)
         check_int(self.seed, "seed", minimum=0)
         object.__setattr__(self, "save_weights", _canonical_save_weights(self.save_weights))
         if self.dt_out > self.t_final:
