@@ -40,3 +40,16 @@ def test_the_console_script_installs_them_before_the_subcommands_load(saved_hand
         cli.run()
     assert info.value.code == 143
     assert "interrupted by SIGTERM" in capsys.readouterr().err
+
+
+def test_the_console_script_module_loads_without_casadi():
+    """``lbgnn`` reaches its early handlers before CasADi loads: the package's names are imported on first use."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, lbgnn_sym.cli; light = 'casadi' not in sys.modules; "
+        "from lbgnn_sym import GNN, Verdict; print(light, 'casadi' in sys.modules, GNN.__module__, Verdict.HOLDS)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["True", "True", "lbgnn_sym.networks", "holds"]
