@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import os
 
-from .validation import check_int
+from .validation import MEMORY_FRACTION, check_int  # the memory share lives with check_memory
 
 __all__ = [
     "MEMORY_FRACTION",
@@ -41,8 +41,6 @@ __all__ = [
     "format_seconds",
 ]
 
-#: Share of the available memory one command may plan to use.
-MEMORY_FRACTION = 0.5
 #: Longest estimated run time (s) a command accepts unless ``LBGNN_TIME_BOUND_S`` says otherwise.
 TIME_BOUND_S = 6 * 3600.0
 #: Most output samples (t_final / dt_out + 1) of one run: 10^4 s on the paper's 0.01 s grid.

@@ -22,6 +22,7 @@ __all__ = [
     "check_nonnegative",
     "check_finite",
     "check_int",
+    "MEMORY_FRACTION",
     "available_memory",
     "check_memory",
     "format_bytes",
@@ -160,16 +161,18 @@ def format_bytes(n: float) -> str:
     return f"{n:.3g} EiB"
 
 
+#: Share of the available memory one command may plan to use (re-exported by :mod:`lbgnn_sym.limits`).
+MEMORY_FRACTION = 0.5
+
+
 def check_memory(nbytes: float, name: str, what: str, *, hint: str = "") -> None:
     """Refuse (``ValueError`` naming ``name``) work whose estimated memory ``nbytes`` exceeds the usable share.
 
-    Usable: :data:`lbgnn_sym.limits.MEMORY_FRACTION` of what is available. ``what`` says
+    Usable: :data:`MEMORY_FRACTION` of what is available. ``what`` says
     what needs the memory (e.g. ``"the 100000 x 100000 adjacency"``); ``hint`` how to make
     it smaller. Nothing is refused when the available memory is unknown. Estimates are
     upper estimates of the peak, made before anything is allocated.
     """
-    from .limits import MEMORY_FRACTION
-
     avail = available_memory()
     if avail is None or nbytes <= MEMORY_FRACTION * avail:
         return

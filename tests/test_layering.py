@@ -146,8 +146,19 @@ def test_package_modules_use_no_private_name_of_another_module():
 
     An attribute counts as the module's own when the module defines or assigns that name (a function, a class,
     an assignment target, a keyword argument such as ``set_defaults(_command=...)``); ``self`` and ``cls`` are
-    always allowed. ``import x as _x`` aliases of public names are fine.
+    always allowed. ``import x as _x`` aliases of public names are fine, and so are documented functions of
+    other libraries that start with an underscore (``os._exit``): a module imported with ``import`` from outside
+    our packages is not checked.
     """
+
+    def foreign_modules(tree: ast.AST) -> set[str]:
+        return {
+            (a.asname or a.name).split(".")[0]
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Import)
+            for a in node.names
+            if not _ours(a.name)
+        }
 
     def own_names(tree: ast.AST) -> set[str]:
         names: set[str] = set()
@@ -168,6 +179,7 @@ def test_package_modules_use_no_private_name_of_another_module():
             module = _module_name(path)
             tree = ast.parse(path.read_text(encoding="utf-8"))
             own = own_names(tree)
+            foreign = foreign_modules(tree)
             for node in ast.walk(tree):
                 if isinstance(node, ast.ImportFrom):
                     target = _resolve(module, path.name == "__init__.py", node)
@@ -178,7 +190,7 @@ def test_package_modules_use_no_private_name_of_another_module():
                     ]
                 elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Load):
                     private = node.attr.startswith("_") and not node.attr.startswith("__")
-                    mine = isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")
+                    mine = isinstance(node.value, ast.Name) and node.value.id in ("self", "cls", *foreign)
                     if private and not mine and node.attr not in own:
                         bad.append((module, node.lineno, ast.unparse(node)))
     assert not bad, bad
