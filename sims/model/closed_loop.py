@@ -335,7 +335,8 @@ class ClosedLoop:
         Returns ``{"x", "ode", "u", "phi1", "phi2", "active1", "active2",
         "qhat0dd", "h", "aleph1", "aleph2"}``: ``x`` a ``size x 1`` symbol of
         ``backend.symbolic`` (SX or MX), ``ode`` ẋ (``size x 1``), the signals
-        ``3 x N`` (flags ``1 x N``) and ℵ1, ℵ2 (``p x N``).
+        ``3 x N`` (flags ``1 x N``) and ℵ1, ℵ2 (``p x N``). With ``config.adaptation`` False the
+        weights' rows of ``ode`` are zero (θ̂ frozen; ℵ and the projection flags are still given).
         """
         c, g, L, N = self.config, self.config.gains, self.layout, self.config.n_agents
         x = backend.symbolic.sym("x", L.size)
@@ -351,6 +352,8 @@ class ClosedLoop:
         al2 = control.aleph2(th2, grad2, self.adjacency, g.gamma2, g.k4)
         th1d, act1 = backend.project(th1, al1, c.theta_bar, c.projection_margin)
         th2d, act2 = backend.project(th2, al2, c.theta_bar, c.projection_margin)
+        if not c.adaptation:  # SimConfig.adaptation False: θ̂ frozen at its start (not the paper's loop)
+            th1d, th2d = backend.symbolic.zeros(L.p1, N), backend.symbolic.zeros(L.p2, N)
         ode = ca.vertcat(small_ode, ca.vec(th1d), ca.vec(th2d))
         return {
             "x": x,

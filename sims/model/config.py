@@ -225,6 +225,14 @@ class SimConfig:
         q̄̇0 and whose Lipschitz constant is ω². Either starts from ``q0``,
         ``q0d``. Like ``rhs``, each is omitted from :meth:`to_dict` when it is
         the default, so configurations stored before they existed compare equal.
+    adaptation
+        ``True`` (default): the update laws of eqs. ``aleph-1-i``, ``aleph-2-i`` with the
+        projection (eq. ``proj``). ``False``: θ̂̇1 = θ̂̇2 = 0, the weights stay at their initial
+        values for the whole run (:meth:`sims.model.closed_loop.ClosedLoop.assemble`). A
+        departure from the paper, used only to compare a run with and without adaptation
+        (``lbgnn certify-theorem --compare-adaptation``): Γ1 = Γ2 = 0 is outside Theorem 1
+        (Γ must be positive definite) and :class:`Gains` refuses it. Must be a bool; like
+        ``rhs``, omitted from :meth:`to_dict` when it is the default.
     """
 
     topology: str = "path"
@@ -258,6 +266,7 @@ class SimConfig:
     save_weights: str = SAVE_WEIGHTS_DEFAULT
     target: str = TARGET_DEFAULT
     target_omega: float = OSCILLATOR_OMEGA
+    adaptation: bool = True
 
     n_dim = paper.N_DIM  # the paper's f and h are 3-D
 
@@ -319,6 +328,8 @@ class SimConfig:
         if self.target not in TARGETS:
             raise ValueError(f"target: expected one of {', '.join(TARGETS)}, got {self.target!r}")
         object.__setattr__(self, "target_omega", check_positive(self.target_omega, "target_omega"))
+        if not isinstance(self.adaptation, bool):
+            raise ValueError(f"adaptation: expected true or false, got {self.adaptation!r}")
         self._check_sizes()
 
     def _check_sizes(self) -> None:
@@ -430,6 +441,8 @@ class SimConfig:
             del d["target"]
         if d["target_omega"] == OSCILLATOR_OMEGA:
             del d["target_omega"]
+        if d["adaptation"]:  # likewise: the paper's update laws
+            del d["adaptation"]
         return d
 
     def to_json(self) -> str:
