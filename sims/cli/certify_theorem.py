@@ -10,7 +10,9 @@ JSON keys (``--json``): ``scenario``, ``verdict``, ``synthesis`` (its checks, wh
 evidence gives radius(𝒮) with and without the projection-aware ρ, and, when found,
 ``gains``), ``frontier`` (with ``--frontier``: the largest 𝒮 with and without the
 projection), ``run`` (status, stats, ``slack``), ``checks``, ``conservatism``, ``files``,
-``replay``. Exit status 0 when the hypotheses hold
+``replay``; with ``--compare-adaptation`` also ``adaptation_comparison``
+(:class:`sims.theorem.result.AdaptationComparison`: both runs' e_RMS and Table III metrics,
+their difference against the integration error, sup‖Φ‖ against ε̄). Exit status 0 when the hypotheses hold
 and every conclusion check holds, 1 otherwise (or when the run stopped).
 """
 
@@ -41,6 +43,7 @@ def replay_command(args: argparse.Namespace) -> str:
         theta_bar=args.theta_bar,
         weight_std=args.weight_std,
         frontier=args.frontier,
+        compare_adaptation=getattr(args, "compare_adaptation", False),
     )
 
 
@@ -58,6 +61,12 @@ def _configure(p: argparse.ArgumentParser) -> None:
         "--frontier",
         action="store_true",
         help="also bracket the largest 𝒮 any gains give and, when none are admissible, how much smaller ρ must be",
+    )
+    p.add_argument(
+        "--compare-adaptation",
+        action="store_true",
+        help="after the certified run, rerun it with adaptation off (weights frozen, outside Theorem 1) and compare"
+        " e_RMS; never changes the verdict",
     )
     p.add_argument("--no-plots", action="store_true", help="no figure")
 
@@ -79,6 +88,7 @@ def _run(args) -> Report:
             frontier=args.frontier,
             plots=not args.no_plots,
             stop=getattr(args, "stop", None),
+            compare_adaptation=getattr(args, "compare_adaptation", False),
         )
     data = result.to_dict()
     return Report(_summary(result, data), data, exit_status(result.verdict, completed=result.completed))
@@ -91,6 +101,13 @@ def _summary(result: TheoremResult, data: dict) -> str:
         lines.append(f"  [{c.verdict}] {c.name}: {c.reason}")
     if result.run is not None:
         lines.append(f"  run: {result.run.status} ({result.run.message})")
+    if result.adaptation is not None:
+        a = result.adaptation
+        lines.append(
+            f"  adaptation (information, not a verdict): e_RMS {a.with_adaptation['e_rms_m']:.6g} m with, "
+            f"{a.without_adaptation['e_rms_m']:.6g} m without; difference {a.difference_m:.3g} m against "
+            f"integration error {a.integration_error_m:.3g} m: {a.effect}"
+        )
     lines.append(f"  files: {', '.join(str(v) for v in result.files.values())}")
     lines.append(f"  replay: {result.replay}")
     lines.append(f"overall verdict: {data['verdict']}")

@@ -18,7 +18,12 @@
 5. ``theorem.json``, ``theorem.md``, the figure ``theorem_zeta.png``/``.pdf``, the run's
    per-sample arrays ``theorem_arrays.npz`` (from which
    :func:`sims.theorem.check.verdict_from_arrays` recomputes eq. ``norm-zeta``'s verdict) and,
-   last, ``manifest.json`` under ``out`` (:mod:`sims.theorem.report`).
+   last, ``manifest.json`` under ``out`` (:mod:`sims.theorem.report`);
+6. with ``compare_adaptation``, before the reports: the run's loop with adaptation off
+   (``SimConfig.adaptation`` False, θ̂ frozen; outside Theorem 1, whose Γ is positive definite),
+   both runs' e_RMS and Table III metrics (:mod:`sims.analysis.metrics`), their difference against
+   the rerun's integration error (:func:`adaptation_effect`) and sup‖Φ‖ against ε̄
+   (:func:`network_scale`); none of it enters the verdict.
 
 The run's loop is the synthesis' loop with the gains (:meth:`ClosedLoop.with_config`): the
 graph, the networks and the state layout are shared, and only the equations' stages, which
@@ -40,6 +45,7 @@ from lbgnn_sym.files import OutputLock, remove_manifest
 from lbgnn_sym.interrupts import StopFlag
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.verdict import Check, Verdict
+from sims.analysis.metrics import compute_metrics, signals
 from sims.backends import make_backend
 from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
@@ -60,10 +66,17 @@ from verification.theorem import (
 )
 
 from . import check, report
-from .result import FittedSummary, Frontier, RunRecord, TheoremResult
+from .result import AdaptationComparison, FittedSummary, Frontier, RunRecord, TheoremResult
 from .setup import config_with_gains, interaction_target, scenario_config, theorem_problem
 
-__all__ = ["RERUN_TIGHTENING", "certify_theorem", "theorem_config", "replay_command"]
+__all__ = [
+    "RERUN_TIGHTENING",
+    "certify_theorem",
+    "theorem_config",
+    "replay_command",
+    "adaptation_effect",
+    "network_scale",
+]
 
 #: relative tightening of rtol and atol for the rerun that measures the integration error
 RERUN_TIGHTENING = 1e-3
@@ -77,6 +90,7 @@ def replay_command(
     theta_bar: float | None = None,
     weight_std: float | None = None,
     frontier: bool = False,
+    compare_adaptation: bool = False,
 ) -> str:
     """The ``lbgnn certify-theorem`` command that recomputes this result (numbers in full precision, folder quoted)."""
     parts = ["lbgnn certify-theorem", f"--scenario {scenario}", f"--out {shlex.quote(str(out))}"]
@@ -85,6 +99,8 @@ def replay_command(
             parts.append(f"{option} {value!r}")
     if frontier:
         parts.append("--frontier")
+    if compare_adaptation:
+        parts.append("--compare-adaptation")
     return " ".join(parts)
 
 
@@ -179,8 +195,141 @@ def _fitted_summary(values: check.LyapunovValues, fit1: FitResult, fit2: FitResu
     )
 
 
+def adaptation_effect(e_on: float, e_off: float, integration_error: float) -> tuple[float, str]:
+    """``(e_off − e_on, effect)``: the e_RMS difference (m) and what it shows against ``integration_error`` (m).
+
+    ``effect`` is ``"adaptation lowers e_RMS"`` when the difference exceeds the integration
+    error, ``"adaptation raises e_RMS"`` when it is below its negative, else ``"no measurable
+    effect"`` (also when a value is not finite: then the difference is NaN).
+    """
+    diff = float(e_off) - float(e_on)
+    if not (math.isfinite(diff) and math.isfinite(integration_error)):
+        return math.nan, "no measurable effect"
+    if diff > integration_error:
+        return diff, "adaptation lowers e_RMS"
+    if diff < -integration_error:
+        return diff, "adaptation raises e_RMS"
+    return diff, "no measurable effect"
+
+
+def network_scale(
+    problem: SynthesisProblem, candidate: Candidate, loop: ClosedLoop, result: SimResult | None = None
+) -> dict:
+    """sup‖Φ‖ against ε̄ and sup‖target‖ on the candidate's input sets (ensemble norms over the N nodes).
+
+    Per network (``phi1``: f on the ball of radius ``input_radius1``, m/s²; ``phi2``: h with every
+    agent's state in the ball of radius ``input_radius2``): ``phi_sup`` the certified upper bound
+    of sup‖Φ(κ, θ)‖ over ‖θ_j‖ ≤ θ̄ (:func:`verification.theorem.ideal_weights.output_bound`, the
+    problem's ``ApproximationBounds``), ``target_sup`` = √N sup‖f‖ (or √N sup‖h_i‖), ``eps_bar`` the
+    candidate's ε̄ = ``target_sup`` + ``phi_sup`` (Remark ``rem:univ-approx``), and the ratio
+    ``phi_sup / eps_bar``. With ``result``: ``run_phi_max`` max_t ‖Φ̂(t)‖ and ``run_target_max``
+    max_t ‖F(Q0(t))‖ (or ‖H(R(t))‖) along that run (its samples, not a bound).
+    """
+    approx, n = problem.approx, loop.config.n_agents
+    root = math.sqrt(n)
+    r1, r2 = candidate.input_radius1, candidate.input_radius2
+    eb1, eb2 = (math.nan if e is None else float(e) for e in (candidate.inputs.eps_bar1, candidate.inputs.eps_bar2))
+    rows = {
+        "phi1": (approx.phi1_sup, root * approx.drift_sup(r1), eb1, r1),
+        "phi2": (approx.phi2_sup, root * approx.interaction_sup(r2), eb2, r2),
+    }
+    sig = None
+    if result is not None:
+        sig = signals(result)
+    out: dict = {"theta_bar": loop.config.theta_bar}
+    for name, (phi_sup, target_sup, eps_bar, radius) in rows.items():
+        row = {
+            "input_radius": float(radius),
+            "phi_sup": float(phi_sup),
+            "target_sup": float(target_sup),
+            "eps_bar": float(eps_bar),
+            "phi_sup_over_eps_bar": float(phi_sup / eps_bar),
+        }
+        if sig is not None and result is not None:
+            phi = np.asarray(getattr(result, name), float)  # (K, N, 3)
+            target = phi - sig[name]  # F(Q0) or H(R), (K, N, 3)
+            row["run_phi_max"] = float(np.max(np.linalg.norm(phi.reshape(phi.shape[0], -1), axis=1)))
+            row["run_target_max"] = float(np.max(np.linalg.norm(target.reshape(target.shape[0], -1), axis=1)))
+        out[name] = row
+    return out
+
+
+def _run_summary(result: SimResult, wall_s: float) -> dict:
+    """e_RMS (m, the agent-averaged root mean square of e), Table III's metrics and the late Φ̃ windows."""
+    metrics = compute_metrics(result)
+    late = {k: metrics.root[k] for k in ("phi1_10_60", "phi2_10_60")}
+    return {
+        "e_rms_m": metrics.root["e"],
+        "e_mean_square_m2": metrics.caption["e"],
+        "late_phi_windows_root": late,
+        "metrics": metrics.to_dict(),
+        "status": result.status,
+        "wall_time_s": wall_s,
+    }
+
+
+def _weights_change(result: SimResult) -> float:
+    """max |θ̂(t) − θ̂(0)| over the stored samples, nodes and weights of both networks."""
+    changes = [
+        np.max(np.abs(np.asarray(th, float) - np.asarray(th, float)[:1])) for th in (result.theta1, result.theta2)
+    ]
+    return float(max(changes))
+
+
+def _compare_adaptation(
+    loop: ClosedLoop,
+    problem: SynthesisProblem,
+    best: Candidate,
+    runs: tuple[SimResult, SimResult, float],
+    slack: float,
+    replay: str,
+    stop: StopFlag | None,
+) -> AdaptationComparison | None:
+    """The certified run's loop with adaptation off (θ̂̇ = 0), run once; None if that run stopped.
+
+    ``runs``: the certified run, its tight rerun and the run's wall time (s). The integration
+    error of e_RMS is |e_RMS(run) − e_RMS(rerun)|.
+    """
+    result, ref, wall_on = runs
+    off_cfg = result.config.with_(adaptation=False)
+    off_loop = loop.with_config(off_cfg)
+    backend = make_backend(off_cfg.rhs, off_loop)
+    t0 = time.perf_counter()
+    off = simulate(
+        off_cfg,
+        progress=None,
+        stop=stop,
+        label="certify-theorem run, adaptation off",
+        backend_factory=lambda _: backend,
+    )
+    wall_off = float(off.stats.get("wall_time_s", time.perf_counter() - t0))  # the integration's, as the run's
+    if not off.completed:
+        return None
+    on_summary, off_summary = _run_summary(result, wall_on), _run_summary(off, wall_off)
+    integration_error = abs(on_summary["e_rms_m"] - compute_metrics(ref).root["e"])
+    diff, effect = adaptation_effect(on_summary["e_rms_m"], off_summary["e_rms_m"], integration_error)
+    off_checks = check.check_run(check.theorem_trace(off, best), best, slack=slack, replay=replay)
+    info = tuple({"name": c.name, "verdict_for_information": str(c.verdict), "reason": c.reason} for c in off_checks)
+    return AdaptationComparison(
+        with_adaptation=on_summary,
+        without_adaptation=off_summary,
+        difference_m=diff,
+        integration_error_m=integration_error,
+        effect=effect,
+        theta_hat_max_change=_weights_change(off),
+        off_norm_zeta_checks=info,
+        network_scale=network_scale(problem, best, loop, result),
+    )
+
+
 def _certify_run(
-    base: TheoremResult, loop: ClosedLoop, problem: SynthesisProblem, out: Path, plots: bool, stop: StopFlag | None
+    base: TheoremResult,
+    loop: ClosedLoop,
+    problem: SynthesisProblem,
+    out: Path,
+    plots: bool,
+    stop: StopFlag | None,
+    compare_adaptation: bool = False,
 ) -> TheoremResult:
     """Run, rerun, check, fit and draw for the admissible gains ``base.synthesis.best``."""
     best = base.synthesis.best
@@ -188,7 +337,9 @@ def _certify_run(
     run_cfg = config_with_gains(base.config, best).with_(
         method="cvodes-bdf-gmres", max_num_steps=100000, save_weights="all"
     )
+    t_run = time.perf_counter()
     result, ref = _runs(loop.with_config(run_cfg), stop)
+    wall_runs = time.perf_counter() - t_run
     record = RunRecord(result.status, result.message, result.stats, None if ref is None else ref.status)
     done = check.runs_completed(result, ref)
     if done.verdict is not Verdict.HOLDS:
@@ -200,8 +351,13 @@ def _certify_run(
     fit1, fit2 = _fit(loop, problem, best)
     values = check.lyapunov_values(result, best, fit1.theta, fit2.theta)
     arrays = report.write_arrays(out, trace, slack=slack, rerun=ref_trace, fitted=values, replay=base.replay)
+    comparison = None
+    if compare_adaptation:
+        runs = (result, ref, float(result.stats.get("wall_time_s", wall_runs)))
+        comparison = _compare_adaptation(loop, problem, best, runs, slack, base.replay, stop)
     return dataclasses.replace(
         base,
+        adaptation=comparison,
         run=dataclasses.replace(record, slack=slack, config=result.config.to_dict()),
         run_checks=checks,
         conservatism=report.conservatism(trace, best.radius_U),
@@ -223,6 +379,7 @@ def certify_theorem(
     frontier: bool = False,
     plots: bool = True,
     stop: StopFlag | None = None,
+    compare_adaptation: bool = False,
 ) -> TheoremResult:
     """Theorem 1 on ``scenario`` (module docstring): the gains, the run's checks, the files under ``out``.
 
@@ -245,6 +402,12 @@ def certify_theorem(
         Draw ``theorem_zeta.png``/``.pdf``.
     stop : lbgnn_sym.interrupts.StopFlag, optional
         Ends the run or rerun at its next chunk (``completed`` is then False, the verdict inconclusive).
+    compare_adaptation : bool
+        After a completed certified run, run the same loop with the same gains and adaptation off
+        (``SimConfig.adaptation`` False: θ̂ frozen at its start, Γ1 = Γ2 = 0, outside Theorem 1)
+        and report both runs' e_RMS, Table III metrics and late Φ̃ windows, their difference
+        against the rerun's integration error, and sup‖Φ‖ against ε̄
+        (:class:`~sims.theorem.result.AdaptationComparison`; never part of the verdict).
 
     Returns
     -------
@@ -270,7 +433,13 @@ def certify_theorem(
     config = theorem_config(scenario, t_final=t_final, theta_bar=theta_bar, weight_std=weight_std)
     if replay is None:
         replay = replay_command(
-            scenario, out, t_final=t_final, theta_bar=theta_bar, weight_std=weight_std, frontier=frontier
+            scenario,
+            out,
+            t_final=t_final,
+            theta_bar=theta_bar,
+            weight_std=weight_std,
+            frontier=frontier,
+            compare_adaptation=compare_adaptation,
         )
     with OutputLock(out):  # one writer from the manifest's removal to the new manifest (nests in the command's)
         remove_manifest(out)  # a folder being rewritten never passes for a finished one
@@ -285,6 +454,6 @@ def certify_theorem(
             result = dataclasses.replace(result, frontier=_frontier(problem, synthesis))
         if synthesis.best is not None:
             result = dataclasses.replace(result, gains=tuple(report.gains_table(synthesis.best)))
-            result = _certify_run(result, loop, problem, Path(out), plots, stop)
+            result = _certify_run(result, loop, problem, Path(out), plots, stop, compare_adaptation)
         result = dataclasses.replace(result, wall_time_s=time.perf_counter() - wall0)
         return dataclasses.replace(result, report_files=report.write_report(Path(out), result))

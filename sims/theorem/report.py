@@ -152,8 +152,54 @@ def _markdown(result: TheoremResult) -> str:
                 "the verdict of eq. norm-zeta from it alone.",
                 "",
             ]
+    if result.adaptation is not None:
+        lines += _adaptation_lines(result.adaptation.to_dict())
     lines += ["## Replay", "", f"    {result.replay}", ""]
     return "\n".join(lines)
+
+
+def _adaptation_lines(a: dict) -> list[str]:
+    """The section of ``theorem.md`` on the run with adaptation off (``a``: ``AdaptationComparison.to_dict()``)."""
+    on, off = a["with_adaptation"], a["without_adaptation"]
+    lines = ["## Does adaptation help? (the same gains, weights frozen: outside Theorem 1)", ""]
+    lines += [f"{a['note']}.", ""]
+    lines += ["| run | e_RMS (m) | Φ̃1 [10:60] (root) | Φ̃2 [10:60] (root) | Φ̃1 [0:10] | Φ̃2 [0:10] | wall (s) |"]
+    lines += ["|---|---|---|---|---|---|---|"]
+    for label, r in (("adaptation on (certified run)", on), ("adaptation off", off)):
+        root = r["metrics"]["root"]
+        cells = [r["e_rms_m"], root["phi1_10_60"], root["phi2_10_60"], root["phi1_0_10"], root["phi2_0_10"]]
+        lines.append(f"| {label} | " + " | ".join(_number(float(v)) for v in cells) + f" | {r['wall_time_s']:.3g} |")
+    lines += [
+        "",
+        f"- e_RMS(off) − e_RMS(on) = {_number(a['difference_m'])} m; integration error of e_RMS (run vs tight "
+        f"rerun) {_number(a['integration_error_m'])} m: **{a['effect']}**",
+        f"- max |θ̂(t) − θ̂(0)| with adaptation off: {_number(a['theta_hat_max_change'])}",
+        "",
+        "eq. norm-zeta's checks along the adaptation-off run (information only):",
+        "",
+        "| check | verdict (information) | reason |",
+        "|---|---|---|",
+    ]
+    for c in a["off_norm_zeta_checks"]:
+        lines.append(f"| {markdown_cell(c['name'])} | {c['verdict_for_information']} | {markdown_cell(c['reason'])} |")
+    scale = a["network_scale"]
+    lines += [
+        "",
+        f"### Can the networks matter? sup‖Φ‖ against ε̄ (ensemble norms, θ̄ = {_number(scale['theta_bar'])})",
+        "",
+    ]
+    lines += [
+        "| network | input radius | sup‖Φ‖ (certified) | √N sup‖target‖ | ε̄ | sup‖Φ‖/ε̄ | max‖Φ̂‖ on the run "
+        "| max‖target‖ on the run |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name in ("phi1", "phi2"):
+        r = scale[name]
+        keys = ("input_radius", "phi_sup", "target_sup", "eps_bar", "phi_sup_over_eps_bar")
+        cells = [_number(float(r[k])) for k in keys]
+        cells += [_number(float(r[k])) if k in r else "" for k in ("run_phi_max", "run_target_max")]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def write_arrays(

@@ -14,7 +14,7 @@ from lbgnn_sym.verdict import Check, Verdict, combine
 from sims.model.config import SimConfig
 from verification.theorem import SynthesisResult
 
-__all__ = ["Frontier", "RunRecord", "Conservatism", "FittedSummary", "TheoremResult"]
+__all__ = ["Frontier", "RunRecord", "Conservatism", "FittedSummary", "AdaptationComparison", "TheoremResult"]
 
 
 @dataclass(frozen=True)
@@ -129,6 +129,50 @@ class FittedSummary:
 
 
 @dataclass(frozen=True)
+class AdaptationComparison:
+    """The certified run against the same loop with adaptation off (``SimConfig.adaptation`` False).
+
+    ``with_adaptation``, ``without_adaptation``: each run's e_RMS (m, agent-averaged root mean
+    square of e = q0 − q, :mod:`sims.analysis.metrics`), its Table III metrics
+    (:meth:`sims.analysis.metrics.Metrics.to_dict`), the late Φ̃ windows and its wall time (s).
+    ``difference_m`` = e_RMS(off) − e_RMS(on) (positive: adaptation lowers the tracking error);
+    ``integration_error_m`` = |e_RMS(run) − e_RMS(rerun)|, the certified run's integration-error
+    estimate from its tight rerun, the yardstick of ``effect`` (``"adaptation lowers e_RMS"``,
+    ``"adaptation raises e_RMS"`` or ``"no measurable effect"`` when |difference| ≤ it).
+    ``theta_hat_max_change``: max |θ̂(t) − θ̂(0)| of the adaptation-off run (0 when frozen).
+    ``off_norm_zeta_checks``: eq. ``norm-zeta``'s checks along the adaptation-off run, for
+    information only (Γ = 0 is outside Theorem 1's hypotheses): never part of the verdict.
+    ``network_scale``: sup‖Φ‖ against ε̄ and sup‖target‖ on the candidate's input sets
+    (:func:`sims.theorem.pipeline.network_scale`).
+    """
+
+    with_adaptation: dict
+    without_adaptation: dict
+    difference_m: float
+    integration_error_m: float
+    effect: str
+    theta_hat_max_change: float
+    off_norm_zeta_checks: tuple[dict, ...]
+    network_scale: dict
+
+    def to_dict(self) -> dict:
+        return {
+            "note": (
+                "adaptation off (theta_hat frozen, Gamma = 0) is outside Theorem 1 (Gamma must be positive "
+                "definite): its norm-zeta checks are information, not a verdict on the theorem"
+            ),
+            "with_adaptation": self.with_adaptation,
+            "without_adaptation": self.without_adaptation,
+            "difference_m": self.difference_m,
+            "integration_error_m": self.integration_error_m,
+            "effect": self.effect,
+            "theta_hat_max_change": self.theta_hat_max_change,
+            "off_norm_zeta_checks": list(self.off_norm_zeta_checks),
+            "network_scale": self.network_scale,
+        }
+
+
+@dataclass(frozen=True)
 class TheoremResult:
     """Theorem 1 on one scenario: the synthesis and, with admissible gains, the run and its checks.
 
@@ -139,7 +183,8 @@ class TheoremResult:
     the path of the run's per-sample arrays (``theorem_arrays.npz``) and ``arrays`` their
     description (:func:`sims.theorem.report.arrays_summary`: names, units, sample count), both
     None when the run's checks did not run; ``report_files``: ``theorem.json``, ``theorem.md``
-    and ``manifest.json`` once written. :meth:`to_dict` gives the command's JSON.
+    and ``manifest.json`` once written; ``adaptation``: the comparison with adaptation off
+    (``compare_adaptation``; never part of the verdict). :meth:`to_dict` gives the command's JSON.
     """
 
     scenario: str
@@ -158,6 +203,7 @@ class TheoremResult:
     wall_time_s: float = 0.0
     arrays_file: str | None = None
     arrays: dict | None = None
+    adaptation: AdaptationComparison | None = None
 
     @property
     def checks(self) -> tuple[Check, ...]:
@@ -195,6 +241,8 @@ class TheoremResult:
             d["files"] = {**self.figure_files, **self._arrays_files()}
         if self.arrays is not None:
             d["arrays"] = self.arrays
+        if self.adaptation is not None:
+            d["adaptation_comparison"] = self.adaptation.to_dict()
         if self.synthesis.best is not None:
             d["checks"] = [c.__dict__ for c in self.run_checks]
         d["verdict"] = str(self.verdict)
