@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from lbgnn_sym.verdict import Verdict
+from verification.theorem import __all__ as PUBLIC
 from verification.theorem import (
     check_input_sets,
     check_interaction_finite,
@@ -15,7 +16,6 @@ from verification.theorem import (
     input_set_radii,
     interaction_input_norms,
 )
-from verification.theorem import __all__ as PUBLIC
 
 T = np.linspace(0.0, 10.0, 101)  # s
 
