@@ -169,6 +169,35 @@ def bound_margins(
     }
 
 
+def _trace(
+    t: np.ndarray,
+    known: np.ndarray,
+    norms: np.ndarray,
+    delta: np.ndarray,
+    constants: dict[str, float],
+    *,
+    phi1_input: np.ndarray,
+    agent_state: np.ndarray,
+) -> TheoremTrace:
+    """The :class:`TheoremTrace` of K(t), ‖θ̂_j(t)‖ and δ_j(t) with its margins from :func:`bound_margins`."""
+    m = bound_margins(t, known, norms, delta, **constants)
+    return TheoremTrace(
+        t=t,
+        known=known,
+        zeta_upper=m["zeta_upper"],
+        rhs=m["rhs"],
+        hold_margin=m["hold_margin"],
+        fail_margin=m["fail_margin"],
+        phi1_input=phi1_input,
+        agent_state=agent_state,
+        theta_norm_max=norms.max(axis=1),
+        zeta_lower=m["zeta_lower"],
+        theta_norm=norms,
+        theta_drift=delta,
+        constants=constants,
+    )
+
+
 def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
     """The quantities of the module docstring along ``result`` for the gains and constants of ``candidate``."""
     g, const = candidate.inputs, candidate.constants
@@ -183,21 +212,14 @@ def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
     th = _weights(result)
     norms = np.linalg.norm(th, axis=2)  # (K, 2N)
     delta = np.linalg.norm(th - th[0][None], axis=2)
-    m = bound_margins(result.t, parts["known"], norms, delta, **constants)
-    return TheoremTrace(
-        t=result.t,
-        known=parts["known"],
-        zeta_upper=m["zeta_upper"],
-        rhs=m["rhs"],
-        hold_margin=m["hold_margin"],
-        fail_margin=m["fail_margin"],
+    return _trace(
+        result.t,
+        parts["known"],
+        norms,
+        delta,
+        constants,
         phi1_input=parts["phi1_input"],
         agent_state=parts["agent_state"],
-        theta_norm_max=norms.max(axis=1),
-        zeta_lower=m["zeta_lower"],
-        theta_norm=norms,
-        theta_drift=delta,
-        constants=constants,
     )
 
 
@@ -340,22 +362,18 @@ def verdict_from_arrays(path: str | Path) -> Check:
             at = f" at sample {int(bad[0])} (t = {a['t'].flat[int(bad[0])]:g} s)" if a[n].ndim else ""
             where = {"file": str(path), "non_finite": n, "sample": int(bad[0]) if a[n].ndim else None}
             return Check(name, Verdict.INCONCLUSIVE, where, reason=f"{path.name}: {n} is not finite{at}")
-    m = bound_margins(
-        a["t"], a["zeta_known"], a["theta_hat_norm"], a["theta_hat_drift"], **{n: float(a[n]) for n in _CONSTANTS}
-    )
-    trace = TheoremTrace(
-        t=a["t"],
-        known=a["zeta_known"],
-        zeta_upper=m["zeta_upper"],
-        rhs=m["rhs"],
-        hold_margin=m["hold_margin"],
-        fail_margin=m["fail_margin"],
+    constants = {n: float(a[n]) for n in _CONSTANTS}
+    trace = _trace(
+        a["t"],
+        a["zeta_known"],
+        a["theta_hat_norm"],
+        a["theta_hat_drift"],
+        constants,
         phi1_input=np.zeros(k),
         agent_state=np.zeros(k),
-        theta_norm_max=a["theta_hat_norm"].max(axis=1),
     )
     check = _bound_check(trace, float(a["slack"]), replay)
-    diff = max(float(np.max(np.abs(m[n] - a[n]))) for n in _MARGINS)
+    diff = max(float(np.max(np.abs(getattr(trace, n) - a[n]))) for n in _MARGINS)
     ev: dict = {"file": str(path), "stored_margins_max_difference": diff}
     if len(rerun) == 2 and all(r.shape == k for r in rerun):  # the slack as the run computed it
         pairs = zip(_MARGINS, rerun, strict=True)
