@@ -223,6 +223,9 @@ def theorem_trace(result: SimResult, candidate: Candidate) -> TheoremTrace:
     )
 
 
+_BOUND_CHECK = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* (up to the slack)"
+
+
 def _first(mask: np.ndarray) -> int | None:
     idx = np.flatnonzero(mask)
     return int(idx[0]) if idx.size else None
@@ -230,7 +233,6 @@ def _first(mask: np.ndarray) -> int | None:
 
 def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
     """eq. norm-zeta at every sample, for every θ* in the search space, with ``slack`` (in ζ² units) as margin."""
-    name = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* (up to the slack)"
     ev = {
         "samples": int(trace.t.size),
         "smallest_hold_margin": float(trace.hold_margin.min()),
@@ -247,7 +249,7 @@ def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
             "replay": replay,
         }
         return Check(
-            name,
+            _BOUND_CHECK,
             Verdict.VIOLATED,
             ev,
             reason=(
@@ -261,10 +263,10 @@ def _bound_check(trace: TheoremTrace, slack: float, replay: str) -> Check:
             f"at all {trace.t.size} samples even the worst theta* leaves bound^2 - ||zeta||^2 >= "
             f"{trace.hold_margin.min():.4g}, above the estimated integration error {slack:.2g}"
         )
-        return Check(name, Verdict.HOLDS, ev, reason=reason)
+        return Check(_BOUND_CHECK, Verdict.HOLDS, ev, reason=reason)
     k = int(np.argmin(trace.hold_margin))
     return Check(
-        name,
+        _BOUND_CHECK,
         Verdict.INCONCLUSIVE,
         ev,
         reason=f"at t = {trace.t[k]:g} s the bound holds for some theta* but not all (or within the slack)",
@@ -355,13 +357,12 @@ def verdict_from_arrays(path: str | Path) -> Check:
         raise ValueError(f"{path}: theta_hat_drift {a['theta_hat_drift'].shape} != theta_hat_norm's shape")
     if any(a[n].shape != () for n in ("slack", *_CONSTANTS)):
         raise ValueError(f"{path}: slack and the constants must be scalars")
-    name = "norm-zeta: ||zeta(t)|| below the bound at every output sample, for every theta* (up to the slack)"
     for n in (*VERDICT_INPUTS, *_MARGINS):
         bad = np.flatnonzero(~np.isfinite(a[n]).reshape(k[0] if a[n].ndim else 1, -1).all(axis=1))
         if bad.size:
             at = f" at sample {int(bad[0])} (t = {a['t'].flat[int(bad[0])]:g} s)" if a[n].ndim else ""
             where = {"file": str(path), "non_finite": n, "sample": int(bad[0]) if a[n].ndim else None}
-            return Check(name, Verdict.INCONCLUSIVE, where, reason=f"{path.name}: {n} is not finite{at}")
+            return Check(_BOUND_CHECK, Verdict.INCONCLUSIVE, where, reason=f"{path.name}: {n} is not finite{at}")
     constants = {n: float(a[n]) for n in _CONSTANTS}
     trace = _trace(
         a["t"],
