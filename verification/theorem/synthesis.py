@@ -330,8 +330,25 @@ class SynthesisProblem:
         """
         if self.cross_node is None:
             return 0.0
-        floor = self.rho_at(1.0, 1.0, lam_max, epsilon4=1.0).upsilon_floor(self.n_agents, lam_max, gap)
+        floor = self.unit_rho(lam_max).upsilon_floor(self.n_agents, lam_max, gap)
         return floor / self.rho_divisor * (1 - 1e-15)
+
+    def unit_rho(self, lam_max: float) -> TheoremRho:
+        """:meth:`rho_at` (1, 1, ``lam_max``, ε4 = 1), built once per λ̄_ℋ and kept.
+
+        What the search reads from it does not depend on α or ε4: K(0), the constant term of
+        K(s) = ½·max(λ̄_ℋ g1(r1(s))², g2(r2(s))²), is g_y at the input offsets (σ enters only
+        the higher terms), and :attr:`~verification.theorem.rho.TheoremRho.complete` is the
+        same for every ε4 > 0. :meth:`cross_floor` asks for it on every cell of the cover.
+        """
+        cache = self._unit_rhos
+        if lam_max not in cache:
+            cache[lam_max] = self.rho_at(1.0, 1.0, lam_max, epsilon4=1.0)
+        return cache[lam_max]
+
+    @cached_property
+    def _unit_rhos(self) -> dict[float, TheoremRho]:
+        return {}
 
     def rho_at(self, alpha1: float, alpha2: float, lam_max: float, epsilon4: float | None = None) -> TheoremRho:
         """ρ of :func:`verification.theorem.rho.theorem_rho` at these α's (certified: no ``rho_divisor``).
@@ -630,7 +647,7 @@ def construct(
     alpha = e["alpha"]
     lam4 = t * m
     budget = delta * 2 * m * th**2
-    eps4 = _eps4_choice(problem, lam, alpha, m - lam4, budget)
+    eps4 = _eps4_choice(problem, lam, m - lam4, budget)
     rho = problem.rho_at(alpha, alpha, lam[1], epsilon4=eps4)
     gap = m - lam4 - rho.rho(0.0)
     c_zeta = _inverse(rho.rho, gap) if gap > 0 else math.nan
@@ -664,7 +681,7 @@ def construct(
     )
 
 
-def _eps4_choice(problem: SynthesisProblem, lam: tuple[float, float], alpha: float, gap: float, budget: float) -> float:
+def _eps4_choice(problem: SynthesisProblem, lam: tuple[float, float], gap: float, budget: float) -> float:
     """ε4 = min(N(1 + λ̄)/(2·budget), g_share·gap/K(0)): υ's ε4-term at most the budget, ρ_G(0) a share of λ3 − λ4.
 
     ``gap`` = λ3 − λ4 > 0. Without G (or when it vanishes, K(0) = 0) the first alone: υ's ε4-term
@@ -675,7 +692,7 @@ def _eps4_choice(problem: SynthesisProblem, lam: tuple[float, float], alpha: flo
     eps4 = problem.n_agents * (1 + lam[1]) / (2 * budget)
     if problem.cross_node is None:
         return eps4
-    k = problem.rho_at(alpha, alpha, lam[1], epsilon4=1.0).cross_node_coefficients
+    k = problem.unit_rho(lam[1]).cross_node_coefficients  # K(0) does not depend on α
     k0 = k[0] if k else 0.0
     return min(eps4, problem.g_share * gap / k0) if k0 > 0 else eps4
 
@@ -963,7 +980,7 @@ def initial_set_bracket(problem: SynthesisProblem, n_m: int = 80, n_t: int = 24)
     )
     tails = tail_parts(bare, lam)
     upper = max(upper, tails["low_tail_bound"], tails["high_tail_bound"])
-    if not problem.rho_at(1.0, 1.0, lam[1], epsilon4=1.0).complete:  # completeness does not depend on ε4
+    if not problem.unit_rho(lam[1]).complete:  # completeness does not depend on ε4
         return InitialSetBracket(None, max(upper, 0.0), None)
     lower, at = -math.inf, None
     for m in np.sqrt(m_edges[:-1] * m_edges[1:])[:: max(1, n_m // 40)]:
