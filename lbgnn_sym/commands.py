@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 from .cli import Command, Report, exit_status
 from .closed_form import VARIANTS, paper_jacobian
 from .graph import NAMED_GRAPHS, graph_from_spec
-from .limits import MAX_COUNT
+from .limits import check_count
 from .networks import ARCHITECTURES, Network, make_network
 from .progress import Progress
 from .validation import check_int, check_memory, check_positive, format_bytes
@@ -207,10 +207,10 @@ def network_from_args(
     naming the dominant argument when they do not fit.
     """
     check_graph_size(args.graph, args.N)
-    check_int(args.d_in, "d_in", minimum=1, maximum=MAX_COUNT)
-    check_int(args.d_out, "d_out", minimum=1, maximum=MAX_COUNT)
+    check_count(args.d_in, "d_in")
+    check_count(args.d_out, "d_out")
     for h in args.hidden:
-        check_int(h, "hidden", minimum=1, maximum=MAX_COUNT)
+        check_count(h, "hidden")
     A = graph_from_spec(args.graph, args.N)
     (memory or _network_memory_check)(args, A)
     return make_network(args.arch, A, args.d_in, args.d_out, args.hidden)
