@@ -213,8 +213,8 @@ def _lock_holder(text: str) -> tuple[int, str]:
         return 0, "?"
 
 
-#: Locks held by this process: resolved folder → [lock, depth].
-_HELD: dict[str, list] = {}
+#: Locks held by this process: resolved folder → the outermost lock (the one that releases it).
+_HELD: dict[str, OutputLock] = {}
 
 
 class OutputLock:
@@ -250,8 +250,7 @@ class OutputLock:
         """Take the lock (see the class docstring); returns ``self``."""
         held = _HELD.get(self._key)
         if held is not None:
-            held[1] += 1
-            self._fd, self._owner = held[0]._fd, -1  # nested: the outer lock does the release
+            self._fd, self._owner = held._fd, -1  # nested: the outer lock does the release
             return self
         try:
             import fcntl
@@ -260,7 +259,7 @@ class OutputLock:
         else:
             self._acquire_flock(fcntl)
         self._owner = os.getpid()
-        _HELD[self._key] = [self, 1]
+        _HELD[self._key] = self
         return self
 
     def _record(self) -> bytes:
@@ -330,10 +329,7 @@ class OutputLock:
 
     def release(self) -> None:
         """Undo one :meth:`acquire`; the outermost one removes the lock file and unlocks it."""
-        held = _HELD.get(self._key)
         if self._owner == -1:  # a nested acquire
-            if held is not None:
-                held[1] -= 1
             self._owner = 0
             return
         if self._fd is None or self._owner != os.getpid():  # not held, or inherited by a forked process
