@@ -46,7 +46,6 @@ from lbgnn_sym.paper.setting import default_pinned
 from lbgnn_sym.progress import Progress
 from lbgnn_sym.validation import check_int, check_positive
 from lbgnn_sym.verdict import Check, Verdict
-from sims.model.closed_loop import ClosedLoop
 from sims.model.config import SimConfig
 from verification.theorem import Candidate, ProjectedRho, SynthesisProblem, SynthesisResult, synthesize
 
@@ -274,7 +273,7 @@ def _binding(result: SynthesisResult) -> tuple[str, dict]:
 def evaluate(pair: str, width: int, theta_bar: float, start: float, config: FrontierConfig) -> FramePoint:
     """One :func:`verification.theorem.synthesize` on the frontier scenario at (θ̄, start)."""
     sim = frontier_config(pair, width, theta_bar, start, config)
-    problem = theorem_problem(sim, loop=ClosedLoop(sim), lambda3_range=config.lambda3_range)
+    problem = theorem_problem(sim, lambda3_range=config.lambda3_range)
     result = synthesize(problem)
     check = result.checks[0]
     binding, extra = _binding(result)
