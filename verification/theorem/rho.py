@@ -643,9 +643,7 @@ def theorem_rho(
     off2, slope2 = float(up(root_d * big_q * (1 + 4 * _U))), float(up(root_d * s2 * (1 + 4 * _U)))
     p1 = compose_affine(h1.coefficients, big_q, s1) * (lam_max * h1.dependency)
     p2 = compose_affine(h2.coefficients, off2, slope2) * h2.dependency
-    size = max(len(p1), len(p2))
-    merged = np.maximum(np.pad(p1, (0, size - len(p1))), np.pad(p2, (0, size - len(p2))))
-    coeffs = up(np.concatenate([[0.0], merged / (3 * math.sqrt(3))]) * (1 + 16 * _U))
+    coeffs = up(np.concatenate([[0.0], _padded_max(p1, p2) / (3 * math.sqrt(3))]) * (1 + 16 * _U))
     cross = _cross_node_part(cross_node, epsilon4, lam_max, (big_q, s1), (off2, slope2))
     rho_g = None if cross is None else cross[1]
     if rho_g is not None:
@@ -659,11 +657,7 @@ def theorem_rho(
     given = fan_in if fan_in is not None else (h1.fan_in or n_agents, h2.fan_in or n_agents)
     fans = (check_int(given[0], "fan_in", minimum=1), check_int(given[1], "fan_in", minimum=1))
     # ρ_P: the same polynomials as ρ_T's, weighted by √D_y, times T/4 (no factor s: linear in ‖θ̃‖)
-    q1 = p1 * _root(fans[0])
-    q2 = p2 * _root(fans[1])
-    size = max(len(q1), len(q2))
-    qmerged = np.maximum(np.pad(q1, (0, size - len(q1))), np.pad(q2, (0, size - len(q2))))
-    proj = up(qmerged * (t / 4) * (1 + 16 * _U))
+    proj = up(_padded_max(p1 * _root(fans[0]), p2 * _root(fans[1])) * (t / 4) * (1 + 16 * _U))
     if rho_g is not None:
         proj = _padded_sum(proj, rho_g)
     rho = ProjectedRho(tuple(float(c) for c in coeffs), projection=tuple(float(c) for c in proj))
