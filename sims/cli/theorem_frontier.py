@@ -24,15 +24,14 @@ from lbgnn_sym.files import output_dir
 __all__ = ["COMMANDS", "THEOREM_FRONTIER", "configure", "run", "frontier_options"]
 
 
-def configure(p: argparse.ArgumentParser, *, out_option: bool = True) -> None:
-    """The frontier's options (``out_option=False`` for a parser that already has ``--out`` and ``--no-plots``)."""
+def configure(p: argparse.ArgumentParser) -> None:
+    """The frontier's options."""
     p.add_argument("--widths", default=None, help="hidden widths, comma-separated (default: 2,24)")
     p.add_argument("--pairs", default=None, help="network pairs, comma-separated (default: gnn+gnn,gat+gnn)")
     p.add_argument("--n-agents", type=int, default=None, help="agents on the path (default: 6)")
     p.add_argument("--depth", type=int, default=None, help="hidden layers of every network (default: 2)")
-    if out_option:
-        p.add_argument("--out", default="runs/frontier", help="output folder (default: runs/frontier)")
-        p.add_argument("--no-plots", action="store_true", help="no figure")
+    p.add_argument("--out", default="runs/frontier", help="output folder (default: runs/frontier)")
+    p.add_argument("--no-plots", action="store_true", help="no figure")
 
 
 def frontier_options(args: argparse.Namespace):
