@@ -8,7 +8,7 @@ how conservative the bound is along the run, and what the fitted θ* show.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from lbgnn_sym.verdict import Check, Verdict, combine
 from sims.model.config import SimConfig
@@ -37,14 +37,7 @@ class Frontier:
     largest_radius_S_attained_without_projection: float | None = None
 
     def to_dict(self) -> dict:
-        return {
-            "largest_radius_S_upper": self.largest_radius_S_upper,
-            "largest_radius_S_attained": self.largest_radius_S_attained,
-            "attained_at_lambda3_t_delta": self.attained_at_lambda3_t_delta,
-            "rho_relaxation": self.rho_relaxation,
-            "largest_radius_S_upper_without_projection": self.largest_radius_S_upper_without_projection,
-            "largest_radius_S_attained_without_projection": self.largest_radius_S_attained_without_projection,
-        }
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -88,12 +81,7 @@ class Conservatism:
     smallest_bound_within_10pct_of_radius_U_s: float | None
 
     def to_dict(self) -> dict:
-        return {
-            "bound_over_zeta_median": self.bound_over_zeta_median,
-            "bound_over_zeta_min": self.bound_over_zeta_min,
-            "entered_U_for_every_theta_star_s": self.entered_U_for_every_theta_star_s,
-            "smallest_bound_within_10pct_of_radius_U_s": self.smallest_bound_within_10pct_of_radius_U_s,
-        }
+        return asdict(self)
 
 
 @dataclass(frozen=True)
