@@ -484,16 +484,19 @@ _LIPSCHITZ_NOTES = {
 }
 
 
-def _lipschitz_probes(result, n_points: int, n_pairs: int, seed: int, target) -> dict[str, Any]:
+def _lipschitz_probes(
+    result, visited: tuple[np.ndarray, np.ndarray, np.ndarray], n_points: int, n_pairs: int, seed: int, target
+) -> dict[str, Any]:
     """Probes of the run's f: Jacobian norms at ``n_points`` visited states and along the target, ``n_pairs`` quotients.
 
-    Returns the arrays of :func:`verification.theorem.check_lipschitz` (points
+    ``visited``: the run's :func:`_visited_set` (computed once by the caller). Returns the arrays
+    of :func:`verification.theorem.check_lipschitz` (points
     (M, 6), jacobian_norms (M,), times (M,), pairs (P, 2, 6), pair_quotients
     (P,)), the agent of each point (−1: the target) and the target's norms.
     """
     drift = run_drift(result.config)
     t = _arr(result, "t")
-    Q0, pts, labels = _visited_set(result)
+    Q0, pts, labels = visited
     rng = np.random.default_rng(seed)
     sel = rng.choice(pts.shape[0], size=min(n_points, pts.shape[0]), replace=False)
     a = rng.integers(0, pts.shape[0], size=n_pairs)
@@ -524,11 +527,12 @@ def check_lipschitz(result, L=None, *, n_points=3000, n_pairs=4000, seed=0, sour
     oscillator's ω²), the only case in which the item can hold.
     """
     target = result.config.target_model()
-    _, pts, _ = _visited_set(result)
+    visited = _visited_set(result)
+    pts = visited[1]
     if pts.shape[0] < 2:
         ev = {"L_given": L, "n_visited": int(pts.shape[0])}
         return Check("lipschitz", Verdict.INCONCLUSIVE, ev, reason="fewer than 2 finite visited states")
-    p = _lipschitz_probes(result, n_points, n_pairs, seed, target)
+    p = _lipschitz_probes(result, visited, n_points, n_pairs, seed, target)
     chk = lipschitz_rule(
         p["points"],
         p["jacobian_norms"],
