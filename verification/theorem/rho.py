@@ -119,6 +119,10 @@ class JointHessianBound:
     def __call__(self, r: float) -> float:
         return float(sum(c * r**j for j, c in enumerate(self.coefficients)))
 
+    def coefficient(self, j: int) -> float:
+        """c_j, 0 past the degree."""
+        return self.coefficients[j] if len(self.coefficients) > j else 0.0
+
 
 def _reach(net: Network, act: ActivationBounds, theta_bar: float) -> int:
     """max_j #{i : φ_i depends on θ_j}, from which gradient bounds are nonzero."""
@@ -449,14 +453,10 @@ def projection_lower_constants(
     t = check_positive(projection_radius, "projection_radius")
     d1, d2 = (_root(check_int(d, "fan_in", minimum=1)) for d in fan_in)
     root_d = math.sqrt(closed_degree)
-
-    def coef(h: JointHessianBound, j: int) -> float:
-        return h.coefficients[j] if len(h.coefficients) > j else 0.0
-
     w1 = lam_max * h1.dependency * d1
     w2 = h2.dependency * d2
-    p1 = max(w1 * coef(h1, 1), w2 * root_d * coef(h2, 1))
-    p2 = max(w1 * coef(h1, 2), w2 * closed_degree * coef(h2, 2))
+    p1 = max(w1 * h1.coefficient(1), w2 * root_d * h2.coefficient(1))
+    p2 = max(w1 * h1.coefficient(2), w2 * closed_degree * h2.coefficient(2))
     scale = t / 4 * (1 - 16 * _U)
     return float(down(p1 * scale)), float(down(p2 * scale))
 

@@ -480,15 +480,11 @@ def _tail_constants(problem: SynthesisProblem, lam_max: float) -> tuple[float, f
     h1, h2 = problem.hessian1, problem.hessian2
     w1, w2 = lam_max * h1.dependency, h2.dependency * math.sqrt(problem.closed_degree)
     coef = [
-        (w1 * _coef(h1, 1), w1 * _coef(h1, 2)),
-        (w2 * _coef(h2, 1), w2 * _coef(h2, 2) * math.sqrt(problem.closed_degree)),
+        (w1 * h1.coefficient(1), w1 * h1.coefficient(2)),
+        (w2 * h2.coefficient(1), w2 * h2.coefficient(2) * math.sqrt(problem.closed_degree)),
     ]
     scale = 1 / (3 * math.sqrt(3)) * (1 - 1e-12) / problem.rho_divisor
     return max(c[0] for c in coef) * scale, max(c[1] for c in coef) * scale
-
-
-def _coef(h: JointHessianBound, j: int) -> float:
-    return h.coefficients[j] if len(h.coefficients) > j else 0.0
 
 
 def _at_centre(problem: SynthesisProblem, lam: tuple[float, float], cell: Cell) -> float:
