@@ -105,8 +105,8 @@ def _canonical_save_weights(spec: str) -> str:
     return f"every:{int(seconds)}" if seconds.is_integer() else f"every:{seconds!r}"
 
 
-#: SimConfig fields that hold a name (checked to be strings before they are looked up).
-_TEXT_FIELDS = ("topology", "phi1", "phi2", "interaction", "method", "rhs", "save_weights", "target")
+#: SimConfig fields that hold a name (checked to be strings before they are looked up; ``rhs`` by :func:`check_rhs`).
+_TEXT_FIELDS = ("topology", "phi1", "phi2", "interaction", "method", "save_weights", "target")
 
 
 def _sequence(value, name: str) -> tuple:
